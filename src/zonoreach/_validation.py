@@ -1,0 +1,108 @@
+"""Boundary validation shared by every layer: shapes, dtypes and finiteness.
+
+Each helper raises `ValueError` or `TypeError` with a message that names the argument, so
+that a user never sees a NumPy traceback from deep inside the library.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def as_float_array(x: Any, name: str) -> FloatArray:
+    """Return ``x`` as a float64 array, raising `TypeError` naming ``name`` if impossible."""
+    if isinstance(x, (str, bytes)) or x is None:
+        raise TypeError(f"{name} must be array-like of numbers, got {type(x).__name__}")
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be array-like of numbers: {exc}") from None
+    return arr
+
+
+def _check_finite(arr: FloatArray, name: str) -> None:
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+
+
+def as_vector(x: Any, name: str, dim: int | None = None, *, finite: bool = True) -> FloatArray:
+    """Return ``x`` as a 1-D float array of length ``dim`` (if given).
+
+    Scalars are accepted only when ``dim`` is 1 or None (they become shape (1,)).
+    """
+    arr = as_float_array(x, name)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a vector (1-D), got shape {arr.shape}")
+    if dim is not None and arr.shape[0] != dim:
+        raise ValueError(f"{name} must have length {dim}, got {arr.shape[0]}")
+    if finite:
+        _check_finite(arr, name)
+    return arr
+
+
+def as_matrix(
+    x: Any,
+    name: str,
+    rows: int | None = None,
+    cols: int | None = None,
+    *,
+    finite: bool = True,
+) -> FloatArray:
+    """Return ``x`` as a 2-D float array with the given number of rows / columns (if given)."""
+    arr = as_float_array(x, name)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a matrix (2-D), got shape {arr.shape}")
+    if rows is not None and arr.shape[0] != rows:
+        raise ValueError(f"{name} must have {rows} rows, got {arr.shape[0]}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got {arr.shape[1]}")
+    if finite:
+        _check_finite(arr, name)
+    return arr
+
+
+def as_points(x: Any, name: str, dim: int) -> tuple[FloatArray, bool]:
+    """Return points as a (k, dim) array and whether a single (dim,) point was given."""
+    arr = as_float_array(x, name)
+    single = arr.ndim == 1
+    if single:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise ValueError(f"{name} must have shape ({dim},) or (k, {dim}), got {np.shape(x)}")
+    _check_finite(arr, name)
+    return arr, single
+
+
+def as_positive_int(x: Any, name: str, *, minimum: int = 1) -> int:
+    """Return ``x`` as an int >= ``minimum``, raising `TypeError`/`ValueError` naming ``name``."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer, got {type(x).__name__}")
+    if int(x) < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {x}")
+    return int(x)
+
+
+def as_nonnegative_float(x: Any, name: str) -> float:
+    """Return ``x`` as a finite float >= 0."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {type(x).__name__}")
+    v = float(x)
+    if not np.isfinite(v) or v < 0:
+        raise ValueError(f"{name} must be finite and >= 0, got {x}")
+    return v
+
+
+def readonly(arr: FloatArray) -> FloatArray:
+    """Return a read-only, C-contiguous copy-free view of ``arr`` (copies if needed)."""
+    out = np.ascontiguousarray(arr, dtype=float)
+    if out is arr or out.base is not None and np.shares_memory(out, arr):
+        out = out.copy()
+    out.setflags(write=False)
+    return out

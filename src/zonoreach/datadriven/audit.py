@@ -1,0 +1,141 @@
+"""Monte-Carlo soundness audit of a reach tube against the true black box (SPEC.md §3.6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from zonoreach._validation import FloatArray, as_positive_int
+from zonoreach.datadriven.reach import ReachTube
+from zonoreach.sets import EmptinessLP, Zonotope
+
+__all__ = ["AuditResult", "audit_tube", "rollout_states"]
+
+
+class _SteppableRobot(Protocol):
+    def step_many(self, X: Any, U: Any, rng: np.random.Generator | None = None) -> FloatArray: ...
+
+
+@dataclass(frozen=True)
+class AuditResult:
+    """Outcome of `audit_tube`.
+
+    Attributes
+    ----------
+    inside_fraction : ndarray, shape (N + 1,)
+        Fraction of rollout states inside each set ``R_k``.
+    worst_violation : ndarray, shape (N + 1,)
+        Per step, ``max(v* - 1, 0)`` over the rollouts, where ``v*`` is the smallest scaling
+        of the set's generators that contains the state (0 means every state is inside;
+        0.1 means a state needed the set grown by 10 %).
+    states : ndarray, shape (n_rollouts, N + 1, n)
+        The rollout states (for plots and hull computations).
+    """
+
+    inside_fraction: FloatArray
+    worst_violation: FloatArray
+    states: FloatArray
+
+    @property
+    def sound(self) -> bool:
+        """True when every rollout state lies in its set."""
+        return bool(np.all(self.inside_fraction == 1.0))
+
+    @property
+    def n_misses(self) -> int:
+        """Number of (rollout, step) states outside their set."""
+        return int(round(float(np.sum((1.0 - self.inside_fraction) * self.states.shape[0]))))
+
+
+def rollout_states(
+    robot: _SteppableRobot,
+    R0: Zonotope,
+    plan: FloatArray,
+    input_halfwidth: FloatArray,
+    n: int,
+    rng: np.random.Generator,
+    corners: float = 0.25,
+) -> FloatArray:
+    """Return true-system states (n, N + 1, state dim) from ``R0`` under the uncertain plan.
+
+    Initial states are sampled in ``R0`` and inputs in ``<u_j, diag(input_halfwidth)>``, a
+    fraction ``corners`` of both at corners (extreme points matter most for soundness).
+    Sampled initial states are re-normalised on the heading coordinates only by the robot
+    itself (the black box reads ``psi = atan2(s, c)``).
+    """
+    N = plan.shape[0]
+    X = np.empty((n, N + 1, R0.dim))
+    X[:, 0] = R0.sample(n, rng, corners=corners)
+    n_corner = int(round(corners * n))
+    for j in range(N):
+        xi = rng.uniform(-1.0, 1.0, size=(n, plan.shape[1]))
+        xi[:n_corner] = np.sign(xi[:n_corner])
+        U = plan[j] + xi * input_halfwidth
+        X[:, j + 1] = robot.step_many(X[:, j], U, rng)
+    return X
+
+
+def audit_tube(
+    robot: _SteppableRobot,
+    R0: Zonotope,
+    plan: Any,
+    tube: ReachTube,
+    n: int = 2000,
+    rng: Any = None,
+    *,
+    input_halfwidth: Any = None,
+    corners: float = 0.25,
+    tol: float = 1e-9,
+) -> AuditResult:
+    """Return how many Monte-Carlo rollouts of the true black box stay inside the tube.
+
+    Parameters
+    ----------
+    robot : object with ``step_many(X (k, n), U (k, m), rng) -> (k, n)``
+        The true system (e.g. `zonoreach.sim.Unicycle`).
+    R0 : Zonotope
+        Initial set the tube was computed from.
+    plan : array_like, shape (N, m)
+    tube : ReachTube
+    n : int
+        Number of rollouts.
+    rng : numpy Generator or seed
+    input_halfwidth : array_like, shape (m,), optional
+        Input uncertainty to sample; default: none (nominal inputs). Pass the model's
+        ``input_halfwidth`` to audit the input zonotopes too.
+    corners : float
+        Fraction of initial states and inputs drawn at corners.
+    tol : float
+        A state counts as inside when ``v* <= 1 + tol``.
+
+    Returns
+    -------
+    AuditResult
+    """
+    n = as_positive_int(n, "n")
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    P = np.asarray(plan, dtype=float)
+    if P.ndim != 2 or P.shape[0] != tube.horizon:
+        raise ValueError(f"plan must have shape ({tube.horizon}, m), got {P.shape}")
+    hw = np.zeros(P.shape[1]) if input_halfwidth is None else np.broadcast_to(
+        np.asarray(input_halfwidth, dtype=float), (P.shape[1],)
+    )
+    X = rollout_states(robot, R0, P, hw, n, gen, corners)
+    inside = np.empty(tube.horizon + 1)
+    worst = np.empty(tube.horizon + 1)
+    for k, Z in enumerate(tube.sets):
+        v = _scale_factors(Z, X[:, k])
+        inside[k] = float(np.mean(v <= 1.0 + tol))
+        worst[k] = float(max(np.max(v) - 1.0, 0.0))
+    return AuditResult(inside_fraction=inside, worst_violation=worst, states=X)
+
+
+def _scale_factors(Z: Zonotope, P: FloatArray) -> FloatArray:
+    """Return ``min {||xi||_inf : G xi = p - c}`` for every row p (inf if unreachable)."""
+    if Z.n_generators == 0:
+        return np.where(np.all(np.abs(P - Z.center) <= 1e-12, axis=1), 0.0, np.inf)
+    lp = EmptinessLP(Z.generators)
+    # One LP per state; the model is built once and only its right-hand side changes.
+    return np.array([lp.solve(p - Z.center).v for p in P])

@@ -1,0 +1,486 @@
+"""Data-driven reachable sets of a black-box system (paper Alg. 2, corrected; SPEC.md §3).
+
+From transitions ``x_+ = f(x, u) + w`` with ``w in W`` the model is one affine
+least-squares fit plus two error zonotopes that bound what the fit gets wrong:
+
+* ``Z_L = <I_lo, I_hi> ⊕ (-W)`` bounds the model mismatch ``f(z) - M [1; z]`` at the samples
+  (the residual box, minus the noise that is part of every residual);
+* ``Z_eps = <0, diag(eps)>`` bounds how far the mismatch at a query point can be from the
+  mismatch at the nearest sample: ``eps_i = L_i delta`` with ``L_i`` the Lipschitz constant
+  of the residual and ``delta`` the covering radius of the samples (the sound form), or the
+  paper's ``L_i delta / 2`` with ``L_i`` the Lipschitz constant of ``f_i``.
+
+The reach recursion is then ``R_{j+1} = M_x R_j ⊕ M_u U_j ⊕ a ⊕ W ⊕ Z_L ⊕ Z_eps``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zonoreach._validation import (
+    FloatArray,
+    as_matrix,
+    as_nonnegative_float,
+    as_positive_int,
+    as_vector,
+    readonly,
+)
+from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.sets import Interval, Zonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+
+__all__ = ["AffineModel", "LipschitzReach", "ReachTube", "TubeCoverage"]
+
+LipschitzForm = Literal["sound", "paper"]
+
+
+@dataclass(frozen=True)
+class AffineModel:
+    """The fitted model ``x_+ ≈ a + M_x x + M_u u`` (full state, invariance folded in).
+
+    Attributes
+    ----------
+    a : ndarray, shape (n,)
+    M_x : ndarray, shape (n, n)
+    M_u : ndarray, shape (n, m)
+    offset : ndarray, shape (n,)
+        ``a + mid(I)``, the constant every tube centre step adds (the residual box's midpoint
+        is part of the centre; the generators carry only its half-widths).
+    """
+
+    a: FloatArray
+    M_x: FloatArray
+    M_u: FloatArray
+    offset: FloatArray
+
+    def step_centers(self, c: FloatArray, u: FloatArray) -> FloatArray:
+        """Return ``offset + M_x c + M_u u`` for centres (k, n) and inputs (k, m)."""
+        return np.asarray(self.offset + c @ self.M_x.T + u @ self.M_u.T)
+
+
+@dataclass(frozen=True)
+class TubeCoverage:
+    """How far a tube's regressor-space box hull leaves the samples' box hull.
+
+    Attributes
+    ----------
+    excess : ndarray, shape (d,)
+        Per regressor dimension, the largest distance by which the box hull of any
+        ``R_j x U_j`` (regressor coordinates) pokes out of the samples' box hull (0 inside).
+    tolerance : float
+        Excess accepted as covered (the covering radius delta).
+    names : tuple of str
+        Regressor names, e.g. ``("x2", "x3", "u0", "u1")``.
+    """
+
+    excess: FloatArray
+    tolerance: float
+    names: tuple[str, ...]
+
+    @property
+    def covered(self) -> bool:
+        """True when every excess is at most ``tolerance``."""
+        return bool(np.all(self.excess <= self.tolerance))
+
+    @property
+    def max_excess(self) -> float:
+        """Largest excess over all regressor dimensions."""
+        return float(self.excess.max()) if self.excess.size else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class ReachTube:
+    """Reachable sets ``R_0 .. R_N`` of a plan and what the gradient step needs.
+
+    Attributes
+    ----------
+    sets : tuple of Zonotope
+        ``N + 1`` zonotopes, ``sets[0]`` is the initial set ``R_0``.
+    plan : ndarray, shape (N, m)
+        The nominal inputs ``u_0 .. u_{N-1}``.
+    centers : ndarray, shape (N + 1, n)
+        Centres of the sets.
+    jacobians : ndarray, shape (N + 1, N, n, m)
+        ``jacobians[k, h] = dc_k / du_h = M_x^(k-1-h) M_u`` for ``h < k``, zero otherwise.
+    model : AffineModel
+        The affine model the centres follow.
+    coverage : TubeCoverage
+        Where the tube leaves the data (the bounds are estimates outside it).
+    plan_invariant_generators : bool
+        True when the generators do not depend on the plan (the affine model), so that a
+        new plan only translates the sets (SPEC.md §3.5).
+    """
+
+    sets: tuple[Zonotope, ...]
+    plan: FloatArray
+    centers: FloatArray
+    jacobians: FloatArray
+    model: AffineModel
+    coverage: TubeCoverage
+    plan_invariant_generators: bool = True
+
+    @property
+    def horizon(self) -> int:
+        """Number of steps N."""
+        return int(self.plan.shape[0])
+
+    @property
+    def generators(self) -> tuple[FloatArray, ...]:
+        """Generator matrices of the sets, ``sets[k].generators``."""
+        return tuple(Z.generators for Z in self.sets)
+
+    def project(self, dims: Sequence[int] = (0, 1)) -> tuple[Zonotope, ...]:
+        """Return every set projected onto ``dims`` (default the position plane)."""
+        return tuple(Z.project(dims) for Z in self.sets)
+
+    def __len__(self) -> int:
+        return len(self.sets)
+
+    def __repr__(self) -> str:
+        gens = [Z.n_generators for Z in self.sets]
+        return f"ReachTube(horizon={self.horizon}, dim={self.sets[0].dim}, generators={gens})"
+
+
+@dataclass(frozen=True, eq=False)
+class LipschitzReach:
+    """Data-driven reach model of paper Alg. 2: one affine fit plus sound error bounds.
+
+    Build it with `LipschitzReach.fit`; then `reach` computes tubes for any plan.
+
+    Notes
+    -----
+    The paper refits ``M_j`` at every linearisation point ``(x*_j, u*_j)`` of the plan. A
+    least-squares affine fit is invariant to shifting the origin of its regressors:
+    ``M_j = [a + M_x x* + M_u u*, M_x, M_u]``, so the fit is done once and reused; the reach
+    recursion is exactly the paper's. Its line 3 also lacks the pseudo-inverse
+    ``H^+``, which is used here.
+
+    Attributes
+    ----------
+    model : AffineModel
+    W : Zonotope
+        Process-noise set.
+    Z_L : Zonotope
+        Residual box minus the noise, ``<I_lo, I_hi> ⊕ (-W)``, centred at 0 (its midpoint is
+        in ``model.offset``).
+    eps : ndarray, shape (n,)
+        Half-widths of the Lipschitz box ``Z_eps``.
+    L : ndarray, shape (n,)
+        Lipschitz estimates used for ``eps``.
+    delta : float
+        Covering radius used for ``eps``.
+    input_halfwidth : ndarray, shape (m,)
+        Half-widths of the input zonotopes ``U_j = <u_j, diag(input_halfwidth)>``.
+    order : float
+        Reduction order of the tube sets.
+    reduction : str
+        Reduction method ("girard", "pca" or "combastel").
+    invariant_dims : tuple of int
+        State coordinates modelled as translation invariant (increments).
+    lipschitz : {"sound", "paper"}
+    regressor_lo, regressor_hi : ndarray, shape (d,)
+        Box hull of the samples in regressor space.
+    """
+
+    model: AffineModel
+    W: Zonotope
+    Z_L: Zonotope
+    eps: FloatArray
+    L: FloatArray
+    delta: float
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    invariant_dims: tuple[int, ...]
+    lipschitz: str
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    residual_lo: FloatArray
+    residual_hi: FloatArray
+    _cache: dict[Any, tuple[FloatArray, ...]] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_states(self) -> int:
+        """State dimension n."""
+        return int(self.model.M_x.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension m."""
+        return int(self.model.M_u.shape[1])
+
+    @property
+    def regressor_dims(self) -> tuple[int, ...]:
+        """State coordinates used as regressors (those not translation invariant)."""
+        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
+
+    # ------------------------------------------------------------------ fitting
+    @classmethod
+    def fit(
+        cls,
+        dataset: Dataset,
+        W: Zonotope,
+        *,
+        invariant_dims: Sequence[int] = (),
+        lipschitz: LipschitzForm = "sound",
+        input_halfwidth: Any = 0.01,
+        order: float = 20.0,
+        reduction: str = "girard",
+        L: Any = None,
+        delta: float | None = None,
+        min_dist: float | None = None,
+    ) -> LipschitzReach:
+        """Return the reach model fitted to ``dataset`` with noise set ``W``.
+
+        Parameters
+        ----------
+        dataset : Dataset
+            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
+        W : Zonotope
+            Process-noise zonotope ``<c_w, G_w>`` in R^n.
+        invariant_dims : sequence of int
+            State coordinates in which ``f`` is translation invariant (e.g. ``(0, 1)`` for
+            the planar position of a mobile robot, SPEC.md §3b). They are left out of the
+            regressors and modelled as increments, so the bounds hold at any position.
+        lipschitz : {"sound", "paper"}
+            ``"sound"``: ``eps_i = L_i delta`` with ``L_i`` the Lipschitz constant of the
+            residual of the fit. ``"paper"``: ``eps_i = L_i delta / 2`` with ``L_i`` that of
+            ``f_i`` (Alanwar et al. 2021, Remark 1); not an upper bound in general.
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths ``eps`` of the input zonotopes ``<u_j, eps I>`` (default 0.01).
+        order : float
+            Reduction order of the tube sets (at most ``order * n`` generators).
+        reduction : {"girard", "pca", "combastel"}
+        L : array_like, shape (n,), optional
+            User-supplied Lipschitz bounds (replacing the estimate).
+        delta : float, optional
+            User-supplied covering radius (replacing the estimate).
+        min_dist : float, optional
+            Pairs of samples closer than this in regressor space are ignored by the
+            Lipschitz estimate (see `lipschitz_constants`).
+
+        Returns
+        -------
+        LipschitzReach
+
+        Raises
+        ------
+        ValueError
+            On dimension mismatches, too few samples, or bad options.
+        """
+        if not isinstance(dataset, Dataset):
+            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
+        if not isinstance(W, Zonotope):
+            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        if W.dim != n:
+            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
+        if lipschitz not in ("sound", "paper"):
+            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+        if reduction not in REDUCTION_METHODS:
+            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
+        if not np.isfinite(order) or order < 1:
+            raise ValueError(f"order must be >= 1, got {order}")
+        inv = tuple(sorted({int(i) for i in invariant_dims}))
+        if any(i < 0 or i >= n for i in inv):
+            raise ValueError(f"invariant_dims must lie in [0, {n}), got {list(invariant_dims)}")
+        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
+        if np.any(eps_u < 0):
+            raise ValueError("input_halfwidth must be >= 0")
+        rest = [i for i in range(n) if i not in inv]
+        d = len(rest) + m
+        if T < d + 2:
+            raise ValueError(f"dataset has {T} samples; the fit needs at least {d + 2}")
+
+        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
+        S = np.zeros((n, n))
+        S[inv, inv] = 1.0
+        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
+        H = np.concatenate([np.ones((1, T)), Z], axis=0)
+        c_w = W.center
+        M = (Y - c_w[:, None]) @ np.linalg.pinv(H)
+        a, Mz = M[:, 0], M[:, 1:]
+        E = Y - M @ H  # residuals e_i = x_+,i - (model prediction), shape (n, T)
+        I_lo, I_hi = E.min(axis=1), E.max(axis=1)
+        box = Interval(I_lo, I_hi)
+        Z_L = (box.to_zonotope() + (-W)) - box.center  # centred; midpoint goes in the offset
+
+        M_x = S.copy()
+        M_x[:, rest] += Mz[:, : len(rest)]
+        M_u = Mz[:, len(rest) :]
+        # The centre of W + Z_L is c_w + mid(I) - c_w = mid(I).
+        model = AffineModel(
+            a=readonly(a),
+            M_x=readonly(M_x),
+            M_u=readonly(M_u),
+            offset=readonly(a + box.center),
+        )
+
+        if delta is None:
+            delta_v = float(covering_radius(Z))
+        else:
+            delta_v = as_nonnegative_float(delta, "delta")
+        if L is None:
+            # The residual r(z) = f(z) - M[1; z]; its samples are e_i - w_i, so e_i is used.
+            values = E if lipschitz == "sound" else Y
+            noise = np.abs(W.generators).sum(axis=1)
+            est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
+            L_v = np.asarray(est.L, dtype=float)
+        else:
+            L_v = as_vector(L, "L", n)
+            if np.any(L_v < 0):
+                raise ValueError("L must be >= 0")
+        eps = L_v * delta_v if lipschitz == "sound" else L_v * delta_v / 2.0
+        return cls(
+            model=model,
+            W=W,
+            Z_L=Z_L,
+            eps=readonly(eps),
+            L=readonly(L_v),
+            delta=delta_v,
+            input_halfwidth=readonly(eps_u),
+            order=float(order),
+            reduction=reduction,
+            invariant_dims=inv,
+            lipschitz=lipschitz,
+            regressor_lo=readonly(Z.min(axis=1)),
+            regressor_hi=readonly(Z.max(axis=1)),
+            residual_lo=readonly(I_lo),
+            residual_hi=readonly(I_hi),
+        )
+
+    # ------------------------------------------------------------------ reach
+    @property
+    def step_generators(self) -> FloatArray:
+        """Generators added at every step: ``[M_u diag(eps_u), G_W, G_L, diag(eps)]``, (n, q)."""
+        parts = [
+            self.model.M_u @ np.diag(self.input_halfwidth),
+            self.W.generators,
+            self.Z_L.generators,
+            np.diag(self.eps),
+        ]
+        G = np.concatenate(parts, axis=1)
+        return G[:, np.any(G != 0, axis=0)]
+
+    def tube_generators(self, G0: Any, horizon: int) -> tuple[FloatArray, ...]:
+        """Return the generator matrices of ``R_0 .. R_N`` for an initial generator matrix.
+
+        They depend only on ``G0``, the model and the horizon, never on the plan, so they
+        are cached: a filter step with the same initial-set shape reuses them.
+        """
+        G0a = as_matrix(G0, "G0", rows=self.n_states)
+        N = as_positive_int(horizon, "horizon", minimum=0)
+        key = (G0a.tobytes(), G0a.shape, N)
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        Gstep = self.step_generators
+        out = [readonly(G0a)]
+        G = G0a
+        for _ in range(N):
+            G = np.concatenate([self.model.M_x @ G, Gstep], axis=1)
+            G = reduce_generators(G, self.reduction, self.order)
+            out.append(readonly(G))
+        result = tuple(out)
+        if len(self._cache) > 64:
+            self._cache.clear()
+        self._cache[key] = result
+        return result
+
+    def centers(self, c0: Any, plan: Any) -> FloatArray:
+        """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion)."""
+        c = as_vector(c0, "c0", self.n_states)
+        P = self._plan(plan)
+        out = np.empty((P.shape[0] + 1, self.n_states))
+        out[0] = c
+        Mx, Mu, off = self.model.M_x, self.model.M_u, self.model.offset
+        for j in range(P.shape[0]):  # a recursion: each centre needs the previous one
+            out[j + 1] = off + Mx @ out[j] + Mu @ P[j]
+        return out
+
+    def center_jacobians(self, horizon: int) -> FloatArray:
+        """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m)."""
+        N = as_positive_int(horizon, "horizon", minimum=0)
+        n, m = self.n_states, self.n_inputs
+        J = np.zeros((N + 1, N, n, m))
+        powers = [np.eye(n)]
+        for _ in range(N):
+            powers.append(self.model.M_x @ powers[-1])
+        for k in range(1, N + 1):
+            for h in range(k):
+                J[k, h] = powers[k - 1 - h] @ self.model.M_u
+        return J
+
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return the reach tube of ``plan`` from the initial set ``R0``.
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n, e.g. ``Zonotope.box(x_k, eps_x0)``.
+        plan : array_like, shape (N, m)
+            Nominal inputs; each step uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+
+        Returns
+        -------
+        ReachTube
+            ``N + 1`` sets, each with at most ``order * n`` generators after reduction.
+        """
+        if not isinstance(R0, Zonotope):
+            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
+        if R0.dim != self.n_states:
+            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        P = self._plan(plan)
+        gens = self.tube_generators(R0.generators, P.shape[0])
+        C = self.centers(R0.center, P)
+        sets = tuple(Zonotope(c, G) for c, G in zip(C, gens, strict=True))
+        return ReachTube(
+            sets=sets,
+            plan=readonly(P),
+            centers=readonly(C),
+            jacobians=readonly(self.center_jacobians(P.shape[0])),
+            model=self.model,
+            coverage=self.coverage(sets, P),
+        )
+
+    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
+        """Return how far the sets' regressor box hulls leave the samples' box hull."""
+        rest = list(self.regressor_dims)
+        lo = np.full(len(rest) + self.n_inputs, np.inf)
+        hi = np.full(len(rest) + self.n_inputs, -np.inf)
+        for j, Z in enumerate(sets[:-1]):  # the last set is never a regressor
+            box = Z.interval()
+            u_lo = plan[j] - self.input_halfwidth
+            u_hi = plan[j] + self.input_halfwidth
+            lo = np.minimum(lo, np.concatenate([box.lo[rest], u_lo]))
+            hi = np.maximum(hi, np.concatenate([box.hi[rest], u_hi]))
+        if not sets[:-1]:
+            lo = hi = np.zeros_like(lo)
+            excess = np.zeros_like(lo)
+        else:
+            excess = np.maximum(
+                np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0
+            )
+        names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
+        return TubeCoverage(excess=readonly(excess), tolerance=self.delta, names=names)
+
+    def _plan(self, plan: Any) -> FloatArray:
+        P = np.asarray(plan, dtype=float) if not isinstance(plan, np.ndarray) else plan
+        if P.ndim == 1 and self.n_inputs == 1:
+            P = P.reshape(-1, 1)
+        return as_matrix(P, "plan", cols=self.n_inputs)
+
+    def __repr__(self) -> str:
+        return (
+            f"LipschitzReach(n={self.n_states}, m={self.n_inputs}, lipschitz={self.lipschitz!r}, "
+            f"delta={self.delta:.3g}, order={self.order:g}, invariant_dims={self.invariant_dims})"
+        )
+
+

@@ -1,0 +1,37 @@
+"""Set representations: intervals, zonotopes and constrained zonotopes (SPEC.md §2).
+
+Every set is immutable. The shared protocol: ``center``, ``generators``, ``dim``,
+``support(d)``, ``support_point(d)``, ``interval()``, ``project(dims)``, ``contains(points)``,
+``sample(k, rng)``, ``reduce(method, order)``, and for 2-D sets ``vertices()`` and ``plot()``.
+"""
+
+from zonoreach.sets.conzonotope import ConZonotope
+from zonoreach.sets.emptiness import (
+    BACKENDS,
+    DEFAULT_BACKEND,
+    EmptinessCertificate,
+    EmptinessLP,
+    EmptinessResult,
+    SolverError,
+    nearest_point,
+    solve_emptiness,
+)
+from zonoreach.sets.interval import Interval
+from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+from zonoreach.sets.zonotope import Zonotope
+
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_BACKEND",
+    "REDUCTION_METHODS",
+    "ConZonotope",
+    "EmptinessCertificate",
+    "EmptinessLP",
+    "EmptinessResult",
+    "Interval",
+    "SolverError",
+    "Zonotope",
+    "nearest_point",
+    "reduce_generators",
+    "solve_emptiness",
+]

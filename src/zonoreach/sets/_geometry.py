@@ -1,0 +1,66 @@
+"""Exact 2-D geometry shared by the set classes: zonotope polygons and gauge tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from zonoreach._validation import FloatArray
+
+
+def nonzero_generators(G: FloatArray, rtol: float = 1e-14) -> FloatArray:
+    """Return the columns of ``G`` that are not (numerically) zero."""
+    if G.shape[1] == 0:
+        return G
+    norms = np.linalg.norm(G, axis=0)
+    scale = max(float(norms.max()), 1.0)
+    return G[:, norms > rtol * scale]
+
+
+def zonotope_polygon(c: FloatArray, G: FloatArray) -> FloatArray:
+    """Return the vertices (q, 2) of the 2-D zonotope ``<c, G>`` counter-clockwise.
+
+    The polygon's edges are the generators sorted by angle (Minkowski sum of segments),
+    so this is exact and costs O(p log p). Parallel generators are merged first, so every
+    returned vertex is a true corner. A zonotope without generators returns its centre
+    (1 vertex); one whose generators are all parallel returns the two segment ends.
+    """
+    Gn = nonzero_generators(G)
+    if Gn.shape[1] == 0:
+        return c.reshape(1, 2).copy()
+    # Flip every generator into the half-plane angle in [0, pi): the zonotope is symmetric
+    # so the sign of a generator does not matter.
+    flip = (Gn[1] < 0) | ((Gn[1] == 0) & (Gn[0] < 0))
+    Gh = np.where(flip, -Gn, Gn)
+    ang = np.arctan2(Gh[1], Gh[0])
+    order = np.argsort(ang, kind="stable")
+    Gs = Gh[:, order]
+    ang = ang[order]
+    # Merge generators with (numerically) equal direction so no collinear vertices remain.
+    groups = np.concatenate([[0], np.cumsum(np.diff(ang) > 1e-12)])
+    merged = np.zeros((2, int(groups[-1]) + 1))
+    np.add.at(merged.T, groups, Gs.T)
+    if merged.shape[1] == 1:
+        g = merged[:, 0]
+        return np.stack([c - g, c + g])
+    # Start at the lowest vertex (the one minimising y, then x) c - sum(g); walking the
+    # edges 2 g_i in increasing angle traces the lower-right chain, then their negatives.
+    start = c - merged.sum(axis=1)
+    steps = np.concatenate([2.0 * merged, -2.0 * merged], axis=1)
+    verts = start + np.concatenate([[np.zeros(2)], np.cumsum(steps.T, axis=0)[:-1]])
+    return np.asarray(verts)
+
+
+def edge_normals(G: FloatArray) -> FloatArray:
+    """Return unit vectors (q, 2) containing every facet normal of the 2-D zonotope ``<*, G>``.
+
+    The perpendiculars of the generators are the facet normals of a full-dimensional
+    zonotope; the generator directions themselves are added so that flat (rank-1) zonotopes
+    are also described exactly. Extra normals never hurt: every direction yields a valid
+    inequality ``|n . (x - c)| <= sum_i |n . g_i|``.
+    """
+    Gn = nonzero_generators(G)
+    if Gn.shape[1] == 0:
+        return np.eye(2)
+    perp = np.stack([-Gn[1], Gn[0]], axis=1)
+    N = np.concatenate([perp, Gn.T], axis=0)
+    return np.asarray(N / np.linalg.norm(N, axis=1, keepdims=True))

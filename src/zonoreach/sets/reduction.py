@@ -1,0 +1,77 @@
+"""Order reduction of zonotopes: enclose ``<c, G>`` by a zonotope with fewer generators.
+
+Every method here is an outer approximation (the reduced zonotope contains the original):
+a subset of generators is kept and the rest, ``G_r``, is replaced by a box that contains
+``<0, G_r>``, either axis-aligned (``diag(sum |G_r|)``) or in a rotated frame ``U``
+(``U diag(sum |U^T G_r|)``), which contains ``<0, G_r>`` because ``U`` is orthogonal.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from zonoreach._validation import FloatArray
+
+__all__ = ["REDUCTION_METHODS", "reduce_generators"]
+
+ReductionMethod = Literal["girard", "pca", "combastel"]
+REDUCTION_METHODS: tuple[str, ...] = ("girard", "pca", "combastel")
+
+
+def _box(Gr: FloatArray) -> FloatArray:
+    """Return ``diag(sum_j |Gr[:, j]|)`` without its zero columns."""
+    r = np.abs(Gr).sum(axis=1)
+    return np.diag(r)[:, r > 0]
+
+
+def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0) -> FloatArray:
+    """Return generators ``G'`` with ``<0, G> ⊆ <0, G'>`` and at most ``order * n`` columns.
+
+    Parameters
+    ----------
+    G : ndarray, shape (n, p)
+        Generator matrix.
+    method : {"girard", "pca", "combastel"}
+        ``girard`` (Girard 2005): keep the ``n (order - 1)`` generators with the largest
+        ``||g||_1 - ||g||_inf`` and box the rest. ``combastel`` (Combastel 2003): keep the
+        largest by ``||g||_2`` and box the rest. ``pca`` (Kopetzki et al. 2017): choose the
+        generators to reduce as Girard does, then enclose them by a box aligned with the
+        principal axes of those generators (SVD), which is tighter for elongated sets.
+    order : float
+        Target order ``>= 1``; ``order = 1`` returns a single box of ``n`` generators.
+
+    Returns
+    -------
+    ndarray, shape (n, p')
+        With ``p' <= max(p, ...)``: unchanged if ``p <= order * n``.
+
+    Notes
+    -----
+    Cost O(n p + p log p) for girard/combastel, plus an n×n SVD for pca.
+    """
+    if method not in REDUCTION_METHODS:
+        raise ValueError(f"method must be one of {REDUCTION_METHODS}, got {method!r}")
+    if not np.isfinite(order) or order < 1:
+        raise ValueError(f"order must be >= 1, got {order}")
+    n, p = G.shape
+    max_gens = int(np.floor(order * n))
+    if p <= max_gens:
+        return G
+    n_keep = max(max_gens - n, 0)
+    if method == "combastel":
+        score = np.linalg.norm(G, axis=0)
+    else:
+        score = np.abs(G).sum(axis=0) - np.abs(G).max(axis=0)
+    # argsort ascending: the n_keep largest scores are kept unchanged.
+    idx = np.argsort(score, kind="stable")
+    reduce_idx, keep_idx = idx[: p - n_keep], idx[p - n_keep :]
+    Gr = G[:, reduce_idx]
+    if method == "pca":
+        U, _, _ = np.linalg.svd(Gr, full_matrices=True)
+        r = np.abs(U.T @ Gr).sum(axis=1)
+        boxed = (U * r)[:, r > 0]
+    else:
+        boxed = _box(Gr)
+    return np.concatenate([G[:, keep_idx], boxed], axis=1)
