@@ -51,8 +51,10 @@ def test_conzonotope_vertices_match_polygon_clipping(rng):
             inp, out = out, []
             if len(inp) == 0:
                 break
+
             def inside(p, a=a, b=b):
                 return (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0
+
             for j in range(len(inp)):
                 cur, prev = inp[j], inp[j - 1]
                 if inside(cur):

@@ -8,11 +8,16 @@ from zonoreach.sets import REDUCTION_METHODS, ConZonotope, Zonotope
 
 
 @pytest.mark.parametrize("method", REDUCTION_METHODS)
-@given(Z=zonotopes(max_gens=12, min_gens=1), order=st.sampled_from([1, 1.5, 2, 3]), seed=st.integers(0, 999))
+@given(
+    Z=zonotopes(max_gens=12, min_gens=1),
+    order=st.sampled_from([1, 1.5, 2, 3]),
+    seed=st.integers(0, 999),
+)
 def test_reduced_zonotope_contains_original(method, Z, order, seed):
     R = Z.reduce(method, order)
-    assert R.n_generators <= max(Z.n_generators if Z.n_generators <= order * Z.dim else 0,
-                                 int(order * Z.dim))
+    assert R.n_generators <= max(
+        Z.n_generators if Z.n_generators <= order * Z.dim else 0, int(order * Z.dim)
+    )
     D = np.random.default_rng(seed).normal(size=(40, Z.dim))
     assert np.all(R.support(D) >= Z.support(D) - 1e-9)
     np.testing.assert_array_equal(R.center, Z.center)

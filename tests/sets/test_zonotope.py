@@ -83,9 +83,7 @@ def test_contains_nd_matches_feasibility_lp(rng):
         Z = Zonotope(rng.normal(size=3), rng.normal(size=(3, 5)))
         P = Z.center + 2.0 * rng.normal(size=(10, 3))
         for x, got in zip(P, Z.contains(P), strict=True):
-            res = linprog(
-                np.zeros(5), A_eq=Z.generators, b_eq=x - Z.center, bounds=[(-1, 1)] * 5
-            )
+            res = linprog(np.zeros(5), A_eq=Z.generators, b_eq=x - Z.center, bounds=[(-1, 1)] * 5)
             assert got == (res.status == 0)
 
 

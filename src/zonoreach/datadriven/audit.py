@@ -66,6 +66,9 @@ def rollout_states(
     itself (the black box reads ``psi = atan2(s, c)``).
     """
     N = plan.shape[0]
+    # A real robot saturates its inputs: uncertain inputs beyond the bounds are clipped.
+    u_lo = getattr(robot, "input_lo", None)
+    u_hi = getattr(robot, "input_hi", None)
     X = np.empty((n, N + 1, R0.dim))
     X[:, 0] = R0.sample(n, rng, corners=corners)
     n_corner = int(round(corners * n))
@@ -73,6 +76,8 @@ def rollout_states(
         xi = rng.uniform(-1.0, 1.0, size=(n, plan.shape[1]))
         xi[:n_corner] = np.sign(xi[:n_corner])
         U = plan[j] + xi * input_halfwidth
+        if u_lo is not None and u_hi is not None:
+            U = np.clip(U, u_lo, u_hi)
         X[:, j + 1] = robot.step_many(X[:, j], U, rng)
     return X
 
@@ -119,8 +124,10 @@ def audit_tube(
     P = np.asarray(plan, dtype=float)
     if P.ndim != 2 or P.shape[0] != tube.horizon:
         raise ValueError(f"plan must have shape ({tube.horizon}, m), got {P.shape}")
-    hw = np.zeros(P.shape[1]) if input_halfwidth is None else np.broadcast_to(
-        np.asarray(input_halfwidth, dtype=float), (P.shape[1],)
+    hw = (
+        np.zeros(P.shape[1])
+        if input_halfwidth is None
+        else np.broadcast_to(np.asarray(input_halfwidth, dtype=float), (P.shape[1],))
     )
     X = rollout_states(robot, R0, P, hw, n, gen, corners)
     inside = np.empty(tube.horizon + 1)
@@ -136,6 +143,15 @@ def _scale_factors(Z: Zonotope, P: FloatArray) -> FloatArray:
     """Return ``min {||xi||_inf : G xi = p - c}`` for every row p (inf if unreachable)."""
     if Z.n_generators == 0:
         return np.where(np.all(np.abs(P - Z.center) <= 1e-12, axis=1), 0.0, np.inf)
-    lp = EmptinessLP(Z.generators)
-    # One LP per state; the model is built once and only its right-hand side changes.
-    return np.array([lp.solve(p - Z.center).v for p in P])
+    D = P - Z.center
+    # The least-squares factors are feasible, so their inf-norm bounds v* from above: a
+    # state with ||pinv(G) d||_inf <= 1 is proven inside without an LP.
+    Xi = D @ np.linalg.pinv(Z.generators).T
+    v = np.abs(Xi).max(axis=1)
+    residual = np.abs(D - Xi @ Z.generators.T).max(axis=1)
+    hard = (v > 1.0) | (residual > 1e-9)
+    if np.any(hard):
+        lp = EmptinessLP(Z.generators)
+        # One LP per remaining state; the model is built once, only its right-hand side changes.
+        v[hard] = [lp.solve(d).v for d in D[hard]]
+    return v

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from zonoreach._validation import (
     FloatArray,
@@ -108,8 +107,9 @@ class ReachTube:
         Centres of the sets.
     jacobians : ndarray, shape (N + 1, N, n, m)
         ``jacobians[k, h] = dc_k / du_h = M_x^(k-1-h) M_u`` for ``h < k``, zero otherwise.
-    model : AffineModel
-        The affine model the centres follow.
+    model : AffineModel or None
+        The affine model the centres follow (None for models whose centres are not affine
+        in the plan; ``jacobians`` are then the local chain rule at ``plan``).
     coverage : TubeCoverage
         Where the tube leaves the data (the bounds are estimates outside it).
     plan_invariant_generators : bool
@@ -121,7 +121,7 @@ class ReachTube:
     plan: FloatArray
     centers: FloatArray
     jacobians: FloatArray
-    model: AffineModel
+    model: AffineModel | None
     coverage: TubeCoverage
     plan_invariant_generators: bool = True
 
@@ -408,6 +408,9 @@ class LipschitzReach:
     def center_jacobians(self, horizon: int) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m)."""
         N = as_positive_int(horizon, "horizon", minimum=0)
+        cached = self._cache.get(("J", N))
+        if cached is not None:
+            return cached[0]
         n, m = self.n_states, self.n_inputs
         J = np.zeros((N + 1, N, n, m))
         powers = [np.eye(n)]
@@ -416,6 +419,8 @@ class LipschitzReach:
         for k in range(1, N + 1):
             for h in range(k):
                 J[k, h] = powers[k - 1 - h] @ self.model.M_u
+        J = readonly(J)
+        self._cache[("J", N)] = (J,)
         return J
 
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
@@ -445,7 +450,7 @@ class LipschitzReach:
             sets=sets,
             plan=readonly(P),
             centers=readonly(C),
-            jacobians=readonly(self.center_jacobians(P.shape[0])),
+            jacobians=self.center_jacobians(P.shape[0]),
             model=self.model,
             coverage=self.coverage(sets, P),
         )
@@ -465,9 +470,7 @@ class LipschitzReach:
             lo = hi = np.zeros_like(lo)
             excess = np.zeros_like(lo)
         else:
-            excess = np.maximum(
-                np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0
-            )
+            excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
         names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
         return TubeCoverage(excess=readonly(excess), tolerance=self.delta, names=names)
 
@@ -482,5 +485,3 @@ class LipschitzReach:
             f"LipschitzReach(n={self.n_states}, m={self.n_inputs}, lipschitz={self.lipschitz!r}, "
             f"delta={self.delta:.3g}, order={self.order:g}, invariant_dims={self.invariant_dims})"
         )
-
-

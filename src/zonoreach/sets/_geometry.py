@@ -16,6 +16,29 @@ def nonzero_generators(G: FloatArray, rtol: float = 1e-14) -> FloatArray:
     return G[:, norms > rtol * scale]
 
 
+def merge_parallel(G: FloatArray, atol: float = 1e-12) -> FloatArray:
+    """Return 2-D generators with (numerically) parallel columns summed, sorted by angle.
+
+    ``<c, G>`` and ``<c, merge_parallel(G)>`` are the same set: segments along one direction
+    add up to one segment. Zero columns are dropped. Columns come back flipped into the
+    half-plane of angles ``[0, pi)``, in increasing angle.
+    """
+    Gn = nonzero_generators(G)
+    if Gn.shape[1] <= 1:
+        return Gn
+    # Flip every generator into angles [0, pi): a zonotope ignores generator signs.
+    flip = (Gn[1] < 0) | ((Gn[1] == 0) & (Gn[0] < 0))
+    Gh = np.where(flip, -Gn, Gn)
+    ang = np.arctan2(Gh[1], Gh[0])
+    order = np.argsort(ang, kind="stable")
+    Gs = Gh[:, order]
+    ang = ang[order]
+    groups = np.concatenate([[0], np.cumsum(np.diff(ang) > atol)])
+    merged = np.zeros((2, int(groups[-1]) + 1))
+    np.add.at(merged.T, groups, Gs.T)
+    return merged
+
+
 def zonotope_polygon(c: FloatArray, G: FloatArray) -> FloatArray:
     """Return the vertices (q, 2) of the 2-D zonotope ``<c, G>`` counter-clockwise.
 
@@ -24,21 +47,9 @@ def zonotope_polygon(c: FloatArray, G: FloatArray) -> FloatArray:
     returned vertex is a true corner. A zonotope without generators returns its centre
     (1 vertex); one whose generators are all parallel returns the two segment ends.
     """
-    Gn = nonzero_generators(G)
-    if Gn.shape[1] == 0:
+    merged = merge_parallel(G)
+    if merged.shape[1] == 0:
         return c.reshape(1, 2).copy()
-    # Flip every generator into the half-plane angle in [0, pi): the zonotope is symmetric
-    # so the sign of a generator does not matter.
-    flip = (Gn[1] < 0) | ((Gn[1] == 0) & (Gn[0] < 0))
-    Gh = np.where(flip, -Gn, Gn)
-    ang = np.arctan2(Gh[1], Gh[0])
-    order = np.argsort(ang, kind="stable")
-    Gs = Gh[:, order]
-    ang = ang[order]
-    # Merge generators with (numerically) equal direction so no collinear vertices remain.
-    groups = np.concatenate([[0], np.cumsum(np.diff(ang) > 1e-12)])
-    merged = np.zeros((2, int(groups[-1]) + 1))
-    np.add.at(merged.T, groups, Gs.T)
     if merged.shape[1] == 1:
         g = merged[:, 0]
         return np.stack([c - g, c + g])

@@ -80,9 +80,7 @@ class ConZonotope(_AffineSet):
             if A_a.shape[0] == 0:
                 A_a = A_a.reshape(0, p)
         if A_a.shape[1] != p:
-            raise ValueError(
-                f"A must have {p} columns (one per generator), got shape {A_a.shape}"
-            )
+            raise ValueError(f"A must have {p} columns (one per generator), got shape {A_a.shape}")
         if A_a.shape[0] != b_a.shape[0]:
             raise ValueError(f"b must have {A_a.shape[0]} entries (rows of A), got {b_a.shape[0]}")
         self._c = readonly(c)
@@ -268,7 +266,9 @@ class ConZonotope(_AffineSet):
         if res.status == 2:
             return -np.inf, None
         if res.status != 0:
-            raise RuntimeError(f"support LP failed (scipy/HiGHS status {res.status}: {res.message})")
+            raise RuntimeError(
+                f"support LP failed (scipy/HiGHS status {res.status}: {res.message})"
+            )
         return float(-res.fun), np.asarray(res.x)
 
     def support(self, d: Any) -> Any:
@@ -315,9 +315,7 @@ class ConZonotope(_AffineSet):
         """
         nc = self.n_constraints
         if nc == 0:
-            return ConZonotope(
-                self._c, reduce_generators(self._G, method, order), self._A, self._b
-            )
+            return ConZonotope(self._c, reduce_generators(self._G, method, order), self._A, self._b)
         lifted = np.concatenate([self._G, self._A], axis=0)
         Gl = reduce_generators(lifted, method, order)
         return ConZonotope(self._c, Gl[: self.dim], Gl[self.dim :], self._b)
@@ -442,8 +440,12 @@ class ConZonotope(_AffineSet):
             return NotImplemented
         return all(
             np.array_equal(x, y)
-            for x, y in ((self._c, other._c), (self._G, other._G), (self._A, other._A),
-                         (self._b, other._b))
+            for x, y in (
+                (self._c, other._c),
+                (self._G, other._G),
+                (self._A, other._A),
+                (self._b, other._b),
+            )
         )
 
     def __hash__(self) -> int:
@@ -475,4 +477,3 @@ def _unique_ccw(P: FloatArray, tol: float) -> FloatArray:
     m = Q.mean(axis=0)
     ang = np.arctan2(Q[:, 1] - m[1], Q[:, 0] - m[0])
     return np.asarray(Q[np.argsort(ang)])
-

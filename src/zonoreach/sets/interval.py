@@ -45,7 +45,9 @@ class Interval:
         hi_a = as_vector(hi, "hi", lo_a.shape[0])
         if np.any(lo_a > hi_a):
             bad = int(np.argmax(lo_a > hi_a))
-            raise ValueError(f"lo must be <= hi element-wise (index {bad}: {lo_a[bad]} > {hi_a[bad]})")
+            raise ValueError(
+                f"lo must be <= hi element-wise (index {bad}: {lo_a[bad]} > {hi_a[bad]})"
+            )
         self._lo = readonly(lo_a)
         self._hi = readonly(hi_a)
 

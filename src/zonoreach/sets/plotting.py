@@ -13,9 +13,7 @@ def _pyplot() -> Any:
     try:
         import matplotlib.pyplot as plt
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "plotting needs matplotlib: pip install 'zonoreach[plot]'"
-        ) from exc
+        raise ImportError("plotting needs matplotlib: pip install 'zonoreach[plot]'") from exc
     return plt
 
 

@@ -1,0 +1,27 @@
+"""Collision checks with certificates, plan adjustment and the SafetyFilter (SPEC.md §4)."""
+
+from zonoreach.adjust.adjustment import AdjustResult, PlanProblem, adjust_plan
+from zonoreach.adjust.collision import (
+    CERT_TOL,
+    CollisionReport,
+    GaugeTable,
+    LPTable,
+    PairEvaluator,
+    check_tube,
+)
+from zonoreach.adjust.filter import PAPER_X0_HALFWIDTH, FilterResult, SafetyFilter
+
+__all__ = [
+    "CERT_TOL",
+    "PAPER_X0_HALFWIDTH",
+    "AdjustResult",
+    "CollisionReport",
+    "FilterResult",
+    "GaugeTable",
+    "LPTable",
+    "PairEvaluator",
+    "PlanProblem",
+    "SafetyFilter",
+    "adjust_plan",
+    "check_tube",
+]

@@ -1,0 +1,160 @@
+"""Projected-gradient plan adjustment on the emptiness LP's duals (paper Alg. 3, corrected).
+
+The loss ``J(p) = sum_{k,o} max(0, 1 + margin - v*_{k,o}(p))`` is zero exactly when every
+(tube set, obstacle) pair is disjoint with the margin. With the affine reach model the plan
+only translates the sets, ``c_k(p) = c_k(0) + sum_h J_kh p_h`` (SPEC.md §3.5), so
+``dJ/dp_h = -sum_{active} (dv*/dc_k) J_kh`` is exact wherever ``v*`` is differentiable.
+The step is Polyak's, ``gamma = J / ||grad J||^2`` (the optimal value 0 is known), followed by
+the projection onto the per-step input boxes; the iteration stops at ``J = 0`` or when its
+iteration or time budget is spent.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from zonoreach._validation import FloatArray
+from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
+
+__all__ = ["AdjustResult", "PlanProblem", "adjust_plan"]
+
+
+@dataclass(frozen=True, eq=False)
+class PlanProblem:
+    """Everything about one filter step that does not depend on the plan.
+
+    Attributes
+    ----------
+    C0 : ndarray, shape (K + 1, n)
+        Tube centres for the all-zero plan.
+    J : ndarray, shape (K + 1, K, n, m)
+        Centre Jacobians ``dc_k/du_h``.
+    lo, hi : ndarray, shape (K, m)
+        Per-step input boxes (equal on the fixed braking tail).
+    evaluator : PairEvaluator
+        Gauge/LP evaluation of the checked sets ``R_1 .. R_K``.
+    dims : tuple of int
+        Position-plane coordinates.
+    """
+
+    C0: FloatArray
+    J: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    evaluator: PairEvaluator
+    dims: tuple[int, ...]
+
+    def centers(self, plan: FloatArray) -> FloatArray:
+        """Return the tube centres (K + 1, n) of ``plan`` (K, m)."""
+        return np.asarray(self.C0 + np.einsum("khnm,hm->kn", self.J, plan))
+
+    def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``."""
+        C = self.centers(plan)[1:, list(self.dims)]
+        v, grad, _, _ = self.evaluator.evaluate(C)
+        return v, grad
+
+    def loss_and_grad(
+        self, plan: FloatArray, margin: float
+    ) -> tuple[float, FloatArray, FloatArray]:
+        """Return ``J(plan)``, ``dJ/dplan`` (K, m) and ``v`` (K, O)."""
+        v, grad = self.evaluate(plan)
+        viol = 1.0 + margin - v
+        active = viol > 0
+        loss = float(viol[active].sum())
+        # dJ/dc_k = -sum_o dv_ko/dc_k over active pairs; chain through dc_k/du_h.
+        g_c = -(grad * active[..., None]).sum(axis=1)  # (K, 2)
+        Jd = self.J[1:, :, list(self.dims), :]  # (K, K, 2, m)
+        g = np.einsum("kd,khdm->hm", g_c, Jd)
+        return loss, g, v
+
+
+@dataclass(frozen=True, eq=False)
+class AdjustResult:
+    """Outcome of `adjust_plan`.
+
+    Attributes
+    ----------
+    plan : ndarray, shape (K, m)
+        Best plan found (the one with the smallest loss).
+    success : bool
+        True when the loss reached 0 (every pair has ``v* > 1 + margin``).
+    iterations : int
+    loss : float
+        Loss of ``plan``.
+    min_v : float
+        Smallest ``v*`` of ``plan``.
+    elapsed : float
+        Wall time (s).
+    """
+
+    plan: FloatArray
+    success: bool
+    iterations: int
+    loss: float
+    min_v: float
+    elapsed: float
+
+
+def adjust_plan(
+    problem: PlanProblem,
+    plan: FloatArray,
+    *,
+    margin: float = 0.02,
+    max_iter: int = 50,
+    time_budget: float = 0.05,
+    overshoot: float = 1.5,
+    adjustable: Sequence[bool] | None = None,
+) -> AdjustResult:
+    """Return a plan moved by projected Polyak steps until its tube clears every obstacle.
+
+    Parameters
+    ----------
+    problem : PlanProblem
+    plan : ndarray, shape (K, m)
+        Starting plan (already inside the boxes).
+    margin : float
+        ``kappa >= 0``: the target is ``v* > 1 + margin`` for every pair.
+    max_iter : int
+        Iteration budget.
+    time_budget : float
+        Wall-time budget (s).
+    overshoot : float
+        Polyak step multiplier (>1 steps past the linearised boundary, which converges in
+        fewer iterations on these piecewise-linear losses).
+    adjustable : sequence of bool, shape (K,), optional
+        Steps that may change (the braking tail may not); default: all with ``lo < hi``.
+    """
+    t0 = time.perf_counter()
+    p = np.clip(np.asarray(plan, dtype=float), problem.lo, problem.hi)
+    mask = (
+        np.any(problem.lo < problem.hi, axis=1)
+        if adjustable is None
+        else np.asarray(adjustable, dtype=bool)
+    )
+    best_p, best_loss, best_v = p, np.inf, -np.inf
+    it = 0
+    for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
+        loss, g, v = problem.loss_and_grad(p, margin)
+        vmin = float(v.min()) if v.size else np.inf
+        if loss < best_loss:
+            best_p, best_loss, best_v = p, loss, vmin
+        if loss == 0.0 or it == max_iter:
+            break
+        g = g * mask[:, None]
+        gn = float(np.sum(g * g))
+        if gn == 0.0 or time.perf_counter() - t0 > time_budget:
+            break
+        p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
+    return AdjustResult(
+        plan=best_p,
+        success=bool(best_loss == 0.0 and best_v > 1.0 + CERT_TOL),
+        iterations=it,
+        loss=float(best_loss),
+        min_v=float(best_v),
+        elapsed=time.perf_counter() - t0,
+    )

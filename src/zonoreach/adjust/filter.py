@@ -1,0 +1,447 @@
+"""The safety filter of paper Alg. 1 with the theorem's induction made explicit.
+
+Every step, the incoming plan (clipped to the input boxes) gets ``n_brake`` braking inputs
+appended; its whole tube, braking tail and last set included, must be proven disjoint from
+every obstacle. If it is not, the plan is adjusted (`adjust_plan`) and re-checked exactly.
+A plan that passes becomes the new *verified plan* and its first input is applied. If none
+passes (or the planner gave no plan), the next unused input of the last verified plan is
+applied ("backup"); its tube was verified when it was accepted, and it ends in braking, so
+the robot stays inside sets that were proven collision-free (the induction of the paper's
+theorem). At `SafetyFilter.reset` the verified plan is all braking. Once a backup plan is
+used up, the braking input is held: the robot has stopped.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from zonoreach._validation import FloatArray, as_nonnegative_float, as_positive_int, as_vector
+from zonoreach.adjust.adjustment import PlanProblem, adjust_plan
+from zonoreach.adjust.collision import (
+    CERT_TOL,
+    CollisionReport,
+    PairEvaluator,
+    check_tube,
+    validate_obstacles,
+)
+from zonoreach.datadriven.reach import LipschitzReach, ReachTube, TubeCoverage
+from zonoreach.sets import Zonotope
+
+__all__ = ["PAPER_X0_HALFWIDTH", "FilterResult", "SafetyFilter"]
+
+Status = Literal["verified", "adjusted", "backup"]
+
+#: The paper's initial-set half-widths for ``[px, py, cos psi, sin psi]`` (SPEC.md §7).
+PAPER_X0_HALFWIDTH = (0.25, 0.25, 0.01, 0.01)
+
+
+@dataclass(frozen=True, eq=False)
+class FilterResult:
+    """What `SafetyFilter.step` decided.
+
+    Attributes
+    ----------
+    status : {"verified", "adjusted", "backup"}
+    u : ndarray, shape (m,)
+        Input to apply now.
+    plan : ndarray, shape (L, m)
+        The verified plan ``u`` comes from (braking tail included).
+    plan_index : int
+        Index of ``u`` in ``plan``; ``plan_index >= len(plan)`` means the plan is used up
+        and ``u`` is the braking input.
+    verified_step : int
+        Filter step at which ``plan`` was verified (-1: the braking plan of `reset`).
+    tube : ReachTube or None
+        Tube of the plan checked this step (the accepted one, or the last rejected one).
+    report : CollisionReport or None
+        Exact check of ``tube`` (None when no plan was checked).
+    min_v : float
+        Smallest ``v*`` of ``report`` (``nan`` when nothing was checked).
+    iterations : int
+        Adjustment iterations spent.
+    timings : dict of str to float
+        Seconds spent in ``reach``, ``check``, ``adjust``, ``recheck`` and ``total``.
+    reason : str or None
+        Why the status is "backup" (malformed plan, planner failure, unsafe, ...).
+    coverage : TubeCoverage or None
+    step : int
+        Index of this filter step since `reset`.
+    """
+
+    status: Status
+    u: FloatArray
+    plan: FloatArray
+    plan_index: int
+    verified_step: int
+    tube: ReachTube | None
+    report: CollisionReport | None
+    min_v: float
+    iterations: int
+    timings: dict[str, float]
+    reason: str | None
+    coverage: TubeCoverage | None
+    step: int
+
+
+@dataclass
+class _Verified:
+    plan: FloatArray
+    step: int
+    next_index: int = 0
+
+
+@dataclass
+class SafetyFilter:
+    """Make any plan safe, or fall back to the last plan that was proven safe.
+
+    Parameters
+    ----------
+    model : LipschitzReach
+        Data-driven reach model (`LipschitzReach.fit`).
+    input_lo, input_hi : array_like, shape (m,)
+        Input box of every plan step (TurtleBot3: ``[0, -0.5]`` to ``[0.5, 0.5]``).
+    first_step_lo, first_step_hi : array_like, shape (m,), optional
+        Tighter box for the first step (the paper: ``v in [0, 0.1]``).
+    n_brake : int
+        Braking inputs appended to every candidate plan (>= 1 for the guarantee).
+    brake_input : array_like, shape (m,), optional
+        The braking input (default zeros: ``v = 0, omega = 0``).
+    x0_halfwidth : array_like, shape (n,)
+        Half-widths of the initial set ``<x, diag(x0_halfwidth)>`` (the localisation error;
+        default the paper's ``(0.25, 0.25, 0.01, 0.01)``).
+    margin : float
+        ``kappa``: adjustment targets ``v* > 1 + margin`` (acceptance needs only ``v* > 1``).
+    max_iter : int
+        Adjustment iteration budget per step.
+    time_budget : float
+        Adjustment time budget per step (s).
+    dims : pair of int
+        Position-plane coordinates of the state.
+    strict_coverage : bool
+        Treat a tube that leaves the data's coverage (`TubeCoverage.covered` False) as
+        unverified.
+    lookahead : int, optional
+        Check only the first ``lookahead`` sets of each tube (a deliberately weaker
+        baseline such as a one-step filter; None checks the whole tube).
+    backend : str, optional
+        LP backend for constrained obstacles.
+
+    Examples
+    --------
+    See ``docs/`` and the README quick-start; `zonoreach.sim.run_episode` runs it in a loop.
+    """
+
+    model: LipschitzReach
+    input_lo: Any
+    input_hi: Any
+    first_step_lo: Any = None
+    first_step_hi: Any = None
+    n_brake: int = 1
+    brake_input: Any = None
+    x0_halfwidth: Any = PAPER_X0_HALFWIDTH
+    margin: float = 0.02
+    max_iter: int = 50
+    time_budget: float = 0.05
+    dims: Sequence[int] = (0, 1)
+    strict_coverage: bool = False
+    lookahead: int | None = None
+    backend: str | None = None
+    _verified: _Verified = field(init=False, repr=False)
+    _step: int = field(init=False, default=0, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.model, LipschitzReach):
+            raise TypeError(f"model must be a LipschitzReach, got {type(self.model).__name__}")
+        n, m = self.model.n_states, self.model.n_inputs
+        self.input_lo = as_vector(self.input_lo, "input_lo", m)
+        self.input_hi = as_vector(self.input_hi, "input_hi", m)
+        if np.any(self.input_lo > self.input_hi):
+            raise ValueError("input_lo must be <= input_hi")
+        self.first_step_lo = (
+            self.input_lo
+            if self.first_step_lo is None
+            else np.maximum(as_vector(self.first_step_lo, "first_step_lo", m), self.input_lo)
+        )
+        self.first_step_hi = (
+            self.input_hi
+            if self.first_step_hi is None
+            else np.minimum(as_vector(self.first_step_hi, "first_step_hi", m), self.input_hi)
+        )
+        if np.any(self.first_step_lo > self.first_step_hi):
+            raise ValueError("first_step_lo must be <= first_step_hi")
+        self.n_brake = as_positive_int(self.n_brake, "n_brake", minimum=0)
+        self.brake_input = (
+            np.zeros(m)
+            if self.brake_input is None
+            else as_vector(self.brake_input, "brake_input", m)
+        )
+        hw = np.broadcast_to(np.asarray(self.x0_halfwidth, dtype=float), (n,))
+        self.x0_halfwidth = as_vector(hw, "x0_halfwidth", n)
+        if np.any(self.x0_halfwidth < 0):
+            raise ValueError("x0_halfwidth must be >= 0")
+        self.margin = as_nonnegative_float(self.margin, "margin")
+        self.max_iter = as_positive_int(self.max_iter, "max_iter", minimum=0)
+        self.time_budget = as_nonnegative_float(self.time_budget, "time_budget")
+        self.dims = tuple(int(d) for d in self.dims)
+        if len(self.dims) != 2 or any(d < 0 or d >= n for d in self.dims):
+            raise ValueError(f"dims must be two state coordinates in [0, {n}), got {self.dims}")
+        if self.lookahead is not None:
+            self.lookahead = as_positive_int(self.lookahead, "lookahead")
+        self.reset()
+
+    # ------------------------------------------------------------------ public
+    def reset(self, x0: Any = None) -> None:
+        """Start an episode: the verified plan becomes ``n_brake`` braking inputs."""
+        if x0 is not None:
+            as_vector(x0, "x0", self.model.n_states)
+        brake = np.tile(self.brake_input, (max(self.n_brake, 1), 1))
+        self._verified = _Verified(plan=brake, step=-1)
+        self._step = 0
+
+    @property
+    def verified_plan(self) -> FloatArray:
+        """The last verified plan (braking tail included)."""
+        return self._verified.plan
+
+    def initial_set(self, x: Any) -> Zonotope:
+        """Return ``R_0 = <x, diag(x0_halfwidth)>``."""
+        return Zonotope.box(as_vector(x, "x", self.model.n_states), self.x0_halfwidth)
+
+    def step(self, x: Any, plan: Any, obstacles: Any) -> FilterResult:
+        """Return the input to apply at state ``x`` given a proposed plan and obstacles.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Measured state.
+        plan : array_like, shape (N, m), or None
+            Proposed inputs; None (planner failed) or a malformed plan (wrong shape, NaN,
+            inf) never raises: the filter applies the backup plan and records why.
+        obstacles : sequence of Zonotope or ConZonotope
+            Obstacles in the position plane, inflated by the robot footprint.
+
+        Returns
+        -------
+        FilterResult
+        """
+        t_start = time.perf_counter()
+        xv = as_vector(x, "x", self.model.n_states)
+        obs = validate_obstacles(obstacles)
+        timings = {"reach": 0.0, "check": 0.0, "adjust": 0.0, "recheck": 0.0}
+        P, reason = self._sanitize(plan)
+        result: FilterResult | None = None
+        if P is not None:
+            result = self._try_plan(xv, P, obs, timings, t_start)
+            if result is not None and result.status != "backup":
+                self._step += 1
+                return result
+            if result is not None:
+                reason = result.reason
+        backup = self._backup(reason or "no plan", timings, t_start, result)
+        self._step += 1
+        return backup
+
+    # ------------------------------------------------------------------ internals
+    def _sanitize(self, plan: Any) -> tuple[FloatArray | None, str | None]:
+        if plan is None:
+            return None, "planner returned no plan"
+        try:
+            P = np.asarray(plan, dtype=float)
+        except (TypeError, ValueError) as exc:
+            return None, f"plan is not numeric: {exc}"
+        m = self.model.n_inputs
+        if P.ndim != 2 or P.shape[1] != m or P.shape[0] == 0:
+            return None, f"plan must have shape (N, {m}) with N >= 1, got {P.shape}"
+        if not np.all(np.isfinite(P)):
+            return None, "plan contains NaN or inf"
+        return P, None
+
+    def _bounds(self, N: int) -> tuple[FloatArray, FloatArray]:
+        m = self.model.n_inputs
+        lo = np.tile(self.input_lo, (N + self.n_brake, 1))
+        hi = np.tile(self.input_hi, (N + self.n_brake, 1))
+        lo[0], hi[0] = self.first_step_lo, self.first_step_hi
+        lo[N:], hi[N:] = self.brake_input, self.brake_input
+        assert lo.shape == (N + self.n_brake, m)
+        return lo, hi
+
+    def _checked_steps(self, K: int) -> np.ndarray:
+        last = K if self.lookahead is None else min(self.lookahead, K)
+        return np.arange(1, last + 1)
+
+    def _try_plan(
+        self,
+        x: FloatArray,
+        P: FloatArray,
+        obs: tuple[Any, ...],
+        timings: dict[str, float],
+        t_start: float,
+    ) -> FilterResult | None:
+        N = P.shape[0]
+        lo, hi = self._bounds(N)
+        full = np.clip(np.concatenate([P, np.tile(self.brake_input, (self.n_brake, 1))]), lo, hi)
+        if self.lookahead is not None:
+            full = full[: max(self.lookahead, 1)]
+            lo, hi = lo[: full.shape[0]], hi[: full.shape[0]]
+        R0 = self.initial_set(x)
+        t = time.perf_counter()
+        tube = self.model.reach(R0, full)
+        timings["reach"] = time.perf_counter() - t
+        K = full.shape[0]
+        steps = self._checked_steps(K)
+        dims = list(self.dims)
+
+        t = time.perf_counter()
+        J = self.model.center_jacobians(K)
+        C0 = self.model.centers(R0.center, np.zeros_like(full))
+        # Box of every admissible centre: pairs whose box hulls stay apart for all of them
+        # are disjoint for every plan in the boxes (a proof), so they are never evaluated.
+        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
+        c_mid = C0 + np.einsum("khnm,hm->kn", J, mid)
+        c_rad = np.einsum("khnm,hm->kn", np.abs(J), rad)
+        sel = steps
+        gens = [tube.sets[k].generators[dims] for k in sel]
+        evaluator = PairEvaluator(
+            gens,
+            obs,
+            backend=self.backend,
+            center_lo=(c_mid - c_rad)[sel][:, dims],
+            center_hi=(c_mid + c_rad)[sel][:, dims],
+        )
+        problem = PlanProblem(
+            C0=C0[np.concatenate([[0], sel])],
+            J=J[np.concatenate([[0], sel])],
+            lo=lo,
+            hi=hi,
+            evaluator=evaluator,
+            dims=tuple(self.dims),
+        )
+        v0, _ = problem.evaluate(full)
+        timings["check"] = time.perf_counter() - t
+        status: Status = "verified"
+        iterations = 0
+        candidate = full
+        if not (v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL)):
+            t = time.perf_counter()
+            res = adjust_plan(
+                problem,
+                full,
+                margin=self.margin,
+                max_iter=self.max_iter,
+                time_budget=self.time_budget,
+            )
+            timings["adjust"] = time.perf_counter() - t
+            iterations = res.iterations
+            if not res.success:
+                return self._rejected(
+                    tube,
+                    None,
+                    float(v0.min()),
+                    iterations,
+                    timings,
+                    t_start,
+                    f"no safe adjustment found (min v* {res.min_v:.3f}, {iterations} iterations)",
+                )
+            candidate = res.plan
+            status = "adjusted"
+        # Exact re-check of the accepted plan from scratch: a new tube and its LP values.
+        t = time.perf_counter()
+        tube = self.model.reach(R0, candidate)
+        report = check_tube(tube, obs, self.dims, steps=steps, backend=self.backend)
+        timings["recheck"] = time.perf_counter() - t
+        if not report.safe:
+            return self._rejected(
+                tube,
+                report,
+                report.min_v,
+                iterations,
+                timings,
+                t_start,
+                f"re-check failed (min v* {report.min_v:.6f})",
+            )
+        if self.strict_coverage and not tube.coverage.covered:
+            return self._rejected(
+                tube,
+                report,
+                report.min_v,
+                iterations,
+                timings,
+                t_start,
+                f"tube leaves the data (max excess {tube.coverage.max_excess:.3f})",
+            )
+        self._verified = _Verified(plan=candidate, step=self._step, next_index=1)
+        timings["total"] = time.perf_counter() - t_start
+        return FilterResult(
+            status=status,
+            u=candidate[0].copy(),
+            plan=candidate,
+            plan_index=0,
+            verified_step=self._step,
+            tube=tube,
+            report=report,
+            min_v=report.min_v,
+            iterations=iterations,
+            timings=timings,
+            reason=None,
+            coverage=tube.coverage,
+            step=self._step,
+        )
+
+    def _rejected(
+        self,
+        tube: ReachTube,
+        report: CollisionReport | None,
+        min_v: float,
+        iterations: int,
+        timings: dict[str, float],
+        t_start: float,
+        reason: str,
+    ) -> FilterResult:
+        return FilterResult(
+            status="backup",
+            u=np.zeros(0),
+            plan=np.zeros((0, 0)),
+            plan_index=0,
+            verified_step=-1,
+            tube=tube,
+            report=report,
+            min_v=min_v,
+            iterations=iterations,
+            timings=timings,
+            reason=reason,
+            coverage=tube.coverage,
+            step=self._step,
+        )
+
+    def _backup(
+        self,
+        reason: str,
+        timings: dict[str, float],
+        t_start: float,
+        rejected: FilterResult | None,
+    ) -> FilterResult:
+        ver = self._verified
+        idx = ver.next_index
+        u = ver.plan[idx].copy() if idx < ver.plan.shape[0] else self.brake_input.copy()
+        ver.next_index = idx + 1
+        timings["total"] = time.perf_counter() - t_start
+        return FilterResult(
+            status="backup",
+            u=u,
+            plan=ver.plan,
+            plan_index=idx,
+            verified_step=ver.step,
+            tube=rejected.tube if rejected else None,
+            report=rejected.report if rejected else None,
+            min_v=rejected.min_v if rejected else float("nan"),
+            iterations=rejected.iterations if rejected else 0,
+            timings=timings,
+            reason=reason,
+            coverage=rejected.coverage if rejected else None,
+            step=self._step,
+        )

@@ -1,0 +1,50 @@
+"""Fixtures for the LLM layer tests (see fake_server.py)."""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from .fake_server import FakeLLMServer, make_obs
+
+
+@pytest.fixture
+def fake_llm() -> Iterator[FakeLLMServer]:
+    """Yield a running fake chat-completions server; shut it down afterwards."""
+    server = FakeLLMServer()
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture
+def closed_port_url() -> str:
+    """Return a 127.0.0.1 URL on a port that nothing listens on (connection refused)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = int(sock.getsockname()[1])
+    return f"http://127.0.0.1:{port}/v1"
+
+
+@pytest.fixture(autouse=True)
+def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Clear LLM environment variables so the host configuration cannot leak into tests."""
+    for name in (
+        "ZONOREACH_LLM_BASE_URL",
+        "OPENAI_BASE_URL",
+        "ZONOREACH_LLM_MODEL",
+        "ZONOREACH_LLM_API_KEY",
+        "OPENAI_API_KEY",
+        "OPENAI_CUSTOM_HEADERS",
+    ):
+        monkeypatch.delenv(name, raising=False)
+
+
+@pytest.fixture
+def obs_factory() -> Any:
+    """Return `make_obs`, the Observation factory of fake_server.py."""
+    return make_obs
