@@ -27,10 +27,14 @@ lint: $(VENV)/.stamp-dev
 	$(BIN)/mypy
 
 test: lint
-	$(BIN)/python -m pytest tests src/zonoreach README.md
+	$(BIN)/python -m pytest --doctest-modules --doctest-glob=README.md --nbmake \
+		tests src/zonoreach README.md docs/notebooks
 
 bench: $(VENV)/.stamp-dev
-	$(BIN)/python -m pytest benchmarks --benchmark-only --benchmark-columns=min,median,max,rounds -p no:doctest
+	$(BIN)/python -m pytest benchmarks --benchmark-only --benchmark-columns=min,median,max,rounds
+
+docs: $(VENV)/.stamp-dev
+	$(BIN)/mkdocs build --strict
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks demo.png

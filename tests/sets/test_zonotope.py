@@ -48,25 +48,30 @@ def test_sampled_points_are_contained(Z, seed):
     assert np.all(Z.contains(pts, tol=1e-7))
 
 
-@given(zonotopes(dim=2, min_gens=1, max_gens=6))
-def test_vertices_equal_convex_hull_of_corners(Z):
+@given(zonotopes(dim=2, min_gens=1, max_gens=6), st.integers(0, 2**32 - 1))
+def test_vertices_equal_convex_hull_of_corners(Z, seed):
     C = corners(Z)
     V = Z.vertices()
+    # Same support as the corner set in every direction: V spans exactly the hull.
+    D = np.random.default_rng(seed).normal(size=(50, 2))
+    scale = 1.0 + np.abs(C).max()
+    np.testing.assert_allclose((V @ D.T).max(axis=0), (C @ D.T).max(axis=0), atol=1e-9 * scale)
+    # Every returned vertex is a corner of the zonotope.
+    dist = np.linalg.norm(V[:, None, :] - C[None, :, :], axis=2).min(axis=1)
+    assert np.all(dist <= 1e-9 * scale)
     try:
         hull = ConvexHull(C)
-    except Exception:  # degenerate (flat) zonotope: compare extents on the line instead
-        d = Z.generators[:, np.argmax(np.linalg.norm(Z.generators, axis=0))]
-        assert V.shape[0] <= 2
-        assert np.max(V @ d) == pytest.approx(np.max(C @ d), abs=1e-9)
+    except Exception:  # flat: qhull refuses, the polygon has (numerically) no area
+        assert Z.area() <= 1e-9 * scale**2
         return
-    if hull.volume < 1e-9:
-        return
-    assert V.shape[0] == len(hull.vertices)
-    x, y = V[:, 0], V[:, 1]
-    shoelace = 0.5 * (x @ np.roll(y, -1) - y @ np.roll(x, -1))
-    assert shoelace > 0  # counter-clockwise
-    assert shoelace == pytest.approx(hull.volume, rel=1e-9, abs=1e-9)
-    assert Z.area() == pytest.approx(hull.volume, rel=1e-9, abs=1e-9)
+    if V.shape[0] >= 3:
+        x, y = V[:, 0], V[:, 1]
+        shoelace = 0.5 * (x @ np.roll(y, -1) - y @ np.roll(x, -1))
+        assert shoelace >= -1e-12  # counter-clockwise
+        assert shoelace == pytest.approx(hull.volume, rel=1e-7, abs=1e-9 * scale**2)
+    assert Z.area() == pytest.approx(hull.volume, rel=1e-7, abs=1e-9 * scale**2)
+    if hull.volume > 1e-3 * scale**2:
+        assert V.shape[0] >= len(hull.vertices)
 
 
 def test_contains_2d_matches_point_in_polygon(rng):

@@ -82,7 +82,8 @@ class AdjustResult:
     plan : ndarray, shape (K, m)
         Best plan found (the one with the smallest loss).
     success : bool
-        True when the loss reached 0 (every pair has ``v* > 1 + margin``).
+        True when every pair of ``plan`` has ``v* > 1`` (the loss, with its margin, may
+        still be positive).
     iterations : int
     loss : float
         Loss of ``plan``.
@@ -141,18 +142,24 @@ def adjust_plan(
     for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
         loss, g, v = problem.loss_and_grad(p, margin)
         vmin = float(v.min()) if v.size else np.inf
-        if loss < best_loss:
+        if (vmin > 1.0 + CERT_TOL) > (best_v > 1.0 + CERT_TOL) or (
+            (vmin > 1.0 + CERT_TOL) == (best_v > 1.0 + CERT_TOL) and loss < best_loss
+        ):
             best_p, best_loss, best_v = p, loss, vmin
         if loss == 0.0 or it == max_iter:
             break
         g = g * mask[:, None]
+        # Components pushing against an active bound cannot move: leave them out of the
+        # step length so the free components take the whole Polyak step.
+        g = np.where(((p <= problem.lo) & (g > 0)) | ((p >= problem.hi) & (g < 0)), 0.0, g)
         gn = float(np.sum(g * g))
         if gn == 0.0 or time.perf_counter() - t0 > time_budget:
             break
         p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
     return AdjustResult(
         plan=best_p,
-        success=bool(best_loss == 0.0 and best_v > 1.0 + CERT_TOL),
+        # The margin is only the target: any plan with every v* > 1 is safe.
+        success=bool(best_v > 1.0 + CERT_TOL),
         iterations=it,
         loss=float(best_loss),
         min_v=float(best_v),

@@ -32,10 +32,20 @@ from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
 from zonoreach.sets._geometry import merge_parallel
 
-__all__ = ["CollisionReport", "GaugeTable", "LPTable", "check_tube", "pair_intersection"]
+__all__ = [
+    "CollisionReport",
+    "GaugeTable",
+    "LPTable",
+    "PairEvaluator",
+    "TubeSide",
+    "check_tube",
+    "evaluate_report",
+    "pair_intersection",
+]
 
 #: A pair counts as disjoint only if ``v* > 1 + CERT_TOL`` (its certificate then verifies).
 CERT_TOL = 1e-9
+"""Pairs count as disjoint only if ``v* > 1 + CERT_TOL`` (their certificate then verifies)."""
 
 Obstacle = Zonotope | ConZonotope
 
@@ -56,12 +66,32 @@ def _pad(mats: Sequence[FloatArray]) -> FloatArray:
     return out
 
 
+class TubeSide:
+    """The plan-independent, obstacle-independent part of a `GaugeTable`.
+
+    Built once from the position-plane generators of the K tube sets (merged parallel
+    generators, their unit normals and the tube's share of every denominator); a filter
+    reuses it across steps because the tube generators never change with the plan.
+    """
+
+    def __init__(self, tube_generators: Sequence[FloatArray]) -> None:
+        self.GR = _pad([merge_parallel(np.asarray(G, dtype=float)) for G in tube_generators])
+        self.NR = _perp_unit(self.GR)  # (K, P, 2)
+        self.dRR = np.abs(np.einsum("kpi,kiq->kpq", self.NR, self.GR)).sum(axis=2)  # (K, P)
+        self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals
+
+    @property
+    def K(self) -> int:
+        """Number of tube sets."""
+        return int(self.GR.shape[0])
+
+
 class GaugeTable:
     """Exact ``v*`` of every (tube set, zonotope obstacle) pair in 2-D, vectorised.
 
     Parameters
     ----------
-    tube_generators : sequence of ndarray, each (2, p_k)
+    tube_generators : sequence of ndarray, each (2, p_k), or TubeSide
         Position-plane generators of the K tube sets to check.
     obstacle_centers : ndarray, shape (O, 2)
     obstacle_generators : sequence of ndarray, each (2, q_o)
@@ -74,83 +104,74 @@ class GaugeTable:
 
     def __init__(
         self,
-        tube_generators: Sequence[FloatArray],
+        tube_generators: Sequence[FloatArray] | TubeSide,
         obstacle_centers: FloatArray,
         obstacle_generators: Sequence[FloatArray],
     ) -> None:
-        GR = _pad([merge_parallel(np.asarray(G, dtype=float)) for G in tube_generators])
+        side = (
+            tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
+        )
+        GR, NR = side.GR, side.NR
         GO = _pad([merge_parallel(np.asarray(G, dtype=float)) for G in obstacle_generators])
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
-        NR = _perp_unit(GR)  # (K, P, 2)
         NO = _perp_unit(GO)  # (O, Q, 2)
-        E = np.eye(2)
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
-        dRR = np.abs(np.einsum("kpi,kiq->kpq", NR, GR)).sum(axis=2)  # (K, P)
         dRO = np.abs(np.einsum("kpi,oiq->kopq", NR, GO)).sum(axis=3)  # (K, O, P)
         dOR = np.abs(np.einsum("oqi,kip->koqp", NO, GR)).sum(axis=3)  # (K, O, Q)
         dOO = np.abs(np.einsum("oqi,oir->oqr", NO, GO)).sum(axis=2)  # (O, Q)
-        dER = np.abs(np.einsum("ei,kip->kep", E, GR)).sum(axis=2)  # (K, 2)
-        dEO = np.abs(np.einsum("ei,oiq->oeq", E, GO)).sum(axis=2)  # (O, 2)
+        dEO = np.abs(GO).sum(axis=2)  # (O, 2)
         den = np.concatenate(
             [
-                dRR[:, None, :] + dRO,
+                side.dRR[:, None, :] + dRO,
                 dOR + dOO[None, :, :],
-                dER[:, None, :] + dEO[None, :, :],
+                side.dER[:, None, :] + dEO[None, :, :],
             ],
             axis=2,
         )  # (K, O, J)
-        self._NR, self._NO = NR, NO
-        self._P, self._Q = NR.shape[1], NO.shape[1]
+        J = den.shape[2]
+        N = np.empty((self.K, self.O, J, 2))
+        P, Q = NR.shape[1], NO.shape[1]
+        N[:, :, :P] = NR[:, None]
+        N[:, :, P : P + Q] = NO[None]
+        N[:, :, P + Q :] = np.eye(2)
+        self._N = N  # (K, O, J, 2): every candidate normal of every pair
         self._den = den
-        self._inv_den = np.divide(1.0, den, out=np.full_like(den, np.inf), where=den > 0)
+        self._den0 = den <= 0
+        self._inv_den = np.divide(1.0, den, out=np.zeros_like(den), where=den > 0)
 
     @property
     def n_normals(self) -> int:
         """Number of candidate normals J per pair."""
         return int(self._den.shape[2])
 
-    def _normals(self, k: NDArray[np.intp], o: NDArray[np.intp], j: NDArray[np.intp]) -> FloatArray:
-        """Return the normal vectors for index triples (broadcast arrays) -> (..., 2)."""
-        out = np.empty(j.shape + (2,))
-        inR = j < self._P
-        inO = (j >= self._P) & (j < self._P + self._Q)
-        inE = j >= self._P + self._Q
-        out[inR] = self._NR[k[inR], j[inR]]
-        out[inO] = self._NO[o[inO], j[inO] - self._P]
-        out[inE] = np.eye(2)[j[inE] - self._P - self._Q]
-        return out
-
-    def evaluate(self, centers: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def evaluate(
+        self, centers: FloatArray, duals: bool = True
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Return ``v`` (K, O), ``dv/dc_R`` (K, O, 2) and dual vectors ``lam`` (K, O, 2).
 
         Parameters
         ----------
         centers : ndarray, shape (K, 2)
             Position-plane centres of the K tube sets.
+        duals : bool
+            If False, ``lam`` is returned as ``-grad`` without the finiteness clean-up
+            (the adjustment loop needs only ``v`` and the gradient).
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
-        proj = np.concatenate(
-            [
-                np.einsum("kpi,koi->kop", self._NR, d),
-                np.einsum("oqi,koi->koq", self._NO, d),
-                d,
-            ],
-            axis=2,
-        )  # (K, O, J): n_j . d
+        proj = np.einsum("kojd,kod->koj", self._N, d)  # n_j . d for every pair and normal
         num = np.abs(proj)
-        with np.errstate(invalid="ignore"):
-            ratio = num * self._inv_den
-        # 0 * inf (a zero-width direction with d on the line) contributes nothing.
-        ratio = np.where((num == 0) | np.isnan(ratio), 0.0, ratio)
-        j = np.argmax(ratio, axis=2)  # (K, O)
-        v = np.take_along_axis(ratio, j[..., None], axis=2)[..., 0]
-        kk, oo = np.meshgrid(np.arange(self.K), np.arange(self.O), indexing="ij")
-        n = self._normals(kk, oo, j)
-        s = np.sign(np.take_along_axis(proj, j[..., None], axis=2)[..., 0])
-        inv = np.take_along_axis(self._inv_den, j[..., None], axis=2)[..., 0]
-        finite = np.isfinite(v) & np.isfinite(inv)
-        lam = np.where(finite[..., None], (s * np.where(finite, inv, 0.0))[..., None] * n, 0.0)
+        # A zero-width direction (den = 0) separates unless d lies exactly on its line.
+        ratio = np.where(self._den0, np.where(num > 0, np.inf, 0.0), num * self._inv_den)
+        flat = ratio.reshape(-1, ratio.shape[2])
+        j = np.argmax(flat, axis=1)
+        rows = np.arange(flat.shape[0])
+        v = flat[rows, j].reshape(self.K, self.O)
+        n = self._N.reshape(-1, self._N.shape[2], 2)[rows, j]
+        s = np.sign(proj.reshape(flat.shape)[rows, j])
+        inv = self._inv_den.reshape(flat.shape)[rows, j]
+        inv = np.where(np.isfinite(v.ravel()), inv, 0.0)
+        lam = ((s * inv)[:, None] * n).reshape(self.K, self.O, 2)
         return v, -lam, lam
 
 
@@ -352,6 +373,7 @@ class PairEvaluator:
         method: str = "auto",
         center_lo: FloatArray | None = None,
         center_hi: FloatArray | None = None,
+        tube_side: TubeSide | None = None,
     ) -> None:
         if method not in ("auto", "lp"):
             raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
@@ -370,7 +392,7 @@ class PairEvaluator:
         self.fast, self.slow = fast, slow
         self.gauge = (
             GaugeTable(
-                tube_generators,
+                tube_side if tube_side is not None else tube_generators,
                 np.array([self.obstacles[i].center for i in fast]).reshape(len(fast), 2),
                 [_as_zono(self.obstacles[i]).generators for i in fast],
             )
@@ -477,31 +499,54 @@ def check_tube(
         raise ValueError(f"dims must name two coordinates, got {dims!r}")
     obs = validate_obstacles(obstacles)
     idx = np.arange(1, len(tube.sets)) if steps is None else np.asarray(steps, dtype=np.intp)
-    sets2 = [tube.sets[int(k)].project(dims_t) for k in idx]
-    ev = PairEvaluator([S.generators for S in sets2], obs, backend=backend, method=method)
-    if obs:
-        lo = np.array([S.center for S in sets2]).reshape(len(sets2), 2)
-        # Exact box-hull pre-filter at the actual centres.
-        ev.skip = np.array(
-            [
-                [(not isinstance(ob, Zonotope)) and _boxes_disjoint(S, ob) for ob in obs]
-                for S in sets2
-            ],
-            dtype=bool,
-        ).reshape(len(sets2), len(obs))
-        v, grad, lam, meth = ev.evaluate(lo)
-    else:
-        v = np.zeros((len(sets2), 0))
-        grad = np.zeros((len(sets2), 0, 2))
-        lam = [[] for _ in sets2]
-        meth = np.zeros((len(sets2), 0), dtype="<U5")
+    gens = [tube.sets[int(k)].generators[list(dims_t)] for k in idx]
+    ev = PairEvaluator(gens, obs, backend=backend, method=method)
+    return evaluate_report(ev, tube, idx, dims_t)
+
+
+def evaluate_report(
+    evaluator: PairEvaluator,
+    tube: ReachTube,
+    steps: NDArray[np.intp],
+    dims: tuple[int, ...],
+) -> CollisionReport:
+    """Return the `CollisionReport` of ``tube.sets[steps]`` from a prepared evaluator.
+
+    The evaluator must have been built from exactly these sets' position-plane generators
+    (a filter reuses one across plans, whose tubes share their generators). Pairs whose box
+    hulls are disjoint at the actual centres are proven disjoint without an LP.
+    """
+    K, O = len(steps), evaluator.O
+    centers = tube.centers[np.asarray(steps)][:, list(dims)].reshape(K, 2)
+    if O == 0:
+        return CollisionReport(
+            v=np.zeros((K, 0)),
+            grad=np.zeros((K, 0, 2)),
+            steps=steps,
+            lam=tuple(() for _ in range(K)),
+            method=np.zeros((K, 0), dtype="<U5"),
+            dims=dims,
+            _sets=tube.sets,
+            _obstacles=evaluator.obstacles,
+        )
+    saved = evaluator.skip
+    radii = np.array([np.abs(tube.sets[int(k)].generators[list(dims)]).sum(axis=1) for k in steps])
+    skip = np.zeros((K, O), dtype=bool)
+    for o in evaluator.slow:  # the box test only saves work for LP pairs
+        lo_O, hi_O = _box_hull(evaluator.obstacles[o])
+        skip[:, o] = np.any((centers - radii > hi_O) | (lo_O > centers + radii), axis=1)
+    evaluator.skip = skip
+    try:
+        v, grad, lam, meth = evaluator.evaluate(centers)
+    finally:
+        evaluator.skip = saved
     return CollisionReport(
         v=readonly(v),
         grad=readonly(grad),
-        steps=idx,
+        steps=np.asarray(steps),
         lam=tuple(tuple(row) for row in lam),
         method=meth,
-        dims=dims_t,
+        dims=dims,
         _sets=tube.sets,
-        _obstacles=obs,
+        _obstacles=evaluator.obstacles,
     )

@@ -26,10 +26,12 @@ from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
     PairEvaluator,
+    TubeSide,
     check_tube,
+    evaluate_report,
     validate_obstacles,
 )
-from zonoreach.datadriven.reach import LipschitzReach, ReachTube, TubeCoverage
+from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
 from zonoreach.sets import Zonotope
 
 __all__ = ["PAPER_X0_HALFWIDTH", "FilterResult", "SafetyFilter"]
@@ -38,6 +40,7 @@ Status = Literal["verified", "adjusted", "backup"]
 
 #: The paper's initial-set half-widths for ``[px, py, cos psi, sin psi]`` (SPEC.md §7).
 PAPER_X0_HALFWIDTH = (0.25, 0.25, 0.01, 0.01)
+"""The paper's initial-set half-widths for ``[px, py, cos psi, sin psi]`` (SPEC.md §7)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +104,8 @@ class SafetyFilter:
 
     Parameters
     ----------
-    model : LipschitzReach
-        Data-driven reach model (`LipschitzReach.fit`).
+    model : ReachModel
+        Data-driven reach model (`LipschitzReach.fit`, `LiftedReach.fit`, ...).
     input_lo, input_hi : array_like, shape (m,)
         Input box of every plan step (TurtleBot3: ``[0, -0.5]`` to ``[0.5, 0.5]``).
     first_step_lo, first_step_hi : array_like, shape (m,), optional
@@ -128,6 +131,9 @@ class SafetyFilter:
     lookahead : int, optional
         Check only the first ``lookahead`` sets of each tube (a deliberately weaker
         baseline such as a one-step filter; None checks the whole tube).
+    max_relinearizations : int
+        For models whose generators depend on the plan: how many times the adjustment
+        re-computes the tube and re-linearises around the current plan.
     backend : str, optional
         LP backend for constrained obstacles.
 
@@ -136,7 +142,7 @@ class SafetyFilter:
     See ``docs/`` and the README quick-start; `zonoreach.sim.run_episode` runs it in a loop.
     """
 
-    model: LipschitzReach
+    model: ReachModel
     input_lo: Any
     input_hi: Any
     first_step_lo: Any = None
@@ -151,12 +157,17 @@ class SafetyFilter:
     strict_coverage: bool = False
     lookahead: int | None = None
     backend: str | None = None
+    max_relinearizations: int = 5
     _verified: _Verified = field(init=False, repr=False)
     _step: int = field(init=False, default=0, repr=False)
+    _sides: dict[Any, tuple[Any, TubeSide]] = field(init=False, default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.model, LipschitzReach):
-            raise TypeError(f"model must be a LipschitzReach, got {type(self.model).__name__}")
+        if not all(hasattr(self.model, a) for a in ("reach", "n_states", "n_inputs")):
+            raise TypeError(
+                "model must be a reach model (LipschitzReach, LiftedReach, ...), "
+                f"got {type(self.model).__name__}"
+            )
         n, m = self.model.n_states, self.model.n_inputs
         self.input_lo = as_vector(self.input_lo, "input_lo", m)
         self.input_hi = as_vector(self.input_hi, "input_hi", m)
@@ -270,9 +281,65 @@ class SafetyFilter:
         assert lo.shape == (N + self.n_brake, m)
         return lo, hi
 
+    def _tube_side(self, R0: Zonotope, K: int, sel: np.ndarray, gens: list[Any]) -> TubeSide:
+        """Return the cached tube half of the gauge table (it depends on no plan)."""
+        key = (R0.generators.tobytes(), K, tuple(sel))
+        hit = self._sides.get(key)
+        if hit is not None and all(np.array_equal(a, b) for a, b in zip(hit[0], gens, strict=True)):
+            return hit[1]
+        side = TubeSide(gens)
+        if len(self._sides) > 16:
+            self._sides.clear()
+        self._sides[key] = (gens, side)
+        return side
+
     def _checked_steps(self, K: int) -> np.ndarray:
         last = K if self.lookahead is None else min(self.lookahead, K)
         return np.arange(1, last + 1)
+
+    def _problem(
+        self,
+        R0: Zonotope,
+        tube: ReachTube,
+        plan: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: np.ndarray,
+        obs: tuple[Any, ...],
+    ) -> tuple[PlanProblem, list[FloatArray]]:
+        """Return the adjustment problem linearised at ``plan`` and the checked generators.
+
+        With the affine model the linearisation is exact for every plan and the tube half
+        of the gauge table is cached across steps; otherwise it holds near ``plan`` only.
+        """
+        dims = list(self.dims)
+        J = tube.jacobians
+        C0 = tube.centers - np.einsum("khnm,hm->kn", J, plan)
+        # Box of every admissible centre (of the linearisation): pairs whose box hulls stay
+        # apart for all of them are never evaluated during the adjustment. The final check
+        # does not use this box, so it stays exact for non-affine models too.
+        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
+        c_mid = C0 + np.einsum("khnm,hm->kn", J, mid)
+        c_rad = np.einsum("khnm,hm->kn", np.abs(J), rad)
+        gens = [tube.sets[k].generators[dims] for k in sel]
+        side = (
+            self._tube_side(R0, plan.shape[0], sel, gens)
+            if tube.plan_invariant_generators
+            else TubeSide(gens)
+        )
+        evaluator = PairEvaluator(
+            gens,
+            obs,
+            backend=self.backend,
+            center_lo=(c_mid - c_rad)[sel][:, dims],
+            center_hi=(c_mid + c_rad)[sel][:, dims],
+            tube_side=side,
+        )
+        rows = np.concatenate([[0], sel])
+        problem = PlanProblem(
+            C0=C0[rows], J=J[rows], lo=lo, hi=hi, evaluator=evaluator, dims=tuple(self.dims)
+        )
+        return problem, gens
 
     def _try_plan(
         self,
@@ -292,35 +359,10 @@ class SafetyFilter:
         t = time.perf_counter()
         tube = self.model.reach(R0, full)
         timings["reach"] = time.perf_counter() - t
-        K = full.shape[0]
-        steps = self._checked_steps(K)
-        dims = list(self.dims)
+        sel = self._checked_steps(full.shape[0])
 
         t = time.perf_counter()
-        J = self.model.center_jacobians(K)
-        C0 = self.model.centers(R0.center, np.zeros_like(full))
-        # Box of every admissible centre: pairs whose box hulls stay apart for all of them
-        # are disjoint for every plan in the boxes (a proof), so they are never evaluated.
-        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
-        c_mid = C0 + np.einsum("khnm,hm->kn", J, mid)
-        c_rad = np.einsum("khnm,hm->kn", np.abs(J), rad)
-        sel = steps
-        gens = [tube.sets[k].generators[dims] for k in sel]
-        evaluator = PairEvaluator(
-            gens,
-            obs,
-            backend=self.backend,
-            center_lo=(c_mid - c_rad)[sel][:, dims],
-            center_hi=(c_mid + c_rad)[sel][:, dims],
-        )
-        problem = PlanProblem(
-            C0=C0[np.concatenate([[0], sel])],
-            J=J[np.concatenate([[0], sel])],
-            lo=lo,
-            hi=hi,
-            evaluator=evaluator,
-            dims=tuple(self.dims),
-        )
+        problem, gens = self._problem(R0, tube, full, lo, hi, sel, obs)
         v0, _ = problem.evaluate(full)
         timings["check"] = time.perf_counter() - t
         status: Status = "verified"
@@ -328,16 +370,32 @@ class SafetyFilter:
         candidate = full
         if not (v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL)):
             t = time.perf_counter()
-            res = adjust_plan(
-                problem,
-                full,
-                margin=self.margin,
-                max_iter=self.max_iter,
-                time_budget=self.time_budget,
-            )
+            status = "adjusted"
+            # Affine model: one exact problem. Otherwise: re-linearise around the current
+            # plan (a new tube) until it is safe or the budgets are spent.
+            rounds = 1 if tube.plan_invariant_generators else self.max_relinearizations
+            res = None
+            for _ in range(rounds):
+                budget = self.time_budget - (time.perf_counter() - t)
+                res = adjust_plan(
+                    problem,
+                    candidate,
+                    margin=self.margin,
+                    max_iter=max(self.max_iter - iterations, 0),
+                    time_budget=max(budget, 0.0),
+                )
+                iterations += res.iterations
+                candidate = res.plan
+                if tube.plan_invariant_generators or iterations >= self.max_iter or budget <= 0:
+                    break
+                tube = self.model.reach(R0, candidate)
+                problem, gens = self._problem(R0, tube, candidate, lo, hi, sel, obs)
+                v_now, _ = problem.evaluate(candidate)
+                if np.all(v_now > 1.0 + CERT_TOL):
+                    break
             timings["adjust"] = time.perf_counter() - t
-            iterations = res.iterations
-            if not res.success:
+            assert res is not None
+            if not res.success and tube.plan_invariant_generators:
                 return self._rejected(
                     tube,
                     None,
@@ -347,12 +405,19 @@ class SafetyFilter:
                     t_start,
                     f"no safe adjustment found (min v* {res.min_v:.3f}, {iterations} iterations)",
                 )
-            candidate = res.plan
-            status = "adjusted"
-        # Exact re-check of the accepted plan from scratch: a new tube and its LP values.
+        # Exact re-check of the accepted plan: a new tube from scratch, and v* of every pair
+        # (the exact 2-D gauge, or the LP) at its centres. With the affine model the
+        # evaluator is reused because the tube's generators never depend on the plan.
         t = time.perf_counter()
         tube = self.model.reach(R0, candidate)
-        report = check_tube(tube, obs, self.dims, steps=steps, backend=self.backend)
+        dims = list(self.dims)
+        same = tube.plan_invariant_generators and all(
+            np.array_equal(tube.sets[k].generators[dims], g) for k, g in zip(sel, gens, strict=True)
+        )
+        if same:
+            report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
+        else:
+            report = check_tube(tube, obs, self.dims, steps=sel, backend=self.backend)
         timings["recheck"] = time.perf_counter() - t
         if not report.safe:
             return self._rejected(

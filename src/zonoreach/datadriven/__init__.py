@@ -8,6 +8,7 @@ from zonoreach.datadriven.estimates import (
     lipschitz_constants,
     nearest_sample_distance,
 )
+from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
 from zonoreach.datadriven.reach import AffineModel, LipschitzReach, ReachTube, TubeCoverage
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "AuditResult",
     "Dataset",
     "LipschitzEstimate",
+    "LinearDataDrivenReach",
     "LipschitzReach",
     "ReachTube",
     "TubeCoverage",
@@ -22,5 +24,6 @@ __all__ = [
     "covering_radius",
     "lipschitz_constants",
     "nearest_sample_distance",
+    "noise_matrix_zonotope",
     "rollout_states",
 ]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
 
-__all__ = ["AffineModel", "LipschitzReach", "ReachTube", "TubeCoverage"]
+__all__ = ["AffineModel", "LipschitzReach", "ReachModel", "ReachTube", "TubeCoverage"]
 
 LipschitzForm = Literal["sound", "paper"]
 
@@ -145,6 +145,19 @@ class ReachTube:
     def __repr__(self) -> str:
         gens = [Z.n_generators for Z in self.sets]
         return f"ReachTube(horizon={self.horizon}, dim={self.sets[0].dim}, generators={gens})"
+
+
+@runtime_checkable
+class ReachModel(Protocol):
+    """What the safety filter needs of a data-driven reach model."""
+
+    @property
+    def n_states(self) -> int: ...
+
+    @property
+    def n_inputs(self) -> int: ...
+
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -377,7 +390,7 @@ class LipschitzReach:
         """
         G0a = as_matrix(G0, "G0", rows=self.n_states)
         N = as_positive_int(horizon, "horizon", minimum=0)
-        key = (G0a.tobytes(), G0a.shape, N)
+        key = self._key(G0a, N)
         cached = self._cache.get(key)
         if cached is not None:
             return cached
@@ -392,7 +405,12 @@ class LipschitzReach:
         if len(self._cache) > 64:
             self._cache.clear()
         self._cache[key] = result
+        self._cache[("r",) + key] = (readonly(np.array([np.abs(G).sum(axis=1) for G in out])),)
         return result
+
+    @staticmethod
+    def _key(G0: FloatArray, N: int) -> tuple[Any, ...]:
+        return (G0.tobytes(), G0.shape, N)
 
     def centers(self, c0: Any, plan: Any) -> FloatArray:
         """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion)."""
@@ -445,31 +463,35 @@ class LipschitzReach:
         P = self._plan(plan)
         gens = self.tube_generators(R0.generators, P.shape[0])
         C = self.centers(R0.center, P)
-        sets = tuple(Zonotope(c, G) for c, G in zip(C, gens, strict=True))
+        sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, gens, strict=True))
+        radii = self._cache[("r",) + self._key(R0.generators, P.shape[0])][0]
         return ReachTube(
             sets=sets,
             plan=readonly(P),
             centers=readonly(C),
             jacobians=self.center_jacobians(P.shape[0]),
             model=self.model,
-            coverage=self.coverage(sets, P),
+            coverage=self._coverage(C, radii, P),
         )
 
     def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
         """Return how far the sets' regressor box hulls leave the samples' box hull."""
+        C = np.array([Z.center for Z in sets])
+        radii = np.array([np.abs(Z.generators).sum(axis=1) for Z in sets])
+        return self._coverage(C, radii, np.asarray(plan, dtype=float))
+
+    def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
         rest = list(self.regressor_dims)
-        lo = np.full(len(rest) + self.n_inputs, np.inf)
-        hi = np.full(len(rest) + self.n_inputs, -np.inf)
-        for j, Z in enumerate(sets[:-1]):  # the last set is never a regressor
-            box = Z.interval()
-            u_lo = plan[j] - self.input_halfwidth
-            u_hi = plan[j] + self.input_halfwidth
-            lo = np.minimum(lo, np.concatenate([box.lo[rest], u_lo]))
-            hi = np.maximum(hi, np.concatenate([box.hi[rest], u_hi]))
-        if not sets[:-1]:
-            lo = hi = np.zeros_like(lo)
-            excess = np.zeros_like(lo)
+        if plan.shape[0] == 0:
+            excess = np.zeros(len(rest) + self.n_inputs)
         else:
+            # Regressor boxes of R_0 .. R_{N-1} (the last set is never a regressor).
+            lo = np.concatenate(
+                [(C[:-1] - radii[:-1])[:, rest], plan - self.input_halfwidth], axis=1
+            ).min(axis=0)
+            hi = np.concatenate(
+                [(C[:-1] + radii[:-1])[:, rest], plan + self.input_halfwidth], axis=1
+            ).max(axis=0)
             excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
         names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
         return TubeCoverage(excess=readonly(excess), tolerance=self.delta, names=names)

@@ -26,6 +26,7 @@ __all__ = ["PlanParseError", "format_plan", "parse_plan", "PLAN_LABELS"]
 
 #: Labels of the two arrays, in reply order: linear then angular velocity.
 PLAN_LABELS: tuple[str, str] = ("LVel", "AVel")
+"""Labels of the two arrays of a reply, ``LVel:[...] AVel:[...]``."""
 
 # ASCII digits only: Python's float() would also accept "1_000" and non-ASCII digits.
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")

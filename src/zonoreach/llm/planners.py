@@ -48,8 +48,9 @@ _log = logging.getLogger(__name__)
 
 #: Model used when neither the ``model`` argument nor ``ZONOREACH_LLM_MODEL`` is set (paper).
 DEFAULT_MODEL = "gpt-4o"
-#: Server used when neither ``base_url`` nor an environment variable is set.
+"""Model used when neither ``model`` nor ``ZONOREACH_LLM_MODEL`` is set."""
 DEFAULT_BASE_URL = "https://api.openai.com/v1"
+"""Server used when neither ``base_url`` nor an environment variable is set."""
 # Sent when no key is configured: local servers (Ollama, llama.cpp, vLLM) ignore it, and
 # the openai client refuses to start without some key.
 _NO_KEY = "sk-no-key-configured"

@@ -27,8 +27,9 @@ __all__ = ["build_prompt", "DEFAULT_ROBOT", "DEFAULT_PROMPT_V_MIN"]
 
 #: Robot description used in the first sentence of the prompt.
 DEFAULT_ROBOT = "2D differential-drive robot (TurtleBot3)"
-#: Lower bound on the linear velocity stated in the prompt (m/s), as in the paper.
+"""Robot description used in the prompt by default."""
 DEFAULT_PROMPT_V_MIN = 0.1
+"""Lower bound on the linear velocity stated in the prompt (m/s), as in the paper."""
 
 
 def _finite_vector(value: object, name: str, size: int | None = None) -> np.ndarray:

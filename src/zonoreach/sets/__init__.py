@@ -5,6 +5,12 @@ Every set is immutable. The shared protocol: ``center``, ``generators``, ``dim``
 ``sample(k, rng)``, ``reduce(method, order)``, and for 2-D sets ``vertices()`` and ``plot()``.
 """
 
+from zonoreach.sets.constraint_reduction import (
+    ConstraintReduction,
+    reduce_constraints,
+    reduce_constraints_full,
+)
+from zonoreach.sets.containment import CONTAINMENT_METHODS, ContainmentResult, contains_zonotope
 from zonoreach.sets.conzonotope import ConZonotope
 from zonoreach.sets.emptiness import (
     BACKENDS,
@@ -17,11 +23,20 @@ from zonoreach.sets.emptiness import (
     solve_emptiness,
 )
 from zonoreach.sets.interval import Interval
+from zonoreach.sets.matzonotope import IntervalMatrix, MatZonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
 from zonoreach.sets.zonotope import Zonotope
 
 __all__ = [
     "BACKENDS",
+    "CONTAINMENT_METHODS",
+    "ConstraintReduction",
+    "ContainmentResult",
+    "IntervalMatrix",
+    "MatZonotope",
+    "contains_zonotope",
+    "reduce_constraints",
+    "reduce_constraints_full",
     "DEFAULT_BACKEND",
     "REDUCTION_METHODS",
     "ConZonotope",

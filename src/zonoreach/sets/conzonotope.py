@@ -256,12 +256,19 @@ class ConZonotope(_AffineSet):
         if p == 0:
             feasible = self.n_constraints == 0 or bool(np.all(np.abs(self._b) <= 1e-12))
             return (0.0, np.zeros(0)) if feasible else (-np.inf, None)
+        w = self._G.T @ d
+        if self.n_constraints == 0:  # a plain zonotope: the exact closed form
+            xi = np.sign(w)
+            return float(np.abs(w).sum()), xi
+        # Tight tolerances: HiGHS's defaults (1e-7) under-estimate the support by up to
+        # p * 1e-7, and an under-estimated support is an unsafe answer.
         res = linprog(
-            -(self._G.T @ d),
-            A_eq=self._A if self.n_constraints else None,
-            b_eq=self._b if self.n_constraints else None,
+            -w,
+            A_eq=self._A,
+            b_eq=self._b,
             bounds=[(-1.0, 1.0)] * p,
             method="highs",
+            options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
         )
         if res.status == 2:
             return -np.inf, None
@@ -307,6 +314,18 @@ class ConZonotope(_AffineSet):
         """Return the zonotope ``<c, G>`` that encloses C (its constraints dropped)."""
         return Zonotope(self._c, self._G)
 
+    def reduce_constraints(
+        self, n_constraints: int | None = None, *, bounds: str = "propagation"
+    ) -> ConZonotope:
+        """Return an enclosing ConZonotope with at most ``n_constraints`` constraints.
+
+        See `zonoreach.sets.constraint_reduction.reduce_constraints` (Scott et al. 2016,
+        §4.2); ``None`` removes only constraints whose elimination is exact.
+        """
+        from zonoreach.sets.constraint_reduction import reduce_constraints
+
+        return reduce_constraints(self, n_constraints, bounds=bounds)
+
     def reduce(self, method: str = "girard", order: float = 1.0) -> ConZonotope:
         """Return an enclosing ConZonotope with at most ``order * (n + nc)`` generators.
 
@@ -339,11 +358,11 @@ class ConZonotope(_AffineSet):
             return inside[0] if single else inside
         from zonoreach.sets.emptiness import EmptinessLP
 
-        lp = EmptinessLP(np.concatenate([self._G, self._A], axis=0))
+        lp = EmptinessLP(np.concatenate([self._G, self._A], axis=0), tol=max(tol, 1e-15))
         # One LP per point; the model is built once and only its right-hand side changes.
+        # A point is outside only when a certificate proves it (within the tolerance).
         inside = np.array(
-            [lp.solve(np.concatenate([x - self._c, self._b])).v <= 1.0 + tol for x in P],
-            dtype=bool,
+            [not lp.solve(np.concatenate([x - self._c, self._b])).empty for x in P], dtype=bool
         )
         return inside[0] if single else inside
 
@@ -396,6 +415,12 @@ class ConZonotope(_AffineSet):
         ``2 q`` LPs for ``q`` vertices. Raises ValueError for an empty set.
         """
         self._require_2d("vertices")
+        if self.n_constraints == 0:
+            return Zonotope(self._c, self._G).vertices()
+        # The tolerance scales with the set so that tiny generators cannot make the
+        # search chase LP round-off.
+        scale = float(np.abs(self._G).sum()) + float(np.abs(self._c).max(initial=0.0))
+        tol = max(tol, 1e-9 * scale)
         dirs = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
         pts = []
         for d in dirs:

@@ -18,6 +18,7 @@ __all__ = ["REDUCTION_METHODS", "reduce_generators"]
 
 ReductionMethod = Literal["girard", "pca", "combastel"]
 REDUCTION_METHODS: tuple[str, ...] = ("girard", "pca", "combastel")
+"""Order-reduction methods accepted by `reduce_generators`."""
 
 
 def _box(Gr: FloatArray) -> FloatArray:
@@ -69,7 +70,9 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
     reduce_idx, keep_idx = idx[: p - n_keep], idx[p - n_keep :]
     Gr = G[:, reduce_idx]
     if method == "pca":
-        U, _, _ = np.linalg.svd(Gr, full_matrices=True)
+        # Principal axes of the reduced generators: eigenvectors of the n x n matrix
+        # Gr Gr^T (an orthogonal U; cheaper than an SVD that also forms the p x p factor).
+        _, U = np.linalg.eigh(Gr @ Gr.T)
         r = np.abs(U.T @ Gr).sum(axis=1)
         boxed = (U * r)[:, r > 0]
     else:

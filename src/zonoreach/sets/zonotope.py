@@ -133,6 +133,23 @@ class Zonotope(_AffineSet):
 
     # ------------------------------------------------------------------ constructors
     @classmethod
+    def _trusted(cls, center: FloatArray, generators: FloatArray) -> Zonotope:
+        """Return a zonotope from arrays already validated by the caller (no checks).
+
+        For hot paths inside the library (reach recursions): ``center`` (n,) and
+        ``generators`` (n, p) must be finite float64; both are made read-only here.
+        """
+        Z = object.__new__(cls)
+        c = np.array(center, dtype=float)
+        c.setflags(write=False)
+        G = generators
+        if G.flags.writeable:
+            G = G.copy()
+            G.setflags(write=False)
+        Z._c, Z._G = c, G
+        return Z
+
+    @classmethod
     def box(cls, center: Any, halfwidths: Any) -> Zonotope:
         """Return the axis-aligned box ``<center, diag(halfwidths)>`` (zero widths dropped)."""
         c = as_vector(center, "center")
@@ -286,9 +303,10 @@ class Zonotope(_AffineSet):
         else:
             from zonoreach.sets.emptiness import EmptinessLP
 
-            lp = EmptinessLP(self._G)
-            # One LP per point: each is an independent feasibility question.
-            inside = np.array([lp.solve(row).v <= 1.0 + tol for row in D], dtype=bool)
+            lp = EmptinessLP(self._G, tol=max(tol, 1e-15))
+            # One LP per point: each is an independent feasibility question. A point is
+            # outside only when a certificate proves it (within the tolerance).
+            inside = np.array([not lp.solve(row).empty for row in D], dtype=bool)
         return inside[0] if single else inside
 
     def sample(self, k: int, rng: Any = None, *, corners: float = 0.0) -> FloatArray:
@@ -322,6 +340,16 @@ class Zonotope(_AffineSet):
         G = self._G
         cross = np.abs(np.outer(G[0], G[1]) - np.outer(G[1], G[0]))
         return float(4.0 * np.triu(cross, 1).sum())
+
+    def contains_zonotope(self, inner: Zonotope, method: str = "auto") -> Any:
+        """Return a `ContainmentResult` saying whether ``inner`` lies in this zonotope.
+
+        See `zonoreach.sets.containment.contains_zonotope` (exact in 2-D by vertices;
+        the Sadraddini-Tedrake LP, sufficient only, in general).
+        """
+        from zonoreach.sets.containment import contains_zonotope
+
+        return contains_zonotope(self, inner, method=method)
 
     def to_conzonotope(self) -> ConZonotope:
         """Return the same set as a ConZonotope with no constraints."""

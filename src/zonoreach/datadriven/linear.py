@@ -1,0 +1,427 @@
+"""Data-driven reachability of linear systems from noisy data (Alanwar et al. 2021, Alg. 1).
+
+For an unknown system ``x_+ = A x + B u + w`` with ``w in W = <c_w, G_w>`` and data
+``X_+ = A X_- + B U_- + W_-`` (``W_-`` the unknown noise sequence, every column in W), the
+matrix zonotope
+
+    M_w = { c_w 1^T + sum_{a, t} beta_{a,t} g_a e_t^T : beta in [-1, 1]^(q T) }
+
+contains every admissible noise sequence (generator ``(a, t)`` puts column ``g_a`` of G_w at
+time column t). When ``H = [X_-; U_-]`` has full row rank, ``H H^+ = I`` and
+
+    [A B] = (X_+ - W_-) H^+  in  M_Sigma = (X_+ - M_w) H^+,
+
+the set of all models consistent with the data (Alanwar et al. 2021, Lemma 1). The reach
+recursion ``R_{k+1} = M_Sigma (R_k x U_k) + W`` then contains the true reachable sets.
+
+Structure used for speed (and exactly equal to the general matrix-zonotope product): the
+generators of ``M_Sigma`` are the rank-one matrices ``-g_a h_t^T`` with ``h_t`` the rows of
+``H^+``. For ``Z = <z, G_z>`` the enclosure of `MatZonotope.multiply` adds the generators
+``g_a (h_t . z)`` and ``g_a (h_t . g_j)``, all parallel to ``g_a``; parallel generators sum
+exactly, so the whole bilinear part is ``G_w rho`` with
+``rho = ||H^+ z||_1 + sum_j ||H^+ g_j||_1``, and with the noise W of the step
+
+    R_{k+1} = < C_Sigma z + c_w, [C_Sigma G_z, (1 + rho) G_w] >,   z = [c_k; u_k].
+
+``rho`` depends on the centre ``z``, so the generators depend on the plan.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from zonoreach._validation import (
+    FloatArray,
+    as_matrix,
+    as_positive_int,
+    as_vector,
+    readonly,
+)
+from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.reach import AffineModel, ReachTube, TubeCoverage
+from zonoreach.sets import Zonotope
+from zonoreach.sets.matzonotope import MatZonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+
+__all__ = ["LinearDataDrivenReach", "noise_matrix_zonotope"]
+
+
+def noise_matrix_zonotope(W: Zonotope, T: int) -> MatZonotope:
+    """Return ``M_w``, the matrix zonotope of all noise sequences ``[w_1 .. w_T]``, ``w_t in W``.
+
+    Centre ``c_w 1^T``; one generator per pair (generator a of W, time t): the matrix with
+    column ``g_a`` at column t and zeros elsewhere, so ``q T`` generators of shape (n, T).
+    The set is exactly ``W x ... x W`` (T copies), column by column.
+
+    Parameters
+    ----------
+    W : Zonotope
+        Noise set in R^n with q generators.
+    T : int
+        Number of time columns (>= 1).
+
+    Returns
+    -------
+    MatZonotope
+        Shape (n, T), ``q T`` generators (ordered a-major: generator ``a T + t``).
+
+    Examples
+    --------
+    >>> M = noise_matrix_zonotope(Zonotope.box([0.0, 0.0], [0.1, 0.2]), 3)
+    >>> M.shape, M.n_generators
+    ((2, 3), 6)
+    >>> M.interval_matrix().hi
+    array([[0.1, 0.1, 0.1],
+           [0.2, 0.2, 0.2]])
+    """
+    if not isinstance(W, Zonotope):
+        raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+    T = as_positive_int(T, "T")
+    n, q = W.dim, W.n_generators
+    gens = np.zeros((q, T, n, T))
+    idx = np.arange(T)
+    gens[:, idx, :, idx] = W.generators.T[None, :, :]  # gens[a, t, :, t] = g_a
+    return MatZonotope(np.repeat(W.center[:, None], T, axis=1), gens.reshape(q * T, n, T))
+
+
+@dataclass(frozen=True, eq=False)
+class LinearDataDrivenReach:
+    """Data-driven reach model of a linear system (Alanwar et al. 2021): the set ``M_Sigma``.
+
+    Build it with `LinearDataDrivenReach.fit`; `reach` computes tubes for any plan, and
+    `step` one set-valued step.
+
+    Attributes
+    ----------
+    center_matrix : ndarray, shape (n, n + m)
+        ``C_Sigma = (X_+ - c_w 1^T) H^+``, the least-squares model ``[A_hat B_hat]``.
+    H_pinv : ndarray, shape (T, n + m)
+        ``H^+`` for ``H = [X_-; U_-]``.
+    W : Zonotope
+        Process-noise set.
+    input_halfwidth : ndarray, shape (m,)
+        Half-widths of the input zonotopes ``U_j = <u_j, diag(input_halfwidth)>``.
+    order : float
+        Reduction order of the tube sets (at most ``order * n`` generators).
+    reduction : str
+        Reduction method ("girard", "pca" or "combastel").
+    regressor_lo, regressor_hi : ndarray, shape (n + m,)
+        Box hull of the data ``[x; u]`` (informational: the linear model holds globally).
+    """
+
+    center_matrix: FloatArray
+    H_pinv: FloatArray
+    W: Zonotope
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    _cache: dict[Any, FloatArray] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_states(self) -> int:
+        """State dimension n."""
+        return int(self.center_matrix.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension m."""
+        return int(self.center_matrix.shape[1] - self.center_matrix.shape[0])
+
+    @property
+    def n_samples(self) -> int:
+        """Number of transitions T in the data."""
+        return int(self.H_pinv.shape[0])
+
+    @property
+    def model(self) -> AffineModel:
+        """The centre model ``x_+ = c_w + A_hat x + B_hat u`` (``a = 0``, ``offset = c_w``)."""
+        n = self.n_states
+        return AffineModel(
+            a=readonly(np.zeros(n)),
+            M_x=readonly(self.center_matrix[:, :n]),
+            M_u=readonly(self.center_matrix[:, n:]),
+            offset=self.W.center,
+        )
+
+    @cached_property
+    def M_Sigma(self) -> MatZonotope:
+        """Return the matrix zonotope ``(X_+ - M_w) H^+`` of all consistent ``[A B]``.
+
+        ``q T`` rank-one generators ``-g_a h_t^T`` of shape (n, n + m); built on first use
+        (O(q T n (n + m)) memory).
+        """
+        G_w = self.W.generators
+        gens = -np.einsum("na,tk->atnk", G_w, self.H_pinv)
+        q, T = gens.shape[0], gens.shape[1]
+        return MatZonotope(self.center_matrix, gens.reshape(q * T, *self.center_matrix.shape))
+
+    # ------------------------------------------------------------------ fitting
+    @classmethod
+    def fit(
+        cls,
+        dataset: Dataset,
+        W: Zonotope,
+        *,
+        input_halfwidth: Any = 0.01,
+        order: float = 20.0,
+        reduction: str = "girard",
+        rank_tol: float = 1e-10,
+    ) -> LinearDataDrivenReach:
+        """Return the model set ``M_Sigma`` of ``dataset`` for the noise set ``W``.
+
+        Parameters
+        ----------
+        dataset : Dataset
+            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T) of a linear system.
+        W : Zonotope
+            Process-noise zonotope ``<c_w, G_w>`` in R^n; every noise sample must lie in it.
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths of the input zonotopes ``<u_j, diag(eps)>`` (default 0.01).
+        order : float
+            Reduction order of the tube sets (``>= 1``).
+        reduction : {"girard", "pca", "combastel"}
+        rank_tol : float
+            ``H = [X_-; U_-]`` counts as rank deficient when its smallest singular value is
+            below ``rank_tol`` times its largest.
+
+        Returns
+        -------
+        LinearDataDrivenReach
+
+        Raises
+        ------
+        TypeError
+            If ``dataset`` or ``W`` has the wrong type.
+        ValueError
+            On dimension mismatches, bad options, or data that are not rich enough
+            (``H`` without full row rank n + m: then ``H H^+ != I`` and ``M_Sigma`` need
+            not contain the true model).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X = rng.uniform(-1, 1, (2, 40)); U = rng.uniform(-1, 1, (1, 40))
+        >>> W = Zonotope.box([0.0, 0.0], [0.01, 0.01])
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), W)
+        >>> bool(m.M_Sigma.contains(np.hstack([A, B])))
+        True
+        >>> tube = m.reach(Zonotope.box([1.0, 0.0], [0.05, 0.05]), np.zeros((3, 1)))
+        >>> len(tube), tube.plan_invariant_generators
+        (4, False)
+        """
+        if not isinstance(dataset, Dataset):
+            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
+        if not isinstance(W, Zonotope):
+            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        if W.dim != n:
+            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
+        if reduction not in REDUCTION_METHODS:
+            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
+        if isinstance(order, bool) or not isinstance(order, (int, float, np.number)):
+            raise TypeError(f"order must be a number, got {type(order).__name__}")
+        if not np.isfinite(order) or order < 1:
+            raise ValueError(f"order must be >= 1, got {order}")
+        if not (isinstance(rank_tol, (int, float)) and 0 <= rank_tol < 1):
+            raise ValueError(f"rank_tol must be in [0, 1), got {rank_tol!r}")
+        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
+        if np.any(eps_u < 0):
+            raise ValueError("input_halfwidth must be >= 0")
+        d = n + m
+        if T < d:
+            raise ValueError(
+                f"dataset has {T} samples; [X_minus; U_minus] needs at least n + m = {d} "
+                "columns to have full row rank"
+            )
+        H = np.concatenate([dataset.X_minus, dataset.U_minus], axis=0)
+        s = np.linalg.svd(H, compute_uv=False)
+        if s[-1] <= rank_tol * s[0]:
+            raise ValueError(
+                f"[X_minus; U_minus] is rank deficient (singular values {s[0]:.3g} .. "
+                f"{s[-1]:.3g}): the data do not excite every state and input direction, so "
+                "the set of consistent models is unbounded"
+            )
+        H_pinv = np.linalg.pinv(H)  # (T, n + m)
+        C_sigma = (dataset.X_plus - W.center[:, None]) @ H_pinv
+        return cls(
+            center_matrix=readonly(C_sigma),
+            H_pinv=readonly(H_pinv),
+            W=W,
+            input_halfwidth=readonly(eps_u),
+            order=float(order),
+            reduction=reduction,
+            regressor_lo=readonly(H.min(axis=1)),
+            regressor_hi=readonly(H.max(axis=1)),
+        )
+
+    # ------------------------------------------------------------------ reach
+    def step(self, R: Zonotope, U: Zonotope, *, reduce: bool = True) -> Zonotope:
+        """Return ``M_Sigma (R x U) + W`` (enclosure), optionally order-reduced.
+
+        Parameters
+        ----------
+        R : Zonotope
+            State set in R^n.
+        U : Zonotope
+            Input set in R^m.
+        reduce : bool
+            Reduce the result to ``order`` (default True).
+
+        Returns
+        -------
+        Zonotope
+            ``<C_Sigma z + c_w, [C_Sigma G_z, (1 + rho) G_w]>`` with ``z``, ``G_z`` the
+            centre and generators of ``R x U`` and
+            ``rho = ||H^+ z||_1 + sum_j ||H^+ g_j||_1`` (module docstring). Cost
+            O(T (n + m) p) for p generators.
+
+        Raises
+        ------
+        TypeError, ValueError
+            On wrong set types or dimensions.
+        """
+        if not isinstance(R, Zonotope) or not isinstance(U, Zonotope):
+            raise TypeError("R and U must be Zonotopes")
+        if R.dim != self.n_states:
+            raise ValueError(f"R must have dimension {self.n_states}, got {R.dim}")
+        if U.dim != self.n_inputs:
+            raise ValueError(f"U must have dimension {self.n_inputs}, got {U.dim}")
+        Z = R.cartesian(U)
+        return self._step(Z.center, Z.generators, reduce)
+
+    def _step(self, z: FloatArray, Gz: FloatArray, reduce: bool) -> Zonotope:
+        Hp = self.H_pinv
+        rho = float(np.abs(Hp @ z).sum() + np.abs(Hp @ Gz).sum())
+        G = np.concatenate([self.center_matrix @ Gz, (1.0 + rho) * self.W.generators], axis=1)
+        G = G[:, np.any(G != 0, axis=0)]
+        if reduce:
+            G = reduce_generators(G, self.reduction, self.order)
+        return Zonotope(self.center_matrix @ z + self.W.center, G)
+
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return the reach tube of ``plan`` from ``R0``: ``R_{k+1} = M_Sigma (R_k x U_k) + W``.
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n.
+        plan : array_like, shape (N, m)
+            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+
+        Returns
+        -------
+        ReachTube
+            ``N + 1`` sets (each reduced to at most ``order * n`` generators after the first);
+            ``centers`` follow the centre model exactly, ``jacobians[k, h] =
+            A_hat^(k-1-h) B_hat``; ``plan_invariant_generators`` is False (the generator
+            ``(1 + rho) G_w`` grows with ``||H^+ [c_k; u_k]||_1``). ``coverage`` reports how
+            far the tube leaves the data's box hull with tolerance ``inf``: under the
+            linearity assumption ``M_Sigma`` holds everywhere.
+
+        Raises
+        ------
+        TypeError, ValueError
+            On a wrong R0 type/dimension or a plan of the wrong shape.
+        """
+        if not isinstance(R0, Zonotope):
+            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
+        if R0.dim != self.n_states:
+            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        P = self._plan(plan)
+        N, n, m = P.shape[0], self.n_states, self.n_inputs
+        hw = self.input_halfwidth
+        Gu = np.diag(hw)[:, hw > 0]
+        sets = [R0]
+        centers = np.empty((N + 1, n))
+        centers[0] = R0.center
+        R = R0
+        for j in range(N):  # a recursion: each set needs the previous one
+            G = R.generators
+            Gz = np.zeros((n + m, G.shape[1] + Gu.shape[1]))
+            Gz[:n, : G.shape[1]] = G
+            Gz[n:, G.shape[1] :] = Gu
+            R = self._step(np.concatenate([R.center, P[j]]), Gz, True)
+            sets.append(R)
+            centers[j + 1] = R.center
+        return ReachTube(
+            sets=tuple(sets),
+            plan=readonly(P),
+            centers=readonly(centers),
+            jacobians=self.center_jacobians(N),
+            model=self.model,
+            coverage=self.coverage(sets, P),
+            plan_invariant_generators=False,
+        )
+
+    def centers(self, c0: Any, plan: Any) -> FloatArray:
+        """Return the tube centres ``c_0 .. c_N``, ``c_{j+1} = c_w + A_hat c_j + B_hat u_j``."""
+        c = as_vector(c0, "c0", self.n_states)
+        P = self._plan(plan)
+        out = np.empty((P.shape[0] + 1, self.n_states))
+        out[0] = c
+        for j in range(P.shape[0]):  # a recursion: each centre needs the previous one
+            out[j + 1] = self.W.center + self.center_matrix @ np.concatenate([out[j], P[j]])
+        return out
+
+    def center_jacobians(self, horizon: int) -> FloatArray:
+        """Return ``J[k, h] = dc_k/du_h = A_hat^(k-1-h) B_hat`` (h < k), shape (N+1, N, n, m)."""
+        N = as_positive_int(horizon, "horizon", minimum=0)
+        cached = self._cache.get(("J", N))
+        if cached is not None:
+            return cached
+        n, m = self.n_states, self.n_inputs
+        A_hat, B_hat = self.center_matrix[:, :n], self.center_matrix[:, n:]
+        J = np.zeros((N + 1, N, n, m))
+        powers = [np.eye(n)]
+        for _ in range(N):
+            powers.append(A_hat @ powers[-1])
+        for k in range(1, N + 1):
+            for h in range(k):
+                J[k, h] = powers[k - 1 - h] @ B_hat
+        J = readonly(J)
+        if len(self._cache) > 64:
+            self._cache.clear()
+        self._cache[("J", N)] = J
+        return J
+
+    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
+        """Return how far the sets' ``[x; u]`` box hulls leave the data's box hull.
+
+        The tolerance is ``inf``: the linear model set is valid outside the data too (the
+        excess is informational, e.g. to spot extrapolation if linearity is doubtful).
+        """
+        n, m = self.n_states, self.n_inputs
+        lo = np.full(n + m, np.inf)
+        hi = np.full(n + m, -np.inf)
+        for j, Z in enumerate(sets[:-1]):  # the last set is never a regressor
+            box = Z.interval()
+            lo = np.minimum(lo, np.concatenate([box.lo, plan[j] - self.input_halfwidth]))
+            hi = np.maximum(hi, np.concatenate([box.hi, plan[j] + self.input_halfwidth]))
+        if len(sets) <= 1:
+            excess = np.zeros(n + m)
+        else:
+            excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
+        names = tuple(f"x{i}" for i in range(n)) + tuple(f"u{i}" for i in range(m))
+        return TubeCoverage(excess=readonly(excess), tolerance=float("inf"), names=names)
+
+    def _plan(self, plan: Any) -> FloatArray:
+        P = np.asarray(plan, dtype=float) if not isinstance(plan, np.ndarray) else plan
+        if P.ndim == 1 and self.n_inputs == 1:
+            P = P.reshape(-1, 1)
+        return as_matrix(P, "plan", cols=self.n_inputs)
+
+    def __repr__(self) -> str:
+        return (
+            f"LinearDataDrivenReach(n={self.n_states}, m={self.n_inputs}, T={self.n_samples}, "
+            f"order={self.order:g}, reduction={self.reduction!r})"
+        )

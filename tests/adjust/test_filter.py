@@ -1,0 +1,273 @@
+import numpy as np
+import pytest
+
+from zonoreach.adjust import PlanProblem, SafetyFilter, check_tube
+from zonoreach.adjust.collision import PairEvaluator
+from zonoreach.datadriven import Dataset, LipschitzReach
+from zonoreach.sets import Zonotope, solve_emptiness
+from zonoreach.sim import Unicycle, collect_data
+
+DT = 0.1
+
+
+class Integrator:
+    """A planar single integrator black box x+ = x + dt u + w (strongly steerable)."""
+
+    input_lo = np.array([-0.5, -0.5])
+    input_hi = np.array([0.5, 0.5])
+    noise = 1e-4
+
+    def step_many(self, X, U, rng=None):
+        W = 0.0 if rng is None else rng.uniform(-self.noise, self.noise, size=X.shape)
+        return X + DT * U + W
+
+
+@pytest.fixture(scope="module")
+def integrator_model():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, size=(400, 2))
+    U = rng.uniform(-0.5, 0.5, size=(400, 2))
+    Xp = Integrator().step_many(X, U, rng)
+    ds = Dataset(X.T, Xp.T, U.T)
+    W = Zonotope.box([0.0, 0.0], [1e-4, 1e-4])
+    return LipschitzReach.fit(ds, W, invariant_dims=(0, 1), input_halfwidth=0.005)
+
+
+@pytest.fixture(scope="module")
+def unicycle_model():
+    robot = Unicycle()
+    ds = collect_data(robot, 600, rng=0)
+    return LipschitzReach.fit(ds, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
+
+
+def make_filter(model, **kw):
+    kw.setdefault("x0_halfwidth", 0.01)
+    return SafetyFilter(model, [-0.5, -0.5], [0.5, 0.5], n_brake=2, **kw)
+
+
+OBSTACLES = [Zonotope.box([0.6, 0.0], [0.1, 0.3]), Zonotope.box([0.0, 0.7], [0.4, 0.1])]
+
+
+def lp_loss(model, R0, plan, obstacles, margin):
+    """Independent loss: a fresh tube and one LP per (set, obstacle) pair."""
+    tube = model.reach(R0, plan)
+    total = 0.0
+    for Z in tube.sets[1:]:
+        for ob in obstacles:
+            C = Z.project((0, 1)) & ob
+            total += max(0.0, 1 + margin - solve_emptiness(C.A, C.b).v)
+    return total
+
+
+def test_chain_rule_gradient_matches_finite_differences(integrator_model):
+    model = integrator_model
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(100):
+        R0 = Zonotope.box(rng.uniform(-0.2, 0.2, 2), [0.01, 0.01])
+        plan = rng.uniform(-0.5, 0.5, size=(4, 2))
+        obs = [Zonotope.box(rng.uniform(0.0, 0.4, 2), rng.uniform(0.05, 0.2, 2))]
+        tube = model.reach(R0, plan)
+        ev = PairEvaluator([S.generators for S in tube.sets[1:]], obs)
+        prob = PlanProblem(
+            C0=model.centers(R0.center, np.zeros_like(plan)),
+            J=tube.jacobians,
+            lo=np.full_like(plan, -0.5),
+            hi=np.full_like(plan, 0.5),
+            evaluator=ev,
+            dims=(0, 1),
+        )
+        loss, grad, _ = prob.loss_and_grad(plan, 0.1)
+        assert loss == pytest.approx(lp_loss(model, R0, plan, obs, 0.1), abs=1e-7)
+        if loss == 0:
+            continue
+        h = 1e-6
+        fd = np.zeros_like(plan)
+        for idx in np.ndindex(plan.shape):
+            e = np.zeros_like(plan)
+            e[idx] = h
+            fd[idx] = (
+                lp_loss(model, R0, plan + e, obs, 0.1) - lp_loss(model, R0, plan - e, obs, 0.1)
+            ) / (2 * h)
+        fwd = np.zeros_like(plan)
+        for idx in np.ndindex(plan.shape):
+            e = np.zeros_like(plan)
+            e[idx] = h
+            fwd[idx] = (lp_loss(model, R0, plan + e, obs, 0.1) - loss) / h
+        if np.max(np.abs(fwd - fd)) > 1e-4:  # a kink (tie or a pair at the margin): skip
+            continue
+        np.testing.assert_allclose(grad, fd, atol=1e-5)
+        checked += 1
+    assert checked >= 10
+
+
+def test_safe_plan_is_verified_unchanged(integrator_model):
+    f = make_filter(integrator_model)
+    x = np.array([0.0, -0.5])
+    plan = np.tile([-0.3, 0.0], (5, 1))
+    r = f.step(x, plan, OBSTACLES)
+    assert r.status == "verified"
+    np.testing.assert_array_equal(r.u, plan[0])
+    np.testing.assert_array_equal(r.plan[:5], plan)
+    assert np.all(r.plan[5:] == 0.0) and r.plan.shape == (7, 2)
+    assert r.report.safe and r.report.verify() and r.min_v > 1
+
+
+def test_colliding_plan_is_adjusted_and_keeps_moving(integrator_model):
+    f = make_filter(integrator_model)
+    x = np.array([0.3, 0.0])
+    plan = np.tile([0.5, 0.05], (5, 1))  # straight into the first box
+    pre = check_tube(
+        integrator_model.reach(f.initial_set(x), np.vstack([plan, np.zeros((2, 2))])), OBSTACLES
+    )
+    assert not pre.safe
+    r = f.step(x, plan, OBSTACLES)
+    assert r.status == "adjusted"
+    assert r.report.safe and r.report.verify()
+    assert np.linalg.norm(r.plan[:5].sum(axis=0)) > 0.5  # it still goes somewhere
+    # Independent re-check with the LP everywhere.
+    tube = integrator_model.reach(f.initial_set(x), r.plan)
+    assert check_tube(tube, OBSTACLES, method="lp").safe
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        None,
+        np.full((3, 2), np.nan),
+        np.ones((3, 3)),
+        np.ones(4),
+        [[1.0, np.inf]],
+        "LVel:[1]",
+        np.zeros((0, 2)),
+    ],
+)
+def test_malformed_plans_fall_back_without_raising(integrator_model, bad):
+    f = make_filter(integrator_model)
+    r = f.step(np.zeros(2), bad, OBSTACLES)
+    assert r.status == "backup"
+    assert r.reason
+    np.testing.assert_array_equal(r.u, [0.0, 0.0])  # reset plan: all braking
+    assert r.verified_step == -1
+
+
+def test_state_and_obstacle_errors_are_clear(integrator_model):
+    f = make_filter(integrator_model)
+    with pytest.raises(ValueError, match="x"):
+        f.step(np.zeros(3), None, OBSTACLES)
+    with pytest.raises(TypeError, match="obstacles"):
+        f.step(np.zeros(2), None, [np.eye(2)])
+    with pytest.raises(ValueError, match="input_lo"):
+        SafetyFilter(integrator_model, [0.0], [1.0, 1.0])
+    with pytest.raises(TypeError, match="model"):
+        SafetyFilter("model", [0.0, 0.0], [1.0, 1.0])
+
+
+def run_closed_loop(model, robot_step, x0, obstacles, planner, steps, rng, **kw):
+    f = make_filter(model, **kw) if "input_lo" not in kw else SafetyFilter(model, **kw)
+    verified = {-1: (f.verified_plan.copy(), None, None)}
+    x = x0
+    records = []
+    for t in range(steps):
+        plan = planner(t, x, rng)
+        r = f.step(x, plan, obstacles)
+        if r.status in ("verified", "adjusted"):
+            assert r.verified_step == t
+            verified[t] = (r.plan.copy(), x.copy(), r.report)
+        # The applied input belongs to a plan verified at this step or an earlier one.
+        assert r.verified_step <= t and r.verified_step in verified
+        plan_v, x_v, report = verified[r.verified_step]
+        np.testing.assert_array_equal(r.plan, plan_v)
+        if r.plan_index < len(plan_v):
+            np.testing.assert_array_equal(r.u, plan_v[r.plan_index])
+            assert r.plan_index == t - r.verified_step
+        else:
+            np.testing.assert_array_equal(r.u, f.brake_input)
+        if report is not None:
+            assert report.safe
+        records.append((r, x))
+        x = robot_step(x, r.u, rng)
+    return records, verified, f
+
+
+def test_invariant_over_hundreds_of_random_and_adversarial_steps(integrator_model):
+    model = integrator_model
+    robot = Integrator()
+    obstacles = [Zonotope.box([0.5, 0.0], [0.1, 0.4]), Zonotope.box([-0.4, 0.5], [0.2, 0.1])]
+
+    def planner(t, x, rng):
+        kind = t % 4
+        if kind == 0:
+            return rng.uniform(-0.5, 0.5, size=(5, 2))
+        if kind == 1:  # adversarial: full speed at the nearest obstacle centre
+            c = min((ob.center for ob in obstacles), key=lambda c: np.linalg.norm(c - x))
+            d = (c - x) / max(np.linalg.norm(c - x), 1e-9)
+            return np.tile(0.5 * d, (5, 1))
+        if kind == 2:
+            return None
+        return np.full((5, 2), 2.0)  # out of bounds: clipped by the filter
+
+    rng = np.random.default_rng(11)
+    records, verified, f = run_closed_loop(
+        model,
+        lambda x, u, r: robot.step_many(x[None], u[None], r)[0],
+        np.array([0.0, 0.0]),
+        obstacles,
+        planner,
+        300,
+        rng,
+    )
+    statuses = [r.status for r, _ in records]
+    assert {"verified", "adjusted", "backup"} <= set(statuses)
+    # Every verified plan, re-checked from its recorded state with LPs only.
+    for s, (plan, x_s, _) in verified.items():
+        if s < 0:
+            continue
+        tube = model.reach(f.initial_set(x_s), plan)
+        assert check_tube(tube, obstacles, method="lp").safe
+    # The true robot (a point here) never enters an obstacle.
+    for _, x in records:
+        for ob in obstacles:
+            assert not ob.contains(x, tol=0.0)
+
+
+def test_invariant_with_the_unicycle(unicycle_model):
+    robot = Unicycle()
+    obstacles = [Zonotope.box([1.0, 0.0], [0.15, 0.15]), Zonotope.box([0.3, 0.8], [0.2, 0.1])]
+
+    def planner(t, x, rng):
+        if t % 3 == 0:
+            return np.column_stack([np.full(3, 0.5), rng.uniform(-0.5, 0.5, 3)])
+        if t % 3 == 1:
+            return np.tile([0.5, 0.0], (3, 1))
+        return np.array([[0.5, 9.0]] * 3)
+
+    rng = np.random.default_rng(2)
+    records, verified, _ = run_closed_loop(
+        unicycle_model,
+        lambda x, u, r: robot.step(x, np.clip(u, robot.input_lo, robot.input_hi), r),
+        robot.state_from_pose(0.0, 0.0, 0.0),
+        obstacles,
+        planner,
+        120,
+        rng,
+        input_lo=robot.input_lo,
+        input_hi=robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
+        n_brake=1,
+    )
+    assert any(r.status == "verified" for r, _ in records)
+    for _, x in records:
+        for ob in obstacles:
+            assert not ob.contains(x[:2], tol=0.0)
+
+
+def test_lookahead_one_checks_only_the_next_set(integrator_model):
+    f = SafetyFilter(
+        integrator_model, [-0.5, -0.5], [0.5, 0.5], n_brake=0, lookahead=1, x0_halfwidth=0.01
+    )
+    x = np.array([0.3, 0.0])
+    r = f.step(x, np.tile([0.5, 0.0], (5, 1)), OBSTACLES)
+    assert r.report.v.shape[0] == 1
+    assert r.plan.shape[0] == 1
