@@ -128,8 +128,12 @@ def test_table1_cell(benchmark, model, n_obstacles, horizon, case):
     benchmark.extra_info.update(RESULTS[(case, n_obstacles, horizon)])
 
 
-def test_scaling_curve(model):
+def test_scaling_curve(benchmark, model):
     """Step time (adjusting case) against obstacle count and horizon."""
+    benchmark.pedantic(_scaling, args=(model,), rounds=1, iterations=1)
+
+
+def _scaling(model) -> None:
     rows = []
     for n_obs in (1, 3, 10, 30, 100):
         x0, plan, obstacles = make_case(model, n_obs, 10, True)
@@ -151,8 +155,16 @@ def _time_step(model, x0, plan, obstacles, rounds: int = 30) -> tuple[float, str
     return 1e3 * float(np.median(times)), status
 
 
-def test_zz_write_table():
-    lines = [f"# Table I (model: {_kind()})", ""]
+@pytest.fixture(scope="module", autouse=True)
+def _write_table_at_end():
+    yield
+    if RESULTS:
+        write_table()
+
+
+def write_table() -> None:
+    """Write the collected cells and the scaling sweep to ``results/table1.md``."""
+    lines = [f"Reach model: `{_kind()}`; times on this 2-core machine; paper: i5-1235U.", ""]
     lines.append(
         "| case | obstacles | horizon | median (ms) | p99 (ms) | iterations | paper (s) | "
         "x paper | baseline (ms) | x baseline |"
@@ -177,4 +189,3 @@ def test_zz_write_table():
             lines.append(f"| {sweep} | {n} | {h} | {ms:.3f} | {status} |")
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))

@@ -15,6 +15,7 @@ from zonoreach.adjust import (
 )
 from zonoreach.datadriven import (
     Dataset,
+    LiftedReach,
     LipschitzReach,
     ReachTube,
     audit_tube,
@@ -44,6 +45,7 @@ __all__ = [
     "EmptinessResult",
     "FilterResult",
     "Interval",
+    "LiftedReach",
     "LipschitzReach",
     "Observation",
     "ReachTube",

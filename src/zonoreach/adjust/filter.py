@@ -405,13 +405,15 @@ class SafetyFilter:
                     t_start,
                     f"no safe adjustment found (min v* {res.min_v:.3f}, {iterations} iterations)",
                 )
-        # Exact re-check of the accepted plan: a new tube from scratch, and v* of every pair
-        # (the exact 2-D gauge, or the LP) at its centres. With the affine model the
-        # evaluator is reused because the tube's generators never depend on the plan.
+        # Exact re-check of the accepted plan: its own tube (computed from scratch unless
+        # the last tube is already the candidate's), and v* of every pair (the exact 2-D
+        # gauge, or the LP) at its centres. The evaluator is reused when it was built from
+        # exactly these generators (always with the affine model).
         t = time.perf_counter()
-        tube = self.model.reach(R0, candidate)
+        if not np.array_equal(tube.plan, candidate):
+            tube = self.model.reach(R0, candidate)
         dims = list(self.dims)
-        same = tube.plan_invariant_generators and all(
+        same = all(
             np.array_equal(tube.sets[k].generators[dims], g) for k, g in zip(sel, gens, strict=True)
         )
         if same:

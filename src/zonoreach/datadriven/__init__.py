@@ -8,13 +8,38 @@ from zonoreach.datadriven.estimates import (
     lipschitz_constants,
     nearest_sample_distance,
 )
+from zonoreach.datadriven.lifted import (
+    BICYCLE_FEATURES,
+    UNICYCLE_CUBIC_FEATURES,
+    UNICYCLE_FEATURES,
+    FeatureEnclosure,
+    LiftedReach,
+    enclose_features,
+    feature_matrix,
+    local_covering_radius,
+)
 from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
-from zonoreach.datadriven.reach import AffineModel, LipschitzReach, ReachTube, TubeCoverage
+from zonoreach.datadriven.reach import (
+    AffineModel,
+    LipschitzReach,
+    ReachModel,
+    ReachTube,
+    TubeCoverage,
+)
 
 __all__ = [
+    "BICYCLE_FEATURES",
+    "UNICYCLE_CUBIC_FEATURES",
+    "UNICYCLE_FEATURES",
+    "FeatureEnclosure",
+    "LiftedReach",
+    "enclose_features",
+    "feature_matrix",
+    "local_covering_radius",
     "AffineModel",
     "AuditResult",
     "Dataset",
+    "ReachModel",
     "LipschitzEstimate",
     "LinearDataDrivenReach",
     "LipschitzReach",

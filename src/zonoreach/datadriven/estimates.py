@@ -157,7 +157,13 @@ def lipschitz_constants(
         if np.any(positive & (eta > 0)):
             md_noise = float(np.max(2.0 * eta[positive] / (NOISE_SHARE * est.L[positive])))
             if md_noise > md:
-                est = _lipschitz_blocked(Zm, Rm, nb, md_noise, eta)
+                try:
+                    est = _lipschitz_blocked(Zm, Rm, nb, md_noise, eta)
+                except ValueError:
+                    # A near-exact fit makes the pilot L tiny and md_noise larger than the
+                    # data: no pair is left. Keep the pilot estimate, which the noise can
+                    # only have inflated (conservative).
+                    pass
     return est
 
 

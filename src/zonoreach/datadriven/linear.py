@@ -37,13 +37,19 @@ import numpy as np
 
 from zonoreach._validation import (
     FloatArray,
-    as_matrix,
     as_positive_int,
     as_vector,
     readonly,
 )
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.reach import AffineModel, ReachTube, TubeCoverage
+from zonoreach.datadriven.reach import (
+    AffineModel,
+    ReachTube,
+    TubeCoverage,
+    as_plan,
+    set_boxes,
+    tube_coverage,
+)
 from zonoreach.sets import Zonotope
 from zonoreach.sets.matzonotope import MatZonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
@@ -337,7 +343,7 @@ class LinearDataDrivenReach:
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
         if R0.dim != self.n_states:
             raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
-        P = self._plan(plan)
+        P = as_plan(plan, self.n_inputs)
         N, n, m = P.shape[0], self.n_states, self.n_inputs
         hw = self.input_halfwidth
         Gu = np.diag(hw)[:, hw > 0]
@@ -366,7 +372,7 @@ class LinearDataDrivenReach:
     def centers(self, c0: Any, plan: Any) -> FloatArray:
         """Return the tube centres ``c_0 .. c_N``, ``c_{j+1} = c_w + A_hat c_j + B_hat u_j``."""
         c = as_vector(c0, "c0", self.n_states)
-        P = self._plan(plan)
+        P = as_plan(plan, self.n_inputs)
         out = np.empty((P.shape[0] + 1, self.n_states))
         out[0] = c
         for j in range(P.shape[0]):  # a recursion: each centre needs the previous one
@@ -400,25 +406,17 @@ class LinearDataDrivenReach:
         The tolerance is ``inf``: the linear model set is valid outside the data too (the
         excess is informational, e.g. to spot extrapolation if linearity is doubtful).
         """
-        n, m = self.n_states, self.n_inputs
-        lo = np.full(n + m, np.inf)
-        hi = np.full(n + m, -np.inf)
-        for j, Z in enumerate(sets[:-1]):  # the last set is never a regressor
-            box = Z.interval()
-            lo = np.minimum(lo, np.concatenate([box.lo, plan[j] - self.input_halfwidth]))
-            hi = np.maximum(hi, np.concatenate([box.hi, plan[j] + self.input_halfwidth]))
-        if len(sets) <= 1:
-            excess = np.zeros(n + m)
-        else:
-            excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
-        names = tuple(f"x{i}" for i in range(n)) + tuple(f"u{i}" for i in range(m))
-        return TubeCoverage(excess=readonly(excess), tolerance=float("inf"), names=names)
-
-    def _plan(self, plan: Any) -> FloatArray:
-        P = np.asarray(plan, dtype=float) if not isinstance(plan, np.ndarray) else plan
-        if P.ndim == 1 and self.n_inputs == 1:
-            P = P.reshape(-1, 1)
-        return as_matrix(P, "plan", cols=self.n_inputs)
+        C, radii = set_boxes(sets)
+        return tube_coverage(
+            C,
+            radii,
+            np.asarray(plan, dtype=float),
+            range(self.n_states),
+            self.input_halfwidth,
+            self.regressor_lo,
+            self.regressor_hi,
+            float("inf"),
+        )
 
     def __repr__(self) -> str:
         return (

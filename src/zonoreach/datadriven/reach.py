@@ -34,7 +34,15 @@ from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
 
-__all__ = ["AffineModel", "LipschitzReach", "ReachModel", "ReachTube", "TubeCoverage"]
+__all__ = [
+    "AffineModel",
+    "LipschitzReach",
+    "ReachModel",
+    "ReachTube",
+    "TubeCoverage",
+    "as_plan",
+    "tube_coverage",
+]
 
 LipschitzForm = Literal["sound", "paper"]
 
@@ -145,6 +153,52 @@ class ReachTube:
     def __repr__(self) -> str:
         gens = [Z.n_generators for Z in self.sets]
         return f"ReachTube(horizon={self.horizon}, dim={self.sets[0].dim}, generators={gens})"
+
+
+def as_plan(plan: Any, n_inputs: int) -> FloatArray:
+    """Return ``plan`` as an (N, m) float array, raising ValueError naming ``plan``."""
+    P = np.asarray(plan, dtype=float) if not isinstance(plan, np.ndarray) else plan
+    if P.ndim == 1 and n_inputs == 1:
+        P = P.reshape(-1, 1)
+    return as_matrix(P, "plan", cols=n_inputs)
+
+
+def tube_coverage(
+    centers: FloatArray,
+    radii: FloatArray,
+    plan: FloatArray,
+    state_dims: Sequence[int],
+    input_halfwidth: FloatArray,
+    regressor_lo: FloatArray,
+    regressor_hi: FloatArray,
+    tolerance: float,
+) -> TubeCoverage:
+    """Return how far the regressor boxes of ``R_0 .. R_{N-1}`` x ``U_j`` leave the data's.
+
+    ``centers`` and ``radii`` (N + 1, n) describe the box hulls of the tube sets; the
+    regressor of step j is ``[x_j[state_dims]; u_j]`` (the last set is never a regressor).
+    """
+    rest = list(state_dims)
+    m = plan.shape[1]
+    names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(m))
+    if plan.shape[0] == 0 or centers.shape[0] < 2:
+        return TubeCoverage(readonly(np.zeros(len(rest) + m)), tolerance, names)
+    k = min(plan.shape[0], centers.shape[0] - 1)
+    lo = np.concatenate(
+        [(centers[:k] - radii[:k])[:, rest], plan[:k] - input_halfwidth], axis=1
+    ).min(axis=0)
+    hi = np.concatenate(
+        [(centers[:k] + radii[:k])[:, rest], plan[:k] + input_halfwidth], axis=1
+    ).max(axis=0)
+    excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
+    return TubeCoverage(readonly(excess), tolerance, names)
+
+
+def set_boxes(sets: Sequence[Zonotope]) -> tuple[FloatArray, FloatArray]:
+    """Return the centres and box radii (len(sets), n) of zonotopes."""
+    C = np.array([Z.center for Z in sets])
+    radii = np.array([np.abs(Z.generators).sum(axis=1) for Z in sets])
+    return C, radii
 
 
 @runtime_checkable
@@ -415,7 +469,7 @@ class LipschitzReach:
     def centers(self, c0: Any, plan: Any) -> FloatArray:
         """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion)."""
         c = as_vector(c0, "c0", self.n_states)
-        P = self._plan(plan)
+        P = as_plan(plan, self.n_inputs)
         out = np.empty((P.shape[0] + 1, self.n_states))
         out[0] = c
         Mx, Mu, off = self.model.M_x, self.model.M_u, self.model.offset
@@ -460,7 +514,7 @@ class LipschitzReach:
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
         if R0.dim != self.n_states:
             raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
-        P = self._plan(plan)
+        P = as_plan(plan, self.n_inputs)
         gens = self.tube_generators(R0.generators, P.shape[0])
         C = self.centers(R0.center, P)
         sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, gens, strict=True))
@@ -476,31 +530,20 @@ class LipschitzReach:
 
     def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
         """Return how far the sets' regressor box hulls leave the samples' box hull."""
-        C = np.array([Z.center for Z in sets])
-        radii = np.array([np.abs(Z.generators).sum(axis=1) for Z in sets])
+        C, radii = set_boxes(sets)
         return self._coverage(C, radii, np.asarray(plan, dtype=float))
 
     def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
-        rest = list(self.regressor_dims)
-        if plan.shape[0] == 0:
-            excess = np.zeros(len(rest) + self.n_inputs)
-        else:
-            # Regressor boxes of R_0 .. R_{N-1} (the last set is never a regressor).
-            lo = np.concatenate(
-                [(C[:-1] - radii[:-1])[:, rest], plan - self.input_halfwidth], axis=1
-            ).min(axis=0)
-            hi = np.concatenate(
-                [(C[:-1] + radii[:-1])[:, rest], plan + self.input_halfwidth], axis=1
-            ).max(axis=0)
-            excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
-        names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
-        return TubeCoverage(excess=readonly(excess), tolerance=self.delta, names=names)
-
-    def _plan(self, plan: Any) -> FloatArray:
-        P = np.asarray(plan, dtype=float) if not isinstance(plan, np.ndarray) else plan
-        if P.ndim == 1 and self.n_inputs == 1:
-            P = P.reshape(-1, 1)
-        return as_matrix(P, "plan", cols=self.n_inputs)
+        return tube_coverage(
+            C,
+            radii,
+            plan,
+            self.regressor_dims,
+            self.input_halfwidth,
+            self.regressor_lo,
+            self.regressor_hi,
+            self.delta,
+        )
 
     def __repr__(self) -> str:
         return (

@@ -567,6 +567,16 @@ class _HighsModel:
         h.changeRowsBounds(self._nc, self._rows, b, b)
         h.run()
         ms = h.getModelStatus()
+        done = (
+            hs.HighsModelStatus.kOptimal,
+            hs.HighsModelStatus.kInfeasible,
+            hs.HighsModelStatus.kUnboundedOrInfeasible,
+        )
+        if ms not in done:
+            # A warm start can (rarely) end in an unknown status; solve once more cold.
+            h.clearSolver()
+            h.run()
+            ms = h.getModelStatus()
         status = h.modelStatusToString(ms)
         if ms == hs.HighsModelStatus.kOptimal:
             sol = h.getSolution()

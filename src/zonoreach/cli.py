@@ -1,0 +1,345 @@
+"""The ``zonoreach`` console script: ``zonoreach demo`` and ``zonoreach campaign``.
+
+``zonoreach demo`` drives one robot through a world with a planner behind the safety
+filter, prints a summary table and writes a figure (obstacles, trajectory, reach tubes).
+It runs offline by default (the heuristic planner) in a few seconds.
+
+``zonoreach campaign`` runs the Table II campaign (seeded episodes per scenario x filter
+arm x planner) on a process pool, a thread pool, in-process, or on Dask, and prints the
+markdown table (optionally writing markdown and CSV files).
+
+This is the only module that imports both `zonoreach.sim` and `zonoreach.llm`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from zonoreach.llm import AdversarialPlanner, HeuristicPlanner
+from zonoreach.sim.campaign import CampaignResult, run_campaign
+from zonoreach.sim.episode import (
+    ARMS,
+    MODEL_KINDS,
+    EpisodeRecord,
+    make_filter,
+    make_model,
+    make_robot,
+    run_episode,
+)
+from zonoreach.sim.scenarios import SCENARIOS, Scenario
+
+__all__ = ["PLANNERS", "adversarial_planner", "heuristic_planner", "main"]
+
+#: Half-width of the heuristic planner's "ahead" cone used by the CLI (rad). The planner's
+#: default (30 degrees) sees a box corner beside its path only when the filter already has
+#: to stop it, and the two then deadlock in the cubic world; 45 degrees lets it steer
+#: around in time.
+HEURISTIC_FRONT_ANGLE = math.radians(45.0)
+
+
+def heuristic_planner() -> HeuristicPlanner:
+    """Return the offline goal-seeking planner used by the CLI (picklable factory).
+
+    Examples
+    --------
+    >>> heuristic_planner().front_angle == HEURISTIC_FRONT_ANGLE
+    True
+    """
+    return HeuristicPlanner(front_angle=HEURISTIC_FRONT_ANGLE)
+
+
+def adversarial_planner() -> AdversarialPlanner:
+    """Return the planner that drives at full speed at the nearest obstacle (factory)."""
+    return AdversarialPlanner()
+
+
+#: Offline planner factories by name (module-level functions, so workers can unpickle them).
+PLANNERS: dict[str, Callable[[], Any]] = {
+    "heuristic": heuristic_planner,
+    "adversarial": adversarial_planner,
+}
+
+
+# ---------------------------------------------------------------------- helpers
+def _stderr_progress(label: str, stream: TextIO) -> Callable[[int, int], None] | None:
+    """Return a one-line progress printer for a terminal, or None when not a terminal."""
+    if not stream.isatty():
+        return None
+    last = [-1]
+
+    def show(done: int, total: int) -> None:
+        pct = int(100 * done / max(total, 1))
+        if pct != last[0] or done == total:
+            last[0] = pct
+            end = "\n" if done >= total else ""
+            stream.write(f"\r{label} {done}/{total} ({pct}%)" + end)
+            stream.flush()
+
+    return show
+
+
+def _make_openai_planner(err: TextIO) -> Any:
+    """Return an `OpenAIPlanner` from the environment, or the heuristic one if impossible."""
+    try:
+        from zonoreach.llm import OpenAIPlanner
+
+        planner = OpenAIPlanner()
+    except ImportError as exc:
+        err.write(f"zonoreach: {exc}\nzonoreach: falling back to the offline heuristic planner.\n")
+        return heuristic_planner()
+    if not (
+        os.environ.get("ZONOREACH_LLM_BASE_URL")
+        or os.environ.get("OPENAI_BASE_URL")
+        or os.environ.get("ZONOREACH_LLM_API_KEY")
+        or os.environ.get("OPENAI_API_KEY")
+    ):
+        err.write(
+            "zonoreach: no LLM server configured (set ZONOREACH_LLM_BASE_URL, e.g. "
+            "http://localhost:11434/v1 for Ollama, or an API key); requests to "
+            f"{planner.base_url} will likely fail and the filter will brake.\n"
+        )
+    return planner
+
+
+def _summary_rows(rec: EpisodeRecord) -> list[tuple[str, str]]:
+    counts = rec.status_counts
+    statuses = (
+        " / ".join(str(counts.get(s, 0)) for s in ("verified", "adjusted", "backup"))
+        + " (verified / adjusted / backup)"
+    )
+    if rec.arm == "none":
+        statuses = f"{counts.get('unchecked', 0)} unchecked / {counts.get('brake', 0)} brake"
+    return [
+        ("steps", str(rec.n_steps)),
+        ("termination", rec.termination),
+        ("goal reached", "yes" if rec.goal_reached else "no"),
+        ("collisions", str(int(rec.collided))),
+        ("min clearance", f"{rec.min_clearance:.3f} m"),
+        ("statuses", statuses),
+        ("planner failures", str(rec.planner_failures)),
+        (
+            "filter time",
+            f"mean {1e3 * rec.mean_filter_time:.2f} ms, p99 {1e3 * rec.p99_filter_time:.2f} ms",
+        ),
+        ("stuck", "yes" if rec.stuck else "no"),
+        ("wall time", f"{rec.wall_time:.1f} s"),
+    ]
+
+
+def _print_table(rows: Sequence[tuple[str, str]], out: TextIO) -> None:
+    w = max(len(k) for k, _ in rows)
+    v = max(len(x) for _, x in rows)
+    out.write(f"| {'quantity'.ljust(w)} | {'value'.ljust(v)} |\n")
+    out.write(f"|{'-' * (w + 2)}|{'-' * (v + 2)}|\n")
+    for k, x in rows:
+        out.write(f"| {k.ljust(w)} | {x.ljust(v)} |\n")
+
+
+# ---------------------------------------------------------------------- demo
+def _demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    scenario: Scenario = (
+        SCENARIOS[args.world](seed=args.seed, randomize=True)
+        if args.randomize
+        else SCENARIOS[args.world]()
+    )
+    robot = make_robot(scenario)
+    model = make_model(robot, args.model)
+    filt = make_filter(args.arm, model, scenario)
+    if args.planner == "openai":
+        planner = _make_openai_planner(err)
+        label = "openai" if not isinstance(planner, HeuristicPlanner) else "heuristic"
+    else:
+        planner = PLANNERS[args.planner]()
+        label = args.planner
+    max_steps = args.max_steps if args.max_steps is not None else scenario.max_steps
+    rec = run_episode(
+        robot,
+        scenario.world,
+        planner,
+        filt,
+        max_steps,
+        np.random.default_rng(args.seed),
+        scenario=scenario,
+        obstacle_source=args.obstacles,
+        record_tubes_every=args.tubes_every,
+        labels=(scenario.name, args.arm, label),
+        seed_label=args.seed,
+        progress=_stderr_progress("zonoreach demo: step", err),
+    )
+    model_name = type(model).__name__
+    out.write(
+        f"zonoreach demo: {scenario.name} world, {args.arm} filter, {label} planner, "
+        f"{model_name} model, seed {args.seed}\n"
+    )
+    rows = _summary_rows(rec)
+    if args.out is not None:
+        try:
+            from zonoreach.sim.plotting import save_episode_figure
+
+            path = save_episode_figure(rec, scenario.world, args.out)
+            rows.append(("figure", str(path)))
+        except ImportError:
+            err.write(
+                "zonoreach: matplotlib is not installed (pip install 'zonoreach[plot]'); "
+                "no figure written.\n"
+            )
+    _print_table(rows, out)
+    # The guarantee is the zonoreach arm's: a collision there is a failure.
+    return 1 if rec.collided and args.arm == "zonoreach" else 0
+
+
+# ---------------------------------------------------------------------- campaign
+def _campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    planners = {name: PLANNERS[name] for name in args.planners}
+    kwargs: dict[str, Any] = {
+        "max_steps": args.max_steps,
+        "workers": args.workers,
+        "model": args.model,
+        "randomize": not args.no_randomize,
+        "obstacle_source": args.obstacles,
+        "progress": _stderr_progress("zonoreach campaign: episode", err),
+    }
+    call = (args.scenarios, args.arms, planners, args.episodes, args.seed)
+    result: CampaignResult
+    if args.executor == "serial":
+        result = run_campaign(*call, executor="serial", **kwargs)
+    elif args.executor == "thread":
+        with ThreadPoolExecutor(max_workers=args.workers) as pool:
+            result = run_campaign(*call, executor=pool, **kwargs)
+    elif args.executor == "dask":
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            err.write("zonoreach: dask is not installed (pip install 'zonoreach[dask]').\n")
+            return 2
+        if args.dask_address:
+            with Client(args.dask_address) as client:
+                result = run_campaign(*call, executor=client, **kwargs)
+        else:
+            with (
+                LocalCluster(
+                    n_workers=args.workers, threads_per_worker=1, processes=True
+                ) as cluster,
+                Client(cluster) as client,
+            ):
+                result = run_campaign(*call, executor=client, **kwargs)
+    else:
+        result = run_campaign(*call, executor=None, **kwargs)
+    table = result.to_markdown()
+    out.write(
+        f"zonoreach campaign: {len(result.records)} episodes, seed {result.seed}, "
+        f"{result.wall_time:.1f} s\n{table}\n"
+    )
+    if args.markdown is not None:
+        Path(args.markdown).write_text(table + "\n")
+    if args.csv is not None:
+        result.to_csv(args.csv)
+    return 1 if "zonoreach" in args.arms and result.collisions(arm="zonoreach") > 0 else 0
+
+
+# ---------------------------------------------------------------------- parser
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of the ``zonoreach`` command.
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["demo", "--world", "house"])
+    >>> args.command, args.world, args.planner, args.arm
+    ('demo', 'house', 'heuristic', 'zonoreach')
+    """
+    parser = argparse.ArgumentParser(
+        prog="zonoreach",
+        description="Safe LLM-controlled robots with data-driven reachability (demo, Table II).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="drive one robot behind the safety filter, plot it")
+    demo.add_argument("--world", choices=tuple(SCENARIOS), default="cubic")
+    demo.add_argument(
+        "--planner", choices=(*PLANNERS, "openai"), default="heuristic", help="default heuristic"
+    )
+    demo.add_argument("--arm", choices=ARMS, default="zonoreach", help="safety layer")
+    demo.add_argument("--model", choices=MODEL_KINDS, default="auto", help="reach model")
+    demo.add_argument("--seed", type=_seed, default=0, help="noise seed (and world seed)")
+    demo.add_argument("--randomize", action="store_true", help="randomise the world by seed")
+    demo.add_argument("--max-steps", type=_positive_int, default=None)
+    demo.add_argument("--obstacles", choices=("map", "lidar"), default="map")
+    demo.add_argument("--tubes-every", type=_positive_int, default=40, help="tube plot spacing")
+    demo.add_argument("--out", type=Path, default=Path("demo.png"), help="figure file")
+
+    camp = sub.add_parser("campaign", help="Table II: episodes per scenario x arm x planner")
+    camp.add_argument("--scenarios", nargs="+", choices=tuple(SCENARIOS), default=list(SCENARIOS))
+    camp.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    camp.add_argument("--planners", nargs="+", choices=tuple(PLANNERS), default=list(PLANNERS))
+    camp.add_argument("--episodes", type=_positive_int, default=10, help="episodes per cell")
+    camp.add_argument("--seed", type=_seed, default=0)
+    camp.add_argument("--max-steps", type=_positive_int, default=None)
+    camp.add_argument("--model", choices=MODEL_KINDS, default="auto")
+    camp.add_argument("--obstacles", choices=("map", "lidar"), default="map")
+    camp.add_argument("--no-randomize", action="store_true", help="nominal worlds only")
+    camp.add_argument(
+        "--executor", choices=("process", "thread", "serial", "dask"), default="process"
+    )
+    camp.add_argument("--workers", type=_positive_int, default=2)
+    camp.add_argument("--dask-address", default=None, help="scheduler of a running cluster")
+    camp.add_argument("--markdown", type=Path, default=None, help="write the table here")
+    camp.add_argument("--csv", type=Path, default=None, help="write the CSV table here")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``zonoreach`` command line and return its exit code.
+
+    Exit codes: 0 on success; 1 if the zonoreach arm collided (the guarantee failed);
+    2 on a usage error (argparse) or a missing optional dependency.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments without the program name (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(list(argv) if argv is not None else None)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return int(exc.code) if isinstance(exc.code, int) else 2
+    if args.command == "demo":
+        return _demo(args, sys.stdout, sys.stderr)
+    return _campaign(args, sys.stdout, sys.stderr)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1037 @@
+"""Tighter data-driven reach tubes: a fit in lifted features with affine arithmetic (SPEC §3.5b).
+
+The affine model of `zonoreach.datadriven.reach` fits ``x_+ ≈ a + M_x x + M_u u``. For a
+mobile robot the increments are bilinear (``v cos psi``, ``omega sin psi``, ...), so one
+global affine fit leaves a large residual and a large Lipschitz constant of that residual,
+and both enter every step of the tube. `LiftedReach` fits the same data in monomial
+features ``phi(z)`` of the regressors ``z = [x_rest; u]`` instead:
+
+    ``x_+ = S x + M phi(z) + r(z) + w``
+
+(``S`` the identity on the translation-invariant coordinates, SPEC.md §3b), and bounds the
+residual ``r`` exactly as the affine model does: the residual box ``Z_L`` at the samples
+and ``Z_eps = <0, diag(L_i rho)>`` with ``L_i`` the Lipschitz constant of ``r_i`` and ``rho``
+a bound on the distance from the query set to its nearest sample. Features are monomials
+given as index tuples into ``z`` (``()`` = 1, ``(i,)`` = ``z_i``, ``(i, j)`` = ``z_i z_j``,
+and so on for any degree).
+
+Reach step
+----------
+With ``R_j x U_j`` written as affine forms ``z = z_0 + G_z xi`` (``xi in [-1, 1]^q``),
+`enclose_features` encloses ``phi(R_j x U_j)`` by affine arithmetic: linear features are
+exact; a product of two affine forms ``(a_0 + a.xi)(b_0 + b.xi)`` is
+``a_0 b_0 + (a_0 b + b_0 a).xi`` plus the quadratic remainder ``sum_ij a_i b_j xi_i xi_j``,
+which is enclosed by one new independent generator per product feature (see
+`enclose_features` for the bound; monomials of higher degree multiply factor by factor).
+The lifted set shares ``xi`` with ``R_j``, so
+``R_{j+1} = S R_j + M phi(R_j x U_j) ⊕ W ⊕ Z_L ⊕ Z_eps`` keeps the correlation between the
+state and its features, and is reduced to the configured order.
+
+Heading normalisation
+---------------------
+The robots read their heading as ``psi = atan2(sin, cos)``: the data's heading vectors lie
+on the unit circle, but an initial box ``R_0`` holds vectors off it, where the data say
+nothing about the residual (a Lipschitz constant measured along the circle does not bound
+it across). With ``unit_dims`` the heading vector is normalised in the fit and in every
+step (linearised with exact error bounds, `LiftedReach.regressor_form`), so the data and
+the query sets lie on the same manifold. The linearisation keeps only the tangential part
+of each set's heading, so errors across the circle do not accumulate over the steps.
+
+Local covering radius
+---------------------
+The global covering radius ``delta`` (largest nearest-neighbour distance among the
+samples) is an estimate, not a bound, of how far a query point can be from the data. For
+the query set of one step, `local_covering_radius` gives a bound (given the samples) on
+``sup_{z in Q} min_i ||z - z_i||`` over the box hull ``Q`` of ``R_j x U_j`` in regressor
+space, which is small where data is dense and honest (large) where it is not.
+
+Tubes of this model depend on the plan beyond a translation: `ReachTube` has
+``plan_invariant_generators=False``, ``model=None``, and Jacobians from the centre-only
+chain rule (SPEC.md §3.5b).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from zonoreach._validation import (
+    FloatArray,
+    as_matrix,
+    as_nonnegative_float,
+    as_positive_int,
+    as_vector,
+    readonly,
+)
+from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.reach import ReachTube, TubeCoverage, as_plan, set_boxes, tube_coverage
+from zonoreach.sets import Interval, Zonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+
+__all__ = [
+    "BICYCLE_FEATURES",
+    "UNICYCLE_CUBIC_FEATURES",
+    "UNICYCLE_FEATURES",
+    "FeatureEnclosure",
+    "LiftedReach",
+    "enclose_features",
+    "feature_matrix",
+    "local_covering_radius",
+]
+
+Feature = tuple[int, ...]
+LipschitzForm = Literal["sound", "paper"]
+
+UNICYCLE_FEATURES: tuple[Feature, ...] = (
+    (),
+    (0,),
+    (1,),
+    (2,),
+    (3,),
+    (2, 0),
+    (2, 1),
+    (3, 0),
+    (3, 1),
+)
+"""Features of the unicycle with regressors ``z = [cos psi, sin psi, v, omega]`` (indices
+0..3, positions left out as translation invariant): ``1, c, s, v, omega, v c, v s,
+omega c, omega s``. These span the first-order Taylor terms of the exact arc
+(``dp ≈ v dt (c, s)``, ``(c, s)_+ ≈ (c, s) + omega dt (-s, c)``)."""
+
+UNICYCLE_CUBIC_FEATURES: tuple[Feature, ...] = UNICYCLE_FEATURES + (
+    (2, 3, 0),
+    (2, 3, 1),
+    (3, 3, 0),
+    (3, 3, 1),
+)
+"""The unicycle's features plus the second-order Taylor terms of the arc, ``v omega c``,
+``v omega s`` (position) and ``omega^2 c``, ``omega^2 s`` (heading): residuals at the
+noise level and tubes about 20 % smaller in area after 10 steps."""
+
+BICYCLE_FEATURES: tuple[Feature, ...] = UNICYCLE_FEATURES + (
+    (2, 3, 0),
+    (2, 3, 1),
+    (2, 2, 3, 0),
+    (2, 2, 3, 1),
+    (2, 3, 3, 3, 0),
+    (2, 3, 3, 3, 1),
+    (2, 2, 3, 3, 0),
+    (2, 2, 3, 3, 1),
+)
+"""Features of the kinematic bicycle with ``z = [cos psi, sin psi, v, steering]``: the
+turn per step is ``theta = v tan(delta) dt / L`` (up to 0.12 rad for the JetRacer-like
+defaults), so with ``tan(delta) ≈ delta + delta^3 / 3`` the heading update
+``(c, s)_+ ≈ (c, s) + theta (-s, c) - theta^2 (c, s) / 2`` and the position increment
+``v dt ((c, s) + theta (-s, c) / 2)`` need ``v delta``, ``v^2 delta``,
+``v delta^3`` and ``v^2 delta^2`` times ``c`` and ``s``. With `UNICYCLE_FEATURES`
+(``delta`` for ``omega``) the heading residual is about 300 times larger, with only
+``v delta c`` and ``v delta s`` added still 30 times (600 samples)."""
+
+#: Default budget of grid cells for `local_covering_radius`.
+MAX_CELLS = 64
+
+#: Generator entries smaller than this (in absolute value, state units) are moved into an
+#: axis-aligned box at least this wide: LP solvers drop such entries from the constraint
+#: matrix (HiGHS warns below 1e-9), and the box keeps the set an outer approximation.
+TINY = 1e-9
+
+#: The first-order (correlated) normalisation is kept while its box hull is at most this
+#: factor wider than the exact box hull of the arc; wider, the arc's box is used.
+ARC_SLACK = 1.5
+
+
+# ---------------------------------------------------------------------- features
+def _check_features(features: Any, d: int) -> tuple[Feature, ...]:
+    if isinstance(features, (str, bytes)) or not isinstance(features, Sequence):
+        raise TypeError(
+            f"features must be a sequence of index tuples, got {type(features).__name__}"
+        )
+    out: list[Feature] = []
+    for f in features:
+        if isinstance(f, (str, bytes)) or not isinstance(f, Sequence):
+            raise TypeError(f"features must contain index tuples, got {f!r}")
+        idx: list[int] = []
+        for i in f:
+            if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+                raise TypeError(f"features: indices must be integers, got {i!r} in {f!r}")
+            if not 0 <= int(i) < d:
+                raise ValueError(
+                    f"features: index {int(i)} in {tuple(f)} is outside [0, {d}) "
+                    f"(the regressor dimension)"
+                )
+            idx.append(int(i))
+        out.append(tuple(idx))
+    if not out:
+        raise ValueError("features must not be empty")
+    canon = [tuple(sorted(f)) for f in out]
+    if len(set(canon)) != len(canon):
+        raise ValueError(f"features must be distinct monomials, got {out}")
+    return tuple(out)
+
+
+def feature_matrix(features: Sequence[Sequence[int]], Z: Any) -> FloatArray:
+    """Return the feature values ``Phi[k, t] = prod_{i in features[k]} Z[i, t]``, shape (p, T).
+
+    Parameters
+    ----------
+    features : sequence of tuple of int
+        Monomials as index tuples: ``()`` is the constant 1, ``(i,)`` is ``z_i``,
+        ``(i, j)`` is ``z_i z_j`` (repeated indices give powers).
+    Z : array_like, shape (d, T)
+        Regressor samples, one per column.
+
+    Returns
+    -------
+    ndarray, shape (p, T)
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes, NaN/inf, or feature indices outside ``[0, d)``.
+
+    Examples
+    --------
+    >>> feature_matrix([(), (0,), (0, 1), (1, 1)], [[2.0, 3.0], [5.0, 7.0]])
+    array([[ 1.,  1.],
+           [ 2.,  3.],
+           [10., 21.],
+           [25., 49.]])
+    """
+    Zm = as_matrix(Z, "Z")
+    feats = _check_features(features, Zm.shape[0])
+    return _feature_values(feats, Zm)
+
+
+def _feature_values(features: tuple[Feature, ...], Z: FloatArray) -> FloatArray:
+    out = np.ones((len(features), Z.shape[1]))
+    # One row per feature (p is small); each row is a vectorised product over samples.
+    for k, f in enumerate(features):
+        for i in f:
+            out[k] *= Z[i]
+    return out
+
+
+def _feature_gradients(features: tuple[Feature, ...], z: FloatArray) -> FloatArray:
+    """Return ``D[k, l] = d phi_k / d z_l`` at one point z, shape (p, d)."""
+    D = np.zeros((len(features), z.shape[0]))
+    for k, f in enumerate(features):  # p small; product rule over the factors of f
+        for pos, i in enumerate(f):
+            rest = f[:pos] + f[pos + 1 :]
+            D[k, i] += float(np.prod(z[list(rest)])) if rest else 1.0
+    return D
+
+
+@dataclass(frozen=True)
+class FeatureEnclosure:
+    """Affine-arithmetic enclosure of ``phi`` over ``{z_0 + G_z xi : xi in [-1, 1]^q}``.
+
+    For every ``xi`` there is an ``eta in [-1, 1]^p`` with
+    ``phi(z_0 + G_z xi) = center + generators xi + diag(remainder) eta``.
+
+    Attributes
+    ----------
+    center : ndarray, shape (p,)
+    generators : ndarray, shape (p, q)
+        Linear part, in the same symbols ``xi`` as ``G_z`` (keeps correlations).
+    remainder : ndarray, shape (p,)
+        Half-widths of the independent remainder of each feature (0 for degree <= 1).
+    """
+
+    center: FloatArray
+    generators: FloatArray
+    remainder: FloatArray
+
+    def zonotope(self) -> Zonotope:
+        """Return ``<center, [generators, diag(remainder)]>`` (zero remainders dropped)."""
+        R = np.diag(self.remainder)[:, self.remainder > 0]
+        return Zonotope(self.center, np.concatenate([self.generators, R], axis=1))
+
+
+def enclose_features(
+    features: Sequence[Sequence[int]], center: Any, generators: Any
+) -> FeatureEnclosure:
+    """Return an affine-arithmetic enclosure of the monomials ``phi`` over a zonotope.
+
+    The zonotope ``<z_0, G_z>`` is read as affine forms ``z_i = z_0i + G_z[i] . xi``. A
+    monomial is the product of its factors, multiplied in order. Multiplying an affine
+    form ``a_0 + a . xi + r_a eta_a`` (``eta_a`` its private remainder symbol) by a factor
+    ``b_0 + b . xi`` gives ``a_0 b_0 + (a_0 b + b_0 a) . xi`` plus
+
+    * ``sum_i a_i b_i xi_i^2``: each term lies in ``[min(0, a_i b_i), max(0, a_i b_i)]``,
+      so the centre moves by ``sum_i a_i b_i / 2`` and the radius grows by
+      ``sum_i |a_i b_i| / 2``;
+    * ``sum_{i<j} (a_i b_j + a_j b_i) xi_i xi_j``: radius ``sum_{i<j} |a_i b_j + a_j b_i|``
+      (at most ``sum_{i != j} |a_i b_j|``);
+    * ``r_a eta_a (b_0 + b . xi)``: radius ``r_a (|b_0| + sum_j |b_j|)``.
+
+    All of it becomes one new independent symbol per feature, of half-width
+    ``remainder[k]``. Cost O(p q^2) per factor, vectorised over the features.
+
+    Parameters
+    ----------
+    features : sequence of tuple of int
+        Monomials (see `feature_matrix`).
+    center : array_like, shape (d,)
+    generators : array_like, shape (d, q)
+
+    Returns
+    -------
+    FeatureEnclosure
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes, NaN/inf, or feature indices outside ``[0, d)``.
+
+    Examples
+    --------
+    >>> enc = enclose_features([(0, 0)], [1.0], [[0.5]])     # (1 + 0.5 xi)^2, xi in [-1, 1]
+    >>> enc.center, enc.generators, enc.remainder            # 1.125 + xi + 0.125 eta
+    (array([1.125]), array([[1.]]), array([0.125]))
+    """
+    z0 = as_vector(center, "center")
+    Gz = as_matrix(generators, "generators", rows=z0.shape[0])
+    feats = _check_features(features, z0.shape[0])
+    c, G, r = _enclose(feats, z0, Gz)
+    return FeatureEnclosure(center=readonly(c), generators=readonly(G), remainder=readonly(r))
+
+
+def _enclose(
+    features: tuple[Feature, ...], z0: FloatArray, Gz: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    p, q = len(features), Gz.shape[1]
+    c = np.ones(p)
+    G = np.zeros((p, q))
+    r = np.zeros(p)
+    deg = np.array([len(f) for f in features])
+    one = deg == 1
+    if np.any(one):
+        idx = np.array([f[0] for f in features if len(f) == 1])
+        c[one] = z0[idx]
+        G[one] = Gz[idx]
+    multi = np.flatnonzero(deg >= 2)
+    if multi.size == 0:
+        return c, G, r
+    # Fold the factors left to right, all features of the current degree at once.
+    first = np.array([features[k][0] for k in multi])
+    a0, A, ra = z0[first].copy(), Gz[first].copy(), np.zeros(multi.size)
+    for pos in range(1, int(deg.max())):
+        act = np.flatnonzero(deg[multi] > pos)
+        fac = np.array([features[multi[k]][pos] for k in act])
+        b0, B = z0[fac], Gz[fac]
+        a0k, Ak, rak = a0[act], A[act], ra[act]
+        diag = Ak * B  # a_i b_i
+        absA, absB = np.abs(Ak), np.abs(B)
+        # sum_{i != j} |a_i| |b_j|, equal to the tighter sum_{i<j} |a_i b_j + a_j b_i| when
+        # the factors share no symbol (e.g. heading times a fresh input): then one of the
+        # two products is zero for every pair.
+        off = absA.sum(axis=1) * absB.sum(axis=1) - (absA * absB).sum(axis=1)
+        shared = np.flatnonzero(np.any((Ak != 0) & (B != 0), axis=1))
+        if shared.size:
+            # O(q^2) only for correlated factors: half the off-diagonal mass of the
+            # symmetrised products, whose diagonal is 2 a_i b_i.
+            prod = Ak[shared, :, None] * B[shared, None, :]
+            sym = np.abs(prod + prod.transpose(0, 2, 1)).sum(axis=(1, 2))
+            off[shared] = 0.5 * sym - np.abs(diag[shared]).sum(axis=1)
+        off = np.maximum(off, 0.0)
+        rad = 0.5 * np.abs(diag).sum(axis=1) + off + rak * (np.abs(b0) + np.abs(B).sum(axis=1))
+        a0[act] = a0k * b0 + 0.5 * diag.sum(axis=1)
+        A[act] = a0k[:, None] * B + b0[:, None] * Ak
+        ra[act] = rad
+    c[multi], G[multi], r[multi] = a0, A, ra
+    return c, G, r
+
+
+def _normalize_form(a: FloatArray, Ga: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return an enclosure of ``g(z) = z / ||z||_2`` over the 2-D zonotope ``<a, Ga>``.
+
+    Returns ``(c, Gc, E)``: for every ``xi`` there is ``eta in [-1, 1]^2`` with
+    ``g(a + Ga xi) = c + Gc xi + E eta`` (``E`` of shape (2, 2)).
+
+    Linear form (keeps the correlation with ``xi``): in the frame of ``n = a / ||a||`` and
+    its tangent ``t``, write ``z = (||a|| + h_n) n + h_t t`` with ``|h_n| <= H`` and
+    ``|h_t| <= T`` (the box hull of ``<0, Ga>`` in that frame) and ``phi`` the angle of z
+    from n, ``|phi| <= phi_max = atan(T / (||a|| - H))``. Then exactly
+
+    * ``n . g(z) = cos(phi)``, within ``1 - cos(phi_max)`` of 1;
+    * ``t . g(z) = h_t / ||z||``, within ``T max(1/R_lo - 1/||a||, 1/||a|| - 1/R_hi)`` of
+      the linear ``h_t / ||a||``, where ``R_lo = ||a|| - H <= ||z|| <= R_hi =
+      sqrt((||a|| + H)^2 + T^2)``;
+
+    so ``c = n``, ``Gc = t t^T Ga / ||a||`` and the columns of ``E`` are n and t scaled by
+    those two errors. The radial error is second order in the angle and is projected out
+    again by the next step's ``t t^T``; the tangential one is third order for thin sets.
+    (The radial interval ``[cos(phi_max) - 1, 0]`` is widened to be symmetric, so that the
+    centre stays ``g(a)`` and the centre-only Jacobians are exact.)
+
+    When that form's box hull is more than `ARC_SLACK` times wider (summed over both
+    coordinates) than the box hull of the arc ``g(<a, Ga>)``, or ``H >= ||a|| / 2``, the
+    box hull of the arc is returned instead (``Gc = 0``, no correlation): the angles of a
+    convex set that does not contain the origin span less than pi and are extreme at its
+    vertices; a set around the origin gets ``[-1, 1]^2``. The arc is only computed when
+    needed: every point of the linear image is within ``sum |E|`` (per coordinate) of the
+    arc, so the arc's box is at least ``lin - sum |E|`` wide.
+    """
+    rho0 = float(np.linalg.norm(a))
+    nvec = a / rho0
+    if not np.any(Ga):
+        return nvec, np.zeros_like(Ga), np.zeros((2, 2))
+    tvec = np.array([-nvec[1], nvec[0]])
+    H = float(np.abs(nvec @ Ga).sum())
+    T = float(np.abs(tvec @ Ga).sum())
+    if H < 0.5 * rho0:
+        Gc = np.outer(tvec, tvec @ Ga) / rho0
+        phi_max = float(np.arctan2(T, rho0 - H))
+        r_lo, r_hi = rho0 - H, float(np.hypot(rho0 + H, T))
+        e_t = T * max(1.0 / r_lo - 1.0 / rho0, 1.0 / rho0 - 1.0 / r_hi)
+        E = np.column_stack([nvec * (1.0 - np.cos(phi_max)), tvec * e_t])
+        lin, rem = np.abs(Gc).sum(axis=1), np.abs(E).sum(axis=1)
+        width = float(np.sum(lin + rem))
+        if width <= ARC_SLACK * float(np.sum(np.maximum(lin - rem, 0.0))):
+            return nvec, Gc, E
+    arc_lo, arc_hi = _arc_box(a, Zonotope(a, Ga).vertices())
+    if H < 0.5 * rho0 and width <= ARC_SLACK * 0.5 * float(np.sum(arc_hi - arc_lo)):
+        return nvec, Gc, E
+    return 0.5 * (arc_lo + arc_hi), np.zeros_like(Ga), np.diag(0.5 * (arc_hi - arc_lo))
+
+
+def _arc_box(a: FloatArray, V: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Return the box hull of ``{z / ||z|| : z in conv(V)}`` (the full box if 0 is inside)."""
+    if bool(Zonotope(a, (V - a).T).contains(np.zeros(2))) or np.any(np.all(V == 0, axis=1)):
+        return -np.ones(2), np.ones(2)
+    base = float(np.arctan2(a[1], a[0]))
+    rel = np.angle(np.exp(1j * (np.arctan2(V[:, 1], V[:, 0]) - base)))
+    t1, t2 = base + float(rel.min()), base + float(rel.max())
+    # Extremes of cos/sin on [t1, t2]: the endpoints and the multiples of pi/2 inside.
+    k = np.arange(np.ceil(t1 / (np.pi / 2)), np.floor(t2 / (np.pi / 2)) + 1)
+    t = np.concatenate([[t1, t2], k * np.pi / 2])
+    P = np.stack([np.cos(t), np.sin(t)], axis=1)
+    return P.min(axis=0), P.max(axis=0)
+
+
+# ---------------------------------------------------------------------- covering radius
+def local_covering_radius(Z: Any, lo: Any, hi: Any, *, max_cells: int = MAX_CELLS) -> float:
+    """Return an upper bound on ``sup_{z in [lo, hi]} min_i ||z - z_i||_2`` (given the samples).
+
+    The box is split into a regular grid of at most ``max_cells`` cells; for a cell with
+    centre ``q`` and half-diagonal ``h``, every point ``z`` of the cell satisfies
+    ``min_i ||z - z_i|| <= ||z - q|| + min_i ||q - z_i|| <= h + min_i ||q - z_i||``
+    (triangle inequality), so the maximum of ``h + dist(q)`` over the cells bounds the
+    supremum over the box. The grid splits the dimension with the widest cells first while
+    the budget allows (so long, thin boxes are split along their length). Sound with
+    respect to the samples: no sampling of the box is involved, and the result is at most
+    the true supremum plus the largest cell half-diagonal. Cost: one k-d tree query of at
+    most ``max_cells`` points.
+
+    Parameters
+    ----------
+    Z : array_like, shape (d, T)
+        Samples, one per column (T >= 1).
+    lo, hi : array_like, shape (d,)
+        Query box, ``lo <= hi``.
+    max_cells : int, default 64
+        Budget of grid cells (more cells: tighter bound, slower).
+
+    Returns
+    -------
+    float
+        A bound (units of Z) that is never below the true supremum.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes, NaN/inf, ``lo > hi``, no samples or ``max_cells < 1``.
+
+    Examples
+    --------
+    >>> local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=1)   # centre 0.5 + 0.5
+    1.0
+    >>> round(local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=100), 3)
+    0.5
+    """
+    Zm = as_matrix(Z, "Z")
+    if Zm.shape[1] == 0:
+        raise ValueError("Z must have at least one column (sample)")
+    d = Zm.shape[0]
+    lo_v = as_vector(lo, "lo", d)
+    hi_v = as_vector(hi, "hi", d)
+    if np.any(lo_v > hi_v):
+        raise ValueError("lo must be <= hi")
+    cells = as_positive_int(max_cells, "max_cells")
+    return _covering_bound(cKDTree(Zm.T), lo_v, hi_v, cells)
+
+
+def _grid_counts(width: FloatArray, max_cells: int) -> NDArray[np.int64]:
+    """Return cells per dimension for a near-cubic grid of at most ``max_cells`` cells.
+
+    Greedy: split the dimension with the widest cells while the budget allows.
+    """
+    counts = np.ones(width.shape[0], dtype=np.int64)
+    total = 1
+    # At most log2(max_cells) * d iterations: each split grows the total by a factor > 1.
+    while True:
+        cell = width / counts
+        k = int(np.argmax(cell))
+        if cell[k] <= 0.0:
+            return counts
+        grown = total // int(counts[k]) * int(counts[k] + 1)
+        if grown > max_cells:
+            return counts
+        counts[k] += 1
+        total = grown
+
+
+def _covering_bound(tree: cKDTree, lo: FloatArray, hi: FloatArray, max_cells: int) -> float:
+    width = hi - lo
+    counts = _grid_counts(width, max_cells)
+    step = width / counts
+    axes = [lo[k] + step[k] * (np.arange(counts[k]) + 0.5) for k in range(lo.shape[0])]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, lo.shape[0])
+    dist, _ = tree.query(centres, k=1)
+    return float(np.max(dist) + 0.5 * np.linalg.norm(step))
+
+
+def _sweep_tiny(G: FloatArray, tiny: float = TINY) -> FloatArray:
+    """Return generators without entries below ``tiny``, enclosing ``<0, G>``.
+
+    The removed entries of row i are replaced by one axis-aligned generator of half-width
+    ``max(sum_j |G_ij| removed, tiny)``, which contains what they spanned.
+    """
+    small = (G != 0) & (np.abs(G) < tiny)
+    if not np.any(small):
+        return G
+    rad = np.where(small, np.abs(G), 0.0).sum(axis=1)
+    out = np.where(small, 0.0, G)
+    box = np.diag(np.where(rad > 0, np.maximum(rad, tiny), 0.0))[:, rad > 0]
+    out = np.concatenate([out, box], axis=1)
+    return out[:, np.any(out != 0, axis=0)]
+
+
+def _lipschitz(Z: FloatArray, values: FloatArray, min_dist: float | None, noise: Any) -> FloatArray:
+    """Return `lipschitz_constants` of ``values``, noise-aware where the data allow it.
+
+    The noise rule of `lipschitz_constants` divides the noise by a pilot estimate; a fit
+    that is exact up to rounding (noise-free data) makes that pilot ~1e-16 and leaves no
+    pair far enough apart. Then the data show no noise to guard against, and the estimate
+    without the noise rule is used.
+    """
+    try:
+        est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
+    except ValueError as exc:
+        if min_dist is not None or "no sample pair" not in str(exc):
+            raise
+        est = lipschitz_constants(Z, values)
+    return np.asarray(est.L, dtype=float)
+
+
+# ---------------------------------------------------------------------- model
+@dataclass(frozen=True, eq=False)
+class LiftedReach:
+    """Data-driven reach model fitted in monomial features, with affine-arithmetic tubes.
+
+    Build it with `LiftedReach.fit` (see its example); then `reach` computes tubes for any
+    plan, behind the same interface as `zonoreach.datadriven.LipschitzReach`.
+
+    Attributes
+    ----------
+    features : tuple of tuple of int
+        Monomials of the regressors ``z = [x_rest; u]`` (see `feature_matrix`).
+    M : ndarray, shape (n, p)
+        Fitted feature coefficients: ``x_+ ≈ S x + M phi(z)`` with ``S`` the identity on
+        ``invariant_dims`` (zero elsewhere).
+    offset : ndarray, shape (n,)
+        ``mid(I)``, the midpoint of the residual box, added to every centre.
+    W : Zonotope
+        Process-noise set.
+    Z_L : Zonotope
+        ``<I_lo, I_hi> ⊕ (-W)`` shifted by ``-mid(I)`` (centre ``-c_w``; ``mid(I)`` is in
+        ``offset``, and ``c_w`` cancels against the centre of W).
+    L : ndarray, shape (n,)
+        Lipschitz estimates of the residual ``r_i(z)`` (sound form) or of ``f_i``
+        (paper form), per unit of ``||dz||_2``.
+    delta : float
+        Global covering radius of the samples in regressor space (used when
+        ``local_delta`` is False, and as the coverage tolerance).
+    local_delta : bool
+        Use `local_covering_radius` of each step's query box instead of ``delta``.
+    max_cells : int
+        Cell budget of the local covering bound.
+    input_halfwidth : ndarray, shape (m,)
+    order : float
+    reduction : str
+    invariant_dims : tuple of int
+    unit_dims : tuple of int
+        The pair of state coordinates ``(cos psi, sin psi)`` normalised before they enter
+        the features (empty: none).
+    lipschitz : {"sound", "paper"}
+    regressor_lo, regressor_hi : ndarray, shape (d,)
+        Box hull of the samples in regressor space.
+    residual_lo, residual_hi : ndarray, shape (n,)
+        ``I_lo``, ``I_hi``.
+    samples : ndarray, shape (d, T)
+        Regressor samples (for the local covering radius).
+    """
+
+    features: tuple[Feature, ...]
+    M: FloatArray
+    offset: FloatArray
+    W: Zonotope
+    Z_L: Zonotope
+    L: FloatArray
+    delta: float
+    local_delta: bool
+    max_cells: int
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    invariant_dims: tuple[int, ...]
+    unit_dims: tuple[int, ...]
+    lipschitz: str
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    residual_lo: FloatArray
+    residual_hi: FloatArray
+    samples: FloatArray
+    _tree: Any = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self._tree is None:
+            object.__setattr__(self, "_tree", cKDTree(np.asarray(self.samples).T))
+
+    @property
+    def n_states(self) -> int:
+        """State dimension n."""
+        return int(self.M.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension m."""
+        return int(self.input_halfwidth.shape[0])
+
+    @property
+    def regressor_dims(self) -> tuple[int, ...]:
+        """State coordinates used as regressors (those not translation invariant)."""
+        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
+
+    @property
+    def eps_factor(self) -> FloatArray:
+        """``L`` (sound form) or ``L / 2`` (paper form): ``eps = eps_factor * radius``."""
+        return np.asarray(self.L if self.lipschitz == "sound" else self.L / 2.0)
+
+    # ------------------------------------------------------------------ fitting
+    @classmethod
+    def fit(
+        cls,
+        dataset: Dataset,
+        W: Zonotope,
+        *,
+        features: Sequence[Sequence[int]] = UNICYCLE_FEATURES,
+        invariant_dims: Sequence[int] = (0, 1),
+        unit_dims: Sequence[int] = (2, 3),
+        lipschitz: LipschitzForm = "sound",
+        input_halfwidth: Any = 0.01,
+        order: float = 20.0,
+        reduction: str = "girard",
+        L: Any = None,
+        delta: float | None = None,
+        local_delta: bool = True,
+        max_cells: int = MAX_CELLS,
+        min_dist: float | None = None,
+    ) -> LiftedReach:
+        """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
+
+        Fit ``M = (Y - c_w 1^T) Phi^+`` with ``Phi = phi(Z)`` the feature matrix of the
+        regressors ``Z = [X_minus[rest]; U_minus]`` and ``Y`` the next states (increments
+        on ``invariant_dims``), as in `LipschitzReach.fit`.
+
+        Parameters
+        ----------
+        dataset : Dataset
+            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
+        W : Zonotope
+            Process-noise zonotope in R^n.
+        features : sequence of tuple of int, default `UNICYCLE_FEATURES`
+            Monomials of ``z = [x_rest; u]`` (indices into z; see `feature_matrix`). Use
+            `BICYCLE_FEATURES` for `zonoreach.sim.KinematicBicycle`.
+        invariant_dims : sequence of int, default (0, 1)
+            Translation-invariant state coordinates (SPEC.md §3b).
+        unit_dims : pair of int or (), default (2, 3)
+            State coordinates ``(cos psi, sin psi)`` of a heading vector that the system
+            reads only through its angle (the robots of `zonoreach.sim` use
+            ``psi = atan2(sin, cos)``). Regressors then use the normalised vector, in the
+            fit and in every reach step (`regressor_form`), so the data and the query sets
+            lie on the same circle: without it, a set with heading vectors off the circle
+            (an initial box) would be judged by a Lipschitz constant measured only along
+            the circle. The data's heading vectors must have norms in [0.9, 1.1].
+            Pass ``()`` for systems without such a pair.
+        lipschitz : {"sound", "paper"}
+            As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
+            ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths of the input zonotopes (default 0.01).
+        order : float
+            Reduction order of the tube sets.
+        reduction : {"girard", "pca", "combastel"}
+        L : array_like, shape (n,), optional
+            User-supplied Lipschitz bounds (replacing the estimate).
+        delta : float, optional
+            User-supplied global covering radius (replacing the estimate).
+        local_delta : bool, default True
+            Bound the covering radius per step over the query box (`local_covering_radius`);
+            False uses the global ``delta`` at every step.
+        max_cells : int, default 64
+            Cell budget of the local covering bound.
+        min_dist : float, optional
+            Passed to `lipschitz_constants`.
+
+        Returns
+        -------
+        LiftedReach
+
+        Raises
+        ------
+        TypeError
+            ``dataset`` is not a Dataset, ``W`` not a Zonotope, or bad feature types.
+        ValueError
+            Dimension mismatches, too few samples, bad features or options.
+
+        Examples
+        --------
+        A unicycle ``p_+ = p + v dt (cos psi, sin psi)``, ``psi_+ = psi + omega dt`` is
+        bilinear in ``(v, cos psi, sin psi)``, so its position increments are features:
+
+        >>> import numpy as np
+        >>> rng = np.random.default_rng(0)
+        >>> psi, U = rng.uniform(-np.pi, np.pi, 300), rng.uniform([0, -0.5], [0.5, 0.5], (300, 2))
+        >>> X = np.stack([np.zeros(300), np.zeros(300), np.cos(psi), np.sin(psi)])
+        >>> turn = psi + 0.1 * U[:, 1]
+        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> Xp = Xp + rng.uniform(-1e-4, 1e-4, Xp.shape)              # noise in W
+        >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
+        >>> model = LiftedReach.fit(Dataset(X, Xp, U.T), W)
+        >>> width = model.residual_hi - model.residual_lo
+        >>> bool(np.all(width[:2] < 4e-4))          # position residual: noise-sized only
+        True
+        >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.05, 0.05, 0.01, 0.01])
+        >>> tube = model.reach(R0, [[0.3, 0.2]] * 3)
+        >>> len(tube.sets), tube.plan_invariant_generators, tube.model is None
+        (4, False, True)
+        """
+        if not isinstance(dataset, Dataset):
+            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
+        if not isinstance(W, Zonotope):
+            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        if W.dim != n:
+            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
+        if lipschitz not in ("sound", "paper"):
+            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+        if reduction not in REDUCTION_METHODS:
+            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
+        if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
+            raise TypeError(f"order must be a number, got {type(order).__name__}")
+        if not np.isfinite(order) or order < 1:
+            raise ValueError(f"order must be >= 1, got {order}")
+        if not isinstance(local_delta, (bool, np.bool_)):
+            raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
+        cells = as_positive_int(max_cells, "max_cells")
+        inv = tuple(sorted({int(i) for i in invariant_dims}))
+        if any(i < 0 or i >= n for i in inv):
+            raise ValueError(f"invariant_dims must lie in [0, {n}), got {list(invariant_dims)}")
+        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
+        if np.any(eps_u < 0):
+            raise ValueError("input_halfwidth must be >= 0")
+        rest = [i for i in range(n) if i not in inv]
+        unit = tuple(int(i) for i in unit_dims)
+        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
+            raise ValueError(
+                f"unit_dims must be () or two distinct state indices not in invariant_dims "
+                f"{list(inv)}, got {list(unit_dims)}"
+            )
+        d = len(rest) + m
+        feats = _check_features(features, d)
+        p = len(feats)
+        if T < p + 2:
+            raise ValueError(
+                f"dataset has {T} samples; a fit of {p} features needs at least {p + 2}"
+            )
+
+        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
+        S = np.zeros((n, n))
+        S[inv, inv] = 1.0
+        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        if unit:
+            k = [rest.index(i) for i in unit]
+            norm = np.linalg.norm(Z[k], axis=0)
+            if np.any(np.abs(norm - 1.0) > 0.1):
+                raise ValueError(
+                    f"unit_dims {list(unit)}: the data's vectors have norms in "
+                    f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
+                )
+            Z[k] = Z[k] / norm
+        Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
+        Phi = _feature_values(feats, Z)
+        c_w = W.center
+        M = (Y - c_w[:, None]) @ np.linalg.pinv(Phi)
+        E = Y - M @ Phi  # residuals e_i = r(z_i) + w_i, shape (n, T)
+        I_lo, I_hi = E.min(axis=1), E.max(axis=1)
+        box = Interval(I_lo, I_hi)
+        Z_L = (box.to_zonotope() + (-W)) - box.center
+
+        if delta is None:
+            delta_v = float(covering_radius(Z))
+        else:
+            delta_v = as_nonnegative_float(delta, "delta")
+        if L is None:
+            values = E if lipschitz == "sound" else Y
+            L_v = _lipschitz(Z, values, min_dist, np.abs(W.generators).sum(axis=1))
+        else:
+            L_v = as_vector(L, "L", n)
+            if np.any(L_v < 0):
+                raise ValueError("L must be >= 0")
+        return cls(
+            features=feats,
+            M=readonly(M),
+            offset=readonly(box.center),
+            W=W,
+            Z_L=Z_L,
+            L=readonly(L_v),
+            delta=delta_v,
+            local_delta=bool(local_delta),
+            max_cells=cells,
+            input_halfwidth=readonly(eps_u),
+            order=float(order),
+            reduction=reduction,
+            invariant_dims=inv,
+            unit_dims=unit,
+            lipschitz=lipschitz,
+            regressor_lo=readonly(Z.min(axis=1)),
+            regressor_hi=readonly(Z.max(axis=1)),
+            residual_lo=readonly(I_lo),
+            residual_hi=readonly(I_hi),
+            samples=readonly(Z),
+        )
+
+    # ------------------------------------------------------------------ reach
+    def _selection(self) -> FloatArray:
+        S = np.zeros((self.n_states, self.n_states))
+        inv = list(self.invariant_dims)
+        S[inv, inv] = 1.0
+        return S
+
+    def covering_bound(self, lo: Any, hi: Any) -> float:
+        """Return the covering radius used for a query box ``[lo, hi]`` in regressor space.
+
+        Parameters
+        ----------
+        lo, hi : array_like, shape (d,)
+            Box in regressor coordinates ``z = [x_rest; u]``.
+
+        Returns
+        -------
+        float
+            `local_covering_radius` of the box against the samples (``max_cells`` cells) if
+            ``local_delta``, else the global ``delta``.
+        """
+        if not self.local_delta:
+            return self.delta
+        d = self.samples.shape[0]
+        return _covering_bound(
+            self._tree, as_vector(lo, "lo", d), as_vector(hi, "hi", d), self.max_cells
+        )
+
+    def regressor_form(self, R: Zonotope, u: Any) -> tuple[FloatArray, FloatArray]:
+        """Return affine forms ``(z_0, G_z)`` enclosing the regressors of ``R x U(u)``.
+
+        For every state ``x = c + G xi_x`` of ``R`` and input ``u + diag(eps_u) xi_u`` there
+        is ``eta in [-1, 1]^2`` with ``z(x, u) = z_0 + G_z [xi_x; xi_u; eta]``, where ``z``
+        takes the regressor coordinates of x (with ``unit_dims`` normalised to unit length)
+        and the input. The normalisation is enclosed by its linearisation at the centre
+        with exact radial and tangential error bounds (``eta``), or by the box hull of the
+        arc for wide sets.
+
+        Parameters
+        ----------
+        R : Zonotope
+            State set ``<c, G>`` in R^n with g generators.
+        u : array_like, shape (m,)
+            Nominal input.
+
+        Returns
+        -------
+        z0 : ndarray, shape (d,)
+        Gz : ndarray, shape (d, g + m' + k)
+            Columns: the generators of ``R`` (same order, so the regressors stay correlated
+            with the state), those of ``U`` (``m'`` nonzero half-widths), then ``k = 2``
+            independent columns for the normalisation remainder (``k = 0`` without
+            ``unit_dims``).
+
+        Raises
+        ------
+        TypeError, ValueError
+            ``R`` not a Zonotope of dimension n, or a bad ``u``.
+        """
+        if not isinstance(R, Zonotope):
+            raise TypeError(f"R must be a Zonotope, got {type(R).__name__}")
+        if R.dim != self.n_states:
+            raise ValueError(f"R must have dimension {self.n_states}, got {R.dim}")
+        rest = list(self.regressor_dims)
+        m = self.n_inputs
+        uj = as_vector(u, "u", m)
+        G = R.generators
+        g = G.shape[1]
+        keep_u = self.input_halfwidth > 0
+        Gu = np.diag(self.input_halfwidth)[:, keep_u]
+        nu = len(self.unit_dims)
+        Gz = np.zeros((len(rest) + m, g + Gu.shape[1] + nu))
+        Gz[: len(rest), :g] = G[rest]
+        Gz[len(rest) :, g : g + Gu.shape[1]] = Gu
+        z0 = np.concatenate([R.center[rest], uj])
+        if nu:
+            k = [rest.index(i) for i in self.unit_dims]
+            c, Gc, E = _normalize_form(z0[k], Gz[k, :g])
+            z0[k] = c
+            Gz[np.ix_(k, range(g))] = Gc
+            Gz[np.ix_(k, g + Gu.shape[1] + np.arange(nu))] = E
+        return z0, Gz
+
+    def _step(self, R: Zonotope, u: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """Return centre and (unreduced) generators of ``R_{j+1}``, and the covering radius
+        ``rho`` of its Lipschitz term ``L rho``."""
+        g = R.n_generators
+        z0, Gz = self.regressor_form(R, u)
+        phi0, Gphi, rem = _enclose(self.features, z0, Gz)
+        r = np.abs(Gz).sum(axis=1)
+        rho = self.covering_bound(z0 - r, z0 + r)
+        eps = self.eps_factor * rho
+        S = self._selection()
+        lin = self.M @ Gphi
+        lin[:, :g] += S @ R.generators
+        parts = [
+            lin,
+            self.M[:, rem > 0] * rem[rem > 0],
+            self.W.generators,
+            self.Z_L.generators,
+            np.diag(eps),
+        ]
+        Gn = np.concatenate(parts, axis=1)
+        Gn = Gn[:, np.any(Gn != 0, axis=0)]
+        cn = S @ R.center + self.M @ phi0 + self.offset
+        return cn, Gn, rho
+
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return the reach tube of ``plan`` from the initial set ``R0``.
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n.
+        plan : array_like, shape (N, m)
+            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+
+        Returns
+        -------
+        ReachTube
+            ``N + 1`` sets (reduced to ``order``), ``plan_invariant_generators=False``,
+            ``model=None`` (the centres are not affine in the plan), and ``jacobians`` from
+            the centre-only chain rule (`center_jacobians`).
+
+        Raises
+        ------
+        TypeError, ValueError
+            ``R0`` not a Zonotope of dimension n, or a bad plan.
+        """
+        if not isinstance(R0, Zonotope):
+            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
+        if R0.dim != self.n_states:
+            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        P = as_plan(plan, self.n_inputs)
+        sets = [R0]
+        R = R0
+        for j in range(P.shape[0]):  # a recursion: each set needs the previous one
+            c, G, _ = self._step(R, P[j])
+            # Sweep first: reduction keeps or boxes generators, so no tiny entry comes back.
+            R = Zonotope(c, reduce_generators(_sweep_tiny(G), self.reduction, self.order))
+            sets.append(R)
+        C = np.stack([Z.center for Z in sets])
+        return ReachTube(
+            sets=tuple(sets),
+            plan=readonly(P),
+            centers=readonly(C),
+            jacobians=readonly(self.center_jacobians(C, P)),
+            model=None,
+            coverage=self.coverage(sets, P),
+            plan_invariant_generators=False,
+        )
+
+    def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
+        """Return ``J[k, h] = dc_k/du_h`` of the centre map at the given centres, (N+1, N, n, m).
+
+        The centre map is ``c_{j+1} = S c_j + M phi(z(c_j, u_j)) + offset`` (``z`` with the
+        ``unit_dims`` normalised); its Jacobians
+        ``A_j = S + M dphi/dx``, ``B_j = M dphi/du`` at ``(c_j, u_j)`` give
+        ``J[k, h] = A_{k-1} ... A_{h+1} B_h`` for ``h < k`` (zero otherwise). The
+        affine-arithmetic centre shift (which depends on the generators) is left out: this
+        is the centre-only chain rule of SPEC.md §3.5b.
+
+        Parameters
+        ----------
+        centers : array_like, shape (N + 1, n)
+            Linearisation points (the tube centres).
+        plan : array_like, shape (N, m)
+
+        Returns
+        -------
+        ndarray, shape (N + 1, N, n, m)
+        """
+        P = as_plan(plan, self.n_inputs)
+        N = P.shape[0]
+        C = as_matrix(centers, "centers", rows=N + 1, cols=self.n_states)
+        n, m = self.n_states, self.n_inputs
+        rest = list(self.regressor_dims)
+        S = self._selection()
+        J = np.zeros((N + 1, N, n, m))
+        # Sequential: each row of J is built from the previous one.
+        k = [rest.index(i) for i in self.unit_dims]
+        for j in range(N):
+            z = np.concatenate([C[j, rest], P[j]])
+            Dn = np.eye(z.shape[0])  # d z_used / d z: the normalisation of unit_dims
+            if k:
+                rho = float(np.linalg.norm(z[k]))
+                z[k] = z[k] / rho
+                Dn[np.ix_(k, k)] = (np.eye(2) - np.outer(z[k], z[k])) / rho
+            D = self.M @ _feature_gradients(self.features, z) @ Dn  # (n, d)
+            A = S.copy()
+            A[:, rest] += D[:, : len(rest)]
+            B = D[:, len(rest) :]
+            J[j + 1, :j] = np.einsum("ab,hbm->ham", A, J[j, :j])
+            J[j + 1, j] = B
+        return J
+
+    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
+        """Return how far the sets' regressor box hulls leave the samples' box hull."""
+        C, radii = set_boxes(sets)
+        return tube_coverage(
+            C,
+            radii,
+            np.asarray(plan, dtype=float),
+            self.regressor_dims,
+            self.input_halfwidth,
+            self.regressor_lo,
+            self.regressor_hi,
+            self.delta,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"LiftedReach(n={self.n_states}, m={self.n_inputs}, features={len(self.features)}, "
+            f"lipschitz={self.lipschitz!r}, delta={self.delta:.3g}, "
+            f"local_delta={self.local_delta}, order={self.order:g}, "
+            f"invariant_dims={self.invariant_dims}, unit_dims={self.unit_dims})"
+        )

@@ -1,0 +1,280 @@
+"""Figures of closed-loop episodes: obstacles, trajectory and reach tubes (matplotlib).
+
+matplotlib is the optional ``plot`` extra; it is imported only when a figure is drawn.
+`save_episode_figure` draws on a `matplotlib.figure.Figure` with the Agg canvas, without
+pyplot, so it works headless and never changes the global backend.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zonoreach.sim.episode import EpisodeRecord
+from zonoreach.sim.world import World
+
+__all__ = ["plot_episode", "plot_tube_zoom", "save_episode_figure"]
+
+#: Colours of the tube sets by status of the plan they belong to.
+_TUBE_COLOR = "tab:blue"
+_TRAJ_COLOR = "black"
+_COLLISION_COLOR = "tab:red"
+
+
+def plot_episode(
+    record: EpisodeRecord,
+    world: World,
+    ax: Any = None,
+    *,
+    tubes: bool = True,
+    inflated: bool = True,
+    title: str | None = None,
+) -> Any:
+    """Return a matplotlib Axes showing one episode in the position plane.
+
+    Draws the obstacles and walls (`World.plot`), the inflated obstacles the filter sees
+    as faint dashed outlines, the goal disk, the recorded reach tubes (`EpisodeRecord.tubes`,
+    sets ``R_1 .. R_K`` of each snapshot, lighter further ahead), the true trajectory, the
+    start, and a red cross where the footprint first overlapped an obstacle.
+
+    Parameters
+    ----------
+    record : EpisodeRecord
+        The episode.
+    world : World
+        The world it ran in.
+    ax : matplotlib Axes, optional
+        Axes to draw into (default: a new figure via pyplot).
+    tubes : bool, default True
+        Draw the recorded tubes.
+    inflated : bool, default True
+        Draw the inflated obstacles.
+    title : str, optional
+        Axes title; default a one-line summary of the episode.
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Raises
+    ------
+    TypeError
+        ``record`` is not an `EpisodeRecord` or ``world`` not a `World`.
+    ImportError
+        matplotlib is missing (``pip install zonoreach[plot]``).
+    """
+    if not isinstance(record, EpisodeRecord):
+        raise TypeError(f"record must be an EpisodeRecord, got {type(record).__name__}")
+    if not isinstance(world, World):
+        raise TypeError(f"world must be a World, got {type(world).__name__}")
+    from matplotlib.patches import Polygon
+
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(7, 6))
+    world.plot(ax, inflated=False)
+    if inflated:
+        for o in world.all_obstacles:
+            shape = o.inflated(world.robot_radius, world.footprint_generators)
+            ax.add_patch(
+                Polygon(
+                    shape.vertices(),
+                    closed=True,
+                    fill=False,
+                    edgecolor="tab:orange",
+                    alpha=0.45,
+                    linestyle="--",
+                    linewidth=0.7,
+                )
+            )
+    if tubes:
+        for snap in record.tubes:
+            K = len(snap.sets) - 1
+            # R_0 is the (tiny) localisation box; the sets ahead carry the information.
+            for j, Z in enumerate(snap.sets[1:], start=1):
+                ax.add_patch(
+                    Polygon(
+                        Z.vertices(),
+                        closed=True,
+                        facecolor=_TUBE_COLOR,
+                        edgecolor=_TUBE_COLOR,
+                        alpha=0.35 * (1.0 - 0.5 * (j - 1) / max(K, 1)),
+                        linewidth=0.5,
+                    )
+                )
+    P = record.trajectory[:, :2]
+    ax.plot(P[:, 0], P[:, 1], color=_TRAJ_COLOR, linewidth=1.2, label="trajectory")
+    ax.plot(*P[0], marker="o", color=_TRAJ_COLOR, markersize=5, label="start")
+    hit = record.collision_step
+    if hit is not None:
+        ax.plot(*P[hit], marker="X", color=_COLLISION_COLOR, markersize=10, label="collision")
+    if world.bounds is not None:
+        x0, x1, y0, y1 = world.bounds
+        pad = world.wall_thickness + 0.1
+        ax.set_xlim(x0 - pad, x1 + pad)
+        ax.set_ylim(y0 - pad, y1 + pad)
+    else:
+        ax.autoscale_view()
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    if title is None:
+        title = (
+            f"{record.scenario or 'episode'} | {record.arm or 'filter'} | "
+            f"{record.planner or 'planner'}: {record.termination} after {record.n_steps} "
+            f"steps, min clearance {record.min_clearance:.3f} m"
+        )
+    ax.set_title(title, fontsize=9)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def _closest_snapshot(record: EpisodeRecord, world: World) -> int | None:
+    """Return the index of the tube snapshot taken nearest to an obstacle, or None."""
+    if not record.tubes:
+        return None
+    steps = np.array([snap.step for snap in record.tubes])
+    clear = np.atleast_1d(world.clearance(record.trajectory[steps, :2]))
+    return int(np.argmin(clear))
+
+
+def plot_tube_zoom(
+    record: EpisodeRecord,
+    world: World,
+    ax: Any = None,
+    *,
+    snapshot: int | None = None,
+    half_width: float = 0.3,
+) -> Any:
+    """Return a matplotlib Axes zoomed onto one recorded reach tube and its surroundings.
+
+    The tubes of a whole episode are small next to the world (a few centimetres per step),
+    so this view shows one snapshot up close: the sets ``R_0 .. R_K`` with their edges,
+    the inflated obstacles the filter checked them against, and the true trajectory.
+
+    Parameters
+    ----------
+    record : EpisodeRecord
+    world : World
+    ax : matplotlib Axes, optional
+        Axes to draw into (default: a new figure via pyplot).
+    snapshot : int, optional
+        Index into ``record.tubes``; default the snapshot taken closest to an obstacle.
+    half_width : float, default 0.3
+        Half side of the square window around the tube's first set (m).
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Raises
+    ------
+    ValueError
+        The record has no tubes, or ``snapshot`` is out of range.
+    """
+    if not isinstance(record, EpisodeRecord):
+        raise TypeError(f"record must be an EpisodeRecord, got {type(record).__name__}")
+    if not isinstance(world, World):
+        raise TypeError(f"world must be a World, got {type(world).__name__}")
+    if not record.tubes:
+        raise ValueError("record has no tubes (run the episode with record_tubes_every > 0)")
+    i = _closest_snapshot(record, world) if snapshot is None else int(snapshot)
+    if i is None or not 0 <= i < len(record.tubes):
+        raise ValueError(f"snapshot must be in [0, {len(record.tubes)}), got {snapshot}")
+    from matplotlib.patches import Polygon
+
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(5, 5))
+    snap = record.tubes[i]
+    world.plot(ax, inflated=True)
+    for j, Z in enumerate(snap.sets):
+        ax.add_patch(
+            Polygon(
+                Z.vertices(),
+                closed=True,
+                facecolor=_TUBE_COLOR,
+                edgecolor="navy",
+                alpha=0.25 if j else 0.5,
+                linewidth=0.8,
+                label="reach sets R_0..R_K" if j == 0 else None,
+            )
+        )
+    P = record.trajectory[:, :2]
+    ax.plot(P[:, 0], P[:, 1], color=_TRAJ_COLOR, linewidth=1.0, marker=".", markersize=2)
+    c = snap.sets[0].center
+    h = float(half_width)
+    ax.set_xlim(c[0] - h, c[0] + h)
+    ax.set_ylim(c[1] - h, c[1] + h)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    clear = float(world.clearance(record.trajectory[snap.step, :2]))
+    ax.set_title(f"tube at step {snap.step} (clearance {clear:.3f} m)", fontsize=9)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def save_episode_figure(
+    record: EpisodeRecord,
+    world: World,
+    path: str | Path,
+    *,
+    dpi: int = 120,
+    **kwargs: Any,
+) -> Path:
+    """Return the path of a PNG (or any matplotlib format) showing the episode.
+
+    Draws `plot_episode` on a new `matplotlib.figure.Figure` with the Agg canvas (no
+    pyplot, no global backend change) and, when the record has tubes, `plot_tube_zoom`
+    beside it; the format follows the suffix.
+
+    Parameters
+    ----------
+    record : EpisodeRecord
+    world : World
+    path : str or Path
+        Output file; parent directories must exist.
+    dpi : int, default 120
+    **kwargs
+        Passed to `plot_episode` (``tubes``, ``inflated``, ``title``).
+
+    Returns
+    -------
+    Path
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
+    >>> from zonoreach.sim.episode import Unfiltered, run_episode
+    >>> class Straight:
+    ...     def plan(self, obs):
+    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
+    >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+    >>> rec = run_episode(Unicycle(), world, Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
+    ...                   20, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> out = save_episode_figure(rec, world, os.path.join(tempfile.mkdtemp(), "e.png"))
+    >>> out.read_bytes()[:4] == b"\\x89PNG"
+    True
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out = Path(path)
+    zoom = bool(record.tubes) and kwargs.get("tubes", True)
+    fig = Figure(figsize=(12, 6) if zoom else (7, 6))
+    FigureCanvasAgg(fig)
+    if zoom:
+        grid = fig.add_gridspec(1, 2, width_ratios=(7, 5))
+        plot_episode(record, world, fig.add_subplot(grid[0, 0]), **kwargs)
+        plot_tube_zoom(record, world, fig.add_subplot(grid[0, 1]))
+    else:
+        plot_episode(record, world, fig.add_subplot(1, 1, 1), **kwargs)
+    fig.tight_layout()
+    fig.savefig(out, dpi=int(np.clip(dpi, 20, 600)))
+    return out

@@ -1,0 +1,45 @@
+"""The filter must steer, not only brake, with the default (lifted) model (issue 6)."""
+
+import numpy as np
+import pytest
+
+from zonoreach.adjust import SafetyFilter, check_tube
+from zonoreach.datadriven import LiftedReach
+from zonoreach.sets import Zonotope
+from zonoreach.sim import Unicycle, collect_data
+
+X0_HW = [0.01, 0.01, 0.002, 0.002]
+
+
+@pytest.fixture(scope="module")
+def model():
+    robot = Unicycle()
+    data = collect_data(robot, 600, rng=0)
+    return LiftedReach.fit(data, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
+
+
+@pytest.mark.parametrize("heading", np.linspace(-np.pi, np.pi, 8, endpoint=False))
+def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, heading):
+    robot = Unicycle()
+    f = SafetyFilter(
+        model, robot.input_lo, robot.input_hi, first_step_hi=[0.1, 0.5], x0_halfwidth=X0_HW
+    )
+    x0 = robot.state_from_pose(0.0, 0.0, heading)
+    ahead = np.array([np.cos(heading), np.sin(heading)])
+    box = Zonotope.box(0.42 * ahead, [0.06, 0.06])
+    plan = np.tile([0.5, 0.0], (10, 1))
+    straight = np.vstack([plan, np.zeros((1, 2))])
+    straight[0, 0] = 0.1
+    assert not check_tube(model.reach(f.initial_set(x0), straight), [box]).safe
+    result = f.step(x0, plan, [box])
+    assert result.status == "adjusted", result.reason
+    assert result.plan[1:10, 0].max() > 0.2  # still driving, not only braking
+    # Independent re-check: a fresh tube of the kept plan and LPs for every pair.
+    tube = model.reach(f.initial_set(x0), result.plan)
+    report = check_tube(tube, [box], method="lp")
+    assert report.safe and report.verify()
+    # And the true robot, rolled out under the plan with noise, never touches the box.
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        X = robot.rollout(x0, result.plan, rng)
+        assert not np.any(box.contains(X[:, :2], tol=0.0))

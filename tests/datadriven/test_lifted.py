@@ -1,0 +1,402 @@
+"""Tests for the lifted reach model: Monte-Carlo soundness, affine arithmetic, Jacobians.
+
+Every bound is checked against an independent computation: rollouts of the simulator for
+the tubes, brute-force sampling for the enclosures and the covering bound, finite
+differences for the Jacobians and closed forms where they exist.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial import ConvexHull
+from scipy.spatial.distance import cdist
+
+from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube, rollout_states
+from zonoreach.datadriven.lifted import (
+    BICYCLE_FEATURES,
+    TINY,
+    UNICYCLE_FEATURES,
+    LiftedReach,
+    _sweep_tiny,
+    enclose_features,
+    feature_matrix,
+    local_covering_radius,
+)
+from zonoreach.datadriven.reach import ReachModel
+from zonoreach.sets import Zonotope
+from zonoreach.sim.data import collect_data
+from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
+
+R0_HALFWIDTH = [0.05, 0.05, 0.01, 0.01]
+
+
+@pytest.fixture(scope="module")
+def unicycle() -> tuple[Robot, Dataset, LiftedReach]:
+    robot = Unicycle()
+    data = collect_data(robot, rng=0)  # the paper's 600 samples
+    return robot, data, LiftedReach.fit(data, Zonotope.box(*robot.noise_box))
+
+
+@pytest.fixture(scope="module")
+def bicycle() -> tuple[Robot, Dataset, LiftedReach]:
+    robot = KinematicBicycle()
+    data = collect_data(robot, rng=0)
+    model = LiftedReach.fit(data, Zonotope.box(*robot.noise_box), features=BICYCLE_FEATURES)
+    return robot, data, model
+
+
+def _initial_set(robot: Robot, psi: float) -> Zonotope:
+    return Zonotope.box(robot.state_from_pose(0.3, -0.2, psi), R0_HALFWIDTH)
+
+
+def _plan(robot: Robot, kind: str, horizon: int) -> np.ndarray:
+    hi = robot.input_hi - 0.01  # keep the input zonotopes inside the input box
+    lo = robot.input_lo + np.array([0.0, 0.01])
+    if kind == "straight":
+        return np.tile([0.3, 0.0], (horizon, 1))
+    if kind == "turning":
+        return np.tile([0.3, 0.2], (horizon, 1))
+    if kind == "fast":
+        return np.tile(hi, (horizon, 1))
+    # Varying: slow and fast steps, turning both ways.
+    return np.random.default_rng(horizon).uniform(lo, hi, size=(horizon, 2))
+
+
+def _robot_case(request: Any, name: str) -> tuple[Robot, Dataset, LiftedReach]:
+    return request.getfixturevalue(name)  # type: ignore[no-any-return]
+
+
+# ---------------------------------------------------------------------- soundness
+AUDIT_CASES = [
+    ("unicycle", 3, "straight", 0.4),
+    ("unicycle", 5, "turning", 2.2),
+    ("unicycle", 10, "varying", -2.0),
+    ("bicycle", 3, "turning", -0.9),
+    ("bicycle", 5, "varying", 1.3),
+    ("bicycle", 10, "straight", 3.0),
+]
+
+
+@pytest.mark.parametrize(("name", "horizon", "kind", "psi"), AUDIT_CASES)
+def test_audit_finds_no_miss(request: Any, name: str, horizon: int, kind: str, psi: float) -> None:
+    robot, _, model = _robot_case(request, name)
+    R0 = _initial_set(robot, psi)
+    plan = _plan(robot, kind, horizon)
+    tube = model.reach(R0, plan)
+    res = audit_tube(robot, R0, plan, tube, n=2000, rng=7, input_halfwidth=model.input_halfwidth)
+    assert res.n_misses == 0, res.worst_violation
+    assert tube.coverage.covered
+
+
+@pytest.mark.parametrize("name", ["unicycle", "bicycle"])
+def test_negative_control_without_error_terms_misses(request: Any, name: str) -> None:
+    """The same audit with Z_L and Z_eps dropped must catch states outside the tube."""
+    robot, _, model = _robot_case(request, name)
+    n = model.n_states
+    bare = dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(n)), L=np.zeros(n))
+    R0 = _initial_set(robot, 2.2)
+    plan = _plan(robot, "fast", 5)
+    tube = bare.reach(R0, plan)
+    res = audit_tube(robot, R0, plan, tube, n=600, rng=7, input_halfwidth=model.input_halfwidth)
+    assert res.n_misses > 0
+    # ... while the full model holds the same rollouts.
+    full = audit_tube(
+        robot, R0, plan, model.reach(R0, plan), n=600, rng=7, input_halfwidth=model.input_halfwidth
+    )
+    assert full.n_misses == 0
+
+
+@pytest.mark.parametrize("name", ["unicycle", "bicycle"])
+def test_error_terms_contain_the_true_one_step_error(request: Any, name: str) -> None:
+    """On the data's manifold, ``f(z) - S x - M phi(z)`` lies in ``Z_L ⊕ L dist(z)``.
+
+    The noise-free simulator gives the true mismatch at 20 000 fresh points; the error
+    model must hold there pointwise with the tightest radius it allows (the distance of
+    each point to its nearest sample), which every tube step enlarges.
+    """
+    robot, _, model = _robot_case(request, name)
+    rng = np.random.default_rng(11)
+    k = 20_000
+    psi = rng.uniform(-np.pi, np.pi, k)
+    U = rng.uniform(robot.input_lo, robot.input_hi, size=(k, 2))
+    X = robot.state_from_pose(np.zeros(k), np.zeros(k), psi)
+    Y = robot.f(X, U)  # positions start at 0, so Y holds the increments there
+    Z = np.concatenate([X[:, 2:], U], axis=1)
+    err = Y - feature_matrix(model.features, Z.T).T @ model.M.T - model.offset
+    dist = cdist(Z, model.samples.T).min(axis=1)[:, None]
+    # Z_L = <I_lo, I_hi> ⊕ (-W) around mid(I) (the offset): centre -c_w, noise included.
+    halfwidth = np.abs(model.Z_L.generators).sum(axis=1)
+    assert np.all(np.abs(err - model.Z_L.center) <= halfwidth + model.L * dist)
+    if name == "unicycle":  # here the sampled residual box alone would not do
+        assert np.any(np.abs(err - model.Z_L.center) > halfwidth)
+
+
+def _hull_area(points: np.ndarray) -> float:
+    return float(ConvexHull(points).volume)
+
+
+@pytest.mark.parametrize(("name", "psi"), [("unicycle", 0.4), ("unicycle", -2.4), ("bicycle", 1.7)])
+def test_tube_area_within_five_hulls_after_ten_steps(request: Any, name: str, psi: float) -> None:
+    robot, data, model = _robot_case(request, name)
+    R0 = _initial_set(robot, psi)
+    plan = _plan(robot, "turning", 10)
+    X = rollout_states(robot, R0, plan, model.input_halfwidth, 2000, np.random.default_rng(3))
+    hull = _hull_area(X[:, 10, :2])
+    lifted = model.reach(R0, plan).sets[10].project((0, 1)).area()
+    affine = LipschitzReach.fit(data, model.W, invariant_dims=(0, 1)).reach(R0, plan)
+    assert lifted < 5.0 * hull
+    assert lifted >= hull  # the tube holds the rollouts, so it cannot be smaller
+    assert lifted < affine.sets[10].project((0, 1)).area() / 10.0
+
+
+# ---------------------------------------------------------------------- affine arithmetic
+@st.composite
+def _monomials(draw: Any, d: int) -> tuple[tuple[int, ...], ...]:
+    raw = draw(st.lists(st.lists(st.integers(0, d - 1), max_size=3), min_size=1, max_size=6))
+    seen: dict[tuple[int, ...], tuple[int, ...]] = {}
+    for f in raw:
+        seen.setdefault(tuple(sorted(f)), tuple(f))
+    return tuple(seen.values())
+
+
+@settings(max_examples=50, deadline=None)
+@given(data=st.data(), d=st.integers(1, 4), q=st.integers(0, 5), seed=st.integers(0, 10**6))
+def test_enclosure_contains_sampled_products(data: Any, d: int, q: int, seed: int) -> None:
+    features = data.draw(_monomials(d))
+    rng = np.random.default_rng(seed)
+    z0 = rng.normal(size=d)
+    Gz = rng.normal(size=(d, q)) * rng.uniform(0.01, 1.0)
+    Gz *= rng.uniform(size=(d, q)) < rng.uniform(0.2, 1.0)  # sparse: factors sharing no symbol
+    enc = enclose_features(features, z0, Gz)
+    xi = rng.uniform(-1.0, 1.0, size=(3000, q))
+    xi[:600] = np.sign(xi[:600])  # corners: products are extreme there
+    Z = z0 + xi @ Gz.T
+    # Direct evaluation, factor by factor, independent of the affine forms.
+    phi = np.stack([np.prod(Z[:, list(f)], axis=1) for f in features], axis=1)
+    dev = phi - enc.center - xi @ enc.generators.T
+    scale = 1.0 + np.abs(phi)
+    assert np.all(np.abs(dev) <= enc.remainder + 1e-10 * scale)
+    linear = np.array([len(f) <= 1 for f in features])
+    assert np.all(enc.remainder[linear] == 0.0)
+
+
+def test_enclosure_closed_forms() -> None:
+    # z^2 for z in [-1, 1] is [0, 1]: centre 1/2, radius 1/2, no linear part (exact).
+    enc = enclose_features([(0, 0)], [0.0], [[1.0]])
+    assert (enc.center[0], enc.generators[0, 0], enc.remainder[0]) == (0.5, 0.0, 0.5)
+    # x y for independent x, y in [-1, 1] is [-1, 1] (exact).
+    enc = enclose_features([(0, 1)], [0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]])
+    assert (enc.center[0], enc.remainder[0]) == (0.0, 1.0)
+    # (2 + x)(3 + y) = 6 + 3x + 2y + xy: linear part exact, remainder 1.
+    enc = enclose_features([(0, 1)], [2.0, 3.0], [[1.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(enc.generators, [[3.0, 2.0]])
+    assert (enc.center[0], enc.remainder[0]) == (6.0, 1.0)
+    # x (-x) = -x^2 in [-1, 0]; the enclosure is exactly that interval.
+    Z = enc_zonotope = enclose_features([(0, 1)], [0.0, 0.0], [[1.0], [-1.0]]).zonotope()
+    box = enc_zonotope.interval()
+    assert (box.lo[0], box.hi[0]) == (-1.0, 0.0) and not np.any(Z.generators[:, 0])
+
+
+def test_feature_matrix_against_direct_products() -> None:
+    Z = np.random.default_rng(0).normal(size=(4, 7))
+    Phi = feature_matrix(UNICYCLE_FEATURES, Z)
+    c, s, v, w = Z
+    expected = np.stack([np.ones(7), c, s, v, w, v * c, v * s, w * c, w * s])
+    np.testing.assert_allclose(Phi, expected, rtol=1e-15)
+
+
+def test_regressor_form_encloses_normalised_heading(unicycle: Any) -> None:
+    _, _, model = unicycle
+    rng = np.random.default_rng(5)
+    cases = [
+        _initial_set(Unicycle(), 0.7),  # a box: heading vectors off the circle
+        Zonotope([0.0, 0.0, 0.6, -0.8], rng.normal(size=(4, 6)) * 0.02),
+        Zonotope.box([0.0, 0.0, -0.9, 0.3], [0.1, 0.1, 0.35, 0.3]),  # wide
+        Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55]),  # wider: arc box
+        Zonotope.box([0.0, 0.0, 0.1, 0.2], [0.1, 0.1, 0.3, 0.3]),  # around 0: [-1, 1]^2
+    ]
+    correlated = []
+    for R in cases:
+        u = np.array([0.2, -0.1])
+        z0, Gz = model.regressor_form(R, u)
+        correlated.append(bool(np.any(Gz[:2, : R.n_generators])))
+        g, hw = R.n_generators, model.input_halfwidth
+        xi = rng.uniform(-1.0, 1.0, size=(4000, g + 2))
+        xi[:800] = np.sign(xi[:800])
+        X = R.center + xi[:, :g] @ R.generators.T
+        heading = X[:, 2:] / np.linalg.norm(X[:, 2:], axis=1, keepdims=True)
+        Z = np.concatenate([heading, u + xi[:, g:] * hw], axis=1)
+        dev = Z - z0 - xi @ Gz[:, : g + 2].T
+        assert np.all(np.abs(dev[:, 2:]) <= 1e-15)  # inputs: exact
+        # Heading: dev = E eta must have a solution with |eta| <= 1 (E is 2 x 2).
+        E = Gz[:2, g + 2 :]
+        eta = np.linalg.lstsq(E, dev[:, :2].T, rcond=None)[0].T
+        np.testing.assert_allclose(eta @ E.T, dev[:, :2], atol=1e-12)
+        assert np.all(np.abs(eta) <= 1.0 + 1e-9)
+    assert correlated == [True, True, True, False, False]  # linear form, then arc boxes
+
+
+def test_sweep_tiny_encloses_and_removes_small_entries() -> None:
+    rng = np.random.default_rng(2)
+    G = rng.normal(size=(4, 12)) * 10.0 ** rng.uniform(-13, -1, size=(4, 12))
+    H = _sweep_tiny(G)
+    assert not np.any((H != 0) & (np.abs(H) < TINY))
+    D = rng.normal(size=(500, 4))
+    assert np.all(np.abs(D @ H).sum(axis=1) >= np.abs(D @ G).sum(axis=1) - 1e-15)
+
+
+# ---------------------------------------------------------------------- covering bound
+@settings(max_examples=30, deadline=None)
+@given(
+    d=st.integers(1, 3),
+    T=st.integers(1, 40),
+    cells=st.sampled_from([1, 8, 64, 256]),
+    seed=st.integers(0, 10**6),
+)
+def test_local_covering_radius_bounds_the_sup(d: int, T: int, cells: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    Z = rng.uniform(-1.0, 1.0, size=(d, T))
+    lo = rng.uniform(-1.5, 0.5, size=d)
+    hi = lo + rng.uniform(0.0, 1.0, size=d) * (rng.uniform(size=d) > 0.2)
+    bound = local_covering_radius(Z, lo, hi, max_cells=cells)
+    k = {1: 200, 2: 60, 3: 20}[d]
+    axes = np.meshgrid(*[np.linspace(lo[i], hi[i], k) for i in range(d)], indexing="ij")
+    pts = np.stack(axes, axis=-1).reshape(-1, d)
+    brute = float(cdist(pts, Z.T).min(axis=1).max())
+    assert bound >= brute - 1e-12
+    assert bound <= brute + np.linalg.norm(hi - lo) / 2 + np.linalg.norm(hi - lo) / k + 1e-12
+
+
+def test_model_covering_bound_local_and_global(unicycle: Any) -> None:
+    robot, data, model = unicycle
+    lo = np.array([0.9, 0.2, 0.2, -0.1])
+    hi = lo + 0.03
+    assert model.covering_bound(lo, hi) == local_covering_radius(model.samples, lo, hi)
+    glob = LiftedReach.fit(data, model.W, local_delta=False)
+    assert glob.covering_bound(lo, hi) == glob.delta == model.delta
+
+
+# ---------------------------------------------------------------------- jacobians
+@pytest.mark.parametrize("name", ["unicycle", "bicycle"])
+def test_jacobians_match_finite_differences(request: Any, name: str) -> None:
+    robot, _, model = _robot_case(request, name)
+    R0 = _initial_set(robot, 0.7)
+    plan = _plan(robot, "varying", 5)
+    tube = model.reach(R0, plan)
+    h = 1e-6
+    fd = np.zeros_like(tube.jacobians)
+    for step in range(plan.shape[0]):
+        for i in range(plan.shape[1]):
+            up, down = plan.copy(), plan.copy()
+            up[step, i] += h
+            down[step, i] -= h
+            diff = model.reach(R0, up).centers - model.reach(R0, down).centers
+            fd[:, step, :, i] = diff / (2 * h)
+    # The centre-only chain rule omits the affine-arithmetic centre shift of squared
+    # inputs (bicycle features), which depends on the plan only at O(input_halfwidth^2).
+    atol = 1e-7 if name == "unicycle" else 2e-5
+    np.testing.assert_allclose(tube.jacobians, fd, atol=atol)
+    assert np.all(tube.jacobians[np.triu_indices(plan.shape[0] + 1, 0, plan.shape[0])] == 0)
+
+
+def test_speed_steers_position(unicycle: Any) -> None:
+    """Unlike the affine fit, the lifted model's centres move with the speed."""
+    robot, _, model = unicycle
+    tube = model.reach(_initial_set(robot, 0.0), np.tile([0.3, 0.0], (3, 1)))
+    # Heading 0: dp_x/dv_h is about dt = 0.1 per step.
+    np.testing.assert_allclose(tube.jacobians[3, :, 0, 0], robot.dt, rtol=0.05)
+
+
+# ---------------------------------------------------------------------- fit, tube, coverage
+def test_fit_recovers_a_feature_model_exactly() -> None:
+    rng = np.random.default_rng(4)
+    T = 200
+    X = rng.normal(size=(4, T))
+    U = rng.normal(size=(2, T))
+    M_true = rng.normal(size=(4, len(UNICYCLE_FEATURES)))
+    Phi = feature_matrix(UNICYCLE_FEATURES, np.concatenate([X[2:], U]))
+    Xp = M_true @ Phi
+    Xp[:2] += X[:2]  # position as increments
+    W = Zonotope.point(np.zeros(4))
+    model = LiftedReach.fit(Dataset(X, Xp, U), W, unit_dims=(), L=np.zeros(4), delta=0.0)
+    np.testing.assert_allclose(model.M, M_true, atol=1e-10)
+    assert np.all(np.abs(model.residual_hi - model.residual_lo) < 1e-10)
+
+
+def test_tube_structure_and_coverage(unicycle: Any) -> None:
+    robot, _, model = unicycle
+    R0 = _initial_set(robot, 1.0)
+    tube = model.reach(R0, np.tile([0.3, 0.1], (4, 1)))
+    as_protocol: object = model
+    assert isinstance(as_protocol, ReachModel)  # what the safety filter accepts
+    assert len(tube) == 5 and tube.sets[0] is R0
+    assert tube.model is None and not tube.plan_invariant_generators
+    assert tube.jacobians.shape == (5, 4, 4, 2)
+    assert all(Z.n_generators <= model.order * 4 for Z in tube.sets)
+    np.testing.assert_array_equal(tube.centers, [Z.center for Z in tube.sets])
+    assert tube.coverage.covered and tube.coverage.names == ("x2", "x3", "u0", "u1")
+    fast = model.reach(R0, np.tile([0.8, 0.1], (4, 1)))  # v beyond the data's 0.5
+    assert not fast.coverage.covered
+    assert fast.coverage.excess[2] == pytest.approx(0.8 + 0.01 - model.regressor_hi[2])
+    empty = model.reach(R0, np.zeros((0, 2)))
+    assert len(empty) == 1 and empty.jacobians.shape == (1, 0, 4, 2)
+
+
+# ---------------------------------------------------------------------- bad input
+def test_bad_input_raises(unicycle: Any) -> None:
+    robot, data, model = unicycle
+    W = model.W
+    with pytest.raises(TypeError, match="dataset"):
+        LiftedReach.fit("data", W)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="W"):
+        LiftedReach.fit(data, np.zeros(4))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="W must have dimension"):
+        LiftedReach.fit(data, Zonotope.point(np.zeros(3)))
+    with pytest.raises(ValueError, match="features"):
+        LiftedReach.fit(data, W, features=[(), (4,)])
+    with pytest.raises(ValueError, match="distinct"):
+        LiftedReach.fit(data, W, features=[(0, 1), (1, 0)])
+    with pytest.raises(ValueError, match="features must not be empty"):
+        LiftedReach.fit(data, W, features=[])
+    with pytest.raises(TypeError, match="features"):
+        LiftedReach.fit(data, W, features=[(0.5,)])  # type: ignore[list-item]
+    with pytest.raises(ValueError, match="unit_dims"):
+        LiftedReach.fit(data, W, unit_dims=(0, 2))  # 0 is translation invariant
+    with pytest.raises(ValueError, match="unit_dims"):
+        LiftedReach.fit(data, W, unit_dims=(2,))
+    scaled = Dataset(data.X_minus * 2.0, data.X_plus, data.U_minus)
+    with pytest.raises(ValueError, match="norms"):
+        LiftedReach.fit(scaled, W)
+    with pytest.raises(ValueError, match="lipschitz"):
+        LiftedReach.fit(data, W, lipschitz="exact")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="reduction"):
+        LiftedReach.fit(data, W, reduction="none")
+    with pytest.raises(ValueError, match="order"):
+        LiftedReach.fit(data, W, order=0.5)
+    with pytest.raises(ValueError, match="input_halfwidth"):
+        LiftedReach.fit(data, W, input_halfwidth=-0.1)
+    with pytest.raises(ValueError, match="samples"):
+        LiftedReach.fit(Dataset(data.X_minus[:, :8], data.X_plus[:, :8], data.U_minus[:, :8]), W)
+    with pytest.raises(TypeError, match="local_delta"):
+        LiftedReach.fit(data, W, local_delta="yes")  # type: ignore[arg-type]
+    R0 = _initial_set(robot, 0.0)
+    with pytest.raises(TypeError, match="R0"):
+        model.reach(R0.center, np.zeros((3, 2)))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="R0"):
+        model.reach(R0.project((0, 1)), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="plan"):
+        model.reach(R0, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="plan"):
+        model.reach(R0, [[np.nan, 0.0]])
+    with pytest.raises(ValueError, match="lo must be <= hi"):
+        local_covering_radius(model.samples, np.ones(4), np.zeros(4))
+    with pytest.raises(ValueError, match="generators"):
+        enclose_features([(0, 1)], [0.0, 0.0], np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="features"):
+        feature_matrix([(2,)], np.zeros((2, 3)))

@@ -1,0 +1,150 @@
+"""Tests of the ``zonoreach`` console script (run in-process through ``main``)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+from collections.abc import Iterator
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.llm.fake_server import FakeLLMServer
+from zonoreach.cli import PLANNERS, build_parser, main
+
+
+def _table(text: str) -> dict[str, str]:
+    """Return the quantity -> value rows of the demo's summary table."""
+    rows = {}
+    for line in text.splitlines():
+        if line.startswith("| ") and not line.startswith("| quantity"):
+            key, value = (c.strip() for c in line.strip("|").split("|"))
+            rows[key] = value
+    return rows
+
+
+@pytest.fixture(autouse=True)
+def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in (
+        "ZONOREACH_LLM_BASE_URL",
+        "OPENAI_BASE_URL",
+        "ZONOREACH_LLM_MODEL",
+        "ZONOREACH_LLM_API_KEY",
+        "OPENAI_API_KEY",
+    ):
+        monkeypatch.delenv(name, raising=False)
+
+
+@pytest.fixture
+def fake_llm() -> Iterator[FakeLLMServer]:
+    server = FakeLLMServer()
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+def test_demo_writes_a_png_and_prints_the_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "demo.png"
+    assert main(["demo", "--out", str(out), "--max-steps", "12", "--tubes-every", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "cubic world, zonoreach filter, heuristic planner" in text
+    rows = _table(text)
+    assert rows["steps"] == "12" and rows["collisions"] == "0" and rows["goal reached"] == "no"
+    assert rows["figure"] == str(out)
+    assert rows["statuses"].endswith("(verified / adjusted / backup)")
+    counts = [int(v) for v in rows["statuses"].split("(")[0].split("/")]
+    assert sum(counts) == 12
+    assert float(rows["min clearance"].split()[0]) > 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(out)
+    assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 200
+    assert np.ptp(img[..., :3]) > 0.5  # not a blank canvas
+
+
+def test_demo_unfiltered_adversary_collides_but_exits_0(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "none.png"
+    args = ["demo", "--arm", "none", "--planner", "adversarial", "--out", str(out)]
+    assert main([*args, "--max-steps", "200"]) == 0
+    rows = _table(capsys.readouterr().out)
+    assert rows["collisions"] == "1" and rows["termination"] == "collision"
+    assert float(rows["min clearance"].split()[0]) < 0
+    assert out.exists()
+
+
+def test_demo_openai_without_the_package_falls_back(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "openai", None)  # makes `import openai` fail
+    args = ["demo", "--planner", "openai", "--max-steps", "3", "--out", str(tmp_path / "o.png")]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert "falling back to the offline heuristic planner" in captured.err
+    assert "pip install zonoreach[llm]" in captured.err
+    assert "heuristic planner" in captured.out
+
+
+def test_demo_openai_talks_to_a_configured_server(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    fake_llm: FakeLLMServer,
+) -> None:
+    monkeypatch.setenv("ZONOREACH_LLM_BASE_URL", fake_llm.url)
+    args = ["demo", "--planner", "openai", "--max-steps", "4", "--out", str(tmp_path / "o.png")]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert "openai planner" in captured.out and captured.err == ""
+    rows = _table(captured.out)
+    assert rows["planner failures"] == "0" and rows["steps"] == "4"
+    assert len(fake_llm.requests) == 4  # one chat completion per control step
+    assert "LVel" in fake_llm.requests[0].body["messages"][-1]["content"]
+
+
+def test_campaign_prints_and_writes_the_tables(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    md, csv_path = tmp_path / "t.md", tmp_path / "t.csv"
+    args = ["campaign", "--scenarios", "cubic", "--arms", "none", "zonoreach"]
+    args += ["--planners", "adversarial", "--episodes", "2", "--max-steps", "6"]
+    args += ["--executor", "serial", "--markdown", str(md), "--csv", str(csv_path)]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "zonoreach campaign: 4 episodes, seed 0" in text
+    assert md.read_text().strip() in text
+    rows = list(csv.DictReader(io.StringIO(csv_path.read_text())))
+    assert [(r["arm"], r["planner"], r["episodes"]) for r in rows] == [
+        ("none", "adversarial", "2"),
+        ("zonoreach", "adversarial", "2"),
+    ]
+    assert all(float(r["mean_steps"]) == 6.0 for r in rows)
+
+
+def test_usage_errors_return_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo", "--world", "moon"]) == 2
+    assert main(["campaign", "--episodes", "0"]) == 2
+    assert main([]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_parser_defaults_and_factories() -> None:
+    args = build_parser().parse_args(["campaign"])
+    assert args.scenarios == ["cubic", "house", "jetracer"]
+    assert args.arms == ["none", "one-step", "zonoreach"]
+    assert args.planners == ["heuristic", "adversarial"] == list(PLANNERS)
+    assert args.executor == "process" and args.workers == 2
+    assert all(callable(getattr(f(), "plan", None)) for f in PLANNERS.values())
+
+
+def test_console_script_is_declared() -> None:
+    scripts = {ep.name: ep.value for ep in entry_points(group="console_scripts")}
+    assert scripts.get("zonoreach") == "zonoreach.cli:main"
