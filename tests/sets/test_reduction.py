@@ -58,3 +58,20 @@ def test_conzonotope_reduction_contains_original(rng):
         D = rng.normal(size=(10, 2))
         assert np.all(R.support(D) >= C.support(D) - 1e-7)
         assert isinstance(R, ConZonotope)
+
+
+@given(Z=zonotopes(max_gens=10), seed=st.integers(0, 999), n_axis=st.integers(0, 6))
+def test_merging_axis_aligned_generators_keeps_the_set(Z, seed, n_axis):
+    from zonoreach.sets.reduction import merge_axis_aligned
+
+    rng = np.random.default_rng(seed)
+    # Add axis-aligned columns so that there is something to merge.
+    extra = np.zeros((Z.dim, n_axis))
+    extra[rng.integers(0, Z.dim, n_axis), np.arange(n_axis)] = rng.normal(size=n_axis)
+    G = np.concatenate([Z.generators, extra], axis=1)
+    M = merge_axis_aligned(G)
+    assert M.shape[1] <= G.shape[1]
+    D = rng.normal(size=(30, Z.dim))
+    np.testing.assert_allclose(
+        np.abs(D @ M).sum(axis=1), np.abs(D @ G).sum(axis=1), rtol=1e-12, atol=1e-12
+    )

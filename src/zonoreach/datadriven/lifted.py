@@ -72,7 +72,7 @@ from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.datadriven.reach import ReachTube, TubeCoverage, as_plan, set_boxes, tube_coverage
 from zonoreach.sets import Interval, Zonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
 
 __all__ = [
     "BICYCLE_FEATURES",
@@ -913,14 +913,11 @@ class LiftedReach:
         S = self._selection()
         lin = self.M @ Gphi
         lin[:, :g] += S @ R.generators
-        parts = [
-            lin,
-            self.M[:, rem > 0] * rem[rem > 0],
-            self.W.generators,
-            self.Z_L.generators,
-            np.diag(eps),
-        ]
-        Gn = np.concatenate(parts, axis=1)
+        # The noise, residual and Lipschitz boxes are axis-aligned: merged into one box.
+        boxes = merge_axis_aligned(
+            np.concatenate([self.W.generators, self.Z_L.generators, np.diag(eps)], axis=1)
+        )
+        Gn = np.concatenate([lin, self.M[:, rem > 0] * rem[rem > 0], boxes], axis=1)
         Gn = Gn[:, np.any(Gn != 0, axis=0)]
         cn = S @ R.center + self.M @ phi0 + self.offset
         return cn, Gn, rho

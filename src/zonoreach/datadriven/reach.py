@@ -32,7 +32,7 @@ from zonoreach._validation import (
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.sets import Interval, Zonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
 
 __all__ = [
     "AffineModel",
@@ -59,6 +59,18 @@ class AffineModel:
     offset : ndarray, shape (n,)
         ``a + mid(I)``, the constant every tube centre step adds (the residual box's midpoint
         is part of the centre; the generators carry only its half-widths).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> np.round(model.model.M_x, 2), np.round(model.model.M_u, 2) + 0.0
+    (array([[1. , 0.1],
+           [0. , 0.9]]), array([[0. ],
+           [0.1]]))
     """
 
     a: FloatArray
@@ -67,7 +79,27 @@ class AffineModel:
     offset: FloatArray
 
     def step_centers(self, c: FloatArray, u: FloatArray) -> FloatArray:
-        """Return ``offset + M_x c + M_u u`` for centres (k, n) and inputs (k, m)."""
+        """Return ``offset + M_x c + M_u u`` for centres (k, n) and inputs (k, m).
+
+        Parameters
+        ----------
+        c : ndarray, shape (k, n)
+            Current centres, one per row.
+        u : ndarray, shape (k, m)
+            Inputs, one per row.
+
+        Returns
+        -------
+        ndarray, shape (k, n)
+            The next centres.
+
+        Examples
+        --------
+        >>> I = np.eye(2)
+        >>> m = AffineModel(a=np.zeros(2), M_x=I, M_u=I, offset=np.array([0.0, 1.0]))
+        >>> m.step_centers(np.ones((1, 2)), np.array([[2.0, 3.0]]))
+        array([[3., 5.]])
+        """
         return np.asarray(self.offset + c @ self.M_x.T + u @ self.M_u.T)
 
 
@@ -84,6 +116,12 @@ class TubeCoverage:
         Excess accepted as covered (the covering radius delta).
     names : tuple of str
         Regressor names, e.g. ``("x2", "x3", "u0", "u1")``.
+
+    Examples
+    --------
+    >>> cov = TubeCoverage(np.array([0.0, 0.3]), tolerance=0.1, names=("x0", "u0"))
+    >>> cov.covered, cov.max_excess
+    (False, 0.3)
     """
 
     excess: FloatArray
@@ -123,6 +161,19 @@ class ReachTube:
     plan_invariant_generators : bool
         True when the generators do not depend on the plan (the affine model), so that a
         new plan only translates the sets (SPEC.md §3.5).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5))
+    >>> tube.horizon, len(tube), tube.centers.shape, tube.jacobians.shape
+    (5, 6, (6, 2), (6, 5, 2, 1))
+    >>> tube.coverage.covered
+    True
     """
 
     sets: tuple[Zonotope, ...]
@@ -144,7 +195,35 @@ class ReachTube:
         return tuple(Z.generators for Z in self.sets)
 
     def project(self, dims: Sequence[int] = (0, 1)) -> tuple[Zonotope, ...]:
-        """Return every set projected onto ``dims`` (default the position plane)."""
+        """Return every set projected onto ``dims`` (default the position plane).
+
+        Parameters
+        ----------
+        dims : sequence of int
+            State coordinates to keep.
+
+        Returns
+        -------
+        tuple of Zonotope
+            ``N + 1`` zonotopes of dimension ``len(dims)``.
+
+        Raises
+        ------
+        ValueError
+            If ``dims`` is empty or out of range.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((3, 1), 0.5))
+        >>> P = tube.project([1])
+        >>> len(P), P[0].dim, bool(np.allclose(P[2].interval().hi, tube.sets[2].interval().hi[1]))
+        (4, 1, True)
+        """
         return tuple(Z.project(dims) for Z in self.sets)
 
     def __len__(self) -> int:
@@ -253,6 +332,25 @@ class LipschitzReach:
     lipschitz : {"sound", "paper"}
     regressor_lo, regressor_hi : ndarray, shape (d,)
         Box hull of the samples in regressor space.
+
+    Examples
+    --------
+    Fit a 2-state, 1-input linear system from 80 noisy samples, then check that the tube
+    of a plan contains the true (noise-free) trajectory:
+
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> plan = np.full((5, 1), 0.5)
+    >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), plan)
+    >>> x, inside = np.zeros(2), []
+    >>> for k, u in enumerate(plan, start=1):
+    ...     x = A @ x + B @ u
+    ...     inside.append(bool(tube.sets[k].contains(x)))
+    >>> inside
+    [True, True, True, True, True]
     """
 
     model: AffineModel
@@ -338,8 +436,22 @@ class LipschitzReach:
 
         Raises
         ------
+        TypeError
+            If ``dataset`` is not a `Dataset` or ``W`` not a `Zonotope`.
         ValueError
             On dimension mismatches, too few samples, or bad options.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model.n_states, model.n_inputs, model.regressor_dims
+        (2, 1, (0, 1))
+        >>> bool(np.allclose(model.model.M_x, A, atol=0.02)), bool(np.all(model.eps > 0))
+        (True, True)
         """
         if not isinstance(dataset, Dataset):
             raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
@@ -433,14 +545,41 @@ class LipschitzReach:
             self.Z_L.generators,
             np.diag(self.eps),
         ]
-        G = np.concatenate(parts, axis=1)
-        return G[:, np.any(G != 0, axis=0)]
+        # The noise, residual and Lipschitz boxes are axis-aligned: one box holds them all.
+        return merge_axis_aligned(np.concatenate(parts, axis=1))
 
     def tube_generators(self, G0: Any, horizon: int) -> tuple[FloatArray, ...]:
         """Return the generator matrices of ``R_0 .. R_N`` for an initial generator matrix.
 
         They depend only on ``G0``, the model and the horizon, never on the plan, so they
         are cached: a filter step with the same initial-set shape reuses them.
+
+        Parameters
+        ----------
+        G0 : array_like, shape (n, p0)
+            Generators of the initial set ``R_0``.
+        horizon : int
+            Number of steps N, ``>= 0``.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``N + 1`` read-only matrices of shape (n, p_k), ``p_k <= max(p0, order * n)``.
+
+        Raises
+        ------
+        ValueError
+            If ``G0`` does not have n rows or ``horizon < 0``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> [G.shape for G in model.tube_generators(0.05 * np.eye(2), 3)]
+        [(2, 2), (2, 5), (2, 8), (2, 11)]
         """
         G0a = as_matrix(G0, "G0", rows=self.n_states)
         N = as_positive_int(horizon, "horizon", minimum=0)
@@ -467,7 +606,36 @@ class LipschitzReach:
         return (G0.tobytes(), G0.shape, N)
 
     def centers(self, c0: Any, plan: Any) -> FloatArray:
-        """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion)."""
+        """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion).
+
+        Parameters
+        ----------
+        c0 : array_like, shape (n,)
+            Centre of ``R_0``.
+        plan : array_like, shape (N, m)
+            Nominal inputs.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, n)
+            ``c_{j+1} = offset + M_x c_j + M_u u_j``.
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or non-finite entries.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> C = model.centers([0.0, 0.0], np.full((4, 1), 0.5))
+        >>> C.shape, bool(np.allclose(C[1], model.model.step_centers(C[:1], [[0.5]])[0]))
+        ((5, 2), True)
+        """
         c = as_vector(c0, "c0", self.n_states)
         P = as_plan(plan, self.n_inputs)
         out = np.empty((P.shape[0] + 1, self.n_states))
@@ -478,7 +646,30 @@ class LipschitzReach:
         return out
 
     def center_jacobians(self, horizon: int) -> FloatArray:
-        """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m)."""
+        """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m).
+
+        Parameters
+        ----------
+        horizon : int
+            Number of steps N, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, N, n, m)
+            Read-only; zero for ``h >= k``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> J = model.center_jacobians(3)
+        >>> Mx, Mu = model.model.M_x, model.model.M_u
+        >>> J.shape, bool(np.allclose(J[2, 0], Mx @ Mu)), bool(np.all(J[1, 1:] == 0))
+        ((4, 3, 2, 1), True, True)
+        """
         N = as_positive_int(horizon, "horizon", minimum=0)
         cached = self._cache.get(("J", N))
         if cached is not None:
@@ -509,6 +700,30 @@ class LipschitzReach:
         -------
         ReachTube
             ``N + 1`` sets, each with at most ``order * n`` generators after reduction.
+
+        Raises
+        ------
+        TypeError
+            If ``R0`` is not a Zonotope.
+        ValueError
+            If ``R0`` has the wrong dimension or ``plan`` the wrong shape.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> plan = np.full((5, 1), 0.5)
+        >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), plan)
+        >>> tube
+        ReachTube(horizon=5, dim=2, generators=[2, 5, 8, 11, 14, 17])
+        >>> x = np.zeros(2)
+        >>> for u in plan:  # the noise-free true trajectory
+        ...     x = A @ x + B @ u
+        >>> bool(tube.sets[-1].contains(x))
+        True
         """
         if not isinstance(R0, Zonotope):
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
@@ -529,7 +744,35 @@ class LipschitzReach:
         )
 
     def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
-        """Return how far the sets' regressor box hulls leave the samples' box hull."""
+        """Return how far the sets' regressor box hulls leave the samples' box hull.
+
+        Parameters
+        ----------
+        sets : sequence of Zonotope
+            Tube sets ``R_0 .. R_N`` in R^n.
+        plan : ndarray, shape (N, m)
+            Nominal inputs of the tube.
+
+        Returns
+        -------
+        TubeCoverage
+            Excess per regressor dimension; covered when all are ``<= delta``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> plan = np.full((3, 1), 0.5)
+        >>> far = [Zonotope.point([5.0, 0.0])] * 4
+        >>> model.coverage(far, plan).covered
+        False
+        >>> near = model.reach(Zonotope.point([0.0, 0.0]), plan).sets
+        >>> model.coverage(near, plan).covered
+        True
+        """
         C, radii = set_boxes(sets)
         return self._coverage(C, radii, np.asarray(plan, dtype=float))
 

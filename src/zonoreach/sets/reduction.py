@@ -14,11 +14,34 @@ import numpy as np
 
 from zonoreach._validation import FloatArray
 
-__all__ = ["REDUCTION_METHODS", "reduce_generators"]
+__all__ = ["REDUCTION_METHODS", "merge_axis_aligned", "reduce_generators"]
 
 ReductionMethod = Literal["girard", "pca", "combastel"]
 REDUCTION_METHODS: tuple[str, ...] = ("girard", "pca", "combastel")
 """Order-reduction methods accepted by `reduce_generators`."""
+
+
+def merge_axis_aligned(G: FloatArray) -> FloatArray:
+    """Return ``G`` with its axis-aligned columns summed into one box (an exact identity).
+
+    A column with a single nonzero entry is a segment along one axis; the Minkowski sum of
+    such segments is the box whose half-width on axis i is the sum of their ``|entries|``.
+    So ``<c, G>`` and ``<c, merge_axis_aligned(G)>`` are the same set, with at most
+    ``n`` columns in place of all axis-aligned ones (zero columns are dropped too).
+
+    Examples
+    --------
+    >>> merge_axis_aligned(np.array([[1.0, 0.0, -2.0, 1.0], [0.0, 3.0, 0.0, 1.0]]))
+    array([[1., 3., 0.],
+           [1., 0., 3.]])
+    """
+    nz = G != 0
+    count = nz.sum(axis=0)
+    axis = count == 1
+    if axis.sum() <= 1:
+        return G[:, count > 0]
+    r = np.abs(G[:, axis]).sum(axis=1)
+    return np.concatenate([G[:, count > 1], np.diag(r)[:, r > 0]], axis=1)
 
 
 def _box(Gr: FloatArray) -> FloatArray:
