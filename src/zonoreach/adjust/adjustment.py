@@ -39,6 +39,27 @@ class PlanProblem:
         Gauge/LP evaluation of the checked sets ``R_1 .. R_K``.
     dims : tuple of int
         Position-plane coordinates.
+
+    Examples
+    --------
+    A single integrator ``x_+ = x + 0.1 u`` heading for a wall 0.4 m ahead:
+
+    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> from zonoreach.sets import Zonotope
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> straight = np.tile([1.0, 0.0], (5, 1))
+    >>> v, _ = problem.evaluate(straight)
+    >>> (v.ravel() > 1).tolist()
+    [True, True, True, False, False]
     """
 
     C0: FloatArray
@@ -49,11 +70,73 @@ class PlanProblem:
     dims: tuple[int, ...]
 
     def centers(self, plan: FloatArray) -> FloatArray:
-        """Return the tube centres (K + 1, n) of ``plan`` (K, m)."""
+        """Return the tube centres (K + 1, n) of ``plan`` (K, m).
+
+        Parameters
+        ----------
+        plan : ndarray, shape (K, m)
+            Inputs.
+
+        Returns
+        -------
+        ndarray, shape (K + 1, n)
+            ``C0 + sum_h J[:, h] plan[h]`` (exact for the affine model).
+
+        Examples
+        --------
+        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> from zonoreach.sets import Zonotope
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> straight = np.tile([1.0, 0.0], (5, 1))
+        >>> bool(np.allclose(problem.centers(straight),
+        ...     model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), straight).centers))
+        True
+        """
         return np.asarray(self.C0 + np.einsum("khnm,hm->kn", self.J, plan))
 
     def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``."""
+        """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``.
+
+        Parameters
+        ----------
+        plan : ndarray, shape (K, m)
+            Inputs.
+
+        Returns
+        -------
+        v : ndarray, shape (K, O)
+            ``v*`` of sets ``R_1 .. R_K`` against each obstacle (disjoint iff ``> 1``).
+        grad : ndarray, shape (K, O, 2)
+            ``dv*/dc`` with respect to the position-plane centres.
+
+        Examples
+        --------
+        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> from zonoreach.sets import Zonotope
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> straight = np.tile([1.0, 0.0], (5, 1))
+        >>> v, grad = problem.evaluate(straight)
+        >>> v.shape, grad.shape, bool(v[-1, 0] < 1)
+        ((5, 1), (5, 1, 2), True)
+        """
         C = self.centers(plan)[1:, list(self.dims)]
         v, grad, _, _ = self.evaluator.evaluate(C)
         return v, grad
@@ -61,7 +144,43 @@ class PlanProblem:
     def loss_and_grad(
         self, plan: FloatArray, margin: float
     ) -> tuple[float, FloatArray, FloatArray]:
-        """Return ``J(plan)``, ``dJ/dplan`` (K, m) and ``v`` (K, O)."""
+        """Return ``J(plan)``, ``dJ/dplan`` (K, m) and ``v`` (K, O).
+
+        Parameters
+        ----------
+        plan : ndarray, shape (K, m)
+            Inputs.
+        margin : float
+            ``kappa >= 0``: pairs with ``v* < 1 + margin`` add to the loss.
+
+        Returns
+        -------
+        loss : float
+            ``sum max(0, 1 + margin - v*)``, 0 when every pair clears the margin.
+        grad : ndarray, shape (K, m)
+            ``dJ/dplan``.
+        v : ndarray, shape (K, O)
+            ``v*`` per pair.
+
+        Examples
+        --------
+        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> from zonoreach.sets import Zonotope
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> straight = np.tile([1.0, 0.0], (5, 1))
+        >>> loss, g, v = problem.loss_and_grad(straight, 0.02)
+        >>> bool(loss > 0), g.shape, problem.loss_and_grad(np.zeros((5, 2)), 0.02)[0]
+        (True, (5, 2), 0.0)
+        """
         v, grad = self.evaluate(plan)
         viol = 1.0 + margin - v
         active = viol > 0
@@ -91,6 +210,12 @@ class AdjustResult:
         Smallest ``v*`` of ``plan``.
     elapsed : float
         Wall time (s).
+
+    Examples
+    --------
+    >>> r = AdjustResult(np.zeros((2, 1)), True, 3, 0.0, 1.2, 0.001)
+    >>> r.success, r.min_v > 1
+    (True, True)
     """
 
     plan: FloatArray
@@ -129,6 +254,35 @@ def adjust_plan(
         fewer iterations on these piecewise-linear losses).
     adjustable : sequence of bool, shape (K,), optional
         Steps that may change (the braking tail may not); default: all with ``lo < hi``.
+
+    Returns
+    -------
+    AdjustResult
+        The best plan found (shape (K, m), inside the boxes), whether all its pairs have
+        ``v* > 1``, the iterations spent, its loss, its smallest ``v*`` and the wall time.
+
+    Examples
+    --------
+    Steer the plan of `PlanProblem`'s example around the wall:
+
+    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> from zonoreach.sets import Zonotope
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> straight = np.tile([1.0, 0.0], (5, 1))
+    >>> res = adjust_plan(problem, straight, time_budget=1.0)
+    >>> res.success, bool(res.min_v > 1), res.plan.shape
+    (True, True, (5, 2))
+    >>> bool(np.all(problem.evaluate(res.plan)[0] > 1))
+    True
     """
     t0 = time.perf_counter()
     p = np.clip(np.asarray(plan, dtype=float), problem.lo, problem.hi)

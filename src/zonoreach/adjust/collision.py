@@ -100,6 +100,16 @@ class GaugeTable:
     -----
     Set-up costs ``O(K P^2 + K O P Q + O Q^2)`` with P, Q the largest generator counts
     (after merging parallel generators, which is exact); `evaluate` costs ``O(K O (P+Q))``.
+
+    Examples
+    --------
+    Two boxes of half-width 0.1 and 0.2 whose centres are ``d`` apart on the x-axis have
+    ``v* = d / 0.3``:
+
+    >>> table = GaugeTable([0.1 * np.eye(2)], np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
+    >>> v, grad, lam = table.evaluate(np.array([[0.0, 0.0]]))
+    >>> v, grad
+    (array([[5.]]), array([[[-3.33333333,  0.        ]]]))
     """
 
     def __init__(
@@ -157,6 +167,23 @@ class GaugeTable:
         duals : bool
             If False, ``lam`` is returned as ``-grad`` without the finiteness clean-up
             (the adjustment loop needs only ``v`` and the gradient).
+
+        Returns
+        -------
+        v : ndarray, shape (K, O)
+            ``v*`` per pair (dimensionless; disjoint iff ``> 1``).
+        grad : ndarray, shape (K, O, 2)
+            ``dv*/dc_R`` (per unit of position).
+        lam : ndarray, shape (K, O, 2)
+            Dual vectors, the certificates of the disjoint pairs.
+
+        Examples
+        --------
+        >>> table = GaugeTable([0.1 * np.eye(2)] * 2, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
+        >>> v, _, _ = table.evaluate(np.array([[0.0, 0.0], [1.3, 0.0]]))
+        >>> np.round(v, 6)
+        array([[5.      ],
+               [0.666667]])
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         proj = np.einsum("kojd,kod->koj", self._N, d)  # n_j . d for every pair and normal
@@ -180,6 +207,24 @@ class LPTable:
 
     The LP matrix ``[[0, A_O], [G_R, -G_O]]`` of each pair is built once; `evaluate` only
     changes the right-hand side ``[b_O; c_O - c_R]``.
+
+    Parameters
+    ----------
+    tube_generators : sequence of ndarray, each (2, p_k)
+        Position-plane generators of the K tube sets.
+    obstacles : sequence of ConZonotope
+        The O obstacles (2-D).
+    backend : str, optional
+        LP backend (see `zonoreach.sets.BACKENDS`).
+
+    Examples
+    --------
+    The same pair as in `GaugeTable`, by LP, with the box as a ConZonotope:
+
+    >>> box = Zonotope.box([1.5, 0.0], [0.2, 0.2]).to_conzonotope()
+    >>> v, grad, _ = LPTable([0.1 * np.eye(2)], [box]).evaluate(np.array([[0.0, 0.0]]))
+    >>> np.round(v, 6), np.round(grad, 6) + 0.0
+    (array([[5.]]), array([[[-3.333333,  0.      ]]]))
     """
 
     def __init__(
@@ -201,7 +246,33 @@ class LPTable:
     def evaluate(
         self, centers: FloatArray, mask: NDArray[np.bool_] | None = None
     ) -> tuple[FloatArray, FloatArray, list[list[Any]]]:
-        """Return ``v`` (K, O), ``dv/dc_R`` (K, O, 2) and the LP results (None if masked)."""
+        """Return ``v`` (K, O), ``dv/dc_R`` (K, O, 2) and the LP results (None if masked).
+
+        Parameters
+        ----------
+        centers : ndarray, shape (K, 2)
+            Position-plane centres of the K tube sets.
+        mask : ndarray of bool, shape (K, O), optional
+            Pairs to solve; the others keep ``v = inf`` and no result.
+
+        Returns
+        -------
+        v : ndarray, shape (K, O)
+            ``v*`` per pair (``inf`` where masked or infeasible).
+        grad : ndarray, shape (K, O, 2)
+            ``dv*/dc_R``.
+        results : list of list of EmptinessResult or None
+            The LP result of each pair.
+
+        Examples
+        --------
+        >>> box = Zonotope.box([1.5, 0.0], [0.2, 0.2]).to_conzonotope()
+        >>> table = LPTable([0.1 * np.eye(2)] * 2, [box])
+        >>> v, _, res = table.evaluate(np.zeros((2, 2)), mask=np.array([[True], [False]]))
+        >>> np.round(v, 6), res[1][0] is None
+        (array([[ 5.],
+               [inf]]), True)
+        """
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         results: list[list[Any]] = [[None] * self.O for _ in range(self.K)]
@@ -247,6 +318,24 @@ class CollisionReport:
         Dual vector of each pair's emptiness LP (the certificate of a disjoint pair).
     method : ndarray of str, shape (K, O)
         ``"gauge"`` (exact 2-D formula), ``"lp"`` or ``"box"`` (disjoint box hulls).
+
+    Examples
+    --------
+    A tube driving straight into a wall: the first three sets clear it, the last two do
+    not, and the certificates of the cleared pairs re-verify without a solver:
+
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
+    >>> report = check_tube(tube, wall)
+    >>> report.disjoint.ravel().tolist(), report.safe
+    ([True, True, True, False, False], False)
+    >>> report.verify()
+    True
     """
 
     v: FloatArray
@@ -279,6 +368,33 @@ class CollisionReport:
         ``certificate(i, o).verify(R & O)`` re-checks it with plain numpy, where
         ``R = tube.sets[steps[i]].project(dims)`` and ``O = obstacles[o]``. Pairs proven
         disjoint by their box hulls carry no dual (None).
+
+        Parameters
+        ----------
+        i : int
+            Row of the pair: the checked set ``tube.sets[steps[i]]``.
+        o : int
+            Obstacle index.
+
+        Returns
+        -------
+        EmptinessCertificate or None
+            A ``"dual"`` certificate of ``R ∩ O = ∅``, or None if the pair is not proven
+            disjoint (or was proven so by box hulls).
+
+        Examples
+        --------
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
+        >>> report = check_tube(tube, wall)
+        >>> R = tube.sets[int(report.steps[0])].project(report.dims)
+        >>> report.certificate(0, 0).verify(R & wall[0]), report.certificate(4, 0)
+        (True, None)
         """
         lam = self.lam[i][o]
         if not self.disjoint[i, o] or lam is None:
@@ -286,7 +402,31 @@ class CollisionReport:
         return EmptinessCertificate(kind="dual", lam=lam, z=None)
 
     def verify(self) -> bool:
-        """Return True if every disjoint pair's certificate verifies against its sets."""
+        """Return True if every disjoint pair's certificate verifies against its sets.
+
+        Re-checks each pair reported disjoint with plain numpy (no LP solver): the dual
+        certificate against ``R ∩ O``, or the box hulls for ``"box"`` pairs. Pairs not
+        reported disjoint are not checked (they make the tube unsafe, not the report wrong).
+
+        Returns
+        -------
+        bool
+            False if any certificate fails to prove its pair disjoint.
+
+        Examples
+        --------
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
+        >>> oblong = ConZonotope.from_polygon([[0.4, -0.3], [0.5, -0.3], [0.5, 0.3], [0.4, 0.3]])
+        >>> report = check_tube(tube, [oblong])
+        >>> report.method.ravel().tolist(), report.verify()
+        (['box', 'box', 'box', 'lp', 'lp'], True)
+        """
         for i, k in enumerate(self.steps):
             R = self._sets[int(k)].project(self.dims)
             for o, ob in enumerate(self._obstacles):
@@ -360,8 +500,38 @@ class PairEvaluator:
 
     The generator-dependent work is done once here; `evaluate` takes new position-plane
     centres (K, 2) and returns ``v`` (K, O), ``grad`` (K, O, 2) and the dual vectors.
-    Pairs whose box hulls are disjoint for every centre in ``reach_box`` (if given) are
-    proven disjoint once and never evaluated.
+    Pairs whose box hulls are disjoint for every centre in
+    ``[center_lo, center_hi]`` (if given) are proven disjoint once and never evaluated.
+
+    Parameters
+    ----------
+    tube_generators : sequence of ndarray, each (2, p_k)
+        Position-plane generators of the K tube sets.
+    obstacles : sequence of Zonotope or ConZonotope
+        The O obstacles (2-D).
+    backend : str, optional
+        LP backend for constrained obstacles.
+    method : {"auto", "lp"}
+        ``"auto"``: exact gauge for zonotope obstacles, LP for the others; ``"lp"``: LP
+        for all.
+    center_lo, center_hi : ndarray, shape (K, 2), optional
+        Bounds on the centres `evaluate` will be given (enables the box pre-filter).
+    tube_side : TubeSide, optional
+        Precomputed tube part of the gauge table (reused across filter steps).
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is not ``"auto"`` or ``"lp"``.
+
+    Examples
+    --------
+    >>> square = [[-0.2, 1.3], [0.2, 1.3], [0.2, 1.7], [-0.2, 1.7]]
+    >>> obstacles = [Zonotope.box([1.5, 0.0], [0.2, 0.2]), ConZonotope.from_polygon(square)]
+    >>> ev = PairEvaluator([0.1 * np.eye(2)], obstacles)
+    >>> v, grad, lam, method = ev.evaluate(np.array([[0.0, 0.0]]))
+    >>> (v > 1).tolist(), method.tolist()        # both disjoint; v* depends on the form
+    ([[True, True]], [['gauge', 'lp']])
     """
 
     def __init__(
@@ -408,7 +578,31 @@ class PairEvaluator:
     def evaluate(
         self, centers: FloatArray
     ) -> tuple[FloatArray, FloatArray, list[list[FloatArray | None]], NDArray[np.str_]]:
-        """Return ``v`` (K, O), ``grad`` (K, O, 2), duals and the method used per pair."""
+        """Return ``v`` (K, O), ``grad`` (K, O, 2), duals and the method used per pair.
+
+        Parameters
+        ----------
+        centers : ndarray, shape (K, 2)
+            Position-plane centres of the K tube sets.
+
+        Returns
+        -------
+        v : ndarray, shape (K, O)
+            ``v*`` per pair; ``inf`` for pairs skipped by the box pre-filter.
+        grad : ndarray, shape (K, O, 2)
+            ``dv*/dc_R`` (zero for skipped pairs).
+        lam : list of list of ndarray or None
+            Dual vector per pair (the certificate when disjoint).
+        method : ndarray of str, shape (K, O)
+            ``"gauge"``, ``"lp"`` or ``"box"``.
+
+        Examples
+        --------
+        >>> ev = PairEvaluator([0.1 * np.eye(2)], [Zonotope.box([1.5, 0.0], [0.2, 0.2])])
+        >>> v, grad, lam, method = ev.evaluate(np.array([[1.3, 0.0]]))
+        >>> round(float(v[0, 0]), 6), bool(v[0, 0] > 1)      # overlapping: v* < 1
+        (0.666667, False)
+        """
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]

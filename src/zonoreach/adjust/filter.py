@@ -74,6 +74,20 @@ class FilterResult:
     coverage : TubeCoverage or None
     step : int
         Index of this filter step since `reset`.
+
+    Examples
+    --------
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
+    ...     time_budget=1.0)
+    >>> r = f.step([0.0, 0.0], [[1.0, 0.0]] * 3, wall)
+    >>> r.status, r.u, r.plan_index, r.report.safe, r.plan.shape
+    ('verified', array([1., 0.]), 0, True, (5, 2))
     """
 
     status: Status
@@ -139,7 +153,28 @@ class SafetyFilter:
 
     Examples
     --------
-    See ``docs/`` and the README quick-start; `zonoreach.sim.run_episode` runs it in a loop.
+    A single integrator ``x_+ = x + 0.1 u`` (learnt from 40 samples) in front of a wall
+    0.4 m ahead. A short plan is safe as proposed; a long one would hit the wall and is
+    adjusted to pass it; with no plan, the filter falls back on the last verified plan:
+
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
+    ...     time_budget=1.0)
+    >>> f.step([0.0, 0.0], [[1.0, 0.0]] * 3, wall).status
+    'verified'
+    >>> r = f.step([0.0, 0.0], [[1.0, 0.0]] * 5, wall)
+    >>> r.status, r.report.safe, bool(r.min_v > 1)
+    ('adjusted', True, True)
+    >>> r = f.step([0.0, 0.0], None, wall)
+    >>> r.status, r.reason, bool(np.array_equal(r.u, f.verified_plan[1]))
+    ('backup', 'planner returned no plan', True)
+
+    `zonoreach.sim.run_episode` runs the filter in a closed loop with a simulated robot.
     """
 
     model: ReachModel
@@ -207,7 +242,36 @@ class SafetyFilter:
 
     # ------------------------------------------------------------------ public
     def reset(self, x0: Any = None) -> None:
-        """Start an episode: the verified plan becomes ``n_brake`` braking inputs."""
+        """Start an episode: the verified plan becomes ``n_brake`` braking inputs.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,), optional
+            Initial state; only validated (the braking plan does not depend on it).
+
+        Raises
+        ------
+        ValueError
+            If ``x0`` is given with the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
+        ...     time_budget=1.0)
+        >>> _ = f.step([0.0, 0.0], [[1.0, 0.0]] * 3, wall)
+        >>> f.verified_plan.shape
+        (5, 2)
+        >>> f.reset([0.0, 0.0])
+        >>> f.verified_plan
+        array([[0., 0.],
+               [0., 0.]])
+        """
         if x0 is not None:
             as_vector(x0, "x0", self.model.n_states)
         brake = np.tile(self.brake_input, (max(self.n_brake, 1), 1))
@@ -220,7 +284,36 @@ class SafetyFilter:
         return self._verified.plan
 
     def initial_set(self, x: Any) -> Zonotope:
-        """Return ``R_0 = <x, diag(x0_halfwidth)>``."""
+        """Return ``R_0 = <x, diag(x0_halfwidth)>``.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            Measured state.
+
+        Returns
+        -------
+        Zonotope
+            The initial set of the tubes checked at ``x`` (zero half-widths dropped).
+
+        Raises
+        ------
+        ValueError
+            If ``x`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
+        ...     time_budget=1.0)
+        >>> f.initial_set([1.0, 2.0]).interval()
+        Interval(dim=2, lo=[0.98, 1.98], hi=[1.02, 2.02])
+        """
         return Zonotope.box(as_vector(x, "x", self.model.n_states), self.x0_halfwidth)
 
     def step(self, x: Any, plan: Any, obstacles: Any) -> FilterResult:
@@ -239,6 +332,33 @@ class SafetyFilter:
         Returns
         -------
         FilterResult
+            ``status`` ("verified", "adjusted" or "backup"), the input ``u`` (m,) to apply,
+            the verified plan it comes from, the checked tube and its report.
+
+        Raises
+        ------
+        ValueError
+            If ``x`` has the wrong shape or an obstacle is not 2-D.
+        TypeError
+            If an obstacle is not a Zonotope or ConZonotope.
+
+        Examples
+        --------
+        >>> from zonoreach.datadriven import Dataset, LipschitzReach
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
+        ...     time_budget=1.0)
+        >>> r = f.step([0.0, 0.0], [[1.0, 0.0]] * 5, wall)    # straight into the wall
+        >>> r.status, r.report.safe
+        ('adjusted', True)
+        >>> r.tube.sets[1].contains([0.1, 0.1]) and not r.tube.sets[-1].contains([0.5, 0.0])
+        True
+        >>> f.step([0.0, 0.0], [[np.nan, 0.0]], wall).status       # malformed: no raise
+        'backup'
         """
         t_start = time.perf_counter()
         xv = as_vector(x, "x", self.model.n_states)

@@ -32,6 +32,22 @@ class AuditResult:
         0.1 means a state needed the set grown by 10 %).
     states : ndarray, shape (n_rollouts, N + 1, n)
         The rollout states (for plots and hull computations).
+
+    Examples
+    --------
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    >>> class Linear:  # the true black box, noise-free
+    ...     def step_many(self, X, U, rng=None):
+    ...         return X @ A.T + U @ B.T
+    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
+    >>> res = audit_tube(Linear(), R0, plan, model.reach(R0, plan), n=100, rng=1)
+    >>> res.sound, res.n_misses, res.states.shape
+    (True, 0, (100, 6, 2))
     """
 
     inside_fraction: FloatArray
@@ -64,6 +80,38 @@ def rollout_states(
     fraction ``corners`` of both at corners (extreme points matter most for soundness).
     Sampled initial states are re-normalised on the heading coordinates only by the robot
     itself (the black box reads ``psi = atan2(s, c)``).
+
+    Parameters
+    ----------
+    robot : object with ``step_many(X (k, n), U (k, m), rng) -> (k, n)``
+        The true system; inputs are clipped to ``robot.input_lo/input_hi`` if it has them.
+    R0 : Zonotope
+        Initial set in R^n.
+    plan : ndarray, shape (N, m)
+        Nominal inputs.
+    input_halfwidth : ndarray, shape (m,)
+        Half-widths of the sampled input boxes around ``plan[j]``.
+    n : int
+        Number of rollouts.
+    rng : numpy.random.Generator
+        Random source.
+    corners : float
+        Fraction of initial states and inputs drawn at corners.
+
+    Returns
+    -------
+    ndarray, shape (n, N + 1, state dim)
+        ``X[i, k]`` is rollout i at step k; ``X[:, 0]`` lies in ``R0``.
+
+    Examples
+    --------
+    >>> class Drift:  # x+ = x + u
+    ...     def step_many(self, X, U, rng=None):
+    ...         return X + U
+    >>> R0 = Zonotope.box([0.0], [0.1])
+    >>> X = rollout_states(Drift(), R0, np.ones((3, 1)), np.zeros(1), 4, np.random.default_rng(0))
+    >>> X.shape, bool(np.allclose(X[:, 3] - X[:, 0], 3.0))
+    ((4, 4, 1), True)
     """
     N = plan.shape[0]
     # A real robot saturates its inputs: uncertain inputs beyond the bounds are clipped.
@@ -118,6 +166,33 @@ def audit_tube(
     Returns
     -------
     AuditResult
+        Per-step inside fractions and worst violations, plus the rollout states.
+
+    Raises
+    ------
+    ValueError
+        If ``n < 1`` or ``plan`` does not have ``tube.horizon`` rows.
+
+    Examples
+    --------
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    >>> class Linear:  # the true black box, noise-free
+    ...     def step_many(self, X, U, rng=None):
+    ...         return X @ A.T + U @ B.T
+    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
+    >>> tube = model.reach(R0, plan)
+    >>> res = audit_tube(Linear(), R0, plan, tube, n=200, rng=1)
+    >>> res.sound, float(res.worst_violation.max())
+    (True, 0.0)
+    >>> from dataclasses import replace
+    >>> halved = tuple(Zonotope(Z.center, 0.5 * Z.generators) for Z in tube.sets)
+    >>> audit_tube(Linear(), R0, plan, replace(tube, sets=halved), n=200, rng=1).sound
+    False
     """
     n = as_positive_int(n, "n")
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)

@@ -120,6 +120,12 @@ class Dataset:
             State rows to leave out, e.g. ``(0, 1)`` for translation-invariant position
             coordinates (SPEC.md §3b); then ``d = n - 2 + m``.
 
+        Returns
+        -------
+        ndarray, shape (d, T)
+            The kept state rows of ``X_minus`` (in order), then ``U_minus``;
+            ``d = n - len(exclude_states) + m``.
+
         Raises
         ------
         ValueError
@@ -146,6 +152,16 @@ class Dataset:
 
         ``other``'s trajectory ids are shifted past this dataset's, so no transition and
         no trajectory spans the join.
+
+        Parameters
+        ----------
+        other : Dataset
+            Transitions with the same state and input dimensions.
+
+        Returns
+        -------
+        Dataset
+            ``T + T_other`` transitions, ``q + q_other`` trajectories.
 
         Raises
         ------

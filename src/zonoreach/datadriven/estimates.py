@@ -64,6 +64,12 @@ class LipschitzEstimate:
         Number of pairs retained.
     noise : ndarray, shape (n,), or None
         Noise bound per row of R used to choose ``min_dist``, if one was given.
+
+    Examples
+    --------
+    >>> est = lipschitz_constants(np.array([[0.0, 1.0, 2.0]]), np.array([[0.0, 2.0, 3.0]]))
+    >>> est.L, est.n_pairs, est.pairs.tolist()        # the steepest chord is (0, 1)
+    (array([2.]), 3, [[0, 1]])
     """
 
     L: FloatArray

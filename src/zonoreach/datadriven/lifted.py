@@ -241,6 +241,13 @@ class FeatureEnclosure:
         Linear part, in the same symbols ``xi`` as ``G_z`` (keeps correlations).
     remainder : ndarray, shape (p,)
         Half-widths of the independent remainder of each feature (0 for degree <= 1).
+
+    Examples
+    --------
+    >>> enc = enclose_features([(0,), (0, 1)], [1.0, 2.0], [[0.5, 0.0], [0.0, 0.5]])
+    >>> enc.generators, enc.remainder      # z_0, and z_0 z_1 = 2 + xi_0 + 0.5 xi_1 + ...
+    (array([[0.5, 0. ],
+           [1. , 0.5]]), array([0.  , 0.25]))
     """
 
     center: FloatArray
@@ -248,7 +255,20 @@ class FeatureEnclosure:
     remainder: FloatArray
 
     def zonotope(self) -> Zonotope:
-        """Return ``<center, [generators, diag(remainder)]>`` (zero remainders dropped)."""
+        """Return ``<center, [generators, diag(remainder)]>`` (zero remainders dropped).
+
+        Returns
+        -------
+        Zonotope
+            Dimension p (one coordinate per feature), ``q`` + (nonzero remainders)
+            generators; it contains ``phi(z)`` for every z of the enclosed set.
+
+        Examples
+        --------
+        >>> enc = enclose_features([(0, 0)], [1.0], [[0.5]])      # z^2 for z in [0.5, 1.5]
+        >>> enc.zonotope().interval()
+        Interval(dim=1, lo=[0.0], hi=[2.25])
+        """
         R = np.diag(self.remainder)[:, self.remainder > 0]
         return Zonotope(self.center, np.concatenate([self.generators, R], axis=1))
 
@@ -576,6 +596,20 @@ class LiftedReach:
         ``I_lo``, ``I_hi``.
     samples : ndarray, shape (d, T)
         Regressor samples (for the local covering radius).
+
+    Examples
+    --------
+    The bilinear system ``x_+ = x + 0.1 x u`` is exact in the features ``1, x, u, x u``:
+
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+    >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+    >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+    ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+    >>> np.round(model.M, 3) + 0.0
+    array([[0. , 1. , 0. , 0.1]])
+    >>> model.reach(Zonotope.box([0.5], [0.05]), np.full((4, 1), 0.5))
+    ReachTube(horizon=4, dim=1, generators=[1, 4, 7, 10, 13])
     """
 
     features: tuple[Feature, ...]
@@ -838,6 +872,23 @@ class LiftedReach:
         float
             `local_covering_radius` of the box against the samples (``max_cells`` cells) if
             ``local_delta``, else the global ``delta``.
+
+        Raises
+        ------
+        ValueError
+            If ``lo`` or ``hi`` do not have d entries.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> near = model.covering_bound([0.4, 0.4], [0.6, 0.6])   # inside the data
+        >>> far = model.covering_bound([2.0, 2.0], [3.0, 3.0])    # beyond it
+        >>> bool(near < model.delta < far)
+        True
         """
         if not self.local_delta:
             return self.delta
@@ -876,6 +927,18 @@ class LiftedReach:
         ------
         TypeError, ValueError
             ``R`` not a Zonotope of dimension n, or a bad ``u``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> z0, Gz = model.regressor_form(Zonotope.box([0.5], [0.05]), [0.2])
+        >>> z0, Gz              # z = [x; u]: the state generator, then the input's
+        (array([0.5, 0.2]), array([[0.05, 0.  ],
+               [0.  , 0.01]]))
         """
         if not isinstance(R, Zonotope):
             raise TypeError(f"R must be a Zonotope, got {type(R).__name__}")
@@ -943,6 +1006,22 @@ class LiftedReach:
         ------
         TypeError, ValueError
             ``R0`` not a Zonotope of dimension n, or a bad plan.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> plan = np.full((4, 1), 0.5)
+        >>> tube = model.reach(Zonotope.box([0.5], [0.05]), plan)
+        >>> x, inside = 0.5, []
+        >>> for k, u in enumerate(plan[:, 0], start=1):  # the true, noise-free system
+        ...     x = x + 0.1 * x * u
+        ...     inside.append(bool(tube.sets[k].contains([x])))
+        >>> inside, tube.plan_invariant_generators
+        ([True, True, True, True], False)
         """
         if not isinstance(R0, Zonotope):
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
@@ -986,6 +1065,23 @@ class LiftedReach:
         Returns
         -------
         ndarray, shape (N + 1, N, n, m)
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or non-finite entries.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> C, plan = np.array([[0.5], [0.525]]), np.array([[0.5]])
+        >>> J = model.center_jacobians(C, plan)   # dc_1/du_0 = 0.1 c_0
+        >>> J.shape, round(float(J[1, 0, 0, 0]), 3)
+        ((2, 1, 1, 1), 0.05)
         """
         P = as_plan(plan, self.n_inputs)
         N = P.shape[0]
@@ -1012,7 +1108,33 @@ class LiftedReach:
         return J
 
     def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
-        """Return how far the sets' regressor box hulls leave the samples' box hull."""
+        """Return how far the sets' regressor box hulls leave the samples' box hull.
+
+        Parameters
+        ----------
+        sets : sequence of Zonotope
+            Tube sets ``R_0 .. R_N`` in R^n.
+        plan : ndarray, shape (N, m)
+            Nominal inputs of the tube.
+
+        Returns
+        -------
+        TubeCoverage
+            Excess per regressor dimension; covered when all are ``<= delta``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> plan = np.full((4, 1), 0.5)
+        >>> model.coverage(model.reach(Zonotope.box([0.5], [0.05]), plan).sets, plan).covered
+        True
+        >>> model.coverage([Zonotope.point([3.0])] * 5, plan).covered
+        False
+        """
         C, radii = set_boxes(sets)
         return tube_coverage(
             C,

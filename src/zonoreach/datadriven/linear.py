@@ -118,6 +118,24 @@ class LinearDataDrivenReach:
         Reduction method ("girard", "pca" or "combastel").
     regressor_lo, regressor_hi : ndarray, shape (n + m,)
         Box hull of the data ``[x; u]`` (informational: the linear model holds globally).
+
+    Examples
+    --------
+    The tube of a plan holds the true system's noise-free trajectory:
+
+    >>> rng = np.random.default_rng(0)
+    >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+    >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+    >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> plan = np.full((4, 1), 0.5)
+    >>> tube = m.reach(Zonotope.box([1.0, 0.0], [0.05, 0.05]), plan)
+    >>> x, inside = np.array([1.0, 0.0]), []
+    >>> for k, u in enumerate(plan, start=1):
+    ...     x = A @ x + B @ u
+    ...     inside.append(bool(tube.sets[k].contains(x)))
+    >>> inside
+    [True, True, True, True]
     """
 
     center_matrix: FloatArray
@@ -295,6 +313,18 @@ class LinearDataDrivenReach:
         ------
         TypeError, ValueError
             On wrong set types or dimensions.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> R, U1 = Zonotope.box([1.0, 0.0], [0.05, 0.05]), Zonotope.box([0.5], [0.01])
+        >>> R1 = m.step(R, U1)
+        >>> bool(R1.contains(A @ [1.0, 0.0] + B @ [0.5])), R1.dim
+        (True, 2)
         """
         if not isinstance(R, Zonotope) or not isinstance(U, Zonotope):
             raise TypeError("R and U must be Zonotopes")
@@ -338,6 +368,18 @@ class LinearDataDrivenReach:
         ------
         TypeError, ValueError
             On a wrong R0 type/dimension or a plan of the wrong shape.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> tube = m.reach(Zonotope.box([1.0, 0.0], [0.05, 0.05]), np.zeros((3, 1)))
+        >>> x = np.linalg.matrix_power(A, 3) @ [1.0, 0.0]           # zero input, no noise
+        >>> len(tube), bool(tube.sets[3].contains(x)), tube.coverage.covered
+        (4, True, True)
         """
         if not isinstance(R0, Zonotope):
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
@@ -370,7 +412,38 @@ class LinearDataDrivenReach:
         )
 
     def centers(self, c0: Any, plan: Any) -> FloatArray:
-        """Return the tube centres ``c_0 .. c_N``, ``c_{j+1} = c_w + A_hat c_j + B_hat u_j``."""
+        """Return the tube centres ``c_0 .. c_N``, ``c_{j+1} = c_w + A_hat c_j + B_hat u_j``.
+
+        Parameters
+        ----------
+        c0 : array_like, shape (n,)
+            Centre of ``R_0``.
+        plan : array_like, shape (N, m)
+            Nominal inputs.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, n)
+            The centres, equal to those of `reach`.
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or non-finite entries.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> plan = np.full((3, 1), 0.5)
+        >>> C = m.centers([1.0, 0.0], plan)
+        >>> R0 = Zonotope.box([1.0, 0.0], [0.05, 0.05])
+        >>> C.shape, bool(np.allclose(C, m.reach(R0, plan).centers))
+        ((4, 2), True)
+        """
         c = as_vector(c0, "c0", self.n_states)
         P = as_plan(plan, self.n_inputs)
         out = np.empty((P.shape[0] + 1, self.n_states))
@@ -380,7 +453,31 @@ class LinearDataDrivenReach:
         return out
 
     def center_jacobians(self, horizon: int) -> FloatArray:
-        """Return ``J[k, h] = dc_k/du_h = A_hat^(k-1-h) B_hat`` (h < k), shape (N+1, N, n, m)."""
+        """Return ``J[k, h] = dc_k/du_h = A_hat^(k-1-h) B_hat`` (h < k), shape (N+1, N, n, m).
+
+        Parameters
+        ----------
+        horizon : int
+            Number of steps N, ``>= 0``.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, N, n, m)
+            Read-only; zero for ``h >= k``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> J = m.center_jacobians(3)
+        >>> bump = m.centers([0.0, 0.0], [[0.0], [1e-3], [0.0]])   # nudge u_1 only
+        >>> d = bump - m.centers([0.0, 0.0], np.zeros((3, 1)))
+        >>> J.shape, bool(np.allclose(d[3], 1e-3 * J[3, 1, :, 0]))
+        ((4, 3, 2, 1), True)
+        """
         N = as_positive_int(horizon, "horizon", minimum=0)
         cached = self._cache.get(("J", N))
         if cached is not None:
@@ -405,6 +502,29 @@ class LinearDataDrivenReach:
 
         The tolerance is ``inf``: the linear model set is valid outside the data too (the
         excess is informational, e.g. to spot extrapolation if linearity is doubtful).
+
+        Parameters
+        ----------
+        sets : sequence of Zonotope
+            Tube sets ``R_0 .. R_N`` in R^n.
+        plan : ndarray, shape (N, m)
+            Nominal inputs of the tube.
+
+        Returns
+        -------
+        TubeCoverage
+            Excess per ``[x; u]`` coordinate, tolerance ``inf`` (always covered).
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
+        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
+        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> cov = m.coverage([Zonotope.point([5.0, 0.0])] * 2, np.zeros((1, 1)))
+        >>> bool(cov.excess[0] > 3), cov.covered
+        (True, True)
         """
         C, radii = set_boxes(sets)
         return tube_coverage(

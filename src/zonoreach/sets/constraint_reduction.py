@@ -66,6 +66,18 @@ class ConstraintReduction:
         (0 for exact eliminations).
     dropped_rows : int
         Constraints removed as linearly dependent (exactly) before or between eliminations.
+
+    Examples
+    --------
+    Removing both constraints of a cut box is not exact: the result is a zonotope that
+    only encloses the input:
+
+    >>> C = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]]) & Zonotope.box([0.5, 0.0], [1.0, 1.0])
+    >>> res = reduce_constraints_full(C, 0)
+    >>> res.set.n_constraints, res.exact, res.n_eliminated
+    (0, False, 2)
+    >>> bool(res.set.contains(C.vertices()).all())
+    True
     """
 
     set: ConZonotope
@@ -170,11 +182,30 @@ def reduce_constraints_full(
 ) -> ConstraintReduction:
     """Return `reduce_constraints` together with whether it was exact and each error.
 
-    Same parameters as `reduce_constraints`.
+    Parameters
+    ----------
+    C : ConZonotope or Zonotope
+        Set to reduce (a Zonotope has no constraints and is returned as is).
+    n_constraints : int, optional
+        Target number of constraints, ``>= 0``; None removes only constraints whose
+        elimination is exact.
+    bounds : {"propagation", "lp"}
+        How factor bounds are computed (see `reduce_constraints`).
+    tol : float
+        Excess ``r_j`` at or below which an elimination counts as exact.
 
     Returns
     -------
     ConstraintReduction
+        The reduced set (a superset of ``C``), whether it equals ``C``, the error of each
+        elimination and the number of dependent rows dropped.
+
+    Raises
+    ------
+    TypeError
+        If ``C`` is not a ConZonotope or Zonotope.
+    ValueError
+        If ``n_constraints < 0``, ``bounds`` is unknown or ``tol < 0``.
 
     Examples
     --------

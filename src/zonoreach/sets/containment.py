@@ -68,6 +68,16 @@ class ContainmentResult:
         The LP certificate (``"lp"`` and ``"parallelotope"``): ``G1 = G2 Gamma``.
     beta : ndarray, shape (p2,), or None
         With ``c2 - c1 = G2 beta``.
+
+    Examples
+    --------
+    >>> outer = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+    >>> r = contains_zonotope(outer, Zonotope.box([0.0, 0.0], [0.5, 0.5]))
+    >>> r.contained, r.method, r.exact, round(r.scale, 6)
+    (True, 'vertices', True, 0.75)
+    >>> r = contains_zonotope(outer, Zonotope.box([2.0, 0.0], [0.5, 0.5]))
+    >>> r.contained, r.direction is not None
+    (False, True)
     """
 
     contained: bool

@@ -101,6 +101,24 @@ class ConZonotope(_AffineSet):
         ----------
         vertices : array_like, shape (k, n)
             Points whose convex hull is wanted (need not be in any order).
+
+        Returns
+        -------
+        ConZonotope
+            Dimension n, ``k`` generators and one equality constraint.
+
+        Raises
+        ------
+        ValueError
+            If ``vertices`` is empty, not a matrix, or has non-finite entries.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> T
+        ConZonotope(dim=2, generators=3, constraints=1)
+        >>> round(T.area(), 6), bool(T.contains([0.2, 0.2])), bool(T.contains([0.6, 0.6]))
+        (0.5, True, False)
         """
         V = as_matrix(vertices, "vertices")
         if V.shape[0] < 1:
@@ -165,11 +183,58 @@ class ConZonotope(_AffineSet):
         return ConZonotope(Mm @ self._c, Mm @ self._G, self._A, self._b)
 
     def linear_map(self, M: Any) -> ConZonotope:
-        """Return ``M C`` (same as ``M @ C``)."""
+        """Return ``M C = <M c, M G, A, b>`` (same as ``M @ C``).
+
+        Parameters
+        ----------
+        M : array_like, shape (k, n)
+            Linear map.
+
+        Returns
+        -------
+        ConZonotope
+            Dimension k; the constraints are unchanged.
+
+        Raises
+        ------
+        ValueError
+            If ``M`` is not a matrix with n columns.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> round(T.linear_map([[2.0, 0.0], [0.0, 1.0]]).support([1.0, 0.0]), 6)
+        2.0
+        """
         return self.__rmatmul__(M)
 
     def cartesian(self, other: Any) -> ConZonotope:
-        """Return the cartesian product ``C x W`` (block-diagonal generators and constraints)."""
+        """Return the cartesian product ``C x W`` (block-diagonal generators and constraints).
+
+        Parameters
+        ----------
+        other : Zonotope or ConZonotope
+            Set of dimension m.
+
+        Returns
+        -------
+        ConZonotope
+            Dimension n + m; generators and constraints stacked block-diagonally.
+
+        Raises
+        ------
+        TypeError
+            If ``other`` is not a Zonotope or ConZonotope.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]])
+        >>> P = T.cartesian(Zonotope.box([0.0], [1.0]))
+        >>> P
+        ConZonotope(dim=3, generators=4, constraints=1)
+        >>> P.interval()
+        Interval(dim=3, lo=[1.0, 1.0, -1.0], hi=[2.0, 2.0, 1.0])
+        """
         if isinstance(other, Zonotope):
             other = other.to_conzonotope()
         if not isinstance(other, ConZonotope):
@@ -209,6 +274,31 @@ class ConZonotope(_AffineSet):
         the largest slack over the zonotope hull (Raghuraman and Koeln 2022). If the
         half-space contains the whole hull, ``C`` is returned unchanged; if it misses the
         hull, the result carries an inconsistent constraint (an empty set).
+
+        Parameters
+        ----------
+        h : array_like, shape (n,)
+            Normal of the halfspace.
+        f : float
+            Offset: points with ``h . x <= f`` are kept.
+
+        Returns
+        -------
+        ConZonotope
+            The exact intersection, with at most one more generator and constraint.
+
+        Raises
+        ------
+        ValueError
+            If ``h`` has the wrong shape or ``h``/``f`` are not finite.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> round(T.intersect_halfspace([1.0, 0.0], 0.5).area(), 6)
+        0.375
+        >>> T.intersect_halfspace([1.0, 1.0], -1.0).is_empty()
+        True
         """
         hv = as_vector(h, "h", self.dim)
         fv = float(as_vector(f, "f", 1)[0])
@@ -238,13 +328,60 @@ class ConZonotope(_AffineSet):
         The set is non-empty iff ``v* <= 1``. The result carries the dual ``lam = dv*/db``
         and a certificate: a witness factor vector when non-empty, a dual (or Farkas)
         vector that `EmptinessCertificate.verify` re-checks without a solver when empty.
+
+        Parameters
+        ----------
+        backend : str, optional
+            LP backend, one of `zonoreach.sets.BACKENDS`; ``None`` uses
+            `zonoreach.sets.DEFAULT_BACKEND`.
+
+        Returns
+        -------
+        EmptinessResult
+            ``v`` (``inf`` if infeasible), ``empty``, the witness ``z`` of shape (p,) or
+            ``None``, the dual ``lam`` of shape (nc,) and the certificate.
+
+        Raises
+        ------
+        ValueError
+            If ``backend`` is unknown.
+        SolverError
+            If the LP solver fails.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> r = T.emptiness()
+        >>> bool(r.empty), round(r.v, 6), r.certificate.kind
+        (False, 0.333333, 'witness')
+        >>> E = T.intersect_halfspace([1.0, 1.0], -1.0)
+        >>> r = E.emptiness()
+        >>> bool(r.empty), r.certificate.verify(E)
+        (True, True)
         """
         from zonoreach.sets.emptiness import solve_emptiness
 
         return solve_emptiness(self._A, self._b, backend=backend)
 
     def is_empty(self, backend: str | None = None) -> bool:
-        """Return True only when emptiness is proven by a verified certificate."""
+        """Return True only when emptiness is proven by a verified certificate.
+
+        Parameters
+        ----------
+        backend : str, optional
+            LP backend (see `emptiness`); unused when there are no constraints.
+
+        Returns
+        -------
+        bool
+            ``True`` if C is proven empty, ``False`` otherwise.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> T.is_empty(), T.intersect_halfspace([1.0, 1.0], -0.1).is_empty()
+        (False, True)
+        """
         if self.n_constraints == 0:
             return False
         return bool(self.emptiness(backend).empty)
@@ -281,7 +418,28 @@ class ConZonotope(_AffineSet):
     def support(self, d: Any) -> Any:
         """Return the support function ``max {d . x : x in C}`` (one LP per direction).
 
-        Returns ``-inf`` for an empty set. ``d`` may be (n,) or (k, n).
+        Parameters
+        ----------
+        d : array_like, shape (n,) or (k, n)
+            Direction(s); need not be unit length.
+
+        Returns
+        -------
+        float, or ndarray of shape (k,)
+            Support value(s); ``-inf`` for an empty set.
+
+        Raises
+        ------
+        ValueError
+            If ``d`` has the wrong shape or non-finite entries.
+        RuntimeError
+            If the LP solver fails.
+
+        Examples
+        --------
+        >>> C = ConZonotope([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [0.0])
+        >>> C.support([[1.0, 0.0], [1.0, -1.0]])
+        array([1., 2.])
         """
         D, single = as_points(d, "d", self.dim)
         # One LP per direction: the problems share nothing but the feasible set.
@@ -289,7 +447,29 @@ class ConZonotope(_AffineSet):
         return float(h[0]) if single else h
 
     def support_point(self, d: Any) -> FloatArray:
-        """Return a point of C attaining the support in direction ``d`` (shape (n,))."""
+        """Return a point of C attaining the support in direction ``d`` (shape (n,)).
+
+        Parameters
+        ----------
+        d : array_like, shape (n,)
+            One direction.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            A maximiser of ``d . x`` over C.
+
+        Raises
+        ------
+        ValueError
+            If C is empty or ``d`` has the wrong shape.
+
+        Examples
+        --------
+        >>> C = ConZonotope([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [0.0])
+        >>> C.support_point([1.0, -1.0])
+        array([ 1., -1.])
+        """
         dv = as_vector(d, "d", self.dim)
         _, xi = self._lp_max(dv)
         if xi is None:
@@ -297,7 +477,24 @@ class ConZonotope(_AffineSet):
         return np.asarray(self._c + self._G @ xi)
 
     def interval(self) -> Interval:
-        """Return the box hull (2 n LPs); raises ValueError for an empty set."""
+        """Return the box hull (2 n LPs); raises ValueError for an empty set.
+
+        Returns
+        -------
+        Interval
+            The smallest axis-aligned box containing C, dimension n.
+
+        Raises
+        ------
+        ValueError
+            If C is empty.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]])
+        >>> T.interval()
+        Interval(dim=2, lo=[1.0, 1.0], hi=[2.0, 2.0])
+        """
         E = np.eye(self.dim)
         hi = self.support(E)
         lo = -self.support(-E)
@@ -306,12 +503,47 @@ class ConZonotope(_AffineSet):
         return Interval(np.minimum(lo, hi), np.maximum(lo, hi))
 
     def project(self, dims: Sequence[int]) -> ConZonotope:
-        """Return the projection onto the coordinates ``dims``."""
+        """Return the projection onto the coordinates ``dims``.
+
+        Parameters
+        ----------
+        dims : sequence of int
+            Coordinates to keep, each in ``[0, n)``.
+
+        Returns
+        -------
+        ConZonotope
+            Dimension ``len(dims)``; generators' rows selected, constraints unchanged.
+
+        Raises
+        ------
+        ValueError
+            If ``dims`` is empty, not integer, or out of range.
+
+        Examples
+        --------
+        >>> C = ConZonotope([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [0.0])
+        >>> C.project([1]).interval()
+        Interval(dim=1, lo=[-1.0], hi=[1.0])
+        """
         idx = _dims(dims, self.dim)
         return ConZonotope(self._c[idx], self._G[idx], self._A, self._b)
 
     def drop_constraints(self) -> Zonotope:
-        """Return the zonotope ``<c, G>`` that encloses C (its constraints dropped)."""
+        """Return the zonotope ``<c, G>`` that encloses C (its constraints dropped).
+
+        Returns
+        -------
+        Zonotope
+            Same centre and generators; a superset of C.
+
+        Examples
+        --------
+        >>> C = ConZonotope([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [0.0])
+        >>> Z = C.drop_constraints()
+        >>> Z.area(), round(C.area(), 6)
+        (4.0, 0.0)
+        """
         return Zonotope(self._c, self._G)
 
     def reduce_constraints(
@@ -331,6 +563,31 @@ class ConZonotope(_AffineSet):
 
         Scott et al. 2016, §4.2: reduce the lifted zonotope ``<[c; -b], [G; A]>`` (whose
         points with zero lower block are exactly C) and split the rows again.
+
+        Parameters
+        ----------
+        method : {"girard", "pca", "combastel"}
+            Reduction method (see `zonoreach.sets.reduce_generators`).
+        order : float
+            Target order ``>= 1`` relative to ``n + nc``.
+
+        Returns
+        -------
+        ConZonotope
+            An enclosure of C with the same centre and number of constraints.
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is unknown or ``order`` is below 1.
+
+        Examples
+        --------
+        >>> t = np.linspace(0.0, 2.0 * np.pi, 7)[:-1]
+        >>> H = ConZonotope.from_polygon(np.c_[np.cos(t), np.sin(t)])
+        >>> R = H.reduce("girard", 1.0)
+        >>> H.n_generators, R.n_generators, bool(R.contains(H.vertices()).all())
+        (6, 3, True)
         """
         nc = self.n_constraints
         if nc == 0:
@@ -350,6 +607,21 @@ class ConZonotope(_AffineSet):
         points : array_like, shape (n,) or (k, n)
         tol : float
             Relative slack on the factor bound.
+
+        Returns
+        -------
+        bool or ndarray of bool, shape (k,)
+
+        Raises
+        ------
+        ValueError
+            If ``points`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> T.contains([[0.2, 0.2], [0.6, 0.6], [1.0, 0.0]])
+        array([ True, False,  True])
         """
         P, single = as_points(points, "points", self.dim)
         if self.n_generators == 0:
@@ -374,10 +646,31 @@ class ConZonotope(_AffineSet):
         ``||xi||_inf``); directions lie in the null space of A. Points are approximately
         uniform in the factor polytope, not in C.
 
+        Parameters
+        ----------
+        k : int
+            Number of points, ``>= 0``.
+        rng : numpy.random.Generator, int or None
+            Random generator or seed.
+        burn_in : int
+            Hit-and-run steps per chain.
+
+        Returns
+        -------
+        ndarray, shape (k, n)
+            Points of C.
+
         Raises
         ------
         ValueError
             If C is empty.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+        >>> P = T.sample(20, rng=0)
+        >>> P.shape, bool(T.contains(P).all())
+        ((20, 2), True)
         """
         k = as_positive_int(k, "k", minimum=0)
         gen = _as_rng(rng)
@@ -412,7 +705,31 @@ class ConZonotope(_AffineSet):
         every edge between consecutive known vertices ask for the support point in the
         edge's outward normal; a point beyond the edge (by more than ``tol``) is a new
         vertex, otherwise the edge is a facet. Exact up to the LP tolerance; about
-        ``2 q`` LPs for ``q`` vertices. Raises ValueError for an empty set.
+        ``2 q`` LPs for ``q`` vertices.
+
+        Parameters
+        ----------
+        tol : float
+            Absolute distance (scaled up with the set's size) below which a support point
+            is taken to lie on a known edge.
+
+        Returns
+        -------
+        ndarray, shape (q, 2)
+            Vertices, counter-clockwise.
+
+        Raises
+        ------
+        ValueError
+            If C is empty or not 2-D.
+
+        Examples
+        --------
+        >>> T = ConZonotope.from_polygon([[0.0, 1.0], [0.0, 0.0], [1.0, 0.0]])
+        >>> np.round(T.vertices(), 6) + 0.0
+        array([[0., 0.],
+               [1., 0.],
+               [0., 1.]])
         """
         self._require_2d("vertices")
         if self.n_constraints == 0:
@@ -452,7 +769,24 @@ class ConZonotope(_AffineSet):
         return verts
 
     def area(self) -> float:
-        """Return the area of a 2-D ConZonotope (shoelace formula on its vertices)."""
+        """Return the area of a 2-D ConZonotope (shoelace formula on its vertices).
+
+        Returns
+        -------
+        float
+            Area in squared units; 0 for a segment or a point.
+
+        Raises
+        ------
+        ValueError
+            If C is empty or not 2-D.
+
+        Examples
+        --------
+        >>> C = Zonotope.box([0.0, 0.0], [1.0, 1.0]).intersect_halfspace([1.0, 1.0], 0.0)
+        >>> round(C.area(), 6)
+        2.0
+        """
         v = self.vertices()
         if v.shape[0] < 3:
             return 0.0

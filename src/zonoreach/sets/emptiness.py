@@ -105,6 +105,14 @@ class SolverError(RuntimeError):
         Name of the backend, one of `BACKENDS` (or ``"clarabel"`` for `nearest_point`).
     status : str
         The backend's own status string.
+    detail : str, optional
+        Extra text appended to the message.
+
+    Examples
+    --------
+    >>> err = SolverError("highs", "Time limit reached", "after 1.0 s")
+    >>> str(err), isinstance(err, RuntimeError)
+    ("highs backend failed with status 'Time limit reached': after 1.0 s", True)
     """
 
     def __init__(self, backend: str, status: str, detail: str = "") -> None:
@@ -296,6 +304,15 @@ class EmptinessCertificate:
         ------
         ValueError
             If ``z`` does not match the number of generators of ``C``.
+
+        Examples
+        --------
+        >>> from zonoreach.sets import Zonotope
+        >>> C = Zonotope([1.0, 0.0], [[1.0, 0.0], [0.0, 2.0]]).to_conzonotope()
+        >>> EmptinessCertificate("witness", None, np.array([0.5, -0.5])).point(C)
+        array([ 1.5, -1. ])
+        >>> EmptinessCertificate("dual", np.array([1.0]), None).point(C) is None
+        True
         """
         if self.kind != "witness" or self.z is None:
             return None
@@ -347,6 +364,15 @@ class EmptinessResult:
         The backend's status string (``"trivial"`` when no solver was needed).
     touch_tol : float
         Tolerance on ``|v - 1|`` below which the result counts as touching.
+
+    Examples
+    --------
+    >>> r = solve_emptiness(np.array([[1.0, 1.0]]), np.array([1.5]))  # z1 + z2 = 1.5
+    >>> r.empty, round(r.v, 6), r.touching, r.certificate.kind
+    (False, 0.75, False, 'witness')
+    >>> r = solve_emptiness(np.array([[1.0, 1.0]]), np.array([3.0]))
+    >>> r.empty, r.certificate.kind, r.certificate.verify_constraints([[1.0, 1.0]], [3.0])
+    (True, 'dual', True)
     """
 
     v: float
@@ -364,7 +390,27 @@ class EmptinessResult:
         return bool(abs(self.v - 1.0) <= self.touch_tol)
 
     def point(self, C: _HasConstraints) -> NDArray[np.float64] | None:
-        """Return the witness point ``c + G z`` of ``C`` when non-empty, else ``None``."""
+        """Return the witness point ``c + G z`` of ``C`` when non-empty, else ``None``.
+
+        Parameters
+        ----------
+        C : object
+            Anything with ``center`` (n,) and ``generators`` (n, p), e.g. the
+            `ConZonotope` whose constraints were solved.
+
+        Returns
+        -------
+        ndarray, shape (n,), or None
+            A point of ``C``; None when the result is empty.
+
+        Examples
+        --------
+        >>> from zonoreach.sets import ConZonotope
+        >>> C = ConZonotope([0.0, 0.0], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 1.0]], [1.0])
+        >>> x = C.emptiness().point(C)
+        >>> x.shape, bool(C.contains(x)), round(float(x.sum()), 6)
+        ((2,), True, 1.0)
+        """
         return None if self.empty else self.certificate.point(C)
 
 
@@ -890,6 +936,12 @@ class EmptinessLP:
             If ``b`` is not finite 1-D of length nc.
         SolverError
             If the backend ends neither optimal nor infeasible.
+
+        Examples
+        --------
+        >>> lp = EmptinessLP(np.array([[1.0, 1.0]]))         # model built once
+        >>> [round(lp.solve(np.array([b])).v, 6) for b in (0.0, 1.0, 3.0)]
+        [0.0, 0.5, 1.5]
         """
         b_ = _as_real_array(b, "b", 1)
         A = self._A

@@ -77,11 +77,34 @@ class Interval:
         return (self._hi - self._lo) / 2.0
 
     def volume(self) -> float:
-        """Return the Lebesgue measure ``prod(hi - lo)``."""
+        """Return the Lebesgue measure ``prod(hi - lo)``.
+
+        Returns
+        -------
+        float
+            Volume in the product of the coordinates' units (0 for a flat box).
+
+        Examples
+        --------
+        >>> Interval([0.0, -1.0], [2.0, 1.0]).volume(), Interval([0.0, 1.0], [2.0, 1.0]).volume()
+        (4.0, 0.0)
+        """
         return float(np.prod(self._hi - self._lo))
 
     def to_zonotope(self) -> Zonotope:
-        """Return the box as a zonotope ``<center, diag(radius)>`` (zero widths dropped)."""
+        """Return the box as a zonotope ``<center, diag(radius)>`` (zero widths dropped).
+
+        Returns
+        -------
+        Zonotope
+            Dimension n, one generator per coordinate of positive width.
+
+        Examples
+        --------
+        >>> Z = Interval([0.0, 1.0], [2.0, 1.0]).to_zonotope()
+        >>> Z.n_generators, Z.interval() == Interval([0.0, 1.0], [2.0, 1.0])
+        (1, True)
+        """
         from zonoreach.sets.zonotope import Zonotope
 
         r = self.radius
@@ -100,13 +123,44 @@ class Interval:
         Returns
         -------
         bool or ndarray of bool, shape (k,)
+
+        Raises
+        ------
+        ValueError
+            If ``points`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> Interval([0.0, -1.0], [2.0, 1.0]).contains([[1.0, 0.0], [2.5, 0.0]])
+        array([ True, False])
         """
         pts, single = as_points(points, "points", self.dim)
         inside = np.all((pts >= self._lo - tol) & (pts <= self._hi + tol), axis=1)
         return inside[0] if single else inside
 
     def support(self, d: Any) -> float:
-        """Return ``max_{x in box} d . x = d . center + |d| . radius``."""
+        """Return ``max_{x in box} d . x = d . center + |d| . radius``.
+
+        Parameters
+        ----------
+        d : array_like, shape (n,)
+            Direction; need not be unit length.
+
+        Returns
+        -------
+        float
+            The support value, O(n).
+
+        Raises
+        ------
+        ValueError
+            If ``d`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> Interval([0.0, -1.0], [2.0, 1.0]).support([1.0, -1.0])
+        3.0
+        """
         dv = as_vector(d, "d", self.dim)
         return float(dv @ self.center + np.abs(dv) @ self.radius)
 

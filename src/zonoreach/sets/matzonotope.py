@@ -35,6 +35,16 @@ class IntervalMatrix:
     ----------
     lo, hi : ndarray, shape (n, k)
         Lower and upper bound matrices (read-only), ``lo <= hi``.
+
+    Examples
+    --------
+    >>> lo, hi = MatZonotope(np.eye(2), [[[0.1, 0.0], [0.0, 0.2]]]).interval_matrix()
+    >>> hi
+    array([[1.1, 0. ],
+           [0. , 1.2]])
+    >>> MatZonotope(np.eye(2), [[[0.1, 0.0], [0.0, 0.2]]]).interval_matrix().radius
+    array([[0.1, 0. ],
+           [0. , 0.2]])
     """
 
     lo: FloatArray

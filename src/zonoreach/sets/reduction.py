@@ -74,6 +74,19 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
     Notes
     -----
     Cost O(n p + p log p) for girard/combastel, plus an n×n SVD for pca.
+
+    Examples
+    --------
+    Order 1 boxes all generators; the box's support dominates the original's everywhere:
+
+    >>> G = np.array([[1.0, 0.0, 1.0, 0.5], [0.0, 1.0, 1.0, -0.5]])
+    >>> Gr = reduce_generators(G, "girard", 1.0)
+    >>> Gr
+    array([[2.5, 0. ],
+           [0. , 2.5]])
+    >>> D = np.random.default_rng(0).standard_normal((50, 2))
+    >>> bool(np.all(np.abs(D @ Gr).sum(axis=1) >= np.abs(D @ G).sum(axis=1)))
+    True
     """
     if method not in REDUCTION_METHODS:
         raise ValueError(f"method must be one of {REDUCTION_METHODS}, got {method!r}")

@@ -151,7 +151,31 @@ class Zonotope(_AffineSet):
 
     @classmethod
     def box(cls, center: Any, halfwidths: Any) -> Zonotope:
-        """Return the axis-aligned box ``<center, diag(halfwidths)>`` (zero widths dropped)."""
+        """Return the axis-aligned box ``<center, diag(halfwidths)>`` (zero widths dropped).
+
+        Parameters
+        ----------
+        center : array_like, shape (n,)
+            Centre of the box.
+        halfwidths : array_like, shape (n,)
+            Half-widths, ``>= 0``; a zero width adds no generator.
+
+        Returns
+        -------
+        Zonotope
+            Dimension n, one generator per positive half-width.
+
+        Raises
+        ------
+        ValueError
+            If a half-width is negative, the shapes differ, or an entry is not finite.
+
+        Examples
+        --------
+        >>> B = Zonotope.box([1.0, 2.0], [0.5, 0.0])
+        >>> B.n_generators, B.interval()
+        (1, Interval(dim=2, lo=[0.5, 2.0], hi=[1.5, 2.0]))
+        """
         c = as_vector(center, "center")
         h = as_vector(halfwidths, "halfwidths", c.shape[0])
         if np.any(h < 0):
@@ -160,12 +184,51 @@ class Zonotope(_AffineSet):
 
     @classmethod
     def from_interval(cls, lo: Any, hi: Any) -> Zonotope:
-        """Return the box ``[lo, hi]`` as a zonotope."""
+        """Return the box ``[lo, hi]`` as a zonotope.
+
+        Parameters
+        ----------
+        lo, hi : array_like, shape (n,)
+            Lower and upper corners, ``lo <= hi``.
+
+        Returns
+        -------
+        Zonotope
+            Centre ``(lo + hi) / 2`` and diagonal generators ``(hi - lo) / 2``.
+
+        Raises
+        ------
+        ValueError
+            If ``lo > hi`` somewhere, the shapes differ, or an entry is not finite.
+
+        Examples
+        --------
+        >>> Z = Zonotope.from_interval([0.0, 0.0], [2.0, 1.0])
+        >>> Z.center, Z.area()
+        (array([1. , 0.5]), 2.0)
+        """
         return Interval(lo, hi).to_zonotope()
 
     @classmethod
     def point(cls, x: Any) -> Zonotope:
-        """Return the single point ``x`` as a zonotope with no generators."""
+        """Return the single point ``x`` as a zonotope with no generators.
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            The point.
+
+        Returns
+        -------
+        Zonotope
+            ``<x, G>`` with G of shape (n, 0).
+
+        Examples
+        --------
+        >>> P = Zonotope.point([1.0, 2.0])
+        >>> P.n_generators, P.support([1.0, 1.0])
+        (0, 3.0)
+        """
         c = as_vector(x, "x")
         return cls(c, np.zeros((c.shape[0], 0)))
 
@@ -204,11 +267,56 @@ class Zonotope(_AffineSet):
         return Zonotope(Mm @ self._c, Mm @ self._G)
 
     def linear_map(self, M: Any) -> Zonotope:
-        """Return ``M Z`` (same as ``M @ Z``)."""
+        """Return ``M Z = <M c, M G>`` (same as ``M @ Z``).
+
+        Parameters
+        ----------
+        M : array_like, shape (k, n)
+            Linear map.
+
+        Returns
+        -------
+        Zonotope
+            Dimension k, same number of generators. Cost O(k n p).
+
+        Raises
+        ------
+        ValueError
+            If ``M`` is not a matrix with n columns.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> Z.linear_map([[2.0, 0.0], [0.0, 1.0]]).support([1.0, 0.0])
+        3.0
+        """
         return self.__rmatmul__(M)
 
     def cartesian(self, other: Zonotope) -> Zonotope:
-        """Return the cartesian product ``Z x W = <[c; c_W], blkdiag(G, G_W)>``."""
+        """Return the cartesian product ``Z x W = <[c; c_W], blkdiag(G, G_W)>``.
+
+        Parameters
+        ----------
+        other : Zonotope or ConZonotope
+            Set of dimension m; a ConZonotope gives a ConZonotope product.
+
+        Returns
+        -------
+        Zonotope
+            Dimension n + m with ``p + p_W`` generators.
+
+        Raises
+        ------
+        TypeError
+            If ``other`` is not a Zonotope or ConZonotope.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> W = Z.cartesian(Zonotope.box([3.0], [0.5]))
+        >>> W.dim, W.interval()
+        (3, Interval(dim=3, lo=[-1.5, -1.0, 2.5], hi=[1.5, 1.0, 3.5]))
+        """
         from zonoreach.sets.conzonotope import ConZonotope
 
         if isinstance(other, ConZonotope):
@@ -225,7 +333,27 @@ class Zonotope(_AffineSet):
         return self.to_conzonotope() & other
 
     def intersect_halfspace(self, h: Any, f: float) -> ConZonotope:
-        """Return ``Z ∩ {x : h . x <= f}`` as a ConZonotope."""
+        """Return ``Z ∩ {x : h . x <= f}`` as a ConZonotope.
+
+        Parameters
+        ----------
+        h : array_like, shape (n,)
+            Normal of the halfspace.
+        f : float
+            Offset: points with ``h . x <= f`` are kept.
+
+        Returns
+        -------
+        ConZonotope
+            One extra generator and one equality constraint (exact intersection).
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> C = Z.intersect_halfspace([1.0, 0.0], 0.0)
+        >>> round(C.support([1.0, 0.0]), 6), round(C.support([-1.0, 0.0]), 6)
+        (0.0, 1.5)
+        """
         return self.to_conzonotope().intersect_halfspace(h, f)
 
     # ------------------------------------------------------------------ queries
@@ -241,6 +369,19 @@ class Zonotope(_AffineSet):
         -------
         float, or ndarray of shape (k,)
             Cost O(k n p).
+
+        Raises
+        ------
+        ValueError
+            If ``d`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> Z.support([1.0, 1.0])
+        2.5
+        >>> Z.support([[1.0, 0.0], [0.0, -1.0]])
+        array([1.5, 1. ])
         """
         D, single = _directions(d, self.dim)
         h = D @ self._c + np.abs(D @ self._G).sum(axis=1)
@@ -249,19 +390,67 @@ class Zonotope(_AffineSet):
     def support_point(self, d: Any) -> FloatArray:
         """Return a point ``c + G sign(G^T d)`` attaining the support in direction(s) ``d``.
 
-        Returns shape (n,) for one direction, (k, n) for several.
+        Parameters
+        ----------
+        d : array_like, shape (n,) or (k, n)
+            Direction(s).
+
+        Returns
+        -------
+        ndarray, shape (n,) or (k, n)
+            One maximiser of ``d . x`` over the set per direction; cost O(k n p).
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> x = Z.support_point([1.0, 1.0])
+        >>> x, float(x.sum()) == Z.support([1.0, 1.0])
+        (array([1.5, 1. ]), True)
         """
         D, single = _directions(d, self.dim)
         X = self._c + np.sign(D @ self._G) @ self._G.T
         return X[0] if single else X
 
     def interval(self) -> Interval:
-        """Return the box hull ``c ± sum_j |G[:, j]|`` (exact, O(n p))."""
+        """Return the box hull ``c ± sum_j |G[:, j]|`` (exact, O(n p)).
+
+        Returns
+        -------
+        Interval
+            The smallest axis-aligned box containing the zonotope, dimension n.
+
+        Examples
+        --------
+        >>> Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]]).interval()
+        Interval(dim=2, lo=[-1.5, -1.0], hi=[1.5, 1.0])
+        """
         r = np.abs(self._G).sum(axis=1)
         return Interval(self._c - r, self._c + r)
 
     def project(self, dims: Sequence[int]) -> Zonotope:
-        """Return the projection onto the coordinates ``dims`` (rows of c and G)."""
+        """Return the projection onto the coordinates ``dims`` (rows of c and G).
+
+        Parameters
+        ----------
+        dims : sequence of int
+            Coordinates to keep, each in ``[0, n)``, in the order given.
+
+        Returns
+        -------
+        Zonotope
+            Dimension ``len(dims)``, same generators count.
+
+        Raises
+        ------
+        ValueError
+            If ``dims`` is empty, not integer, or out of range.
+
+        Examples
+        --------
+        >>> Z = Zonotope([1.0, 2.0, 3.0], [[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+        >>> Z.project([2, 0]).interval()
+        Interval(dim=2, lo=[1.0, 0.0], hi=[5.0, 2.0])
+        """
         idx = _dims(dims, self.dim)
         return Zonotope(self._c[idx], self._G[idx])
 
@@ -270,6 +459,31 @@ class Zonotope(_AffineSet):
 
         See `zonoreach.sets.reduction.reduce_generators` for the methods
         (``"girard"``, ``"pca"``, ``"combastel"``); all are outer approximations.
+
+        Parameters
+        ----------
+        method : {"girard", "pca", "combastel"}
+            Reduction method.
+        order : float
+            Target order ``>= 1``: at most ``floor(order * n)`` generators are kept
+            (unchanged if there are already that few).
+
+        Returns
+        -------
+        Zonotope
+            An enclosure of this zonotope with the same centre.
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is unknown or ``order`` is below 1.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.0, 1.0, 0.5], [0.0, 1.0, 1.0, -0.5]])
+        >>> R = Z.reduce("girard", 1.0)
+        >>> R.n_generators, bool(R.contains(Z.vertices()).all())
+        (2, True)
         """
         return Zonotope(self._c, reduce_generators(self._G, method, order))
 
@@ -290,6 +504,19 @@ class Zonotope(_AffineSet):
         Returns
         -------
         bool or ndarray of bool, shape (k,)
+
+        Raises
+        ------
+        ValueError
+            If ``points`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> Z.contains([[0.0, 0.0], [2.0, 0.0], [1.5, 1.0]])
+        array([ True, False,  True])
+        >>> bool(Z.contains([0.4, -0.9]))
+        True
         """
         P, single = as_points(points, "points", self.dim)
         D = P - self._c
@@ -315,6 +542,34 @@ class Zonotope(_AffineSet):
         The points are uniform in the factor space, not in the set. ``corners`` is the
         fraction of points drawn at random corners ``xi in {-1, 1}^p`` (useful for
         soundness checks, where extreme points matter most).
+
+        Parameters
+        ----------
+        k : int
+            Number of points, ``>= 0``.
+        rng : numpy.random.Generator, int or None
+            Random generator or seed.
+        corners : float
+            Fraction in ``[0, 1]`` of points drawn at corners of the factor box.
+
+        Returns
+        -------
+        ndarray, shape (k, n)
+            Sampled points, all in the set.
+
+        Raises
+        ------
+        ValueError
+            If ``k < 0`` or ``corners`` is outside ``[0, 1]``.
+        TypeError
+            If ``rng`` is not a Generator, an int or None.
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> P = Z.sample(50, rng=0, corners=0.2)
+        >>> P.shape, bool(Z.contains(P).all())
+        ((50, 2), True)
         """
         k = as_positive_int(k, "k", minimum=0)
         if not 0.0 <= corners <= 1.0:
@@ -330,12 +585,46 @@ class Zonotope(_AffineSet):
         """Return the exact vertices of a 2-D zonotope, counter-clockwise, shape (q, 2).
 
         O(p log p): the edges are the generators sorted by angle.
+
+        Returns
+        -------
+        ndarray, shape (q, 2)
+            Vertices, counter-clockwise; ``q <= 2 p``.
+
+        Raises
+        ------
+        ValueError
+            If the zonotope is not 2-D.
+
+        Examples
+        --------
+        >>> Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]]).vertices()
+        array([[-1.5, -1. ],
+               [ 0.5, -1. ],
+               [ 1.5,  1. ],
+               [-0.5,  1. ]])
         """
         self._require_2d("vertices")
         return zonotope_polygon(self._c, self._G)
 
     def area(self) -> float:
-        """Return the area of a 2-D zonotope, ``4 sum_{i<j} |det(g_i, g_j)|`` (exact, O(p^2))."""
+        """Return the area of a 2-D zonotope, ``4 sum_{i<j} |det(g_i, g_j)|`` (exact, O(p^2)).
+
+        Returns
+        -------
+        float
+            Area in squared units of the coordinates.
+
+        Raises
+        ------
+        ValueError
+            If the zonotope is not 2-D.
+
+        Examples
+        --------
+        >>> Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]]).area()
+        4.0
+        """
         self._require_2d("area")
         G = self._G
         cross = np.abs(np.outer(G[0], G[1]) - np.outer(G[1], G[0]))
@@ -352,13 +641,37 @@ class Zonotope(_AffineSet):
         return contains_zonotope(self, inner, method=method)
 
     def to_conzonotope(self) -> ConZonotope:
-        """Return the same set as a ConZonotope with no constraints."""
+        """Return the same set as a ConZonotope with no constraints.
+
+        Returns
+        -------
+        ConZonotope
+            Same centre and generators, constraint matrix of shape (0, p).
+
+        Examples
+        --------
+        >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
+        >>> C = Z.to_conzonotope()
+        >>> C.n_constraints, C.support([1.0, 1.0]) == Z.support([1.0, 1.0])
+        (0, True)
+        """
         from zonoreach.sets.conzonotope import ConZonotope
 
         return ConZonotope(self._c, self._G, np.zeros((0, self.n_generators)), np.zeros(0))
 
     def is_empty(self) -> bool:
-        """Return False: a zonotope always contains its centre."""
+        """Return False: a zonotope always contains its centre.
+
+        Returns
+        -------
+        bool
+            Always ``False``.
+
+        Examples
+        --------
+        >>> Zonotope.point([0.0, 0.0]).is_empty()
+        False
+        """
         return False
 
     # ------------------------------------------------------------------ dunder

@@ -741,6 +741,23 @@ def run_episode(
     ...                   200, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
     >>> rec.collided, rec.termination, rec.trajectory.shape == (rec.n_steps + 1, 4)
     (True, 'collision', True)
+
+    The same planner behind a `zonoreach.adjust.SafetyFilter` (model fitted to 120
+    samples) stops short of the obstacle:
+
+    >>> from zonoreach.adjust import SafetyFilter
+    >>> from zonoreach.datadriven import LipschitzReach
+    >>> from zonoreach.sets import Zonotope
+    >>> from zonoreach.sim import collect_data
+    >>> robot = Unicycle()
+    >>> model = LipschitzReach.fit(collect_data(robot, 120, rng=0),
+    ...                            Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
+    >>> safe = SafetyFilter(model, robot.input_lo, robot.input_hi,
+    ...                     x0_halfwidth=(0.02, 0.02, 0.01, 0.01), time_budget=1.0)
+    >>> rec = run_episode(robot, world, Straight(), safe, 80, 0,
+    ...                   x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> rec.collided, rec.termination, bool(rec.min_clearance > 0)
+    (False, 'max_steps', True)
     """
     t_episode = time.perf_counter()
     if not isinstance(robot, Robot):

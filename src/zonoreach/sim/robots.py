@@ -70,6 +70,18 @@ class Robot(ABC):
         Names of the input components.
     state_names : tuple of str
         Names of the state components, ``("px", "py", "cos_psi", "sin_psi")``.
+
+    Examples
+    --------
+    `Unicycle` is a Robot; facing +x at 0.5 m/s for one step of ``dt`` = 0.1 s it moves
+    0.05 m (noise-free without ``rng``, within the noise box W with one):
+
+    >>> robot = Unicycle()
+    >>> isinstance(robot, Robot), robot.dt, robot.step([0.0, 0.0, 1.0, 0.0], [0.5, 0.0])
+    (True, 0.1, array([0.05, 0.  , 1.  , 0.  ]))
+    >>> x = robot.step([0.0, 0.0, 1.0, 0.0], [0.5, 0.0], np.random.default_rng(0))
+    >>> bool(np.all(np.abs(x - [0.05, 0.0, 1.0, 0.0]) <= 1e-4 + 1e-12))
+    True
     """
 
     n_states: int = 4

@@ -446,7 +446,30 @@ class Obstacle:
         return ConZonotope(C.center, np.hstack([C.generators, disk.generators]), A, C.b)
 
     def translated(self, offset: Any) -> Obstacle:
-        """Return the obstacle moved by ``offset`` (m), shape (2,), same kind and name."""
+        """Return the obstacle moved by ``offset`` (m), shape (2,), same kind and name.
+
+        Parameters
+        ----------
+        offset : array_like, shape (2,)
+            Translation (m).
+
+        Returns
+        -------
+        Obstacle
+            A new obstacle; this one is unchanged.
+
+        Raises
+        ------
+        ValueError
+            If ``offset`` is not a finite 2-vector.
+
+        Examples
+        --------
+        >>> ob = Obstacle.box([1.0, 0.0], [0.2, 0.5])
+        >>> moved = ob.translated([0.5, 1.0])
+        >>> moved.center, moved.kind, ob.center
+        (array([1.5, 1. ]), 'box', array([1., 0.]))
+        """
         v = as_vector(offset, "offset", 2)
         return Obstacle(self.vertices + v, self.kind, self.name)
 
@@ -653,6 +676,13 @@ class World:
         -------
         ndarray, shape (k, n_obstacles) or (n_obstacles,)
             Signed distances (m).
+
+        Examples
+        --------
+        >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+        >>> w.signed_distances([[0.0, 0.0], [1.0, 0.0]])      # outside, then inside
+        array([[ 0.8],
+               [-0.2]])
         """
         P, single = as_points(points, "points", 2)
         d = _signed_distances(P, *self._edges)
@@ -670,6 +700,12 @@ class World:
         -------
         ndarray, shape (n_obstacles,)
             Distances (m), columns as in `all_obstacles`.
+
+        Examples
+        --------
+        >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+        >>> w.distances([0.0, 0.0]), w.distances([1.0, 0.0])
+        (array([0.8]), array([0.]))
         """
         p = as_vector(position, "position", 2)
         return np.maximum(_signed_distances(p[None, :], *self._edges)[0], 0.0)
@@ -727,11 +763,40 @@ class World:
         Returns
         -------
         ndarray of bool, shape (k,) or ()
+
+        Examples
+        --------
+        The footprint (radius `robot_radius`) collides before the centre reaches the box:
+
+        >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+        >>> w.collides([[0.0, 0.0], [0.75, 0.0]]), bool(0.75 + w.robot_radius > 0.8)
+        (array([False,  True]), True)
         """
         return np.asarray(self.clearance(points) < 0.0)
 
     def reached_goal(self, points: Any) -> NDArray[np.bool_]:
-        """Return whether each point is within `goal_radius` of the goal, shape (k,) or ()."""
+        """Return whether each point is within `goal_radius` of the goal, shape (k,) or ().
+
+        Parameters
+        ----------
+        points : array_like, shape (2,) or (k, 2)
+            Robot centre positions (m).
+
+        Returns
+        -------
+        ndarray of bool, shape (k,) or ()
+
+        Raises
+        ------
+        ValueError
+            If ``points`` has the wrong shape or non-finite entries.
+
+        Examples
+        --------
+        >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+        >>> w.reached_goal([[2.0, 0.05], [0.0, 0.0]]), w.goal_radius
+        (array([ True, False]), 0.2)
+        """
         P, single = as_points(points, "points", 2)
         r = np.hypot(*(P - self.goal).T) <= self.goal_radius
         return np.asarray(r[0] if single else r)
