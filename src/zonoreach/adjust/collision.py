@@ -40,7 +40,6 @@ __all__ = [
     "TubeSide",
     "check_tube",
     "evaluate_report",
-    "pair_intersection",
 ]
 
 #: A pair counts as disjoint only if ``v* > 1 + CERT_TOL`` (its certificate then verifies).
@@ -296,11 +295,6 @@ def _pair_matrix(GR: FloatArray, ob: ConZonotope) -> FloatArray:
     return np.concatenate([top, bottom], axis=0)
 
 
-def pair_intersection(R: Zonotope, obstacle: Obstacle) -> ConZonotope:
-    """Return ``R ∩ O`` as the ConZonotope whose emptiness LP `check_tube` solves."""
-    return R & obstacle
-
-
 @dataclass(frozen=True, eq=False)
 class CollisionReport:
     """Result of `check_tube`.
@@ -443,10 +437,8 @@ class CollisionReport:
 
 
 def _box_hull(S: Obstacle) -> tuple[FloatArray, FloatArray]:
-    if isinstance(S, Zonotope):
-        r = np.abs(S.generators).sum(axis=1)
-        return S.center - r, S.center + r
-    r = np.abs(S.generators).sum(axis=1)  # the constraint-free hull contains S
+    """Return the box hull of ``<c, G>``, which contains S (constraints only shrink it)."""
+    r = np.abs(S.generators).sum(axis=1)
     return S.center - r, S.center + r
 
 
