@@ -49,6 +49,15 @@ HEURISTIC_FRONT_ANGLE = math.radians(45.0)
 def heuristic_planner() -> HeuristicPlanner:
     """Return the offline goal-seeking planner used by the CLI (picklable factory).
 
+    A module-level function, so process and Dask workers can unpickle it and build their
+    own planner (see `run_campaign`).
+
+    Returns
+    -------
+    HeuristicPlanner
+        A fresh planner whose "ahead" cone is `HEURISTIC_FRONT_ANGLE` (rad) wide on each
+        side; deterministic (no noise).
+
     Examples
     --------
     >>> heuristic_planner().front_angle == HEURISTIC_FRONT_ANGLE
@@ -58,7 +67,23 @@ def heuristic_planner() -> HeuristicPlanner:
 
 
 def adversarial_planner() -> AdversarialPlanner:
-    """Return the planner that drives at full speed at the nearest obstacle (factory)."""
+    """Return the planner that drives at full speed at the nearest obstacle (factory).
+
+    A module-level function, so process and Dask workers can unpickle it; it exists to
+    show that the safety filter, not the planner, prevents collisions.
+
+    Returns
+    -------
+    AdversarialPlanner
+        A fresh planner.
+
+    Examples
+    --------
+    >>> import pickle
+    >>> planner = pickle.loads(pickle.dumps(adversarial_planner))()
+    >>> planner, PLANNERS["adversarial"] is adversarial_planner
+    (AdversarialPlanner(), True)
+    """
     return AdversarialPlanner()
 
 
@@ -330,6 +355,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
+        The exit code (0, 1 or 2, see above). Usage errors and ``--help`` return instead
+        of raising `SystemExit`; argparse's message goes to stderr.
+
+    Examples
+    --------
+    A three-step unfiltered demo with the fast affine model, its table silenced, writing
+    the figure (the format follows the suffix) into a temporary directory:
+
+    >>> import contextlib, io, os, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig = os.path.join(tmp, "demo.svg")
+    ...     with contextlib.redirect_stdout(io.StringIO()) as text:
+    ...         code = main(["demo", "--max-steps", "3", "--model", "affine", "--arm", "none",
+    ...                      "--out", fig])
+    ...     written = os.path.getsize(fig) > 0
+    >>> code, written, "| collisions       | 0 " in text.getvalue()
+    (0, True, True)
+    >>> main(["demo", "--world", "moon"])    # usage error (message on stderr)
+    2
     """
     parser = build_parser()
     try:

@@ -291,3 +291,11 @@ def test_product_errors(rng):
         M @ np.ones(2)
     with pytest.raises(ValueError, match="other"):
         np.ones((2, 3)) @ M
+
+
+def test_sample_rejects_non_numeric_corners():
+    from zonoreach.sets import MatZonotope
+
+    M = MatZonotope(np.zeros((2, 2)), [np.eye(2)])
+    with pytest.raises(TypeError, match="corners"):
+        M.sample(3, rng=0, corners="half")

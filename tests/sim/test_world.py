@@ -418,3 +418,13 @@ def test_plot_draws_every_obstacle() -> None:
     # obstacles + walls + their inflated outlines + the goal disk
     assert len(ax.patches) == 2 * len(w.all_obstacles) + 1
     plt.close("all")
+
+
+def test_obstacle_contains_rejects_bad_tol():
+    from zonoreach.sim import Obstacle
+
+    box = Obstacle.box([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="tol"):
+        box.contains([0.0, 0.0], tol=float("nan"))
+    with pytest.raises(TypeError, match="tol"):
+        box.contains([0.0, 0.0], tol="1")

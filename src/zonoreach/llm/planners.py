@@ -79,7 +79,38 @@ class Planner(Protocol):
     last_reply: str | None
 
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
-        """Return a plan of shape (observation.horizon, m), or None if there is none."""
+        """Return a plan of shape (observation.horizon, m), or None if there is none.
+
+        Parameters
+        ----------
+        observation : Observation
+            Current observation; ``observation.input_names`` names the m input
+            components (``v`` in m/s, ``omega`` in rad/s for the unicycle).
+
+        Returns
+        -------
+        ndarray, shape (observation.horizon, m) or None
+            One input per row, first row applied first. None means "no plan this step"
+            (the reason goes to ``last_error``); the safety filter then uses its backup.
+
+        Raises
+        ------
+        TypeError, ValueError
+            If ``observation`` is malformed. Planner failures (timeouts, unparsable
+            replies) are not errors: they return None.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
+        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=4,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> planner: Planner = HeuristicPlanner()
+        >>> planner.plan(obs).shape, planner.last_error
+        ((4, 2), None)
+        """
         ...
 
 
@@ -271,6 +302,20 @@ class HeuristicPlanner(_TextPlanner):
         ------
         TypeError, ValueError
             If ``observation`` is malformed.
+
+        Examples
+        --------
+        A wall 0.3 m ahead (closer than ``stop_distance``) and the goal straight ahead:
+        the planner stops and turns instead of driving on.
+
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([2.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.array([3.5, 0.3, 3.5]),
+        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=1,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> HeuristicPlanner().plan(obs)
+        array([[0. , 0.5]])
         """
         obs = _check_observation(observation)
         lo = np.asarray(obs.input_lo, dtype=float)
@@ -351,6 +396,24 @@ class AdversarialPlanner(_TextPlanner):
         ------
         TypeError, ValueError
             If ``observation`` is malformed.
+
+        Examples
+        --------
+        The nearest hit is 0.2 rad to the right; with ``dt = 0.1`` s the first step turns
+        at the bound -0.5 rad/s (0.05 rad), and the turn rate is the leftover angle over
+        ``dt`` once it fits:
+
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([2.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.array([3.5, 0.6, 1.2]),
+        ...     lidar_angles=np.array([0.4, -0.2, 0.0]), lidar_max_range=3.5, horizon=5,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> plan = AdversarialPlanner().plan(obs)
+        >>> plan[:, 0], plan[:, 1].round(6)
+        (array([0.5, 0.5, 0.5, 0.5, 0.5]), array([-0.5, -0.5, -0.5, -0.5,  0. ]))
+        >>> float(plan[:, 1].sum() * obs.dt)  # total turn (rad) = bearing of the hit
+        -0.2
         """
         obs = _check_observation(observation)
         lo = np.asarray(obs.input_lo, dtype=float)
@@ -437,6 +500,21 @@ class ReplayPlanner(_TextPlanner):
         ------
         TypeError, ValueError
             If ``observation`` is malformed.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
+        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=2,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> p = ReplayPlanner(["LVel:[0.2, 0.3] AVel:[0.0, -0.1]"])
+        >>> p.plan(obs)
+        array([[ 0.2,  0. ],
+               [ 0.3, -0.1]])
+        >>> p.remaining, p.plan(obs) is None
+        (0, True)
         """
         obs = _check_observation(observation)
         if self.index >= len(self.replies):
@@ -721,6 +799,24 @@ temperature=0.1, timeout=5.0, max_retries=2)
         ------
         TypeError, ValueError
             If ``observation`` is malformed (a programming error, not a planner failure).
+
+        Examples
+        --------
+        Nothing listens on port 9 (discard), so the connection is refused: the call
+        returns None quickly and says why, instead of raising.
+
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
+        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=2,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> planner = OpenAIPlanner(base_url="http://127.0.0.1:9/v1", timeout=0.5,
+        ...                         max_retries=0)
+        >>> planner.plan(obs) is None, planner.last_error.startswith("connection error")
+        (True, True)
+        >>> planner.last_attempts, planner.last_latency <= 0.5 + 0.1
+        (1, True)
         """
         obs = _check_observation(observation)
         start = time.monotonic()

@@ -142,18 +142,31 @@ class MatZonotope:
         Parameters
         ----------
         lo, hi : array_like, shape (n, k)
-            Entry-wise bounds with ``lo <= hi``.
+            Entry-wise bounds with ``lo <= hi`` (the units of the matrix entries).
+
+        Returns
+        -------
+        MatZonotope
+            Centre ``(lo + hi) / 2``, shape (n, k), and h generators of shape (n, k), h the
+            number of entries with ``lo < hi`` (at most n k).
 
         Raises
         ------
         ValueError
             On mismatched shapes, non-finite entries or ``lo > hi`` somewhere.
+        TypeError
+            If ``lo`` or ``hi`` is not numeric.
 
         Examples
         --------
         >>> M = MatZonotope.from_interval_matrix([[0.0, 1.0]], [[2.0, 1.0]])
         >>> M.center, M.n_generators
         (array([[1., 1.]]), 1)
+        >>> M.generators          # half-width 1 at entry (0, 0); entry (0, 1) is fixed
+        array([[[1., 0.]]])
+        >>> lo, hi = M.interval_matrix()   # the conversion is exact
+        >>> lo, hi
+        (array([[0., 1.]]), array([[2., 1.]]))
         """
         lo_a = as_matrix(lo, "lo")
         hi_a = as_matrix(hi, "hi", rows=lo_a.shape[0], cols=lo_a.shape[1])
@@ -318,12 +331,24 @@ class MatZonotope:
     def interval_matrix(self) -> IntervalMatrix:
         """Return the exact entry-wise hull ``C ± sum_i |A_i|`` (O(h n k)).
 
+        Each bound is attained: entry ``(r, c)`` reaches its upper bound at
+        ``beta_i = sign(A_i[r, c])``.
+
+        Returns
+        -------
+        IntervalMatrix
+            ``lo`` and ``hi``, each shape (n, k), read-only; unpacks as ``lo, hi``.
+
         Examples
         --------
         >>> import numpy as np
         >>> M = MatZonotope(np.zeros((1, 2)), [[[1.0, 2.0]], [[1.0, -1.0]]])
         >>> M.interval_matrix().hi
         array([[2., 3.]])
+        >>> lo, hi = M.interval_matrix()
+        >>> S = M.sample(200, rng=0)          # every sample lies within the bounds
+        >>> bool(np.all((lo <= S) & (S <= hi)))
+        True
         """
         r = np.abs(self._A).sum(axis=0)
         return IntervalMatrix(lo=readonly(self._C - r), hi=readonly(self._C + r))
@@ -334,14 +359,41 @@ class MatZonotope:
         ``corners`` is the fraction of samples drawn at random corners
         ``beta in {-1, 1}^h`` (the extreme matrices matter most for soundness checks).
 
+        Parameters
+        ----------
+        k : int
+            Number of samples, >= 0.
+        rng : numpy.random.Generator, int or None, optional
+            Source of the factors beta (an int is a seed; None draws fresh entropy).
+        corners : float, default 0
+            Fraction in [0, 1] of the samples, taken first, that sit at corners
+            (``round(corners * k)`` of them).
+
+        Returns
+        -------
+        ndarray, shape (k, n, m)
+            Sampled matrices, in the units of the centre.
+
+        Raises
+        ------
+        ValueError
+            If ``k < 0`` or ``corners`` is outside [0, 1].
+        TypeError
+            If ``k`` is not an int or ``rng`` is not a Generator, an int or None.
+
         Examples
         --------
         >>> import numpy as np
         >>> M = MatZonotope(np.eye(2), [np.ones((2, 2))])
         >>> M.sample(3, rng=0).shape
         (3, 2, 2)
+        >>> S = M.sample(4, rng=0, corners=0.5)    # the first 2 are C + A or C - A
+        >>> bool(np.all(np.abs(S[:2] - np.eye(2)) == 1.0))
+        True
         """
         k = as_positive_int(k, "k", minimum=0)
+        if isinstance(corners, bool) or not isinstance(corners, (int, float, np.floating)):
+            raise TypeError(f"corners must be a number in [0, 1], got {type(corners).__name__}")
         if not 0.0 <= corners <= 1.0:
             raise ValueError(f"corners must be in [0, 1], got {corners}")
         gen = _as_rng(rng)
@@ -397,7 +449,26 @@ class MatZonotope:
         return inside[0] if single else inside
 
     def to_zonotope(self) -> Zonotope:
-        """Return the set as a zonotope in R^(n k) of row-major flattened matrices (exact)."""
+        """Return the set as a zonotope in R^(n k) of row-major flattened matrices (exact).
+
+        Entry ``(r, c)`` becomes coordinate ``r k + c``, as ``C.reshape(-1)`` orders it;
+        generator ``A_i`` becomes column i.
+
+        Returns
+        -------
+        Zonotope
+            Centre shape (n k,), generators shape (n k, h).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> M = MatZonotope(np.eye(2), [[[0.1, 0.0], [0.0, 0.2]]])
+        >>> Z = M.to_zonotope()
+        >>> Z.center, Z.generators.T
+        (array([1., 0., 0., 1.]), array([[0.1, 0. , 0. , 0.2]]))
+        >>> bool(Z.contains(M.sample(1, rng=0)[0].reshape(-1)))
+        True
+        """
         n, k = self.shape
         return Zonotope(self._C.reshape(n * k), self._A.reshape(self.n_generators, n * k).T)
 

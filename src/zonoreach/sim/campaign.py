@@ -166,6 +166,21 @@ class EpisodeSpec:
         ``"map"`` or ``"lidar"``.
     record_tubes_every : int
         Passed to `run_episode` (0: keep no tubes, the default for campaigns).
+
+    Examples
+    --------
+    Specs are frozen and picklable, so they can be shipped to process or Dask workers:
+
+    >>> import pickle
+    >>> spec = EpisodeSpec("cubic", "none", "still", episode=0, seed=0, max_steps=3,
+    ...                    model="affine")
+    >>> spec.scenario_name, pickle.loads(pickle.dumps(spec)) == spec
+    ('cubic', True)
+    >>> class Still:
+    ...     def plan(self, obs):
+    ...         return np.zeros((obs.horizon, 2))
+    >>> run_spec(spec, Still).n_steps
+    3
     """
 
     scenario: str | Scenario
@@ -266,6 +281,20 @@ class CellSummary:
         Steps without a plan from the planner, summed over episodes.
     stuck : int
         Episodes flagged as stuck.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> class Still:
+    ...     def plan(self, obs):
+    ...         return np.zeros((obs.horizon, 2))
+    >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
+    ...                    max_steps=4, model="affine")
+    >>> cell = res.cells()[0]
+    >>> cell.episodes, cell.collisions, cell.mean_steps, cell.backup_rate
+    (2, 0, 4.0, 0.0)
+    >>> cell.min_clearance == min(r.min_clearance for r in res.records)
+    True
     """
 
     scenario: str
@@ -285,7 +314,41 @@ class CellSummary:
 
     @classmethod
     def from_records(cls, records: Sequence[EpisodeRecord]) -> CellSummary:
-        """Return the summary of the episodes of one cell (at least one)."""
+        """Return the summary of the episodes of one cell (at least one).
+
+        Parameters
+        ----------
+        records : sequence of EpisodeRecord
+            The episodes of one cell; the labels (scenario, arm, planner) are taken from
+            the first record and not checked against the others.
+
+        Returns
+        -------
+        CellSummary
+            Clearances in m, filter times in ms; rates are fractions in [0, 1] (``nan``
+            for the filter times and the backup rate if no step was taken).
+
+        Raises
+        ------
+        ValueError
+            If ``records`` is empty.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
+        ...                    max_steps=3, model="affine")
+        >>> cell = CellSummary.from_records(res.records)
+        >>> cell == res.cells()[0], cell.episodes, cell.goal_rate
+        (True, 2, 0.0)
+        >>> CellSummary.from_records([])
+        Traceback (most recent call last):
+        ...
+        ValueError: records must not be empty
+        """
         if not records:
             raise ValueError("records must not be empty")
         r0 = records[0]
@@ -310,7 +373,26 @@ class CellSummary:
         )
 
     def as_row(self) -> tuple[Any, ...]:
-        """Return the values in the order of `CSV_COLUMNS`."""
+        """Return the values in the order of `CSV_COLUMNS`.
+
+        Returns
+        -------
+        tuple
+            14 values: labels (str), counts (int) and the float metrics in the units
+            named by the column (``_m``: metres, ``_ms``: milliseconds).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
+        ...                    max_steps=2, model="affine")
+        >>> row = dict(zip(CSV_COLUMNS, res.cells()[0].as_row()))
+        >>> len(row), row["scenario"], row["episodes"], row["mean_steps"]
+        (14, 'cubic', 1, 2.0)
+        """
         return (
             self.scenario,
             self.arm,
@@ -344,6 +426,17 @@ class CampaignResult:
     model : str
     wall_time : float
         Wall time of the campaign (s).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> class Still:
+    ...     def plan(self, obs):
+    ...         return np.zeros((obs.horizon, 2))
+    >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
+    ...                    max_steps=3, model="affine")
+    >>> len(res.records), res.n_episodes, res.model, [r.n_steps for r in res.records]
+    (2, 2, 'affine', [3, 3])
     """
 
     records: tuple[EpisodeRecord, ...]
@@ -354,7 +447,24 @@ class CampaignResult:
     wall_time: float
 
     def cells(self) -> tuple[CellSummary, ...]:
-        """Return one `CellSummary` per (scenario, arm, planner), in record order."""
+        """Return one `CellSummary` per (scenario, arm, planner), in record order.
+
+        Returns
+        -------
+        tuple of CellSummary
+            One entry per cell that has records.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"a": Still, "b": Still}, 1,
+        ...                    executor="serial", max_steps=2, model="affine")
+        >>> [(c.planner, c.episodes) for c in res.cells()]
+        [('a', 1), ('b', 1)]
+        """
         groups: dict[tuple[str, str, str], list[EpisodeRecord]] = {}
         for r in self.records:
             groups.setdefault((r.scenario, r.arm, r.planner), []).append(r)
@@ -363,7 +473,29 @@ class CampaignResult:
     def select(
         self, *, scenario: str | None = None, arm: str | None = None, planner: str | None = None
     ) -> tuple[EpisodeRecord, ...]:
-        """Return the records matching every given label."""
+        """Return the records matching every given label.
+
+        Parameters
+        ----------
+        scenario, arm, planner : str, optional
+            Labels to match; None matches anything.
+
+        Returns
+        -------
+        tuple of EpisodeRecord
+            In record order; empty if nothing matches.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"a": Still, "b": Still}, 2,
+        ...                    executor="serial", max_steps=2, model="affine")
+        >>> len(res.select()), len(res.select(planner="b")), len(res.select(arm="zonoreach"))
+        (4, 2, 0)
+        """
         return tuple(
             r
             for r in self.records
@@ -375,11 +507,44 @@ class CampaignResult:
     def collisions(
         self, *, scenario: str | None = None, arm: str | None = None, planner: str | None = None
     ) -> int:
-        """Return the number of episodes with a collision among the selected records."""
+        """Return the number of episodes with a collision among the selected records.
+
+        Parameters
+        ----------
+        scenario, arm, planner : str, optional
+            Labels to match, as in `select`; None matches anything.
+
+        Returns
+        -------
+        int
+            Episodes whose trajectory has a negative clearance.
+
+        Examples
+        --------
+        A robot that stands still never collides:
+
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
+        ...                    max_steps=2, model="affine")
+        >>> res.collisions(), res.collisions(arm="none", planner="still")
+        (0, 0)
+        """
         return sum(r.collided for r in self.select(scenario=scenario, arm=arm, planner=planner))
 
     def to_markdown(self) -> str:
         """Return the per-cell table as GitHub-flavoured markdown (one row per cell).
+
+        Clearances are shown in m (3 decimals), filter times in ms and the backup rate
+        in percent.
+
+        Returns
+        -------
+        str
+            A header row, a separator row and one row per `CellSummary`, joined by
+            newlines (no trailing newline).
 
         Examples
         --------
@@ -428,7 +593,31 @@ class CampaignResult:
         Returns
         -------
         str
-            The CSV text.
+            The CSV text: a header row `CSV_COLUMNS`, then one row per cell.
+
+        Raises
+        ------
+        OSError
+            If ``path`` cannot be written.
+
+        Examples
+        --------
+        >>> import csv, os, tempfile
+        >>> import numpy as np
+        >>> class Still:
+        ...     def plan(self, obs):
+        ...         return np.zeros((obs.horizon, 2))
+        >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
+        ...                    max_steps=2, model="affine")
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     path = os.path.join(tmp, "table.csv")
+        ...     text = res.to_csv(path)
+        ...     with open(path) as fh:
+        ...         rows = list(csv.DictReader(fh))
+        >>> tuple(rows[0]) == CSV_COLUMNS, len(rows)
+        (True, 1)
+        >>> float(rows[0]["min_clearance_m"]) == res.cells()[0].min_clearance  # exact
+        True
         """
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")

@@ -163,6 +163,16 @@ class UnfilteredResult:
         Why the robot brakes.
     step : int
         Index of this step since `Unfiltered.reset`.
+
+    Examples
+    --------
+    The first input of the plan is clipped to the box (0.3 -> 0.1 m/s); nothing else
+    is checked:
+
+    >>> r = Unfiltered([0.0, -0.5], [0.1, 0.5]).step([0.0, 0.0, 1.0, 0.0],
+    ...                                             [[0.3, -0.2], [0.3, 0.0]], [])
+    >>> r.status, r.u, r.plan.shape, r.verified_step, r.reason
+    ('unchecked', array([ 0.1, -0.2]), (2, 2), -1, None)
     """
 
     status: str
@@ -219,7 +229,27 @@ class Unfiltered:
         )
 
     def reset(self, x0: Any = None) -> None:
-        """Start an episode (only the step counter is reset)."""
+        """Start an episode (only the step counter is reset).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,), optional
+            Initial state; accepted for compatibility with `SafetyFilter.reset` and
+            ignored (nothing is checked, so no initial set is needed).
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> f = Unfiltered([0.0, -0.5], [0.1, 0.5])
+        >>> [f.step([0.0, 0.0, 1.0, 0.0], None, []).step for _ in range(2)]
+        [0, 1]
+        >>> f.reset([0.0, 0.0, 1.0, 0.0])
+        >>> f.step([0.0, 0.0, 1.0, 0.0], None, []).step
+        0
+        """
         self._step = 0
 
     def step(self, x: Any, plan: Any, obstacles: Any) -> UnfilteredResult:
@@ -237,6 +267,17 @@ class Unfiltered:
         Returns
         -------
         UnfilteredResult
+            ``status="unchecked"`` with ``u = clip(plan[0])`` (input units, e.g. m/s and
+            rad/s), or ``status="brake"`` with ``u = brake_input`` and the reason. A bad
+            plan never raises: the robot brakes and ``reason`` says why.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> f = Unfiltered([0.0, -0.5], [0.1, 0.5])
+        >>> r = f.step([0.0, 0.0, 1.0, 0.0], [[np.nan, 0.0]], [])
+        >>> r.status, r.u, r.reason
+        ('brake', array([0., 0.]), 'plan contains NaN or inf')
         """
         t0 = time.perf_counter()
         m = self.input_lo.shape[0]
@@ -486,6 +527,17 @@ class TubeSnapshot:
         ``R_0 .. R_K`` in the position plane (2-D).
     accepted : bool
         Whether the plan of this tube was accepted (status verified or adjusted).
+
+    Examples
+    --------
+    `run_episode` fills ``EpisodeRecord.tubes`` with these; one built by hand from two
+    position-plane boxes (m):
+
+    >>> from zonoreach.sets import Zonotope
+    >>> snap = TubeSnapshot(3, (Zonotope.box([0.0, 0.0], [0.01, 0.01]),
+    ...                         Zonotope.box([0.01, 0.0], [0.02, 0.02])), True)
+    >>> snap.step, len(snap.sets), snap.sets[1].dim, snap.accepted
+    (3, 2, 2, True)
     """
 
     step: int
@@ -548,6 +600,26 @@ class EpisodeRecord:
         Label of the random seed the episode was run with (informational).
     wall_time : float
         Wall time of the whole episode (s).
+
+    Examples
+    --------
+    Five steps of an unfiltered straight drive at 0.1 m/s (``dt`` = 0.1 s) towards an
+    obstacle 0.8 m away:
+
+    >>> import numpy as np
+    >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
+    >>> class Straight:
+    ...     def plan(self, obs):
+    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
+    >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+    >>> rec = run_episode(Unicycle(), world, Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
+    ...                   5, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> rec.n_steps, rec.termination, rec.status_counts, rec.collided
+    (5, 'max_steps', {'unchecked': 5}, False)
+    >>> rec.trajectory.shape, rec.inputs.shape, round(rec.path_length, 3)
+    ((6, 4), (5, 2), 0.05)
+    >>> round(float(rec.clearance[0]), 3)   # 0.8 m to the face minus the 0.105 m footprint
+    0.695
     """
 
     trajectory: FloatArray

@@ -64,6 +64,23 @@ class LidarScan:
         Maximum range (m).
     state : ndarray, shape (n,)
         Robot state ``[px, py, cos psi, sin psi, ...]`` at the scan.
+
+    Notes
+    -----
+    Scans compare equal when all fields are equal (arrays element-wise); they are not
+    hashable. `Lidar.scan` returns read-only arrays.
+
+    Examples
+    --------
+    A scan taken at the origin facing +y: the beam at -pi/2 (to the right) hits at 1 m,
+    the beam straight ahead hits nothing.
+
+    >>> scan = LidarScan(np.array([1.0, 3.5]), np.array([-np.pi / 2, 0.0]), 3.5,
+    ...                  np.array([0.0, 0.0, 0.0, 1.0]))
+    >>> scan.hits
+    array([ True, False])
+    >>> scan.points().round(12)
+    array([[1., 0.]])
     """
 
     ranges: FloatArray
@@ -77,7 +94,24 @@ class LidarScan:
         return np.asarray(self.ranges < self.max_range)
 
     def points(self) -> FloatArray:
-        """Return the hit points in the world frame (m), shape (k, 2), k = hits.sum()."""
+        """Return the hit points in the world frame (m), shape (k, 2), k = hits.sum().
+
+        Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
+
+        Returns
+        -------
+        ndarray, shape (k, 2)
+            World-frame hit points (m), in beam order.
+
+        Examples
+        --------
+        >>> from zonoreach.sim.world import Obstacle, World
+        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+        >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
+        array([[ 1.5, -1.5],
+               [ 1.5,  0. ],
+               [ 1.5,  1.5]])
+        """
         return lidar_points(self.ranges, self.angles, self.state, self.max_range)
 
     def __eq__(self, other: object) -> bool:
@@ -183,6 +217,20 @@ class Lidar:
         ------
         TypeError, ValueError
             On a bad state or rng.
+
+        Examples
+        --------
+        The face of a box 1.5 m ahead; with range noise of 0.05 m every hit moves by at
+        most 0.05 m and the beams that miss still report ``max_range``:
+
+        >>> from zonoreach.sim.world import Obstacle, World
+        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+        >>> exact = Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0])
+        >>> float(exact.ranges[2]), exact.hits
+        (1.5, array([False,  True,  True,  True, False]))
+        >>> noisy = Lidar(5, np.pi, noise=0.05).scan(w, [0.0, 0.0, 1.0, 0.0], rng=0)
+        >>> bool(np.all(np.abs(noisy.ranges - exact.ranges) <= 0.05)), noisy.ranges[[0, 4]]
+        (True, array([3.5, 3.5]))
         """
         x = _as_state(state)
         psi = float(np.arctan2(x[3], x[2]))

@@ -57,6 +57,7 @@ def plot_episode(
     Returns
     -------
     matplotlib Axes
+        The axes drawn into (equal aspect, axes in m), with a legend and the title.
 
     Raises
     ------
@@ -64,6 +65,25 @@ def plot_episode(
         ``record`` is not an `EpisodeRecord` or ``world`` not a `World`.
     ImportError
         matplotlib is missing (``pip install zonoreach[plot]``).
+
+    Examples
+    --------
+    An unfiltered straight drive into a box; the collision is marked. Drawing on a
+    `matplotlib.figure.Figure` keeps pyplot and the global backend out of it:
+
+    >>> import numpy as np
+    >>> from matplotlib.figure import Figure
+    >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
+    >>> from zonoreach.sim.episode import Unfiltered, run_episode
+    >>> class Straight:
+    ...     def plan(self, obs):
+    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
+    >>> world = World([Obstacle.box([0.4, 0.0], [0.1, 0.5])], goal=[2.0, 0.0])
+    >>> rec = run_episode(Unicycle(), world, Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
+    ...                   40, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> ax = plot_episode(rec, world, Figure().add_subplot())
+    >>> rec.termination, [t.get_text() for t in ax.get_legend().get_texts()]
+    ('collision', ['trajectory', 'start', 'collision'])
     """
     if not isinstance(record, EpisodeRecord):
         raise TypeError(f"record must be an EpisodeRecord, got {type(record).__name__}")
@@ -169,11 +189,44 @@ def plot_tube_zoom(
     Returns
     -------
     matplotlib Axes
+        The axes drawn into: a ``2 half_width`` square window (m) centred on the
+        snapshot's ``R_0``, titled with the clearance at that step.
 
     Raises
     ------
+    TypeError
+        ``record`` is not an `EpisodeRecord` or ``world`` not a `World`.
     ValueError
         The record has no tubes, or ``snapshot`` is out of range.
+    ImportError
+        matplotlib is missing (``pip install zonoreach[plot]``).
+
+    Examples
+    --------
+    Tubes come from a `zonoreach.adjust.SafetyFilter`; to stay fast, this example
+    attaches a hand-made two-set tube to an unfiltered record:
+
+    >>> import dataclasses
+    >>> import numpy as np
+    >>> from matplotlib.figure import Figure
+    >>> from zonoreach.sets import Zonotope
+    >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
+    >>> from zonoreach.sim.episode import TubeSnapshot, Unfiltered, run_episode
+    >>> class Still:
+    ...     def plan(self, obs):
+    ...         return np.zeros((obs.horizon, 2))
+    >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
+    >>> rec = run_episode(Unicycle(), world, Still(), Unfiltered([0, -0.5], [0.1, 0.5]),
+    ...                   3, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=2)
+    >>> tube = (Zonotope.box([0.0, 0.0], [0.01, 0.01]), Zonotope.box([0.02, 0.0], [0.02, 0.02]))
+    >>> rec = dataclasses.replace(rec, tubes=(TubeSnapshot(0, tube, True),))
+    >>> ax = plot_tube_zoom(rec, world, Figure().add_subplot(), half_width=0.5)
+    >>> [float(v) for v in ax.get_xlim()], ax.get_title()
+    ([-0.5, 0.5], 'tube at step 0 (clearance 0.695 m)')
+    >>> plot_tube_zoom(rec, world, snapshot=1)
+    Traceback (most recent call last):
+    ...
+    ValueError: snapshot must be in [0, 1), got 1
     """
     if not isinstance(record, EpisodeRecord):
         raise TypeError(f"record must be an EpisodeRecord, got {type(record).__name__}")

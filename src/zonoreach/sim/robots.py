@@ -159,10 +159,27 @@ class Robot(ABC):
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return forward speed v (m/s) and turn rate omega (rad/s), each shape (k,).
 
+        Subclasses implement only this map; `f`, `step` and `rollout` call it on inputs
+        that were already validated, so it does no checking of its own.
+
         Parameters
         ----------
         U : ndarray, shape (k, m)
-            Validated inputs, one per row.
+            Validated inputs, one per row, within ``[input_lo, input_hi]``.
+
+        Returns
+        -------
+        v : ndarray, shape (k,)
+            Forward speed of the reference point (m/s).
+        omega : ndarray, shape (k,)
+            Turn rate of the heading (rad/s, counter-clockwise positive).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> v, omega = Unicycle().speed_and_turn_rate(np.array([[0.5, -0.2]]))
+        >>> v, omega
+        (array([0.5]), array([-0.2]))
         """
 
     def f(self, x: Any, u: Any) -> FloatArray:
@@ -352,6 +369,17 @@ class Robot(ABC):
     def clip_input(self, u: Any) -> FloatArray:
         """Return ``u`` clipped to ``[input_lo, input_hi]``, same shape (..., m).
 
+        Parameters
+        ----------
+        u : array_like, shape (..., m)
+            Input(s) in the robot's units (``[v, omega]`` in m/s, rad/s for the
+            `Unicycle`); leading axes are samples.
+
+        Returns
+        -------
+        ndarray, shape (..., m)
+            A new array, each component clipped to its bounds.
+
         Raises
         ------
         ValueError
@@ -372,6 +400,14 @@ class Robot(ABC):
     def brake_input(self) -> FloatArray:
         """Return the input that stops the robot: zero speed, zero turn, shape (m,).
 
+        The speed bounds always contain 0 (checked at construction), so the brake input
+        is admissible for every robot.
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            Zeros; a new array on each call.
+
         Examples
         --------
         >>> Unicycle().brake_input()
@@ -390,10 +426,24 @@ class Robot(ABC):
         psi : float or array_like
             Heading (rad, counter-clockwise from the x axis).
 
+        Returns
+        -------
+        ndarray, shape (..., 4)
+            ``[px, py, cos psi, sin psi]`` (m, m, -, -); the leading shape is the
+            broadcast shape of the arguments (``(4,)`` for scalars).
+
+        Raises
+        ------
+        ValueError
+            An argument is NaN/inf or the arguments do not broadcast together.
+
         Examples
         --------
         >>> Robot.state_from_pose(1.0, 2.0, 0.0)
         array([1., 2., 1., 0.])
+        >>> Robot.state_from_pose([0.0, 1.0], 0.0, [0.0, np.pi / 2]).round(6)
+        array([[0., 0., 1., 0.],
+               [1., 0., 0., 1.]])
         """
         p_x = as_float_array(px, "px")
         p_y = as_float_array(py, "py")
@@ -414,10 +464,30 @@ class Robot(ABC):
     def pose_from_state(x: Any) -> FloatArray:
         """Return ``[px, py, psi]`` with ``psi = atan2(sin, cos)`` in (-pi, pi], shape (..., 3).
 
+        The inverse of `state_from_pose` up to wrapping the heading; the heading vector
+        need not have unit length.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., 4)
+            State(s) ``[px, py, cos psi, sin psi]`` (m, m, -, -); leading axes are samples.
+
+        Returns
+        -------
+        ndarray, shape (..., 3)
+            Position (m) and heading (rad) of each state.
+
+        Raises
+        ------
+        ValueError
+            ``x`` is NaN/inf or its last axis is not of length 4.
+
         Examples
         --------
         >>> Robot.pose_from_state([1.0, 2.0, 0.0, 1.0]).round(4)
         array([1.    , 2.    , 1.5708])
+        >>> Robot.pose_from_state(Robot.state_from_pose(0.0, 0.0, 3 * np.pi / 2)).round(4)
+        array([ 0.    ,  0.    , -1.5708])
         """
         arr = as_float_array(x, "x")
         if arr.ndim == 0 or arr.shape[-1] != 4:
@@ -547,7 +617,26 @@ class Unicycle(Robot):
         )
 
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Return ``(v, omega) = (U[:, 0], U[:, 1])``, each shape (k,)."""
+        """Return ``(v, omega) = (U[:, 0], U[:, 1])``, each shape (k,).
+
+        Parameters
+        ----------
+        U : ndarray, shape (k, 2)
+            Validated inputs ``[v, omega]`` (m/s, rad/s), one per row.
+
+        Returns
+        -------
+        v : ndarray, shape (k,)
+            Forward speed (m/s): the first input column.
+        omega : ndarray, shape (k,)
+            Turn rate (rad/s): the second input column.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> Unicycle().speed_and_turn_rate(np.array([[0.5, 0.1], [0.0, -0.3]]))
+        (array([0.5, 0. ]), array([ 0.1, -0.3]))
+        """
         return U[:, 0], U[:, 1]
 
 
@@ -616,7 +705,33 @@ class KinematicBicycle(Robot):
         return self._wheelbase
 
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Return ``(v, v tan(delta) / L)``, each shape (k,)."""
+        """Return ``(v, v tan(delta) / L)``, each shape (k,).
+
+        Parameters
+        ----------
+        U : ndarray, shape (k, 2)
+            Validated inputs ``[v, delta]``: rear-axle speed (m/s) and steering angle
+            (rad), one per row.
+
+        Returns
+        -------
+        v : ndarray, shape (k,)
+            Forward speed of the rear-axle centre (m/s).
+        omega : ndarray, shape (k,)
+            Turn rate ``v tan(delta) / L`` (rad/s); 0 when the car stands still, whatever
+            the steering.
+
+        Examples
+        --------
+        With ``L = 0.2`` m and ``delta = pi/4`` (``tan = 1``) the car turns at
+        ``v / L`` rad/s:
+
+        >>> import numpy as np
+        >>> car = KinematicBicycle(wheelbase=0.2, steer_max=1.0)
+        >>> v, omega = car.speed_and_turn_rate(np.array([[0.5, np.pi / 4], [0.0, 0.3]]))
+        >>> v, omega.round(12)
+        (array([0.5, 0. ]), array([2.5, 0. ]))
+        """
         v = U[:, 0]
         return v, v * np.tan(U[:, 1]) / self._wheelbase
 

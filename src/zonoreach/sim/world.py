@@ -329,7 +329,25 @@ class Obstacle:
         Returns
         -------
         ndarray of bool, shape (k,) or ()
+            True where ``signed_distance(point) <= tol``; a 0-d array for one point.
+
+        Raises
+        ------
+        ValueError
+            If ``points`` is not finite or not of shape (2,) or (k, 2).
+
+        Examples
+        --------
+        >>> box = Obstacle.box([1.0, 0.0], [0.5, 0.25])
+        >>> box.contains([[1.0, 0.0], [1.5, 0.25], [1.6, 0.0]])   # inside, corner, outside
+        array([ True,  True, False])
+        >>> box.contains([1.55, 0.0], tol=0.1)                   # 0.05 m outside the face
+        array(True)
         """
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+            raise TypeError(f"tol must be a number, got {type(tol).__name__}")
+        if not np.isfinite(tol):
+            raise ValueError(f"tol must be finite, got {tol}")
         return np.asarray(self.signed_distance(points) <= tol)
 
     def signed_distance(self, points: Any) -> FloatArray:
@@ -361,9 +379,32 @@ class Obstacle:
     def support(self, directions: Any) -> FloatArray:
         """Return the support function ``max_v d . v`` over the vertices, shape (k,) or ().
 
+        ``h(d) = max over vertices v of d . v``; for a convex polygon this is the maximum
+        over the whole set. O(k * n_vertices). Directions need not be unit vectors: ``h``
+        is positively homogeneous, ``h(s d) = s h(d)`` for ``s >= 0``.
+
         Parameters
         ----------
         directions : array_like, shape (2,) or (k, 2)
+            Directions d, one per row (any length; units 1/m give a dimensionless h).
+
+        Returns
+        -------
+        ndarray, shape (k,) or ()
+            Support values (m for unit directions); a 0-d value for a single direction.
+
+        Raises
+        ------
+        ValueError
+            If ``directions`` is not finite or not of shape (2,) or (k, 2).
+
+        Examples
+        --------
+        >>> box = Obstacle.box([1.0, 0.0], [0.5, 0.25])
+        >>> box.support([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+        array([ 1.5 , -0.5 ,  0.25,  1.75])
+        >>> float(box.support([0.0, -2.0]))    # twice the distance to the lower face
+        0.5
         """
         D, single = as_points(directions, "directions", 2)
         h = (D @ self.vertices.T).max(axis=1)
@@ -372,6 +413,11 @@ class Obstacle:
     # ------------------------------------------------------------------ sets
     def to_zonotope(self) -> Zonotope:
         """Return a box obstacle as ``Zonotope(center, diag(halfwidths))``.
+
+        Returns
+        -------
+        Zonotope
+            2-D zonotope with centre (2,) and generators (2, 2) (m) equal to the box.
 
         Raises
         ------
@@ -397,11 +443,18 @@ class Obstacle:
         A box becomes ``<c, diag(h), [], []>`` (no constraints); a polygon becomes
         `ConZonotope.from_polygon` of its vertices (k generators, 1 constraint).
 
+        Returns
+        -------
+        ConZonotope
+            2-D constrained zonotope (m) equal to the obstacle.
+
         Examples
         --------
         >>> C = Obstacle.polygon([[0, 0], [1, 0], [0, 1]]).to_conzonotope()
         >>> C.n_generators, C.n_constraints
         (3, 1)
+        >>> bool(C.contains([0.2, 0.2])), bool(C.contains([0.6, 0.6]))
+        (True, False)
         >>> Obstacle.box([0, 0], [1, 1]).to_conzonotope().n_constraints
         0
         """
@@ -1035,6 +1088,18 @@ class World:
         Returns
         -------
         matplotlib Axes
+            The axes drawn into, with equal aspect (units m).
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import matplotlib.pyplot as plt
+        >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.2])], goal=[2.0, 0.0])
+        >>> ax = w.plot(inflated=True)
+        >>> type(ax).__name__, len(ax.patches)    # obstacle, its inflation, goal disk
+        ('Axes', 3)
+        >>> plt.close(ax.figure)
         """
         import matplotlib.pyplot as plt
         from matplotlib.patches import Circle, Polygon
