@@ -46,6 +46,7 @@ from zonoreach.datadriven.reach import (
     AffineModel,
     ReachTube,
     TubeCoverage,
+    affine_center_jacobians,
     as_plan,
     set_boxes,
     tube_coverage,
@@ -482,16 +483,9 @@ class LinearDataDrivenReach:
         cached = self._cache.get(("J", N))
         if cached is not None:
             return cached
-        n, m = self.n_states, self.n_inputs
+        n = self.n_states
         A_hat, B_hat = self.center_matrix[:, :n], self.center_matrix[:, n:]
-        J = np.zeros((N + 1, N, n, m))
-        powers = [np.eye(n)]
-        for _ in range(N):
-            powers.append(A_hat @ powers[-1])
-        for k in range(1, N + 1):
-            for h in range(k):
-                J[k, h] = powers[k - 1 - h] @ B_hat
-        J = readonly(J)
+        J = affine_center_jacobians(A_hat, B_hat, N)
         if len(self._cache) > 64:
             self._cache.clear()
         self._cache[("J", N)] = J

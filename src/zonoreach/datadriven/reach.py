@@ -40,6 +40,7 @@ __all__ = [
     "ReachModel",
     "ReachTube",
     "TubeCoverage",
+    "affine_center_jacobians",
     "as_plan",
     "tube_coverage",
 ]
@@ -271,6 +272,22 @@ def tube_coverage(
     ).max(axis=0)
     excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
     return TubeCoverage(readonly(excess), tolerance, names)
+
+
+def affine_center_jacobians(A: FloatArray, B: FloatArray, horizon: int) -> FloatArray:
+    """Return ``J[k, h] = A^(k-1-h) B`` for ``h < k`` (zero otherwise), shape (N+1, N, n, m).
+
+    The centre Jacobians ``dc_k/du_h`` of the recursion ``c_{j+1} = A c_j + B u_j + const``.
+    """
+    n, m = B.shape
+    J = np.zeros((horizon + 1, horizon, n, m))
+    powers = [np.eye(n)]
+    for _ in range(horizon):  # a recursion: each power needs the previous one
+        powers.append(A @ powers[-1])
+    for k in range(1, horizon + 1):
+        for h in range(k):
+            J[k, h] = powers[k - 1 - h] @ B
+    return readonly(J)
 
 
 def set_boxes(sets: Sequence[Zonotope]) -> tuple[FloatArray, FloatArray]:
@@ -674,15 +691,7 @@ class LipschitzReach:
         cached = self._cache.get(("J", N))
         if cached is not None:
             return cached[0]
-        n, m = self.n_states, self.n_inputs
-        J = np.zeros((N + 1, N, n, m))
-        powers = [np.eye(n)]
-        for _ in range(N):
-            powers.append(self.model.M_x @ powers[-1])
-        for k in range(1, N + 1):
-            for h in range(k):
-                J[k, h] = powers[k - 1 - h] @ self.model.M_u
-        J = readonly(J)
+        J = affine_center_jacobians(self.model.M_x, self.model.M_u, N)
         self._cache[("J", N)] = (J,)
         return J
 
