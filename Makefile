@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test bench lint docs clean
+.PHONY: demo test fuzz bench lint docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ lint: $(VENV)/.stamp-dev
 test: lint
 	$(BIN)/python -m pytest --doctest-modules --doctest-glob=README.md --nbmake \
 		tests src/zonoreach README.md docs/notebooks
+
+# Property tests with 1000 fresh random examples each (CI runs a fixed set of 60).
+fuzz: $(VENV)/.stamp-dev
+	HYPOTHESIS_PROFILE=fuzz $(BIN)/python -m pytest tests -k "not notebook" -p no:cacheprovider
 
 bench: $(VENV)/.stamp-dev
 	$(BIN)/python -m pytest benchmarks --benchmark-only --benchmark-columns=min,median,max,rounds

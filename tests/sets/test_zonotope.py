@@ -70,8 +70,15 @@ def test_vertices_equal_convex_hull_of_corners(Z, seed):
         assert shoelace >= -1e-12  # counter-clockwise
         assert shoelace == pytest.approx(hull.volume, rel=1e-7, abs=1e-9 * scale**2)
     assert Z.area() == pytest.approx(hull.volume, rel=1e-7, abs=1e-9 * scale**2)
-    if hull.volume > 1e-3 * scale**2:
-        assert V.shape[0] >= len(hull.vertices)
+    if V.shape[0] >= 3:
+        # No corner of the zonotope lies outside the returned polygon (edge half-planes,
+        # computed here from V directly): V drops no vertex of the hull.  Counting qhull
+        # vertices instead is fragile: qhull keeps corners 1e-14 off an edge.
+        E = np.roll(V, -1, axis=0) - V
+        N = np.stack([E[:, 1], -E[:, 0]], axis=1)
+        N /= np.linalg.norm(N, axis=1, keepdims=True)
+        excess = (C @ N.T - np.sum(N * V, axis=1)).max()
+        assert excess <= 1e-9 * scale
 
 
 def test_contains_2d_matches_point_in_polygon(rng):
