@@ -101,7 +101,7 @@ class PlanProblem:
         ...     model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), straight).centers))
         True
         """
-        return np.asarray(self.C0 + np.einsum("khnm,hm->kn", self.J, plan))
+        return np.asarray(self.C0 + np.tensordot(self.J, plan, axes=([1, 3], [0, 1])))
 
     def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``.
@@ -188,7 +188,7 @@ class PlanProblem:
         # dJ/dc_k = -sum_o dv_ko/dc_k over active pairs; chain through dc_k/du_h.
         g_c = -(grad * active[..., None]).sum(axis=1)  # (K, 2)
         Jd = self.J[1:, :, list(self.dims), :]  # (K, K, 2, m)
-        g = np.einsum("kd,khdm->hm", g_c, Jd)
+        g = np.tensordot(g_c, Jd, axes=([0, 1], [0, 2]))
         return loss, g, v
 
 

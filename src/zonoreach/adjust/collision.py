@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from zonoreach._validation import FloatArray, readonly
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
-from zonoreach.sets._geometry import merge_parallel
+from zonoreach.sets._geometry import merge_parallel_padded
 
 __all__ = [
     "CollisionReport",
@@ -56,15 +56,6 @@ def _perp_unit(G: FloatArray) -> FloatArray:
     return np.divide(N, norm, out=np.zeros_like(N), where=norm > 0)
 
 
-def _pad(mats: Sequence[FloatArray]) -> FloatArray:
-    """Stack 2-D generator matrices (2, p_i) into (len, 2, max p_i), zero padded."""
-    P = max((m.shape[1] for m in mats), default=0)
-    out = np.zeros((len(mats), 2, P))
-    for i, m in enumerate(mats):
-        out[i, :, : m.shape[1]] = m
-    return out
-
-
 class TubeSide:
     """The plan-independent, obstacle-independent part of a `GaugeTable`.
 
@@ -74,9 +65,9 @@ class TubeSide:
     """
 
     def __init__(self, tube_generators: Sequence[FloatArray]) -> None:
-        self.GR = _pad([merge_parallel(np.asarray(G, dtype=float)) for G in tube_generators])
+        self.GR = merge_parallel_padded([np.asarray(G, dtype=float) for G in tube_generators])
         self.NR = _perp_unit(self.GR)  # (K, P, 2)
-        self.dRR = np.abs(np.einsum("kpi,kiq->kpq", self.NR, self.GR)).sum(axis=2)  # (K, P)
+        self.dRR = np.abs(self.NR @ self.GR).sum(axis=2)  # (K, P)
         self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals
 
     @property
@@ -121,14 +112,14 @@ class GaugeTable:
             tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
         )
         GR, NR = side.GR, side.NR
-        GO = _pad([merge_parallel(np.asarray(G, dtype=float)) for G in obstacle_generators])
+        GO = merge_parallel_padded([np.asarray(G, dtype=float) for G in obstacle_generators])
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
         NO = _perp_unit(GO)  # (O, Q, 2)
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
-        dRO = np.abs(np.einsum("kpi,oiq->kopq", NR, GO)).sum(axis=3)  # (K, O, P)
-        dOR = np.abs(np.einsum("oqi,kip->koqp", NO, GR)).sum(axis=3)  # (K, O, Q)
-        dOO = np.abs(np.einsum("oqi,oir->oqr", NO, GO)).sum(axis=2)  # (O, Q)
+        dRO = np.abs(NR[:, None] @ GO[None]).sum(axis=3)  # (K, O, P)
+        dOR = np.abs(NO[None] @ GR[:, None]).sum(axis=3)  # (K, O, Q)
+        dOO = np.abs(NO @ GO).sum(axis=2)  # (O, Q)
         dEO = np.abs(GO).sum(axis=2)  # (O, 2)
         den = np.concatenate(
             [
@@ -148,6 +139,16 @@ class GaugeTable:
         self._den = den
         self._den0 = den <= 0
         self._inv_den = np.divide(1.0, den, out=np.zeros_like(den), where=den > 0)
+
+    def with_centers(self, obstacle_centers: FloatArray) -> GaugeTable:
+        """Return this table for obstacles moved to new centres (same generators), (O, 2).
+
+        Everything but the centres depends only on the generators, so it is shared.
+        """
+        out = object.__new__(GaugeTable)
+        out.__dict__.update(self.__dict__)
+        out.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
+        return out
 
     @property
     def n_normals(self) -> int:
@@ -185,7 +186,7 @@ class GaugeTable:
                [0.666667]])
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
-        proj = np.einsum("kojd,kod->koj", self._N, d)  # n_j . d for every pair and normal
+        proj = (self._N @ d[..., None])[..., 0]  # n_j . d for every pair and normal
         num = np.abs(proj)
         # A zero-width direction (den = 0) separates unless d lies exactly on its line.
         ratio = np.where(self._den0, np.where(num > 0, np.inf, 0.0), num * self._inv_den)
@@ -510,6 +511,9 @@ class PairEvaluator:
         Bounds on the centres `evaluate` will be given (enables the box pre-filter).
     tube_side : TubeSide, optional
         Precomputed tube part of the gauge table (reused across filter steps).
+    gauge_cache : dict, optional
+        Cache of gauge tables by tube side and obstacle generators (a filter keeps one, so
+        a step with the same tube side and obstacle shapes only moves the centres).
 
     Raises
     ------
@@ -536,6 +540,7 @@ class PairEvaluator:
         center_lo: FloatArray | None = None,
         center_hi: FloatArray | None = None,
         tube_side: TubeSide | None = None,
+        gauge_cache: dict[Any, tuple[TubeSide, GaugeTable]] | None = None,
     ) -> None:
         if method not in ("auto", "lp"):
             raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
@@ -545,22 +550,21 @@ class PairEvaluator:
         # Box-hull pre-filter: a pair is skipped only if no admissible centre can make the
         # box hulls overlap (a proof of disjointness, never a distance heuristic).
         self.skip = np.zeros((self.K, self.O), dtype=bool)
-        if center_lo is not None and center_hi is not None:
+        if center_lo is not None and center_hi is not None and self.O:
             rR = np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
-            lo_R, hi_R = center_lo - rR, center_hi + rR
-            for o, ob in enumerate(self.obstacles):
-                lo_O, hi_O = _box_hull(ob)
-                self.skip[:, o] = np.any((lo_R > hi_O) | (lo_O > hi_R), axis=1)
+            lo_R, hi_R = (center_lo - rR)[:, None], (center_hi + rR)[:, None]  # (K, 1, 2)
+            hulls = [_box_hull(ob) for ob in self.obstacles]
+            lo_O = np.array([h[0] for h in hulls])[None]  # (1, O, 2)
+            hi_O = np.array([h[1] for h in hulls])[None]
+            self.skip = np.any((lo_R > hi_O) | (lo_O > hi_R), axis=2)
         self.fast, self.slow = fast, slow
-        self.gauge = (
-            GaugeTable(
-                tube_side if tube_side is not None else tube_generators,
-                np.array([self.obstacles[i].center for i in fast]).reshape(len(fast), 2),
-                [_as_zono(self.obstacles[i]).generators for i in fast],
+        self.gauge = None
+        if fast:
+            centers = np.array([self.obstacles[i].center for i in fast]).reshape(len(fast), 2)
+            gens = [_as_zono(self.obstacles[i]).generators for i in fast]
+            self.gauge = _cached_gauge(
+                tube_side if tube_side is not None else tube_generators, centers, gens, gauge_cache
             )
-            if fast
-            else None
-        )
         self.lp = (
             LPTable(tube_generators, [_as_conzono(self.obstacles[i]) for i in slow], backend)
             if slow
@@ -624,6 +628,30 @@ class PairEvaluator:
         grad = np.where(self.skip[..., None], 0.0, grad)
         method = np.where(self.skip, "box", method)
         return v, grad, lam, method
+
+
+def _cached_gauge(
+    side: Sequence[FloatArray] | TubeSide,
+    centers: FloatArray,
+    gens: list[FloatArray],
+    cache: dict[Any, tuple[TubeSide, GaugeTable]] | None,
+) -> GaugeTable:
+    """Return the gauge table, reusing the generator part when the cache holds it.
+
+    The key is the tube side's identity plus the obstacles' generators (their bytes), so a
+    hit is exactly the table that would be built; only the obstacle centres are new.
+    """
+    if cache is None or not isinstance(side, TubeSide):
+        return GaugeTable(side, centers, gens)
+    key = (id(side), tuple(g.shape for g in gens), b"".join(g.tobytes() for g in gens))
+    hit = cache.get(key)
+    if hit is not None and hit[0] is side:
+        return hit[1].with_centers(centers)
+    table = GaugeTable(side, centers, gens)
+    if len(cache) > 32:
+        cache.clear()
+    cache[key] = (side, table)
+    return table
 
 
 def _lp_certificate_lam(res: Any) -> FloatArray | None:

@@ -196,6 +196,7 @@ class SafetyFilter:
     _verified: _Verified = field(init=False, repr=False)
     _step: int = field(init=False, default=0, repr=False)
     _sides: dict[Any, tuple[Any, TubeSide]] = field(init=False, default_factory=dict, repr=False)
+    _gauges: dict[Any, Any] = field(init=False, default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         if not all(hasattr(self.model, a) for a in ("reach", "n_states", "n_inputs")):
@@ -408,7 +409,7 @@ class SafetyFilter:
         if hit is not None and all(np.array_equal(a, b) for a, b in zip(hit[0], gens, strict=True)):
             return hit[1]
         side = TubeSide(gens)
-        if len(self._sides) > 16:
+        if len(self._sides) > 64:
             self._sides.clear()
         self._sides[key] = (gens, side)
         return side
@@ -434,13 +435,13 @@ class SafetyFilter:
         """
         dims = list(self.dims)
         J = tube.jacobians
-        C0 = tube.centers - np.einsum("khnm,hm->kn", J, plan)
+        C0 = tube.centers - np.tensordot(J, plan, axes=([1, 3], [0, 1]))
         # Box of every admissible centre (of the linearisation): pairs whose box hulls stay
         # apart for all of them are never evaluated during the adjustment. The final check
         # does not use this box, so it stays exact for non-affine models too.
         mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
-        c_mid = C0 + np.einsum("khnm,hm->kn", J, mid)
-        c_rad = np.einsum("khnm,hm->kn", np.abs(J), rad)
+        c_mid = C0 + np.tensordot(J, mid, axes=([1, 3], [0, 1]))
+        c_rad = np.tensordot(np.abs(J), rad, axes=([1, 3], [0, 1]))
         gens = [tube.sets[k].generators[dims] for k in sel]
         side = (
             self._tube_side(R0, plan.shape[0], sel, gens)
@@ -454,6 +455,7 @@ class SafetyFilter:
             center_lo=(c_mid - c_rad)[sel][:, dims],
             center_hi=(c_mid + c_rad)[sel][:, dims],
             tube_side=side,
+            gauge_cache=self._gauges if tube.plan_invariant_generators else None,
         )
         rows = np.concatenate([[0], sel])
         problem = PlanProblem(

@@ -24,7 +24,7 @@ def merge_parallel(G: FloatArray, atol: float = 1e-12) -> FloatArray:
     half-plane of angles ``[0, pi)``, in increasing angle.
     """
     Gn = nonzero_generators(G)
-    if Gn.shape[1] <= 1:
+    if Gn.shape[1] == 0:
         return Gn
     # Flip every generator into angles [0, pi): a zonotope ignores generator signs.
     flip = (Gn[1] < 0) | ((Gn[1] == 0) & (Gn[0] < 0))
@@ -37,6 +37,52 @@ def merge_parallel(G: FloatArray, atol: float = 1e-12) -> FloatArray:
     merged = np.zeros((2, int(groups[-1]) + 1))
     np.add.at(merged.T, groups, Gs.T)
     return merged
+
+
+def merge_parallel_padded(mats: list[FloatArray], atol: float = 1e-12) -> FloatArray:
+    """Return `merge_parallel` of every 2-D matrix, zero padded and stacked: (K, 2, P).
+
+    Same columns, in the same order, as ``merge_parallel(mats[k])`` followed by zero
+    columns, for all K matrices in one pass (a filter step merges a dozen tube sets and
+    obstacles; one vectorised pass instead of K small ones).
+    """
+    K = len(mats)
+    if K == 0:
+        return np.zeros((0, 2, 0))
+    sizes = np.array([m.shape[1] for m in mats])
+    if sizes.sum() == 0:
+        return np.zeros((K, 2, 0))
+    G = np.concatenate(mats, axis=1)
+    owner = np.repeat(np.arange(K), sizes)
+    norms = np.sqrt(G[0] ** 2 + G[1] ** 2)
+    # Zero columns are dropped relative to each matrix's largest column, as in
+    # `nonzero_generators` (matrices are contiguous in G: one reduceat per matrix start).
+    scale = np.ones(K)
+    full = sizes > 0
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])[full]
+    scale[full] = np.maximum(np.maximum.reduceat(norms, starts), 1.0)
+    keep = norms > 1e-14 * scale[owner]
+    G, owner = G[:, keep], owner[keep]
+    if owner.size == 0:
+        return np.zeros((K, 2, 0))
+    flip = (G[1] < 0) | ((G[1] == 0) & (G[0] < 0))
+    G = np.where(flip, -G, G)
+    ang = np.arctan2(G[1], G[0])
+    order = np.lexsort((ang, owner))
+    G, ang, owner = G[:, order], ang[order], owner[order]
+    new = np.ones(owner.shape[0], dtype=bool)
+    new[1:] = (owner[1:] != owner[:-1]) | (np.diff(ang) > atol)
+    group = np.cumsum(new) - 1
+    n_groups = int(group[-1]) + 1
+    merged_x = np.bincount(group, weights=G[0], minlength=n_groups)
+    merged_y = np.bincount(group, weights=G[1], minlength=n_groups)
+    g_owner = owner[new]
+    first = np.searchsorted(g_owner, np.arange(K))
+    rank = np.arange(n_groups) - first[g_owner]
+    out = np.zeros((K, 2, int(rank.max()) + 1))
+    out[g_owner, 0, rank] = merged_x
+    out[g_owner, 1, rank] = merged_y
+    return out
 
 
 def zonotope_polygon(c: FloatArray, G: FloatArray) -> FloatArray:
