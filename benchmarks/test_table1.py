@@ -17,6 +17,7 @@ import pytest
 
 from benchmarks.paper_baseline import paper_step
 from zonoreach.adjust import SafetyFilter
+from zonoreach.datadriven import LiftedReach, LipschitzReach, ScheduledReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle, collect_data
 
@@ -28,35 +29,34 @@ PAPER_SECONDS = {
     (5, 5): 0.16,
     (5, 10): 0.22,
 }
-RESULTS: dict[tuple[str, int, int], dict[str, float]] = {}
+RESULTS: dict[tuple[str, str, int, int], dict[str, float]] = {}
 OUT = Path(__file__).parent / "results" / "table1.md"
 X0_HW = [0.01, 0.01, 0.002, 0.002]
 
 
+MODELS = ("lifted", "scheduled")
+
+
 def _fit(kind: str):
+    """Return the reach model ``kind`` fitted to the paper's 600 offline samples."""
     robot = Unicycle()
     data = collect_data(robot, 600, rng=0)
     W = Zonotope.box(*robot.noise_box)
     if kind == "lifted":
-        from zonoreach.datadriven.lifted import LiftedReach
-
         return LiftedReach.fit(data, W, invariant_dims=(0, 1))
-    from zonoreach.datadriven import LipschitzReach
-
+    if kind == "scheduled":
+        return ScheduledReach.fit(data, W)
     return LipschitzReach.fit(data, W, invariant_dims=(0, 1))
 
 
-def _kind() -> str:
-    try:
-        import zonoreach.datadriven.lifted  # noqa: F401
-    except ImportError:
-        return "affine"
-    return "lifted"
+_MODELS: dict[str, object] = {}
 
 
-@pytest.fixture(scope="module")
-def model():
-    return _fit(_kind())
+@pytest.fixture(scope="module", params=MODELS)
+def model(request):
+    if request.param not in _MODELS:
+        _MODELS[request.param] = _fit(request.param)
+    return request.param, _MODELS[request.param]
 
 
 def _filter(model) -> SafetyFilter:
@@ -94,8 +94,9 @@ def _p99(samples) -> float:
 @pytest.mark.parametrize("horizon", [3, 5, 10])
 @pytest.mark.parametrize("case", ["adjust", "safe"])
 def test_table1_cell(benchmark, model, n_obstacles, horizon, case):
-    x0, plan, obstacles = make_case(model, n_obstacles, horizon, case == "adjust")
-    f = _filter(model)
+    kind, reach_model = model
+    x0, plan, obstacles = make_case(reach_model, n_obstacles, horizon, case == "adjust")
+    f = _filter(reach_model)
 
     def one_step():
         f.reset(x0)
@@ -114,26 +115,28 @@ def test_table1_cell(benchmark, model, n_obstacles, horizon, case):
     times = []
     for _ in range(5):
         t = time.perf_counter()
-        paper_step(model, f.initial_set(x0), plan, obstacles, lo, hi)
+        paper_step(reach_model, f.initial_set(x0), plan, obstacles, lo, hi)
         times.append(time.perf_counter() - t)
     median = float(np.median(data))
-    RESULTS[(case, n_obstacles, horizon)] = {
+    RESULTS[(kind, case, n_obstacles, horizon)] = {
         "median_ms": 1e3 * median,
         "p99_ms": 1e3 * _p99(data),
         "paper_ratio": PAPER_SECONDS[(n_obstacles, horizon)] / median,
         "baseline_ms": 1e3 * float(np.median(times)),
         "baseline_ratio": float(np.median(times)) / median,
         "iterations": float(result.iterations),
+        "covered": float(result.coverage.covered),
     }
-    benchmark.extra_info.update(RESULTS[(case, n_obstacles, horizon)])
+    benchmark.extra_info.update(RESULTS[(kind, case, n_obstacles, horizon)])
 
 
 def test_scaling_curve(benchmark, model):
     """Step time (adjusting case) against obstacle count and horizon."""
-    benchmark.pedantic(_scaling, args=(model,), rounds=1, iterations=1)
+    kind, reach_model = model
+    benchmark.pedantic(_scaling, args=(kind, reach_model), rounds=1, iterations=1)
 
 
-def _scaling(model) -> None:
+def _scaling(kind: str, model) -> None:
     rows = []
     for n_obs in (1, 3, 10, 30, 100):
         x0, plan, obstacles = make_case(model, n_obs, 10, True)
@@ -141,18 +144,19 @@ def _scaling(model) -> None:
     for horizon in (1, 3, 10, 30, 50):
         x0, plan, obstacles = make_case(model, 5, horizon, True)
         rows.append(("horizon", 5, horizon, _time_step(model, x0, plan, obstacles)))
-    RESULTS[("scaling", 0, 0)] = {"rows": rows}  # type: ignore[dict-item]
+    RESULTS[(kind, "scaling", 0, 0)] = {"rows": rows}  # type: ignore[dict-item]
 
 
-def _time_step(model, x0, plan, obstacles, rounds: int = 30) -> tuple[float, str]:
+def _time_step(model, x0, plan, obstacles, rounds: int = 30) -> tuple[float, str, bool]:
     f = _filter(model)
-    times, status = [], ""
+    times, status, covered = [], "", False
     for _ in range(rounds):
         f.reset(x0)
         t = time.perf_counter()
-        status = f.step(x0, plan, obstacles).status
+        res = f.step(x0, plan, obstacles)
         times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times)), status
+        status, covered = res.status, bool(res.coverage is not None and res.coverage.covered)
+    return 1e3 * float(np.median(times)), status, covered
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -163,29 +167,37 @@ def _write_table_at_end():
 
 
 def write_table() -> None:
-    """Write the collected cells and the scaling sweep to ``results/table1.md``."""
-    lines = [f"Reach model: `{_kind()}`; times on this 2-core machine; paper: i5-1235U.", ""]
-    lines.append(
-        "| case | obstacles | horizon | median (ms) | p99 (ms) | iterations | paper (s) | "
-        "x paper | baseline (ms) | x baseline |"
-    )
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
-    for (case, n, h), r in sorted(RESULTS.items()):
+    """Write the collected cells and the scaling sweeps to ``results/table1.md``."""
+    lines = [
+        "Times on this 2-core machine; paper: i5-1235U. `covered`: the checked tube stays",
+        "within the data (SPEC.md §3c). Models: `lifted` = LiftedReach (the default),",
+        "`scheduled` = ScheduledReach (affine fits per heading window).",
+        "",
+        "| model | case | obstacles | horizon | median (ms) | p99 (ms) | iterations | "
+        "covered | paper (s) | x paper | baseline (ms) | x baseline |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (kind, case, n, h), r in sorted(RESULTS.items()):
         if case == "scaling":
             continue
         lines.append(
-            f"| {case} | {n} | {h} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | "
-            f"{r['iterations']:.0f} | {PAPER_SECONDS[(n, h)]:.2f} | {r['paper_ratio']:.0f} | "
+            f"| {kind} | {case} | {n} | {h} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | "
+            f"{r['iterations']:.0f} | {'yes' if r['covered'] else 'no'} | "
+            f"{PAPER_SECONDS[(n, h)]:.2f} | {r['paper_ratio']:.0f} | "
             f"{r['baseline_ms']:.1f} | {r['baseline_ratio']:.0f} |"
         )
-    scaling = RESULTS.get(("scaling", 0, 0))
-    if scaling:
+    sweeps = [(k, r) for (k, case, _, _), r in sorted(RESULTS.items()) if case == "scaling"]
+    if sweeps:
         lines += [
             "",
-            "| sweep | obstacles | horizon | median (ms) | status |",
-            "|---|---|---|---|---|",
+            "| model | sweep | obstacles | horizon | median (ms) | status | covered |",
+            "|---|---|---|---|---|---|---|",
         ]
-        for sweep, n, h, (ms, status) in scaling["rows"]:  # type: ignore[misc]
-            lines.append(f"| {sweep} | {n} | {h} | {ms:.3f} | {status} |")
+        for kind, r in sweeps:
+            for sweep, n, h, (ms, status, covered) in r["rows"]:  # type: ignore[misc]
+                lines.append(
+                    f"| {kind} | {sweep} | {n} | {h} | {ms:.3f} | {status} | "
+                    f"{'yes' if covered else 'no'} |"
+                )
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text("\n".join(lines) + "\n")

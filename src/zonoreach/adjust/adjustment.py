@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -68,6 +68,15 @@ class PlanProblem:
     hi: FloatArray
     evaluator: PairEvaluator
     dims: tuple[int, ...]
+    _flat: tuple[FloatArray, FloatArray] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # J as matrices: centres of all rows (rows * n, N * m) and the checked position
+        # rows ((rows - 1) * 2, N * m), so every evaluation is one matrix-vector product.
+        R, N, n, m = self.J.shape
+        full = self.J.transpose(0, 2, 1, 3).reshape(R * n, N * m)
+        pos = self.J[1:, :, list(self.dims), :].transpose(0, 2, 1, 3)
+        object.__setattr__(self, "_flat", (full, pos.reshape((R - 1) * len(self.dims), N * m)))
 
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).
@@ -101,7 +110,7 @@ class PlanProblem:
         ...     model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), straight).centers))
         True
         """
-        return np.asarray(self.C0 + np.tensordot(self.J, plan, axes=([1, 3], [0, 1])))
+        return np.asarray(self.C0 + (self._flat[0] @ plan.ravel()).reshape(self.C0.shape))
 
     def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``.
@@ -138,8 +147,7 @@ class PlanProblem:
         ((5, 1), (5, 1, 2), True)
         """
         C = self.centers(plan)[1:, list(self.dims)]
-        v, grad, _, _ = self.evaluator.evaluate(C)
-        return v, grad
+        return self.evaluator.values(C)
 
     def loss_and_grad(
         self, plan: FloatArray, margin: float
@@ -187,8 +195,7 @@ class PlanProblem:
         loss = float(viol[active].sum())
         # dJ/dc_k = -sum_o dv_ko/dc_k over active pairs; chain through dc_k/du_h.
         g_c = -(grad * active[..., None]).sum(axis=1)  # (K, 2)
-        Jd = self.J[1:, :, list(self.dims), :]  # (K, K, 2, m)
-        g = np.tensordot(g_c, Jd, axes=([0, 1], [0, 2]))
+        g = (g_c.ravel() @ self._flat[1]).reshape(plan.shape)
         return loss, g, v
 
 

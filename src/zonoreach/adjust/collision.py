@@ -65,7 +65,10 @@ class TubeSide:
     """
 
     def __init__(self, tube_generators: Sequence[FloatArray]) -> None:
-        self.GR = merge_parallel_padded([np.asarray(G, dtype=float) for G in tube_generators])
+        mats = [np.asarray(G, dtype=float) for G in tube_generators]
+        # Box radii of the sets as given (the box pre-filter's proof uses these).
+        self.radii = np.array([np.abs(G).sum(axis=1) for G in mats]).reshape(len(mats), 2)
+        self.GR = merge_parallel_padded(mats)
         self.NR = _perp_unit(self.GR)  # (K, P, 2)
         self.dRR = np.abs(self.NR @ self.GR).sum(axis=2)  # (K, P)
         self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals
@@ -136,8 +139,10 @@ class GaugeTable:
         N[:, :, P : P + Q] = NO[None]
         N[:, :, P + Q :] = np.eye(2)
         self._N = N  # (K, O, J, 2): every candidate normal of every pair
+        self._Nx, self._Ny = np.ascontiguousarray(N[..., 0]), np.ascontiguousarray(N[..., 1])
         self._den = den
         self._den0 = den <= 0
+        self._any_den0 = bool(self._den0.any())
         self._inv_den = np.divide(1.0, den, out=np.zeros_like(den), where=den > 0)
 
     def with_centers(self, obstacle_centers: FloatArray) -> GaugeTable:
@@ -186,10 +191,13 @@ class GaugeTable:
                [0.666667]])
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
-        proj = (self._N @ d[..., None])[..., 0]  # n_j . d for every pair and normal
+        # n_j . d for every pair and normal
+        proj = self._Nx * d[..., 0, None] + self._Ny * d[..., 1, None]
         num = np.abs(proj)
         # A zero-width direction (den = 0) separates unless d lies exactly on its line.
-        ratio = np.where(self._den0, np.where(num > 0, np.inf, 0.0), num * self._inv_den)
+        ratio = num * self._inv_den
+        if self._any_den0:
+            ratio = np.where(self._den0, np.where(num > 0, np.inf, 0.0), ratio)
         flat = ratio.reshape(-1, ratio.shape[2])
         j = np.argmax(flat, axis=1)
         rows = np.arange(flat.shape[0])
@@ -551,7 +559,11 @@ class PairEvaluator:
         # box hulls overlap (a proof of disjointness, never a distance heuristic).
         self.skip = np.zeros((self.K, self.O), dtype=bool)
         if center_lo is not None and center_hi is not None and self.O:
-            rR = np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
+            rR = (
+                tube_side.radii
+                if tube_side is not None
+                else np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
+            )
             lo_R, hi_R = (center_lo - rR)[:, None], (center_hi + rR)[:, None]  # (K, 1, 2)
             hulls = [_box_hull(ob) for ob in self.obstacles]
             lo_O = np.array([h[0] for h in hulls])[None]  # (1, O, 2)
@@ -570,6 +582,39 @@ class PairEvaluator:
             if slow
             else None
         )
+
+    def values(self, centers: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``v`` (K, O) and ``grad`` (K, O, 2) as `evaluate`, without certificates.
+
+        The adjustment loop needs no duals; this skips assembling them per pair.
+
+        Parameters
+        ----------
+        centers : ndarray, shape (K, 2)
+            Position-plane centres of the K tube sets.
+
+        Returns
+        -------
+        v : ndarray, shape (K, O)
+        grad : ndarray, shape (K, O, 2)
+
+        Examples
+        --------
+        >>> ev = PairEvaluator([0.1 * np.eye(2)], [Zonotope.box([1.5, 0.0], [0.2, 0.2])])
+        >>> v, grad = ev.values(np.array([[1.3, 0.0]]))
+        >>> bool(np.array_equal(v, ev.evaluate(np.array([[1.3, 0.0]]))[0]))
+        True
+        """
+        if self.lp is not None:
+            v, grad, _, _ = self.evaluate(centers)
+            return v, grad
+        if self.gauge is None:
+            return np.full((self.K, self.O), np.inf), np.zeros((self.K, self.O, 2))
+        # Without LP obstacles every obstacle is a gauge one, in order.
+        vg, gg, _ = self.gauge.evaluate(centers, duals=False)
+        if not self.skip.any():
+            return vg, gg
+        return np.where(self.skip, np.inf, vg), np.where(self.skip[..., None], 0.0, gg)
 
     def evaluate(
         self, centers: FloatArray
@@ -609,9 +654,12 @@ class PairEvaluator:
             v[:, f] = vg
             grad[:, f] = gg
             method[:, f] = "gauge"
-            for k in range(self.K):
-                for j, o in enumerate(self.fast):
-                    lam[k][o] = lg[k, j]
+            if len(self.fast) == self.O:  # all gauge obstacles, in order
+                lam = [list(row) for row in lg]
+            else:
+                for k in range(self.K):
+                    for j, o in enumerate(self.fast):
+                        lam[k][o] = lg[k, j]
         if self.lp is not None:
             s = np.array(self.slow)
             vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])
@@ -744,11 +792,14 @@ def evaluate_report(
             _obstacles=evaluator.obstacles,
         )
     saved = evaluator.skip
-    radii = np.array([np.abs(tube.sets[int(k)].generators[list(dims)]).sum(axis=1) for k in steps])
     skip = np.zeros((K, O), dtype=bool)
-    for o in evaluator.slow:  # the box test only saves work for LP pairs
-        lo_O, hi_O = _box_hull(evaluator.obstacles[o])
-        skip[:, o] = np.any((centers - radii > hi_O) | (lo_O > centers + radii), axis=1)
+    if evaluator.slow:  # the box test only saves work for LP pairs
+        radii = np.array(
+            [np.abs(tube.sets[int(k)].generators[list(dims)]).sum(axis=1) for k in steps]
+        )
+        for o in evaluator.slow:
+            lo_O, hi_O = _box_hull(evaluator.obstacles[o])
+            skip[:, o] = np.any((centers - radii > hi_O) | (lo_O > centers + radii), axis=1)
     evaluator.skip = skip
     try:
         v, grad, lam, meth = evaluator.evaluate(centers)

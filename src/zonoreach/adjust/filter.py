@@ -195,7 +195,9 @@ class SafetyFilter:
     max_relinearizations: int = 5
     _verified: _Verified = field(init=False, repr=False)
     _step: int = field(init=False, default=0, repr=False)
-    _sides: dict[Any, tuple[Any, TubeSide]] = field(init=False, default_factory=dict, repr=False)
+    _sides: dict[Any, tuple[Any, Any, TubeSide]] = field(
+        init=False, default_factory=dict, repr=False
+    )
     _gauges: dict[Any, Any] = field(init=False, default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -402,17 +404,28 @@ class SafetyFilter:
         assert lo.shape == (N + self.n_brake, m)
         return lo, hi
 
-    def _tube_side(self, R0: Zonotope, K: int, sel: np.ndarray, gens: list[Any]) -> TubeSide:
-        """Return the cached tube half of the gauge table (it depends on no plan)."""
-        key = (R0.generators.tobytes(), K, tuple(sel))
+    def _tube_side(self, tube: ReachTube, sel: np.ndarray) -> tuple[list[FloatArray], TubeSide]:
+        """Return the checked sets' position generators and the tube half of the gauge table.
+
+        Tubes with plan-invariant generators share them across plans (models cache the
+        very arrays), so both are cached, keyed by the identity of the sets' generator
+        arrays; the cache entry keeps those arrays alive, so an identity never repeats.
+        """
+        dims = list(self.dims)
+        src = [tube.sets[int(k)].generators for k in sel]
+        if not tube.plan_invariant_generators:
+            gens = [G[dims] for G in src]
+            return gens, TubeSide(gens)
+        key = tuple(id(G) for G in src)
         hit = self._sides.get(key)
-        if hit is not None and all(np.array_equal(a, b) for a, b in zip(hit[0], gens, strict=True)):
-            return hit[1]
+        if hit is not None and all(a is b for a, b in zip(hit[0], src, strict=True)):
+            return hit[1], hit[2]
+        gens = [G[dims] for G in src]
         side = TubeSide(gens)
         if len(self._sides) > 64:
             self._sides.clear()
-        self._sides[key] = (gens, side)
-        return side
+        self._sides[key] = (src, gens, side)
+        return gens, side
 
     def _checked_steps(self, K: int) -> np.ndarray:
         last = K if self.lookahead is None else min(self.lookahead, K)
@@ -442,12 +455,7 @@ class SafetyFilter:
         mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
         c_mid = C0 + np.tensordot(J, mid, axes=([1, 3], [0, 1]))
         c_rad = np.tensordot(np.abs(J), rad, axes=([1, 3], [0, 1]))
-        gens = [tube.sets[k].generators[dims] for k in sel]
-        side = (
-            self._tube_side(R0, plan.shape[0], sel, gens)
-            if tube.plan_invariant_generators
-            else TubeSide(gens)
-        )
+        gens, side = self._tube_side(tube, sel)
         evaluator = PairEvaluator(
             gens,
             obs,
@@ -532,11 +540,14 @@ class SafetyFilter:
         # gauge, or the LP) at its centres. The evaluator is reused when it was built from
         # exactly these generators (always with the affine model).
         t = time.perf_counter()
+        checked = tube
         if not np.array_equal(tube.plan, candidate):
             tube = self.model.reach(R0, candidate)
         dims = list(self.dims)
         same = all(
-            np.array_equal(tube.sets[k].generators[dims], g) for k, g in zip(sel, gens, strict=True)
+            tube.sets[k].generators is checked.sets[k].generators
+            or np.array_equal(tube.sets[k].generators[dims], g)
+            for k, g in zip(sel, gens, strict=True)
         )
         if same:
             report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))

@@ -19,6 +19,7 @@ from zonoreach.datadriven.lifted import (
     local_covering_radius,
 )
 from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
+from zonoreach.datadriven.local import ScheduledReach
 from zonoreach.datadriven.reach import (
     AffineModel,
     LipschitzReach,
@@ -44,6 +45,7 @@ __all__ = [
     "LinearDataDrivenReach",
     "LipschitzReach",
     "ReachTube",
+    "ScheduledReach",
     "TubeCoverage",
     "audit_tube",
     "covering_radius",

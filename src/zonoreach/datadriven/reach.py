@@ -349,6 +349,9 @@ class LipschitzReach:
     lipschitz : {"sound", "paper"}
     regressor_lo, regressor_hi : ndarray, shape (d,)
         Box hull of the samples in regressor space.
+    unit_dims : tuple of int
+        State coordinates ``(cos psi, sin psi)`` of a heading: `coverage` clips their boxes
+        to [-1, 1], where every true cosine and sine lies (empty: no clipping).
 
     Examples
     --------
@@ -385,6 +388,7 @@ class LipschitzReach:
     regressor_hi: FloatArray
     residual_lo: FloatArray
     residual_hi: FloatArray
+    unit_dims: tuple[int, ...] = ()
     _cache: dict[Any, tuple[FloatArray, ...]] = field(default_factory=dict, repr=False)
 
     @property
@@ -417,6 +421,7 @@ class LipschitzReach:
         L: Any = None,
         delta: float | None = None,
         min_dist: float | None = None,
+        unit_dims: Sequence[int] = (),
     ) -> LipschitzReach:
         """Return the reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -446,6 +451,9 @@ class LipschitzReach:
         min_dist : float, optional
             Pairs of samples closer than this in regressor space are ignored by the
             Lipschitz estimate (see `lipschitz_constants`).
+        unit_dims : pair of int or (), default ()
+            State coordinates of a heading's ``(cos psi, sin psi)``; only `coverage` uses
+            them (their boxes are clipped to [-1, 1] first).
 
         Returns
         -------
@@ -490,6 +498,12 @@ class LipschitzReach:
         if np.any(eps_u < 0):
             raise ValueError("input_halfwidth must be >= 0")
         rest = [i for i in range(n) if i not in inv]
+        unit = tuple(int(i) for i in unit_dims)
+        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
+            raise ValueError(
+                f"unit_dims must be () or two distinct state indices not in invariant_dims "
+                f"{list(inv)}, got {list(unit_dims)}"
+            )
         d = len(rest) + m
         if T < d + 2:
             raise ValueError(f"dataset has {T} samples; the fit needs at least {d + 2}")
@@ -550,6 +564,7 @@ class LipschitzReach:
             regressor_hi=readonly(Z.max(axis=1)),
             residual_lo=readonly(I_lo),
             residual_hi=readonly(I_hi),
+            unit_dims=unit,
         )
 
     # ------------------------------------------------------------------ reach
@@ -655,12 +670,25 @@ class LipschitzReach:
         """
         c = as_vector(c0, "c0", self.n_states)
         P = as_plan(plan, self.n_inputs)
-        out = np.empty((P.shape[0] + 1, self.n_states))
-        out[0] = c
-        Mx, Mu, off = self.model.M_x, self.model.M_u, self.model.offset
-        for j in range(P.shape[0]):  # a recursion: each centre needs the previous one
-            out[j + 1] = off + Mx @ out[j] + Mu @ P[j]
-        return out
+        N = P.shape[0]
+        # The recursion unrolled: c_k = M_x^k c_0 + sum_h J[k, h] u_h + sum_i M_x^i offset,
+        # with the powers cached per horizon (one product instead of N small ones).
+        cached = self._cache.get(("C", N))
+        if cached is None:
+            n = self.n_states
+            powers = np.empty((N + 1, n, n))
+            drift = np.zeros((N + 1, n))
+            powers[0] = np.eye(n)
+            for k in range(N):  # a recursion: each power needs the previous one
+                powers[k + 1] = self.model.M_x @ powers[k]
+                drift[k + 1] = self.model.M_x @ drift[k] + self.model.offset
+            cached = (readonly(powers), readonly(drift))
+            self._cache[("C", N)] = cached
+        powers, drift = cached
+        out = powers @ c + drift
+        if N:
+            out += np.tensordot(self.center_jacobians(N), P, axes=([1, 3], [0, 1]))
+        return np.asarray(out)
 
     def center_jacobians(self, horizon: int) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m).
@@ -786,6 +814,13 @@ class LipschitzReach:
         return self._coverage(C, radii, np.asarray(plan, dtype=float))
 
     def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
+        if self.unit_dims:
+            # No true cosine or sine lies beyond [-1, 1]: that part of a box leaves no data.
+            u = list(self.unit_dims)
+            lo, hi = C - radii, C + radii
+            lo[:, u] = np.clip(lo[:, u], -1.0, 1.0)
+            hi[:, u] = np.clip(hi[:, u], -1.0, 1.0)
+            C, radii = (lo + hi) / 2.0, (hi - lo) / 2.0
         return tube_coverage(
             C,
             radii,
