@@ -23,6 +23,33 @@ from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
 __all__ = ["AdjustResult", "PlanProblem", "adjust_plan"]
 
 
+_FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
+
+
+def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return ``J`` (R, N, n, m) as matrices: all rows, checked position rows, and ``|J|``.
+
+    ``full`` (R n, N m) maps a flattened plan to all flattened centres, ``pos``
+    ((R - 1) len(dims), N m) to the position centres of rows 1..R-1, and ``abs_full`` is
+    ``|full|``: every evaluation is then one matrix-vector product. Affine models hand out
+    the same read-only J for every plan, so the result is cached by J's identity (the
+    entry keeps J alive, so an identity never repeats).
+    """
+    key = (id(J), tuple(int(i) for i in dims))
+    hit = _FLAT.get(key)
+    if hit is not None and hit[0] is J:
+        return hit[1], hit[2], hit[3]
+    R, N, n, m = J.shape
+    full = J.transpose(0, 2, 1, 3).reshape(R * n, N * m)
+    pos = J[1:, :, list(dims), :].transpose(0, 2, 1, 3).reshape((R - 1) * len(dims), N * m)
+    abs_full = np.abs(full)
+    if not J.flags.writeable:  # only read-only arrays are safe to key by identity
+        if len(_FLAT) > 32:
+            _FLAT.clear()
+        _FLAT[key] = (J, full, pos, abs_full)
+    return full, pos, abs_full
+
+
 @dataclass(frozen=True, eq=False)
 class PlanProblem:
     """Everything about one filter step that does not depend on the plan.
@@ -71,12 +98,8 @@ class PlanProblem:
     _flat: tuple[FloatArray, FloatArray] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        # J as matrices: centres of all rows (rows * n, N * m) and the checked position
-        # rows ((rows - 1) * 2, N * m), so every evaluation is one matrix-vector product.
-        R, N, n, m = self.J.shape
-        full = self.J.transpose(0, 2, 1, 3).reshape(R * n, N * m)
-        pos = self.J[1:, :, list(self.dims), :].transpose(0, 2, 1, 3)
-        object.__setattr__(self, "_flat", (full, pos.reshape((R - 1) * len(self.dims), N * m)))
+        full, pos, _ = flat_jacobians(self.J, self.dims)
+        object.__setattr__(self, "_flat", (full, pos))
 
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).

@@ -140,6 +140,7 @@ class GaugeTable:
         N[:, :, P + Q :] = np.eye(2)
         self._N = N  # (K, O, J, 2): every candidate normal of every pair
         self._Nx, self._Ny = np.ascontiguousarray(N[..., 0]), np.ascontiguousarray(N[..., 1])
+        self._base = np.arange(self.K * self.O) * J
         self._den = den
         self._den0 = den <= 0
         self._any_den0 = bool(self._den0.any())
@@ -192,21 +193,22 @@ class GaugeTable:
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         # n_j . d for every pair and normal
-        proj = self._Nx * d[..., 0, None] + self._Ny * d[..., 1, None]
-        num = np.abs(proj)
-        # A zero-width direction (den = 0) separates unless d lies exactly on its line.
-        ratio = num * self._inv_den
+        proj = self._Nx * d[..., :1]
+        proj += self._Ny * d[..., 1:]
+        ratio = np.abs(proj)
+        ratio *= self._inv_den
         if self._any_den0:
-            ratio = np.where(self._den0, np.where(num > 0, np.inf, 0.0), ratio)
-        flat = ratio.reshape(-1, ratio.shape[2])
-        j = np.argmax(flat, axis=1)
-        rows = np.arange(flat.shape[0])
-        v = flat[rows, j].reshape(self.K, self.O)
-        n = self._N.reshape(-1, self._N.shape[2], 2)[rows, j]
-        s = np.sign(proj.reshape(flat.shape)[rows, j])
-        inv = self._inv_den.reshape(flat.shape)[rows, j]
-        inv = np.where(np.isfinite(v.ravel()), inv, 0.0)
-        lam = ((s * inv)[:, None] * n).reshape(self.K, self.O, 2)
+            # A zero-width direction (den = 0) separates unless d lies exactly on its line.
+            ratio = np.where(self._den0, np.where(proj != 0, np.inf, 0.0), ratio)
+        # Arg-max normal of every pair, read through flat indices (one gather per array).
+        idx = self._base + ratio.argmax(axis=2).ravel()
+        v = ratio.ravel()[idx]
+        scale = np.sign(proj.ravel()[idx]) * self._inv_den.ravel()[idx]
+        if self._any_den0:
+            scale = np.where(np.isfinite(v), scale, 0.0)
+        lam = np.stack([scale * self._Nx.ravel()[idx], scale * self._Ny.ravel()[idx]], axis=1)
+        v = v.reshape(self.K, self.O)
+        lam = lam.reshape(self.K, self.O, 2)
         return v, -lam, lam
 
 

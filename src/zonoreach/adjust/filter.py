@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_positive_int, as_vector
-from zonoreach.adjust.adjustment import PlanProblem, adjust_plan
+from zonoreach.adjust.adjustment import PlanProblem, adjust_plan, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
@@ -448,13 +448,15 @@ class SafetyFilter:
         """
         dims = list(self.dims)
         J = tube.jacobians
-        C0 = tube.centers - np.tensordot(J, plan, axes=([1, 3], [0, 1]))
+        full, _, abs_full = flat_jacobians(J, self.dims)
+        shape = tube.centers.shape
+        C0 = tube.centers - (full @ plan.ravel()).reshape(shape)
         # Box of every admissible centre (of the linearisation): pairs whose box hulls stay
         # apart for all of them are never evaluated during the adjustment. The final check
         # does not use this box, so it stays exact for non-affine models too.
         mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
-        c_mid = C0 + np.tensordot(J, mid, axes=([1, 3], [0, 1]))
-        c_rad = np.tensordot(np.abs(J), rad, axes=([1, 3], [0, 1]))
+        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
+        c_rad = (abs_full @ rad.ravel()).reshape(shape)
         gens, side = self._tube_side(tube, sel)
         evaluator = PairEvaluator(
             gens,

@@ -252,11 +252,14 @@ def tube_coverage(
     regressor_lo: FloatArray,
     regressor_hi: FloatArray,
     tolerance: float,
+    unit_dims: Sequence[int] = (),
 ) -> TubeCoverage:
     """Return how far the regressor boxes of ``R_0 .. R_{N-1}`` x ``U_j`` leave the data's.
 
     ``centers`` and ``radii`` (N + 1, n) describe the box hulls of the tube sets; the
     regressor of step j is ``[x_j[state_dims]; u_j]`` (the last set is never a regressor).
+    State coordinates in ``unit_dims`` (a heading's cosine and sine) are clipped to
+    [-1, 1] first: no true state lies beyond.
     """
     rest = list(state_dims)
     m = plan.shape[1]
@@ -264,12 +267,16 @@ def tube_coverage(
     if plan.shape[0] == 0 or centers.shape[0] < 2:
         return TubeCoverage(readonly(np.zeros(len(rest) + m)), tolerance, names)
     k = min(plan.shape[0], centers.shape[0] - 1)
-    lo = np.concatenate(
-        [(centers[:k] - radii[:k])[:, rest], plan[:k] - input_halfwidth], axis=1
-    ).min(axis=0)
-    hi = np.concatenate(
-        [(centers[:k] + radii[:k])[:, rest], plan[:k] + input_halfwidth], axis=1
-    ).max(axis=0)
+    r = len(rest)
+    Ck, Rk, Pk = centers[:k, rest], radii[:k, rest], plan[:k]
+    lo, hi = np.empty(r + m), np.empty(r + m)
+    lo[:r], hi[:r] = (Ck - Rk).min(axis=0), (Ck + Rk).max(axis=0)
+    lo[r:], hi[r:] = Pk.min(axis=0) - input_halfwidth, Pk.max(axis=0) + input_halfwidth
+    if unit_dims:
+        # Clipping every box then taking the hull equals clipping the hull (monotone).
+        cols = [rest.index(i) for i in unit_dims]
+        lo[cols] = np.maximum(lo[cols], -1.0)
+        hi[cols] = np.minimum(hi[cols], 1.0)
     excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
     return TubeCoverage(readonly(excess), tolerance, names)
 
@@ -668,8 +675,9 @@ class LipschitzReach:
         >>> C.shape, bool(np.allclose(C[1], model.model.step_centers(C[:1], [[0.5]])[0]))
         ((5, 2), True)
         """
-        c = as_vector(c0, "c0", self.n_states)
-        P = as_plan(plan, self.n_inputs)
+        return self._centers(as_vector(c0, "c0", self.n_states), as_plan(plan, self.n_inputs))
+
+    def _centers(self, c: FloatArray, P: FloatArray) -> FloatArray:
         N = P.shape[0]
         # The recursion unrolled: c_k = M_x^k c_0 + sum_h J[k, h] u_h + sum_i M_x^i offset,
         # with the powers cached per horizon (one product instead of N small ones).
@@ -682,12 +690,14 @@ class LipschitzReach:
             for k in range(N):  # a recursion: each power needs the previous one
                 powers[k + 1] = self.model.M_x @ powers[k]
                 drift[k + 1] = self.model.M_x @ drift[k] + self.model.offset
-            cached = (readonly(powers), readonly(drift))
+            J = self.center_jacobians(N)
+            flat = J.transpose(0, 2, 1, 3).reshape((N + 1) * n, N * J.shape[3])
+            cached = (readonly(powers), readonly(drift), readonly(flat))
             self._cache[("C", N)] = cached
-        powers, drift = cached
+        powers, drift, flat = cached
         out = powers @ c + drift
         if N:
-            out += np.tensordot(self.center_jacobians(N), P, axes=([1, 3], [0, 1]))
+            out += (flat @ P.ravel()).reshape(out.shape)
         return np.asarray(out)
 
     def center_jacobians(self, horizon: int) -> FloatArray:
@@ -767,10 +777,11 @@ class LipschitzReach:
         if R0.dim != self.n_states:
             raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
         P = as_plan(plan, self.n_inputs)
-        gens = self.tube_generators(R0.generators, P.shape[0])
-        C = self.centers(R0.center, P)
+        key = self._key(R0.generators, P.shape[0])
+        gens = self._cache.get(key) or self.tube_generators(R0.generators, P.shape[0])
+        radii = self._cache[("r",) + key][0]
+        C = self._centers(R0.center, P)
         sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, gens, strict=True))
-        radii = self._cache[("r",) + self._key(R0.generators, P.shape[0])][0]
         return ReachTube(
             sets=sets,
             plan=readonly(P),
@@ -814,13 +825,6 @@ class LipschitzReach:
         return self._coverage(C, radii, np.asarray(plan, dtype=float))
 
     def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
-        if self.unit_dims:
-            # No true cosine or sine lies beyond [-1, 1]: that part of a box leaves no data.
-            u = list(self.unit_dims)
-            lo, hi = C - radii, C + radii
-            lo[:, u] = np.clip(lo[:, u], -1.0, 1.0)
-            hi[:, u] = np.clip(hi[:, u], -1.0, 1.0)
-            C, radii = (lo + hi) / 2.0, (hi - lo) / 2.0
         return tube_coverage(
             C,
             radii,
@@ -830,6 +834,7 @@ class LipschitzReach:
             self.regressor_lo,
             self.regressor_hi,
             self.delta,
+            self.unit_dims,
         )
 
     def __repr__(self) -> str:
