@@ -161,3 +161,32 @@ def test_check_tube_errors(model):
     with pytest.raises(TypeError, match="tube"):
         check_tube("tube", [])
     assert check_tube(tube, []).safe
+
+
+def test_pair_evaluator_values_match_lp_on_unskipped_pairs(rng):
+    # The adjustment loop's fast path evaluates only pairs the box pre-filter cannot rule
+    # out; those must equal the LP, and the skipped ones must be truly disjoint.
+    for _ in range(40):
+        K, O = int(rng.integers(1, 6)), int(rng.integers(1, 7))
+        tube = [rng.normal(size=(2, int(rng.integers(1, 6)))) * 0.3 for _ in range(K)]
+        obstacles = [
+            Zonotope(rng.uniform(-3, 3, 2), rng.normal(size=(2, int(rng.integers(1, 4)))) * 0.3)
+            for _ in range(O)
+        ]
+        lo = rng.uniform(-1.5, 0.0, (K, 2))
+        hi = lo + rng.uniform(0.0, 1.5, (K, 2))
+        ev = PairEvaluator(tube, obstacles, center_lo=lo, center_hi=hi)
+        centers = rng.uniform(lo, hi)
+        v, grad = ev.values(centers)
+        v_full, g_full, _, _ = ev.evaluate(centers)
+        np.testing.assert_array_equal(np.isinf(v), ev.skip)
+        np.testing.assert_allclose(v[~ev.skip], v_full[~ev.skip], rtol=1e-12)
+        np.testing.assert_allclose(grad, g_full, atol=1e-12)
+        for k in range(K):
+            R = Zonotope(centers[k], tube[k])
+            for o, ob in enumerate(obstacles):
+                res = lp_value(R, ob)
+                if ev.skip[k, o]:
+                    assert res.v > 1.0  # a skipped pair is a proven-disjoint one
+                else:
+                    assert v[k, o] == pytest.approx(res.v, rel=1e-9, abs=1e-9)

@@ -156,6 +156,10 @@ class GaugeTable:
         out.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
         return out
 
+    def restrict(self, keep: NDArray[np.bool_]) -> _PairSubset:
+        """Return an evaluator of the pairs with ``keep[k, o]`` only, for the adjustment loop."""
+        return _PairSubset(self, keep)
+
     @property
     def n_normals(self) -> int:
         """Number of candidate normals J per pair."""
@@ -210,6 +214,49 @@ class GaugeTable:
         v = v.reshape(self.K, self.O)
         lam = lam.reshape(self.K, self.O, 2)
         return v, -lam, lam
+
+
+class _PairSubset:
+    """``v*`` and ``dv*/dc_R`` of some (set, obstacle) pairs of a `GaugeTable`.
+
+    The box pre-filter proves most pairs disjoint for every admissible plan; the
+    adjustment loop then evaluates only the others (the rest stay ``v = inf``).
+    """
+
+    def __init__(self, table: GaugeTable, keep: NDArray[np.bool_]) -> None:
+        self.K, self.O = table.K, table.O
+        flat = np.flatnonzero(keep.ravel())
+        self._pairs = flat
+        self._k, self._o = np.divmod(flat, self.O)
+        self._centers = table.obstacle_centers[self._o]  # (A, 2)
+        J = table._Nx.shape[2]
+        self._Nx = table._Nx.reshape(-1, J)[flat]
+        self._Ny = table._Ny.reshape(-1, J)[flat]
+        self._inv = table._inv_den.reshape(-1, J)[flat]
+        self._den0 = table._den0.reshape(-1, J)[flat]
+        self._any_den0 = bool(self._den0.any())
+        self._base = np.arange(flat.shape[0]) * J
+
+    def values(self, centers: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``v`` (K, O), ``inf`` off the subset, and ``grad`` (K, O, 2)."""
+        d = self._centers - centers[self._k]  # (A, 2)
+        proj = self._Nx * d[:, :1]
+        proj += self._Ny * d[:, 1:]
+        ratio = np.abs(proj)
+        ratio *= self._inv
+        if self._any_den0:
+            ratio = np.where(self._den0, np.where(proj != 0, np.inf, 0.0), ratio)
+        idx = self._base + ratio.argmax(axis=1)
+        va = ratio.ravel()[idx]
+        scale = np.sign(proj.ravel()[idx]) * self._inv.ravel()[idx]
+        if self._any_den0:
+            scale = np.where(np.isfinite(va), scale, 0.0)
+        v = np.full(self.K * self.O, np.inf)
+        v[self._pairs] = va
+        grad = np.zeros((self.K * self.O, 2))
+        grad[self._pairs, 0] = -scale * self._Nx.ravel()[idx]
+        grad[self._pairs, 1] = -scale * self._Ny.ravel()[idx]
+        return v.reshape(self.K, self.O), grad.reshape(self.K, self.O, 2)
 
 
 class LPTable:
@@ -572,6 +619,7 @@ class PairEvaluator:
             hi_O = np.array([h[1] for h in hulls])[None]
             self.skip = np.any((lo_R > hi_O) | (lo_O > hi_R), axis=2)
         self.fast, self.slow = fast, slow
+        self._subset: tuple[NDArray[np.bool_], _PairSubset] | None = None
         self.gauge = None
         if fast:
             centers = np.array([self.obstacles[i].center for i in fast]).reshape(len(fast), 2)
@@ -613,10 +661,12 @@ class PairEvaluator:
         if self.gauge is None:
             return np.full((self.K, self.O), np.inf), np.zeros((self.K, self.O, 2))
         # Without LP obstacles every obstacle is a gauge one, in order.
-        vg, gg, _ = self.gauge.evaluate(centers, duals=False)
         if not self.skip.any():
+            vg, gg, _ = self.gauge.evaluate(centers, duals=False)
             return vg, gg
-        return np.where(self.skip, np.inf, vg), np.where(self.skip[..., None], 0.0, gg)
+        if self._subset is None or self._subset[0] is not self.skip:
+            self._subset = (self.skip, self.gauge.restrict(~self.skip))
+        return self._subset[1].values(centers)
 
     def evaluate(
         self, centers: FloatArray
