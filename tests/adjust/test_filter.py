@@ -271,3 +271,32 @@ def test_lookahead_one_checks_only_the_next_set(integrator_model):
     r = f.step(x, np.tile([0.5, 0.0], (5, 1)), OBSTACLES)
     assert r.report.v.shape[0] == 1
     assert r.plan.shape[0] == 1
+
+
+def test_restarts_recover_when_the_gradient_saturates():
+    # A box ahead and to the side: the gradient says "faster" at full speed (a bound), so
+    # from the proposed plan the projected step stalls; the restart from a slower blend
+    # finds a safe plan. With restarts disabled the filter must back up instead.
+    from zonoreach.datadriven import ScheduledReach
+
+    robot = Unicycle()
+    model = ScheduledReach.fit(collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box))
+    psi, dist, lat = -0.978, 0.372, 0.140
+    x0 = robot.state_from_pose(0.0, 0.0, psi)
+    ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
+    plan = np.tile([0.5, 0.0], (10, 1))
+    common = dict(first_step_hi=[0.1, 0.5], x0_halfwidth=[0.01, 0.01, 0.002, 0.002])
+    bare = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **common)
+    assert bare.step(x0, plan, obstacles).status == "backup"
+    f = SafetyFilter(model, robot.input_lo, robot.input_hi, **common)
+    res = f.step(x0, plan, obstacles)
+    assert res.status == "adjusted"
+    # Independent re-check of the accepted plan's own tube by the LP.
+    tube = model.reach(f.initial_set(x0), res.plan)
+    report = check_tube(tube, obstacles, method="lp")
+    assert report.safe and report.verify()
+    with pytest.raises(ValueError, match="restarts"):
+        SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(0.0,))
+    with pytest.raises(TypeError, match="restarts"):
+        SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=("a",))

@@ -106,6 +106,19 @@ class FilterResult:
 
 
 @dataclass
+class _Attempt:
+    """One adjustment attempt: its plan, the tube and problem it was checked with."""
+
+    plan: FloatArray
+    tube: ReachTube
+    problem: PlanProblem
+    gens: list[FloatArray]
+    safe: bool
+    min_v: float
+    iterations: int
+
+
+@dataclass
 class _Verified:
     plan: FloatArray
     step: int
@@ -148,6 +161,11 @@ class SafetyFilter:
     max_relinearizations : int
         For models whose generators depend on the plan: how many times the adjustment
         re-computes the tube and re-linearises around the current plan.
+    restarts : sequence of float, default (0.5, 1.0)
+        When the gradient from the proposed plan finds no safe plan (the loss is not
+        convex: it may point at a bound, e.g. "faster" at full speed), the adjustment starts
+        again from ``(1 - a) plan + a brake`` for each ``a`` in turn (1.0: the braking
+        plan), within the same iteration and time budgets. ``()`` disables restarts.
     backend : str, optional
         LP backend for constrained obstacles.
 
@@ -193,6 +211,7 @@ class SafetyFilter:
     lookahead: int | None = None
     backend: str | None = None
     max_relinearizations: int = 5
+    restarts: Sequence[float] = (0.5, 1.0)
     _verified: _Verified = field(init=False, repr=False)
     _step: int = field(init=False, default=0, repr=False)
     _sides: dict[Any, tuple[Any, Any, TubeSide]] = field(
@@ -241,6 +260,13 @@ class SafetyFilter:
             raise ValueError(f"dims must be two state coordinates in [0, {n}), got {self.dims}")
         if self.lookahead is not None:
             self.lookahead = as_positive_int(self.lookahead, "lookahead")
+        try:
+            blends = tuple(float(a) for a in self.restarts)
+        except (TypeError, ValueError) as exc:
+            raise TypeError(f"restarts must be a sequence of numbers: {exc}") from None
+        if any(not 0.0 < a <= 1.0 for a in blends):
+            raise ValueError(f"restarts must lie in (0, 1], got {list(blends)}")
+        self.restarts = blends
         self.reset()
 
     # ------------------------------------------------------------------ public
@@ -473,6 +499,54 @@ class SafetyFilter:
         )
         return problem, gens
 
+    def _adjust(
+        self,
+        R0: Zonotope,
+        tube: ReachTube,
+        problem: PlanProblem,
+        gens: list[FloatArray],
+        start: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: np.ndarray,
+        obs: tuple[Any, ...],
+        t0: float,
+        iterations: int,
+    ) -> _Attempt:
+        """Run the projected-gradient adjustment from ``start`` within the step's budgets.
+
+        Affine models: one exact problem. Otherwise the tube is re-computed and the
+        problem re-linearised around the current plan (first around ``start``) until the
+        linearisation says safe or the budgets are spent.
+        """
+        invariant = tube.plan_invariant_generators
+        if not invariant and not np.array_equal(start, tube.plan):
+            tube = self.model.reach(R0, start)
+            problem, gens = self._problem(R0, tube, start, lo, hi, sel, obs)
+        candidate = start
+        rounds = 1 if invariant else self.max_relinearizations
+        safe, min_v = False, -np.inf
+        for _ in range(rounds):
+            budget = self.time_budget - (time.perf_counter() - t0)
+            res = adjust_plan(
+                problem,
+                candidate,
+                margin=self.margin,
+                max_iter=max(self.max_iter - iterations, 0),
+                time_budget=max(budget, 0.0),
+            )
+            iterations += res.iterations
+            candidate, safe, min_v = res.plan, res.success, res.min_v
+            if invariant or iterations >= self.max_iter or budget <= 0:
+                break
+            tube = self.model.reach(R0, candidate)
+            problem, gens = self._problem(R0, tube, candidate, lo, hi, sel, obs)
+            v_now, _ = problem.evaluate(candidate)
+            safe, min_v = bool(np.all(v_now > 1.0 + CERT_TOL)), float(v_now.min())
+            if safe:
+                break
+        return _Attempt(candidate, tube, problem, gens, safe, min_v, iterations)
+
     def _try_plan(
         self,
         x: FloatArray,
@@ -503,31 +577,22 @@ class SafetyFilter:
         if not (v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL)):
             t = time.perf_counter()
             status = "adjusted"
-            # Affine model: one exact problem. Otherwise: re-linearise around the current
-            # plan (a new tube) until it is safe or the budgets are spent.
-            rounds = 1 if tube.plan_invariant_generators else self.max_relinearizations
-            res = None
-            for _ in range(rounds):
-                budget = self.time_budget - (time.perf_counter() - t)
-                res = adjust_plan(
-                    problem,
-                    candidate,
-                    margin=self.margin,
-                    max_iter=max(self.max_iter - iterations, 0),
-                    time_budget=max(budget, 0.0),
-                )
-                iterations += res.iterations
-                candidate = res.plan
-                if tube.plan_invariant_generators or iterations >= self.max_iter or budget <= 0:
+            brake = np.tile(self.brake_input, (full.shape[0], 1))
+            starts = [full] + [np.clip((1 - a) * full + a * brake, lo, hi) for a in self.restarts]
+            first: _Attempt | None = None
+            for start in starts:
+                att = self._adjust(R0, tube, problem, gens, start, lo, hi, sel, obs, t, iterations)
+                iterations = att.iterations
+                first = first or att
+                if att.safe:
+                    first = att
                     break
-                tube = self.model.reach(R0, candidate)
-                problem, gens = self._problem(R0, tube, candidate, lo, hi, sel, obs)
-                v_now, _ = problem.evaluate(candidate)
-                if np.all(v_now > 1.0 + CERT_TOL):
+                if iterations >= self.max_iter or time.perf_counter() - t >= self.time_budget:
                     break
+            assert first is not None
+            candidate, tube, problem, gens = first.plan, first.tube, first.problem, first.gens
             timings["adjust"] = time.perf_counter() - t
-            assert res is not None
-            if not res.success and tube.plan_invariant_generators:
+            if not first.safe and tube.plan_invariant_generators:
                 return self._rejected(
                     tube,
                     None,
@@ -535,7 +600,7 @@ class SafetyFilter:
                     iterations,
                     timings,
                     t_start,
-                    f"no safe adjustment found (min v* {res.min_v:.3f}, {iterations} iterations)",
+                    f"no safe adjustment found (min v* {first.min_v:.3f}, {iterations} iterations)",
                 )
         # Exact re-check of the accepted plan: its own tube (computed from scratch unless
         # the last tube is already the candidate's), and v* of every pair (the exact 2-D
