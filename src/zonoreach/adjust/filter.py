@@ -512,8 +512,9 @@ class SafetyFilter:
         obs: tuple[Any, ...],
         t0: float,
         iterations: int,
+        cap: int,
     ) -> _Attempt:
-        """Run the projected-gradient adjustment from ``start`` within the step's budgets.
+        """Run the projected-gradient adjustment from ``start`` until ``cap`` iterations.
 
         Affine models: one exact problem. Otherwise the tube is re-computed and the
         problem re-linearised around the current plan (first around ``start``) until the
@@ -532,18 +533,20 @@ class SafetyFilter:
                 problem,
                 candidate,
                 margin=self.margin,
-                max_iter=max(self.max_iter - iterations, 0),
+                max_iter=max(cap - iterations, 0),
                 time_budget=max(budget, 0.0),
             )
             iterations += res.iterations
             candidate, safe, min_v = res.plan, res.success, res.min_v
-            if invariant or iterations >= self.max_iter or budget <= 0:
+            if invariant:
                 break
+            # Judge the candidate by its own tube (the linearisation is only local).
             tube = self.model.reach(R0, candidate)
             problem, gens = self._problem(R0, tube, candidate, lo, hi, sel, obs)
             v_now, _ = problem.evaluate(candidate)
-            safe, min_v = bool(np.all(v_now > 1.0 + CERT_TOL)), float(v_now.min())
-            if safe:
+            safe = bool(v_now.size == 0 or np.all(v_now > 1.0 + CERT_TOL))
+            min_v = float(v_now.min()) if v_now.size else np.inf
+            if safe or iterations >= cap or budget <= 0:
                 break
         return _Attempt(candidate, tube, problem, gens, safe, min_v, iterations)
 
@@ -580,8 +583,12 @@ class SafetyFilter:
             brake = np.tile(self.brake_input, (full.shape[0], 1))
             starts = [full] + [np.clip((1 - a) * full + a * brake, lo, hi) for a in self.restarts]
             first: _Attempt | None = None
-            for start in starts:
-                att = self._adjust(R0, tube, problem, gens, start, lo, hi, sel, obs, t, iterations)
+            for i, start in enumerate(starts):
+                # Every start gets a share of the iterations; unused ones carry over.
+                cap = iterations + (self.max_iter - iterations) // (len(starts) - i)
+                att = self._adjust(
+                    R0, tube, problem, gens, start, lo, hi, sel, obs, t, iterations, cap
+                )
                 iterations = att.iterations
                 first = first or att
                 if att.safe:
