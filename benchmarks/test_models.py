@@ -25,7 +25,7 @@ MAX_STEPS = 700
 
 
 @pytest.mark.parametrize("scenario", ["cubic", "house", "jetracer"])
-@pytest.mark.parametrize("kind", ["affine", "lifted"])
+@pytest.mark.parametrize("kind", ["affine", "scheduled", "lifted"])
 def test_model_comparison(benchmark, scenario, kind):
     sc = SCENARIOS[scenario](seed=0)
     robot = make_robot(sc)

@@ -38,7 +38,7 @@ def test_covered_tubes_contain_every_rollout(fitted, N):
             continue
         checked += 1
         audit = audit_tube(
-            robot, R0, plan, tube, n=1000, rng=rng, input_halfwidth=model._any().input_halfwidth
+            robot, R0, plan, tube, n=1000, rng=rng, input_halfwidth=model.input_halfwidth
         )
         assert audit.sound, (audit.inside_fraction, audit.worst_violation)
     # The test must exercise covered tubes. Exception: the bicycle turns up to 0.12 rad per

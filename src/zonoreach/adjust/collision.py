@@ -696,6 +696,15 @@ class PairEvaluator:
         >>> round(float(v[0, 0]), 6), bool(v[0, 0] > 1)      # overlapping: v* < 1
         (0.666667, False)
         """
+        if self.gauge is not None and self.lp is None:
+            # Every obstacle is a gauge obstacle, in order: no scatter needed.
+            v, grad, lg = self.gauge.evaluate(centers)
+            method = np.full((self.K, self.O), "gauge", dtype="<U5")
+            if self.skip.any():
+                v = np.where(self.skip, np.inf, v)
+                grad = np.where(self.skip[..., None], 0.0, grad)
+                method[self.skip] = "box"
+            return v, grad, [list(row) for row in lg], method
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
@@ -706,12 +715,9 @@ class PairEvaluator:
             v[:, f] = vg
             grad[:, f] = gg
             method[:, f] = "gauge"
-            if len(self.fast) == self.O:  # all gauge obstacles, in order
-                lam = [list(row) for row in lg]
-            else:
-                for k in range(self.K):
-                    for j, o in enumerate(self.fast):
-                        lam[k][o] = lg[k, j]
+            for k in range(self.K):
+                for j, o in enumerate(self.fast):
+                    lam[k][o] = lg[k, j]
         if self.lp is not None:
             s = np.array(self.slow)
             vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])

@@ -493,10 +493,10 @@ class SafetyFilter:
             tube_side=side,
             gauge_cache=self._gauges if tube.plan_invariant_generators else None,
         )
-        rows = np.concatenate([[0], sel])
-        problem = PlanProblem(
-            C0=C0[rows], J=J[rows], lo=lo, hi=hi, evaluator=evaluator, dims=tuple(self.dims)
-        )
+        if sel.shape[0] != J.shape[0] - 1:  # a lookahead: only the checked rows
+            rows = np.concatenate([[0], sel])
+            C0, J = C0[rows], J[rows]
+        problem = PlanProblem(C0=C0, J=J, lo=lo, hi=hi, evaluator=evaluator, dims=tuple(self.dims))
         return problem, gens
 
     def _adjust(
@@ -572,7 +572,10 @@ class SafetyFilter:
 
         t = time.perf_counter()
         problem, gens = self._problem(R0, tube, full, lo, hi, sel, obs)
-        v0, _ = problem.evaluate(full)
+        # The exact check of the proposed plan, certificates included: if it is safe, this
+        # is the accepted plan's report and no re-check is needed.
+        report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
+        v0 = np.asarray(report.v)
         timings["check"] = time.perf_counter() - t
         status: Status = "verified"
         iterations = 0
@@ -614,19 +617,20 @@ class SafetyFilter:
         # gauge, or the LP) at its centres. The evaluator is reused when it was built from
         # exactly these generators (always with the affine model).
         t = time.perf_counter()
-        checked = tube
-        if not np.array_equal(tube.plan, candidate):
-            tube = self.model.reach(R0, candidate)
-        dims = list(self.dims)
-        same = all(
-            tube.sets[k].generators is checked.sets[k].generators
-            or np.array_equal(tube.sets[k].generators[dims], g)
-            for k, g in zip(sel, gens, strict=True)
-        )
-        if same:
-            report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
-        else:
-            report = check_tube(tube, obs, self.dims, steps=sel, backend=self.backend)
+        if status == "adjusted":
+            checked = tube
+            if not np.array_equal(tube.plan, candidate):
+                tube = self.model.reach(R0, candidate)
+            dims = list(self.dims)
+            same = all(
+                tube.sets[k].generators is checked.sets[k].generators
+                or np.array_equal(tube.sets[k].generators[dims], g)
+                for k, g in zip(sel, gens, strict=True)
+            )
+            if same:
+                report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
+            else:
+                report = check_tube(tube, obs, self.dims, steps=sel, backend=self.backend)
         timings["recheck"] = time.perf_counter() - t
         if not report.safe:
             return self._rejected(

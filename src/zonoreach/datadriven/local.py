@@ -225,6 +225,11 @@ class ScheduledReach:
         return self._any().n_inputs
 
     @property
+    def input_halfwidth(self) -> FloatArray:
+        """Half-widths of the input zonotopes, shape (m,) (the same in every window)."""
+        return self._any().input_halfwidth
+
+    @property
     def invariant_dims(self) -> tuple[int, ...]:
         """Translation-invariant state coordinates."""
         return self._any().invariant_dims

@@ -714,7 +714,7 @@ def run_campaign(
         Step limit per episode (default: each scenario's own).
     workers : int, default 2
         Processes of the default executor.
-    model : {"auto", "affine", "lifted"}
+    model : {"auto", "affine", "lifted", "scheduled"}
         Reach-model kind (`make_model`).
     samples : int, default 600
         Offline samples of the reach model.

@@ -45,6 +45,7 @@ from zonoreach._validation import (
 )
 from zonoreach.adjust.filter import SafetyFilter
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
+from zonoreach.datadriven.local import ScheduledReach
 from zonoreach.observation import Observation
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim.data import collect_data
@@ -70,7 +71,7 @@ __all__ = [
 ARMS: tuple[str, ...] = ("none", "one-step", "zonoreach")
 """The filter arms of Table II, from no safety layer to the full filter."""
 
-MODEL_KINDS: tuple[str, ...] = ("auto", "affine", "lifted")
+MODEL_KINDS: tuple[str, ...] = ("auto", "affine", "lifted", "scheduled")
 """Reach-model kinds accepted by `make_model`."""
 
 #: Initial-set half-widths for ``[px, py, cos psi, sin psi]`` used by `make_filter`. The
@@ -380,11 +381,13 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     ----------
     robot : Robot
         The black box to record.
-    kind : {"auto", "affine", "lifted"}
+    kind : {"auto", "affine", "lifted", "scheduled"}
         ``"affine"``: `zonoreach.datadriven.LipschitzReach` (paper Alg. 2).
         ``"lifted"``: `zonoreach.datadriven.lifted.LiftedReach` (monomial features, much
-        tighter tubes for these bilinear robots). ``"auto"``: lifted when available, else
-        affine.
+        tighter tubes for these bilinear robots). ``"scheduled"``:
+        `zonoreach.datadriven.ScheduledReach` (affine fits per heading window: the
+        fastest filter steps, wider tubes than lifted). ``"auto"``: lifted when
+        available, else affine.
     samples : int, default 600
         Offline transitions (the paper's 600).
     seed : int, default 0
@@ -436,6 +439,8 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
         from zonoreach.datadriven.lifted import LiftedReach
 
         model = LiftedReach.fit(data, W, features=_lifted_features(robot), invariant_dims=(0, 1))
+    elif kind == "scheduled":
+        model = ScheduledReach.fit(data, W)
     else:
         model = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
     cache[key] = model

@@ -606,7 +606,7 @@ class SafetyFilterWrapper(gymnasium.Wrapper[ObsArray, ActArray, ObsArray, ActArr
         Filter of `zonoreach.sim.make_filter`: the whole tube plus one braking step, only
         the next set, or no check (the first input clipped to the first-step box). All
         three limit the first step to ``v <= 0.1`` m/s unless overridden.
-    model : {"auto", "affine", "lifted"} or ReachModel, default "auto"
+    model : {"auto", "affine", "lifted", "scheduled"} or ReachModel, default "auto"
         Reach model: a kind for `zonoreach.sim.make_model` (fitted to 600 offline
         transitions of the environment's robot) or a fitted model.
     **filter_overrides
