@@ -14,15 +14,21 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, cKDTree
 from scipy.spatial.distance import cdist
 
 from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube, rollout_states
 from zonoreach.datadriven.lifted import (
     BICYCLE_FEATURES,
     TINY,
+    UNICYCLE_CUBIC_FEATURES,
     UNICYCLE_FEATURES,
     LiftedReach,
+    _Covering,
+    _Engine,
+    _FeaturePlan,
+    _grid_counts,
+    _grid_counts_list,
     _sweep_tiny,
     enclose_features,
     feature_matrix,
@@ -30,6 +36,7 @@ from zonoreach.datadriven.lifted import (
 )
 from zonoreach.datadriven.reach import ReachModel
 from zonoreach.sets import Zonotope
+from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 
@@ -346,6 +353,250 @@ def test_tube_structure_and_coverage(unicycle: Any) -> None:
     assert fast.coverage.excess[2] == pytest.approx(0.8 + 0.01 - model.regressor_hi[2])
     empty = model.reach(R0, np.zeros((0, 2)))
     assert len(empty) == 1 and empty.jacobians.shape == (1, 0, 4, 2)
+
+
+# ---------------------------------------------------------------------- fast reach path
+# `reach` runs the recursion on plain arrays with precomputed indices; these tests hold it
+# to the recursion written out with the generic, validating public functions.
+
+
+def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any, ...]:
+    """Return the sets, centres and Jacobians of the reach recursion, step by step.
+
+    ``R_{j+1} = S R_j + M phi(R_j x U_j) + W + Z_L + Z_eps`` with `regressor_form`,
+    `enclose_features` and `local_covering_radius`, boxes merged by `merge_axis_aligned`,
+    tiny entries swept and the set reduced by `reduce_generators`.
+    """
+    n = model.n_states
+    inv = list(model.invariant_dims)
+    S = np.zeros((n, n))
+    S[inv, inv] = 1.0
+    sets = [R0]
+    for u in plan:
+        R = sets[-1]
+        z0, Gz = model.regressor_form(R, u)
+        enc = enclose_features(model.features, z0, Gz)
+        r = np.abs(Gz).sum(axis=1)
+        if model.local_delta:
+            rho = local_covering_radius(model.samples, z0 - r, z0 + r, max_cells=model.max_cells)
+        else:
+            rho = model.delta
+        lin = model.M @ enc.generators
+        lin[:, : R.n_generators] += S @ R.generators
+        rem = enc.remainder
+        eps = np.diag(model.eps_factor * rho)
+        boxes = merge_axis_aligned(
+            np.concatenate([model.W.generators, model.Z_L.generators, eps], axis=1)
+        )
+        Gn = np.concatenate([lin, model.M[:, rem > 0] * rem[rem > 0], boxes], axis=1)
+        Gn = Gn[:, np.any(Gn != 0, axis=0)]
+        c = S @ R.center + model.M @ enc.center + model.offset
+        sets.append(Zonotope(c, reduce_generators(_sweep_tiny(Gn), model.reduction, model.order)))
+    C = np.array([Z.center for Z in sets])
+    return sets, C, model.center_jacobians(C, plan), model.coverage(sets, plan)
+
+
+def _assert_same_tube(tube: Any, sets: Any, C: Any, J: Any, coverage: Any) -> None:
+    assert len(tube.sets) == len(sets) and tube.sets[0] is sets[0]
+    for fast, slow in zip(tube.sets, sets, strict=True):
+        assert fast.generators.shape == slow.generators.shape
+        np.testing.assert_allclose(fast.center, slow.center, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.generators, slow.generators, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tube.centers, C, rtol=0, atol=1e-12)
+    # Relative: the Jacobians grow without bound where a heading set reaches the origin.
+    np.testing.assert_allclose(tube.jacobians, J, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(tube.coverage.excess, coverage.excess, rtol=0, atol=1e-12)
+    assert tube.coverage.names == coverage.names
+    assert tube.coverage.tolerance == coverage.tolerance
+
+
+@pytest.fixture(scope="module")
+def variants(unicycle: Any) -> dict[str, LiftedReach]:
+    """Models exercising every branch of the fast step (features, boxes, reductions)."""
+    _, data, model = unicycle
+    W = model.W
+    tilted = Zonotope(np.zeros(4), W.generators + np.roll(W.generators, 1, axis=0) * 0.5)
+    return {
+        "cubic": LiftedReach.fit(data, W, features=UNICYCLE_CUBIC_FEATURES),
+        "paper-order5": LiftedReach.fit(data, W, lipschitz="paper", order=5),
+        "global-pca": LiftedReach.fit(data, W, local_delta=False, reduction="pca"),
+        "plain-combastel": LiftedReach.fit(
+            data, W, unit_dims=(), reduction="combastel", input_halfwidth=[0.01, 0.0]
+        ),
+        "tilted-noise-cells3": LiftedReach.fit(data, tilted, max_cells=3),
+        "no-invariant": LiftedReach.fit(data, W, invariant_dims=(), unit_dims=(), order=3),
+        "bare": dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4)),
+    }
+
+
+def _random_case(robot: Robot, rng: np.random.Generator) -> tuple[Zonotope, np.ndarray]:
+    x, y = rng.uniform(-1.0, 1.0, 2)
+    c = robot.state_from_pose(x, y, rng.uniform(-np.pi, np.pi))
+    if rng.uniform() < 0.4:  # a correlated set
+        R0 = Zonotope(c, rng.normal(size=(4, int(rng.integers(1, 8)))) * 0.01)
+    else:  # a box, some widths zero
+        R0 = Zonotope.box(c, rng.uniform(0.0, 0.06, 4) * (rng.uniform(size=4) > 0.15))
+    lo = robot.input_lo + np.array([0.0, 0.01])
+    plan = rng.uniform(lo, robot.input_hi - 0.01, size=(int(rng.integers(1, 13)), 2))
+    return R0, plan
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "unicycle",
+        "bicycle",
+        "cubic",
+        "paper-order5",
+        "global-pca",
+        "plain-combastel",
+        "tilted-noise-cells3",
+        "no-invariant",
+        "bare",
+    ],
+)
+def test_reach_equals_the_step_by_step_recursion(request: Any, variants: Any, name: str) -> None:
+    robot: Robot
+    if name in variants:
+        robot, model = Unicycle(), variants[name]
+    else:
+        robot, _, model = _robot_case(request, name)
+    rng = np.random.default_rng(sum(map(ord, name)))
+    cases = [_random_case(robot, rng) for _ in range(4)]
+    cases.append((Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55]), cases[0][1]))  # wide
+    cases.append((Zonotope.point(robot.state_from_pose(0.0, 0.0, 1.0)), cases[1][1]))
+    for R0, plan in cases:
+        tube = model.reach(R0, plan)
+        _assert_same_tube(tube, *_slow_reach(model, R0, plan))
+        # The private reference path (kept for the benchmarks) is that recursion too.
+        ref = model._reference_reach(R0, plan)
+        _assert_same_tube(tube, ref.sets, ref.centers, ref.jacobians, ref.coverage)
+
+
+def test_reach_tube_is_read_only_and_leaves_the_plan_alone(unicycle: Any) -> None:
+    robot, _, model = unicycle
+    plan = np.tile([0.3, 0.1], (4, 1))
+    tube = model.reach(_initial_set(robot, 0.5), plan)
+    assert plan.flags.writeable
+    for Z in tube.sets[1:]:
+        with pytest.raises(ValueError, match="read-only"):
+            Z.generators[0, 0] = 1.0
+    for arr in (tube.centers, tube.jacobians, tube.plan, tube.coverage.excess):
+        assert not arr.flags.writeable
+
+
+def test_replaced_model_builds_its_own_step_data(unicycle: Any) -> None:
+    """`dataclasses.replace` must not carry over the cached data of the old model."""
+    robot, _, model = unicycle
+    R0, plan = _initial_set(robot, 1.1), _plan(robot, "varying", 6)
+    full = model.reach(R0, plan)
+    assert model._engine is not None
+    bare = dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4))
+    assert bare._engine is None
+    tube = bare.reach(R0, plan)
+    _assert_same_tube(tube, *_slow_reach(bare, R0, plan))
+    widths = [np.abs(Z.generators).sum(axis=1) for Z in (tube.sets[-1], full.sets[-1])]
+    assert np.all(widths[0] < widths[1])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    d=st.integers(1, 4),
+    T=st.integers(1, 60),
+    cells=st.sampled_from([1, 7, 64, 200]),
+    scale=st.sampled_from([1.0, 1e4]),
+    brute=st.booleans(),
+    seed=st.integers(0, 10**6),
+)
+def test_fast_covering_bound_is_the_generic_bound(
+    d: int, T: int, cells: int, scale: float, brute: bool, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    Z = rng.uniform(-1.0, 1.0, size=(d, T)) * scale
+    Z[:, T - T // 2 :] = Z[:, : T // 2]  # duplicate samples: ties
+    z0 = Z[:, 0] + rng.normal(size=d) * rng.choice([0.0, 0.05, 1.0]) * scale
+    r = rng.uniform(0.0, 0.3, size=d) * (rng.uniform(size=d) > 0.2) * scale
+    lo, hi = z0 - r, z0 + r
+    cov = _Covering(Z, cKDTree(Z.T), cells)
+    cov.brute = brute  # both the pruned brute force and the k-d tree path
+    bound = cov(lo, hi, z0)
+    generic = local_covering_radius(Z, lo, hi, max_cells=cells)
+    assert generic <= bound <= generic * (1.0 + 1e-13)  # rounded up, never below
+    # Independent: a dense sample of the box with exact nearest-sample distances.
+    k = {1: 200, 2: 40, 3: 12, 4: 6}[d]
+    axes = np.meshgrid(*[np.linspace(lo[i], hi[i], k) for i in range(d)], indexing="ij")
+    pts = np.concatenate([np.stack(axes, -1).reshape(-1, d), rng.uniform(lo, hi, (500, d))])
+    assert bound >= cdist(pts, Z.T).min(axis=1).max() - 1e-12 * scale
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    width=st.lists(
+        st.one_of(st.just(0.0), st.floats(1e-6, 10.0), st.sampled_from([0.5, 1.0])),
+        min_size=1,
+        max_size=5,
+    ),
+    cells=st.integers(1, 300),
+)
+def test_grid_counts_on_floats_equal_the_array_version(width: list[float], cells: int) -> None:
+    assert _grid_counts_list(width, cells) == _grid_counts(np.array(width), cells).tolist()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    p=st.integers(0, 70),
+    order=st.sampled_from([1.0, 1.5, 2.0, 5.0, 20.0]),
+    seed=st.integers(0, 10**6),
+)
+def test_fused_sweep_and_girard_equal_the_generic_functions(
+    unicycle: Any, p: int, order: float, seed: int
+) -> None:
+    _, _, model = unicycle
+    engine = _Engine(dataclasses.replace(model, order=order))
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(4, p)) * 10.0 ** rng.uniform(-13, 0, size=(4, p))
+    G[:, rng.uniform(size=p) < 0.1] = 0.0  # zero columns
+    G[rng.uniform(size=(4, p)) < 0.3] = 0.0  # sparse: axis-aligned columns, scores 0
+    if p >= 16:  # equal Girard scores, ties resolved by position: sign-flipped copies
+        G[:, 1:13] = G[:, :1] * rng.choice([-1.0, 1.0], size=(4, 12))
+    Gr, radii = engine._finish(G)
+    expected = reduce_generators(_sweep_tiny(G[:, np.any(G != 0, axis=0)]), "girard", order)
+    assert Gr.shape == expected.shape
+    np.testing.assert_allclose(Gr, expected, rtol=1e-14, atol=1e-24)
+    np.testing.assert_allclose(radii, np.abs(expected).sum(axis=1), rtol=1e-14, atol=1e-24)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    data=st.data(),
+    state_rows=st.integers(0, 3),
+    m=st.integers(1, 2),
+    g=st.integers(0, 5),
+    seed=st.integers(0, 10**6),
+)
+def test_planned_enclosure_equals_enclose_features(
+    data: Any, state_rows: int, m: int, g: int, seed: int
+) -> None:
+    """The enclosure with precomputed indices, on regressor forms as `reach` builds them."""
+    features = data.draw(_monomials(state_rows + m))
+    rng = np.random.default_rng(seed)
+    hw = rng.uniform(0.0, 0.3, m) * (rng.uniform(size=m) > 0.3)
+    z0 = rng.normal(size=state_rows + m)
+    # State rows use the state symbols (g) and two remainder symbols; input i only its own.
+    Gu = np.diag(hw)[:, hw > 0]
+    Gz = np.zeros((state_rows + m, g + Gu.shape[1] + 2))
+    sparse = rng.uniform(size=(state_rows, g)) > 0.3
+    Gz[:state_rows, :g] = rng.normal(size=(state_rows, g)) * sparse
+    Gz[:state_rows, g + Gu.shape[1] :] = rng.normal(size=(state_rows, 2)) * 0.1
+    Gz[state_rows:, g : g + Gu.shape[1]] = Gu
+    plan = _FeaturePlan(features, state_rows, hw)
+    c, G, rem = plan.enclose(z0, Gz, np.abs(Gz).sum(axis=1))
+    enc = enclose_features(features, z0, Gz)
+    np.testing.assert_allclose(c, enc.center, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(G, enc.generators, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(rem, enc.remainder[plan.multi], rtol=1e-13, atol=1e-14)
+    others = np.setdiff1d(np.arange(len(features)), plan.multi)
+    assert np.all(enc.remainder[others] == 0.0)
 
 
 # ---------------------------------------------------------------------- bad input

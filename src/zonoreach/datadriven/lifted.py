@@ -52,6 +52,7 @@ chain rule (SPEC.md §3.5b).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -550,6 +551,475 @@ def _lipschitz(Z: FloatArray, values: FloatArray, min_dist: float | None, noise:
     return np.asarray(est.L, dtype=float)
 
 
+# ---------------------------------------------------------------------- fast reach step
+# `LiftedReach.reach` runs the recursion of `LiftedReach._step` on plain arrays, with all
+# that does not depend on the step prepared once per model (`_Engine`): the per-call cost
+# of NumPy on arrays of 4 x ~80 entries, not arithmetic, dominates a step. Its sets equal
+# those of `LiftedReach._reference_reach` up to rounding (tests compare them).
+
+#: Up to this many samples the covering bound prunes the samples by brute force around the
+#: query box (cheaper than k-d tree queries of every cell centre); above, the tree is used.
+_BRUTE_SAMPLES = 4096
+
+#: `_Covering` rounds its bound up by this factor: its distances are summed in another
+#: order than those of `_covering_bound` (a few ulps apart), and it must never be below.
+_ROUND_UP = 1.0 + 1e-14
+
+# The reductions without the Python wrappers of ndarray.sum/min/max (same arithmetic).
+_add = np.add.reduce
+_min = np.minimum.reduce
+_max = np.maximum.reduce
+
+
+def _index(idx: Sequence[int]) -> slice | NDArray[np.intp]:
+    """Return ``idx`` as a slice when it is a contiguous ascending run (cheaper indexing)."""
+    if len(idx) and list(idx) == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[0] + len(idx))
+    return np.array(idx, dtype=np.intp)
+
+
+def _grid_counts_list(width: list[float], max_cells: int) -> list[int]:
+    """Return `_grid_counts` of ``width`` computed on Python floats (the same choices).
+
+    The same greedy rule and the same IEEE divisions, without NumPy's cost per call on
+    arrays of a few entries (``list.index`` of the maximum is ``argmax``'s first maximum).
+    """
+    counts = [1] * len(width)
+    cell = list(width)
+    total = 1
+    while True:
+        big = max(cell)
+        if big <= 0.0:
+            return counts
+        k = cell.index(big)
+        ck = counts[k]
+        grown = total // ck * (ck + 1)
+        if grown > max_cells:
+            return counts
+        counts[k] = ck + 1
+        cell[k] = width[k] / (ck + 1)
+        total = grown
+
+
+class _Covering:
+    """`_covering_bound` against fixed samples, with its step-independent parts cached.
+
+    The same bound on the same grid: the max over the cells of ``dist(centre)`` plus the
+    cell half-diagonal, rounded up by `_ROUND_UP` (so never below `_covering_bound`, and
+    at most 1e-14 relatively above). Only the nearest-sample distances of the cell
+    centres are found differently. With ``q`` the box centre and ``h`` its
+    half-diagonal, every cell centre ``z`` has ``|z - q| <= h``, so its nearest sample
+    lies within ``dist(z) <= dist(q) + h`` of z, hence within ``dist(q) + 2 h`` of q:
+    samples farther from q cannot be nearest to any centre, and the few others get exact
+    (differenced) distances. The distances to q are only screened, as
+    ``|z_i|^2 - 2 q . z_i + |q|^2`` (one matrix-vector product), with margins far above
+    its rounding error, so that no sample within that radius is screened out.
+    """
+
+    def __init__(self, samples: FloatArray, tree: cKDTree, max_cells: int) -> None:
+        # (d, T): operations run along the long axis (NumPy is slow on short inner axes).
+        self.points = np.ascontiguousarray(samples, dtype=float)
+        self.minus_2pt = np.ascontiguousarray(-2.0 * self.points.T)  # (T, d)
+        self.sq_norms = np.einsum("ij,ij->j", self.points, self.points)
+        # Rounding of the screened squared distances is below ~8 eps (|z|^2 + |q|^2).
+        self.slack = 1e-12 * (1.0 + float(self.sq_norms.max(initial=0.0)))
+        self.tree = tree
+        self.max_cells = int(max_cells)
+        self.brute = self.points.shape[1] <= _BRUTE_SAMPLES
+        # Per grid shape: cell counts and centre offsets (index + 1/2), (d, cells); a cell
+        # budget admits few shapes.
+        self.grids: dict[tuple[int, ...], tuple[FloatArray, FloatArray]] = {}
+
+    def __call__(self, lo: FloatArray, hi: FloatArray, q: FloatArray) -> float:
+        """Return the bound for the box ``[lo, hi]`` with centre ``q`` (up to rounding).
+
+        NaN when the box is not finite (the caller then fails through `covering_bound`).
+        """
+        width = hi - lo
+        w = width.tolist()
+        key = tuple(_grid_counts_list(w, self.max_cells))
+        grid = self.grids.get(key)
+        if grid is None:
+            off = np.indices(key, dtype=float).reshape(len(key), -1) + 0.5
+            grid = (np.array(key, dtype=float), off)
+            self.grids[key] = grid
+        step = width / grid[0]
+        centres = lo[:, None] + step[:, None] * grid[1]  # (d, cells)
+        half = 0.5 * math.hypot(*step.tolist())  # np.linalg.norm, up to rounding
+        if self.brute:
+            q_sq = math.hypot(*q.tolist()) ** 2
+            slack = self.slack + 1e-12 * q_sq
+            sq_q = self.minus_2pt @ q + self.sq_norms  # |z_i - q|^2 - |q|^2, screened
+            d_q = math.sqrt(max(float(_min(sq_q)) + q_sq + slack, 0.0))  # >= dist(q)
+            reach = d_q + math.hypot(*w)  # dist(q) + 2 h
+            if math.isfinite(reach):
+                limit = reach * reach * (1.0 + 1e-12) - q_sq + slack
+                near = (sq_q <= limit).nonzero()[0]
+                diff = self.points.take(near, axis=1)[:, :, None] - centres[:, None, :]
+                best = _max(_min(_add(diff * diff, 0), 0))
+                return (math.sqrt(float(best)) + half) * _ROUND_UP
+        if not math.isfinite(float(_add(centres, None))):
+            return math.nan  # the caller validates the box with `covering_bound`
+        dist, _ = self.tree.query(centres.T, k=1)
+        return (float(np.max(dist)) + half) * _ROUND_UP
+
+
+class _FeaturePlan:
+    """Index arrays of `_enclose` and of the feature gradients for fixed features.
+
+    Symbols: state regressors (the first ``state_rows``) may share symbols with each
+    other; input regressor ``i`` has the single symbol of its half-width (none if that is
+    zero). A product whose factors share no symbol has ``a_i b_i = 0`` for every symbol,
+    so its step of `_enclose` reduces to ``a_0 b_0``, ``a_0 b + b_0 a`` and the radius
+    ``sum |a| sum |b|`` (plus the remainder term): the same numbers with fewer operations.
+    """
+
+    def __init__(self, features: tuple[Feature, ...], state_rows: int, inputs: FloatArray):
+        deg = [len(f) for f in features]
+        d = state_rows + inputs.shape[0]
+        self.p, self.d = len(features), d
+        one = [k for k in range(self.p) if deg[k] == 1]
+        multi = [k for k in range(self.p) if deg[k] >= 2]
+        self.multi = np.array(multi, dtype=np.intp)
+        self.n_one, self.n_multi = len(one), len(multi)
+        self.n_const = self.p - self.n_one - self.n_multi
+        # Rows are assembled as [constants; linear; products], then put in feature order.
+        order = [k for k in range(self.p) if deg[k] == 0] + one + multi
+        self.perm = None if order == list(range(self.p)) else np.argsort(order)
+        self.ones = np.ones(self.n_const)
+
+        def symbols(i: int) -> set[int]:
+            if i < state_rows:
+                return {-1}
+            return {i} if inputs[i - state_rows] > 0 else set()
+
+        # One gather of the regressor rows: the linear features, the first factors of
+        # the products, then the factors of each later position.
+        gather = [features[k][0] for k in one] + [features[k][0] for k in multi]
+        running = [symbols(features[k][0]) for k in multi]
+        # Per factor position: active rows (None: all), their factors' rows in the gather,
+        # and the rows whose factors may share a symbol (None: none, the short form).
+        self.steps: list[tuple[Any, slice, Any]] = []
+        for pos in range(1, max(deg, default=1)):
+            act = [j for j, k in enumerate(multi) if deg[k] > pos]
+            fac = [features[multi[j]][pos] for j in act]
+            pairs = list(zip(act, fac, strict=True))
+            check = [t for t, (j, i) in enumerate(pairs) if running[j] & symbols(i)]
+            for j, i in pairs:
+                running[j] |= symbols(i)
+            rows = slice(len(gather), len(gather) + len(fac))
+            gather += fac
+            self.steps.append(
+                (
+                    None if len(act) == len(multi) else np.array(act, dtype=np.intp),
+                    rows,
+                    np.array(check, dtype=np.intp) if check else None,
+                )
+            )
+        self.gather = np.array(gather, dtype=np.intp)
+        # d phi_k / d z_l: one term per (feature, factor position), the product of the
+        # other factors (padded with index d, where the linearisation point holds a 1).
+        width = max(max(deg, default=0) - 1, 0)
+        self.grad_k: list[int] = []
+        self.grad_l: list[int] = []
+        others = []
+        for k, f in enumerate(features):
+            for pos, i in enumerate(f):
+                rest = list(f[:pos] + f[pos + 1 :])
+                self.grad_k.append(k)
+                self.grad_l.append(i)
+                others.append(rest + [d] * (width - len(rest)))
+        self.grad_others = np.array(others, dtype=np.intp).reshape(len(others), width)
+
+    def enclose(
+        self, z0: FloatArray, Gz: FloatArray, s_z: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return `_enclose`'s centre and generators, and the remainders of ``multi``.
+
+        ``s_z`` holds the row sums of ``|Gz|``. The arithmetic of `_enclose` (without the
+        ``a_i b_i = 0`` of factors that share no symbol); the other remainders are 0.
+        """
+        zr, Gr, sr = z0.take(self.gather), Gz.take(self.gather, axis=0), s_z.take(self.gather)
+        o, k = self.n_one, self.n_multi
+        a0, A = zr[o : o + k], Gr[o : o + k]
+        s_A: FloatArray | None = sr[o : o + k]
+        ra: FloatArray | None = None
+        for act, rows, check in self.steps:
+            b0, B, s_B = zr[rows], Gr[rows], sr[rows]
+            if act is None:
+                a0k, Ak, rak, s_Ak = a0, A, ra, s_A
+            else:
+                a0k, Ak = a0[act], A[act]
+                rak = None if ra is None else ra[act]
+                s_Ak = None if s_A is None else s_A[act]
+            if s_Ak is None:
+                s_Ak = _add(np.abs(Ak), 1)
+            if check is None:
+                rad = s_Ak * s_B
+                new_a0 = a0k * b0
+            else:
+                diag = Ak * B
+                s_diag = _add(np.abs(diag), 1)  # = (|A| |B|).sum, as |a||b| = |ab|
+                off = s_Ak * s_B - s_diag
+                hit = np.any((Ak[check] != 0) & (B[check] != 0), axis=1)
+                shared = check[hit]
+                if shared.size:
+                    prod = Ak[shared, :, None] * B[shared, None, :]
+                    sym = np.abs(prod + prod.transpose(0, 2, 1)).sum(axis=(1, 2))
+                    off[shared] = 0.5 * sym - _add(np.abs(diag[shared]), 1)
+                rad = 0.5 * s_diag + np.maximum(off, 0.0)
+                new_a0 = a0k * b0 + 0.5 * _add(diag, 1)
+            if rak is not None:  # before the second factor the remainder is 0
+                rad = rad + rak * (np.abs(b0) + s_B)
+            new_A = a0k[:, None] * B + b0[:, None] * Ak
+            s_A = None  # the running products are no longer rows of Gz
+            if act is None:
+                a0, A, ra = new_a0, new_A, rad
+            else:
+                if ra is None:
+                    ra = np.zeros(k)
+                a0[act], A[act], ra[act] = new_a0, new_A, rad
+        c = np.concatenate([self.ones, zr[:o], a0])
+        G = np.concatenate([np.zeros((self.n_const, Gz.shape[1])), Gr[:o], A])
+        if self.perm is not None:
+            c, G = c.take(self.perm), G.take(self.perm, axis=0)
+        return c, G, np.zeros(k) if ra is None else ra
+
+
+class _Engine:
+    """What a `LiftedReach` step needs that does not depend on the step, and the step.
+
+    `LiftedReach.reach` validates its arguments once and then calls `step` per step on
+    plain arrays: the set of `LiftedReach._step` followed by `_sweep_tiny` and
+    `reduce_generators`. `jacobians` gives those of `center_jacobians` for all steps at
+    once, and `coverage` the `TubeCoverage` of `LiftedReach.coverage`.
+    """
+
+    def __init__(self, model: LiftedReach) -> None:
+        n = model.n_states
+        rest = list(model.regressor_dims)
+        nr = len(rest)
+        hw = np.asarray(model.input_halfwidth, dtype=float)
+        self.n, self.nr, self.d = n, nr, nr + model.n_inputs
+        self.rest = _index(rest)
+        self.inv = _index(list(model.invariant_dims))
+        self.keep = np.zeros(n)
+        self.keep[self.inv] = 1.0  # S c = keep * c
+        self.S = model._selection()
+        self.M = np.asarray(model.M, dtype=float)
+        self.offset = np.asarray(model.offset, dtype=float)
+        self.Gu = np.diag(hw)[:, hw > 0]
+        self.mu = int(self.Gu.shape[1])
+        unit = [rest.index(i) for i in model.unit_dims]
+        self.nu = len(unit)
+        self.unit = _index(unit)
+        self.unit_state = _index(list(model.unit_dims))
+        plain = [k for k in range(nr) if k not in unit]
+        self.plain = _index(plain) if plain else None
+        self.plain_state = _index([rest[k] for k in plain]) if plain else None
+        self.features = _FeaturePlan(model.features, nr, hw)
+        self.M_multi = self.M[:, self.features.multi]
+        # W, Z_L and the Lipschitz box enter every step; when W and Z_L are axis-aligned,
+        # `merge_axis_aligned` of all three is the box of half-widths base + eps.
+        self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
+        count = (self.WZ != 0).sum(axis=0)
+        axis_aligned = bool(np.all(count <= 1))
+        self.box_base = np.abs(self.WZ[:, count == 1]).sum(axis=1)
+        box_columns = int(np.count_nonzero(count == 1))
+        self.eps_factor = np.asarray(model.eps_factor, dtype=float)
+        eps_columns = int(np.count_nonzero(self.eps_factor))
+        # For rho > 0 and rho = 0: whether the merge gives the box, and its columns.
+        sides = ((self.box_base > 0) | (self.eps_factor > 0), self.box_base > 0)
+        self.box_eye = tuple(np.eye(n)[:, s] for s in sides)
+        self.box_parts = tuple((self.box_base[s], self.eps_factor[s]) for s in sides)
+        self.merged = (
+            axis_aligned and box_columns + eps_columns >= 2,
+            axis_aligned and box_columns >= 2,
+        )
+        self.local_delta, self.delta = model.local_delta, model.delta
+        self.covering = _Covering(model.samples, model._tree, model.max_cells)
+        self.covering_bound = model.covering_bound
+        self.reduction, self.order = model.reduction, model.order
+        self.eye = np.eye(n)
+        self.max_gens = int(np.floor(model.order * n))
+        self.n_keep = max(self.max_gens - n, 0)
+        # Centre Jacobians: M dphi/dz (flattened (n, d)) = Q @ (the gradient terms).
+        fp = self.features
+        Q = np.zeros((n, self.d, len(fp.grad_k)))
+        Q[:, fp.grad_l, np.arange(len(fp.grad_k))] = self.M[:, fp.grad_k]
+        self.Q = Q.reshape(n * self.d, -1)
+        # Coverage (`tube_coverage`).
+        self.hw = hw
+        self.regressor_lo = np.asarray(model.regressor_lo)
+        self.regressor_hi = np.asarray(model.regressor_hi)
+        self.names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(hw.shape[0]))
+
+    def _boxes(self, rho: float) -> FloatArray:
+        """Return ``merge_axis_aligned([W, Z_L, diag(eps_factor rho)])``."""
+        pos = 0 if rho > 0 else 1
+        if self.merged[pos]:
+            base, factor = self.box_parts[pos]
+            return self.box_eye[pos] * (base + factor * rho)
+        eps = self.eps_factor * rho
+        return merge_axis_aligned(np.concatenate([self.WZ, np.diag(eps)], axis=1))
+
+    def _finish(self, Gn: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``reduce_generators(_sweep_tiny(Gn without its zero columns))`` and its
+        box radii (the row sums of its ``|entries|``)."""
+        absG = np.abs(Gn)
+        big = absG >= TINY
+        rad = _add(np.where(big, 0.0, absG), 1)  # entries below TINY (NaN included)
+        rads = rad.tolist()
+        if self.reduction != "girard" or not math.isfinite(sum(rads)):
+            G = reduce_generators(_sweep_tiny(Gn[:, Gn.any(axis=0)]), self.reduction, self.order)
+            return G, np.abs(G).sum(axis=1)
+        # `_sweep_tiny`: the entries below TINY move into a box per row (of width at least
+        # TINY); the columns left are those with an entry >= TINY (no zero columns).
+        columns = np.logical_or.reduce(big, 0)
+        keep = None if np.count_nonzero(columns) == Gn.shape[1] else columns.nonzero()[0]
+        if max(rads) > 0.0:
+            if min(rads) > 0.0:
+                box = self.eye * np.maximum(rad, TINY)
+            else:
+                side = rad > 0
+                box = self.eye[:, side] * np.maximum(rad[side], TINY)
+            G = Gn * big
+            G = np.concatenate([G if keep is None else G.take(keep, axis=1), box], axis=1)
+            absG = np.abs(G)
+        elif keep is not None:
+            G, absG = Gn.take(keep, axis=1), absG.take(keep, axis=1)
+        else:
+            G = Gn
+        p = G.shape[1]
+        radii = _add(absG, 1)  # reduction moves |entries| into the box: the same sums
+        if p <= self.max_gens:
+            return G, radii
+        # Girard's reduction as in `reduce_generators`, on the |G| at hand.
+        score = _add(absG, 0) - _max(absG, 0)
+        idx = score.argsort(kind="stable")
+        cut = p - self.n_keep
+        r = _add(absG.take(idx[:cut], axis=1), 1)
+        kept = idx[cut:]
+        if min(r.tolist()) > 0.0:
+            box = self.eye * r
+        else:
+            side = r > 0
+            box = self.eye[:, side] * r[side]
+        return np.concatenate([G.take(kept, axis=1), box], axis=1), radii
+
+    def _heading(
+        self, z0: FloatArray, Gz: FloatArray, Ga: FloatArray, n0: float, n1: float, rho0: float
+    ) -> bool:
+        """Write `_normalize_form`'s linear form into ``z0`` and ``Gz``; False if it does
+        not apply (then `_normalize_form` goes on to the arc's box).
+
+        The formulas of `_normalize_form` (equal up to rounding) for ``a = rho0 (n0, n1)``,
+        with the scalars in Python floats.
+        """
+        g = Ga.shape[1]
+        proj = np.array([[n0, n1], [-n1, n0]]) @ Ga  # normal and tangential parts
+        H, T = _add(np.abs(proj), 1).tolist()
+        if not H < 0.5 * rho0:
+            return False
+        phi_max = math.atan2(T, rho0 - H)
+        r_lo, r_hi = rho0 - H, math.hypot(rho0 + H, T)
+        e_t = T * max(1.0 / r_lo - 1.0 / rho0, 1.0 / rho0 - 1.0 / r_hi)
+        e_n = 1.0 - math.cos(phi_max)
+        lin0, lin1 = abs(n1) * T / rho0, abs(n0) * T / rho0  # row sums of |t t^T Ga| / rho0
+        rem0 = abs(n0 * e_n) + abs(n1 * e_t)
+        rem1 = abs(n1 * e_n) + abs(n0 * e_t)
+        width = (lin0 + rem0) + (lin1 + rem1)
+        if not width <= ARC_SLACK * (max(lin0 - rem0, 0.0) + max(lin1 - rem1, 0.0)):
+            return False
+        z0[self.unit] = (n0, n1)
+        out = Gz[self.unit, :g]  # a view when unit is a slice, else a copy written back
+        np.multiply(np.array([[-n1 / rho0], [n0 / rho0]]), proj[1], out=out)  # t t^T Ga / rho0
+        if not isinstance(self.unit, slice):
+            Gz[self.unit, :g] = out
+        Gz[self.unit, g + self.mu :] = ((n0 * e_n, -n1 * e_t), (n1 * e_n, n0 * e_t))
+        return True
+
+    def step(
+        self, c: FloatArray, G: FloatArray, u: FloatArray, zj: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
+        """Return ``(c_+, G_+, r_+, rho, ||heading||)`` of the step from ``<c, G>``, input u.
+
+        ``G_+`` is reduced and ``r_+`` its box radii (row sums of ``|G_+|``). ``zj[:d]``
+        receives the linearisation point of the centre-only chain rule (the regressors of
+        c, heading normalised), whose heading had the norm returned last (1 without
+        ``unit_dims``).
+        """
+        nr, mu, g = self.nr, self.mu, G.shape[1]
+        Gz = np.zeros((self.d, g + mu + self.nu))
+        if self.plain is not None:
+            Gz[self.plain, :g] = G[self.plain_state]
+        Gz[nr:, g : g + mu] = self.Gu
+        z0 = np.concatenate([c[self.rest], u])
+        rho_c = 1.0
+        if self.nu:
+            a0, a1 = c[self.unit_state].tolist()
+            rho_c = math.sqrt(a0 * a0 + a1 * a1)
+            n0, n1 = (a0 / rho_c, a1 / rho_c) if rho_c > 0.0 else (math.nan, math.nan)
+            Ga = G[self.unit_state]
+            if not (rho_c > 0.0 and self._heading(z0, Gz, Ga, n0, n1, rho_c)):
+                # Wide sets: the arc's box (rare), or a heading of norm 0.
+                form = _normalize_form(c[self.unit_state], Ga)
+                z0[self.unit] = form[0]
+                Gz[self.unit, :g] = form[1]
+                Gz[self.unit, g + mu :] = form[2]
+            zj[: self.d] = z0
+            zj[self.unit] = (n0, n1)
+        else:
+            zj[: self.d] = z0
+        s_z = _add(np.abs(Gz), 1)
+        phi0, Gphi, rem = self.features.enclose(z0, Gz, s_z)
+        if self.local_delta:
+            lo, hi = z0 - s_z, z0 + s_z
+            rho = self.covering(lo, hi, z0)
+            if not math.isfinite(rho):  # a degenerate set: fail as `covering_bound` does
+                rho = self.covering_bound(lo, hi)
+        else:
+            rho = self.delta
+        lin = self.M @ Gphi
+        if isinstance(self.inv, slice):
+            view = lin[self.inv, :g]
+            view += G[self.inv]  # + S G
+        else:
+            lin[self.inv, :g] += G[self.inv]
+        Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho)], axis=1)
+        cn = c * self.keep + self.M @ phi0 + self.offset
+        Gr, radii = self._finish(Gn)
+        return cn, Gr, radii, rho, rho_c
+
+    def jacobians(self, Z: FloatArray, norms: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Return ``A_j`` (N, n, n) and ``B_j`` (N, n, m) of `center_jacobians`.
+
+        ``Z`` (N, d + 1): the linearisation points of `step` with a last column of ones;
+        ``norms`` (N,): the norms of their headings before normalisation.
+        """
+        N, n, nr = Z.shape[0], self.n, self.nr
+        terms = np.multiply.reduce(Z[:, self.features.grad_others], axis=2)
+        D = (terms @ self.Q.T).reshape(N, n, self.d)
+        if self.nu:
+            h = Z[:, self.unit]
+            blk = (np.eye(2) - h[:, :, None] * h[:, None, :]) / norms[:, None, None]
+            D[:, :, self.unit] = D[:, :, self.unit] @ blk
+        A = np.repeat(self.S[None], N, axis=0)
+        A[:, :, self.rest] += D[:, :, :nr]
+        return A, D[:, :, nr:]
+
+    def coverage(self, C: FloatArray, radii: FloatArray, P: FloatArray) -> TubeCoverage:
+        """Return `tube_coverage` of the tube (the same minima and maxima)."""
+        k = min(P.shape[0], C.shape[0] - 1)
+        if k == 0:  # no regressor box: nothing leaves the data
+            return TubeCoverage(readonly(np.zeros(self.d)), self.delta, self.names)
+        Cr, Rr = C[:k, self.rest], radii[:k, self.rest]
+        lo = np.concatenate([_min(Cr - Rr, 0), _min(P[:k], 0) - self.hw])
+        hi = np.concatenate([_max(Cr + Rr, 0), _max(P[:k], 0) + self.hw])
+        excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
+        return TubeCoverage(readonly(excess), self.delta, self.names)
+
+
 # ---------------------------------------------------------------------- model
 @dataclass(frozen=True, eq=False)
 class LiftedReach:
@@ -633,6 +1103,9 @@ class LiftedReach:
     residual_hi: FloatArray
     samples: FloatArray
     _tree: Any = field(default=None, repr=False)
+    # Step-independent data of `reach`, built on the first call (not copied by
+    # `dataclasses.replace`, whose new model gets its own).
+    _engine: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self._tree is None:
@@ -1023,10 +1496,62 @@ class LiftedReach:
         >>> inside, tube.plan_invariant_generators
         ([True, True, True, True], False)
         """
+        self._check_initial(R0)
+        P = as_plan(plan, self.n_inputs)
+        engine = self._engine
+        if engine is None:
+            engine = _Engine(self)
+            object.__setattr__(self, "_engine", engine)
+        N, n = P.shape[0], self.n_states
+        sets = [R0]
+        C = np.empty((N + 1, n))
+        radii = np.empty((N + 1, n))
+        Z = np.ones((N, engine.d + 1))  # linearisation points of the Jacobians
+        norms = np.ones(N)
+        c, G = R0.center, R0.generators
+        C[0], radii[0] = c, np.abs(G).sum(axis=1)
+        step, trusted = engine.step, Zonotope._trusted
+        for j in range(N):  # a recursion: each set needs the previous one
+            c, G, r, _, norms[j] = step(c, G, P[j], Z[j])
+            if math.isfinite(_add(c) + _add(r)):
+                G.setflags(write=False)  # a fresh array: no copy needed
+                sets.append(trusted(c, G))
+            else:
+                sets.append(Zonotope(c, G))  # raises, naming the non-finite argument
+            C[j + 1], radii[j + 1] = c, r
+        J = np.zeros((N + 1, N, n, self.n_inputs))
+        if N:
+            A, B = engine.jacobians(Z, norms)
+            for j in range(N):  # the chain rule: each row of J needs the previous one
+                np.matmul(A[j], J[j, :j], out=J[j + 1, :j])
+                J[j + 1, j] = B[j]
+        C.setflags(write=False)  # C and J are ours: read-only without a copy
+        J.setflags(write=False)
+        return ReachTube(
+            sets=tuple(sets),
+            plan=readonly(P),
+            centers=C,
+            jacobians=J,
+            model=None,
+            coverage=engine.coverage(C, radii, P),
+            plan_invariant_generators=False,
+        )
+
+    def _check_initial(self, R0: Any) -> None:
         if not isinstance(R0, Zonotope):
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
         if R0.dim != self.n_states:
             raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+
+    def _reference_reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return `reach` computed step by step with the generic, validating functions.
+
+        The straightforward form of the recursion (`_step`: `regressor_form`,
+        `_enclose`, `covering_bound`, `merge_axis_aligned`, then `reduce_generators` and
+        `center_jacobians`, `coverage`); `reach` computes the same tube on plain arrays.
+        Kept as the reference of the tests and benchmarks.
+        """
+        self._check_initial(R0)
         P = as_plan(plan, self.n_inputs)
         sets = [R0]
         R = R0
