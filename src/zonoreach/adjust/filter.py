@@ -31,7 +31,7 @@ from zonoreach.adjust.collision import (
     evaluate_report,
     validate_obstacles,
 )
-from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
+from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, TubeCoverage
 from zonoreach.sets import Zonotope
 
 __all__ = ["PAPER_X0_HALFWIDTH", "FilterResult", "SafetyFilter"]
@@ -116,6 +116,7 @@ class _Attempt:
     safe: bool
     min_v: float
     iterations: int
+    box: PlanBoxTube | None = None
 
 
 @dataclass
@@ -161,6 +162,14 @@ class SafetyFilter:
     max_relinearizations : int
         For models whose generators depend on the plan: how many times the adjustment
         re-computes the tube and re-linearises around the current plan.
+    trust_region : "auto", array_like of shape (m,), or None
+        For models with ``reach_box`` (`LiftedReach`): a colliding plan is adjusted in the
+        box ``plan +- trust_region`` (clipped to the input boxes), whose tube holds for
+        every plan in it (`zonoreach.datadriven.PlanBoxTube`), so each adjustment is
+        exact there and needs no re-check tube; leaving the box costs a new box tube.
+        ``"auto"``: a tenth of the input range. None (default): re-linearise the
+        centre-only chain rule instead, which was faster on the Table I cases (they need
+        changes larger than a small box, and a large box makes a wide, slow tube).
     restarts : sequence of float, default (0.5, 1.0)
         When the gradient from the proposed plan finds no safe plan (the loss is not
         convex: it may point at a bound, e.g. "faster" at full speed), the adjustment starts
@@ -212,6 +221,7 @@ class SafetyFilter:
     backend: str | None = None
     max_relinearizations: int = 5
     restarts: Sequence[float] = (0.5, 1.0)
+    trust_region: Any = None
     _verified: _Verified = field(init=False, repr=False)
     _step: int = field(init=False, default=0, repr=False)
     _sides: dict[Any, tuple[Any, Any, TubeSide]] = field(
@@ -267,6 +277,17 @@ class SafetyFilter:
         if any(not 0.0 < a <= 1.0 for a in blends):
             raise ValueError(f"restarts must lie in (0, 1], got {list(blends)}")
         self.restarts = blends
+        if isinstance(self.trust_region, str):
+            if self.trust_region != "auto":
+                raise ValueError(
+                    f"trust_region must be 'auto', an array or None, got {self.trust_region!r}"
+                )
+            self.trust_region = 0.1 * (self.input_hi - self.input_lo)
+        elif self.trust_region is not None:
+            tr = np.broadcast_to(np.asarray(self.trust_region, dtype=float), (m,))
+            self.trust_region = as_vector(tr, "trust_region", m)
+            if np.any(self.trust_region < 0):
+                raise ValueError("trust_region must be >= 0")
         self.reset()
 
     # ------------------------------------------------------------------ public
@@ -521,6 +542,8 @@ class SafetyFilter:
         linearisation says safe or the budgets are spent.
         """
         invariant = tube.plan_invariant_generators
+        if not invariant and self.trust_region is not None and hasattr(self.model, "reach_box"):
+            return self._adjust_in_boxes(R0, start, lo, hi, sel, obs, t0, iterations, cap)
         if not invariant and not np.array_equal(start, tube.plan):
             tube = self.model.reach(R0, start)
             problem, gens = self._problem(R0, tube, start, lo, hi, sel, obs)
@@ -549,6 +572,53 @@ class SafetyFilter:
             if safe or iterations >= cap or budget <= 0:
                 break
         return _Attempt(candidate, tube, problem, gens, safe, min_v, iterations)
+
+    def _adjust_in_boxes(
+        self,
+        R0: Zonotope,
+        start: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: np.ndarray,
+        obs: tuple[Any, ...],
+        t0: float,
+        iterations: int,
+        cap: int,
+    ) -> _Attempt:
+        """`_adjust` with box tubes: exact in each trust region, a new box when it fails."""
+        candidate = start
+        att: _Attempt | None = None
+        for _ in range(self.max_relinearizations):
+            box_lo = np.clip(candidate - self.trust_region, lo, hi)
+            box_hi = np.clip(candidate + self.trust_region, lo, hi)
+            box = self.model.reach_box(R0, box_lo, box_hi)  # type: ignore[attr-defined]
+            tube = box.tube_at(candidate)
+            problem, gens = self._problem(R0, tube, candidate, box_lo, box_hi, sel, obs)
+            budget = self.time_budget - (time.perf_counter() - t0)
+            res = adjust_plan(
+                problem,
+                candidate,
+                margin=self.margin,
+                max_iter=max(cap - iterations, 0),
+                time_budget=max(budget, 0.0),
+            )
+            iterations += res.iterations
+            candidate = res.plan
+            # Exact: the box tube holds for the candidate, which stays in the box.
+            att = _Attempt(
+                candidate,
+                box.tube_at(candidate),
+                problem,
+                gens,
+                res.success,
+                res.min_v,
+                iterations,
+                box,
+            )
+            if res.success or iterations >= cap or budget <= 0:
+                break
+        assert att is not None
+        return att
 
     def _try_plan(
         self,

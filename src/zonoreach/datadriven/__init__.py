@@ -23,6 +23,7 @@ from zonoreach.datadriven.local import ScheduledReach
 from zonoreach.datadriven.reach import (
     AffineModel,
     LipschitzReach,
+    PlanBoxTube,
     ReachModel,
     ReachTube,
     TubeCoverage,
@@ -44,6 +45,7 @@ __all__ = [
     "LipschitzEstimate",
     "LinearDataDrivenReach",
     "LipschitzReach",
+    "PlanBoxTube",
     "ReachTube",
     "ScheduledReach",
     "TubeCoverage",

@@ -71,7 +71,14 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
-from zonoreach.datadriven.reach import ReachTube, TubeCoverage, as_plan, set_boxes, tube_coverage
+from zonoreach.datadriven.reach import (
+    PlanBoxTube,
+    ReachTube,
+    TubeCoverage,
+    as_plan,
+    set_boxes,
+    tube_coverage,
+)
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
 
@@ -818,6 +825,9 @@ class _Engine:
         self.plain = _index(plain) if plain else None
         self.plain_state = _index([rest[k] for k in plain]) if plain else None
         self.features = _FeaturePlan(model.features, nr, hw)
+        # With plan symbols (`LiftedReach.reach_box`) every input carries a symbol.
+        self.box_features = _FeaturePlan(model.features, nr, np.ones_like(hw))
+        self.m = int(hw.shape[0])
         self.M_multi = self.M[:, self.features.multi]
         # W, Z_L and the Lipschitz box enter every step; when W and Z_L are axis-aligned,
         # `merge_axis_aligned` of all three is the box of half-widths base + eps.
@@ -940,7 +950,12 @@ class _Engine:
         return True
 
     def step(
-        self, c: FloatArray, G: FloatArray, u: FloatArray, zj: FloatArray
+        self,
+        c: FloatArray,
+        G: FloatArray,
+        u: FloatArray,
+        zj: FloatArray,
+        plan: tuple[int, int, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
         """Return ``(c_+, G_+, r_+, rho, ||heading||)`` of the step from ``<c, G>``, input u.
 
@@ -948,12 +963,19 @@ class _Engine:
         receives the linearisation point of the centre-only chain rule (the regressors of
         c, heading normalised), whose heading had the norm returned last (1 without
         ``unit_dims``).
+
+        ``plan = (P, col, half)``: the first P columns of G are plan symbols (kept out of
+        the reduction), and this step's input is ``u + diag(half) xi`` with ``xi`` the
+        plan symbols in columns ``col .. col + m - 1``.
         """
         nr, mu, g = self.nr, self.mu, G.shape[1]
         Gz = np.zeros((self.d, g + mu + self.nu))
         if self.plain is not None:
             Gz[self.plain, :g] = G[self.plain_state]
         Gz[nr:, g : g + mu] = self.Gu
+        if plan is not None:
+            inputs = np.arange(self.m)
+            Gz[nr + inputs, plan[1] + inputs] = plan[2]
         z0 = np.concatenate([c[self.rest], u])
         rho_c = 1.0
         if self.nu:
@@ -972,7 +994,8 @@ class _Engine:
         else:
             zj[: self.d] = z0
         s_z = _add(np.abs(Gz), 1)
-        phi0, Gphi, rem = self.features.enclose(z0, Gz, s_z)
+        features = self.features if plan is None else self.box_features
+        phi0, Gphi, rem = features.enclose(z0, Gz, s_z)
         if self.local_delta:
             lo, hi = z0 - s_z, z0 + s_z
             rho = self.covering(lo, hi, z0)
@@ -988,7 +1011,12 @@ class _Engine:
             lin[self.inv, :g] += G[self.inv]
         Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho)], axis=1)
         cn = c * self.keep + self.M @ phi0 + self.offset
-        Gr, radii = self._finish(Gn)
+        if plan is None:
+            Gr, radii = self._finish(Gn)
+        else:  # the plan symbols stay: reduce the other generators only
+            Gp = Gn[:, : plan[0]]
+            Go, radii = self._finish(Gn[:, plan[0] :])
+            Gr, radii = np.concatenate([Gp, Go], axis=1), radii + _add(np.abs(Gp), 1)
         return cn, Gr, radii, rho, rho_c
 
     def jacobians(self, Z: FloatArray, norms: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -1498,10 +1526,7 @@ class LiftedReach:
         """
         self._check_initial(R0)
         P = as_plan(plan, self.n_inputs)
-        engine = self._engine
-        if engine is None:
-            engine = _Engine(self)
-            object.__setattr__(self, "_engine", engine)
+        engine = self._engine_ready()
         N, n = P.shape[0], self.n_states
         sets = [R0]
         C = np.empty((N + 1, n))
@@ -1535,6 +1560,105 @@ class LiftedReach:
             model=None,
             coverage=engine.coverage(C, radii, P),
             plan_invariant_generators=False,
+        )
+
+    def _engine_ready(self) -> _Engine:
+        engine = self._engine
+        if engine is None:
+            engine = _Engine(self)
+            object.__setattr__(self, "_engine", engine)
+        return engine
+
+    def reach_box(self, R0: Zonotope, plan_lo: Any, plan_hi: Any) -> PlanBoxTube:
+        """Return the tubes of every plan in the box ``[plan_lo, plan_hi]`` at once.
+
+        The plan enters the recursion as ``u_j = mid_j + diag(half_j) xi_j`` with one
+        symbol ``xi_j in [-1, 1]^m`` per step, like the input uncertainty, but the symbols'
+        generators are never reduced. Affine arithmetic holds for every value of every
+        symbol, so fixing ``xi`` at a plan's value leaves an enclosure of that plan's
+        trajectories: the sets ``<c_k + J_k (u - mid), G_k>`` of `PlanBoxTube.tube_at`, where
+        ``J_k`` (the plan symbols' generators over ``half``) is exact in the box, not a
+        linearisation. The price: every remainder and covering radius is bounded over the
+        whole box, so a box tube is wider than `reach`'s tube of one plan.
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n.
+        plan_lo, plan_hi : array_like, shape (N, m)
+            The plan box, ``plan_lo <= plan_hi`` (equal rows: a fixed input).
+
+        Returns
+        -------
+        PlanBoxTube
+
+        Raises
+        ------
+        TypeError, ValueError
+            ``R0`` not a Zonotope of dimension n, bad shapes, non-finite entries, or
+            ``plan_lo > plan_hi``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
+        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> box = model.reach_box(Zonotope.box([0.5], [0.05]), np.full((4, 1), 0.3),
+        ...                       np.full((4, 1), 0.6))
+        >>> tube = box.tube_at(np.full((4, 1), 0.45))
+        >>> x, inside = 0.5, []
+        >>> for k in range(1, 5):                  # the true, noise-free system
+        ...     x = x + 0.1 * x * 0.45
+        ...     inside.append(bool(tube.sets[k].contains([x])))
+        >>> inside, tube.plan_invariant_generators
+        ([True, True, True, True], True)
+        """
+        self._check_initial(R0)
+        m, n = self.n_inputs, self.n_states
+        lo = as_plan(plan_lo, m)
+        hi = as_matrix(plan_hi, "plan_hi", rows=lo.shape[0], cols=m)
+        if np.any(lo > hi):
+            raise ValueError("plan_lo must be <= plan_hi")
+        engine = self._engine_ready()
+        N = lo.shape[0]
+        mid, half = (lo + hi) / 2.0, (hi - lo) / 2.0
+        P = N * m
+        C = np.empty((N + 1, n))
+        radii = np.empty((N + 1, n))
+        gens: list[FloatArray] = [R0.generators]
+        J = np.zeros((N + 1, N, n, m))
+        zj = np.ones(engine.d + 1)
+        c = R0.center
+        G = np.concatenate([np.zeros((n, P)), R0.generators], axis=1)
+        C[0], radii[0] = c, np.abs(R0.generators).sum(axis=1)
+        scale = np.divide(1.0, half, out=np.zeros_like(half), where=half > 0).ravel()
+        for j in range(N):  # a recursion: each set needs the previous one
+            c, G, r, _, _ = engine.step(c, G, mid[j], zj, plan=(P, j * m, half[j]))
+            if not math.isfinite(_add(c) + _add(r)):
+                Zonotope(c, G)  # raises, naming the non-finite argument
+            C[j + 1], radii[j + 1] = c, r
+            J[j + 1] = (G[:, :P] * scale).reshape(n, N, m).transpose(1, 0, 2)
+            rest = G[:, P:]
+            gens.append(rest[:, rest.any(axis=0)])
+        for a in (C, J):
+            a.setflags(write=False)
+        for Gk in gens[1:]:
+            Gk.setflags(write=False)
+        # The regressor box of every plan in the box: states from the full sets (plan
+        # symbols included), inputs over [lo, hi] (the union of the two input extremes).
+        cov_lo, cov_hi = engine.coverage(C, radii, lo), engine.coverage(C, radii, hi)
+        coverage = TubeCoverage(
+            readonly(np.maximum(cov_lo.excess, cov_hi.excess)), cov_lo.tolerance, cov_lo.names
+        )
+        return PlanBoxTube(
+            generators=tuple(gens),
+            centers=C,
+            jacobians=J,
+            plan_lo=readonly(lo),
+            plan_hi=readonly(hi),
+            coverage=coverage,
         )
 
     def _check_initial(self, R0: Any) -> None:

@@ -37,6 +37,7 @@ from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, redu
 __all__ = [
     "AffineModel",
     "LipschitzReach",
+    "PlanBoxTube",
     "ReachModel",
     "ReachTube",
     "TubeCoverage",
@@ -233,6 +234,105 @@ class ReachTube:
     def __repr__(self) -> str:
         gens = [Z.n_generators for Z in self.sets]
         return f"ReachTube(horizon={self.horizon}, dim={self.sets[0].dim}, generators={gens})"
+
+
+@dataclass(frozen=True, eq=False)
+class PlanBoxTube:
+    """The reach tubes of every plan in a box ``[plan_lo, plan_hi]``, in one object.
+
+    A model that carries the plan through its recursion as symbols (`LiftedReach.reach_box`)
+    gives, for every plan ``u`` in the box, the sets
+    ``R_k(u) = <c_k + sum_h J[k, h] (u_h - mid_h), G_k>``, with ``mid`` the box centre:
+    the plan only translates them, exactly, as for the affine model (SPEC.md §3.5), but
+    only inside the box.
+
+    Attributes
+    ----------
+    generators : tuple of ndarray
+        ``G_0 .. G_N``, each (n, p_k): the same for every plan in the box.
+    centers : ndarray, shape (N + 1, n)
+        Centres ``c_k`` for the box centre plan.
+    jacobians : ndarray, shape (N + 1, N, n, m)
+        ``J[k, h]``, exact inside the box.
+    plan_lo, plan_hi : ndarray, shape (N, m)
+        The box.
+    coverage : TubeCoverage
+        Coverage of the regressors of every plan in the box.
+
+    Examples
+    --------
+    >>> J = np.zeros((2, 1, 1, 1)); J[1, 0] = 0.1
+    >>> box = PlanBoxTube(generators=(np.eye(1), np.eye(1)), centers=np.array([[0.0], [0.0]]),
+    ...     jacobians=J, plan_lo=np.array([[-1.0]]), plan_hi=np.array([[1.0]]),
+    ...     coverage=TubeCoverage(np.zeros(1), 0.0, ("u0",)))
+    >>> box.tube_at([[0.5]]).centers[1]
+    array([0.05])
+    >>> box.contains_plan([[2.0]])
+    False
+    """
+
+    generators: tuple[FloatArray, ...]
+    centers: FloatArray
+    jacobians: FloatArray
+    plan_lo: FloatArray
+    plan_hi: FloatArray
+    coverage: TubeCoverage
+
+    @property
+    def horizon(self) -> int:
+        """Number of steps N."""
+        return int(self.plan_lo.shape[0])
+
+    @property
+    def plan_mid(self) -> FloatArray:
+        """The box centre plan, shape (N, m)."""
+        return np.asarray((self.plan_lo + self.plan_hi) / 2.0)
+
+    def contains_plan(self, plan: Any) -> bool:
+        """Return whether ``plan`` (N, m) lies in the box (the tubes hold only there)."""
+        P = as_plan(plan, self.plan_lo.shape[1])
+        return bool(
+            P.shape == self.plan_lo.shape
+            and np.all(P >= self.plan_lo)
+            and np.all(P <= self.plan_hi)
+        )
+
+    def tube_at(self, plan: Any) -> ReachTube:
+        """Return the tube of one plan of the box (its sets share `generators`).
+
+        Parameters
+        ----------
+        plan : array_like, shape (N, m)
+            A plan inside the box.
+
+        Returns
+        -------
+        ReachTube
+            ``plan_invariant_generators=True`` (in the box), ``model=None``, the box's
+            Jacobians and coverage.
+
+        Raises
+        ------
+        ValueError
+            If ``plan`` has the wrong shape or leaves the box.
+        """
+        P = as_plan(plan, self.plan_lo.shape[1])
+        if not self.contains_plan(P):
+            raise ValueError("plan must lie in the box [plan_lo, plan_hi] of this tube")
+        R, N, n, m = self.jacobians.shape
+        flat = self.jacobians.transpose(0, 2, 1, 3).reshape(R * n, N * m)
+        C = self.centers + (flat @ (P - self.plan_mid).ravel()).reshape(R, n)
+        C.setflags(write=False)
+        sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, self.generators, strict=True))
+        return ReachTube(
+            sets=sets,
+            plan=readonly(P),
+            centers=C,
+            jacobians=self.jacobians,
+            model=None,
+            coverage=self.coverage,
+            plan_invariant_generators=True,
+        )
 
 
 def as_plan(plan: Any, n_inputs: int) -> FloatArray:
