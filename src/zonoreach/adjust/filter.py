@@ -105,6 +105,18 @@ class FilterResult:
     step: int
 
 
+@dataclass(frozen=True)
+class _Step:
+    """What every adjustment attempt of one filter step shares."""
+
+    R0: Zonotope
+    lo: FloatArray  # input boxes of the whole plan (N + n_brake, m)
+    hi: FloatArray
+    sel: np.ndarray  # the checked tube sets
+    obs: tuple[Any, ...]
+    t0: float  # start of the adjustment (its time budget)
+
+
 @dataclass
 class _Attempt:
     """One adjustment attempt: its plan, the tube and problem it was checked with."""
@@ -480,7 +492,6 @@ class SafetyFilter:
 
     def _problem(
         self,
-        R0: Zonotope,
         tube: ReachTube,
         plan: FloatArray,
         lo: FloatArray,
@@ -522,16 +533,11 @@ class SafetyFilter:
 
     def _adjust(
         self,
-        R0: Zonotope,
+        ctx: _Step,
         tube: ReachTube,
         problem: PlanProblem,
         gens: list[FloatArray],
         start: FloatArray,
-        lo: FloatArray,
-        hi: FloatArray,
-        sel: np.ndarray,
-        obs: tuple[Any, ...],
-        t0: float,
         iterations: int,
         cap: int,
     ) -> _Attempt:
@@ -543,15 +549,15 @@ class SafetyFilter:
         """
         invariant = tube.plan_invariant_generators
         if not invariant and self.trust_region is not None and hasattr(self.model, "reach_box"):
-            return self._adjust_in_boxes(R0, start, lo, hi, sel, obs, t0, iterations, cap)
+            return self._adjust_in_boxes(ctx, start, iterations, cap)
         if not invariant and not np.array_equal(start, tube.plan):
-            tube = self.model.reach(R0, start)
-            problem, gens = self._problem(R0, tube, start, lo, hi, sel, obs)
+            tube = self.model.reach(ctx.R0, start)
+            problem, gens = self._problem(tube, start, ctx.lo, ctx.hi, ctx.sel, ctx.obs)
         candidate = start
         rounds = 1 if invariant else self.max_relinearizations
         safe, min_v = False, -np.inf
         for _ in range(rounds):
-            budget = self.time_budget - (time.perf_counter() - t0)
+            budget = self.time_budget - (time.perf_counter() - ctx.t0)
             res = adjust_plan(
                 problem,
                 candidate,
@@ -564,8 +570,8 @@ class SafetyFilter:
             if invariant:
                 break
             # Judge the candidate by its own tube (the linearisation is only local).
-            tube = self.model.reach(R0, candidate)
-            problem, gens = self._problem(R0, tube, candidate, lo, hi, sel, obs)
+            tube = self.model.reach(ctx.R0, candidate)
+            problem, gens = self._problem(tube, candidate, ctx.lo, ctx.hi, ctx.sel, ctx.obs)
             v_now, _ = problem.evaluate(candidate)
             safe = bool(v_now.size == 0 or np.all(v_now > 1.0 + CERT_TOL))
             min_v = float(v_now.min()) if v_now.size else np.inf
@@ -574,27 +580,18 @@ class SafetyFilter:
         return _Attempt(candidate, tube, problem, gens, safe, min_v, iterations)
 
     def _adjust_in_boxes(
-        self,
-        R0: Zonotope,
-        start: FloatArray,
-        lo: FloatArray,
-        hi: FloatArray,
-        sel: np.ndarray,
-        obs: tuple[Any, ...],
-        t0: float,
-        iterations: int,
-        cap: int,
+        self, ctx: _Step, start: FloatArray, iterations: int, cap: int
     ) -> _Attempt:
         """`_adjust` with box tubes: exact in each trust region, a new box when it fails."""
         candidate = start
         att: _Attempt | None = None
         for _ in range(self.max_relinearizations):
-            box_lo = np.clip(candidate - self.trust_region, lo, hi)
-            box_hi = np.clip(candidate + self.trust_region, lo, hi)
-            box = self.model.reach_box(R0, box_lo, box_hi)  # type: ignore[attr-defined]
+            box_lo = np.clip(candidate - self.trust_region, ctx.lo, ctx.hi)
+            box_hi = np.clip(candidate + self.trust_region, ctx.lo, ctx.hi)
+            box = self.model.reach_box(ctx.R0, box_lo, box_hi)  # type: ignore[attr-defined]
             tube = box.tube_at(candidate)
-            problem, gens = self._problem(R0, tube, candidate, box_lo, box_hi, sel, obs)
-            budget = self.time_budget - (time.perf_counter() - t0)
+            problem, gens = self._problem(tube, candidate, box_lo, box_hi, ctx.sel, ctx.obs)
+            budget = self.time_budget - (time.perf_counter() - ctx.t0)
             res = adjust_plan(
                 problem,
                 candidate,
@@ -641,7 +638,7 @@ class SafetyFilter:
         sel = self._checked_steps(full.shape[0])
 
         t = time.perf_counter()
-        problem, gens = self._problem(R0, tube, full, lo, hi, sel, obs)
+        problem, gens = self._problem(tube, full, lo, hi, sel, obs)
         # The exact check of the proposed plan, certificates included: if it is safe, this
         # is the accepted plan's report and no re-check is needed.
         report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
@@ -653,15 +650,14 @@ class SafetyFilter:
         if not (v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL)):
             t = time.perf_counter()
             status = "adjusted"
+            ctx = _Step(R0, lo, hi, sel, obs, t)
             brake = np.tile(self.brake_input, (full.shape[0], 1))
             starts = [full] + [np.clip((1 - a) * full + a * brake, lo, hi) for a in self.restarts]
             first: _Attempt | None = None
             for i, start in enumerate(starts):
                 # Every start gets a share of the iterations; unused ones carry over.
                 cap = iterations + (self.max_iter - iterations) // (len(starts) - i)
-                att = self._adjust(
-                    R0, tube, problem, gens, start, lo, hi, sel, obs, t, iterations, cap
-                )
+                att = self._adjust(ctx, tube, problem, gens, start, iterations, cap)
                 iterations = att.iterations
                 first = first or att
                 if att.safe:
