@@ -300,3 +300,21 @@ def test_restarts_recover_when_the_gradient_saturates():
         SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(0.0,))
     with pytest.raises(TypeError, match="restarts"):
         SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=("a",))
+
+
+def test_a_model_refusal_is_a_backup_not_an_exception():
+    # LocalReach refuses plans where it has too little data (ValueError); the filter must
+    # fall back on the verified plan and say why, as for a failed planner.
+    from zonoreach.datadriven import LocalReach
+
+    robot = Unicycle()
+    model = LocalReach.fit(collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box))
+    f = SafetyFilter(model, robot.input_lo, robot.input_hi, x0_halfwidth=0.01)
+    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
+    braking = np.zeros((5, 2))  # v = 0 lies on the edge of the data: always refused
+    with pytest.raises(ValueError):
+        model.reach(f.initial_set(x0), braking)
+    res = f.step(x0, braking, [Zonotope.box([3.0, 3.0], [0.1, 0.1])])
+    assert res.status == "backup"
+    assert "refused" in res.reason
+    assert np.array_equal(res.u, f.brake_input)  # the reset plan: all braking

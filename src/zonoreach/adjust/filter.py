@@ -105,6 +105,10 @@ class FilterResult:
     step: int
 
 
+class _ModelRefused(Exception):
+    """The reach model raised ValueError for a plan (e.g. `LocalReach` without data)."""
+
+
 @dataclass(frozen=True)
 class _Step:
     """What every adjustment attempt of one filter step shares."""
@@ -429,7 +433,10 @@ class SafetyFilter:
         P, reason = self._sanitize(plan)
         result: FilterResult | None = None
         if P is not None:
-            result = self._try_plan(xv, P, obs, timings, t_start)
+            try:
+                result = self._try_plan(xv, P, obs, timings, t_start)
+            except _ModelRefused as exc:
+                result, reason = None, f"the reach model refused the plan: {exc}"
             if result is not None and result.status != "backup":
                 self._step += 1
                 return result
@@ -489,6 +496,24 @@ class SafetyFilter:
     def _checked_steps(self, K: int) -> np.ndarray:
         last = K if self.lookahead is None else min(self.lookahead, K)
         return np.arange(1, last + 1)
+
+    def _reach(self, R0: Zonotope, plan: FloatArray) -> ReachTube:
+        """Return ``model.reach(R0, plan)``; a ValueError of the model is `_ModelRefused`.
+
+        A model may refuse a plan (`LocalReach` with too little data near it): that is an
+        unverified plan, not an error of the caller.
+        """
+        try:
+            return self.model.reach(R0, plan)
+        except ValueError as exc:
+            raise _ModelRefused(str(exc)) from exc
+
+    def _reach_box(self, R0: Zonotope, lo: FloatArray, hi: FloatArray) -> PlanBoxTube:
+        """Return ``model.reach_box(R0, lo, hi)``, refusals as in `_reach`."""
+        try:
+            return self.model.reach_box(R0, lo, hi)  # type: ignore[attr-defined, no-any-return]
+        except ValueError as exc:
+            raise _ModelRefused(str(exc)) from exc
 
     def _problem(
         self,
@@ -551,7 +576,7 @@ class SafetyFilter:
         if not invariant and self.trust_region is not None and hasattr(self.model, "reach_box"):
             return self._adjust_in_boxes(ctx, start, iterations, cap)
         if not invariant and not np.array_equal(start, tube.plan):
-            tube = self.model.reach(ctx.R0, start)
+            tube = self._reach(ctx.R0, start)
             problem, gens = self._problem(tube, start, ctx.lo, ctx.hi, ctx.sel, ctx.obs)
         candidate = start
         rounds = 1 if invariant else self.max_relinearizations
@@ -570,7 +595,7 @@ class SafetyFilter:
             if invariant:
                 break
             # Judge the candidate by its own tube (the linearisation is only local).
-            tube = self.model.reach(ctx.R0, candidate)
+            tube = self._reach(ctx.R0, candidate)
             problem, gens = self._problem(tube, candidate, ctx.lo, ctx.hi, ctx.sel, ctx.obs)
             v_now, _ = problem.evaluate(candidate)
             safe = bool(v_now.size == 0 or np.all(v_now > 1.0 + CERT_TOL))
@@ -588,7 +613,7 @@ class SafetyFilter:
         for _ in range(self.max_relinearizations):
             box_lo = np.clip(candidate - self.trust_region, ctx.lo, ctx.hi)
             box_hi = np.clip(candidate + self.trust_region, ctx.lo, ctx.hi)
-            box = self.model.reach_box(ctx.R0, box_lo, box_hi)  # type: ignore[attr-defined]
+            box = self._reach_box(ctx.R0, box_lo, box_hi)
             tube = box.tube_at(candidate)
             problem, gens = self._problem(tube, candidate, box_lo, box_hi, ctx.sel, ctx.obs)
             budget = self.time_budget - (time.perf_counter() - ctx.t0)
@@ -633,7 +658,7 @@ class SafetyFilter:
             lo, hi = lo[: full.shape[0]], hi[: full.shape[0]]
         R0 = self.initial_set(x)
         t = time.perf_counter()
-        tube = self.model.reach(R0, full)
+        tube = self._reach(R0, full)
         timings["reach"] = time.perf_counter() - t
         sel = self._checked_steps(full.shape[0])
 
@@ -686,7 +711,7 @@ class SafetyFilter:
         if status == "adjusted":
             checked = tube
             if not np.array_equal(tube.plan, candidate):
-                tube = self.model.reach(R0, candidate)
+                tube = self._reach(R0, candidate)
             dims = list(self.dims)
             same = all(
                 tube.sets[k].generators is checked.sets[k].generators

@@ -19,7 +19,7 @@ from zonoreach.datadriven.lifted import (
     local_covering_radius,
 )
 from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
-from zonoreach.datadriven.local import ScheduledReach
+from zonoreach.datadriven.local import LocalReach, LocalStep, ScheduledReach
 from zonoreach.datadriven.reach import (
     AffineModel,
     LipschitzReach,
@@ -45,6 +45,8 @@ __all__ = [
     "LipschitzEstimate",
     "LinearDataDrivenReach",
     "LipschitzReach",
+    "LocalReach",
+    "LocalStep",
     "PlanBoxTube",
     "ReachTube",
     "ScheduledReach",

@@ -18,26 +18,61 @@ window is reported by ``tube.coverage`` like any other (see `tube_coverage`; the
 of heading boxes beyond [-1, 1], where no cosine or sine lies, are clipped first), and
 `ScheduledReach.reach` then tries the window centred on the tube's mean heading before it
 gives up and returns the uncovered tube.
+
+`LocalReach` localises in the other direction: not by fixed windows fitted once, but by
+one affine fit per reach step on the samples whose regressors lie near that step's set
+``R_j x U_j`` (its box hull grown by the covering radius), with the residual box and
+Lipschitz term of those samples and a covering bound of the set by them. Tubes follow
+the plan (the selection moves with the sets), so, as for `LiftedReach`, they have
+plan-dependent generators and centre-only Jacobians; a step with too few samples near
+it, or with samples on one side only, raises a ValueError that names the step and the
+count instead of extrapolating.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, as_positive_int, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_nonnegative_float,
+    as_positive_int,
+    as_vector,
+    readonly,
+)
 from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.lifted import MAX_CELLS as _MAX_CELLS
+from zonoreach.datadriven.lifted import _normalize_form, local_covering_radius
 from zonoreach.datadriven.reach import (
+    AffineModel,
     LipschitzForm,
     LipschitzReach,
     ReachTube,
+    TubeCoverage,
+    as_plan,
+    set_boxes,
+    tube_coverage,
 )
 from zonoreach.sets import Zonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
 
-__all__ = ["ScheduledReach"]
+__all__ = ["LocalReach", "LocalStep", "ScheduledReach"]
+
+ResidualSamples = Literal["near", "selected"]
+
+#: `LocalReach` keeps at most this many fits (keyed by their sample selection).
+_CACHE_SIZE = 256
+
+#: The nearest-sample radius is rounded up by this factor before samples are compared
+#: with it (the distances are summed in another order than in the covering bound).
+_ROUND_UP = 1.0 + 1e-12
 
 
 def _wrap(angle: Any) -> Any:
@@ -340,3 +375,886 @@ class ScheduledReach:
             f"ScheduledReach(n={self.n_states}, m={self.n_inputs}, windows={fitted}/"
             f"{len(self.windows)}, half_width={self.half_width:.3g})"
         )
+
+
+# ---------------------------------------------------------------------- local fits
+@dataclass(frozen=True, eq=False)
+class LocalStep:
+    """The affine model `LocalReach` fitted at one reach step, and its error terms.
+
+    Attributes
+    ----------
+    step : int
+        Index j of the step ``R_j -> R_{j+1}``.
+    indices : ndarray of int, shape (k,)
+        Columns of the dataset whose regressors lie in the grown query box (the samples
+        the fit used).
+    query_lo, query_hi : ndarray, shape (d,)
+        Box hull of ``R_j x U_j`` in regressor coordinates ``z = [x_rest; u]`` (not grown).
+    model : AffineModel
+        The local fit ``x_+ ≈ a + M_x x + M_u u`` (invariance folded in; ``x`` with its
+        heading normalised when the model has ``unit_dims``), with
+        ``offset = a + mid(I)``.
+    residual_lo, residual_hi : ndarray, shape (n,)
+        Residual box ``I`` (over the samples in ``near``).
+    L : ndarray, shape (n,)
+        Lipschitz constants (estimated on the selected samples, or user-supplied).
+    rho : float
+        Bound on the distance from any point of the query box to its nearest selected
+        sample (`local_covering_radius`).
+    eps : ndarray, shape (n,)
+        Half-widths of the Lipschitz box, ``L rho`` (``L rho / 2`` in the paper form).
+    near : ndarray of int, shape (k',)
+        Columns of the samples the residual box was taken over (those within ``rho``
+        of the query box, or all selected ones with ``residual="selected"``).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
+    >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
+    >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
+    ...                        unit_dims=())
+    >>> s = model.local_fits(Zonotope.box([0.5], [0.05]), [[0.4]])[0]
+    >>> s.n_samples >= model.min_samples, round(float(s.model.M_u[0, 0]), 2)  # 0.1 x = 0.05
+    (True, 0.05)
+    """
+
+    step: int
+    indices: NDArray[np.intp]
+    query_lo: FloatArray
+    query_hi: FloatArray
+    model: AffineModel
+    residual_lo: FloatArray
+    residual_hi: FloatArray
+    L: FloatArray
+    rho: float
+    eps: FloatArray
+    near: NDArray[np.intp]
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples the fit used."""
+        return int(self.indices.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class _Fit:
+    """The part of a `LocalStep` that depends on the selected samples only (cached)."""
+
+    indices: NDArray[np.intp]
+    a: FloatArray  # (n,)
+    Mz: FloatArray  # (n, d): coefficients of the regressors z
+    M_x: FloatArray  # (n, n): S + M_z on the regressor coordinates of the state
+    M_u: FloatArray  # (n, m)
+    L: FloatArray  # (n,)
+    Zs: FloatArray  # (d, k) selected regressors
+    E: FloatArray  # (n, k) their residuals
+
+
+@dataclass(frozen=True, eq=False)
+class LocalReach:
+    """Data-driven reach model with an affine fit per step on the samples near the step.
+
+    Build it with `LocalReach.fit`; `reach` computes tubes for any plan, behind the same
+    interface as `LipschitzReach` and `zonoreach.datadriven.LiftedReach`.
+
+    One reach step j works as follows. The regressor of a state and input is
+    ``z = [x_rest; u]`` (``x_rest``: the state without ``invariant_dims``, modelled as
+    increments as in `LipschitzReach`), with the heading ``unit_dims`` normalised to unit
+    length, since the system reads only its angle (the data's heading vectors are
+    normalised the same way). Over ``R_j x U_j``, ``z`` is enclosed by affine forms
+    ``z_0 + G_z xi`` (the normalisation linearised at the centre with exact error bounds,
+    as `zonoreach.datadriven.LiftedReach.regressor_form` does), whose box hull is the
+    query box ``Q_j = [lo, hi]``. Then
+
+    1. the samples whose regressors lie in ``Q_j`` grown by ``grow`` (default the global
+       covering radius ``delta``) in every coordinate are selected; a `ValueError` naming
+       the step and the count is raised if fewer than ``min_samples`` are there, or if
+       they lie on one side of ``Q_j`` in some coordinate (the fit would extrapolate; for
+       the heading the angle is compared);
+    2. on them alone: the affine fit ``M_j = (Y - c_w 1^T) H^+``, ``H = [1^T; Z]``, as in
+       `LipschitzReach.fit`, its residuals ``e_i = y_i - M_j [1; z_i]`` and the Lipschitz
+       constants ``L_j`` of the residual (`lipschitz_constants`);
+    3. ``rho_j = local_covering_radius(Z_sel, lo, hi)``, a bound on the distance from any
+       point of the *ungrown* ``Q_j`` to its nearest selected sample, ``Z_eps =
+       <0, diag(L_j rho_j)>``, and ``Z_L = <I_j> ⊕ (-W)`` with ``I_j`` the box of the
+       residuals of the samples within ``rho_j`` of ``Q_j`` (the only ones that can be
+       nearest to a point of it; ``residual="selected"`` uses all selected samples);
+    4. ``R_{j+1} = S R_j + M_j [1; z(R_j x U_j)] ⊕ W ⊕ Z_L ⊕ Z_eps``, i.e.
+       ``M_x R_j ⊕ M_u U_j ⊕ a ⊕ W ⊕ Z_L ⊕ Z_eps`` with the heading normalised, merged
+       (`merge_axis_aligned`) and reduced to ``order`` (`reduce_generators`).
+
+    Why the step encloses the true next states: every true state ``x`` of ``R_j`` with an
+    input ``u`` of ``U_j`` has its regressor ``z`` in the affine forms, so in ``Q_j``. The
+    true map is ``y = S x + M_j [1; z] + r_j(z) + w`` with ``w in W``, where ``r_j`` is the
+    residual of the local fit. The selected sample ``z_i`` nearest ``z`` has
+    ``||z - z_i|| <= rho_j``, so it lies within ``rho_j`` of ``Q_j`` and
+    ``r_j(z_i) = e_i - w_i in I_j ⊕ (-W)``; the segment from ``z`` to ``z_i`` lies in the
+    grown box, where ``L_j`` bounds the slope of ``r_j``, so
+    ``|r_j(z) - r_j(z_i)| <= L_j rho_j``. Summing gives ``y in R_{j+1}``. The covering
+    bound holds given the samples; ``L_j`` and the residuals are *estimates* from
+    finitely many noisy samples (SPEC.md §3.6), so soundness is an empirical claim,
+    checked by Monte-Carlo audits in the tests. Two choices keep the estimates honest
+    there: ``L_j`` keeps close sample pairs (``lipschitz_noise=False``: the noise rule of
+    `lipschitz_constants` can drop exactly the pairs that carry the local slope and
+    under-estimate it several times), and a query the selected samples do not surround is
+    refused (a residual grows fastest outside the samples it was fitted on).
+
+    Tubes depend on the plan beyond a translation (the selection follows the sets):
+    `ReachTube` has ``plan_invariant_generators=False``, ``model=None``, and Jacobians of
+    the centre-only chain rule ``J[k, h] = A_{k-1} ... A_{h+1} B_h``, where ``A_j`` and
+    ``B_j`` are the derivatives of step j's centre map ``c_+ = S c + M_j [1; z(c, u)] +
+    mid(I_j)`` (``M_x``, ``M_u``, with the heading normalisation's derivative), exact
+    where the selections do not change (SPEC.md §3.5b). The coverage is that of the other
+    models: the tube's regressor boxes against the box hull of all samples, tolerance
+    ``delta``.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (d, T)
+        Regressors ``z_i`` of the data (heading normalised).
+    targets : ndarray, shape (n, T)
+        Next states (increments on ``invariant_dims``).
+    W : Zonotope
+        Process-noise set.
+    delta : float
+        Global covering radius of the samples (coverage tolerance, default ``grow``).
+    grow : ndarray, shape (d,)
+        Growth of every step's query box before the samples are selected.
+    side_tol : ndarray, shape (d,)
+        How far the query box may reach beyond the selected samples on one side.
+    min_samples : int
+        Fewest selected samples a step accepts.
+    L_user : ndarray, shape (n,), or None
+        User-supplied Lipschitz bounds used at every step (None: estimated per step).
+    min_dist : float or None
+        Passed to `lipschitz_constants`.
+    max_cells : int
+        Cell budget of `local_covering_radius`.
+    input_halfwidth : ndarray, shape (m,)
+    order : float
+    reduction : str
+    invariant_dims : tuple of int
+    unit_dims : tuple of int
+        The ``(cos psi, sin psi)`` coordinates (empty: none).
+    lipschitz : {"sound", "paper"}
+    residual : {"near", "selected"}
+        Which selected samples the residual box ``I_j`` is taken over.
+    lipschitz_noise : bool
+        Whether `lipschitz_constants` applies its noise rule.
+    regressor_lo, regressor_hi : ndarray, shape (d,)
+        Box hull of all samples (for `tube_coverage`).
+
+    Examples
+    --------
+    The bilinear system ``x_+ = x + 0.1 x u`` is affine near every point, so local fits
+    follow it where one global affine fit cannot:
+
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
+    >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
+    >>> W = Zonotope.box([0.0], [1e-3])
+    >>> model = LocalReach.fit(data, W, invariant_dims=(), unit_dims=(), grow=0.3)
+    >>> glob = LipschitzReach.fit(data, W)
+    >>> R0, plan = Zonotope.box([0.5], [0.02]), np.full((5, 1), 0.6)
+    >>> local, affine = model.reach(R0, plan), glob.reach(R0, plan)
+    >>> x, inside = 0.5, []
+    >>> for k, u in enumerate(plan[:, 0], start=1):  # the true, noise-free system
+    ...     x = x + 0.1 * x * u
+    ...     inside.append(bool(local.sets[k].contains([x])))
+    >>> inside, bool(local.sets[5].interval().radius[0] < affine.sets[5].interval().radius[0])
+    ([True, True, True, True, True], True)
+    """
+
+    samples: FloatArray
+    targets: FloatArray
+    W: Zonotope
+    delta: float
+    grow: FloatArray
+    side_tol: FloatArray
+    min_samples: int
+    L_user: FloatArray | None
+    min_dist: float | None
+    max_cells: int
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    invariant_dims: tuple[int, ...]
+    unit_dims: tuple[int, ...]
+    lipschitz: str
+    residual: str
+    lipschitz_noise: bool
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    # Fits by selection (a filter re-plans near the same plan: the selections repeat).
+    _cache: dict[bytes, _Fit] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _prep: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n, T = self.targets.shape
+        rest = list(self.regressor_dims)
+        S = np.zeros((n, n))
+        S[list(self.invariant_dims), list(self.invariant_dims)] = 1.0
+        hw = np.asarray(self.input_halfwidth, dtype=float)
+        prep = _Prepared(
+            rest=rest,
+            S=S,
+            Zt=np.ascontiguousarray(self.samples.T),
+            Ht=np.concatenate([np.ones((T, 1)), self.samples.T], axis=1),
+            Ycw=np.ascontiguousarray((self.targets - self.W.center[:, None]).T),
+            Gu=np.diag(hw)[:, hw > 0],
+            GW2=2.0 * self.W.generators,  # W ⊕ (-W): <0, [G, -G]> = <0, 2 G>
+            noise=np.abs(self.W.generators).sum(axis=1),
+            unit=[rest.index(i) for i in self.unit_dims],
+        )
+        object.__setattr__(self, "_prep", prep)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def n_states(self) -> int:
+        """State dimension n."""
+        return int(self.targets.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension m."""
+        return int(self.input_halfwidth.shape[0])
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples T."""
+        return int(self.samples.shape[1])
+
+    @property
+    def regressor_dims(self) -> tuple[int, ...]:
+        """State coordinates used as regressors (those not translation invariant)."""
+        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
+
+    @property
+    def _names(self) -> tuple[str, ...]:
+        rest = self.regressor_dims
+        return tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
+
+    # ------------------------------------------------------------------ fitting
+    @classmethod
+    def fit(
+        cls,
+        dataset: Dataset,
+        W: Zonotope,
+        *,
+        invariant_dims: Sequence[int] = (0, 1),
+        unit_dims: Sequence[int] = (2, 3),
+        lipschitz: LipschitzForm = "sound",
+        input_halfwidth: Any = 0.01,
+        order: float = 20.0,
+        reduction: str = "girard",
+        min_samples: int | None = None,
+        grow: Any = None,
+        side_tol: Any = None,
+        residual: ResidualSamples = "near",
+        L: Any = None,
+        delta: float | None = None,
+        min_dist: float | None = None,
+        lipschitz_noise: bool = False,
+        max_cells: int = _MAX_CELLS,
+    ) -> LocalReach:
+        """Return the local reach model of ``dataset`` with noise set ``W``.
+
+        Fitting stores the regressors ``Z = [X_minus[rest]; U_minus]`` (heading
+        normalised) and the targets ``Y`` (next states, increments on
+        ``invariant_dims``), and estimates the global covering radius; the affine fits
+        happen per step in `reach`, on the samples near that step.
+
+        Parameters
+        ----------
+        dataset : Dataset
+            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
+        W : Zonotope
+            Process-noise zonotope ``<c_w, G_w>`` in R^n.
+        invariant_dims : sequence of int, default (0, 1)
+            Translation-invariant state coordinates (SPEC.md §3b): left out of the
+            regressors and modelled as increments.
+        unit_dims : pair of int or (), default (2, 3)
+            State coordinates ``(cos psi, sin psi)`` of a heading that the system reads
+            only through its angle: normalised in the data and in every step (the data's
+            vectors must have norms in [0.9, 1.1]); the coverage clips their boxes to
+            [-1, 1]. Pass ``()`` for systems without such a pair.
+        lipschitz : {"sound", "paper"}
+            ``"sound"``: ``eps = L rho`` with ``L`` of the local residual. ``"paper"``:
+            ``eps = L rho / 2`` with ``L`` of ``f`` (not an upper bound in general).
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths of the input zonotopes ``U_j = <u_j, diag(input_halfwidth)>``.
+        order : float
+            Reduction order of the tube sets (at most ``order * n`` generators).
+        reduction : {"girard", "pca", "combastel"}
+        min_samples : int, optional
+            Fewest samples a step's fit accepts, ``>= d + 2``; default ``3 (d + 2)`` with
+            ``d`` the regressor dimension.
+        grow : float or array_like, shape (d,), optional
+            Growth (regressor units, >= 0) of every step's query box before the samples
+            are selected; default the global covering radius ``delta``.
+        side_tol : float or array_like, shape (d,), optional
+            How far (regressor units, >= 0; radians for the heading) the query box may
+            reach beyond the selected samples on one side before the step is refused as
+            an extrapolation; default 0. The part of the box beyond the box hull of all
+            samples is not checked (the tube's coverage reports it). A tolerance of
+            0.1 ``delta`` let a tube miss rollouts in the tests.
+        residual : {"near", "selected"}, default "near"
+            Residual box over the selected samples within ``rho`` of the query box (the
+            only ones that can be nearest to a point of it), or over all selected ones.
+        L : array_like, shape (n,), optional
+            User-supplied Lipschitz bounds for every step (replacing the estimates).
+        delta : float, optional
+            User-supplied global covering radius (replacing the estimate).
+        min_dist : float, optional
+            Passed to `lipschitz_constants`.
+        lipschitz_noise : bool, default False
+            Apply the noise rule of `lipschitz_constants` (exclude pairs closer than the
+            noise can resolve, with W's half-widths). Off by default: on a few local
+            samples it can drop the close pairs that carry the slope (tests found
+            under-estimates by 6x and tubes that missed rollouts).
+        max_cells : int, default 64
+            Cell budget of `local_covering_radius`.
+
+        Returns
+        -------
+        LocalReach
+
+        Raises
+        ------
+        TypeError
+            ``dataset`` not a Dataset, ``W`` not a Zonotope, or an option of the wrong type.
+        ValueError
+            Dimension mismatches, too few samples, or bad options (the message names the
+            argument).
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (2, 200)), rng.uniform(-1, 1, (1, 200))
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-1e-3, 1e-3, (2, 200)), U)
+        >>> model = LocalReach.fit(data, Zonotope.box([0.0, 0.0], [1e-3, 1e-3]),
+        ...                        invariant_dims=(), unit_dims=())
+        >>> model.n_states, model.n_inputs, model.min_samples, bool(model.grow[0] == model.delta)
+        (2, 1, 15, True)
+        >>> step = model.local_fits(Zonotope.box([0.2, -0.1], [0.05, 0.05]), [[0.3]])[0]
+        >>> bool(np.allclose(step.model.M_x, A, atol=0.01)), step.n_samples >= 15
+        (True, True)
+        """
+        if not isinstance(dataset, Dataset):
+            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
+        if not isinstance(W, Zonotope):
+            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        if W.dim != n:
+            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
+        if lipschitz not in ("sound", "paper"):
+            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+        if residual not in ("near", "selected"):
+            raise ValueError(f"residual must be 'near' or 'selected', got {residual!r}")
+        if not isinstance(lipschitz_noise, (bool, np.bool_)):
+            raise TypeError(f"lipschitz_noise must be a bool, got {type(lipschitz_noise).__name__}")
+        if reduction not in REDUCTION_METHODS:
+            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
+        if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
+            raise TypeError(f"order must be a number, got {type(order).__name__}")
+        if not np.isfinite(order) or order < 1:
+            raise ValueError(f"order must be >= 1, got {order}")
+        cells = as_positive_int(max_cells, "max_cells")
+        inv = _dims(invariant_dims, "invariant_dims", n)
+        rest = [i for i in range(n) if i not in inv]
+        unit = _dims(unit_dims, "unit_dims", n, keep_order=True)
+        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
+            raise ValueError(
+                f"unit_dims must be () or two distinct state indices not in invariant_dims "
+                f"{list(inv)}, got {list(unit)}"
+            )
+        eps_u = _per_coordinate(input_halfwidth, "input_halfwidth", m)
+        d = len(rest) + m
+        need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
+        if need < d + 2:
+            raise ValueError(
+                f"min_samples must be >= {d + 2} (an affine fit in {d} regressors with a "
+                f"residual), got {need}"
+            )
+        if T < need:
+            raise ValueError(
+                f"dataset has {T} samples; every step needs at least min_samples = {need}"
+            )
+        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
+        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        if unit:
+            k = [rest.index(i) for i in unit]
+            norm = np.hypot(Z[k[0]], Z[k[1]])
+            if np.any(np.abs(norm - 1.0) > 0.1):
+                raise ValueError(
+                    f"unit_dims {list(unit)}: the data's vectors have norms in "
+                    f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
+                )
+            Z[k] = Z[k] / norm  # the system reads the heading's angle only
+        Y = Xp.copy()
+        Y[list(inv)] -= Xm[list(inv)]  # increments on invariant coordinates
+        delta_v = (
+            float(covering_radius(Z)) if delta is None else as_nonnegative_float(delta, "delta")
+        )
+        if grow is None:
+            grow_v = np.full(d, delta_v)
+        else:
+            grow_v = _per_coordinate(grow, "grow", d)
+        if side_tol is None:
+            tol_v = np.zeros(d)
+        else:
+            tol_v = _per_coordinate(side_tol, "side_tol", d)
+        L_v = None
+        if L is not None:
+            L_v = as_vector(L, "L", n)
+            if np.any(L_v < 0):
+                raise ValueError("L must be >= 0")
+            L_v = readonly(L_v)
+        md = None if min_dist is None else as_nonnegative_float(min_dist, "min_dist")
+        return cls(
+            samples=readonly(Z),
+            targets=readonly(Y),
+            W=W,
+            delta=delta_v,
+            grow=readonly(grow_v),
+            side_tol=readonly(tol_v),
+            min_samples=need,
+            L_user=L_v,
+            min_dist=md,
+            max_cells=cells,
+            input_halfwidth=readonly(eps_u),
+            order=float(order),
+            reduction=reduction,
+            invariant_dims=inv,
+            unit_dims=unit,
+            lipschitz=lipschitz,
+            residual=residual,
+            lipschitz_noise=bool(lipschitz_noise),
+            regressor_lo=readonly(Z.min(axis=1)),
+            regressor_hi=readonly(Z.max(axis=1)),
+        )
+
+    # ------------------------------------------------------------------ one step
+    def _fit_selection(self, sel: NDArray[np.bool_]) -> _Fit:
+        """Return the affine fit, residuals and Lipschitz constants of the selected samples."""
+        key = sel.tobytes()
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        p = self._prep
+        idx = np.flatnonzero(sel)
+        H = p.Ht[idx]  # (k, d + 1)
+        Ycw = p.Ycw[idx]  # (k, n), targets minus the noise centre
+        Mt = np.linalg.pinv(H) @ Ycw  # (d + 1, n): M^T of M = (Y - c_w 1^T) H^+
+        # e_i = y_i - M [1; z_i] = (y_i - c_w - M [1; z_i]) + c_w
+        E = np.ascontiguousarray((Ycw - H @ Mt + self.W.center).T)  # (n, k)
+        Zs = np.ascontiguousarray(self.samples[:, idx])
+        if self.L_user is not None:
+            L = np.asarray(self.L_user)
+        else:
+            values = E if self.lipschitz == "sound" else self.targets[:, idx]
+            noise = p.noise if self.lipschitz_noise else None
+            L = _local_lipschitz(Zs, values, self.min_dist, noise)
+        r = len(p.rest)
+        Mz = np.ascontiguousarray(Mt[1:].T)  # (n, d)
+        M_x = p.S.copy()
+        M_x[:, p.rest] += Mz[:, :r]
+        fit = _Fit(
+            indices=_readonly_index(idx),
+            a=readonly(Mt[0]),
+            Mz=readonly(Mz),
+            M_x=readonly(M_x),
+            M_u=readonly(Mz[:, r:]),
+            L=readonly(L),
+            Zs=readonly(Zs),
+            E=readonly(E),
+        )
+        if len(self._cache) >= _CACHE_SIZE:
+            self._cache.clear()
+        self._cache[key] = fit
+        return fit
+
+    def _regressor_form(
+        self, c: FloatArray, G: FloatArray, u: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Return ``(z_0, G_z)``: ``z(x, u) = z_0 + G_z [xi_x; xi_u; eta]`` on ``R x U``.
+
+        ``z`` is the regressor the system reads: ``[x_rest; u]`` with the ``unit_dims``
+        normalised (enclosed by `_normalize_form`: its linearisation at the centre plus
+        ``eta``, or the box of the arc).
+        """
+        p = self._prep
+        r, g, mu, nu = len(p.rest), G.shape[1], p.Gu.shape[1], len(p.unit)
+        Gz = np.zeros((r + self.n_inputs, g + mu + nu))
+        Gz[:r, :g] = G[p.rest]
+        Gz[r:, g : g + mu] = p.Gu
+        z0 = np.concatenate([c[p.rest], u])
+        if nu:
+            k = p.unit
+            hc, Gc, En = _normalize_form(z0[k], Gz[k, :g])
+            z0[k] = hc
+            Gz[np.ix_(k, range(g))] = Gc
+            Gz[np.ix_(k, range(g + mu, g + mu + nu))] = En
+        return z0, Gz
+
+    def _run(
+        self, R0: Zonotope, plan: Any, keep_steps: bool
+    ) -> tuple[ReachTube, tuple[LocalStep, ...]]:
+        if not isinstance(R0, Zonotope):
+            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
+        if R0.dim != self.n_states:
+            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        P = as_plan(as_float_array(plan, "plan"), self.n_inputs)
+        if self.unit_dims:
+            norms = np.hypot(*R0.center[list(self.unit_dims)])
+            if norms == 0.0:
+                raise ValueError("R0 must have a heading: its centre is 0 on unit_dims")
+        p = self._prep
+        N, n, m = P.shape[0], self.n_states, self.n_inputs
+        C = np.empty((N + 1, n))
+        radii = np.empty((N + 1, n))
+        A = np.empty((N, n, n))
+        B = np.empty((N, n, m))
+        sets = [R0]
+        steps: list[LocalStep] = []
+        c, G = R0.center, R0.generators
+        C[0], radii[0] = c, np.abs(G).sum(axis=1)
+        factor = 1.0 if self.lipschitz == "sound" else 0.5
+        for j in range(N):  # a recursion: each set needs the previous one
+            g = G.shape[1]
+            z0, Gz = self._regressor_form(c, G, P[j])
+            s_z = np.abs(Gz).sum(axis=1)
+            lo, hi = z0 - s_z, z0 + s_z  # every true regressor of R_j x U_j lies in here
+            sel = self._select(j, lo, hi)
+            fit = self._fit_selection(sel)
+            self._check_sides(j, lo, hi, fit.Zs)
+            rho = local_covering_radius(fit.Zs, lo, hi, max_cells=self.max_cells)
+            eps = factor * fit.L * rho
+            # Only samples within rho of the box can be nearest to one of its points.
+            gap = np.maximum(np.maximum(lo[:, None] - fit.Zs, fit.Zs - hi[:, None]), 0.0)
+            near = np.einsum("ij,ij->j", gap, gap) <= (rho * _ROUND_UP) ** 2
+            if self.residual == "selected" or not near.any():  # (never empty in exact
+                near[:] = True  # arithmetic: rho bounds the nearest sample of a cell centre)
+            I_lo, I_hi = fit.E[:, near].min(axis=1), fit.E[:, near].max(axis=1)
+            box = 0.5 * (I_hi - I_lo) + eps
+            offset = fit.a + 0.5 * (I_lo + I_hi)
+            lin = fit.Mz @ Gz
+            lin[:, :g] += p.S @ G
+            Gn = np.concatenate([lin, p.GW2, np.diag(box)], axis=1)
+            G = reduce_generators(merge_axis_aligned(Gn), self.reduction, self.order)
+            c = p.S @ c + fit.Mz @ z0 + offset
+            sets.append(Zonotope(c, G))  # validates: a non-finite step fails here
+            C[j + 1], radii[j + 1] = c, np.abs(G).sum(axis=1)
+            A[j], B[j] = self._center_derivatives(C[j], fit)
+            if keep_steps:
+                steps.append(
+                    LocalStep(
+                        step=j,
+                        indices=fit.indices,
+                        query_lo=readonly(lo),
+                        query_hi=readonly(hi),
+                        model=AffineModel(
+                            a=fit.a, M_x=fit.M_x, M_u=fit.M_u, offset=readonly(offset)
+                        ),
+                        residual_lo=readonly(I_lo),
+                        residual_hi=readonly(I_hi),
+                        L=fit.L,
+                        rho=float(rho),
+                        eps=readonly(eps),
+                        near=_readonly_index(fit.indices[near]),
+                    )
+                )
+        J = np.zeros((N + 1, N, n, m))
+        for j in range(N):  # the chain rule: each row of J needs the previous one
+            np.matmul(A[j], J[j, :j], out=J[j + 1, :j])
+            J[j + 1, j] = B[j]
+        coverage = tube_coverage(
+            C,
+            radii,
+            P,
+            self.regressor_dims,
+            self.input_halfwidth,
+            self.regressor_lo,
+            self.regressor_hi,
+            self.delta,
+            self.unit_dims,
+        )
+        tube = ReachTube(
+            sets=tuple(sets),
+            plan=readonly(P),
+            centers=readonly(C),
+            jacobians=readonly(J),
+            model=None,
+            coverage=coverage,
+            plan_invariant_generators=False,
+        )
+        return tube, tuple(steps)
+
+    def _select(self, j: int, lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
+        """Return the samples in ``[lo - grow, hi + grow]`` (a ValueError if too few)."""
+        p = self._prep
+        sel = np.logical_and(p.Zt >= lo - self.grow, p.Zt <= hi + self.grow).all(axis=1)
+        count = int(np.count_nonzero(sel))
+        if count < self.min_samples:
+            raise ValueError(
+                f"step {j}: only {count} samples lie in the regressor box of R_{j} x U_{j} "
+                f"grown by {_fmt(self.grow)} (min_samples = {self.min_samples}); record more "
+                f"data near this plan and heading, or pass a larger grow"
+            )
+        return sel
+
+    def _check_sides(self, j: int, lo: FloatArray, hi: FloatArray, Zs: FloatArray) -> None:
+        """Raise ValueError when the selected samples lie on one side of the query box.
+
+        Per regressor coordinate the samples must reach down to ``lo`` and up to ``hi``.
+        The heading is compared by its angle (relative to the box centre's): the
+        normalised samples lie on the circle, and near its extreme cosine or sine no
+        sample lies beyond the box hull of an arc there.
+        """
+        p = self._prep
+        tol = self.side_tol
+        # Beyond the box hull of all samples the coverage reports the tube (as for every
+        # model); the check is about holes inside the data.
+        lo_in = np.minimum(np.maximum(lo, self.regressor_lo), hi)
+        hi_in = np.maximum(np.minimum(hi, self.regressor_hi), lo_in)
+        ok = (Zs.min(axis=1) <= lo_in + tol) & (Zs.max(axis=1) >= hi_in - tol)
+        bad = [i for i in range(lo.shape[0]) if not ok[i] and i not in p.unit]
+        if p.unit:
+            k0, k1 = p.unit
+            base = np.arctan2(0.5 * (lo[k1] + hi[k1]), 0.5 * (lo[k0] + hi[k0]))
+            cx = np.array([lo[k0], hi[k0], lo[k0], hi[k0]])
+            cy = np.array([lo[k1], lo[k1], hi[k1], hi[k1]])
+            qa = _wrap(np.arctan2(cy, cx) - base)
+            sa = _wrap(np.arctan2(Zs[k1], Zs[k0]) - base)
+            ta = float(min(tol[k0], tol[k1]))  # on the unit circle: radians
+            if not (sa.min() <= qa.min() + ta and sa.max() >= qa.max() - ta):
+                bad.append(k0)
+        if bad:
+            names = [self._names[i] if i not in p.unit else "heading" for i in sorted(bad)]
+            raise ValueError(
+                f"step {j}: the {Zs.shape[1]} samples near R_{j} x U_{j} lie on one side of "
+                f"it in {', '.join(names)} (the fit would extrapolate); record more data "
+                f"around this plan and heading"
+            )
+
+    def _center_derivatives(self, c: FloatArray, fit: _Fit) -> tuple[FloatArray, FloatArray]:
+        """Return ``A_j = dc_{j+1}/dc_j`` and ``B_j = dc_{j+1}/du_j`` of the centre map.
+
+        The centre map is ``c_+ = S c + a + M_z z(c, u) + mid(I)`` with the selection held
+        fixed; ``z`` normalises the heading, whose derivative is ``(I - h h^T) / ||c_h||``.
+        """
+        p = self._prep
+        r = len(p.rest)
+        Dx = fit.Mz[:, :r].copy()
+        if p.unit:
+            ch = c[list(self.unit_dims)]
+            norm = float(np.hypot(*ch))
+            h = ch / norm
+            Dx[:, p.unit] = Dx[:, p.unit] @ ((np.eye(2) - np.outer(h, h)) / norm)
+        Aj = p.S.copy()
+        Aj[:, p.rest] += Dx
+        return Aj, np.asarray(fit.M_u)
+
+    # ------------------------------------------------------------------ reach
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return the reach tube of ``plan`` from ``R0``, with a local fit at every step.
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n, e.g. ``Zonotope.box(x_k, eps_x0)``.
+        plan : array_like, shape (N, m)
+            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+
+        Returns
+        -------
+        ReachTube
+            ``N + 1`` sets (reduced to ``order``), ``plan_invariant_generators=False``,
+            ``model=None``, ``jacobians[k, h] = A_{k-1} ... A_{h+1} B_h`` (the local
+            ``M_x``, ``M_u`` of each step) and the coverage against the box hull of all
+            samples (tolerance ``delta``).
+
+        Raises
+        ------
+        TypeError
+            ``R0`` is not a Zonotope.
+        ValueError
+            ``R0`` of the wrong dimension, a bad plan, or a step with fewer than
+            ``min_samples`` samples near it (the message names the step and the count).
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
+        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
+        ...                        unit_dims=())
+        >>> tube = model.reach(Zonotope.box([0.5], [0.02]), np.full((3, 1), 0.8))
+        >>> tube.plan_invariant_generators, tube.model is None, tube.coverage.covered
+        (False, True, True)
+        >>> model.reach(Zonotope.box([0.5], [0.02]), np.full((3, 1), 5.0))  # no data there
+        Traceback (most recent call last):
+        ...
+        ValueError: step 0: only 0 samples lie in the regressor box of R_0 x U_0 grown by ...
+        """
+        return self._run(R0, plan, keep_steps=False)[0]
+
+    def local_fits(self, R0: Zonotope, plan: Any) -> tuple[LocalStep, ...]:
+        """Return the local fit of every step of ``reach(R0, plan)`` (for diagnostics).
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n.
+        plan : array_like, shape (N, m)
+            Nominal inputs.
+
+        Returns
+        -------
+        tuple of LocalStep
+            ``N`` steps: the selected samples, the query box, the affine model and the
+            error terms of each.
+
+        Raises
+        ------
+        TypeError, ValueError
+            As `reach`.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
+        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
+        ...                        unit_dims=())
+        >>> fits = model.local_fits(Zonotope.box([0.5], [0.02]), np.full((3, 1), 0.8))
+        >>> [s.step for s in fits], bool(np.all(fits[0].query_lo <= [0.48, 0.79]))
+        ([0, 1, 2], True)
+        """
+        return self._run(R0, plan, keep_steps=True)[1]
+
+    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> TubeCoverage:
+        """Return how far the sets' regressor box hulls leave the box hull of all samples.
+
+        Parameters
+        ----------
+        sets : sequence of Zonotope
+            Tube sets ``R_0 .. R_N`` in R^n.
+        plan : array_like, shape (N, m)
+            Nominal inputs of the tube.
+
+        Returns
+        -------
+        TubeCoverage
+            Excess per regressor dimension; covered when all are ``<= delta``.
+
+        Examples
+        --------
+        >>> rng = np.random.default_rng(0)
+        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
+        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
+        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
+        ...                        unit_dims=())
+        >>> model.coverage([Zonotope.point([3.0])] * 3, np.zeros((2, 1))).covered
+        False
+        """
+        C, radii = set_boxes(sets)
+        return tube_coverage(
+            C,
+            radii,
+            as_plan(plan, self.n_inputs),
+            self.regressor_dims,
+            self.input_halfwidth,
+            self.regressor_lo,
+            self.regressor_hi,
+            self.delta,
+            self.unit_dims,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"LocalReach(n={self.n_states}, m={self.n_inputs}, samples={self.n_samples}, "
+            f"min_samples={self.min_samples}, grow={_fmt(self.grow)}, "
+            f"lipschitz={self.lipschitz!r}, order={self.order:g}, "
+            f"invariant_dims={self.invariant_dims}, unit_dims={self.unit_dims})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    """Step-independent arrays of `LocalReach.reach`, built once per model."""
+
+    rest: list[int]
+    S: FloatArray  # identity on the invariant coordinates
+    Zt: FloatArray  # (T, d) regressors, rows are samples (for the box test)
+    Ht: FloatArray  # (T, d + 1) rows [1, z_i]
+    Ycw: FloatArray  # (T, n) targets minus the noise centre
+    Gu: FloatArray  # diag(input_halfwidth), zero columns dropped
+    GW2: FloatArray  # generators of W ⊕ (-W)
+    unit: list[int]  # positions of unit_dims among the regressors
+    noise: FloatArray  # (n,) half-widths of W's box hull
+
+
+def _dims(dims: Any, name: str, n: int, *, keep_order: bool = False) -> tuple[int, ...]:
+    """Return state indices ``dims`` as a tuple (sorted unless ``keep_order``), validated."""
+    if isinstance(dims, (str, bytes)) or not isinstance(dims, Sequence):
+        raise TypeError(f"{name} must be a sequence of integers, got {type(dims).__name__}")
+    out: list[int] = []
+    for i in dims:
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"{name} must contain integers, got {i!r}")
+        if not 0 <= int(i) < n:
+            raise ValueError(f"{name} must lie in [0, {n}), got {list(dims)}")
+        out.append(int(i))
+    if keep_order:
+        return tuple(out)
+    return tuple(sorted(set(out)))
+
+
+def _local_lipschitz(
+    Z: FloatArray, values: FloatArray, min_dist: float | None, noise: FloatArray | None
+) -> FloatArray:
+    """Return `lipschitz_constants` of ``values`` (with its noise rule if ``noise`` is given).
+
+    Without ``noise`` the default ``min_dist`` rule of `lipschitz_constants` applies (0.1
+    of the median nearest-neighbour distance), which lets noise inflate the estimate:
+    conservative. With ``noise``, a local fit exact up to rounding makes the noise rule's
+    pilot estimate tiny and can leave no pair far enough apart; the samples then show no
+    noise to guard against, and the estimate without the rule is used (as
+    `zonoreach.datadriven.lifted` does).
+    """
+    if noise is None:
+        return np.asarray(lipschitz_constants(Z, values, min_dist=min_dist).L, dtype=float)
+    try:
+        est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
+    except ValueError as exc:
+        if min_dist is not None or "no sample pair" not in str(exc):
+            raise
+        est = lipschitz_constants(Z, values)
+    return np.asarray(est.L, dtype=float)
+
+
+def _per_coordinate(value: Any, name: str, d: int) -> FloatArray:
+    """Return a scalar or a length-``d`` vector as a finite, nonnegative (d,) array."""
+    v = as_vector(value, name)
+    if v.shape[0] not in (1, d):
+        raise ValueError(f"{name} must be a number or have length {d}, got {v.shape[0]}")
+    if np.any(v < 0):
+        raise ValueError(f"{name} must be >= 0")
+    return np.broadcast_to(v, (d,)).copy()
+
+
+def _readonly_index(idx: NDArray[np.intp]) -> NDArray[np.intp]:
+    out = np.array(idx, dtype=np.intp)
+    out.setflags(write=False)
+    return out
+
+
+def _fmt(v: FloatArray) -> str:
+    """Return a vector that is constant as one number, else as a list (for messages)."""
+    if v.size and np.all(v == v[0]):
+        return f"{float(v[0]):.3g}"
+    return "[" + ", ".join(f"{float(x):.3g}" for x in v) + "]"
