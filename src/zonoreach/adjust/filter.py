@@ -244,6 +244,10 @@ class SafetyFilter:
         init=False, default_factory=dict, repr=False
     )
     _gauges: dict[Any, Any] = field(init=False, default_factory=dict, repr=False)
+    _box_cache: dict[int, tuple[FloatArray, FloatArray]] = field(
+        init=False, default_factory=dict, repr=False
+    )
+    _G0: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not all(hasattr(self.model, a) for a in ("reach", "n_states", "n_inputs")):
@@ -278,6 +282,8 @@ class SafetyFilter:
         self.x0_halfwidth = as_vector(hw, "x0_halfwidth", n)
         if np.any(self.x0_halfwidth < 0):
             raise ValueError("x0_halfwidth must be >= 0")
+        # R_0's generators, as `Zonotope.box` builds them (zero half-widths dropped).
+        self._G0 = Zonotope.box(np.zeros(n), self.x0_halfwidth).generators
         self.margin = as_nonnegative_float(self.margin, "margin")
         self.max_iter = as_positive_int(self.max_iter, "max_iter", minimum=0)
         self.time_budget = as_nonnegative_float(self.time_budget, "time_budget")
@@ -380,7 +386,8 @@ class SafetyFilter:
         >>> f.initial_set([1.0, 2.0]).interval()
         Interval(dim=2, lo=[0.98, 1.98], hi=[1.02, 2.02])
         """
-        return Zonotope.box(as_vector(x, "x", self.model.n_states), self.x0_halfwidth)
+        xv = as_vector(x, "x", self.model.n_states)
+        return Zonotope._trusted(xv, self._G0)
 
     def step(self, x: Any, plan: Any, obstacles: Any) -> FilterResult:
         """Return the input to apply at state ``x`` given a proposed plan and obstacles.
@@ -462,12 +469,19 @@ class SafetyFilter:
         return P, None
 
     def _bounds(self, N: int) -> tuple[FloatArray, FloatArray]:
-        m = self.model.n_inputs
+        """Return the read-only input boxes of an N-step plan plus its braking tail."""
+        hit = self._box_cache.get(N)
+        if hit is not None:
+            return hit
         lo = np.tile(self.input_lo, (N + self.n_brake, 1))
         hi = np.tile(self.input_hi, (N + self.n_brake, 1))
         lo[0], hi[0] = self.first_step_lo, self.first_step_hi
         lo[N:], hi[N:] = self.brake_input, self.brake_input
-        assert lo.shape == (N + self.n_brake, m)
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        if len(self._box_cache) > 64:
+            self._box_cache.clear()
+        self._box_cache[N] = (lo, hi)
         return lo, hi
 
     def _tube_side(self, tube: ReachTube, sel: np.ndarray) -> tuple[list[FloatArray], TubeSide]:
@@ -664,15 +678,16 @@ class SafetyFilter:
 
         t = time.perf_counter()
         problem, gens = self._problem(tube, full, lo, hi, sel, obs)
-        # The exact check of the proposed plan, certificates included: if it is safe, this
-        # is the accepted plan's report and no re-check is needed.
-        report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
-        v0 = np.asarray(report.v)
+        v0, _ = problem.evaluate(full)
+        safe = bool(v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL))
+        if safe:
+            # The exact check with certificates: the accepted plan's report (no re-check).
+            report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
         timings["check"] = time.perf_counter() - t
         status: Status = "verified"
         iterations = 0
         candidate = full
-        if not (v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL)):
+        if not safe:
             t = time.perf_counter()
             status = "adjusted"
             ctx = _Step(R0, lo, hi, sel, obs, t)

@@ -31,6 +31,7 @@ count instead of extrapolating.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -275,9 +276,12 @@ class ScheduledReach:
     def heading(self, x: Any) -> float:
         """Return the heading ``atan2(x[sin], x[cos])`` (rad) of a state, shape (n,)."""
         xv = np.asarray(x, dtype=float)
-        if xv.shape != (self.n_states,) or not np.all(np.isfinite(xv)):
+        if xv.shape != (self.n_states,):
             raise ValueError(f"x must be a finite vector of length {self.n_states}")
-        return float(np.arctan2(xv[self.unit_dims[1]], xv[self.unit_dims[0]]))
+        c, s = float(xv[self.unit_dims[0]]), float(xv[self.unit_dims[1]])
+        if not (math.isfinite(c) and math.isfinite(s)):
+            raise ValueError(f"x must be a finite vector of length {self.n_states}")
+        return math.atan2(s, c)
 
     def window_index(self, x: Any) -> int:
         """Return the index of the fitted window whose centre is nearest the heading of ``x``.
@@ -304,6 +308,11 @@ class ScheduledReach:
         return self._nearest(self.heading(x))
 
     def _nearest(self, psi: float) -> int:
+        # The windows are evenly spaced from -pi: the nearest centre is a rounding away.
+        B = len(self.windows)
+        b = round((psi + math.pi) * B / (2.0 * math.pi)) % B
+        if self.windows[b] is not None:
+            return b
         dist = np.abs(_wrap(self.angles - psi))
         dist[[w is None for w in self.windows]] = np.inf
         return int(np.argmin(dist))
