@@ -106,16 +106,19 @@ class ScheduledReach:
     A unicycle recorded at headings all around the circle: the global affine fit cannot
     tell that speed moves the robot; a window can.
 
-    >>> from zonoreach.sim import Unicycle, collect_data
-    >>> robot = Unicycle()
-    >>> data = collect_data(robot, 600, rng=0)
-    >>> W = Zonotope.box(*robot.noise_box)
+    >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
+    >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
+    >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
+    >>> turn = psi + 0.1 * U[:, 1]
+    >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+    >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
+    >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
     >>> model = ScheduledReach.fit(data, W)
     >>> glob = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
-    >>> w = model.windows[model.window_index(robot.state_from_pose(0.0, 0.0, 0.0))]
+    >>> w = model.windows[model.window_index([0.0, 0.0, 1.0, 0.0])]   # heading 0
     >>> round(float(w.model.M_u[0, 0]), 2), round(float(glob.model.M_u[0, 0]), 2)  # dx/dv
     (0.1, 0.0)
-    >>> R0 = Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.0), [0.01, 0.01, 0.002, 0.002])
+    >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
     >>> tube = model.reach(R0, [[0.1, 0.0]] + [[0.5, 0.0]] * 5)
     >>> tube.plan_invariant_generators, tube.coverage.covered
     (True, True)
@@ -184,10 +187,14 @@ class ScheduledReach:
 
         Examples
         --------
-        >>> from zonoreach.sim import Unicycle, collect_data
-        >>> robot = Unicycle()
-        >>> model = ScheduledReach.fit(collect_data(robot, 600, rng=0),
-        ...                            Zonotope.box(*robot.noise_box), n_windows=8)
+        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
+        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
+        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
+        >>> turn = psi + 0.1 * U[:, 1]
+        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
+        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
+        >>> model = ScheduledReach.fit(data, W, n_windows=8)
         >>> len(model.windows), bool(np.all(model.counts > 20))
         (8, True)
         """
@@ -298,11 +305,16 @@ class ScheduledReach:
 
         Examples
         --------
-        >>> from zonoreach.sim import Unicycle, collect_data
-        >>> robot = Unicycle()
-        >>> model = ScheduledReach.fit(collect_data(robot, 600, rng=0),
-        ...                            Zonotope.box(*robot.noise_box), n_windows=4)
-        >>> model.angles.tolist(), model.window_index(robot.state_from_pose(0.0, 0.0, 1.4))
+        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
+        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
+        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
+        >>> turn = psi + 0.1 * U[:, 1]
+        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
+        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
+        >>> model = ScheduledReach.fit(data, W, n_windows=4)
+        >>> heading_1_4 = [0.0, 0.0, np.cos(1.4), np.sin(1.4)]
+        >>> model.angles.tolist(), model.window_index(heading_1_4)
         ([-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966], 3)
         """
         return self._nearest(self.heading(x))
@@ -344,19 +356,23 @@ class ScheduledReach:
 
         Examples
         --------
-        >>> from zonoreach.sim import Unicycle, collect_data
-        >>> robot = Unicycle()
-        >>> model = ScheduledReach.fit(collect_data(robot, 600, rng=0),
-        ...                            Zonotope.box(*robot.noise_box))
-        >>> R0 = Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.0), [0.01, 0.01, 0.002, 0.002])
-        >>> plan = np.array([[0.1, 0.0]] + [[0.5, 0.0]] * 9)
-        >>> x, inside = robot.state_from_pose(0.0, 0.0, 0.0), []
+        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
+        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
+        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
+        >>> turn = psi + 0.1 * U[:, 1]
+        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
+        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
+        >>> model = ScheduledReach.fit(data, W)
+        >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
+        >>> plan = np.array([[0.1, 0.2]] + [[0.5, 0.2]] * 9)
         >>> tube = model.reach(R0, plan)
-        >>> for k, u in enumerate(plan, start=1):    # the noise-free robot
-        ...     x = robot.step(x, u)
-        ...     inside.append(bool(tube.sets[k].contains(x)))
-        >>> all(inside)
-        True
+        >>> x, th, inside = np.zeros(2), 0.0, []
+        >>> for k, (v, om) in enumerate(plan, start=1):   # the noise-free unicycle
+        ...     x, th = x + 0.1 * v * np.array([np.cos(th), np.sin(th)]), th + 0.1 * om
+        ...     inside.append(bool(tube.sets[k].contains([x[0], x[1], np.cos(th), np.sin(th)])))
+        >>> all(inside), tube.coverage.covered
+        (True, True)
         """
         if not isinstance(R0, Zonotope):
             raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
