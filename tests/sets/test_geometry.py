@@ -44,3 +44,19 @@ def test_padded_merge_random_matrices_and_empty_cases(rng):
         np.testing.assert_allclose(out[k, :, : ref.shape[1]], ref)
     assert merge_parallel_padded([]).shape == (0, 2, 0)
     assert merge_parallel_padded([np.zeros((2, 0))]).shape == (1, 2, 0)
+
+
+@given(matrix_lists())
+def test_axis_merge_is_the_same_set(mats):
+    # Same zonotope: the same support function (sum |d . g|) in every direction.
+    from zonoreach.sets._geometry import merge_axis_padded
+
+    out = merge_axis_padded(mats)
+    D = np.array([[np.cos(t), np.sin(t)] for t in np.linspace(0, np.pi, 37)])
+    for k, G in enumerate(mats):
+        np.testing.assert_allclose(
+            np.abs(D @ out[k]).sum(axis=1), np.abs(D @ G).sum(axis=1), atol=1e-12
+        )
+        # No generator is lost or invented: the non-axis columns come back in order.
+        keep = (G[0] != 0) & (G[1] != 0)
+        np.testing.assert_array_equal(out[k][:, 2 : 2 + keep.sum()], G[:, keep])

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from zonoreach._validation import FloatArray, readonly
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
-from zonoreach.sets._geometry import merge_parallel_padded
+from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
 
 __all__ = [
     "CollisionReport",
@@ -64,11 +64,13 @@ class TubeSide:
     reuses it across steps because the tube generators never change with the plan.
     """
 
-    def __init__(self, tube_generators: Sequence[FloatArray]) -> None:
+    def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
         mats = [np.asarray(G, dtype=float) for G in tube_generators]
         # Box radii of the sets as given (the box pre-filter's proof uses these).
         self.radii = np.array([np.abs(G).sum(axis=1) for G in mats]).reshape(len(mats), 2)
-        self.GR = merge_parallel_padded(mats)
+        # "parallel": fewest normals (for a side reused across steps); "axis": a cheaper
+        # merge of the axis-aligned columns only (for a side used by one step).
+        self.GR = merge_parallel_padded(mats) if merge == "parallel" else merge_axis_padded(mats)
         self.NR = _perp_unit(self.GR)  # (K, P, 2)
         self.dRR = np.abs(self.NR @ self.GR).sum(axis=2)  # (K, P)
         self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals

@@ -495,7 +495,7 @@ class SafetyFilter:
         src = [tube.sets[int(k)].generators for k in sel]
         if not tube.plan_invariant_generators:
             gens = [G[dims] for G in src]
-            return gens, TubeSide(gens)
+            return gens, TubeSide(gens, merge="axis")
         key = tuple(id(G) for G in src)
         hit = self._sides.get(key)
         if hit is not None and all(a is b for a, b in zip(hit[0], src, strict=True)):

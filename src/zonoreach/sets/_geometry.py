@@ -85,6 +85,35 @@ def merge_parallel_padded(mats: list[FloatArray], atol: float = 1e-12) -> FloatA
     return out
 
 
+def merge_axis_padded(mats: list[FloatArray]) -> FloatArray:
+    """Return 2-D generator matrices with their axis-aligned columns merged, (K, 2, P).
+
+    Per matrix: the columns along the x-axis become one column ``(sum |g_x|, 0)``, those
+    along the y-axis one ``(0, sum |g_y|)`` (first two columns, zero if there are none),
+    zero columns are dropped and the others kept in order, zero padded. The same set,
+    with nearly as few columns as `merge_parallel_padded` for reduced zonotopes (whose
+    reduction leaves an axis-aligned box) at a fraction of the cost: no sorting.
+    """
+    K = len(mats)
+    sizes = np.array([m.shape[1] for m in mats], dtype=np.intp)
+    if K == 0 or sizes.sum() == 0:
+        return np.zeros((K, 2, 2))
+    G = np.concatenate(mats, axis=1)
+    owner = np.repeat(np.arange(K), sizes)
+    on_x, on_y = G[1] == 0, G[0] == 0
+    out_x = np.bincount(owner, weights=np.where(on_x, np.abs(G[0]), 0.0), minlength=K)
+    out_y = np.bincount(owner, weights=np.where(on_y & ~on_x, np.abs(G[1]), 0.0), minlength=K)
+    other = ~(on_x | on_y)
+    o_owner = owner[other]
+    counts = np.bincount(o_owner, minlength=K)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.arange(o_owner.shape[0]) - first[o_owner]
+    out = np.zeros((K, 2, 2 + int(counts.max())))
+    out[:, 0, 0], out[:, 1, 1] = out_x, out_y
+    out[o_owner, :, 2 + rank] = G[:, other].T
+    return out
+
+
 def zonotope_polygon(c: FloatArray, G: FloatArray) -> FloatArray:
     """Return the vertices (q, 2) of the 2-D zonotope ``<c, G>`` counter-clockwise.
 
