@@ -42,6 +42,7 @@ def unicycle_model():
 
 def make_filter(model, **kw):
     kw.setdefault("x0_halfwidth", 0.01)
+    kw.setdefault("time_budget", 60.0)  # iteration budgets only: no dependence on the machine
     return SafetyFilter(model, [-0.5, -0.5], [0.5, 0.5], n_brake=2, **kw)
 
 
@@ -286,7 +287,9 @@ def test_restarts_recover_when_the_gradient_saturates():
     ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
     obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
     plan = np.tile([0.5, 0.0], (10, 1))
-    common = dict(first_step_hi=[0.1, 0.5], x0_halfwidth=[0.01, 0.01, 0.002, 0.002])
+    common = dict(
+        first_step_hi=[0.1, 0.5], x0_halfwidth=[0.01, 0.01, 0.002, 0.002], time_budget=60.0
+    )
     bare = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **common)
     assert bare.step(x0, plan, obstacles).status == "backup"
     f = SafetyFilter(model, robot.input_lo, robot.input_hi, **common)

@@ -22,7 +22,12 @@ def model():
 def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, heading):
     robot = Unicycle()
     f = SafetyFilter(
-        model, robot.input_lo, robot.input_hi, first_step_hi=[0.1, 0.5], x0_halfwidth=X0_HW
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=X0_HW,
+        time_budget=60.0,  # iteration budgets only: no dependence on the machine
     )
     x0 = robot.state_from_pose(0.0, 0.0, heading)
     ahead = np.array([np.cos(heading), np.sin(heading)])

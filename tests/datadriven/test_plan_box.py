@@ -110,7 +110,10 @@ def test_filter_adjusts_inside_trust_regions(case: Any) -> None:
     robot, model = case
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     common: dict[str, Any] = dict(first_step_hi=[0.1, robot.input_hi[1]], x0_halfwidth=R0_HW)
-    f = SafetyFilter(model, robot.input_lo, robot.input_hi, trust_region="auto", **common)
+    # An iteration budget, not a time budget: the test must not depend on the machine.
+    f = SafetyFilter(
+        model, robot.input_lo, robot.input_hi, trust_region="auto", time_budget=60.0, **common
+    )
     wall = [Zonotope.box([0.4, 0.0], [0.05, 0.3])]
     res = f.step(x0, np.tile([0.5, 0.0], (10, 1)), wall)
     assert res.status == "adjusted", res.reason
