@@ -19,6 +19,7 @@ import numpy as np
 
 from zonoreach._validation import FloatArray
 from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
+from zonoreach.datadriven.reach import _flat_jacobians
 
 __all__ = ["AdjustResult", "PlanProblem", "adjust_plan"]
 
@@ -39,9 +40,8 @@ def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, Floa
     hit = _FLAT.get(key)
     if hit is not None and hit[0] is J:
         return hit[1], hit[2], hit[3]
-    R, N, n, m = J.shape
-    full = J.transpose(0, 2, 1, 3).reshape(R * n, N * m)
-    pos = J[1:, :, list(dims), :].transpose(0, 2, 1, 3).reshape((R - 1) * len(dims), N * m)
+    full = _flat_jacobians(J)
+    pos = _flat_jacobians(J[1:, :, list(dims), :])
     abs_full = np.abs(full)
     if not J.flags.writeable:  # only read-only arrays are safe to key by identity
         if len(_FLAT) > 32:

@@ -75,6 +75,7 @@ from zonoreach.datadriven.reach import (
     PlanBoxTube,
     ReachTube,
     TubeCoverage,
+    _unit_dims,
     as_plan,
     set_boxes,
     tube_coverage,
@@ -539,6 +540,24 @@ def _sweep_tiny(G: FloatArray, tiny: float = TINY) -> FloatArray:
     box = np.diag(np.where(rad > 0, np.maximum(rad, tiny), 0.0))[:, rad > 0]
     out = np.concatenate([out, box], axis=1)
     return out[:, np.any(out != 0, axis=0)]
+
+
+def _normalize_headings(Z: FloatArray, rest: Sequence[int], unit: Sequence[int]) -> None:
+    """Scale the heading regressors ``unit`` of the samples Z (d, T) to unit length, in place.
+
+    The systems read the heading vector only through its angle. Raises ValueError when
+    the data's vectors are not about unit length (norms outside [0.9, 1.1]).
+    """
+    if not unit:
+        return
+    k = [list(rest).index(i) for i in unit]
+    norm = np.hypot(Z[k[0]], Z[k[1]])
+    if np.any(np.abs(norm - 1.0) > 0.1):
+        raise ValueError(
+            f"unit_dims {list(unit)}: the data's vectors have norms in "
+            f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
+        )
+    Z[k] = Z[k] / norm
 
 
 def _lipschitz(Z: FloatArray, values: FloatArray, min_dist: float | None, noise: Any) -> FloatArray:
@@ -1283,12 +1302,7 @@ class LiftedReach:
         if np.any(eps_u < 0):
             raise ValueError("input_halfwidth must be >= 0")
         rest = [i for i in range(n) if i not in inv]
-        unit = tuple(int(i) for i in unit_dims)
-        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
-            raise ValueError(
-                f"unit_dims must be () or two distinct state indices not in invariant_dims "
-                f"{list(inv)}, got {list(unit_dims)}"
-            )
+        unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
         feats = _check_features(features, d)
         p = len(feats)
@@ -1301,15 +1315,7 @@ class LiftedReach:
         S = np.zeros((n, n))
         S[inv, inv] = 1.0
         Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
-        if unit:
-            k = [rest.index(i) for i in unit]
-            norm = np.linalg.norm(Z[k], axis=0)
-            if np.any(np.abs(norm - 1.0) > 0.1):
-                raise ValueError(
-                    f"unit_dims {list(unit)}: the data's vectors have norms in "
-                    f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
-                )
-            Z[k] = Z[k] / norm
+        _normalize_headings(Z, rest, unit)
         Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
         Phi = _feature_values(feats, Z)
         c_w = W.center

@@ -50,13 +50,19 @@ from zonoreach._validation import (
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.datadriven.lifted import MAX_CELLS as _MAX_CELLS
-from zonoreach.datadriven.lifted import _normalize_form, local_covering_radius
+from zonoreach.datadriven.lifted import (
+    _lipschitz,
+    _normalize_form,
+    _normalize_headings,
+    local_covering_radius,
+)
 from zonoreach.datadriven.reach import (
     AffineModel,
     LipschitzForm,
     LipschitzReach,
     ReachTube,
     TubeCoverage,
+    _unit_dims,
     as_plan,
     set_boxes,
     tube_coverage,
@@ -790,12 +796,7 @@ class LocalReach:
         cells = as_positive_int(max_cells, "max_cells")
         inv = _dims(invariant_dims, "invariant_dims", n)
         rest = [i for i in range(n) if i not in inv]
-        unit = _dims(unit_dims, "unit_dims", n, keep_order=True)
-        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
-            raise ValueError(
-                f"unit_dims must be () or two distinct state indices not in invariant_dims "
-                f"{list(inv)}, got {list(unit)}"
-            )
+        unit = _unit_dims(_dims(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
         eps_u = _per_coordinate(input_halfwidth, "input_halfwidth", m)
         d = len(rest) + m
         need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
@@ -810,15 +811,7 @@ class LocalReach:
             )
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
         Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
-        if unit:
-            k = [rest.index(i) for i in unit]
-            norm = np.hypot(Z[k[0]], Z[k[1]])
-            if np.any(np.abs(norm - 1.0) > 0.1):
-                raise ValueError(
-                    f"unit_dims {list(unit)}: the data's vectors have norms in "
-                    f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
-                )
-            Z[k] = Z[k] / norm  # the system reads the heading's angle only
+        _normalize_headings(Z, rest, unit)  # the system reads the heading's angle only
         Y = Xp.copy()
         Y[list(inv)] -= Xm[list(inv)]  # increments on invariant coordinates
         delta_v = (
@@ -1253,13 +1246,7 @@ def _local_lipschitz(
     """
     if noise is None:
         return np.asarray(lipschitz_constants(Z, values, min_dist=min_dist).L, dtype=float)
-    try:
-        est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
-    except ValueError as exc:
-        if min_dist is not None or "no sample pair" not in str(exc):
-            raise
-        est = lipschitz_constants(Z, values)
-    return np.asarray(est.L, dtype=float)
+    return _lipschitz(Z, values, min_dist, noise)
 
 
 def _per_coordinate(value: Any, name: str, d: int) -> FloatArray:

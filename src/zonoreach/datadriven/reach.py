@@ -277,6 +277,10 @@ class PlanBoxTube:
     plan_lo: FloatArray
     plan_hi: FloatArray
     coverage: TubeCoverage
+    _flat: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_flat", _flat_jacobians(self.jacobians))
 
     @property
     def horizon(self) -> int:
@@ -319,9 +323,7 @@ class PlanBoxTube:
         P = as_plan(plan, self.plan_lo.shape[1])
         if not self.contains_plan(P):
             raise ValueError("plan must lie in the box [plan_lo, plan_hi] of this tube")
-        R, N, n, m = self.jacobians.shape
-        flat = self.jacobians.transpose(0, 2, 1, 3).reshape(R * n, N * m)
-        C = self.centers + (flat @ (P - self.plan_mid).ravel()).reshape(R, n)
+        C = self.centers + (self._flat @ (P - self.plan_mid).ravel()).reshape(self.centers.shape)
         C.setflags(write=False)
         sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, self.generators, strict=True))
         return ReachTube(
@@ -379,6 +381,25 @@ def tube_coverage(
         hi[cols] = np.minimum(hi[cols], 1.0)
     excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
     return TubeCoverage(readonly(excess), tolerance, names)
+
+
+def _unit_dims(
+    unit_dims: Sequence[int], rest: Sequence[int], inv: Sequence[int]
+) -> tuple[int, ...]:
+    """Return ``unit_dims`` validated: () or two distinct regressor (non-invariant) states."""
+    unit = tuple(int(i) for i in unit_dims)
+    if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
+        raise ValueError(
+            f"unit_dims must be () or two distinct state indices not in invariant_dims "
+            f"{list(inv)}, got {list(unit_dims)}"
+        )
+    return unit
+
+
+def _flat_jacobians(J: FloatArray) -> FloatArray:
+    """Return ``J`` (R, N, n, m) as the matrix (R n, N m) mapping a flat plan to flat centres."""
+    R, N, n, m = J.shape
+    return np.asarray(J.transpose(0, 2, 1, 3).reshape(R * n, N * m))
 
 
 def affine_center_jacobians(A: FloatArray, B: FloatArray, horizon: int) -> FloatArray:
@@ -605,12 +626,7 @@ class LipschitzReach:
         if np.any(eps_u < 0):
             raise ValueError("input_halfwidth must be >= 0")
         rest = [i for i in range(n) if i not in inv]
-        unit = tuple(int(i) for i in unit_dims)
-        if unit and (len(unit) != 2 or len(set(unit)) != 2 or any(i not in rest for i in unit)):
-            raise ValueError(
-                f"unit_dims must be () or two distinct state indices not in invariant_dims "
-                f"{list(inv)}, got {list(unit_dims)}"
-            )
+        unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
         if T < d + 2:
             raise ValueError(f"dataset has {T} samples; the fit needs at least {d + 2}")
@@ -790,8 +806,7 @@ class LipschitzReach:
             for k in range(N):  # a recursion: each power needs the previous one
                 powers[k + 1] = self.model.M_x @ powers[k]
                 drift[k + 1] = self.model.M_x @ drift[k] + self.model.offset
-            J = self.center_jacobians(N)
-            flat = J.transpose(0, 2, 1, 3).reshape((N + 1) * n, N * J.shape[3])
+            flat = _flat_jacobians(self.center_jacobians(N))
             cached = (readonly(powers), readonly(drift), readonly(flat))
             self._cache[("C", N)] = cached
         powers, drift, flat = cached
