@@ -881,7 +881,7 @@ class _Engine:
         self.hw = hw
         self.regressor_lo = np.asarray(model.regressor_lo)
         self.regressor_hi = np.asarray(model.regressor_hi)
-        self.names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(hw.shape[0]))
+        self.rest_dims = rest
 
     def _boxes(self, rho: float) -> FloatArray:
         """Return ``merge_axis_aligned([W, Z_L, diag(eps_factor rho)])``."""
@@ -1056,15 +1056,10 @@ class _Engine:
         return A, D[:, :, nr:]
 
     def coverage(self, C: FloatArray, radii: FloatArray, P: FloatArray) -> TubeCoverage:
-        """Return `tube_coverage` of the tube (the same minima and maxima)."""
-        k = min(P.shape[0], C.shape[0] - 1)
-        if k == 0:  # no regressor box: nothing leaves the data
-            return TubeCoverage(readonly(np.zeros(self.d)), self.delta, self.names)
-        Cr, Rr = C[:k, self.rest], radii[:k, self.rest]
-        lo = np.concatenate([_min(Cr - Rr, 0), _min(P[:k], 0) - self.hw])
-        hi = np.concatenate([_max(Cr + Rr, 0), _max(P[:k], 0) + self.hw])
-        excess = np.maximum(np.maximum(self.regressor_lo - lo, hi - self.regressor_hi), 0.0)
-        return TubeCoverage(readonly(excess), self.delta, self.names)
+        """Return `tube_coverage` of the tube."""
+        return tube_coverage(
+            C, radii, P, self.rest_dims, self.hw, self.regressor_lo, self.regressor_hi, self.delta
+        )
 
 
 # ---------------------------------------------------------------------- model
