@@ -142,7 +142,6 @@ class GaugeTable:
         N[:, :, P + Q :] = np.eye(2)
         self._N = N  # (K, O, J, 2): every candidate normal of every pair
         self._Nx, self._Ny = np.ascontiguousarray(N[..., 0]), np.ascontiguousarray(N[..., 1])
-        self._base = np.arange(self.K * self.O) * J
         self._den = den
         self._den0 = den <= 0
         self._any_den0 = bool(self._den0.any())
@@ -198,23 +197,16 @@ class GaugeTable:
                [0.666667]])
         """
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
-        # n_j . d for every pair and normal
-        proj = self._Nx * d[..., :1]
-        proj += self._Ny * d[..., 1:]
-        ratio = np.abs(proj)
-        ratio *= self._inv_den
-        if self._any_den0:
-            # A zero-width direction (den = 0) separates unless d lies exactly on its line.
-            ratio = np.where(self._den0, np.where(proj != 0, np.inf, 0.0), ratio)
-        # Arg-max normal of every pair, read through flat indices (one gather per array).
-        idx = self._base + ratio.argmax(axis=2).ravel()
-        v = ratio.ravel()[idx]
-        scale = np.sign(proj.ravel()[idx]) * self._inv_den.ravel()[idx]
-        if self._any_den0:
-            scale = np.where(np.isfinite(v), scale, 0.0)
-        lam = np.stack([scale * self._Nx.ravel()[idx], scale * self._Ny.ravel()[idx]], axis=1)
+        J = self._Nx.shape[2]
+        v, lx, ly = _max_normal(
+            d.reshape(-1, 2),
+            self._Nx.reshape(-1, J),
+            self._Ny.reshape(-1, J),
+            self._inv_den.reshape(-1, J),
+            self._den0.reshape(-1, J) if self._any_den0 else None,
+        )
         v = v.reshape(self.K, self.O)
-        lam = lam.reshape(self.K, self.O, 2)
+        lam = np.stack([lx, ly], axis=1).reshape(self.K, self.O, 2)
         return v, -lam, lam
 
 
@@ -235,30 +227,50 @@ class _PairSubset:
         self._Nx = table._Nx.reshape(-1, J)[flat]
         self._Ny = table._Ny.reshape(-1, J)[flat]
         self._inv = table._inv_den.reshape(-1, J)[flat]
-        self._den0 = table._den0.reshape(-1, J)[flat]
-        self._any_den0 = bool(self._den0.any())
-        self._base = np.arange(flat.shape[0]) * J
+        den0 = table._den0.reshape(-1, J)[flat]
+        self._den0 = den0 if den0.any() else None
 
     def values(self, centers: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O), ``inf`` off the subset, and ``grad`` (K, O, 2)."""
-        d = self._centers - centers[self._k]  # (A, 2)
-        proj = self._Nx * d[:, :1]
-        proj += self._Ny * d[:, 1:]
-        ratio = np.abs(proj)
-        ratio *= self._inv
-        if self._any_den0:
-            ratio = np.where(self._den0, np.where(proj != 0, np.inf, 0.0), ratio)
-        idx = self._base + ratio.argmax(axis=1)
-        va = ratio.ravel()[idx]
-        scale = np.sign(proj.ravel()[idx]) * self._inv.ravel()[idx]
-        if self._any_den0:
-            scale = np.where(np.isfinite(va), scale, 0.0)
+        va, lx, ly = _max_normal(
+            self._centers - centers[self._k], self._Nx, self._Ny, self._inv, self._den0
+        )
         v = np.full(self.K * self.O, np.inf)
         v[self._pairs] = va
         grad = np.zeros((self.K * self.O, 2))
-        grad[self._pairs, 0] = -scale * self._Nx.ravel()[idx]
-        grad[self._pairs, 1] = -scale * self._Ny.ravel()[idx]
+        grad[self._pairs, 0] = -lx
+        grad[self._pairs, 1] = -ly
         return v.reshape(self.K, self.O), grad.reshape(self.K, self.O, 2)
+
+
+def _max_normal(
+    d: FloatArray,
+    Nx: FloatArray,
+    Ny: FloatArray,
+    inv_den: FloatArray,
+    den0: NDArray[np.bool_] | None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return ``v*`` and the dual vector ``(lam_x, lam_y)`` of A pairs, each shape (A,).
+
+    ``d`` (A, 2) is ``c_O - c_R`` of each pair; ``Nx``, ``Ny`` (A, J) its candidate unit
+    normals, ``inv_den`` (A, J) their ``1 / sum_i |n . g_i|`` (0 where that sum is 0) and
+    ``den0`` (A, J) where it is 0 (None: nowhere). ``v* = max_j |n_j . d| / den_j`` and
+    ``lam = sign(n . d) n / den`` at the arg-max normal.
+    """
+    proj = Nx * d[:, :1]  # n_j . d for every pair and normal
+    proj += Ny * d[:, 1:]
+    ratio = np.abs(proj)
+    ratio *= inv_den
+    if den0 is not None:
+        # A zero-width direction (den = 0) separates unless d lies exactly on its line.
+        ratio = np.where(den0, np.where(proj != 0, np.inf, 0.0), ratio)
+    # Arg-max normal of every pair, read through flat indices (one gather per array).
+    idx = np.arange(d.shape[0]) * ratio.shape[1] + ratio.argmax(axis=1)
+    v = ratio.ravel()[idx]
+    scale = np.sign(proj.ravel()[idx]) * inv_den.ravel()[idx]
+    if den0 is not None:
+        scale = np.where(np.isfinite(v), scale, 0.0)
+    return v, scale * Nx.ravel()[idx], scale * Ny.ravel()[idx]
 
 
 class LPTable:
