@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_positive_int, as_vector
-from zonoreach.adjust.adjustment import PlanProblem, adjust_plan, flat_jacobians
+from zonoreach.adjust.adjustment import AdjustResult, PlanProblem, adjust_plan, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
@@ -103,6 +103,11 @@ class FilterResult:
     reason: str | None
     coverage: TubeCoverage | None
     step: int
+
+
+def _clear(v: FloatArray) -> bool:
+    """Return whether every pair's ``v*`` proves it disjoint (``v* > 1 + CERT_TOL``)."""
+    return bool(v.size == 0 or np.all(v > 1.0 + CERT_TOL))
 
 
 class _ModelRefused(Exception):
@@ -596,14 +601,7 @@ class SafetyFilter:
         rounds = 1 if invariant else self.max_relinearizations
         safe, min_v = False, -np.inf
         for _ in range(rounds):
-            budget = self.time_budget - (time.perf_counter() - ctx.t0)
-            res = adjust_plan(
-                problem,
-                candidate,
-                margin=self.margin,
-                max_iter=max(cap - iterations, 0),
-                time_budget=max(budget, 0.0),
-            )
+            res, budget = self._polyak(ctx, problem, candidate, iterations, cap)
             iterations += res.iterations
             candidate, safe, min_v = res.plan, res.success, res.min_v
             if invariant:
@@ -612,11 +610,25 @@ class SafetyFilter:
             tube = self._reach(ctx.R0, candidate)
             problem, gens = self._problem(tube, candidate, ctx.lo, ctx.hi, ctx.sel, ctx.obs)
             v_now, _ = problem.evaluate(candidate)
-            safe = bool(v_now.size == 0 or np.all(v_now > 1.0 + CERT_TOL))
+            safe = _clear(v_now)
             min_v = float(v_now.min()) if v_now.size else np.inf
             if safe or iterations >= cap or budget <= 0:
                 break
         return _Attempt(candidate, tube, problem, gens, safe, min_v, iterations)
+
+    def _polyak(
+        self, ctx: _Step, problem: PlanProblem, start: FloatArray, iterations: int, cap: int
+    ) -> tuple[AdjustResult, float]:
+        """Return `adjust_plan` from ``start`` within the step's budgets, and the time left."""
+        budget = self.time_budget - (time.perf_counter() - ctx.t0)
+        res = adjust_plan(
+            problem,
+            start,
+            margin=self.margin,
+            max_iter=max(cap - iterations, 0),
+            time_budget=max(budget, 0.0),
+        )
+        return res, budget
 
     def _adjust_in_boxes(
         self, ctx: _Step, start: FloatArray, iterations: int, cap: int
@@ -630,14 +642,7 @@ class SafetyFilter:
             box = self._reach_box(ctx.R0, box_lo, box_hi)
             tube = box.tube_at(candidate)
             problem, gens = self._problem(tube, candidate, box_lo, box_hi, ctx.sel, ctx.obs)
-            budget = self.time_budget - (time.perf_counter() - ctx.t0)
-            res = adjust_plan(
-                problem,
-                candidate,
-                margin=self.margin,
-                max_iter=max(cap - iterations, 0),
-                time_budget=max(budget, 0.0),
-            )
+            res, budget = self._polyak(ctx, problem, candidate, iterations, cap)
             iterations += res.iterations
             candidate = res.plan
             # Exact: the box tube holds for the candidate, which stays in the box.
@@ -679,7 +684,7 @@ class SafetyFilter:
         t = time.perf_counter()
         problem, gens = self._problem(tube, full, lo, hi, sel, obs)
         v0, _ = problem.evaluate(full)
-        safe = bool(v0.size == 0 or np.all(v0 > 1.0 + CERT_TOL))
+        safe = _clear(v0)
         if safe:
             # The exact check with certificates: the accepted plan's report (no re-check).
             report = evaluate_report(problem.evaluator, tube, sel, tuple(self.dims))
@@ -693,22 +698,23 @@ class SafetyFilter:
             ctx = _Step(R0, lo, hi, sel, obs, t)
             brake = np.tile(self.brake_input, (full.shape[0], 1))
             starts = [full] + [np.clip((1 - a) * full + a * brake, lo, hi) for a in self.restarts]
-            first: _Attempt | None = None
+            # The first safe attempt, else the first attempt (the plan nearest the proposal).
+            chosen: _Attempt | None = None
             for i, start in enumerate(starts):
                 # Every start gets a share of the iterations; unused ones carry over.
                 cap = iterations + (self.max_iter - iterations) // (len(starts) - i)
                 att = self._adjust(ctx, tube, problem, gens, start, iterations, cap)
                 iterations = att.iterations
-                first = first or att
+                if chosen is None or att.safe:
+                    chosen = att
                 if att.safe:
-                    first = att
                     break
                 if iterations >= self.max_iter or time.perf_counter() - t >= self.time_budget:
                     break
-            assert first is not None
-            candidate, tube, problem, gens = first.plan, first.tube, first.problem, first.gens
+            assert chosen is not None
+            candidate, tube, problem, gens = chosen.plan, chosen.tube, chosen.problem, chosen.gens
             timings["adjust"] = time.perf_counter() - t
-            if not first.safe and tube.plan_invariant_generators:
+            if not chosen.safe and tube.plan_invariant_generators:
                 return self._rejected(
                     tube,
                     None,
@@ -716,7 +722,8 @@ class SafetyFilter:
                     iterations,
                     timings,
                     t_start,
-                    f"no safe adjustment found (min v* {first.min_v:.3f}, {iterations} iterations)",
+                    f"no safe adjustment found (min v* {chosen.min_v:.3f}, "
+                    f"{iterations} iterations)",
                 )
         # Exact re-check of the accepted plan: its own tube (computed from scratch unless
         # the last tube is already the candidate's), and v* of every pair (the exact 2-D
