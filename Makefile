@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test fuzz bench lint docs clean
+.PHONY: demo test fuzz bench lint docs figures clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,8 +22,8 @@ demo: $(VENV)/.stamp-run
 	$(BIN)/zonoreach demo --out demo.png
 
 lint: $(VENV)/.stamp-dev
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks docs/scripts
+	$(BIN)/ruff format --check src tests benchmarks docs/scripts
 	$(BIN)/mypy
 	$(BIN)/lint-imports --no-cache
 
@@ -38,8 +38,13 @@ fuzz: $(VENV)/.stamp-dev
 bench: $(VENV)/.stamp-dev
 	$(BIN)/python -m pytest benchmarks --benchmark-only --benchmark-columns=min,median,max,rounds
 
+# The site (into site/): maths rendered to MathML, the notebook executed, no network.
 docs: $(VENV)/.stamp-dev
 	$(BIN)/mkdocs build --strict
+
+# Redraw docs/figures/*.png from the library (commit them); about a minute.
+figures: $(VENV)/.stamp-dev
+	MPLBACKEND=Agg $(BIN)/python docs/scripts/make_figures.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks demo.png

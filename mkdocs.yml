@@ -32,6 +32,7 @@ nav:
       - The data-driven tube: concepts/reachability.md
       - The filter's guarantee: concepts/guarantee.md
   - Tutorial: tutorial.md
+  - Quickstart notebook: notebooks/quickstart.md
   - Results: results.md
   - LLM servers: llm.md
   - API reference:
@@ -59,28 +60,41 @@ markdown_extensions:
   - pymdownx.inlinehilite
   - pymdownx.superfences
   - pymdownx.snippets:
-      # Generated files (benchmarks/results/*.md) and the top-level CHANGELOG.md and
-      # CONTRIBUTING.md are included from the repository root. A generated table that is
-      # missing in this checkout is left out instead of failing the build.
+      # Generated files (benchmarks/results/*.md, committed) and the top-level
+      # CHANGELOG.md and CONTRIBUTING.md are included from the repository root. A missing
+      # file fails the build instead of leaving a hole in the page.
       base_path:
         - !relative $config_dir
-      check_paths: false
+      check_paths: true
 
-extra_javascript:
-  - javascripts/mathjax.js
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+# The maths is rendered to MathML at build time (docs/scripts/math_hook.py): no page loads
+# a script or a stylesheet from the network.
+hooks:
+  - docs/scripts/math_hook.py
+  # Runs docs/notebooks/*.ipynb and publishes them with their outputs and plots.
+  - docs/scripts/notebook_hook.py
+
+extra_css:
+  - stylesheets/extra.css
+
+exclude_docs: |
+  scripts/
+  templates/
 
 plugins:
   - search
   - mkdocstrings:
       default_handler: python
+      # docs/templates/python/material/module.html.jinja: the `members_only` extra.
+      custom_templates: docs/templates
       handlers:
         python:
           paths: [src]
           options:
             docstring_style: numpy
             # Each layer page renders its package `__init__`: exactly the names in its
-            # `__all__`, in that order, so new exports appear without editing the docs.
+            # `__all__` (classes and functions, then constants: docs/api/*.md), in that
+            # order, so new exports appear without editing the docs.
             filters: public
             members_order: [__all__, source]
             show_submodules: false

@@ -173,22 +173,38 @@ def write_table() -> None:
         "within the data (SPEC.md §3c). Models: `lifted` = LiftedReach (the default),",
         "`scheduled` = ScheduledReach (affine fits per heading window).",
         "",
-        "| model | case | obstacles | horizon | median (ms) | p99 (ms) | iterations | "
-        "covered | paper (s) | x paper | baseline (ms) | x baseline |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "Each filter step: its time and what it did.",
+        "",
+        "| model | case | obstacles | horizon | median (ms) | p99 (ms) | iterations | covered |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for (kind, case, n, h), r in sorted(RESULTS.items()):
-        if case == "scaling":
-            continue
+    cells = [(key, r) for key, r in sorted(RESULTS.items()) if key[1] != "scaling"]
+    for (kind, case, n, h), r in cells:
         lines.append(
             f"| {kind} | {case} | {n} | {h} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | "
-            f"{r['iterations']:.0f} | {'yes' if r['covered'] else 'no'} | "
+            f"{r['iterations']:.0f} | {'yes' if r['covered'] else 'no'} |"
+        )
+    # The comparison is a second table: twelve columns in one do not fit a page.
+    lines += [
+        "",
+        "The same medians against the paper and the paper-faithful baseline (x: times faster).",
+        "",
+        "| model | case | obstacles | horizon | median (ms) | paper (s) | x paper | "
+        "baseline (ms) | x baseline |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (kind, case, n, h), r in cells:
+        lines.append(
+            f"| {kind} | {case} | {n} | {h} | {r['median_ms']:.3f} | "
             f"{PAPER_SECONDS[(n, h)]:.2f} | {r['paper_ratio']:.0f} | "
             f"{r['baseline_ms']:.1f} | {r['baseline_ratio']:.0f} |"
         )
     sweeps = [(k, r) for (k, case, _, _), r in sorted(RESULTS.items()) if case == "scaling"]
     if sweeps:
         lines += [
+            "",
+            "Scaling: one colliding plan, more obstacles (horizon 10) or a longer horizon "
+            "(5 obstacles).",
             "",
             "| model | sweep | obstacles | horizon | median (ms) | status | covered |",
             "|---|---|---|---|---|---|---|",
