@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import importlib.util
 import json
 import os
 import re
@@ -63,7 +64,7 @@ def _build(
 def site(_build: tuple[subprocess.Popen[str], Path]) -> Path:
     """Return the directory of the site built by ``mkdocs build --strict``."""
     proc, out = _build
-    log, _ = proc.communicate(timeout=180)
+    log, _ = proc.communicate(timeout=300)  # the build runs the quickstart notebook
     assert proc.returncode == 0, f"mkdocs build --strict failed:\n{log}"
     return out
 
@@ -153,6 +154,7 @@ def test_site_builds_strict(site: Path) -> None:
         "concepts/sets/index.html",
         "concepts/reachability/index.html",
         "concepts/guarantee/index.html",
+        "notebooks/quickstart/index.html",
     ):
         assert (site / page).is_file(), page
     # The snippets really were included (an unresolved include renders as nothing).
@@ -190,3 +192,140 @@ def test_top_level_exports_are_on_some_api_page(site: Path) -> None:
         if not (on_layer_page or f"zonoreach.{name}" in anchors or f"{module}.{name}" in anchors):
             missing.append(name)
     assert not missing, f"top-level names documented on no API page: {missing}"
+
+
+# --- The site works offline and shows pictures ------------------------------------------
+
+# What makes a browser fetch something while it loads a page: <script src>, <link href>
+# (stylesheets, fonts, icons), <img>/<source>/<iframe> src, and CSS url(...)/@import.
+_LOADS = re.compile(
+    r"<(?:script|img|iframe|source|embed|audio|video)\b[^>]*?\bsrc\s*=\s*[\"']?([^\"'\s>]+)"
+    r"|<link\b[^>]*?\bhref\s*=\s*[\"']?([^\"'\s>]+)"
+    r"|url\(\s*[\"']?([^\"')\s]+)"
+    r"|@import\s+[\"']([^\"']+)",
+    re.I,
+)
+_REMOTE = re.compile(r"^(?:[a-z][a-z0-9+.-]*:)?//", re.I)  # http://, https://, //host
+
+
+def external_loads(text: str) -> list[str]:
+    """Return the remote URLs a browser would load for an HTML page or a stylesheet."""
+    urls = (next(g for g in m.groups() if g) for m in _LOADS.finditer(text))
+    return [u for u in urls if _REMOTE.match(u)]
+
+
+def test_external_loads_finds_remote_scripts_and_stylesheets() -> None:
+    # The site check below passes only if this finder works: it must see every form.
+    page = (
+        '<script src="https://cdn.example/mathjax.js"></script>'
+        "<link rel=stylesheet href=//fonts.example/css>"
+        '<img src="http://example/x.png"><style>@import "https://example/a.css";</style>'
+        "<div style=\"background: url('https://example/b.png')\"></div>"
+        '<script src="../assets/bundle.js"></script><a href="https://example/">a link</a>'
+    )
+    assert len(external_loads(page)) == 5
+    assert external_loads('<link href="../assets/main.css"><img src="data:image/png;x">') == []
+
+
+def test_site_loads_nothing_from_the_network(site: Path) -> None:
+    found = {}
+    for path in sorted(site.rglob("*")):
+        if path.suffix in (".html", ".css") and path.is_file():
+            urls = external_loads(path.read_text(encoding="utf-8", errors="replace"))
+            if urls:
+                found[str(path.relative_to(site))] = sorted(set(urls))
+    assert not found, f"pages that load from the network: {found}"
+
+
+def test_maths_is_mathml_rendered_at_build_time(site: Path) -> None:
+    total = 0
+    for page in sorted(site.rglob("index.html")):
+        html = page.read_text(encoding="utf-8")
+        formulas = re.findall(r'<(span|div) class="arithmatex">(.*?)</\1>', html, re.S)
+        raw = [body[:60] for _, body in formulas if not body.lstrip().startswith("<math")]
+        assert not raw, f"{page.relative_to(site)}: LaTeX left for a script to render: {raw}"
+        total += len(formulas)
+    # Every concept page is full of formulas; the notebook's $...$ are converted too.
+    for page in ("concepts/sets", "concepts/reachability", "notebooks/quickstart"):
+        html = (site / page / "index.html").read_text(encoding="utf-8")
+        assert html.count('<math xmlns="http://www.w3.org/1998/Math/MathML"') >= 3, page
+    assert total >= 100
+    sets = (site / "concepts" / "sets" / "index.html").read_text(encoding="utf-8")
+    # (P): v^* = min {...}: a superscript star on v, as MathML, not as text.
+    assert re.search(r"<msup><mi>v</mi><mo>(&#x0002A;|\*|&#x02217;)</mo></msup>", sets)
+
+
+def _images(page: Path, site: Path) -> list[Path]:
+    """Return the local files of a built page's <img> tags (all of which must exist)."""
+    srcs = re.findall(r'<img\b[^>]*?\bsrc="([^"]+)"', page.read_text(encoding="utf-8"))
+    files = [(page.parent / src).resolve() for src in srcs if not src.startswith("data:")]
+    missing = [str(f) for f in files if not f.is_file()]
+    assert not missing, f"{page.relative_to(site)}: images not in the site: {missing}"
+    return files
+
+
+def _is_png(path: Path) -> bool:
+    return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 2000
+
+
+def test_notebook_page_shows_outputs_and_plots(site: Path) -> None:
+    page = site / "notebooks" / "quickstart" / "index.html"
+    nb = json.loads((DOCS / "notebooks" / "quickstart.ipynb").read_text("utf-8"))
+    shows = sum("plt.show()" in "".join(c["source"]) for c in nb["cells"])
+    plots = [f for f in _images(page, site) if "quickstart_files" in f.parts]
+    assert shows >= 4 and len(plots) == shows and all(_is_png(f) for f in plots)
+    html = page.read_text(encoding="utf-8")
+    # Printed output of the run, not only the code that prints it.
+    assert re.search(r"status: (adjusted|backup)", html)
+    assert "smallest gap between the robot" in html and re.search(r"gap.*?: 0\.\d{3} m", html)
+    assert (site / "notebooks" / "quickstart.ipynb").is_file()  # published for download
+
+
+@pytest.mark.parametrize(
+    "page",
+    sorted(p.stem for p in (DOCS / "concepts").glob("*.md")) + ["index"],
+)
+def test_concept_pages_and_home_have_a_figure(site: Path, page: str) -> None:
+    built = site / ("index.html" if page == "index" else f"concepts/{page}/index.html")
+    figures = [f for f in _images(built, site) if f.parent.name == "figures"]
+    assert figures and all(_is_png(f) for f in figures), page
+
+
+def test_figures_are_drawn_by_the_script() -> None:
+    """Every committed figure has a function in docs/scripts/make_figures.py, and is used."""
+    spec = importlib.util.spec_from_file_location(
+        "make_figures", DOCS / "scripts" / "make_figures.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    committed = {p.stem for p in (DOCS / "figures").glob("*")}
+    assert committed == set(module.FIGURES)
+    text = "".join(p.read_text("utf-8") for p in DOCS.rglob("*.md"))
+    unused = [name for name in committed if f"figures/{name}.png" not in text]
+    assert not unused, f"figures no page shows: {unused}"
+
+
+def test_table1_is_split_into_tables_that_fit_the_page(site: Path) -> None:
+    html = (site / "results" / "index.html").read_text(encoding="utf-8")
+    headers = [re.split(r"</tr>", t)[0] for t in re.findall(r"<table>(.*?)</table>", html, re.S)]
+    table1 = [h for h in headers if "median (ms)" in h]
+    widths = [len(re.findall(r"<th\b", h)) for h in table1]
+    # Timing, comparison with the paper and the baseline, scaling: 12 columns became 8 + 9.
+    assert len(table1) == 3 and max(widths) <= 9, widths
+    assert any("p99 (ms)" in h for h in table1) and any("x baseline" in h for h in table1)
+    assert "Missing tables" not in html
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_api_page_opens_with_classes_and_lists_constants_last(site: Path, layer: str) -> None:
+    module = importlib.import_module(f"zonoreach.{layer}")
+    html = (site / "api" / layer / "index.html").read_text(encoding="utf-8")
+    order = re.findall(rf'id="zonoreach\.{layer}\.([A-Za-z_][A-Za-z0-9_]*)"', html)
+    order = list(dict.fromkeys(order))  # first appearance of each documented name
+    constants = [n for n in order if n.isupper()]
+    assert order and not order[0].isupper(), f"api/{layer} opens with {order[:3]}"
+    assert order[len(order) - len(constants) :] == constants, "constants are not last"
+    # The second directive (constants) leaves out the module docstring the first one shows.
+    probe = (module.__doc__ or "").strip().splitlines()[0].split("`")[0][:40]
+    assert len(probe) >= 15 and html.count(probe) == 1, "module docstring shown twice"
