@@ -51,7 +51,7 @@ def render_math(content: str, where: str = "a page") -> str:
     return _MATH.sub(replace, content)
 
 
-def _titles(items: Any, where: str) -> None:
+def _titles(items: Any) -> None:
     """Render formulas in the table of contents too (a heading like ``... \\(Z_L\\)``)."""
     for item in items:
         if "\\(" in item.title:
@@ -60,11 +60,11 @@ def _titles(items: Any, where: str) -> None:
                 lambda m: to_mathml(html.unescape(m[1]), display=False),
                 item.title,
             )
-        _titles(item.children, where)
+        _titles(item.children)
 
 
 def on_page_content(html_: str, page: Any, config: Any, files: Any) -> str:
     """Replace the page's LaTeX by MathML (the MkDocs ``on_page_content`` event)."""
     where = page.file.src_uri
-    _titles(page.toc, where)
+    _titles(page.toc)
     return render_math(html_, where)
