@@ -291,19 +291,30 @@ def test_concept_pages_and_home_have_a_figure(site: Path, page: str) -> None:
     assert figures and all(_is_png(f) for f in figures), page
 
 
-def test_figures_are_drawn_by_the_script() -> None:
-    """Every committed figure has a function in docs/scripts/make_figures.py, and is used."""
+def _figure_script() -> Any:
     spec = importlib.util.spec_from_file_location(
         "make_figures", DOCS / "scripts" / "make_figures.py"
     )
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+def test_figures_are_drawn_by_the_script() -> None:
+    """Every committed figure has a function in docs/scripts/make_figures.py, and is used."""
+    module = _figure_script()
     committed = {p.stem for p in (DOCS / "figures").glob("*")}
     assert committed == set(module.FIGURES)
     text = "".join(p.read_text("utf-8") for p in DOCS.rglob("*.md"))
     unused = [name for name in committed if f"figures/{name}.png" not in text]
     assert not unused, f"figures no page shows: {unused}"
+
+
+def test_figure_script_still_runs_against_the_library(tmp_path: Path) -> None:
+    # The two cheap figures (about 2 s); they use the names most likely to be renamed.
+    assert _figure_script().main(["--out", str(tmp_path), "sets", "filter_step"]) == 0
+    assert all(_is_png(tmp_path / f"{name}.png") for name in ("sets", "filter_step"))
 
 
 def test_table1_is_split_into_tables_that_fit_the_page(site: Path) -> None:
