@@ -339,9 +339,7 @@ def contains_points(Z: Zonotope, P: np.ndarray, tol: float = 1e-9) -> np.ndarray
     if G.shape[1] == 0:
         return np.all(np.abs(D) <= tol, axis=1)
     Xi = D @ np.linalg.pinv(G).T
-    inside = (np.abs(Xi).max(axis=1) <= 1.0 + tol) & (
-        np.abs(D - Xi @ G.T).max(axis=1) <= 1e-10
-    )
+    inside = (np.abs(Xi).max(axis=1) <= 1.0 + tol) & (np.abs(D - Xi @ G.T).max(axis=1) <= 1e-10)
     out = np.zeros(P.shape[0], dtype=bool)
     todo = ~inside
     if np.any(todo):

@@ -27,13 +27,14 @@ from zonoreach.datadriven.lifted import (
     _Covering,
     _Engine,
     _FeaturePlan,
-    _grid_counts,
     _grid_counts_list,
+    _norm_deviation,
     _sweep_tiny,
     enclose_features,
     feature_matrix,
     local_covering_radius,
 )
+from zonoreach.datadriven.estimates import _grid_counts
 from zonoreach.datadriven.reach import ReachModel
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
@@ -106,7 +107,8 @@ def test_negative_control_without_error_terms_misses(request: Any, name: str) ->
     """The same audit with Z_L and Z_eps dropped must catch states outside the tube."""
     robot, _, model = _robot_case(request, name)
     n = model.n_states
-    bare = dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(n)), L=np.zeros(n))
+    zero = np.zeros(n)
+    bare = dataclasses.replace(model, Z_L=Zonotope.point(zero), L=zero, heading_hedge=zero)
     R0 = _initial_set(robot, 2.2)
     plan = _plan(robot, "fast", 5)
     tube = bare.reach(R0, plan)
@@ -384,24 +386,47 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         lin = model.M @ enc.generators
         lin[:, : R.n_generators] += S @ R.generators
         rem = enc.remainder
-        eps = np.diag(model.eps_factor * rho)
+        # The heading hedge: L_f times the heading norm deviation of R, a box on the other
+        # coordinates and one generator along the successor's heading on the pair.
+        k = list(model.unit_dims)
+        dev = _norm_deviation(R.center[k], R.generators[k]) if k else 0.0
+        hedge = model.heading_hedge.copy()
+        if k:
+            hedge[k] = 0.0
+        eps = np.diag(model.eps_factor * rho + hedge * dev)
         boxes = merge_axis_aligned(
             np.concatenate([model.W.generators, model.Z_L.generators, eps], axis=1)
         )
-        Gn = np.concatenate([lin, model.M[:, rem > 0] * rem[rem > 0], boxes], axis=1)
-        Gn = Gn[:, np.any(Gn != 0, axis=0)]
         c = S @ R.center + model.M @ enc.center + model.offset
+        disc = np.zeros((n, 1))
+        if k and np.any(model.heading_hedge):
+            h = c[k] / np.linalg.norm(c[k])
+            disc[k, 0] = model.heading_hedge[k[0]] * dev * h
+        Gn = np.concatenate([lin, model.M[:, rem > 0] * rem[rem > 0], boxes, disc], axis=1)
+        Gn = Gn[:, np.any(Gn != 0, axis=0)]
         sets.append(Zonotope(c, reduce_generators(_sweep_tiny(Gn), model.reduction, model.order)))
     C = np.array([Z.center for Z in sets])
     return sets, C, model.center_jacobians(C, plan), model.coverage(sets, plan)
 
 
+def _strip_tiny_boxes(G: np.ndarray) -> np.ndarray:
+    """Return G without its columns of at most TINY (plus rounding) in every entry."""
+    return G[:, np.abs(G).max(axis=0) > 1.0000001 * TINY] if G.shape[1] else G
+
+
 def _assert_same_tube(tube: Any, sets: Any, C: Any, J: Any, coverage: Any) -> None:
     assert len(tube.sets) == len(sets) and tube.sets[0] is sets[0]
     for fast, slow in zip(tube.sets, sets, strict=True):
-        assert fast.generators.shape == slow.generators.shape
         np.testing.assert_allclose(fast.center, slow.center, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fast.generators, slow.generators, rtol=0, atol=1e-12)
+        # A mathematically zero entry (the tangential part of the heading hedge's radial
+        # generator) may round to 1e-19 in one path and be swept into a TINY box there:
+        # the two agree up to such boxes, which change no radius by more than 4 TINY.
+        Gf, Gs = _strip_tiny_boxes(fast.generators), _strip_tiny_boxes(slow.generators)
+        assert Gf.shape == Gs.shape
+        np.testing.assert_allclose(Gf, Gs, rtol=0, atol=2 * TINY)
+        np.testing.assert_allclose(
+            np.abs(fast.generators).sum(axis=1), np.abs(slow.generators).sum(axis=1), atol=8 * TINY
+        )
     np.testing.assert_allclose(tube.centers, C, rtol=0, atol=1e-12)
     # Relative: the Jacobians grow without bound where a heading set reaches the origin.
     np.testing.assert_allclose(tube.jacobians, J, rtol=1e-9, atol=1e-12)
@@ -623,7 +648,7 @@ def test_bad_input_raises(unicycle: Any) -> None:
         LiftedReach.fit(data, W, unit_dims=(2,))
     scaled = Dataset(data.X_minus * 2.0, data.X_plus, data.U_minus)
     with pytest.raises(ValueError, match="norms"):
-        LiftedReach.fit(scaled, W)
+        LiftedReach.fit(scaled, W, unit_dims=(2, 3))
     with pytest.raises(ValueError, match="lipschitz"):
         LiftedReach.fit(data, W, lipschitz="exact")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="reduction"):

@@ -115,7 +115,7 @@ def test_jacobians_are_input_block_and_match_finite_differences(fitted):
 def test_per_dimension_lipschitz_and_error_terms(fitted):
     _, model = fitted
     assert model.L.shape == (4,) and model.eps.shape == (4,)
-    np.testing.assert_allclose(model.eps, model.L * model.delta)
+    np.testing.assert_allclose(model.eps, model.L * model.delta + model.margin)
     paper = LipschitzReach.fit(
         collect_data(Unicycle(), 600, rng=0),
         Zonotope.box(*Unicycle().noise_box),

@@ -30,15 +30,21 @@ from zonoreach._validation import (
     as_matrix,
     as_nonnegative_float,
     as_positive_int,
+    as_vector,
     readonly,
 )
 
 __all__ = [
+    "MAX_CELLS",
     "LipschitzEstimate",
     "covering_radius",
     "lipschitz_constants",
+    "local_covering_radius",
     "nearest_sample_distance",
 ]
+
+#: Default budget of grid cells for `local_covering_radius`.
+MAX_CELLS = 64
 
 #: Default ``min_dist`` is at least this fraction of the median nearest-neighbour distance.
 NN_FRACTION = 0.1
@@ -327,3 +333,84 @@ def covering_radius(Z: Any, *, query: Any = None) -> float:
         raise ValueError(f"Z must have at least 2 columns (samples), got {Zm.shape[1]}")
     dist, _ = cKDTree(Zm.T).query(Zm.T, k=2)
     return float(np.max(dist[:, 1]))
+
+
+def local_covering_radius(Z: Any, lo: Any, hi: Any, *, max_cells: int = MAX_CELLS) -> float:
+    """Return an upper bound on ``sup_{z in [lo, hi]} min_i ||z - z_i||_2`` (given the samples).
+
+    The box is split into a regular grid of at most ``max_cells`` cells; for a cell with
+    centre ``q`` and half-diagonal ``h``, every point ``z`` of the cell satisfies
+    ``min_i ||z - z_i|| <= ||z - q|| + min_i ||q - z_i|| <= h + min_i ||q - z_i||``
+    (triangle inequality), so the maximum of ``h + dist(q)`` over the cells bounds the
+    supremum over the box. The grid splits the dimension with the widest cells first while
+    the budget allows (so long, thin boxes are split along their length). Sound with
+    respect to the samples: no sampling of the box is involved, and the result is at most
+    the true supremum plus the largest cell half-diagonal. Cost: one k-d tree query of at
+    most ``max_cells`` points.
+
+    Parameters
+    ----------
+    Z : array_like, shape (d, T)
+        Samples, one per column (T >= 1).
+    lo, hi : array_like, shape (d,)
+        Query box, ``lo <= hi``.
+    max_cells : int, default 64
+        Budget of grid cells (more cells: tighter bound, slower).
+
+    Returns
+    -------
+    float
+        A bound (units of Z) that is never below the true supremum.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes, NaN/inf, ``lo > hi``, no samples or ``max_cells < 1``.
+
+    Examples
+    --------
+    >>> local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=1)   # centre 0.5 + 0.5
+    1.0
+    >>> round(local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=100), 3)
+    0.5
+    """
+    Zm = as_matrix(Z, "Z")
+    if Zm.shape[1] == 0:
+        raise ValueError("Z must have at least one column (sample)")
+    d = Zm.shape[0]
+    lo_v = as_vector(lo, "lo", d)
+    hi_v = as_vector(hi, "hi", d)
+    if np.any(lo_v > hi_v):
+        raise ValueError("lo must be <= hi")
+    cells = as_positive_int(max_cells, "max_cells")
+    return _covering_bound(cKDTree(Zm.T), lo_v, hi_v, cells)
+
+
+def _grid_counts(width: FloatArray, max_cells: int) -> NDArray[np.int64]:
+    """Return cells per dimension for a near-cubic grid of at most ``max_cells`` cells.
+
+    Greedy: split the dimension with the widest cells while the budget allows.
+    """
+    counts = np.ones(width.shape[0], dtype=np.int64)
+    total = 1
+    # At most log2(max_cells) * d iterations: each split grows the total by a factor > 1.
+    while True:
+        cell = width / counts
+        k = int(np.argmax(cell))
+        if cell[k] <= 0.0:
+            return counts
+        grown = total // int(counts[k]) * int(counts[k] + 1)
+        if grown > max_cells:
+            return counts
+        counts[k] += 1
+        total = grown
+
+
+def _covering_bound(tree: cKDTree, lo: FloatArray, hi: FloatArray, max_cells: int) -> float:
+    width = hi - lo
+    counts = _grid_counts(width, max_cells)
+    step = width / counts
+    axes = [lo[k] + step[k] * (np.arange(counts[k]) + 0.5) for k in range(lo.shape[0])]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, lo.shape[0])
+    dist, _ = tree.query(centres, k=1)
+    return float(np.max(dist) + 0.5 * np.linalg.norm(step))

@@ -55,7 +55,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,20 +64,32 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import (
     FloatArray,
     as_matrix,
-    as_nonnegative_float,
     as_positive_int,
     as_vector,
     readonly,
 )
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.estimates import (
+    MAX_CELLS,
+    _covering_bound,
+    local_covering_radius,
+)
+from zonoreach.datadriven.fitting import (
+    _lipschitz,
+    check_heading_normalisation,
+    find_heading,
+    fit_regression,
+    heading_norm_verdict,
+)
 from zonoreach.datadriven.reach import (
     PlanBoxTube,
     ReachTube,
     TubeCoverage,
     _unit_dims,
     as_plan,
+    input_gaps,
     set_boxes,
+    step_boxes,
     tube_coverage,
 )
 from zonoreach.sets import Interval, Zonotope
@@ -141,9 +153,6 @@ defaults), so with ``tan(delta) ≈ delta + delta^3 / 3`` the heading update
 ``v delta^3`` and ``v^2 delta^2`` times ``c`` and ``s``. With `UNICYCLE_FEATURES`
 (``delta`` for ``omega``) the heading residual is about 300 times larger, with only
 ``v delta c`` and ``v delta s`` added still 30 times (600 samples)."""
-
-#: Default budget of grid cells for `local_covering_radius`.
-MAX_CELLS = 64
 
 #: Generator entries smaller than this (in absolute value, state units) are moved into an
 #: axis-aligned box at least this wide: LP solvers drop such entries from the constraint
@@ -412,10 +421,12 @@ def _normalize_form(a: FloatArray, Ga: FloatArray) -> tuple[FloatArray, FloatArr
     if not np.any(Ga):
         return nvec, np.zeros_like(Ga), np.zeros((2, 2))
     tvec = np.array([-nvec[1], nvec[0]])
+    tang = tvec @ Ga
+    _drop_rounding(tang, Ga)
     H = float(np.abs(nvec @ Ga).sum())
-    T = float(np.abs(tvec @ Ga).sum())
+    T = float(np.abs(tang).sum())
     if H < 0.5 * rho0:
-        Gc = np.outer(tvec, tvec @ Ga) / rho0
+        Gc = np.outer(tvec, tang) / rho0
         phi_max = float(np.arctan2(T, rho0 - H))
         r_lo, r_hi = rho0 - H, float(np.hypot(rho0 + H, T))
         e_t = T * max(1.0 / r_lo - 1.0 / rho0, 1.0 / rho0 - 1.0 / r_hi)
@@ -430,6 +441,15 @@ def _normalize_form(a: FloatArray, Ga: FloatArray) -> tuple[FloatArray, FloatArr
     return 0.5 * (arc_lo + arc_hi), np.zeros_like(Ga), np.diag(0.5 * (arc_hi - arc_lo))
 
 
+def _drop_rounding(tang: FloatArray, Ga: FloatArray) -> None:
+    """Zero, in place, tangential parts below 1e-12 of their generator's size.
+
+    A generator along the heading (the hedge's, `_disc_generators`) has no tangential
+    part; rounding leaves ~1e-19, which two equal computations round differently.
+    """
+    tang[np.abs(tang) <= 1e-12 * np.abs(Ga).sum(axis=0)] = 0.0
+
+
 def _arc_box(a: FloatArray, V: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Return the box hull of ``{z / ||z|| : z in conv(V)}`` (the full box if 0 is inside)."""
     if bool(Zonotope(a, (V - a).T).contains(np.zeros(2))) or np.any(np.all(V == 0, axis=1)):
@@ -442,88 +462,6 @@ def _arc_box(a: FloatArray, V: FloatArray) -> tuple[FloatArray, FloatArray]:
     t = np.concatenate([[t1, t2], k * np.pi / 2])
     P = np.stack([np.cos(t), np.sin(t)], axis=1)
     return P.min(axis=0), P.max(axis=0)
-
-
-# ---------------------------------------------------------------------- covering radius
-def local_covering_radius(Z: Any, lo: Any, hi: Any, *, max_cells: int = MAX_CELLS) -> float:
-    """Return an upper bound on ``sup_{z in [lo, hi]} min_i ||z - z_i||_2`` (given the samples).
-
-    The box is split into a regular grid of at most ``max_cells`` cells; for a cell with
-    centre ``q`` and half-diagonal ``h``, every point ``z`` of the cell satisfies
-    ``min_i ||z - z_i|| <= ||z - q|| + min_i ||q - z_i|| <= h + min_i ||q - z_i||``
-    (triangle inequality), so the maximum of ``h + dist(q)`` over the cells bounds the
-    supremum over the box. The grid splits the dimension with the widest cells first while
-    the budget allows (so long, thin boxes are split along their length). Sound with
-    respect to the samples: no sampling of the box is involved, and the result is at most
-    the true supremum plus the largest cell half-diagonal. Cost: one k-d tree query of at
-    most ``max_cells`` points.
-
-    Parameters
-    ----------
-    Z : array_like, shape (d, T)
-        Samples, one per column (T >= 1).
-    lo, hi : array_like, shape (d,)
-        Query box, ``lo <= hi``.
-    max_cells : int, default 64
-        Budget of grid cells (more cells: tighter bound, slower).
-
-    Returns
-    -------
-    float
-        A bound (units of Z) that is never below the true supremum.
-
-    Raises
-    ------
-    ValueError, TypeError
-        Bad shapes, NaN/inf, ``lo > hi``, no samples or ``max_cells < 1``.
-
-    Examples
-    --------
-    >>> local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=1)   # centre 0.5 + 0.5
-    1.0
-    >>> round(local_covering_radius([[0.0, 1.0]], [0.0], [1.0], max_cells=100), 3)
-    0.5
-    """
-    Zm = as_matrix(Z, "Z")
-    if Zm.shape[1] == 0:
-        raise ValueError("Z must have at least one column (sample)")
-    d = Zm.shape[0]
-    lo_v = as_vector(lo, "lo", d)
-    hi_v = as_vector(hi, "hi", d)
-    if np.any(lo_v > hi_v):
-        raise ValueError("lo must be <= hi")
-    cells = as_positive_int(max_cells, "max_cells")
-    return _covering_bound(cKDTree(Zm.T), lo_v, hi_v, cells)
-
-
-def _grid_counts(width: FloatArray, max_cells: int) -> NDArray[np.int64]:
-    """Return cells per dimension for a near-cubic grid of at most ``max_cells`` cells.
-
-    Greedy: split the dimension with the widest cells while the budget allows.
-    """
-    counts = np.ones(width.shape[0], dtype=np.int64)
-    total = 1
-    # At most log2(max_cells) * d iterations: each split grows the total by a factor > 1.
-    while True:
-        cell = width / counts
-        k = int(np.argmax(cell))
-        if cell[k] <= 0.0:
-            return counts
-        grown = total // int(counts[k]) * int(counts[k] + 1)
-        if grown > max_cells:
-            return counts
-        counts[k] += 1
-        total = grown
-
-
-def _covering_bound(tree: cKDTree, lo: FloatArray, hi: FloatArray, max_cells: int) -> float:
-    width = hi - lo
-    counts = _grid_counts(width, max_cells)
-    step = width / counts
-    axes = [lo[k] + step[k] * (np.arange(counts[k]) + 0.5) for k in range(lo.shape[0])]
-    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, lo.shape[0])
-    dist, _ = tree.query(centres, k=1)
-    return float(np.max(dist) + 0.5 * np.linalg.norm(step))
 
 
 def _sweep_tiny(G: FloatArray, tiny: float = TINY) -> FloatArray:
@@ -542,6 +480,37 @@ def _sweep_tiny(G: FloatArray, tiny: float = TINY) -> FloatArray:
     return out[:, np.any(out != 0, axis=0)]
 
 
+def _disc_generators(cn: FloatArray, unit: Any, radius: float, n: int) -> FloatArray:
+    """Return one generator (n, 1) of length ``radius`` along the heading ``cn[unit]``.
+
+    The hedge's error on the heading pair: a system that reads its heading's norm scales
+    the successor's heading by it (``f_h(h) = |h| f_h(h / |h|)``, a rotation), one that
+    does not re-normalises; either way reading ``h / |h|`` instead of ``h`` moves the
+    successor's heading along itself, by at most ``radius``.
+    """
+    out = np.zeros((n, 1))
+    a0, a1 = cn[unit].tolist()
+    rho = math.hypot(a0, a1)
+    n0, n1 = (a0 / rho, a1 / rho) if rho > 0.0 else (1.0, 0.0)
+    out[unit, 0] = (radius * n0, radius * n1)
+    return out
+
+
+def _norm_deviation(a: FloatArray, Ga: FloatArray) -> float:
+    """Return a bound on ``max | |h| - 1 |`` over the 2-D zonotope ``<a, Ga>``.
+
+    With ``n = a / |a|`` and its tangent ``t``, ``H = sum |n . Ga|`` and
+    ``T = sum |t . Ga|``: every point has norm in ``[|a| - H, hypot(|a| + H, T)]``.
+    """
+    rho = float(np.hypot(a[0], a[1]))
+    if rho == 0.0:
+        return 1.0 + float(np.abs(Ga).sum())
+    n0, n1 = a[0] / rho, a[1] / rho
+    H = float(np.abs(n0 * Ga[0] + n1 * Ga[1]).sum())
+    T = float(np.abs(-n1 * Ga[0] + n0 * Ga[1]).sum())
+    return max(abs(rho - H - 1.0), abs(math.hypot(rho + H, T) - 1.0))
+
+
 def _normalize_headings(Z: FloatArray, rest: Sequence[int], unit: Sequence[int]) -> None:
     """Scale the heading regressors ``unit`` of the samples Z (d, T) to unit length, in place.
 
@@ -558,23 +527,6 @@ def _normalize_headings(Z: FloatArray, rest: Sequence[int], unit: Sequence[int])
             f"[{norm.min():.3g}, {norm.max():.3g}], not about 1; pass unit_dims=()"
         )
     Z[k] = Z[k] / norm
-
-
-def _lipschitz(Z: FloatArray, values: FloatArray, min_dist: float | None, noise: Any) -> FloatArray:
-    """Return `lipschitz_constants` of ``values``, noise-aware where the data allow it.
-
-    The noise rule of `lipschitz_constants` divides the noise by a pilot estimate; a fit
-    that is exact up to rounding (noise-free data) makes that pilot ~1e-16 and leaves no
-    pair far enough apart. Then the data show no noise to guard against, and the estimate
-    without the noise rule is used.
-    """
-    try:
-        est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
-    except ValueError as exc:
-        if min_dist is not None or "no sample pair" not in str(exc):
-            raise
-        est = lipschitz_constants(Z, values)
-    return np.asarray(est.L, dtype=float)
 
 
 # ---------------------------------------------------------------------- fast reach step
@@ -866,8 +818,17 @@ class _Engine:
             axis_aligned and box_columns >= 2,
         )
         self.local_delta, self.delta = model.local_delta, model.delta
+        self.hedge = np.asarray(model.heading_hedge, dtype=float) if model.unit_dims else None
+        if self.hedge is not None and not np.any(self.hedge):
+            self.hedge = None
+        if self.hedge is not None:
+            self.hedge_rest = self.hedge.copy()
+            self.hedge_rest[list(model.unit_dims)] = 0.0
+            self.hedge_unit = float(self.hedge[model.unit_dims[0]])
         self.covering = _Covering(model.samples, model._tree, model.max_cells)
-        self.covering_bound = model.covering_bound
+        self.tree, self.max_cells = model._tree, model.max_cells
+        self.tolerance = model.coverage_radius
+        self.input_gap = model.input_gap
         self.reduction, self.order = model.reduction, model.order
         self.eye = np.eye(n)
         self.max_gens = int(np.floor(model.order * n))
@@ -883,8 +844,11 @@ class _Engine:
         self.regressor_hi = np.asarray(model.regressor_hi)
         self.rest_dims = rest
 
-    def _boxes(self, rho: float) -> FloatArray:
-        """Return ``merge_axis_aligned([W, Z_L, diag(eps_factor rho)])``."""
+    def _boxes(self, rho: float, extra: FloatArray | None = None) -> FloatArray:
+        """Return ``merge_axis_aligned([W, Z_L, diag(eps_factor rho + extra)])``."""
+        if extra is not None:
+            eps = self.eps_factor * rho + extra
+            return merge_axis_aligned(np.concatenate([self.WZ, np.diag(eps)], axis=1))
         pos = 0 if rho > 0 else 1
         if self.merged[pos]:
             base, factor = self.box_parts[pos]
@@ -947,6 +911,7 @@ class _Engine:
         """
         g = Ga.shape[1]
         proj = np.array([[n0, n1], [-n1, n0]]) @ Ga  # normal and tangential parts
+        _drop_rounding(proj[1], Ga)
         H, T = _add(np.abs(proj), 1).tolist()
         if not H < 0.5 * rho0:
             return False
@@ -976,7 +941,10 @@ class _Engine:
         zj: FloatArray,
         plan: tuple[int, int, FloatArray] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
-        """Return ``(c_+, G_+, r_+, rho, ||heading||)`` of the step from ``<c, G>``, input u.
+        """Return ``(c_+, G_+, r_+, cover, ||heading||)`` of the step from ``<c, G>``, input u.
+
+        ``cover`` is the local covering radius of the step's regressor box (what
+        coverage needs; it is also the radius of the Lipschitz term when ``local_delta``).
 
         ``G_+`` is reduced and ``r_+`` its box radii (row sums of ``|G_+|``). ``zj[:d]``
         receives the linearisation point of the centre-only chain rule (the regressors of
@@ -997,11 +965,16 @@ class _Engine:
             Gz[nr + inputs, plan[1] + inputs] = plan[2]
         z0 = np.concatenate([c[self.rest], u])
         rho_c = 1.0
+        extra = None
+        dev = 0.0
         if self.nu:
             a0, a1 = c[self.unit_state].tolist()
             rho_c = math.sqrt(a0 * a0 + a1 * a1)
             n0, n1 = (a0 / rho_c, a1 / rho_c) if rho_c > 0.0 else (math.nan, math.nan)
             Ga = G[self.unit_state]
+            if self.hedge is not None:
+                dev = _norm_deviation(c[self.unit_state], Ga)
+                extra = self.hedge_rest * dev
             if not (rho_c > 0.0 and self._heading(z0, Gz, Ga, n0, n1, rho_c)):
                 # Wide sets: the arc's box (rare), or a heading of norm 0.
                 form = _normalize_form(c[self.unit_state], Ga)
@@ -1015,28 +988,29 @@ class _Engine:
         s_z = _add(np.abs(Gz), 1)
         features = self.features if plan is None else self.box_features
         phi0, Gphi, rem = features.enclose(z0, Gz, s_z)
-        if self.local_delta:
-            lo, hi = z0 - s_z, z0 + s_z
-            rho = self.covering(lo, hi, z0)
-            if not math.isfinite(rho):  # a degenerate set: fail as `covering_bound` does
-                rho = self.covering_bound(lo, hi)
-        else:
-            rho = self.delta
+        lo, hi = z0 - s_z, z0 + s_z
+        cover = self.covering(lo, hi, z0)
+        if not math.isfinite(cover):  # a degenerate set: fail as `covering_bound` does
+            cover = _covering_bound(self.tree, lo, hi, self.max_cells)
+        rho = cover if self.local_delta else self.delta
         lin = self.M @ Gphi
         if isinstance(self.inv, slice):
             view = lin[self.inv, :g]
             view += G[self.inv]  # + S G
         else:
             lin[self.inv, :g] += G[self.inv]
-        Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho)], axis=1)
+        Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho, extra)], axis=1)
         cn = c * self.keep + self.M @ phi0 + self.offset
+        if extra is not None:
+            disc = _disc_generators(cn, self.unit_state, self.hedge_unit * dev, self.n)
+            Gn = np.concatenate([Gn, disc], axis=1)
         if plan is None:
             Gr, radii = self._finish(Gn)
         else:  # the plan symbols stay: reduce the other generators only
             Gp = Gn[:, : plan[0]]
             Go, radii = self._finish(Gn[:, plan[0] :])
             Gr, radii = np.concatenate([Gp, Go], axis=1), radii + _add(np.abs(Gp), 1)
-        return cn, Gr, radii, rho, rho_c
+        return cn, Gr, radii, cover, rho_c
 
     def jacobians(self, Z: FloatArray, norms: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``A_j`` (N, n, n) and ``B_j`` (N, n, m) of `center_jacobians`.
@@ -1055,10 +1029,21 @@ class _Engine:
         A[:, :, self.rest] += D[:, :, :nr]
         return A, D[:, :, nr:]
 
-    def coverage(self, C: FloatArray, radii: FloatArray, P: FloatArray) -> TubeCoverage:
-        """Return `tube_coverage` of the tube."""
+    def coverage(
+        self, C: FloatArray, radii: FloatArray, P: FloatArray, cover: FloatArray
+    ) -> TubeCoverage:
+        """Return `tube_coverage` of the tube, with the steps' covering radii ``cover``."""
         return tube_coverage(
-            C, radii, P, self.rest_dims, self.hw, self.regressor_lo, self.regressor_hi, self.delta
+            C,
+            radii,
+            P,
+            self.rest_dims,
+            self.hw,
+            self.regressor_lo,
+            self.regressor_hi,
+            self.tolerance,
+            step_radius=cover,
+            input_gap=self.input_gap,
         )
 
 
@@ -1108,6 +1093,21 @@ class LiftedReach:
         ``I_lo``, ``I_hi``.
     samples : ndarray, shape (d, T)
         Regressor samples (for the local covering radius).
+    coverage_radius : float
+        Largest local covering radius of a covered step (the distance up to which the
+        fit's bound was checked on held-out data, at least ``delta``).
+    input_gap : ndarray, shape (m,)
+        Tolerance of the nominal inputs against the data's input range.
+    margin : ndarray, shape (n,)
+        Held-out inflation (`zonoreach.datadriven.fitting`), included in ``Z_L``.
+    heading_hedge : ndarray, shape (n,)
+        With ``unit_dims`` and data that cannot tell how the system reads the heading's
+        norm (`zonoreach.datadriven.fitting.heading_norm_verdict` "unknown"): ``L_f``, the
+        Lipschitz estimate of f (the largest successor heading norm on the pair); each
+        step adds the box ``L_f Delta_j`` (one generator of that length along the
+        successor heading on the pair) with ``Delta_j``
+        the largest ``| |h| - 1 |`` over the heading vectors h of ``R_j``. Zero when the
+        data show re-normalisation.
 
     Examples
     --------
@@ -1144,7 +1144,14 @@ class LiftedReach:
     residual_lo: FloatArray
     residual_hi: FloatArray
     samples: FloatArray
+    coverage_radius: float
+    input_gap: FloatArray
+    margin: FloatArray
+    heading_hedge: FloatArray
     _tree: Any = field(default=None, repr=False)
+
+    #: `reach_box` exists (the filter's trust-region adjustment may use it).
+    capabilities: ClassVar[frozenset[str]] = frozenset({"plan_box"})
     # Step-independent data of `reach`, built on the first call (not copied by
     # `dataclasses.replace`, whose new model gets its own).
     _engine: Any = field(default=None, init=False, repr=False, compare=False)
@@ -1182,7 +1189,7 @@ class LiftedReach:
         *,
         features: Sequence[Sequence[int]] = UNICYCLE_FEATURES,
         invariant_dims: Sequence[int] = (0, 1),
-        unit_dims: Sequence[int] = (2, 3),
+        unit_dims: Sequence[int] | str = "auto",
         lipschitz: LipschitzForm = "sound",
         input_halfwidth: Any = 0.01,
         order: float = 20.0,
@@ -1210,15 +1217,16 @@ class LiftedReach:
             `BICYCLE_FEATURES` for `zonoreach.sim.KinematicBicycle`.
         invariant_dims : sequence of int, default (0, 1)
             Translation-invariant state coordinates (SPEC.md §3b).
-        unit_dims : pair of int or (), default (2, 3)
-            State coordinates ``(cos psi, sin psi)`` of a heading vector that the system
-            reads only through its angle (the robots of `zonoreach.sim` use
-            ``psi = atan2(sin, cos)``). Regressors then use the normalised vector, in the
-            fit and in every reach step (`regressor_form`), so the data and the query sets
-            lie on the same circle: without it, a set with heading vectors off the circle
-            (an initial box) would be judged by a Lipschitz constant measured only along
-            the circle. The data's heading vectors must have norms in [0.9, 1.1].
-            Pass ``()`` for systems without such a pair.
+        unit_dims : "auto", pair of int or (), default "auto"
+            State coordinates ``(cos psi, sin psi)`` of a heading vector whose regressors
+            are normalised, in the fit and in every reach step (`regressor_form`), so that
+            the data and the query sets lie on the same circle. Tested against the data
+            (`zonoreach.datadriven.fitting.check_heading_normalisation`): data whose
+            successors' heading norm follows the predecessors' (a heading propagated by a
+            rotation) raise ValueError; data that cannot tell (every recorded heading on
+            the circle) get the hedge ``heading_hedge``. ``"auto"``: the first pair of
+            regressor states whose recorded norms all lie within 0.1 of 1, unless the
+            data show the norm following (then ``()``); ``()``: no normalisation.
         lipschitz : {"sound", "paper"}
             As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
             ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
@@ -1276,7 +1284,7 @@ class LiftedReach:
             raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
         if not isinstance(W, Zonotope):
             raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        n, m = dataset.n_states, dataset.n_inputs
         if W.dim != n:
             raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
         if lipschitz not in ("sound", "paper"):
@@ -1297,40 +1305,56 @@ class LiftedReach:
         if np.any(eps_u < 0):
             raise ValueError("input_halfwidth must be >= 0")
         rest = [i for i in range(n) if i not in inv]
-        unit = _unit_dims(unit_dims, rest, inv)
+        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
+        if isinstance(unit_dims, str):
+            if unit_dims != "auto":
+                raise ValueError(f"unit_dims must be 'auto', () or a pair, got {unit_dims!r}")
+            pair = find_heading(Xm, Xp, rest)
+            follows = bool(pair) and heading_norm_verdict(Xm, Xp, pair, W) == "follows"
+            unit = () if follows else pair
+        else:
+            unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
         feats = _check_features(features, d)
-        p = len(feats)
-        if T < p + 2:
-            raise ValueError(
-                f"dataset has {T} samples; a fit of {p} features needs at least {p + 2}"
-            )
-
-        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
+        verdict = check_heading_normalisation(Xm, Xp, unit, W)
         S = np.zeros((n, n))
         S[inv, inv] = 1.0
         Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
         _normalize_headings(Z, rest, unit)
         Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
         Phi = _feature_values(feats, Z)
-        c_w = W.center
-        M = (Y - c_w[:, None]) @ np.linalg.pinv(Phi)
-        E = Y - M @ Phi  # residuals e_i = r(z_i) + w_i, shape (n, T)
-        I_lo, I_hi = E.min(axis=1), E.max(axis=1)
+        znames = [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
+        names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
+        reg = fit_regression(
+            Phi,
+            Y,
+            Z,
+            W,
+            names=names,
+            lipschitz=lipschitz,
+            L=L,
+            delta=delta,
+            min_dist=min_dist,
+            groups=dataset.trajectory_ids,
+            X_inv=Xm[list(inv)],
+            inv=inv,
+        )
+        M, I_lo, I_hi, L_v, delta_v = reg.M, reg.residual_lo, reg.residual_hi, reg.L, reg.delta
+        hedge = np.zeros(n)
+        if unit and verdict == "unknown":
+            # The data never left the circle: how the system reads the heading's norm is
+            # unknown. Reading h instead of h / |h| changes f by at most L_f | |h| - 1 |
+            # if f is no more sensitive across the circle than along it (L_f: of f).
+            noise = np.abs(W.generators).sum(axis=1)
+            hedge = _lipschitz(Z, Y, min_dist, noise).copy()
+            # The heading pair: a norm-following system scales its successor's heading by
+            # |h|, so the error is along that heading, of length | |h| - 1 | |f_h| with
+            # |f_h| at most the largest recorded successor norm.
+            hk = list(unit)
+            hedge[hk] = float(np.hypot(Xp[hk[0]], Xp[hk[1]]).max())
         box = Interval(I_lo, I_hi)
-        Z_L = (box.to_zonotope() + (-W)) - box.center
-
-        if delta is None:
-            delta_v = float(covering_radius(Z))
-        else:
-            delta_v = as_nonnegative_float(delta, "delta")
-        if L is None:
-            values = E if lipschitz == "sound" else Y
-            L_v = _lipschitz(Z, values, min_dist, np.abs(W.generators).sum(axis=1))
-        else:
-            L_v = as_vector(L, "L", n)
-            if np.any(L_v < 0):
-                raise ValueError("L must be >= 0")
+        # The held-out margin is a constant axis-aligned box added at every step, like Z_L.
+        Z_L = (box.to_zonotope() + (-W) + Zonotope.box(np.zeros(n), reg.margin)) - box.center
         return cls(
             features=feats,
             M=readonly(M),
@@ -1349,9 +1373,13 @@ class LiftedReach:
             lipschitz=lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
-            residual_lo=readonly(I_lo),
-            residual_hi=readonly(I_hi),
+            residual_lo=I_lo,
+            residual_hi=I_hi,
             samples=readonly(Z),
+            coverage_radius=float(reg.radius),
+            input_gap=input_gaps(Um),
+            margin=reg.margin,
+            heading_hedge=readonly(hedge),
         )
 
     # ------------------------------------------------------------------ reach
@@ -1475,6 +1503,14 @@ class LiftedReach:
         r = np.abs(Gz).sum(axis=1)
         rho = self.covering_bound(z0 - r, z0 + r)
         eps = self.eps_factor * rho
+        disc = np.zeros((self.n_states, 0))
+        if self.unit_dims and np.any(self.heading_hedge):
+            k = list(self.unit_dims)
+            dev = _norm_deviation(R.center[k], R.generators[k])
+            rest_hedge = self.heading_hedge.copy()
+            rest_hedge[k] = 0.0
+            eps = eps + rest_hedge * dev
+            disc = None  # after the centre
         S = self._selection()
         lin = self.M @ Gphi
         lin[:, :g] += S @ R.generators
@@ -1482,9 +1518,12 @@ class LiftedReach:
         boxes = merge_axis_aligned(
             np.concatenate([self.W.generators, self.Z_L.generators, np.diag(eps)], axis=1)
         )
-        Gn = np.concatenate([lin, self.M[:, rem > 0] * rem[rem > 0], boxes], axis=1)
-        Gn = Gn[:, np.any(Gn != 0, axis=0)]
         cn = S @ R.center + self.M @ phi0 + self.offset
+        if disc is None:
+            h = float(self.heading_hedge[self.unit_dims[0]])
+            disc = _disc_generators(cn, np.array(self.unit_dims), h * dev, self.n_states)
+        Gn = np.concatenate([lin, self.M[:, rem > 0] * rem[rem > 0], boxes, disc], axis=1)
+        Gn = Gn[:, np.any(Gn != 0, axis=0)]
         return cn, Gn, rho
 
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
@@ -1534,11 +1573,12 @@ class LiftedReach:
         radii = np.empty((N + 1, n))
         Z = np.ones((N, engine.d + 1))  # linearisation points of the Jacobians
         norms = np.ones(N)
+        cover = np.empty(N)
         c, G = R0.center, R0.generators
         C[0], radii[0] = c, np.abs(G).sum(axis=1)
         step, trusted = engine.step, Zonotope._trusted
         for j in range(N):  # a recursion: each set needs the previous one
-            c, G, r, _, norms[j] = step(c, G, P[j], Z[j])
+            c, G, r, cover[j], norms[j] = step(c, G, P[j], Z[j])
             if math.isfinite(_add(c) + _add(r)):
                 G.setflags(write=False)  # a fresh array: no copy needed
                 sets.append(trusted(c, G))
@@ -1559,7 +1599,7 @@ class LiftedReach:
             centers=C,
             jacobians=J,
             model=None,
-            coverage=engine.coverage(C, radii, P),
+            coverage=engine.coverage(C, radii, P, cover),
             plan_invariant_generators=False,
         )
 
@@ -1634,9 +1674,10 @@ class LiftedReach:
         c = R0.center
         G = np.concatenate([np.zeros((n, P)), R0.generators], axis=1)
         C[0], radii[0] = c, np.abs(R0.generators).sum(axis=1)
+        cover = np.empty(N)
         scale = np.divide(1.0, half, out=np.zeros_like(half), where=half > 0).ravel()
         for j in range(N):  # a recursion: each set needs the previous one
-            c, G, r, _, _ = engine.step(c, G, mid[j], zj, plan=(P, j * m, half[j]))
+            c, G, r, cover[j], _ = engine.step(c, G, mid[j], zj, plan=(P, j * m, half[j]))
             if not math.isfinite(_add(c) + _add(r)):
                 Zonotope(c, G)  # raises, naming the non-finite argument
             C[j + 1], radii[j + 1] = c, r
@@ -1649,9 +1690,14 @@ class LiftedReach:
             Gk.setflags(write=False)
         # The regressor box of every plan in the box: states from the full sets (plan
         # symbols included), inputs over [lo, hi] (the union of the two input extremes).
-        cov_lo, cov_hi = engine.coverage(C, radii, lo), engine.coverage(C, radii, hi)
+        cov_lo = engine.coverage(C, radii, lo, cover)
+        cov_hi = engine.coverage(C, radii, hi, cover)
         coverage = TubeCoverage(
-            readonly(np.maximum(cov_lo.excess, cov_hi.excess)), cov_lo.tolerance, cov_lo.names
+            readonly(np.maximum(cov_lo.excess, cov_hi.excess)),
+            cov_lo.tolerance,
+            cov_lo.names,
+            cov_lo.radius,
+            readonly(np.maximum(cov_lo.input_excess, cov_hi.input_excess)),
         )
         return PlanBoxTube(
             generators=tuple(gens),
@@ -1770,7 +1816,9 @@ class LiftedReach:
         Returns
         -------
         TubeCoverage
-            Excess per regressor dimension; covered when all are ``<= delta``.
+            Covered when every step's local covering radius is at most
+            ``coverage_radius`` and every nominal input lies in the data's input range.
+            (The sets' heading coordinates are not normalised here, unlike in `reach`.)
 
         Examples
         --------
@@ -1786,15 +1834,23 @@ class LiftedReach:
         False
         """
         C, radii = set_boxes(sets)
+        P = np.asarray(plan, dtype=float)
+        N = min(P.shape[0], C.shape[0] - 1)
+        lo, hi = step_boxes(C, radii, P[:N], self.regressor_dims, self.input_halfwidth)
+        cover = np.array(
+            [_covering_bound(self._tree, lo[j], hi[j], self.max_cells) for j in range(N)]
+        )
         return tube_coverage(
             C,
             radii,
-            np.asarray(plan, dtype=float),
+            P,
             self.regressor_dims,
             self.input_halfwidth,
             self.regressor_lo,
             self.regressor_hi,
-            self.delta,
+            self.coverage_radius,
+            step_radius=cover,
+            input_gap=self.input_gap,
         )
 
     def __repr__(self) -> str:

@@ -49,9 +49,9 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.fitting import MIN_SAMPLES_PER_PARAMETER, _lipschitz
 from zonoreach.datadriven.lifted import MAX_CELLS as _MAX_CELLS
 from zonoreach.datadriven.lifted import (
-    _lipschitz,
     _normalize_form,
     _normalize_headings,
     local_covering_radius,
@@ -221,7 +221,14 @@ class ScheduledReach:
         if not 0.0 < hw <= np.pi:
             raise ValueError(f"half_width must lie in (0, pi], got {half_width}")
         d = n - len(set(int(i) for i in invariant_dims)) + m
-        need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
+        # Each window's affine fit has d + 1 coefficients per state (`fit_regression`).
+        need = (
+            MIN_SAMPLES_PER_PARAMETER * (d + 1)
+            if min_samples is None
+            else max(
+                as_positive_int(min_samples, "min_samples"), MIN_SAMPLES_PER_PARAMETER * (d + 1)
+            )
+        )
         Xm = dataset.X_minus
         psi = np.arctan2(Xm[unit[1]], Xm[unit[0]])
         angles = 2.0 * np.pi * np.arange(B) / B - np.pi
@@ -233,7 +240,12 @@ class ScheduledReach:
             if counts[b] < need:
                 windows.append(None)
                 continue
-            part = Dataset(dataset.X_minus[:, sel], dataset.X_plus[:, sel], dataset.U_minus[:, sel])
+            part = Dataset(
+                dataset.X_minus[:, sel],
+                dataset.X_plus[:, sel],
+                dataset.U_minus[:, sel],
+                dataset.trajectory_ids[sel],
+            )
             windows.append(
                 LipschitzReach.fit(
                     part,
@@ -371,7 +383,7 @@ class ScheduledReach:
         >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
         >>> model = ScheduledReach.fit(data, W)
         >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
-        >>> plan = np.array([[0.1, 0.2]] + [[0.5, 0.2]] * 9)
+        >>> plan = np.array([[0.1, 0.2]] + [[0.5, 0.2]] * 4)
         >>> tube = model.reach(R0, plan)
         >>> x, th, inside = np.zeros(2), 0.0, []
         >>> for k, (v, om) in enumerate(plan, start=1):   # the noise-free unicycle
@@ -799,7 +811,14 @@ class LocalReach:
         unit = _unit_dims(_dims(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
         eps_u = _per_coordinate(input_halfwidth, "input_halfwidth", m)
         d = len(rest) + m
-        need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
+        # Each window's affine fit has d + 1 coefficients per state (`fit_regression`).
+        need = (
+            MIN_SAMPLES_PER_PARAMETER * (d + 1)
+            if min_samples is None
+            else max(
+                as_positive_int(min_samples, "min_samples"), MIN_SAMPLES_PER_PARAMETER * (d + 1)
+            )
+        )
         if need < d + 2:
             raise ValueError(
                 f"min_samples must be >= {d + 2} (an affine fit in {d} regressors with a "

@@ -17,20 +17,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from zonoreach._validation import (
     FloatArray,
     as_matrix,
-    as_nonnegative_float,
     as_positive_int,
     as_vector,
     readonly,
 )
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
+from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
 
@@ -43,6 +44,9 @@ __all__ = [
     "TubeCoverage",
     "affine_center_jacobians",
     "as_plan",
+    "input_gaps",
+    "model_capabilities",
+    "step_boxes",
     "tube_coverage",
 ]
 
@@ -107,38 +111,64 @@ class AffineModel:
 
 @dataclass(frozen=True)
 class TubeCoverage:
-    """How far a tube's regressor-space box hull leaves the samples' box hull.
+    """Whether a tube stays where the data support its error bounds (fail-closed).
+
+    The bounds of a reach step hold (as estimates checked on held-out data) where the
+    step's regressor set ``R_j x U_j`` is near samples: ``radius[j]`` bounds the distance
+    from every point of its box hull to the nearest regressor sample (a local covering
+    radius, `zonoreach.datadriven.local_covering_radius`), and the step is covered when
+    it is at most ``tolerance`` (the largest distance at which the fit's bound was
+    checked). Inputs are never extrapolated: a nominal input outside the data's input
+    range (beyond the largest gap between the data's input values) is uncovered.
 
     Attributes
     ----------
     excess : ndarray, shape (d,)
         Per regressor dimension, the largest distance by which the box hull of any
-        ``R_j x U_j`` (regressor coordinates) pokes out of the samples' box hull (0 inside).
+        ``R_j x U_j`` pokes out of the samples' box hull (0 inside); for reports.
     tolerance : float
-        Excess accepted as covered (the covering radius delta).
+        Largest covering radius accepted as covered.
     names : tuple of str
         Regressor names, e.g. ``("x2", "x3", "u0", "u1")``.
+    radius : ndarray, shape (N,)
+        Local covering radius of each step's regressor box (empty: not measured, then
+        ``excess <= tolerance`` decides).
+    input_excess : ndarray, shape (m,)
+        How far the nominal inputs leave the data's input range (0 inside).
 
     Examples
     --------
     >>> cov = TubeCoverage(np.array([0.0, 0.3]), tolerance=0.1, names=("x0", "u0"))
     >>> cov.covered, cov.max_excess
     (False, 0.3)
+    >>> TubeCoverage(np.zeros(2), 0.1, ("x0", "u0"), radius=np.array([0.05, 0.2])).covered
+    False
     """
 
     excess: FloatArray
     tolerance: float
     names: tuple[str, ...]
+    radius: FloatArray = field(default_factory=lambda: np.zeros(0))
+    input_excess: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def covered(self) -> bool:
-        """True when every excess is at most ``tolerance``."""
+        """True when every step is near the data and every nominal input inside its range."""
+        if np.any(self.input_excess > 0.0):
+            return False
+        if self.radius.size:
+            return bool(np.all(self.radius <= self.tolerance))
         return bool(np.all(self.excess <= self.tolerance))
 
     @property
     def max_excess(self) -> float:
         """Largest excess over all regressor dimensions."""
         return float(self.excess.max()) if self.excess.size else 0.0
+
+    @property
+    def max_radius(self) -> float:
+        """Largest local covering radius over the steps (0 if not measured)."""
+        return float(self.radius.max()) if self.radius.size else 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -355,19 +385,28 @@ def tube_coverage(
     regressor_hi: FloatArray,
     tolerance: float,
     unit_dims: Sequence[int] = (),
+    *,
+    step_radius: FloatArray | None = None,
+    input_gap: FloatArray | None = None,
 ) -> TubeCoverage:
-    """Return how far the regressor boxes of ``R_0 .. R_{N-1}`` x ``U_j`` leave the data's.
+    """Return the coverage of the regressor boxes of ``R_0 .. R_{N-1}`` x ``U_j``.
 
     ``centers`` and ``radii`` (N + 1, n) describe the box hulls of the tube sets; the
     regressor of step j is ``[x_j[state_dims]; u_j]`` (the last set is never a regressor).
     State coordinates in ``unit_dims`` (a heading's cosine and sine) are clipped to
-    [-1, 1] first: no true state lies beyond.
+    [-1, 1] for the box-hull excess. ``step_radius`` (N,) holds the local covering radii
+    of the steps; ``input_gap`` (m,) the tolerance of the nominal inputs against the data's
+    input range ``regressor_lo[-m:] .. regressor_hi[-m:]`` (0 when None).
     """
     rest = list(state_dims)
     m = plan.shape[1]
     names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(m))
+    gap = np.zeros(m) if input_gap is None else input_gap
+    step_r = np.zeros(0) if step_radius is None else readonly(np.asarray(step_radius, float))
     if plan.shape[0] == 0 or centers.shape[0] < 2:
-        return TubeCoverage(readonly(np.zeros(len(rest) + m)), tolerance, names)
+        return TubeCoverage(
+            readonly(np.zeros(len(rest) + m)), tolerance, names, step_r, readonly(np.zeros(m))
+        )
     k = min(plan.shape[0], centers.shape[0] - 1)
     r = len(rest)
     Ck, Rk, Pk = centers[:k, rest], radii[:k, rest], plan[:k]
@@ -380,7 +419,38 @@ def tube_coverage(
         lo[cols] = np.maximum(lo[cols], -1.0)
         hi[cols] = np.minimum(hi[cols], 1.0)
     excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
-    return TubeCoverage(readonly(excess), tolerance, names)
+    u_lo, u_hi = regressor_lo[r:] - gap, regressor_hi[r:] + gap
+    inputs = np.maximum(np.maximum(u_lo - Pk.min(axis=0), Pk.max(axis=0) - u_hi), 0.0)
+    return TubeCoverage(readonly(excess), tolerance, names, step_r, readonly(inputs))
+
+
+def input_gaps(U: FloatArray) -> FloatArray:
+    """Return, per input (row of U), the largest gap between consecutive distinct values.
+
+    The data's input range is known only up to the spacing of its samples: a nominal
+    input within this gap of the range counts as inside it (e.g. braking at ``v = 0``
+    when the smallest recorded speed is 0.001), none farther.
+    """
+    out = np.zeros(U.shape[0])
+    for i, row in enumerate(U):  # m is small
+        vals = np.unique(row)
+        out[i] = float(np.diff(vals).max()) if vals.size > 1 else 0.0
+    return readonly(out)
+
+
+def step_boxes(
+    centers: FloatArray,
+    radii: FloatArray,
+    plan: FloatArray,
+    state_dims: Sequence[int],
+    input_halfwidth: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Return the regressor boxes ``lo, hi`` (N, d) of the steps ``R_j x U_j``, j < N."""
+    rest = list(state_dims)
+    N = plan.shape[0]
+    lo = np.concatenate([centers[:N, rest] - radii[:N, rest], plan - input_halfwidth], axis=1)
+    hi = np.concatenate([centers[:N, rest] + radii[:N, rest], plan + input_halfwidth], axis=1)
+    return lo, hi
 
 
 def _unit_dims(
@@ -427,7 +497,12 @@ def set_boxes(sets: Sequence[Zonotope]) -> tuple[FloatArray, FloatArray]:
 
 @runtime_checkable
 class ReachModel(Protocol):
-    """What the safety filter needs of a data-driven reach model."""
+    """What the safety filter needs of a data-driven reach model.
+
+    Optional abilities are declared, not probed: a model lists them in a class attribute
+    ``capabilities`` (a frozenset of names), read by `model_capabilities`. Known names:
+    ``"plan_box"``: the model has ``reach_box(R0, plan_lo, plan_hi) -> PlanBoxTube``.
+    """
 
     @property
     def n_states(self) -> int: ...
@@ -436,6 +511,18 @@ class ReachModel(Protocol):
     def n_inputs(self) -> int: ...
 
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube: ...
+
+
+def model_capabilities(model: Any) -> frozenset[str]:
+    """Return the optional abilities a reach model declares (its ``capabilities``).
+
+    Examples
+    --------
+    >>> model_capabilities(object())
+    frozenset()
+    """
+    caps = getattr(type(model), "capabilities", frozenset())
+    return frozenset(caps) if isinstance(caps, (frozenset, set, tuple, list)) else frozenset()
 
 
 @dataclass(frozen=True, eq=False)
@@ -478,8 +565,17 @@ class LipschitzReach:
     regressor_lo, regressor_hi : ndarray, shape (d,)
         Box hull of the samples in regressor space.
     unit_dims : tuple of int
-        State coordinates ``(cos psi, sin psi)`` of a heading: `coverage` clips their boxes
-        to [-1, 1], where every true cosine and sine lies (empty: no clipping).
+        State coordinates ``(cos psi, sin psi)`` of a heading: the box-hull ``excess`` of
+        `coverage` clips their boxes to [-1, 1] (empty: no clipping).
+    samples : ndarray, shape (d, T)
+        Regressor samples (for the local covering radius of `coverage`).
+    coverage_radius : float
+        Largest local covering radius of a covered step: ``delta``, the radius of the
+        global Lipschitz term ``eps = L delta + margin`` (sound form).
+    input_gap : ndarray, shape (m,)
+        Tolerance of the nominal inputs against the data's input range (`input_gaps`).
+    margin : ndarray, shape (n,)
+        Held-out inflation of the Lipschitz box (`zonoreach.datadriven.fitting`).
 
     Examples
     --------
@@ -516,8 +612,20 @@ class LipschitzReach:
     regressor_hi: FloatArray
     residual_lo: FloatArray
     residual_hi: FloatArray
+    samples: FloatArray
+    coverage_radius: float
+    input_gap: FloatArray
+    margin: FloatArray
     unit_dims: tuple[int, ...] = ()
     _cache: dict[Any, tuple[FloatArray, ...]] = field(default_factory=dict, repr=False)
+    _tree: Any = field(default=None, init=False, repr=False, compare=False)
+
+    #: What the safety filter may use beyond `ReachModel` (none: the affine model's
+    #: generators never depend on the plan, so it needs no plan boxes).
+    capabilities: ClassVar[frozenset[str]] = frozenset()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_tree", cKDTree(np.asarray(self.samples).T))
 
     @property
     def n_states(self) -> int:
@@ -610,7 +718,7 @@ class LipschitzReach:
             raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
         if not isinstance(W, Zonotope):
             raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
+        n, m = dataset.n_states, dataset.n_inputs
         if W.dim != n:
             raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
         if lipschitz not in ("sound", "paper"):
@@ -627,21 +735,31 @@ class LipschitzReach:
             raise ValueError("input_halfwidth must be >= 0")
         rest = [i for i in range(n) if i not in inv]
         unit = _unit_dims(unit_dims, rest, inv)
-        d = len(rest) + m
-        if T < d + 2:
-            raise ValueError(f"dataset has {T} samples; the fit needs at least {d + 2}")
 
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
         S = np.zeros((n, n))
         S[inv, inv] = 1.0
         Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
         Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
-        H = np.concatenate([np.ones((1, T)), Z], axis=0)
-        c_w = W.center
-        M = (Y - c_w[:, None]) @ np.linalg.pinv(H)
+        H = np.concatenate([np.ones((1, Z.shape[1])), Z], axis=0)
+        names = ["1"] + [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
+        reg = fit_regression(
+            H,
+            Y,
+            Z,
+            W,
+            names=names,
+            lipschitz=lipschitz,
+            L=L,
+            delta=delta,
+            min_dist=min_dist,
+            groups=dataset.trajectory_ids,
+            X_inv=Xm[list(inv)],
+            inv=inv,
+        )
+        M = reg.M
         a, Mz = M[:, 0], M[:, 1:]
-        E = Y - M @ H  # residuals e_i = x_+,i - (model prediction), shape (n, T)
-        I_lo, I_hi = E.min(axis=1), E.max(axis=1)
+        I_lo, I_hi = reg.residual_lo, reg.residual_hi
         box = Interval(I_lo, I_hi)
         Z_L = (box.to_zonotope() + (-W)) - box.center  # centred; midpoint goes in the offset
 
@@ -655,29 +773,20 @@ class LipschitzReach:
             M_u=readonly(M_u),
             offset=readonly(a + box.center),
         )
-
-        if delta is None:
-            delta_v = float(covering_radius(Z))
+        # The global term L delta holds only where every query point is within delta of a
+        # sample; coverage checks exactly that radius, so the two are the same number.
+        radius = reg.delta
+        if lipschitz == "sound":
+            eps = reg.L * radius + reg.margin
         else:
-            delta_v = as_nonnegative_float(delta, "delta")
-        if L is None:
-            # The residual r(z) = f(z) - M[1; z]; its samples are e_i - w_i, so e_i is used.
-            values = E if lipschitz == "sound" else Y
-            noise = np.abs(W.generators).sum(axis=1)
-            est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
-            L_v = np.asarray(est.L, dtype=float)
-        else:
-            L_v = as_vector(L, "L", n)
-            if np.any(L_v < 0):
-                raise ValueError("L must be >= 0")
-        eps = L_v * delta_v if lipschitz == "sound" else L_v * delta_v / 2.0
+            eps = reg.L * radius / 2.0 + reg.margin
         return cls(
             model=model,
             W=W,
             Z_L=Z_L,
             eps=readonly(eps),
-            L=readonly(L_v),
-            delta=delta_v,
+            L=reg.L,
+            delta=reg.delta,
             input_halfwidth=readonly(eps_u),
             order=float(order),
             reduction=reduction,
@@ -685,8 +794,12 @@ class LipschitzReach:
             lipschitz=lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
-            residual_lo=readonly(I_lo),
-            residual_hi=readonly(I_hi),
+            residual_lo=I_lo,
+            residual_hi=I_hi,
+            samples=readonly(Z),
+            coverage_radius=float(radius),
+            input_gap=input_gaps(Um),
+            margin=reg.margin,
             unit_dims=unit,
         )
 
@@ -940,6 +1053,11 @@ class LipschitzReach:
         return self._coverage(C, radii, np.asarray(plan, dtype=float))
 
     def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
+        N = min(plan.shape[0], C.shape[0] - 1)
+        lo, hi = step_boxes(C, radii, plan[:N], self.regressor_dims, self.input_halfwidth)
+        rho = np.array(
+            [_covering_bound(self._tree, lo[j], hi[j], MAX_CELLS) for j in range(N)]
+        )  # one k-d tree query per step
         return tube_coverage(
             C,
             radii,
@@ -948,8 +1066,10 @@ class LipschitzReach:
             self.input_halfwidth,
             self.regressor_lo,
             self.regressor_hi,
-            self.delta,
+            self.coverage_radius,
             self.unit_dims,
+            step_radius=rho,
+            input_gap=self.input_gap,
         )
 
     def __repr__(self) -> str:

@@ -1,0 +1,399 @@
+"""The fit every reach model shares: assumptions tested, regression, error bounds (SPEC §3d).
+
+A reach model regresses next states ``Y`` (increments on translation-invariant
+coordinates) on features ``Phi`` of the regressors ``Z = [x_rest; u]`` (``Phi = [1; Z]``
+for the affine model, monomials for the lifted one), and bounds what the fit gets wrong
+by the residual box, the noise and a Lipschitz term ``L rho``. `fit_regression` does
+this once for every model, and first tests the assumptions that soundness rests on
+against the data (each failure is a ValueError that names the assumption):
+
+* **enough samples**: at least `MIN_SAMPLES_PER_PARAMETER` transitions per fitted
+  coefficient of one state coordinate;
+* **excitation**: no feature is constant over the data (e.g. constant inputs), and the
+  features are not linearly dependent on the data (the coefficients are identifiable);
+* **translation invariance** (`check_translation_invariance`): the coordinates declared
+  invariant must not explain the increments;
+* **heading normalisation** (`check_heading_normalisation`): a model that normalises the
+  heading vector must not be fitted to data showing that the successors' heading norm
+  follows the predecessors' (a heading propagated by a rotation).
+
+Finite data (`held_out_check`)
+------------------------------
+``L`` and the covering radius are sampled estimates: a maximum over finitely many pairs
+can only under-estimate. So the fit audits itself on data it has not seen: the
+trajectories are split in two halves (even and odd trajectory ids; one trajectory: its
+first and second half), the model is fitted on each half, and every transition of the
+other half is tested against that fit's one-step bound
+``e_j in [I_lo - 2 s_w - L rho_j, I_hi + 2 s_w + L rho_j]`` (``e_j`` its residual,
+``rho_j`` its distance to the half's nearest regressor sample, ``s_w`` the noise
+half-widths). The largest shortfall per state coordinate, times `HELD_OUT_FACTOR`, is
+added to the final model's Lipschitz box (the documented inflation rule), and the largest
+held-out distance ``rho_j`` at which the bound was checked is the radius up to which
+`zonoreach.datadriven.TubeCoverage` calls a query covered.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from zonoreach._validation import FloatArray, as_nonnegative_float, as_vector, readonly
+from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.sets import Zonotope
+
+__all__ = [
+    "HELD_OUT_FACTOR",
+    "MIN_SAMPLES_PER_PARAMETER",
+    "RegressionFit",
+    "check_heading_normalisation",
+    "check_translation_invariance",
+    "find_heading",
+    "heading_norm_verdict",
+    "fit_regression",
+    "held_out_check",
+]
+
+#: Transitions needed per fitted coefficient of one state coordinate.
+MIN_SAMPLES_PER_PARAMETER = 10
+#: The held-out shortfall is multiplied by this before it inflates the Lipschitz box.
+HELD_OUT_FACTOR = 2.0
+#: A feature whose spread over the data is below this fraction of its magnitude is constant.
+CONSTANT_FEATURE = 1e-9
+#: Features whose scaled singular values fall below this fraction are linearly dependent.
+DEPENDENT_FEATURES = 1e-9
+#: The invariant coordinates may shrink the residuals' RMS by at most this fraction ...
+INVARIANCE_SHARE = 0.5
+#: ... or by at most this many noise half-widths.
+INVARIANCE_NOISE = 4.0
+#: Informative transitions needed to decide the heading normalisation.
+HEADING_SAMPLES = 5
+
+
+@dataclass(frozen=True, eq=False)
+class RegressionFit:
+    """A fitted regression ``Y ≈ M Phi`` with its error bounds.
+
+    Attributes
+    ----------
+    M : ndarray, shape (n, p)
+    residual_lo, residual_hi : ndarray, shape (n,)
+        ``I_lo``, ``I_hi``: the box of the residuals ``e_i = Y_i - M Phi_i`` (noise included).
+    L : ndarray, shape (n,)
+        Lipschitz estimates (residual, or ``f`` in the paper form).
+    delta : float
+        Covering radius of the regressor samples (largest nearest-neighbour distance).
+    margin : ndarray, shape (n,)
+        Held-out inflation added to the Lipschitz box (`held_out_check`).
+    radius : float
+        Largest query distance at which the bound was checked (``>= delta``): coverage
+        tolerance of the tubes.
+    """
+
+    M: FloatArray
+    residual_lo: FloatArray
+    residual_hi: FloatArray
+    L: FloatArray
+    delta: float
+    margin: FloatArray
+    radius: float
+
+
+def _noise_halfwidth(W: Zonotope) -> FloatArray:
+    return np.asarray(np.abs(W.generators).sum(axis=1))
+
+
+def check_samples(T: int, p: int, what: str) -> None:
+    """Raise ValueError unless ``T >= MIN_SAMPLES_PER_PARAMETER * p``."""
+    need = MIN_SAMPLES_PER_PARAMETER * p
+    if T < need:
+        raise ValueError(
+            f"enough samples: the dataset has {T} transitions for {p} coefficients per "
+            f"state ({what}); the fit needs at least {MIN_SAMPLES_PER_PARAMETER} per "
+            f"coefficient (T >= {need})"
+        )
+
+
+def check_excitation(Phi: FloatArray, names: Sequence[str]) -> None:
+    """Raise ValueError when a feature is constant or the features are dependent.
+
+    The constant feature (named ``"1"``) is exempt from the first test.
+    """
+    spread = np.ptp(Phi, axis=1)
+    scale = np.maximum(np.abs(Phi).max(axis=1), 1.0)
+    for k, name in enumerate(names):
+        if name != "1" and spread[k] <= CONSTANT_FEATURE * scale[k]:
+            raise ValueError(
+                f"input excitation: feature {name!r} is constant over the data "
+                f"(value {Phi[k, 0]:.6g}); record transitions that vary it"
+            )
+    rms = np.sqrt(np.mean(Phi * Phi, axis=1))
+    s = np.linalg.svd(Phi / np.maximum(rms, 1e-300)[:, None], compute_uv=False)
+    if s[-1] <= DEPENDENT_FEATURES * s[0]:
+        raise ValueError(
+            f"input excitation: the features {list(names)} are linearly dependent on the "
+            "data (their coefficients are not identifiable); record more varied "
+            "transitions or drop a feature"
+        )
+
+
+def check_translation_invariance(
+    Phi: FloatArray, Y: FloatArray, X_inv: FloatArray, W: Zonotope, inv: Sequence[int]
+) -> None:
+    """Raise ValueError when the invariant coordinates explain the increments.
+
+    The regression is repeated with the invariant coordinates ``X_inv`` (k, T) as extra
+    affine regressors. Under translation invariance they explain nothing but noise (and,
+    for a model that does not fit exactly, what little of its mismatch happens to
+    correlate with where the data were recorded); the data contradict it when they shrink
+    the residuals' RMS of some state coordinate by more than `INVARIANCE_SHARE` and by
+    more than `INVARIANCE_NOISE` noise half-widths.
+    """
+    if X_inv.shape[0] == 0:
+        return
+    T = Phi.shape[1]
+    if T < MIN_SAMPLES_PER_PARAMETER * (Phi.shape[0] + X_inv.shape[0]):
+        return  # too few samples to test; `check_samples` already holds for the model
+    centred = X_inv - X_inv.mean(axis=1, keepdims=True)
+    if not np.any(centred):
+        return  # every transition at one position: nothing to test against
+    w = _noise_halfwidth(W)
+    E0 = Y - (Y @ np.linalg.pinv(Phi)) @ Phi
+    aug = np.concatenate([Phi, centred], axis=0)
+    E1 = Y - (Y @ np.linalg.pinv(aug)) @ aug
+    w0 = np.sqrt(np.mean(E0 * E0, axis=1))
+    w1 = np.sqrt(np.mean(E1 * E1, axis=1))
+    gain = w0 - w1
+    bad = np.flatnonzero((gain > INVARIANCE_SHARE * w0) & (gain > INVARIANCE_NOISE * w))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"invariant_dims {list(inv)} (translation invariance): the data contradict it; "
+            f"the invariant coordinates cut the residual RMS of x{i} by {gain[i] / w0[i]:.0%} "
+            f"({w0[i]:.3g} -> {w1[i]:.3g}); pass invariant_dims=()"
+        )
+
+
+def find_heading(X_minus: FloatArray, X_plus: FloatArray, rest: Sequence[int]) -> tuple[int, ...]:
+    """Return the first pair of regressor states that holds a heading vector, or ().
+
+    A pair ``(i, j)`` is a heading vector when every recorded state, before and after
+    each transition, has ``hypot(x_i, x_j)`` within 0.1 of 1.
+    """
+    for a, i in enumerate(rest):
+        for j in rest[a + 1 :]:
+            ok = True
+            for X in (X_minus, X_plus):
+                if np.any(np.abs(np.hypot(X[i], X[j]) - 1.0) > 0.1):
+                    ok = False
+            if ok:
+                return (int(i), int(j))
+    return ()
+
+
+def heading_norm_verdict(
+    X_minus: FloatArray, X_plus: FloatArray, unit: Sequence[int], W: Zonotope
+) -> str:
+    """Return what the data say about the heading normalisation of the pair ``unit``.
+
+    ``"renormalised"``: the successors' heading norm is 1 up to the noise whatever the
+    predecessors'; ``"follows"``: it follows the predecessors' (a heading propagated by a
+    rotation); ``"unknown"``: the data cannot tell. Only transitions whose predecessor
+    norm is off 1 by more than twice the noise bound ``eta`` on the norm decide it; at
+    least `HEADING_SAMPLES` of them are needed.
+    """
+    k = list(unit)
+    w = W.center[k]
+    eta = float(np.hypot(*(np.abs(w) + _noise_halfwidth(W)[k]))) + 1e-12
+    before = np.hypot(X_minus[k[0]], X_minus[k[1]]) - 1.0
+    after = np.hypot(X_plus[k[0]], X_plus[k[1]]) - 1.0
+    informative = np.abs(before) > 2.0 * eta
+    if int(np.count_nonzero(informative)) < HEADING_SAMPLES:
+        return "unknown"
+    return "follows" if np.any(np.abs(after[informative]) > eta) else "renormalised"
+
+
+def check_heading_normalisation(
+    X_minus: FloatArray, X_plus: FloatArray, unit: Sequence[int], W: Zonotope
+) -> str:
+    """Return `heading_norm_verdict`, raising ValueError when the data contradict ``unit``.
+
+    A model with ``unit_dims`` normalises the heading vector of its regressors: sound
+    when the system reads the heading only through its angle (``"renormalised"``), and,
+    with the hedge of `LiftedReach`, when the data cannot tell (``"unknown"``). When the
+    data show the successors' norm following the predecessors', the normalisation would
+    put the model's sets where the system never goes: ValueError naming the assumption.
+    """
+    if not unit:
+        return "renormalised"
+    verdict = heading_norm_verdict(X_minus, X_plus, unit, W)
+    if verdict == "follows":
+        k = list(unit)
+        after = np.abs(np.hypot(X_plus[k[0]], X_plus[k[1]]) - 1.0)
+        raise ValueError(
+            f"unit_dims {k} (heading normalisation): the data contradict it; successor "
+            f"heading norms are off 1 by up to {after.max():.3g}, following the "
+            "predecessors' (a heading propagated by a rotation); pass unit_dims=()"
+        )
+    return verdict
+
+
+def _split(groups: FloatArray | None, T: int) -> list[tuple[Any, Any]]:
+    """Return the two (train, test) index pairs of the held-out check."""
+    if groups is not None and np.unique(groups).shape[0] >= 2:
+        even = np.asarray(groups) % 2 == 0
+        a, b = np.flatnonzero(even), np.flatnonzero(~even)
+    else:
+        a, b = np.arange(T // 2), np.arange(T // 2, T)
+    return [(a, b), (b, a)]
+
+
+def _lipschitz(
+    Z: FloatArray, values: FloatArray, min_dist: float | None, noise: FloatArray
+) -> FloatArray:
+    """Return `lipschitz_constants` of ``values``, noise-aware where the data allow it.
+
+    The noise rule of `lipschitz_constants` divides the noise by a pilot estimate; a fit
+    that is exact up to rounding (noise-free data) makes that pilot ~1e-16 and leaves no
+    pair far enough apart. Then the data show no noise to guard against, and the estimate
+    without the noise rule is used.
+    """
+    try:
+        est = lipschitz_constants(Z, values, min_dist=min_dist, noise=noise)
+    except ValueError as exc:
+        if min_dist is not None or "no sample pair" not in str(exc):
+            raise
+        est = lipschitz_constants(Z, values)
+    return np.asarray(est.L, dtype=float)
+
+
+def held_out_check(
+    Phi: FloatArray,
+    Y: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    *,
+    lipschitz: str,
+    L: FloatArray | None,
+    min_dist: float | None,
+    groups: FloatArray | None,
+) -> tuple[FloatArray, float]:
+    """Return the held-out shortfall (n,) and the largest held-out distance (module doc)."""
+    n, T = Y.shape
+    p = Phi.shape[0]
+    w = _noise_halfwidth(W)
+    shortfall = np.zeros(n)
+    radius = 0.0
+    for train, test in _split(groups, T):
+        if train.size < p + 2 or test.size == 0:
+            continue
+        Pt, Yt, Zt = Phi[:, train], Y[:, train], Z[:, train]
+        Mt = (Yt - W.center[:, None]) @ np.linalg.pinv(Pt)
+        Et = Yt - Mt @ Pt
+        if L is None:
+            values = Et if lipschitz == "sound" else Yt
+            try:
+                Lt = _lipschitz(Zt, values, min_dist, w)
+            except ValueError:
+                continue  # too few distinct samples in the half: nothing to check with
+        else:
+            Lt = L
+        factor = Lt if lipschitz == "sound" else Lt / 2.0
+        rho, _ = cKDTree(Zt.T).query(Z[:, test].T, k=1)
+        rho = np.asarray(rho, dtype=float)
+        e = Y[:, test] - Mt @ Phi[:, test]
+        slack = factor[:, None] * rho[None, :]
+        lo = (Et.min(axis=1) - 2.0 * w)[:, None] - slack
+        hi = (Et.max(axis=1) + 2.0 * w)[:, None] + slack
+        short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
+        shortfall = np.maximum(shortfall, short)
+        radius = max(radius, float(rho.max()))
+    return shortfall, radius
+
+
+def fit_regression(
+    Phi: FloatArray,
+    Y: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    *,
+    names: Sequence[str],
+    lipschitz: str = "sound",
+    L: Any = None,
+    delta: Any = None,
+    min_dist: float | None = None,
+    groups: FloatArray | None = None,
+    X_inv: FloatArray | None = None,
+    inv: Sequence[int] = (),
+) -> RegressionFit:
+    """Return the regression ``Y ≈ M Phi`` with its tested assumptions and error bounds.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (p, T)
+        Feature values (the constant feature named ``"1"``).
+    Y : ndarray, shape (n, T)
+        Next states, increments on the invariant coordinates.
+    Z : ndarray, shape (d, T)
+        Regressor samples (for the Lipschitz and covering estimates).
+    W : Zonotope
+        Noise set; ``M = (Y - c_w 1^T) Phi^+``.
+    names : sequence of str, length p
+        Feature names for the error messages.
+    lipschitz : {"sound", "paper"}
+    L : array_like, shape (n,), optional
+        User-supplied Lipschitz bounds.
+    delta : float, optional
+        User-supplied covering radius.
+    min_dist : float, optional
+        Passed to `lipschitz_constants`.
+    groups : ndarray of int, shape (T,), optional
+        Trajectory ids (the held-out split keeps trajectories whole).
+    X_inv : ndarray, shape (k, T), optional
+        The invariant coordinates of the predecessors (`check_translation_invariance`).
+    inv : sequence of int
+        Their indices (for the message).
+
+    Returns
+    -------
+    RegressionFit
+
+    Raises
+    ------
+    ValueError
+        An assumption the data contradict or cannot support (module docstring).
+    """
+    n, T = Y.shape
+    p = Phi.shape[0]
+    check_samples(T, p, "features " + ", ".join(names))
+    check_excitation(Phi, names)
+    if X_inv is not None:
+        check_translation_invariance(Phi, Y, X_inv, W, inv)
+    w = _noise_halfwidth(W)
+    M = (Y - W.center[:, None]) @ np.linalg.pinv(Phi)
+    E = Y - M @ Phi
+    delta_v = float(covering_radius(Z)) if delta is None else as_nonnegative_float(delta, "delta")
+    if L is None:
+        values = E if lipschitz == "sound" else Y
+        L_v = _lipschitz(Z, values, min_dist, w)
+        L_user = None
+    else:
+        L_v = as_vector(L, "L", n)
+        if np.any(L_v < 0):
+            raise ValueError("L must be >= 0")
+        L_user = L_v
+    short, radius = held_out_check(
+        Phi, Y, Z, W, lipschitz=lipschitz, L=L_user, min_dist=min_dist, groups=groups
+    )
+    return RegressionFit(
+        M=readonly(M),
+        residual_lo=readonly(E.min(axis=1)),
+        residual_hi=readonly(E.max(axis=1)),
+        L=readonly(np.asarray(L_v, dtype=float)),
+        delta=delta_v,
+        margin=readonly(HELD_OUT_FACTOR * short),
+        radius=max(delta_v, radius),
+    )
