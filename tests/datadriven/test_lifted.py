@@ -18,6 +18,7 @@ from scipy.spatial import ConvexHull, cKDTree
 from scipy.spatial.distance import cdist
 
 from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube, rollout_states
+from zonoreach.datadriven.estimates import _grid_counts
 from zonoreach.datadriven.lifted import (
     BICYCLE_FEATURES,
     TINY,
@@ -34,7 +35,6 @@ from zonoreach.datadriven.lifted import (
     feature_matrix,
     local_covering_radius,
 )
-from zonoreach.datadriven.estimates import _grid_counts
 from zonoreach.datadriven.reach import ReachModel
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators

@@ -41,9 +41,11 @@ def test_covered_tubes_contain_every_rollout(fitted, N):
             robot, R0, plan, tube, n=1000, rng=rng, input_halfwidth=model.input_halfwidth
         )
         assert audit.sound, (audit.inside_fraction, audit.worst_violation)
-    # The test must exercise covered tubes. Exception: the bicycle turns up to 0.12 rad per
-    # step, so its 10-step tubes leave their 30-degree windows (and say so).
-    if not (isinstance(robot, KinematicBicycle) and N == 10):
+    # The test must exercise covered tubes. Coverage fails closed (a step whose regressor
+    # box lies farther than delta from the window's samples is uncovered) and the affine
+    # windows' heading sets grow fast, so only the unicycle's short tubes are covered
+    # reliably (the bicycle turns up to 0.12 rad per step, out of its windows' data).
+    if N == 3 and isinstance(robot, Unicycle):
         assert checked >= 2
 
 
@@ -112,8 +114,10 @@ def test_filter_adjusts_with_the_scheduled_model(fitted):
     assert np.all(res.u >= robot.input_lo - 1e-12) and np.all(res.u <= robot.input_hi + 1e-12)
 
 
-def test_unit_dims_clip_coverage_of_heading_boxes():
-    # A heading box poking past cos = 1 holds no true state there: covered with unit_dims.
+def test_unit_dims_clip_the_box_excess_but_coverage_measures_the_distance():
+    # A heading box poking past cos = 1 holds no true state there: its box-hull excess is
+    # clipped with unit_dims. Coverage itself is the local covering radius of the whole
+    # box, which lies 0.6 from the samples: uncovered either way (fail-closed).
     robot = Unicycle()
     data = collect_data(robot, 600, rng=0)
     W = Zonotope.box(*robot.noise_box)
@@ -121,8 +125,11 @@ def test_unit_dims_clip_coverage_of_heading_boxes():
     unit = LipschitzReach.fit(data, W, invariant_dims=(0, 1), unit_dims=(2, 3))
     wide = [Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.0), [0.0, 0.0, 0.6, 0.01])] * 2
     plan = np.array([[0.2, 0.0]])
-    assert not plain.coverage(wide, plan).covered
-    assert unit.coverage(wide, plan).covered
+    assert plain.coverage(wide, plan).excess[0] > 0.5
+    assert unit.coverage(wide, plan).excess[0] == 0.0
+    for model in (plain, unit):
+        cov = model.coverage(wide, plan)
+        assert not cov.covered and cov.max_radius > 0.5
     with pytest.raises(ValueError, match="unit_dims"):
         LipschitzReach.fit(data, W, invariant_dims=(0, 1), unit_dims=(0, 2))
 

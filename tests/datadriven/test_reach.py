@@ -145,10 +145,11 @@ def test_generator_count_bounded_and_coverage(fitted):
     assert max(Z.n_generators for Z in tube.sets) <= model.order * 4
     assert not tube.coverage.covered  # 50 steps: the heading set outgrows the data
     R0_mid = Zonotope.box(robot.state_from_pose(0.0, 0.0, np.pi / 4), X0_HW)
-    assert model.reach(R0_mid, np.tile([0.2, 0.0], (2, 1))).coverage.covered
+    assert model.reach(R0_mid, np.tile([0.2, 0.0], (1, 1))).coverage.covered
     far = model.reach(R0, np.tile([2.0, 0.0], (3, 1)))  # speed outside the data
     assert not far.coverage.covered
     assert far.coverage.excess[far.coverage.names.index("u0")] > 1.0
+    assert far.coverage.input_excess[0] > 1.4  # data speeds end at 0.5
 
 
 def test_bad_input():

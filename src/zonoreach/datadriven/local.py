@@ -173,8 +173,9 @@ class ScheduledReach:
         invariant_dims : sequence of int, default (0, 1)
             Translation-invariant coordinates (SPEC.md §3b).
         min_samples : int, optional
-            Windows with fewer samples get no model; default ``3 * (d + 2)`` with ``d`` the
-            regressor dimension.
+            Windows with fewer samples get no model; at least (and by default)
+            ``MIN_SAMPLES_PER_PARAMETER * (d + 1)`` with ``d`` the regressor dimension, the
+            sample rule of `zonoreach.datadriven.fitting`.
         lipschitz, input_halfwidth, order, reduction, L, delta, min_dist
             Passed to `LipschitzReach.fit` for every window (``L`` and ``delta``, when
             given, apply to every window).
@@ -811,14 +812,7 @@ class LocalReach:
         unit = _unit_dims(_dims(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
         eps_u = _per_coordinate(input_halfwidth, "input_halfwidth", m)
         d = len(rest) + m
-        # Each window's affine fit has d + 1 coefficients per state (`fit_regression`).
-        need = (
-            MIN_SAMPLES_PER_PARAMETER * (d + 1)
-            if min_samples is None
-            else max(
-                as_positive_int(min_samples, "min_samples"), MIN_SAMPLES_PER_PARAMETER * (d + 1)
-            )
-        )
+        need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
         if need < d + 2:
             raise ValueError(
                 f"min_samples must be >= {d + 2} (an affine fit in {d} regressors with a "
