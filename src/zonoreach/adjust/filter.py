@@ -31,7 +31,13 @@ from zonoreach.adjust.collision import (
     evaluate_report,
     validate_obstacles,
 )
-from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, TubeCoverage
+from zonoreach.datadriven.reach import (
+    PlanBoxTube,
+    ReachModel,
+    ReachTube,
+    TubeCoverage,
+    model_capabilities,
+)
 from zonoreach.sets import Zonotope
 
 __all__ = ["PAPER_X0_HALFWIDTH", "FilterResult", "SafetyFilter"]
@@ -174,9 +180,10 @@ class SafetyFilter:
         Adjustment time budget per step (s).
     dims : pair of int
         Position-plane coordinates of the state.
-    strict_coverage : bool
+    strict_coverage : bool, default True
         Treat a tube that leaves the data's coverage (`TubeCoverage.covered` False) as
-        unverified.
+        unverified (fail-closed, SPEC.md §3c): its error bounds are estimates only near
+        the data. False accepts such tubes (for experiments only).
     lookahead : int, optional
         Check only the first ``lookahead`` sets of each tube (a deliberately weaker
         baseline such as a one-step filter; None checks the whole tube).
@@ -237,7 +244,7 @@ class SafetyFilter:
     max_iter: int = 50
     time_budget: float = 0.05
     dims: Sequence[int] = (0, 1)
-    strict_coverage: bool = False
+    strict_coverage: bool = True
     lookahead: int | None = None
     backend: str | None = None
     max_relinearizations: int = 5
@@ -255,7 +262,7 @@ class SafetyFilter:
     _G0: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        if not all(hasattr(self.model, a) for a in ("reach", "n_states", "n_inputs")):
+        if not isinstance(self.model, ReachModel):
             raise TypeError(
                 "model must be a reach model (LipschitzReach, LiftedReach, ...), "
                 f"got {type(self.model).__name__}"
@@ -592,7 +599,11 @@ class SafetyFilter:
         linearisation says safe or the budgets are spent.
         """
         invariant = tube.plan_invariant_generators
-        if not invariant and self.trust_region is not None and hasattr(self.model, "reach_box"):
+        if (
+            not invariant
+            and self.trust_region is not None
+            and "plan_box" in model_capabilities(self.model)
+        ):
             return self._adjust_in_boxes(ctx, start, iterations, cap)
         if not invariant and not np.array_equal(start, tube.plan):
             tube = self._reach(ctx.R0, start)

@@ -373,8 +373,10 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     """Return a reach model fitted to ``samples`` offline transitions of ``robot``.
 
     The data come from `collect_data` (random admissible inputs, headings spread over the
-    circle, noisy); the noise zonotope is ``W = Zonotope.box(*robot.noise_box)``; positions
-    are translation invariant (``invariant_dims=(0, 1)``, SPEC.md §3b). Models are cached
+    circle, noisy; every trajectory starts from a heading vector of norm 0.97 or 1.03, so
+    the data show the robot re-normalising it, which the lifted model's ``unit_dims``
+    needs); the noise zonotope is ``W = Zonotope.box(*robot.noise_box)``; positions are
+    translation invariant (``invariant_dims=(0, 1)``, SPEC.md §3b), tested at fit time. Models are cached
     per thread for each (robot, kind, samples, seed), so repeated episodes reuse one fit.
 
     Parameters
@@ -433,12 +435,24 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     model = cache.get(key)
     if model is not None:
         return model
-    data = collect_data(robot, n_samples, rng=int(seed))
+    # The trajectories start as `collect_data` spreads them (headings around the circle,
+    # random positions), but with heading vectors of norm 0.97 and 1.03 alternately: the
+    # first transition of each then shows the robot re-normalising its heading, which is
+    # what lets the lifted model normalise it (`LiftedReach.fit`, unit_dims) without the
+    # hedge for data that cannot tell.
+    gen = np.random.default_rng(int(seed))
+    q = min(12, n_samples)
+    psi = np.angle(np.exp(2j * np.pi * np.arange(q) / q))
+    norm = np.where(np.arange(q) % 2 == 0, 0.97, 1.03)
+    x0 = np.column_stack([gen.uniform(-1.0, 1.0, (q, 2)), norm * np.cos(psi), norm * np.sin(psi)])
+    data = collect_data(robot, n_samples, rng=gen, n_trajectories=q, x0=x0)
     W = Zonotope.box(*robot.noise_box)
     if kind == "lifted":
         from zonoreach.datadriven.lifted import LiftedReach
 
-        model = LiftedReach.fit(data, W, features=_lifted_features(robot), invariant_dims=(0, 1))
+        model = LiftedReach.fit(
+            data, W, features=_lifted_features(robot), invariant_dims=(0, 1), unit_dims=(2, 3)
+        )
     elif kind == "scheduled":
         model = ScheduledReach.fit(data, W)
     else:
