@@ -115,14 +115,15 @@ def test_jacobians_are_input_block_and_match_finite_differences(fitted):
 def test_per_dimension_lipschitz_and_error_terms(fitted):
     _, model = fitted
     assert model.L.shape == (4,) and model.eps.shape == (4,)
-    np.testing.assert_allclose(model.eps, model.L * model.delta + model.margin)
+    np.testing.assert_allclose(model.eps, model.L * model.coverage_radius + model.margin)
+    assert model.coverage_radius >= model.delta
     paper = LipschitzReach.fit(
         collect_data(Unicycle(), 600, rng=0),
         Zonotope.box(*Unicycle().noise_box),
         invariant_dims=(0, 1),
         lipschitz="paper",
     )
-    np.testing.assert_allclose(paper.eps, paper.L * paper.delta / 2)
+    np.testing.assert_allclose(paper.eps, paper.L * paper.coverage_radius / 2 + paper.margin)
 
 
 def test_translation_invariance(fitted):

@@ -6,9 +6,13 @@ least-squares fit plus two error zonotopes that bound what the fit gets wrong:
 * ``Z_L = <I_lo, I_hi> ⊕ (-W)`` bounds the model mismatch ``f(z) - M [1; z]`` at the samples
   (the residual box, minus the noise that is part of every residual);
 * ``Z_eps = <0, diag(eps)>`` bounds how far the mismatch at a query point can be from the
-  mismatch at the nearest sample: ``eps_i = L_i delta`` with ``L_i`` the Lipschitz constant
-  of the residual and ``delta`` the covering radius of the samples (the sound form), or the
-  paper's ``L_i delta / 2`` with ``L_i`` the Lipschitz constant of ``f_i``.
+  mismatch at the nearest sample: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz
+  constant of the residual, ``r`` the largest query distance at which the fit was checked
+  on held-out transitions (at least the covering radius ``delta``) and ``m_i`` the
+  held-out inflation (`zonoreach.datadriven.fitting`), the sound form; or the paper's
+  ``L_i r / 2 + m_i`` with ``L_i`` the Lipschitz constant of ``f_i``. `TubeCoverage`
+  calls a tube covered only where every step's regressor set lies within ``r`` of the
+  samples, so the term bounds what it claims to.
 
 The reach recursion is then ``R_{j+1} = M_x R_j ⊕ M_u U_j ⊕ a ⊕ W ⊕ Z_L ⊕ Z_eps``.
 """
@@ -570,8 +574,10 @@ class LipschitzReach:
     samples : ndarray, shape (d, T)
         Regressor samples (for the local covering radius of `coverage`).
     coverage_radius : float
-        Largest local covering radius of a covered step: ``delta``, the radius of the
-        global Lipschitz term ``eps = L delta + margin`` (sound form).
+        Largest local covering radius of a covered step: the distance up to which the
+        fit's bound was checked on held-out data (`zonoreach.datadriven.fitting`), at least
+        ``delta``; the radius of the global Lipschitz term ``eps = L coverage_radius +
+        margin`` (sound form).
     input_gap : ndarray, shape (m,)
         Tolerance of the nominal inputs against the data's input range (`input_gaps`).
     margin : ndarray, shape (n,)
@@ -672,8 +678,9 @@ class LipschitzReach:
             the planar position of a mobile robot, SPEC.md §3b). They are left out of the
             regressors and modelled as increments, so the bounds hold at any position.
         lipschitz : {"sound", "paper"}
-            ``"sound"``: ``eps_i = L_i delta`` with ``L_i`` the Lipschitz constant of the
-            residual of the fit. ``"paper"``: ``eps_i = L_i delta / 2`` with ``L_i`` that of
+            ``"sound"``: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz constant of the
+            residual of the fit (``r = coverage_radius``, ``m = margin``). ``"paper"``:
+            ``eps_i = L_i r / 2 + m_i`` with ``L_i`` that of
             ``f_i`` (Alanwar et al. 2021, Remark 1); not an upper bound in general.
         input_halfwidth : float or array_like, shape (m,)
             Half-widths ``eps`` of the input zonotopes ``<u_j, eps I>`` (default 0.01).
@@ -773,9 +780,10 @@ class LipschitzReach:
             M_u=readonly(M_u),
             offset=readonly(a + box.center),
         )
-        # The global term L delta holds only where every query point is within delta of a
-        # sample; coverage checks exactly that radius, so the two are the same number.
-        radius = reg.delta
+        # The global term L r holds only where every query point is within r of a sample;
+        # coverage checks exactly that radius, so the two are the same number: the largest
+        # distance at which the held-out transitions checked the bound (>= delta).
+        radius = reg.radius
         if lipschitz == "sound":
             eps = reg.L * radius + reg.margin
         else:

@@ -376,8 +376,9 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     circle, noisy; every trajectory starts from a heading vector of norm 0.97 or 1.03, so
     the data show the robot re-normalising it, which the lifted model's ``unit_dims``
     needs); the noise zonotope is ``W = Zonotope.box(*robot.noise_box)``; positions are
-    translation invariant (``invariant_dims=(0, 1)``, SPEC.md §3b), tested at fit time. Models are cached
-    per thread for each (robot, kind, samples, seed), so repeated episodes reuse one fit.
+    translation invariant (``invariant_dims=(0, 1)``, SPEC.md §3b), tested at fit time.
+    Models are cached per thread for each (robot, kind, samples, seed), so repeated
+    episodes reuse one fit.
 
     Parameters
     ----------
