@@ -241,7 +241,7 @@ def check_heading_normalisation(
     return verdict
 
 
-def _split(groups: FloatArray | None, T: int) -> list[tuple[Any, Any]]:
+def _split(groups: Any, T: int) -> list[tuple[Any, Any]]:
     """Return the two (train, test) index pairs of the held-out check."""
     if groups is not None and np.unique(groups).shape[0] >= 2:
         even = np.asarray(groups) % 2 == 0
@@ -279,7 +279,7 @@ def held_out_check(
     lipschitz: str,
     L: FloatArray | None,
     min_dist: float | None,
-    groups: FloatArray | None,
+    groups: Any,
 ) -> tuple[FloatArray, float]:
     """Return the held-out shortfall (n,) and the largest held-out distance (module doc)."""
     n, T = Y.shape
@@ -325,7 +325,7 @@ def fit_regression(
     L: Any = None,
     delta: Any = None,
     min_dist: float | None = None,
-    groups: FloatArray | None = None,
+    groups: Any = None,
     X_inv: FloatArray | None = None,
     inv: Sequence[int] = (),
 ) -> RegressionFit:

@@ -1503,7 +1503,7 @@ class LiftedReach:
         r = np.abs(Gz).sum(axis=1)
         rho = self.covering_bound(z0 - r, z0 + r)
         eps = self.eps_factor * rho
-        disc = np.zeros((self.n_states, 0))
+        disc: FloatArray | None = np.zeros((self.n_states, 0))
         if self.unit_dims and np.any(self.heading_hedge):
             k = list(self.unit_dims)
             dev = _norm_deviation(R.center[k], R.generators[k])

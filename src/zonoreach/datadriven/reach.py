@@ -525,7 +525,7 @@ def model_capabilities(model: Any) -> frozenset[str]:
     >>> model_capabilities(object())
     frozenset()
     """
-    caps = getattr(type(model), "capabilities", frozenset())
+    caps: Any = getattr(type(model), "capabilities", frozenset())
     return frozenset(caps) if isinstance(caps, (frozenset, set, tuple, list)) else frozenset()
 
 
