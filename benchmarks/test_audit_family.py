@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from tests.datadriven.blackboxes import FAMILY, area, audit, exact_model_tube, hull_area
+
 from zonoreach.datadriven import LiftedReach, LipschitzReach, ScheduledReach
 from zonoreach.sets import Zonotope
 
