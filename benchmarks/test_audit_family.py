@@ -73,12 +73,15 @@ def test_family_audit(benchmark, robot, kind):
         return covered, misses, ex_ratio, mc_ratio
 
     covered, misses, ex_ratio, mc_ratio = benchmark.pedantic(run, rounds=1, iterations=1)
-    med = lambda v: f"{np.median(v):.2f}" if v else "-"
     ROWS.append(
         f"| {robot} | {kind} | {covered}/{TUBES} | {covered * per_tube} | {misses} | "
-        f"{med(ex_ratio)} | {med(mc_ratio)} |"
+        f"{_median(ex_ratio)} | {_median(mc_ratio)} |"
     )
     assert misses == 0
+
+
+def _median(values: list[float]) -> str:
+    return f"{np.median(values):.2f}" if values else "-"
 
 
 @pytest.fixture(scope="module", autouse=True)
