@@ -49,6 +49,8 @@ def test_family_audit(benchmark, robot, kind):
         ROWS.append(f"| {robot} | {kind} | fit refused: {str(exc)[:60]} | | | | |")
         return
     rng = np.random.default_rng(2)
+    # Hidden states start as in the data (the tube speaks about the observed state only).
+    pool = box.hidden_pool() if box.n_hidden else None
     per_tube = max(ROLLOUTS // TUBES, 1)
 
     def run():
@@ -64,7 +66,7 @@ def test_family_audit(benchmark, robot, kind):
             if not tube.coverage.covered:
                 continue
             covered += 1
-            res = audit(box, tube, R0, plan, model.input_halfwidth, per_tube, rng)
+            res = audit(box, tube, R0, plan, model.input_halfwidth, per_tube, rng, hidden=pool)
             misses += res.n_misses
             if len(ex_ratio) < 5:
                 exact = exact_model_tube(box, R0, plan, model.input_halfwidth)

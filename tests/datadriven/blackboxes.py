@@ -87,10 +87,31 @@ class BlackBox:
         xi = rng.uniform(-1.0, 1.0, (k, self.W.n_generators))
         return self.W.center + xi @ self.W.generators.T
 
-    def _full(self, X: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def _full(
+        self, X: np.ndarray, rng: np.random.Generator, pool: np.ndarray | None = None
+    ) -> np.ndarray:
         k = X.shape[0]
-        H = rng.uniform(self.hidden_lo, self.hidden_hi, (k, self.n_hidden))
+        if pool is None:
+            H = rng.uniform(self.hidden_lo, self.hidden_hi, (k, self.n_hidden))
+        else:
+            H = pool[rng.integers(pool.shape[0], size=k)]
         return np.concatenate([X, H], axis=1)
+
+    def hidden_pool(self, T: int = 2000, rng: Any = 0) -> np.ndarray:
+        """Return hidden states (T, h) visited under the random inputs of `collect`.
+
+        A tube speaks about the observed state only; its claim for a system with hidden
+        state is about hidden states like those the data were recorded with, so audits
+        start the hidden state from these.
+        """
+        gen = np.random.default_rng(rng)
+        X = self._full(self.start_state(0.0, gen)[None], gen)
+        out = np.empty((T, self.n_hidden))
+        for t in range(T):
+            U = gen.uniform(self.input_lo, self.input_hi, (1, self.n_inputs))
+            X = self.f(X, U)
+            out[t] = X[0, self.n_observed :]
+        return out
 
     def rollouts(
         self,
@@ -98,10 +119,14 @@ class BlackBox:
         inputs: np.ndarray,
         rng: np.random.Generator,
         noisy: bool = True,
+        hidden: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Return observed states (k, N + 1, n) from ``X0`` (k, n) under ``inputs`` (N, k, m)."""
+        """Return observed states (k, N + 1, n) from ``X0`` (k, n) under ``inputs`` (N, k, m).
+
+        Hidden states start uniform in their range, or drawn from ``hidden`` (a pool).
+        """
         k, N = X0.shape[0], inputs.shape[0]
-        X = self._full(X0, rng)
+        X = self._full(X0, rng, hidden)
         out = np.empty((k, N + 1, self.n_observed))
         out[:, 0] = X0
         for j in range(N):
@@ -376,15 +401,19 @@ def audit(
     rng: Any,
     corners: float = 0.25,
     noisy: bool = True,
+    hidden: np.ndarray | None = None,
 ) -> Audit:
-    """Return the misses of ``tube`` over ``n`` rollouts of ``box`` from ``R0`` under ``plan``."""
+    """Return the misses of ``tube`` over ``n`` rollouts of ``box`` from ``R0`` under ``plan``.
+
+    ``hidden``: a pool of hidden states to start from (`BlackBox.hidden_pool`).
+    """
     gen = np.random.default_rng(rng)
     X0 = R0.sample(n, gen, corners=corners)
     xi = gen.uniform(-1.0, 1.0, (plan.shape[0], n, plan.shape[1]))
     k = int(round(corners * n))
     xi[:, :k] = np.sign(xi[:, :k])
     inputs = plan[:, None, :] + xi * np.asarray(input_halfwidth)
-    X = box.rollouts(X0, inputs, gen, noisy=noisy)
+    X = box.rollouts(X0, inputs, gen, noisy=noisy, hidden=hidden)
     misses = np.array(
         [int(np.count_nonzero(~contains_points(Z, X[:, j]))) for j, Z in enumerate(tube.sets)]
     )

@@ -51,6 +51,7 @@ def test_contains_points_is_exact() -> None:
 def test_covered_tubes_hold_every_rollout(family_case) -> None:
     box, data, models = family_case
     rng = np.random.default_rng(5)
+    pool = box.hidden_pool() if box.n_hidden else None
     covered = dict.fromkeys(models, 0)
     for _ in range(3):
         c = data.X_minus[:, rng.integers(data.n_samples)].copy()
@@ -63,7 +64,7 @@ def test_covered_tubes_hold_every_rollout(family_case) -> None:
             if not tube.coverage.covered:
                 continue
             covered[name] += 1
-            res = audit(box, tube, R0, plan, model.input_halfwidth, 150, rng)
+            res = audit(box, tube, R0, plan, model.input_halfwidth, 150, rng, hidden=pool)
             assert res.n_misses == 0, (box.name, name, res.misses)
     assert covered["lifted"] >= 1, box.name  # the audit must exercise covered tubes
 
