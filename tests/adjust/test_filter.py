@@ -275,14 +275,16 @@ def test_lookahead_one_checks_only_the_next_set(integrator_model):
 
 
 def test_restarts_recover_when_the_gradient_saturates():
-    # A box ahead and to the side: the gradient says "faster" at full speed (a bound), so
-    # from the proposed plan the projected step stalls; the restart from a slower blend
-    # finds a safe plan. With restarts disabled the filter must back up instead.
-    from zonoreach.datadriven import ScheduledReach
+    # A box ahead and slightly to the side: from the proposed full-speed plan the
+    # adjustment finds no plan that passes the exact re-check; the restart from a slower
+    # blend does. With restarts disabled the filter must back up instead. (The sim's
+    # lifted model: ScheduledReach, used here before, covers almost no tube since its
+    # error terms are checked on held-out data, issue 12.)
+    from zonoreach.sim import make_model
 
     robot = Unicycle()
-    model = ScheduledReach.fit(collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box))
-    psi, dist, lat = -0.978, 0.372, 0.140
+    model = make_model(robot, "lifted")
+    psi, dist, lat = -0.978, 0.25, 0.05
     x0 = robot.state_from_pose(0.0, 0.0, psi)
     ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
     obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
