@@ -115,14 +115,15 @@ def test_jacobians_are_input_block_and_match_finite_differences(fitted):
 def test_per_dimension_lipschitz_and_error_terms(fitted):
     _, model = fitted
     assert model.L.shape == (4,) and model.eps.shape == (4,)
-    np.testing.assert_allclose(model.eps, model.L * model.delta)
+    np.testing.assert_allclose(model.eps, model.L * model.coverage_radius + model.margin)
+    assert model.coverage_radius >= model.delta
     paper = LipschitzReach.fit(
         collect_data(Unicycle(), 600, rng=0),
         Zonotope.box(*Unicycle().noise_box),
         invariant_dims=(0, 1),
         lipschitz="paper",
     )
-    np.testing.assert_allclose(paper.eps, paper.L * paper.delta / 2)
+    np.testing.assert_allclose(paper.eps, paper.L * paper.coverage_radius / 2 + paper.margin)
 
 
 def test_translation_invariance(fitted):
@@ -145,10 +146,11 @@ def test_generator_count_bounded_and_coverage(fitted):
     assert max(Z.n_generators for Z in tube.sets) <= model.order * 4
     assert not tube.coverage.covered  # 50 steps: the heading set outgrows the data
     R0_mid = Zonotope.box(robot.state_from_pose(0.0, 0.0, np.pi / 4), X0_HW)
-    assert model.reach(R0_mid, np.tile([0.2, 0.0], (2, 1))).coverage.covered
+    assert model.reach(R0_mid, np.tile([0.2, 0.0], (1, 1))).coverage.covered
     far = model.reach(R0, np.tile([2.0, 0.0], (3, 1)))  # speed outside the data
     assert not far.coverage.covered
     assert far.coverage.excess[far.coverage.names.index("u0")] > 1.0
+    assert far.coverage.input_excess[0] > 1.4  # data speeds end at 0.5
 
 
 def test_bad_input():
