@@ -106,3 +106,10 @@ def readonly(arr: FloatArray) -> FloatArray:
         out = out.copy()
     out.setflags(write=False)
     return out
+
+
+def frozen(arr: NDArray[Any]) -> NDArray[Any]:
+    """Return a read-only copy of ``arr`` (any dtype)."""
+    out = np.array(arr, copy=True)
+    out.setflags(write=False)
+    return out

@@ -528,7 +528,9 @@ def test_emptinesslp_resolves_match_fresh_solves(backend):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_badly_scaled_rows(backend):
-    # v* is invariant under scaling the rows of (A, b); the dual scales inversely.
+    # v* is invariant under scaling the rows of (A, b); the dual scales inversely; and the
+    # verdict with its certificate is too (tolerances are relative to each row), down to
+    # sets of size 1e-12.
     rng = np.random.default_rng(52)
     data = _random_pairs(rng, 30)
     for k in range(30):
@@ -541,12 +543,7 @@ def test_badly_scaled_rows(backend):
             assert r.v == pytest.approx(g, rel=1e-6)
             if gap > 0.05:
                 np.testing.assert_allclose(r.lam * d, lam_ref, rtol=1e-4, atol=1e-6)
-            if s[0] == 1e-12:
-                # The whole set is smaller than the absolute witness tolerance
-                # tol (1 + ||b||): z = 0 already passes, so "empty" cannot be claimed.
-                assert np.abs(bs).max() <= 1e-9
-                assert not r.empty and r.certificate.verify_constraints(As, bs)
-            elif abs(g - 1.0) > 0.05:
+            if abs(g - 1.0) > 0.05:
                 assert r.empty == (g > 1.0)
                 assert r.certificate.verify_constraints(As, bs)
 
@@ -786,13 +783,13 @@ def test_infeasible_claim_on_consistent_system_falls_back_to_projection():
     log_e=st.floats(-14.0, -9.5),
 )
 def test_no_emptiness_certificate_coexists_with_a_witness(nc, p, seed, log_e):
-    # A z0 = b + e with ||z0||_inf <= 1 and ||e|| below the witness tolerance: z0 verifies,
-    # so no dual or Farkas vector may verify as well (whatever its origin).
+    # A z0 = b + e with ||z0||_inf <= 1 and e below the (row-relative) witness tolerance:
+    # z0 verifies, so no dual or Farkas vector may verify as well (whatever its origin).
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(nc, p)) * 10.0 ** rng.uniform(-3, 3)
     z0 = rng.uniform(-1, 1, size=p)
     z0[rng.integers(p)] = 1.0  # on the boundary: the hardest case
-    e = rng.uniform(-1, 1, size=nc) * 10.0**log_e
+    e = rng.uniform(-1, 1, size=nc) * 10.0**log_e * np.abs(A).sum(axis=1)
     b = A @ z0 + e
     assert EmptinessCertificate("witness", None, z0).verify_constraints(A, b)
     lams = [rng.normal(size=nc) for _ in range(20)]
@@ -805,42 +802,53 @@ def test_no_emptiness_certificate_coexists_with_a_witness(nc, p, seed, log_e):
 
 
 def test_consistent_to_tolerance_is_not_farkas_empty():
-    for g in (1e-38, 1e-20, 1e-12):
+    # Tolerances are relative to each row: the verdict is the same at every scale g.
+    for g in (1e-38, 1e-20, 1e-12, 1.0, 1e20):
         A = np.full((3, 1), g)
-        b = np.array([0.5 * g, 0.0, 0.0])  # inconsistent, by g/2 only
+        b = np.array([0.5, 0.5 * (1 + 1e-11), 0.5]) * g  # inconsistent by 1e-11 relative
         for backend in BACKENDS:
             r = solve_emptiness(A, b, backend=backend)
             assert not r.empty and r.v <= 1.0 and r.certificate.verify_constraints(A, b)
-    r = solve_emptiness(np.ones((3, 1)), np.array([0.5, 0.0, 0.0]))
-    assert r.empty and r.certificate.kind == "farkas"
+        b = np.array([0.5 * g, 0.0, 0.0])  # inconsistent by half its size
+        r = solve_emptiness(A, b)
+        assert r.empty and r.certificate.kind == "farkas"
+        assert r.certificate.verify_constraints(A, b)
 
 
+# (A, b, truth, decided): "truth" is emptiness with the row-relative witness tolerance
+# eps_i = tol (||A_i||_1 + |b_i|), derived by hand; "decided" says whether the float64
+# pipeline can prove it. Undecided cases (an overflowing dual, or a decisive row hidden
+# from the solvers as negligible next to the others) must come back "not empty", the safe
+# answer, never a wrong "empty".
 _EXTREME_CASES = [
-    # (A, b, expected empty); "empty" is judged with the witness tolerance
-    # eps = tol (1 + ||b||_inf): empty iff every z in the box leaves a residual above eps.
-    ([[2.2e-311]], [1.0], True),  # subnormal generator: z = 4.5e310 needed
-    ([[2.2e-311]], [3e-311], False),  # v* = 1.36, but z = 0 has residual 3e-311 < eps
-    ([[1.0, 1e-300], [1e-300, 1e-300]], [0.5, 1.0], True),
-    ([[1.0, 2.0]], [1e300], True),
-    ([[1e300, 1e300]], [1e308], True),
-    ([[-0.296, 1e-12], [-6.9e-231, 0.0]], [0.29596055880247096, 0.0], False),
-    ([[5.85e-231] * 2] * 3, [0.0, 8.5e-231, 8.5e-231], False),  # rank 1, inconsistent < eps
-    ([[-1.3], [8.9e-174]], [0.1055, 0.0], False),
-    ([[1.0, 0.5], [1e-14, 0.0]], [0.3, 1e-3], True),  # negligible row, decisive rhs
-    ([[1.0], [2.2e-311]], [0.5, 1e-300], False),
+    ([[2.2e-311]], [1.0], True, True),  # subnormal generator: z = 4.5e310 needed
+    ([[2.2e-311]], [3e-311], True, False),  # v* = 1.36; the dual 1/2.2e-311 overflows
+    ([[1.0, 1e-300], [1e-300, 1e-300]], [0.5, 1.0], True, True),
+    ([[1.0, 2.0]], [1e300], True, True),
+    ([[1e300, 1e300]], [1e308], True, True),
+    # Row 2 forces z1 = 0, then row 1 needs z2 = 3e11; row 2 is hidden (1e-231 of row 1).
+    ([[-0.296, 1e-12], [-6.9e-231, 0.0]], [0.29596055880247096, 0.0], True, False),
+    ([[5.85e-231] * 2] * 3, [0.0, 8.5e-231, 8.5e-231], True, True),  # rank 1, inconsistent
+    ([[-1.3], [8.9e-174]], [0.1055, 0.0], True, False),  # z = -0.08 and z = 0; row 2 hidden
+    ([[1.0, 0.5], [1e-14, 0.0]], [0.3, 1e-3], True, True),  # negligible row, decisive rhs
+    ([[1.0], [2.2e-311]], [0.5, 1e-300], True, True),  # row 2 needs z = 4.5e10
+    ([[1.0, 0.5], [1e-14, 0.0]], [0.3, 1e-15], False, True),  # z = (0.1, 0.4)
+    ([[2.2e-311]], [1.1e-311], False, True),  # z = 0.5, subnormal
 ]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize(("A", "b", "expected"), _EXTREME_CASES)
-def test_extreme_magnitudes(backend, A, b, expected):
+@pytest.mark.parametrize(("A", "b", "truth", "decided"), _EXTREME_CASES)
+def test_extreme_magnitudes(backend, A, b, truth, decided):
     # Verdicts derived by hand per case (comments above); the solvers see these rows only
     # after exact power-of-two row scaling, snapping and the row-certificate pre-check.
     A, b = np.array(A), np.array(b)
     r = solve_emptiness(A, b, backend=backend)
-    assert r.empty == expected
-    assert r.certificate.verify_constraints(A, b)
-    if not expected:
+    assert r.empty == (truth and decided)
+    if r.empty or not truth:
+        assert r.certificate.verify_constraints(A, b)
+    if not truth:
         z = np.asarray(r.certificate.z)
         assert np.abs(z).max() <= 1.0 + 1e-9
-        assert np.abs(A @ z - b).max() <= 1e-9 * (1.0 + np.abs(b).max())
+        eps = 1e-9 * (np.abs(A).sum(axis=1) + np.abs(b))
+        assert np.all(np.abs(A @ z - b) <= eps)

@@ -27,10 +27,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, readonly
+from zonoreach._validation import FloatArray, frozen, readonly
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
 from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
+
+_EPS = float(np.finfo(np.float64).eps)
 
 __all__ = [
     "CollisionReport",
@@ -62,23 +64,41 @@ class TubeSide:
     Built once from the position-plane generators of the K tube sets (merged parallel
     generators, their unit normals and the tube's share of every denominator); a filter
     reuses it across steps because the tube generators never change with the plan.
+
+    Merging only chooses the candidate normals. Every denominator ``sum_i |n . g_i|`` is
+    taken over the generators as given (``G0``): a merge of nearly parallel generators is
+    a smaller set, and its gauge would over-estimate ``v*`` (claim disjoint sets that
+    overlap). With the true denominators every candidate normal gives a valid lower bound
+    on ``v*``, and the facet normals (among the candidates) give ``v*`` itself.
     """
 
     def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
         mats = [np.asarray(G, dtype=float) for G in tube_generators]
+        # The generators as given, zero padded (K, 2, P0): the denominators and the
+        # certificates use these.
+        self.G0 = _pad(mats)
         # Box radii of the sets as given (the box pre-filter's proof uses these).
-        self.radii = np.array([np.abs(G).sum(axis=1) for G in mats]).reshape(len(mats), 2)
+        self.radii = np.abs(self.G0).sum(axis=2).reshape(len(mats), 2)
         # "parallel": fewest normals (for a side reused across steps); "axis": a cheaper
         # merge of the axis-aligned columns only (for a side used by one step).
         self.GR = merge_parallel_padded(mats) if merge == "parallel" else merge_axis_padded(mats)
         self.NR = _perp_unit(self.GR)  # (K, P, 2)
-        self.dRR = np.abs(self.NR @ self.GR).sum(axis=2)  # (K, P)
-        self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals
+        self.dRR = np.abs(self.NR @ self.G0).sum(axis=2)  # (K, P)
+        self.dER = self.radii  # (K, 2): the axes as normals
 
     @property
     def K(self) -> int:
         """Number of tube sets."""
         return int(self.GR.shape[0])
+
+
+def _pad(mats: Sequence[FloatArray]) -> FloatArray:
+    """Return 2-D generator matrices stacked and zero padded to one width, (K, 2, P)."""
+    width = max((m.shape[1] for m in mats), default=0)
+    out = np.zeros((len(mats), 2, width))
+    for k, m in enumerate(mats):
+        out[k, :, : m.shape[1]] = m
+    return out
 
 
 class GaugeTable:
@@ -117,15 +137,19 @@ class GaugeTable:
             tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
         )
         GR, NR = side.GR, side.NR
-        GO = merge_parallel_padded([np.asarray(G, dtype=float) for G in obstacle_generators])
+        mats = [np.asarray(G, dtype=float) for G in obstacle_generators]
+        GO = merge_parallel_padded(mats)
+        GO0 = _pad(mats)  # as given: the denominators use these (see `TubeSide`)
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
         NO = _perp_unit(GO)  # (O, Q, 2)
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
-        dRO = np.abs(NR[:, None] @ GO[None]).sum(axis=3)  # (K, O, P)
-        dOR = np.abs(NO[None] @ GR[:, None]).sum(axis=3)  # (K, O, Q)
-        dOO = np.abs(NO @ GO).sum(axis=2)  # (O, Q)
-        dEO = np.abs(GO).sum(axis=2)  # (O, 2)
+        dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
+        dOR = np.abs(NO[None] @ side.G0[:, None]).sum(axis=3)  # (K, O, Q)
+        dOO = np.abs(NO @ GO0).sum(axis=2)  # (O, Q)
+        dEO = np.abs(GO0).sum(axis=2)  # (O, 2)
+        self._side = side
+        self._GO0, self._rO = GO0, dEO
         den = np.concatenate(
             [
                 side.dRR[:, None, :] + dRO,
@@ -204,10 +228,56 @@ class GaugeTable:
             self._Ny.reshape(-1, J),
             self._inv_den.reshape(-1, J),
             self._den0.reshape(-1, J) if self._any_den0 else None,
+            farkas=duals,
         )
         v = v.reshape(self.K, self.O)
         lam = np.stack([lx, ly], axis=1).reshape(self.K, self.O, 2)
+        if duals and self._any_den0:
+            # v* = inf (a zero-width direction separates): a Farkas ray, no gradient.
+            return v, np.where(np.isinf(v)[..., None], 0.0, -lam), lam
         return v, -lam, lam
+
+    def certify(self, centers: FloatArray, lam: FloatArray, tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Return which pairs' dual vectors prove them disjoint, shape (K, O).
+
+        The check of `EmptinessCertificate.verify_constraints` for every pair at once, on
+        ``A = [G_R, -G_O]`` (the generators as given) and ``b = c_O - c_R``, with twice its
+        rounding guard, so that a pair passing here also passes the per-pair check that
+        `CollisionReport.verify` runs.
+
+        Parameters
+        ----------
+        centers : ndarray, shape (K, 2)
+            Position-plane centres of the K tube sets.
+        lam : ndarray, shape (K, O, 2)
+            Dual vectors, as returned by `evaluate`.
+        tol : float
+            Relative tolerance of the certificate check.
+
+        Returns
+        -------
+        ndarray of bool, shape (K, O)
+
+        Examples
+        --------
+        >>> table = GaugeTable([0.1 * np.eye(2)] * 2, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
+        >>> c = np.array([[0.0, 0.0], [1.3, 0.0]])
+        >>> table.certify(c, table.evaluate(c)[2]).ravel().tolist()
+        [True, False]
+        """
+        d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
+        G0, GO0 = self._side.G0, self._GO0
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = np.abs(np.einsum("kod,kdp->kop", lam, G0)).sum(axis=2)
+            s += np.abs(np.einsum("kod,odq->koq", lam, GO0)).sum(axis=2)
+            rows = self._side.radii[:, None, :] + self._rO[None, :, :]  # ||A_i||_1, (K, O, 2)
+            abs_lam, abs_d = np.abs(lam), np.abs(d)
+            eps = tol * (rows + abs_d)
+            margin = (d * lam).sum(axis=2) - (1.0 + tol) * s - (abs_lam * eps).sum(axis=2)
+            k = 2 + G0.shape[2] + GO0.shape[2] + 1
+            guard = 2.0 * k * _EPS * (abs_d * abs_lam + abs_lam * rows).sum(axis=2)
+            ok = np.isfinite(lam).all(axis=2) & (margin > 2.0 * guard)
+        return np.asarray(ok)
 
 
 class _PairSubset:
@@ -249,13 +319,16 @@ def _max_normal(
     Ny: FloatArray,
     inv_den: FloatArray,
     den0: NDArray[np.bool_] | None,
+    farkas: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return ``v*`` and the dual vector ``(lam_x, lam_y)`` of A pairs, each shape (A,).
 
     ``d`` (A, 2) is ``c_O - c_R`` of each pair; ``Nx``, ``Ny`` (A, J) its candidate unit
     normals, ``inv_den`` (A, J) their ``1 / sum_i |n . g_i|`` (0 where that sum is 0) and
     ``den0`` (A, J) where it is 0 (None: nowhere). ``v* = max_j |n_j . d| / den_j`` and
-    ``lam = sign(n . d) n / den`` at the arg-max normal.
+    ``lam = sign(n . d) n / den`` at the arg-max normal. Where ``v* = inf`` (``d`` leaves
+    a zero-width direction), ``lam`` is 0, or with ``farkas`` the ray ``n / (n . d)``
+    (``A^T lam = 0``, ``b . lam = 1``), which certifies the pair.
     """
     proj = Nx * d[:, :1]  # n_j . d for every pair and normal
     proj += Ny * d[:, 1:]
@@ -269,7 +342,12 @@ def _max_normal(
     v = ratio.ravel()[idx]
     scale = np.sign(proj.ravel()[idx]) * inv_den.ravel()[idx]
     if den0 is not None:
-        scale = np.where(np.isfinite(v), scale, 0.0)
+        if farkas:
+            with np.errstate(divide="ignore"):
+                ray = 1.0 / proj.ravel()[idx]
+            scale = np.where(np.isfinite(v), scale, ray)
+        else:
+            scale = np.where(np.isfinite(v), scale, 0.0)
     return v, scale * Nx.ravel()[idx], scale * Ny.ravel()[idx]
 
 
@@ -412,11 +490,19 @@ class CollisionReport:
     dims: tuple[int, ...] = (0, 1)
     _sets: tuple[Zonotope, ...] = field(default=(), repr=False)
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
+    _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 
     @property
     def disjoint(self) -> NDArray[np.bool_]:
-        """Pairs proven disjoint (``v > 1 + CERT_TOL``), shape (K, O)."""
-        return np.asarray(self.v > 1.0 + CERT_TOL)
+        """Pairs proven disjoint, shape (K, O).
+
+        A pair is disjoint when ``v > 1 + CERT_TOL`` and its proof holds: a dual vector
+        that the certificate check accepts, or box hulls apart. A pair with a large ``v``
+        but no verifiable certificate (degenerate sets, or tolerances at the limit of
+        float64) is not disjoint, so that ``safe`` implies ``verify()``.
+        """
+        proven = self._proven if self._proven is not None else np.zeros(self.v.shape, bool)
+        return np.asarray((self.v > 1.0 + CERT_TOL) & proven)
 
     @property
     def safe(self) -> bool:
@@ -509,9 +595,29 @@ class CollisionReport:
 
 
 def _box_hull(S: Obstacle) -> tuple[FloatArray, FloatArray]:
-    """Return the box hull of ``<c, G>``, which contains S (constraints only shrink it)."""
-    r = np.abs(S.generators).sum(axis=1)
-    return S.center - r, S.center + r
+    """Return a box containing S: the box hull of ``<c, G>``, rounded outwards.
+
+    Constraints only shrink the set. The bounds ``c -/+ sum_i |g_i|`` are computed in
+    float64, so they are widened by a bound on their rounding error: a comparison of two
+    such boxes is a proof in exact arithmetic.
+    """
+    return _hull(S.center, S.generators)
+
+
+def _hull(c: FloatArray, G: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Return `_box_hull` of ``<c, G>`` from its arrays."""
+    r = np.abs(G).sum(axis=1)
+    return _outward(c - r, c + r, G.shape[1])
+
+
+def _outward(lo: FloatArray, hi: FloatArray, terms: int) -> tuple[FloatArray, FloatArray]:
+    """Return ``[lo, hi]`` widened by the rounding error of ``c -/+ (sum of terms)``.
+
+    Each bound is a sum of ``terms + 1`` numbers of magnitude at most ``max(|lo|, |hi|)``
+    (that is ``|c| + r``); ``2 (terms + 2) eps`` times that bounds its error.
+    """
+    pad = 2.0 * (terms + 2) * _EPS * np.maximum(np.abs(lo), np.abs(hi))
+    return lo - pad, hi + pad
 
 
 def _boxes_disjoint(R: Zonotope, ob: Obstacle) -> bool:
@@ -627,7 +733,9 @@ class PairEvaluator:
                 if tube_side is not None
                 else np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
             )
-            lo_R, hi_R = (center_lo - rR)[:, None], (center_hi + rR)[:, None]  # (K, 1, 2)
+            p_max = max((np.shape(G)[1] for G in tube_generators), default=0)
+            lo_R, hi_R = _outward(center_lo - rR, center_hi + rR, p_max + 2)
+            lo_R, hi_R = lo_R[:, None], hi_R[:, None]  # (K, 1, 2)
             hulls = [_box_hull(ob) for ob in self.obstacles]
             lo_O = np.array([h[0] for h in hulls])[None]  # (1, O, 2)
             hi_O = np.array([h[1] for h in hulls])[None]
@@ -710,15 +818,35 @@ class PairEvaluator:
         >>> round(float(v[0, 0]), 6), bool(v[0, 0] > 1)      # overlapping: v* < 1
         (0.666667, False)
         """
+        v, grad, lam, method, _ = self._evaluate(centers, certify=False)
+        return v, grad, lam, method
+
+    def _evaluate(
+        self, centers: FloatArray, certify: bool
+    ) -> tuple[
+        FloatArray,
+        FloatArray,
+        list[list[FloatArray | None]],
+        NDArray[np.str_],
+        NDArray[np.bool_],
+    ]:
+        """`evaluate`, plus which pairs carry a proof of disjointness (K, O) if ``certify``.
+
+        A proof is a gauge dual vector that passes `GaugeTable.certify`, an LP result whose
+        certificate verified (``empty``), or box hulls apart (the pre-filter's skip).
+        """
+        proven = self.skip.copy()
         if self.gauge is not None and self.lp is None:
             # Every obstacle is a gauge obstacle, in order: no scatter needed.
             v, grad, lg = self.gauge.evaluate(centers)
+            if certify:
+                proven |= self.gauge.certify(centers, lg)
             method = np.full((self.K, self.O), "gauge", dtype="<U5")
             if self.skip.any():
                 v = np.where(self.skip, np.inf, v)
                 grad = np.where(self.skip[..., None], 0.0, grad)
                 method[self.skip] = "box"
-            return v, grad, [list(row) for row in lg], method
+            return v, grad, [list(row) for row in lg], method, proven
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
@@ -729,6 +857,8 @@ class PairEvaluator:
             v[:, f] = vg
             grad[:, f] = gg
             method[:, f] = "gauge"
+            if certify:
+                proven[:, f] |= self.gauge.certify(centers, lg)
             for k in range(self.K):
                 for j, o in enumerate(self.fast):
                     lam[k][o] = lg[k, j]
@@ -743,11 +873,12 @@ class PairEvaluator:
                     r = res[k][j]
                     if r is not None:
                         lam[k][o] = _lp_certificate_lam(r)
+                        proven[k, o] |= bool(r.empty)
         # Proven-disjoint pairs (box hulls) are reported as inf with no gradient.
         v = np.where(self.skip, np.inf, v)
         grad = np.where(self.skip[..., None], 0.0, grad)
         method = np.where(self.skip, "box", method)
-        return v, grad, lam, method
+        return v, grad, lam, method, proven
 
 
 def _cached_gauge(
@@ -828,14 +959,59 @@ def check_tube(
     """
     if not isinstance(tube, ReachTube):
         raise TypeError(f"tube must be a ReachTube, got {type(tube).__name__}")
-    dims_t = tuple(int(i) for i in dims)
-    if len(dims_t) != 2:
-        raise ValueError(f"dims must name two coordinates, got {dims!r}")
+    n = tube.sets[0].dim
+    dims_t = _check_dims(dims, n)
+    if method not in ("auto", "lp"):
+        raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
+    if backend is not None:
+        _check_backend_name(backend)
     obs = validate_obstacles(obstacles)
-    idx = np.arange(1, len(tube.sets)) if steps is None else np.asarray(steps, dtype=np.intp)
+    idx = np.arange(1, len(tube.sets)) if steps is None else _check_steps(steps, len(tube.sets))
     gens = [tube.sets[int(k)].generators[list(dims_t)] for k in idx]
     ev = PairEvaluator(gens, obs, backend=backend, method=method)
     return evaluate_report(ev, tube, idx, dims_t)
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+
+
+def _check_dims(dims: Any, n: int) -> tuple[int, int]:
+    """Return ``dims`` as two distinct coordinates in ``[0, n)``, raising naming ``dims``."""
+    if isinstance(dims, (str, bytes)) or not isinstance(dims, (Sequence, np.ndarray)):
+        raise TypeError(f"dims must be a pair of integers, got {type(dims).__name__}")
+    items = list(dims.ravel()) if isinstance(dims, np.ndarray) else list(dims)
+    if len(items) != 2 or not all(_is_int(i) for i in items):
+        raise ValueError(f"dims must be a pair of integers, got {dims!r}")
+    i, j = int(items[0]), int(items[1])
+    if not (0 <= i < n and 0 <= j < n):
+        raise ValueError(f"dims must lie in [0, {n}) (the state dimension), got {dims!r}")
+    if i == j:
+        raise ValueError(f"dims must name two distinct coordinates, got {dims!r}")
+    return i, j
+
+
+def _check_steps(steps: Any, n_sets: int) -> NDArray[np.intp]:
+    """Return ``steps`` as tube-set indices in ``[0, n_sets)``, raising naming ``steps``."""
+    if isinstance(steps, (str, bytes)) or np.ndim(steps) != 1:
+        raise ValueError(f"steps must be a 1-D sequence of tube-set indices, got {steps!r}")
+    arr = np.asarray(steps)
+    if arr.size == 0:
+        raise ValueError("steps must name at least one tube set (None checks R_1 .. R_N)")
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"steps must be integers, got dtype {arr.dtype}")
+    if arr.min() < 0 or arr.max() >= n_sets:
+        raise ValueError(
+            f"steps must lie in [0, {n_sets}) (the tube has {n_sets} sets), got {arr.tolist()}"
+        )
+    return np.asarray(arr, dtype=np.intp)
+
+
+def _check_backend_name(backend: Any) -> None:
+    from zonoreach.sets import BACKENDS
+
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS} (or None), got {backend!r}")
 
 
 def evaluate_report(
@@ -851,7 +1027,8 @@ def evaluate_report(
     hulls are disjoint at the actual centres are proven disjoint without an LP.
     """
     K, O = len(steps), evaluator.O
-    centers = tube.centers[np.asarray(steps)][:, list(dims)].reshape(K, 2)
+    # The sets' own centres: the report, and `CollisionReport.verify`, are about the sets.
+    centers = np.array([tube.sets[int(k)].center[list(dims)] for k in steps]).reshape(K, 2)
     if O == 0:
         return CollisionReport(
             v=np.zeros((K, 0)),
@@ -866,24 +1043,27 @@ def evaluate_report(
     saved = evaluator.skip
     skip = np.zeros((K, O), dtype=bool)
     if evaluator.slow:  # the box test only saves work for LP pairs
-        radii = np.array(
-            [np.abs(tube.sets[int(k)].generators[list(dims)]).sum(axis=1) for k in steps]
-        )
+        hulls = [
+            _hull(centers[i], tube.sets[int(k)].generators[list(dims)]) for i, k in enumerate(steps)
+        ]
+        lo_R_a = np.array([h[0] for h in hulls]).reshape(K, 2)
+        hi_R_a = np.array([h[1] for h in hulls]).reshape(K, 2)
         for o in evaluator.slow:
             lo_O, hi_O = _box_hull(evaluator.obstacles[o])
-            skip[:, o] = np.any((centers - radii > hi_O) | (lo_O > centers + radii), axis=1)
+            skip[:, o] = np.any((lo_R_a > hi_O) | (lo_O > hi_R_a), axis=1)
     evaluator.skip = skip
     try:
-        v, grad, lam, meth = evaluator.evaluate(centers)
+        v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True)
     finally:
         evaluator.skip = saved
     return CollisionReport(
         v=readonly(v),
         grad=readonly(grad),
-        steps=np.asarray(steps),
+        steps=frozen(np.asarray(steps, dtype=np.intp)),
         lam=tuple(tuple(row) for row in lam),
         method=meth,
         dims=dims,
         _sets=tube.sets,
         _obstacles=evaluator.obstacles,
+        _proven=frozen(proven),
     )

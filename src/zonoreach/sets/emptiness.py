@@ -38,8 +38,10 @@ the solvers, and such rows are judged on their own.
 
 The solver is never trusted for "empty": a dual or Farkas certificate must verify in
 plain NumPy (`EmptinessCertificate.verify`, with a margin that also rules out every
-approximate witness, ``||A z - b||_inf <= tol (1 + ||b||_inf)``), and values of v* within
-the backend's accuracy of 1 are reported as touching, not empty.
+approximate witness, ``|A_i z - b_i| <= tol (||A_i||_1 + |b_i|)`` for every row ``i``),
+and values of v* within the backend's accuracy of 1 are reported as touching, not empty.
+Every tolerance is relative (to a row, or to v* = 1), so verdicts do not depend on the
+units: a pair of sets at 1e-9 m decides as the same pair at 1 m or 1e9 m.
 
 `nearest_point` computes the Euclidean projection onto a constrained zonotope (a QP).
 """
@@ -215,21 +217,24 @@ class EmptinessCertificate:
     def verify_constraints(self, A: ArrayLike, b: ArrayLike, tol: float = 1e-9) -> bool:
         """Return whether the certificate is valid for the constraints ``A z = b``.
 
-        With the witness residual tolerance ``eps = tol (1 + ||b||_inf)``, the checks are
-        (norms evaluated in float64; "exceeds" means by more than a bound on the rounding
-        error of the sums):
+        Tolerances are relative to each row, so that the verdict does not change when the
+        whole problem, or one row of ``(A, b)``, is rescaled (the LP's value ``v*`` does
+        not).  With the witness residual tolerance of row ``i``,
+        ``eps_i = tol (||A_i||_1 + |b_i|)`` (the size of the terms of ``A_i z - b_i`` for
+        ``||z||_inf <= 1``), the checks are (norms evaluated in float64; "exceeds" means by
+        more than a bound on the rounding error of the sums):
 
-        - witness: ``||z||_inf <= 1 + tol`` and ``||A z - b||_inf <= eps``.
-        - dual: ``b.lam - (1 + tol) ||A^T lam||_1 - eps ||lam||_1`` exceeds 0.  For every
-          ``z`` with ``||A z - b||_inf <= eps``, ``||A^T lam||_1 ||z||_inf >= lam.A z >=
-          b.lam - eps ||lam||_1``, so this proves ``||z||_inf > 1 + tol``: the set is empty
-          and no witness can verify at the same ``tol``.  The test is invariant to
-          rescaling ``lam`` by a positive factor, so a rescaled vector is judged on its
+        - witness: ``||z||_inf <= 1 + tol`` and ``|A_i z - b_i| <= eps_i`` for every row.
+        - dual: ``b.lam - (1 + tol) ||A^T lam||_1 - sum_i |lam_i| eps_i`` exceeds 0.  For
+          every ``z`` with ``|A_i z - b_i| <= eps_i``, ``||A^T lam||_1 ||z||_inf >= lam.A z
+          >= b.lam - sum_i |lam_i| eps_i``, so this proves ``||z||_inf > 1 + tol``: the set
+          is empty and no witness can verify at the same ``tol``.  The test is invariant
+          to rescaling ``lam`` by a positive factor, so a rescaled vector is judged on its
           merits.
-        - farkas: the dual inequality, and ``||A^T lam||_1 <= tol ||lam||_1 max(1,
-          ||A||_inf)`` (an approximate ray, ``A^T lam = 0``), which then proves that every
-          ``z`` has ``||A z - b||_inf > eps``: ``A z = b`` is inconsistent, by more than
-          the witness tolerance.
+        - farkas: the dual inequality, and ``||A^T lam||_1 <= tol sum_i |lam_i| ||A_i||_1``
+          (an approximate ray, ``A^T lam = 0``, relative to the size of its terms), which
+          then proves that no ``z`` meets every row within ``eps_i``: ``A z = b`` is
+          inconsistent, by more than the witness tolerance.
 
         Parameters
         ----------
@@ -238,12 +243,17 @@ class EmptinessCertificate:
         b : array_like, shape (nc,)
             Constraint right-hand side.
         tol : float, optional
-            Relative tolerance (``>= 0``).
+            Relative tolerance (finite, ``>= 0``).
 
         Returns
         -------
         bool
             Whether the certificate holds.
+
+        Raises
+        ------
+        ValueError
+            If ``tol`` is not a finite number ``>= 0``.
 
         Examples
         --------
@@ -251,40 +261,47 @@ class EmptinessCertificate:
         >>> A = np.array([[1.0, 1.0], [1.0, 1.0]]); b = np.array([0.0, 1.0])
         >>> EmptinessCertificate("farkas", np.array([-1.0, 1.0]), None).verify_constraints(A, b)
         True
+
+        The verdict does not depend on the units (here nanometres):
+
+        >>> cert = EmptinessCertificate("dual", np.array([1.0, 0.0]), None)
+        >>> [cert.verify_constraints(s * np.eye(2), s * np.array([1.5, 0.0])) for s in (1e-9, 1e9)]
+        [True, True]
         """
-        A_ = np.asarray(A, dtype=np.float64)
-        b_ = np.asarray(b, dtype=np.float64)
+        tol = _check_tol(tol, "tol", upper=math.inf)
+        return self._holds(_real_or_raise(A, "A"), _real_or_raise(b, "b"), tol)
+
+    def _holds(self, A_: NDArray[np.float64], b_: NDArray[np.float64], tol: float) -> bool:
+        """`verify_constraints` on float64 arrays and a checked ``tol`` (no validation)."""
         if A_.ndim != 2 or b_.ndim != 1 or A_.shape[0] != b_.shape[0]:
             return False
         # Overflow (huge lam, z or A) makes a term inf/nan and the comparison False.
         with np.errstate(over="ignore", invalid="ignore"):
-            b_max = float(np.abs(b_).max()) if b_.size else 0.0
-            eps = tol * (1.0 + b_max)
+            abs_A = np.abs(A_)
+            row_1 = abs_A.sum(axis=1)
+            abs_b = np.abs(b_)
+            eps = tol * (row_1 + abs_b)
             if self.kind == "witness":
                 z = self.z
                 if z is None or z.shape != (A_.shape[1],) or not np.isfinite(z).all():
                     return False
-                resid = A_ @ z - b_
-                r_max = float(np.abs(resid).max()) if resid.size else 0.0
+                resid = np.abs(A_ @ z - b_)
                 z_max = float(np.abs(z).max()) if z.size else 0.0
-                return bool(z_max <= 1.0 + tol and r_max <= eps)
+                return bool(z_max <= 1.0 + tol and np.all(resid <= eps))
             lam = self.lam
             if lam is None or lam.shape != (A_.shape[0],) or not np.isfinite(lam).all():
                 return False
             abs_lam = np.abs(lam)
-            abs_A = np.abs(A_)
             s = float(np.abs(A_.T @ lam).sum())
-            lam1 = float(abs_lam.sum())
-            margin = float(b_ @ lam) - (1.0 + tol) * s - eps * lam1
+            margin = float(b_ @ lam) - (1.0 + tol) * s - float(abs_lam @ eps)
             # Rounding of the sums: each of k terms errs by <= k eps_mach sum|terms|
             # (Higham, Thm 3.1, generously); a margin below that is not trusted.
-            k = A_.shape[0] + 1
-            guard = 2.0 * k * _EPS * float(np.abs(b_) @ abs_lam + abs_lam @ abs_A.sum(axis=1))
+            k = A_.shape[0] + A_.shape[1] + 1
+            guard = 2.0 * k * _EPS * float(abs_b @ abs_lam + abs_lam @ row_1)
             margin_ok = margin > guard
             if self.kind == "dual":
                 return bool(margin_ok)
-            a_norm = float(abs_A.sum(axis=1).max()) if A_.size else 0.0
-            ray_ok = s <= tol * lam1 * max(1.0, a_norm)
+            ray_ok = s <= tol * float(abs_lam @ row_1)
             return bool(margin_ok and ray_ok)
 
     def point(self, C: _HasConstraints) -> NDArray[np.float64] | None:
@@ -338,7 +355,7 @@ class EmptinessResult:
     ----------
     v : float
         ``v*`` of (P); ``0.0`` when nc = 0; ``math.inf`` when ``A z = b`` is inconsistent
-        by more than the witness tolerance ``tol (1 + ||b||_inf)`` (a system consistent
+        by more than the witness tolerance ``tol (||A_i||_1 + |b_i|)`` (a system consistent
         to within it is solved at the least-squares projection ``A z_ls`` of ``b``).  When
         a single row proves emptiness before any LP (``|b_i|`` beyond ``1e12`` times row
         ``i`` of ``A``; status ``"row certificate"``), ``v`` is that row's lower bound
@@ -437,13 +454,27 @@ def _as_real_array(x: ArrayLike, name: str, ndim: int) -> NDArray[np.float64]:
     return arr
 
 
-def _check_tol(tol: float, name: str) -> float:
+def _real_or_raise(x: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Return ``x`` as a float64 array (any shape), raising `TypeError` unless it is real."""
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be a real array, got {type(x).__name__}")
     try:
-        t = float(tol)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a float, got {type(tol).__name__}") from None
-    if not (math.isfinite(t) and 0.0 <= t < 1.0):
-        raise ValueError(f"{name} must be finite and in [0, 1), got {tol!r}")
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real array: {exc}") from None
+    if raw.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be a real array, got dtype {raw.dtype}")
+    return np.asarray(raw, dtype=np.float64)
+
+
+def _check_tol(tol: float, name: str, upper: float = 1.0) -> float:
+    """Return ``tol`` as a float in ``[0, upper)``, raising naming ``name`` otherwise."""
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(tol).__name__}")
+    t = float(tol)
+    if not (math.isfinite(t) and 0.0 <= t < upper):
+        bound = f"in [0, {upper:g})" if math.isfinite(upper) else ">= 0"
+        raise ValueError(f"{name} must be finite and {bound}, got {tol!r}")
     return t
 
 
@@ -786,13 +817,13 @@ def _witness(
     # when vmax exceeds 1 only by solver noise.
     zw = z / vmax if vmax > 1.0 else z
     cert = EmptinessCertificate("witness", None, zw)
-    if cert.verify_constraints(A, b, tol):
+    if cert._holds(A, b, tol):
         return cert
     # Interior-point / feasibility-tolerance residuals: one least-squares correction step.
     dz, _ = _least_squares(A, b - A @ zw)
     z2 = zw + dz
     cand = EmptinessCertificate("witness", None, z2)
-    if cand.verify_constraints(A, b, tol):
+    if cand._holds(A, b, tol):
         return cand
     res1 = _inf_norm(A @ zw - b) + max(_inf_norm(zw) - 1.0, 0.0)
     res2 = _inf_norm(A @ z2 - b) + max(_inf_norm(z2) - 1.0, 0.0)
@@ -954,7 +985,7 @@ class EmptinessLP:
             return self._result(0.0, False, z0, np.zeros(0), cert, "trivial")
         if p == 0:
             # No factors: A z = b reads 0 = b, judged with the witness tolerance.
-            if _inf_norm(b_) <= self._tol * (1.0 + _inf_norm(b_)):
+            if not np.any(b_):  # the witness tolerance tol |b_i| admits only b = 0
                 z0 = np.zeros(0)
                 cert = EmptinessCertificate("witness", None, z0)
                 return self._result(0.0, False, z0, np.zeros(nc), cert, "trivial")
@@ -971,7 +1002,7 @@ class EmptinessLP:
         if hidden.any():
             for i in np.flatnonzero(hidden & (b_ != 0.0)):  # only rows the LP cannot judge
                 cert = self._row_certificate(b_, int(i))
-                if cert.verify_constraints(A, b_, self._tol):
+                if cert._holds(A, b_, self._tol):
                     assert cert.lam is not None
                     s_row = float(np.abs(A[i]).sum())
                     with np.errstate(over="ignore"):
@@ -990,7 +1021,7 @@ class EmptinessLP:
             z_ls, r_s = _least_squares(self._A_m, b_s)
             with np.errstate(over="ignore", invalid="ignore"):
                 cert = _farkas_certificate(np.ldexp(r_s, self._row_exp), b_)
-            if cert.verify_constraints(A, b_, self._tol):
+            if cert._holds(A, b_, self._tol):
                 assert cert.lam is not None
                 status = "least-squares Farkas" if raw is None else raw.status
                 return self._result(math.inf, True, None, np.array(cert.lam), cert, status)
@@ -1043,7 +1074,7 @@ class EmptinessLP:
                 cand = base / s if s > 0.0 else base
             if np.isfinite(cand).all():
                 cert = EmptinessCertificate("dual", cand, None)
-                if cert.verify_constraints(A, b, self._tol):
+                if cert._holds(A, b, self._tol):
                     return self._result(v, True, z, lam, cert, raw.status)
         # Non-empty, or touching, or a dual that does not verify: never report empty.
         return self._result(v, False, z, lam, _witness(A, b, z, self._tol), raw.status)
