@@ -6,6 +6,7 @@ that a user never sees a NumPy traceback from deep inside the library.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -15,13 +16,35 @@ FloatArray = NDArray[np.float64]
 
 
 def as_float_array(x: Any, name: str) -> FloatArray:
-    """Return ``x`` as a float64 array, raising `TypeError` naming ``name`` if impossible."""
-    if isinstance(x, (str, bytes)) or x is None:
-        raise TypeError(f"{name} must be array-like of numbers, got {type(x).__name__}")
+    """Return ``x`` as a float64 array, raising `TypeError` naming ``name`` if impossible.
+
+    Only real numbers are accepted: complex input would lose its imaginary part (NumPy
+    merely warns), and booleans or strings would silently become 0/1 or parsed numbers.
+    The result may share memory with ``x``; constructors that keep it copy it (`readonly`).
+    """
+    if isinstance(x, (str, bytes, bool, np.bool_)) or x is None:
+        raise TypeError(f"{name} must be array-like of real numbers, got {type(x).__name__}")
     try:
-        arr = np.asarray(x, dtype=float)
+        raw = np.asarray(x)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be array-like of numbers: {exc}") from None
+        raise TypeError(f"{name} must be array-like of real numbers: {exc}") from None
+    kind = raw.dtype.kind
+    if kind == "f" and raw.dtype == np.float64:
+        return raw
+    if kind not in "iufO":
+        what = {"c": "complex", "b": "boolean", "U": "string", "S": "bytes"}.get(kind, "")
+        raise TypeError(
+            f"{name} must be array-like of real numbers, got {what or raw.dtype} values"
+            f" (dtype {raw.dtype})"
+        )
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, np.exceptions.ComplexWarning) as exc:
+        raise TypeError(f"{name} must be array-like of real numbers: {exc}") from None
+    if kind == "O" and any(isinstance(e, (bool, np.bool_, complex, str)) for e in raw.flat):
+        raise TypeError(f"{name} must be array-like of real numbers, got mixed values")
     return arr
 
 
@@ -82,21 +105,40 @@ def as_points(x: Any, name: str, dim: int) -> tuple[FloatArray, bool]:
 
 def as_positive_int(x: Any, name: str, *, minimum: int = 1) -> int:
     """Return ``x`` as an int >= ``minimum``, raising `TypeError`/`ValueError` naming ``name``."""
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
         raise TypeError(f"{name} must be an integer, got {type(x).__name__}")
     if int(x) < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {x}")
     return int(x)
 
 
+def as_real_scalar(x: Any, name: str) -> float:
+    """Return ``x`` as a finite float, raising `TypeError`/`ValueError` naming ``name``.
+
+    Accepts Python and NumPy real numbers (and 0-d real arrays); rejects bool, complex,
+    strings, NaN and inf.
+    """
+    if isinstance(x, np.ndarray) and x.ndim == 0 and x.dtype.kind in "iuf":
+        x = x[()]
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
+    v = float(x)
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {x}")
+    return v
+
+
 def as_nonnegative_float(x: Any, name: str) -> float:
     """Return ``x`` as a finite float >= 0."""
-    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(x).__name__}")
-    v = float(x)
-    if not np.isfinite(v) or v < 0:
+    v = as_real_scalar(x, name)
+    if v < 0:
         raise ValueError(f"{name} must be finite and >= 0, got {x}")
     return v
+
+
+def as_tolerance(x: Any, name: str = "tol") -> float:
+    """Return a tolerance: a finite float >= 0 (NaN would make every comparison False)."""
+    return as_nonnegative_float(x, name)
 
 
 def readonly(arr: FloatArray) -> FloatArray:

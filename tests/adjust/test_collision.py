@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from zonoreach.adjust import GaugeTable, check_tube
 from zonoreach.adjust.collision import PairEvaluator
@@ -190,3 +192,191 @@ def test_pair_evaluator_values_match_lp_on_unskipped_pairs(rng):
                     assert res.v > 1.0  # a skipped pair is a proven-disjoint one
                 else:
                     assert v[k, o] == pytest.approx(res.v, rel=1e-9, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# "safe" implies a verified certificate and exact disjointness, at every scale and for
+# degenerate sets (checked in exact rational arithmetic, without any floating point)
+# ---------------------------------------------------------------------------------------
+
+
+def _tube_of(R):
+    """Return a one-step `ReachTube` whose checked set R_1 is the 2-D zonotope R."""
+    from zonoreach.datadriven.reach import AffineModel, ReachTube, TubeCoverage
+
+    model = AffineModel(np.zeros(2), np.eye(2), np.eye(2), np.zeros(2))
+    cov = TubeCoverage(np.zeros(4), 0.0, ())
+    centers = np.array([R.center, R.center])
+    return ReachTube((R, R), np.zeros((1, 2)), centers, np.zeros((2, 1, 2, 2)), model, cov)
+
+
+def _exact_support(n, pieces):
+    """Return max over the set of n . x, in Fractions; ``pieces`` = ("zono", c, G) or
+    ("poly", V) with every entry a Fraction."""
+    if pieces[0] == "zono":
+        _, c, G = pieces
+        return n[0] * c[0] + n[1] * c[1] + sum(abs(n[0] * g[0] + n[1] * g[1]) for g in G)
+    return max(n[0] * x + n[1] * y for x, y in pieces[1])
+
+
+def _exact_pieces(S):
+    """Return the exact rational description of a Zonotope or a from_polygon ConZonotope."""
+    from fractions import Fraction as F
+
+    if isinstance(S, Zonotope):
+        c = [F(float(x)) for x in S.center]
+        G = [(F(float(a)), F(float(b))) for a, b in S.generators.T]
+        return ("zono", c, G)
+    return ("poly", [(F(float(x)), F(float(y))) for x, y in S._poly])
+
+
+def exactly_disjoint(R, O):
+    """Separating-axis test on the exact sets (Fractions): True iff R and O are disjoint.
+
+    The Minkowski difference R - O is a convex polygon (maybe a segment or a point) whose
+    edge normals are perpendicular to a generator of R or an edge of O; for a segment the
+    direction itself, and for a point an axis, also separate. Every direction gives a valid
+    test, so the candidate set below is complete and the answer exact.
+    """
+    from fractions import Fraction as F
+
+    PR, PO = _exact_pieces(R), _exact_pieces(O)
+    dirs = [(F(1), F(0)), (F(0), F(1))]
+    for P in (PR, PO):
+        if P[0] == "zono":
+            dirs += list(P[2])
+        else:
+            V = P[1]
+            dirs += [
+                (V[i][0] - V[j][0], V[i][1] - V[j][1]) for i in range(len(V)) for j in range(i)
+            ]
+    cand = []
+    for a, b in dirs:
+        if a or b:
+            cand += [(a, b), (-b, a)]
+    for n in cand:
+        m = (-n[0], -n[1])
+        if _exact_support(n, PR) < -_exact_support(m, PO):  # max_R n.x < min_O n.x
+            return True
+        if _exact_support(n, PO) < -_exact_support(m, PR):
+            return True
+    return False
+
+
+class _Poly(ConZonotope):
+    """A from_polygon ConZonotope that remembers its vertices (for the exact check)."""
+
+    __slots__ = ("_poly",)
+
+
+def _triangle(V):
+    C = ConZonotope.from_polygon(V)
+    T = object.__new__(_Poly)
+    T._c, T._G, T._A, T._b = C._c, C._G, C._A, C._b
+    T._poly = np.array(V, dtype=float)
+    return T
+
+
+_KINDS = ("general", "flat", "point", "box", "segment", "tiny-box")
+
+
+def _shape(kind, rng, s, c):
+    """Return a 2-D zonotope of the given kind, size ``s``, centre ``c``."""
+    if kind == "general":
+        return Zonotope(c, rng.uniform(-1, 1, (2, int(rng.integers(1, 5)))) * s)
+    if kind == "flat":  # every generator parallel (a segment), in a random direction
+        u = rng.normal(size=2)
+        return Zonotope(c, np.outer(u / np.linalg.norm(u), rng.uniform(0.1, 1, 3)) * s)
+    if kind == "point":
+        return Zonotope.point(c)
+    if kind == "box":
+        return Zonotope.box(c, rng.uniform(0.1, 1, 2) * s)
+    if kind == "segment":  # axis-aligned (parallel segments are the hard case)
+        return Zonotope(c, np.array([[1.0], [0.0]]) * rng.uniform(0.1, 1) * s)
+    return Zonotope.box(c, np.full(2, 1e-14) * s)
+
+
+@settings(max_examples=250)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    log_scale=st.integers(-9, 9),
+    kinds=st.tuples(st.sampled_from(_KINDS), st.sampled_from((*_KINDS, "triangle"))),
+    squeeze=st.sampled_from((None, 1e-13, 1e-10, 1e-7, 1e-3, 0.3)),
+)
+def test_safe_implies_verified_and_exactly_disjoint(seed, log_scale, kinds, squeeze):
+    rng = np.random.default_rng(seed)
+    s = 10.0**log_scale
+    base = rng.uniform(-3, 3, 2) * s * 10.0 ** rng.integers(0, 4)  # away from the origin too
+    R = _shape(kinds[0], rng, s, base)
+    if kinds[1] == "triangle":
+        V = base + rng.uniform(-1.5, 1.5, (3, 2)) * s
+        O = _triangle(V)
+    else:
+        O = _shape(kinds[1], rng, s, base + rng.uniform(-1.5, 1.5, 2) * s)
+    if squeeze is not None and kinds[1] != "triangle":
+        # Move O along the centre line to v* = 1 +- squeeze: the near-touching cases.
+        v = check_tube(_tube_of(R), [O], method="lp").v[0, 0]
+        if np.isfinite(v) and v > 0:
+            f = (1.0 + squeeze * rng.choice([-1.0, 1.0])) / v
+            O = Zonotope(R.center + f * (O.center - R.center), O.generators)
+    disjoint = exactly_disjoint(R, O)
+    for method in ("auto", "lp"):
+        report = check_tube(_tube_of(R), [O], method=method)
+        if report.safe:
+            assert disjoint, (method, kinds)
+            assert report.verify(), (method, kinds)
+        elif kinds == ("box", "box") and squeeze in (None, 0.3):
+            # Completeness where it is decidable: boxes clearly apart are proven so.
+            lo = np.maximum(R.interval().lo, O.interval().lo)
+            hi = np.minimum(R.interval().hi, O.interval().hi)
+            assert not np.any(lo - hi > 0.05 * s), (method, report.v)
+
+
+def test_issue_13_extreme_shapes():
+    # An interior point of a very flat parallelogram is not "safe" (it was: merging the two
+    # nearly parallel generators made the set a segment).
+    R = Zonotope([0.0, 0.0], [[1.0, 1.0], [0.0, 1e-12]])
+    P = Zonotope.point([0.5, 0.5e-12])
+    assert not exactly_disjoint(R, P)
+    for method in ("auto", "lp"):
+        assert not check_tube(_tube_of(R), [P], method=method).safe
+    # Overlapping boxes of half-width <= 1e-14 are boxes, not points.
+    for h in (1e-14, 1e-15, 1e-300):
+        A, B = Zonotope.box([0.0, 0.0], [h, h]), Zonotope.box([h, 0.0], [h, h])
+        for method in ("auto", "lp"):
+            assert not check_tube(_tube_of(A), [B], method=method).safe
+        # ... and the same boxes apart are proven disjoint, with certificates that verify.
+        C = Zonotope.box([2.5 * h, 0.0], [h, h])
+        report = check_tube(_tube_of(A), [C])
+        assert report.safe and report.verify()
+    # Two distinct points, and two parallel segments, are disjoint, with a Farkas-type
+    # certificate that verifies; coinciding points are not.
+    for R, O in (
+        (Zonotope.point([0.0, 0.0]), Zonotope.point([0.0, 1e-13])),
+        (Zonotope([0.0, 0.0], [[1.0], [0.0]]), Zonotope([0.0, 1e-13], [[1.0], [0.0]])),
+    ):
+        report = check_tube(_tube_of(R), [O])
+        assert report.safe and report.verify()
+    assert not check_tube(_tube_of(Zonotope.point([1.0, 2.0])), [Zonotope.point([1.0, 2.0])]).safe
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-6, 1.0, 1e9, 1e12])
+def test_verdicts_do_not_depend_on_the_units(scale):
+    # The same pairs in nanometres, metres and gigametres: the same verdicts, all verified.
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for _ in range(30):
+        R = Zonotope(rng.normal(size=2), rng.normal(size=(2, 3)) * 0.4)
+        O = Zonotope(rng.normal(size=2) * 2, rng.normal(size=(2, 2)) * 0.3)
+        T = _triangle(rng.normal(size=(3, 2)) + 2.0)
+        Rs = Zonotope(R.center * scale, R.generators * scale)
+        Os = Zonotope(O.center * scale, O.generators * scale)
+        Ts = _triangle(T._poly * scale)
+        report = check_tube(_tube_of(Rs), [Os, Ts])
+        assert report.verify()
+        ref = check_tube(_tube_of(R), [O, T])
+        # Unit scale and this scale agree, except within 1e-6 of touching.
+        clear = np.abs(ref.v - 1.0) > 1e-6
+        np.testing.assert_array_equal(report.disjoint[clear], ref.disjoint[clear])
+        verdicts.append(report.disjoint)
+    assert 5 < np.sum(verdicts) < 55  # both outcomes occur

@@ -27,7 +27,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, frozen, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_matrix,
+    as_tolerance,
+    frozen,
+    readonly,
+)
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
 from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
@@ -73,7 +80,9 @@ class TubeSide:
     """
 
     def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
-        mats = [np.asarray(G, dtype=float) for G in tube_generators]
+        if merge not in ("parallel", "axis"):
+            raise ValueError(f"merge must be 'parallel' or 'axis', got {merge!r}")
+        mats = _plane_generators(tube_generators, "tube_generators")
         # The generators as given, zero padded (K, 2, P0): the denominators and the
         # certificates use these.
         self.G0 = _pad(mats)
@@ -90,6 +99,33 @@ class TubeSide:
     def K(self) -> int:
         """Number of tube sets."""
         return int(self.GR.shape[0])
+
+
+def _plane_generators(mats: Any, name: str) -> list[FloatArray]:
+    """Return position-plane generator matrices (2, p_k), raising naming ``name``.
+
+    One vectorised finiteness check for the common case (float64 arrays of two rows); other
+    inputs go through the shared validation one by one.
+    """
+    if isinstance(mats, (str, bytes, np.ndarray)) or not isinstance(mats, Sequence):
+        raise TypeError(f"{name} must be a sequence of (2, p) matrices, got {type(mats).__name__}")
+    out = list(mats)
+    if not all(isinstance(G, np.ndarray) and G.dtype == np.float64 and G.ndim == 2 for G in out):
+        out = [as_matrix(G, f"{name}[{k}]") for k, G in enumerate(out)]
+    for k, G in enumerate(out):
+        if G.shape[0] != 2:
+            raise ValueError(f"{name}[{k}] must have 2 rows (the position plane), got {G.shape}")
+    if out and not np.isfinite(np.concatenate(out, axis=1)).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return out
+
+
+def _centers(centers: Any, K: int) -> FloatArray:
+    """Return validated position-plane centres (K, 2)."""
+    c = as_matrix(centers, "centers")
+    if c.shape != (K, 2):
+        raise ValueError(f"centers must have shape ({K}, 2), got {c.shape}")
+    return c
 
 
 def _pad(mats: Sequence[FloatArray]) -> FloatArray:
@@ -137,7 +173,14 @@ class GaugeTable:
             tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
         )
         GR, NR = side.GR, side.NR
-        mats = [np.asarray(G, dtype=float) for G in obstacle_generators]
+        mats = _plane_generators(obstacle_generators, "obstacle_generators")
+        O = len(mats)
+        obstacle_centers = as_matrix(obstacle_centers, "obstacle_centers")
+        if obstacle_centers.shape != (O, 2):
+            raise ValueError(
+                f"obstacle_centers must have shape ({O}, 2) (one row per obstacle), "
+                f"got {obstacle_centers.shape}"
+            )
         GO = merge_parallel_padded(mats)
         GO0 = _pad(mats)  # as given: the denominators use these (see `TubeSide`)
         self.K, self.O = GR.shape[0], GO.shape[0]
@@ -212,6 +255,12 @@ class GaugeTable:
         lam : ndarray, shape (K, O, 2)
             Dual vectors, the certificates of the disjoint pairs.
 
+        Raises
+        ------
+        ValueError
+            If ``centers`` is not of shape (K, 2). (Its entries are trusted: this is the
+            adjustment loop's hot path; NaN gives ``v = nan``, never a disjoint pair.)
+
         Examples
         --------
         >>> table = GaugeTable([0.1 * np.eye(2)] * 2, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
@@ -220,6 +269,8 @@ class GaugeTable:
         array([[5.      ],
                [0.666667]])
         """
+        if np.shape(centers) != (self.K, 2):
+            raise ValueError(f"centers must have shape ({self.K}, 2), got {np.shape(centers)}")
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         J = self._Nx.shape[2]
         v, lx, ly = _max_normal(
@@ -265,6 +316,11 @@ class GaugeTable:
         >>> table.certify(c, table.evaluate(c)[2]).ravel().tolist()
         [True, False]
         """
+        tol = as_tolerance(tol, "tol")
+        centers = _centers(centers, self.K)
+        lam = as_float_array(lam, "lam")
+        if lam.shape != (self.K, self.O, 2):
+            raise ValueError(f"lam must have shape ({self.K}, {self.O}, 2), got {lam.shape}")
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         G0, GO0 = self._side.G0, self._GO0
         with np.errstate(over="ignore", invalid="ignore"):
@@ -382,6 +438,16 @@ class LPTable:
         obstacles: Sequence[ConZonotope],
         backend: str | None = None,
     ) -> None:
+        tube_generators = _plane_generators(tube_generators, "tube_generators")
+        checked = validate_obstacles(obstacles)
+        for i, ob in enumerate(checked):
+            if not isinstance(ob, ConZonotope):
+                raise TypeError(
+                    f"obstacles[{i}] must be a ConZonotope (use .to_conzonotope()), "
+                    f"got {type(ob).__name__}"
+                )
+        if backend is not None:
+            _check_backend_name(backend)
         self.K, self.O = len(tube_generators), len(obstacles)
         self._obs = list(obstacles)
         self._lps: list[list[EmptinessLP]] = []
@@ -548,6 +614,10 @@ class CollisionReport:
         >>> report.certificate(0, 0).verify(R & wall[0]), report.certificate(4, 0)
         (True, None)
         """
+        K, O = self.v.shape
+        for name, idx, size in (("i", i, K), ("o", o, O)):
+            if not _is_int(idx) or not 0 <= int(idx) < size:
+                raise ValueError(f"{name} must be an integer in [0, {size}), got {idx!r}")
         lam = self.lam[i][o]
         if not self.disjoint[i, o] or lam is None:
             return None
@@ -721,8 +791,13 @@ class PairEvaluator:
     ) -> None:
         if method not in ("auto", "lp"):
             raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
-        self.obstacles = tuple(obstacles)
+        tube_generators = _plane_generators(tube_generators, "tube_generators")
+        self.obstacles = validate_obstacles(obstacles)
         self.K, self.O = len(tube_generators), len(self.obstacles)
+        if (center_lo is None) != (center_hi is None):
+            raise ValueError("center_lo and center_hi must be given together")
+        if center_lo is not None and center_hi is not None:
+            center_lo, center_hi = _centers(center_lo, self.K), _centers(center_hi, self.K)
         fast, slow = _split(self.obstacles) if method == "auto" else ([], list(range(self.O)))
         # Box-hull pre-filter: a pair is skipped only if no admissible centre can make the
         # box hulls overlap (a proof of disjointness, never a distance heuristic).

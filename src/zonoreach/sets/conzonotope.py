@@ -18,6 +18,7 @@ from zonoreach._validation import (
     as_matrix,
     as_points,
     as_positive_int,
+    as_tolerance,
     as_vector,
     readonly,
 )
@@ -26,6 +27,7 @@ from zonoreach.sets.reduction import reduce_generators
 from zonoreach.sets.zonotope import (
     Zonotope,
     _AffineSet,
+    _as_center,
     _as_rng,
     _dims,
     _same_dim,
@@ -69,7 +71,7 @@ class ConZonotope(_AffineSet):
     __slots__ = ("_A", "_b")
 
     def __init__(self, center: Any, generators: Any, A: Any, b: Any) -> None:
-        c = as_vector(center, "center")
+        c = _as_center(center)
         G = as_float_array_2d(generators, c.shape[0])
         p = G.shape[1]
         b_a = as_vector(b, "b") if np.size(b) else np.zeros(0)
@@ -606,7 +608,8 @@ class ConZonotope(_AffineSet):
         ----------
         points : array_like, shape (n,) or (k, n)
         tol : float
-            Relative slack on the factor bound.
+            Relative slack on the factor bound (finite, ``>= 0``); see
+            `EmptinessCertificate.verify_constraints` for the row-relative residuals.
 
         Returns
         -------
@@ -623,10 +626,13 @@ class ConZonotope(_AffineSet):
         >>> T.contains([[0.2, 0.2], [0.6, 0.6], [1.0, 0.0]])
         array([ True, False,  True])
         """
+        tol = as_tolerance(tol, "tol")
         P, single = as_points(points, "points", self.dim)
         if self.n_generators == 0:
-            ok = self.n_constraints == 0 or bool(np.all(np.abs(self._b) <= tol))
-            inside = np.all(np.abs(P - self._c) <= tol, axis=1) & ok
+            # No factors: A xi = b reads 0 = b; the point must be the centre (to rounding).
+            ok = not np.any(self._b)
+            size = float(np.abs(self._c).max(initial=0.0))
+            inside = np.all(np.abs(P - self._c) <= tol * size, axis=1) & ok
             return inside[0] if single else inside
         from zonoreach.sets.emptiness import EmptinessLP
 
@@ -673,6 +679,7 @@ class ConZonotope(_AffineSet):
         ((20, 2), True)
         """
         k = as_positive_int(k, "k", minimum=0)
+        burn_in = as_positive_int(burn_in, "burn_in", minimum=0)
         gen = _as_rng(rng)
         p = self.n_generators
         if self.n_constraints == 0:
@@ -731,6 +738,7 @@ class ConZonotope(_AffineSet):
                [1., 0.],
                [0., 1.]])
         """
+        tol = as_tolerance(tol, "tol")
         self._require_2d("vertices")
         if self.n_constraints == 0:
             return Zonotope(self._c, self._G).vertices()

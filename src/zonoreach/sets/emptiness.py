@@ -188,7 +188,11 @@ class EmptinessCertificate:
         for name in ("lam", "z"):
             val = getattr(self, name)
             if val is not None:
-                arr = np.array(val, dtype=np.float64)
+                arr = np.array(_real_or_raise(val, name), dtype=np.float64)
+                if arr.ndim != 1:
+                    raise ValueError(f"{name} must be a vector (1-D), got shape {arr.shape}")
+                if not np.isfinite(arr).all():
+                    raise ValueError(f"{name} must be finite (no NaN or inf)")
                 arr.setflags(write=False)
                 object.__setattr__(self, name, arr)
         needed = "z" if self.kind == "witness" else "lam"
@@ -443,7 +447,7 @@ def _as_real_array(x: ArrayLike, name: str, ndim: int) -> NDArray[np.float64]:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be a real array: {exc}") from None
-    if raw.dtype.kind not in "biuf":
+    if raw.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be a real array, got dtype {raw.dtype}")
     arr = np.array(raw, dtype=np.float64)
     if arr.ndim != ndim:
@@ -462,7 +466,7 @@ def _real_or_raise(x: ArrayLike, name: str) -> NDArray[np.float64]:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:
         raise TypeError(f"{name} must be a real array: {exc}") from None
-    if raw.dtype.kind not in "biuf":
+    if raw.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be a real array, got dtype {raw.dtype}")
     return np.asarray(raw, dtype=np.float64)
 
@@ -805,7 +809,10 @@ def _farkas_certificate(r: NDArray[np.float64], b: NDArray[np.float64]) -> Empti
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         br = float(b @ r)
         lam = r / br if br > 0.0 else r
-    return EmptinessCertificate("farkas", lam if np.all(np.isfinite(lam)) else r, None)
+    if not np.all(np.isfinite(lam)):
+        # An overflowing ray proves nothing in float64; zeros never verify.
+        lam = r if np.all(np.isfinite(r)) else np.zeros_like(r)
+    return EmptinessCertificate("farkas", lam, None)
 
 
 def _witness(
@@ -820,8 +827,11 @@ def _witness(
     if cert._holds(A, b, tol):
         return cert
     # Interior-point / feasibility-tolerance residuals: one least-squares correction step.
-    dz, _ = _least_squares(A, b - A @ zw)
-    z2 = zw + dz
+    with np.errstate(over="ignore", invalid="ignore"):
+        dz, _ = _least_squares(A, b - A @ zw)
+        z2 = zw + dz
+    if not np.all(np.isfinite(z2)):
+        return cert
     cand = EmptinessCertificate("witness", None, z2)
     if cand._holds(A, b, tol):
         return cand

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, as_points, as_vector, readonly
+from zonoreach._validation import FloatArray, as_points, as_tolerance, as_vector, readonly
 
 if TYPE_CHECKING:
     from zonoreach.sets.zonotope import Zonotope
@@ -42,6 +42,8 @@ class Interval:
 
     def __init__(self, lo: Any, hi: Any) -> None:
         lo_a = as_vector(lo, "lo")
+        if lo_a.shape[0] == 0:
+            raise ValueError("lo must have at least one coordinate, got an empty vector")
         hi_a = as_vector(hi, "hi", lo_a.shape[0])
         if np.any(lo_a > hi_a):
             bad = int(np.argmax(lo_a > hi_a))
@@ -118,7 +120,8 @@ class Interval:
         ----------
         points : array_like, shape (n,) or (k, n)
         tol : float
-            Absolute slack on every bound.
+            Relative slack (finite, ``>= 0``): bound ``i`` is widened by
+            ``tol max(|lo_i|, |hi_i|)``, so the test does not depend on the units.
 
         Returns
         -------
@@ -134,8 +137,10 @@ class Interval:
         >>> Interval([0.0, -1.0], [2.0, 1.0]).contains([[1.0, 0.0], [2.5, 0.0]])
         array([ True, False])
         """
+        tol = as_tolerance(tol, "tol")
         pts, single = as_points(points, "points", self.dim)
-        inside = np.all((pts >= self._lo - tol) & (pts <= self._hi + tol), axis=1)
+        slack = tol * np.maximum(np.abs(self._lo), np.abs(self._hi))
+        inside = np.all((pts >= self._lo - slack) & (pts <= self._hi + slack), axis=1)
         return inside[0] if single else inside
 
     def support(self, d: Any) -> float:

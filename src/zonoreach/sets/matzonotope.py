@@ -16,7 +16,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, as_float_array, as_matrix, as_positive_int, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_matrix,
+    as_positive_int,
+    as_tolerance,
+    readonly,
+)
 from zonoreach.sets.zonotope import Zonotope, _as_rng
 
 __all__ = ["IntervalMatrix", "MatZonotope"]
@@ -49,6 +56,14 @@ class IntervalMatrix:
 
     lo: FloatArray
     hi: FloatArray
+
+    def __post_init__(self) -> None:
+        lo = as_matrix(self.lo, "lo")
+        hi = as_matrix(self.hi, "hi", rows=lo.shape[0], cols=lo.shape[1])
+        if np.any(lo > hi):
+            raise ValueError("lo must be <= hi entry-wise")
+        object.__setattr__(self, "lo", readonly(lo))
+        object.__setattr__(self, "hi", readonly(hi))
 
     @property
     def center(self) -> FloatArray:
@@ -414,7 +429,7 @@ class MatZonotope:
         ----------
         X : array_like, shape (n, k) or (s, n, k)
         tol : float
-            Matrices with ``min ||beta||_inf <= 1 + tol`` are accepted.
+            Matrices with ``min ||beta||_inf <= 1 + tol`` are accepted (finite, ``>= 0``).
 
         Returns
         -------
@@ -427,6 +442,7 @@ class MatZonotope:
         >>> bool(M.contains(0.5 * np.eye(2))), bool(M.contains(np.ones((2, 2))))
         (True, False)
         """
+        tol = as_tolerance(tol, "tol")
         n, k = self.shape
         Xa = as_float_array(X, "X")
         single = Xa.ndim == 2
@@ -438,7 +454,8 @@ class MatZonotope:
             raise ValueError("X must be finite (no NaN or inf)")
         D = (Xa - self._C).reshape(Xa.shape[0], n * k)
         if self.n_generators == 0:
-            scale = max(1.0, float(np.abs(self._C).max()) if self._C.size else 1.0)
+            # A single matrix: equal to C up to rounding (relative to C's entries).
+            scale = float(np.abs(self._C).max()) if self._C.size else 0.0
             inside = np.all(np.abs(D) <= tol * scale, axis=1)
         else:
             from zonoreach.sets.containment import _gauge_lps

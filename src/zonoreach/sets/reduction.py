@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from zonoreach._validation import FloatArray
+from zonoreach._validation import FloatArray, as_matrix, as_real_scalar
 
 __all__ = ["REDUCTION_METHODS", "merge_axis_aligned", "reduce_generators"]
 
@@ -71,6 +71,14 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
     ndarray, shape (n, p')
         With ``p' <= max(p, ...)``: unchanged if ``p <= order * n``.
 
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, ``order`` is below 1 or not finite, or ``G`` is not a
+        finite matrix.
+    TypeError
+        If ``G`` is not real or ``order`` not a number.
+
     Notes
     -----
     Cost O(n p + p log p) for girard/combastel, plus an n×n SVD for pca.
@@ -88,11 +96,18 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
     >>> bool(np.all(np.abs(D @ Gr).sum(axis=1) >= np.abs(D @ G).sum(axis=1)))
     True
     """
-    if method not in REDUCTION_METHODS:
+    if not isinstance(method, str) or method not in REDUCTION_METHODS:
         raise ValueError(f"method must be one of {REDUCTION_METHODS}, got {method!r}")
-    if not np.isfinite(order) or order < 1:
+    order = as_real_scalar(order, "order")
+    if order < 1:
         raise ValueError(f"order must be >= 1, got {order}")
+    if not (isinstance(G, np.ndarray) and G.dtype == np.float64 and G.ndim == 2):
+        G = as_matrix(G, "G")
+    elif not np.isfinite(G).all():
+        raise ValueError("G must be finite (no NaN or inf)")
     n, p = G.shape
+    if order * n >= p:  # also avoids int() of a huge order
+        return G
     max_gens = int(np.floor(order * n))
     if p <= max_gens:
         return G

@@ -13,6 +13,7 @@ from zonoreach._validation import (
     as_matrix,
     as_points,
     as_positive_int,
+    as_real_scalar,
     as_vector,
     readonly,
 )
@@ -126,7 +127,7 @@ class Zonotope(_AffineSet):
     __slots__ = ()
 
     def __init__(self, center: Any, generators: Any) -> None:
-        c = as_vector(center, "center")
+        c = _as_center(center)
         G = as_float_array_2d(generators, c.shape[0])
         self._c = readonly(c)
         self._G = readonly(G)
@@ -229,7 +230,7 @@ class Zonotope(_AffineSet):
         >>> P.n_generators, P.support([1.0, 1.0])
         (0, 3.0)
         """
-        c = as_vector(x, "x")
+        c = _as_center(x, "x")
         return cls(c, np.zeros((c.shape[0], 0)))
 
     # ------------------------------------------------------------------ algebra
@@ -498,8 +499,10 @@ class Zonotope(_AffineSet):
         ----------
         points : array_like, shape (n,) or (k, n)
         tol : float
-            Relative slack: points of ``<c, (1 + tol) G>`` are accepted, plus an absolute
-            ``tol`` in flat directions.
+            Relative slack (finite, ``> -1``; negative shrinks the set): points of
+            ``<c, (1 + tol) G>`` are accepted, plus ``tol (||c||_inf + max_i sum_j
+            |G_ij|)`` in flat directions (the size of the numbers involved, so the test
+            does not depend on the units).
 
         Returns
         -------
@@ -508,7 +511,10 @@ class Zonotope(_AffineSet):
         Raises
         ------
         ValueError
-            If ``points`` has the wrong shape or non-finite entries.
+            If ``points`` has the wrong shape or non-finite entries, or ``tol`` is not a
+            finite number ``> -1``.
+        TypeError
+            If ``points`` is not real (complex, boolean, strings) or ``tol`` not a number.
 
         Examples
         --------
@@ -518,15 +524,20 @@ class Zonotope(_AffineSet):
         >>> bool(Z.contains([0.4, -0.9]))
         True
         """
+        tol = as_real_scalar(tol, "tol")
+        if tol <= -1.0:
+            raise ValueError(f"tol must be > -1 (a negative tol shrinks the set), got {tol}")
         P, single = as_points(points, "points", self.dim)
         D = P - self._c
+        size = float(np.abs(self._c).max(initial=0.0))
+        size += float(np.abs(self._G).sum(axis=1).max(initial=0.0))
         if self.dim == 2:
             N = edge_normals(self._G)
             num = np.abs(D @ N.T)
             den = np.abs(N @ self._G).sum(axis=1)
-            inside = np.all(num <= (1.0 + tol) * den + tol, axis=1)
+            inside = np.all(num <= (1.0 + tol) * den + tol * size, axis=1)
         elif self.n_generators == 0:
-            inside = np.all(np.abs(D) <= tol, axis=1)
+            inside = np.all(np.abs(D) <= tol * size, axis=1)
         else:
             from zonoreach.sets.emptiness import EmptinessLP
 
@@ -572,6 +583,7 @@ class Zonotope(_AffineSet):
         ((50, 2), True)
         """
         k = as_positive_int(k, "k", minimum=0)
+        corners = as_real_scalar(corners, "corners")
         if not 0.0 <= corners <= 1.0:
             raise ValueError(f"corners must be in [0, 1], got {corners}")
         gen = _as_rng(rng)
@@ -697,6 +709,14 @@ def as_float_array_2d(generators: Any, n: int) -> FloatArray:
     return G
 
 
+def _as_center(x: Any, name: str = "center") -> FloatArray:
+    """Return a set's centre: a finite real vector of length >= 1."""
+    c = as_vector(x, name)
+    if c.shape[0] == 0:
+        raise ValueError(f"{name} must have at least one coordinate, got an empty vector")
+    return c
+
+
 def _same_dim(a: _AffineSet, b: _AffineSet) -> None:
     if a.dim != b.dim:
         raise ValueError(f"dimension mismatch: {a.dim} vs {b.dim}")
@@ -707,5 +727,7 @@ def _dims(dims: Sequence[int], n: int) -> NDArray[np.intp]:
     if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer):
         raise ValueError(f"dims must be a non-empty sequence of integers, got {dims!r}")
     if np.any(idx < 0) or np.any(idx >= n):
-        raise ValueError(f"dims must lie in [0, {n}), got {list(idx)}")
+        raise ValueError(f"dims must lie in [0, {n}), got {idx.tolist()}")
+    if np.unique(idx).size != idx.size:
+        raise ValueError(f"dims must be distinct coordinates, got {idx.tolist()}")
     return idx.astype(np.intp)
