@@ -74,7 +74,7 @@ class ConZonotope(_AffineSet):
         c = _as_center(center)
         G = as_float_array_2d(generators, c.shape[0])
         p = G.shape[1]
-        b_a = as_vector(b, "b") if np.size(b) else np.zeros(0)
+        b_a = as_vector(b, "b")
         if isinstance(A, (list, tuple)) and len(A) == 0:
             A_a = np.zeros((0, p))
         else:
@@ -179,8 +179,6 @@ class ConZonotope(_AffineSet):
 
     def __rmatmul__(self, M: Any) -> ConZonotope:
         """Return the linear map ``M C = <M c, M G, A, b>`` for M of shape (k, n)."""
-        if np.ndim(M) != 2:
-            raise ValueError(f"M must be a matrix with {self.dim} columns, got shape {np.shape(M)}")
         Mm = as_matrix(M, "M", cols=self.dim)
         return ConZonotope(Mm @ self._c, Mm @ self._G, self._A, self._b)
 

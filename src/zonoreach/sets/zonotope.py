@@ -262,9 +262,7 @@ class Zonotope(_AffineSet):
 
     def __rmatmul__(self, M: Any) -> Zonotope:
         """Return the linear map ``M Z = <M c, M G>`` for M of shape (k, n)."""
-        Mm = as_matrix(M, "M", cols=self.dim) if np.ndim(M) == 2 else None
-        if Mm is None:
-            raise ValueError(f"M must be a matrix with {self.dim} columns, got shape {np.shape(M)}")
+        Mm = as_matrix(M, "M", cols=self.dim)
         return Zonotope(Mm @ self._c, Mm @ self._G)
 
     def linear_map(self, M: Any) -> Zonotope:
