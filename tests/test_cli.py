@@ -148,3 +148,77 @@ def test_parser_defaults_and_factories() -> None:
 def test_console_script_is_declared() -> None:
     scripts = {ep.name: ep.value for ep in entry_points(group="console_scripts")}
     assert scripts.get("zonoreach") == "zonoreach.cli:main"
+
+
+@pytest.mark.parametrize(
+    ("make_out", "reason"),
+    [
+        (lambda tmp: tmp, "is a directory"),
+        (lambda tmp: tmp / "missing" / "demo.png", "cannot write there"),
+        (lambda tmp: tmp / "demo.xyz", "unknown figure format '.xyz'"),
+        (lambda tmp: tmp / "demo", "unknown figure format '(no suffix)'"),
+        (lambda tmp: tmp / "file.txt" / "demo.png", "cannot write there"),  # parent is a file
+    ],
+    ids=["directory", "missing-parent", "unknown-suffix", "no-suffix", "parent-is-a-file"],
+)
+def test_bad_out_is_a_one_line_usage_error_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], make_out, reason: str
+) -> None:
+    (tmp_path / "file.txt").write_text("not a directory")
+    out = make_out(tmp_path)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    code = main(["demo", "--max-steps", "3", "--model", "affine", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 2 and code != 1  # 1 means "the zonoreach arm collided"
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("zonoreach: error: --out ")
+    assert reason in lines[0] and "Traceback" not in captured.err
+    assert captured.out == ""  # validated before the episode: nothing ran, no table
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written
+
+
+def test_out_of_an_existing_file_is_overwritten(tmp_path: Path) -> None:
+    out = tmp_path / "old.png"
+    out.write_bytes(b"old")
+    assert main(["demo", "--max-steps", "2", "--model", "affine", "--out", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_figure_that_fails_after_the_run_exits_3(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import zonoreach.sim.plotting as plotting
+
+    def full_disk(*args: object, **kwargs: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(plotting, "save_episode_figure", full_disk)
+    out = tmp_path / "demo.png"
+    assert main(["demo", "--max-steps", "2", "--model", "affine", "--out", str(out)]) == 3
+    captured = capsys.readouterr()
+    assert "No space left on device" in captured.err and len(captured.err.splitlines()) == 1
+    assert _table(captured.out)["steps"] == "2"  # the run's summary is still printed
+
+
+def test_campaign_bad_table_paths_are_usage_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["campaign", "--scenarios", "cubic", "--arms", "none", "--planners", "adversarial"]
+    args += ["--episodes", "1", "--max-steps", "2", "--executor", "serial"]
+    assert main([*args, "--markdown", str(tmp_path)]) == 2
+    assert main([*args, "--csv", str(tmp_path / "no" / "t.csv")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("zonoreach: error: --markdown ") and "is a directory" in err[0]
+    assert err[1].startswith("zonoreach: error: --csv ") and "cannot write there" in err[1]
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"], ["campaign", "--help"]])
+def test_help_documents_the_exit_codes(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    from zonoreach.cli import EXIT_CODES
+
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "exit codes:" in text
+    for code in (0, 1, 2, 3):
+        assert f"  {code}  " in text
+    assert "collided" in EXIT_CODES[1] and "--out" in EXIT_CODES[2]

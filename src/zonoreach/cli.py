@@ -37,7 +37,20 @@ from zonoreach.sim.episode import (
 )
 from zonoreach.sim.scenarios import SCENARIOS, Scenario
 
-__all__ = ["PLANNERS", "adversarial_planner", "heuristic_planner", "main"]
+__all__ = ["EXIT_CODES", "PLANNERS", "adversarial_planner", "heuristic_planner", "main"]
+
+#: Exit codes of the ``zonoreach`` command (also listed by ``zonoreach --help``).
+EXIT_OK, EXIT_COLLIDED, EXIT_USAGE, EXIT_OUTPUT = 0, 1, 2, 3
+EXIT_CODES: dict[int, str] = {
+    EXIT_OK: "success (for the unfiltered arms, collisions included: they are the baseline)",
+    EXIT_COLLIDED: "the zonoreach arm collided: the safety guarantee failed",
+    EXIT_USAGE: "usage error: a bad argument (an unwritable --out, an unknown figure suffix, "
+    "...) or a missing optional dependency; nothing was run",
+    EXIT_OUTPUT: "the run finished, but an output file could not be written",
+}
+
+#: Figure formats when matplotlib cannot be asked (it is an optional dependency).
+_FIGURE_SUFFIXES = ("eps", "jpeg", "jpg", "pdf", "pgf", "png", "ps", "raw", "rgba", "svg", "svgz")
 
 #: Half-width of the heuristic planner's "ahead" cone used by the CLI (rad). The planner's
 #: default (30 degrees) sees a box corner beside its path only when the filter already has
@@ -169,8 +182,62 @@ def _print_table(rows: Sequence[tuple[str, str]], out: TextIO) -> None:
         out.write(f"| {k.ljust(w)} | {x.ljust(v)} |\n")
 
 
+class _OutputError(ValueError):
+    """A bad output path; its message is one line for the user."""
+
+
+def _figure_suffixes() -> tuple[str, ...]:
+    """Return the figure formats matplotlib can write (a fixed list without matplotlib)."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        return _FIGURE_SUFFIXES
+    return tuple(sorted(FigureCanvasAgg(Figure()).get_supported_filetypes()))
+
+
+def _check_output(path: Path, option: str, suffixes: Sequence[str] | None = None) -> Path:
+    """Return ``path`` if a file can be written there, else raise `_OutputError`.
+
+    Checked before anything runs: not a directory, a known suffix (when ``suffixes`` is
+    given), and a real write probe (create and remove, or open an existing file for
+    appending), which also catches read-only file systems and missing parents, whoever
+    runs the command (permission bits do not stop root).
+    """
+    if path.is_dir():
+        raise _OutputError(
+            f"{option} {path}: is a directory; give a file name such as {path / 'demo.png'}"
+        )
+    if suffixes is not None:
+        suffix = path.suffix.lower().lstrip(".")
+        if suffix not in suffixes:
+            raise _OutputError(
+                f"{option} {path}: unknown figure format {path.suffix or '(no suffix)'!r}; "
+                f"use one of {', '.join('.' + x for x in suffixes)}"
+            )
+    existed = path.exists()
+    try:
+        with open(path, "ab" if existed else "xb"):
+            pass
+    except OSError as exc:
+        raise _OutputError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+    if not existed:
+        path.unlink()
+    return path
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 # ---------------------------------------------------------------------- demo
 def _demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    try:
+        if args.out is not None:
+            _check_output(args.out, "--out", _figure_suffixes())
+    except _OutputError as exc:
+        err.write(f"zonoreach: error: {exc}\n")
+        return EXIT_USAGE
     scenario: Scenario = (
         SCENARIOS[args.world](seed=args.seed, randomize=True)
         if args.randomize
@@ -217,13 +284,24 @@ def _demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 "zonoreach: matplotlib is not installed (pip install 'zonoreach[plot]'); "
                 "no figure written.\n"
             )
+        except (OSError, ValueError) as exc:  # e.g. the disk filled up during the run
+            _print_table(rows, out)
+            err.write(f"zonoreach: error: --out {args.out}: {_one_line(str(exc))}\n")
+            return EXIT_COLLIDED if rec.collided and args.arm == "zonoreach" else EXIT_OUTPUT
     _print_table(rows, out)
     # The guarantee is the zonoreach arm's: a collision there is a failure.
-    return 1 if rec.collided and args.arm == "zonoreach" else 0
+    return EXIT_COLLIDED if rec.collided and args.arm == "zonoreach" else EXIT_OK
 
 
 # ---------------------------------------------------------------------- campaign
 def _campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    try:
+        for option, path in (("--markdown", args.markdown), ("--csv", args.csv)):
+            if path is not None:
+                _check_output(path, option)
+    except _OutputError as exc:
+        err.write(f"zonoreach: error: {exc}\n")
+        return EXIT_USAGE
     planners = {name: PLANNERS[name] for name in args.planners}
     kwargs: dict[str, Any] = {
         "max_steps": args.max_steps,
@@ -245,7 +323,7 @@ def _campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             from dask.distributed import Client, LocalCluster
         except ImportError:
             err.write("zonoreach: dask is not installed (pip install 'zonoreach[dask]').\n")
-            return 2
+            return EXIT_USAGE
         if args.dask_address:
             with Client(args.dask_address) as client:
                 result = run_campaign(*call, executor=client, **kwargs)
@@ -264,11 +342,16 @@ def _campaign(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         f"zonoreach campaign: {len(result.records)} episodes, seed {result.seed}, "
         f"{result.wall_time:.1f} s\n{table}\n"
     )
-    if args.markdown is not None:
-        Path(args.markdown).write_text(table + "\n")
-    if args.csv is not None:
-        result.to_csv(args.csv)
-    return 1 if "zonoreach" in args.arms and result.collisions(arm="zonoreach") > 0 else 0
+    collided = "zonoreach" in args.arms and result.collisions(arm="zonoreach") > 0
+    try:
+        if args.markdown is not None:
+            Path(args.markdown).write_text(table + "\n")
+        if args.csv is not None:
+            result.to_csv(args.csv)
+    except OSError as exc:
+        err.write(f"zonoreach: error: cannot write the tables: {_one_line(str(exc))}\n")
+        return EXIT_COLLIDED if collided else EXIT_OUTPUT
+    return EXIT_COLLIDED if collided else EXIT_OK
 
 
 # ---------------------------------------------------------------------- parser
@@ -292,6 +375,9 @@ def _seed(text: str) -> int:
     return value
 
 
+_EXIT_HELP = "exit codes:\n" + "\n".join(f"  {code}  {text}" for code, text in EXIT_CODES.items())
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``zonoreach`` command.
 
@@ -304,10 +390,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="zonoreach",
         description="Safe LLM-controlled robots with data-driven reachability (demo, Table II).",
+        epilog=_EXIT_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="drive one robot behind the safety filter, plot it")
+    demo = sub.add_parser(
+        "demo",
+        help="drive one robot behind the safety filter, plot it",
+        epilog=_EXIT_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     demo.add_argument("--world", choices=tuple(SCENARIOS), default="cubic")
     demo.add_argument(
         "--planner", choices=(*PLANNERS, "openai"), default="heuristic", help="default heuristic"
@@ -319,9 +412,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--max-steps", type=_positive_int, default=None)
     demo.add_argument("--obstacles", choices=("map", "lidar"), default="map")
     demo.add_argument("--tubes-every", type=_positive_int, default=40, help="tube plot spacing")
-    demo.add_argument("--out", type=Path, default=Path("demo.png"), help="figure file")
+    demo.add_argument(
+        "--out",
+        type=Path,
+        default=Path("demo.png"),
+        help="figure file; its suffix picks the format (.png, .svg, .pdf, ...)",
+    )
 
-    camp = sub.add_parser("campaign", help="Table II: episodes per scenario x arm x planner")
+    camp = sub.add_parser(
+        "campaign",
+        help="Table II: episodes per scenario x arm x planner",
+        epilog=_EXIT_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     camp.add_argument("--scenarios", nargs="+", choices=tuple(SCENARIOS), default=list(SCENARIOS))
     camp.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     camp.add_argument("--planners", nargs="+", choices=tuple(PLANNERS), default=list(PLANNERS))
@@ -344,8 +447,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``zonoreach`` command line and return its exit code.
 
-    Exit codes: 0 on success; 1 if the zonoreach arm collided (the guarantee failed);
-    2 on a usage error (argparse) or a missing optional dependency.
+    Exit codes (`EXIT_CODES`, also in ``zonoreach --help``): 0 on success; 1 if the
+    zonoreach arm collided (the guarantee failed); 2 on a usage error (argparse, or a bad
+    output path: a directory, an unwritable place or an unknown figure suffix, all found
+    before anything runs) or a missing optional dependency; 3 if the run finished but an
+    output file could not be written.
 
     Parameters
     ----------
@@ -355,8 +461,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code (0, 1 or 2, see above). Usage errors and ``--help`` return instead
-        of raising `SystemExit`; argparse's message goes to stderr.
+        The exit code (0 to 3, see above). Usage errors and ``--help`` return instead
+        of raising `SystemExit`; error messages go to stderr, one line each.
 
     Examples
     --------
@@ -373,6 +479,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     >>> code, written, "| collisions       | 0 " in text.getvalue()
     (0, True, True)
     >>> main(["demo", "--world", "moon"])    # usage error (message on stderr)
+    2
+    >>> main(["demo", "--out", "figure.xyz"])   # checked before the episode runs
     2
     """
     parser = build_parser()
