@@ -380,3 +380,108 @@ def test_verdicts_do_not_depend_on_the_units(scale):
         np.testing.assert_array_equal(report.disjoint[clear], ref.disjoint[clear])
         verdicts.append(report.disjoint)
     assert 5 < np.sum(verdicts) < 55  # both outcomes occur
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "name"),
+    [
+        ({"dims": (0, 5)}, ValueError, "dims"),  # out of range: was a bare IndexError
+        ({"dims": (1, 1)}, ValueError, "distinct"),  # was a silent "safe"
+        ({"dims": (0, 0)}, ValueError, "distinct"),
+        ({"dims": (-1, 0)}, ValueError, "dims"),
+        ({"dims": (0,)}, ValueError, "dims"),
+        ({"dims": (0, 1, 2)}, ValueError, "dims"),
+        ({"dims": (0.0, 1.0)}, ValueError, "dims"),
+        ({"dims": (True, False)}, ValueError, "dims"),
+        ({"dims": "01"}, TypeError, "dims"),
+        ({"dims": None}, TypeError, "dims"),
+        ({"steps": [99]}, ValueError, "steps"),  # was a bare IndexError
+        ({"steps": [-1]}, ValueError, "steps"),
+        ({"steps": []}, ValueError, "steps"),
+        ({"steps": [1.5]}, TypeError, "steps"),
+        ({"steps": [True]}, TypeError, "steps"),
+        ({"steps": [[1]]}, ValueError, "steps"),
+        ({"steps": "1"}, ValueError, "steps"),
+        ({"method": "exact"}, ValueError, "method"),
+        ({"backend": "glpk"}, ValueError, "backend"),
+    ],
+)
+def test_check_tube_rejects_bad_dims_steps_method_backend(model, kwargs, exc, name):
+    robot = Unicycle()
+    tube = model.reach(Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01] * 4), np.zeros((2, 2)))
+    wall = [Zonotope.box([0.3, 0.0], [0.02, 0.2])]
+    with pytest.raises(exc, match=name):
+        check_tube(tube, wall, **kwargs)
+    # The valid neighbours work: other distinct in-range dims, in-range steps.
+    assert check_tube(tube, wall, dims=(1, 0), steps=[0, 2]).v.shape == (2, 1)
+
+
+def test_collision_classes_validate_their_arguments():
+    from zonoreach.adjust.collision import LPTable, TubeSide
+
+    box = [Zonotope.box([1.5, 0.0], [0.2, 0.2])]
+    good = [0.1 * np.eye(2)]
+    bad_gens = [
+        ([np.full((2, 2), np.nan)], ValueError, "finite"),
+        ([np.eye(2) * 1j], TypeError, "complex"),
+        ([np.eye(3)], ValueError, "2 rows"),
+        ([None], TypeError, "tube_generators"),
+        (np.eye(2), TypeError, "tube_generators"),
+    ]
+    for gens, exc, msg in bad_gens:
+        for make in (
+            lambda g: TubeSide(g),
+            lambda g: GaugeTable(g, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)]),
+            lambda g: PairEvaluator(g, box),
+            lambda g: LPTable(g, [box[0].to_conzonotope()]),
+        ):
+            with pytest.raises(exc, match=msg):
+                make(gens)
+    with pytest.raises(ValueError, match="merge"):
+        TubeSide(good, merge="exact")
+    with pytest.raises(ValueError, match="obstacle_centers"):
+        GaugeTable(good, np.array([[1.5, 0.0, 0.0]]), [0.2 * np.eye(2)])
+    with pytest.raises(ValueError, match="obstacle_generators"):
+        GaugeTable(good, np.array([[1.5, 0.0]]), [np.full((2, 1), np.inf)])
+    with pytest.raises(TypeError, match=r"obstacles\[0\]"):
+        PairEvaluator(good, [np.eye(2)])
+    with pytest.raises(TypeError, match=r"obstacles\[0\] must be a ConZonotope"):
+        LPTable(good, box)
+    with pytest.raises(ValueError, match="center_lo and center_hi"):
+        PairEvaluator(good, box, center_lo=np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="centers"):
+        PairEvaluator(good, box, center_lo=np.zeros((2, 2)), center_hi=np.zeros((2, 2)))
+    table = GaugeTable(good, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
+    with pytest.raises(ValueError, match="centers"):
+        table.evaluate(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="tol"):
+        table.certify(np.zeros((1, 2)), np.zeros((1, 1, 2)), tol=float("nan"))
+    with pytest.raises(ValueError, match="lam"):
+        table.certify(np.zeros((1, 2)), np.zeros((2, 2)))
+    report = check_tube(_tube_of(Zonotope(np.zeros(2), good[0])), box)
+    with pytest.raises(ValueError, match=r"\bi\b"):
+        report.certificate(9, 0)
+    with pytest.raises(ValueError, match=r"\bo\b"):
+        report.certificate(0, -1)
+    # Results are read-only.
+    for arr in (report.v, report.grad, report.steps):
+        assert not arr.flags.writeable
+
+
+def test_batched_certificates_agree_with_the_per_pair_check(rng):
+    # `GaugeTable.certify` is the vectorised `EmptinessCertificate.verify`: whenever it
+    # accepts, the independent per-pair check accepts too (it is stricter by its guard).
+    agree = accepted = 0
+    for _ in range(300):
+        s = 10.0 ** rng.integers(-9, 10)
+        R, O = random_pair(rng, touching=bool(rng.integers(2)))
+        R = Zonotope(R.center * s, R.generators * s * (1 + rng.choice([-1, 1]) * 1e-9))
+        O = Zonotope(O.center * s, O.generators * s)
+        table = GaugeTable([R.generators], O.center[None], [O.generators])
+        v, _, lam = table.evaluate(R.center[None])
+        batch = bool(table.certify(R.center[None], lam)[0, 0])
+        single = EmptinessCertificate("dual", lam[0, 0], None).verify(R & O)
+        assert single or not batch
+        agree += batch == single
+        accepted += batch
+    assert accepted > 50 and agree > 280
