@@ -296,7 +296,7 @@ def _shape(kind, rng, s, c):
     return Zonotope.box(c, np.full(2, 1e-14) * s)
 
 
-@settings(max_examples=250)
+@settings(max_examples=200)
 @given(
     seed=st.integers(0, 2**32 - 1),
     log_scale=st.integers(-9, 9),

@@ -240,3 +240,24 @@ def test_constructors_copy_and_freeze_their_inputs():
             arr[...] = 0.0
     r = solve_emptiness(A, [3.0])
     assert not r.lam.flags.writeable and (r.z is None or not r.z.flags.writeable)
+
+
+@pytest.mark.parametrize("scale", [1e-15, 1e-9, 1.0, 1e9])
+def test_set_queries_do_not_depend_on_the_units(scale):
+    # The same sets in other units give the same answers (tolerances are relative): a
+    # rotated box of size 1e-15 is a box, not a point; a point 1e-9 outside a 1e-9 box is
+    # outside.
+    rng = np.random.default_rng(0)
+    R = Zonotope([0.3, -0.2], [[1.0, 1.0, 0.2], [1.0, -1.0, 0.1]])
+    P = rng.uniform(-3, 3, (200, 2))
+    box = Interval([-1.0, -0.5], [1.0, 0.5])
+    Rs = Zonotope(R.center * scale, R.generators * scale)
+    np.testing.assert_allclose(Rs.vertices() / scale, R.vertices(), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(Rs.contains(P * scale), R.contains(P))
+    boxes = Interval(box.lo * scale, box.hi * scale)
+    np.testing.assert_array_equal(boxes.contains(P * scale), box.contains(P))
+    Cs = Rs.to_conzonotope() & Zonotope.box([0.0, 0.0], [scale, scale])
+    C = R.to_conzonotope() & Zonotope.box([0.0, 0.0], [1.0, 1.0])
+    Q = P[:40] * 0.5
+    np.testing.assert_array_equal(Cs.contains(Q * scale), C.contains(Q))
+    assert 10 < int(R.contains(P).sum()) < 190  # both answers occur

@@ -321,18 +321,24 @@ class GaugeTable:
         lam = as_float_array(lam, "lam")
         if lam.shape != (self.K, self.O, 2):
             raise ValueError(f"lam must have shape ({self.K}, {self.O}, 2), got {lam.shape}")
+        return self._certify(centers, lam, tol)
+
+    def _certify(self, centers: FloatArray, lam: FloatArray, tol: float) -> NDArray[np.bool_]:
+        """`certify` on trusted arrays (no validation)."""
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         G0, GO0 = self._side.G0, self._GO0
         with np.errstate(over="ignore", invalid="ignore"):
-            s = np.abs(np.einsum("kod,kdp->kop", lam, G0)).sum(axis=2)
-            s += np.abs(np.einsum("kod,odq->koq", lam, GO0)).sum(axis=2)
+            # ||A^T lam||_1 with A = [G_R, -G_O]: batched (K, O, 2) @ (K, 2, P0) products.
+            s = np.abs(lam @ G0).sum(axis=2)
+            s += np.abs(lam.transpose(1, 0, 2) @ GO0).sum(axis=2).T
             rows = self._side.radii[:, None, :] + self._rO[None, :, :]  # ||A_i||_1, (K, O, 2)
             abs_lam, abs_d = np.abs(lam), np.abs(d)
-            eps = tol * (rows + abs_d)
-            margin = (d * lam).sum(axis=2) - (1.0 + tol) * s - (abs_lam * eps).sum(axis=2)
+            # margin = b.lam - (1 + tol) s - sum_i |lam_i| tol (||A_i||_1 + |b_i|)
+            weighted = (abs_lam * (rows + abs_d)).sum(axis=2)
+            margin = (d * lam).sum(axis=2) - (1.0 + tol) * s - tol * weighted
             k = 2 + G0.shape[2] + GO0.shape[2] + 1
-            guard = 2.0 * k * _EPS * (abs_d * abs_lam + abs_lam * rows).sum(axis=2)
-            ok = np.isfinite(lam).all(axis=2) & (margin > 2.0 * guard)
+            guard = 2.0 * k * _EPS * weighted
+            ok = np.isfinite(margin) & (margin > 2.0 * guard)
         return np.asarray(ok)
 
 
@@ -915,7 +921,7 @@ class PairEvaluator:
             # Every obstacle is a gauge obstacle, in order: no scatter needed.
             v, grad, lg = self.gauge.evaluate(centers)
             if certify:
-                proven |= self.gauge.certify(centers, lg)
+                proven |= self.gauge._certify(centers, lg, CERT_TOL)
             method = np.full((self.K, self.O), "gauge", dtype="<U5")
             if self.skip.any():
                 v = np.where(self.skip, np.inf, v)
@@ -933,7 +939,7 @@ class PairEvaluator:
             grad[:, f] = gg
             method[:, f] = "gauge"
             if certify:
-                proven[:, f] |= self.gauge.certify(centers, lg)
+                proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
             for k in range(self.K):
                 for j, o in enumerate(self.fast):
                     lam[k][o] = lg[k, j]
@@ -1103,7 +1109,7 @@ def evaluate_report(
     """
     K, O = len(steps), evaluator.O
     # The sets' own centres: the report, and `CollisionReport.verify`, are about the sets.
-    centers = np.array([tube.sets[int(k)].center[list(dims)] for k in steps]).reshape(K, 2)
+    centers = np.array([tube.sets[int(k)].center for k in steps])[:, list(dims)].reshape(K, 2)
     if O == 0:
         return CollisionReport(
             v=np.zeros((K, 0)),

@@ -8,12 +8,15 @@ from zonoreach._validation import FloatArray
 
 
 def nonzero_generators(G: FloatArray, rtol: float = 1e-14) -> FloatArray:
-    """Return the columns of ``G`` that are not (numerically) zero."""
+    """Return the columns of ``G`` that are not zero relative to its largest column.
+
+    Relative only (no absolute floor), so that a set of size 1e-15 keeps its shape: the
+    verdicts built on it do not depend on the units.
+    """
     if G.shape[1] == 0:
         return G
     norms = np.linalg.norm(G, axis=0)
-    scale = max(float(norms.max()), 1.0)
-    return G[:, norms > rtol * scale]
+    return G[:, norms > rtol * float(norms.max())]
 
 
 def merge_parallel(G: FloatArray, atol: float = 1e-12) -> FloatArray:
@@ -60,7 +63,7 @@ def merge_parallel_padded(mats: list[FloatArray], atol: float = 1e-12) -> FloatA
     scale = np.ones(K)
     full = sizes > 0
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])[full]
-    scale[full] = np.maximum(np.maximum.reduceat(norms, starts), 1.0)
+    scale[full] = np.maximum.reduceat(norms, starts)  # relative to each matrix, no floor
     keep = norms > 1e-14 * scale[owner]
     G, owner = G[:, keep], owner[keep]
     if owner.size == 0:
