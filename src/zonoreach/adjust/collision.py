@@ -51,9 +51,10 @@ __all__ = [
     "evaluate_report",
 ]
 
-#: A pair counts as disjoint only if ``v* > 1 + CERT_TOL`` (its certificate then verifies).
 CERT_TOL = 1e-9
-"""Pairs count as disjoint only if ``v* > 1 + CERT_TOL`` (their certificate then verifies)."""
+"""Pairs count as disjoint only if ``v* > 1 + CERT_TOL`` and their proof verifies at this
+tolerance (the default ``tol`` of `EmptinessCertificate.verify`, which
+`CollisionReport.verify` uses)."""
 
 Obstacle = Zonotope | ConZonotope
 
