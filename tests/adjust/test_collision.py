@@ -464,7 +464,7 @@ def test_collision_classes_validate_their_arguments():
     with pytest.raises(ValueError, match=r"\bo\b"):
         report.certificate(0, -1)
     # Results are read-only.
-    for arr in (report.v, report.grad, report.steps):
+    for arr in (report.v, report.grad, report.steps, report.method, report.lam[0][0]):
         assert not arr.flags.writeable
 
 

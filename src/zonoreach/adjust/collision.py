@@ -923,6 +923,7 @@ class PairEvaluator:
             v, grad, lg = self.gauge.evaluate(centers)
             if certify:
                 proven |= self.gauge._certify(centers, lg, CERT_TOL)
+                lg.setflags(write=False)  # the report's duals are views of it
             method = np.full((self.K, self.O), "gauge", dtype="<U5")
             if self.skip.any():
                 v = np.where(self.skip, np.inf, v)
@@ -941,6 +942,7 @@ class PairEvaluator:
             method[:, f] = "gauge"
             if certify:
                 proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
+                lg.setflags(write=False)
             for k in range(self.K):
                 for j, o in enumerate(self.fast):
                     lam[k][o] = lg[k, j]
@@ -1143,7 +1145,7 @@ def evaluate_report(
         grad=readonly(grad),
         steps=frozen(np.asarray(steps, dtype=np.intp)),
         lam=tuple(tuple(row) for row in lam),
-        method=meth,
+        method=frozen(meth),
         dims=dims,
         _sets=tube.sets,
         _obstacles=evaluator.obstacles,
