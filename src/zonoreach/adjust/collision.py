@@ -633,8 +633,9 @@ class CollisionReport:
     def verify(self) -> bool:
         """Return True if every disjoint pair's certificate verifies against its sets.
 
-        Re-checks each pair reported disjoint with plain numpy (no LP solver): the dual
-        certificate against ``R ∩ O``, or the box hulls for ``"box"`` pairs. Pairs not
+        Re-checks each pair reported disjoint with plain numpy (no LP solver): box hulls
+        apart (rounded outwards; the only proof of ``"box"`` pairs), or else the dual
+        certificate against ``R ∩ O``. Pairs not
         reported disjoint are not checked (they make the tube unsafe, not the report wrong).
 
         Returns
@@ -661,10 +662,10 @@ class CollisionReport:
             for o, ob in enumerate(self._obstacles):
                 if not self.disjoint[i, o]:
                     continue
-                if self.method[i, o] == "box":
-                    if not _boxes_disjoint(R, ob):
-                        return False
+                if _boxes_disjoint(R, ob):  # a proof for any pair ("box" pairs have no other)
                     continue
+                if self.method[i, o] == "box":
+                    return False
                 cert = self.certificate(i, o)
                 if cert is None or not cert.verify(R & ob):
                     return False
@@ -837,6 +838,18 @@ class PairEvaluator:
             else None
         )
 
+    def _obstacle_hulls(self) -> tuple[FloatArray, FloatArray]:
+        """Return the obstacles' outward-rounded box hulls, ``lo`` and ``hi`` (O, 2)."""
+        hulls = self.__dict__.get("_hulls")
+        if hulls is None:
+            pairs = [_box_hull(ob) for ob in self.obstacles]
+            hulls = (
+                np.array([h[0] for h in pairs]).reshape(self.O, 2),
+                np.array([h[1] for h in pairs]).reshape(self.O, 2),
+            )
+            self._hulls = hulls
+        return hulls
+
     def values(self, centers: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``grad`` (K, O, 2) as `evaluate`, without certificates.
 
@@ -904,7 +917,7 @@ class PairEvaluator:
         return v, grad, lam, method
 
     def _evaluate(
-        self, centers: FloatArray, certify: bool
+        self, centers: FloatArray, certify: bool, boxed: NDArray[np.bool_] | None = None
     ) -> tuple[
         FloatArray,
         FloatArray,
@@ -915,14 +928,19 @@ class PairEvaluator:
         """`evaluate`, plus which pairs carry a proof of disjointness (K, O) if ``certify``.
 
         A proof is a gauge dual vector that passes `GaugeTable.certify`, an LP result whose
-        certificate verified (``empty``), or box hulls apart (the pre-filter's skip).
+        certificate verified (``empty``), or box hulls apart (the pre-filter's skip, or
+        ``boxed``: pairs whose box hulls are apart at these centres; their ``v`` is still
+        computed, and their certificates are checked only if some pair needs it).
         """
         proven = self.skip.copy()
+        if boxed is not None:
+            proven |= boxed
         if self.gauge is not None and self.lp is None:
             # Every obstacle is a gauge obstacle, in order: no scatter needed.
             v, grad, lg = self.gauge.evaluate(centers)
             if certify:
-                proven |= self.gauge._certify(centers, lg, CERT_TOL)
+                if not proven.all():
+                    proven |= self.gauge._certify(centers, lg, CERT_TOL)
                 lg.setflags(write=False)  # the report's duals are views of it
             method = np.full((self.K, self.O), "gauge", dtype="<U5")
             if self.skip.any():
@@ -941,7 +959,8 @@ class PairEvaluator:
             grad[:, f] = gg
             method[:, f] = "gauge"
             if certify:
-                proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
+                if not proven[:, f].all():
+                    proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
                 lg.setflags(write=False)
             for k in range(self.K):
                 for j, o in enumerate(self.fast):
@@ -1125,19 +1144,23 @@ def evaluate_report(
             _obstacles=evaluator.obstacles,
         )
     saved = evaluator.skip
+    # Box hulls apart at the actual centres (rounded outwards): a proof without an LP or a
+    # certificate. LP pairs so proven are not solved ("box"); gauge pairs keep their v*.
+    if evaluator.gauge is not None and evaluator.gauge.K == K:
+        radii, width = evaluator.gauge._side.radii, evaluator.gauge._side.G0.shape[2]
+    else:
+        gens = [tube.sets[int(k)].generators[list(dims)] for k in steps]
+        radii = np.array([np.abs(G).sum(axis=1) for G in gens]).reshape(K, 2)
+        width = max((G.shape[1] for G in gens), default=0)
+    lo_R, hi_R = _outward(centers - radii, centers + radii, width)
+    lo_O, hi_O = evaluator._obstacle_hulls()
+    boxed = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
     skip = np.zeros((K, O), dtype=bool)
-    if evaluator.slow:  # the box test only saves work for LP pairs
-        hulls = [
-            _hull(centers[i], tube.sets[int(k)].generators[list(dims)]) for i, k in enumerate(steps)
-        ]
-        lo_R_a = np.array([h[0] for h in hulls]).reshape(K, 2)
-        hi_R_a = np.array([h[1] for h in hulls]).reshape(K, 2)
-        for o in evaluator.slow:
-            lo_O, hi_O = _box_hull(evaluator.obstacles[o])
-            skip[:, o] = np.any((lo_R_a > hi_O) | (lo_O > hi_R_a), axis=1)
+    if evaluator.slow:
+        skip[:, evaluator.slow] = boxed[:, evaluator.slow]
     evaluator.skip = skip
     try:
-        v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True)
+        v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True, boxed=boxed)
     finally:
         evaluator.skip = saved
     return CollisionReport(
