@@ -816,13 +816,10 @@ class PairEvaluator:
                 if tube_side is not None
                 else np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
             )
-            p_max = max((np.shape(G)[1] for G in tube_generators), default=0)
+            p_max = max((G.shape[1] for G in tube_generators), default=0)
             lo_R, hi_R = _outward(center_lo - rR, center_hi + rR, p_max + 2)
-            lo_R, hi_R = lo_R[:, None], hi_R[:, None]  # (K, 1, 2)
-            hulls = [_box_hull(ob) for ob in self.obstacles]
-            lo_O = np.array([h[0] for h in hulls])[None]  # (1, O, 2)
-            hi_O = np.array([h[1] for h in hulls])[None]
-            self.skip = np.any((lo_R > hi_O) | (lo_O > hi_R), axis=2)
+            lo_O, hi_O = self._obstacle_hulls()
+            self.skip = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
         self.fast, self.slow = fast, slow
         self._subset: tuple[NDArray[np.bool_], _PairSubset] | None = None
         self.gauge = None
@@ -842,11 +839,11 @@ class PairEvaluator:
         """Return the obstacles' outward-rounded box hulls, ``lo`` and ``hi`` (O, 2)."""
         hulls = self.__dict__.get("_hulls")
         if hulls is None:
-            pairs = [_box_hull(ob) for ob in self.obstacles]
-            hulls = (
-                np.array([h[0] for h in pairs]).reshape(self.O, 2),
-                np.array([h[1] for h in pairs]).reshape(self.O, 2),
-            )
+            # `_box_hull` of every obstacle, with one rounding pad for all of them.
+            c = np.array([ob.center for ob in self.obstacles]).reshape(self.O, 2)
+            r = np.array([np.abs(ob.generators).sum(axis=1) for ob in self.obstacles])
+            width = max((ob.generators.shape[1] for ob in self.obstacles), default=0)
+            hulls = _outward(c - r.reshape(self.O, 2), c + r.reshape(self.O, 2), width)
             self._hulls = hulls
         return hulls
 
