@@ -27,10 +27,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_matrix,
+    as_tolerance,
+    frozen,
+    readonly,
+)
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
 from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
+
+_EPS = float(np.finfo(np.float64).eps)
 
 __all__ = [
     "CollisionReport",
@@ -42,9 +51,10 @@ __all__ = [
     "evaluate_report",
 ]
 
-#: A pair counts as disjoint only if ``v* > 1 + CERT_TOL`` (its certificate then verifies).
 CERT_TOL = 1e-9
-"""Pairs count as disjoint only if ``v* > 1 + CERT_TOL`` (their certificate then verifies)."""
+"""Pairs count as disjoint only if ``v* > 1 + CERT_TOL`` and their proof verifies at this
+tolerance (the default ``tol`` of `EmptinessCertificate.verify`, which
+`CollisionReport.verify` uses)."""
 
 Obstacle = Zonotope | ConZonotope
 
@@ -62,23 +72,70 @@ class TubeSide:
     Built once from the position-plane generators of the K tube sets (merged parallel
     generators, their unit normals and the tube's share of every denominator); a filter
     reuses it across steps because the tube generators never change with the plan.
+
+    Merging only chooses the candidate normals. Every denominator ``sum_i |n . g_i|`` is
+    taken over the generators as given (``G0``): a merge of nearly parallel generators is
+    a smaller set, and its gauge would over-estimate ``v*`` (claim disjoint sets that
+    overlap). With the true denominators every candidate normal gives a valid lower bound
+    on ``v*``, and the facet normals (among the candidates) give ``v*`` itself.
     """
 
     def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
-        mats = [np.asarray(G, dtype=float) for G in tube_generators]
+        if merge not in ("parallel", "axis"):
+            raise ValueError(f"merge must be 'parallel' or 'axis', got {merge!r}")
+        mats = _plane_generators(tube_generators, "tube_generators")
+        # The generators as given, zero padded (K, 2, P0): the denominators and the
+        # certificates use these.
+        self.G0 = _pad(mats)
         # Box radii of the sets as given (the box pre-filter's proof uses these).
-        self.radii = np.array([np.abs(G).sum(axis=1) for G in mats]).reshape(len(mats), 2)
+        self.radii = np.abs(self.G0).sum(axis=2).reshape(len(mats), 2)
         # "parallel": fewest normals (for a side reused across steps); "axis": a cheaper
         # merge of the axis-aligned columns only (for a side used by one step).
         self.GR = merge_parallel_padded(mats) if merge == "parallel" else merge_axis_padded(mats)
         self.NR = _perp_unit(self.GR)  # (K, P, 2)
-        self.dRR = np.abs(self.NR @ self.GR).sum(axis=2)  # (K, P)
-        self.dER = np.abs(self.GR).sum(axis=2)  # (K, 2): the axes as normals
+        self.dRR = np.abs(self.NR @ self.G0).sum(axis=2)  # (K, P)
+        self.dER = self.radii  # (K, 2): the axes as normals
 
     @property
     def K(self) -> int:
         """Number of tube sets."""
         return int(self.GR.shape[0])
+
+
+def _plane_generators(mats: Any, name: str) -> list[FloatArray]:
+    """Return position-plane generator matrices (2, p_k), raising naming ``name``.
+
+    One vectorised finiteness check for the common case (float64 arrays of two rows); other
+    inputs go through the shared validation one by one.
+    """
+    if isinstance(mats, (str, bytes, np.ndarray)) or not isinstance(mats, Sequence):
+        raise TypeError(f"{name} must be a sequence of (2, p) matrices, got {type(mats).__name__}")
+    out = list(mats)
+    if not all(isinstance(G, np.ndarray) and G.dtype == np.float64 and G.ndim == 2 for G in out):
+        out = [as_matrix(G, f"{name}[{k}]") for k, G in enumerate(out)]
+    for k, G in enumerate(out):
+        if G.shape[0] != 2:
+            raise ValueError(f"{name}[{k}] must have 2 rows (the position plane), got {G.shape}")
+    if out and not np.isfinite(np.concatenate(out, axis=1)).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return out
+
+
+def _centers(centers: Any, K: int) -> FloatArray:
+    """Return validated position-plane centres (K, 2)."""
+    c = as_matrix(centers, "centers")
+    if c.shape != (K, 2):
+        raise ValueError(f"centers must have shape ({K}, 2), got {c.shape}")
+    return c
+
+
+def _pad(mats: Sequence[FloatArray]) -> FloatArray:
+    """Return 2-D generator matrices stacked and zero padded to one width, (K, 2, P)."""
+    width = max((m.shape[1] for m in mats), default=0)
+    out = np.zeros((len(mats), 2, width))
+    for k, m in enumerate(mats):
+        out[k, :, : m.shape[1]] = m
+    return out
 
 
 class GaugeTable:
@@ -117,15 +174,26 @@ class GaugeTable:
             tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
         )
         GR, NR = side.GR, side.NR
-        GO = merge_parallel_padded([np.asarray(G, dtype=float) for G in obstacle_generators])
+        mats = _plane_generators(obstacle_generators, "obstacle_generators")
+        O = len(mats)
+        obstacle_centers = as_matrix(obstacle_centers, "obstacle_centers")
+        if obstacle_centers.shape != (O, 2):
+            raise ValueError(
+                f"obstacle_centers must have shape ({O}, 2) (one row per obstacle), "
+                f"got {obstacle_centers.shape}"
+            )
+        GO = merge_parallel_padded(mats)
+        GO0 = _pad(mats)  # as given: the denominators use these (see `TubeSide`)
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
         NO = _perp_unit(GO)  # (O, Q, 2)
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
-        dRO = np.abs(NR[:, None] @ GO[None]).sum(axis=3)  # (K, O, P)
-        dOR = np.abs(NO[None] @ GR[:, None]).sum(axis=3)  # (K, O, Q)
-        dOO = np.abs(NO @ GO).sum(axis=2)  # (O, Q)
-        dEO = np.abs(GO).sum(axis=2)  # (O, 2)
+        dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
+        dOR = np.abs(NO[None] @ side.G0[:, None]).sum(axis=3)  # (K, O, Q)
+        dOO = np.abs(NO @ GO0).sum(axis=2)  # (O, Q)
+        dEO = np.abs(GO0).sum(axis=2)  # (O, 2)
+        self._side = side
+        self._GO0, self._rO = GO0, dEO
         den = np.concatenate(
             [
                 side.dRR[:, None, :] + dRO,
@@ -188,6 +256,12 @@ class GaugeTable:
         lam : ndarray, shape (K, O, 2)
             Dual vectors, the certificates of the disjoint pairs.
 
+        Raises
+        ------
+        ValueError
+            If ``centers`` is not of shape (K, 2). (Its entries are trusted: this is the
+            adjustment loop's hot path; NaN gives ``v = nan``, never a disjoint pair.)
+
         Examples
         --------
         >>> table = GaugeTable([0.1 * np.eye(2)] * 2, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
@@ -196,6 +270,8 @@ class GaugeTable:
         array([[5.      ],
                [0.666667]])
         """
+        if np.shape(centers) != (self.K, 2):
+            raise ValueError(f"centers must have shape ({self.K}, 2), got {np.shape(centers)}")
         d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
         J = self._Nx.shape[2]
         v, lx, ly = _max_normal(
@@ -204,10 +280,67 @@ class GaugeTable:
             self._Ny.reshape(-1, J),
             self._inv_den.reshape(-1, J),
             self._den0.reshape(-1, J) if self._any_den0 else None,
+            farkas=duals,
         )
         v = v.reshape(self.K, self.O)
         lam = np.stack([lx, ly], axis=1).reshape(self.K, self.O, 2)
+        if duals and self._any_den0:
+            # v* = inf (a zero-width direction separates): a Farkas ray, no gradient.
+            return v, np.where(np.isinf(v)[..., None], 0.0, -lam), lam
         return v, -lam, lam
+
+    def certify(self, centers: FloatArray, lam: FloatArray, tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Return which pairs' dual vectors prove them disjoint, shape (K, O).
+
+        The check of `EmptinessCertificate.verify_constraints` for every pair at once, on
+        ``A = [G_R, -G_O]`` (the generators as given) and ``b = c_O - c_R``, with twice its
+        rounding guard, so that a pair passing here also passes the per-pair check that
+        `CollisionReport.verify` runs.
+
+        Parameters
+        ----------
+        centers : ndarray, shape (K, 2)
+            Position-plane centres of the K tube sets.
+        lam : ndarray, shape (K, O, 2)
+            Dual vectors, as returned by `evaluate`.
+        tol : float
+            Relative tolerance of the certificate check.
+
+        Returns
+        -------
+        ndarray of bool, shape (K, O)
+
+        Examples
+        --------
+        >>> table = GaugeTable([0.1 * np.eye(2)] * 2, np.array([[1.5, 0.0]]), [0.2 * np.eye(2)])
+        >>> c = np.array([[0.0, 0.0], [1.3, 0.0]])
+        >>> table.certify(c, table.evaluate(c)[2]).ravel().tolist()
+        [True, False]
+        """
+        tol = as_tolerance(tol, "tol")
+        centers = _centers(centers, self.K)
+        lam = as_float_array(lam, "lam")
+        if lam.shape != (self.K, self.O, 2):
+            raise ValueError(f"lam must have shape ({self.K}, {self.O}, 2), got {lam.shape}")
+        return self._certify(centers, lam, tol)
+
+    def _certify(self, centers: FloatArray, lam: FloatArray, tol: float) -> NDArray[np.bool_]:
+        """`certify` on trusted arrays (no validation)."""
+        d = self.obstacle_centers[None, :, :] - centers[:, None, :]  # (K, O, 2)
+        G0, GO0 = self._side.G0, self._GO0
+        with np.errstate(over="ignore", invalid="ignore"):
+            # ||A^T lam||_1 with A = [G_R, -G_O]: batched (K, O, 2) @ (K, 2, P0) products.
+            s = np.abs(lam @ G0).sum(axis=2)
+            s += np.abs(lam.transpose(1, 0, 2) @ GO0).sum(axis=2).T
+            rows = self._side.radii[:, None, :] + self._rO[None, :, :]  # ||A_i||_1, (K, O, 2)
+            abs_lam, abs_d = np.abs(lam), np.abs(d)
+            # margin = b.lam - (1 + tol) s - sum_i |lam_i| tol (||A_i||_1 + |b_i|)
+            weighted = (abs_lam * (rows + abs_d)).sum(axis=2)
+            margin = (d * lam).sum(axis=2) - (1.0 + tol) * s - tol * weighted
+            k = 2 + G0.shape[2] + GO0.shape[2] + 1
+            guard = 2.0 * k * _EPS * weighted
+            ok = np.isfinite(margin) & (margin > 2.0 * guard)
+        return np.asarray(ok)
 
 
 class _PairSubset:
@@ -249,13 +382,16 @@ def _max_normal(
     Ny: FloatArray,
     inv_den: FloatArray,
     den0: NDArray[np.bool_] | None,
+    farkas: bool = False,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return ``v*`` and the dual vector ``(lam_x, lam_y)`` of A pairs, each shape (A,).
 
     ``d`` (A, 2) is ``c_O - c_R`` of each pair; ``Nx``, ``Ny`` (A, J) its candidate unit
     normals, ``inv_den`` (A, J) their ``1 / sum_i |n . g_i|`` (0 where that sum is 0) and
     ``den0`` (A, J) where it is 0 (None: nowhere). ``v* = max_j |n_j . d| / den_j`` and
-    ``lam = sign(n . d) n / den`` at the arg-max normal.
+    ``lam = sign(n . d) n / den`` at the arg-max normal. Where ``v* = inf`` (``d`` leaves
+    a zero-width direction), ``lam`` is 0, or with ``farkas`` the ray ``n / (n . d)``
+    (``A^T lam = 0``, ``b . lam = 1``), which certifies the pair.
     """
     proj = Nx * d[:, :1]  # n_j . d for every pair and normal
     proj += Ny * d[:, 1:]
@@ -269,7 +405,12 @@ def _max_normal(
     v = ratio.ravel()[idx]
     scale = np.sign(proj.ravel()[idx]) * inv_den.ravel()[idx]
     if den0 is not None:
-        scale = np.where(np.isfinite(v), scale, 0.0)
+        if farkas:
+            with np.errstate(divide="ignore"):
+                ray = 1.0 / proj.ravel()[idx]
+            scale = np.where(np.isfinite(v), scale, ray)
+        else:
+            scale = np.where(np.isfinite(v), scale, 0.0)
     return v, scale * Nx.ravel()[idx], scale * Ny.ravel()[idx]
 
 
@@ -304,6 +445,16 @@ class LPTable:
         obstacles: Sequence[ConZonotope],
         backend: str | None = None,
     ) -> None:
+        tube_generators = _plane_generators(tube_generators, "tube_generators")
+        checked = validate_obstacles(obstacles)
+        for i, ob in enumerate(checked):
+            if not isinstance(ob, ConZonotope):
+                raise TypeError(
+                    f"obstacles[{i}] must be a ConZonotope (use .to_conzonotope()), "
+                    f"got {type(ob).__name__}"
+                )
+        if backend is not None:
+            _check_backend_name(backend)
         self.K, self.O = len(tube_generators), len(obstacles)
         self._obs = list(obstacles)
         self._lps: list[list[EmptinessLP]] = []
@@ -412,11 +563,19 @@ class CollisionReport:
     dims: tuple[int, ...] = (0, 1)
     _sets: tuple[Zonotope, ...] = field(default=(), repr=False)
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
+    _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 
     @property
     def disjoint(self) -> NDArray[np.bool_]:
-        """Pairs proven disjoint (``v > 1 + CERT_TOL``), shape (K, O)."""
-        return np.asarray(self.v > 1.0 + CERT_TOL)
+        """Pairs proven disjoint, shape (K, O).
+
+        A pair is disjoint when ``v > 1 + CERT_TOL`` and its proof holds: a dual vector
+        that the certificate check accepts, or box hulls apart. A pair with a large ``v``
+        but no verifiable certificate (degenerate sets, or tolerances at the limit of
+        float64) is not disjoint, so that ``safe`` implies ``verify()``.
+        """
+        proven = self._proven if self._proven is not None else np.zeros(self.v.shape, bool)
+        return np.asarray((self.v > 1.0 + CERT_TOL) & proven)
 
     @property
     def safe(self) -> bool:
@@ -462,6 +621,10 @@ class CollisionReport:
         >>> report.certificate(0, 0).verify(R & wall[0]), report.certificate(4, 0)
         (True, None)
         """
+        K, O = self.v.shape
+        for name, idx, size in (("i", i, K), ("o", o, O)):
+            if not _is_int(idx) or not 0 <= int(idx) < size:
+                raise ValueError(f"{name} must be an integer in [0, {size}), got {idx!r}")
         lam = self.lam[i][o]
         if not self.disjoint[i, o] or lam is None:
             return None
@@ -470,8 +633,9 @@ class CollisionReport:
     def verify(self) -> bool:
         """Return True if every disjoint pair's certificate verifies against its sets.
 
-        Re-checks each pair reported disjoint with plain numpy (no LP solver): the dual
-        certificate against ``R ∩ O``, or the box hulls for ``"box"`` pairs. Pairs not
+        Re-checks each pair reported disjoint with plain numpy (no LP solver): box hulls
+        apart (rounded outwards; the only proof of ``"box"`` pairs), or else the dual
+        certificate against ``R ∩ O``. Pairs not
         reported disjoint are not checked (they make the tube unsafe, not the report wrong).
 
         Returns
@@ -498,10 +662,10 @@ class CollisionReport:
             for o, ob in enumerate(self._obstacles):
                 if not self.disjoint[i, o]:
                     continue
-                if self.method[i, o] == "box":
-                    if not _boxes_disjoint(R, ob):
-                        return False
+                if _boxes_disjoint(R, ob):  # a proof for any pair ("box" pairs have no other)
                     continue
+                if self.method[i, o] == "box":
+                    return False
                 cert = self.certificate(i, o)
                 if cert is None or not cert.verify(R & ob):
                     return False
@@ -509,9 +673,29 @@ class CollisionReport:
 
 
 def _box_hull(S: Obstacle) -> tuple[FloatArray, FloatArray]:
-    """Return the box hull of ``<c, G>``, which contains S (constraints only shrink it)."""
-    r = np.abs(S.generators).sum(axis=1)
-    return S.center - r, S.center + r
+    """Return a box containing S: the box hull of ``<c, G>``, rounded outwards.
+
+    Constraints only shrink the set. The bounds ``c -/+ sum_i |g_i|`` are computed in
+    float64, so they are widened by a bound on their rounding error: a comparison of two
+    such boxes is a proof in exact arithmetic.
+    """
+    return _hull(S.center, S.generators)
+
+
+def _hull(c: FloatArray, G: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Return `_box_hull` of ``<c, G>`` from its arrays."""
+    r = np.abs(G).sum(axis=1)
+    return _outward(c - r, c + r, G.shape[1])
+
+
+def _outward(lo: FloatArray, hi: FloatArray, terms: int) -> tuple[FloatArray, FloatArray]:
+    """Return ``[lo, hi]`` widened by the rounding error of ``c -/+ (sum of terms)``.
+
+    Each bound is a sum of ``terms + 1`` numbers of magnitude at most ``max(|lo|, |hi|)``
+    (that is ``|c| + r``); ``2 (terms + 2) eps`` times that bounds its error.
+    """
+    pad = 2.0 * (terms + 2) * _EPS * np.maximum(np.abs(lo), np.abs(hi))
+    return lo - pad, hi + pad
 
 
 def _boxes_disjoint(R: Zonotope, ob: Obstacle) -> bool:
@@ -615,8 +799,13 @@ class PairEvaluator:
     ) -> None:
         if method not in ("auto", "lp"):
             raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
-        self.obstacles = tuple(obstacles)
+        tube_generators = _plane_generators(tube_generators, "tube_generators")
+        self.obstacles = validate_obstacles(obstacles)
         self.K, self.O = len(tube_generators), len(self.obstacles)
+        if (center_lo is None) != (center_hi is None):
+            raise ValueError("center_lo and center_hi must be given together")
+        if center_lo is not None and center_hi is not None:
+            center_lo, center_hi = _centers(center_lo, self.K), _centers(center_hi, self.K)
         fast, slow = _split(self.obstacles) if method == "auto" else ([], list(range(self.O)))
         # Box-hull pre-filter: a pair is skipped only if no admissible centre can make the
         # box hulls overlap (a proof of disjointness, never a distance heuristic).
@@ -627,11 +816,10 @@ class PairEvaluator:
                 if tube_side is not None
                 else np.array([np.abs(G).sum(axis=1) for G in tube_generators]).reshape(self.K, 2)
             )
-            lo_R, hi_R = (center_lo - rR)[:, None], (center_hi + rR)[:, None]  # (K, 1, 2)
-            hulls = [_box_hull(ob) for ob in self.obstacles]
-            lo_O = np.array([h[0] for h in hulls])[None]  # (1, O, 2)
-            hi_O = np.array([h[1] for h in hulls])[None]
-            self.skip = np.any((lo_R > hi_O) | (lo_O > hi_R), axis=2)
+            p_max = max((G.shape[1] for G in tube_generators), default=0)
+            lo_R, hi_R = _outward(center_lo - rR, center_hi + rR, p_max + 2)
+            lo_O, hi_O = self._obstacle_hulls()
+            self.skip = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
         self.fast, self.slow = fast, slow
         self._subset: tuple[NDArray[np.bool_], _PairSubset] | None = None
         self.gauge = None
@@ -646,6 +834,18 @@ class PairEvaluator:
             if slow
             else None
         )
+
+    def _obstacle_hulls(self) -> tuple[FloatArray, FloatArray]:
+        """Return the obstacles' outward-rounded box hulls, ``lo`` and ``hi`` (O, 2)."""
+        hulls = self.__dict__.get("_hulls")
+        if hulls is None:
+            # `_box_hull` of every obstacle, with one rounding pad for all of them.
+            c = np.array([ob.center for ob in self.obstacles]).reshape(self.O, 2)
+            r = np.array([np.abs(ob.generators).sum(axis=1) for ob in self.obstacles])
+            width = max((ob.generators.shape[1] for ob in self.obstacles), default=0)
+            hulls = _outward(c - r.reshape(self.O, 2), c + r.reshape(self.O, 2), width)
+            self._hulls = hulls
+        return hulls
 
     def values(self, centers: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``grad`` (K, O, 2) as `evaluate`, without certificates.
@@ -710,15 +910,41 @@ class PairEvaluator:
         >>> round(float(v[0, 0]), 6), bool(v[0, 0] > 1)      # overlapping: v* < 1
         (0.666667, False)
         """
+        v, grad, lam, method, _ = self._evaluate(centers, certify=False)
+        return v, grad, lam, method
+
+    def _evaluate(
+        self, centers: FloatArray, certify: bool, boxed: NDArray[np.bool_] | None = None
+    ) -> tuple[
+        FloatArray,
+        FloatArray,
+        list[list[FloatArray | None]],
+        NDArray[np.str_],
+        NDArray[np.bool_],
+    ]:
+        """`evaluate`, plus which pairs carry a proof of disjointness (K, O) if ``certify``.
+
+        A proof is a gauge dual vector that passes `GaugeTable.certify`, an LP result whose
+        certificate verified (``empty``), or box hulls apart (the pre-filter's skip, or
+        ``boxed``: pairs whose box hulls are apart at these centres; their ``v`` is still
+        computed, and their certificates are checked only if some pair needs it).
+        """
+        proven = self.skip.copy()
+        if boxed is not None:
+            proven |= boxed
         if self.gauge is not None and self.lp is None:
             # Every obstacle is a gauge obstacle, in order: no scatter needed.
             v, grad, lg = self.gauge.evaluate(centers)
+            if certify:
+                if not proven.all():
+                    proven |= self.gauge._certify(centers, lg, CERT_TOL)
+                lg.setflags(write=False)  # the report's duals are views of it
             method = np.full((self.K, self.O), "gauge", dtype="<U5")
             if self.skip.any():
                 v = np.where(self.skip, np.inf, v)
                 grad = np.where(self.skip[..., None], 0.0, grad)
                 method[self.skip] = "box"
-            return v, grad, [list(row) for row in lg], method
+            return v, grad, [list(row) for row in lg], method, proven
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
@@ -729,6 +955,10 @@ class PairEvaluator:
             v[:, f] = vg
             grad[:, f] = gg
             method[:, f] = "gauge"
+            if certify:
+                if not proven[:, f].all():
+                    proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
+                lg.setflags(write=False)
             for k in range(self.K):
                 for j, o in enumerate(self.fast):
                     lam[k][o] = lg[k, j]
@@ -743,11 +973,12 @@ class PairEvaluator:
                     r = res[k][j]
                     if r is not None:
                         lam[k][o] = _lp_certificate_lam(r)
+                        proven[k, o] |= bool(r.empty)
         # Proven-disjoint pairs (box hulls) are reported as inf with no gradient.
         v = np.where(self.skip, np.inf, v)
         grad = np.where(self.skip[..., None], 0.0, grad)
         method = np.where(self.skip, "box", method)
-        return v, grad, lam, method
+        return v, grad, lam, method, proven
 
 
 def _cached_gauge(
@@ -828,14 +1059,59 @@ def check_tube(
     """
     if not isinstance(tube, ReachTube):
         raise TypeError(f"tube must be a ReachTube, got {type(tube).__name__}")
-    dims_t = tuple(int(i) for i in dims)
-    if len(dims_t) != 2:
-        raise ValueError(f"dims must name two coordinates, got {dims!r}")
+    n = tube.sets[0].dim
+    dims_t = _check_dims(dims, n)
+    if method not in ("auto", "lp"):
+        raise ValueError(f"method must be 'auto' or 'lp', got {method!r}")
+    if backend is not None:
+        _check_backend_name(backend)
     obs = validate_obstacles(obstacles)
-    idx = np.arange(1, len(tube.sets)) if steps is None else np.asarray(steps, dtype=np.intp)
+    idx = np.arange(1, len(tube.sets)) if steps is None else _check_steps(steps, len(tube.sets))
     gens = [tube.sets[int(k)].generators[list(dims_t)] for k in idx]
     ev = PairEvaluator(gens, obs, backend=backend, method=method)
     return evaluate_report(ev, tube, idx, dims_t)
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+
+
+def _check_dims(dims: Any, n: int) -> tuple[int, int]:
+    """Return ``dims`` as two distinct coordinates in ``[0, n)``, raising naming ``dims``."""
+    if isinstance(dims, (str, bytes)) or not isinstance(dims, (Sequence, np.ndarray)):
+        raise TypeError(f"dims must be a pair of integers, got {type(dims).__name__}")
+    items = list(dims.ravel()) if isinstance(dims, np.ndarray) else list(dims)
+    if len(items) != 2 or not all(_is_int(i) for i in items):
+        raise ValueError(f"dims must be a pair of integers, got {dims!r}")
+    i, j = int(items[0]), int(items[1])
+    if not (0 <= i < n and 0 <= j < n):
+        raise ValueError(f"dims must lie in [0, {n}) (the state dimension), got {dims!r}")
+    if i == j:
+        raise ValueError(f"dims must name two distinct coordinates, got {dims!r}")
+    return i, j
+
+
+def _check_steps(steps: Any, n_sets: int) -> NDArray[np.intp]:
+    """Return ``steps`` as tube-set indices in ``[0, n_sets)``, raising naming ``steps``."""
+    if isinstance(steps, (str, bytes)) or np.ndim(steps) != 1:
+        raise ValueError(f"steps must be a 1-D sequence of tube-set indices, got {steps!r}")
+    arr = np.asarray(steps)
+    if arr.size == 0:
+        raise ValueError("steps must name at least one tube set (None checks R_1 .. R_N)")
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"steps must be integers, got dtype {arr.dtype}")
+    if arr.min() < 0 or arr.max() >= n_sets:
+        raise ValueError(
+            f"steps must lie in [0, {n_sets}) (the tube has {n_sets} sets), got {arr.tolist()}"
+        )
+    return np.asarray(arr, dtype=np.intp)
+
+
+def _check_backend_name(backend: Any) -> None:
+    from zonoreach.sets import BACKENDS
+
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS} (or None), got {backend!r}")
 
 
 def evaluate_report(
@@ -851,7 +1127,8 @@ def evaluate_report(
     hulls are disjoint at the actual centres are proven disjoint without an LP.
     """
     K, O = len(steps), evaluator.O
-    centers = tube.centers[np.asarray(steps)][:, list(dims)].reshape(K, 2)
+    # The sets' own centres: the report, and `CollisionReport.verify`, are about the sets.
+    centers = np.array([tube.sets[int(k)].center for k in steps])[:, list(dims)].reshape(K, 2)
     if O == 0:
         return CollisionReport(
             v=np.zeros((K, 0)),
@@ -864,26 +1141,33 @@ def evaluate_report(
             _obstacles=evaluator.obstacles,
         )
     saved = evaluator.skip
+    # Box hulls apart at the actual centres (rounded outwards): a proof without an LP or a
+    # certificate. LP pairs so proven are not solved ("box"); gauge pairs keep their v*.
+    if evaluator.gauge is not None and evaluator.gauge.K == K:
+        radii, width = evaluator.gauge._side.radii, evaluator.gauge._side.G0.shape[2]
+    else:
+        gens = [tube.sets[int(k)].generators[list(dims)] for k in steps]
+        radii = np.array([np.abs(G).sum(axis=1) for G in gens]).reshape(K, 2)
+        width = max((G.shape[1] for G in gens), default=0)
+    lo_R, hi_R = _outward(centers - radii, centers + radii, width)
+    lo_O, hi_O = evaluator._obstacle_hulls()
+    boxed = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
     skip = np.zeros((K, O), dtype=bool)
-    if evaluator.slow:  # the box test only saves work for LP pairs
-        radii = np.array(
-            [np.abs(tube.sets[int(k)].generators[list(dims)]).sum(axis=1) for k in steps]
-        )
-        for o in evaluator.slow:
-            lo_O, hi_O = _box_hull(evaluator.obstacles[o])
-            skip[:, o] = np.any((centers - radii > hi_O) | (lo_O > centers + radii), axis=1)
+    if evaluator.slow:
+        skip[:, evaluator.slow] = boxed[:, evaluator.slow]
     evaluator.skip = skip
     try:
-        v, grad, lam, meth = evaluator.evaluate(centers)
+        v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True, boxed=boxed)
     finally:
         evaluator.skip = saved
     return CollisionReport(
         v=readonly(v),
         grad=readonly(grad),
-        steps=np.asarray(steps),
+        steps=frozen(np.asarray(steps, dtype=np.intp)),
         lam=tuple(tuple(row) for row in lam),
-        method=meth,
+        method=frozen(meth),
         dims=dims,
         _sets=tube.sets,
         _obstacles=evaluator.obstacles,
+        _proven=frozen(proven),
     )
