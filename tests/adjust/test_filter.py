@@ -254,11 +254,14 @@ def test_invariant_with_the_unicycle(unicycle_model):
         rng,
         input_lo=robot.input_lo,
         input_hi=robot.input_hi,
-        first_step_hi=[0.1, 0.5],
         x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
         n_brake=1,
     )
     assert any(r.status == "verified" for r, _ in records)
+    # omega = 9 is clipped into the box: never "verified", and the amount is reported.
+    for t, (r, _) in enumerate(records):
+        if t % 3 == 2 and r.status != "backup":
+            assert r.status == "adjusted" and r.clipped > 1.0
     for _, x in records:
         for ob in obstacles:
             assert not ob.contains(x[:2], tol=0.0)

@@ -16,12 +16,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray
 from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
 from zonoreach.datadriven.reach import _flat_jacobians
 
-__all__ = ["AdjustResult", "PlanProblem", "adjust_plan"]
+__all__ = [
+    "AdjustResult",
+    "PlanProblem",
+    "adjust_plan",
+    "closest_safe_plan",
+    "linearized_plan",
+    "intervention_weights",
+    "plan_distance",
+]
 
 
 _FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
@@ -66,6 +75,9 @@ class PlanProblem:
         Gauge/LP evaluation of the checked sets ``R_1 .. R_K``.
     dims : tuple of int
         Position-plane coordinates.
+    obstacle_index : ndarray of int, optional
+        Indices, in the caller's obstacle list, of the evaluator's obstacles, when the
+        caller left out obstacles it proved apart (None: the evaluator has them all).
 
     Examples
     --------
@@ -95,6 +107,7 @@ class PlanProblem:
     hi: FloatArray
     evaluator: PairEvaluator
     dims: tuple[int, ...]
+    obstacle_index: NDArray[np.intp] | None = None
     _flat: tuple[FloatArray, FloatArray] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -350,3 +363,324 @@ def adjust_plan(
         min_v=float(best_v),
         elapsed=time.perf_counter() - t0,
     )
+
+
+def intervention_weights(n_rows: int) -> FloatArray:
+    """Return the row weights of `plan_distance`: ``n_rows`` for row 0, 1 for the others.
+
+    The first input is the only one the robot applies now (the rest is the backup and is
+    re-planned at the next step), so it weighs as much as all the other rows together
+    plus one.
+
+    Parameters
+    ----------
+    n_rows : int
+        Rows of the plan (``>= 1``).
+
+    Returns
+    -------
+    ndarray, shape (n_rows,)
+
+    Examples
+    --------
+    >>> intervention_weights(4)
+    array([4., 1., 1., 1.])
+    """
+    w = np.ones(int(n_rows))
+    w[0] = float(n_rows)
+    return w
+
+
+def plan_distance(plan: FloatArray, reference: FloatArray, scale: FloatArray) -> float:
+    """Return the intervention norm ``||plan - reference||``: weighted, first row most.
+
+    ``d = sqrt( sum_h w_h sum_i ((plan_hi - reference_hi) / scale_i)^2 / (m sum_h w_h) )``
+    with the row weights ``w`` of `intervention_weights` and ``scale`` the width of each
+    input's box (``input_hi - input_lo``). ``d`` is dimensionless: 0 for the same plan, 1
+    when every input moved across its whole box; a change of the first row alone by its
+    whole box gives ``sqrt(N / (2 N - 1)) ~ 0.7``, of any other single row ``~0.7 / sqrt N``.
+    Cost O(N m).
+
+    Parameters
+    ----------
+    plan, reference : ndarray, shape (N, m)
+    scale : ndarray, shape (m,)
+        Positive input ranges (zero ranges count as 1).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> ref = np.zeros((3, 2))
+    >>> first = ref.copy(); first[0, 0] = 1.0
+    >>> last = ref.copy(); last[2, 0] = 1.0
+    >>> scale = np.array([1.0, 1.0])
+    >>> round(plan_distance(first, ref, scale), 3), round(plan_distance(last, ref, scale), 3)
+    (0.548, 0.316)
+    """
+    a, b = np.asarray(plan, dtype=float), np.asarray(reference, dtype=float)
+    if a.shape != b.shape or a.ndim != 2:
+        raise ValueError(f"plan and reference must have one shape (N, m), got {a.shape}, {b.shape}")
+    s = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    w = intervention_weights(a.shape[0])
+    d2 = float(w @ (((a - b) / s) ** 2).sum(axis=1))
+    return float(np.sqrt(d2 / (a.shape[1] * w.sum()))) if a.size else 0.0
+
+
+def _qp_box(
+    p: FloatArray,
+    w: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    iters: int,
+) -> FloatArray:
+    """Return ``argmin 1/2 sum w (x - p)^2`` s.t. ``G x >= h``, ``lo <= x <= hi`` (approx.).
+
+    Accelerated projected gradient ascent (FISTA) on the dual of ``G x >= h``; the box
+    stays in the primal, ``x(lam) = clip(p + G^T lam / w, lo, hi)``, and the step is
+    ``1 / L`` with ``L = ||G diag(w)^-1/2||_2^2``. Cost O(iters c n) for c constraints and
+    n variables. The result may violate ``G x >= h`` slightly (or much, if the constraints
+    are infeasible in the box): callers check it, or make it feasible by a ratio test.
+    """
+    x = np.minimum(np.maximum(p, lo), hi)
+    if G.shape[0] == 0:
+        return x
+    Gw = G / w
+    L = float(np.linalg.norm(G / np.sqrt(w), 2) ** 2)
+    if not np.isfinite(L) or L <= 0.0:
+        return x
+    inv_L = 1.0 / L
+    lam = np.zeros(G.shape[0])
+    y, t = lam, 1.0
+    for _ in range(iters):
+        x = np.minimum(np.maximum(p + y @ Gw, lo), hi)
+        lam_new = np.maximum(0.0, y + (h - G @ x) * inv_L)
+        step = lam_new - lam
+        if float(np.abs(step).max()) * L <= 1e-7:
+            lam = lam_new
+            break
+        t_new = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
+        y = lam_new + ((t - 1.0) / t_new) * step
+        lam, t = lam_new, t_new
+    return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+
+
+@dataclass(frozen=True, eq=False)
+class _Linearized:
+    """The QP data of `PlanProblem` linearised at one plan (free entries only)."""
+
+    cols: NDArray[np.bool_]  # flattened plan entries that may change
+    w: FloatArray  # norm weights of those entries
+    lo: FloatArray
+    hi: FloatArray
+    G: FloatArray  # (c, n_free): linearised v* rows of the kept pairs
+    h: FloatArray  # (c,): G q >= h keeps every kept pair at its level
+    at: FloatArray  # the free entries of the linearisation point
+
+
+def _linearize(
+    problem: PlanProblem, at: FloatArray, level: float, scale: FloatArray, keep_values: bool
+) -> _Linearized | None:
+    """Return the QP of a `PlanProblem` linearised at ``at`` (None: no adjustable row).
+
+    Pairs whose linear lower bound stays above the level for every plan in the boxes
+    are redundant and left out. ``keep_values``: a pair below ``level`` at ``at`` keeps
+    its own value as level (so ``at`` itself is feasible).
+    """
+    K, m = at.shape
+    free = np.any(problem.lo < problem.hi, axis=1)
+    if not free.any():
+        return None
+    cols = np.repeat(free, m)
+    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    w_rows = np.zeros(K)
+    w_rows[free] = intervention_weights(int(free.sum()))
+    w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
+    lo, hi = problem.lo.ravel()[cols], problem.hi.ravel()[cols]
+    a = at.ravel()[cols]
+    v, grad = problem.evaluate(at)
+    ok = np.isfinite(v)
+    k_idx, _ = np.nonzero(ok)
+    pos = problem._flat[1][:, cols]
+    rows = pos.reshape(-1, 2, pos.shape[1])[k_idx]  # (c, 2, n_free)
+    G = np.einsum("ci,cin->cn", grad[ok], rows)
+    lv = np.minimum(level, v[ok]) if keep_values else np.full(int(ok.sum()), level)
+    h = lv - v[ok] + G @ a
+    # min over the box of G q, per row: a pair that clears its level there is redundant.
+    low = np.where(G > 0, G * lo, G * hi).sum(axis=1)
+    need = low < h
+    return _Linearized(cols, w, lo, hi, G[need], h[need], a)
+
+
+def linearized_plan(
+    problem: PlanProblem,
+    target: FloatArray,
+    *,
+    level: float,
+    scale: FloatArray,
+    qp_iter: int = 60,
+) -> FloatArray:
+    """Return the plan closest to ``target`` whose linearised ``v*`` all reach ``level``.
+
+    One step of sequential quadratic programming from ``target`` itself: ``v*`` of each
+    pair is a convex function of the tube centre (a gauge, or the emptiness LP's value as
+    a function of its right-hand side), so its linearisation at ``target``,
+    ``v(t) + dv/dc(t) . (c(q) - c(t))``, is a lower bound of ``v*(q)`` for every plan
+    ``q``, and the centres are affine in the plan (SPEC.md §3.5). The QP
+
+        min ||q - target||_W^2  s.t.  v_ko(t) + g_ko . J_k (q - t) >= level,  lo <= q <= hi
+
+    (``W``: the `plan_distance` weights, the first row weighs most) is solved
+    approximately (dual FISTA, ``qp_iter`` iterations), so the result is a candidate:
+    with plan-invariant generators it is safe wherever the QP's constraints hold, and in
+    every case it must be checked (`PlanProblem.evaluate`, then the filter's re-check).
+    Pairs proven apart for every plan in the boxes give no constraint.
+
+    Parameters
+    ----------
+    problem : PlanProblem
+        Linearised at (or exact for) ``target``.
+    target : ndarray, shape (K, m)
+        The plan to stay close to (the planner's plan, inside the boxes).
+    level : float
+        Target ``v*`` (``1 + margin``).
+    scale : ndarray, shape (m,)
+        Input ranges of the norm (`plan_distance`).
+    qp_iter : int, default 60
+        Dual iterations.
+
+    Returns
+    -------
+    ndarray, shape (K, m)
+        Inside the boxes.
+
+    Examples
+    --------
+    The wall of `PlanProblem`'s example, and a plan that clips its corner: the QP turns
+    the plan a little more and slows it a little, and every ``v*`` then exceeds 1:
+
+    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> from zonoreach.sets import Zonotope
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> corner = np.tile([1.0, 0.5], (5, 1))
+    >>> bool(problem.evaluate(corner)[0].min() > 1)
+    False
+    >>> q = linearized_plan(problem, corner, level=1.02, scale=np.full(2, 2.0))
+    >>> bool(problem.evaluate(q)[0].min() > 1), bool(q[0, 0] > 0.9)
+    (True, True)
+    """
+    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
+    lin = _linearize(problem, p, level, scale, keep_values=False)
+    if lin is None:
+        return p
+    x = _qp_box(lin.at, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
+    q = p.copy()
+    q.reshape(-1)[lin.cols] = x
+    return q
+
+
+def closest_safe_plan(
+    problem: PlanProblem,
+    target: FloatArray,
+    safe: FloatArray,
+    *,
+    level: float,
+    scale: FloatArray,
+    rounds: int = 3,
+    qp_iter: int = 60,
+) -> FloatArray:
+    """Return a plan at least as close to ``target`` as ``safe``, keeping its ``v*`` bound.
+
+    Minimal intervention (SPEC.md §4) from a known safe plan ``s``: each round solves the
+    QP of `linearized_plan` linearised at ``s`` (each pair keeps ``min(level, v*(s))``,
+    so ``s`` is feasible), moves from ``s`` towards its solution as far as every linear
+    constraint holds (a ratio test: the result is feasible even though the QP is solved
+    approximately), and re-linearises there. ``s`` stays feasible, so the distance to
+    ``target`` in the `plan_distance` norm never grows from round to round. With
+    plan-invariant generators (the affine model) every returned plan has
+    ``v* >= min(level, v*(safe))`` for every pair, exactly up to rounding (the
+    linearisation is a lower bound, see `linearized_plan`); for other models the bound
+    holds for the linearisation only, and the plan must be re-checked with its own tube
+    (as the filter always does).
+
+    Parameters
+    ----------
+    problem : PlanProblem
+        Linearised at (or exact for) ``safe``.
+    target : ndarray, shape (K, m)
+        The plan to stay close to (the planner's plan, inside the boxes).
+    safe : ndarray, shape (K, m)
+        A plan with every ``v* > 1`` (e.g. from `adjust_plan`).
+    level : float
+        Target ``v*`` (``1 + margin``).
+    scale : ndarray, shape (m,)
+        Input ranges of the norm (`plan_distance`).
+    rounds : int, default 3
+        Re-linearisations (each one evaluation of ``v*`` and one small QP).
+    qp_iter : int, default 60
+        Dual iterations per QP.
+
+    Returns
+    -------
+    ndarray, shape (K, m)
+        ``safe`` itself when no closer plan was found.
+
+    Examples
+    --------
+    The wall of `PlanProblem`'s example: the gradient's safe plan backs away from the
+    wall; the closest safe plan still drives towards it, slower:
+
+    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.datadriven import Dataset, LipschitzReach
+    >>> from zonoreach.sets import Zonotope
+    >>> rng = np.random.default_rng(0)
+    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
+    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
+    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
+    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> straight = np.tile([1.0, 0.0], (5, 1))
+    >>> safe = adjust_plan(problem, straight, time_budget=1.0).plan
+    >>> near = closest_safe_plan(problem, straight, safe, level=1.02, scale=np.full(2, 2.0))
+    >>> bool(problem.evaluate(near)[0].min() > 1), bool(safe[0, 0] < 0 < near[0, 0])
+    (True, True)
+    """
+    s = np.asarray(safe, dtype=float)
+    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
+    for _ in range(rounds):
+        if np.array_equal(s, p):
+            break
+        lin = _linearize(problem, s, level, scale, keep_values=True)
+        if lin is None:
+            break
+        p_free = p.reshape(-1)[lin.cols]
+        x = _qp_box(p_free, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
+        d = x - lin.at
+        Gd, slack = lin.G @ d, np.maximum(lin.G @ lin.at - lin.h, 0.0)
+        shrink = Gd < 0.0
+        t = float(np.min(slack[shrink] / -Gd[shrink], initial=1.0)) if shrink.any() else 1.0
+        t = min(t, 1.0) * (1.0 - 1e-9)
+        if t <= 1e-9:
+            break
+        q = s.copy()
+        q.reshape(-1)[lin.cols] = np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi)
+        if np.array_equal(q, s):
+            break
+        s = q
+    return s
