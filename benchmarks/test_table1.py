@@ -72,8 +72,8 @@ def make_case(model, n_obstacles: int, horizon: int, colliding: bool):
     f = _filter(model)
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     plan = np.tile([0.5, 0.0], (horizon, 1))
+    plan[0, 0] = 0.1  # inside the paper's first-step box: a clipped plan is "adjusted"
     full = np.vstack([plan, np.zeros((1, 2))])
-    full[0, 0] = 0.1
     tube = model.reach(f.initial_set(x0), full)
     reach_x = max(Z.support(np.array([1.0, 0.0, 0.0, 0.0])) for Z in tube.sets)
     reach_y = max(Z.support(np.array([0.0, 1.0, 0.0, 0.0])) for Z in tube.sets)

@@ -1,6 +1,14 @@
 """Collision checks with certificates, plan adjustment and the SafetyFilter (SPEC.md §4)."""
 
-from zonoreach.adjust.adjustment import AdjustResult, PlanProblem, adjust_plan
+from zonoreach.adjust.adjustment import (
+    AdjustResult,
+    PlanProblem,
+    adjust_plan,
+    closest_safe_plan,
+    intervention_weights,
+    linearized_plan,
+    plan_distance,
+)
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
@@ -9,10 +17,16 @@ from zonoreach.adjust.collision import (
     PairEvaluator,
     check_tube,
 )
-from zonoreach.adjust.filter import PAPER_X0_HALFWIDTH, FilterResult, SafetyFilter
+from zonoreach.adjust.filter import (
+    PAPER_FIRST_STEP_V_MAX,
+    PAPER_X0_HALFWIDTH,
+    FilterResult,
+    SafetyFilter,
+)
 
 __all__ = [
     "CERT_TOL",
+    "PAPER_FIRST_STEP_V_MAX",
     "PAPER_X0_HALFWIDTH",
     "AdjustResult",
     "CollisionReport",
@@ -24,4 +38,8 @@ __all__ = [
     "SafetyFilter",
     "adjust_plan",
     "check_tube",
+    "closest_safe_plan",
+    "intervention_weights",
+    "linearized_plan",
+    "plan_distance",
 ]

@@ -11,6 +11,7 @@ iteration or time budget is spent.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -454,16 +455,22 @@ def _qp_box(
     if not np.isfinite(L) or L <= 0.0:
         return x
     inv_L = 1.0 / L
+    hL, GL = h * inv_L, G * inv_L  # lam_new = max(0, y + hL - GL x)
     lam = np.zeros(G.shape[0])
     y, t = lam, 1.0
+    z = np.empty_like(p)
     for _ in range(iters):
-        x = np.minimum(np.maximum(p + y @ Gw, lo), hi)
-        lam_new = np.maximum(0.0, y + (h - G @ x) * inv_L)
+        np.dot(y, Gw, out=z)
+        z += p
+        np.maximum(z, lo, out=z)
+        np.minimum(z, hi, out=z)
+        lam_new = y + hL - GL @ z
+        np.maximum(lam_new, 0.0, out=lam_new)
         step = lam_new - lam
-        if float(np.abs(step).max()) * L <= 1e-7:
+        if np.all(np.abs(step) <= 1e-7 * inv_L):
             lam = lam_new
             break
-        t_new = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
+        t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
         y = lam_new + ((t - 1.0) / t_new) * step
         lam, t = lam_new, t_new
     return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
@@ -522,7 +529,7 @@ def linearized_plan(
     *,
     level: float,
     scale: FloatArray,
-    qp_iter: int = 60,
+    qp_iter: int = 25,
 ) -> FloatArray:
     """Return the plan closest to ``target`` whose linearised ``v*`` all reach ``level``.
 
@@ -550,7 +557,7 @@ def linearized_plan(
         Target ``v*`` (``1 + margin``).
     scale : ndarray, shape (m,)
         Input ranges of the norm (`plan_distance`).
-    qp_iter : int, default 60
+    qp_iter : int, default 25
         Dual iterations.
 
     Returns
@@ -599,8 +606,8 @@ def closest_safe_plan(
     *,
     level: float,
     scale: FloatArray,
-    rounds: int = 3,
-    qp_iter: int = 60,
+    rounds: int = 2,
+    qp_iter: int = 25,
 ) -> FloatArray:
     """Return a plan at least as close to ``target`` as ``safe``, keeping its ``v*`` bound.
 
@@ -628,9 +635,9 @@ def closest_safe_plan(
         Target ``v*`` (``1 + margin``).
     scale : ndarray, shape (m,)
         Input ranges of the norm (`plan_distance`).
-    rounds : int, default 3
+    rounds : int, default 2
         Re-linearisations (each one evaluation of ``v*`` and one small QP).
-    qp_iter : int, default 60
+    qp_iter : int, default 25
         Dual iterations per QP.
 
     Returns

@@ -215,6 +215,7 @@ class _Attempt:
     min_v: float
     iterations: int
     box: PlanBoxTube | None = None
+    pulled: bool = False  # already pulled back towards the planner's plan
 
 
 @dataclass
@@ -838,12 +839,16 @@ class SafetyFilter:
         start: FloatArray,
         iterations: int,
         cap: int,
+        target: FloatArray | None = None,
     ) -> _Attempt:
         """Run the projected-gradient adjustment from ``start`` until ``cap`` iterations.
 
         Affine models: one exact problem. Otherwise the tube is re-computed and the
         problem re-linearised around the current plan (first around ``start``) until the
-        linearisation says safe or the budgets are spent.
+        linearisation says safe or the budgets are spent. With a ``target``, a plan the
+        linearisation calls safe is first pulled back towards it (`closest_safe_plan`,
+        one more iteration) and judged by its own tube; the gradient's plan is judged
+        only if that fails, so the pull-back costs no extra tube when it succeeds.
         """
         invariant = tube.plan_invariant_generators
         if not invariant and self.trust_region is not None and hasattr(self.model, "reach_box"):
@@ -858,6 +863,16 @@ class SafetyFilter:
             res, budget = self._polyak(ctx, problem, candidate, iterations, cap)
             iterations += res.iterations
             candidate, safe, min_v = res.plan, res.success, res.min_v
+            if res.success and target is not None and not self._spent(ctx):
+                q = closest_safe_plan(
+                    problem, target, candidate, level=1.0 + 0.5 * self.margin, scale=self._scale
+                )
+                iterations += 1
+                if not np.array_equal(q, candidate):
+                    att = self._judge(ctx, tube, problem, gens, q, iterations)
+                    if att.safe:
+                        att.pulled = True
+                        return att
             if invariant:
                 break
             # Judge the candidate by its own tube (the linearisation is only local).
@@ -1045,23 +1060,27 @@ class SafetyFilter:
         1. One QP linearised at ``target`` (`linearized_plan`, one iteration): when the
            linearisation is consistent (a plan that grazes an obstacle) its plan is the
            closest one to first order. 2. If it does not verify: the projected-gradient
-           attempts with restarts, as many as the budgets allow. 3. The closest safe plan
-           so far is pulled back towards ``target`` (`closest_safe_plan`), and kept if it
-           also verifies and is closer. Every "safe" here is the exact evaluation of the
-           plan's own tube (or of its box tube).
+           attempts with restarts, as many as the budgets allow. 3. Pull-backs towards
+           ``target`` (`closest_safe_plan`) from the safe plan found and from the braking
+           plan (the "slow down" side, which the gradient may not explore). Of the plans
+           that verify, the moving ones first, the closest is kept (`_ranking`). Pull-backs
+           after a successful QP step are made only where they are cheap (plan-invariant
+           generators: no new tube) or the QP's plan stops the robot. Every "safe" here is
+           the exact evaluation of the plan's own tube (or of its box tube).
         """
         invariant = tube.plan_invariant_generators
         boxes = not invariant and self.trust_region is not None and hasattr(self.model, "reach_box")
-        level = 1.0 + self.margin
+        level = 1.0 + 0.5 * self.margin
         safe: list[_Attempt] = []
         iterations = 0
         if not boxes and self.max_iter > 0:
-            q = linearized_plan(problem, target, level=level, scale=self._scale)
+            q = linearized_plan(problem, target, level=1.0 + self.margin, scale=self._scale)
             iterations = 1
             if _clear(problem.evaluate(q)[0]):  # the linearisation says safe: judge it
                 att = self._judge(ctx, tube, problem, gens, q, iterations)
                 if att.safe:
                     safe.append(att)
+        qp_step = bool(safe)
         chosen: _Attempt | None = safe[0] if safe else None
         if not safe:
             brake = np.tile(self.brake_input, (target.shape[0], 1))
@@ -1072,7 +1091,7 @@ class SafetyFilter:
             for i, start in enumerate(starts):
                 # Every start gets a share of the iterations; unused ones carry over.
                 cap = iterations + (self.max_iter - iterations) // (len(starts) - i)
-                att = self._adjust(ctx, tube, problem, gens, start, iterations, cap)
+                att = self._adjust(ctx, tube, problem, gens, start, iterations, cap, target)
                 iterations = att.iterations
                 if chosen is None or att.safe:
                     chosen = att
@@ -1084,16 +1103,25 @@ class SafetyFilter:
         assert chosen is not None
         if not safe:
             return chosen, iterations
-        # Pull back. After a successful QP step, only where it is cheap (plan-invariant
-        # generators: no new tube) or the QP's plan stops the robot though the planner's
-        # does not; the gradient's plans always (its Polyak steps overshoot by design).
         rank = self._ranking(problem, target)
-        if (invariant or boxes or iterations > 1 or rank(chosen)[0]) and not self._spent(ctx):
-            pulled = self._pull_back(ctx, chosen, target, 1.0 + 0.5 * self.margin)
+        stops = rank(chosen)[0]
+        if (not qp_step or invariant or stops) and not chosen.pulled and not self._spent(ctx):
+            pulled = self._pull_back(ctx, chosen, target, level)
             iterations += 1
             if pulled is not None and pulled.safe:
                 safe.append(pulled)
         chosen = min(safe, key=rank)
+        # The braking plan's side ("slow down"), which the gradient may not explore: where
+        # it costs no tube (plan-invariant generators), or the robot would stop anyway.
+        if (invariant or rank(chosen)[0]) and not boxes and not self._spent(ctx):
+            seed = self._braking(ctx, tube, problem, gens)
+            if seed.safe:
+                safe.append(seed)
+                pulled = self._pull_back(ctx, seed, target, level)
+                iterations += 1
+                if pulled is not None and pulled.safe:
+                    safe.append(pulled)
+                chosen = min(safe, key=rank)
         if rank(chosen)[0] and not self._spent(ctx):
             # Every plan found stops the robot though the planner's moves: spend most of
             # the margin to find one that keeps moving (acceptance needs only v* > 1).
@@ -1104,6 +1132,13 @@ class SafetyFilter:
                 chosen = min(safe, key=rank)
         chosen.iterations = iterations
         return chosen, iterations
+
+    def _braking(
+        self, ctx: _Step, tube: ReachTube, problem: PlanProblem, gens: list[FloatArray]
+    ) -> _Attempt:
+        """Return the all-braking plan (inside the boxes), judged exactly."""
+        brake = np.clip(np.tile(self.brake_input, (ctx.lo.shape[0], 1)), ctx.lo, ctx.hi)
+        return self._judge(ctx, tube, problem, gens, brake, 0)
 
     def _ranking(
         self, problem: PlanProblem, target: FloatArray
