@@ -324,3 +324,98 @@ def test_a_model_refusal_is_a_backup_not_an_exception():
     assert res.status == "backup"
     assert "refused" in res.reason
     assert np.array_equal(res.u, f.brake_input)  # the reset plan: all braking
+
+
+# ---------------------------------------------------------------- issue 13: bad input
+def test_inputs_are_copied_and_frozen(integrator_model):
+    lo, hi, brake = np.array([-0.5, -0.5]), np.array([0.5, 0.5]), np.array([0.0, 0.0])
+    f = SafetyFilter(integrator_model, lo, hi, brake_input=brake, x0_halfwidth=0.01)
+    hi[:] = 5.0
+    brake[:] = 0.5
+    far = [Zonotope.box([5.0, 5.0], [0.1, 0.1])]
+    r = f.step(np.zeros(2), [[5.0, 5.0]] * 7, far)
+    np.testing.assert_array_equal(r.u, [0.5, 0.5])
+    assert r.status == "adjusted"  # clipped, never "verified"
+    np.testing.assert_array_equal(f.brake_input, [0.0, 0.0])
+    for arr in (f.input_lo, f.input_hi, f.brake_input, f.x0_halfwidth, f.first_step_hi):
+        with pytest.raises(ValueError):
+            arr[0] = 9.0
+    # Result arrays are read-only or copies: they never change the filter's state.
+    with pytest.raises(ValueError):
+        r.plan[1:] = 0.5
+    with pytest.raises(ValueError):
+        f.verified_plan[0] = 0.5
+    r.u[:] = 9.0
+    backup = f.step(np.zeros(2), None, far)
+    np.testing.assert_array_equal(backup.u, [0.5, 0.5])  # the plan's next row, untouched
+
+
+def test_bad_arguments_raise_naming_them(integrator_model, unicycle_model):
+    m = integrator_model
+    with pytest.raises(ValueError, match="distinct"):
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.01, dims=(0, 0))
+    with pytest.raises(ValueError, match="dims"):
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.01, dims=(0, 5))
+    with pytest.raises(ValueError, match="brake_input"):
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.01, brake_input=[5.0, 0.0])
+    with pytest.raises(ValueError, match="x0_halfwidth"):
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=[0.01, 0.01, 0.01])
+    # A 2-state model never silently gets the paper's 4-D default.
+    with pytest.raises(ValueError, match="x0_halfwidth is required"):
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5])
+    with pytest.raises(ValueError, match="x0_halfwidth"):
+        SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5], x0_halfwidth=[0.1, 0.1])
+    f = SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5])  # 4 states: the paper's
+    np.testing.assert_array_equal(f.x0_halfwidth, [0.25, 0.25, 0.01, 0.01])
+    np.testing.assert_array_equal(
+        SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.02).x0_halfwidth, [0.02, 0.02]
+    )
+
+
+def test_a_robot_already_in_collision_is_unsafe_never_verified(integrator_model):
+    f = make_filter(integrator_model)
+    tiny = [Zonotope.box([0.0, 0.0], [0.02, 0.02])]  # the robot sits inside it
+    r = f.step(np.zeros(2), [[0.5, 0.0]] * 10, tiny)
+    assert r.status == "unsafe" and "R_0" in r.reason
+    # The documented choice: a plan whose sets R_1.. are proven clear may still be applied
+    # (the way out); it is LP-checked here. Otherwise the backup input is applied.
+    if r.verified_step == 0:
+        tube = integrator_model.reach(f.initial_set(np.zeros(2)), r.plan)
+        assert check_tube(tube, tiny, method="lp").safe
+        np.testing.assert_array_equal(r.u, r.plan[0])
+    else:
+        np.testing.assert_array_equal(r.u, f.brake_input)
+    # Too close (R_0 overlaps the obstacle, the centre is outside it): also "unsafe".
+    near = [Zonotope.box([0.03, 0.0], [0.025, 0.3])]
+    assert f.step(np.zeros(2), [[-0.5, 0.0]] * 3, near).status == "unsafe"
+    # Clear of it: back to normal.
+    assert f.step(np.array([-0.2, 0.0]), [[-0.5, 0.0]] * 3, near).status == "verified"
+
+
+def test_far_obstacles_cost_little_and_are_proven_apart(integrator_model):
+    # 1000 obstacles, one of them in the way: the step checks only those whose box hull
+    # can meet the tube; the others are reported as "box" pairs that verify().
+    rng = np.random.default_rng(0)
+    centers = rng.uniform(-20.0, 20.0, (1000, 2))
+    centers = centers[np.linalg.norm(centers, axis=1) > 3.0]
+    obs = [Zonotope.box(c, [0.05, 0.05]) for c in centers] + [Zonotope.box([0.3, 0.0], [0.05, 0.3])]
+    f = make_filter(integrator_model)
+    r = f.step(np.zeros(2), [[0.5, 0.0]] * 10, obs)
+    assert r.status == "adjusted" and r.report.safe and r.report.verify()
+    assert r.report.v.shape == (12, len(obs))
+    assert np.all(r.report.method[:, :-1] == "box")
+    # The same answer as checking every obstacle (independent of the pre-filter).
+    tube = integrator_model.reach(f.initial_set(np.zeros(2)), r.plan)
+    assert check_tube(tube, obs).safe
+    assert r.timings["check"] < 0.5 and r.timings["recheck"] < 0.5
+
+
+def test_time_budget_bounds_the_adjustment(integrator_model):
+    # time_budget = 0: the adjustment may not start a second stage (no pull-back, no
+    # restart), whatever max_iter allows; the plan checks still run in full.
+    wall = [Zonotope.box([0.3, 0.0], [0.05, 0.4])]
+    f = make_filter(integrator_model, time_budget=0.0, max_iter=1000)
+    r = f.step(np.zeros(2), [[0.5, 0.0]] * 10, wall)
+    assert r.iterations <= 3
+    g = make_filter(integrator_model, max_iter=1000)
+    assert g.step(np.zeros(2), [[0.5, 0.0]] * 10, wall).iterations >= r.iterations

@@ -254,13 +254,14 @@ class SafetyFilter:
     max_iter : int
         Adjustment iteration budget per step.
     time_budget : float
-        Time budget of the *adjustment* of one step (s): the gradient iterations, the
-        restarts and the minimal-intervention search stop once the step has run this
-        long. The first reach tube and the exact checks (first and final) are not cut
-        short, since a plan is only applied after its whole check; their cost grows with
-        obstacles x tube sets, so a step takes this budget plus about two exact checks
-        (about 0.2 ms per set and 100 zonotope obstacles on a laptop). A step whose first
-        check already used up the budget is not adjusted (it backs up).
+        Wall-time budget (s) of the *adjustment* of one step, counted from its start: no
+        restart, pull-back or re-linearisation starts once it is spent, and the gradient
+        iteration stops at it (the first QP step and one gradient evaluation always run,
+        so a stage in progress may overrun it by one tube). Not bounded by it: the ``R_0``
+        check, the tube and exact check of the proposed plan, and the exact re-check of
+        the accepted one. Their cost grows with the tube sets times the obstacles whose
+        box hulls can meet the tube; obstacles proven apart by box hulls cost a few numpy
+        operations each, so a thousand far obstacles add milliseconds, not seconds.
     dims : pair of int
         Position-plane coordinates of the state (distinct, in ``[0, n)``).
     strict_coverage : bool
@@ -345,6 +346,7 @@ class SafetyFilter:
     _hull_cache: dict[int, tuple[Any, FloatArray]] = field(
         init=False, default_factory=dict, repr=False
     )
+    _last_hulls: tuple[Any, FloatArray] | None = field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not all(hasattr(self.model, a) for a in ("reach", "n_states", "n_inputs")):
@@ -745,6 +747,12 @@ class SafetyFilter:
         Cached by obstacle identity (obstacles are immutable; an entry keeps its obstacle
         alive, so an identity never repeats): a map's obstacles cost one look-up a step.
         """
+        last = self._last_hulls
+        if last is not None and (
+            last[0] is obs
+            or (len(last[0]) == len(obs) and all(a is b for a, b in zip(last[0], obs, strict=True)))
+        ):  # the same obstacles as the last call (a map's, step after step)
+            return last[1]
         out = np.empty((len(obs), 4))
         cache = self._hull_cache
         for i, ob in enumerate(obs):
@@ -756,6 +764,7 @@ class SafetyFilter:
                 hit = (ob, np.concatenate([lo, hi]))
                 cache[id(ob)] = hit
             out[i] = hit[1]
+        self._last_hulls = (obs, out)
         return out
 
     def _near(
