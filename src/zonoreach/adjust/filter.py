@@ -873,8 +873,14 @@ class SafetyFilter:
             iterations += res.iterations
             candidate, safe, min_v = res.plan, res.success, res.min_v
             if res.success and target is not None and not self._spent(ctx):
+                # One round where a new tube judges it anyway; two where it is exact.
                 q = closest_safe_plan(
-                    problem, target, candidate, level=1.0 + 0.5 * self.margin, scale=self._scale
+                    problem,
+                    target,
+                    candidate,
+                    level=1.0 + 0.5 * self.margin,
+                    scale=self._scale,
+                    rounds=2 if invariant else 1,
                 )
                 iterations += 1
                 if not np.array_equal(q, candidate):
