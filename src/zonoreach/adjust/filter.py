@@ -1095,7 +1095,11 @@ class SafetyFilter:
            the exact evaluation of the plan's own tube (or of its box tube).
         """
         invariant = tube.plan_invariant_generators
-        boxes = not invariant and self.trust_region is not None and hasattr(self.model, "reach_box")
+        boxes = (
+            not invariant
+            and self.trust_region is not None
+            and "plan_box" in model_capabilities(self.model)
+        )
         level = 1.0 + 0.5 * self.margin
         safe: list[_Attempt] = []
         iterations = 0
