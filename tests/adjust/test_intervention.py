@@ -18,7 +18,7 @@ from zonoreach.adjust import (
 )
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope, solve_emptiness
-from zonoreach.sim import Unicycle, collect_data
+from zonoreach.sim import Unicycle, make_model
 
 DT = 0.1
 
@@ -35,9 +35,8 @@ def integrator_model():
 
 @pytest.fixture(scope="module")
 def unicycle_model():
-    robot = Unicycle()
-    ds = collect_data(robot, 600, rng=0)
-    return LipschitzReach.fit(ds, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
+    # The sim's default (lifted) model: the affine fit covers no sim tube (fail-closed).
+    return make_model(Unicycle(), "lifted")
 
 
 def _problem(model, R0, K, obstacles, lo, hi):
@@ -172,7 +171,7 @@ def test_unicycle_keeps_moving_where_a_forward_plan_verifies(unicycle_model):
     model = unicycle_model
     robot = Unicycle()
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
-    box = [Zonotope.box([0.38, 0.0], [0.05, 0.3])]
+    box = [Zonotope.box([0.2, 0.0], [0.05, 0.3])]
     hw = [0.01, 0.01, 0.002, 0.002]
     f = SafetyFilter(model, robot.input_lo, robot.input_hi, x0_halfwidth=hw, time_budget=60.0)
     plan = np.tile([0.5, 0.0], (3, 1))
@@ -195,13 +194,15 @@ def test_unicycle_keeps_moving_where_a_forward_plan_verifies(unicycle_model):
 
 
 def test_clipped_plans_are_adjusted_and_report_the_amount(integrator_model):
-    f = SafetyFilter(integrator_model, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.01)
+    # An input box inside the data's (its corners are covered; the data's own corners at
+    # +-0.5 are sparse, so fail-closed coverage would refuse them).
+    f = SafetyFilter(integrator_model, [-0.4, -0.4], [0.4, 0.4], x0_halfwidth=0.01)
     far = [Zonotope.box([5.0, 5.0], [0.1, 0.1])]
     r = f.step(np.zeros(2), [[0.2, 0.1]] * 4, far)
     assert (r.status, r.clipped, r.intervention) == ("verified", 0.0, 0.0)
-    r = f.step(np.zeros(2), [[4.5, 4.5]] * 7, far)  # 9 times the box
+    r = f.step(np.zeros(2), [[3.6, 3.6]] * 7, far)  # 9 times the box
     assert r.status == "adjusted" and r.iterations == 0
-    np.testing.assert_array_equal(r.u, [0.5, 0.5])
+    np.testing.assert_array_equal(r.u, [0.4, 0.4])
     assert r.clipped == pytest.approx(4.0) and r.intervention == pytest.approx(4.0)
     r = f.step(np.zeros(2), None, far)
     assert np.isnan(r.clipped) and np.isnan(r.intervention)

@@ -43,6 +43,7 @@ from zonoreach._validation import (
     as_nonnegative_float,
     as_positive_int,
     as_vector,
+    frozen,
     readonly,
 )
 from zonoreach.adjust.adjustment import (
@@ -814,6 +815,14 @@ class SafetyFilter:
         grad = np.zeros((K, O, 2))
         method = np.full((K, O), "box", dtype="<U5")
         v[:, keep], grad[:, keep], method[:, keep] = report.v, report.grad, report.method
+        # The dropped pairs' proof is re-made on the report's own sets (outward-rounded box
+        # hulls), so a pair `_near` let through by rounding is never called disjoint.
+        H = self._hulls(obs)
+        hulls = [_box_hull(report._sets[int(k)].project(report.dims)) for k in report.steps]
+        lo_R = np.array([h[0] for h in hulls]).reshape(K, 1, 2)
+        hi_R = np.array([h[1] for h in hulls]).reshape(K, 1, 2)
+        proven = np.any((lo_R > H[None, :, 2:]) | (H[None, :, :2] > hi_R), axis=2)
+        proven[:, keep] = report.disjoint
         lam: list[list[FloatArray | None]] = [[None] * O for _ in range(K)]
         for k in range(K):
             for j, o in enumerate(keep):
@@ -827,6 +836,7 @@ class SafetyFilter:
             dims=report.dims,
             _sets=report._sets,
             _obstacles=obs,
+            _proven=frozen(proven),
         )
 
     def _report(
