@@ -454,9 +454,11 @@ class SafetyFilter:
         --------
         >>> from zonoreach.datadriven import Dataset, LipschitzReach
         >>> rng = np.random.default_rng(0)
-        >>> X = np.vstack([rng.uniform(-1, 1, (2, 80)), np.ones((1, 80)), np.zeros((1, 80))])
-        >>> U = rng.uniform([[0.0], [-0.5]], [[0.5], [0.5]], (2, 80))
-        >>> Xp = X + 0.1 * np.vstack([U[:1], np.zeros((3, 80))])
+        >>> psi = rng.uniform(-np.pi, np.pi, 300)  # a unicycle's transitions, dt = 0.1 s
+        >>> X = np.vstack([rng.uniform(-1, 1, (2, 300)), np.cos(psi), np.sin(psi)])
+        >>> U = rng.uniform([[0.0], [-0.5]], [[0.5], [0.5]], (2, 300))
+        >>> turned = psi + 0.1 * U[1]
+        >>> Xp = np.vstack([X[:2] + 0.1 * U[0] * X[2:], np.cos(turned), np.sin(turned)])
         >>> model = LipschitzReach.fit(Dataset(X, Xp, U), Zonotope.box(np.zeros(4),
         ...     np.full(4, 1e-4)), invariant_dims=(0, 1))
         >>> f = SafetyFilter.paper(model)
