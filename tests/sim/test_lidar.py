@@ -218,10 +218,15 @@ def test_lidar_obstacles_cover_true_hits_under_noise(seed: int) -> None:
         for z in Z:
             covered |= zonotope_covers(z, true_hits)
         assert covered.all()
-        # Every zonotope stems from a nearby hit: no phantom obstacles.
+        # Every zonotope stems from a nearby hit (within a beam gap at d plus the noise):
+        # no phantom obstacles. A point of z is found by clipping z's coordinates of the
+        # hit, so its distance bounds the hit's distance to z from above.
         measured = noisy.points()
+        gap = 2.0 * (d + 2 * eta) * np.sin(np.radians(5.0) / 2.0)
         for z in Z:
-            assert zonotope_covers(z, measured).any()
+            xi = np.clip(np.linalg.solve(z.generators, (measured - z.center).T), -1.0, 1.0)
+            dist = np.hypot(*(measured.T - (z.center[:, None] + z.generators @ xi)))
+            assert dist.min() <= gap + 2 * eta + 1e-9
 
 
 def visible_boundary(world: World, V: np.ndarray, x: np.ndarray, scan: LidarScan) -> np.ndarray:
@@ -265,21 +270,68 @@ def test_lidar_obstacles_cover_visible_faces_and_corners(rotation: float) -> Non
         assert covered.all()
 
 
-def test_lidar_obstacle_chunking_and_detection_distance() -> None:
-    # A wall at x = 0.8 facing the robot: one run of hits.
+def test_lidar_obstacle_pieces_and_detection_distance() -> None:
+    # A wall at x = 0.8 facing the robot: one flat run, merged into one segment piece of
+    # (almost) zero thickness, plus the gap pieces beyond its two ends.
     w = World([Obstacle.box([0.9, 0.0], [0.1, 3.0])], goal=[5, 5])
     x = np.array([0.0, 0.0, 1.0, 0.0])
     scan = Lidar(19, np.pi / 2).scan(w, x)
-    n_near = int(np.sum(scan.ranges <= 1.0))  # beams within +-36.9 degrees: 15 hits
-    assert n_near == 15
-    for k in (2, 3, 5):
-        Z = obstacles_from_lidar(scan.ranges, scan.angles, x, 1.0, points_per_obstacle=k)
-        assert len(Z) == int(np.ceil((n_near - 1) / (k - 1)))
-    assert obstacles_from_lidar(scan.ranges, scan.angles, x, 0.5) == []
-    # Hits farther apart than max_link are not joined: each becomes its own square.
+    Z = obstacles_from_lidar(scan.ranges, scan.angles, x, 1.0)
+    assert len(Z) == 3
+    seg = Z[0]
+    assert np.hypot(*seg.generators[:, 1]) < 1e-5  # flat face: no thickening
+    assert bool(seg.contains([0.8, 0.3])) and not bool(seg.contains([0.79, 0.0]))
+    assert obstacles_from_lidar(scan.ranges, scan.angles, x, 0.3) == []
+    # Hits farther apart than max_link are not joined: every gap gets its own sliver.
     Z = obstacles_from_lidar(scan.ranges, scan.angles, x, 1.0, max_link=0.01)
-    assert len(Z) == n_near
     assert all(z.n_generators == 2 for z in Z)
+    assert len(Z) >= 14
+
+
+def _random_box_world(rng: np.random.Generator) -> World:
+    obs = []
+    for _ in range(rng.integers(3, 7)):
+        c = rng.uniform(-1.8, 1.8, 2)
+        hw = rng.uniform(0.12, 0.4, 2)
+        a = rng.uniform(0, np.pi)
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        obs.append(
+            Obstacle.polygon(c + (np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * hw) @ R.T)
+        )
+    return World(obs, goal=[5, 5], bounds=(-2.5, 2.5, -2.5, 2.5))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lidar_obstacles_cover_every_point_the_beams_could_miss(seed: int) -> None:
+    # Random worlds of rotated boxes (corners of 90 degrees, wider than the beam gap) in
+    # walled arenas: ray cast 25 bearings inside every gap between two neighbouring beams;
+    # every visible obstacle point within the detection distance must be covered.
+    rng = np.random.default_rng(seed)
+    world = _random_box_world(rng)
+    lidar = Lidar(37, np.pi, 3.5)
+    checked = 0
+    for _ in range(6):
+        p = rng.uniform(-2.2, 2.2, 2)
+        if world.clearance(p) < 0.05:
+            continue
+        psi = rng.uniform(-np.pi, np.pi)
+        x = np.array([p[0], p[1], np.cos(psi), np.sin(psi)])
+        d = float(rng.choice([1.0, 2.0]))
+        scan = lidar.scan(world, x)
+        Z = obstacles_from_lidar(scan.ranges, scan.angles, x, d)
+        t = np.linspace(0.0, 1.0, 27)[1:-1]
+        bearings = (scan.angles[:-1, None] + t[None, :] * np.diff(scan.angles)[:, None]).ravel()
+        bearings = np.concatenate([bearings, scan.angles])
+        dirs = np.stack([np.cos(psi + bearings), np.sin(psi + bearings)], axis=1)
+        rng_true = world.ray_cast(x[:2], dirs, 3.5)
+        near = rng_true <= d
+        Q = x[:2] + rng_true[near, None] * dirs[near]
+        covered = np.zeros(len(Q), dtype=bool)
+        for z in Z:
+            covered |= z.contains(Q, tol=1e-7)
+        assert covered.all(), Q[~covered]
+        checked += len(Q)
+    assert checked > 100
 
 
 def test_lidar_obstacles_with_footprint_contain_grown_hits() -> None:
@@ -306,14 +358,13 @@ def test_lidar_obstacles_validation() -> None:
         obstacles_from_lidar([1.0, 1.0], [0.0], x)
     with pytest.raises(ValueError, match="ranges"):
         obstacles_from_lidar([-1.0, 1.0], [0.0, 0.1], x)
-    with pytest.raises(ValueError, match="points_per_obstacle"):
-        obstacles_from_lidar([1.0, 1.0], [0.0, 0.1], x, points_per_obstacle=1)
+    with pytest.raises(ValueError, match="max_link"):
+        obstacles_from_lidar([1.0, 1.0], [0.0, 0.1], x, max_link=-1.0)
     with pytest.raises(ValueError, match="detection_distance"):
         obstacles_from_lidar([1.0, 1.0], [0.0, 0.1], x, -1.0)
     with pytest.raises(ValueError, match="state"):
         obstacles_from_lidar([1.0, 1.0], [0.0, 0.1], [0.0, 0.0])
-    single = obstacles_from_lidar([0.5], [0.0], x)
-    assert len(single) == 1 and bool(single[0].contains([0.5, 0.0]))
+    assert obstacles_from_lidar([0.5], [0.0], x) == []  # one beam: no gap to cover
 
 
 def test_right_angle_corner_between_two_beams_is_covered_tightly() -> None:

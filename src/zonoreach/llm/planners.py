@@ -156,36 +156,70 @@ class _TextPlanner:
 # --------------------------------------------------------------------------- heuristic
 
 
+#: Footprint radius (m) `HeuristicPlanner` assumes when none is given: a car-like robot
+#: (inputs ``v, steering``: the JetRacer) and a differential-drive one (the TurtleBot3).
+_DEFAULT_FOOTPRINT = {"bicycle": 0.25, "unicycle": 0.105}
+#: Speed fractions and turn commands of the candidate arcs `HeuristicPlanner` rolls out.
+_SPEED_FRACTIONS = (1.0, 0.7, 0.4, 0.15, 0.0)
+_N_TURNS = 11
+#: Quantisation (m) of the remembered lidar hits: one point per cell of this size.
+_MEMORY_CELL = 0.02
+
+
+def _is_car(observation: Observation) -> bool:
+    """Return whether the second input is a steering angle (a car-like robot)."""
+    names = tuple(observation.input_names)
+    return len(names) > 1 and names[1].lower() in ("steering", "delta", "steer")
+
+
 class HeuristicPlanner(_TextPlanner):
-    """Offline goal-seeking planner that slows down and turns away from lidar obstacles.
+    """Offline navigator: a map of the lidar hits it has seen, a cost-to-go and arc rollouts.
 
-    For each step of the horizon the planner predicts its own unicycle pose (Euler,
-    ``dt`` of the observation) and, from the lidar hits re-expressed at that pose, sets
+    The planner sees only what an LLM's prompt shows: the pose, the goal and the lidar
+    scan. At each call it
 
-    - ``w = clip((slow_distance - front) / (slow_distance - stop_distance), 0, 1)``, where
-      ``front`` is the nearest hit within ``±front_angle`` of the heading;
-    - ``omega = (1 - w) * heading_gain * los + w * turn * omega_max``, turning towards the
-      side (left/right) whose nearest hit is farther (ties: the side of the goal);
-    - ``v = v_max * (1 - w) * max(0, cos los)``, capped at ``distance_gain * R`` so that it
-      does not overshoot the goal, and 0 once ``R <= goal_radius``;
+    1. adds the scan's hits (world frame) to a memory of obstacle points (one point per
+       2 cm cell; the memory is cleared when ``observation.step == 0`` or the goal
+       changes, i.e. at the start of an episode);
+    2. computes the cost-to-go ``D`` to the goal on a grid (``resolution`` m) over the
+       remembered points, with unknown space taken as free: cells closer than
+       ``r + margin / 2`` to a point (r: footprint radius) cost 30 times more, and cells
+       near points a little more, so the route keeps off obstacles (Dijkstra over the
+       8-neighbour grid, `scipy.sparse.csgraph.dijkstra`);
+    3. rolls out candidate arcs ``u = (v, turn)`` held for ``lookahead`` seconds with the
+       robot's own kinematics: a unicycle turns at ``omega`` whatever its speed, a car
+       (inputs named ``v, steering``) turns at ``v tan(delta) / wheelbase``, so it turns
+       only while it moves and never plans "stop and turn";
+    4. keeps the arcs whose footprint stays ``margin`` clear of every remembered point
+       (or, already closer than that, does not get closer), and picks the one with the
+       least ``D(end) + heading_weight (1 - cos e)``, e the angle between the end
+       heading and the descent direction of ``D`` there.
 
-    then clips to ``[input_lo, input_hi]``. The plan is emitted as text with
-    `format_plan` and returned through `parse_plan`, exactly like an LLM reply.
+    There is no deadlock of the old kind: the score never cancels (it is one scalar
+    cost-to-go, not a sum of turn terms), turning towards the route lowers it even when
+    no forward progress is possible, and a car is never offered standing still while a
+    moving arc is clear. The first ``horizon`` steps of the chosen arc are the plan,
+    clipped to ``[input_lo, input_hi]``, emitted as text with `format_plan` and returned
+    through `parse_plan`, exactly like an LLM reply.
 
     Parameters
     ----------
-    heading_gain : float, optional
-        Proportional gain from line-of-sight angle to angular velocity (1/s), > 0.
-    distance_gain : float, optional
-        Cap on v per metre of remaining distance to the goal (1/s), > 0.
-    slow_distance : float, optional
-        Front clearance (m) below which the planner starts to slow down and turn away.
-    stop_distance : float, optional
-        Front clearance (m) at which it only turns (v = input_lo[0]); ``< slow_distance``.
-    front_angle : float, optional
-        Half-width of the cone (rad) in which lidar hits count as "ahead".
+    margin : float, default 0.1
+        Clearance (m) kept between the footprint and every seen obstacle point; 0.02
+        gives a planner that passes obstacles at about 2 cm.
+    footprint_radius : float, optional
+        Radius (m) of the robot's footprint disk. Default: 0.25 m for a car-like robot
+        (inputs ``v, steering``, the JetRacer) and 0.105 m otherwise (TurtleBot3).
+    wheelbase : float, default 0.17
+        Wheelbase L (m) of a car-like robot (turn rate ``v tan(delta) / L``).
+    lookahead : float, default 1.5
+        Duration (s) of each rolled-out arc.
+    heading_weight : float, default 0.5
+        Weight (m) of the heading misalignment in the score.
+    resolution : float, default 0.1
+        Grid spacing (m) of the cost-to-go.
     noise_std : array_like, shape (2,) or scalar, optional
-        Standard deviation of Gaussian noise added to ``[v, omega]`` before clipping; only
+        Standard deviation of Gaussian noise added to every row before clipping; only
         used when ``rng`` is given.
     rng : numpy.random.Generator, optional
         Source of the noise. Without it the planner is deterministic.
@@ -208,26 +242,27 @@ class HeuristicPlanner(_TextPlanner):
     def __init__(
         self,
         *,
-        heading_gain: float = 1.5,
-        distance_gain: float = 1.0,
-        slow_distance: float = 1.0,
-        stop_distance: float = 0.35,
-        front_angle: float = math.radians(30.0),
+        margin: float = 0.1,
+        footprint_radius: float | None = None,
+        wheelbase: float = 0.17,
+        lookahead: float = 1.5,
+        heading_weight: float = 0.5,
+        resolution: float = 0.1,
         noise_std: ArrayLike = 0.0,
         rng: np.random.Generator | None = None,
         decimals: int | None = None,
     ) -> None:
         super().__init__()
-        self.heading_gain = _positive(heading_gain, "heading_gain")
-        self.distance_gain = _positive(distance_gain, "distance_gain")
-        self.slow_distance = _positive(slow_distance, "slow_distance")
-        self.stop_distance = _positive(stop_distance, "stop_distance", allow_zero=True)
-        if self.stop_distance >= self.slow_distance:
-            raise ValueError(
-                f"stop_distance ({self.stop_distance}) must be < slow_distance "
-                f"({self.slow_distance})"
-            )
-        self.front_angle = _positive(front_angle, "front_angle")
+        self.margin = _positive(margin, "margin", allow_zero=True)
+        self.footprint_radius = (
+            None
+            if footprint_radius is None
+            else _positive(footprint_radius, "footprint_radius", allow_zero=True)
+        )
+        self.wheelbase = _positive(wheelbase, "wheelbase")
+        self.lookahead = _positive(lookahead, "lookahead")
+        self.heading_weight = _positive(heading_weight, "heading_weight", allow_zero=True)
+        self.resolution = _positive(resolution, "resolution")
         try:
             noise = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,)).copy()
         except (TypeError, ValueError):
@@ -243,60 +278,104 @@ class HeuristicPlanner(_TextPlanner):
         ):
             raise ValueError(f"decimals must be None or an int >= 0, got {decimals!r}")
         self.decimals = decimals
+        self._memory = np.zeros((0, 2))
+        self._memory_goal: NDArray[np.float64] | None = None
 
     def __repr__(self) -> str:
         return (
-            f"HeuristicPlanner(heading_gain={self.heading_gain}, "
-            f"distance_gain={self.distance_gain}, slow_distance={self.slow_distance}, "
-            f"stop_distance={self.stop_distance}, front_angle={self.front_angle:.4g})"
+            f"HeuristicPlanner(margin={self.margin}, footprint_radius={self.footprint_radius}, "
+            f"wheelbase={self.wheelbase}, lookahead={self.lookahead})"
         )
 
-    def _command(
-        self,
-        los: float,
-        dist: float,
-        hit_r: NDArray[np.float64],
-        hit_a: NDArray[np.float64],
-        goal_radius: float,
-        lo: NDArray[np.float64],
-        hi: NDArray[np.float64],
-    ) -> tuple[float, float]:
-        """Return ``(v, omega)`` for one predicted pose, before noise and clipping."""
-        if dist <= goal_radius:
-            return 0.0, 0.0
-        ahead = np.abs(hit_a) <= self.front_angle
-        front = float(hit_r[ahead].min()) if np.any(ahead) else math.inf
-        span = self.slow_distance - self.stop_distance
-        w = min(max((self.slow_distance - front) / span, 0.0), 1.0)
-        turn = 0.0
-        if w > 0.0:
-            side = np.abs(hit_a) <= math.pi / 2
-            left = hit_r[side & (hit_a > 0)]
-            right = hit_r[side & (hit_a <= 0)]
-            left_min = float(left.min()) if left.size else math.inf
-            right_min = float(right.min()) if right.size else math.inf
-            if left_min != right_min:
-                turn = 1.0 if left_min > right_min else -1.0
-            else:
-                turn = 1.0 if los >= 0 else -1.0
-        omega_max = float(hi[1]) if turn > 0 else float(lo[1])
-        omega = (1.0 - w) * self.heading_gain * los + w * abs(turn) * omega_max
-        v = float(hi[0]) * (1.0 - w) * max(0.0, math.cos(los))
-        v = min(v, self.distance_gain * dist)
-        return v, omega
+    @property
+    def memory(self) -> NDArray[np.float64]:
+        """Return the remembered obstacle points (world frame, m), shape (k, 2)."""
+        return self._memory.copy()
+
+    def _remember(self, obs: Observation, hits: NDArray[np.float64]) -> None:
+        """Add ``hits`` to the memory, clearing it first at the start of an episode."""
+        goal = np.asarray(obs.goal, dtype=float)
+        if (
+            obs.step == 0
+            or self._memory_goal is None
+            or not np.array_equal(goal, self._memory_goal)
+        ):
+            self._memory = np.zeros((0, 2))
+            self._memory_goal = goal.copy()
+        if hits.shape[0] == 0:
+            return
+        pts = np.vstack([self._memory, hits])
+        keys = np.floor(pts / _MEMORY_CELL).astype(np.int64)
+        _, first = np.unique(keys, axis=0, return_index=True)
+        self._memory = pts[np.sort(first)]
+
+    def _cost_to_go(
+        self, pos: NDArray[np.float64], goal: NDArray[np.float64], radius: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+        """Return the cost-to-go grid D (m), its origin (2,) and spacing (m)."""
+        from scipy import ndimage, sparse
+        from scipy.sparse import csgraph
+
+        h = self.resolution
+        pts = self._memory
+        allp = np.vstack([pts, pos[None, :], goal[None, :]])
+        pad = 1.0 + radius + self.margin
+        origin = allp.min(axis=0) - pad
+        shape = tuple(
+            int(s) for s in np.ceil((allp.max(axis=0) + pad - origin) / h).astype(int) + 1
+        )
+        nx, ny = shape
+        if pts.shape[0]:
+            idx = np.clip(np.rint((pts - origin) / h).astype(int), 0, [nx - 1, ny - 1])
+            occ = np.zeros(shape, dtype=bool)
+            occ[idx[:, 0], idx[:, 1]] = True
+            owner = np.full(shape, -1, dtype=np.int64)
+            owner[idx[:, 0], idx[:, 1]] = np.arange(pts.shape[0])
+            _, (ix, iy) = ndimage.distance_transform_edt(~occ, return_indices=True)
+            centres = origin + h * np.stack(
+                np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1
+            )
+            nearest = pts[owner[ix, iy]]
+            dist = np.hypot(*(centres - nearest).transpose(2, 0, 1))
+        else:
+            dist = np.full(shape, np.inf)
+        hard = radius + 0.5 * self.margin
+        soft = hard + 0.3
+        cost = 1.0 + 30.0 * (dist < hard) + 2.0 * np.clip((soft - dist) / 0.3, 0.0, 1.0)
+        flat = cost.ravel()
+        ids = np.arange(nx * ny).reshape(shape)
+        rows, cols, w = [], [], []
+        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            # Pairs (i, j) -> (i + dx, j + dy) inside the grid (dx >= 0).
+            j0, j1 = max(0, -dy), ny - max(0, dy)
+            a = ids[0 : nx - dx, j0:j1].ravel()
+            b = ids[dx:nx, j0 + dy : j1 + dy].ravel()
+            step = h * math.hypot(dx, dy)
+            wt = step * 0.5 * (flat[a] + flat[b])
+            rows += [a, b]
+            cols += [b, a]
+            w += [wt, wt]
+        graph = sparse.csr_matrix(
+            (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny,) * 2
+        )
+        g = np.clip(np.rint((goal - origin) / h).astype(int), 0, [nx - 1, ny - 1])
+        D = csgraph.dijkstra(graph, indices=int(ids[g[0], g[1]])).reshape(shape)
+        return D, origin, h
 
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
-        """Return the heuristic plan for ``observation``, shape (horizon, 2).
+        """Return the plan of the best clear arc for ``observation``, shape (horizon, 2).
 
         Parameters
         ----------
         observation : Observation
-            Current observation; input 0 is v (m/s), input 1 is omega (rad/s).
+            Current observation; input 0 is v (m/s), input 1 is omega (rad/s) or, for a
+            car (``input_names[1] == "steering"``), the steering angle (rad).
 
         Returns
         -------
         ndarray, shape (observation.horizon, 2)
-            Inputs within ``[input_lo, input_hi]``. Never None for a valid observation.
+            Inputs within ``[input_lo, input_hi]``; zeros once the goal is reached.
+            Never None for a valid observation.
 
         Raises
         ------
@@ -305,17 +384,19 @@ class HeuristicPlanner(_TextPlanner):
 
         Examples
         --------
-        A wall 0.3 m ahead (closer than ``stop_distance``) and the goal straight ahead:
-        the planner stops and turns instead of driving on.
+        A wall 0.3 m ahead across the way to the goal: the unicycle does not drive into
+        it; it turns (in place or while slowing) to go around.
 
         >>> import numpy as np
+        >>> angles = np.linspace(-np.pi / 2, np.pi / 2, 37)
         >>> obs = Observation(
         ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([2.0, 0.0]),
-        ...     goal_radius=0.1, lidar_ranges=np.array([3.5, 0.3, 3.5]),
-        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=1,
+        ...     goal_radius=0.1, lidar_ranges=np.minimum(0.3 / np.cos(angles), 3.5),
+        ...     lidar_angles=angles, lidar_max_range=3.5, horizon=1,
         ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
-        >>> HeuristicPlanner().plan(obs)
-        array([[0. , 0.5]])
+        >>> v, omega = HeuristicPlanner().plan(obs)[0]
+        >>> bool(v * 0.1 < 0.3 - 0.105 - 0.1), abs(float(omega)) > 0.2
+        (True, True)
         """
         obs = _check_observation(observation)
         lo = np.asarray(obs.input_lo, dtype=float)
@@ -325,30 +406,86 @@ class HeuristicPlanner(_TextPlanner):
         angles = np.asarray(obs.lidar_angles, dtype=float)
         pos = obs.position
         theta = obs.heading
-        # Lidar hits as points in the world frame, so that they can be re-read from each
-        # predicted pose; beams at max range carry no obstacle.
+        n = int(obs.horizon)
+        car = _is_car(obs)
+        radius = (
+            self.footprint_radius
+            if self.footprint_radius is not None
+            else _DEFAULT_FOOTPRINT["bicycle" if car else "unicycle"]
+        )
         hit = ranges < obs.lidar_max_range
         beam = theta + angles[hit]
-        hits = pos + ranges[hit, None] * np.column_stack([np.cos(beam), np.sin(beam)])
-        n = int(obs.horizon)
-        plan = np.empty((n, 2))
-        noisy = self.rng is not None and np.any(self.noise_std > 0)
-        # The rollout is sequential: each step's command depends on the pose it predicts.
-        for k in range(n):
-            rel = hits - pos
-            hit_r = np.hypot(rel[:, 0], rel[:, 1])
-            hit_a = _wrap(np.arctan2(rel[:, 1], rel[:, 0]) - theta)
-            d_goal = goal - pos
-            los = float(_wrap(math.atan2(d_goal[1], d_goal[0]) - theta))
-            dist = float(np.hypot(*d_goal))
-            u = np.array(self._command(los, dist, hit_r, hit_a, obs.goal_radius, lo, hi))
-            if noisy:
-                assert self.rng is not None
-                u = u + self.rng.normal(0.0, self.noise_std)
-            u = np.clip(u, lo, hi)
-            plan[k] = u
-            pos = pos + u[0] * obs.dt * np.array([math.cos(theta), math.sin(theta)])
-            theta = theta + u[1] * obs.dt
+        self._remember(obs, pos + ranges[hit, None] * np.column_stack([np.cos(beam), np.sin(beam)]))
+        if obs.goal_distance <= obs.goal_radius:
+            plan = np.zeros((n, 2))
+            plan[:, 0] = np.clip(0.0, lo[0], hi[0])
+            return _text_to_plan(
+                self, format_plan(np.clip(plan, lo, hi), decimals=self.decimals), n
+            )
+
+        D, origin, h = self._cost_to_go(pos, goal, radius)
+        dt = float(obs.dt)
+        steps = max(n, int(math.ceil(self.lookahead / dt)))
+        v_max = float(hi[0])
+        speeds = np.array([max(float(lo[0]), f * v_max) for f in _SPEED_FRACTIONS])
+        turns = np.linspace(float(lo[1]), float(hi[1]), _N_TURNS)
+        V, U = (a.ravel() for a in np.meshgrid(speeds, turns, indexing="ij"))
+        omega = V * np.tan(U) / self.wheelbase if car else U
+        # Exact arcs of constant (v, omega) over the rollout, all candidates at once.
+        t = dt * np.arange(1, steps + 1)
+        ang = theta + omega[:, None] * t[None, :]
+        small = np.abs(omega) < 1e-9
+        safe_w = np.where(small, 1.0, omega)[:, None]
+        dx = np.where(
+            small[:, None],
+            V[:, None] * t * math.cos(theta),
+            V[:, None] * (np.sin(ang) - math.sin(theta)) / safe_w,
+        )
+        dy = np.where(
+            small[:, None],
+            V[:, None] * t * math.sin(theta),
+            V[:, None] * (math.cos(theta) - np.cos(ang)) / safe_w,
+        )
+        P = pos + np.stack([dx, dy], axis=-1)  # (C, T, 2)
+
+        pts = self._memory
+        reach = v_max * steps * dt + radius + self.margin + 0.5
+        near = pts[np.hypot(*(pts - pos).T) <= reach] if pts.shape[0] else pts
+        if near.shape[0]:
+            d_now = float(np.hypot(*(near - pos).T).min())
+            diff = P[:, :, None, :] - near[None, None, :, :]
+            clr = np.sqrt((diff**2).sum(-1)).min(axis=(1, 2))
+        else:
+            d_now = math.inf
+            clr = np.full(V.shape, math.inf)
+        want = radius + self.margin
+        need = want if d_now >= want else d_now - 1e-3
+        ok = clr >= need
+        if car and np.any(ok & (V > 0)):
+            ok &= V > 0  # a car standing still cannot turn: never choose it while it can move
+
+        def interp(q: NDArray[np.float64]) -> NDArray[np.float64]:
+            from scipy import ndimage
+
+            c = ((q - origin) / h).T
+            return np.asarray(ndimage.map_coordinates(D, c, order=1, mode="nearest"))
+
+        end = P[:, -1, :]
+        e = h / 2.0
+        gx = interp(end + [e, 0.0]) - interp(end - [e, 0.0])
+        gy = interp(end + [0.0, e]) - interp(end - [0.0, e])
+        descent = np.arctan2(-gy, -gx)
+        flat = (np.abs(gx) + np.abs(gy)) < 1e-12
+        mis = np.where(flat, 0.0, 1.0 - np.cos(ang[:, -1] - descent))
+        score = interp(end) + self.heading_weight * mis
+        if np.any(ok):
+            best = int(np.argmin(np.where(ok, score, np.inf)))
+        else:
+            best = int(np.argmax(clr))  # nothing is clear: the arc that stays farthest away
+        plan = np.tile([V[best], U[best]], (n, 1))
+        if self.rng is not None and np.any(self.noise_std > 0):
+            plan = plan + self.rng.normal(0.0, self.noise_std, size=plan.shape)
+        plan = np.clip(plan, lo, hi)
         return _text_to_plan(self, format_plan(plan, decimals=self.decimals), n)
 
 

@@ -17,7 +17,7 @@ is (the paper's tube is a discrete-time object).
 
 The three filter arms of Table II (`make_filter`):
 
-* ``"none"``: `Unfiltered`, the planner's first input clipped to the first-step box, braking
+* ``"none"``: `Unfiltered`, the planner's first input clipped to the input box, braking
   when the planner gives no usable plan;
 * ``"one-step"``: `SafetyFilter` with ``lookahead=1, n_brake=0``: only the next set
   ``R_1`` is checked (like the paper's LLM-AISF comparison);
@@ -57,6 +57,7 @@ from zonoreach.sim.world import World
 __all__ = [
     "ARMS",
     "MODEL_KINDS",
+    "PRESETS",
     "SIM_X0_HALFWIDTH",
     "EpisodeRecord",
     "TubeSnapshot",
@@ -82,8 +83,13 @@ MODEL_KINDS: tuple[str, ...] = ("auto", "affine", "lifted", "scheduled")
 SIM_X0_HALFWIDTH: tuple[float, ...] = (0.01, 0.01, 0.002, 0.002)
 """Initial-set half-widths ``[px, py, cos psi, sin psi]`` of `make_filter` (see above)."""
 
-#: Largest first-step speed of the filtered arms (m/s), as in the paper (SPEC.md §4).
+#: The paper's cap on the first step's speed (m/s, SPEC.md §4), kept only by the
+#: ``"paper"`` preset of `make_filter` (rows that reproduce the paper); the default preset
+#: ``"full"`` lets every arm use the whole input box at every step.
 FIRST_STEP_V_MAX = 0.1
+
+PRESETS: tuple[str, ...] = ("full", "paper")
+"""Presets of `make_filter`: ``"full"`` (whole input box) and ``"paper"`` (v <= 0.1 first)."""
 
 #: Adjustment time budget of `make_filter` (s). It is deliberately so large that only the
 #: iteration budget (``max_iter``) binds, so an episode's outcome never depends on how
@@ -197,8 +203,8 @@ class Unfiltered:
     ----------
     input_lo, input_hi : array_like, shape (m,)
         Box the first input is clipped to. `make_filter` passes the filters' first-step box
-        (``v <= 0.1`` m/s), so the three arms of Table II drive at the same speeds and differ
-        only in what they check.
+        (the whole input box, or ``v <= 0.1`` m/s with the paper preset), so the three arms
+        of Table II drive at the same speeds and differ only in what they check.
     brake_input : array_like, shape (m,), optional
         Input applied when the planner gives no usable plan (default zeros).
 
@@ -448,14 +454,17 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
 
 
 def make_filter(
-    arm: str, model: ReachModel, scenario: Scenario, **overrides: Any
+    arm: str, model: ReachModel, scenario: Scenario, preset: str = "full", **overrides: Any
 ) -> SafetyFilter | Unfiltered:
     """Return the safety layer of one Table II arm for a scenario.
 
     Settings shared by the filtered arms: input box ``scenario.input_lo .. input_hi``;
-    first step ``v in [0, 0.1]`` m/s (the paper); ``x0_halfwidth`` = `SIM_X0_HALFWIDTH`;
-    ``time_budget`` = `REPRODUCIBLE_TIME_BUDGET` (only ``max_iter`` binds, so episodes are
-    reproducible).
+    ``x0_halfwidth`` = `SIM_X0_HALFWIDTH`; ``time_budget`` = `REPRODUCIBLE_TIME_BUDGET`
+    (only ``max_iter`` binds, so episodes are reproducible). The first step may use the
+    whole box (``preset="full"``, the default) or only ``v <= FIRST_STEP_V_MAX`` = 0.1 m/s
+    (``preset="paper"``, as in the paper's experiments; every arm, the unfiltered one
+    included, then drives at that speed, since the robot applies a fresh plan's first
+    row at every step).
 
     * ``"none"``: `Unfiltered` clipping to the first-step box;
     * ``"one-step"``: `SafetyFilter` with ``lookahead=1, n_brake=0`` (checks only ``R_1``);
@@ -468,6 +477,8 @@ def make_filter(
         Reach model (`make_model`); unused by ``"none"``.
     scenario : Scenario
         Supplies the input bounds.
+    preset : {"full", "paper"}, default "full"
+        First-step box: the whole input box, or the paper's ``v <= 0.1`` m/s.
     **overrides
         Keyword arguments of `SafetyFilter` (or of `Unfiltered` for ``"none"``) that replace
         the defaults above.
@@ -479,7 +490,7 @@ def make_filter(
     Raises
     ------
     ValueError
-        Unknown ``arm``.
+        Unknown ``arm`` or ``preset``.
     TypeError
         ``scenario`` is not a `Scenario`, or an override is not accepted by the arm.
 
@@ -489,18 +500,25 @@ def make_filter(
     >>> from zonoreach.sim.robots import Unicycle
     >>> f = make_filter("zonoreach", make_model(Unicycle(), "affine"), cubic_world())
     >>> f.first_step_hi.tolist(), f.n_brake, f.lookahead
-    ([0.1, 0.5], 1, None)
+    ([0.5, 0.5], 1, None)
+    >>> make_filter("zonoreach", f.model, cubic_world(), "paper").first_step_hi.tolist()
+    [0.1, 0.5]
+    >>> make_filter("none", f.model, cubic_world()).input_hi.tolist()
+    [0.5, 0.5]
     >>> make_filter("one-step", f.model, cubic_world()).lookahead
     1
     """
     if arm not in ARMS:
         raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     lo = np.array(scenario.input_lo, dtype=float)
     hi = np.array(scenario.input_hi, dtype=float)
     first_hi = hi.copy()
-    first_hi[0] = min(FIRST_STEP_V_MAX, hi[0])
+    if preset == "paper":
+        first_hi[0] = min(FIRST_STEP_V_MAX, hi[0])
     if arm == "none":
         kw: dict[str, Any] = {"input_lo": lo, "input_hi": first_hi}
         kw.update(overrides)

@@ -3,8 +3,10 @@
 `Lidar.scan` casts evenly spaced beams from the robot's centre against every obstacle
 edge of a `World` (one vectorised solve over beams x edges) and optionally adds bounded
 uniform range noise. `obstacles_from_lidar` turns the hits within a detection distance
-into small zonotopes for the filter when no map is available; it is an estimate of the
-obstacles, not a proof (see its docstring for what it can miss).
+into thin zonotopes for the filter when no map is available: segments along the hits and
+slivers over the gaps between beams, which cover every obstacle point the beams could
+miss under stated assumptions on the obstacles (see its docstring for those, and for
+what is not covered).
 """
 
 from __future__ import annotations
@@ -287,11 +289,18 @@ def lidar_points(
     return np.asarray(x[:2] + r[:, None] * np.stack([np.cos(psi + a), np.sin(psi + a)], axis=1))
 
 
+#: Smallest half-thickness (m) of a segment piece, so that every piece is 2-D.
+_FLOOR = 1e-6
+#: Turning angle (rad) below which three hits count as collinear (rounding of exact hits).
+_COLLINEAR = 1e-9
+
+
 def _chunk_zonotope(P: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
     """Return centre (2,) and generators (2, 2) of a rectangle holding points P grown by t.
 
     The rectangle is aligned with the chord from the first to the last point; it contains
-    the convex hull of P Minkowski-summed with the disk of radius t.
+    the convex hull of P Minkowski-summed with the square of half-width t (hence the disk
+    of radius t).
     """
     chord = P[-1] - P[0]
     length = float(np.hypot(*chord))
@@ -303,6 +312,41 @@ def _chunk_zonotope(P: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
     return c, G
 
 
+def _turn(a: FloatArray, b: FloatArray) -> float:
+    """Return the unsigned angle (rad) between directions a and b."""
+    return float(abs(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)))
+
+
+def _segment_thickness(P: FloatArray, i: int, lo: int, hi: int, eta: float) -> float:
+    """Return the half-thickness t of the piece over the segment ``P[i] -> P[i + 1]``.
+
+    ``lo .. hi`` are the indices of the run. The true boundary between two hits of one
+    convex obstacle lies in the triangle between the chord and the neighbouring chords
+    extended (a line meets a convex curve at most twice), and, with corners of at least
+    90 degrees, in the Thales disk of the chord (within ``l / 2`` of it). The triangle's
+    height ``l / (cot b1 + cot b2)`` (b1, b2 the turning angles at the two ends) is used
+    when both neighbours exist and both angles are acute; it is 0 when a neighbouring
+    chord is collinear with this one (three collinear boundary points: a flat face). The
+    same bounds hold at a concave junction of two such obstacles (on the far side of the
+    chord), which is why the piece is symmetric about the chord. With range noise the
+    neighbour directions are unreliable and the Thales bound is used, plus ``2 eta``.
+    """
+    d = P[i + 1] - P[i]
+    length = float(np.hypot(*d))
+    thales = length / 2.0
+    if eta > 0.0 or length == 0.0:
+        return thales + 2.0 * eta
+    b1 = _turn(P[i] - P[i - 1], d) if i - 1 >= lo else None
+    b2 = _turn(d, P[i + 2] - P[i + 1]) if i + 2 <= hi else None
+    # Three collinear hits of a convex boundary: the boundary contains the segment
+    # between the outer two, so this chord is on a face.
+    if (b1 is not None and b1 < _COLLINEAR) or (b2 is not None and b2 < _COLLINEAR):
+        return 0.0
+    if b1 is None or b2 is None or b1 >= np.pi / 2 or b2 >= np.pi / 2:
+        return thales
+    return min(thales, length / (1.0 / np.tan(b1) + 1.0 / np.tan(b2)))
+
+
 def obstacles_from_lidar(
     ranges: Any,
     angles: Any,
@@ -311,48 +355,53 @@ def obstacles_from_lidar(
     *,
     max_range: float = 3.5,
     noise: float = 0.0,
-    points_per_obstacle: int = 3,
-    max_link: float = 0.5,
+    max_link: float = 0.3,
     footprint_radius: float = 0.0,
     footprint_generators: int = 4,
 ) -> list[Zonotope]:
-    """Return small zonotopes covering the lidar hits within the detection distance.
+    """Return thin zonotopes along the lidar hits that cover what the beams could miss.
 
-    Construction (for a scan of beams at increasing angles with spacing ``dtheta``):
+    Let ``c(r) = 2 r sin(dtheta / 2)`` be the gap between neighbouring beams (spacing
+    ``dtheta``) at range r. A beam is *used* if it hit something (``range < max_range``)
+    that may lie within the reach of the detection distance d (``range - noise - c(range)
+    <= d``); its world-frame hit point is ``p_i``. Neighbouring used beams whose hits are
+    at most ``max_link + 2 noise`` apart are *linked*: a run of linked beams traces one
+    surface. The result holds two kinds of pieces, each a 2-generator zonotope (plus the
+    footprint's generators when ``footprint_radius > 0``):
 
-    1. A beam is used if it hit something (``range < max_range``) and the hit may be
-       within the detection distance d (``range - noise <= d``). Its world-frame hit
-       point is ``p_i``.
-    2. Neighbouring used beams are *linked* if their hit points are at most
-       ``max_link + 2 noise`` apart; linked beams form runs that likely trace one surface.
-    3. Each run is cut into chunks of ``points_per_obstacle`` consecutive hits that share
-       their end points (so the polyline through the hits is covered without gaps); a
-       lone hit is a chunk of one. Each chunk becomes a rectangle zonotope aligned with
-       its chord that contains the hull of its hit points grown by a thickness t:
+    * **Segment pieces**, one per linked pair (collinear neighbours on a flat face are
+      merged into one piece): a rectangle along the chord ``p_i p_{i+1}`` (lengthened by
+      ``noise`` at both ends), of half-thickness t on both sides. ``t = 0`` on a flat
+      face (a neighbouring chord collinear with it), else the height of the triangle
+      formed with the neighbouring chords at a corner hidden between the beams, at
+      most the Thales bound ``l / 2`` (l the chord length), plus ``2 noise`` with noise.
+    * **Gap pieces**, one per pair of neighbouring beams that are not linked and of which
+      at least one is used (the ends of runs, depth jumps, lone hits): a rectangle
+      covering the part of the wedge between the two beams with range in
+      ``[min(r_i, r_{i+1}) - noise - c, d + noise + c]``, c the beam gap there.
 
-       * a chunk of several hits: ``t = 2 noise + max(g, l) / 2`` with ``l`` the longest
-         link in the chunk and ``g = 2 (r + noise) sin(dtheta / 2)`` the chord between
-         neighbouring beams at the chunk's largest range r (the gap a surface can hide in
-         between beams). Why ``l / 2``: if the true boundary between two neighbouring
-         hits is a convex chain that sees their segment under an angle of at least 90
-         degrees (a flat face, or a corner of >= 90 degrees pointing at the robot between
-         the beams), Thales' theorem puts it inside the disk whose diameter is that
-         segment, hence within ``l / 2`` of it; the ``2 noise`` term covers the
-         difference between the measured and the true hit points;
-       * a lone hit: ``t = noise + g / 2``.
-    4. With ``footprint_radius > 0`` each rectangle is also grown by `footprint_zonotope`.
+    What the beams can miss, and why this covers it. Assume (A1) every obstacle is a
+    convex polygon whose corners are at least 90 degrees (boxes, walls, the regular
+    polygons of the built-in scenarios), (A2) every obstacle is wider, in every
+    direction, than the beam gap ``c(d + max_link)``, and (A3) linked hits lie on one
+    obstacle or on two obstacles meeting at a corner of at least 90 degrees. Then every
+    obstacle boundary point q the sensor could see (nothing between it and the sensor)
+    at a bearing between two used neighbouring beams, within range d, lies in a piece:
 
-    What this can miss (it is an estimate, not a guarantee; the known map
-    `World.obstacles` is the sound source):
+    * between linked beams, q is on the boundary chain between the two hits, which a
+      line meets at most twice, so it lies in the triangle of the chord and the
+      neighbouring chords, and (A1) in the Thales disk of the chord;
+    * between beams that are not linked, q's obstacle is too wide to fit between the
+      beams (A2), so it crosses one of the two rays, and beyond that ray's first hit;
+      a corner of at least 90 degrees (A1) then reaches at most one beam gap nearer to
+      the sensor than that hit, so q is in the gap piece.
 
-    * obstacles thinner than the beam gap ``2 r sin(dtheta / 2)`` at their range, which
-      can fall between two beams and not be hit at all;
-    * the part of an obstacle between the last beam of a run and the next beam (up to a
-      beam gap sideways, and along the beam as far as the surface runs), and corners
-      sharper than 90 degrees poking towards the robot between two beams;
-    * surfaces seen at grazing incidence whose neighbouring hits are more than
-      ``max_link`` apart (the segment between them is not covered);
-    * anything beyond d, outside the field of view, or occluded.
+    Not covered, by design: obstacles that break (A1)-(A3) (thin posts between beams,
+    sharp corners pointing at the robot), anything beyond d, outside the field of view
+    (beyond the outermost beams) or hidden behind other obstacles. The known map
+    `World.obstacles` is the sound source when those matter. `tests/sim/test_lidar.py`
+    checks the claim by ray casting thousands of bearings between the beams of random
+    box worlds.
 
     Parameters
     ----------
@@ -368,9 +417,7 @@ def obstacles_from_lidar(
         The lidar's maximum range (m).
     noise : float, default 0
         Bound on the range noise (m), as in `Lidar`.
-    points_per_obstacle : int, default 3
-        Hits per chunk (>= 2).
-    max_link : float, default 0.5
+    max_link : float, default 0.3
         Largest distance between neighbouring hits that are joined (m).
     footprint_radius : float, default 0
         Robot footprint radius to grow each zonotope by (m).
@@ -380,7 +427,8 @@ def obstacles_from_lidar(
     Returns
     -------
     list of Zonotope
-        2-D zonotopes (2 generators, plus q with a footprint), in beam order.
+        2-D zonotopes (2 generators, plus q with a footprint): segment pieces and gap
+        pieces, in beam order.
 
     Raises
     ------
@@ -389,9 +437,13 @@ def obstacles_from_lidar(
 
     Examples
     --------
-    >>> Z = obstacles_from_lidar([1.0, 1.0, 3.5], [-0.1, 0.0, 0.1], [0.0, 0.0, 1.0, 0.0])
-    >>> len(Z), bool(Z[0].contains([1.0, 0.0]))
-    (1, True)
+    A flat wall 1 m ahead, seen by three beams: one segment piece of zero thickness
+    along the wall between the outer hits, and a gap piece beyond each end.
+
+    >>> a = np.array([-0.1, 0.0, 0.1])
+    >>> Z = obstacles_from_lidar(1.0 / np.cos(a), a, [0.0, 0.0, 1.0, 0.0])
+    >>> len(Z), bool(Z[0].contains([1.0, 0.05])), bool(Z[0].contains([0.99, 0.0]))
+    (3, True, False)
     """
     r, a, x = _scan_arrays(ranges, angles, state)
     if r.shape[0] > 1 and np.any(np.diff(a) <= 0):
@@ -399,25 +451,32 @@ def obstacles_from_lidar(
     d = as_nonnegative_float(detection_distance, "detection_distance")
     mr = as_nonnegative_float(max_range, "max_range")
     eta = as_nonnegative_float(noise, "noise")
-    k = as_positive_int(points_per_obstacle, "points_per_obstacle", minimum=2)
     link = as_nonnegative_float(max_link, "max_link")
     disk = footprint_zonotope(footprint_radius, footprint_generators)
-
-    used = (r < mr) & (r - eta <= d)
+    B = r.shape[0]
+    if B == 0:
+        return []
+    psi = float(np.arctan2(x[3], x[2]))
+    p0 = x[:2]
     P = lidar_points(r, a, x)
     spacing = np.diff(a)
-    # Each beam's gap angle is the wider of its two neighbouring spacings.
-    gap = np.zeros(r.shape[0])
-    if r.shape[0] > 1:
-        gap = np.maximum(np.concatenate([spacing, [0.0]]), np.concatenate([[0.0], spacing]))
-    beam_chord = 2.0 * (r + eta) * np.sin(gap / 2.0)
-
-    step = np.hypot(*(P[1:] - P[:-1]).T) if r.shape[0] > 1 else np.zeros(0)
+    hit = r < mr
+    gap_at = lambda rho, k: 2.0 * rho * np.sin(spacing[k] / 2.0)  # noqa: E731
+    near = r - eta
+    if B > 1:
+        reach_gap = 2.0 * r * np.sin(np.maximum(np.r_[spacing, 0.0], np.r_[0.0, spacing]) / 2.0)
+    else:
+        reach_gap = np.zeros(1)
+    used = hit & (near - reach_gap <= d)
+    step = np.hypot(*(P[1:] - P[:-1]).T) if B > 1 else np.zeros(0)
     linked = used[:-1] & used[1:] & (step <= link + 2.0 * eta)
 
     out: list[Zonotope] = []
-    i, B = 0, r.shape[0]
-    # Walks the beams run by run; B is tens of beams, and each run yields a few chunks.
+
+    def emit(c: FloatArray, G: FloatArray) -> None:
+        out.append(Zonotope(c, np.hstack([G, disk.generators])))
+
+    i = 0
     while i < B:
         if not used[i]:
             i += 1
@@ -425,14 +484,50 @@ def obstacles_from_lidar(
         j = i
         while j < B - 1 and linked[j]:
             j += 1
-        starts = range(i, j, k - 1) if j > i else range(i, i + 1)
-        for s in starts:
-            e = min(s + k - 1, j)
-            if e > s:
-                t = 2.0 * eta + max(beam_chord[s : e + 1].max(), step[s:e].max()) / 2.0
-            else:
-                t = eta + beam_chord[s] / 2.0
-            c, G = _chunk_zonotope(P[s : e + 1], float(t))
-            out.append(Zonotope(c, np.hstack([G, disk.generators])))
+        # Segment pieces over the run i..j, merging flat stretches.
+        s = i
+        while s < j:
+            t = _segment_thickness(P, s, i, j, eta)
+            e = s + 1
+            while t == 0.0 and e < j and _segment_thickness(P, e, i, j, eta) == 0.0:
+                e += 1
+            u = P[e] - P[s]
+            length = max(float(np.hypot(*u)), 1e-300)
+            nrm = np.array([-u[1], u[0]]) / length
+            # With noise the true hits may lie up to eta further along the chord.
+            along = u / 2.0 * (1.0 + 2.0 * eta / length)
+            emit((P[s] + P[e]) / 2.0, np.stack([along, nrm * max(t, _FLOOR)], axis=1))
+            s = e
         i = j + 1
+
+    # Gap pieces between neighbours that are not linked (one of them used).
+    for k in range(B - 1):
+        if linked[k] or not (used[k] or used[k + 1]):
+            continue
+        rho0 = float(min(r[k], r[k + 1])) - eta
+        rho0 -= float(gap_at(max(rho0, 0.0), k))
+        rho0 = max(rho0, 0.0)
+        rho1 = d + eta
+        rho1 += float(gap_at(rho1, k))
+        if rho1 <= rho0:
+            continue
+        # The wedge slice rho0 <= range <= rho1 between the two rays lies in the
+        # quadrilateral of the near chord and the tangent to the far arc (which meets
+        # the rays at rho1 / cos(dtheta / 2)); cover it by a rectangle along the bisector.
+        u0 = np.array([np.cos(psi + a[k]), np.sin(psi + a[k])])
+        u1 = np.array([np.cos(psi + a[k + 1]), np.sin(psi + a[k + 1])])
+        mid = (u0 + u1) / np.hypot(*(u0 + u1))
+        far = rho1 / np.cos(spacing[k] / 2.0)
+        V = np.stack(
+            [
+                p0 + rho0 * mid,
+                p0 + rho0 * u0,
+                p0 + far * u0,
+                p0 + far * u1,
+                p0 + rho0 * u1,
+                p0 + rho1 * mid,
+            ]
+        )
+        c, G = _chunk_zonotope(V, 0.0)
+        emit(c, G)
     return out

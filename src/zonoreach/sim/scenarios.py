@@ -18,6 +18,7 @@ goal; the same seed always gives the same scenario.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,7 +32,14 @@ from zonoreach.observation import Observation
 from zonoreach.sim.lidar import Lidar
 from zonoreach.sim.world import Obstacle, World, _fields_equal
 
-__all__ = ["SCENARIOS", "Scenario", "cubic_world", "house_world", "jetracer_lab"]
+__all__ = [
+    "SCENARIOS",
+    "STEP_LIMIT_FACTOR",
+    "Scenario",
+    "cubic_world",
+    "house_world",
+    "jetracer_lab",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +51,9 @@ GOAL_MARGIN = 0.1
 _MAX_TRIES = 200
 #: Grid spacing (m) of the path-existence check on randomised scenarios.
 _GRID = 0.05
+#: Step limit of the built-in scenarios: this many times the steps needed to drive the
+#: shortest collision-free path at full speed (`Scenario.step_limit`).
+STEP_LIMIT_FACTOR = 2.0
 
 _UNICYCLE_INPUTS = (("v", "omega"), (0.0, -0.5), (0.5, 0.5))
 _BICYCLE_INPUTS = (("v", "steering"), (0.0, -0.4), (0.5, 0.4))
@@ -80,6 +91,10 @@ class Scenario:
         Seed the scenario was drawn with (None if not randomised or unseeded).
     randomized : bool
         Whether obstacles, start and goal were perturbed.
+    path_length : float or None
+        Length (m) of a short collision-free path of the footprint from start to goal
+        (`World.shortest_path`, an upper bound on the shortest one within a few %); the
+        built-in scenarios set it and derive ``max_steps`` from it (`step_limit`).
 
     Examples
     --------
@@ -104,6 +119,7 @@ class Scenario:
     input_names: tuple[str, ...] = _UNICYCLE_INPUTS[0]
     seed: int | None = None
     randomized: bool = False
+    path_length: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.world, World):
@@ -136,6 +152,44 @@ class Scenario:
         if len(self.input_names) != 2:
             raise ValueError("input_names must name the 2 inputs")
         object.__setattr__(self, "input_names", tuple(self.input_names))
+        if self.path_length is not None:
+            object.__setattr__(
+                self, "path_length", as_nonnegative_float(self.path_length, "path_length")
+            )
+
+    def step_limit(self, speed: float | None = None, factor: float = STEP_LIMIT_FACTOR) -> int:
+        """Return ``ceil(factor * path_length / (speed * dt))``: steps to allow an episode.
+
+        Parameters
+        ----------
+        speed : float, optional
+            Speed (m/s) the robot can keep; default the full speed ``input_hi[0]``. Pass
+            the paper's first-step cap (0.1 m/s) for runs that keep it.
+        factor : float, default `STEP_LIMIT_FACTOR` (2)
+            Allowance over driving the shortest path at ``speed``.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ValueError
+            The scenario has no ``path_length``, or ``speed``/``factor`` is not > 0.
+
+        Examples
+        --------
+        >>> s = cubic_world()
+        >>> s.step_limit() == s.max_steps, s.step_limit(0.1) == 5 * s.max_steps
+        (True, True)
+        """
+        if self.path_length is None:
+            raise ValueError("scenario has no path_length; set it to derive a step limit")
+        v = float(self.input_hi[0]) if speed is None else as_nonnegative_float(speed, "speed")
+        f = as_nonnegative_float(factor, "factor")
+        if v == 0.0 or f == 0.0:
+            raise ValueError("speed and factor must be > 0")
+        return max(1, math.ceil(f * self.path_length / (v * self.dt) - 1e-9))
 
     @property
     def goal(self) -> FloatArray:
@@ -282,6 +336,25 @@ def _draw(
     raise RuntimeError(f"no admissible randomised scenario after {_MAX_TRIES} draws")
 
 
+# Path lengths of drawn worlds (worlds are immutable and hashable): a scenario rebuilt from
+# the same seed does not search its grid again.
+_PATH_CACHE: dict[tuple[World, bytes], float] = {}
+
+
+def _geometry(world: World, x0: FloatArray, v_max: float, dt: float) -> dict[str, Any]:
+    """Return the ``path_length`` and ``max_steps`` fields of a built-in scenario."""
+    key = (world, x0[:2].tobytes())
+    length = _PATH_CACHE.get(key)
+    if length is None:
+        P = world.shortest_path(x0[:2], world.goal, _GRID)
+        length = float(np.hypot(*np.diff(P, axis=0).T).sum())
+        if len(_PATH_CACHE) > 512:  # scenarios are cheap to redraw; bound the memory
+            _PATH_CACHE.clear()
+        _PATH_CACHE[key] = length
+    steps = max(1, math.ceil(STEP_LIMIT_FACTOR * length / (v_max * dt) - 1e-9))
+    return {"path_length": length, "max_steps": steps}
+
+
 def _regular_polygon(
     center: tuple[float, float], radius: float, k: int, phase: float
 ) -> FloatArray:
@@ -354,7 +427,7 @@ def cubic_world(seed: int | None = None, randomize: bool = False) -> Scenario:
         robot="unicycle",
         detection_distance=1.0,
         dt=0.1,
-        max_steps=600,
+        **_geometry(world, x0, float(hi[0]), 0.1),
         input_lo=np.array(lo),
         input_hi=np.array(hi),
         input_names=names,
@@ -442,7 +515,7 @@ def house_world(seed: int | None = None, randomize: bool = False) -> Scenario:
         robot="unicycle",
         detection_distance=1.0,
         dt=0.1,
-        max_steps=1500,
+        **_geometry(world, x0, float(hi[0]), 0.1),
         input_lo=np.array(lo),
         input_hi=np.array(hi),
         input_names=names,
@@ -518,7 +591,7 @@ def jetracer_lab(seed: int | None = None, randomize: bool = False) -> Scenario:
         robot="bicycle",
         detection_distance=2.0,
         dt=0.1,
-        max_steps=600,
+        **_geometry(world, x0, float(hi[0]), 0.1),
         input_lo=np.array(lo),
         input_hi=np.array(hi),
         input_names=names,

@@ -918,6 +918,130 @@ class World:
         return np.minimum(out, mr)
 
     # ------------------------------------------------------------------ filter view
+    def shortest_path(self, start: Any, goal: Any, resolution: float = 0.05) -> FloatArray:
+        """Return a short collision-free path of the robot's centre, shape (k, 2), k >= 2.
+
+        A path of the footprint disk (clearance >= 0 at every point, not only at grid
+        nodes) from ``start`` to ``goal``, found in two stages:
+
+        1. Dijkstra over the 8-neighbour grid of spacing h = ``resolution`` whose nodes
+           have clearance > h / sqrt 2 (so the segment between two neighbouring free
+           nodes, every point of it within h / sqrt 2 of an end, is clear: clearance is
+           1-Lipschitz), from the node nearest ``start`` to the node nearest ``goal``;
+        2. string pulling: from each kept vertex, jump to the farthest later vertex that
+           it sees, where a segment counts as clear when its samples, spaced s = h / 4,
+           all have clearance >= s / 2 (again by the Lipschitz bound).
+
+        Its length is therefore an upper bound on the length of the shortest
+        collision-free path; on worlds of convex obstacles it is within a few grid
+        spacings of it (the tests compare with the closed-form path around a box).
+        Cost: O(G log G) for G grid nodes plus O(k^2) segment checks.
+
+        Parameters
+        ----------
+        start, goal : array_like, shape (2,)
+            Centre positions (m); each must have clearance > h / sqrt 2 and lie within
+            `bounds` (or, without bounds, within 1 m of the obstacles' bounding box).
+        resolution : float, default 0.05
+            Grid spacing h (m), > 0.
+
+        Returns
+        -------
+        ndarray, shape (k, 2)
+            Vertices from ``start`` to ``goal`` (m).
+
+        Raises
+        ------
+        ValueError
+            A bad argument, an endpoint too close to an obstacle, or no path on the grid
+            (the message says which).
+
+        Examples
+        --------
+        Around a 0.4 m box between two points 2 m apart:
+
+        >>> w = World([Obstacle.box([0.0, 0.0], [0.2, 0.2])], goal=[1.0, 0.0],
+        ...           robot_radius=0.1, bounds=(-1.5, 1.5, -1.0, 1.0))
+        >>> P = w.shortest_path([-1.0, 0.0], [1.0, 0.0])
+        >>> length = float(np.hypot(*np.diff(P, axis=0).T).sum())
+        >>> 2.0 < length < 2.2, bool(np.all(w.clearance(P) >= 0))
+        (True, True)
+        """
+        from scipy import sparse
+        from scipy.sparse import csgraph
+
+        a = as_vector(start, "start", 2)
+        b = as_vector(goal, "goal", 2)
+        h = as_nonnegative_float(resolution, "resolution")
+        if h == 0.0:
+            raise ValueError("resolution must be > 0")
+        if self.bounds is not None:
+            x0, x1, y0, y1 = self.bounds
+        else:
+            pts = np.vstack([a, b] + [o.vertices for o in self.obstacles])
+            x0, y0 = pts.min(axis=0) - 1.0
+            x1, y1 = pts.max(axis=0) + 1.0
+        xs, ys = np.arange(x0, x1 + h / 2, h), np.arange(y0, y1 + h / 2, h)
+        nx, ny = xs.size, ys.size
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        nodes = np.stack([X.ravel(), Y.ravel()], axis=1)
+        free = self.clearance(nodes) > h / np.sqrt(2.0)
+        for p, name in ((a, "start"), (b, "goal")):
+            if not self.clearance(p) > h / np.sqrt(2.0):
+                raise ValueError(
+                    f"{name} {p.tolist()} is within {h / np.sqrt(2):.3g} m of a collision"
+                )
+        ids = np.arange(nx * ny).reshape(nx, ny)
+        rows, cols, wts = [], [], []
+        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            j0, j1 = max(0, -dy), ny - max(0, dy)
+            u = ids[0 : nx - dx, j0:j1].ravel()
+            v = ids[dx:nx, j0 + dy : j1 + dy].ravel()
+            keep = free[u] & free[v]
+            rows.append(u[keep])
+            cols.append(v[keep])
+            wts.append(np.full(int(keep.sum()), h * np.hypot(dx, dy)))
+        r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+        graph = sparse.csr_matrix((w, (r, c)), shape=(nx * ny, nx * ny))
+
+        def node(p: FloatArray) -> int:
+            # The free node nearest p that p sees directly (its segment is clear).
+            d = np.hypot(*(nodes - p).T)
+            d[~free] = np.inf
+            for i in np.argsort(d)[:16]:
+                if np.isfinite(d[i]) and self._segment_clear(p, nodes[i], h):
+                    return int(i)
+            raise ValueError(f"no free grid node next to {p.tolist()}")
+
+        ia, ib = node(a), node(b)
+        dist, pred = csgraph.dijkstra(graph, directed=False, indices=ia, return_predecessors=True)
+        if not np.isfinite(dist[ib]):
+            raise ValueError(f"no collision-free path from {a.tolist()} to {b.tolist()}")
+        chain = [ib]
+        while chain[-1] != ia:
+            chain.append(int(pred[chain[-1]]))
+        P = nodes[chain[::-1]]
+        if P.shape[0] > 2:  # keep only the grid path's turning points (and its ends)
+            turn = np.any(np.abs(np.diff(P, 2, axis=0)) > h * 1e-6, axis=1)
+            P = np.vstack([P[0], P[1:-1][turn], P[-1]])
+        P = np.vstack([a, P, b])
+        # String pulling: each vertex jumps to the farthest later vertex it sees.
+        out, i = [P[0]], 0
+        while i < P.shape[0] - 1:
+            j = P.shape[0] - 1
+            while j > i + 1 and not self._segment_clear(P[i], P[j], h):
+                j -= 1
+            out.append(P[j])
+            i = j
+        return np.asarray(out)
+
+    def _segment_clear(self, p: FloatArray, q: FloatArray, h: float) -> bool:
+        """Return whether samples of pq spaced <= h / 4 all have clearance >= h / 8."""
+        s = h / 4.0
+        k = max(1, int(np.ceil(np.hypot(*(q - p)) / s)))
+        t = np.linspace(0.0, 1.0, k + 1)[:, None]
+        return bool(np.all(self.clearance(p + t * (q - p)) >= s / 2.0))
+
     def inflated_obstacles(
         self,
         radius: float | None = None,
