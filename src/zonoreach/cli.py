@@ -1,8 +1,9 @@
 """The ``zonoreach`` console script: ``zonoreach demo`` and ``zonoreach campaign``.
 
 ``zonoreach demo`` drives one robot through a world with a planner behind the safety
-filter, prints a summary table and writes a figure (obstacles, trajectory, reach tubes).
-It runs offline by default (the heuristic planner) in a few seconds.
+filter, prints a summary table and writes a figure (obstacles, trajectory, reach tubes,
+the steps where the filter bent the plan). It runs offline by default (the close-passing
+offline navigator, at full speed) in a few seconds.
 
 ``zonoreach campaign`` runs the Table II campaign (seeded episodes per scenario x filter
 arm x planner) on a process pool, a thread pool, in-process, or on Dask, and prints the
@@ -14,7 +15,6 @@ This is the only module that imports both `zonoreach.sim` and `zonoreach.llm`.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -37,17 +37,15 @@ from zonoreach.sim.episode import (
 )
 from zonoreach.sim.scenarios import SCENARIOS, Scenario
 
-__all__ = ["PLANNERS", "adversarial_planner", "heuristic_planner", "main"]
+__all__ = ["PLANNERS", "adversarial_planner", "close_planner", "heuristic_planner", "main"]
 
-#: Half-width of the heuristic planner's "ahead" cone used by the CLI (rad). The planner's
-#: default (30 degrees) sees a box corner beside its path only when the filter already has
-#: to stop it, and the two then deadlock in the cubic world; 45 degrees lets it steer
-#: around in time.
-HEURISTIC_FRONT_ANGLE = math.radians(45.0)
+#: Clearance (m) the close-passing planner keeps from obstacles: it passes them at about
+#: 2 cm, so close that the filter has to bend its plan now and then (the demo shows it).
+CLOSE_MARGIN = 0.025
 
 
 def heuristic_planner() -> HeuristicPlanner:
-    """Return the offline goal-seeking planner used by the CLI (picklable factory).
+    """Return the offline navigator used by the CLI (picklable factory).
 
     A module-level function, so process and Dask workers can unpickle it and build their
     own planner (see `run_campaign`).
@@ -55,15 +53,30 @@ def heuristic_planner() -> HeuristicPlanner:
     Returns
     -------
     HeuristicPlanner
-        A fresh planner whose "ahead" cone is `HEURISTIC_FRONT_ANGLE` (rad) wide on each
-        side; deterministic (no noise).
+        A fresh planner with its default 0.1 m margin; deterministic (no noise).
 
     Examples
     --------
-    >>> heuristic_planner().front_angle == HEURISTIC_FRONT_ANGLE
+    >>> heuristic_planner().margin
+    0.1
+    """
+    return HeuristicPlanner()
+
+
+def close_planner() -> HeuristicPlanner:
+    """Return the offline navigator that passes obstacles at about 2 cm (factory).
+
+    Returns
+    -------
+    HeuristicPlanner
+        A fresh planner with ``margin`` = `CLOSE_MARGIN` (m).
+
+    Examples
+    --------
+    >>> close_planner().margin == CLOSE_MARGIN
     True
     """
-    return HeuristicPlanner(front_angle=HEURISTIC_FRONT_ANGLE)
+    return HeuristicPlanner(margin=CLOSE_MARGIN)
 
 
 def adversarial_planner() -> AdversarialPlanner:
@@ -91,6 +104,7 @@ def adversarial_planner() -> AdversarialPlanner:
 PLANNERS: dict[str, Callable[[], Any]] = {
     "heuristic": heuristic_planner,
     "adversarial": adversarial_planner,
+    "close": close_planner,
 }
 
 
@@ -150,6 +164,7 @@ def _summary_rows(rec: EpisodeRecord) -> list[tuple[str, str]]:
         ("collisions", str(int(rec.collided))),
         ("min clearance", f"{rec.min_clearance:.3f} m"),
         ("statuses", statuses),
+        ("mean speed", f"{float(rec.inputs[:, 0].mean()) if rec.n_steps else 0.0:.2f} m/s"),
         ("planner failures", str(rec.planner_failures)),
         (
             "filter time",
@@ -299,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     --------
     >>> args = build_parser().parse_args(["demo", "--world", "house"])
     >>> args.command, args.world, args.planner, args.arm
-    ('demo', 'house', 'heuristic', 'zonoreach')
+    ('demo', 'house', 'close', 'zonoreach')
     """
     parser = argparse.ArgumentParser(
         prog="zonoreach",
@@ -310,7 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="drive one robot behind the safety filter, plot it")
     demo.add_argument("--world", choices=tuple(SCENARIOS), default="cubic")
     demo.add_argument(
-        "--planner", choices=(*PLANNERS, "openai"), default="heuristic", help="default heuristic"
+        "--planner",
+        choices=(*PLANNERS, "openai"),
+        default="close",
+        help="default close: the offline navigator passing obstacles at about 2 cm",
     )
     demo.add_argument("--arm", choices=ARMS, default="zonoreach", help="safety layer")
     demo.add_argument("--model", choices=MODEL_KINDS, default="auto", help="reach model")

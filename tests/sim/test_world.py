@@ -428,3 +428,45 @@ def test_obstacle_contains_rejects_bad_tol():
         box.contains([0.0, 0.0], tol=float("nan"))
     with pytest.raises(TypeError, match="tol"):
         box.contains([0.0, 0.0], tol="1")
+
+
+# ---------------------------------------------------------------------- shortest path
+def _around_box(a: float, w: float, h: float, r: float) -> float:
+    """Closed-form shortest path of a disk (radius r) from (-a, 0) to (a, 0) around a box
+    of half-widths (w, h) centred at the origin: tangent, arc, top side, arc, tangent."""
+    d = np.hypot(a - w, h)
+    phi = np.arctan2(h, a - w) + np.arcsin(r / d)
+    return float(2.0 * (np.sqrt(d * d - r * r) + r * phi) + 2.0 * w)
+
+
+@pytest.mark.parametrize(("w", "h", "r"), [(0.2, 0.2, 0.1), (0.3, 0.15, 0.05), (0.1, 0.3, 0.15)])
+def test_shortest_path_matches_the_closed_form_around_a_box(w: float, h: float, r: float) -> None:
+    world = World(
+        [Obstacle.box([0.0, 0.0], [w, h])],
+        goal=[1.0, 0.0],
+        robot_radius=r,
+        bounds=(-1.5, 1.5, -1.2, 1.2),
+    )
+    P = world.shortest_path([-1.0, 0.0], [1.0, 0.0], 0.02)
+    length = float(np.hypot(*np.diff(P, axis=0).T).sum())
+    exact = _around_box(1.0, w, h, r)
+    # A verified collision-free path can only be longer than the shortest one.
+    assert exact - 1e-9 <= length <= 1.02 * exact
+    s = np.linspace(0.0, 1.0, 200)[:, None]
+    dense = np.concatenate([p + s * (q - p) for p, q in zip(P[:-1], P[1:], strict=True)])
+    assert np.all(world.clearance(dense) >= 0.0)
+
+
+def test_shortest_path_in_an_empty_arena_is_the_straight_line() -> None:
+    world = World([], goal=[1.0, 0.0], bounds=(-2.0, 2.0, -2.0, 2.0))
+    P = world.shortest_path([-1.3, -0.7], [1.1, 0.9], 0.05)
+    assert np.hypot(*np.diff(P, axis=0).T).sum() == pytest.approx(np.hypot(2.4, 1.6), rel=1e-12)
+    with pytest.raises(ValueError, match="start"):
+        world.shortest_path([5.0, 0.0], [1.0, 0.0])
+    walled = World(
+        [Obstacle.box([0.0, 0.0], [0.1, 2.5])], goal=[1.0, 0.0], bounds=(-2.0, 2.0, -2.0, 2.0)
+    )
+    with pytest.raises(ValueError, match="no collision-free path"):
+        walled.shortest_path([-1.0, 0.0], [1.0, 0.0])
+    with pytest.raises(ValueError, match="resolution"):
+        world.shortest_path([-1.0, 0.0], [1.0, 0.0], 0.0)

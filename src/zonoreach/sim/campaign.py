@@ -21,6 +21,7 @@ so each worker builds its own planner; reach models are fitted once per worker.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import time
@@ -36,7 +37,9 @@ import numpy as np
 from zonoreach._validation import as_positive_int
 from zonoreach.sim.episode import (
     ARMS,
+    FIRST_STEP_V_MAX,
     MODEL_KINDS,
+    PRESETS,
     EpisodeRecord,
     make_filter,
     make_model,
@@ -72,6 +75,10 @@ CSV_COLUMNS: tuple[str, ...] = (
     "backup_rate",
     "planner_failures",
     "stuck",
+    "median_goal_steps",
+    "goal_time_ratio",
+    "frozen_rate",
+    "intervention_rate",
 )
 """Columns of `CampaignResult.to_csv`, in order."""
 
@@ -89,10 +96,18 @@ _MD_HEADER = (
     "p99 filter [ms]",
     "backup [%]",
     "stuck",
+    "median steps to goal",
+    "time / unfiltered",
+    "frozen [%]",
+    "intervened [%]",
 )
 
 #: Statuses that mean "the planner's plan was not used this step".
 _FALLBACK = ("backup", "brake")
+#: Statuses that mean "the safety layer changed the planner's plan this step".
+_INTERVENED = ("adjusted", "backup", "brake")
+#: Applied speeds (m/s) at or below this count as standing still ("frozen").
+_FROZEN_SPEED = 1e-6
 
 
 def episode_seeds(seed: int, scenario: str, episode: int) -> tuple[int, np.random.SeedSequence]:
@@ -166,6 +181,9 @@ class EpisodeSpec:
         ``"map"`` or ``"lidar"``.
     record_tubes_every : int
         Passed to `run_episode` (0: keep no tubes, the default for campaigns).
+    preset : str
+        First-step preset of `make_filter` (``"full"`` or the paper's ``"paper"``); with
+        ``"paper"`` and no ``max_steps`` the step limit is the scenario's at 0.1 m/s.
 
     Examples
     --------
@@ -195,6 +213,7 @@ class EpisodeSpec:
     randomize: bool = True
     obstacle_source: str = "map"
     record_tubes_every: int = 0
+    preset: str = "full"
 
     @property
     def scenario_name(self) -> str:
@@ -237,13 +256,16 @@ def run_spec(spec: EpisodeSpec, planner_factory: PlannerFactory) -> EpisodeRecor
         scenario = SCENARIOS[name]()
     robot = make_robot(scenario)
     model = make_model(robot, spec.model, spec.samples, spec.model_seed)
-    filt = make_filter(spec.arm, model, scenario)
+    filt = make_filter(spec.arm, model, scenario, spec.preset)
+    steps = spec.max_steps
+    if steps is None and spec.preset == "paper" and scenario.path_length is not None:
+        steps = scenario.step_limit(FIRST_STEP_V_MAX)
     return run_episode(
         robot,
         scenario.world,
         planner_factory(),
         filt,
-        spec.max_steps,
+        steps,
         np.random.default_rng(noise),
         scenario=scenario,
         obstacle_source="lidar" if spec.obstacle_source == "lidar" else "map",
@@ -281,6 +303,17 @@ class CellSummary:
         Steps without a plan from the planner, summed over episodes.
     stuck : int
         Episodes flagged as stuck.
+    median_goal_steps : float
+        Median number of steps of the episodes that reached the goal (``nan`` if none).
+    goal_time_ratio : float
+        ``median_goal_steps`` over that of the same scenario and planner in the ``"none"``
+        arm (filled by `CampaignResult.cells`; ``nan`` without that cell).
+    frozen_rate : float
+        Fraction of steps that applied ``v = 0`` (speed <= 1e-6 m/s) away from the goal
+        (every step of an episode is taken before it reaches the goal).
+    intervention_rate : float
+        Fraction of steps on which the safety layer changed the plan (status
+        ``adjusted`` or ``backup``; ``brake`` for the unfiltered arm).
 
     Examples
     --------
@@ -311,6 +344,10 @@ class CellSummary:
     backup_rate: float
     planner_failures: int
     stuck: int
+    median_goal_steps: float = math.nan
+    goal_time_ratio: float = math.nan
+    frozen_rate: float = math.nan
+    intervention_rate: float = math.nan
 
     @classmethod
     def from_records(cls, records: Sequence[EpisodeRecord]) -> CellSummary:
@@ -342,7 +379,7 @@ class CellSummary:
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
         ...                    max_steps=3, model="affine")
         >>> cell = CellSummary.from_records(res.records)
-        >>> cell == res.cells()[0], cell.episodes, cell.goal_rate
+        >>> cell.as_row()[:12] == res.cells()[0].as_row()[:12], cell.episodes, cell.goal_rate
         (True, 2, 0.0)
         >>> CellSummary.from_records([])
         Traceback (most recent call last):
@@ -355,6 +392,9 @@ class CellSummary:
         times = np.concatenate([r.filter_times for r in records])
         steps = sum(r.n_steps for r in records)
         fallback = sum(sum(s in _FALLBACK for s in r.statuses) for r in records)
+        intervened = sum(sum(s in _INTERVENED for s in r.statuses) for r in records)
+        frozen = sum(int(np.sum(r.inputs[:, 0] <= _FROZEN_SPEED)) for r in records)
+        goal_steps = [r.n_steps for r in records if r.goal_reached]
         return cls(
             scenario=r0.scenario,
             arm=r0.arm,
@@ -370,6 +410,9 @@ class CellSummary:
             backup_rate=fallback / steps if steps else math.nan,
             planner_failures=sum(r.planner_failures for r in records),
             stuck=sum(r.stuck for r in records),
+            median_goal_steps=float(np.median(goal_steps)) if goal_steps else math.nan,
+            frozen_rate=frozen / steps if steps else math.nan,
+            intervention_rate=intervened / steps if steps else math.nan,
         )
 
     def as_row(self) -> tuple[Any, ...]:
@@ -378,7 +421,7 @@ class CellSummary:
         Returns
         -------
         tuple
-            14 values: labels (str), counts (int) and the float metrics in the units
+            18 values: labels (str), counts (int) and the float metrics in the units
             named by the column (``_m``: metres, ``_ms``: milliseconds).
 
         Examples
@@ -391,7 +434,7 @@ class CellSummary:
         ...                    max_steps=2, model="affine")
         >>> row = dict(zip(CSV_COLUMNS, res.cells()[0].as_row()))
         >>> len(row), row["scenario"], row["episodes"], row["mean_steps"]
-        (14, 'cubic', 1, 2.0)
+        (18, 'cubic', 1, 2.0)
         """
         return (
             self.scenario,
@@ -408,6 +451,10 @@ class CellSummary:
             self.backup_rate,
             self.planner_failures,
             self.stuck,
+            self.median_goal_steps,
+            self.goal_time_ratio,
+            self.frozen_rate,
+            self.intervention_rate,
         )
 
 
@@ -468,7 +515,13 @@ class CampaignResult:
         groups: dict[tuple[str, str, str], list[EpisodeRecord]] = {}
         for r in self.records:
             groups.setdefault((r.scenario, r.arm, r.planner), []).append(r)
-        return tuple(CellSummary.from_records(g) for g in groups.values())
+        cells = {k: CellSummary.from_records(g) for k, g in groups.items()}
+        out = []
+        for (scen, _, planner), c in cells.items():
+            base = cells.get((scen, "none", planner))
+            ratio = c.median_goal_steps / base.median_goal_steps if base is not None else math.nan
+            out.append(dataclasses.replace(c, goal_time_ratio=ratio))
+        return tuple(out)
 
     def select(
         self, *, scenario: str | None = None, arm: str | None = None, planner: str | None = None
@@ -555,7 +608,7 @@ class CampaignResult:
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
         ...                    max_steps=2)
         >>> print(res.to_markdown().splitlines()[2])
-        | cubic | none | still | 1 | 0 | ... | 0.00 | 2.0 | ... | 0.0 | 0 |
+        | cubic | none | still | 1 | 0 | ... | 0.00 | 2.0 | ... | nan | nan | 100.0 | 0.0 |
         """
         lines = [
             "| " + " | ".join(_MD_HEADER) + " |",
@@ -576,6 +629,10 @@ class CampaignResult:
                 f"{c.p99_filter_ms:.2f}",
                 f"{100.0 * c.backup_rate:.1f}",
                 str(c.stuck),
+                f"{c.median_goal_steps:.0f}",
+                f"{c.goal_time_ratio:.2f}",
+                f"{100.0 * c.frozen_rate:.1f}",
+                f"{100.0 * c.intervention_rate:.1f}",
             )
             lines.append("| " + " | ".join(vals) + " |")
         return "\n".join(lines)
@@ -687,6 +744,7 @@ def run_campaign(
     model_seed: int = 0,
     randomize: bool = True,
     obstacle_source: str = "map",
+    preset: str = "full",
     progress: Callable[[int, int], None] | None = None,
 ) -> CampaignResult:
     """Return the records and summary of seeded episodes over scenarios x arms x planners.
@@ -724,6 +782,9 @@ def run_campaign(
         Randomise named scenarios per episode (seeded).
     obstacle_source : {"map", "lidar"}
         Obstacles given to the filters (see `run_episode`).
+    preset : {"full", "paper"}, default "full"
+        First-step box of every arm (`make_filter`); ``"paper"`` keeps the paper's
+        ``v <= 0.1`` m/s and, without ``max_steps``, the step limit at that speed.
     progress : callable, optional
         Called as ``progress(done, total)`` as results come in.
 
@@ -764,6 +825,8 @@ def run_campaign(
         raise TypeError(f"randomize must be a bool, got {type(randomize).__name__}")
     if obstacle_source not in ("map", "lidar"):
         raise ValueError(f"obstacle_source must be 'map' or 'lidar', got {obstacle_source!r}")
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     if (
         executor is not None
         and executor != "serial"
@@ -788,6 +851,7 @@ def run_campaign(
                 model_seed=m_seed,
                 randomize=randomize,
                 obstacle_source=obstacle_source,
+                preset=preset,
             ),
             factory,
         )

@@ -437,13 +437,13 @@ def obstacles_from_lidar(
 
     Examples
     --------
-    A flat wall 1 m ahead, seen by three beams: one segment piece of zero thickness
-    along the wall between the outer hits, and a gap piece beyond each end.
+    A flat wall 1 m ahead, seen by three beams (the whole field of view, so there is no
+    gap beyond the outer beams): one segment piece of zero thickness along the wall.
 
     >>> a = np.array([-0.1, 0.0, 0.1])
     >>> Z = obstacles_from_lidar(1.0 / np.cos(a), a, [0.0, 0.0, 1.0, 0.0])
     >>> len(Z), bool(Z[0].contains([1.0, 0.05])), bool(Z[0].contains([0.99, 0.0]))
-    (3, True, False)
+    (1, True, False)
     """
     r, a, x = _scan_arrays(ranges, angles, state)
     if r.shape[0] > 1 and np.any(np.diff(a) <= 0):

@@ -37,7 +37,10 @@ def plot_episode(
     Draws the obstacles and walls (`World.plot`), the inflated obstacles the filter sees
     as faint dashed outlines, the goal disk, the recorded reach tubes (`EpisodeRecord.tubes`,
     sets ``R_1 .. R_K`` of each snapshot, lighter further ahead), the true trajectory, the
-    start, and a red cross where the footprint first overlapped an obstacle.
+    start, open diamonds where the filter adjusted (bent) the plan and squares where it
+    fell back to its backup, and a red cross where the footprint first overlapped an
+    obstacle. The default title gives the outcome, the mean applied speed and the
+    smallest clearance.
 
     Parameters
     ----------
@@ -128,6 +131,21 @@ def plot_episode(
     P = record.trajectory[:, :2]
     ax.plot(P[:, 0], P[:, 1], color=_TRAJ_COLOR, linewidth=1.2, label="trajectory")
     ax.plot(*P[0], marker="o", color=_TRAJ_COLOR, markersize=5, label="start")
+    status = np.array(record.statuses, dtype=object)
+    for name, marker, color in (("adjusted", "D", "tab:orange"), ("backup", "s", "tab:red")):
+        k = np.flatnonzero(status == name)
+        if k.size:
+            label = "filter bent the plan" if name == "adjusted" else "backup plan"
+            ax.plot(
+                P[k, 0],
+                P[k, 1],
+                linestyle="none",
+                marker=marker,
+                markersize=4,
+                markerfacecolor="none",
+                color=color,
+                label=f"{label} ({k.size} steps)",
+            )
     hit = record.collision_step
     if hit is not None:
         ax.plot(*P[hit], marker="X", color=_COLLISION_COLOR, markersize=10, label="collision")
@@ -142,10 +160,11 @@ def plot_episode(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if title is None:
+        speed = float(record.inputs[:, 0].mean()) if record.n_steps else 0.0
         title = (
             f"{record.scenario or 'episode'} | {record.arm or 'filter'} | "
             f"{record.planner or 'planner'}: {record.termination} after {record.n_steps} "
-            f"steps, min clearance {record.min_clearance:.3f} m"
+            f"steps, mean speed {speed:.2f} m/s, min clearance {record.min_clearance:.3f} m"
         )
     ax.set_title(title, fontsize=9)
     ax.legend(loc="upper left", fontsize=8)

@@ -933,8 +933,9 @@ class World:
            all have clearance >= s / 2 (again by the Lipschitz bound).
 
         Its length is therefore an upper bound on the length of the shortest
-        collision-free path; on worlds of convex obstacles it is within a few grid
-        spacings of it (the tests compare with the closed-form path around a box).
+        collision-free path; on worlds of convex obstacles it exceeds it by about one
+        grid spacing per obstacle passed (the tests compare with the closed-form path
+        around a box: +5 % at h = 0.05 m, +1.5 % at h = 0.02 m over a 2.1 m path).
         Cost: O(G log G) for G grid nodes plus O(k^2) segment checks.
 
         Parameters
@@ -964,7 +965,8 @@ class World:
         ...           robot_radius=0.1, bounds=(-1.5, 1.5, -1.0, 1.0))
         >>> P = w.shortest_path([-1.0, 0.0], [1.0, 0.0])
         >>> length = float(np.hypot(*np.diff(P, axis=0).T).sum())
-        >>> 2.0 < length < 2.2, bool(np.all(w.clearance(P) >= 0))
+        >>> exact = 2.1104  # tangents and arcs around the rounded box (closed form)
+        >>> bool(exact <= length < 1.06 * exact), bool(np.all(w.clearance(P) >= 0))
         (True, True)
         """
         from scipy import sparse
