@@ -371,18 +371,20 @@ def test_heuristic_turns_toward_goal_for_random_poses(horizon: int) -> None:
         x, y, gx, gy = rng.uniform(-5, 5, size=4)
         psi = rng.uniform(-math.pi, math.pi)
         los = _los(x, y, psi, (gx, gy))
-        if math.hypot(gx - x, gy - y) <= 0.2 or abs(los) < 1e-6:
+        # The cost-to-go is on a 0.1 m grid: its descent direction is resolved to a few
+        # degrees; near pi either way round is right.
+        if math.hypot(gx - x, gy - y) <= 1.0 or not 0.5 < abs(los) < 2.8:
             continue
         obs = make_obs(x=x, y=y, psi=psi, goal=(gx, gy), horizon=horizon, goal_radius=0.1)
         plan = planner.plan(obs)
         assert plan is not None and plan.shape == (horizon, 2)
         assert np.sign(plan[0, 1]) == np.sign(los)
-        assert np.all(plan[:, 1] * los >= 0)  # never turns away from the goal
+        assert np.all(plan[:, 1] * los > 0)  # never turns away from the goal
         # Executing the plan reduces the heading error.
         fx, fy, fpsi = _rollout(x, y, psi, plan, obs.dt)
         assert abs(_los(fx, fy, fpsi, (gx, gy))) < abs(los)
         checked += 1
-    assert checked > 100
+    assert checked > 60
 
 
 @settings(max_examples=60, deadline=None)
@@ -423,26 +425,23 @@ def _wall_ranges(distance: float, angles: np.ndarray, max_range: float = 3.5) ->
     return np.minimum(r, max_range)
 
 
-def test_heuristic_slows_and_turns_at_a_wall_ahead() -> None:
+def test_heuristic_never_plans_into_a_wall_ahead() -> None:
     angles = np.radians(np.linspace(-90, 90, 37))
     free = make_obs(goal=(5.0, 0.0))
     p_free = HeuristicPlanner().plan(free)
     assert p_free is not None
     assert p_free[0, 0] == pytest.approx(0.5)  # open road, goal dead ahead: full speed
     assert p_free[0, 1] == pytest.approx(0.0)
-    speeds, turns = [], []
-    for distance in (1.5, 0.9, 0.8, 0.6, 0.4, 0.3):
-        blocked = dataclasses.replace(free, lidar_ranges=_wall_ranges(distance, angles))
-        p_wall = HeuristicPlanner().plan(blocked)
-        assert p_wall is not None
-        speeds.append(p_wall[0, 0])
-        turns.append(abs(p_wall[0, 1]))
-    # A wall beyond the slow-down distance changes nothing; nearer walls slow it down
-    # ever more and make it turn ever harder; at 0.3 m it only turns.
-    assert speeds[0] == pytest.approx(0.5) and turns[0] == pytest.approx(0.0)
-    assert np.all(np.diff(speeds[1:]) < 0) and np.all(np.diff(turns[1:]) > 0)
-    assert speeds[1] < 0.5 and turns[1] > 0
-    assert speeds[-1] == 0.0 and turns[-1] == pytest.approx(0.5)
+    for distance in (1.5, 0.8, 0.6, 0.4, 0.3):
+        blocked = dataclasses.replace(free, lidar_ranges=_wall_ranges(distance, angles), horizon=5)
+        plan = HeuristicPlanner().plan(blocked)
+        assert plan is not None
+        # Held for its 1.5 s look-ahead, the chosen arc keeps the footprint (0.105 m)
+        # and the margin (0.1 m) off the wall: the plan's own rollout stays clear.
+        x, _, _ = _rollout(0.0, 0.0, 0.0, np.repeat(plan[:1], 15, axis=0), 0.1)
+        assert x <= distance - 0.105 - 0.1 + 1e-9
+        if distance <= 0.4:
+            assert abs(plan[0, 1]) >= 0.2  # close to the wall it turns to go around
 
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
@@ -564,19 +563,66 @@ def test_heuristic_closed_loop_reaches_goal_around_obstacles(
 @pytest.mark.parametrize(
     ("kwargs", "exc", "match"),
     [
-        ({"heading_gain": 0.0}, ValueError, "heading_gain"),
-        ({"slow_distance": 0.3, "stop_distance": 0.5}, ValueError, "stop_distance"),
-        ({"stop_distance": -1.0}, ValueError, "stop_distance"),
+        ({"margin": -0.1}, ValueError, "margin"),
+        ({"footprint_radius": -1.0}, ValueError, "footprint_radius"),
+        ({"wheelbase": 0.0}, ValueError, "wheelbase"),
+        ({"lookahead": math.inf}, ValueError, "lookahead"),
+        ({"resolution": "fine"}, TypeError, "resolution"),
         ({"noise_std": -0.1}, ValueError, "noise_std"),
         ({"noise_std": [0.1, 0.1, 0.1]}, ValueError, "noise_std"),
         ({"rng": 3}, TypeError, "rng"),
         ({"decimals": -2}, ValueError, "decimals"),
-        ({"front_angle": math.nan}, ValueError, "front_angle"),
+        ({"heading_weight": math.nan}, ValueError, "heading_weight"),
     ],
 )
 def test_heuristic_argument_validation(kwargs: dict[str, Any], exc: type, match: str) -> None:
     with pytest.raises(exc, match=match):
         HeuristicPlanner(**kwargs)
+
+
+def test_heuristic_car_turns_only_while_moving() -> None:
+    # A car facing away from the goal cannot turn on the spot: the planner drives on at
+    # full lock towards the goal's side instead of "stop and turn" (v = 0 would freeze).
+    for goal_y, sign in ((-0.5, -1.0), (0.5, 1.0)):
+        obs = dataclasses.replace(
+            make_obs(goal=(-3.0, goal_y), horizon=5),
+            input_lo=np.array([0.0, -0.4]),
+            input_hi=np.array([0.5, 0.4]),
+            input_names=("v", "steering"),
+        )
+        plan = HeuristicPlanner().plan(obs)
+        assert plan is not None
+        assert np.all(plan[:, 0] > 0.0)
+        assert np.all(np.sign(plan[:, 1]) == sign)
+
+
+def test_heuristic_car_closed_loop_turns_round_and_arrives() -> None:
+    # Closed loop with a kinematic bicycle (turn rate v tan(delta) / L), starting with
+    # the goal behind it in an open walled arena: it must arrive, never standing still.
+    L, dt = 0.17, 0.1
+    x, y, psi = 0.0, 0.0, 0.0
+    goal = (-2.0, 0.3)
+    planner = HeuristicPlanner()
+    angles = np.radians(np.linspace(-90, 90, 37))
+    for k in range(200):
+        obs = dataclasses.replace(
+            make_obs(x=x, y=y, psi=psi, goal=goal, horizon=5, ranges=np.full(37, 3.5)),
+            input_lo=np.array([0.0, -0.4]),
+            input_hi=np.array([0.5, 0.4]),
+            input_names=("v", "steering"),
+            step=k,
+            lidar_angles=angles,
+        )
+        if obs.goal_distance <= 0.2:
+            break
+        plan = planner.plan(obs)
+        assert plan is not None
+        v, delta = plan[0]
+        assert v > 0.0
+        psi += v * math.tan(delta) / L * dt
+        x += v * dt * math.cos(psi)
+        y += v * dt * math.sin(psi)
+    assert math.hypot(goal[0] - x, goal[1] - y) <= 0.2 and k < 120
 
 
 def test_heuristic_rejects_bad_observation() -> None:

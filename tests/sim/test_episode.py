@@ -128,7 +128,7 @@ def test_unfiltered_adversary_collides_and_the_episode_stops(seed: int) -> None:
     first = int(np.flatnonzero(TIGHT_WORLD.clearance(rec.trajectory[:, :2]) < 0)[0])
     assert rec.collision_step == first == rec.n_steps  # stopped at the first collision
     assert set(rec.statuses) == {"unchecked"}
-    assert np.all(rec.inputs[:, 0] <= 0.1 + 1e-12)  # the first-step box of every arm
+    assert np.all(rec.inputs[:, 0] == 0.5)  # full speed: no first-step cap by default
 
 
 def test_applied_inputs_come_from_verified_plans_and_states_stay_in_their_tubes() -> None:
@@ -186,12 +186,22 @@ def test_make_filter_arms_have_the_documented_settings(unicycle_model: object) -
     one = make_filter("one-step", unicycle_model, s)
     full = make_filter("zonoreach", unicycle_model, s)
     assert isinstance(none, Unfiltered)
-    np.testing.assert_array_equal(none.input_hi, [0.1, 0.5])
+    np.testing.assert_array_equal(none.input_hi, [0.5, 0.5])  # the whole box by default
     assert isinstance(one, SafetyFilter) and isinstance(full, SafetyFilter)
     assert (one.lookahead, one.n_brake) == (1, 0)
     assert (full.lookahead, full.n_brake) == (None, 1)
+    paper_none = make_filter("none", unicycle_model, s, "paper")
+    assert isinstance(paper_none, Unfiltered)
+    np.testing.assert_array_equal(paper_none.input_hi, [0.1, 0.5])
+    for arm in ("one-step", "zonoreach"):
+        paper = make_filter(arm, unicycle_model, s, preset="paper")
+        assert isinstance(paper, SafetyFilter)
+        np.testing.assert_array_equal(paper.first_step_hi, [0.1, 0.5])
+        np.testing.assert_array_equal(paper.input_hi, [0.5, 0.5])
+    with pytest.raises(ValueError, match="preset"):
+        make_filter("zonoreach", unicycle_model, s, "fast")
     for f in (one, full):
-        np.testing.assert_array_equal(f.first_step_hi, [0.1, 0.5])
+        np.testing.assert_array_equal(f.first_step_hi, [0.5, 0.5])
         np.testing.assert_array_equal(f.input_lo, [0.0, -0.5])
         np.testing.assert_array_equal(f.x0_halfwidth, SIM_X0_HALFWIDTH)
     assert make_filter("zonoreach", unicycle_model, s, n_brake=3).n_brake == 3

@@ -94,7 +94,9 @@ def test_paper_settings(make, beams, fov_deg, horizon, d, robot, names) -> None:
     assert np.degrees(s.lidar.fov) == pytest.approx(fov_deg)
     assert s.lidar.max_range == 3.5
     assert (s.horizon, s.detection_distance, s.robot, s.input_names) == (horizon, d, robot, names)
-    assert s.dt == 0.1 and s.max_steps >= 300
+    assert s.dt == 0.1 and s.max_steps == s.step_limit()
+    assert s.path_length is not None
+    assert s.max_steps >= 2.0 * s.path_length / (s.input_hi[0] * s.dt)
     assert s.input_lo[0] == 0.0 and s.input_hi[0] == 0.5
     np.testing.assert_array_equal(s.goal, s.world.goal)
     assert not s.randomized
