@@ -193,7 +193,10 @@ class HeuristicPlanner(_TextPlanner):
     4. keeps the arcs whose footprint stays ``margin`` clear of every remembered point
        (or, already closer than that, does not get closer), and picks the one with the
        least ``D(end) + heading_weight (1 - cos e)``, e the angle between the end
-       heading and the descent direction of ``D`` there.
+       heading and the descent direction of ``D`` there. If no clear arc lowers that
+       score below standing still, the clearance asked for is relaxed in steps (half
+       the margin, 2 cm, 5 mm) before it gives up, so that a passage narrower than the
+       margin allows does not trap it.
 
     There is no deadlock of the old kind: the score never cancels (it is one scalar
     cost-to-go, not a sum of turn terms), turning towards the route lowers it even when
@@ -458,29 +461,43 @@ class HeuristicPlanner(_TextPlanner):
         else:
             d_now = math.inf
             clr = np.full(V.shape, math.inf)
-        want = radius + self.margin
-        need = want if d_now >= want else d_now - 1e-3
-        ok = clr >= need
-        if car and np.any(ok & (V > 0)):
-            ok &= V > 0  # a car standing still cannot turn: never choose it while it can move
-
         def interp(q: NDArray[np.float64]) -> NDArray[np.float64]:
             from scipy import ndimage
 
             c = ((q - origin) / h).T
             return np.asarray(ndimage.map_coordinates(D, c, order=1, mode="nearest"))
 
-        end = P[:, -1, :]
-        e = h / 2.0
-        gx = interp(end + [e, 0.0]) - interp(end - [e, 0.0])
-        gy = interp(end + [0.0, e]) - interp(end - [0.0, e])
-        descent = np.arctan2(-gy, -gx)
-        flat = (np.abs(gx) + np.abs(gy)) < 1e-12
-        mis = np.where(flat, 0.0, 1.0 - np.cos(ang[:, -1] - descent))
-        score = interp(end) + self.heading_weight * mis
-        if np.any(ok):
-            best = int(np.argmin(np.where(ok, score, np.inf)))
-        else:
+        def cost(q: NDArray[np.float64], heading: NDArray[np.float64]) -> NDArray[np.float64]:
+            e = h / 2.0
+            gx = interp(q + [e, 0.0]) - interp(q - [e, 0.0])
+            gy = interp(q + [0.0, e]) - interp(q - [0.0, e])
+            flat = (np.abs(gx) + np.abs(gy)) < 1e-12
+            mis = np.where(flat, 0.0, 1.0 - np.cos(heading - np.arctan2(-gy, -gx)))
+            return interp(q) + self.heading_weight * mis
+
+        score = cost(P[:, -1, :], ang[:, -1])
+        now = float(cost(pos[None, :], np.array([theta]))[0])
+        moving = V > 0
+        best = -1
+        # Clearance levels, strictest first: the margin, half of it, then 2 cm and 5 mm.
+        # A level is relaxed only when none of its clear arcs makes progress (lowers the
+        # score below standing still), so the margin never traps the robot in front of a
+        # passage narrower than it; a car is never offered standing still while it can
+        # move. Already closer than a level, an arc may not get closer than now.
+        for level in (self.margin, self.margin / 2.0, 0.02, 0.005):
+            want = radius + min(level, self.margin)
+            need = want if d_now >= want else d_now - 1e-3
+            ok = clr >= need
+            if car:
+                ok &= moving
+            if np.any(ok):
+                cand = int(np.argmin(np.where(ok, score, np.inf)))
+                if best < 0:
+                    best = cand
+                if score[cand] < now - 1e-3:
+                    best = cand
+                    break
+        if best < 0:
             best = int(np.argmax(clr))  # nothing is clear: the arc that stays farthest away
         plan = np.tile([V[best], U[best]], (n, 1))
         if self.rng is not None and np.any(self.noise_std > 0):
