@@ -162,6 +162,13 @@ _DEFAULT_FOOTPRINT = {"bicycle": 0.25, "unicycle": 0.105}
 #: Speed fractions and turn commands of the candidate arcs `HeuristicPlanner` rolls out.
 _SPEED_FRACTIONS = (1.0, 0.7, 0.4, 0.15, 0.0)
 _N_TURNS = 11
+#: Cost-to-go weights of `HeuristicPlanner`: a cell closer than ``r + margin / 2`` to a
+#: seen point costs this much more than a free one ...
+_BLOCKED_COST = 30.0
+#: ... and a cell within this width (m) beyond that up to this much more (linearly), so
+#: that routes keep a little off obstacles without avoiding the gaps between them.
+_NEAR_WIDTH = 0.3
+_NEAR_COST = 2.0
 #: Quantisation (m) of the remembered lidar hits: one point per cell of this size.
 _MEMORY_CELL = 0.02
 
@@ -183,9 +190,10 @@ class HeuristicPlanner(_TextPlanner):
        changes, i.e. at the start of an episode);
     2. computes the cost-to-go ``D`` to the goal on a grid (``resolution`` m) over the
        remembered points, with unknown space taken as free: cells closer than
-       ``r + margin / 2`` to a point (r: footprint radius) cost 30 times more, and cells
-       near points a little more, so the route keeps off obstacles (Dijkstra over the
-       8-neighbour grid, `scipy.sparse.csgraph.dijkstra`);
+       ``r + margin / 2`` to a point (r: footprint radius) cost 31 times as much as a
+       free cell, and cells up to 0.3 m beyond that up to 3 times as much, so the route
+       keeps off obstacles (Dijkstra over the 8-neighbour grid,
+       `scipy.sparse.csgraph.dijkstra`);
     3. rolls out candidate arcs ``u = (v, turn)`` held for ``lookahead`` seconds with the
        robot's own kinematics: a unicycle turns at ``omega`` whatever its speed, a car
        (inputs named ``v, steering``) turns at ``v tan(delta) / wheelbase``, so it turns
@@ -343,8 +351,11 @@ class HeuristicPlanner(_TextPlanner):
         else:
             dist = np.full(shape, np.inf)
         hard = radius + 0.5 * self.margin
-        soft = hard + 0.3
-        cost = 1.0 + 30.0 * (dist < hard) + 2.0 * np.clip((soft - dist) / 0.3, 0.0, 1.0)
+        cost = (
+            1.0
+            + _BLOCKED_COST * (dist < hard)
+            + _NEAR_COST * np.clip((hard + _NEAR_WIDTH - dist) / _NEAR_WIDTH, 0.0, 1.0)
+        )
         flat = cost.ravel()
         ids = np.arange(nx * ny).reshape(shape)
         rows, cols, w = [], [], []
@@ -461,6 +472,7 @@ class HeuristicPlanner(_TextPlanner):
         else:
             d_now = math.inf
             clr = np.full(V.shape, math.inf)
+
         def interp(q: NDArray[np.float64]) -> NDArray[np.float64]:
             from scipy import ndimage
 
