@@ -346,11 +346,11 @@ def test_filter_prevents_the_collisions_of_an_adversarial_policy(
             assert i["filter_min_v"] > 1.0  # the tube was proven collision-free
         first = i["applied_action"] if kind == "input" else i["applied_action"][0]
         np.testing.assert_array_equal(first, i["applied_input"])
-        assert 0.0 <= first[0] <= 0.1 + 1e-12  # the paper's first-step speed limit
+        assert 0.0 <= first[0] <= 0.5 + 1e-12  # the input box (full speed by default)
 
 
 def test_the_speed_limit_alone_does_not_prevent_collisions() -> None:
-    # arm="none" drives at the same first-step speed (v <= 0.1) without any check.
+    # arm="none" drives at the same speeds (the whole input box) without any check.
     env = SafetyFilterWrapper(ZonoreachNavEnv("cubic", max_steps=300), arm="none")
     infos, collided = _rollout(env, seed=2, steps=300)
     assert collided

@@ -604,14 +604,15 @@ class SafetyFilterWrapper(gymnasium.Wrapper[ObsArray, ActArray, ObsArray, ActArr
         A `ZonoreachNavEnv`, possibly wrapped (e.g. by `gymnasium.make`).
     arm : {"zonoreach", "one-step", "none"}, default "zonoreach"
         Filter of `zonoreach.sim.make_filter`: the whole tube plus one braking step, only
-        the next set, or no check (the first input clipped to the first-step box). All
-        three limit the first step to ``v <= 0.1`` m/s unless overridden.
+        the next set, or no check (the first input clipped to the input box). All three
+        use the whole input box (`make_filter`'s default preset ``"full"``); pass
+        ``first_step_hi=[0.1, 0.5]`` for the paper's first-step cap.
     model : {"auto", "affine", "lifted", "scheduled"} or ReachModel, default "auto"
         Reach model: a kind for `zonoreach.sim.make_model` (fitted to 600 offline
         transitions of the environment's robot) or a fitted model.
     **filter_overrides
         Keyword arguments of `SafetyFilter` replacing `make_filter`'s defaults, e.g.
-        ``first_step_hi=[0.5, 0.5]`` or ``max_iter=20``.
+        ``first_step_hi=[0.1, 0.5]`` or ``max_iter=20``.
 
     Attributes
     ----------
