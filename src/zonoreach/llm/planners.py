@@ -192,8 +192,7 @@ class HeuristicPlanner(_TextPlanner):
        remembered points, with unknown space taken as free: cells closer than
        ``r + margin / 2`` to a point (r: footprint radius) cost 31 times as much as a
        free cell, and cells up to 0.3 m beyond that up to 3 times as much, so the route
-       keeps off obstacles (Dijkstra over the 8-neighbour grid,
-       `scipy.sparse.csgraph.dijkstra`);
+       keeps off obstacles (shortest paths over the 8-neighbour grid);
     3. rolls out candidate arcs ``u = (v, turn)`` held for ``lookahead`` seconds with the
        robot's own kinematics: a unicycle turns at ``omega`` whatever its speed, a car
        (inputs named ``v, steering``) turns at ``v tan(delta) / wheelbase``, so it turns
@@ -323,57 +322,57 @@ class HeuristicPlanner(_TextPlanner):
     def _cost_to_go(
         self, pos: NDArray[np.float64], goal: NDArray[np.float64], radius: float
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-        """Return the cost-to-go grid D (m), its origin (2,) and spacing (m)."""
-        from scipy import ndimage, sparse
-        from scipy.sparse import csgraph
+        """Return the cost-to-go grid D (m), its origin (2,) and spacing (m).
 
+        Plain numpy (this layer imports nothing but numpy): the distance of each cell
+        centre to the remembered points is stamped in a window around each point (one
+        point per cell), then D is relaxed over the 8 neighbours (Bellman-Ford sweeps,
+        each a handful of array operations) until it no longer changes.
+        """
         h = self.resolution
         pts = self._memory
         allp = np.vstack([pts, pos[None, :], goal[None, :]])
         pad = 1.0 + radius + self.margin
         origin = allp.min(axis=0) - pad
-        shape = tuple(
-            int(s) for s in np.ceil((allp.max(axis=0) + pad - origin) / h).astype(int) + 1
-        )
-        nx, ny = shape
-        if pts.shape[0]:
-            idx = np.clip(np.rint((pts - origin) / h).astype(int), 0, [nx - 1, ny - 1])
-            occ = np.zeros(shape, dtype=bool)
-            occ[idx[:, 0], idx[:, 1]] = True
-            owner = np.full(shape, -1, dtype=np.int64)
-            owner[idx[:, 0], idx[:, 1]] = np.arange(pts.shape[0])
-            _, (ix, iy) = ndimage.distance_transform_edt(~occ, return_indices=True)
-            centres = origin + h * np.stack(
-                np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij"), axis=-1
-            )
-            nearest = pts[owner[ix, iy]]
-            dist = np.hypot(*(centres - nearest).transpose(2, 0, 1))
-        else:
-            dist = np.full(shape, np.inf)
+        nx, ny = (int(k) for k in np.ceil((allp.max(axis=0) + pad - origin) / h).astype(int) + 1)
         hard = radius + 0.5 * self.margin
+        reach = hard + _NEAR_WIDTH
+        dist = np.full(nx * ny, np.inf)
+        if pts.shape[0]:
+            cell = np.rint((pts - origin) / h).astype(np.int64)
+            _, first = np.unique(cell[:, 0] * ny + cell[:, 1], return_index=True)
+            rep, cell = pts[first], cell[first]
+            w = int(math.ceil(reach / h)) + 1
+            off = np.arange(-w, w + 1)
+            ox, oy = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
+            cx = cell[:, 0, None] + ox[None, :]
+            cy = cell[:, 1, None] + oy[None, :]
+            inside = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
+            d = np.hypot(origin[0] + h * cx - rep[:, 0, None], origin[1] + h * cy - rep[:, 1, None])
+            np.minimum.at(dist, (cx * ny + cy)[inside], d[inside])
+        dist = dist.reshape(nx, ny)
         cost = (
             1.0
             + _BLOCKED_COST * (dist < hard)
             + _NEAR_COST * np.clip((hard + _NEAR_WIDTH - dist) / _NEAR_WIDTH, 0.0, 1.0)
         )
-        flat = cost.ravel()
-        ids = np.arange(nx * ny).reshape(shape)
-        rows, cols, w = [], [], []
-        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-            # Pairs (i, j) -> (i + dx, j + dy) inside the grid (dx >= 0).
-            j0, j1 = max(0, -dy), ny - max(0, dy)
-            a = ids[0 : nx - dx, j0:j1].ravel()
-            b = ids[dx:nx, j0 + dy : j1 + dy].ravel()
-            step = h * math.hypot(dx, dy)
-            wt = step * 0.5 * (flat[a] + flat[b])
-            rows += [a, b]
-            cols += [b, a]
-            w += [wt, wt]
-        graph = sparse.csr_matrix(
-            (np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny,) * 2
-        )
+        D = np.full((nx, ny), np.inf)
         g = np.clip(np.rint((goal - origin) / h).astype(int), 0, [nx - 1, ny - 1])
-        D = csgraph.dijkstra(graph, indices=int(ids[g[0], g[1]])).reshape(shape)
+        D[g[0], g[1]] = 0.0
+        shifts = []
+        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+            # Cells (i, j) updated from (i + dx, j + dy): slices of both, and the edge cost.
+            dst = (slice(max(0, -dx), nx - max(0, dx)), slice(max(0, -dy), ny - max(0, dy)))
+            src = (slice(max(0, dx), nx + min(0, dx)), slice(max(0, dy), ny + min(0, dy)))
+            wt = h * math.hypot(dx, dy) * 0.5 * (cost[dst] + cost[src])
+            shifts.append((dst, src, wt))
+        # Sweeps until nothing changes; each sweep extends every shortest path by a cell.
+        for _ in range(4 * (nx + ny)):
+            before = D.copy()
+            for dst, src, wt in shifts:
+                np.minimum(D[dst], D[src] + wt, out=D[dst])
+            if np.array_equal(D, before):
+                break
         return D, origin, h
 
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
@@ -474,10 +473,16 @@ class HeuristicPlanner(_TextPlanner):
             clr = np.full(V.shape, math.inf)
 
         def interp(q: NDArray[np.float64]) -> NDArray[np.float64]:
-            from scipy import ndimage
-
-            c = ((q - origin) / h).T
-            return np.asarray(ndimage.map_coordinates(D, c, order=1, mode="nearest"))
+            # Bilinear interpolation of D, clamped to the grid.
+            c = np.clip((q - origin) / h, 0.0, np.array(D.shape) - 1.000001)
+            i0 = np.floor(c).astype(int)
+            f = c - i0
+            d00, d10 = D[i0[:, 0], i0[:, 1]], D[i0[:, 0] + 1, i0[:, 1]]
+            d01, d11 = D[i0[:, 0], i0[:, 1] + 1], D[i0[:, 0] + 1, i0[:, 1] + 1]
+            return np.asarray(
+                (d00 * (1 - f[:, 0]) + d10 * f[:, 0]) * (1 - f[:, 1])
+                + (d01 * (1 - f[:, 0]) + d11 * f[:, 0]) * f[:, 1]
+            )
 
         def cost(q: NDArray[np.float64], heading: NDArray[np.float64]) -> NDArray[np.float64]:
             e = h / 2.0
