@@ -53,7 +53,7 @@ def test_demo_writes_a_png_and_prints_the_summary(
     out = tmp_path / "demo.png"
     assert main(["demo", "--out", str(out), "--max-steps", "12", "--tubes-every", "4"]) == 0
     text = capsys.readouterr().out
-    assert "cubic world, zonoreach filter, heuristic planner" in text
+    assert "cubic world, zonoreach filter, close planner" in text  # the demo default
     rows = _table(text)
     assert rows["steps"] == "12" and rows["collisions"] == "0" and rows["goal reached"] == "no"
     assert rows["figure"] == str(out)
@@ -140,7 +140,7 @@ def test_parser_defaults_and_factories() -> None:
     args = build_parser().parse_args(["campaign"])
     assert args.scenarios == ["cubic", "house", "jetracer"]
     assert args.arms == ["none", "one-step", "zonoreach"]
-    assert args.planners == ["heuristic", "adversarial"] == list(PLANNERS)
+    assert args.planners == ["heuristic", "adversarial", "close"] == list(PLANNERS)
     assert args.executor == "process" and args.workers == 2
     assert all(callable(getattr(f(), "plan", None)) for f in PLANNERS.values())
 

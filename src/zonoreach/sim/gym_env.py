@@ -644,7 +644,7 @@ class SafetyFilterWrapper(gymnasium.Wrapper[ObsArray, ActArray, ObsArray, ActArr
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0]))
     >>> info["filter_status"], info["applied_action"].tolist()
-    ('verified', [0.1, 0.0])
+    ('verified', [0.5, 0.0])
     """
 
     def __init__(
