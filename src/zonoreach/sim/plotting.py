@@ -144,7 +144,7 @@ def plot_episode(
                 markersize=4,
                 markerfacecolor="none",
                 color=color,
-                label=f"{label} ({k.size} steps)",
+                label=f"{label} ({k.size} step{'s' if k.size > 1 else ''})",
             )
     hit = record.collision_step
     if hit is not None:
