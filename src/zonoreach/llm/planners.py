@@ -337,7 +337,7 @@ class HeuristicPlanner(_TextPlanner):
         nx, ny = (int(k) for k in np.ceil((allp.max(axis=0) + pad - origin) / h).astype(int) + 1)
         hard = radius + 0.5 * self.margin
         reach = hard + _NEAR_WIDTH
-        dist = np.full(nx * ny, np.inf)
+        flat_dist = np.full(nx * ny, np.inf)
         if pts.shape[0]:
             cell = np.rint((pts - origin) / h).astype(np.int64)
             _, first = np.unique(cell[:, 0] * ny + cell[:, 1], return_index=True)
@@ -349,8 +349,8 @@ class HeuristicPlanner(_TextPlanner):
             cy = cell[:, 1, None] + oy[None, :]
             inside = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
             d = np.hypot(origin[0] + h * cx - rep[:, 0, None], origin[1] + h * cy - rep[:, 1, None])
-            np.minimum.at(dist, (cx * ny + cy)[inside], d[inside])
-        dist = dist.reshape(nx, ny)
+            np.minimum.at(flat_dist, (cx * ny + cy)[inside], d[inside])
+        dist = flat_dist.reshape(nx, ny)
         cost = (
             1.0
             + _BLOCKED_COST * (dist < hard)
