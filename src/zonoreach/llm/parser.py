@@ -15,6 +15,7 @@ that says why. The parser never clips: out-of-bound values are the safety filter
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from numbers import Integral
@@ -22,11 +23,29 @@ from numbers import Integral
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PlanParseError", "format_plan", "parse_plan", "PLAN_LABELS"]
+__all__ = [
+    "PlanParseError",
+    "format_plan",
+    "parse_plan",
+    "parse_plan_json",
+    "format_plan_json",
+    "max_reply_chars",
+    "PLAN_LABELS",
+    "REPLY_FORMATS",
+]
 
 #: Labels of the two arrays, in reply order: linear then angular velocity.
 PLAN_LABELS: tuple[str, str] = ("LVel", "AVel")
 """Labels of the two arrays of a reply, ``LVel:[...] AVel:[...]``."""
+
+REPLY_FORMATS: tuple[str, str] = ("text", "json")
+"""Reply formats: the paper's one-line ``"text"`` and the structured-output ``"json"``."""
+
+#: Longest reply (characters) the parsers read, per value of the plan: a number of any
+#: sane precision fits in far fewer; longer replies are rejected before any parsing work.
+MAX_CHARS_PER_VALUE = 64
+#: Allowance (characters) for labels, brackets, keys and whitespace of a reply.
+MAX_CHARS_OVERHEAD = 512
 
 # ASCII digits only: Python's float() would also accept "1_000" and non-ASCII digits.
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
@@ -105,11 +124,46 @@ def _match_array(text: str, pos: int, label: str) -> tuple[list[float], int]:
     return _parse_numbers(m.group("body"), label), m.end()
 
 
+def max_reply_chars(horizon: int) -> int:
+    """Return the longest reply (characters) `parse_plan` / `parse_plan_json` will read.
+
+    Parameters
+    ----------
+    horizon : int
+        Plan length N (>= 1).
+
+    Returns
+    -------
+    int
+        ``MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * N``; longer replies are rejected
+        with a `PlanParseError` before any parsing work.
+
+    Examples
+    --------
+    >>> max_reply_chars(10)
+    1792
+    """
+    n = _check_horizon(horizon)
+    return MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * n
+
+
+def _check_size(text: str, n: int) -> None:
+    """Raise PlanParseError if ``text`` is longer than any reply of horizon ``n`` can be."""
+    cap = MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * n
+    if len(text) > cap:
+        raise PlanParseError(
+            f"reply is {len(text)} characters long, more than the {cap} a plan of horizon "
+            f"{n} can need"
+        )
+
+
 def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
     """Return the plan encoded in a reply ``LVel:[v1,...,vN] AVel:[w1,...,wN]``.
 
     Strict by design: the reply must consist of exactly the two labelled arrays, ``LVel``
-    first, each with ``horizon`` finite numbers. Leading and trailing whitespace and one
+    first, each with ``horizon`` finite numbers. A reply longer than
+    `max_reply_chars` ``(horizon)`` or with more than ``2 * horizon`` values is rejected
+    before it is parsed, so the work is bounded by the horizon, not by the reply. Leading and trailing whitespace and one
     optional line break (plus spaces) between the arrays are tolerated; anything else,
     including code fences and explanatory prose, is rejected. Values are not clipped.
 
@@ -144,9 +198,12 @@ def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
     if not isinstance(text, str):
         raise TypeError(f"text must be a str, got {type(text).__name__}")
     n = _check_horizon(horizon)
+    _check_size(text, n)
     s = text.strip()
     if not s:
         raise PlanParseError("reply is empty")
+    if s.count(",") > 2 * n:  # 2 (n - 1) commas are needed; a few more get a precise message
+        raise PlanParseError(f"reply has more than {2 * n} values, expected horizon {n}")
     if s.startswith("```"):
         raise PlanParseError("code fences are not allowed; reply with the two arrays only")
     v_label, w_label = PLAN_LABELS
@@ -230,3 +287,139 @@ def format_plan(plan: ArrayLike, *, decimals: int | None = None) -> str:
     v = ",".join(fmt(x) for x in p[:, 0])
     w = ",".join(fmt(x) for x in p[:, 1])
     return f"{v_label}:[{v}] {w_label}:[{w}]"
+
+
+def _reject_constant(name: str) -> float:
+    """``json.loads`` hook: NaN and Infinity are not JSON numbers of a plan."""
+    raise PlanParseError(f"non-finite number {name} is not allowed")
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    """``json.loads`` hook: reject duplicate keys instead of keeping the last one."""
+    out: dict[str, object] = {}
+    for key, value in pairs:
+        if key in out:
+            raise PlanParseError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _json_numbers(value: object, label: str, n: int) -> list[float]:
+    """Return the ``n`` numbers of the JSON array ``value`` labelled ``label``."""
+    if not isinstance(value, list):
+        raise PlanParseError(f"{label} must be an array, got {type(value).__name__}")
+    if len(value) != n:
+        raise PlanParseError(f"{label} has {len(value)} values, expected horizon {n}")
+    out: list[float] = []
+    for i, x in enumerate(value):
+        # bool is an int in Python, but true/false are not numbers of a plan.
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise PlanParseError(f"{label} element {i} is not a number: {_snippet(repr(x))}")
+        f = float(x)
+        if not math.isfinite(f):
+            raise PlanParseError(f"{label} element {i} is not finite: {x!r}")
+        out.append(f)
+    return out
+
+
+def parse_plan_json(text: str, horizon: int) -> NDArray[np.float64]:
+    """Return the plan encoded in a structured reply ``{"LVel": [...], "AVel": [...]}``.
+
+    The reply the ``"json"`` format asks for (the JSON schema of
+    `zonoreach.llm.plan_json_schema`). Strict: the text must be exactly one JSON object
+    (surrounding whitespace allowed) with exactly the keys of `PLAN_LABELS`, each an array
+    of ``horizon`` finite numbers; duplicate keys, extra keys, ``NaN``/``Infinity``,
+    booleans, strings and code fences are rejected. Values are not clipped. Replies longer
+    than `max_reply_chars` ``(horizon)`` are rejected before they are parsed.
+
+    Parameters
+    ----------
+    text : str
+        The reply text.
+    horizon : int
+        Required number of inputs N (>= 1).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Column 0 from ``LVel``, column 1 from ``AVel``.
+
+    Raises
+    ------
+    PlanParseError
+        If the reply is not such an object (the message gives the reason).
+    TypeError
+        If ``text`` is not a str or ``horizon`` is not an int.
+    ValueError
+        If ``horizon < 1``.
+
+    Examples
+    --------
+    >>> parse_plan_json('{"LVel": [0.1, 0.3], "AVel": [-0.2, 0]}', horizon=2)
+    array([[ 0.1, -0.2],
+           [ 0.3,  0. ]])
+    >>> parse_plan_json('{"LVel": [0.1], "AVel": [0.2], "note": "hi"}', horizon=1)
+    Traceback (most recent call last):
+    ...
+    zonoreach.llm.parser.PlanParseError: unexpected key(s) ['note']; expected exactly ['LVel', 'AVel']
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a str, got {type(text).__name__}")
+    n = _check_horizon(horizon)
+    _check_size(text, n)
+    s = text.strip()
+    if not s:
+        raise PlanParseError("reply is empty")
+    if s.startswith("```"):
+        raise PlanParseError("code fences are not allowed; reply with the JSON object only")
+    if not s.startswith("{"):
+        raise PlanParseError(f"reply must be a JSON object starting with '{{', got {_snippet(s)}")
+    try:
+        obj = json.loads(s, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+    except PlanParseError:
+        raise
+    except (ValueError, RecursionError) as err:
+        raise PlanParseError(f"reply is not valid JSON: {err}") from None
+    if not isinstance(obj, dict):
+        raise PlanParseError(f"reply must be a JSON object, got {type(obj).__name__}")
+    labels = list(PLAN_LABELS)
+    extra = sorted(k for k in obj if k not in PLAN_LABELS)
+    if extra:
+        raise PlanParseError(f"unexpected key(s) {extra}; expected exactly {labels}")
+    missing = [k for k in labels if k not in obj]
+    if missing:
+        raise PlanParseError(f"missing key(s) {missing}; expected exactly {labels}")
+    v = _json_numbers(obj[PLAN_LABELS[0]], PLAN_LABELS[0], n)
+    w = _json_numbers(obj[PLAN_LABELS[1]], PLAN_LABELS[1], n)
+    return np.column_stack([np.asarray(v, dtype=float), np.asarray(w, dtype=float)])
+
+
+def format_plan_json(plan: ArrayLike) -> str:
+    """Return the structured reply ``{"LVel": [...], "AVel": [...]}`` that encodes ``plan``.
+
+    The inverse of `parse_plan_json` (exact: numbers are written with ``repr``).
+
+    Parameters
+    ----------
+    plan : array_like, shape (N, 2)
+        Finite inputs per step, N >= 1.
+
+    Returns
+    -------
+    str
+        One JSON object on one line.
+
+    Raises
+    ------
+    ValueError
+        If ``plan`` is not of shape (N, 2) with N >= 1 or is not finite.
+
+    Examples
+    --------
+    >>> format_plan_json([[0.1, 0.0], [0.25, -0.5]])
+    '{"LVel": [0.1, 0.25], "AVel": [0.0, -0.5]}'
+    """
+    format_plan(plan)  # validates the shape and finiteness
+    p = np.asarray(plan, dtype=float)
+    v_label, w_label = PLAN_LABELS
+    return json.dumps({v_label: [float(x) for x in p[:, 0]], w_label: [float(x) for x in p[:, 1]]})
