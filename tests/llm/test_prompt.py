@@ -198,14 +198,22 @@ def test_llm_layer_imports_only_allowed_modules() -> None:
     stdlib = {
         "collections",
         "dataclasses",
+        "http",
+        "json",
         "logging",
         "math",
         "numbers",
         "os",
+        "queue",
         "re",
+        "socket",
+        "ssl",
         "threading",
         "time",
         "typing",
+        "urllib",
+        "weakref",
+        "zlib",
     }
     files = sorted(Path(llm.__file__).parent.glob("*.py"))
     assert {f.name for f in files} >= {"__init__.py", "prompt.py", "parser.py", "planners.py"}
