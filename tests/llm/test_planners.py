@@ -294,10 +294,12 @@ def test_environment_key_precedence(
     assert auth == ["Bearer sk-zonoreach-env", "Bearer sk-arg"]
 
 
-def test_missing_openai_package_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_planner_needs_no_openai_package(
+    fake_llm: FakeLLMServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setitem(sys.modules, "openai", None)  # makes "import openai" fail
-    with pytest.raises(ImportError, match=r"pip install zonoreach\[llm\]"):
-        OpenAIPlanner()
+    fake_llm.push(Scripted(content="LVel:[0.1,0.1,0.1] AVel:[0,0,0]"))
+    assert _planner(fake_llm.url).plan(make_obs()) is not None
 
 
 @pytest.mark.parametrize(

@@ -198,6 +198,7 @@ def test_llm_layer_imports_only_allowed_modules() -> None:
     stdlib = {
         "collections",
         "dataclasses",
+        "functools",
         "http",
         "json",
         "logging",

@@ -163,9 +163,10 @@ def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
     Strict by design: the reply must consist of exactly the two labelled arrays, ``LVel``
     first, each with ``horizon`` finite numbers. A reply longer than
     `max_reply_chars` ``(horizon)`` or with more than ``2 * horizon`` values is rejected
-    before it is parsed, so the work is bounded by the horizon, not by the reply. Leading and trailing whitespace and one
-    optional line break (plus spaces) between the arrays are tolerated; anything else,
-    including code fences and explanatory prose, is rejected. Values are not clipped.
+    before it is parsed, so the work is bounded by the horizon, not by the reply. Leading
+    and trailing whitespace and one optional line break (plus spaces) between the arrays
+    are tolerated; anything else, including code fences and explanatory prose, is
+    rejected. Values are not clipped.
 
     Parameters
     ----------
@@ -358,10 +359,11 @@ def parse_plan_json(text: str, horizon: int) -> NDArray[np.float64]:
     >>> parse_plan_json('{"LVel": [0.1, 0.3], "AVel": [-0.2, 0]}', horizon=2)
     array([[ 0.1, -0.2],
            [ 0.3,  0. ]])
-    >>> parse_plan_json('{"LVel": [0.1], "AVel": [0.2], "note": "hi"}', horizon=1)
-    Traceback (most recent call last):
-    ...
-    zonoreach.llm.parser.PlanParseError: unexpected key(s) ['note']; expected exactly ['LVel', 'AVel']
+    >>> try:
+    ...     parse_plan_json('{"LVel": [0.1], "AVel": [0.2], "note": "hi"}', horizon=1)
+    ... except PlanParseError as err:
+    ...     print(err)
+    unexpected key(s) ['note']; expected exactly ['LVel', 'AVel']
     """
     if not isinstance(text, str):
         raise TypeError(f"text must be a str, got {type(text).__name__}")

@@ -7,7 +7,8 @@ so the robot never waits on, or trusts, the planner (SPEC.md §5). All planners 
 same text format: their plans go through `format_plan` / `parse_plan`.
 
 - `OpenAIPlanner` asks any OpenAI-compatible chat-completions server (OpenAI, Ollama, vLLM,
-  llama.cpp) under a hard wall-clock budget.
+  llama.cpp) under a hard wall-clock budget, with bounded reply size and one request in
+  flight (standard library HTTP: no client package needed).
 - `HeuristicPlanner` is the offline default: goal seeking with lidar-based slow-down and
   turn-away.
 - `ReplayPlanner` replays recorded replies; `AdversarialPlanner` steers at the nearest
@@ -16,12 +17,21 @@ same text format: their plans go through `format_plan` / `parse_plan`.
 
 from __future__ import annotations
 
+import functools
+import http.client
+import json
 import logging
 import math
 import os
+import queue
+import socket
+import ssl
 import threading
 import time
-from collections.abc import Callable, Sequence
+import urllib.parse
+import weakref
+import zlib
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from numbers import Integral, Real
 from typing import Any, Protocol, runtime_checkable
@@ -31,8 +41,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from zonoreach.observation import Observation
 
-from .parser import PlanParseError, format_plan, parse_plan
-from .prompt import _check_observation, build_prompt
+from .parser import (
+    REPLY_FORMATS,
+    PlanParseError,
+    format_plan,
+    max_reply_chars,
+    parse_plan,
+    parse_plan_json,
+)
+from .prompt import (
+    DEFAULT_PROMPT_V_MIN,
+    PROMPT_STYLES,
+    _check_observation,
+    build_prompt,
+    plan_json_schema,
+)
 
 __all__ = [
     "Planner",
@@ -40,8 +63,12 @@ __all__ = [
     "HeuristicPlanner",
     "ReplayPlanner",
     "AdversarialPlanner",
+    "PlannerStats",
     "DEFAULT_MODEL",
     "DEFAULT_BASE_URL",
+    "RESPONSE_FORMAT_TYPES",
+    "default_max_tokens",
+    "default_max_response_bytes",
 ]
 
 _log = logging.getLogger(__name__)
@@ -51,11 +78,6 @@ DEFAULT_MODEL = "gpt-4o"
 """Model used when neither ``model`` nor ``ZONOREACH_LLM_MODEL`` is set."""
 DEFAULT_BASE_URL = "https://api.openai.com/v1"
 """Server used when neither ``base_url`` nor an environment variable is set."""
-# Sent when no key is configured: local servers (Ollama, llama.cpp, vLLM) ignore it, and
-# the openai client refuses to start without some key.
-_NO_KEY = "sk-no-key-configured"
-# Extra time the worker thread is given beyond the budget before it is abandoned (s).
-_JOIN_SLACK = 0.02
 
 
 @runtime_checkable
@@ -130,11 +152,17 @@ def _positive(value: object, name: str, *, allow_zero: bool = False) -> float:
     return x
 
 
-def _text_to_plan(planner: _TextPlanner, text: str, horizon: int) -> NDArray[np.float64] | None:
-    """Return ``parse_plan(text, horizon)``, or None with the reason in ``last_error``."""
+def _text_to_plan(
+    planner: _TextPlanner,
+    text: str,
+    horizon: int,
+    parser: Callable[[str, int], NDArray[np.float64]] | None = None,
+) -> NDArray[np.float64] | None:
+    """Return ``parser(text, horizon)`` (default `parse_plan`), or None with the reason in
+    ``last_error``."""
     planner.last_reply = text
     try:
-        plan = parse_plan(text, horizon)
+        plan = (parser or parse_plan)(text, horizon)
     except PlanParseError as err:
         planner.last_error = f"unparsable reply: {err}"
         return None
@@ -529,17 +557,6 @@ class ReplayPlanner(_TextPlanner):
 # --------------------------------------------------------------------------- OpenAI
 
 
-def _import_openai() -> Any:
-    """Return the ``openai`` module, or raise ImportError saying how to install it."""
-    try:
-        import openai
-    except ImportError as exc:
-        raise ImportError(
-            "OpenAIPlanner needs the optional 'openai' package: pip install zonoreach[llm]"
-        ) from exc
-    return openai
-
-
 def _env(*names: str) -> str | None:
     """Return the first non-empty environment variable among ``names``, else None."""
     for name in names:
@@ -547,6 +564,110 @@ def _env(*names: str) -> str | None:
         if value:
             return value
     return None
+
+
+def default_max_tokens(horizon: int) -> int:
+    """Return the default cap on the reply length (tokens) for a plan of ``horizon`` steps.
+
+    ``32 + 16 * horizon``: room for the labels (or JSON keys) and ``2 * horizon`` numbers
+    of up to 7 tokens each (``-0.125,`` in a tokenizer that splits digits), so a
+    well-formed plan always fits, while a model that rambles is cut off instead of
+    generating until its context is full (llama.cpp's behaviour without ``max_tokens``).
+
+    Parameters
+    ----------
+    horizon : int
+        Plan length N (>= 1).
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> default_max_tokens(3), default_max_tokens(10)
+    (80, 192)
+    """
+    if isinstance(horizon, bool) or not isinstance(horizon, Integral) or horizon < 1:
+        raise ValueError(f"horizon must be an int >= 1, got {horizon!r}")
+    return 32 + 16 * int(horizon)
+
+
+def default_max_response_bytes(horizon: int) -> int:
+    """Return the default cap on the HTTP response body (bytes, after decompression).
+
+    ``65536 + 8 * max_reply_chars(horizon)``: the reply text itself may hold at most
+    `max_reply_chars` characters (up to 8 bytes each once JSON-escaped), plus room for
+    the response's envelope (ids, usage, finish reason). Anything larger is cut off
+    while it is read, before it is decompressed further or parsed.
+
+    Examples
+    --------
+    >>> default_max_response_bytes(3)
+    72704
+    """
+    return 65536 + 8 * max_reply_chars(horizon)
+
+
+#: Keys of the request body that the planner sets itself; ``extra_body`` may not set them.
+_RESERVED_KEYS = ("model", "messages", "stream", "temperature", "max_tokens", "response_format")
+#: Response-format wire shapes: OpenAI's (also llama.cpp's llama-server, vLLM, Ollama) and
+#: llama-cpp-python's ``{"type": "json_object", "schema": ...}``.
+RESPONSE_FORMAT_TYPES: tuple[str, str] = ("json_schema", "json_object")
+"""How ``reply_format="json"`` sends its schema: OpenAI's ``json_schema`` or ``json_object``."""
+_CHUNK = 65536
+# How long a new request waits for the previous one (already hung up) to wind down (s).
+_WIND_DOWN = 0.05
+
+
+@dataclass
+class PlannerStats:
+    """Running counters of an `OpenAIPlanner` (since creation or `reset`).
+
+    Attributes
+    ----------
+    calls : int
+        `OpenAIPlanner.plan` calls.
+    requests : int
+        HTTP attempts sent (retries included).
+    plans : int
+        Calls that returned a plan.
+    parse_failures : int
+        Replies received but rejected by the parser (or too long to parse).
+    timeouts : int
+        Calls that ran out of their time budget (the connection was dropped).
+    http_errors, connection_errors, malformed : int
+        Attempts that got an HTTP error status, could not connect (or lost the
+        connection), or got a body that is not a chat completion.
+    too_large : int
+        Responses cut off because they exceeded ``max_response_bytes`` (compressed or
+        decompressed).
+    busy : int
+        Calls refused because the previous request was still winding down (never more
+        than one request in flight).
+    prompt_tokens, completion_tokens : int
+        Token usage reported by the server (``usage``), summed over replies.
+    latency_total : float
+        Sum of the calls' wall-clock times (s).
+    """
+
+    calls: int = 0
+    requests: int = 0
+    plans: int = 0
+    parse_failures: int = 0
+    timeouts: int = 0
+    http_errors: int = 0
+    connection_errors: int = 0
+    malformed: int = 0
+    too_large: int = 0
+    busy: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    latency_total: float = 0.0
+
+    def as_dict(self) -> dict[str, float]:
+        """Return the counters as a plain dict."""
+        return dict(self.__dict__)
 
 
 @dataclass(frozen=True)
@@ -557,14 +678,16 @@ class _Attempt:
     error: str | None = None
     retryable: bool = False
     retry_after: float | None = None
+    kind: str = ""  # stats counter of a failure: http_errors, connection_errors, ...
+    usage: dict[str, int] | None = None
 
 
-def _retry_after(exc: BaseException) -> float | None:
-    """Return the server's Retry-After delay (s) attached to ``exc``, if any."""
-    response = getattr(exc, "response", None)
-    headers = getattr(response, "headers", None)
-    if headers is None:
-        return None
+class _TooLarge(Exception):
+    """The response body exceeded its byte cap."""
+
+
+def _retry_after(headers: Any) -> float | None:
+    """Return the server's Retry-After delay (s) from response ``headers``, if any."""
     for key, scale in (("retry-after-ms", 1e-3), ("retry-after", 1.0)):
         raw = headers.get(key)
         if raw is None:
@@ -578,23 +701,237 @@ def _retry_after(exc: BaseException) -> float | None:
     return None
 
 
+def _inflate(decoder: Any, data: bytes, out: bytearray, cap: int) -> None:
+    """Append ``decoder.decompress(data)`` to ``out``, never holding more than cap + 1 bytes."""
+    buf = data
+    while buf:
+        piece = decoder.decompress(buf, cap + 1 - len(out))
+        out += piece
+        if len(out) > cap:
+            raise _TooLarge(f"decompressed response exceeds {cap} bytes")
+        buf = decoder.unconsumed_tail
+
+
+def _usage(data: dict[str, Any]) -> dict[str, int] | None:
+    """Return the integer token counts of a completion's ``usage``, or None."""
+    usage = data.get("usage")
+    if not isinstance(usage, dict):
+        return None
+    out = {
+        k: int(v)
+        for k, v in usage.items()
+        if isinstance(v, int) and not isinstance(v, bool) and v >= 0
+    }
+    return out or None
+
+
+def _completion_text(data: Any) -> _Attempt:
+    """Return the reply text of a chat-completion body, or why it is malformed."""
+    if not isinstance(data, dict):
+        return _Attempt(
+            error=f"malformed response: the body is a JSON {type(data).__name__}, "
+            "expected an object",
+            kind="malformed",
+        )
+    usage = _usage(data)
+    choices = data.get("choices")
+    if not isinstance(choices, list):
+        got = "missing" if choices is None else f"a {type(choices).__name__}"
+        return _Attempt(
+            error=f"malformed response: 'choices' is {got}, expected a list",
+            kind="malformed",
+            usage=usage,
+        )
+    if not choices:
+        return _Attempt(error="malformed response: 'choices' is empty", kind="malformed")
+    first = choices[0]
+    message = first.get("message") if isinstance(first, dict) else None
+    if not isinstance(message, dict):
+        return _Attempt(
+            error="malformed response: no choices[0].message object", kind="malformed", usage=usage
+        )
+    content = message.get("content")
+    if not isinstance(content, str):
+        return _Attempt(error="reply has no text content", kind="malformed", usage=usage)
+    return _Attempt(text=content, usage=usage)
+
+
+class _Job:
+    """One HTTP exchange run by the worker thread; `cancel` drops its connection."""
+
+    def __init__(
+        self,
+        conn_factory: Callable[[float], Any],
+        body: bytes,
+        headers: dict[str, str],
+        path: str,
+        budget: float,
+        max_bytes: int,
+    ) -> None:
+        self.conn_factory = conn_factory
+        self.body = body
+        self.headers = headers
+        self.path = path
+        self.budget = budget
+        self.max_bytes = max_bytes
+        self.done = threading.Event()
+        self.result: _Attempt | None = None
+        self.closed_at: float | None = None  # when the connection was dropped (monotonic)
+        self._lock: threading.Lock = threading.Lock()
+        self._conn: Any = None
+        self._cancelled = False
+
+    def cancel(self) -> None:
+        """Drop the connection now: a blocked read in the worker returns at once."""
+        with self._lock:
+            self._cancelled = True
+            conn = self._conn
+        if conn is not None:
+            sock = getattr(conn, "sock", None)
+            if sock is not None:
+                try:
+                    sock.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+            self.closed_at = time.monotonic()
+
+    def run(self) -> None:
+        try:
+            self.result = self._exchange()
+        except _TooLarge as exc:
+            self.result = _Attempt(error=str(exc), kind="too_large")
+        except TimeoutError:
+            self.result = _Attempt(error="request timed out", retryable=True, kind="timeouts")
+        except (OSError, http.client.HTTPException) as exc:
+            if self._cancelled:
+                self.result = _Attempt(error="cancelled", kind="timeouts")
+            else:
+                detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+                self.result = _Attempt(
+                    error=f"connection error: {detail}", retryable=True, kind="connection_errors"
+                )
+        except Exception as exc:  # a bug in a server's reply must not kill the worker
+            self.result = _Attempt(error=f"unexpected {type(exc).__name__}: {exc}")
+        finally:
+            with self._lock:
+                conn, self._conn = self._conn, None
+            if conn is not None:
+                conn.close()
+            self.done.set()
+
+    def _exchange(self) -> _Attempt:
+        conn = self.conn_factory(self.budget)
+        with self._lock:
+            if self._cancelled:
+                return _Attempt(error="cancelled", kind="timeouts")
+            self._conn = conn
+        conn.connect()
+        with self._lock:
+            if self._cancelled:
+                return _Attempt(error="cancelled", kind="timeouts")
+        conn.request("POST", self.path, body=self.body, headers=self.headers)
+        resp = conn.getresponse()
+        cap = self.max_bytes
+        length = resp.getheader("Content-Length")
+        if length is not None and length.strip().isdigit() and int(length) > cap:
+            raise _TooLarge(f"response of {int(length)} bytes exceeds {cap} bytes")
+        encoding = (resp.getheader("Content-Encoding") or "identity").strip().lower()
+        decoder: Any = None
+        if encoding in ("gzip", "x-gzip", "deflate"):
+            decoder = zlib.decompressobj(zlib.MAX_WBITS | 32)  # gzip or zlib header
+        elif encoding not in ("identity", ""):
+            return _Attempt(error=f"unsupported Content-Encoding {encoding!r}", kind="malformed")
+        raw = 0
+        out = bytearray()
+        while True:
+            chunk = resp.read(_CHUNK)
+            if not chunk:
+                break
+            raw += len(chunk)
+            if raw > cap:
+                raise _TooLarge(f"response exceeds {cap} bytes")
+            if decoder is None:
+                out += chunk
+            else:
+                _inflate(decoder, chunk, out, cap)
+        if decoder is not None:
+            _inflate(decoder, decoder.flush(), out, cap)
+        return self._interpret(resp.status, resp.headers, bytes(out))
+
+    @staticmethod
+    def _interpret(status: int, headers: Any, body: bytes) -> _Attempt:
+        try:
+            data: Any = json.loads(body)
+        except (ValueError, RecursionError):
+            data = None
+        if status != 200:
+            message = ""
+            if isinstance(data, dict):
+                err = data.get("error")
+                if isinstance(err, dict) and isinstance(err.get("message"), str):
+                    message = err["message"]
+                elif isinstance(err, str):
+                    message = err
+            if not message:
+                message = body[:200].decode("utf-8", "replace")
+            retryable = status == 429 or status >= 500
+            return _Attempt(
+                error=f"HTTP {status}: {message[:500]}",
+                retryable=retryable,
+                retry_after=_retry_after(headers) if retryable else None,
+                kind="http_errors",
+            )
+        if data is None:
+            return _Attempt(error="malformed response: the body is not JSON", kind="malformed")
+        return _completion_text(data)
+
+
+def _worker_loop(jobs: queue.SimpleQueue[_Job | None]) -> None:
+    """Run jobs one at a time until a None arrives (the planner was closed or collected)."""
+    while True:
+        job = jobs.get()
+        if job is None:
+            return
+        job.run()
+
+
 class OpenAIPlanner(_TextPlanner):
     """Planner that asks an OpenAI-compatible chat-completions server for the plan.
 
-    Works with OpenAI, Ollama (``http://localhost:11434/v1``), vLLM and llama.cpp servers.
-    Each `plan` call sends `build_prompt` (or ``prompt_builder``) as one user message and
-    parses the reply with `parse_plan`. The whole call, retries and back-off included,
-    is bounded by ``timeout`` seconds of wall-clock time; on any failure (timeout, HTTP
-    error, connection refused, unparsable reply) it returns None and records the reason
-    in ``last_error``.
+    Works with OpenAI, Ollama (``http://localhost:11434/v1``), vLLM, llama.cpp's
+    ``llama-server`` and llama-cpp-python's server. Each `plan` call sends one prompt
+    (`build_prompt`, or ``prompt_builder``) and parses the reply strictly: with
+    ``reply_format="text"`` the paper's ``LVel:[...] AVel:[...]`` (`parse_plan`), with
+    ``reply_format="json"`` the object ``{"LVel": [...], "AVel": [...]}``
+    (`parse_plan_json`), whose JSON schema (`plan_json_schema`: the horizon and the
+    bounds) is sent as the ``response_format`` so that servers with constrained decoding
+    can only emit a well-formed plan.
+
+    Bounded by construction:
+
+    - **time**: the whole call, retries and back-off included, takes at most ``timeout``
+      seconds (plus a few ms). A request still running then is hung up: its socket is shut
+      down, so the server sees the connection drop (llama.cpp stops generating for a
+      client that is gone only when it notices; see docs/llm.md).
+    - **threads**: one worker thread per planner, created on the first call and reused;
+      never more than one request in flight (a call that finds the previous request still
+      winding down returns None, counted in ``stats.busy``).
+    - **size**: ``max_tokens`` is always sent (default `default_max_tokens` of the
+      horizon); the response body is read at most ``max_response_bytes`` (default
+      `default_max_response_bytes`), compressed and decompressed (a gzip bomb is cut off
+      at the cap); the reply text is checked against `max_reply_chars` and the parser's
+      value count before it is parsed, so the parse costs O(horizon).
+
+    On any failure (timeout, HTTP error, refused connection, malformed body, unparsable
+    reply) it returns None and records the reason in ``last_error``.
 
     Configuration is resolved once, at construction, in this order (first wins):
 
     - ``base_url``: argument, ``ZONOREACH_LLM_BASE_URL``, ``OPENAI_BASE_URL``,
       `DEFAULT_BASE_URL`;
     - ``model``: argument, ``ZONOREACH_LLM_MODEL``, `DEFAULT_MODEL` (``"gpt-4o"``, paper);
-    - ``api_key``: argument, ``ZONOREACH_LLM_API_KEY``, ``OPENAI_API_KEY``, else a
-      placeholder (local servers need no key).
+    - ``api_key``: argument, ``ZONOREACH_LLM_API_KEY``, ``OPENAI_API_KEY``, else none (no
+      ``Authorization`` header: local servers need no key).
 
     Empty environment variables count as unset. The key is never printed or logged:
     ``repr`` shows ``api_key='***'`` and error messages are scrubbed of it.
@@ -604,7 +941,7 @@ class OpenAIPlanner(_TextPlanner):
     model : str, optional
         Model name.
     base_url : str, optional
-        Server URL including the ``/v1`` prefix.
+        Server URL including the ``/v1`` prefix (``http://`` or ``https://``).
     api_key : str, optional
         API key.
     temperature : float, optional
@@ -612,33 +949,60 @@ class OpenAIPlanner(_TextPlanner):
     timeout : float, optional
         Wall-clock budget of one `plan` call (s), > 0.
     max_retries : int, optional
-        Retries after the first attempt (>= 0), only on HTTP 429, HTTP 5xx and connection
-        errors, and only while the budget lasts.
+        Retries after the first attempt (>= 0), only on HTTP 429, HTTP 5xx, timeouts of a
+        single attempt and connection errors, and only while the budget lasts.
     backoff : float, optional
         First back-off delay (s); doubles on each retry. A server's Retry-After header is
         honoured when it fits in the budget.
     max_tokens : int, optional
-        Cap on the reply length (tokens); not sent when None.
+        Cap on the reply length (tokens), always sent; default
+        ``default_max_tokens(horizon)`` of each call's horizon.
+    max_response_bytes : int, optional
+        Cap on the response body (bytes, compressed and decompressed); default
+        ``default_max_response_bytes(horizon)``.
     system_prompt : str, optional
-        System message sent before the prompt.
+        System message sent before the user message (the prompt). The default prompt is
+        self-contained, so no system message is needed; see docs/llm.md.
     prompt_builder : callable, optional
-        ``Observation -> str``; defaults to `build_prompt` (use ``functools.partial`` to
-        pass its keyword overrides).
+        ``Observation -> str``; defaults to `build_prompt` with ``prompt_style``,
+        ``reply_format`` and ``prompt_v_min``.
+    reply_format : {"text", "json"}, optional
+        The reply the prompt asks for and the parser accepts (see above).
+    response_format_type : {"json_schema", "json_object"}, optional
+        With ``reply_format="json"``: send ``{"type": "json_schema", "json_schema":
+        {"name", "strict", "schema"}}`` (OpenAI, llama-server, vLLM, Ollama) or
+        ``{"type": "json_object", "schema": ...}`` (llama-cpp-python's server).
+    prompt_style : {"full", "compact"}, optional
+        Style of the default prompt (`build_prompt`); ``"compact"`` fits small contexts.
+    prompt_v_min : float or None, optional
+        Lower bound on v stated in the prompt and the schema (`build_prompt`).
+    extra_body : dict, optional
+        Extra fields merged into every request body, e.g. ``{"grammar": GBNF, "seed": 0,
+        "stop": ["\\n\\n"], "top_k": 1}`` for llama.cpp. Must be JSON-serialisable and
+        may not set the fields the planner owns (model, messages, stream, temperature,
+        max_tokens, response_format: use the arguments).
+
+    Attributes
+    ----------
+    stats : PlannerStats
+        Running counters, token usage included.
+    last_usage : dict or None
+        The server's ``usage`` of the last reply (``prompt_tokens``, ...).
+    last_prompt, last_attempts, last_latency
+        The prompt sent, the HTTP attempts and the wall-clock time (s) of the last call.
 
     Raises
     ------
-    ImportError
-        If the ``openai`` package is missing (``pip install zonoreach[llm]``).
     TypeError, ValueError
-        If an argument is malformed.
+        If an argument is malformed (the message names it).
 
     Examples
     --------
     >>> planner = OpenAIPlanner(model="llama3.1", base_url="http://127.0.0.1:11434/v1",
-    ...                         api_key="secret")
+    ...                         api_key="secret", extra_body={"seed": 0})
     >>> planner
     OpenAIPlanner(model='llama3.1', base_url='http://127.0.0.1:11434/v1', api_key='***', \
-temperature=0.1, timeout=5.0, max_retries=2)
+temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
     """
 
     def __init__(
@@ -652,11 +1016,16 @@ temperature=0.1, timeout=5.0, max_retries=2)
         max_retries: int = 2,
         backoff: float = 0.2,
         max_tokens: int | None = None,
+        max_response_bytes: int | None = None,
         system_prompt: str | None = None,
         prompt_builder: Callable[[Observation], str] | None = None,
+        reply_format: str = "text",
+        response_format_type: str = "json_schema",
+        prompt_style: str = "full",
+        prompt_v_min: float | None = DEFAULT_PROMPT_V_MIN,
+        extra_body: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__()
-        openai = _import_openai()
         for name, value in (
             ("model", model),
             ("base_url", base_url),
@@ -669,9 +1038,19 @@ temperature=0.1, timeout=5.0, max_retries=2)
         self.base_url: str = (
             base_url or _env("ZONOREACH_LLM_BASE_URL", "OPENAI_BASE_URL") or DEFAULT_BASE_URL
         )
+        url = urllib.parse.urlsplit(self.base_url)
+        if url.scheme not in ("http", "https") or not url.hostname:
+            raise ValueError(
+                f"base_url must be an http:// or https:// URL with a host, got {self.base_url!r}"
+            )
+        try:
+            port = url.port
+        except ValueError:
+            raise ValueError(f"base_url has an invalid port: {self.base_url!r}") from None
+        self._scheme, self._host, self._port = url.scheme, url.hostname, port
+        self._path = url.path.rstrip("/") + "/chat/completions"
         key = api_key or _env("ZONOREACH_LLM_API_KEY", "OPENAI_API_KEY")
-        self._has_key: bool = key is not None
-        self._api_key: str = key if key is not None else _NO_KEY
+        self._api_key: str | None = key
         self.temperature: float = _positive(temperature, "temperature", allow_zero=True)
         if self.temperature > 2.0:
             raise ValueError(f"temperature must be in [0, 2], got {self.temperature}")
@@ -682,30 +1061,81 @@ temperature=0.1, timeout=5.0, max_retries=2)
             raise ValueError(f"max_retries must be >= 0, got {max_retries}")
         self.max_retries: int = int(max_retries)
         self.backoff: float = _positive(backoff, "backoff", allow_zero=True)
-        if max_tokens is not None and (
-            isinstance(max_tokens, bool) or not isinstance(max_tokens, Integral) or max_tokens < 1
-        ):
-            raise ValueError(f"max_tokens must be None or an int >= 1, got {max_tokens!r}")
-        self.max_tokens: int | None = max_tokens
+        for name, cap in (("max_tokens", max_tokens), ("max_response_bytes", max_response_bytes)):
+            if cap is not None and (
+                isinstance(cap, bool) or not isinstance(cap, Integral) or cap < 1
+            ):
+                raise ValueError(f"{name} must be None or an int >= 1, got {cap!r}")
+        self.max_tokens: int | None = None if max_tokens is None else int(max_tokens)
+        self.max_response_bytes: int | None = (
+            None if max_response_bytes is None else int(max_response_bytes)
+        )
         self.system_prompt: str | None = system_prompt
+        if reply_format not in REPLY_FORMATS:
+            raise ValueError(f"reply_format must be one of {REPLY_FORMATS}, got {reply_format!r}")
+        self.reply_format: str = reply_format
+        if response_format_type not in RESPONSE_FORMAT_TYPES:
+            raise ValueError(
+                f"response_format_type must be one of {RESPONSE_FORMAT_TYPES}, "
+                f"got {response_format_type!r}"
+            )
+        self.response_format_type: str = response_format_type
+        if prompt_style not in PROMPT_STYLES:
+            raise ValueError(f"prompt_style must be one of {PROMPT_STYLES}, got {prompt_style!r}")
+        self.prompt_style: str = prompt_style
+        if prompt_v_min is not None:
+            prompt_v_min = _positive(prompt_v_min, "prompt_v_min", allow_zero=True)
+        self.prompt_v_min: float | None = prompt_v_min
+        self.extra_body: dict[str, Any] = self._check_extra_body(extra_body)
         if prompt_builder is not None and not callable(prompt_builder):
             raise TypeError("prompt_builder must be callable")
-        self._prompt_builder: Callable[[Observation], str] = prompt_builder or build_prompt
-        self._openai: Any = openai
-        # Retries are ours (max_retries=0) so that the whole call fits in the budget.
-        self._client: Any = openai.OpenAI(
-            api_key=self._api_key, base_url=self.base_url, max_retries=0, timeout=self.timeout
+        self._prompt_builder: Callable[[Observation], str] = prompt_builder or functools.partial(
+            build_prompt,
+            prompt_v_min=self.prompt_v_min,
+            style=self.prompt_style,
+            reply_format=self.reply_format,
         )
+        self.stats: PlannerStats = PlannerStats()
         self.last_prompt: str | None = None
         self.last_attempts: int = 0
         self.last_latency: float | None = None
+        self.last_usage: dict[str, int] | None = None
+        self.last_request: dict[str, Any] | None = None
+        self._jobs: queue.SimpleQueue[_Job | None] | None = None
+        self._worker: threading.Thread | None = None
+        self._job: _Job | None = None
+        self._lock: threading.Lock = threading.Lock()
+
+    @staticmethod
+    def _check_extra_body(extra_body: Mapping[str, Any] | None) -> dict[str, Any]:
+        if extra_body is None:
+            return {}
+        if not isinstance(extra_body, Mapping):
+            raise TypeError(f"extra_body must be a mapping, got {type(extra_body).__name__}")
+        body = dict(extra_body)
+        for key in body:
+            if not isinstance(key, str):
+                raise TypeError(f"extra_body keys must be str, got {type(key).__name__}")
+            if key in _RESERVED_KEYS:
+                raise ValueError(
+                    f"extra_body may not set {key!r}: the planner sets it (use the "
+                    f"{key if key != 'response_format' else 'reply_format'} argument)"
+                    if key not in ("messages", "stream")
+                    else f"extra_body may not set {key!r}: the planner sets it"
+                )
+        try:
+            # A deep copy that also proves the fields can be sent.
+            copied: dict[str, Any] = json.loads(json.dumps(body, allow_nan=False))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"extra_body must be JSON-serialisable: {exc}") from None
+        return copied
 
     def __repr__(self) -> str:
-        key = "'***'" if self._has_key else "None"
+        key = "'***'" if self._api_key else "None"
         return (
             f"OpenAIPlanner(model={self.model!r}, base_url={self.base_url!r}, api_key={key}, "
             f"temperature={self.temperature}, timeout={self.timeout}, "
-            f"max_retries={self.max_retries})"
+            f"max_retries={self.max_retries}, reply_format={self.reply_format!r})"
         )
 
     __str__ = __repr__
@@ -716,66 +1146,134 @@ temperature=0.1, timeout=5.0, max_retries=2)
             message = message.replace(self._api_key, "***")
         return message
 
-    def _classify(self, exc: BaseException) -> _Attempt:
-        """Return the failed `_Attempt` for an exception raised by the openai client."""
-        oa = self._openai
-        if isinstance(exc, oa.APITimeoutError):
-            return _Attempt(error="request timed out", retryable=True)
-        if isinstance(exc, oa.APIConnectionError):
-            cause = exc.__cause__ or exc
-            return _Attempt(error=f"connection error: {cause}", retryable=True)
-        if isinstance(exc, oa.APIStatusError):
-            status = int(exc.status_code)
-            retryable = status == 429 or status >= 500
-            return _Attempt(
-                error=f"HTTP {status}: {exc.message}",
-                retryable=retryable,
-                retry_after=_retry_after(exc) if retryable else None,
-            )
-        return _Attempt(error=f"unexpected {type(exc).__name__}: {exc}")
+    # -------------------------------------------------------------- request plumbing
+    def request_body(self, prompt: str, observation: Observation) -> dict[str, Any]:
+        """Return the JSON body `plan` sends for ``prompt`` (for inspection and tests).
 
-    def _request(self, prompt: str, budget: float) -> _Attempt:
-        """Return the outcome of one request, waiting at most ``budget`` seconds."""
+        Parameters
+        ----------
+        prompt : str
+            The user message.
+        observation : Observation
+            Supplies the horizon (``max_tokens``) and the bounds of the JSON schema.
+
+        Returns
+        -------
+        dict
+            ``model``, ``messages``, ``temperature``, ``max_tokens``, the
+            ``response_format`` of the JSON mode, and ``extra_body`` merged in.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> obs = Observation(
+        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
+        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
+        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=4,
+        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> p = OpenAIPlanner(base_url="http://127.0.0.1:9/v1", reply_format="json",
+        ...                   extra_body={"seed": 7})
+        >>> body = p.request_body("hi", obs)
+        >>> body["max_tokens"], body["seed"], body["response_format"]["type"]
+        (96, 7, 'json_schema')
+        """
+        obs = _check_observation(observation)
+        n = int(obs.horizon)
         messages: list[dict[str, str]] = []
         if self.system_prompt:
             messages.append({"role": "system", "content": self.system_prompt})
         messages.append({"role": "user", "content": prompt})
-        extra: dict[str, Any] = {}
-        if self.max_tokens is not None:
-            extra["max_tokens"] = self.max_tokens
-        box: list[_Attempt] = []
+        body: dict[str, Any] = {
+            "model": self.model,
+            "messages": messages,
+            "temperature": self.temperature,
+            "max_tokens": self.max_tokens if self.max_tokens is not None else default_max_tokens(n),
+        }
+        if self.reply_format == "json":
+            schema = plan_json_schema(obs, prompt_v_min=self.prompt_v_min)
+            if self.response_format_type == "json_schema":
+                body["response_format"] = {
+                    "type": "json_schema",
+                    "json_schema": {"name": "zonoreach_plan", "strict": True, "schema": schema},
+                }
+            else:
+                body["response_format"] = {"type": "json_object", "schema": schema}
+        body.update(json.loads(json.dumps(self.extra_body)))
+        return body
 
-        def work() -> None:
-            try:
-                response = self._client.chat.completions.create(
-                    model=self.model,
-                    messages=messages,
-                    temperature=self.temperature,
-                    timeout=budget,
-                    **extra,
+    def _connection(self, budget: float) -> Any:
+        if self._scheme == "https":
+            return http.client.HTTPSConnection(
+                self._host, self._port, timeout=budget, context=ssl.create_default_context()
+            )
+        return http.client.HTTPConnection(self._host, self._port, timeout=budget)
+
+    def _submit(self, job: _Job) -> None:
+        with self._lock:
+            if self._worker is None or not self._worker.is_alive():
+                jobs: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
+                # The thread holds only the queue, not the planner: when the planner is
+                # collected (or closed) the finalizer's None ends the thread.
+                self._worker = threading.Thread(
+                    target=_worker_loop, args=(jobs,), name="zonoreach-llm-worker", daemon=True
                 )
-            except Exception as exc:  # every client failure becomes "no plan"
-                box.append(self._classify(exc))
-                return
-            try:
-                content = response.choices[0].message.content
-            except (AttributeError, IndexError, TypeError):
-                box.append(_Attempt(error="malformed response: no choices[0].message.content"))
-                return
-            if not isinstance(content, str):
-                box.append(_Attempt(error="reply has no text content"))
-                return
-            box.append(_Attempt(text=content))
+                self._worker.start()
+                self._jobs = jobs
+                weakref.finalize(self, jobs.put, None)
+            assert self._jobs is not None
+            self._job = job
+            self._jobs.put(job)
 
-        # The HTTP timeout bounds each socket operation, not the whole exchange (a server
-        # that trickles bytes could exceed it), so the request runs in a daemon thread that
-        # is abandoned when the budget is spent.
-        worker = threading.Thread(target=work, name="zonoreach-llm-request", daemon=True)
-        worker.start()
-        worker.join(budget + _JOIN_SLACK)
-        if not box:
-            return _Attempt(error=f"no reply within {budget:.3g} s")
-        return box[0]
+    def close(self) -> None:
+        """Hang up any request in flight and stop the worker thread (idempotent).
+
+        The planner stays usable: the next `plan` call starts a new worker.
+        """
+        with self._lock:
+            job, jobs, worker = self._job, self._jobs, self._worker
+            self._jobs = self._worker = None
+        if job is not None and not job.done.is_set():
+            job.cancel()
+        if jobs is not None:
+            jobs.put(None)
+        if worker is not None:
+            worker.join(timeout=1.0)
+
+    @property
+    def in_flight(self) -> bool:
+        """Return whether a request (possibly already hung up) is still winding down."""
+        job = self._job
+        return job is not None and not job.done.is_set()
+
+    @property
+    def last_hangup(self) -> float | None:
+        """Return when (``time.monotonic()``) the last timed-out request was hung up."""
+        job = self._job
+        return None if job is None else job.closed_at
+
+    def _request(self, body: bytes, budget: float, max_bytes: int) -> _Attempt:
+        """Return the outcome of one request, waiting at most ``budget`` seconds."""
+        previous = self._job
+        if previous is not None and not previous.done.wait(min(_WIND_DOWN, budget)):
+            return _Attempt(error="the previous request is still in flight", kind="busy")
+        headers = {
+            "Content-Type": "application/json",
+            "Accept": "application/json",
+            "Accept-Encoding": "identity",
+            "Connection": "close",
+            "User-Agent": "zonoreach",
+        }
+        if self._api_key:
+            headers["Authorization"] = f"Bearer {self._api_key}"
+        job = _Job(self._connection, body, headers, self._path, budget, max_bytes)
+        self._submit(job)
+        if job.done.wait(budget):
+            assert job.result is not None
+            return job.result
+        # Budget spent: drop the connection so that the server sees the client go away
+        # and the worker is free again within microseconds.
+        job.cancel()
+        return _Attempt(error=f"no reply within {budget:.3g} s", kind="timeouts")
 
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the server's plan for ``observation``, or None on any failure.
@@ -792,8 +1290,8 @@ temperature=0.1, timeout=5.0, max_retries=2)
         ndarray, shape (observation.horizon, 2) or None
             The parsed plan (not clipped), or None with the reason in ``last_error``.
             ``last_reply`` holds the raw reply, ``last_prompt`` the prompt sent,
-            ``last_attempts`` the number of HTTP attempts and ``last_latency`` the
-            elapsed time (s).
+            ``last_attempts`` the number of HTTP attempts, ``last_latency`` the elapsed
+            time (s) and ``last_usage`` the token usage; ``stats`` accumulates them.
 
         Raises
         ------
@@ -817,49 +1315,95 @@ temperature=0.1, timeout=5.0, max_retries=2)
         (True, True)
         >>> planner.last_attempts, planner.last_latency <= 0.5 + 0.1
         (1, True)
+        >>> planner.stats.connection_errors, planner.stats.calls
+        (1, 1)
         """
         obs = _check_observation(observation)
         start = time.monotonic()
         deadline = start + self.timeout
+        n = int(obs.horizon)
         prompt = self._prompt_builder(obs)
+        if not isinstance(prompt, str):
+            raise TypeError(f"prompt_builder must return a str, got {type(prompt).__name__}")
+        request = self.request_body(prompt, obs)
+        body = json.dumps(request).encode("utf-8")
+        max_bytes = (
+            self.max_response_bytes
+            if self.max_response_bytes is not None
+            else default_max_response_bytes(n)
+        )
         self.last_prompt = prompt
+        self.last_request = request
         self.last_reply = None
         self.last_error = None
+        self.last_usage = None
         self.last_attempts = 0
+        self.stats.calls += 1
         result: NDArray[np.float64] | None = None
         while True:
             budget = deadline - time.monotonic()
             if budget <= 0:
                 self.last_error = f"timeout: no reply within {self.timeout:.3g} s"
+                self.stats.timeouts += 1
                 break
             self.last_attempts += 1
-            outcome = self._request(prompt, budget)
+            outcome = self._request(body, budget, max_bytes)
+            if outcome.kind != "busy":
+                self.stats.requests += 1
+            if outcome.usage is not None:
+                self.last_usage = dict(outcome.usage)
+                self.stats.prompt_tokens += outcome.usage.get("prompt_tokens", 0)
+                self.stats.completion_tokens += outcome.usage.get("completion_tokens", 0)
             if outcome.text is not None:
-                result = _text_to_plan(self, outcome.text, int(obs.horizon))
+                result = self._parse(outcome.text, n)
                 break
             error = self._scrub(outcome.error or "unknown error")
             retries_left = self.max_retries - (self.last_attempts - 1)
-            if not outcome.retryable or retries_left <= 0:
-                self.last_error = f"{error} (after {self.last_attempts} attempt(s))"
-                break
+            final = not outcome.retryable or retries_left <= 0
             delay = self.backoff * 2.0 ** (self.last_attempts - 1)
             if outcome.retry_after is not None:
                 delay = max(delay, outcome.retry_after)
-            if time.monotonic() >= deadline:
+            if final:
+                self.last_error = f"{error} (after {self.last_attempts} attempt(s))"
+            elif time.monotonic() >= deadline:
                 self.last_error = (
                     f"{error} (after {self.last_attempts} attempt(s); the {self.timeout:.3g} s "
                     "budget is spent)"
                 )
-                break
-            if time.monotonic() + delay >= deadline:
+            elif time.monotonic() + delay >= deadline:
                 self.last_error = (
                     f"{error} (after {self.last_attempts} attempt(s); a retry in "
                     f"{delay:.3g} s would exceed the {self.timeout:.3g} s budget)"
                 )
-                break
-            _log.debug("LLM request failed, retrying in %.3g s: %s", delay, error)
-            time.sleep(delay)
+            else:
+                _log.debug("LLM request failed, retrying in %.3g s: %s", delay, error)
+                time.sleep(delay)
+                continue
+            if outcome.kind:
+                setattr(self.stats, outcome.kind, getattr(self.stats, outcome.kind) + 1)
+            break
         self.last_latency = time.monotonic() - start
+        self.stats.latency_total += self.last_latency
         if result is None:
             _log.info("LLM planner returned no plan: %s", self.last_error)
+        else:
+            self.stats.plans += 1
         return result
+
+    def _parse(self, text: str, n: int) -> NDArray[np.float64] | None:
+        """Parse ``text`` with the reply format's parser; size checked first."""
+        cap = max_reply_chars(n)
+        if len(text) > cap:
+            # Keep only the head: a huge reply is neither parsed nor kept whole.
+            self.last_reply = text[:cap]
+            self.last_error = (
+                f"unparsable reply: {len(text)} characters, more than the {cap} a plan of "
+                f"horizon {n} can need (not parsed)"
+            )
+            self.stats.parse_failures += 1
+            return None
+        parser = parse_plan if self.reply_format == "text" else parse_plan_json
+        plan = _text_to_plan(self, text, n, parser)
+        if plan is None:
+            self.stats.parse_failures += 1
+        return plan

@@ -112,6 +112,8 @@ def input_specs(input_names: tuple[str, ...]) -> tuple[InputSpec, ...]:
         quantity, unit, meaning = _KNOWN_INPUTS.get(name.lower(), (f"input {name}", "", ""))
         out.append(InputSpec(name, quantity, unit, meaning))
     return tuple(out)
+
+
 DEFAULT_PROMPT_V_MIN = 0.1
 """Lower bound on the linear velocity stated in the prompt (m/s), as in the paper."""
 
@@ -421,8 +423,7 @@ def build_prompt(
         f"and the {s1.quantity} to [{f(w_lo)}, {f(w_hi)}]{s1.unit and ' ' + s1.unit}."
     )
     status = (
-        f"Current position: x={f(x)}, y={f(y)}, theta={f(obs.heading)}, "
-        f"R={f(obs.goal_distance)}"
+        f"Current position: x={f(x)}, y={f(y)}, theta={f(obs.heading)}, R={f(obs.goal_distance)}"
     )
 
     if style == "compact":
