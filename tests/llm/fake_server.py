@@ -9,6 +9,8 @@ without touching the internet.
 from __future__ import annotations
 
 import json
+import select
+import socket
 import threading
 import time
 from collections import deque
@@ -32,6 +34,7 @@ class Scripted:
     headers: dict[str, str] = field(default_factory=dict)
     echo_auth: bool = False  # put the Authorization header into the error message
     trickle: float = 0.0  # seconds between body bytes (defeats per-read socket timeouts)
+    usage: dict[str, int] | None = None  # the completion's "usage" (default 1/1/2 tokens)
 
 
 @dataclass
@@ -52,6 +55,12 @@ class FakeLLMServer:
         self.default = Scripted()
         self.requests: list[Recorded] = []
         self.release = threading.Event()  # set at teardown to wake sleeping handlers
+        # While a delayed handler waits it watches its socket: when the client hangs up,
+        # the time (monotonic) goes here, so tests can tell a dropped connection from an
+        # abandoned one.
+        self.hangups: list[float] = []
+        self.active = 0  # requests being handled now
+        self.max_active = 0  # most requests handled at once
         self._lock = threading.Lock()
         outer = self
 
@@ -80,8 +89,18 @@ class FakeLLMServer:
                     reply = outer.script.popleft() if outer.script else outer.default
                 if self.path != "/v1/chat/completions":
                     reply = Scripted(content="no such route", status=404)
-                if reply.delay > 0:
-                    outer.release.wait(reply.delay)
+                with outer._lock:
+                    outer.active += 1
+                    outer.max_active = max(outer.max_active, outer.active)
+                try:
+                    if reply.delay > 0 and outer._wait_or_hangup(self.connection, reply.delay):
+                        return
+                    self._respond(reply, body)
+                finally:
+                    with outer._lock:
+                        outer.active -= 1
+
+            def _respond(self, reply: Scripted, body: Any) -> None:
                 payload = outer._payload(reply, body, self.headers.get("Authorization", ""))
                 try:
                     self.send_response(reply.status)
@@ -99,7 +118,8 @@ class FakeLLMServer:
                     else:
                         self.wfile.write(payload)
                 except (BrokenPipeError, ConnectionResetError):
-                    pass  # the client gave up (timeout test)
+                    with outer._lock:  # the client gave up (timeout test)
+                        outer.hangups.append(time.monotonic())
 
         self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.httpd.daemon_threads = True
@@ -110,6 +130,26 @@ class FakeLLMServer:
             target=self.httpd.serve_forever, kwargs={"poll_interval": 0.02}, daemon=True
         )
         self._thread.start()
+
+    def _wait_or_hangup(self, conn: socket.socket, delay: float) -> bool:
+        """Wait ``delay`` s; return True (and record the time) if the client hangs up first."""
+        end = time.monotonic() + delay
+        while not self.release.is_set():
+            left = end - time.monotonic()
+            if left <= 0:
+                return False
+            readable, _, _ = select.select([conn], [], [], min(left, 0.01))
+            if readable:
+                try:
+                    data = conn.recv(1, socket.MSG_PEEK)
+                except OSError:
+                    data = b""
+                if not data:
+                    with self._lock:
+                        self.hangups.append(time.monotonic())
+                    return True
+                time.sleep(0.01)  # unexpected extra bytes: keep waiting
+        return True
 
     @staticmethod
     def _payload(reply: Scripted, body: Any, auth: str) -> bytes:
@@ -134,7 +174,9 @@ class FakeLLMServer:
                     "finish_reason": "stop",
                 }
             ],
-            "usage": {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2},
+            "usage": reply.usage
+            if reply.usage is not None
+            else {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2},
         }
         return json.dumps(completion).encode()
 

@@ -618,6 +618,8 @@ RESPONSE_FORMAT_TYPES: tuple[str, str] = ("json_schema", "json_object")
 _CHUNK = 65536
 # How long a new request waits for the previous one (already hung up) to wind down (s).
 _WIND_DOWN = 0.05
+# Extra per-operation socket timeout beyond the budget (s); see `OpenAIPlanner._connection`.
+_SOCKET_SLACK = 0.25
 
 
 @dataclass
@@ -817,6 +819,8 @@ class _Job:
                 conn, self._conn = self._conn, None
             if conn is not None:
                 conn.close()
+                if self.result is not None and self.result.kind == "timeouts":
+                    self.closed_at = self.closed_at or time.monotonic()
             self.done.set()
 
     def _exchange(self) -> _Attempt:
@@ -1202,11 +1206,14 @@ temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
         return body
 
     def _connection(self, budget: float) -> Any:
+        # The per-operation socket timeout is only a backstop: the wall-clock budget is
+        # enforced by `_request`, which hangs up at the deadline.
+        timeout = budget + _SOCKET_SLACK
         if self._scheme == "https":
             return http.client.HTTPSConnection(
-                self._host, self._port, timeout=budget, context=ssl.create_default_context()
+                self._host, self._port, timeout=timeout, context=ssl.create_default_context()
             )
-        return http.client.HTTPConnection(self._host, self._port, timeout=budget)
+        return http.client.HTTPConnection(self._host, self._port, timeout=timeout)
 
     def _submit(self, job: _Job) -> None:
         with self._lock:
