@@ -49,6 +49,7 @@ from zonoreach.datadriven.reach import LipschitzReach, ReachModel
 from zonoreach.observation import Observation
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim.data import collect_data
+from zonoreach.sim.latency import DelayedPlanner
 from zonoreach.sim.lidar import Lidar, obstacles_from_lidar
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 from zonoreach.sim.scenarios import Scenario
@@ -738,6 +739,7 @@ def run_episode(
     labels: tuple[str, str, str] = ("", "", ""),
     seed_label: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    planner_latency: int = 0,
 ) -> EpisodeRecord:
     """Return the record of one closed-loop episode (paper Alg. 1).
 
@@ -795,6 +797,11 @@ def run_episode(
         Stored as `EpisodeRecord.seed`.
     progress : callable, optional
         Called as ``progress(step, max_steps)`` after every step.
+    planner_latency : int, default 0
+        Planner latency in control steps: with L > 0 the planner is wrapped in
+        `zonoreach.sim.latency.DelayedPlanner`, so the plan answering the observation of
+        step s arrives at step s + L, the robot follows the newest arrived plan meanwhile,
+        and the filter checks that plan re-based to the current step (shifted by its age).
 
     Returns
     -------
@@ -877,6 +884,9 @@ def run_episode(
     if len(labels) != 3 or not all(isinstance(s, str) for s in labels):
         raise TypeError("labels must be three strings (scenario, arm, planner)")
     gen = _check_rng(rng)
+    latency = as_positive_int(planner_latency, "planner_latency", minimum=0)
+    if latency:
+        planner = DelayedPlanner(planner, latency)
 
     map_obstacles: list[PlanObstacle] = list(world.inflated_obstacles())
     lo, hi = robot.input_lo, robot.input_hi
