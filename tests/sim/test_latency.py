@@ -1,0 +1,261 @@
+"""Planner latency (issue 14): re-basing, DelayedPlanner, BackgroundPlanner, and the
+closed loop with a latency of 0, 5 and 15 steps."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from zonoreach.observation import Observation
+from zonoreach.sim import SCENARIOS
+from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
+from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner, rebase_plan
+
+
+def _obs(step: int = 0, horizon: int = 3, dt: float = 0.1) -> Observation:
+    return Observation(
+        state=np.array([0.0, 0.0, 1.0, 0.0]),
+        goal=np.array([1.0, 0.0]),
+        goal_radius=0.1,
+        lidar_ranges=np.full(3, 3.5),
+        lidar_angles=np.array([-0.5, 0.0, 0.5]),
+        lidar_max_range=3.5,
+        horizon=horizon,
+        input_lo=np.array([0.0, -0.5]),
+        input_hi=np.array([0.5, 0.5]),
+        dt=dt,
+        step=step,
+    )
+
+
+class Stamped:
+    """Plan whose row j is [step + j, horizon]: every row tells where it came from."""
+
+    def __init__(self, fail_at: set[int] | None = None) -> None:
+        self.asked: list[tuple[int, int]] = []
+        self.fail_at = fail_at or set()
+        self.last_error: str | None = None
+
+    def plan(self, obs: Observation) -> np.ndarray | None:
+        self.asked.append((obs.step, obs.horizon))
+        if obs.step in self.fail_at:
+            self.last_error = f"failed at {obs.step}"
+            return None
+        j = np.arange(obs.horizon, dtype=float)
+        return np.column_stack([obs.step + j, np.full(obs.horizon, float(obs.horizon))])
+
+
+def test_rebase_plan_matches_slicing() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        m = int(rng.integers(1, 12))
+        plan = rng.normal(size=(m, 2))
+        age, n = int(rng.integers(0, 14)), int(rng.integers(1, 6))
+        got = rebase_plan(plan, age, n)
+        if age >= m:
+            assert got is None
+        else:
+            assert got is not None
+            assert got.shape == (min(m - age, n), 2)
+            for i in range(got.shape[0]):
+                np.testing.assert_array_equal(got[i], plan[age + i])
+    with pytest.raises(ValueError, match="age"):
+        rebase_plan(np.ones((2, 2)), -1, 1)
+    with pytest.raises(ValueError, match="plan"):
+        rebase_plan(np.ones(2), 0, 1)
+
+
+@pytest.mark.parametrize("latency", [0, 1, 5, 15])
+def test_delayed_planner_returns_the_newest_arrived_plan_shifted_by_its_age(latency: int) -> None:
+    inner = Stamped()
+    p = DelayedPlanner(inner, latency)
+    horizon = 3
+    for t in range(60):
+        got = p.plan(_obs(step=t, horizon=horizon))
+        # Independent model: requests at 0, L, 2L, ... (every step for L = 0), each
+        # arriving L steps later; the newest arrived one is from floor(t / L) * L - L.
+        if latency == 0:
+            origin = t
+        elif t < latency:
+            assert got is None and p.ages[-1] == -1
+            continue
+        else:
+            origin = (t // latency) * latency - latency
+        assert got is not None
+        assert got.shape == (horizon, 2)  # 2L - 1 extra inputs: the full horizon is left
+        np.testing.assert_array_equal(got[:, 0], t + np.arange(horizon))
+        assert p.ages[-1] == t - origin
+        assert np.all(got[:, 1] == horizon + max(2 * latency - 1, 0))
+    asked_steps = [s for s, _ in inner.asked]
+    expected = list(range(60)) if latency == 0 else list(range(0, 60, latency))
+    assert asked_steps == expected
+
+
+def test_delayed_planner_keeps_the_previous_plan_when_the_planner_fails() -> None:
+    inner = Stamped(fail_at={5})
+    p = DelayedPlanner(inner, 5)
+    outs = [p.plan(_obs(step=t)) for t in range(16)]
+    # The plan of step 0 (3 + 9 rows) arrives at 5; the request of step 5 fails (known at
+    # 10), so the plan of step 0 is still followed at 10, with age 10.
+    assert outs[9] is not None and outs[9][0, 0] == 9
+    assert outs[10] is not None and outs[10][0, 0] == 10 and p.ages[10] == 10
+    assert p.failures == 1
+    # The request of step 10 arrives at 15.
+    assert outs[15] is not None and p.ages[15] == 5
+
+
+def test_delayed_planner_resets_when_the_steps_restart() -> None:
+    p = DelayedPlanner(Stamped(), 2)
+    for t in range(6):
+        p.plan(_obs(step=t))
+    assert p.plan(_obs(step=0)) is None  # a new episode: nothing has arrived yet
+    assert p.ages == [-1]
+
+
+def test_latency_zero_is_the_synchronous_loop_exactly() -> None:
+    sc = SCENARIOS["cubic"]()
+    robot = make_robot(sc)
+    model = make_model(robot, samples=300)
+
+    class Goal:
+        def plan(self, obs: Observation) -> np.ndarray:
+            los = obs.line_of_sight
+            return np.tile([0.3, float(np.clip(los, -0.5, 0.5))], (obs.horizon, 1))
+
+    recs = [
+        run_episode(
+            robot, sc.world, planner, make_filter("zonoreach", model, sc), 30, 0, scenario=sc
+        )
+        for planner in (Goal(), DelayedPlanner(Goal(), 0))
+    ]
+    np.testing.assert_array_equal(recs[0].trajectory, recs[1].trajectory)
+    assert recs[0].statuses == recs[1].statuses
+
+
+def test_robot_keeps_moving_with_a_latency_of_15_steps() -> None:
+    # Issue 14 target: with a latency of 15 steps the mean speed is >= 50 % of the
+    # zero-latency run's, with no collision (zonoreach filter, map obstacles).
+    sc = SCENARIOS["cubic"]()
+    robot = make_robot(sc)
+    model = make_model(robot, samples=300)
+
+    class Goal:
+        def plan(self, obs: Observation) -> np.ndarray:
+            los = obs.line_of_sight
+            return np.tile([0.3, float(np.clip(2 * los, -0.5, 0.5))], (obs.horizon, 1))
+
+    speeds = {}
+    for latency in (0, 15):
+        rec = run_episode(
+            robot,
+            sc.world,
+            Goal(),
+            make_filter("zonoreach", model, sc),
+            90,
+            0,
+            scenario=sc,
+            planner_latency=latency,
+        )
+        assert not rec.collided and rec.min_clearance > 0
+        speeds[latency] = float(rec.inputs[:, 0].mean())
+        if latency:
+            # Only the first 15 steps lack a plan; then the re-based plan is followed.
+            assert rec.planner_failures == latency
+            assert all(s == "backup" for s in rec.statuses[:latency])
+    assert speeds[0] > 0.02
+    assert speeds[15] >= 0.5 * speeds[0]
+
+
+class Slow:
+    """Planner that takes ``delay`` s and counts how many calls overlap."""
+
+    def __init__(self, delay: float) -> None:
+        self.delay = delay
+        self.active = 0
+        self.max_active = 0
+        self.calls = 0
+        self.lock = threading.Lock()
+        self.last_error: str | None = None
+
+    def plan(self, obs: Observation) -> np.ndarray:
+        with self.lock:
+            self.active += 1
+            self.calls += 1
+            self.max_active = max(self.max_active, self.active)
+        time.sleep(self.delay)
+        with self.lock:
+            self.active -= 1
+        j = np.arange(obs.horizon, dtype=float)
+        return np.column_stack([obs.step + j, np.zeros(obs.horizon)])
+
+
+def test_background_planner_never_blocks_and_runs_one_request_at_a_time() -> None:
+    inner = Slow(0.05)
+    p = BackgroundPlanner(inner, extra_horizon=20, realtime=True)
+    before = threading.active_count()
+    durations: list[float] = []
+    outs: list[Any] = []
+    t_start = time.monotonic()
+    for t in range(40):
+        obs = _obs(step=t, dt=0.01)
+        t0 = time.monotonic()
+        outs.append(p.plan(obs))
+        durations.append(time.monotonic() - t0)
+    elapsed = time.monotonic() - t_start
+    assert inner.max_active == 1
+    assert threading.active_count() <= before + 1
+    assert 0.39 - 0.01 <= elapsed <= 0.39 + 0.3  # real time: 39 steps of 10 ms
+    # A call waits only for its step's time (10 ms), never for the 50 ms planner.
+    assert max(durations[1:]) < 0.045
+    assert outs[0] is None
+    got = [(t, o) for t, o in enumerate(outs) if o is not None]
+    assert got, "no plan ever arrived"
+    for t, o in got:
+        age = p.ages[t]
+        assert age >= 1  # a 50 ms planner at 10 ms steps: its plans are never fresh
+        np.testing.assert_array_equal(o[:, 0], t + np.arange(o.shape[0]))
+    assert inner.calls < 40  # far fewer requests than steps
+    p.close()
+    assert p._thread is None
+
+
+def test_background_planner_drops_results_of_a_previous_episode() -> None:
+    inner = Slow(0.1)
+    p = BackgroundPlanner(inner, extra_horizon=50)
+    for t in range(3):
+        p.plan(_obs(step=t))
+    assert p.in_flight
+    time.sleep(0.15)  # the request of the "old" episode finishes meanwhile
+    out = p.plan(_obs(step=0))  # new episode
+    assert out is None and p.ages == [-1]
+    p.close()
+
+
+def test_wrappers_validate_their_arguments() -> None:
+    with pytest.raises(TypeError, match="planner"):
+        DelayedPlanner(object(), 1)
+    with pytest.raises(ValueError, match="latency_steps"):
+        DelayedPlanner(Stamped(), -1)
+    with pytest.raises(TypeError, match="realtime"):
+        BackgroundPlanner(Stamped(), realtime=1)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="observation"):
+        DelayedPlanner(Stamped(), 1).plan("x")  # type: ignore[arg-type]
+    sc = SCENARIOS["cubic"]()
+    robot = make_robot(sc)
+    with pytest.raises(ValueError, match="planner_latency"):
+        run_episode(
+            robot,
+            sc.world,
+            Stamped(),
+            make_filter("none", None, sc),
+            1,
+            0,  # type: ignore[arg-type]
+            scenario=sc,
+            planner_latency=-2,
+        )
+    assert dataclasses.replace(_obs(), horizon=4).horizon == 4
