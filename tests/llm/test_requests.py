@@ -179,7 +179,9 @@ def test_one_worker_thread_and_no_thread_per_call(fake_llm: FakeLLMServer) -> No
     before = threading.active_count()
     for _ in range(6):
         assert planner.plan(make_obs()) is None
-    time.sleep(0.1)
+    deadline = time.monotonic() + 2.0
+    while len(fake_llm.hangups) < 6 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert len(_workers()) >= 1
     mine = [t for t in _workers() if t is planner._worker]
     assert len(mine) == 1

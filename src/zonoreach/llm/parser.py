@@ -203,13 +203,13 @@ def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
     s = text.strip()
     if not s:
         raise PlanParseError("reply is empty")
-    if s.count(",") > 2 * n:  # 2 (n - 1) commas are needed; a few more get a precise message
-        raise PlanParseError(f"reply has more than {2 * n} values, expected horizon {n}")
     if s.startswith("```"):
         raise PlanParseError("code fences are not allowed; reply with the two arrays only")
     v_label, w_label = PLAN_LABELS
     if not s.startswith(v_label):
         raise PlanParseError(f"reply must start with '{v_label}:[', got {_snippet(s)}")
+    if s.count(",") > 2 * n:  # 2 (n - 1) commas are needed; a few more get a precise message
+        raise PlanParseError(f"reply has more than {2 * n} values, expected horizon {n}")
     v, pos = _match_array(s, 0, v_label)
     sep = _SEP.match(s, pos)
     assert sep is not None  # the separator pattern also matches the empty string
