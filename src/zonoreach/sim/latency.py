@@ -109,7 +109,7 @@ class _Rebasing:
         self.last_step: int | None = None
         #: Age (steps) of the plan returned by each call (-1: no plan).
         self.ages: list[int] = []
-        #: Inner-planner calls, and how many of them gave no plan.
+        #: Inner-planner calls made, and how many of the answered ones gave no plan.
         self.requests = 0
         self.failures = 0
         self._inner_error: str | None = None
@@ -120,7 +120,6 @@ class _Rebasing:
 
     def _accept(self, plan: Any, step: int) -> None:
         """Record the inner planner's answer to the observation of ``step``."""
-        self.requests += 1
         error = getattr(self.planner, "last_error", None)
         self.last_reply = getattr(self.planner, "last_reply", None)
         P = None if plan is None else np.asarray(plan, dtype=float)
@@ -190,7 +189,7 @@ class DelayedPlanner(_Rebasing):
     ages : list of int
         Age in steps of the plan returned at each call (-1: none).
     requests, failures : int
-        Inner-planner calls, and those that gave no plan.
+        Inner-planner calls made, and those (answered) that gave no plan.
 
     Examples
     --------
@@ -244,6 +243,7 @@ class DelayedPlanner(_Rebasing):
             self._accept(*self._pending)
             self._pending = None
         if self._pending is None:
+            self.requests += 1
             self._pending = (self.planner.plan(self._ask(observation)), step)
             if self.latency_steps == 0:
                 self._accept(*self._pending)
@@ -375,6 +375,7 @@ class BackgroundPlanner(_Rebasing):
                 self._thread.start()
                 weakref.finalize(self, self._jobs.put, None)
             self._in_flight = True
+            self.requests += 1
             self._jobs.put((self.planner, self._ask(observation), step, self._epoch))
         return self._current(step, int(observation.horizon))
 
