@@ -23,6 +23,7 @@ from zonoreach.sim.episode import (
     make_robot,
     run_episode,
 )
+from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner, rebase_plan
 from zonoreach.sim.lidar import Lidar, LidarScan, lidar_points, obstacles_from_lidar
 from zonoreach.sim.plotting import plot_episode, plot_tube_zoom, save_episode_figure
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
@@ -35,9 +36,11 @@ __all__ = [
     "MODEL_KINDS",
     "SCENARIOS",
     "SIM_X0_HALFWIDTH",
+    "BackgroundPlanner",
     "CampaignResult",
     "CellSummary",
     "EpisodeRecord",
+    "DelayedPlanner",
     "EpisodeSpec",
     "TubeSnapshot",
     "Unfiltered",
@@ -67,4 +70,5 @@ __all__ = [
     "jetracer_lab",
     "lidar_points",
     "obstacles_from_lidar",
+    "rebase_plan",
 ]
