@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach.llm import build_prompt, parse_plan
+from zonoreach.llm import build_prompt, input_specs, parse_plan, plan_json_schema
+
+from .fake_server import make_obs
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -229,3 +231,62 @@ def test_llm_layer_imports_only_allowed_modules() -> None:
                 assert name == "zonoreach.observation", f"{path.name} imports {name}"
         # openai is optional: imported lazily, never at module level.
         assert not any(n.split(".")[0] == "openai" for n in top), path.name
+
+
+# --------------------------------------------------------------------- robot-aware, compact
+
+
+def _scenario_obs(name: str) -> Any:
+    from zonoreach.sim import SCENARIOS
+
+    return SCENARIOS[name]().observation()
+
+
+@pytest.mark.parametrize("style", ["full", "compact"])
+def test_a_car_gets_steering_and_a_unicycle_angular_velocity(style: str) -> None:
+    car = build_prompt(_scenario_obs("jetracer"), style=style)
+    assert "steering angle (rad)" in car and "angular velocity" not in car
+    assert "TurtleBot" not in car and "car-like" in car
+    bot = build_prompt(_scenario_obs("cubic"), style=style)
+    assert "angular velocity (rad/s)" in bot and "steering" not in bot
+    assert "TurtleBot3" in bot
+
+
+def test_unknown_input_names_are_used_as_they_are() -> None:
+    obs = dataclasses.replace(make_obs(), input_names=("v", "u2"))
+    text = build_prompt(obs)
+    assert "input u2" in text
+    assert input_specs(("v", "u2"))[1].unit == ""
+    with pytest.raises(ValueError, match="input_names"):
+        build_prompt(dataclasses.replace(make_obs(), input_names=("v",)))
+
+
+@pytest.mark.parametrize("name", ["cubic", "house", "jetracer"])
+def test_compact_prompt_keeps_the_facts_in_a_third_of_the_text(name: str) -> None:
+    obs = _scenario_obs(name)
+    full, compact = build_prompt(obs), build_prompt(obs, style="compact")
+    assert len(compact) * 2.5 < len(full)
+    assert len(compact) < 1000  # characters: ~250-300 tokens, fits a 512-token context
+    for fact in (
+        f"R={round(obs.goal_distance, 3):g}".rstrip("0"),
+        "LVel:[",
+        "AVel:[",
+        f"{obs.horizon} values",
+    ):
+        assert fact in compact, fact
+    # The nearest lidar range is stated (one decimal), wherever it is.
+    near = min(obs.lidar_ranges)
+    assert f":{round(near, 1):g}" in compact or f":{round(near, 1)}" in compact
+
+
+def test_json_reply_format_and_schema_agree() -> None:
+    obs = _scenario_obs("jetracer")
+    text = build_prompt(obs, reply_format="json", style="compact")
+    assert '{"LVel": [v1,v2,...,v5], "AVel": [w1,w2,...,w5]}' in text
+    schema = plan_json_schema(obs)
+    assert schema["properties"]["AVel"]["items"]["maximum"] == float(obs.input_hi[1])
+    assert "steering angle" in schema["properties"]["AVel"]["description"]
+    with pytest.raises(ValueError, match="reply_format"):
+        build_prompt(obs, reply_format="yaml")
+    with pytest.raises(ValueError, match="style"):
+        build_prompt(obs, style="tiny")

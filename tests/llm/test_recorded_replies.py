@@ -121,3 +121,17 @@ def test_replaying_the_real_replies_in_closed_loop_is_safe(scenario: str) -> Non
     assert rec.planner_failures == unparsable == 10
     failed = [e for e in rec.planner_errors if e is not None]
     assert all(e.startswith("unparsable reply") for e in failed)
+
+
+def test_replay_planner_json_format() -> None:
+    from .fake_server import make_obs
+
+    p = ReplayPlanner(
+        ['{"LVel": [0.1, 0.2, 0.3], "AVel": [0, 0, 0]}', "LVel:[0.1] AVel:[0]"], reply_format="json"
+    )
+    plan = p.plan(make_obs(horizon=3))
+    assert plan is not None and plan[:, 0].tolist() == [0.1, 0.2, 0.3]
+    assert p.plan(make_obs(horizon=3)) is None
+    assert p.last_error is not None and "JSON object" in p.last_error
+    with pytest.raises(ValueError, match="reply_format"):
+        ReplayPlanner([], reply_format="xml")

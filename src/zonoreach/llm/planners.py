@@ -475,6 +475,8 @@ class ReplayPlanner(_TextPlanner):
     ----------
     replies : sequence of str
         Recorded reply texts.
+    reply_format : {"text", "json"}, optional
+        Parse with `parse_plan` (``LVel:[...] AVel:[...]``) or `parse_plan_json`.
 
     Examples
     --------
@@ -493,8 +495,11 @@ class ReplayPlanner(_TextPlanner):
     (True, 'no recorded replies left (2 used)')
     """
 
-    def __init__(self, replies: Sequence[str]) -> None:
+    def __init__(self, replies: Sequence[str], *, reply_format: str = "text") -> None:
         super().__init__()
+        if reply_format not in REPLY_FORMATS:
+            raise ValueError(f"reply_format must be one of {REPLY_FORMATS}, got {reply_format!r}")
+        self.reply_format = reply_format
         if isinstance(replies, (str, bytes)) or not isinstance(replies, Sequence):
             raise TypeError("replies must be a sequence of str (not a single str)")
         bad = [i for i, r in enumerate(replies) if not isinstance(r, str)]
@@ -551,7 +556,8 @@ class ReplayPlanner(_TextPlanner):
             return None
         text = self.replies[self.index]
         self.index += 1
-        return _text_to_plan(self, text, int(obs.horizon))
+        parser = parse_plan_json if self.reply_format == "json" else None
+        return _text_to_plan(self, text, int(obs.horizon), parser)
 
 
 # --------------------------------------------------------------------------- OpenAI
