@@ -81,16 +81,22 @@ def test_demo_unfiltered_adversary_collides_but_exits_0(
     assert out.exists()
 
 
-def test_demo_openai_without_the_package_falls_back(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+def test_demo_openai_needs_no_openai_package(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    fake_llm: FakeLLMServer,
 ) -> None:
+    # OpenAIPlanner speaks HTTP with the standard library: without the openai package the
+    # demo still talks to the configured server instead of falling back.
     monkeypatch.setitem(sys.modules, "openai", None)  # makes `import openai` fail
+    monkeypatch.setenv("ZONOREACH_LLM_BASE_URL", fake_llm.url)
     args = ["demo", "--planner", "openai", "--max-steps", "3", "--out", str(tmp_path / "o.png")]
     assert main(args) == 0
     captured = capsys.readouterr()
-    assert "falling back to the offline heuristic planner" in captured.err
-    assert "pip install zonoreach[llm]" in captured.err
-    assert "heuristic planner" in captured.out
+    assert "falling back" not in captured.err
+    assert "openai planner" in captured.out
+    assert len(fake_llm.requests) == 3
 
 
 def test_demo_openai_talks_to_a_configured_server(
