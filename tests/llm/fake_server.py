@@ -14,6 +14,7 @@ import socket
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -35,6 +36,7 @@ class Scripted:
     echo_auth: bool = False  # put the Authorization header into the error message
     trickle: float = 0.0  # seconds between body bytes (defeats per-read socket timeouts)
     usage: dict[str, int] | None = None  # the completion's "usage" (default 1/1/2 tokens)
+    respond: Callable[[Any], str] | None = None  # content computed from the request body
 
 
 @dataclass
@@ -162,6 +164,7 @@ class FakeLLMServer:
             err = {"error": {"message": message, "type": "test_error", "code": reply.status}}
             return json.dumps(err).encode()
         model = body.get("model", "fake") if isinstance(body, dict) else "fake"
+        content = reply.respond(body) if reply.respond is not None else reply.content
         completion = {
             "id": "chatcmpl-test",
             "object": "chat.completion",
@@ -170,7 +173,7 @@ class FakeLLMServer:
             "choices": [
                 {
                     "index": 0,
-                    "message": {"role": "assistant", "content": reply.content},
+                    "message": {"role": "assistant", "content": content},
                     "finish_reason": "stop",
                 }
             ],

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -38,25 +39,35 @@ REPORT = os.environ.get("ZONOREACH_LLM_TEST_REPORT", "")
 pytestmark = pytest.mark.llm
 
 
-@pytest.mark.parametrize("scenario", ["cubic", "jetracer"])
-def test_closed_loop_with_a_real_llm(scenario: str) -> None:
-    if not URL:
-        pytest.skip("set ZONOREACH_LLM_TEST_URL to a chat-completions server (make llm-offline)")
+def run_closed_loop(
+    url: str,
+    scenario: str,
+    *,
+    model_name: str = MODEL,
+    reply_format: str = FORMAT,
+    response_format: str = RESPONSE_FORMAT,
+    timeout: float = TIMEOUT,
+    min_parse: float = MIN_PARSE,
+    latency: int = 10,
+    steps: int = 40,
+) -> dict[str, Any]:
+    """Drive ``steps`` control steps of ``scenario`` with an LLM at ``url`` behind the
+    zonoreach filter (one request every ``latency`` steps), assert the safety invariants
+    and the request accounting, and return a report."""
     sc = SCENARIOS[scenario]()
     robot = make_robot(sc)
     model = make_model(robot, samples=300)
     llm = OpenAIPlanner(
-        MODEL,
-        base_url=URL,
-        timeout=TIMEOUT,
+        model_name,
+        base_url=url,
+        timeout=timeout,
         max_retries=0,
         temperature=0.1,
-        reply_format=FORMAT,
-        response_format_type=RESPONSE_FORMAT,
+        reply_format=reply_format,
+        response_format_type=response_format,
         prompt_style="compact",
         extra_body={"seed": 0},
     )
-    latency, steps = 10, 40  # 4 requests, one every 10 control steps
     planner = DelayedPlanner(llm, latency)
     t0 = time.monotonic()
     rec = run_episode(
@@ -66,7 +77,7 @@ def test_closed_loop_with_a_real_llm(scenario: str) -> None:
     s = llm.stats
     report = {
         "scenario": scenario,
-        "format": FORMAT,
+        "format": reply_format,
         "calls": s.calls,
         "plans": s.plans,
         "parse_failures": s.parse_failures,
@@ -105,10 +116,19 @@ def test_closed_loop_with_a_real_llm(scenario: str) -> None:
     )
     assert outcomes == s.calls
     assert planner.failures <= s.calls - s.plans  # the last answer is still held back
-    assert s.latency_total <= s.calls * (TIMEOUT + 0.5)
+    assert s.latency_total <= s.calls * (timeout + 0.5)
     assert s.http_errors == 0 and s.connection_errors == 0, llm.last_error
     # Steps without a plan fell back to the verified backup.
     for age, status in zip(planner.ages, rec.statuses, strict=True):
         if age < 0:
             assert status == "backup"
-    assert s.plans >= MIN_PARSE * s.calls, report
+    assert s.plans >= min_parse * s.calls, report
+    llm.close()
+    return report
+
+
+@pytest.mark.parametrize("scenario", ["cubic", "jetracer"])
+def test_closed_loop_with_a_real_llm(scenario: str) -> None:
+    if not URL:
+        pytest.skip("set ZONOREACH_LLM_TEST_URL to a chat-completions server (make llm-offline)")
+    run_closed_loop(URL, scenario)

@@ -349,3 +349,38 @@ def test_parse_plan_json_round_trip() -> None:
     for n in (1, 2, 7):
         plan = rng.normal(size=(n, 2))
         np.testing.assert_array_equal(parse_plan_json(format_plan_json(plan), n), plan)
+
+
+def _schema_following_reply(body: Any) -> str:
+    """A well-behaved structured-output server: a slow, straight plan of the schema's size."""
+    fmt = body["response_format"]
+    schema = fmt["json_schema"]["schema"] if fmt["type"] == "json_schema" else fmt["schema"]
+    n = schema["properties"]["LVel"]["minItems"]
+    v = schema["properties"]["LVel"]["items"]["minimum"]
+    return json.dumps({"LVel": [v] * n, "AVel": [0.0] * n})
+
+
+@pytest.mark.parametrize("response_format", ["json_schema", "json_object"])
+def test_the_opt_in_closed_loop_passes_against_the_fake_server(
+    fake_llm: FakeLLMServer, response_format: str
+) -> None:
+    # The body of `pytest -m llm`, against a server that follows the schema: so the opt-in
+    # test is known to work before anyone points it at a real model.
+    from .test_llm_server import run_closed_loop
+
+    fake_llm.default = Scripted(respond=_schema_following_reply)
+    report = run_closed_loop(
+        fake_llm.url,
+        "cubic",
+        model_name="fake",
+        reply_format="json",
+        response_format=response_format,
+        timeout=5.0,
+        min_parse=1.0,
+        steps=20,
+    )
+    assert report["plans"] == report["calls"] == 2
+    assert len(fake_llm.requests) == 2
+    body = fake_llm.requests[0].body
+    assert body["max_tokens"] == default_max_tokens(3 + 19)  # horizon + 2 L - 1
+    assert report["statuses"].get("backup", 0) == 10  # the first plan arrives at step 10
