@@ -616,7 +616,15 @@ def default_max_response_bytes(horizon: int) -> int:
 
 
 #: Keys of the request body that the planner sets itself; ``extra_body`` may not set them.
-_RESERVED_KEYS = ("model", "messages", "stream", "temperature", "max_tokens", "response_format")
+#: The value names the argument to use instead (empty: none, the planner needs its own).
+_RESERVED_KEYS: dict[str, str] = {
+    "model": "model",
+    "messages": "",
+    "stream": "",
+    "temperature": "temperature",
+    "max_tokens": "max_tokens",
+    "response_format": "reply_format",
+}
 #: Response-format wire shapes: OpenAI's (also llama.cpp's llama-server, vLLM, Ollama) and
 #: llama-cpp-python's ``{"type": "json_object", "schema": ...}``.
 RESPONSE_FORMAT_TYPES: tuple[str, str] = ("json_schema", "json_object")
@@ -1127,11 +1135,10 @@ temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
             if not isinstance(key, str):
                 raise TypeError(f"extra_body keys must be str, got {type(key).__name__}")
             if key in _RESERVED_KEYS:
+                hint = _RESERVED_KEYS[key]
                 raise ValueError(
-                    f"extra_body may not set {key!r}: the planner sets it (use the "
-                    f"{key if key != 'response_format' else 'reply_format'} argument)"
-                    if key not in ("messages", "stream")
-                    else f"extra_body may not set {key!r}: the planner sets it"
+                    f"extra_body may not set {key!r}: the planner sets it"
+                    + (f" (use the {hint} argument)" if hint else "")
                 )
         try:
             # A deep copy that also proves the fields can be sent.
