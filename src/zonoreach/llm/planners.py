@@ -653,14 +653,17 @@ class PlannerStats:
     timeouts : int
         Calls that ran out of their time budget (the connection was dropped).
     http_errors, connection_errors, malformed : int
-        Attempts that got an HTTP error status, could not connect (or lost the
-        connection), or got a body that is not a chat completion.
+        Calls that ended (after their retries) with an HTTP error status, a failed or
+        lost connection, or a body that is not a chat completion.
     too_large : int
-        Responses cut off because they exceeded ``max_response_bytes`` (compressed or
-        decompressed).
+        Calls whose response was cut off because it exceeded ``max_response_bytes``
+        (compressed or decompressed).
     busy : int
         Calls refused because the previous request was still winding down (never more
         than one request in flight).
+
+    Every call ends in exactly one of ``plans``, ``parse_failures``, ``timeouts``,
+    ``http_errors``, ``connection_errors``, ``malformed``, ``too_large`` and ``busy``.
     prompt_tokens, completion_tokens : int
         Token usage reported by the server (``usage``), summed over replies.
     latency_total : float
