@@ -384,3 +384,48 @@ def test_the_opt_in_closed_loop_passes_against_the_fake_server(
     body = fake_llm.requests[0].body
     assert body["max_tokens"] == default_max_tokens(3 + 19)  # horizon + 2 L - 1
     assert report["statuses"].get("backup", 0) == 10  # the first plan arrives at step 10
+
+
+def test_every_call_ends_in_exactly_one_counted_outcome(
+    fake_llm: FakeLLMServer, closed_port_url: str
+) -> None:
+    fake_llm.push(
+        Scripted(),  # a plan
+        Scripted(content="prose"),  # parse failure
+        Scripted(status=500),  # HTTP error (no retries)
+        Scripted(raw_body=b'{"choices": {}}'),  # malformed
+        Scripted(raw_body=_completion("x" * 200_000)),  # too large
+        Scripted(delay=5.0),  # timeout
+        Scripted(raw_body=b"{}", headers={"Content-Encoding": "br"}),  # malformed encoding
+    )
+    planner = _planner(fake_llm.url, timeout=0.5, max_retries=0)
+    for _ in range(7):
+        planner.plan(make_obs())
+    s = planner.stats
+    outcome = {
+        k: getattr(s, k)
+        for k in (
+            "plans",
+            "parse_failures",
+            "timeouts",
+            "http_errors",
+            "connection_errors",
+            "malformed",
+            "too_large",
+            "busy",
+        )
+    }
+    assert outcome == {
+        "plans": 1,
+        "parse_failures": 1,
+        "timeouts": 1,
+        "http_errors": 1,
+        "connection_errors": 0,
+        "malformed": 2,
+        "too_large": 1,
+        "busy": 0,
+    }
+    assert sum(outcome.values()) == s.calls == 7
+    refused = _planner(closed_port_url, max_retries=1, backoff=0.01)
+    refused.plan(make_obs())
+    assert refused.stats.connection_errors == 1 and refused.stats.requests == 2

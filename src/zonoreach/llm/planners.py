@@ -830,7 +830,9 @@ class _Job:
                     error=f"connection error: {detail}", retryable=True, kind="connection_errors"
                 )
         except Exception as exc:  # a bug in a server's reply must not kill the worker
-            self.result = _Attempt(error=f"unexpected {type(exc).__name__}: {exc}")
+            self.result = _Attempt(
+                error=f"unexpected {type(exc).__name__}: {exc}", kind="malformed"
+            )
         finally:
             with self._lock:
                 conn, self._conn = self._conn, None
