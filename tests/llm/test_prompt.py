@@ -266,7 +266,7 @@ def test_compact_prompt_keeps_the_facts_in_a_third_of_the_text(name: str) -> Non
     obs = _scenario_obs(name)
     full, compact = build_prompt(obs), build_prompt(obs, style="compact")
     assert len(compact) * 2.5 < len(full)
-    assert len(compact) < 1000  # characters: ~250-300 tokens, fits a 512-token context
+    assert len(compact) < 1000  # characters: about 350 tokens (SmolLM2), fits a 512-token context
     for fact in (
         f"R={round(obs.goal_distance, 3):g}".rstrip("0"),
         "LVel:[",

@@ -337,9 +337,10 @@ def build_prompt(
         Decimals for pose, goal and angles (>= 0); lidar ranges use ``min(decimals, 2)``.
         Trailing zeros are dropped (``0.500`` is written ``0.5``).
     style : {"full", "compact"}, optional
-        ``"full"``: the paper's prompt, every lidar beam (the cubic world's is about 790
-        tokens). ``"compact"``: the same facts in a few short lines, the lidar reduced to
-        the nearest range in each of 9 sectors (about 250 tokens), for small contexts.
+        ``"full"``: the paper's prompt, every lidar beam (the cubic world's is 757
+        tokens of SmolLM2). ``"compact"``: the same facts in a few short lines, the lidar
+        reduced to the nearest range in each of 9 sectors (345-354 tokens in the three
+        scenarios), for small contexts.
     reply_format : {"text", "json"}, optional
         Ask for ``LVel:[...] AVel:[...]`` (`parse_plan`) or for the JSON object
         ``{"LVel": [...], "AVel": [...]}`` (`parse_plan_json`, `plan_json_schema`).
