@@ -161,7 +161,7 @@ def test_client_hangs_up_within_timeout(fake_llm: FakeLLMServer, timeout: float)
     planner = _planner(fake_llm.url, timeout=timeout, max_retries=0)
     t0 = time.monotonic()
     assert planner.plan(make_obs()) is None
-    assert time.monotonic() - t0 <= timeout + SLACK
+    assert time.monotonic() - t0 <= timeout + 0.5
     # The server itself saw the connection drop, not merely the client stop waiting.
     deadline = time.monotonic() + 1.0
     while not fake_llm.hangups and time.monotonic() < deadline:
