@@ -169,3 +169,28 @@ def test_worker_errors_propagate() -> None:
     with ThreadPoolExecutor(max_workers=1) as pool:
         with pytest.raises(RuntimeError, match="cannot build planner"):
             run_campaign(["cubic"], ["none"], {"b": Broken}, 2, executor=pool, max_steps=2)
+
+
+def test_planner_latency_reaches_the_episodes() -> None:
+    # With a latency of L steps the first L steps have no plan yet (the filter backs up),
+    # and a negative latency is refused by name.
+    class Straight:
+        def plan(self, obs):
+            return np.tile([0.2, 0.0], (obs.horizon, 1))
+
+    res = run_campaign(
+        ["cubic"],
+        ["none"],
+        {"straight": Straight},
+        1,
+        executor="serial",
+        max_steps=8,
+        planner_latency=3,
+        model="affine",
+        samples=200,
+    )
+    (rec,) = res.records
+    assert rec.planner_failures == 3
+    assert np.all(rec.inputs[:3, 0] == 0.0) and np.all(rec.inputs[3:, 0] == 0.2)
+    with pytest.raises(ValueError, match="planner_latency"):
+        run_campaign(["cubic"], ["none"], {"straight": Straight}, 1, planner_latency=-1)

@@ -184,6 +184,9 @@ class EpisodeSpec:
     preset : str
         First-step preset of `make_filter` (``"full"`` or the paper's ``"paper"``); with
         ``"paper"`` and no ``max_steps`` the step limit is the scenario's at 0.1 m/s.
+    planner_latency : int
+        Planner latency in control steps, passed to `run_episode` (0: the planner answers
+        within the step).
 
     Examples
     --------
@@ -214,6 +217,7 @@ class EpisodeSpec:
     obstacle_source: str = "map"
     record_tubes_every: int = 0
     preset: str = "full"
+    planner_latency: int = 0
 
     @property
     def scenario_name(self) -> str:
@@ -272,6 +276,7 @@ def run_spec(spec: EpisodeSpec, planner_factory: PlannerFactory) -> EpisodeRecor
         record_tubes_every=spec.record_tubes_every,
         labels=(name, spec.arm, spec.planner),
         seed_label=spec.seed,
+        planner_latency=spec.planner_latency,
     )
 
 
@@ -745,6 +750,7 @@ def run_campaign(
     randomize: bool = True,
     obstacle_source: str = "map",
     preset: str = "full",
+    planner_latency: int = 0,
     progress: Callable[[int, int], None] | None = None,
 ) -> CampaignResult:
     """Return the records and summary of seeded episodes over scenarios x arms x planners.
@@ -785,6 +791,9 @@ def run_campaign(
     preset : {"full", "paper"}, default "full"
         First-step box of every arm (`make_filter`); ``"paper"`` keeps the paper's
         ``v <= 0.1`` m/s and, without ``max_steps``, the step limit at that speed.
+    planner_latency : int, default 0
+        Planner latency in control steps (`run_episode`): the filter checks a plan made
+        that many steps ago, shifted to the current step.
     progress : callable, optional
         Called as ``progress(done, total)`` as results come in.
 
@@ -827,6 +836,7 @@ def run_campaign(
         raise ValueError(f"obstacle_source must be 'map' or 'lidar', got {obstacle_source!r}")
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
+    latency = as_positive_int(planner_latency, "planner_latency", minimum=0)
     if (
         executor is not None
         and executor != "serial"
@@ -852,6 +862,7 @@ def run_campaign(
                 randomize=randomize,
                 obstacle_source=obstacle_source,
                 preset=preset,
+                planner_latency=latency,
             ),
             factory,
         )
