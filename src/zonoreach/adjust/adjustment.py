@@ -85,13 +85,7 @@ class PlanProblem:
     A single integrator ``x_+ = x + 0.1 u`` heading for a wall 0.4 m ahead:
 
     >>> from zonoreach.adjust import PairEvaluator
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> from zonoreach.sets import Zonotope
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
     >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -131,13 +125,7 @@ class PlanProblem:
         Examples
         --------
         >>> from zonoreach.adjust import PairEvaluator
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> from zonoreach.sets import Zonotope
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
         >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -167,13 +155,7 @@ class PlanProblem:
         Examples
         --------
         >>> from zonoreach.adjust import PairEvaluator
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> from zonoreach.sets import Zonotope
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
         >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -210,13 +192,7 @@ class PlanProblem:
         Examples
         --------
         >>> from zonoreach.adjust import PairEvaluator
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> from zonoreach.sets import Zonotope
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
         >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -311,13 +287,7 @@ def adjust_plan(
     Steer the plan of `PlanProblem`'s example around the wall:
 
     >>> from zonoreach.adjust import PairEvaluator
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> from zonoreach.sets import Zonotope
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
     >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -571,13 +541,7 @@ def linearized_plan(
     the plan a little more and slows it a little, and every ``v*`` then exceeds 1:
 
     >>> from zonoreach.adjust import PairEvaluator
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> from zonoreach.sets import Zonotope
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
     >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
@@ -651,13 +615,7 @@ def closest_safe_plan(
     wall; the closest safe plan still drives towards it, slower:
 
     >>> from zonoreach.adjust import PairEvaluator
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> from zonoreach.sets import Zonotope
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
     >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),

@@ -541,12 +541,7 @@ class CollisionReport:
     A tube driving straight into a wall: the first three sets clear it, the last two do
     not, and the certificates of the cleared pairs re-verify without a solver:
 
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
     >>> report = check_tube(tube, wall)
     >>> report.disjoint.ravel().tolist(), report.safe
@@ -609,12 +604,7 @@ class CollisionReport:
 
         Examples
         --------
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
         >>> report = check_tube(tube, wall)
         >>> R = tube.sets[int(report.steps[0])].project(report.dims)
@@ -645,12 +635,7 @@ class CollisionReport:
 
         Examples
         --------
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
         >>> oblong = ConZonotope.from_polygon([[0.4, -0.3], [0.5, -0.3], [0.5, 0.3], [0.4, 0.3]])
         >>> report = check_tube(tube, [oblong])

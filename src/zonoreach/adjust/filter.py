@@ -138,12 +138,7 @@ class FilterResult:
 
     Examples
     --------
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-    >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-    ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-    >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
     ...     time_budget=1.0)
     >>> r = f.step([0.0, 0.0], [[1.0, 0.0]] * 3, wall)
@@ -301,7 +296,9 @@ class SafetyFilter:
     --------
     A single integrator ``x_+ = x + 0.1 u`` (learnt from 40 samples) in front of a wall
     0.4 m ahead. A short plan is safe as proposed; a long one would hit the wall and is
-    adjusted to pass it; with no plan, the filter falls back on the last verified plan:
+    adjusted to pass it; with no plan, the filter falls back on the last verified plan.
+    (Other examples of `zonoreach.adjust` reuse this world as ``integrator_model`` and
+    ``wall``, from ``src/conftest.py``.)
 
     >>> from zonoreach.datadriven import Dataset, LipschitzReach
     >>> rng = np.random.default_rng(0)
@@ -490,12 +487,7 @@ class SafetyFilter:
 
         Examples
         --------
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
         ...     time_budget=1.0)
         >>> _ = f.step([0.0, 0.0], [[1.0, 0.0]] * 3, wall)
@@ -537,12 +529,7 @@ class SafetyFilter:
 
         Examples
         --------
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
         ...     time_budget=1.0)
         >>> f.initial_set([1.0, 2.0]).interval()
@@ -579,12 +566,7 @@ class SafetyFilter:
 
         Examples
         --------
-        >>> from zonoreach.datadriven import Dataset, LipschitzReach
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
-        >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
-        ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
-        >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2,
         ...     time_budget=1.0)
         >>> r = f.step([0.0, 0.0], [[1.0, 0.0]] * 5, wall)    # straight into the wall
