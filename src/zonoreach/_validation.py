@@ -155,3 +155,24 @@ def frozen(arr: NDArray[Any]) -> NDArray[Any]:
     out = np.array(arr, copy=True)
     out.setflags(write=False)
     return out
+
+
+def as_rng(rng: Any, name: str = "rng", *, allow_none: bool = True) -> np.random.Generator:
+    """Return a ``numpy.random.Generator`` from ``rng``: a Generator, an int seed or None.
+
+    A Generator is returned as it is (shared state, so draws advance it); an int (not a
+    bool) seeds a new one; ``None`` gives a fresh unseeded one when ``allow_none``.
+
+    Raises
+    ------
+    TypeError
+        If ``rng`` is anything else, naming the argument ``name``.
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if (rng is None and allow_none) or (
+        isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)
+    ):
+        return np.random.default_rng(rng)
+    expected = "a numpy.random.Generator, an int seed" + (" or None" if allow_none else "")
+    raise TypeError(f"{name} must be {expected}, got {type(rng).__name__}")

@@ -7,7 +7,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from zonoreach._validation import FloatArray, as_positive_int
+from zonoreach._validation import FloatArray, as_positive_int, as_rng
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import EmptinessLP, Zonotope
 
@@ -195,7 +195,7 @@ def audit_tube(
     False
     """
     n = as_positive_int(n, "n")
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    gen = as_rng(rng)
     P = np.asarray(plan, dtype=float)
     if P.ndim != 2 or P.shape[0] != tube.horizon:
         raise ValueError(f"plan must have shape ({tube.horizon}, m), got {P.shape}")

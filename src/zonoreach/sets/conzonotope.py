@@ -18,6 +18,7 @@ from zonoreach._validation import (
     as_matrix,
     as_points,
     as_positive_int,
+    as_rng,
     as_tolerance,
     as_vector,
     readonly,
@@ -28,7 +29,6 @@ from zonoreach.sets.zonotope import (
     Zonotope,
     _AffineSet,
     _as_center,
-    _as_rng,
     _dims,
     _same_dim,
     as_float_array_2d,
@@ -678,7 +678,7 @@ class ConZonotope(_AffineSet):
         """
         k = as_positive_int(k, "k", minimum=0)
         burn_in = as_positive_int(burn_in, "burn_in", minimum=0)
-        gen = _as_rng(rng)
+        gen = as_rng(rng)
         p = self.n_generators
         if self.n_constraints == 0:
             return Zonotope(self._c, self._G).sample(k, gen)

@@ -21,10 +21,11 @@ from zonoreach._validation import (
     as_float_array,
     as_matrix,
     as_positive_int,
+    as_rng,
     as_tolerance,
     readonly,
 )
-from zonoreach.sets.zonotope import Zonotope, _as_rng
+from zonoreach.sets.zonotope import Zonotope
 
 __all__ = ["IntervalMatrix", "MatZonotope"]
 
@@ -411,7 +412,7 @@ class MatZonotope:
             raise TypeError(f"corners must be a number in [0, 1], got {type(corners).__name__}")
         if not 0.0 <= corners <= 1.0:
             raise ValueError(f"corners must be in [0, 1], got {corners}")
-        gen = _as_rng(rng)
+        gen = as_rng(rng)
         beta = gen.uniform(-1.0, 1.0, size=(k, self.n_generators))
         n_corner = int(round(corners * k))
         if n_corner:

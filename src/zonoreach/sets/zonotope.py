@@ -14,6 +14,7 @@ from zonoreach._validation import (
     as_points,
     as_positive_int,
     as_real_scalar,
+    as_rng,
     as_vector,
     readonly,
 )
@@ -25,14 +26,6 @@ if TYPE_CHECKING:
     from zonoreach.sets.conzonotope import ConZonotope
 
 __all__ = ["Zonotope"]
-
-
-def _as_rng(rng: Any) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None or isinstance(rng, (int, np.integer)):
-        return np.random.default_rng(rng)
-    raise TypeError(f"rng must be a numpy Generator, an int seed or None, got {type(rng).__name__}")
 
 
 def _directions(d: Any, dim: int) -> tuple[FloatArray, bool]:
@@ -584,7 +577,7 @@ class Zonotope(_AffineSet):
         corners = as_real_scalar(corners, "corners")
         if not 0.0 <= corners <= 1.0:
             raise ValueError(f"corners must be in [0, 1], got {corners}")
-        gen = _as_rng(rng)
+        gen = as_rng(rng)
         xi = gen.uniform(-1.0, 1.0, size=(k, self.n_generators))
         n_corner = int(round(corners * k))
         if n_corner:
