@@ -25,16 +25,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from zonoreach.llm import AdversarialPlanner, HeuristicPlanner
+from zonoreach.sim.arms import ARMS, MODEL_KINDS, make_filter, make_model, make_robot
 from zonoreach.sim.campaign import CampaignResult, run_campaign
-from zonoreach.sim.episode import (
-    ARMS,
-    MODEL_KINDS,
-    EpisodeRecord,
-    make_filter,
-    make_model,
-    make_robot,
-    run_episode,
-)
+from zonoreach.sim.episode import EpisodeConfig, EpisodeRecord, run_episode
 from zonoreach.sim.scenarios import SCENARIOS, Scenario
 
 __all__ = [
@@ -261,9 +254,9 @@ def _demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         err.write(f"zonoreach: error: {exc}\n")
         return EXIT_USAGE
     scenario: Scenario = (
-        SCENARIOS[args.world](seed=args.seed, randomize=True)
+        SCENARIOS[args.world].build(seed=args.seed, randomize=True)
         if args.randomize
-        else SCENARIOS[args.world]()
+        else SCENARIOS[args.world].build()
     )
     robot = make_robot(scenario)
     model = make_model(robot, args.model)
@@ -274,19 +267,20 @@ def _demo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     else:
         planner = PLANNERS[args.planner]()
         label = args.planner
-    max_steps = args.max_steps if args.max_steps is not None else scenario.max_steps
-    rec = run_episode(
-        robot,
-        scenario.world,
-        planner,
-        filt,
-        max_steps,
-        np.random.default_rng(args.seed),
-        scenario=scenario,
+    config = EpisodeConfig(
+        max_steps=args.max_steps,
         obstacle_source=args.obstacles,
         record_tubes_every=args.tubes_every,
         labels=(scenario.name, args.arm, label),
         seed_label=args.seed,
+    )
+    rec = run_episode(
+        scenario,
+        robot,
+        planner,
+        filt,
+        config,
+        rng=np.random.default_rng(args.seed),
         progress=_stderr_progress("zonoreach demo: step", err),
     )
     model_name = type(model).__name__

@@ -1,74 +1,41 @@
-"""Simulated black-box robots, worlds, lidar and closed-loop episodes (SPEC.md §6)."""
+"""Simulated black-box robots, worlds, lidar and closed-loop episodes (SPEC.md §6).
 
-from zonoreach.sim.campaign import (
-    CSV_COLUMNS,
-    CampaignResult,
-    CellSummary,
-    EpisodeSpec,
-    episode_seeds,
-    run_campaign,
-    run_spec,
-)
+One job per module: `geometry` (convex obstacles, the footprint polygon), `world` (the
+ground truth: clearance, collisions, ray casting, shortest paths), `robots`, `data`
+(offline transitions), `lidar` (sensing: scans, observations, obstacles from scans),
+`scenarios` (the paper's worlds as data, one builder), `arms` (the robot, model and filter
+factories of Table II, and `Unfiltered`), `episode` (the closed loop and its record),
+`latency` (planners that answer late), `campaign` (seeded episode grids), `plotting`
+(every figure) and `gym_env` (a Gymnasium environment).
+"""
+
+from zonoreach.sim.arms import make_filter, make_model
+from zonoreach.sim.campaign import CampaignResult, run_campaign
 from zonoreach.sim.data import collect_data
-from zonoreach.sim.episode import (
-    ARMS,
-    MODEL_KINDS,
-    SIM_X0_HALFWIDTH,
-    EpisodeRecord,
-    TubeSnapshot,
-    Unfiltered,
-    UnfilteredResult,
-    make_filter,
-    make_model,
-    make_robot,
-    run_episode,
-)
-from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner, rebase_plan
-from zonoreach.sim.lidar import Lidar, LidarScan, lidar_points, obstacles_from_lidar
-from zonoreach.sim.plotting import plot_episode, plot_tube_zoom, save_episode_figure
+from zonoreach.sim.episode import EpisodeConfig, EpisodeRecord, run_episode
+from zonoreach.sim.geometry import Obstacle
+from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner
+from zonoreach.sim.lidar import Lidar
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
-from zonoreach.sim.scenarios import SCENARIOS, Scenario, cubic_world, house_world, jetracer_lab
-from zonoreach.sim.world import Obstacle, World, footprint_zonotope
+from zonoreach.sim.scenarios import SCENARIOS
+from zonoreach.sim.world import World
 
 __all__ = [
-    "ARMS",
-    "CSV_COLUMNS",
-    "MODEL_KINDS",
-    "SCENARIOS",
-    "SIM_X0_HALFWIDTH",
     "BackgroundPlanner",
     "CampaignResult",
-    "CellSummary",
-    "EpisodeRecord",
     "DelayedPlanner",
-    "EpisodeSpec",
-    "TubeSnapshot",
-    "Unfiltered",
-    "UnfilteredResult",
-    "episode_seeds",
-    "make_filter",
-    "make_model",
-    "make_robot",
-    "plot_episode",
-    "plot_tube_zoom",
-    "run_campaign",
-    "run_episode",
-    "run_spec",
-    "save_episode_figure",
+    "EpisodeConfig",
+    "EpisodeRecord",
     "KinematicBicycle",
     "Lidar",
-    "LidarScan",
     "Obstacle",
     "Robot",
-    "Scenario",
+    "SCENARIOS",
     "Unicycle",
     "World",
     "collect_data",
-    "cubic_world",
-    "footprint_zonotope",
-    "house_world",
-    "jetracer_lab",
-    "lidar_points",
-    "obstacles_from_lidar",
-    "rebase_plan",
+    "make_filter",
+    "make_model",
+    "run_campaign",
+    "run_episode",
 ]

@@ -8,7 +8,7 @@ layout when randomised, the process and lidar noise) from
 ``np.random.SeedSequence([seed, crc32(s), e])``, independently of the arm, the planner and
 the order of execution, so the arms of one episode index face the same world and the same
 noise (paired comparison) and every executor gives the same records. The filters use an
-iteration budget only (`zonoreach.sim.episode.REPRODUCIBLE_TIME_BUDGET`), so the machine's
+iteration budget only (`zonoreach.sim.arms.REPRODUCIBLE_TIME_BUDGET`), so the machine's
 load cannot change an outcome either; only the timings differ between runs.
 
 Executors: anything with ``submit(fn, *args) -> future`` whose future has ``result()``:
@@ -35,17 +35,16 @@ from typing import Any
 import numpy as np
 
 from zonoreach._validation import as_positive_int
-from zonoreach.sim.episode import (
+from zonoreach.sim.arms import (
     ARMS,
     FIRST_STEP_V_MAX,
     MODEL_KINDS,
     PRESETS,
-    EpisodeRecord,
     make_filter,
     make_model,
     make_robot,
-    run_episode,
 )
+from zonoreach.sim.episode import EpisodeConfig, EpisodeRecord, run_episode
 from zonoreach.sim.scenarios import SCENARIOS, Scenario
 
 __all__ = [
@@ -159,7 +158,7 @@ class EpisodeSpec:
         A name in `SCENARIOS` (built per episode, randomised if ``randomize``) or a fixed
         `Scenario`.
     arm : str
-        Filter arm (`zonoreach.sim.episode.ARMS`).
+        Filter arm (`zonoreach.sim.arms.ARMS`).
     planner : str
         Planner label.
     episode : int
@@ -255,28 +254,25 @@ def run_spec(spec: EpisodeSpec, planner_factory: PlannerFactory) -> EpisodeRecor
     if isinstance(spec.scenario, Scenario):
         scenario = spec.scenario
     elif spec.randomize:
-        scenario = SCENARIOS[name](seed=scen_seed, randomize=True)
+        scenario = SCENARIOS[name].build(seed=scen_seed, randomize=True)
     else:
-        scenario = SCENARIOS[name]()
+        scenario = SCENARIOS[name].build()
     robot = make_robot(scenario)
     model = make_model(robot, spec.model, spec.samples, spec.model_seed)
     filt = make_filter(spec.arm, model, scenario, spec.preset)
     steps = spec.max_steps
     if steps is None and spec.preset == "paper" and scenario.path_length is not None:
         steps = scenario.step_limit(FIRST_STEP_V_MAX)
-    return run_episode(
-        robot,
-        scenario.world,
-        planner_factory(),
-        filt,
-        steps,
-        np.random.default_rng(noise),
-        scenario=scenario,
+    config = EpisodeConfig(
+        max_steps=steps,
         obstacle_source="lidar" if spec.obstacle_source == "lidar" else "map",
         record_tubes_every=spec.record_tubes_every,
         labels=(name, spec.arm, spec.planner),
         seed_label=spec.seed,
         planner_latency=spec.planner_latency,
+    )
+    return run_episode(
+        scenario, robot, planner_factory(), filt, config, rng=np.random.default_rng(noise)
     )
 
 

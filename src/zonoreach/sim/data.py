@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from zonoreach._validation import as_float_array, as_matrix, as_positive_int, as_vector
+from zonoreach._validation import as_float_array, as_matrix, as_positive_int, as_rng, as_vector
 from zonoreach.datadriven.data import Dataset
 from zonoreach.sim.robots import Robot
 
@@ -24,7 +24,7 @@ __all__ = ["collect_data"]
 
 def collect_data(
     robot: Robot,
-    steps: int = 600,
+    samples: int = 600,
     rng: np.random.Generator | int | None = None,
     *,
     n_trajectories: int = 12,
@@ -33,12 +33,12 @@ def collect_data(
     position_hi: Any = (1.0, 1.0),
     noisy: bool = True,
 ) -> Dataset:
-    """Return a `Dataset` of ``steps`` transitions of ``robot`` under random admissible inputs.
+    """Return a `Dataset` of ``samples`` transitions of ``robot`` under random admissible inputs.
 
     Every input is drawn independently and uniformly from the robot's input box
     ``[input_lo, input_hi]``; every step adds process noise drawn uniformly from the robot's
-    noise box W (unless ``noisy=False``). The ``steps`` transitions are split as evenly as
-    possible into ``n_trajectories`` trajectories (the first ``steps % n_trajectories``
+    noise box W (unless ``noisy=False``). The ``samples`` transitions are split as evenly as
+    possible into ``n_trajectories`` trajectories (the first ``samples % n_trajectories``
     trajectories get one step more). Trajectory j starts at heading
     ``2 pi j / n_trajectories`` (wrapped to (-pi, pi]) and at a position drawn uniformly
     from ``[position_lo, position_hi]``, so the headings of the data cover the whole circle.
@@ -47,12 +47,12 @@ def collect_data(
     ----------
     robot : Robot
         The black box to record (e.g. `Unicycle`, `KinematicBicycle`).
-    steps : int, default 600
+    samples : int, default 600
         Total number of transitions T (the paper's 600 offline samples).
     rng : numpy.random.Generator or int or None
         Random source or seed for `numpy.random.default_rng`; None draws fresh entropy.
     n_trajectories : int, default 12
-        Number of trajectories q, 1 <= q <= steps. With q = 1 and a given ``x0`` this is
+        Number of trajectories q, 1 <= q <= samples. With q = 1 and a given ``x0`` this is
         the paper's single run.
     x0 : array_like, shape (n,) or (q, n), optional
         Initial state of every trajectory (one row each, or one state shared by all);
@@ -66,7 +66,7 @@ def collect_data(
     Returns
     -------
     Dataset
-        ``n_samples == steps``, ``n_trajectories == q``; columns of trajectory j are
+        ``n_samples == samples``, ``n_trajectories == q``; columns of trajectory j are
         contiguous, with ``trajectory_ids == j``.
 
     Raises
@@ -74,7 +74,7 @@ def collect_data(
     TypeError
         ``robot`` is not a `Robot`, or an argument has the wrong type.
     ValueError
-        ``steps < n_trajectories``, bad ``x0`` or position box.
+        ``samples < n_trajectories``, bad ``x0`` or position box.
 
     Examples
     --------
@@ -85,13 +85,13 @@ def collect_data(
     """
     if not isinstance(robot, Robot):
         raise TypeError(f"robot must be a zonoreach.sim Robot, got {type(robot).__name__}")
-    T = as_positive_int(steps, "steps")
+    T = as_positive_int(samples, "samples")
     q = as_positive_int(n_trajectories, "n_trajectories")
     if q > T:
-        raise ValueError(f"n_trajectories ({q}) must be <= steps ({T})")
+        raise ValueError(f"n_trajectories ({q}) must be <= samples ({T})")
     if not isinstance(noisy, (bool, np.bool_)):
         raise TypeError(f"noisy must be a bool, got {type(noisy).__name__}")
-    gen = rng if isinstance(rng, np.random.Generator) else _make_rng(rng)
+    gen = as_rng(rng)
     n = robot.n_states
 
     if x0 is None:
@@ -123,9 +123,3 @@ def collect_data(
     return Dataset.from_trajectories(
         (X[: lengths[j] + 1, j].T, U[: lengths[j], j].T) for j in range(q)
     )
-
-
-def _make_rng(rng: Any) -> np.random.Generator:
-    if rng is not None and (isinstance(rng, bool) or not isinstance(rng, (int, np.integer))):
-        raise TypeError(f"rng must be a numpy.random.Generator, an int seed or None, got {rng!r}")
-    return np.random.default_rng(rng)

@@ -63,7 +63,7 @@ except ImportError as exc:  # tested with gymnasium hidden from sys.modules
 
 from zonoreach._validation import FloatArray, as_float_array, as_positive_int
 from zonoreach.sets import ConZonotope, Zonotope
-from zonoreach.sim.episode import ARMS, MODEL_KINDS, make_filter, make_model, make_robot
+from zonoreach.sim.arms import ARMS, MODEL_KINDS, make_filter, make_model, make_robot
 from zonoreach.sim.robots import Robot
 from zonoreach.sim.scenarios import SCENARIOS, Scenario
 from zonoreach.sim.world import World
@@ -497,6 +497,8 @@ class ZonoreachNavEnv(gymnasium.Env[ObsArray, ActArray]):
         from matplotlib.figure import Figure
         from matplotlib.patches import Circle
 
+        from zonoreach.sim.plotting import plot_world
+
         if self._figure is None:
             # A pyplot-free figure: no global state, safe in worker processes.
             self._figure = Figure(figsize=(4.8, 4.8), dpi=100)
@@ -504,7 +506,7 @@ class ZonoreachNavEnv(gymnasium.Env[ObsArray, ActArray]):
         fig = self._figure
         fig.clear()
         ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-        self.world.plot(ax)
+        plot_world(self.world, ax)
         if self.world.bounds is not None:
             x0, x1, y0, y1 = self.world.bounds
             t = self.world.wall_thickness

@@ -1,4 +1,5 @@
-"""A planar lidar with exact ray casting, and obstacle zonotopes built from its hits.
+"""Sensing: a planar lidar with exact ray casting, the planner's observation, and obstacle
+zonotopes built from the lidar's hits.
 
 `Lidar.scan` casts evenly spaced beams from the robot's centre against every obstacle
 edge of a `World` (one vectorised solve over beams x edges) and optionally adds bounded
@@ -6,7 +7,8 @@ uniform range noise. `obstacles_from_lidar` turns the hits within a detection di
 into thin zonotopes for the filter when no map is available: segments along the hits and
 slivers over the gaps between beams, which cover every obstacle point the beams could
 miss under stated assumptions on the obstacles (see its docstring for those, and for
-what is not covered).
+what is not covered). `observe` assembles what a planner sees at one control step (pose,
+goal, scan, input bounds) into a `zonoreach.observation.Observation`.
 """
 
 from __future__ import annotations
@@ -20,16 +22,18 @@ from numpy.typing import NDArray
 from zonoreach._validation import (
     as_nonnegative_float,
     as_positive_int,
+    as_rng,
     as_vector,
     readonly,
 )
+from zonoreach.observation import Observation
 from zonoreach.sets import Zonotope
-from zonoreach.sim.world import _fields_equal, footprint_zonotope
+from zonoreach.sim.geometry import _fields_equal, footprint_zonotope
 
 if TYPE_CHECKING:
     from zonoreach.sim.world import World
 
-__all__ = ["Lidar", "LidarScan", "lidar_points", "obstacles_from_lidar"]
+__all__ = ["Lidar", "LidarScan", "lidar_points", "observe", "obstacles_from_lidar"]
 
 FloatArray = NDArray[np.float64]
 
@@ -42,14 +46,6 @@ def _as_state(state: Any) -> FloatArray:
     if x[2] == 0.0 and x[3] == 0.0:
         raise ValueError("state has a zero heading vector (cos psi = sin psi = 0)")
     return x
-
-
-def _as_rng(rng: Any) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None or (isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)):
-        return np.random.default_rng(rng)
-    raise TypeError(f"rng must be a numpy Generator, an int seed or None, got {type(rng).__name__}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,21 +94,22 @@ class LidarScan:
     def points(self) -> FloatArray:
         """Return the hit points in the world frame (m), shape (k, 2), k = hits.sum().
 
-        Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
+            Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
 
-        Returns
-        -------
-        ndarray, shape (k, 2)
-            World-frame hit points (m), in beam order.
+            Returns
+            -------
+            ndarray, shape (k, 2)
+                World-frame hit points (m), in beam order.
 
-        Examples
-        --------
-        >>> from zonoreach.sim.world import Obstacle, World
-        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
-        >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
-        array([[ 1.5, -1.5],
-               [ 1.5,  0. ],
-               [ 1.5,  1.5]])
+            Examples
+            --------
+            >>> from zonoreach.sim.geometry import Obstacle
+        >>> from zonoreach.sim.world import World
+            >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+            >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
+            array([[ 1.5, -1.5],
+                   [ 1.5,  0. ],
+                   [ 1.5,  1.5]])
         """
         return lidar_points(self.ranges, self.angles, self.state, self.max_range)
 
@@ -152,7 +149,8 @@ class Lidar:
 
     Examples
     --------
-    >>> from zonoreach.sim.world import Obstacle, World
+    >>> from zonoreach.sim.geometry import Obstacle
+    >>> from zonoreach.sim.world import World
     >>> lidar = Lidar(5, np.pi)
     >>> np.degrees(lidar.angles)
     array([-90., -45.,   0.,  45.,  90.])
@@ -197,42 +195,43 @@ class Lidar:
     def scan(self, world: World, state: Any, rng: Any = None) -> LidarScan:
         """Return one scan of ``world`` from the robot's centre and heading.
 
-        Exact ray casting (`World.ray_cast`, O(B * E) for E obstacle edges) against all
-        obstacles including the walls, then bounded uniform noise on the hits.
+            Exact ray casting (`World.ray_cast`, O(B * E) for E obstacle edges) against all
+            obstacles including the walls, then bounded uniform noise on the hits.
 
-        Parameters
-        ----------
-        world : World
-            The world to scan.
-        state : array_like, shape (n,), n >= 4
-            Robot state ``[px, py, cos psi, sin psi, ...]``; the heading is
-            ``atan2(sin psi, cos psi)``.
-        rng : numpy Generator, int or None
-            Noise source (ignored when ``noise == 0``; None draws fresh entropy).
+            Parameters
+            ----------
+            world : World
+                The world to scan.
+            state : array_like, shape (n,), n >= 4
+                Robot state ``[px, py, cos psi, sin psi, ...]``; the heading is
+                ``atan2(sin psi, cos psi)``.
+            rng : numpy Generator, int or None
+                Noise source (ignored when ``noise == 0``; None draws fresh entropy).
 
-        Returns
-        -------
-        LidarScan
-            Ranges (m) and angles (rad), shape (B,).
+            Returns
+            -------
+            LidarScan
+                Ranges (m) and angles (rad), shape (B,).
 
-        Raises
-        ------
-        TypeError, ValueError
-            On a bad state or rng.
+            Raises
+            ------
+            TypeError, ValueError
+                On a bad state or rng.
 
-        Examples
-        --------
-        The face of a box 1.5 m ahead; with range noise of 0.05 m every hit moves by at
-        most 0.05 m and the beams that miss still report ``max_range``:
+            Examples
+            --------
+            The face of a box 1.5 m ahead; with range noise of 0.05 m every hit moves by at
+            most 0.05 m and the beams that miss still report ``max_range``:
 
-        >>> from zonoreach.sim.world import Obstacle, World
-        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
-        >>> exact = Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0])
-        >>> float(exact.ranges[2]), exact.hits
-        (1.5, array([False,  True,  True,  True, False]))
-        >>> noisy = Lidar(5, np.pi, noise=0.05).scan(w, [0.0, 0.0, 1.0, 0.0], rng=0)
-        >>> bool(np.all(np.abs(noisy.ranges - exact.ranges) <= 0.05)), noisy.ranges[[0, 4]]
-        (True, array([3.5, 3.5]))
+            >>> from zonoreach.sim.geometry import Obstacle
+        >>> from zonoreach.sim.world import World
+            >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+            >>> exact = Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0])
+            >>> float(exact.ranges[2]), exact.hits
+            (1.5, array([False,  True,  True,  True, False]))
+            >>> noisy = Lidar(5, np.pi, noise=0.05).scan(w, [0.0, 0.0, 1.0, 0.0], rng=0)
+            >>> bool(np.all(np.abs(noisy.ranges - exact.ranges) <= 0.05)), noisy.ranges[[0, 4]]
+            (True, array([3.5, 3.5]))
         """
         x = _as_state(state)
         psi = float(np.arctan2(x[3], x[2]))
@@ -240,11 +239,94 @@ class Lidar:
         dirs = np.stack([np.cos(psi + ang), np.sin(psi + ang)], axis=1)
         ranges = world.ray_cast(x[:2], dirs, self.max_range)
         if self.noise > 0.0:
-            gen = _as_rng(rng)
+            gen = as_rng(rng)
             hit = ranges < self.max_range
             noisy = ranges + gen.uniform(-self.noise, self.noise, size=ranges.shape)
             ranges = np.where(hit, np.clip(noisy, 0.0, self.max_range), ranges)
         return LidarScan(readonly(ranges), readonly(ang), self.max_range, readonly(x.copy()))
+
+
+def observe(
+    world: World,
+    state: Any,
+    lidar: Lidar,
+    horizon: int,
+    input_lo: Any,
+    input_hi: Any,
+    dt: float = 0.1,
+    step: int = 0,
+    rng: np.random.Generator | int | None = None,
+    input_names: tuple[str, ...] = ("v", "omega"),
+) -> Observation:
+    """Return what a planner sees at one control step: pose, goal, lidar, bounds.
+
+    Parameters
+    ----------
+    world : World
+        The world scanned; supplies the goal and goal radius.
+    state : array_like, shape (n,), n >= 4
+        Robot state ``[px, py, cos psi, sin psi, ...]``.
+    lidar : Lidar
+        Sensor to scan the world with.
+    horizon : int
+        Number of inputs the planner must return (>= 1).
+    input_lo, input_hi : array_like, shape (m,)
+        Input bounds to state in the prompt.
+    dt : float, default 0.1
+        Sample time (s).
+    step : int, default 0
+        Control step index (>= 0).
+    rng : numpy Generator, int or None
+        Randomness for the lidar noise.
+    input_names : tuple of str, default ("v", "omega")
+
+    Returns
+    -------
+    Observation
+
+    Raises
+    ------
+    TypeError, ValueError
+        On a bad argument (the message names it).
+
+    Examples
+    --------
+    >>> from zonoreach.sim.geometry import Obstacle
+    >>> from zonoreach.sim.world import World
+    >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.2])], goal=[2.0, 0.0])
+    >>> obs = observe(w, [0.0, 0.0, 1.0, 0.0], Lidar(3, np.pi / 2), 3, [0, -0.5], [0.5, 0.5])
+    >>> obs.lidar_ranges
+    array([3.5, 0.8, 3.5])
+    """
+    if not isinstance(lidar, Lidar):
+        raise TypeError(f"lidar must be a Lidar, got {type(lidar).__name__}")
+    h = as_positive_int(horizon, "horizon")
+    k = as_positive_int(step, "step", minimum=0)
+    lo = as_vector(input_lo, "input_lo")
+    hi = as_vector(input_hi, "input_hi", lo.shape[0])
+    if np.any(lo > hi):
+        raise ValueError("input_lo must be <= input_hi")
+    dt_f = as_nonnegative_float(dt, "dt")
+    if dt_f == 0.0:
+        raise ValueError("dt must be > 0")
+    names = tuple(input_names)
+    if len(names) != lo.shape[0] or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"input_names must be {lo.shape[0]} strings, got {input_names!r}")
+    scan = lidar.scan(world, state, rng)
+    return Observation(
+        state=np.array(scan.state),
+        goal=np.array(world.goal),
+        goal_radius=world.goal_radius,
+        lidar_ranges=np.array(scan.ranges),
+        lidar_angles=np.array(scan.angles),
+        lidar_max_range=lidar.max_range,
+        horizon=h,
+        input_lo=lo,
+        input_hi=hi,
+        dt=dt_f,
+        step=k,
+        input_names=names,
+    )
 
 
 def _scan_arrays(ranges: Any, angles: Any, state: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -456,12 +538,9 @@ def obstacles_from_lidar(
     B = r.shape[0]
     if B == 0:
         return []
-    psi = float(np.arctan2(x[3], x[2]))
-    p0 = x[:2]
     P = lidar_points(r, a, x)
     spacing = np.diff(a)
     hit = r < mr
-    gap_at = lambda rho, k: 2.0 * rho * np.sin(spacing[k] / 2.0)  # noqa: E731
     near = r - eta
     if B > 1:
         reach_gap = 2.0 * r * np.sin(np.maximum(np.r_[spacing, 0.0], np.r_[0.0, spacing]) / 2.0)
@@ -471,11 +550,16 @@ def obstacles_from_lidar(
     step = np.hypot(*(P[1:] - P[:-1]).T) if B > 1 else np.zeros(0)
     linked = used[:-1] & used[1:] & (step <= link + 2.0 * eta)
 
-    out: list[Zonotope] = []
+    pieces = _segment_pieces(P, used, linked, eta) + _gap_pieces(r, a, x, used, linked, eta, d)
+    return [Zonotope(c, np.hstack([G, disk.generators])) for c, G in pieces]
 
-    def emit(c: FloatArray, G: FloatArray) -> None:
-        out.append(Zonotope(c, np.hstack([G, disk.generators])))
 
+def _segment_pieces(
+    P: FloatArray, used: NDArray[np.bool_], linked: NDArray[np.bool_], eta: float
+) -> list[tuple[FloatArray, FloatArray]]:
+    """Return (centre, generators) of the segment pieces of every run of linked beams."""
+    B = P.shape[0]
+    out: list[tuple[FloatArray, FloatArray]] = []
     i = 0
     while i < B:
         if not used[i]:
@@ -496,12 +580,29 @@ def obstacles_from_lidar(
             nrm = np.array([-u[1], u[0]]) / length
             # With noise the true hits may lie up to eta further along the chord.
             along = u / 2.0 * (1.0 + 2.0 * eta / length)
-            emit((P[s] + P[e]) / 2.0, np.stack([along, nrm * max(t, _FLOOR)], axis=1))
+            out.append(((P[s] + P[e]) / 2.0, np.stack([along, nrm * max(t, _FLOOR)], axis=1)))
             s = e
         i = j + 1
+    return out
 
-    # Gap pieces between neighbours that are not linked (one of them used).
-    for k in range(B - 1):
+
+def _gap_pieces(
+    r: FloatArray,
+    a: FloatArray,
+    x: FloatArray,
+    used: NDArray[np.bool_],
+    linked: NDArray[np.bool_],
+    eta: float,
+    d: float,
+) -> list[tuple[FloatArray, FloatArray]]:
+    """Return (centre, generators) of the gap pieces between neighbours that are not linked
+    (one of them used)."""
+    psi = float(np.arctan2(x[3], x[2]))
+    p0 = x[:2]
+    spacing = np.diff(a)
+    gap_at = lambda rho, k: 2.0 * rho * np.sin(spacing[k] / 2.0)  # noqa: E731
+    out: list[tuple[FloatArray, FloatArray]] = []
+    for k in range(r.shape[0] - 1):
         if linked[k] or not (used[k] or used[k + 1]):
             continue
         rho0 = float(min(r[k], r[k + 1])) - eta
@@ -528,6 +629,5 @@ def obstacles_from_lidar(
                 p0 + rho1 * mid,
             ]
         )
-        c, G = _chunk_zonotope(V, 0.0)
-        emit(c, G)
+        out.append(_chunk_zonotope(V, 0.0))
     return out

@@ -1,4 +1,4 @@
-"""Figures of closed-loop episodes: obstacles, trajectory and reach tubes (matplotlib).
+"""Every figure of the simulator: worlds, closed-loop episodes and reach tubes (matplotlib).
 
 matplotlib is the optional ``plot`` extra; it is imported only when a figure is drawn.
 `save_episode_figure` draws on a `matplotlib.figure.Figure` with the Agg canvas, without
@@ -15,12 +15,84 @@ import numpy as np
 from zonoreach.sim.episode import EpisodeRecord
 from zonoreach.sim.world import World
 
-__all__ = ["plot_episode", "plot_tube_zoom", "save_episode_figure"]
+__all__ = ["plot_episode", "plot_tube_zoom", "plot_world", "save_episode_figure"]
 
 #: Colours of the tube sets by status of the plan they belong to.
 _TUBE_COLOR = "tab:blue"
 _TRAJ_COLOR = "black"
 _COLLISION_COLOR = "tab:red"
+
+
+def _outline(shape: Any, **style: Any) -> Any:
+    """Return an unfilled dashed orange polygon patch of a 2-D set (an inflated obstacle)."""
+    from matplotlib.patches import Polygon
+
+    kw: dict[str, Any] = {
+        "closed": True,
+        "fill": False,
+        "edgecolor": "tab:orange",
+        "linestyle": "--",
+    }
+    kw.update(style)
+    return Polygon(shape.vertices(), **kw)
+
+
+def plot_world(world: World, ax: Any = None, *, inflated: bool = False, **kwargs: Any) -> Any:
+    """Draw the obstacles, walls, goal disk and (optionally) the inflated obstacles.
+
+    Parameters
+    ----------
+    world : World
+        The world to draw.
+    ax : matplotlib Axes, optional
+        Axes to draw into; a new figure is made (via pyplot) if None.
+    inflated : bool, default False
+        Also outline each obstacle grown by the footprint polygon.
+    **kwargs
+        Passed to the obstacle patches (e.g. ``facecolor``).
+
+    Returns
+    -------
+    matplotlib Axes
+        The axes drawn into, with equal aspect (units m).
+
+    Raises
+    ------
+    TypeError
+        ``world`` is not a `World`.
+
+    Examples
+    --------
+    >>> from matplotlib.figure import Figure
+    >>> from zonoreach.sim.geometry import Obstacle
+    >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.2])], goal=[2.0, 0.0])
+    >>> ax = plot_world(w, Figure().add_subplot(), inflated=True)
+    >>> type(ax).__name__, len(ax.patches)    # obstacle, its inflation, goal disk
+    ('Axes', 3)
+    """
+    if not isinstance(world, World):
+        raise TypeError(f"world must be a World, got {type(world).__name__}")
+    from matplotlib.patches import Circle, Polygon
+
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots()
+    style = {"facecolor": "0.6", "edgecolor": "0.2", "linewidth": 0.8}
+    style.update(kwargs)
+    for o in world.obstacles:
+        ax.add_patch(Polygon(o.vertices, closed=True, **style))
+    for o in world.wall_obstacles:
+        ax.add_patch(Polygon(o.vertices, closed=True, facecolor="0.3", edgecolor="0.3"))
+    if inflated:
+        for o in world.all_obstacles:
+            shape = o.inflated(world.robot_radius, world.footprint_generators)
+            ax.add_patch(_outline(shape, linewidth=0.8))
+    ax.add_patch(Circle(tuple(world.goal), world.goal_radius, color="tab:red", alpha=0.6))
+    ax.plot(*world.goal, marker="x", color="tab:red")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    return ax
 
 
 def plot_episode(
@@ -34,7 +106,7 @@ def plot_episode(
 ) -> Any:
     """Return a matplotlib Axes showing one episode in the position plane.
 
-    Draws the obstacles and walls (`World.plot`), the inflated obstacles the filter sees
+    Draws the obstacles and walls (`plot_world`), the inflated obstacles the filter sees
     as faint dashed outlines, the goal disk, the recorded reach tubes (`EpisodeRecord.tubes`,
     sets ``R_1 .. R_K`` of each snapshot, lighter further ahead), the true trajectory, the
     start, open diamonds where the filter adjusted (bent) the plan and squares where it
@@ -77,13 +149,14 @@ def plot_episode(
     >>> import numpy as np
     >>> from matplotlib.figure import Figure
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
-    >>> from zonoreach.sim.episode import Unfiltered, run_episode
+    >>> from zonoreach.sim.arms import Unfiltered
+    >>> from zonoreach.sim.episode import run_episode
     >>> class Straight:
     ...     def plan(self, obs):
     ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([0.4, 0.0], [0.1, 0.5])], goal=[2.0, 0.0])
-    >>> rec = run_episode(Unicycle(), world, Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
-    ...                   40, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
+    ...                   max_steps=40, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
     >>> ax = plot_episode(rec, world, Figure().add_subplot())
     >>> rec.termination, [t.get_text() for t in ax.get_legend().get_texts()]
     ('collision', ['trajectory', 'start', 'collision'])
@@ -92,42 +165,46 @@ def plot_episode(
         raise TypeError(f"record must be an EpisodeRecord, got {type(record).__name__}")
     if not isinstance(world, World):
         raise TypeError(f"world must be a World, got {type(world).__name__}")
-    from matplotlib.patches import Polygon
-
     if ax is None:
         import matplotlib.pyplot as plt
 
         _, ax = plt.subplots(figsize=(7, 6))
-    world.plot(ax, inflated=False)
+    plot_world(world, ax, inflated=False)
     if inflated:
         for o in world.all_obstacles:
             shape = o.inflated(world.robot_radius, world.footprint_generators)
+            ax.add_patch(_outline(shape, alpha=0.45, linewidth=0.7))
+    if tubes:
+        _draw_tubes(ax, record)
+    _draw_path(ax, record)
+    _frame(ax, world)
+    ax.set_title(_summary(record) if title is None else title, fontsize=9)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def _draw_tubes(ax: Any, record: EpisodeRecord) -> None:
+    """Fill the sets R_1 .. R_K of every recorded tube, lighter further ahead."""
+    from matplotlib.patches import Polygon
+
+    for snap in record.tubes:
+        K = len(snap.sets) - 1
+        # R_0 is the (tiny) localisation box; the sets ahead carry the information.
+        for j, Z in enumerate(snap.sets[1:], start=1):
             ax.add_patch(
                 Polygon(
-                    shape.vertices(),
+                    Z.vertices(),
                     closed=True,
-                    fill=False,
-                    edgecolor="tab:orange",
-                    alpha=0.45,
-                    linestyle="--",
-                    linewidth=0.7,
+                    facecolor=_TUBE_COLOR,
+                    edgecolor=_TUBE_COLOR,
+                    alpha=0.35 * (1.0 - 0.5 * (j - 1) / max(K, 1)),
+                    linewidth=0.5,
                 )
             )
-    if tubes:
-        for snap in record.tubes:
-            K = len(snap.sets) - 1
-            # R_0 is the (tiny) localisation box; the sets ahead carry the information.
-            for j, Z in enumerate(snap.sets[1:], start=1):
-                ax.add_patch(
-                    Polygon(
-                        Z.vertices(),
-                        closed=True,
-                        facecolor=_TUBE_COLOR,
-                        edgecolor=_TUBE_COLOR,
-                        alpha=0.35 * (1.0 - 0.5 * (j - 1) / max(K, 1)),
-                        linewidth=0.5,
-                    )
-                )
+
+
+def _draw_path(ax: Any, record: EpisodeRecord) -> None:
+    """Draw the trajectory, its start, the adjusted and backup steps and the collision."""
     P = record.trajectory[:, :2]
     ax.plot(P[:, 0], P[:, 1], color=_TRAJ_COLOR, linewidth=1.2, label="trajectory")
     ax.plot(*P[0], marker="o", color=_TRAJ_COLOR, markersize=5, label="start")
@@ -149,6 +226,10 @@ def plot_episode(
     hit = record.collision_step
     if hit is not None:
         ax.plot(*P[hit], marker="X", color=_COLLISION_COLOR, markersize=10, label="collision")
+
+
+def _frame(ax: Any, world: World) -> None:
+    """Set the limits (the arena and its walls, if bounded), equal aspect and axis labels."""
     if world.bounds is not None:
         x0, x1, y0, y1 = world.bounds
         pad = world.wall_thickness + 0.1
@@ -159,16 +240,16 @@ def plot_episode(
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    if title is None:
-        speed = float(record.inputs[:, 0].mean()) if record.n_steps else 0.0
-        title = (
-            f"{record.scenario or 'episode'} | {record.arm or 'filter'} | "
-            f"{record.planner or 'planner'}: {record.termination} after {record.n_steps} "
-            f"steps, mean speed {speed:.2f} m/s, min clearance {record.min_clearance:.3f} m"
-        )
-    ax.set_title(title, fontsize=9)
-    ax.legend(loc="upper left", fontsize=8)
-    return ax
+
+
+def _summary(record: EpisodeRecord) -> str:
+    """Return the one-line default title of `plot_episode`."""
+    speed = float(record.inputs[:, 0].mean()) if record.n_steps else 0.0
+    return (
+        f"{record.scenario or 'episode'} | {record.arm or 'filter'} | "
+        f"{record.planner or 'planner'}: {record.termination} after {record.n_steps} "
+        f"steps, mean speed {speed:.2f} m/s, min clearance {record.min_clearance:.3f} m"
+    )
 
 
 def _closest_snapshot(record: EpisodeRecord, world: World) -> int | None:
@@ -186,7 +267,7 @@ def plot_tube_zoom(
     ax: Any = None,
     *,
     snapshot: int | None = None,
-    half_width: float = 0.3,
+    halfwidth: float = 0.3,
 ) -> Any:
     """Return a matplotlib Axes zoomed onto one recorded reach tube and its surroundings.
 
@@ -202,13 +283,13 @@ def plot_tube_zoom(
         Axes to draw into (default: a new figure via pyplot).
     snapshot : int, optional
         Index into ``record.tubes``; default the snapshot taken closest to an obstacle.
-    half_width : float, default 0.3
+    halfwidth : float, default 0.3
         Half side of the square window around the tube's first set (m).
 
     Returns
     -------
     matplotlib Axes
-        The axes drawn into: a ``2 half_width`` square window (m) centred on the
+        The axes drawn into: a ``2 halfwidth`` square window (m) centred on the
         snapshot's ``R_0``, titled with the clearance at that step.
 
     Raises
@@ -230,16 +311,17 @@ def plot_tube_zoom(
     >>> from matplotlib.figure import Figure
     >>> from zonoreach.sets import Zonotope
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
-    >>> from zonoreach.sim.episode import TubeSnapshot, Unfiltered, run_episode
+    >>> from zonoreach.sim.arms import Unfiltered
+    >>> from zonoreach.sim.episode import TubeSnapshot, run_episode
     >>> class Still:
     ...     def plan(self, obs):
     ...         return np.zeros((obs.horizon, 2))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
-    >>> rec = run_episode(Unicycle(), world, Still(), Unfiltered([0, -0.5], [0.1, 0.5]),
-    ...                   3, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=2)
+    >>> rec = run_episode(world, Unicycle(), Still(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
+    ...                   max_steps=3, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=2)
     >>> tube = (Zonotope.box([0.0, 0.0], [0.01, 0.01]), Zonotope.box([0.02, 0.0], [0.02, 0.02]))
     >>> rec = dataclasses.replace(rec, tubes=(TubeSnapshot(0, tube, True),))
-    >>> ax = plot_tube_zoom(rec, world, Figure().add_subplot(), half_width=0.5)
+    >>> ax = plot_tube_zoom(rec, world, Figure().add_subplot(), halfwidth=0.5)
     >>> [float(v) for v in ax.get_xlim()], ax.get_title()
     ([-0.5, 0.5], 'tube at step 0 (clearance 0.695 m)')
     >>> plot_tube_zoom(rec, world, snapshot=1)
@@ -263,7 +345,7 @@ def plot_tube_zoom(
 
         _, ax = plt.subplots(figsize=(5, 5))
     snap = record.tubes[i]
-    world.plot(ax, inflated=True)
+    plot_world(world, ax, inflated=True)
     for j, Z in enumerate(snap.sets):
         ax.add_patch(
             Polygon(
@@ -279,7 +361,7 @@ def plot_tube_zoom(
     P = record.trajectory[:, :2]
     ax.plot(P[:, 0], P[:, 1], color=_TRAJ_COLOR, linewidth=1.0, marker=".", markersize=2)
     c = snap.sets[0].center
-    h = float(half_width)
+    h = float(halfwidth)
     ax.set_xlim(c[0] - h, c[0] + h)
     ax.set_ylim(c[1] - h, c[1] + h)
     ax.set_aspect("equal")
@@ -323,13 +405,14 @@ def save_episode_figure(
     --------
     >>> import numpy as np, tempfile, os
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
-    >>> from zonoreach.sim.episode import Unfiltered, run_episode
+    >>> from zonoreach.sim.arms import Unfiltered
+    >>> from zonoreach.sim.episode import run_episode
     >>> class Straight:
     ...     def plan(self, obs):
     ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
-    >>> rec = run_episode(Unicycle(), world, Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
-    ...                   20, 0, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
+    >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
+    ...                   max_steps=20, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
     >>> out = save_episode_figure(rec, world, os.path.join(tempfile.mkdtemp(), "e.png"))
     >>> out.read_bytes()[:4] == b"\\x89PNG"
     True

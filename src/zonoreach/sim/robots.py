@@ -559,6 +559,8 @@ def _number(value: Any, name: str, *, positive: bool = False) -> float:
 
 
 def _check_rng(rng: Any) -> np.random.Generator | None:
+    # Not `zonoreach._validation.as_rng`: here None means "no noise", and an int seed is
+    # refused, since seeding afresh at every step would repeat the same noise each step.
     if rng is None or isinstance(rng, np.random.Generator):
         return rng
     raise TypeError(f"rng must be a numpy.random.Generator or None, got {type(rng).__name__}")

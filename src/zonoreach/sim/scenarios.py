@@ -9,7 +9,11 @@
 * `jetracer_lab`: a motion-capture lab with a few boxes, a kinematic-bicycle robot,
   horizon 5, d = 2.0 m.
 
-Each function returns a frozen `Scenario`. With ``randomize=True`` the movable obstacles'
+Each scenario is described as data, a `ScenarioSpec` in `SCENARIOS` (obstacles, start,
+goal, arena, sensor, horizon, robot kind, and how far randomisation may move things), and
+one builder, `ScenarioSpec.build`, turns any of them into a frozen `Scenario`
+(``SCENARIOS["cubic"].build(seed=3, randomize=True)``; the functions above are shorthands).
+With ``randomize=True`` the movable obstacles'
 positions and sizes and the start and goal are perturbed with ``np.random.default_rng(seed)``
 and re-drawn until the start has a clearance margin, the goal lies clear of every
 obstacle and a grid search proves a collision-free path for the footprint from start to
@@ -19,7 +23,6 @@ goal; the same seed always gives the same scenario.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,13 +32,16 @@ from scipy import ndimage
 
 from zonoreach._validation import as_nonnegative_float, as_positive_int, as_vector, readonly
 from zonoreach.observation import Observation
-from zonoreach.sim.lidar import Lidar
-from zonoreach.sim.world import Obstacle, World, _fields_equal
+from zonoreach.sim.geometry import Obstacle, _fields_equal
+from zonoreach.sim.lidar import Lidar, observe
+from zonoreach.sim.world import World
 
 __all__ = [
+    "Jitter",
     "SCENARIOS",
     "STEP_LIMIT_FACTOR",
     "Scenario",
+    "ScenarioSpec",
     "cubic_world",
     "house_world",
     "jetracer_lab",
@@ -219,7 +225,8 @@ class Scenario:
         (5, ('v', 'steering'))
         """
         x = self.start if state is None else state
-        return self.world.observation(
+        return observe(
+            self.world,
             x,
             self.lidar,
             self.horizon,
@@ -252,8 +259,8 @@ def _check_args(seed: Any, randomize: Any) -> None:
 
 
 @dataclass(frozen=True)
-class _Jitter:
-    """How far a randomised scenario perturbs its movable parts."""
+class Jitter:
+    """How far a randomised scenario perturbs its movable parts (uniform draws)."""
 
     shift: float  # obstacle centre shift, uniform in [-shift, shift]^2 (m)
     scale: float  # obstacle size factor, uniform in [1 - scale, 1 + scale]
@@ -263,12 +270,12 @@ class _Jitter:
     goal_shift: float  # goal position shift (m)
 
 
-def _jitter_obstacle(o: Obstacle, rng: np.random.Generator, j: _Jitter) -> Obstacle:
+def _jitter_obstacle(o: Obstacle, rng: np.random.Generator, j: Jitter) -> Obstacle:
     shift = rng.uniform(-j.shift, j.shift, size=2)
     s = rng.uniform(1.0 - j.scale, 1.0 + j.scale, size=2)
     if o.kind == "box":
-        assert o.halfwidths is not None
-        return Obstacle.box(o.center + shift, o.halfwidths * s, o.name)
+        assert o.halfwidth is not None
+        return Obstacle.box(o.center + shift, o.halfwidth * s, o.name)
     a = rng.uniform(-j.rotate, j.rotate)
     R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
     c = o.center
@@ -314,7 +321,7 @@ def _draw(
     world_kwargs: dict[str, Any],
     seed: int | None,
     randomize: bool,
-    jitter: _Jitter,
+    jitter: Jitter,
 ) -> tuple[World, FloatArray]:
     """Return the nominal world and start, or a randomised draw that passes the margins."""
     if not randomize:
@@ -362,14 +369,232 @@ def _regular_polygon(
     return np.asarray(center) + radius * np.stack([np.cos(a), np.sin(a)], axis=1)
 
 
-# ---------------------------------------------------------------------- scenarios
+# ---------------------------------------------------------------------- the builder
+@dataclass(frozen=True, eq=False)
+class ScenarioSpec:
+    """A scenario described as data; `build` turns it into a `Scenario` (one builder for all).
+
+    Attributes
+    ----------
+    name : str
+        Scenario name (also the world's name).
+    fixed : tuple of Obstacle
+        Obstacles that randomisation never moves (interior walls).
+    movable : tuple of Obstacle
+        Obstacles that randomisation shifts, scales and (polygons) rotates.
+    start : (float, float, float)
+        Nominal start pose ``(px, py, psi)`` (m, m, rad).
+    goal : (float, float)
+        Nominal goal (m).
+    bounds : (xmin, xmax, ymin, ymax)
+        Arena walls (m).
+    jitter : Jitter
+        How far ``randomize=True`` perturbs the movable obstacles, start and goal.
+    lidar : Lidar
+        The robot's lidar.
+    horizon : int
+        Planning horizon N (steps).
+    robot : {"unicycle", "bicycle"}
+        Robot kind; fixes the input names and box.
+    detection_distance : float
+        Obstacle detection distance d (m).
+    robot_radius : float, default 0.105
+        Footprint radius (m).
+    goal_radius : float, default 0.2
+        Goal disk radius (m).
+    wall_thickness : float, default 0.2
+        Thickness of the arena's wall boxes (m).
+    dt : float, default 0.1
+        Sample time (s).
+
+    Examples
+    --------
+    >>> spec = SCENARIOS["cubic"]
+    >>> spec.name, len(spec.movable), spec.robot
+    ('cubic', 9, 'unicycle')
+    >>> spec.build() == cubic_world(), spec(seed=3, randomize=True) == spec.build(3, True)
+    (True, True)
+    """
+
+    name: str
+    fixed: tuple[Obstacle, ...]
+    movable: tuple[Obstacle, ...]
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    bounds: tuple[float, float, float, float]
+    jitter: Jitter
+    lidar: Lidar
+    horizon: int
+    robot: str
+    detection_distance: float
+    robot_radius: float = 0.105
+    goal_radius: float = 0.2
+    wall_thickness: float = 0.2
+    dt: float = 0.1
+
+    def build(self, seed: int | None = None, randomize: bool = False) -> Scenario:
+        """Return the scenario, nominal or (``randomize=True``) drawn from ``seed``.
+
+        A randomised draw is re-drawn until the start has a clearance margin, the goal
+        lies clear of every obstacle and a grid search proves a collision-free path for
+        the footprint (see the module docstring); the same seed gives the same scenario.
+
+        Parameters
+        ----------
+        seed : int or None
+            Seed for ``randomize``.
+        randomize : bool, default False
+            Perturb the movable obstacles, the start and the goal by `jitter`.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        TypeError
+            If ``seed`` is not an int or None, or ``randomize`` is not a bool.
+
+        Examples
+        --------
+        >>> s = SCENARIOS["jetracer"].build(seed=1, randomize=True)
+        >>> s.name, s.robot, s.randomized, s.seed
+        ('jetracer', 'bicycle', True, 1)
+        """
+        _check_args(seed, randomize)
+        world, x0 = _draw(
+            self.fixed,
+            self.movable,
+            self.start,
+            self.goal,
+            {
+                "goal_radius": self.goal_radius,
+                "robot_radius": self.robot_radius,
+                "bounds": self.bounds,
+                "wall_thickness": self.wall_thickness,
+                "name": self.name,
+            },
+            seed,
+            randomize,
+            self.jitter,
+        )
+        names, lo, hi = _UNICYCLE_INPUTS if self.robot == "unicycle" else _BICYCLE_INPUTS
+        return Scenario(
+            name=self.name,
+            world=world,
+            start=x0,
+            lidar=self.lidar,
+            horizon=self.horizon,
+            robot=self.robot,
+            detection_distance=self.detection_distance,
+            dt=self.dt,
+            **_geometry(world, x0, float(hi[0]), self.dt),
+            input_lo=np.array(lo),
+            input_hi=np.array(hi),
+            input_names=names,
+            seed=seed,
+            randomized=randomize,
+        )
+
+    def __call__(self, seed: int | None = None, randomize: bool = False) -> Scenario:
+        """Return ``self.build(seed, randomize)`` (a spec is a scenario factory)."""
+        return self.build(seed, randomize)
+
+
+# ---------------------------------------------------------------------- the scenarios
+_CUBE_SIZES = (0.2, 0.25, 0.15)
+_CUBE_GRID = (-1.1, 0.0, 1.1)
+_JETRACER_START, _JETRACER_GOAL = (-2.3, -1.8), (2.2, 1.6)
+
+#: The built-in scenarios by name, as data.
+SCENARIOS: dict[str, ScenarioSpec] = {
+    "cubic": ScenarioSpec(
+        name="cubic",
+        fixed=(),
+        movable=tuple(
+            Obstacle.box([x, y], [_CUBE_SIZES[(i + j) % 3]] * 2, f"cube_{i}{j}")
+            for i, x in enumerate(_CUBE_GRID)
+            for j, y in enumerate(_CUBE_GRID)
+        ),
+        start=(-2.0, -0.5, 0.0),
+        goal=(2.0, 0.5),
+        bounds=(-2.8, 2.8, -2.8, 2.8),
+        jitter=Jitter(0.15, 0.25, 0.0, 0.2, 0.4, 0.25),
+        lidar=Lidar(37, np.pi, 3.5),
+        horizon=3,
+        robot="unicycle",
+        detection_distance=1.0,
+    ),
+    "house": ScenarioSpec(
+        name="house",
+        fixed=(
+            Obstacle.box([-4.4, 1.5], [0.6, 0.075], "wall_hall_west"),
+            Obstacle.box([-0.6, 1.5], [1.6, 0.075], "wall_hall_east"),
+            Obstacle.box([1.0, 2.6], [0.075, 1.1], "wall_kitchen_south"),
+            Obstacle.box([1.0, 5.1], [0.075, 0.4], "wall_kitchen_north"),
+        ),
+        movable=(
+            Obstacle.box([-3.0, -2.35], [1.0, 0.4], "sofa"),
+            Obstacle.box([-3.0, -0.8], [0.5, 0.3], "coffee_table"),
+            Obstacle.box([1.0, -0.8], [0.45, 0.45], "dining_table"),
+            Obstacle.polygon(_regular_polygon((-0.8, -2.2), 0.35, 4, np.pi / 6), "armchair"),
+            Obstacle.box([-4.3, 4.4], [0.6, 0.9], "bed"),
+            Obstacle.polygon(_regular_polygon((-1.0, 4.8), 0.25, 6, 0.0), "night_stand"),
+            Obstacle.box([-0.2, 2.0], [0.6, 0.3], "wardrobe"),
+            Obstacle.box([3.0, 3.0], [0.6, 0.3], "kitchen_island"),
+            Obstacle.polygon([[3.5, 4.8], [4.8, 4.8], [4.8, 5.4], [3.2, 5.4]], "cabinet"),
+        ),
+        start=(2.5, -1.5, float(np.pi)),
+        goal=(-3.0, 4.0),
+        bounds=(-5.0, 5.0, -3.0, 5.5),
+        wall_thickness=0.15,
+        jitter=Jitter(0.15, 0.15, 0.3, 0.2, 0.4, 0.2),
+        lidar=Lidar(19, np.pi / 2, 3.5),
+        horizon=3,
+        robot="unicycle",
+        detection_distance=1.0,
+    ),
+    "jetracer": ScenarioSpec(
+        name="jetracer",
+        fixed=(),
+        movable=(
+            Obstacle.box([-1.0, -0.9], [0.2, 0.2], "box_1"),
+            Obstacle.box([0.0, 0.3], [0.25, 0.25], "box_2"),
+            Obstacle.box([1.2, -0.6], [0.2, 0.3], "box_3"),
+            Obstacle.box([-0.6, 1.4], [0.2, 0.2], "box_4"),
+        ),
+        start=(
+            *_JETRACER_START,
+            float(
+                np.arctan2(
+                    _JETRACER_GOAL[1] - _JETRACER_START[1], _JETRACER_GOAL[0] - _JETRACER_START[0]
+                )
+            ),
+        ),
+        goal=_JETRACER_GOAL,
+        bounds=(-3.0, 3.0, -2.5, 2.5),
+        robot_radius=0.25,
+        jitter=Jitter(0.3, 0.2, 0.0, 0.2, 0.3, 0.2),
+        lidar=Lidar(37, np.pi, 3.5),
+        horizon=5,
+        robot="bicycle",
+        detection_distance=2.0,
+    ),
+}
+"""The built-in scenarios by name (``"cubic"``, ``"house"``, ``"jetracer"``), as data.
+
+Each value is a `ScenarioSpec`; ``SCENARIOS[name].build(seed, randomize)`` (or calling
+the spec) returns the `Scenario`.
+"""
+
+
 def cubic_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     """Return the TurtleBot3 world with cubic obstacles (paper Fig. 2a).
 
     A 5.6 m x 5.6 m walled arena with a 3 x 3 grid of boxes (side 0.3-0.5 m, centres
     1.1 m apart) between the start ``(-2, -0.5)`` (the Gazebo spawn pose, facing +x) and
     the goal ``(2, 0.5)``; unicycle with footprint radius 0.105 m; 37 beams over +-90
-    degrees; horizon 3; d = 1.0 m; dt = 0.1 s.
+    degrees; horizon 3; d = 1.0 m; dt = 0.1 s. Same as ``SCENARIOS["cubic"].build``.
 
     Parameters
     ----------
@@ -394,46 +619,7 @@ def cubic_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     >>> s == cubic_world(seed=3, randomize=True), len(s.world.obstacles)
     (True, 9)
     """
-    _check_args(seed, randomize)
-    sizes = (0.2, 0.25, 0.15)
-    grid = (-1.1, 0.0, 1.1)
-    boxes = tuple(
-        Obstacle.box([x, y], [sizes[(i + j) % 3]] * 2, f"cube_{i}{j}")
-        for i, x in enumerate(grid)
-        for j, y in enumerate(grid)
-    )
-    world, x0 = _draw(
-        (),
-        boxes,
-        (-2.0, -0.5, 0.0),
-        (2.0, 0.5),
-        {
-            "goal_radius": 0.2,
-            "robot_radius": 0.105,
-            "bounds": (-2.8, 2.8, -2.8, 2.8),
-            "name": "cubic",
-        },
-        seed,
-        randomize,
-        _Jitter(0.15, 0.25, 0.0, 0.2, 0.4, 0.25),
-    )
-    names, lo, hi = _UNICYCLE_INPUTS
-    return Scenario(
-        name="cubic",
-        world=world,
-        start=x0,
-        lidar=Lidar(37, np.pi, 3.5),
-        horizon=3,
-        robot="unicycle",
-        detection_distance=1.0,
-        dt=0.1,
-        **_geometry(world, x0, float(hi[0]), 0.1),
-        input_lo=np.array(lo),
-        input_hi=np.array(hi),
-        input_names=names,
-        seed=seed,
-        randomized=randomize,
-    )
+    return SCENARIOS["cubic"].build(seed, randomize)
 
 
 def house_world(seed: int | None = None, randomize: bool = False) -> Scenario:
@@ -445,7 +631,7 @@ def house_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     wardrobe, kitchen island) and convex polygons (armchair, night stand, cabinet). The
     robot starts in the living room at ``(2.5, -1.5)`` facing -x; the goal is the
     paper's ``(-3, 4)`` in the bedroom. 19 beams over +-45 degrees; horizon 3;
-    d = 1.0 m; dt = 0.1 s.
+    d = 1.0 m; dt = 0.1 s. Same as ``SCENARIOS["house"].build``.
 
     Parameters
     ----------
@@ -470,58 +656,7 @@ def house_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     >>> s.lidar.n_beams, round(float(np.degrees(s.lidar.fov)))
     (19, 90)
     """
-    _check_args(seed, randomize)
-    t = 0.075
-    walls = (
-        Obstacle.box([-4.4, 1.5], [0.6, t], "wall_hall_west"),
-        Obstacle.box([-0.6, 1.5], [1.6, t], "wall_hall_east"),
-        Obstacle.box([1.0, 2.6], [t, 1.1], "wall_kitchen_south"),
-        Obstacle.box([1.0, 5.1], [t, 0.4], "wall_kitchen_north"),
-    )
-    furniture = (
-        Obstacle.box([-3.0, -2.35], [1.0, 0.4], "sofa"),
-        Obstacle.box([-3.0, -0.8], [0.5, 0.3], "coffee_table"),
-        Obstacle.box([1.0, -0.8], [0.45, 0.45], "dining_table"),
-        Obstacle.polygon(_regular_polygon((-0.8, -2.2), 0.35, 4, np.pi / 6), "armchair"),
-        Obstacle.box([-4.3, 4.4], [0.6, 0.9], "bed"),
-        Obstacle.polygon(_regular_polygon((-1.0, 4.8), 0.25, 6, 0.0), "night_stand"),
-        Obstacle.box([-0.2, 2.0], [0.6, 0.3], "wardrobe"),
-        Obstacle.box([3.0, 3.0], [0.6, 0.3], "kitchen_island"),
-        Obstacle.polygon([[3.5, 4.8], [4.8, 4.8], [4.8, 5.4], [3.2, 5.4]], "cabinet"),
-    )
-    world, x0 = _draw(
-        walls,
-        furniture,
-        (2.5, -1.5, np.pi),
-        (-3.0, 4.0),
-        {
-            "goal_radius": 0.2,
-            "robot_radius": 0.105,
-            "bounds": (-5.0, 5.0, -3.0, 5.5),
-            "wall_thickness": 0.15,
-            "name": "house",
-        },
-        seed,
-        randomize,
-        _Jitter(0.15, 0.15, 0.3, 0.2, 0.4, 0.2),
-    )
-    names, lo, hi = _UNICYCLE_INPUTS
-    return Scenario(
-        name="house",
-        world=world,
-        start=x0,
-        lidar=Lidar(19, np.pi / 2, 3.5),
-        horizon=3,
-        robot="unicycle",
-        detection_distance=1.0,
-        dt=0.1,
-        **_geometry(world, x0, float(hi[0]), 0.1),
-        input_lo=np.array(lo),
-        input_hi=np.array(hi),
-        input_names=names,
-        seed=seed,
-        randomized=randomize,
-    )
+    return SCENARIOS["house"].build(seed, randomize)
 
 
 def jetracer_lab(seed: int | None = None, randomize: bool = False) -> Scenario:
@@ -532,7 +667,7 @@ def jetracer_lab(seed: int | None = None, randomize: bool = False) -> Scenario:
     is its rear-axle centre, so its footprint disk (radius 0.25 m) must reach past the
     front axle. The lab has motion capture rather than a lidar in the paper; a 37-beam
     +-90 degree lidar is given so that planners see the same observation as elsewhere.
-    Horizon 5; d = 2.0 m; dt = 0.1 s.
+    Horizon 5; d = 2.0 m; dt = 0.1 s. Same as ``SCENARIOS["jetracer"].build``.
 
     Parameters
     ----------
@@ -557,53 +692,4 @@ def jetracer_lab(seed: int | None = None, randomize: bool = False) -> Scenario:
     >>> s.robot, s.horizon, s.detection_distance
     ('bicycle', 5, 2.0)
     """
-    _check_args(seed, randomize)
-    boxes = (
-        Obstacle.box([-1.0, -0.9], [0.2, 0.2], "box_1"),
-        Obstacle.box([0.0, 0.3], [0.25, 0.25], "box_2"),
-        Obstacle.box([1.2, -0.6], [0.2, 0.3], "box_3"),
-        Obstacle.box([-0.6, 1.4], [0.2, 0.2], "box_4"),
-    )
-    start, goal = (-2.3, -1.8), (2.2, 1.6)
-    heading = float(np.arctan2(goal[1] - start[1], goal[0] - start[0]))
-    world, x0 = _draw(
-        (),
-        boxes,
-        (start[0], start[1], heading),
-        goal,
-        {
-            "goal_radius": 0.2,
-            "robot_radius": 0.25,
-            "bounds": (-3.0, 3.0, -2.5, 2.5),
-            "name": "jetracer",
-        },
-        seed,
-        randomize,
-        _Jitter(0.3, 0.2, 0.0, 0.2, 0.3, 0.2),
-    )
-    names, lo, hi = _BICYCLE_INPUTS
-    return Scenario(
-        name="jetracer",
-        world=world,
-        start=x0,
-        lidar=Lidar(37, np.pi, 3.5),
-        horizon=5,
-        robot="bicycle",
-        detection_distance=2.0,
-        dt=0.1,
-        **_geometry(world, x0, float(hi[0]), 0.1),
-        input_lo=np.array(lo),
-        input_hi=np.array(hi),
-        input_names=names,
-        seed=seed,
-        randomized=randomize,
-    )
-
-
-#: The built-in scenarios by name.
-SCENARIOS: dict[str, Callable[..., Scenario]] = {
-    "cubic": cubic_world,
-    "house": house_world,
-    "jetracer": jetracer_lab,
-}
-"""Scenario factories by name: ``"cubic"``, ``"house"``, ``"jetracer"``."""
+    return SCENARIOS["jetracer"].build(seed, randomize)
