@@ -24,14 +24,9 @@ from typing import Any
 import numpy as np
 
 from zonoreach.adjust import SafetyFilter
-from zonoreach.sim import (
-    SIM_X0_HALFWIDTH,
-    Unfiltered,
-    cubic_world,
-    make_model,
-    make_robot,
-    run_episode,
-)
+from zonoreach.sim import make_model, run_episode
+from zonoreach.sim.arms import SIM_X0_HALFWIDTH, Unfiltered, make_robot
+from zonoreach.sim.scenarios import cubic_world
 
 GRID = 0.05
 MARGIN = 0.04  # clearance (m) the planner keeps from every obstacle and wall
@@ -139,13 +134,12 @@ def run(
                     time_budget=3600.0,
                 )
             rec = run_episode(
+                sc,
                 robot,
-                sc.world,
                 CarefulPlanner(sc.world, margin=margin),
                 f,
-                max_steps,
-                seed,
-                scenario=sc,
+                rng=seed,
+                max_steps=max_steps,
             )
             goals += rec.goal_reached
             collisions += rec.collided

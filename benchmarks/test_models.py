@@ -16,7 +16,8 @@ from scipy.spatial import ConvexHull
 
 from zonoreach.cli import heuristic_planner
 from zonoreach.datadriven import audit_tube
-from zonoreach.sim import SCENARIOS, make_filter, make_model, make_robot, run_episode
+from zonoreach.sim import SCENARIOS, make_filter, make_model, run_episode
+from zonoreach.sim.arms import make_robot
 
 OUT = Path(__file__).parent / "results" / "models.md"
 ROWS: list[str] = []
@@ -43,11 +44,11 @@ def test_model_comparison(benchmark, scenario, kind):
     def episodes():
         out = []
         for seed in range(EPISODES):
-            s = SCENARIOS[scenario](seed=seed, randomize=True)
+            s = SCENARIOS[scenario].build(seed=seed, randomize=True)
             filt = make_filter("zonoreach", model, s)
             out.append(
                 run_episode(
-                    make_robot(s), s.world, heuristic_planner(), filt, MAX_STEPS, seed, scenario=s
+                    s, make_robot(s), heuristic_planner(), filt, rng=seed, max_steps=MAX_STEPS
                 )
             )
         return out

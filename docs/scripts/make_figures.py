@@ -37,7 +37,8 @@ from zonoreach import (
     Zonotope,
     audit_tube,
 )
-from zonoreach.sim import Unicycle, collect_data, footprint_zonotope
+from zonoreach.sim import Unicycle, collect_data
+from zonoreach.sim.geometry import footprint_zonotope
 
 DOCS = Path(__file__).resolve().parents[1]
 DPI = 110
@@ -45,7 +46,7 @@ DPI = 110
 
 def _robot_data():
     robot = Unicycle()
-    data = collect_data(robot, steps=600, rng=0)
+    data = collect_data(robot, samples=600, rng=0)
     W = Zonotope.box(*robot.noise_box)
     return robot, data, W
 

@@ -25,7 +25,8 @@ import pytest
 
 from zonoreach.llm import OpenAIPlanner
 from zonoreach.sim import SCENARIOS
-from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
+from zonoreach.sim.arms import make_filter, make_model, make_robot
+from zonoreach.sim.episode import run_episode
 from zonoreach.sim.latency import DelayedPlanner
 
 URL = os.environ.get("ZONOREACH_LLM_TEST_URL", "")
@@ -71,7 +72,7 @@ def run_closed_loop(
     planner = DelayedPlanner(llm, latency)
     t0 = time.monotonic()
     rec = run_episode(
-        robot, sc.world, planner, make_filter("zonoreach", model, sc), steps, 0, scenario=sc
+        sc, robot, planner, make_filter("zonoreach", model, sc), rng=0, max_steps=steps
     )
     wall = time.monotonic() - t0
     s = llm.stats

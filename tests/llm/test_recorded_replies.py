@@ -13,7 +13,8 @@ import pytest
 
 from zonoreach.llm import PlanParseError, ReplayPlanner, parse_plan, parse_plan_json
 from zonoreach.sim import SCENARIOS
-from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
+from zonoreach.sim.arms import make_filter, make_model, make_robot
+from zonoreach.sim.episode import run_episode
 
 DATA = Path(__file__).parent / "data" / "smollm2-135m.jsonl"
 ROWS: list[dict[str, Any]] = [json.loads(line) for line in DATA.read_text().splitlines()]
@@ -105,13 +106,12 @@ def test_replaying_the_real_replies_in_closed_loop_is_safe(scenario: str) -> Non
     model = make_model(robot, samples=300)
     planner = ReplayPlanner(replies)
     rec = run_episode(
+        sc,
         robot,
-        sc.world,
         planner,
         make_filter("zonoreach", model, sc),
-        len(replies),
-        0,
-        scenario=sc,
+        rng=0,
+        max_steps=len(replies),
         horizon=horizon,
     )
     assert rec.n_steps == len(replies) and not rec.collided

@@ -42,7 +42,7 @@ def test_default_shapes_and_trajectory_layout(robot: Robot) -> None:
 
 
 def test_uneven_split_gives_extra_steps_to_first_trajectories() -> None:
-    data = collect_data(Unicycle(), steps=605, rng=1, n_trajectories=12)
+    data = collect_data(Unicycle(), samples=605, rng=1, n_trajectories=12)
     lengths = np.bincount(data.trajectory_ids)
     np.testing.assert_array_equal(lengths, [51] * 5 + [50] * 7)
     assert data.n_samples == 605
@@ -60,7 +60,7 @@ def test_transitions_follow_the_robot_within_the_noise_box() -> None:
 
 def test_inputs_uniform_in_the_input_box() -> None:
     robot = KinematicBicycle()
-    U = collect_data(robot, steps=3000, rng=3, n_trajectories=30).U_minus
+    U = collect_data(robot, samples=3000, rng=3, n_trajectories=30).U_minus
     assert np.all(U >= robot.input_lo[:, None]) and np.all(U <= robot.input_hi[:, None])
     span = robot.input_hi - robot.input_lo
     np.testing.assert_array_less(U.min(axis=1), robot.input_lo + 0.01 * span)
@@ -90,11 +90,11 @@ def test_positions_drawn_in_the_position_box() -> None:
 
 def test_x0_overrides_start_states() -> None:
     x0 = np.array([1.0, 2.0, 0.0, 1.0])
-    data = collect_data(Unicycle(), steps=40, rng=6, n_trajectories=4, x0=x0)
+    data = collect_data(Unicycle(), samples=40, rng=6, n_trajectories=4, x0=x0)
     np.testing.assert_array_equal(data.X_minus[:, data.trajectory_starts], np.tile(x0, (4, 1)).T)
     rows = np.arange(16.0).reshape(4, 4)
     rows[:, 2:] = [1.0, 0.0]
-    data = collect_data(Unicycle(), steps=40, rng=6, n_trajectories=4, x0=rows)
+    data = collect_data(Unicycle(), samples=40, rng=6, n_trajectories=4, x0=rows)
     np.testing.assert_array_equal(data.X_minus[:, data.trajectory_starts], rows.T)
 
 
@@ -127,12 +127,12 @@ def test_bad_arguments() -> None:
     with pytest.raises(TypeError, match="robot"):
         collect_data("robot")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="n_trajectories"):
-        collect_data(robot, steps=5, n_trajectories=6)
-    with pytest.raises(ValueError, match="steps"):
-        collect_data(robot, steps=0)
+        collect_data(robot, samples=5, n_trajectories=6)
+    with pytest.raises(ValueError, match="samples"):
+        collect_data(robot, samples=0)
     with pytest.raises(TypeError, match="rng"):
         collect_data(robot, rng="seed")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="x0"):
-        collect_data(robot, steps=20, n_trajectories=2, x0=np.zeros((3, 4)))
+        collect_data(robot, samples=20, n_trajectories=2, x0=np.zeros((3, 4)))
     with pytest.raises(ValueError, match="position_lo"):
         collect_data(robot, position_lo=(1.0, 1.0), position_hi=(0.0, 0.0))

@@ -14,15 +14,8 @@ from zonoreach.datadriven.lifted import LiftedReach
 from zonoreach.llm import AdversarialPlanner, HeuristicPlanner
 from zonoreach.sets import Zonotope
 from zonoreach.sim import KinematicBicycle, Lidar, Obstacle, Unicycle, World
-from zonoreach.sim.episode import (
-    SIM_X0_HALFWIDTH,
-    EpisodeRecord,
-    Unfiltered,
-    make_filter,
-    make_model,
-    make_robot,
-    run_episode,
-)
+from zonoreach.sim.arms import SIM_X0_HALFWIDTH, Unfiltered, make_filter, make_model, make_robot
+from zonoreach.sim.episode import EpisodeConfig, EpisodeRecord, run_episode
 from zonoreach.sim.lidar import obstacles_from_lidar
 from zonoreach.sim.scenarios import SCENARIOS, Scenario, cubic_world
 
@@ -55,16 +48,8 @@ def unicycle_model() -> object:
 def _run(arm, planner, seed=0, scenario=TIGHT_SCENARIO, steps=None, **kw) -> EpisodeRecord:
     robot = make_robot(scenario)
     model = make_model(robot, "auto")
-    return run_episode(
-        robot,
-        scenario.world,
-        planner,
-        make_filter(arm, model, scenario),
-        steps,
-        seed,
-        scenario=scenario,
-        **kw,
-    )
+    filt = make_filter(arm, model, scenario)
+    return run_episode(scenario, robot, planner, filt, rng=seed, max_steps=steps, **kw)
 
 
 # ---------------------------------------------------------------------- shapes
@@ -136,14 +121,12 @@ def test_applied_inputs_come_from_verified_plans_and_states_stay_in_their_tubes(
     robot = make_robot(scenario)
     model = make_model(robot, "auto")
     rec = run_episode(
+        scenario,
         robot,
-        TIGHT_WORLD,
         AdversarialPlanner(),
         make_filter("zonoreach", model, scenario),
-        45,
-        5,
-        scenario=scenario,
-        keep_results=True,
+        EpisodeConfig(max_steps=45, keep_results=True),
+        rng=5,
     )
     assert rec.results is not None and len(rec.results) == rec.n_steps
     obstacles = TIGHT_WORLD.inflated_obstacles()
@@ -304,16 +287,8 @@ class _Spy:
 def test_obstacle_sources(source: str, unicycle_model: object) -> None:
     scenario = TIGHT_SCENARIO
     spy = _Spy(make_filter("zonoreach", unicycle_model, scenario))  # type: ignore[arg-type]
-    rec = run_episode(
-        make_robot(scenario),
-        TIGHT_WORLD,
-        HeuristicPlanner(),
-        spy,
-        8,
-        0,
-        scenario=scenario,
-        obstacle_source=source,  # type: ignore[arg-type]
-    )
+    config = EpisodeConfig(max_steps=8, obstacle_source=source)  # type: ignore[arg-type]
+    rec = run_episode(scenario, make_robot(scenario), HeuristicPlanner(), spy, config, rng=0)
     assert len(spy.seen) == rec.n_steps == 8
     for k, obs in enumerate(spy.seen):
         if source == "map":
@@ -343,15 +318,15 @@ class _Constant:
 
 def test_goal_and_stuck_flags() -> None:
     open_world = World([], goal=[0.5, 0.0], goal_radius=0.1, bounds=(-1.0, 1.0, -1.0, 1.0))
-    kw = {"x0": TIGHT_START, "lidar": Lidar(5), "horizon": 3}
+    cfg = EpisodeConfig(x0=TIGHT_START, lidar=Lidar(5), horizon=3)
     f = Unfiltered([0.0, -0.5], [0.1, 0.5])
-    rec = run_episode(Unicycle(), open_world, _Constant((0.1, 0.0)), f, 200, 0, **kw)
+    rec = run_episode(open_world, Unicycle(), _Constant((0.1, 0.0)), f, cfg, rng=0, max_steps=200)
     dist = np.hypot(*(rec.trajectory[:, :2] - open_world.goal).T)
     assert rec.goal_reached and rec.termination == "goal" and not rec.stuck
     assert dist[-1] <= 0.1 and np.all(dist[:-1] > 0.1)  # stops at the first step inside
-    idle = run_episode(Unicycle(), open_world, _Constant((0.0, 0.3)), f, 120, 0, **kw)
+    idle = run_episode(open_world, Unicycle(), _Constant((0.0, 0.3)), f, cfg, rng=0, max_steps=120)
     assert idle.stuck and not idle.goal_reached and idle.n_steps == 120
-    short = run_episode(Unicycle(), open_world, _Constant((0.0, 0.3)), f, 60, 0, **kw)
+    short = run_episode(open_world, Unicycle(), _Constant((0.0, 0.3)), f, cfg, rng=0, max_steps=60)
     assert not short.stuck  # too short to judge (fewer steps than the stuck window)
 
 
@@ -369,37 +344,29 @@ def test_tube_snapshots_are_spaced_and_accepted(unicycle_model: object) -> None:
 def test_run_episode_validates_its_arguments(unicycle_model: object) -> None:
     robot, f = Unicycle(), Unfiltered([0.0, -0.5], [0.1, 0.5])
     with pytest.raises(TypeError, match="planner"):
-        run_episode(robot, TIGHT_WORLD, object(), f, 5, 0, scenario=TIGHT_SCENARIO)
+        run_episode(TIGHT_SCENARIO, robot, object(), f, rng=0, max_steps=5)
     with pytest.raises(TypeError, match="filter"):
-        run_episode(robot, TIGHT_WORLD, HeuristicPlanner(), object(), 5, 0)  # type: ignore[arg-type]
+        run_episode(TIGHT_WORLD, robot, HeuristicPlanner(), object(), rng=0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="obstacle_source"):
-        run_episode(
-            robot,
-            TIGHT_WORLD,
-            HeuristicPlanner(),
-            f,
-            5,
-            0,
-            scenario=TIGHT_SCENARIO,
-            obstacle_source="radar",  # type: ignore[arg-type]
-        )
+        run_episode(TIGHT_SCENARIO, robot, HeuristicPlanner(), f, obstacle_source="radar")
+    with pytest.raises(ValueError, match="obstacle_source"):
+        EpisodeConfig(obstacle_source="radar")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="config"):
+        run_episode(TIGHT_SCENARIO, robot, HeuristicPlanner(), f, {"max_steps": 5})  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="unknown option"):
+        run_episode(TIGHT_SCENARIO, robot, HeuristicPlanner(), f, max_step=5)
+    with pytest.raises(TypeError, match="labels"):
+        EpisodeConfig(labels=("a", "b"))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="x0"):
-        run_episode(robot, TIGHT_WORLD, HeuristicPlanner(), f, 5, 0)
+        run_episode(TIGHT_WORLD, robot, HeuristicPlanner(), f, rng=0, max_steps=5)
     with pytest.raises(TypeError, match="rng"):
-        run_episode(robot, TIGHT_WORLD, HeuristicPlanner(), f, 5, "seed", scenario=TIGHT_SCENARIO)  # type: ignore[arg-type]
+        run_episode(TIGHT_SCENARIO, robot, HeuristicPlanner(), f, rng="seed", max_steps=5)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="x0"):
-        run_episode(
-            robot,
-            TIGHT_WORLD,
-            HeuristicPlanner(),
-            f,
-            5,
-            0,
-            x0=[0.0, np.nan, 1.0, 0.0],
-            scenario=TIGHT_SCENARIO,
-        )
+        run_episode(TIGHT_SCENARIO, robot, HeuristicPlanner(), f, x0=[0.0, np.nan, 1.0, 0.0])
     with pytest.raises(TypeError, match="world"):
-        run_episode(robot, "world", HeuristicPlanner(), f, 5, 0, scenario=TIGHT_SCENARIO)  # type: ignore[arg-type]
+        run_episode("world", robot, HeuristicPlanner(), f, rng=0)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="robot"):
+        run_episode(TIGHT_SCENARIO, "robot", HeuristicPlanner(), f, rng=0)  # type: ignore[arg-type]
 
 
 def test_sim_does_not_import_the_llm_layer() -> None:
@@ -411,3 +378,22 @@ def test_sim_does_not_import_the_llm_layer() -> None:
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_a_scenario_supplies_the_same_settings_as_an_explicit_config() -> None:
+    # The Scenario form and the bare-World form with the scenario's settings spelled out
+    # must run the same episode (same seed, same noise, same record).
+    s = TIGHT_SCENARIO
+    f1 = Unfiltered(s.input_lo, s.input_hi)
+    f2 = Unfiltered(s.input_lo, s.input_hi)
+    a = run_episode(s, make_robot(s), AdversarialPlanner(), f1, rng=4, max_steps=30)
+    cfg = EpisodeConfig(
+        max_steps=30,
+        x0=s.start,
+        lidar=s.lidar,
+        horizon=s.horizon,
+        detection_distance=s.detection_distance,
+    )
+    b = run_episode(s.world, make_robot(s), AdversarialPlanner(), f2, cfg, rng=4)
+    np.testing.assert_array_equal(a.trajectory, b.trajectory)
+    assert a.statuses == b.statuses and a.scenario == "tight" and b.scenario == ""

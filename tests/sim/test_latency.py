@@ -13,7 +13,8 @@ import pytest
 
 from zonoreach.observation import Observation
 from zonoreach.sim import SCENARIOS
-from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
+from zonoreach.sim.arms import make_filter, make_model, make_robot
+from zonoreach.sim.episode import run_episode
 from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner, rebase_plan
 
 
@@ -128,9 +129,7 @@ def test_latency_zero_is_the_synchronous_loop_exactly() -> None:
             return np.tile([0.3, float(np.clip(los, -0.5, 0.5))], (obs.horizon, 1))
 
     recs = [
-        run_episode(
-            robot, sc.world, planner, make_filter("zonoreach", model, sc), 30, 0, scenario=sc
-        )
+        run_episode(sc, robot, planner, make_filter("zonoreach", model, sc), rng=0, max_steps=30)
         for planner in (Goal(), DelayedPlanner(Goal(), 0))
     ]
     np.testing.assert_array_equal(recs[0].trajectory, recs[1].trajectory)
@@ -152,13 +151,12 @@ def test_robot_keeps_moving_with_a_latency_of_15_steps() -> None:
     speeds = {}
     for latency in (0, 15):
         rec = run_episode(
+            sc,
             robot,
-            sc.world,
             Goal(),
             make_filter("zonoreach", model, sc),
-            90,
-            0,
-            scenario=sc,
+            rng=0,
+            max_steps=90,
             planner_latency=latency,
         )
         assert not rec.collided and rec.min_clearance > 0
@@ -249,13 +247,12 @@ def test_wrappers_validate_their_arguments() -> None:
     robot = make_robot(sc)
     with pytest.raises(ValueError, match="planner_latency"):
         run_episode(
+            sc,
             robot,
-            sc.world,
             Stamped(),
-            make_filter("none", None, sc),
-            1,
-            0,  # type: ignore[arg-type]
-            scenario=sc,
+            make_filter("none", None, sc),  # type: ignore[arg-type]
+            rng=0,
+            max_steps=1,
             planner_latency=-2,
         )
     assert dataclasses.replace(_obs(), horizon=4).horizon == 4

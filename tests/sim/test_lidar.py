@@ -10,8 +10,9 @@ from matplotlib.path import Path
 from scipy.spatial import ConvexHull
 
 from zonoreach.sets import Zonotope
+from zonoreach.sim.geometry import Obstacle
 from zonoreach.sim.lidar import Lidar, LidarScan, lidar_points, obstacles_from_lidar
-from zonoreach.sim.world import Obstacle, World
+from zonoreach.sim.world import World
 
 STEP = 1e-3  # march resolution (m)
 

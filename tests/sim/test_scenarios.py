@@ -104,7 +104,7 @@ def test_paper_settings(make, beams, fov_deg, horizon, d, robot, names) -> None:
 
 def test_cubic_world_layout() -> None:
     s = cubic_world()
-    halves = sorted({float(o.halfwidths[0]) for o in s.world.obstacles})
+    halves = sorted({float(o.halfwidth[0]) for o in s.world.obstacles})
     assert len(s.world.obstacles) == 9 and all(o.kind == "box" for o in s.world.obstacles)
     assert 0.15 - 1e-12 <= halves[0] and halves[-1] <= 0.25 + 1e-12  # 0.3-0.5 m cubes
     np.testing.assert_allclose(s.start, [-2.0, -0.5, 1.0, 0.0])
@@ -157,7 +157,7 @@ def test_randomized_obstacles_stay_plausible() -> None:
         s = cubic_world(seed=seed, randomize=True)
         for o, p in zip(s.world.obstacles, nominal.world.obstacles, strict=True):
             assert np.all(np.abs(o.center - p.center) <= 0.15 + 1e-12)
-            ratio = o.halfwidths / p.halfwidths
+            ratio = o.halfwidth / p.halfwidth
             assert np.all((ratio >= 0.75 - 1e-12) & (ratio <= 1.25 + 1e-12))
     # House walls never move.
     house = house_world()

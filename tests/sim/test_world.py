@@ -19,8 +19,10 @@ from scipy.spatial import ConvexHull
 
 from zonoreach.observation import Observation
 from zonoreach.sets import ConZonotope, Zonotope
-from zonoreach.sim.lidar import Lidar
-from zonoreach.sim.world import Obstacle, World, footprint_zonotope
+from zonoreach.sim.geometry import Obstacle, footprint_zonotope
+from zonoreach.sim.lidar import Lidar, observe
+from zonoreach.sim.plotting import plot_world
+from zonoreach.sim.world import World
 
 N_PER_EDGE = 2001
 
@@ -88,7 +90,7 @@ def test_box_vertices_and_properties() -> None:
         o.vertices, [[0.5, -2.25], [1.5, -2.25], [1.5, -1.75], [0.5, -1.75]]
     )
     np.testing.assert_allclose(o.center, [1.0, -2.0])
-    np.testing.assert_allclose(o.halfwidths, [0.5, 0.25])
+    np.testing.assert_allclose(o.halfwidth, [0.5, 0.25])
     assert o.area == pytest.approx(0.5)
     assert not o.vertices.flags.writeable
     Z = o.to_zonotope()
@@ -105,7 +107,7 @@ def test_polygon_sorted_ccw_from_any_order(seed: int) -> None:
     start = int(np.argmin(np.abs(V - o.vertices[0]).sum(axis=1)))
     np.testing.assert_allclose(o.vertices, np.roll(V, -start, axis=0))
     assert o.area == pytest.approx(ConvexHull(V).volume)
-    assert o.halfwidths is None
+    assert o.halfwidth is None
 
 
 def test_polygon_collinear_vertex_dropped() -> None:
@@ -132,7 +134,7 @@ def test_polygon_rejects_bad_vertices(vertices: list, match: str) -> None:
 
 
 def test_obstacle_argument_errors() -> None:
-    with pytest.raises(ValueError, match="halfwidths"):
+    with pytest.raises(ValueError, match="halfwidth"):
         Obstacle.box([0, 0], [1.0, 0.0])
     with pytest.raises(ValueError, match="center"):
         Obstacle.box([0, 0, 0], [1.0, 1.0])
@@ -392,11 +394,11 @@ def test_world_equality_and_hash() -> None:
     assert a != World(a.obstacles, goal=[0.0, 0.0], robot_radius=0.1, bounds=a.bounds)
 
 
-def test_observation_fields() -> None:
+def test_observe_fields() -> None:
     w = make_world(0)
     lidar = Lidar(19, np.pi / 2)
     x = np.array([-2.8, -2.3, np.cos(0.4), np.sin(0.4)])
-    obs = w.observation(x, lidar, 3, [0.0, -0.5], [0.5, 0.5], dt=0.1, step=7)
+    obs = observe(w, x, lidar, 3, [0.0, -0.5], [0.5, 0.5], dt=0.1, step=7)
     assert isinstance(obs, Observation)
     np.testing.assert_array_equal(obs.state, x)
     np.testing.assert_array_equal(obs.goal, w.goal)
@@ -405,16 +407,16 @@ def test_observation_fields() -> None:
     assert obs.lidar_max_range == 3.5 and obs.horizon == 3 and obs.step == 7
     assert obs.goal_radius == w.goal_radius and obs.input_names == ("v", "omega")
     with pytest.raises(ValueError, match="input_lo"):
-        w.observation(x, lidar, 3, [1.0, 0.0], [0.5, 0.5])
+        observe(w, x, lidar, 3, [1.0, 0.0], [0.5, 0.5])
     with pytest.raises(TypeError, match="lidar"):
-        w.observation(x, "lidar", 3, [0.0, 0.0], [0.5, 0.5])  # type: ignore[arg-type]
+        observe(w, x, "lidar", 3, [0.0, 0.0], [0.5, 0.5])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="horizon"):
-        w.observation(x, lidar, 0, [0.0, 0.0], [0.5, 0.5])
+        observe(w, x, lidar, 0, [0.0, 0.0], [0.5, 0.5])
 
 
 def test_plot_draws_every_obstacle() -> None:
     w = make_world(0)
-    ax = w.plot(inflated=True)
+    ax = plot_world(w, inflated=True)
     # obstacles + walls + their inflated outlines + the goal disk
     assert len(ax.patches) == 2 * len(w.all_obstacles) + 1
     plt.close("all")
