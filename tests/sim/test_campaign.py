@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from zonoreach.llm import AdversarialPlanner, HeuristicPlanner
+from zonoreach.sim.arms import ARMS
 from zonoreach.sim.campaign import (
     CSV_COLUMNS,
     CampaignResult,
@@ -19,7 +20,7 @@ from zonoreach.sim.campaign import (
     run_campaign,
     run_spec,
 )
-from zonoreach.sim.episode import ARMS, EpisodeRecord
+from zonoreach.sim.episode import EpisodeRecord
 
 PLANNERS = {"heuristic": HeuristicPlanner, "adversarial": AdversarialPlanner}
 

@@ -397,3 +397,16 @@ def test_a_scenario_supplies_the_same_settings_as_an_explicit_config() -> None:
     b = run_episode(s.world, make_robot(s), AdversarialPlanner(), f2, cfg, rng=4)
     np.testing.assert_array_equal(a.trajectory, b.trajectory)
     assert a.statuses == b.statuses and a.scenario == "tight" and b.scenario == ""
+
+
+def test_the_package_exports_its_budget_sorted() -> None:
+    import zonoreach.sim as sim
+
+    budget = {
+        "BackgroundPlanner", "CampaignResult", "DelayedPlanner", "EpisodeConfig",
+        "EpisodeRecord", "KinematicBicycle", "Lidar", "Obstacle", "Robot", "SCENARIOS",
+        "Unicycle", "World", "collect_data", "make_filter", "make_model", "run_campaign",
+        "run_episode",
+    }  # fmt: skip
+    assert sim.__all__ == sorted(sim.__all__) and set(sim.__all__) == budget
+    assert all(hasattr(sim, n) for n in sim.__all__)

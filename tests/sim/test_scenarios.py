@@ -13,6 +13,7 @@ from zonoreach.sim.lidar import Lidar
 from zonoreach.sim.scenarios import (
     SCENARIOS,
     Scenario,
+    ScenarioSpec,
     cubic_world,
     house_world,
     jetracer_lab,
@@ -207,3 +208,21 @@ def test_scenarios_are_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.horizon = 4  # type: ignore[misc]
     assert not s.start.flags.writeable
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_scenario_is_data_built_by_the_one_builder(name: str) -> None:
+    spec = SCENARIOS[name]
+    assert isinstance(spec, ScenarioSpec) and spec.name == name
+    s = spec.build(seed=5, randomize=True)
+    assert s == spec(seed=5, randomize=True) and s.randomized and s.seed == 5
+    nominal = spec.build()
+    # The nominal world holds exactly the spec's obstacles, fixed ones first.
+    assert nominal.world.obstacles == spec.fixed + spec.movable
+    np.testing.assert_allclose(nominal.goal, spec.goal)
+    np.testing.assert_allclose(nominal.start[:2], spec.start[:2])
+    assert nominal.world.bounds == spec.bounds and nominal.lidar == spec.lidar
+    # Randomisation never moves the fixed obstacles.
+    assert s.world.obstacles[: len(spec.fixed)] == spec.fixed
+    with pytest.raises(TypeError, match="randomize"):
+        spec.build(seed=1, randomize=1)  # type: ignore[arg-type]

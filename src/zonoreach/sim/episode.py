@@ -444,7 +444,10 @@ def _check_parts(
     elif isinstance(world, World):
         scenario = None
     else:
-        raise TypeError(f"world must be a World or a Scenario, got {type(world).__name__}")
+        raise TypeError(
+            f"world must be a World or a Scenario, got {type(world).__name__} "
+            "(the order is run_episode(world, robot, planner, filter, config))"
+        )
     if not isinstance(robot, Robot):
         raise TypeError(f"robot must be a zonoreach.sim Robot, got {type(robot).__name__}")
     if not callable(getattr(planner, "plan", None)):
@@ -669,7 +672,7 @@ def run_episode(
             raise TypeError(f"run_episode got an unknown option: {exc}") from None
     setup = _resolve(cfg, scenario, robot)
     gen = as_rng(rng)
-    if cfg.planner_latency:
+    if cfg.planner_latency:  # the one place the planner is wrapped for latency
         planner = DelayedPlanner(planner, cfg.planner_latency)
 
     map_obstacles: list[PlanObstacle] = list(world.inflated_obstacles())
