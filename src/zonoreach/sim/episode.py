@@ -297,14 +297,15 @@ class EpisodeRecord:
 
 
 # ---------------------------------------------------------------------- configuration
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EpisodeConfig:
     """How `run_episode` runs one episode: limits, start, sensor, obstacles, recording.
 
     Every ``None`` field is taken from the scenario given to `run_episode`; without a
     scenario (a bare `World`), ``max_steps``, ``x0``, ``lidar`` and ``horizon`` are required.
-    The values are validated here (the message names the field); ``x0`` is checked against
-    the robot's state dimension when the episode starts.
+    The values are validated here (the message names the field; ``x0`` is stored as a
+    read-only array and checked against the robot's state dimension when the episode
+    starts). Configs compare by identity (``x0`` is an array).
 
     Attributes
     ----------
@@ -387,6 +388,8 @@ class EpisodeConfig:
             raise TypeError("labels must be three strings (scenario, arm, planner)")
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         set_("labels", tuple(labels))
+        if self.x0 is not None:
+            set_("x0", readonly(as_vector(self.x0, "x0")))
         if self.max_steps is not None:
             set_("max_steps", as_positive_int(self.max_steps, "max_steps", minimum=0))
         if self.horizon is not None:
