@@ -25,3 +25,25 @@ def _integrator_world(doctest_namespace: dict) -> None:
     )
     doctest_namespace["wall"] = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
     doctest_namespace["Zonotope"] = Zonotope
+
+
+class _Still:
+    """A planner that always asks for zero inputs (the robot stands still)."""
+
+    def plan(self, obs):  # type: ignore[no-untyped-def]
+        return np.zeros((obs.horizon, 2))
+
+
+class _Straight:
+    """A planner that always drives straight ahead at 0.1 m/s."""
+
+    def plan(self, obs):  # type: ignore[no-untyped-def]
+        return np.tile([0.1, 0.0], (obs.horizon, 1))
+
+
+@pytest.fixture(autouse=True)
+def _constant_planners(doctest_namespace: dict) -> None:
+    # The constant planners of the zonoreach.sim examples, spelled out once in
+    # `zonoreach.sim.episode`'s module docstring.
+    doctest_namespace["Still"] = _Still
+    doctest_namespace["Straight"] = _Straight

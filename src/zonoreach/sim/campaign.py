@@ -16,6 +16,9 @@ every `concurrent.futures.Executor` and a Dask ``distributed.Client``. The defau
 `concurrent.futures.ProcessPoolExecutor` with 2 workers. Planners are given as picklable
 factories (a class such as ``zonoreach.llm.HeuristicPlanner``, or a module-level function),
 so each worker builds its own planner; reach models are fitted once per worker.
+
+The examples use ``Still``, a planner that always returns zero inputs
+(``np.zeros((obs.horizon, 2))``; see `zonoreach.sim.episode`).
 """
 
 from __future__ import annotations
@@ -196,9 +199,6 @@ class EpisodeSpec:
     ...                    model="affine")
     >>> spec.scenario_name, pickle.loads(pickle.dumps(spec)) == spec
     ('cubic', True)
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> run_spec(spec, Still).n_steps
     3
     """
@@ -242,9 +242,6 @@ def run_spec(spec: EpisodeSpec, planner_factory: PlannerFactory) -> EpisodeRecor
     Examples
     --------
     >>> import numpy as np
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> rec = run_spec(EpisodeSpec("cubic", "none", "still", 0, 0, max_steps=3), Still)
     >>> rec.n_steps, rec.arm, rec.collided
     (3, 'none', False)
@@ -319,9 +316,6 @@ class CellSummary:
     Examples
     --------
     >>> import numpy as np
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
     ...                    max_steps=4, model="affine")
     >>> cell = res.cells()[0]
@@ -374,9 +368,6 @@ class CellSummary:
         Examples
         --------
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
         ...                    max_steps=3, model="affine")
         >>> cell = CellSummary.from_records(res.records)
@@ -428,9 +419,6 @@ class CellSummary:
         Examples
         --------
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
         ...                    max_steps=2, model="affine")
         >>> row = dict(zip(CSV_COLUMNS, res.cells()[0].as_row()))
@@ -478,9 +466,6 @@ class CampaignResult:
     Examples
     --------
     >>> import numpy as np
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
     ...                    max_steps=3, model="affine")
     >>> len(res.records), res.n_episodes, res.model, [r.n_steps for r in res.records]
@@ -505,9 +490,6 @@ class CampaignResult:
         Examples
         --------
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"a": Still, "b": Still}, 1,
         ...                    executor="serial", max_steps=2, model="affine")
         >>> [(c.planner, c.episodes) for c in res.cells()]
@@ -542,9 +524,6 @@ class CampaignResult:
         Examples
         --------
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"a": Still, "b": Still}, 2,
         ...                    executor="serial", max_steps=2, model="affine")
         >>> len(res.select()), len(res.select(planner="b")), len(res.select(arm="zonoreach"))
@@ -578,9 +557,6 @@ class CampaignResult:
         A robot that stands still never collides:
 
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
         ...                    max_steps=2, model="affine")
         >>> res.collisions(), res.collisions(arm="none", planner="still")
@@ -603,9 +579,6 @@ class CampaignResult:
         Examples
         --------
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
         ...                    max_steps=2)
         >>> print(res.to_markdown().splitlines()[2])
@@ -662,9 +635,6 @@ class CampaignResult:
         --------
         >>> import csv, os, tempfile
         >>> import numpy as np
-        >>> class Still:
-        ...     def plan(self, obs):
-        ...         return np.zeros((obs.horizon, 2))
         >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 1, executor="serial",
         ...                    max_steps=2, model="affine")
         >>> with tempfile.TemporaryDirectory() as tmp:
@@ -806,9 +776,6 @@ def run_campaign(
     Examples
     --------
     >>> import numpy as np
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> res = run_campaign(["cubic"], ["none"], {"still": Still}, 2, executor="serial",
     ...                    max_steps=3)
     >>> len(res.records), res.collisions(), res.cells()[0].mean_steps

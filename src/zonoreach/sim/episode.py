@@ -18,6 +18,17 @@ is (the paper's tube is a discrete-time object).
 How an episode runs (step limit, start, sensor, obstacle source, what is recorded) is an
 `EpisodeConfig`; what the arms of Table II put into the loop (robot, model, filter) is
 `zonoreach.sim.arms`.
+
+The examples of `zonoreach.sim` drive with two constant planners (the doctests get them
+from ``src/conftest.py``):
+
+    class Straight:  # straight ahead at 0.1 m/s
+        def plan(self, obs):
+            return np.tile([0.1, 0.0], (obs.horizon, 1))
+
+    class Still:  # zero inputs: the robot stands still
+        def plan(self, obs):
+            return np.zeros((obs.horizon, 2))
 """
 
 from __future__ import annotations
@@ -209,9 +220,6 @@ class EpisodeRecord:
     >>> import numpy as np
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
     >>> from zonoreach.sim.arms import Unfiltered
-    >>> class Straight:
-    ...     def plan(self, obs):
-    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
     >>> cfg = EpisodeConfig(max_steps=5, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
     >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),
@@ -634,12 +642,12 @@ def run_episode(
 
     Examples
     --------
+    ``Straight`` drives straight ahead at 0.1 m/s (module docstring); unfiltered, it
+    hits the box:
+
     >>> import numpy as np
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
     >>> from zonoreach.sim.arms import Unfiltered
-    >>> class Straight:
-    ...     def plan(self, obs):
-    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
     >>> cfg = EpisodeConfig(max_steps=200, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
     >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]),

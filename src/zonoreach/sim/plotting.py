@@ -151,9 +151,6 @@ def plot_episode(
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
     >>> from zonoreach.sim.arms import Unfiltered
     >>> from zonoreach.sim.episode import run_episode
-    >>> class Straight:
-    ...     def plan(self, obs):
-    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([0.4, 0.0], [0.1, 0.5])], goal=[2.0, 0.0])
     >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
     ...                   max_steps=40, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
@@ -313,9 +310,6 @@ def plot_tube_zoom(
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
     >>> from zonoreach.sim.arms import Unfiltered
     >>> from zonoreach.sim.episode import TubeSnapshot, run_episode
-    >>> class Still:
-    ...     def plan(self, obs):
-    ...         return np.zeros((obs.horizon, 2))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
     >>> rec = run_episode(world, Unicycle(), Still(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
     ...                   max_steps=3, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=2)
@@ -407,9 +401,6 @@ def save_episode_figure(
     >>> from zonoreach.sim import Lidar, Obstacle, Unicycle, World
     >>> from zonoreach.sim.arms import Unfiltered
     >>> from zonoreach.sim.episode import run_episode
-    >>> class Straight:
-    ...     def plan(self, obs):
-    ...         return np.tile([0.1, 0.0], (obs.horizon, 1))
     >>> world = World([Obstacle.box([1.0, 0.0], [0.2, 0.5])], goal=[2.0, 0.0])
     >>> rec = run_episode(world, Unicycle(), Straight(), Unfiltered([0, -0.5], [0.1, 0.5]), rng=0,
     ...                   max_steps=20, x0=[0.0, 0.0, 1.0, 0.0], lidar=Lidar(5), horizon=3)
