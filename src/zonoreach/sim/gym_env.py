@@ -495,9 +495,8 @@ class ZonoreachNavEnv(gymnasium.Env[ObsArray, ActArray]):
             return None
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        from matplotlib.patches import Circle
 
-        from zonoreach.sim.plotting import plot_world
+        from zonoreach.sim.plotting import plot_pose
 
         if self._figure is None:
             # A pyplot-free figure: no global state, safe in worker processes.
@@ -505,21 +504,9 @@ class ZonoreachNavEnv(gymnasium.Env[ObsArray, ActArray]):
             FigureCanvasAgg(self._figure)
         fig = self._figure
         fig.clear()
-        ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-        plot_world(self.world, ax)
-        if self.world.bounds is not None:
-            x0, x1, y0, y1 = self.world.bounds
-            t = self.world.wall_thickness
-            ax.set_xlim(x0 - t, x1 + t)
-            ax.set_ylim(y0 - t, y1 + t)
-        ax.set_axis_off()
         x = self._scenario.start if self._state is None else self._state
-        path = self.trajectory if self._positions else np.asarray(x[:2]).reshape(1, 2)
-        ax.plot(path[:, 0], path[:, 1], color="tab:blue", linewidth=1.0)
-        ax.add_patch(Circle((x[0], x[1]), self.world.robot_radius, color="tab:blue", alpha=0.8))
-        psi = math.atan2(x[3], x[2])
-        r = 2.0 * self.world.robot_radius
-        ax.plot([x[0], x[0] + r * math.cos(psi)], [x[1], x[1] + r * math.sin(psi)], color="k")
+        path = self.trajectory if self._positions else None
+        plot_pose(self.world, x, path, fig.add_axes((0.0, 0.0, 1.0, 1.0)))
         fig.canvas.draw()
         rgba = np.asarray(fig.canvas.buffer_rgba())
         return np.ascontiguousarray(rgba[..., :3])

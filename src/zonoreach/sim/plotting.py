@@ -7,15 +7,17 @@ pyplot, so it works headless and never changes the global backend.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from zonoreach._validation import as_matrix, as_vector
 from zonoreach.sim.episode import EpisodeRecord
 from zonoreach.sim.world import World
 
-__all__ = ["plot_episode", "plot_tube_zoom", "plot_world", "save_episode_figure"]
+__all__ = ["plot_episode", "plot_pose", "plot_tube_zoom", "plot_world", "save_episode_figure"]
 
 #: Colours of the tube sets by status of the plan they belong to.
 _TUBE_COLOR = "tab:blue"
@@ -92,6 +94,55 @@ def plot_world(world: World, ax: Any = None, *, inflated: bool = False, **kwargs
     ax.plot(*world.goal, marker="x", color="tab:red")
     ax.set_aspect("equal")
     ax.autoscale_view()
+    return ax
+
+
+def plot_pose(world: World, state: Any, path: Any = None, ax: Any = None) -> Any:
+    """Draw the world, the path so far and the robot's footprint and heading (no axes).
+
+    The view of `zonoreach.sim.gym_env.ZonoreachNavEnv.render`: the arena with its walls
+    fills the axes, the footprint is a disk of `World.robot_radius` and the heading a line
+    twice as long.
+
+    Parameters
+    ----------
+    world : World
+    state : array_like, shape (n,), n >= 4
+        Robot state ``[px, py, cos psi, sin psi, ...]``.
+    path : array_like, shape (k, 2), optional
+        Positions driven so far (m); default the current position only.
+    ax : matplotlib Axes, optional
+        Axes to draw into (default: a new figure via pyplot).
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> from matplotlib.figure import Figure
+    >>> from zonoreach.sim.geometry import Obstacle
+    >>> w = World([Obstacle.box([1.0, 0.0], [0.2, 0.2])], goal=[2.0, 0.0], bounds=(-1, 3, -1, 1))
+    >>> ax = plot_pose(w, [0.0, 0.0, 1.0, 0.0], [[-0.5, 0.0], [0.0, 0.0]], Figure().add_subplot())
+    >>> [float(v) for v in ax.get_xlim()], len(ax.lines)   # goal mark, path, heading
+    ([-1.2, 3.2], 3)
+    """
+    from matplotlib.patches import Circle
+
+    x = as_vector(state, "state")
+    ax = plot_world(world, ax)
+    if world.bounds is not None:
+        x0, x1, y0, y1 = world.bounds
+        t = world.wall_thickness
+        ax.set_xlim(x0 - t, x1 + t)
+        ax.set_ylim(y0 - t, y1 + t)
+    ax.set_axis_off()
+    P = np.asarray(x[:2]).reshape(1, 2) if path is None else as_matrix(path, "path", cols=2)
+    ax.plot(P[:, 0], P[:, 1], color="tab:blue", linewidth=1.0)
+    ax.add_patch(Circle((x[0], x[1]), world.robot_radius, color="tab:blue", alpha=0.8))
+    psi = math.atan2(x[3], x[2])
+    r = 2.0 * world.robot_radius
+    ax.plot([x[0], x[0] + r * math.cos(psi)], [x[1], x[1] + r * math.sin(psi)], color="k")
     return ax
 
 
