@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 from tests.datadriven.blackboxes import FAMILY, area, audit, exact_model_tube, hull_area
 
-from zonoreach.datadriven import LiftedReach, LipschitzReach, ScheduledReach
+from zonoreach.datadriven import LiftedReach, LipschitzReach
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 
 OUT = Path(__file__).parent / "results" / "audit_family.md"
@@ -35,7 +36,7 @@ def _model(kind: str, box, data):
         return LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1))
     if kind == "affine":
         return LipschitzReach.fit(data, box.W, invariant_dims=(0, 1))
-    return ScheduledReach.fit(data, box.W)
+    return ScheduledReach.fit(data, box.W, invariant_dims=(0, 1))
 
 
 @pytest.mark.parametrize("kind", ["lifted", "affine", "scheduled"])

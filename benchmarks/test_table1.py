@@ -17,7 +17,8 @@ import pytest
 
 from benchmarks.paper_baseline import paper_step
 from zonoreach.adjust import SafetyFilter
-from zonoreach.datadriven import LiftedReach, LipschitzReach, ScheduledReach
+from zonoreach.datadriven import LiftedReach, LipschitzReach
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle, collect_data
 

@@ -18,11 +18,11 @@ from zonoreach.datadriven import (
     LiftedReach,
     LipschitzReach,
     ReachTube,
-    ScheduledReach,
     audit_tube,
     covering_radius,
     lipschitz_constants,
 )
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.observation import Observation
 from zonoreach.sets import (
     ConZonotope,

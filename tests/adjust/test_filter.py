@@ -313,7 +313,7 @@ def test_restarts_recover_when_the_gradient_saturates():
 def test_a_model_refusal_is_a_backup_not_an_exception():
     # LocalReach refuses plans where it has too little data (ValueError); the filter must
     # fall back on the verified plan and say why, as for a failed planner.
-    from zonoreach.datadriven import LocalReach
+    from zonoreach.experimental.local import LocalReach
 
     robot = Unicycle()
     model = LocalReach.fit(collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box))

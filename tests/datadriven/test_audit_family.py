@@ -14,8 +14,9 @@ import pytest
 
 from tests.datadriven.blackboxes import FAMILY, audit, contains_points, lag_unicycle
 from zonoreach.adjust import SafetyFilter
-from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach, ScheduledReach
+from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach
 from zonoreach.datadriven.fitting import heading_norm_verdict
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 
 HORIZON = 5
@@ -75,8 +76,8 @@ def test_issue_lag_unicycle_heading_is_not_normalised() -> None:
     data = box.collect(600, rng=0)
     assert heading_norm_verdict(data.X_minus, data.X_plus, (2, 3), box.W) == "follows"
     with pytest.raises(ValueError, match="heading normalisation"):
-        LiftedReach.fit(data, box.W, features=box.features, unit_dims=(2, 3))
-    model = LiftedReach.fit(data, box.W, features=box.features)
+        LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1), unit_dims=(2, 3))
+    model = LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1))
     assert model.unit_dims == ()
     # The issue's first reproducer: the 32 noise-free corner successors lie in R_1.
     R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0, 0.25], np.full(5, 0.01))
@@ -91,9 +92,9 @@ def test_inputs_outside_the_data_are_never_covered() -> None:
     box = lag_unicycle()
     data = box.collect(600, rng=0)
     models = [
-        LiftedReach.fit(data, box.W, features=box.features),
+        LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1)),
         LipschitzReach.fit(data, box.W, invariant_dims=(0, 1)),
-        ScheduledReach.fit(data, box.W),
+        ScheduledReach.fit(data, box.W, invariant_dims=(0, 1)),
     ]
     R0 = Zonotope.box(data.X_minus[:, 32], np.full(5, 1e-3))
     for u in ([0.7, 0.0], [0.25, 0.8], [-0.2, 0.0]):
@@ -116,7 +117,7 @@ def test_degenerate_data_raise_naming_the_assumption() -> None:
     with pytest.raises(ValueError, match="enough samples"):
         LipschitzReach.fit(tiny, box.W, invariant_dims=(0, 1))
     with pytest.raises(ValueError, match="enough samples"):
-        LiftedReach.fit(tiny, box.W, features=box.features)
+        LiftedReach.fit(tiny, box.W, features=box.features, invariant_dims=(0, 1))
 
 
 def test_translation_invariance_contradicted_by_the_data() -> None:

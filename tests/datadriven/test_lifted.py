@@ -17,8 +17,10 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull, cKDTree
 from scipy.spatial.distance import cdist
 
-from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube, rollout_states
+from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube
+from zonoreach.datadriven.audit import rollout_states
 from zonoreach.datadriven.estimates import _grid_counts
+from zonoreach.datadriven.fitting import bilinear_features
 from zonoreach.datadriven.lifted import (
     BICYCLE_FEATURES,
     TINY,
@@ -44,18 +46,37 @@ from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 R0_HALFWIDTH = [0.05, 0.05, 0.01, 0.01]
 
 
+def _fit(data: Any, W: Any, **options: Any) -> LiftedReach:
+    """`LiftedReach.fit` with the sim's unicycle settings unless told otherwise.
+
+    The model's own defaults are those of a generic black box (``invariant_dims=()``,
+    bilinear features, `test_defaults_are_those_of_a_generic_black_box`).
+    """
+    options.setdefault("invariant_dims", (0, 1))
+    options.setdefault("features", UNICYCLE_FEATURES)
+    return LiftedReach.fit(data, W, **options)
+
+
+def test_defaults_are_those_of_a_generic_black_box(unicycle: Any) -> None:
+    robot, data, _ = unicycle
+    model = LiftedReach.fit(data, Zonotope.box(*robot.noise_box))
+    assert model.invariant_dims == ()
+    assert model.features == bilinear_features(6)  # z = [px, py, c, s, v, omega]
+    assert model.samples.shape[0] == 6
+
+
 @pytest.fixture(scope="module")
 def unicycle() -> tuple[Robot, Dataset, LiftedReach]:
     robot = Unicycle()
     data = collect_data(robot, rng=0)  # the paper's 600 samples
-    return robot, data, LiftedReach.fit(data, Zonotope.box(*robot.noise_box))
+    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
 
 
 @pytest.fixture(scope="module")
 def bicycle() -> tuple[Robot, Dataset, LiftedReach]:
     robot = KinematicBicycle()
     data = collect_data(robot, rng=0)
-    model = LiftedReach.fit(data, Zonotope.box(*robot.noise_box), features=BICYCLE_FEATURES)
+    model = _fit(data, Zonotope.box(*robot.noise_box), features=BICYCLE_FEATURES)
     return robot, data, model
 
 
@@ -287,7 +308,7 @@ def test_model_covering_bound_local_and_global(unicycle: Any) -> None:
     lo = np.array([0.9, 0.2, 0.2, -0.1])
     hi = lo + 0.03
     assert model.covering_bound(lo, hi) == local_covering_radius(model.samples, lo, hi)
-    glob = LiftedReach.fit(data, model.W, local_delta=False)
+    glob = _fit(data, model.W, local_delta=False)
     assert glob.covering_bound(lo, hi) == glob.delta == model.delta
 
 
@@ -333,7 +354,7 @@ def test_fit_recovers_a_feature_model_exactly() -> None:
     Xp = M_true @ Phi
     Xp[:2] += X[:2]  # position as increments
     W = Zonotope.point(np.zeros(4))
-    model = LiftedReach.fit(Dataset(X, Xp, U), W, unit_dims=(), L=np.zeros(4), delta=0.0)
+    model = _fit(Dataset(X, Xp, U), W, unit_dims=(), L=np.zeros(4), delta=0.0)
     np.testing.assert_allclose(model.M, M_true, atol=1e-10)
     assert np.all(np.abs(model.residual_hi - model.residual_lo) < 1e-10)
 
@@ -442,14 +463,14 @@ def variants(unicycle: Any) -> dict[str, LiftedReach]:
     W = model.W
     tilted = Zonotope(np.zeros(4), W.generators + np.roll(W.generators, 1, axis=0) * 0.5)
     return {
-        "cubic": LiftedReach.fit(data, W, features=UNICYCLE_CUBIC_FEATURES),
-        "paper-order5": LiftedReach.fit(data, W, lipschitz="paper", order=5),
-        "global-pca": LiftedReach.fit(data, W, local_delta=False, reduction="pca"),
-        "plain-combastel": LiftedReach.fit(
+        "cubic": _fit(data, W, features=UNICYCLE_CUBIC_FEATURES),
+        "paper-order5": _fit(data, W, lipschitz="paper", order=5),
+        "global-pca": _fit(data, W, local_delta=False, reduction="pca"),
+        "plain-combastel": _fit(
             data, W, unit_dims=(), reduction="combastel", input_halfwidth=[0.01, 0.0]
         ),
-        "tilted-noise-cells3": LiftedReach.fit(data, tilted, max_cells=3),
-        "no-invariant": LiftedReach.fit(data, W, invariant_dims=(), unit_dims=(), order=3),
+        "tilted-noise-cells3": _fit(data, tilted, max_cells=3),
+        "no-invariant": _fit(data, W, invariant_dims=(), unit_dims=(), order=3),
         "bare": dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4)),
     }
 
@@ -629,38 +650,38 @@ def test_bad_input_raises(unicycle: Any) -> None:
     robot, data, model = unicycle
     W = model.W
     with pytest.raises(TypeError, match="dataset"):
-        LiftedReach.fit("data", W)  # type: ignore[arg-type]
+        _fit("data", W)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="W"):
-        LiftedReach.fit(data, np.zeros(4))  # type: ignore[arg-type]
+        _fit(data, np.zeros(4))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="W must have dimension"):
-        LiftedReach.fit(data, Zonotope.point(np.zeros(3)))
+        _fit(data, Zonotope.point(np.zeros(3)))
     with pytest.raises(ValueError, match="features"):
-        LiftedReach.fit(data, W, features=[(), (4,)])
+        _fit(data, W, features=[(), (4,)])
     with pytest.raises(ValueError, match="distinct"):
-        LiftedReach.fit(data, W, features=[(0, 1), (1, 0)])
+        _fit(data, W, features=[(0, 1), (1, 0)])
     with pytest.raises(ValueError, match="features must not be empty"):
-        LiftedReach.fit(data, W, features=[])
+        _fit(data, W, features=[])
     with pytest.raises(TypeError, match="features"):
-        LiftedReach.fit(data, W, features=[(0.5,)])  # type: ignore[list-item]
+        _fit(data, W, features=[(0.5,)])  # type: ignore[list-item]
     with pytest.raises(ValueError, match="unit_dims"):
-        LiftedReach.fit(data, W, unit_dims=(0, 2))  # 0 is translation invariant
+        _fit(data, W, unit_dims=(0, 2))  # 0 is translation invariant
     with pytest.raises(ValueError, match="unit_dims"):
-        LiftedReach.fit(data, W, unit_dims=(2,))
+        _fit(data, W, unit_dims=(2,))
     scaled = Dataset(data.X_minus * 2.0, data.X_plus, data.U_minus)
     with pytest.raises(ValueError, match="norms"):
-        LiftedReach.fit(scaled, W, unit_dims=(2, 3))
+        _fit(scaled, W, unit_dims=(2, 3))
     with pytest.raises(ValueError, match="lipschitz"):
-        LiftedReach.fit(data, W, lipschitz="exact")  # type: ignore[arg-type]
+        _fit(data, W, lipschitz="exact")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="reduction"):
-        LiftedReach.fit(data, W, reduction="none")
+        _fit(data, W, reduction="none")
     with pytest.raises(ValueError, match="order"):
-        LiftedReach.fit(data, W, order=0.5)
+        _fit(data, W, order=0.5)
     with pytest.raises(ValueError, match="input_halfwidth"):
-        LiftedReach.fit(data, W, input_halfwidth=-0.1)
+        _fit(data, W, input_halfwidth=-0.1)
     with pytest.raises(ValueError, match="samples"):
-        LiftedReach.fit(Dataset(data.X_minus[:, :8], data.X_plus[:, :8], data.U_minus[:, :8]), W)
+        _fit(Dataset(data.X_minus[:, :8], data.X_plus[:, :8], data.U_minus[:, :8]), W)
     with pytest.raises(TypeError, match="local_delta"):
-        LiftedReach.fit(data, W, local_delta="yes")  # type: ignore[arg-type]
+        _fit(data, W, local_delta="yes")  # type: ignore[arg-type]
     R0 = _initial_set(robot, 0.0)
     with pytest.raises(TypeError, match="R0"):
         model.reach(R0.center, np.zeros((3, 2)))  # type: ignore[arg-type]

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from zonoreach.datadriven import Dataset, ReachTube, audit_tube
-from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
 from zonoreach.datadriven.reach import ReachModel
+from zonoreach.experimental.linear import LinearDataDrivenReach, noise_matrix_zonotope
 from zonoreach.sets import Zonotope
 from zonoreach.sets.containment import contains_zonotope
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from zonoreach.adjust import SafetyFilter
-from zonoreach.datadriven import Dataset, LipschitzReach, ScheduledReach, audit_tube
+from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
 
@@ -14,7 +15,7 @@ def fitted(request):
     robot = Unicycle() if request.param == "unicycle" else KinematicBicycle()
     data = collect_data(robot, 1200, rng=1)
     W = Zonotope.box(*robot.noise_box)
-    return robot, data, ScheduledReach.fit(data, W)
+    return robot, data, ScheduledReach.fit(data, W, invariant_dims=(0, 1))
 
 
 def _random_plan(robot, rng, N, turn=1.0):
@@ -54,11 +55,11 @@ def test_window_gain_matches_kinematics():
     # fitted dx/dv is dt times the mean of cos over the window's headings.
     robot = Unicycle()
     data = collect_data(robot, 1200, rng=1)
-    model = ScheduledReach.fit(data, Zonotope.box(*robot.noise_box))
+    model = ScheduledReach.fit(data, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
     psi = np.arctan2(data.X_minus[3], data.X_minus[2])
     for b, w in enumerate(model.windows):
         assert w is not None
-        near = np.abs(np.angle(np.exp(1j * (psi - model.angles[b])))) <= model.half_width
+        near = np.abs(np.angle(np.exp(1j * (psi - model.angles[b])))) <= model.window_halfwidth
         expected = robot.dt * np.cos(psi[near]).mean(), robot.dt * np.sin(psi[near]).mean()
         np.testing.assert_allclose(w.model.M_u[:2, 0], expected, atol=0.01)
     glob = LipschitzReach.fit(data, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
@@ -143,17 +144,17 @@ def test_bad_input():
     with pytest.raises(ValueError, match="unit_dims"):
         ScheduledReach.fit(data, W, unit_dims=(2,))
     with pytest.raises(ValueError, match="unit_dims"):
-        ScheduledReach.fit(data, W, unit_dims=(0, 3))
-    with pytest.raises(ValueError, match="half_width"):
-        ScheduledReach.fit(data, W, half_width=0.0)
-    with pytest.raises(TypeError, match="half_width"):
-        ScheduledReach.fit(data, W, half_width="wide")  # type: ignore[arg-type]
+        ScheduledReach.fit(data, W, unit_dims=(0, 3), invariant_dims=(0, 1))
+    with pytest.raises(ValueError, match="window_halfwidth"):
+        ScheduledReach.fit(data, W, window_halfwidth=0.0)
+    with pytest.raises(TypeError, match="window_halfwidth"):
+        ScheduledReach.fit(data, W, window_halfwidth="wide")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="n_windows"):
         ScheduledReach.fit(data, W, n_windows=0)
     tiny = Dataset(data.X_minus[:, :10], data.X_plus[:, :10], data.U_minus[:, :10])
     with pytest.raises(ValueError, match="no heading window"):
         ScheduledReach.fit(tiny, W)
-    model = ScheduledReach.fit(data, W, n_windows=8)
+    model = ScheduledReach.fit(data, W, n_windows=8, invariant_dims=(0, 1))
     with pytest.raises(TypeError, match="R0"):
         model.reach("R0", np.zeros((2, 2)))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="R0"):

@@ -18,9 +18,10 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from scipy.spatial.distance import cdist
 
-from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube, rollout_states
-from zonoreach.datadriven.local import LocalReach, LocalStep
+from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube
+from zonoreach.datadriven.audit import rollout_states
 from zonoreach.datadriven.reach import ReachModel
+from zonoreach.experimental.local import LocalReach, LocalStep
 from zonoreach.sets import Zonotope
 from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
 from zonoreach.sim.robots import Robot
@@ -28,18 +29,33 @@ from zonoreach.sim.robots import Robot
 R0_HALFWIDTH = [0.05, 0.05, 0.01, 0.01]
 
 
+def _fit(*args: Any, **options: Any) -> LocalReach:
+    """`LocalReach.fit` with the sim robots' structure (positions invariant, heading
+    normalised) unless told otherwise; the model's defaults assume neither."""
+    options.setdefault("invariant_dims", (0, 1))
+    options.setdefault("unit_dims", (2, 3))
+    return LocalReach.fit(*args, **options)
+
+
+def test_defaults_assume_no_structure(unicycle: Any) -> None:
+    _, data, model = unicycle
+    plain = LocalReach.fit(data, model.W)
+    assert plain.invariant_dims == () and plain.unit_dims == ()
+    assert plain.samples.shape[0] == 6
+
+
 @pytest.fixture(scope="module")
 def unicycle() -> tuple[Robot, Dataset, LocalReach]:
     robot = Unicycle()
     data = collect_data(robot, 600, rng=0)
-    return robot, data, LocalReach.fit(data, Zonotope.box(*robot.noise_box))
+    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
 
 
 @pytest.fixture(scope="module")
 def bicycle() -> tuple[Robot, Dataset, LocalReach]:
     robot = KinematicBicycle()
     data = collect_data(robot, 600, rng=0)
-    return robot, data, LocalReach.fit(data, Zonotope.box(*robot.noise_box))
+    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
 
 
 def _case(request: Any, name: str) -> tuple[Robot, Dataset, LocalReach]:
@@ -148,7 +164,7 @@ def test_recovers_linear_system_exactly() -> None:
     A = np.array([[0.9, 0.1], [-0.2, 0.8]])
     B = np.array([[0.5], [1.0]])
     data, _ = _linear_data(A, B, 400, 0.0, seed=0)
-    model = LocalReach.fit(
+    model = _fit(
         data, Zonotope.point([0.0, 0.0]), invariant_dims=(), unit_dims=(), input_halfwidth=0.0
     )
     R0 = Zonotope.point([0.3, -0.2])
@@ -178,7 +194,7 @@ def test_recovers_translation_invariant_system_with_noise() -> None:
     noise = 1e-4
     Xp = X + Bt @ U + rng.uniform(-noise, noise, (2, T))
     W = Zonotope.box([0.0, 0.0], [noise, noise])
-    model = LocalReach.fit(Dataset(X, Xp, U), W, invariant_dims=(0, 1), unit_dims=(), grow=0.3)
+    model = _fit(Dataset(X, Xp, U), W, invariant_dims=(0, 1), unit_dims=(), grow=0.3)
     assert model.regressor_dims == ()
     s = model.local_fits(Zonotope.box([40.0, -30.0], [0.1, 0.1]), [[0.2, -0.4]])[0]
     np.testing.assert_allclose(s.model.M_x, np.eye(2), atol=1e-12)
@@ -197,7 +213,7 @@ def test_affine_tubes_contain_true_trajectories(seed: int) -> None:
     B = 0.3 * rng.uniform(-1.0, 1.0, (2, 1))
     noise = 1e-3
     data, W = _linear_data(A, B, 500, noise, seed)
-    model = LocalReach.fit(data, W, invariant_dims=(), unit_dims=(), grow=0.4)
+    model = _fit(data, W, invariant_dims=(), unit_dims=(), grow=0.4)
     R0 = Zonotope.box(rng.uniform(-0.3, 0.3, 2), [0.02, 0.02])
     plan = rng.uniform(-0.3, 0.3, (4, 1))
     tube = model.reach(R0, plan)
@@ -336,7 +352,7 @@ def test_plan_outside_the_data_raises_with_the_count(unicycle: Any) -> None:
 def test_tiny_dataset_raises_with_the_count() -> None:
     robot = Unicycle()
     data = collect_data(robot, 40, rng=0)
-    model = LocalReach.fit(data, Zonotope.box(*robot.noise_box))
+    model = _fit(data, Zonotope.box(*robot.noise_box))
     x0 = robot.state_from_pose(0.0, 0.0, 0.3)
     u = np.array([0.3, 0.1])
     count = _expected_count(model, np.concatenate([x0[2:], u]))
@@ -344,7 +360,7 @@ def test_tiny_dataset_raises_with_the_count() -> None:
     with pytest.raises(ValueError, match=rf"step 0: only {count} samples"):
         model.reach(Zonotope.point(x0), np.tile(u, (3, 1)))
     with pytest.raises(ValueError, match="min_samples"):
-        LocalReach.fit(collect_data(robot, 12, rng=0), Zonotope.box(*robot.noise_box))
+        _fit(collect_data(robot, 12, rng=0), Zonotope.box(*robot.noise_box))
 
 
 def test_hole_in_the_data_raises_instead_of_extrapolating() -> None:
@@ -354,7 +370,7 @@ def test_hole_in_the_data_raises_instead_of_extrapolating() -> None:
     X = rng.uniform(0.2, 1.0, (1, 600)) * rng.choice([-1.0, 1.0], (1, 600))
     U = rng.uniform(-1.0, 1.0, (1, 600))
     data = Dataset(X, X + 0.1 * X * U, U)
-    model = LocalReach.fit(data, Zonotope.point([0.0]), invariant_dims=(), unit_dims=(), grow=0.3)
+    model = _fit(data, Zonotope.point([0.0]), invariant_dims=(), unit_dims=(), grow=0.3)
     with pytest.raises(ValueError, match=r"step 0: the \d+ samples .* one side of it in x0"):
         model.reach(Zonotope.box([0.15], [0.01]), [[0.0]])
     model.reach(Zonotope.box([0.6], [0.01]), [[0.0]])  # inside the data: fine
@@ -368,7 +384,7 @@ def test_heading_beyond_the_data_raises() -> None:
     X = robot.state_from_pose(np.zeros(3000), np.zeros(3000), psi)
     U = rng.uniform(robot.input_lo, robot.input_hi, (3000, 2))
     data = Dataset(X.T, robot.step_many(X, U, rng).T, U.T)
-    model = LocalReach.fit(data, Zonotope.box(*robot.noise_box), grow=0.2)
+    model = _fit(data, Zonotope.box(*robot.noise_box), grow=0.2)
     plan = [[0.3, 0.0]]
     model.reach(Zonotope.point(robot.state_from_pose(0.0, 0.0, 0.5)), plan)
     with pytest.raises(ValueError, match="one side of it in heading"):
@@ -400,8 +416,8 @@ def test_interface_and_tube_flags(unicycle: tuple[Robot, Dataset, LocalReach]) -
 
 def test_paper_form_halves_the_lipschitz_box(unicycle: Any) -> None:
     robot, data, model = unicycle
-    paper = LocalReach.fit(data, model.W, lipschitz="paper", L=np.full(4, 0.02))
-    sound = LocalReach.fit(data, model.W, L=np.full(4, 0.02))
+    paper = _fit(data, model.W, lipschitz="paper", L=np.full(4, 0.02))
+    sound = _fit(data, model.W, L=np.full(4, 0.02))
     R0, plan = _initial_set(robot, 2.09), _plan(robot, "turning", 1)
     p, s = paper.local_fits(R0, plan)[0], sound.local_fits(R0, plan)[0]
     np.testing.assert_allclose(p.eps, 0.5 * s.eps)
@@ -445,14 +461,14 @@ def test_bad_fit_arguments_name_the_argument(
     _, data, model = unicycle
     args = {"dataset": data, "W": model.W, **kwargs}
     with pytest.raises(error, match=name):
-        LocalReach.fit(**args)
+        _fit(**args)
 
 
 def test_bad_data_and_reach_arguments_name_the_argument(unicycle: Any) -> None:
     robot, data, model = unicycle
     off_circle = Dataset(2.0 * data.X_minus, data.X_plus, data.U_minus)
     with pytest.raises(ValueError, match="unit_dims"):
-        LocalReach.fit(off_circle, model.W)
+        _fit(off_circle, model.W)
     R0 = _initial_set(robot, 2.09)
     with pytest.raises(TypeError, match="R0"):
         model.reach(R0.center, [[0.3, 0.0]])

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from zonoreach.adjust import SafetyFilter, check_tube
-from zonoreach.datadriven import BICYCLE_FEATURES, LiftedReach, PlanBoxTube, audit_tube
+from zonoreach.datadriven import LiftedReach, audit_tube
+from zonoreach.datadriven.lifted import BICYCLE_FEATURES, UNICYCLE_FEATURES
+from zonoreach.datadriven.reach import PlanBoxTube
 from zonoreach.sets import Zonotope
 from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
 
@@ -17,11 +19,19 @@ R0_HW = [0.02, 0.02, 0.004, 0.004]
 def case(request: Any) -> tuple[Any, LiftedReach]:
     if request.param == "unicycle":
         robot: Any = Unicycle()
-        model = LiftedReach.fit(collect_data(robot, rng=0), Zonotope.box(*robot.noise_box))
+        model = LiftedReach.fit(
+            collect_data(robot, rng=0),
+            Zonotope.box(*robot.noise_box),
+            features=UNICYCLE_FEATURES,
+            invariant_dims=(0, 1),
+        )
     else:
         robot = KinematicBicycle()
         model = LiftedReach.fit(
-            collect_data(robot, rng=0), Zonotope.box(*robot.noise_box), features=BICYCLE_FEATURES
+            collect_data(robot, rng=0),
+            Zonotope.box(*robot.noise_box),
+            features=BICYCLE_FEATURES,
+            invariant_dims=(0, 1),
         )
     return robot, model
 

@@ -41,7 +41,6 @@ def test_negative_control_finds_violations(fitted):
         model,
         Z_L=Zonotope(np.zeros(4), np.zeros((4, 0))),
         eps=np.zeros(4),
-        _cache={},
     )
     rng = np.random.default_rng(7)
     x0 = robot.state_from_pose(0.0, 0.0, 1.0)

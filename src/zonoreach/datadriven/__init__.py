@@ -1,60 +1,28 @@
-"""Data-driven reachability from recorded data (paper Alg. 2, SPEC.md §3)."""
+"""Data-driven reachability from recorded data (paper Alg. 2, SPEC.md §3).
 
-from zonoreach.datadriven.audit import AuditResult, audit_tube, rollout_states
+The public models derive from one base (`zonoreach.datadriven.base.ReachModelBase`):
+`LiftedReach` (the default: monomial features with affine-arithmetic tubes) and
+`LipschitzReach` (the paper's affine model). Experimental models live in
+`zonoreach.experimental`; helpers (feature tuples other than `UNICYCLE_FEATURES`,
+`PlanBoxTube`, `AffineModel`, the estimates) are imported from their defining modules.
+"""
+
+from zonoreach.datadriven.audit import AuditResult, audit_tube
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.estimates import (
-    LipschitzEstimate,
-    covering_radius,
-    lipschitz_constants,
-    nearest_sample_distance,
-)
-from zonoreach.datadriven.lifted import (
-    BICYCLE_FEATURES,
-    UNICYCLE_CUBIC_FEATURES,
-    UNICYCLE_FEATURES,
-    FeatureEnclosure,
-    LiftedReach,
-    enclose_features,
-    feature_matrix,
-    local_covering_radius,
-)
-from zonoreach.datadriven.linear import LinearDataDrivenReach, noise_matrix_zonotope
-from zonoreach.datadriven.local import LocalReach, LocalStep, ScheduledReach
-from zonoreach.datadriven.reach import (
-    AffineModel,
-    LipschitzReach,
-    PlanBoxTube,
-    ReachModel,
-    ReachTube,
-    TubeCoverage,
-)
+from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.lifted import UNICYCLE_FEATURES, LiftedReach
+from zonoreach.datadriven.reach import LipschitzReach, ReachModel, ReachTube, TubeCoverage
 
 __all__ = [
-    "BICYCLE_FEATURES",
-    "UNICYCLE_CUBIC_FEATURES",
-    "UNICYCLE_FEATURES",
-    "FeatureEnclosure",
-    "LiftedReach",
-    "enclose_features",
-    "feature_matrix",
-    "local_covering_radius",
-    "AffineModel",
     "AuditResult",
     "Dataset",
-    "ReachModel",
-    "LipschitzEstimate",
-    "LinearDataDrivenReach",
+    "LiftedReach",
     "LipschitzReach",
-    "LocalReach",
-    "LocalStep",
-    "PlanBoxTube",
+    "ReachModel",
     "ReachTube",
-    "ScheduledReach",
     "TubeCoverage",
+    "UNICYCLE_FEATURES",
     "audit_tube",
     "covering_radius",
     "lipschitz_constants",
-    "nearest_sample_distance",
-    "noise_matrix_zonotope",
-    "rollout_states",
 ]

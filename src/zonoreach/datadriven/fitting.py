@@ -49,6 +49,7 @@ __all__ = [
     "HELD_OUT_FACTOR",
     "MIN_SAMPLES_PER_PARAMETER",
     "RegressionFit",
+    "bilinear_features",
     "check_heading_normalisation",
     "check_translation_invariance",
     "find_heading",
@@ -104,6 +105,23 @@ class RegressionFit:
 
 def _noise_halfwidth(W: Zonotope) -> FloatArray:
     return np.asarray(np.abs(W.generators).sum(axis=1))
+
+
+def bilinear_features(d: int) -> tuple[tuple[int, ...], ...]:
+    """Return the monomials ``1, z_i, z_i z_j`` (``i < j``) of ``d`` regressors.
+
+    The default feature set of `zonoreach.datadriven.LiftedReach` for a generic black
+    box: affine terms and every product of two distinct regressors (the bilinear
+    couplings of a mobile robot, such as ``v cos psi``), and no squares (``cos^2 +
+    sin^2 = 1`` would make them dependent on the constant for headings on the circle).
+
+    Examples
+    --------
+    >>> bilinear_features(3)
+    ((), (0,), (1,), (2,), (0, 1), (0, 2), (1, 2))
+    """
+    pairs = tuple((i, j) for i in range(d) for j in range(i + 1, d))
+    return ((),) + tuple((i,) for i in range(d)) + pairs
 
 
 def check_samples(T: int, p: int, what: str) -> None:

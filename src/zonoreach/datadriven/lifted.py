@@ -68,6 +68,7 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
+from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, ReachModelBase, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import (
     MAX_CELLS,
@@ -76,6 +77,7 @@ from zonoreach.datadriven.estimates import (
 )
 from zonoreach.datadriven.fitting import (
     _lipschitz,
+    bilinear_features,
     check_heading_normalisation,
     find_heading,
     fit_regression,
@@ -89,11 +91,10 @@ from zonoreach.datadriven.reach import (
     as_plan,
     input_gaps,
     set_boxes,
-    step_boxes,
     tube_coverage,
 )
 from zonoreach.sets import Interval, Zonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
+from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
 __all__ = [
     "BICYCLE_FEATURES",
@@ -1049,7 +1050,7 @@ class _Engine:
 
 # ---------------------------------------------------------------------- model
 @dataclass(frozen=True, eq=False)
-class LiftedReach:
+class LiftedReach(ReachModelBase):
     """Data-driven reach model fitted in monomial features, with affine-arithmetic tubes.
 
     Build it with `LiftedReach.fit` (see its example); then `reach` computes tubes for any
@@ -1187,8 +1188,8 @@ class LiftedReach:
         dataset: Dataset,
         W: Zonotope,
         *,
-        features: Sequence[Sequence[int]] = UNICYCLE_FEATURES,
-        invariant_dims: Sequence[int] = (0, 1),
+        features: Sequence[Sequence[int]] | None = None,
+        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         unit_dims: Sequence[int] | str = "auto",
         lipschitz: LipschitzForm = "sound",
         input_halfwidth: Any = 0.01,
@@ -1212,11 +1213,19 @@ class LiftedReach:
             ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
         W : Zonotope
             Process-noise zonotope in R^n.
-        features : sequence of tuple of int, default `UNICYCLE_FEATURES`
-            Monomials of ``z = [x_rest; u]`` (indices into z; see `feature_matrix`). Use
-            `BICYCLE_FEATURES` for `zonoreach.sim.KinematicBicycle`.
-        invariant_dims : sequence of int, default (0, 1)
-            Translation-invariant state coordinates (SPEC.md §3b).
+        features : sequence of tuple of int, optional
+            Monomials of ``z = [x_rest; u]`` (indices into z; see `feature_matrix`).
+            Default: `zonoreach.datadriven.fitting.bilinear_features` of z (``1``, every
+            ``z_i`` and every ``z_i z_j``, ``i < j``), for a generic black box. With
+            ``invariant_dims=(0, 1)`` use `UNICYCLE_FEATURES` for
+            `zonoreach.sim.Unicycle` and `BICYCLE_FEATURES` for
+            `zonoreach.sim.KinematicBicycle` (their indices assume
+            ``z = [cos psi, sin psi, u0, u1]``).
+        invariant_dims : sequence of int, default ()
+            Translation-invariant state coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for
+            a mobile robot's planar position; tested against the data
+            (`zonoreach.datadriven.fitting.check_translation_invariance`). The default
+            assumes none.
         unit_dims : "auto", pair of int or (), default "auto"
             State coordinates ``(cos psi, sin psi)`` of a heading vector whose regressors
             are normalised, in the fit and in every reach step (`regressor_form`), so that
@@ -1271,7 +1280,8 @@ class LiftedReach:
         >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
         >>> Xp = Xp + rng.uniform(-1e-4, 1e-4, Xp.shape)              # noise in W
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
-        >>> model = LiftedReach.fit(Dataset(X, Xp, U.T), W)
+        >>> model = LiftedReach.fit(Dataset(X, Xp, U.T), W, features=UNICYCLE_FEATURES,
+        ...                         invariant_dims=(0, 1))
         >>> width = model.residual_hi - model.residual_lo
         >>> bool(np.all(width[:2] < 4e-4))          # position residual: noise-sized only
         True
@@ -1280,31 +1290,20 @@ class LiftedReach:
         >>> len(tube.sets), tube.plan_invariant_generators, tube.model is None
         (4, False, True)
         """
-        if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
-        if not isinstance(W, Zonotope):
-            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m = dataset.n_states, dataset.n_inputs
-        if W.dim != n:
-            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
-        if lipschitz not in ("sound", "paper"):
-            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
-        if reduction not in REDUCTION_METHODS:
-            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
-        if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
-            raise TypeError(f"order must be a number, got {type(order).__name__}")
-        if not np.isfinite(order) or order < 1:
-            raise ValueError(f"order must be >= 1, got {order}")
+        opts = validate_fit(
+            dataset,
+            W,
+            invariant_dims=invariant_dims,
+            input_halfwidth=input_halfwidth,
+            order=order,
+            reduction=reduction,
+            lipschitz=lipschitz,
+        )
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")
-        inv = tuple(sorted({int(i) for i in invariant_dims}))
-        if any(i < 0 or i >= n for i in inv):
-            raise ValueError(f"invariant_dims must lie in [0, {n}), got {list(invariant_dims)}")
-        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
-        if np.any(eps_u < 0):
-            raise ValueError("input_halfwidth must be >= 0")
-        rest = [i for i in range(n) if i not in inv]
+        n, m, inv, eps_u = opts.n, opts.m, opts.invariant_dims, opts.input_halfwidth
+        rest = list(opts.rest)
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
         if isinstance(unit_dims, str):
             if unit_dims != "auto":
@@ -1315,7 +1314,7 @@ class LiftedReach:
         else:
             unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
-        feats = _check_features(features, d)
+        feats = _check_features(bilinear_features(d) if features is None else features, d)
         verdict = check_heading_normalisation(Xm, Xp, unit, W)
         S = np.zeros((n, n))
         S[inv, inv] = 1.0
@@ -1365,12 +1364,12 @@ class LiftedReach:
             delta=delta_v,
             local_delta=bool(local_delta),
             max_cells=cells,
-            input_halfwidth=readonly(eps_u),
-            order=float(order),
-            reduction=reduction,
+            input_halfwidth=eps_u,
+            order=opts.order,
+            reduction=opts.reduction,
             invariant_dims=inv,
             unit_dims=unit,
-            lipschitz=lipschitz,
+            lipschitz=opts.lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
             residual_lo=I_lo,
@@ -1803,8 +1802,8 @@ class LiftedReach:
             J[j + 1, j] = B
         return J
 
-    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
-        """Return how far the sets' regressor box hulls leave the samples' box hull.
+    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> TubeCoverage:
+        """Return where the tube ``sets`` of ``plan`` leave the data (fail-closed).
 
         Parameters
         ----------
@@ -1834,24 +1833,8 @@ class LiftedReach:
         False
         """
         C, radii = set_boxes(sets)
-        P = np.asarray(plan, dtype=float)
-        N = min(P.shape[0], C.shape[0] - 1)
-        lo, hi = step_boxes(C, radii, P[:N], self.regressor_dims, self.input_halfwidth)
-        cover = np.array(
-            [_covering_bound(self._tree, lo[j], hi[j], self.max_cells) for j in range(N)]
-        )
-        return tube_coverage(
-            C,
-            radii,
-            P,
-            self.regressor_dims,
-            self.input_halfwidth,
-            self.regressor_lo,
-            self.regressor_hi,
-            self.coverage_radius,
-            step_radius=cover,
-            input_gap=self.input_gap,
-        )
+        # The base's coverage, without clipping the heading boxes (as `reach` reports).
+        return self._coverage_of(C, radii, as_plan(plan, self.n_inputs), clip=False)
 
     def __repr__(self) -> str:
         return (

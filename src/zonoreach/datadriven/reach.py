@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from zonoreach._validation import (
     FloatArray,
@@ -33,11 +32,11 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
+from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, ReachModelBase, validate_fit
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
 from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
+from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
 __all__ = [
     "AffineModel",
@@ -120,7 +119,7 @@ class TubeCoverage:
     The bounds of a reach step hold (as estimates checked on held-out data) where the
     step's regressor set ``R_j x U_j`` is near samples: ``radius[j]`` bounds the distance
     from every point of its box hull to the nearest regressor sample (a local covering
-    radius, `zonoreach.datadriven.local_covering_radius`), and the step is covered when
+    radius, `zonoreach.datadriven.estimates.local_covering_radius`), and the step is covered when
     it is at most ``tolerance`` (the largest distance at which the fit's bound was
     checked). Inputs are never extrapolated: a nominal input outside the data's input
     range (beyond the largest gap between the data's input values) is uncovered.
@@ -530,7 +529,7 @@ def model_capabilities(model: Any) -> frozenset[str]:
 
 
 @dataclass(frozen=True, eq=False)
-class LipschitzReach:
+class LipschitzReach(ReachModelBase):
     """Data-driven reach model of paper Alg. 2: one affine fit plus sound error bounds.
 
     Build it with `LipschitzReach.fit`; then `reach` computes tubes for any plan.
@@ -623,15 +622,10 @@ class LipschitzReach:
     input_gap: FloatArray
     margin: FloatArray
     unit_dims: tuple[int, ...] = ()
-    _cache: dict[Any, tuple[FloatArray, ...]] = field(default_factory=dict, repr=False)
-    _tree: Any = field(default=None, init=False, repr=False, compare=False)
 
     #: What the safety filter may use beyond `ReachModel` (none: the affine model's
     #: generators never depend on the plan, so it needs no plan boxes).
     capabilities: ClassVar[frozenset[str]] = frozenset()
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_tree", cKDTree(np.asarray(self.samples).T))
 
     @property
     def n_states(self) -> int:
@@ -655,7 +649,7 @@ class LipschitzReach:
         dataset: Dataset,
         W: Zonotope,
         *,
-        invariant_dims: Sequence[int] = (),
+        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         lipschitz: LipschitzForm = "sound",
         input_halfwidth: Any = 0.01,
         order: float = 20.0,
@@ -721,26 +715,17 @@ class LipschitzReach:
         >>> bool(np.allclose(model.model.M_x, A, atol=0.02)), bool(np.all(model.eps > 0))
         (True, True)
         """
-        if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
-        if not isinstance(W, Zonotope):
-            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m = dataset.n_states, dataset.n_inputs
-        if W.dim != n:
-            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
-        if lipschitz not in ("sound", "paper"):
-            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
-        if reduction not in REDUCTION_METHODS:
-            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
-        if not np.isfinite(order) or order < 1:
-            raise ValueError(f"order must be >= 1, got {order}")
-        inv = tuple(sorted({int(i) for i in invariant_dims}))
-        if any(i < 0 or i >= n for i in inv):
-            raise ValueError(f"invariant_dims must lie in [0, {n}), got {list(invariant_dims)}")
-        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
-        if np.any(eps_u < 0):
-            raise ValueError("input_halfwidth must be >= 0")
-        rest = [i for i in range(n) if i not in inv]
+        opts = validate_fit(
+            dataset,
+            W,
+            invariant_dims=invariant_dims,
+            input_halfwidth=input_halfwidth,
+            order=order,
+            reduction=reduction,
+            lipschitz=lipschitz,
+        )
+        n, m, inv, eps_u = opts.n, opts.m, opts.invariant_dims, opts.input_halfwidth
+        rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
 
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
@@ -795,11 +780,11 @@ class LipschitzReach:
             eps=readonly(eps),
             L=reg.L,
             delta=reg.delta,
-            input_halfwidth=readonly(eps_u),
-            order=float(order),
-            reduction=reduction,
+            input_halfwidth=eps_u,
+            order=opts.order,
+            reduction=opts.reduction,
             invariant_dims=inv,
-            lipschitz=lipschitz,
+            lipschitz=opts.lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
             residual_lo=I_lo,
@@ -859,27 +844,23 @@ class LipschitzReach:
         """
         G0a = as_matrix(G0, "G0", rows=self.n_states)
         N = as_positive_int(horizon, "horizon", minimum=0)
-        key = self._key(G0a, N)
-        cached = self._cache.get(key)
-        if cached is not None:
-            return cached
-        Gstep = self.step_generators
-        out = [readonly(G0a)]
-        G = G0a
-        for _ in range(N):
-            G = np.concatenate([self.model.M_x @ G, Gstep], axis=1)
-            G = reduce_generators(G, self.reduction, self.order)
-            out.append(readonly(G))
-        result = tuple(out)
-        if len(self._cache) > 64:
-            self._cache.clear()
-        self._cache[key] = result
-        self._cache[("r",) + key] = (readonly(np.array([np.abs(G).sum(axis=1) for G in out])),)
-        return result
+        return self._generators(G0a, N)[0]
 
-    @staticmethod
-    def _key(G0: FloatArray, N: int) -> tuple[Any, ...]:
-        return (G0.tobytes(), G0.shape, N)
+    def _generators(self, G0: FloatArray, N: int) -> tuple[tuple[FloatArray, ...], FloatArray]:
+        """Return the generators of ``R_0 .. R_N`` and their box radii (N + 1, n), cached."""
+
+        def build() -> tuple[tuple[FloatArray, ...], FloatArray]:
+            Gstep = self.step_generators
+            out = [readonly(np.array(G0, dtype=float))]
+            G = out[0]
+            for _ in range(N):  # a recursion: each set needs the previous one
+                G = np.concatenate([self.model.M_x @ G, Gstep], axis=1)
+                G = reduce_generators(G, self.reduction, self.order)
+                out.append(readonly(G))
+            radii = readonly(np.array([np.abs(G).sum(axis=1) for G in out]))
+            return tuple(out), radii
+
+        return self._memo(("G", G0.tobytes(), G0.shape, N), build)
 
     def centers(self, c0: Any, plan: Any) -> FloatArray:
         """Return the tube centres ``c_0 .. c_N``, shape (N + 1, n) (exact recursion).
@@ -918,8 +899,8 @@ class LipschitzReach:
         N = P.shape[0]
         # The recursion unrolled: c_k = M_x^k c_0 + sum_h J[k, h] u_h + sum_i M_x^i offset,
         # with the powers cached per horizon (one product instead of N small ones).
-        cached = self._cache.get(("C", N))
-        if cached is None:
+
+        def build() -> tuple[FloatArray, FloatArray, FloatArray]:
             n = self.n_states
             powers = np.empty((N + 1, n, n))
             drift = np.zeros((N + 1, n))
@@ -927,27 +908,37 @@ class LipschitzReach:
             for k in range(N):  # a recursion: each power needs the previous one
                 powers[k + 1] = self.model.M_x @ powers[k]
                 drift[k + 1] = self.model.M_x @ drift[k] + self.model.offset
-            flat = _flat_jacobians(self.center_jacobians(N))
-            cached = (readonly(powers), readonly(drift), readonly(flat))
-            self._cache[("C", N)] = cached
-        powers, drift, flat = cached
+            flat = _flat_jacobians(self._jacobians(N))
+            return readonly(powers), readonly(drift), readonly(flat)
+
+        powers, drift, flat = self._memo(("C", N), build)
         out = powers @ c + drift
         if N:
             out += (flat @ P.ravel()).reshape(out.shape)
         return np.asarray(out)
 
-    def center_jacobians(self, horizon: int) -> FloatArray:
+    def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m).
+
+        The affine model's Jacobians do not depend on the linearisation points: only
+        the horizon ``N`` of ``plan`` matters (the signature is every model's).
 
         Parameters
         ----------
-        horizon : int
-            Number of steps N, ``>= 0``.
+        centers : array_like, shape (N + 1, n), or None
+            Tube centres (checked for shape when given, otherwise unused).
+        plan : array_like, shape (N, m)
+            Nominal inputs.
 
         Returns
         -------
         ndarray, shape (N + 1, N, n, m)
             Read-only; zero for ``h >= k``.
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or non-finite entries.
 
         Examples
         --------
@@ -956,18 +947,20 @@ class LipschitzReach:
         >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
         >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
         >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
-        >>> J = model.center_jacobians(3)
+        >>> J = model.center_jacobians(None, np.zeros((3, 1)))
         >>> Mx, Mu = model.model.M_x, model.model.M_u
         >>> J.shape, bool(np.allclose(J[2, 0], Mx @ Mu)), bool(np.all(J[1, 1:] == 0))
         ((4, 3, 2, 1), True, True)
         """
-        N = as_positive_int(horizon, "horizon", minimum=0)
-        cached = self._cache.get(("J", N))
-        if cached is not None:
-            return cached[0]
-        J = affine_center_jacobians(self.model.M_x, self.model.M_u, N)
-        self._cache[("J", N)] = (J,)
-        return J
+        P = as_plan(plan, self.n_inputs)
+        if centers is not None:
+            as_matrix(centers, "centers", rows=P.shape[0] + 1, cols=self.n_states)
+        return self._jacobians(P.shape[0])
+
+    def _jacobians(self, N: int) -> FloatArray:
+        return self._memo(
+            ("J", N), lambda: affine_center_jacobians(self.model.M_x, self.model.M_u, N)
+        )
 
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return the reach tube of ``plan`` from the initial set ``R0``.
@@ -1013,71 +1006,16 @@ class LipschitzReach:
         if R0.dim != self.n_states:
             raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
         P = as_plan(plan, self.n_inputs)
-        key = self._key(R0.generators, P.shape[0])
-        gens = self._cache.get(key) or self.tube_generators(R0.generators, P.shape[0])
-        radii = self._cache[("r",) + key][0]
+        gens, radii = self._generators(R0.generators, P.shape[0])
         C = self._centers(R0.center, P)
         sets = tuple(Zonotope._trusted(c, G) for c, G in zip(C, gens, strict=True))
         return ReachTube(
             sets=sets,
             plan=readonly(P),
             centers=readonly(C),
-            jacobians=self.center_jacobians(P.shape[0]),
+            jacobians=self._jacobians(P.shape[0]),
             model=self.model,
-            coverage=self._coverage(C, radii, P),
-        )
-
-    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
-        """Return how far the sets' regressor box hulls leave the samples' box hull.
-
-        Parameters
-        ----------
-        sets : sequence of Zonotope
-            Tube sets ``R_0 .. R_N`` in R^n.
-        plan : ndarray, shape (N, m)
-            Nominal inputs of the tube.
-
-        Returns
-        -------
-        TubeCoverage
-            Excess per regressor dimension; covered when all are ``<= delta``.
-
-        Examples
-        --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
-        >>> plan = np.full((3, 1), 0.5)
-        >>> far = [Zonotope.point([5.0, 0.0])] * 4
-        >>> model.coverage(far, plan).covered
-        False
-        >>> near = model.reach(Zonotope.point([0.0, 0.0]), plan).sets
-        >>> model.coverage(near, plan).covered
-        True
-        """
-        C, radii = set_boxes(sets)
-        return self._coverage(C, radii, np.asarray(plan, dtype=float))
-
-    def _coverage(self, C: FloatArray, radii: FloatArray, plan: FloatArray) -> TubeCoverage:
-        N = min(plan.shape[0], C.shape[0] - 1)
-        lo, hi = step_boxes(C, radii, plan[:N], self.regressor_dims, self.input_halfwidth)
-        rho = np.array(
-            [_covering_bound(self._tree, lo[j], hi[j], MAX_CELLS) for j in range(N)]
-        )  # one k-d tree query per step
-        return tube_coverage(
-            C,
-            radii,
-            plan,
-            self.regressor_dims,
-            self.input_halfwidth,
-            self.regressor_lo,
-            self.regressor_hi,
-            self.coverage_radius,
-            self.unit_dims,
-            step_radius=rho,
-            input_gap=self.input_gap,
+            coverage=self._coverage_of(C, radii, P),
         )
 
     def __repr__(self) -> str:

@@ -44,8 +44,8 @@ from zonoreach._validation import (
     readonly,
 )
 from zonoreach.adjust.filter import SafetyFilter
-from zonoreach.datadriven.local import ScheduledReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.observation import Observation
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim.data import collect_data

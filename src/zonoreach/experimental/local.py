@@ -4,7 +4,7 @@ One global affine fit of a mobile robot (`LipschitzReach`) averages the incremen
 ``v dt (cos psi, sin psi)`` over every heading in the data: with headings all around the
 circle the fitted ``dx/dv`` is about zero, the speed no longer steers the tube, and the
 residual box swallows the whole motion. `ScheduledReach` fits one `LipschitzReach` per
-window of headings ``|psi - psi_b| <= half_width`` (``psi_b`` evenly spaced) on the samples
+window of headings ``|psi - psi_b| <= window_halfwidth`` (``psi_b`` evenly spaced) on the samples
 recorded in that window, and computes a tube with the window nearest the heading of the
 initial set. Within a window the model is affine, so everything SPEC.md §3.5 says holds
 exactly: the generators of a tube depend on the initial set and the window only, never on
@@ -27,6 +27,17 @@ the plan (the selection moves with the sets), so, as for `LiftedReach`, they hav
 plan-dependent generators and centre-only Jacobians; a step with too few samples near
 it, or with samples on one side only, raises a ValueError that names the step and the
 count instead of extrapolating.
+
+Experimental
+------------
+Both models live in `zonoreach.experimental`, outside the public API of
+`zonoreach.datadriven`, because behind the fail-closed safety filter they are almost
+never usable: an affine fit per heading window (`ScheduledReach`) or per step
+(`LocalReach`) leaves a residual box and Lipschitz term whose tubes are rarely covered by
+the data (on the black-box family of the tests, 0 to 1 of 20 random tubes per robot;
+the filter then falls back to its backup plan), and `ScheduledReach`'s windows of about
+50 samples under-estimate the error terms (issue 12). Use
+`zonoreach.datadriven.LiftedReach` or `zonoreach.datadriven.LipschitzReach`.
 """
 
 from __future__ import annotations
@@ -47,9 +58,20 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
+from zonoreach.datadriven.base import (
+    DEFAULT_INVARIANT_DIMS,
+    CoverageSpec,
+    ReachModelBase,
+    state_indices,
+    validate_fit,
+)
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
-from zonoreach.datadriven.fitting import MIN_SAMPLES_PER_PARAMETER, _lipschitz
+from zonoreach.datadriven.fitting import (
+    MIN_SAMPLES_PER_PARAMETER,
+    _lipschitz,
+    check_heading_normalisation,
+)
 from zonoreach.datadriven.lifted import MAX_CELLS as _MAX_CELLS
 from zonoreach.datadriven.lifted import (
     _normalize_form,
@@ -64,11 +86,9 @@ from zonoreach.datadriven.reach import (
     TubeCoverage,
     _unit_dims,
     as_plan,
-    set_boxes,
-    tube_coverage,
 )
 from zonoreach.sets import Zonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, merge_axis_aligned, reduce_generators
+from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
 __all__ = ["LocalReach", "LocalStep", "ScheduledReach"]
 
@@ -88,8 +108,12 @@ def _wrap(angle: Any) -> Any:
 
 
 @dataclass(frozen=True, eq=False)
-class ScheduledReach:
+class ScheduledReach(ReachModelBase):
     """Affine data-driven reach models, one per heading window, behind one `reach`.
+
+    Experimental (`zonoreach.experimental`): its tubes are almost never covered behind
+    the fail-closed filter, and windows of about 50 samples under-estimate the error
+    terms.
 
     Build it with `ScheduledReach.fit`.
 
@@ -99,9 +123,9 @@ class ScheduledReach:
         The model of every window (None where the window held too few samples).
     angles : ndarray, shape (B,)
         Window centres ``psi_b`` (rad), evenly spaced on the circle.
-    half_width : float
+    window_halfwidth : float
         Window half-width (rad): window b was fitted on the samples with
-        ``|psi - psi_b| <= half_width``.
+        ``|psi - psi_b| <= window_halfwidth``.
     unit_dims : tuple of int
         The state coordinates ``(cos psi, sin psi)`` the heading is read from.
     counts : ndarray of int, shape (B,)
@@ -119,7 +143,7 @@ class ScheduledReach:
     >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
     >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
     >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
-    >>> model = ScheduledReach.fit(data, W)
+    >>> model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
     >>> glob = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
     >>> w = model.windows[model.window_index([0.0, 0.0, 1.0, 0.0])]   # heading 0
     >>> round(float(w.model.M_u[0, 0]), 2), round(float(glob.model.M_u[0, 0]), 2)  # dx/dv
@@ -132,7 +156,7 @@ class ScheduledReach:
 
     windows: tuple[LipschitzReach | None, ...]
     angles: FloatArray
-    half_width: float
+    window_halfwidth: float
     unit_dims: tuple[int, ...]
     counts: Any
 
@@ -143,9 +167,9 @@ class ScheduledReach:
         W: Zonotope,
         *,
         n_windows: int = 24,
-        half_width: float = np.pi / 6,
+        window_halfwidth: float = np.pi / 6,
         unit_dims: Sequence[int] = (2, 3),
-        invariant_dims: Sequence[int] = (0, 1),
+        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         min_samples: int | None = None,
         lipschitz: LipschitzForm = "sound",
         input_halfwidth: Any = 0.01,
@@ -165,13 +189,14 @@ class ScheduledReach:
             Process-noise zonotope in R^n.
         n_windows : int, default 24
             Number of window centres ``psi_b = 2 pi b / n_windows - pi`` (every 15 degrees).
-        half_width : float, default pi / 6
+        window_halfwidth : float, default pi / 6
             Window half-width (rad), in ``(0, pi]``. Wider windows hold more samples (a
             smaller covering radius) but average the heading over more of the circle.
         unit_dims : pair of int, default (2, 3)
             State coordinates ``(cos psi, sin psi)`` of the heading.
-        invariant_dims : sequence of int, default (0, 1)
-            Translation-invariant coordinates (SPEC.md §3b).
+        invariant_dims : sequence of int, default ()
+            Translation-invariant coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for a
+            mobile robot's position (tested against each window's data).
         min_samples : int, optional
             Windows with fewer samples get no model; at least (and by default)
             ``MIN_SAMPLES_PER_PARAMETER * (d + 1)`` with ``d`` the regressor dimension, the
@@ -189,7 +214,7 @@ class ScheduledReach:
         TypeError
             If ``dataset`` is not a Dataset.
         ValueError
-            Bad ``unit_dims``, ``half_width`` or ``n_windows``, or no window with enough
+            Bad ``unit_dims``, ``window_halfwidth`` or ``n_windows``, or no window with enough
             samples (and every error `LipschitzReach.fit` raises).
 
         Examples
@@ -205,23 +230,32 @@ class ScheduledReach:
         >>> len(model.windows), bool(np.all(model.counts > 20))
         (8, True)
         """
-        if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
-        n, m = dataset.n_states, dataset.n_inputs
+        opts = validate_fit(
+            dataset,
+            W,
+            invariant_dims=invariant_dims,
+            input_halfwidth=input_halfwidth,
+            order=order,
+            reduction=reduction,
+            lipschitz=lipschitz,
+        )
+        n, m = opts.n, opts.m
         unit = tuple(int(i) for i in unit_dims)
         if len(unit) != 2 or len(set(unit)) != 2 or any(i < 0 or i >= n for i in unit):
             raise ValueError(f"unit_dims must be two distinct indices in [0, {n}), got {unit}")
         if any(i in {int(j) for j in invariant_dims} for i in unit):
             raise ValueError("unit_dims must not be translation invariant (invariant_dims)")
         B = as_positive_int(n_windows, "n_windows")
-        if isinstance(half_width, bool) or not isinstance(
-            half_width, (int, float, np.integer, np.floating)
+        if isinstance(window_halfwidth, bool) or not isinstance(
+            window_halfwidth, (int, float, np.integer, np.floating)
         ):
-            raise TypeError(f"half_width must be a number, got {type(half_width).__name__}")
-        hw = float(half_width)
+            raise TypeError(
+                f"window_halfwidth must be a number, got {type(window_halfwidth).__name__}"
+            )
+        hw = float(window_halfwidth)
         if not 0.0 < hw <= np.pi:
-            raise ValueError(f"half_width must lie in (0, pi], got {half_width}")
-        d = n - len(set(int(i) for i in invariant_dims)) + m
+            raise ValueError(f"window_halfwidth must lie in (0, pi], got {window_halfwidth}")
+        d = len(opts.rest) + m
         # Each window's affine fit has d + 1 coefficients per state (`fit_regression`).
         need = (
             MIN_SAMPLES_PER_PARAMETER * (d + 1)
@@ -265,13 +299,13 @@ class ScheduledReach:
         if all(w is None for w in windows):
             raise ValueError(
                 f"no heading window holds {need} samples (most: {int(counts.max())}); "
-                f"record more data or widen half_width"
+                f"record more data or widen window_halfwidth"
             )
         counts.setflags(write=False)
         return cls(
             windows=tuple(windows),
             angles=readonly(angles),
-            half_width=hw,
+            window_halfwidth=hw,
             unit_dims=unit,
             counts=counts,
         )
@@ -413,11 +447,27 @@ class ScheduledReach:
         assert model is not None
         return model.reach(R0, plan)
 
+    def _window_at(self, x: Any) -> LipschitzReach:
+        model = self.windows[self._nearest(self.heading(x))]
+        assert model is not None
+        return model
+
+    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> TubeCoverage:
+        """Return the coverage of ``sets`` by the window nearest the heading of ``sets[0]``."""
+        return self._window_at(sets[0].center).coverage(sets, plan)
+
+    def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
+        """Return the centre Jacobians of the window nearest the heading of ``centers[0]``."""
+        C = np.asarray(centers, dtype=float)
+        if C.ndim != 2 or C.shape[0] < 1:
+            raise ValueError(f"centers must have shape (N + 1, {self.n_states})")
+        return self._window_at(C[0]).center_jacobians(C, plan)
+
     def __repr__(self) -> str:
         fitted = sum(w is not None for w in self.windows)
         return (
             f"ScheduledReach(n={self.n_states}, m={self.n_inputs}, windows={fitted}/"
-            f"{len(self.windows)}, half_width={self.half_width:.3g})"
+            f"{len(self.windows)}, window_halfwidth={self.window_halfwidth:.3g})"
         )
 
 
@@ -497,8 +547,11 @@ class _Fit:
 
 
 @dataclass(frozen=True, eq=False)
-class LocalReach:
+class LocalReach(ReachModelBase):
     """Data-driven reach model with an affine fit per step on the samples near the step.
+
+    Experimental (`zonoreach.experimental`): its tubes are almost never covered behind
+    the fail-closed filter. It has no `center_jacobians` (its tubes carry their own).
 
     Build it with `LocalReach.fit`; `reach` computes tubes for any plan, behind the same
     interface as `LipschitzReach` and `zonoreach.datadriven.LiftedReach`.
@@ -631,8 +684,7 @@ class LocalReach:
     lipschitz_noise: bool
     regressor_lo: FloatArray
     regressor_hi: FloatArray
-    # Fits by selection (a filter re-plans near the same plan: the selections repeat).
-    _cache: dict[bytes, _Fit] = field(default_factory=dict, init=False, repr=False, compare=False)
+    # Fits by selection are cached (`_memo`): a filter re-plans near the same plan.
     _prep: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -687,8 +739,8 @@ class LocalReach:
         dataset: Dataset,
         W: Zonotope,
         *,
-        invariant_dims: Sequence[int] = (0, 1),
-        unit_dims: Sequence[int] = (2, 3),
+        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
+        unit_dims: Sequence[int] = (),
         lipschitz: LipschitzForm = "sound",
         input_halfwidth: Any = 0.01,
         order: float = 20.0,
@@ -716,14 +768,16 @@ class LocalReach:
             ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
         W : Zonotope
             Process-noise zonotope ``<c_w, G_w>`` in R^n.
-        invariant_dims : sequence of int, default (0, 1)
+        invariant_dims : sequence of int, default ()
             Translation-invariant state coordinates (SPEC.md §3b): left out of the
             regressors and modelled as increments.
-        unit_dims : pair of int or (), default (2, 3)
+        unit_dims : pair of int or (), default ()
             State coordinates ``(cos psi, sin psi)`` of a heading that the system reads
             only through its angle: normalised in the data and in every step (the data's
-            vectors must have norms in [0.9, 1.1]); the coverage clips their boxes to
-            [-1, 1]. Pass ``()`` for systems without such a pair.
+            vectors must have norms in [0.9, 1.1], and must not show the successors'
+            norm following the predecessors',
+            `zonoreach.datadriven.fitting.check_heading_normalisation`); the coverage
+            clips their boxes to [-1, 1].
         lipschitz : {"sound", "paper"}
             ``"sound"``: ``eps = L rho`` with ``L`` of the local residual. ``"paper"``:
             ``eps = L rho / 2`` with ``L`` of ``f`` (not an upper bound in general).
@@ -787,30 +841,26 @@ class LocalReach:
         >>> bool(np.allclose(step.model.M_x, A, atol=0.01)), step.n_samples >= 15
         (True, True)
         """
-        if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
-        if not isinstance(W, Zonotope):
-            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
-        if W.dim != n:
-            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
-        if lipschitz not in ("sound", "paper"):
-            raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+        opts = validate_fit(
+            dataset,
+            W,
+            invariant_dims=invariant_dims,
+            input_halfwidth=input_halfwidth,
+            order=order,
+            reduction=reduction,
+            lipschitz=lipschitz,
+        )
+        n, m, T = opts.n, opts.m, opts.T
         if residual not in ("near", "selected"):
             raise ValueError(f"residual must be 'near' or 'selected', got {residual!r}")
         if not isinstance(lipschitz_noise, (bool, np.bool_)):
             raise TypeError(f"lipschitz_noise must be a bool, got {type(lipschitz_noise).__name__}")
-        if reduction not in REDUCTION_METHODS:
-            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
-        if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
-            raise TypeError(f"order must be a number, got {type(order).__name__}")
-        if not np.isfinite(order) or order < 1:
-            raise ValueError(f"order must be >= 1, got {order}")
         cells = as_positive_int(max_cells, "max_cells")
-        inv = _dims(invariant_dims, "invariant_dims", n)
-        rest = [i for i in range(n) if i not in inv]
-        unit = _unit_dims(_dims(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
-        eps_u = _per_coordinate(input_halfwidth, "input_halfwidth", m)
+        inv = opts.invariant_dims
+        rest = list(opts.rest)
+        unit = _unit_dims(state_indices(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
+        check_heading_normalisation(dataset.X_minus, dataset.X_plus, unit, W)
+        eps_u = opts.input_halfwidth
         d = len(rest) + m
         need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
         if need < d + 2:
@@ -856,12 +906,12 @@ class LocalReach:
             L_user=L_v,
             min_dist=md,
             max_cells=cells,
-            input_halfwidth=readonly(eps_u),
-            order=float(order),
-            reduction=reduction,
+            input_halfwidth=eps_u,
+            order=opts.order,
+            reduction=opts.reduction,
             invariant_dims=inv,
             unit_dims=unit,
-            lipschitz=lipschitz,
+            lipschitz=opts.lipschitz,
             residual=residual,
             lipschitz_noise=bool(lipschitz_noise),
             regressor_lo=readonly(Z.min(axis=1)),
@@ -871,10 +921,9 @@ class LocalReach:
     # ------------------------------------------------------------------ one step
     def _fit_selection(self, sel: NDArray[np.bool_]) -> _Fit:
         """Return the affine fit, residuals and Lipschitz constants of the selected samples."""
-        key = sel.tobytes()
-        hit = self._cache.get(key)
-        if hit is not None:
-            return hit
+        return self._memo(("fit", sel.tobytes()), lambda: self._fit_now(sel), _CACHE_SIZE)
+
+    def _fit_now(self, sel: NDArray[np.bool_]) -> _Fit:
         p = self._prep
         idx = np.flatnonzero(sel)
         H = p.Ht[idx]  # (k, d + 1)
@@ -903,9 +952,6 @@ class LocalReach:
             Zs=readonly(Zs),
             E=readonly(E),
         )
-        if len(self._cache) >= _CACHE_SIZE:
-            self._cache.clear()
-        self._cache[key] = fit
         return fit
 
     def _regressor_form(
@@ -1002,17 +1048,7 @@ class LocalReach:
         for j in range(N):  # the chain rule: each row of J needs the previous one
             np.matmul(A[j], J[j, :j], out=J[j + 1, :j])
             J[j + 1, j] = B[j]
-        coverage = tube_coverage(
-            C,
-            radii,
-            P,
-            self.regressor_dims,
-            self.input_halfwidth,
-            self.regressor_lo,
-            self.regressor_hi,
-            self.delta,
-            self.unit_dims,
-        )
+        coverage = self._coverage_of(C, radii, P)
         tube = ReachTube(
             sets=tuple(sets),
             plan=readonly(P),
@@ -1167,42 +1203,19 @@ class LocalReach:
         """
         return self._run(R0, plan, keep_steps=True)[1]
 
-    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> TubeCoverage:
-        """Return how far the sets' regressor box hulls leave the box hull of all samples.
-
-        Parameters
-        ----------
-        sets : sequence of Zonotope
-            Tube sets ``R_0 .. R_N`` in R^n.
-        plan : array_like, shape (N, m)
-            Nominal inputs of the tube.
-
-        Returns
-        -------
-        TubeCoverage
-            Excess per regressor dimension; covered when all are ``<= delta``.
-
-        Examples
-        --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
-        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
-        ...                        unit_dims=())
-        >>> model.coverage([Zonotope.point([3.0])] * 3, np.zeros((2, 1))).covered
-        False
-        """
-        C, radii = set_boxes(sets)
-        return tube_coverage(
-            C,
-            radii,
-            as_plan(plan, self.n_inputs),
-            self.regressor_dims,
-            self.input_halfwidth,
-            self.regressor_lo,
-            self.regressor_hi,
-            self.delta,
-            self.unit_dims,
+    def _coverage_spec(self) -> CoverageSpec:
+        # Every step's fit bounds its own covering radius (`reach` refuses steps without
+        # samples around them), so coverage reports the box hull only: covered while every
+        # regressor box stays within ``delta`` of the samples' box hull (headings clipped).
+        return CoverageSpec(
+            regressor_dims=self.regressor_dims,
+            input_halfwidth=self.input_halfwidth,
+            regressor_lo=self.regressor_lo,
+            regressor_hi=self.regressor_hi,
+            tolerance=self.delta,
+            clip_dims=self.unit_dims,
+            input_gap=np.zeros(self.n_inputs),
+            samples=None,
         )
 
     def __repr__(self) -> str:
@@ -1227,22 +1240,6 @@ class _Prepared:
     GW2: FloatArray  # generators of W ⊕ (-W)
     unit: list[int]  # positions of unit_dims among the regressors
     noise: FloatArray  # (n,) half-widths of W's box hull
-
-
-def _dims(dims: Any, name: str, n: int, *, keep_order: bool = False) -> tuple[int, ...]:
-    """Return state indices ``dims`` as a tuple (sorted unless ``keep_order``), validated."""
-    if isinstance(dims, (str, bytes)) or not isinstance(dims, Sequence):
-        raise TypeError(f"{name} must be a sequence of integers, got {type(dims).__name__}")
-    out: list[int] = []
-    for i in dims:
-        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
-            raise TypeError(f"{name} must contain integers, got {i!r}")
-        if not 0 <= int(i) < n:
-            raise ValueError(f"{name} must lie in [0, {n}), got {list(dims)}")
-        out.append(int(i))
-    if keep_order:
-        return tuple(out)
-    return tuple(sorted(set(out)))
 
 
 def _local_lipschitz(

@@ -24,12 +24,18 @@ exactly, so the whole bilinear part is ``G_w rho`` with
     R_{k+1} = < C_Sigma z + c_w, [C_Sigma G_z, (1 + rho) G_w] >,   z = [c_k; u_k].
 
 ``rho`` depends on the centre ``z``, so the generators depend on the plan.
+
+Experimental
+------------
+`LinearDataDrivenReach` lives in `zonoreach.experimental`: it is sound only for systems
+that are linear (no mismatch term bounds a nonlinear robot), and its coverage cannot say
+when that assumption fails. Behind the fail-closed safety filter use
+`zonoreach.datadriven.LiftedReach` or `zonoreach.datadriven.LipschitzReach`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -37,23 +43,22 @@ import numpy as np
 
 from zonoreach._validation import (
     FloatArray,
+    as_matrix,
     as_positive_int,
     as_vector,
     readonly,
 )
+from zonoreach.datadriven.base import CoverageSpec, ReachModelBase, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.reach import (
     AffineModel,
     ReachTube,
-    TubeCoverage,
     affine_center_jacobians,
     as_plan,
-    set_boxes,
-    tube_coverage,
 )
 from zonoreach.sets import Zonotope
 from zonoreach.sets.matzonotope import MatZonotope
-from zonoreach.sets.reduction import REDUCTION_METHODS, reduce_generators
+from zonoreach.sets.reduction import reduce_generators
 
 __all__ = ["LinearDataDrivenReach", "noise_matrix_zonotope"]
 
@@ -97,8 +102,11 @@ def noise_matrix_zonotope(W: Zonotope, T: int) -> MatZonotope:
 
 
 @dataclass(frozen=True, eq=False)
-class LinearDataDrivenReach:
+class LinearDataDrivenReach(ReachModelBase):
     """Data-driven reach model of a linear system (Alanwar et al. 2021): the set ``M_Sigma``.
+
+    Experimental (`zonoreach.experimental`): sound only if the system is linear, which
+    its coverage (tolerance ``inf``) cannot check.
 
     Build it with `LinearDataDrivenReach.fit`; `reach` computes tubes for any plan, and
     `step` one set-valued step.
@@ -147,7 +155,6 @@ class LinearDataDrivenReach:
     reduction: str
     regressor_lo: FloatArray
     regressor_hi: FloatArray
-    _cache: dict[Any, FloatArray] = field(default_factory=dict, repr=False)
 
     @property
     def n_states(self) -> int:
@@ -244,24 +251,12 @@ class LinearDataDrivenReach:
         >>> len(tube), tube.plan_invariant_generators
         (4, False)
         """
-        if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
-        if not isinstance(W, Zonotope):
-            raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
-        n, m, T = dataset.n_states, dataset.n_inputs, dataset.n_samples
-        if W.dim != n:
-            raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
-        if reduction not in REDUCTION_METHODS:
-            raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
-        if isinstance(order, bool) or not isinstance(order, (int, float, np.number)):
-            raise TypeError(f"order must be a number, got {type(order).__name__}")
-        if not np.isfinite(order) or order < 1:
-            raise ValueError(f"order must be >= 1, got {order}")
+        opts = validate_fit(
+            dataset, W, input_halfwidth=input_halfwidth, order=order, reduction=reduction
+        )
+        n, m, T, eps_u = opts.n, opts.m, opts.T, opts.input_halfwidth
         if not (isinstance(rank_tol, (int, float)) and 0 <= rank_tol < 1):
             raise ValueError(f"rank_tol must be in [0, 1), got {rank_tol!r}")
-        eps_u = np.broadcast_to(as_vector(input_halfwidth, "input_halfwidth"), (m,)).copy()
-        if np.any(eps_u < 0):
-            raise ValueError("input_halfwidth must be >= 0")
         d = n + m
         if T < d:
             raise ValueError(
@@ -282,9 +277,9 @@ class LinearDataDrivenReach:
             center_matrix=readonly(C_sigma),
             H_pinv=readonly(H_pinv),
             W=W,
-            input_halfwidth=readonly(eps_u),
-            order=float(order),
-            reduction=reduction,
+            input_halfwidth=eps_u,
+            order=opts.order,
+            reduction=opts.reduction,
             regressor_lo=readonly(H.min(axis=1)),
             regressor_hi=readonly(H.max(axis=1)),
         )
@@ -406,7 +401,7 @@ class LinearDataDrivenReach:
             sets=tuple(sets),
             plan=readonly(P),
             centers=readonly(centers),
-            jacobians=self.center_jacobians(N),
+            jacobians=self._jacobians(N),
             model=self.model,
             coverage=self.coverage(sets, P),
             plan_invariant_generators=False,
@@ -453,13 +448,15 @@ class LinearDataDrivenReach:
             out[j + 1] = self.W.center + self.center_matrix @ np.concatenate([out[j], P[j]])
         return out
 
-    def center_jacobians(self, horizon: int) -> FloatArray:
+    def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = A_hat^(k-1-h) B_hat`` (h < k), shape (N+1, N, n, m).
 
         Parameters
         ----------
-        horizon : int
-            Number of steps N, ``>= 0``.
+        centers : array_like, shape (N + 1, n), or None
+            Tube centres (checked for shape when given; the Jacobians do not depend on
+            them).
+        plan : array_like, shape (N, m)
 
         Returns
         -------
@@ -473,63 +470,34 @@ class LinearDataDrivenReach:
         >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
         >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
         >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
-        >>> J = m.center_jacobians(3)
+        >>> J = m.center_jacobians(None, np.zeros((3, 1)))
         >>> bump = m.centers([0.0, 0.0], [[0.0], [1e-3], [0.0]])   # nudge u_1 only
         >>> d = bump - m.centers([0.0, 0.0], np.zeros((3, 1)))
         >>> J.shape, bool(np.allclose(d[3], 1e-3 * J[3, 1, :, 0]))
         ((4, 3, 2, 1), True)
         """
-        N = as_positive_int(horizon, "horizon", minimum=0)
-        cached = self._cache.get(("J", N))
-        if cached is not None:
-            return cached
+        P = as_plan(plan, self.n_inputs)
+        if centers is not None:
+            as_matrix(centers, "centers", rows=P.shape[0] + 1, cols=self.n_states)
+        return self._jacobians(P.shape[0])
+
+    def _jacobians(self, N: int) -> FloatArray:
         n = self.n_states
         A_hat, B_hat = self.center_matrix[:, :n], self.center_matrix[:, n:]
-        J = affine_center_jacobians(A_hat, B_hat, N)
-        if len(self._cache) > 64:
-            self._cache.clear()
-        self._cache[("J", N)] = J
-        return J
+        return self._memo(("J", N), lambda: affine_center_jacobians(A_hat, B_hat, N))
 
-    def coverage(self, sets: Sequence[Zonotope], plan: FloatArray) -> TubeCoverage:
-        """Return how far the sets' ``[x; u]`` box hulls leave the data's box hull.
-
-        The tolerance is ``inf``: the linear model set is valid outside the data too (the
-        excess is informational, e.g. to spot extrapolation if linearity is doubtful).
-
-        Parameters
-        ----------
-        sets : sequence of Zonotope
-            Tube sets ``R_0 .. R_N`` in R^n.
-        plan : ndarray, shape (N, m)
-            Nominal inputs of the tube.
-
-        Returns
-        -------
-        TubeCoverage
-            Excess per ``[x; u]`` coordinate, tolerance ``inf`` (always covered).
-
-        Examples
-        --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
-        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
-        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
-        >>> cov = m.coverage([Zonotope.point([5.0, 0.0])] * 2, np.zeros((1, 1)))
-        >>> bool(cov.excess[0] > 3), cov.covered
-        (True, True)
-        """
-        C, radii = set_boxes(sets)
-        return tube_coverage(
-            C,
-            radii,
-            np.asarray(plan, dtype=float),
-            range(self.n_states),
-            self.input_halfwidth,
-            self.regressor_lo,
-            self.regressor_hi,
-            float("inf"),
+    def _coverage_spec(self) -> CoverageSpec:
+        # Every state is a regressor; the tolerance is inf (the linear model set holds
+        # everywhere if the system is linear), so only the nominal inputs can leave.
+        return CoverageSpec(
+            regressor_dims=tuple(range(self.n_states)),
+            input_halfwidth=self.input_halfwidth,
+            regressor_lo=self.regressor_lo,
+            regressor_hi=self.regressor_hi,
+            tolerance=float("inf"),
+            clip_dims=(),
+            input_gap=np.zeros(self.n_inputs),
+            samples=None,
         )
 
     def __repr__(self) -> str:

@@ -1,0 +1,397 @@
+"""The one base of the data-driven reach models (issue 12): what every model shares.
+
+Every reach model fits the same kind of data with the same options and answers the same
+questions of the safety filter. What they share is written once, here:
+
+* **fit-time validation** (`validate_fit`): the types of ``dataset`` and ``W``, their
+  dimensions, ``invariant_dims`` (default ``()``: no coordinate is assumed translation
+  invariant unless the caller says so, and then `zonoreach.datadriven.fitting` tests it
+  against the data), ``input_halfwidth``, ``order``, ``reduction`` and ``lipschitz``,
+  each failure a TypeError or ValueError naming the argument;
+* **coverage** (`ReachModelBase.coverage`): fail-closed, from the local covering radius
+  of every step's regressor box (`zonoreach.datadriven.reach.tube_coverage`);
+* **caching** (`ReachModelBase._memo`): one bounded per-instance cache for what depends
+  only on the model and a key (generators per initial-set shape, Jacobians per horizon,
+  local fits per sample selection);
+* **capability flags** (``capabilities``): optional abilities are declared by the class,
+  never probed (`zonoreach.datadriven.reach.model_capabilities`).
+
+Each model implements its own step (``reach``) and ``center_jacobians(centers, plan)``,
+the one signature of the centre Jacobians ``dc_k/du_h`` (an affine model ignores
+``centers``: its Jacobians do not depend on where they are taken).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from zonoreach._validation import FloatArray, as_vector, readonly
+from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
+from zonoreach.sets import Zonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS
+
+__all__ = ["CoverageSpec", "FitSettings", "ReachModelBase", "validate_fit"]
+
+#: Default of ``invariant_dims`` in every model's ``fit``: no coordinate is assumed
+#: translation invariant (the sound choice for a generic black box).
+DEFAULT_INVARIANT_DIMS: tuple[int, ...] = ()
+
+#: Entries a model's cache keeps before it is cleared (`ReachModelBase._memo`).
+CACHE_SIZE = 64
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """The validated options every model's ``fit`` starts from (`validate_fit`).
+
+    Attributes
+    ----------
+    n, m, T : int
+        State and input dimension, number of transitions.
+    invariant_dims : tuple of int
+        Sorted, distinct translation-invariant state coordinates.
+    rest : tuple of int
+        The other state coordinates (the state regressors).
+    input_halfwidth : ndarray, shape (m,)
+        Half-widths of the input zonotopes, ``>= 0``.
+    order : float
+        Reduction order, ``>= 1``.
+    reduction : str
+    lipschitz : str
+        ``"sound"`` or ``"paper"``.
+    """
+
+    n: int
+    m: int
+    T: int
+    invariant_dims: tuple[int, ...]
+    rest: tuple[int, ...]
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    lipschitz: str
+
+
+def validate_fit(
+    dataset: Any,
+    W: Any,
+    *,
+    invariant_dims: Any = DEFAULT_INVARIANT_DIMS,
+    input_halfwidth: Any = 0.01,
+    order: Any = 20.0,
+    reduction: Any = "girard",
+    lipschitz: Any = "sound",
+) -> FitSettings:
+    """Return the options of a model's ``fit`` validated (the prologue every fit shares).
+
+    Parameters
+    ----------
+    dataset : Dataset
+    W : Zonotope
+        Noise set of the state dimension.
+    invariant_dims : sequence of int
+        State indices in ``[0, n)`` (duplicates are merged).
+    input_halfwidth : float or array_like, shape (m,)
+        Finite, ``>= 0``.
+    order : float
+        A finite number ``>= 1``.
+    reduction : {"girard", "pca", "combastel"}
+    lipschitz : {"sound", "paper"}
+
+    Returns
+    -------
+    FitSettings
+
+    Raises
+    ------
+    TypeError
+        ``dataset`` not a Dataset, ``W`` not a Zonotope, ``order`` not a number,
+        ``invariant_dims`` not a sequence of integers.
+    ValueError
+        A dimension mismatch or an option out of range (the message names it).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from zonoreach.sets import Zonotope
+    >>> data = Dataset(np.zeros((3, 4)), np.ones((3, 4)), np.zeros((1, 4)))
+    >>> s = validate_fit(data, Zonotope.box(np.zeros(3), np.ones(3)), invariant_dims=[1, 0, 1])
+    >>> s.invariant_dims, s.rest, s.input_halfwidth
+    ((0, 1), (2,), array([0.01]))
+    >>> validate_fit(data, Zonotope.box(np.zeros(3), np.ones(3)), order=0.5)
+    Traceback (most recent call last):
+    ...
+    ValueError: order must be >= 1, got 0.5
+    """
+    if not isinstance(dataset, Dataset):
+        raise TypeError(f"dataset must be a Dataset, got {type(dataset).__name__}")
+    if not isinstance(W, Zonotope):
+        raise TypeError(f"W must be a Zonotope, got {type(W).__name__}")
+    n, m, T_ = dataset.n_states, dataset.n_inputs, dataset.n_samples
+    if W.dim != n:
+        raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
+    if lipschitz not in ("sound", "paper"):
+        raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+    if reduction not in REDUCTION_METHODS:
+        raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
+        raise TypeError(f"order must be a number, got {type(order).__name__}")
+    if not np.isfinite(order) or order < 1:
+        raise ValueError(f"order must be >= 1, got {order}")
+    inv = state_indices(invariant_dims, "invariant_dims", n)
+    eps_u = as_vector(input_halfwidth, "input_halfwidth")
+    if eps_u.shape[0] not in (1, m):
+        raise ValueError(
+            f"input_halfwidth must be a number or have length {m}, got {eps_u.shape[0]}"
+        )
+    if np.any(eps_u < 0):
+        raise ValueError("input_halfwidth must be >= 0")
+    return FitSettings(
+        n=n,
+        m=m,
+        T=T_,
+        invariant_dims=inv,
+        rest=tuple(i for i in range(n) if i not in inv),
+        input_halfwidth=readonly(np.broadcast_to(eps_u, (m,)).copy()),
+        order=float(order),
+        reduction=str(reduction),
+        lipschitz=str(lipschitz),
+    )
+
+
+def state_indices(dims: Any, name: str, n: int, *, keep_order: bool = False) -> tuple[int, ...]:
+    """Return state indices ``dims`` as a tuple (sorted and distinct unless ``keep_order``).
+
+    Raises
+    ------
+    TypeError
+        ``dims`` is not a sequence of integers.
+    ValueError
+        An index outside ``[0, n)``.
+    """
+    if isinstance(dims, (str, bytes)) or not isinstance(dims, (Sequence, np.ndarray)):
+        raise TypeError(f"{name} must be a sequence of integers, got {type(dims).__name__}")
+    out: list[int] = []
+    for i in dims:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"{name} must contain integers, got {i!r}")
+        if not 0 <= int(i) < n:
+            raise ValueError(f"{name} must lie in [0, {n}), got {list(dims)}")
+        out.append(int(i))
+    return tuple(out) if keep_order else tuple(sorted(set(out)))
+
+
+@dataclass(frozen=True, eq=False)
+class CoverageSpec:
+    """What `ReachModelBase.coverage` needs of a model (built once per model).
+
+    Attributes
+    ----------
+    regressor_dims : tuple of int
+        State coordinates among the regressors.
+    input_halfwidth : ndarray, shape (m,)
+    regressor_lo, regressor_hi : ndarray, shape (d,)
+        Box hull of the regressor samples (for the reported excess).
+    tolerance : float
+        Largest local covering radius of a covered step.
+    clip_dims : tuple of int
+        Heading coordinates clipped to [-1, 1] for the excess (empty: none).
+    input_gap : ndarray, shape (m,)
+        Tolerance of the nominal inputs against the data's input range.
+    samples : ndarray, shape (d, T) or None
+        Regressor samples for the local covering radius (None: not measured, the
+        box-hull excess decides).
+    max_cells : int
+        Cell budget of the local covering bound.
+    """
+
+    regressor_dims: tuple[int, ...]
+    input_halfwidth: FloatArray
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    tolerance: float
+    clip_dims: tuple[int, ...]
+    input_gap: FloatArray
+    samples: FloatArray | None
+    max_cells: int = MAX_CELLS
+
+    def tree(self) -> Any:
+        """Return a k-d tree of the samples (None without samples)."""
+        return None if self.samples is None else cKDTree(np.asarray(self.samples).T)
+
+
+class ReachModelBase:
+    """Base class of the reach models: coverage, caching and capabilities written once.
+
+    A model derives from it and provides ``n_states``, ``n_inputs``, ``reach(R0, plan)``
+    and ``center_jacobians(centers, plan)``. Models whose attributes follow the common
+    names (``invariant_dims``, ``unit_dims``, ``input_halfwidth``, ``regressor_lo``,
+    ``regressor_hi``, ``samples``, ``coverage_radius``, ``input_gap``; optionally
+    ``max_cells``) get `coverage` for free; others override `_coverage_spec`.
+
+    Attributes
+    ----------
+    capabilities : frozenset of str
+        Optional abilities the safety filter may use (class attribute; see
+        `zonoreach.datadriven.reach.ReachModel`). Known: ``"plan_box"``.
+    """
+
+    #: Optional abilities beyond `zonoreach.datadriven.ReachModel` (none by default).
+    capabilities: ClassVar[frozenset[str]] = frozenset()
+
+    # ------------------------------------------------------------------ interface
+    @property
+    def n_states(self) -> int:
+        """State dimension n."""
+        raise NotImplementedError(f"{type(self).__name__} must define n_states")
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension m."""
+        raise NotImplementedError(f"{type(self).__name__} must define n_inputs")
+
+    def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
+        """Return ``J[k, h] = dc_k/du_h`` at the tube centres, shape (N + 1, N, n, m).
+
+        Parameters
+        ----------
+        centers : array_like, shape (N + 1, n), or None
+            Linearisation points (the tube centres); models whose Jacobians do not
+            depend on them (affine) accept None.
+        plan : array_like, shape (N, m)
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no center_jacobians")
+
+    # ------------------------------------------------------------------ caching
+    @property
+    def _cache(self) -> dict[Any, Any]:
+        """The model's cache (`_memo`); clear it to time a cold call."""
+        store: dict[Any, Any] | None = self.__dict__.get("_memo_store")
+        if store is None:
+            store = {}
+            object.__setattr__(self, "_memo_store", store)
+        return store
+
+    def _memo(self, key: Any, build: Callable[[], T], size: int = CACHE_SIZE) -> T:
+        """Return the cached value of ``key``, building it with ``build()`` on a miss.
+
+        One bounded dict per instance (cleared when full), outside the dataclass fields,
+        so `dataclasses.replace` gives the new model an empty cache.
+        """
+        store = self._cache
+        hit = store.get(key, _MISSING)
+        if hit is not _MISSING:
+            return hit  # type: ignore[no-any-return]
+        value = build()
+        if len(store) >= size:
+            store.clear()
+        store[key] = value
+        return value
+
+    # ------------------------------------------------------------------ coverage
+    def _coverage_spec(self) -> CoverageSpec:
+        """Return the model's `CoverageSpec` from the common attribute names."""
+        me: Any = self
+        inv = tuple(me.invariant_dims)
+        return CoverageSpec(
+            regressor_dims=tuple(i for i in range(self.n_states) if i not in inv),
+            input_halfwidth=me.input_halfwidth,
+            regressor_lo=me.regressor_lo,
+            regressor_hi=me.regressor_hi,
+            tolerance=float(me.coverage_radius),
+            clip_dims=tuple(me.unit_dims),
+            input_gap=me.input_gap,
+            samples=me.samples,
+            max_cells=int(getattr(me, "max_cells", MAX_CELLS)),
+        )
+
+    def _spec(self) -> tuple[CoverageSpec, Any]:
+        return self._memo(("coverage-spec",), lambda: _with_tree(self._coverage_spec()))
+
+    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> Any:
+        """Return where the tube ``sets`` of ``plan`` leave the data (fail-closed).
+
+        Parameters
+        ----------
+        sets : sequence of Zonotope
+            Tube sets ``R_0 .. R_N`` in R^n.
+        plan : array_like, shape (N, m)
+            Nominal inputs of the tube.
+
+        Returns
+        -------
+        TubeCoverage
+            Covered when every step's regressor box ``R_j x U_j`` lies within the
+            model's tolerance of the samples (local covering radius) and every nominal
+            input inside the data's input range.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from zonoreach.datadriven.reach import LipschitzReach
+        >>> from zonoreach.sets import Zonotope
+        >>> rng = np.random.default_rng(0)
+        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
+        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> plan = np.full((3, 1), 0.5)
+        >>> model.coverage([Zonotope.point([5.0, 0.0])] * 4, plan).covered
+        False
+        >>> model.coverage(model.reach(Zonotope.point([0.0, 0.0]), plan).sets, plan).covered
+        True
+        >>> model.coverage(model.reach(Zonotope.point([0.0, 0.0]), plan).sets, plan + 2).covered
+        False
+        """
+        from zonoreach.datadriven.reach import as_plan, set_boxes
+
+        C, radii = set_boxes(sets)
+        return self._coverage_of(C, radii, as_plan(plan, self.n_inputs))
+
+    def _coverage_of(
+        self,
+        C: FloatArray,
+        radii: FloatArray,
+        P: FloatArray,
+        *,
+        step_radius: FloatArray | None = None,
+        clip: bool = True,
+    ) -> Any:
+        """Return the `TubeCoverage` of box hulls ``C +- radii`` (N + 1, n) under ``P``."""
+        from zonoreach.datadriven.reach import step_boxes, tube_coverage
+
+        spec, tree = self._spec()
+        N = min(P.shape[0], C.shape[0] - 1)
+        if step_radius is None and tree is not None:
+            lo, hi = step_boxes(C, radii, P[:N], spec.regressor_dims, spec.input_halfwidth)
+            step_radius = np.array(
+                [_covering_bound(tree, lo[j], hi[j], spec.max_cells) for j in range(N)]
+            )
+        return tube_coverage(
+            C,
+            radii,
+            P,
+            spec.regressor_dims,
+            spec.input_halfwidth,
+            spec.regressor_lo,
+            spec.regressor_hi,
+            spec.tolerance,
+            spec.clip_dims if clip else (),
+            step_radius=step_radius,
+            input_gap=spec.input_gap,
+        )
+
+
+_MISSING = object()
+
+
+def _with_tree(spec: CoverageSpec) -> tuple[CoverageSpec, Any]:
+    return spec, spec.tree()
