@@ -39,6 +39,7 @@ nav:
       - Overview: api/index.md
       - zonoreach.sets: api/sets.md
       - zonoreach.datadriven: api/datadriven.md
+      - zonoreach.experimental: api/experimental.md
       - zonoreach.adjust: api/adjust.md
       - zonoreach.llm: api/llm.md
       - zonoreach.sim: api/sim.md

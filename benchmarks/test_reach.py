@@ -21,8 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from zonoreach.datadriven import Dataset, LipschitzReach
-from zonoreach.datadriven.lifted import LiftedReach
+from zonoreach.datadriven import UNICYCLE_FEATURES, Dataset, LiftedReach, LipschitzReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import Unicycle
@@ -44,7 +43,7 @@ def _data(samples: int) -> Dataset:
 def _fit(kind: str, data: Dataset) -> LipschitzReach | LiftedReach:
     if kind == "lipschitz":
         return LipschitzReach.fit(data, W, invariant_dims=(0, 1))
-    return LiftedReach.fit(data, W)
+    return LiftedReach.fit(data, W, features=UNICYCLE_FEATURES, invariant_dims=(0, 1))
 
 
 @pytest.mark.parametrize("samples", [600, 10_000])

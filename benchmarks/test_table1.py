@@ -17,10 +17,9 @@ import pytest
 
 from benchmarks.paper_baseline import paper_step
 from zonoreach.adjust import SafetyFilter
-from zonoreach.datadriven import LiftedReach, LipschitzReach
-from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
-from zonoreach.sim import Unicycle, collect_data
+from zonoreach.sim import Unicycle
+from zonoreach.sim.episode import make_model
 
 PAPER_SECONDS = {
     (3, 3): 0.04,
@@ -39,15 +38,12 @@ MODELS = ("lifted", "scheduled")
 
 
 def _fit(kind: str):
-    """Return the reach model ``kind`` fitted to the paper's 600 offline samples."""
-    robot = Unicycle()
-    data = collect_data(robot, 600, rng=0)
-    W = Zonotope.box(*robot.noise_box)
-    if kind == "lifted":
-        return LiftedReach.fit(data, W, invariant_dims=(0, 1))
-    if kind == "scheduled":
-        return ScheduledReach.fit(data, W)
-    return LipschitzReach.fit(data, W, invariant_dims=(0, 1))
+    """Return the reach model ``kind`` fitted to the paper's 600 offline samples.
+
+    Exactly the sim's model (`zonoreach.sim.make_model`: its data collection, features,
+    ``invariant_dims=(0, 1)`` and ``unit_dims``), so Table I times what the episodes run.
+    """
+    return make_model(Unicycle(), kind, samples=600, seed=0)
 
 
 _MODELS: dict[str, object] = {}

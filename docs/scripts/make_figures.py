@@ -29,14 +29,16 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from zonoreach import (
+from zonoreach.adjust import SafetyFilter
+from zonoreach.datadriven import (
+    UNICYCLE_FEATURES,
+    Dataset,
     LiftedReach,
     LipschitzReach,
-    SafetyFilter,
-    ScheduledReach,
-    Zonotope,
     audit_tube,
 )
+from zonoreach.experimental import ScheduledReach
+from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle, collect_data, footprint_zonotope
 
 DOCS = Path(__file__).resolve().parents[1]
@@ -102,13 +104,18 @@ def sets(path: Path) -> None:
     plt.close(fig)
 
 
+def _lifted(data: Dataset, W: Zonotope) -> LiftedReach:
+    """The lifted model with the sim's unicycle settings (`zonoreach.sim.make_model`)."""
+    return LiftedReach.fit(data, W, features=UNICYCLE_FEATURES, invariant_dims=(0, 1))
+
+
 def tubes(path: Path) -> None:
     """The three reach models' position tubes for one turning plan, with an audit each."""
     robot, data, W = _robot_data()
     models = {
         "LipschitzReach (paper Alg. 2)": LipschitzReach.fit(data, W, invariant_dims=(0, 1)),
-        "ScheduledReach (heading windows)": ScheduledReach.fit(data, W),
-        "LiftedReach (default)": LiftedReach.fit(data, W),
+        "ScheduledReach (heading windows)": ScheduledReach.fit(data, W, invariant_dims=(0, 1)),
+        "LiftedReach (default)": _lifted(data, W),
     }
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     R0 = Zonotope.box(x0, [0.01, 0.01, 0.002, 0.002])
@@ -141,7 +148,7 @@ def tubes(path: Path) -> None:
 def filter_step(path: Path) -> None:
     """One filter step: a plan into a wall, the tube that fails, the tube that is accepted."""
     robot, data, W = _robot_data()
-    model = LiftedReach.fit(data, W)
+    model = _lifted(data, W)
     halfwidth = [0.01, 0.01, 0.002, 0.002]
     safety = SafetyFilter(
         model, robot.input_lo, robot.input_hi, first_step_hi=[0.1, 0.5], x0_halfwidth=halfwidth

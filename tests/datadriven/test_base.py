@@ -1,0 +1,119 @@
+"""The one model base: shared validation, defaults, coverage, caching and capabilities."""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from typing import Any
+
+import numpy as np
+import pytest
+
+from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach, TubeCoverage
+from zonoreach.datadriven.base import ReachModelBase, validate_fit
+from zonoreach.datadriven.estimates import local_covering_radius
+from zonoreach.datadriven.reach import model_capabilities
+from zonoreach.experimental import LinearDataDrivenReach, LocalReach, ScheduledReach
+from zonoreach.sets import Zonotope
+
+MODELS = (LiftedReach, LipschitzReach, LinearDataDrivenReach, LocalReach, ScheduledReach)
+
+
+def _linear_data(T: int = 200, seed: int = 0) -> tuple[Dataset, Zonotope]:
+    rng = np.random.default_rng(seed)
+    A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
+    X, U = rng.uniform(-1, 1, (2, T)), rng.uniform(-1, 1, (1, T))
+    W = Zonotope.box([0.0, 0.0], [1e-3, 1e-3])
+    return Dataset(X, A @ X + B @ U + rng.uniform(-1e-3, 1e-3, (2, T)), U), W
+
+
+@pytest.mark.parametrize("cls", MODELS)
+def test_every_model_derives_from_the_base_with_one_jacobian_signature(cls: Any) -> None:
+    assert issubclass(cls, ReachModelBase)
+    params = list(inspect.signature(cls.center_jacobians).parameters)
+    assert params == ["self", "centers", "plan"]
+    assert isinstance(model_capabilities(cls), frozenset)
+
+
+@pytest.mark.parametrize("cls", [LiftedReach, LipschitzReach, LocalReach, ScheduledReach])
+def test_invariant_dims_default_is_none_assumed(cls: Any) -> None:
+    assert inspect.signature(cls.fit).parameters["invariant_dims"].default == ()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"dataset": "data"}, TypeError, "dataset"),
+        ({"W": np.zeros(2)}, TypeError, "W"),
+        ({"W": Zonotope.point(np.zeros(3))}, ValueError, "W must have dimension 2"),
+        ({"invariant_dims": (0, 5)}, ValueError, "invariant_dims"),
+        ({"invariant_dims": "01"}, TypeError, "invariant_dims"),
+        ({"input_halfwidth": -0.1}, ValueError, "input_halfwidth"),
+        ({"input_halfwidth": [0.1, 0.1]}, ValueError, "input_halfwidth"),
+        ({"order": 0.5}, ValueError, "order"),
+        ({"order": True}, TypeError, "order"),
+        ({"reduction": "none"}, ValueError, "reduction"),
+        ({"lipschitz": "exact"}, ValueError, "lipschitz"),
+    ],
+)
+def test_every_fit_validates_the_shared_options_alike(
+    kwargs: dict[str, Any], error: type, match: str
+) -> None:
+    data, W = _linear_data()
+    args: dict[str, Any] = {"dataset": data, "W": W, **kwargs}
+    with pytest.raises(error, match=match):
+        validate_fit(**args)
+    for cls in (LipschitzReach, LiftedReach, LocalReach):
+        fit_args = dict(args)
+        if cls is LiftedReach:
+            fit_args["unit_dims"] = ()
+        with pytest.raises(error, match=match):
+            cls.fit(**fit_args)
+
+
+def test_cache_is_bounded_and_not_shared_by_replace() -> None:
+    data, W = _linear_data()
+    model = LipschitzReach.fit(data, W)
+    built = []
+    for k in range(100):
+        model._memo(("k", k), lambda k=k: built.append(k) or k)
+    assert len(model._cache) <= 64 and built == list(range(100))
+    assert model._memo(("k", 99), lambda: -1) == 99  # a hit does not rebuild
+    other = dataclasses.replace(model)
+    assert other._cache == {}
+
+
+def test_coverage_is_the_local_covering_radius_of_each_step() -> None:
+    # Independent check: the base's coverage radius per step equals
+    # `local_covering_radius` of the step's regressor box [x_j +- r_j; u_j +- eps_u].
+    data, W = _linear_data()
+    model = LipschitzReach.fit(data, W)
+    plan = np.array([[0.2], [0.4], [-0.3]])
+    tube = model.reach(Zonotope.box([0.1, -0.2], [0.05, 0.05]), plan)
+    cov = model.coverage(tube.sets, plan)
+    assert isinstance(cov, TubeCoverage)
+    for j in range(3):
+        r = tube.sets[j].interval()
+        lo = np.concatenate([r.lo, plan[j] - model.input_halfwidth])
+        hi = np.concatenate([r.hi, plan[j] + model.input_halfwidth])
+        assert cov.radius[j] == pytest.approx(local_covering_radius(model.samples, lo, hi))
+    np.testing.assert_allclose(cov.radius, tube.coverage.radius)
+    assert cov.covered == tube.coverage.covered == bool(cov.radius.max() <= model.coverage_radius)
+    # A nominal input beyond the data is never covered, however near the states are.
+    assert not model.coverage(tube.sets, plan + 1.5).covered
+
+
+def test_affine_jacobians_ignore_the_centres_but_check_their_shape() -> None:
+    data, W = _linear_data()
+    model = LipschitzReach.fit(data, W)
+    plan = np.zeros((4, 1))
+    J = model.center_jacobians(None, plan)
+    C = model.centers([0.0, 0.0], plan)
+    assert np.array_equal(J, model.center_jacobians(C, plan))
+    with pytest.raises(ValueError, match="centers"):
+        model.center_jacobians(np.zeros((3, 2)), plan)
+    # Against finite differences of the exact centre recursion.
+    bump = plan.copy()
+    bump[1, 0] = 1e-3
+    d = model.centers([0.0, 0.0], bump) - C
+    np.testing.assert_allclose(d[4], 1e-3 * J[4, 1, :, 0], atol=1e-12)
