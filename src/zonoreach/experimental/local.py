@@ -226,7 +226,7 @@ class ScheduledReach(ReachModelBase):
         >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
         >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
-        >>> model = ScheduledReach.fit(data, W, n_windows=8)
+        >>> model = ScheduledReach.fit(data, W, n_windows=8, invariant_dims=(0, 1))
         >>> len(model.windows), bool(np.all(model.counts > 20))
         (8, True)
         """
@@ -365,7 +365,7 @@ class ScheduledReach(ReachModelBase):
         >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
         >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
-        >>> model = ScheduledReach.fit(data, W, n_windows=4)
+        >>> model = ScheduledReach.fit(data, W, n_windows=4, invariant_dims=(0, 1))
         >>> heading_1_4 = [0.0, 0.0, np.cos(1.4), np.sin(1.4)]
         >>> model.angles.tolist(), model.window_index(heading_1_4)
         ([-3.141592653589793, -1.5707963267948966, 0.0, 1.5707963267948966], 3)
@@ -416,7 +416,7 @@ class ScheduledReach(ReachModelBase):
         >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
         >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
-        >>> model = ScheduledReach.fit(data, W)
+        >>> model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
         >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
         >>> plan = np.array([[0.1, 0.2]] + [[0.5, 0.2]] * 4)
         >>> tube = model.reach(R0, plan)
