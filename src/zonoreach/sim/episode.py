@@ -462,7 +462,7 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
             data, W, features=_lifted_features(robot), invariant_dims=(0, 1), unit_dims=(2, 3)
         )
     elif kind == "scheduled":
-        model = ScheduledReach.fit(data, W)
+        model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
     else:
         model = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
     cache[key] = model
