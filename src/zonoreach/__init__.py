@@ -22,7 +22,6 @@ from zonoreach.datadriven import (
     covering_radius,
     lipschitz_constants,
 )
-from zonoreach.experimental.local import ScheduledReach
 from zonoreach.observation import Observation
 from zonoreach.sets import (
     ConZonotope,
@@ -51,7 +50,6 @@ __all__ = [
     "Observation",
     "ReachTube",
     "SafetyFilter",
-    "ScheduledReach",
     "Zonotope",
     "__version__",
     "adjust_plan",
