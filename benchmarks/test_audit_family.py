@@ -1,7 +1,9 @@
 """Monte-Carlo containment audit over the black-box family (issue 12), >= 1e5 rollouts/robot.
 
-For every robot of `tests.datadriven.blackboxes.FAMILY` and every public model with its
-default settings (``invariant_dims=(0, 1)``, the robot's lifted features): ``TUBES``
+For every robot of `tests.datadriven.blackboxes.FAMILY` and every model (the public
+`LiftedReach` and `LipschitzReach`, and `zonoreach.experimental.ScheduledReach`) fitted with
+the robot's structure (``invariant_dims=(0, 1)``, the robot's lifted features; every other
+option at its default, ``unit_dims="auto"`` for the lifted model): ``TUBES``
 random 10-step tubes from data states, ``ROLLOUTS / TUBES`` rollouts each (a quarter at
 corners), every state decided exactly (`contains_points`). Reported: covered tubes,
 misses in covered tubes (the soundness claim: must be 0), and for the first covered tubes
