@@ -95,7 +95,8 @@ def _write():
     if ROWS:
         head = [
             f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
-            "rollouts per covered tube, exact containment decisions.",
+            f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
+            "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
             "",
             "| robot | model | covered tubes | rollouts audited | misses | "
             "tube/exact-model area | tube/MC-hull area |",
