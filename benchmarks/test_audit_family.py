@@ -1,7 +1,9 @@
 """Monte-Carlo containment audit over the black-box family (issue 12), >= 1e5 rollouts/robot.
 
-For every robot of `tests.datadriven.blackboxes.FAMILY` and every public model with its
-default settings (``invariant_dims=(0, 1)``, the robot's lifted features): ``TUBES``
+For every robot of `tests.datadriven.blackboxes.FAMILY` and every model (the public
+`LiftedReach` and `LipschitzReach`, and `zonoreach.experimental.ScheduledReach`) fitted with
+the robot's structure (``invariant_dims=(0, 1)``, the robot's lifted features; every other
+option at its default, ``unit_dims="auto"`` for the lifted model): ``TUBES``
 random 10-step tubes from data states, ``ROLLOUTS / TUBES`` rollouts each (a quarter at
 corners), every state decided exactly (`contains_points`). Reported: covered tubes,
 misses in covered tubes (the soundness claim: must be 0), and for the first covered tubes
@@ -20,7 +22,8 @@ import numpy as np
 import pytest
 from tests.datadriven.blackboxes import FAMILY, area, audit, exact_model_tube, hull_area
 
-from zonoreach.datadriven import LiftedReach, LipschitzReach, ScheduledReach
+from zonoreach.datadriven import LiftedReach, LipschitzReach
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 
 OUT = Path(__file__).parent / "results" / "audit_family.md"
@@ -35,7 +38,7 @@ def _model(kind: str, box, data):
         return LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1))
     if kind == "affine":
         return LipschitzReach.fit(data, box.W, invariant_dims=(0, 1))
-    return ScheduledReach.fit(data, box.W)
+    return ScheduledReach.fit(data, box.W, invariant_dims=(0, 1))
 
 
 @pytest.mark.parametrize("kind", ["lifted", "affine", "scheduled"])
@@ -92,7 +95,8 @@ def _write():
     if ROWS:
         head = [
             f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
-            "rollouts per covered tube, exact containment decisions.",
+            f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
+            "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
             "",
             "| robot | model | covered tubes | rollouts audited | misses | "
             "tube/exact-model area | tube/MC-hull area |",

@@ -2,7 +2,7 @@
 
 A matrix zonotope is a zonotope in the space of ``n x k`` matrices. It describes an
 uncertain linear map, e.g. the set of all models ``[A B]`` consistent with noisy data
-(`zonoreach.datadriven.linear`). Its product with a zonotope is not a zonotope in general
+(`zonoreach.experimental.linear`). Its product with a zonotope is not a zonotope in general
 (the terms ``beta_i xi_j A_i g_j`` are bilinear in the factors); `MatZonotope.multiply`
 returns the standard enclosure.
 """

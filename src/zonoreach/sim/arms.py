@@ -29,7 +29,7 @@ from zonoreach.adjust.filter import SafetyFilter
 
 # The reach models `make_model` fits: its only imports from zonoreach.datadriven.
 from zonoreach.datadriven.lifted import BICYCLE_FEATURES, UNICYCLE_FEATURES, LiftedReach
-from zonoreach.datadriven.local import ScheduledReach
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
 from zonoreach.sets import Zonotope
 from zonoreach.sim.data import collect_data
@@ -330,7 +330,7 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
         ``"affine"``: `zonoreach.datadriven.LipschitzReach` (paper Alg. 2).
         ``"lifted"``: `zonoreach.datadriven.lifted.LiftedReach` (monomial features, much
         tighter tubes for these bilinear robots). ``"scheduled"``:
-        `zonoreach.datadriven.ScheduledReach` (affine fits per heading window: the
+        `zonoreach.experimental.ScheduledReach` (affine fits per heading window: the
         fastest filter steps, wider tubes than lifted). ``"auto"``: lifted.
     samples : int, default 600
         Offline transitions (the paper's 600).
@@ -390,7 +390,7 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
             data, W, features=_lifted_features(robot), invariant_dims=(0, 1), unit_dims=(2, 3)
         )
     elif kind == "scheduled":
-        model = ScheduledReach.fit(data, W)
+        model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
     else:
         model = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
     cache[key] = model
