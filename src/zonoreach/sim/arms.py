@@ -29,8 +29,8 @@ from zonoreach.adjust.filter import SafetyFilter
 
 # The reach models `make_model` fits: its only imports from zonoreach.datadriven.
 from zonoreach.datadriven.lifted import BICYCLE_FEATURES, UNICYCLE_FEATURES, LiftedReach
-from zonoreach.experimental.local import ScheduledReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
+from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
