@@ -53,6 +53,7 @@ chain rule (SPEC.md §3.5b).
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
@@ -68,6 +69,7 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
+from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import (
     MAX_CELLS,
@@ -843,6 +845,7 @@ class _Engine:
         self.regressor_lo = np.asarray(model.regressor_lo)
         self.regressor_hi = np.asarray(model.regressor_hi)
         self.rest_dims = rest
+        self.kernel: _Kernel | None = None  # the compiled path, set by `LiftedReach`
 
     def _boxes(self, rho: float, extra: FloatArray | None = None) -> FloatArray:
         """Return ``merge_axis_aligned([W, Z_L, diag(eps_factor rho + extra)])``."""
@@ -1047,6 +1050,156 @@ class _Engine:
         )
 
 
+#: Values of `LiftedReach.backend`.
+BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy")
+
+
+def _contiguous(a: Any, dtype: Any = float) -> NDArray[Any]:
+    """Return a writable C-contiguous copy of ``a`` (the kernels' argument types)."""
+    return np.array(a, dtype=dtype, order="C", copy=True)
+
+
+class _Kernel:
+    """The arguments of the compiled kernels (`zonoreach.datadriven._kernels`) for a model.
+
+    Built once per model from its `_Engine` (the same step-independent data as the NumPy
+    path); `run` computes the steps of `LiftedReach.reach`, handing a step the kernel
+    does not handle (see `_kernels.reach_steps`) to `_Engine.step`.
+    """
+
+    def __init__(self, engine: _Engine, model: LiftedReach) -> None:
+        i64 = np.int64
+        n, fp = engine.n, engine.features
+        rest = list(model.regressor_dims)
+        unit = [rest.index(i) for i in model.unit_dims]
+        plain = [k for k in range(engine.nr) if k not in unit]
+        self.n, self.m, self.d = n, engine.m, engine.d
+        self.max_gens = engine.max_gens
+        self.row = n * engine.max_gens + n  # generators (n, <= max_gens), then radii
+        hedge = engine.hedge is not None
+        self.ints = np.array(
+            [
+                n,
+                engine.nr,
+                engine.d,
+                engine.m,
+                engine.mu,
+                engine.nu,
+                engine.max_gens,
+                engine.n_keep,
+                int(bool(engine.local_delta)),
+                engine.max_cells,
+                int(hedge),
+            ],
+            dtype=i64,
+        )
+        self.floats = np.array(
+            [
+                float(engine.delta),
+                engine.hedge_unit if hedge else 0.0,
+                engine.covering.slack,
+            ]
+        )
+        self.rest_idx = _contiguous(rest, i64)
+        self.keep = _contiguous(engine.keep)
+        self.plain_local = _contiguous(plain, i64)
+        self.plain_state = _contiguous([rest[k] for k in plain], i64)
+        self.unit_local = _contiguous(unit, i64)
+        self.unit_state = _contiguous(list(model.unit_dims), i64)
+        self.Gu = _contiguous(engine.Gu)
+        feats = model.features
+        width = max(max((len(f) for f in feats), default=1), 1)
+        self.deg = _contiguous([len(f) for f in feats], i64)
+        self.fac = _contiguous([list(f) + [0] * (width - len(f)) for f in feats], i64)
+        self.multi = _contiguous(fp.multi, i64)
+        self.M = _contiguous(engine.M)
+        self.offset = _contiguous(engine.offset)
+        self.WZ = _contiguous(engine.WZ)
+        self.wz_count = _contiguous((engine.WZ != 0).sum(axis=0), i64)
+        self.box_base = _contiguous(engine.box_base)
+        self.eps_factor = _contiguous(engine.eps_factor)
+        self.hedge_rest = _contiguous(engine.hedge_rest if hedge else np.zeros(n))
+        self.points = _contiguous(engine.covering.points)
+        self.minus_2pt = _contiguous(engine.covering.minus_2pt)
+        self.sq_norms = _contiguous(engine.covering.sq_norms)
+        self.grad_k = _contiguous(fp.grad_k, i64)
+        self.grad_l = _contiguous(fp.grad_l, i64)
+        self.grad_others = _contiguous(fp.grad_others, i64)
+        # Coverage (`tube_coverage` without unit_dims, as `_Engine.coverage`).
+        self.hw = _contiguous(engine.hw)
+        self.reg_lo = _contiguous(engine.regressor_lo)
+        self.reg_hi = _contiguous(engine.regressor_hi)
+        self.gap = _contiguous(engine.input_gap)
+        self.tolerance = engine.tolerance
+        self.names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.m))
+
+    def reach(self, engine: _Engine, R0: Zonotope, P: FloatArray) -> ReachTube:
+        """Return `LiftedReach.reach` of the validated ``R0`` and ``P`` (N, m)."""
+        N, n, m = P.shape[0], self.n, self.m
+        C = np.empty((N + 1, n))
+        radii = np.empty((N + 1, n))
+        Z = np.ones((N, self.d + 1))
+        norms = np.ones(N)
+        cover = np.empty(N)
+        gflat = np.empty((N, self.row))
+        gcount = np.zeros(N + 1, dtype=np.int64)
+        c, G = _contiguous(R0.center), _contiguous(R0.generators)
+        C[0], radii[0] = c, _add(np.abs(G), 1)
+        Pc = _contiguous(P)
+        j = 0
+        while j < N:
+            j = _kernels.reach_steps(
+                j, Pc, c, G, self.ints, self.floats, self.rest_idx, self.keep,
+                self.plain_local, self.plain_state, self.unit_local, self.unit_state,
+                self.Gu, self.deg, self.fac, self.multi, self.M, self.offset, self.WZ,
+                self.wz_count, self.box_base, self.eps_factor, self.hedge_rest,
+                self.points, self.minus_2pt, self.sq_norms,
+                C, radii, gflat, gcount, Z, norms, cover,
+            )  # fmt: skip
+            if j == _kernels.DONE:
+                break
+            # A step the kernel leaves to the reference (wide heading set, not finite).
+            if j > 0:
+                g = int(gcount[j])
+                c, G = C[j].copy(), gflat[j - 1, : n * g].reshape(n, g).copy()
+            c, G, r, cover[j], norms[j] = engine.step(c, G, Pc[j], Z[j])
+            if not math.isfinite(_add(c) + _add(r)):
+                Zonotope(c, G)  # raises, naming the non-finite argument
+            g = G.shape[1]
+            C[j + 1], radii[j + 1], gcount[j + 1] = c, r, g
+            gflat[j, : n * g] = G.ravel()
+            gflat[j, n * self.max_gens :] = r
+            G = _contiguous(G)
+            j += 1
+        J = np.zeros((N + 1, N, n, m))
+        if N:
+            _kernels.jacobians(
+                Z, norms, self.ints, self.unit_local, self.keep, self.rest_idx, self.M,
+                self.grad_k, self.grad_l, self.grad_others, J,
+            )  # fmt: skip
+        excess, inputs = np.zeros(self.d), np.zeros(m)
+        if N:
+            _kernels.coverage(
+                C, radii, Pc, self.rest_idx, self.hw, self.reg_lo, self.reg_hi, self.gap,
+                excess, inputs,
+            )  # fmt: skip
+        for a in (gflat, C, J, Pc, excess, inputs, cover):
+            a.setflags(write=False)
+        sets = [R0]
+        trusted = Zonotope._trusted
+        for k, g in enumerate(gcount.tolist()[1:]):
+            sets.append(trusted(C[k + 1], gflat[k, : n * g].reshape(n, g)))
+        return ReachTube(
+            sets=tuple(sets),
+            plan=Pc,
+            centers=C,
+            jacobians=J,
+            model=None,
+            coverage=TubeCoverage(excess, self.tolerance, self.names, cover, inputs),
+            plan_invariant_generators=False,
+        )
+
+
 # ---------------------------------------------------------------------- model
 @dataclass(frozen=True, eq=False)
 class LiftedReach:
@@ -1108,6 +1261,16 @@ class LiftedReach:
         successor heading on the pair) with ``Delta_j``
         the largest ``| |h| - 1 |`` over the heading vectors h of ``R_j``. Zero when the
         data show re-normalisation.
+    backend : {"auto", "numba", "numpy"}, default "auto"
+        How `reach` computes its steps (the tubes agree to rounding, 1e-12 in the tests).
+        ``"numpy"``: the reference `_Engine` in NumPy. ``"numba"``: the compiled kernels
+        of `zonoreach.datadriven._kernels` (compiled once per machine and cached),
+        raising RuntimeError when numba cannot compile them. ``"auto"``: the compiled
+        kernels when they load, otherwise NumPy with one `CompiledPathWarning` (a
+        RuntimeWarning) saying why. The kernels implement the ``"girard"`` reduction;
+        with another, ``"auto"`` uses NumPy (and ``"numba"`` raises ValueError). Set it
+        with ``dataclasses.replace(model, backend="numpy")``; `reach_box` always uses
+        NumPy.
 
     Examples
     --------
@@ -1149,6 +1312,7 @@ class LiftedReach:
     margin: FloatArray
     heading_hedge: FloatArray
     _tree: Any = field(default=None, repr=False)
+    backend: str = field(default="auto", compare=False)
 
     #: `reach_box` exists (the filter's trust-region adjustment may use it).
     capabilities: ClassVar[frozenset[str]] = frozenset({"plan_box"})
@@ -1159,6 +1323,8 @@ class LiftedReach:
     def __post_init__(self) -> None:
         if self._tree is None:
             object.__setattr__(self, "_tree", cKDTree(np.asarray(self.samples).T))
+        if not isinstance(self.backend, str) or self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
 
     @property
     def n_states(self) -> int:
@@ -1567,6 +1733,8 @@ class LiftedReach:
         self._check_initial(R0)
         P = as_plan(plan, self.n_inputs)
         engine = self._engine_ready()
+        if engine.kernel is not None:
+            return engine.kernel.reach(engine, R0, P)  # type: ignore[no-any-return]
         N, n = P.shape[0], self.n_states
         sets = [R0]
         C = np.empty((N + 1, n))
@@ -1607,8 +1775,34 @@ class LiftedReach:
         engine = self._engine
         if engine is None:
             engine = _Engine(self)
+            engine.kernel = self._kernel(engine)
             object.__setattr__(self, "_engine", engine)
         return engine
+
+    def _kernel(self, engine: _Engine) -> _Kernel | None:
+        """Return the compiled path of `reach` chosen by ``backend`` (None: NumPy)."""
+        if self.backend == "numpy":
+            return None
+        if self.reduction != "girard":
+            if self.backend == "numba":
+                raise ValueError(
+                    f"backend 'numba' implements the 'girard' reduction only, got "
+                    f"reduction={self.reduction!r}; use backend='auto' or 'numpy'"
+                )
+            return None
+        try:
+            _kernels.load()
+        except _kernels.CompileError as exc:
+            if self.backend == "numba":
+                raise RuntimeError(f"backend 'numba' is unavailable: {exc}") from exc
+            warnings.warn(
+                _kernels.CompiledPathWarning(
+                    f"LiftedReach.reach falls back to NumPy (about 20 times slower): {exc}"
+                ),
+                stacklevel=4,
+            )
+            return None
+        return _Kernel(engine, self)
 
     def reach_box(self, R0: Zonotope, plan_lo: Any, plan_hi: Any) -> PlanBoxTube:
         """Return the tubes of every plan in the box ``[plan_lo, plan_hi]`` at once.

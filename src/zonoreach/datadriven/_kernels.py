@@ -1,0 +1,779 @@
+"""Compiled (numba) kernels of `zonoreach.datadriven.lifted.LiftedReach.reach`.
+
+The same recursion as `zonoreach.datadriven.lifted._Engine.step` (the NumPy reference),
+fused into one compiled loop over the steps: regressor form with the heading
+normalisation, the affine-arithmetic enclosure of the features, the local covering
+radius (brute force around the query box), the noise / residual / Lipschitz boxes, the
+sweep of tiny entries and Girard's reduction; then the centre-only Jacobians of all
+steps. Every operation is the reference's, in the same order where a decision depends
+on it (thresholds, stable sorting), so that both paths agree to rounding (the tests
+check 1e-12) and compute the same enclosure. The rare cases the kernel does not handle
+(the arc's box of a wide heading set, a heading of norm 0, non-finite sets) make it stop
+at that step and hand it to the reference (`reach_steps` returns the step's index).
+
+numba is a dependency; when it cannot be imported or the kernels do not compile,
+`load` raises `CompileError` and the caller falls back to the NumPy path with a
+`CompiledPathWarning`. Without numba the functions below stay plain Python (slow, but
+the same code: the tests can run them either way).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CompileError", "CompiledPathWarning", "compile_seconds", "load"]
+
+try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
+    import numba
+
+    _njit: Any = numba.njit(cache=True, nogil=True)
+    IMPORT_ERROR: BaseException | None = None
+except Exception as exc:  # ImportError, or a numba broken against this numpy
+    numba = None  # type: ignore[assignment]
+
+    def _njit(f: Any) -> Any:
+        return f
+
+    IMPORT_ERROR = exc
+
+
+class CompiledPathWarning(RuntimeWarning):
+    """The compiled reach kernels are unavailable: `LiftedReach.reach` uses NumPy (slower)."""
+
+
+class CompileError(RuntimeError):
+    """numba is missing, or the kernels failed to compile (the message says why)."""
+
+
+#: Entries below this are swept into a box (`zonoreach.datadriven.lifted.TINY`).
+TINY = 1e-9
+#: `zonoreach.datadriven.lifted.ARC_SLACK`.
+ARC_SLACK = 1.5
+#: `zonoreach.datadriven.lifted._ROUND_UP`.
+ROUND_UP = 1.0 + 1e-14
+
+#: `reach_steps` status: all steps done.
+DONE = -1
+
+
+# ---------------------------------------------------------------------- one step
+@_njit
+def _covering(
+    z0: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    max_cells: int,
+    points: np.ndarray,
+    minus_2pt: np.ndarray,
+    sq_norms: np.ndarray,
+    slack0: float,
+) -> float:
+    """`_Covering.__call__` (brute force, screened around the box centre); NaN if not finite."""
+    d = lo.shape[0]
+    width = np.empty(d)
+    for k in range(d):
+        width[k] = hi[k] - lo[k]
+    counts = np.ones(d, dtype=np.int64)
+    cell = width.copy()
+    total = 1
+    while True:  # `_grid_counts_list`: the first widest cell is split while budget allows
+        k = 0
+        big = cell[0]
+        for t in range(1, d):
+            if cell[t] > big:
+                big, k = cell[t], t
+        if not big > 0.0:
+            break
+        ck = counts[k]
+        grown = total // ck * (ck + 1)
+        if grown > max_cells:
+            break
+        counts[k] = ck + 1
+        cell[k] = width[k] / (ck + 1)
+        total = grown
+    step = np.empty(d)
+    sq = 0.0
+    wsq = 0.0
+    q_sq = 0.0
+    for k in range(d):
+        step[k] = width[k] / counts[k]
+        sq += step[k] * step[k]
+        wsq += width[k] * width[k]
+        q_sq += z0[k] * z0[k]
+    half = 0.5 * math.sqrt(sq)
+    T = points.shape[1]
+    slack = slack0 + 1e-12 * q_sq
+    sq_q = np.empty(T)
+    smallest = np.inf
+    for i in range(T):
+        s = sq_norms[i]
+        for k in range(d):
+            s += minus_2pt[i, k] * z0[k]
+        sq_q[i] = s
+        if s < smallest:
+            smallest = s
+    d_q = math.sqrt(max(smallest + q_sq + slack, 0.0))
+    reach = d_q + math.sqrt(wsq)
+    if not math.isfinite(reach):
+        return math.nan
+    limit = reach * reach * (1.0 + 1e-12) - q_sq + slack
+    near = np.empty(T, dtype=np.int64)
+    nn = 0
+    for i in range(T):
+        if sq_q[i] <= limit:
+            near[nn] = i
+            nn += 1
+    # Cell centres in the order of np.indices (last dimension fastest).
+    idx = np.zeros(d, dtype=np.int64)
+    centre = np.empty(d)
+    best = -np.inf
+    for _cell in range(total):
+        for k in range(d):
+            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
+        low = np.inf
+        for t in range(nn):
+            i = near[t]
+            s = 0.0
+            for k in range(d):
+                diff = points[k, i] - centre[k]
+                s += diff * diff
+            if s < low:
+                low = s
+        if low > best:
+            best = low
+        k = d - 1
+        while k >= 0:  # next multi-index
+            idx[k] += 1
+            if idx[k] < counts[k]:
+                break
+            idx[k] = 0
+            k -= 1
+    return (math.sqrt(best) + half) * ROUND_UP
+
+
+@_njit
+def _enclose(
+    z0: np.ndarray,
+    Gz: np.ndarray,
+    s_z: np.ndarray,
+    deg: np.ndarray,
+    fac: np.ndarray,
+    multi: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`_FeaturePlan.enclose`: centre (p,), generators (p, q), remainders of ``multi``."""
+    p, q = deg.shape[0], Gz.shape[1]
+    phi0 = np.ones(p)
+    Gphi = np.zeros((p, q))
+    for k in range(p):
+        if deg[k] == 1:
+            i = fac[k, 0]
+            phi0[k] = z0[i]
+            for t in range(q):
+                Gphi[k, t] = Gz[i, t]
+    rem = np.zeros(multi.shape[0])
+    A = np.empty(q)
+    support = np.empty(q, dtype=np.int64)
+    for mm in range(multi.shape[0]):
+        k = multi[mm]
+        i = fac[k, 0]
+        a0 = z0[i]
+        for t in range(q):
+            A[t] = Gz[i, t]
+        s_A = s_z[i]
+        ra = 0.0
+        for pos in range(1, deg[k]):
+            i = fac[k, pos]
+            b0 = z0[i]
+            s_B = s_z[i]
+            shared = False
+            for t in range(q):
+                if A[t] != 0.0 and Gz[i, t] != 0.0:
+                    shared = True
+                    break
+            if not shared:  # a_t b_t = 0 for every symbol t
+                rad = s_A * s_B
+                new_a0 = a0 * b0
+            else:
+                s_diag = 0.0
+                sum_diag = 0.0
+                ns = 0
+                for t in range(q):
+                    dg = A[t] * Gz[i, t]
+                    s_diag += abs(dg)
+                    sum_diag += dg
+                    if A[t] != 0.0 or Gz[i, t] != 0.0:
+                        support[ns] = t
+                        ns += 1
+                # sum_{t, u} |a_t b_u + a_u b_t|: zero unless both t and u are in the
+                # support of a or b.
+                sym = 0.0
+                for x in range(ns):
+                    t = support[x]
+                    for y in range(ns):
+                        u = support[y]
+                        sym += abs(A[t] * Gz[i, u] + A[u] * Gz[i, t])
+                off = 0.5 * sym - s_diag
+                rad = 0.5 * s_diag + max(off, 0.0)
+                new_a0 = a0 * b0 + 0.5 * sum_diag
+            if pos >= 2:
+                rad = rad + ra * (abs(b0) + s_B)
+            s_A = 0.0
+            for t in range(q):
+                A[t] = a0 * Gz[i, t] + b0 * A[t]
+                s_A += abs(A[t])
+            a0 = new_a0
+            ra = rad
+        phi0[k] = a0
+        for t in range(q):
+            Gphi[k, t] = A[t]
+        rem[mm] = ra
+    return phi0, Gphi, rem
+
+
+@_njit
+def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndarray) -> int:
+    """`_Engine._finish` (girard) of ``Gn[:, :ncols]``; returns g (-1 if not finite).
+
+    Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
+    of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
+    """
+    n = Gn.shape[0]
+    rad = np.zeros(n)
+    keep = np.zeros(ncols, dtype=np.bool_)
+    nk = 0
+    for j in range(ncols):
+        for i in range(n):
+            a = abs(Gn[i, j])
+            if a >= TINY:
+                keep[j] = True
+            else:
+                rad[i] += a
+        if keep[j]:
+            nk += 1
+    for i in range(n):
+        if not math.isfinite(rad[i]):
+            return -1
+    nbox = 0
+    for i in range(n):
+        if rad[i] > 0.0:
+            nbox += 1
+    p = nk + nbox
+    G = np.empty((n, p))
+    c = 0
+    for j in range(ncols):
+        if keep[j]:
+            for i in range(n):
+                v = Gn[i, j]
+                G[i, c] = v if abs(v) >= TINY else 0.0
+            c += 1
+    for i in range(n):
+        if rad[i] > 0.0:
+            for row in range(n):
+                G[row, c] = 0.0
+            G[i, c] = max(rad[i], TINY)
+            c += 1
+    radii = np.zeros(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(p):
+            s += abs(G[i, j])
+        radii[i] = s
+        if not math.isfinite(s):
+            return -1
+    if p <= max_gens:
+        for i in range(n):
+            for j in range(p):
+                out[i * p + j] = G[i, j]
+            out[n * max_gens + i] = radii[i]
+        return p
+    score = np.empty(p)
+    for j in range(p):
+        s = 0.0
+        big = 0.0
+        for i in range(n):
+            a = abs(G[i, j])
+            s += a
+            if a > big:
+                big = a
+        score[j] = s - big
+    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
+    cut = p - n_keep
+    r = np.zeros(n)
+    for x in range(cut):
+        j = order[x]
+        for i in range(n):
+            r[i] += abs(G[i, j])
+    nb = 0
+    for i in range(n):
+        if r[i] > 0.0:
+            nb += 1
+    g = n_keep + nb
+    for i in range(n):
+        for x in range(n_keep):
+            out[i * g + x] = G[i, order[cut + x]]
+    c = n_keep
+    for i in range(n):
+        if r[i] > 0.0:
+            for row in range(n):
+                out[row * g + c] = 0.0
+            out[i * g + c] = r[i]
+            c += 1
+    for i in range(n):
+        out[n * max_gens + i] = radii[i]
+    return g
+
+
+@_njit
+def reach_steps(
+    j0: int,
+    P: np.ndarray,
+    c_in: np.ndarray,
+    G_in: np.ndarray,
+    ints: np.ndarray,
+    floats: np.ndarray,
+    rest_idx: np.ndarray,
+    keep: np.ndarray,
+    plain_local: np.ndarray,
+    plain_state: np.ndarray,
+    unit_local: np.ndarray,
+    unit_state: np.ndarray,
+    Gu: np.ndarray,
+    deg: np.ndarray,
+    fac: np.ndarray,
+    multi: np.ndarray,
+    M: np.ndarray,
+    offset: np.ndarray,
+    WZ: np.ndarray,
+    wz_count: np.ndarray,
+    box_base: np.ndarray,
+    eps_factor: np.ndarray,
+    hedge_rest: np.ndarray,
+    points: np.ndarray,
+    minus_2pt: np.ndarray,
+    sq_norms: np.ndarray,
+    C: np.ndarray,
+    radii: np.ndarray,
+    gflat: np.ndarray,
+    gcount: np.ndarray,
+    Z: np.ndarray,
+    norms: np.ndarray,
+    cover: np.ndarray,
+) -> int:
+    """Run the steps ``j0 ..`` of the recursion from ``<c_in, G_in>`` (the set of step j0).
+
+    ``ints`` = (n, nr, d, m, mu, nu, max_gens, n_keep, local_delta, max_cells, has_hedge),
+    ``floats`` = (delta, hedge_unit, slack). Step j writes ``C[j+1]``, ``radii[j+1]``,
+    ``gcount[j+1]`` (its generators: ``gflat[j, : n * gcount[j+1]]`` in C order, shape
+    (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``. Returns `DONE`, or the index of
+    the first step the kernel leaves to the reference (nothing of it written).
+    """
+    n, nr, d, m, mu, nu = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
+    max_gens, n_keep, local_delta, max_cells, has_hedge = (
+        ints[6],
+        ints[7],
+        ints[8],
+        ints[9],
+        ints[10],
+    )
+    delta, hedge_unit, slack = floats[0], floats[1], floats[2]
+    N = P.shape[0]
+    p = deg.shape[0]
+    n_multi = multi.shape[0]
+    w = WZ.shape[1]
+    n_single = 0
+    for t in range(w):
+        if wz_count[t] == 1:
+            n_single += 1
+    c = c_in.copy()
+    G = G_in.copy()
+    z0 = np.empty(d)
+    s_z = np.empty(d)
+    lo = np.empty(d)
+    hi = np.empty(d)
+    eps = np.empty(n)
+    cn = np.empty(n)
+    for j in range(j0, N):
+        g = G.shape[1]
+        q = g + mu + nu
+        Gz = np.zeros((d, q))
+        for t in range(plain_local.shape[0]):
+            for x in range(g):
+                Gz[plain_local[t], x] = G[plain_state[t], x]
+        for i in range(m):
+            for t in range(mu):
+                Gz[nr + i, g + t] = Gu[i, t]
+        for k in range(nr):
+            z0[k] = c[rest_idx[k]]
+        for i in range(m):
+            z0[nr + i] = P[j, i]
+        rho_c = 1.0
+        dev = 0.0
+        if nu:
+            u0, u1 = unit_state[0], unit_state[1]
+            l0, l1 = unit_local[0], unit_local[1]
+            a0, a1 = c[u0], c[u1]
+            rho_c = math.sqrt(a0 * a0 + a1 * a1)
+            if not rho_c > 0.0:
+                return j
+            n0, n1 = a0 / rho_c, a1 / rho_c
+            if has_hedge:  # `_norm_deviation`
+                rho = math.hypot(a0, a1)
+                m0, m1 = a0 / rho, a1 / rho
+                Hd = 0.0
+                Td = 0.0
+                for x in range(g):
+                    Hd += abs(m0 * G[u0, x] + m1 * G[u1, x])
+                    Td += abs(-m1 * G[u0, x] + m0 * G[u1, x])
+                dev = max(abs(rho - Hd - 1.0), abs(math.hypot(rho + Hd, Td) - 1.0))
+            # `_Engine._heading`: the linear form of the normalisation.
+            H = 0.0
+            T = 0.0
+            for x in range(g):
+                ga, gb = G[u0, x], G[u1, x]
+                tang = -n1 * ga + n0 * gb
+                if abs(tang) <= 1e-12 * (abs(ga) + abs(gb)):
+                    tang = 0.0  # `_drop_rounding`
+                H += abs(n0 * ga + n1 * gb)
+                T += abs(tang)
+                Gz[l0, x] = tang  # scaled below
+            if not H < 0.5 * rho_c:
+                return j
+            phi_max = math.atan2(T, rho_c - H)
+            r_lo, r_hi = rho_c - H, math.hypot(rho_c + H, T)
+            e_t = T * max(1.0 / r_lo - 1.0 / rho_c, 1.0 / rho_c - 1.0 / r_hi)
+            e_n = 1.0 - math.cos(phi_max)
+            lin0, lin1 = abs(n1) * T / rho_c, abs(n0) * T / rho_c
+            rem0 = abs(n0 * e_n) + abs(n1 * e_t)
+            rem1 = abs(n1 * e_n) + abs(n0 * e_t)
+            width = (lin0 + rem0) + (lin1 + rem1)
+            if not width <= ARC_SLACK * (max(lin0 - rem0, 0.0) + max(lin1 - rem1, 0.0)):
+                return j
+            z0[l0], z0[l1] = n0, n1
+            f0, f1 = -n1 / rho_c, n0 / rho_c
+            for x in range(g):
+                tang = Gz[l0, x]
+                Gz[l0, x] = f0 * tang
+                Gz[l1, x] = f1 * tang
+            Gz[l0, g + mu], Gz[l0, g + mu + 1] = n0 * e_n, -n1 * e_t
+            Gz[l1, g + mu], Gz[l1, g + mu + 1] = n1 * e_n, n0 * e_t
+        finite = True
+        for k in range(d):
+            s = 0.0
+            for x in range(q):
+                s += abs(Gz[k, x])
+            s_z[k] = s
+            lo[k] = z0[k] - s
+            hi[k] = z0[k] + s
+            if not (math.isfinite(lo[k]) and math.isfinite(hi[k])):
+                finite = False
+        if not finite:
+            return j
+        phi0, Gphi, rem = _enclose(z0, Gz, s_z, deg, fac, multi)
+        cov = _covering(z0, lo, hi, max_cells, points, minus_2pt, sq_norms, slack)
+        if not math.isfinite(cov):
+            return j
+        rho_l = cov if local_delta else delta
+        # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]).
+        n_axis = n_single
+        for i in range(n):
+            eps[i] = eps_factor[i] * rho_l
+            if has_hedge:
+                eps[i] = eps[i] + hedge_rest[i] * dev
+            if eps[i] != 0.0:
+                n_axis += 1
+        # Columns: lin (q), M_multi rem (n_multi), boxes (<= w + n), disc (1).
+        Gn = np.zeros((n, q + n_multi + w + n + 1))
+        for i in range(n):
+            for x in range(q):
+                s = 0.0
+                for k in range(p):
+                    s += M[i, k] * Gphi[k, x]
+                Gn[i, x] = s
+            if keep[i] != 0.0:
+                for x in range(g):
+                    Gn[i, x] = Gn[i, x] + G[i, x]
+            for mm in range(n_multi):
+                Gn[i, q + mm] = M[i, multi[mm]] * rem[mm]
+        col = q + n_multi
+        if n_axis <= 1:
+            for t in range(w):
+                if wz_count[t] > 0:
+                    for i in range(n):
+                        Gn[i, col] = WZ[i, t]
+                    col += 1
+            for i in range(n):
+                if eps[i] != 0.0:
+                    Gn[i, col] = eps[i]
+                    col += 1
+        else:
+            for t in range(w):
+                if wz_count[t] > 1:
+                    for i in range(n):
+                        Gn[i, col] = WZ[i, t]
+                    col += 1
+            for i in range(n):
+                r = box_base[i] + abs(eps[i])
+                if r > 0.0:
+                    Gn[i, col] = r
+                    col += 1
+        for i in range(n):
+            s = 0.0
+            for k in range(p):
+                s += M[i, k] * phi0[k]
+            cn[i] = c[i] * keep[i] + s + offset[i]
+        if has_hedge:  # `_disc_generators`
+            b0, b1 = cn[unit_state[0]], cn[unit_state[1]]
+            rr = math.hypot(b0, b1)
+            if rr > 0.0:
+                v0, v1 = b0 / rr, b1 / rr
+            else:
+                v0, v1 = 1.0, 0.0
+            radius = hedge_unit * dev
+            Gn[unit_state[0], col] = radius * v0
+            Gn[unit_state[1], col] = radius * v1
+            col += 1
+        for i in range(n):
+            if not math.isfinite(cn[i]):
+                return j
+        out = gflat[j]
+        gnew = _finish(Gn, col, max_gens, n_keep, out)
+        if gnew < 0:
+            return j
+        G = out[: n * gnew].copy().reshape(n, gnew)
+        for i in range(n):
+            c[i] = cn[i]
+            C[j + 1, i] = cn[i]
+            radii[j + 1, i] = out[n * max_gens + i]
+        gcount[j + 1] = gnew
+        for k in range(d):
+            Z[j, k] = z0[k]
+        norms[j] = rho_c
+        cover[j] = cov
+    return DONE
+
+
+@_njit
+def jacobians(
+    Z: np.ndarray,
+    norms: np.ndarray,
+    ints: np.ndarray,
+    unit_local: np.ndarray,
+    keep: np.ndarray,
+    rest_idx: np.ndarray,
+    M: np.ndarray,
+    grad_k: np.ndarray,
+    grad_l: np.ndarray,
+    grad_others: np.ndarray,
+    J: np.ndarray,
+) -> None:
+    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach`, written into J."""
+    n, nr, d, m, nu = ints[0], ints[1], ints[2], ints[3], ints[5]
+    N = Z.shape[0]
+    nt, width = grad_others.shape[0], grad_others.shape[1]
+    D = np.empty((n, d))
+    A = np.empty((n, n))
+    for j in range(N):
+        D[:] = 0.0
+        for t in range(nt):
+            term = 1.0
+            for x in range(width):
+                term *= Z[j, grad_others[t, x]]
+            k, col = grad_k[t], grad_l[t]
+            for a in range(n):
+                D[a, col] += M[a, k] * term
+        if nu:
+            l0, l1 = unit_local[0], unit_local[1]
+            h0, h1 = Z[j, l0], Z[j, l1]
+            r = norms[j]
+            b00, b01 = (1.0 - h0 * h0) / r, (0.0 - h0 * h1) / r
+            b10, b11 = (0.0 - h1 * h0) / r, (1.0 - h1 * h1) / r
+            for a in range(n):
+                x0, x1 = D[a, l0], D[a, l1]
+                D[a, l0] = x0 * b00 + x1 * b10
+                D[a, l1] = x0 * b01 + x1 * b11
+        A[:] = 0.0
+        for a in range(n):
+            A[a, a] = keep[a]
+        for k in range(nr):
+            for a in range(n):
+                A[a, rest_idx[k]] += D[a, k]
+        for h in range(j):
+            for a in range(n):
+                for b in range(m):
+                    s = 0.0
+                    for e in range(n):
+                        s += A[a, e] * J[j, h, e, b]
+                    J[j + 1, h, a, b] = s
+        for a in range(n):
+            for b in range(m):
+                J[j + 1, j, a, b] = D[a, nr + b]
+
+
+@_njit
+def coverage(
+    C: np.ndarray,
+    radii: np.ndarray,
+    P: np.ndarray,
+    rest_idx: np.ndarray,
+    hw: np.ndarray,
+    reg_lo: np.ndarray,
+    reg_hi: np.ndarray,
+    gap: np.ndarray,
+    excess: np.ndarray,
+    inputs: np.ndarray,
+) -> None:
+    """`zonoreach.datadriven.reach.tube_coverage`'s ``excess`` and ``input_excess``.
+
+    For a tube of N >= 1 steps (C, radii (N + 1, n), P (N, m)) without ``unit_dims``;
+    written into ``excess`` (d,) and ``inputs`` (m,). The same min / max arithmetic.
+    """
+    N, m = P.shape[0], P.shape[1]
+    nr = rest_idx.shape[0]
+    for k in range(nr):
+        i = rest_idx[k]
+        lo = C[0, i] - radii[0, i]
+        hi = C[0, i] + radii[0, i]
+        for j in range(1, N):
+            lo = min(lo, C[j, i] - radii[j, i])
+            hi = max(hi, C[j, i] + radii[j, i])
+        excess[k] = max(max(reg_lo[k] - lo, hi - reg_hi[k]), 0.0)
+    for b in range(m):
+        pmin = P[0, b]
+        pmax = P[0, b]
+        for j in range(1, N):
+            pmin = min(pmin, P[j, b])
+            pmax = max(pmax, P[j, b])
+        k = nr + b
+        excess[k] = max(max(reg_lo[k] - (pmin - hw[b]), (pmax + hw[b]) - reg_hi[k]), 0.0)
+        u_lo, u_hi = reg_lo[k] - gap[b], reg_hi[k] + gap[b]
+        inputs[b] = max(max(u_lo - pmin, pmax - u_hi), 0.0)
+
+
+# ---------------------------------------------------------------------- loading
+_STATUS: dict[str, Any] = {}
+
+
+def _warm_up() -> None:
+    """Call both kernels once on a tiny problem (compiles them, or loads the cache).
+
+    The argument types are those of `zonoreach.datadriven.lifted` (C-contiguous,
+    writable float64 / int64 arrays), so real calls need no further compilation.
+    """
+    f64, i64 = np.float64, np.int64
+    # n = 1 state (a regressor), m = 1 input, features 1, x, u, x u.
+    ints = np.array([1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0], dtype=i64)
+    floats = np.array([0.1, 0.0, 1e-12], dtype=f64)
+    deg = np.array([0, 1, 1, 2], dtype=i64)
+    fac = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], dtype=i64)
+    points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
+    P = np.full((2, 1), 0.5)
+    C = np.empty((3, 1))
+    radii = np.empty((3, 1))
+    gflat = np.empty((2, 21))
+    Z = np.ones((2, 3))
+    norms = np.ones(2)
+    cover = np.empty(2)
+    empty_i = np.zeros(0, dtype=i64)
+    reach_steps(
+        0,
+        P,
+        np.array([0.5]),
+        np.array([[0.05]]),
+        ints,
+        floats,
+        np.array([0], dtype=i64),
+        np.zeros(1),
+        np.array([0], dtype=i64),
+        np.array([0], dtype=i64),
+        empty_i,
+        empty_i,
+        np.array([[0.01]]),
+        deg,
+        fac,
+        np.array([3], dtype=i64),
+        np.array([[0.0, 1.0, 0.0, 0.1]]),
+        np.zeros(1),
+        np.array([[1e-3, 1e-3]]),
+        np.array([1, 1], dtype=i64),
+        np.array([2e-3]),
+        np.array([0.1]),
+        np.zeros(1),
+        points,
+        np.ascontiguousarray(-2.0 * points.T),
+        np.einsum("ij,ij->j", points, points),
+        C,
+        radii,
+        gflat,
+        np.zeros(3, dtype=i64),
+        Z,
+        norms,
+        cover,
+    )
+    coverage(
+        C,
+        radii,
+        P,
+        np.array([0], dtype=i64),
+        np.array([0.01]),
+        np.array([-1.0, -1.0]),
+        np.array([1.0, 1.0]),
+        np.zeros(1),
+        np.empty(2),
+        np.empty(1),
+    )
+    J = np.zeros((3, 2, 1, 1))
+    jacobians(
+        Z,
+        norms,
+        ints,
+        empty_i,
+        np.zeros(1),
+        np.array([0], dtype=i64),
+        np.array([[0.0, 1.0, 0.0, 0.1]]),
+        np.array([1, 2, 3, 3], dtype=i64),
+        np.array([0, 1, 0, 1], dtype=i64),
+        np.array([[2], [2], [1], [0]], dtype=i64),
+        J,
+    )
+
+
+def compile_seconds() -> float | None:
+    """Return the seconds the first `load` of this process took (compile or cache load)."""
+    return _STATUS.get("seconds")
+
+
+def load() -> None:
+    """Make sure the compiled kernels are usable in this process, compiling them once.
+
+    Raises
+    ------
+    CompileError
+        numba cannot be imported (or ``ZONOREACH_NO_NUMBA`` is set), or compiling (or
+        running the warm-up of) the kernels failed; the message says why. The outcome is
+        remembered: later calls raise the same error at no cost.
+    """
+    if "error" in _STATUS:
+        raise CompileError(_STATUS["error"])
+    if _STATUS.get("ok"):
+        return
+    reason = None
+    if os.environ.get("ZONOREACH_NO_NUMBA"):
+        reason = "ZONOREACH_NO_NUMBA is set"
+    elif IMPORT_ERROR is not None or numba is None:
+        reason = f"numba could not be imported ({IMPORT_ERROR!r})"
+    else:
+        t = time.perf_counter()
+        try:
+            _warm_up()
+        except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
+            reason = f"the numba kernels failed to compile: {type(exc).__name__}: {exc}"
+        _STATUS["seconds"] = time.perf_counter() - t
+    if reason is not None:
+        _STATUS["error"] = reason
+        raise CompileError(reason)
+    _STATUS["ok"] = True
