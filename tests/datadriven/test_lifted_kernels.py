@@ -1,0 +1,269 @@
+"""The compiled reach path (`zonoreach.datadriven._kernels`) against the NumPy reference.
+
+`LiftedReach.reach` with ``backend="numba"`` must compute the tube of ``backend="numpy"``
+(the reference `_Engine`, itself tested against the step-by-step recursion in
+test_lifted.py): the same sets, column for column, to 1e-12 absolute and relative, the
+same centres, Jacobians and coverage. Checked on many seeded random initial sets and
+plans, on the unicycle and bicycle feature sets and on models that switch off the
+heading normalisation, the invariant coordinates, the local covering radius, or use a
+non-axis-aligned noise set. Then the loud fallback to NumPy when the kernels do not
+compile, and the backend switch's validation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from zonoreach.datadriven import Dataset, _kernels, audit_tube
+from zonoreach.datadriven.lifted import (
+    BICYCLE_FEATURES,
+    UNICYCLE_CUBIC_FEATURES,
+    LiftedReach,
+    _Engine,
+)
+from zonoreach.sets import Zonotope
+from zonoreach.sim.data import collect_data
+from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
+
+TOL = 1e-12
+
+
+def _close(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    """Assert |a - b| <= 1e-12 entrywise, and <= 1e-12 |b| where |b| >= 1 (same shape)."""
+    assert a.shape == b.shape, f"{what}: shapes {a.shape} != {b.shape}"
+    err = np.abs(a - b)
+    assert np.all(err <= TOL * np.maximum(1.0, np.abs(b))), f"{what}: max error {err.max()}"
+
+
+def _assert_same(fast: Any, ref: Any) -> None:
+    assert len(fast.sets) == len(ref.sets)
+    for k, (A, B) in enumerate(zip(fast.sets, ref.sets, strict=True)):
+        _close(A.center, B.center, f"center {k}")
+        _close(A.generators, B.generators, f"generators {k}")
+    _close(fast.centers, ref.centers, "centers")
+    _close(fast.jacobians, ref.jacobians, "jacobians")
+    _close(fast.plan, ref.plan, "plan")
+    cf, cr = fast.coverage, ref.coverage
+    _close(cf.radius, cr.radius, "coverage radius")
+    _close(cf.excess, cr.excess, "coverage excess")
+    _close(cf.input_excess, cr.input_excess, "input excess")
+    assert cf.names == cr.names and cf.tolerance == cr.tolerance
+    assert cf.covered == cr.covered
+    assert fast.plan_invariant_generators is False and fast.model is None
+
+
+def _compare(fast: LiftedReach, ref: LiftedReach, R0: Zonotope, plan: np.ndarray) -> bool:
+    """Compare the two paths; False when the reference fails (a set that blows up: both
+    must then raise the same error)."""
+    try:
+        expected = ref.reach(R0, plan)
+    except (ValueError, OverflowError, RuntimeWarning) as exc:  # warnings are errors here
+        with pytest.raises(type(exc)):
+            fast.reach(R0, plan)
+        return False
+    _assert_same(fast.reach(R0, plan), expected)
+    return True
+
+
+def _pair(model: LiftedReach) -> tuple[LiftedReach, LiftedReach]:
+    fast = dataclasses.replace(model, backend="numba")
+    ref = dataclasses.replace(model, backend="numpy")
+    return fast, ref
+
+
+@pytest.fixture(scope="module")
+def unicycle_data() -> tuple[Robot, Dataset, Zonotope]:
+    robot = Unicycle()
+    return robot, collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box)
+
+
+@pytest.fixture(scope="module")
+def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
+    robot, data, W = unicycle_data
+    bike = KinematicBicycle()
+    bike_data = collect_data(bike, 600, rng=1)
+    tilted = Zonotope(np.zeros(4), W.generators + np.roll(W.generators, 1, axis=0) * 0.5)
+    out = {
+        "unicycle": LiftedReach.fit(data, W),
+        "bicycle": LiftedReach.fit(
+            bike_data, Zonotope.box(*bike.noise_box), features=BICYCLE_FEATURES
+        ),
+        "cubic-order5": LiftedReach.fit(data, W, features=UNICYCLE_CUBIC_FEATURES, order=5),
+        "no-unit": LiftedReach.fit(data, W, unit_dims=(), input_halfwidth=[0.01, 0.0]),
+        "no-invariant": LiftedReach.fit(data, W, invariant_dims=(), unit_dims=(), order=3),
+        "global-paper": LiftedReach.fit(data, W, local_delta=False, lipschitz="paper"),
+        "tilted-cells3": LiftedReach.fit(data, tilted, max_cells=3),
+    }
+    robots = {"bicycle": bike}
+    return {name: (robots.get(name, robot), m) for name, m in out.items()}
+
+
+def _random_case(
+    robot: Robot, rng: np.random.Generator, max_steps: int
+) -> tuple[Zonotope, np.ndarray]:
+    x, y = rng.uniform(-1.0, 1.0, 2)
+    c = robot.state_from_pose(x, y, rng.uniform(-np.pi, np.pi))
+    kind = rng.uniform()
+    if kind < 0.35:  # a correlated set, possibly with more generators than the order
+        R0 = Zonotope(c, rng.normal(size=(4, int(rng.integers(1, 100)))) * 0.003)
+    elif kind < 0.9:  # a box, some widths zero
+        R0 = Zonotope.box(c, rng.uniform(0.0, 0.06, 4) * (rng.uniform(size=4) > 0.15))
+    else:  # a point
+        R0 = Zonotope.point(c)
+    lo = robot.input_lo + np.array([0.0, 0.01])
+    hi = robot.input_hi - 0.01
+    plan = rng.uniform(lo, hi, size=(int(rng.integers(0, max_steps + 1)), 2))
+    if plan.shape[0] and rng.uniform() < 0.5:
+        plan[-1] = 0.0  # the filter's braking step
+    return R0, plan
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "unicycle",
+        "bicycle",
+        "cubic-order5",
+        "no-unit",
+        "no-invariant",
+        "global-paper",
+        "tilted-cells3",
+    ],
+)
+def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:
+    robot, model = models[name]
+    fast, ref = _pair(model)
+    rng = np.random.default_rng(sum(map(ord, name)))
+    compared = 0
+    for i in range(30):
+        R0, plan = _random_case(robot, rng, 50 if i % 10 == 0 else 12)
+        compared += _compare(fast, ref, R0, plan)
+    assert compared >= 25
+    assert fast._engine.kernel is not None and ref._engine.kernel is None
+
+
+def test_default_backend_is_the_compiled_path(models: Any) -> None:
+    _, model = models["unicycle"]
+    fresh = dataclasses.replace(model)
+    assert fresh.backend == "auto"
+    fresh.reach(Zonotope.point(np.array([0.0, 0.0, 1.0, 0.0])), np.zeros((2, 2)))
+    assert fresh._engine.kernel is not None
+
+
+def test_steps_left_to_the_reference_are_handed_over(
+    models: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Steps the kernel declines go to `_Engine.step`, and the kernel resumes after them:
+    a wide heading set and one around h = 0 (the arc's box, every step), and a kernel
+    that declines step 3 of 8 (the others stay compiled). The tube is the reference's."""
+    robot, model = models["unicycle"]
+    fast, ref = _pair(model)
+    calls: list[int] = []
+    step = _Engine.step
+
+    def counting(self: _Engine, *args: Any, **kwargs: Any) -> Any:
+        calls.append(1)
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(_Engine, "step", counting)
+    plan = np.tile([0.3, 0.4], (8, 1))
+    wide = Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55])
+    origin = Zonotope.box([0.0, 0.0, 0.01, 0.0], [0.1, 0.1, 0.05, 0.05])  # holds h = 0
+    for R0 in (wide, origin):
+        tube = fast.reach(R0, plan)
+        assert len(calls) >= 1
+        calls.clear()
+        _assert_same(tube, ref.reach(R0, plan))
+        calls.clear()
+
+    real = _kernels.reach_steps
+
+    def declining(j0: int, P: np.ndarray, *args: Any) -> int:
+        if j0 <= 3 < P.shape[0]:
+            assert real(j0, P[:3], *args) == _kernels.DONE
+            return 3
+        return int(real(j0, P, *args))
+
+    monkeypatch.setattr(_kernels, "reach_steps", declining)
+    R0 = Zonotope.box(robot.state_from_pose(0.2, 0.1, 0.7), [0.02, 0.02, 0.01, 0.01])
+    tube = fast.reach(R0, plan)
+    assert len(calls) == 1
+    _assert_same(tube, ref.reach(R0, plan))
+
+
+def test_sets_that_blow_up_fail_as_the_reference(models: Any) -> None:
+    _, model = models["no-invariant"]
+    fast, ref = _pair(model)
+    R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01] * 4)
+    for scale in (1e30, 1e100):
+        assert not _compare(fast, ref, R0, np.tile([scale, scale], (6, 1)))
+
+
+def test_compiled_tubes_contain_the_true_trajectories(models: Any) -> None:
+    """Monte-Carlo on the compiled path (the default): rollouts of the simulator from
+    R0 stay in the tube (the soundness tests of test_lifted.py run on it too)."""
+    for name in ("unicycle", "bicycle"):
+        robot, model = models[name]
+        fast = dataclasses.replace(model, backend="numba")
+        rng = np.random.default_rng(7)
+        for psi in (2.5,):
+            R0 = Zonotope.box(robot.state_from_pose(0.3, -0.2, psi), [0.05, 0.05, 0.01, 0.01])
+            plan = rng.uniform(robot.input_lo + [0.0, 0.01], robot.input_hi - 0.01, (10, 2))
+            tube = fast.reach(R0, plan)
+            assert tube.coverage.covered
+            res = audit_tube(
+                robot, R0, plan, tube, n=300, rng=3, input_halfwidth=model.input_halfwidth
+            )
+            assert res.n_misses == 0, (name, psi, res.worst_violation)
+
+
+# ---------------------------------------------------------------------- the switch
+def test_fallback_to_numpy_is_loud(models: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    _, model = models["unicycle"]
+    R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.02, 0.02, 0.01, 0.01])
+    plan = np.tile([0.3, 0.1], (6, 1))
+    expected = dataclasses.replace(model, backend="numpy").reach(R0, plan)
+
+    def broken() -> None:
+        raise RuntimeError("LLVM ran out of luck")
+
+    monkeypatch.setattr(_kernels, "_STATUS", {})
+    monkeypatch.setattr(_kernels, "_warm_up", broken)
+    auto = dataclasses.replace(model)
+    with pytest.warns(_kernels.CompiledPathWarning, match="LLVM ran out of luck"):
+        tube = auto.reach(R0, plan)
+    assert issubclass(_kernels.CompiledPathWarning, RuntimeWarning)
+    assert auto._engine.kernel is None
+    _assert_same(tube, expected)
+    with pytest.raises(RuntimeError, match="numba.*unavailable"):
+        dataclasses.replace(model, backend="numba").reach(R0, plan)
+
+
+def test_fallback_without_numba_is_loud(models: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    _, model = models["unicycle"]
+    monkeypatch.setattr(_kernels, "_STATUS", {})
+    monkeypatch.setattr(_kernels, "IMPORT_ERROR", ImportError("No module named 'numba'"))
+    with pytest.warns(_kernels.CompiledPathWarning, match="numba could not be imported"):
+        dataclasses.replace(model).reach(Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]])
+    monkeypatch.setattr(_kernels, "_STATUS", {})
+    monkeypatch.setenv("ZONOREACH_NO_NUMBA", "1")
+    with pytest.warns(_kernels.CompiledPathWarning, match="ZONOREACH_NO_NUMBA"):
+        dataclasses.replace(model).reach(Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]])
+
+
+def test_backend_validation(models: Any, unicycle_data: Any) -> None:
+    _, model = models["unicycle"]
+    with pytest.raises(ValueError, match="backend must be one of"):
+        dataclasses.replace(model, backend="cuda")
+    _, data, W = unicycle_data
+    pca = LiftedReach.fit(data, W, reduction="pca")
+    with pytest.raises(ValueError, match="girard"):
+        dataclasses.replace(pca, backend="numba").reach(
+            Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]]
+        )
+    pca.reach(Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]])  # auto: NumPy, no warning
+    assert pca._engine.kernel is None
