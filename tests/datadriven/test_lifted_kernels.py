@@ -154,12 +154,34 @@ def test_default_backend_is_the_compiled_path(models: Any) -> None:
     assert fresh._engine.kernel is not None
 
 
+@pytest.mark.parametrize("name", ["unicycle", "bicycle"])
+def test_wide_heading_sets_take_the_arcs_box_as_the_reference(models: Any, name: str) -> None:
+    """Wide heading sets (the linear form of the normalisation is too loose: the box
+    hull of the arc, `_normalize_form`), sets around h = 0 (the full box) and long
+    plans whose sets grow wide as they leave the data."""
+    robot, model = models[name]
+    fast, ref = _pair(model)
+    rng = np.random.default_rng(5)
+    plan = np.tile([0.3, 0.4], (8, 1))
+    for R0 in (
+        Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55]),
+        Zonotope.box([0.0, 0.0, 0.01, 0.0], [0.1, 0.1, 0.05, 0.05]),  # holds h = 0
+        Zonotope(robot.state_from_pose(0.1, 0.2, -2.0), rng.normal(size=(4, 30)) * 0.08),
+    ):
+        assert _compare(fast, ref, R0, plan)
+    lo, hi = robot.input_lo + [0.0, 0.01], robot.input_hi - 0.01
+    for _ in range(3):
+        long = rng.uniform(lo, hi, size=(45, 2))
+        R0 = Zonotope.box(robot.state_from_pose(0.0, 0.0, rng.uniform(-3, 3)), [0.02] * 4)
+        assert _compare(fast, ref, R0, long)
+
+
 def test_steps_left_to_the_reference_are_handed_over(
     models: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Steps the kernel declines go to `_Engine.step`, and the kernel resumes after them:
-    a wide heading set and one around h = 0 (the arc's box, every step), and a kernel
-    that declines step 3 of 8 (the others stay compiled). The tube is the reference's."""
+    """A step the kernel declines (non-finite numbers, a heading of norm 0) goes to
+    `_Engine.step`, and the kernel resumes after it: here a kernel that declines step 3
+    of 8 (the others stay compiled). The tube is the reference's."""
     robot, model = models["unicycle"]
     fast, ref = _pair(model)
     calls: list[int] = []
@@ -169,17 +191,6 @@ def test_steps_left_to_the_reference_are_handed_over(
         calls.append(1)
         return step(self, *args, **kwargs)
 
-    monkeypatch.setattr(_Engine, "step", counting)
-    plan = np.tile([0.3, 0.4], (8, 1))
-    wide = Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55])
-    origin = Zonotope.box([0.0, 0.0, 0.01, 0.0], [0.1, 0.1, 0.05, 0.05])  # holds h = 0
-    for R0 in (wide, origin):
-        tube = fast.reach(R0, plan)
-        assert len(calls) >= 1
-        calls.clear()
-        _assert_same(tube, ref.reach(R0, plan))
-        calls.clear()
-
     real = _kernels.reach_steps
 
     def declining(j0: int, P: np.ndarray, *args: Any) -> int:
@@ -188,7 +199,9 @@ def test_steps_left_to_the_reference_are_handed_over(
             return 3
         return int(real(j0, P, *args))
 
+    monkeypatch.setattr(_Engine, "step", counting)
     monkeypatch.setattr(_kernels, "reach_steps", declining)
+    plan = np.tile([0.3, 0.4], (8, 1))
     R0 = Zonotope.box(robot.state_from_pose(0.2, 0.1, 0.7), [0.02, 0.02, 0.01, 0.01])
     tube = fast.reach(R0, plan)
     assert len(calls) == 1

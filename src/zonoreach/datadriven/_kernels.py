@@ -157,6 +157,142 @@ def _covering(
 
 
 @_njit
+def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarray:
+    """`_arc_box` of `_normalize_form`: the box hull (lo0, lo1, hi0, hi1) of the
+    normalised 2-D zonotope ``<a, G[[u0, u1]]>``, step by step as the reference.
+
+    The vertices of `zonotope_polygon` (`merge_parallel`: generators below 1e-14 of the
+    largest dropped, flipped into angles [0, pi), stably sorted by angle, those within
+    1e-12 rad summed), the test ``Zonotope(a, (V - a).T).contains(0)`` (2-D gauge over
+    the edge normals, tol 1e-9), a vertex at 0, then the extremes of cos and sin over
+    the vertices' angular range.
+    """
+    g = G.shape[1]
+    out = np.empty(4)
+    norms = np.empty(g)
+    big = 0.0
+    for x in range(g):
+        norms[x] = math.sqrt(G[u0, x] * G[u0, x] + G[u1, x] * G[u1, x])
+        big = max(big, norms[x])
+    gx = np.empty(g)
+    gy = np.empty(g)
+    ang = np.empty(g)
+    ng = 0
+    for x in range(g):
+        if norms[x] > 1e-14 * big:
+            vx, vy = G[u0, x], G[u1, x]
+            if vy < 0.0 or (vy == 0.0 and vx < 0.0):
+                vx, vy = -vx, -vy
+            gx[ng], gy[ng] = vx, vy
+            ang[ng] = math.atan2(vy, vx)
+            ng += 1
+    order = np.argsort(ang[:ng], kind="mergesort")
+    mx = np.zeros(max(ng, 1))
+    my = np.zeros(max(ng, 1))
+    q = 0
+    for x in range(ng):
+        t = order[x]
+        if x > 0 and ang[t] - ang[order[x - 1]] > 1e-12:
+            q += 1
+        mx[q] += gx[t]
+        my[q] += gy[t]
+    if ng:
+        q += 1
+    # Vertices (counter-clockwise from c - sum g; 1 for a point, 2 for a segment).
+    nv = 1 if q == 0 else (2 if q == 1 else 2 * q)
+    Vx = np.empty(nv)
+    Vy = np.empty(nv)
+    if q == 0:
+        Vx[0], Vy[0] = a0, a1
+    elif q == 1:
+        Vx[0], Vy[0] = a0 - mx[0], a1 - my[0]
+        Vx[1], Vy[1] = a0 + mx[0], a1 + my[0]
+    else:
+        sx = 0.0
+        sy = 0.0
+        for x in range(q):
+            sx += mx[x]
+            sy += my[x]
+        st_x, st_y = a0 - sx, a1 - sy
+        cx = 0.0
+        cy = 0.0
+        for x in range(nv):
+            Vx[x], Vy[x] = st_x + cx, st_y + cy
+            sgn = 2.0 if x < q else -2.0
+            cx += sgn * mx[x % q]
+            cy += sgn * my[x % q]
+    # Zonotope(a, (V - a).T).contains(0), the 2-D branch of `Zonotope.contains`.
+    Hx = np.empty(nv)
+    Hy = np.empty(nv)
+    hbig = 0.0
+    r0 = 0.0
+    r1 = 0.0
+    for x in range(nv):
+        Hx[x], Hy[x] = Vx[x] - a0, Vy[x] - a1
+        hbig = max(hbig, math.sqrt(Hx[x] * Hx[x] + Hy[x] * Hy[x]))
+        r0 += abs(Hx[x])
+        r1 += abs(Hy[x])
+    size = max(abs(a0), abs(a1)) + max(r0, r1)
+    tol = 1e-9
+    inside = True
+    n_nz = 0
+    for x in range(nv):
+        if math.sqrt(Hx[x] * Hx[x] + Hy[x] * Hy[x]) > 1e-14 * hbig:
+            n_nz += 1
+    for e in range(2 * n_nz if n_nz else 2):
+        if n_nz == 0:
+            nx, ny = (1.0, 0.0) if e == 0 else (0.0, 1.0)
+        else:
+            k = -1
+            cnt = -1
+            for x in range(nv):  # the (e mod n_nz)-th nonzero column
+                if math.sqrt(Hx[x] * Hx[x] + Hy[x] * Hy[x]) > 1e-14 * hbig:
+                    cnt += 1
+                    if cnt == e % n_nz:
+                        k = x
+                        break
+            if e < n_nz:
+                nx, ny = -Hy[k], Hx[k]
+            else:
+                nx, ny = Hx[k], Hy[k]
+            nn = math.sqrt(nx * nx + ny * ny)
+            nx, ny = nx / nn, ny / nn
+        den = 0.0
+        for x in range(nv):
+            den += abs(nx * Hx[x] + ny * Hy[x])
+        num = abs(-a0 * nx + -a1 * ny)
+        if not num <= (1.0 + tol) * den + tol * size:
+            inside = False
+            break
+    for x in range(nv):
+        if Vx[x] == 0.0 and Vy[x] == 0.0:
+            inside = True
+    if inside:
+        out[0], out[1], out[2], out[3] = -1.0, -1.0, 1.0, 1.0
+        return out
+    base = math.atan2(a1, a0)
+    lo_rel = np.inf
+    hi_rel = -np.inf
+    for x in range(nv):
+        diff = math.atan2(Vy[x], Vx[x]) - base
+        rel = math.atan2(math.sin(diff), math.cos(diff))
+        lo_rel = min(lo_rel, rel)
+        hi_rel = max(hi_rel, rel)
+    t1, t2 = base + lo_rel, base + hi_rel
+    c1, c2, s1, s2 = math.cos(t1), math.cos(t2), math.sin(t1), math.sin(t2)
+    out[0], out[2] = min(c1, c2), max(c1, c2)
+    out[1], out[3] = min(s1, s2), max(s1, s2)
+    k = math.ceil(t1 / (np.pi / 2))
+    top = math.floor(t2 / (np.pi / 2))
+    while k <= top:
+        t = k * (np.pi / 2)
+        out[0], out[2] = min(out[0], math.cos(t)), max(out[2], math.cos(t))
+        out[1], out[3] = min(out[1], math.sin(t)), max(out[3], math.sin(t))
+        k += 1
+    return out
+
+
+@_njit
 def _enclose(
     z0: np.ndarray,
     Gz: np.ndarray,
@@ -413,6 +549,8 @@ def reach_steps(
             z0[nr + i] = P[j, i]
         rho_c = 1.0
         dev = 0.0
+        hn0 = 0.0
+        hn1 = 0.0
         if nu:
             u0, u1 = unit_state[0], unit_state[1]
             l0, l1 = unit_local[0], unit_local[1]
@@ -421,6 +559,7 @@ def reach_steps(
             if not rho_c > 0.0:
                 return j
             n0, n1 = a0 / rho_c, a1 / rho_c
+            hn0, hn1 = n0, n1
             if has_hedge:  # `_norm_deviation`
                 rho = math.hypot(a0, a1)
                 m0, m1 = a0 / rho, a1 / rho
@@ -430,7 +569,7 @@ def reach_steps(
                     Hd += abs(m0 * G[u0, x] + m1 * G[u1, x])
                     Td += abs(-m1 * G[u0, x] + m0 * G[u1, x])
                 dev = max(abs(rho - Hd - 1.0), abs(math.hypot(rho + Hd, Td) - 1.0))
-            # `_Engine._heading`: the linear form of the normalisation.
+            # `_Engine._heading`: the linear form of the normalisation, or the arc's box.
             H = 0.0
             T = 0.0
             for x in range(g):
@@ -441,26 +580,41 @@ def reach_steps(
                 H += abs(n0 * ga + n1 * gb)
                 T += abs(tang)
                 Gz[l0, x] = tang  # scaled below
-            if not H < 0.5 * rho_c:
-                return j
-            phi_max = math.atan2(T, rho_c - H)
-            r_lo, r_hi = rho_c - H, math.hypot(rho_c + H, T)
-            e_t = T * max(1.0 / r_lo - 1.0 / rho_c, 1.0 / rho_c - 1.0 / r_hi)
-            e_n = 1.0 - math.cos(phi_max)
-            lin0, lin1 = abs(n1) * T / rho_c, abs(n0) * T / rho_c
-            rem0 = abs(n0 * e_n) + abs(n1 * e_t)
-            rem1 = abs(n1 * e_n) + abs(n0 * e_t)
-            width = (lin0 + rem0) + (lin1 + rem1)
-            if not width <= ARC_SLACK * (max(lin0 - rem0, 0.0) + max(lin1 - rem1, 0.0)):
-                return j
-            z0[l0], z0[l1] = n0, n1
-            f0, f1 = -n1 / rho_c, n0 / rho_c
-            for x in range(g):
-                tang = Gz[l0, x]
-                Gz[l0, x] = f0 * tang
-                Gz[l1, x] = f1 * tang
-            Gz[l0, g + mu], Gz[l0, g + mu + 1] = n0 * e_n, -n1 * e_t
-            Gz[l1, g + mu], Gz[l1, g + mu + 1] = n1 * e_n, n0 * e_t
+            linear = H < 0.5 * rho_c
+            ok = False
+            width = 0.0
+            e_t = 0.0
+            e_n = 0.0
+            if linear:
+                phi_max = math.atan2(T, rho_c - H)
+                r_lo, r_hi = rho_c - H, math.hypot(rho_c + H, T)
+                e_t = T * max(1.0 / r_lo - 1.0 / rho_c, 1.0 / rho_c - 1.0 / r_hi)
+                e_n = 1.0 - math.cos(phi_max)
+                lin0, lin1 = abs(n1) * T / rho_c, abs(n0) * T / rho_c
+                rem0 = abs(n0 * e_n) + abs(n1 * e_t)
+                rem1 = abs(n1 * e_n) + abs(n0 * e_t)
+                width = (lin0 + rem0) + (lin1 + rem1)
+                ok = width <= ARC_SLACK * (max(lin0 - rem0, 0.0) + max(lin1 - rem1, 0.0))
+            if not ok:
+                arc = _arc_box(a0, a1, G, u0, u1)
+                arc_w = (arc[2] - arc[0]) + (arc[3] - arc[1])
+                ok = linear and width <= ARC_SLACK * 0.5 * arc_w
+            if ok:
+                z0[l0], z0[l1] = n0, n1
+                f0, f1 = -n1 / rho_c, n0 / rho_c
+                for x in range(g):
+                    tang = Gz[l0, x]
+                    Gz[l0, x] = f0 * tang
+                    Gz[l1, x] = f1 * tang
+                Gz[l0, g + mu], Gz[l0, g + mu + 1] = n0 * e_n, -n1 * e_t
+                Gz[l1, g + mu], Gz[l1, g + mu + 1] = n1 * e_n, n0 * e_t
+            else:  # the arc's box: no correlation with the state's symbols
+                z0[l0], z0[l1] = 0.5 * (arc[0] + arc[2]), 0.5 * (arc[1] + arc[3])
+                for x in range(g):
+                    Gz[l0, x] = 0.0
+                    Gz[l1, x] = 0.0
+                Gz[l0, g + mu], Gz[l0, g + mu + 1] = 0.5 * (arc[2] - arc[0]), 0.0
+                Gz[l1, g + mu], Gz[l1, g + mu + 1] = 0.0, 0.5 * (arc[3] - arc[1])
         finite = True
         for k in range(d):
             s = 0.0
@@ -552,6 +706,9 @@ def reach_steps(
         gcount[j + 1] = gnew
         for k in range(d):
             Z[j, k] = z0[k]
+        if nu:  # the linearisation point: the normalised centre heading
+            Z[j, unit_local[0]] = hn0
+            Z[j, unit_local[1]] = hn1
         norms[j] = rho_c
         cover[j] = cov
     return DONE
