@@ -128,18 +128,44 @@ def _covering(
         if sq_q[i] <= limit:
             near[nn] = i
             nn += 1
-    # Cell centres in the order of np.indices (last dimension fastest).
+    # Cell centres in the order of np.indices (last dimension fastest). The samples are
+    # sorted by their first coordinate (`_Kernel`), so the scan from the centre outwards
+    # stops once the first term alone reaches the nearest squared distance found: the
+    # rounded partial sums only grow, so the skipped samples cannot be nearer and the
+    # minimum is that of the full scan, bit for bit.
     idx = np.zeros(d, dtype=np.int64)
     centre = np.empty(d)
     best = -np.inf
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
+        c0 = centre[0]
+        a, b = 0, nn
+        while a < b:  # first near sample with x0 >= c0
+            h = (a + b) // 2
+            if points[0, near[h]] < c0:
+                a = h + 1
+            else:
+                b = h
         low = np.inf
-        for t in range(nn):
+        for t in range(a, nn):
             i = near[t]
-            s = 0.0
-            for k in range(d):
+            diff = points[0, i] - c0
+            s = diff * diff
+            if not s < low:
+                break
+            for k in range(1, d):
+                diff = points[k, i] - centre[k]
+                s += diff * diff
+            if s < low:
+                low = s
+        for t in range(a - 1, -1, -1):
+            i = near[t]
+            diff = points[0, i] - c0
+            s = diff * diff
+            if not s < low:
+                break
+            for k in range(1, d):
                 diff = points[k, i] - centre[k]
                 s += diff * diff
             if s < low:
@@ -235,22 +261,17 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
     size = max(abs(a0), abs(a1)) + max(r0, r1)
     tol = 1e-9
     inside = True
+    nz = np.empty(nv, dtype=np.int64)
     n_nz = 0
     for x in range(nv):
         if math.sqrt(Hx[x] * Hx[x] + Hy[x] * Hy[x]) > 1e-14 * hbig:
+            nz[n_nz] = x
             n_nz += 1
     for e in range(2 * n_nz if n_nz else 2):
         if n_nz == 0:
             nx, ny = (1.0, 0.0) if e == 0 else (0.0, 1.0)
         else:
-            k = -1
-            cnt = -1
-            for x in range(nv):  # the (e mod n_nz)-th nonzero column
-                if math.sqrt(Hx[x] * Hx[x] + Hy[x] * Hy[x]) > 1e-14 * hbig:
-                    cnt += 1
-                    if cnt == e % n_nz:
-                        k = x
-                        break
+            k = nz[e % n_nz]
             if e < n_nz:
                 nx, ny = -Hy[k], Hx[k]
             else:
