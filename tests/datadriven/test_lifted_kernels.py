@@ -259,7 +259,11 @@ def test_fallback_to_numpy_is_loud(models: Any, monkeypatch: pytest.MonkeyPatch)
 def test_fallback_without_numba_is_loud(models: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     _, model = models["unicycle"]
     monkeypatch.setattr(_kernels, "_STATUS", {})
-    monkeypatch.setattr(_kernels, "IMPORT_ERROR", ImportError("No module named 'numba'"))
+
+    def missing() -> None:
+        raise ImportError("No module named 'numba'")
+
+    monkeypatch.setattr(_kernels, "_import_numba", missing)
     with pytest.warns(_kernels.CompiledPathWarning, match="numba could not be imported"):
         dataclasses.replace(model).reach(Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]])
     monkeypatch.setattr(_kernels, "_STATUS", {})

@@ -11,10 +11,11 @@ check 1e-12) and compute the same enclosure. The rare cases the kernel does not 
 (the arc's box of a wide heading set, a heading of norm 0, non-finite sets) make it stop
 at that step and hand it to the reference (`reach_steps` returns the step's index).
 
-numba is a dependency; when it cannot be imported or the kernels do not compile,
-`load` raises `CompileError` and the caller falls back to the NumPy path with a
-`CompiledPathWarning`. Without numba the functions below stay plain Python (slow, but
-the same code: the tests can run them either way).
+numba is a dependency, imported by `load` only (not with the package: it takes about a
+second); when it cannot be imported or the kernels do not compile, `load` raises
+`CompileError` and the caller falls back to the NumPy path with a `CompiledPathWarning`.
+Until `load` compiles them, the functions below are plain Python (slow, but the same
+code).
 """
 
 from __future__ import annotations
@@ -28,18 +29,17 @@ import numpy as np
 
 __all__ = ["CompileError", "CompiledPathWarning", "compile_seconds", "load"]
 
-try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
-    import numba
 
-    _njit: Any = numba.njit(cache=True, nogil=True)
-    IMPORT_ERROR: BaseException | None = None
-except Exception as exc:  # ImportError, or a numba broken against this numpy
-    numba = None  # type: ignore[assignment]
+def _njit(f: Any) -> Any:
+    """Mark ``f`` as a kernel: `load` compiles it (numba is imported only then)."""
+    _KERNELS.append(f.__name__)
+    return f
 
-    def _njit(f: Any) -> Any:
-        return f
 
-    IMPORT_ERROR = exc
+#: The kernels, callees first (`load` replaces each by its numba dispatcher).
+_KERNELS: list[str] = []
+#: The compiled dispatchers, by name, once `load` made them.
+_JIT: dict[str, Any] = {}
 
 
 class CompiledPathWarning(RuntimeWarning):
@@ -920,6 +920,12 @@ def _warm_up() -> None:
     )
 
 
+def _import_numba() -> Any:
+    import numba
+
+    return numba
+
+
 def compile_seconds() -> float | None:
     """Return the seconds the first `load` of this process took (compile or cache load)."""
     return _STATUS.get("seconds")
@@ -940,13 +946,21 @@ def load() -> None:
     if _STATUS.get("ok"):
         return
     reason = None
+    t = time.perf_counter()
     if os.environ.get("ZONOREACH_NO_NUMBA"):
         reason = "ZONOREACH_NO_NUMBA is set"
-    elif IMPORT_ERROR is not None or numba is None:
-        reason = f"numba could not be imported ({IMPORT_ERROR!r})"
     else:
-        t = time.perf_counter()
         try:
+            numba = _import_numba()
+        except Exception as exc:  # ImportError, or a numba broken against this numpy
+            reason = f"numba could not be imported ({type(exc).__name__}: {exc})"
+    if reason is None:
+        try:
+            if not _JIT:
+                njit = numba.njit(cache=True, nogil=True)
+                g = globals()
+                for name in _KERNELS:  # callees first: their callers see dispatchers
+                    g[name] = _JIT[name] = njit(g[name])
             _warm_up()
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba kernels failed to compile: {type(exc).__name__}: {exc}"
