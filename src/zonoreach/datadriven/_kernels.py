@@ -486,6 +486,103 @@ def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndar
 
 
 @_njit
+def jacobians(
+    Z: np.ndarray,
+    norms: np.ndarray,
+    ints: np.ndarray,
+    unit_local: np.ndarray,
+    keep: np.ndarray,
+    rest_idx: np.ndarray,
+    M: np.ndarray,
+    grad_k: np.ndarray,
+    grad_l: np.ndarray,
+    grad_others: np.ndarray,
+    J: np.ndarray,
+) -> None:
+    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach`, written into J."""
+    n, nr, d, m, nu = ints[0], ints[1], ints[2], ints[3], ints[5]
+    N = Z.shape[0]
+    nt, width = grad_others.shape[0], grad_others.shape[1]
+    D = np.empty((n, d))
+    A = np.empty((n, n))
+    for j in range(N):
+        D[:] = 0.0
+        for t in range(nt):
+            term = 1.0
+            for x in range(width):
+                term *= Z[j, grad_others[t, x]]
+            k, col = grad_k[t], grad_l[t]
+            for a in range(n):
+                D[a, col] += M[a, k] * term
+        if nu:
+            l0, l1 = unit_local[0], unit_local[1]
+            h0, h1 = Z[j, l0], Z[j, l1]
+            r = norms[j]
+            b00, b01 = (1.0 - h0 * h0) / r, (0.0 - h0 * h1) / r
+            b10, b11 = (0.0 - h1 * h0) / r, (1.0 - h1 * h1) / r
+            for a in range(n):
+                x0, x1 = D[a, l0], D[a, l1]
+                D[a, l0] = x0 * b00 + x1 * b10
+                D[a, l1] = x0 * b01 + x1 * b11
+        A[:] = 0.0
+        for a in range(n):
+            A[a, a] = keep[a]
+        for k in range(nr):
+            for a in range(n):
+                A[a, rest_idx[k]] += D[a, k]
+        for h in range(j):
+            for a in range(n):
+                for b in range(m):
+                    s = 0.0
+                    for e in range(n):
+                        s += A[a, e] * J[j, h, e, b]
+                    J[j + 1, h, a, b] = s
+        for a in range(n):
+            for b in range(m):
+                J[j + 1, j, a, b] = D[a, nr + b]
+
+
+@_njit
+def coverage(
+    C: np.ndarray,
+    radii: np.ndarray,
+    P: np.ndarray,
+    rest_idx: np.ndarray,
+    hw: np.ndarray,
+    reg_lo: np.ndarray,
+    reg_hi: np.ndarray,
+    gap: np.ndarray,
+    excess: np.ndarray,
+    inputs: np.ndarray,
+) -> None:
+    """`zonoreach.datadriven.reach.tube_coverage`'s ``excess`` and ``input_excess``.
+
+    For a tube of N >= 1 steps (C, radii (N + 1, n), P (N, m)) without ``unit_dims``;
+    written into ``excess`` (d,) and ``inputs`` (m,). The same min / max arithmetic.
+    """
+    N, m = P.shape[0], P.shape[1]
+    nr = rest_idx.shape[0]
+    for k in range(nr):
+        i = rest_idx[k]
+        lo = C[0, i] - radii[0, i]
+        hi = C[0, i] + radii[0, i]
+        for j in range(1, N):
+            lo = min(lo, C[j, i] - radii[j, i])
+            hi = max(hi, C[j, i] + radii[j, i])
+        excess[k] = max(max(reg_lo[k] - lo, hi - reg_hi[k]), 0.0)
+    for b in range(m):
+        pmin = P[0, b]
+        pmax = P[0, b]
+        for j in range(1, N):
+            pmin = min(pmin, P[j, b])
+            pmax = max(pmax, P[j, b])
+        k = nr + b
+        excess[k] = max(max(reg_lo[k] - (pmin - hw[b]), (pmax + hw[b]) - reg_hi[k]), 0.0)
+        u_lo, u_hi = reg_lo[k] - gap[b], reg_hi[k] + gap[b]
+        inputs[b] = max(max(u_lo - pmin, pmax - u_hi), 0.0)
+
+
+@_njit
 def reach_steps(
     j0: int,
     P: np.ndarray,
@@ -520,14 +617,27 @@ def reach_steps(
     Z: np.ndarray,
     norms: np.ndarray,
     cover: np.ndarray,
+    grad_k: np.ndarray,
+    grad_l: np.ndarray,
+    grad_others: np.ndarray,
+    J: np.ndarray,
+    hw: np.ndarray,
+    reg_lo: np.ndarray,
+    reg_hi: np.ndarray,
+    gap: np.ndarray,
+    excess: np.ndarray,
+    inputs: np.ndarray,
 ) -> int:
     """Run the steps ``j0 ..`` of the recursion from ``<c_in, G_in>`` (the set of step j0).
 
     ``ints`` = (n, nr, d, m, mu, nu, max_gens, n_keep, local_delta, max_cells, has_hedge),
     ``floats`` = (delta, hedge_unit, slack). Step j writes ``C[j+1]``, ``radii[j+1]``,
     ``gcount[j+1]`` (its generators: ``gflat[j, : n * gcount[j+1]]`` in C order, shape
-    (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``. Returns `DONE`, or the index of
-    the first step the kernel leaves to the reference (nothing of it written).
+    (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``; from ``j0 = 0`` also ``C[0]``
+    and ``radii[0]``. Returns the index of the first step the kernel leaves to the
+    reference (nothing of it written), or `DONE` after the last step, having then written
+    the Jacobians of all steps into J (`jacobians`) and, for N >= 1, the coverage into
+    ``excess`` and ``inputs`` (`coverage`).
     """
     n, nr, d, m, mu, nu = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
     max_gens, n_keep, local_delta, max_cells, has_hedge = (
@@ -548,6 +658,13 @@ def reach_steps(
             n_single += 1
     c = c_in.copy()
     G = G_in.copy()
+    if j0 == 0:
+        for i in range(n):
+            s = 0.0
+            for x in range(G.shape[1]):
+                s += abs(G[i, x])
+            C[0, i] = c[i]
+            radii[0, i] = s
     z0 = np.empty(d)
     s_z = np.empty(d)
     lo = np.empty(d)
@@ -732,104 +849,10 @@ def reach_steps(
             Z[j, unit_local[1]] = hn1
         norms[j] = rho_c
         cover[j] = cov
+    jacobians(Z, norms, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
+    if N:
+        coverage(C, radii, P, rest_idx, hw, reg_lo, reg_hi, gap, excess, inputs)
     return DONE
-
-
-@_njit
-def jacobians(
-    Z: np.ndarray,
-    norms: np.ndarray,
-    ints: np.ndarray,
-    unit_local: np.ndarray,
-    keep: np.ndarray,
-    rest_idx: np.ndarray,
-    M: np.ndarray,
-    grad_k: np.ndarray,
-    grad_l: np.ndarray,
-    grad_others: np.ndarray,
-    J: np.ndarray,
-) -> None:
-    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach`, written into J."""
-    n, nr, d, m, nu = ints[0], ints[1], ints[2], ints[3], ints[5]
-    N = Z.shape[0]
-    nt, width = grad_others.shape[0], grad_others.shape[1]
-    D = np.empty((n, d))
-    A = np.empty((n, n))
-    for j in range(N):
-        D[:] = 0.0
-        for t in range(nt):
-            term = 1.0
-            for x in range(width):
-                term *= Z[j, grad_others[t, x]]
-            k, col = grad_k[t], grad_l[t]
-            for a in range(n):
-                D[a, col] += M[a, k] * term
-        if nu:
-            l0, l1 = unit_local[0], unit_local[1]
-            h0, h1 = Z[j, l0], Z[j, l1]
-            r = norms[j]
-            b00, b01 = (1.0 - h0 * h0) / r, (0.0 - h0 * h1) / r
-            b10, b11 = (0.0 - h1 * h0) / r, (1.0 - h1 * h1) / r
-            for a in range(n):
-                x0, x1 = D[a, l0], D[a, l1]
-                D[a, l0] = x0 * b00 + x1 * b10
-                D[a, l1] = x0 * b01 + x1 * b11
-        A[:] = 0.0
-        for a in range(n):
-            A[a, a] = keep[a]
-        for k in range(nr):
-            for a in range(n):
-                A[a, rest_idx[k]] += D[a, k]
-        for h in range(j):
-            for a in range(n):
-                for b in range(m):
-                    s = 0.0
-                    for e in range(n):
-                        s += A[a, e] * J[j, h, e, b]
-                    J[j + 1, h, a, b] = s
-        for a in range(n):
-            for b in range(m):
-                J[j + 1, j, a, b] = D[a, nr + b]
-
-
-@_njit
-def coverage(
-    C: np.ndarray,
-    radii: np.ndarray,
-    P: np.ndarray,
-    rest_idx: np.ndarray,
-    hw: np.ndarray,
-    reg_lo: np.ndarray,
-    reg_hi: np.ndarray,
-    gap: np.ndarray,
-    excess: np.ndarray,
-    inputs: np.ndarray,
-) -> None:
-    """`zonoreach.datadriven.reach.tube_coverage`'s ``excess`` and ``input_excess``.
-
-    For a tube of N >= 1 steps (C, radii (N + 1, n), P (N, m)) without ``unit_dims``;
-    written into ``excess`` (d,) and ``inputs`` (m,). The same min / max arithmetic.
-    """
-    N, m = P.shape[0], P.shape[1]
-    nr = rest_idx.shape[0]
-    for k in range(nr):
-        i = rest_idx[k]
-        lo = C[0, i] - radii[0, i]
-        hi = C[0, i] + radii[0, i]
-        for j in range(1, N):
-            lo = min(lo, C[j, i] - radii[j, i])
-            hi = max(hi, C[j, i] + radii[j, i])
-        excess[k] = max(max(reg_lo[k] - lo, hi - reg_hi[k]), 0.0)
-    for b in range(m):
-        pmin = P[0, b]
-        pmax = P[0, b]
-        for j in range(1, N):
-            pmin = min(pmin, P[j, b])
-            pmax = max(pmax, P[j, b])
-        k = nr + b
-        excess[k] = max(max(reg_lo[k] - (pmin - hw[b]), (pmax + hw[b]) - reg_hi[k]), 0.0)
-        u_lo, u_hi = reg_lo[k] - gap[b], reg_hi[k] + gap[b]
-        inputs[b] = max(max(u_lo - pmin, pmax - u_hi), 0.0)
 
 
 # ---------------------------------------------------------------------- loading
@@ -837,7 +860,7 @@ _STATUS: dict[str, Any] = {}
 
 
 def _warm_up() -> None:
-    """Call both kernels once on a tiny problem (compiles them, or loads the cache).
+    """Call the kernels once on a tiny problem (compiles them, or loads the cache).
 
     The argument types are those of `zonoreach.datadriven.lifted` (C-contiguous,
     writable float64 / int64 arrays), so real calls need no further compilation.
@@ -849,17 +872,10 @@ def _warm_up() -> None:
     deg = np.array([0, 1, 1, 2], dtype=i64)
     fac = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], dtype=i64)
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
-    P = np.full((2, 1), 0.5)
-    C = np.empty((3, 1))
-    radii = np.empty((3, 1))
-    gflat = np.empty((2, 21))
-    Z = np.ones((2, 3))
-    norms = np.ones(2)
-    cover = np.empty(2)
     empty_i = np.zeros(0, dtype=i64)
-    reach_steps(
+    status = reach_steps(
         0,
-        P,
+        np.full((2, 1), 0.5),
         np.array([0.5]),
         np.array([[0.05]]),
         ints,
@@ -884,40 +900,26 @@ def _warm_up() -> None:
         points,
         np.ascontiguousarray(-2.0 * points.T),
         np.einsum("ij,ij->j", points, points),
-        C,
-        radii,
-        gflat,
+        np.empty((3, 1)),
+        np.empty((3, 1)),
+        np.empty((2, 21)),
         np.zeros(3, dtype=i64),
-        Z,
-        norms,
-        cover,
-    )
-    coverage(
-        C,
-        radii,
-        P,
-        np.array([0], dtype=i64),
+        np.ones((2, 3)),
+        np.ones(2),
+        np.empty(2),
+        np.array([1, 2, 3, 3], dtype=i64),
+        np.array([0, 1, 0, 1], dtype=i64),
+        np.array([[2], [2], [1], [0]], dtype=i64),
+        np.zeros((3, 2, 1, 1)),
         np.array([0.01]),
         np.array([-1.0, -1.0]),
         np.array([1.0, 1.0]),
         np.zeros(1),
-        np.empty(2),
-        np.empty(1),
-    )
-    J = np.zeros((3, 2, 1, 1))
-    jacobians(
-        Z,
-        norms,
-        ints,
-        empty_i,
+        np.zeros(2),
         np.zeros(1),
-        np.array([0], dtype=i64),
-        np.array([[0.0, 1.0, 0.0, 0.1]]),
-        np.array([1, 2, 3, 3], dtype=i64),
-        np.array([0, 1, 0, 1], dtype=i64),
-        np.array([[2], [2], [1], [0]], dtype=i64),
-        J,
     )
+    if status != DONE:
+        raise RuntimeError(f"the warm-up stopped at step {status}")
 
 
 def _import_numba() -> Any:

@@ -1145,11 +1145,12 @@ class _Kernel:
         cover = np.empty(N)
         gflat = np.empty((N, self.row))
         gcount = np.zeros(N + 1, dtype=np.int64)
+        J = np.zeros((N + 1, N, n, m))
+        excess, inputs = np.zeros(self.d), np.zeros(m)
         c, G = _contiguous(R0.center), _contiguous(R0.generators)
-        C[0], radii[0] = c, _add(np.abs(G), 1)
         Pc = _contiguous(P)
         j = 0
-        while j < N:
+        while True:  # one call unless the kernel leaves a step to the reference
             j = _kernels.reach_steps(
                 j, Pc, c, G, self.ints, self.floats, self.rest_idx, self.keep,
                 self.plain_local, self.plain_state, self.unit_local, self.unit_state,
@@ -1157,11 +1158,14 @@ class _Kernel:
                 self.wz_count, self.box_base, self.eps_factor, self.hedge_rest,
                 self.points, self.minus_2pt, self.sq_norms,
                 C, radii, gflat, gcount, Z, norms, cover,
+                self.grad_k, self.grad_l, self.grad_others, J,
+                self.hw, self.reg_lo, self.reg_hi, self.gap, excess, inputs,
             )  # fmt: skip
             if j == _kernels.DONE:
                 break
-            # A step the kernel leaves to the reference (wide heading set, not finite).
-            if j > 0:
+            # A step the kernel leaves to the reference (a heading of norm 0, or numbers
+            # that are not finite: the reference then raises).
+            if j > 0:  # (the kernel wrote C[0] and radii[0] before its first step)
                 g = int(gcount[j])
                 c, G = C[j].copy(), gflat[j - 1, : n * g].reshape(n, g).copy()
             c, G, r, cover[j], norms[j] = engine.step(c, G, Pc[j], Z[j])
@@ -1172,19 +1176,8 @@ class _Kernel:
             gflat[j, : n * g] = G.ravel()
             gflat[j, n * self.max_gens :] = r
             G = _contiguous(G)
+            c = _contiguous(c)
             j += 1
-        J = np.zeros((N + 1, N, n, m))
-        if N:
-            _kernels.jacobians(
-                Z, norms, self.ints, self.unit_local, self.keep, self.rest_idx, self.M,
-                self.grad_k, self.grad_l, self.grad_others, J,
-            )  # fmt: skip
-        excess, inputs = np.zeros(self.d), np.zeros(m)
-        if N:
-            _kernels.coverage(
-                C, radii, Pc, self.rest_idx, self.hw, self.reg_lo, self.reg_hi, self.gap,
-                excess, inputs,
-            )  # fmt: skip
         for a in (gflat, C, J, Pc, excess, inputs, cover):
             a.setflags(write=False)
         sets = [R0]
