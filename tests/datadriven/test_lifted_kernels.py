@@ -22,6 +22,7 @@ from zonoreach.datadriven import Dataset, _kernels, audit_tube
 from zonoreach.datadriven.lifted import (
     BICYCLE_FEATURES,
     UNICYCLE_CUBIC_FEATURES,
+    UNICYCLE_FEATURES,
     LiftedReach,
     _Engine,
 )
@@ -87,16 +88,28 @@ def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
     bike = KinematicBicycle()
     bike_data = collect_data(bike, 600, rng=1)
     tilted = Zonotope(np.zeros(4), W.generators + np.roll(W.generators, 1, axis=0) * 0.5)
+    # The sim's settings (zonoreach.sim.arms.make_model), then variations of them, then
+    # the library's generic defaults (bilinear features, no invariant coordinates).
+    sim = {"features": UNICYCLE_FEATURES, "invariant_dims": (0, 1), "unit_dims": (2, 3)}
     out = {
-        "unicycle": LiftedReach.fit(data, W),
+        "unicycle": LiftedReach.fit(data, W, **sim),
         "bicycle": LiftedReach.fit(
-            bike_data, Zonotope.box(*bike.noise_box), features=BICYCLE_FEATURES
+            bike_data,
+            Zonotope.box(*bike.noise_box),
+            features=BICYCLE_FEATURES,
+            invariant_dims=(0, 1),
+            unit_dims=(2, 3),
         ),
-        "cubic-order5": LiftedReach.fit(data, W, features=UNICYCLE_CUBIC_FEATURES, order=5),
-        "no-unit": LiftedReach.fit(data, W, unit_dims=(), input_halfwidth=[0.01, 0.0]),
+        "cubic-order5": LiftedReach.fit(
+            data, W, **{**sim, "features": UNICYCLE_CUBIC_FEATURES}, order=5
+        ),
+        "no-unit": LiftedReach.fit(
+            data, W, **{**sim, "unit_dims": ()}, input_halfwidth=[0.01, 0.0]
+        ),
         "no-invariant": LiftedReach.fit(data, W, invariant_dims=(), unit_dims=(), order=3),
-        "global-paper": LiftedReach.fit(data, W, local_delta=False, lipschitz="paper"),
-        "tilted-cells3": LiftedReach.fit(data, tilted, max_cells=3),
+        "global-paper": LiftedReach.fit(data, W, **sim, local_delta=False, lipschitz="paper"),
+        "tilted-cells3": LiftedReach.fit(data, tilted, **sim, max_cells=3),
+        "defaults": LiftedReach.fit(data, W),
     }
     robots = {"bicycle": bike}
     return {name: (robots.get(name, robot), m) for name, m in out.items()}
@@ -132,6 +145,7 @@ def _random_case(
         "no-invariant",
         "global-paper",
         "tilted-cells3",
+        "defaults",
     ],
 )
 def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:
@@ -139,8 +153,11 @@ def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> 
     fast, ref = _pair(model)
     rng = np.random.default_rng(sum(map(ord, name)))
     compared = 0
+    # The generic defaults (positions among the regressors) leave the data within a few
+    # steps and their 50-step sets grow to 1e90, where rounding is all that is compared.
+    longest = 12 if name == "defaults" else 50
     for i in range(30):
-        R0, plan = _random_case(robot, rng, 50 if i % 10 == 0 else 12)
+        R0, plan = _random_case(robot, rng, longest if i % 10 == 0 else 12)
         compared += _compare(fast, ref, R0, plan)
     assert compared >= 25
     assert fast._engine.kernel is not None and ref._engine.kernel is None
