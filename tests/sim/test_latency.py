@@ -14,7 +14,13 @@ import pytest
 from zonoreach.observation import Observation
 from zonoreach.sim import SCENARIOS
 from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
-from zonoreach.sim.latency import BackgroundPlanner, DelayedPlanner, rebase_plan
+from zonoreach.sim.latency import (
+    BackgroundPlanner,
+    DelayedPlanner,
+    predict_observation,
+    rebase_plan,
+)
+from zonoreach.sim.robots import Unicycle
 
 
 def _obs(step: int = 0, horizon: int = 3, dt: float = 0.1) -> Observation:
@@ -115,6 +121,103 @@ def test_delayed_planner_resets_when_the_steps_restart() -> None:
         p.plan(_obs(step=t))
     assert p.plan(_obs(step=0)) is None  # a new episode: nothing has arrived yet
     assert p.ages == [-1]
+
+
+def _hits(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """World points of the hits, and world directions of the beams without one."""
+    th = obs.heading
+    hit = obs.lidar_ranges < obs.lidar_max_range
+    a = th + obs.lidar_angles
+    pts = obs.position + obs.lidar_ranges[hit, None] * np.column_stack([np.cos(a), np.sin(a)])[hit]
+    free = np.column_stack([np.cos(a), np.sin(a)])[~hit]
+    order = np.lexsort(pts.T[::-1])
+    return pts[order], free[np.lexsort(free.T[::-1])]
+
+
+def test_predict_observation_keeps_the_world_points_of_the_scan() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        n = 11
+        psi, psi2 = rng.uniform(-np.pi, np.pi, 2)
+        obs = dataclasses.replace(
+            _obs(step=4),
+            state=np.array([*rng.uniform(-1, 1, 2), np.cos(psi), np.sin(psi)]),
+            lidar_angles=np.linspace(-np.pi / 2, np.pi / 2, n),
+            lidar_ranges=np.where(rng.random(n) < 0.3, 3.5, rng.uniform(0.2, 1.5, n)),
+        )
+        new_state = np.array(
+            [*(obs.position + rng.uniform(-0.3, 0.3, 2)), np.cos(psi2), np.sin(psi2)]
+        )
+        pred = predict_observation(obs, new_state, 19)
+        assert pred.step == 19 and pred.horizon == obs.horizon
+        np.testing.assert_array_equal(pred.state, new_state)
+        assert np.all(np.diff(pred.lidar_angles) >= 0)
+        assert np.all(np.abs(pred.lidar_angles) <= np.pi + 1e-12)
+        # Every hit within range of the new pose is the same world point, and every beam
+        # without a hit points the same way in the world (independent of the code: read
+        # the world geometry back out of both observations).
+        p0, f0 = _hits(obs)
+        p1, f1 = _hits(pred)
+        assert p1.shape == p0.shape and f1.shape == f0.shape  # all hits in range here
+        np.testing.assert_allclose(p1, p0, atol=1e-9)
+        np.testing.assert_allclose(f1, f0, atol=1e-9)
+    same = predict_observation(obs, obs.state, obs.step)
+    np.testing.assert_allclose(same.lidar_ranges, obs.lidar_ranges, atol=1e-12)
+    np.testing.assert_allclose(same.lidar_angles, obs.lidar_angles, atol=1e-12)
+    with pytest.raises(ValueError, match="state"):
+        predict_observation(obs, [0.0, 0.0], 1)
+    with pytest.raises(ValueError, match="step"):
+        predict_observation(obs, obs.state, -1)
+    with pytest.raises(TypeError, match="observation"):
+        predict_observation("obs", obs.state, 1)  # type: ignore[arg-type]
+
+
+class Recording(Stamped):
+    """A constant-speed plan (v grows with the request), recording what it is asked."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[Observation] = []
+
+    def plan(self, obs: Observation) -> np.ndarray:
+        self.seen.append(obs)
+        v = 0.05 * (len(self.seen) % 5)
+        return np.column_stack([np.full(obs.horizon, v), np.linspace(-0.4, 0.4, obs.horizon)])
+
+
+@pytest.mark.parametrize("latency", [1, 5, 15])
+def test_delayed_planner_with_a_nominal_model_asks_about_the_state_at_arrival(
+    latency: int,
+) -> None:
+    robot = Unicycle()
+    inner = Recording()
+    p = DelayedPlanner(inner, latency, nominal=robot)
+    assert p.extra_horizon == latency - 1
+    horizon = 3
+    x = np.array([0.0, 0.0, 1.0, 0.0])
+    applied: list[np.ndarray] = []  # the input applied at each step (row 0, or brake)
+    states = [x]
+    for t in range(6 * latency):
+        got = p.plan(dataclasses.replace(_obs(step=t, horizon=horizon), state=x))
+        u = np.zeros(2) if got is None else got[0]
+        if t >= latency:
+            assert got is not None and got.shape == (horizon, 2)
+            assert 0 <= p.ages[-1] < latency  # followed from its first row on
+        applied.append(u)
+        x = robot.step(x, u)
+        states.append(x)
+    # Request j is made at step j L about step (j + 1) L, from the rollout of what the
+    # robot then applied: exact here, since it follows the plans and is noise-free.
+    assert [o.step for o in inner.seen] == [(j + 1) * latency for j in range(6)]
+    for o in inner.seen[:-1]:
+        np.testing.assert_allclose(o.state, states[o.step], atol=1e-12)
+        assert o.horizon == horizon + latency - 1
+    # A plan is followed from its first row: the input at step origin + i is its row i.
+    for j, o in enumerate(inner.seen[:-1]):
+        rows = np.linspace(-0.4, 0.4, o.horizon)
+        for i in range(latency):
+            assert applied[o.step + i][0] == pytest.approx(0.05 * ((j + 1) % 5))
+            assert applied[o.step + i][1] == pytest.approx(rows[i])
 
 
 def test_latency_zero_is_the_synchronous_loop_exactly() -> None:

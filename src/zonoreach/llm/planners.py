@@ -214,8 +214,9 @@ class HeuristicPlanner(_TextPlanner):
     scan. At each call it
 
     1. adds the scan's hits (world frame) to a memory of obstacle points (one point per
-       2 cm cell; the memory is cleared when ``observation.step == 0`` or the goal
-       changes, i.e. at the start of an episode);
+       2 cm cell; the memory is cleared when ``observation.step`` is 0 or goes back, or
+       the goal changes, i.e. at the start of an episode; a latency wrapper may ask
+       about predicted observations, whose steps start at the latency, not at 0);
     2. computes the cost-to-go ``D`` to the goal on a grid (``resolution`` m) over the
        remembered points, with unknown space taken as free: cells closer than
        ``r + margin / 2`` to a point (r: footprint radius) cost 31 times as much as a
@@ -318,6 +319,7 @@ class HeuristicPlanner(_TextPlanner):
         self.decimals = decimals
         self._memory = np.zeros((0, 2))
         self._memory_goal: NDArray[np.float64] | None = None
+        self._memory_step: int | None = None
 
     def __repr__(self) -> str:
         return (
@@ -333,13 +335,16 @@ class HeuristicPlanner(_TextPlanner):
     def _remember(self, obs: Observation, hits: NDArray[np.float64]) -> None:
         """Add ``hits`` to the memory, clearing it first at the start of an episode."""
         goal = np.asarray(obs.goal, dtype=float)
+        step = int(obs.step)
         if (
-            obs.step == 0
+            step == 0
+            or (self._memory_step is not None and step < self._memory_step)
             or self._memory_goal is None
             or not np.array_equal(goal, self._memory_goal)
         ):
             self._memory = np.zeros((0, 2))
             self._memory_goal = goal.copy()
+        self._memory_step = step
         if hits.shape[0] == 0:
             return
         pts = np.vstack([self._memory, hits])

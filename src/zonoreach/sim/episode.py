@@ -919,7 +919,7 @@ def run_episode(
     gen = _check_rng(rng)
     latency = as_positive_int(planner_latency, "planner_latency", minimum=0)
     if latency:
-        planner = DelayedPlanner(planner, latency)
+        planner = DelayedPlanner(planner, latency, nominal=robot)
 
     map_obstacles: list[PlanObstacle] = list(world.inflated_obstacles())
     lo, hi = robot.input_lo, robot.input_hi
