@@ -458,6 +458,39 @@ def test_heuristic_turns_away_from_an_obstacle_on_one_side(side: float) -> None:
     assert np.sign(plan[0, 1]) == -side
 
 
+def test_heuristic_long_plan_is_a_chain_of_arcs_that_does_not_overshoot() -> None:
+    # Goal 18 degrees to the left in open space. A 20-step plan (what a latency wrapper
+    # asks for) is one arc per 0.5 s: it starts like the short plan and turns less as the
+    # heading comes round; the first arc held for the whole 2 s would overshoot.
+    goal = (3.0, 1.0)
+    short = HeuristicPlanner().plan(make_obs(goal=goal, horizon=3))
+    long = HeuristicPlanner().plan(make_obs(goal=goal, horizon=20))
+    assert short is not None and long is not None and long.shape == (20, 2)
+    np.testing.assert_array_equal(long[:5], np.tile(short[0], (5, 1)))
+    for j in range(4):  # constant within each 0.5 s segment
+        assert np.all(long[5 * j : 5 * j + 5] == long[5 * j])
+    assert long[-1, 1] < long[0, 1]  # re-chosen along the way: turns less
+    x, y, psi = _rollout(0.0, 0.0, 0.0, long, 0.1)
+    x1, y1, psi1 = _rollout(0.0, 0.0, 0.0, np.tile(long[0], (20, 1)), 0.1)
+    err = abs(_los(x, y, psi, goal))
+    assert err < 0.1 < abs(_los(x1, y1, psi1, goal))
+    # Shorter plans than a segment stay one arc (the synchronous loop is unchanged).
+    five = HeuristicPlanner().plan(make_obs(goal=goal, horizon=5))
+    assert five is not None and np.all(five == five[0])
+
+
+def test_heuristic_memory_is_cleared_when_the_steps_go_back() -> None:
+    wall = make_obs(ranges=np.full(37, 0.5))
+    p = HeuristicPlanner()
+    p.plan(dataclasses.replace(wall, step=15))
+    seen = p.memory.shape[0]
+    assert seen > 0
+    p.plan(dataclasses.replace(make_obs(), step=30))  # same episode: kept
+    assert p.memory.shape[0] == seen
+    p.plan(dataclasses.replace(make_obs(), step=15))  # steps went back: a new episode
+    assert p.memory.shape[0] == 0
+
+
 def test_heuristic_at_goal_stops() -> None:
     plan = HeuristicPlanner().plan(make_obs(x=1.0, y=1.0, goal=(1.05, 1.0), goal_radius=0.1))
     assert plan is not None
@@ -569,6 +602,7 @@ def test_heuristic_closed_loop_reaches_goal_around_obstacles(
         ({"footprint_radius": -1.0}, ValueError, "footprint_radius"),
         ({"wheelbase": 0.0}, ValueError, "wheelbase"),
         ({"lookahead": math.inf}, ValueError, "lookahead"),
+        ({"replan_every": 0.0}, ValueError, "replan_every"),
         ({"resolution": "fine"}, TypeError, "resolution"),
         ({"noise_std": -0.1}, ValueError, "noise_std"),
         ({"noise_std": [0.1, 0.1, 0.1]}, ValueError, "noise_std"),

@@ -253,6 +253,11 @@ class HeuristicPlanner(_TextPlanner):
         Wheelbase L (m) of a car-like robot (turn rate ``v tan(delta) / L``).
     lookahead : float, default 1.5
         Duration (s) of each rolled-out arc.
+    replan_every : float, default 0.5
+        A plan longer than this (s) is a chain of arcs, one per ``replan_every`` seconds,
+        each chosen (over the same map) from where the previous one ends; a shorter plan
+        is one arc. Latency wrappers ask for long plans (`zonoreach.sim.latency`); the
+        synchronous loop's plans (3 or 5 steps of 0.1 s) are single arcs.
     heading_weight : float, default 0.5
         Weight (m) of the heading misalignment in the score.
     resolution : float, default 0.1
@@ -285,6 +290,7 @@ class HeuristicPlanner(_TextPlanner):
         footprint_radius: float | None = None,
         wheelbase: float = 0.17,
         lookahead: float = 1.5,
+        replan_every: float = 0.5,
         heading_weight: float = 0.5,
         resolution: float = 0.1,
         noise_std: ArrayLike = 0.0,
@@ -300,6 +306,7 @@ class HeuristicPlanner(_TextPlanner):
         )
         self.wheelbase = _positive(wheelbase, "wheelbase")
         self.lookahead = _positive(lookahead, "lookahead")
+        self.replan_every = _positive(replan_every, "replan_every")
         self.heading_weight = _positive(heading_weight, "heading_weight", allow_zero=True)
         self.resolution = _positive(resolution, "resolution")
         try:
@@ -471,7 +478,48 @@ class HeuristicPlanner(_TextPlanner):
 
         D, origin, h = self._cost_to_go(pos, goal, radius)
         dt = float(obs.dt)
-        steps = max(n, int(math.ceil(self.lookahead / dt)))
+        grid = (D, origin, h)
+        seg = max(1, int(round(self.replan_every / dt)))
+        if n <= seg:
+            # One arc for the whole plan (every plan of the synchronous loop).
+            steps = max(n, int(math.ceil(self.lookahead / dt)))
+            v, u = self._best_arc(pos, theta, grid, lo, hi, dt, steps, radius, car)
+            plan = np.tile([v, u], (n, 1))
+        else:
+            # A long plan (asked by a latency wrapper): one arc per ``replan_every``
+            # seconds, each chosen from where the previous one ends, over the same map.
+            steps = int(math.ceil(self.lookahead / dt))
+            rows: list[tuple[float, float]] = []
+            p, th = pos.copy(), theta
+            while len(rows) < n:
+                k = min(seg, n - len(rows))
+                if float(np.hypot(*(goal - p))) <= obs.goal_radius:
+                    rows += [(float(np.clip(0.0, lo[0], hi[0])), 0.0)] * (n - len(rows))
+                    break
+                v, u = self._best_arc(p, th, grid, lo, hi, dt, steps, radius, car)
+                rows += [(v, u)] * k
+                w = v * math.tan(u) / self.wheelbase if car else u
+                p, th = _arc_end(p, th, v, w, k * dt)
+            plan = np.array(rows)
+        if self.rng is not None and np.any(self.noise_std > 0):
+            plan = plan + self.rng.normal(0.0, self.noise_std, size=plan.shape)
+        plan = np.clip(plan, lo, hi)
+        return _text_to_plan(self, format_plan(plan, decimals=self.decimals), n)
+
+    def _best_arc(
+        self,
+        pos: NDArray[np.float64],
+        theta: float,
+        grid: tuple[NDArray[np.float64], NDArray[np.float64], float],
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+        dt: float,
+        steps: int,
+        radius: float,
+        car: bool,
+    ) -> tuple[float, float]:
+        """Return the input ``(v, turn)`` of the best clear arc from ``pos``, ``theta``."""
+        D, origin, h = grid
         v_max = float(hi[0])
         speeds = np.array([max(float(lo[0]), f * v_max) for f in _SPEED_FRACTIONS])
         turns = np.linspace(float(lo[1]), float(hi[1]), _N_TURNS)
@@ -549,11 +597,18 @@ class HeuristicPlanner(_TextPlanner):
                     break
         if best < 0:
             best = int(np.argmax(clr))  # nothing is clear: the arc that stays farthest away
-        plan = np.tile([V[best], U[best]], (n, 1))
-        if self.rng is not None and np.any(self.noise_std > 0):
-            plan = plan + self.rng.normal(0.0, self.noise_std, size=plan.shape)
-        plan = np.clip(plan, lo, hi)
-        return _text_to_plan(self, format_plan(plan, decimals=self.decimals), n)
+        return float(V[best]), float(U[best])
+
+
+def _arc_end(
+    pos: NDArray[np.float64], theta: float, v: float, omega: float, duration: float
+) -> tuple[NDArray[np.float64], float]:
+    """Return the position (2,) and heading (rad) after ``duration`` s on an exact arc."""
+    if abs(omega) < 1e-9:
+        return pos + v * duration * np.array([math.cos(theta), math.sin(theta)]), theta
+    end = theta + omega * duration
+    d = np.array([math.sin(end) - math.sin(theta), math.cos(theta) - math.cos(end)]) * v / omega
+    return pos + d, end
 
 
 # --------------------------------------------------------------------------- adversarial
