@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from zonoreach.llm import PlanParseError, format_plan, parse_plan
+from zonoreach.llm import PlanParseError, parse_plan
+from zonoreach.llm.parser import format_plan
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 plans = st.integers(1, 12).flatmap(lambda n: arrays(np.float64, (n, 2), elements=finite))

@@ -23,9 +23,9 @@ from zonoreach.llm import (
     Planner,
     ReplayPlanner,
     build_prompt,
-    format_plan,
     parse_plan,
 )
+from zonoreach.llm.parser import format_plan
 
 from .fake_server import FakeLLMServer, Scripted, make_obs
 
@@ -526,6 +526,9 @@ def test_heuristic_is_deterministic_and_noise_is_seeded() -> None:
     assert not np.array_equal(noisy[0], a)
     for p in noisy:
         assert np.all(p >= obs.input_lo) and np.all(p <= obs.input_hi)
+    # An int seed is the same as a Generator seeded with it.
+    seeded = HeuristicPlanner(noise_std=0.05, rng=1).plan(obs)
+    assert seeded is not None and np.array_equal(seeded, noisy[0])
 
 
 def test_heuristic_decimals_option() -> None:
@@ -606,7 +609,8 @@ def test_heuristic_closed_loop_reaches_goal_around_obstacles(
         ({"resolution": "fine"}, TypeError, "resolution"),
         ({"noise_std": -0.1}, ValueError, "noise_std"),
         ({"noise_std": [0.1, 0.1, 0.1]}, ValueError, "noise_std"),
-        ({"rng": 3}, TypeError, "rng"),
+        ({"rng": "seed"}, TypeError, "rng"),
+        ({"rng": True}, TypeError, "rng"),
         ({"decimals": -2}, ValueError, "decimals"),
         ({"heading_weight": math.nan}, ValueError, "heading_weight"),
     ],

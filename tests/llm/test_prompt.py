@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach.llm import build_prompt, input_specs, parse_plan, plan_json_schema
+from zonoreach.llm import build_prompt, parse_plan, plan_json_schema
+from zonoreach.llm.prompt import input_specs
 
 from .fake_server import make_obs
 
@@ -228,7 +229,9 @@ def test_llm_layer_imports_only_allowed_modules() -> None:
             root = name.split(".")[0]
             assert root in allowed_roots | stdlib, f"{path.name} imports {name}"
             if root == "zonoreach":
-                assert name == "zonoreach.observation", f"{path.name} imports {name}"
+                assert name in ("zonoreach.observation", "zonoreach._validation"), (
+                    f"{path.name} imports {name}"
+                )
         # openai is optional: imported lazily, never at module level.
         assert not any(n.split(".")[0] == "openai" for n in top), path.name
 

@@ -11,7 +11,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach.llm import PlanParseError, ReplayPlanner, parse_plan, parse_plan_json
+from zonoreach.llm import PlanParseError, ReplayPlanner, parse_plan
+from zonoreach.llm.parser import parse_plan_json
 from zonoreach.sim import SCENARIOS
 from zonoreach.sim.episode import make_filter, make_model, make_robot, run_episode
 

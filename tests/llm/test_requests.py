@@ -16,15 +16,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach.llm import (
-    OpenAIPlanner,
-    build_prompt,
-    default_max_tokens,
-    format_plan_json,
-    max_reply_chars,
-    parse_plan_json,
-    plan_json_schema,
-)
+from zonoreach.llm import OpenAIPlanner, build_prompt, plan_json_schema
+from zonoreach.llm.parser import format_plan_json, max_reply_chars, parse_plan_json
+from zonoreach.llm.planners import default_max_tokens
 
 from .fake_server import FakeLLMServer, Scripted, make_obs
 

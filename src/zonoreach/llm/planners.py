@@ -39,6 +39,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from zonoreach._validation import as_rng
 from zonoreach.observation import Observation
 
 from .parser import (
@@ -265,8 +266,9 @@ class HeuristicPlanner(_TextPlanner):
     noise_std : array_like, shape (2,) or scalar, optional
         Standard deviation of Gaussian noise added to every row before clipping; only
         used when ``rng`` is given.
-    rng : numpy.random.Generator, optional
-        Source of the noise. Without it the planner is deterministic.
+    rng : numpy.random.Generator or int, optional
+        Source of the noise (an int seeds a new Generator). Without it the planner is
+        deterministic.
     decimals : int, optional
         Decimals of the emitted text; None (default) keeps full precision.
 
@@ -294,7 +296,7 @@ class HeuristicPlanner(_TextPlanner):
         heading_weight: float = 0.5,
         resolution: float = 0.1,
         noise_std: ArrayLike = 0.0,
-        rng: np.random.Generator | None = None,
+        rng: np.random.Generator | int | None = None,
         decimals: int | None = None,
     ) -> None:
         super().__init__()
@@ -316,9 +318,7 @@ class HeuristicPlanner(_TextPlanner):
         if not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise ValueError("noise_std must be finite and >= 0")
         self.noise_std = noise
-        if rng is not None and not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        self.rng = rng
+        self.rng = None if rng is None else as_rng(rng, "rng")
         if decimals is not None and (
             isinstance(decimals, bool) or not isinstance(decimals, Integral) or decimals < 0
         ):
