@@ -274,6 +274,51 @@ def test_robot_keeps_moving_with_a_latency_of_15_steps() -> None:
     assert speeds[15] >= 0.5 * speeds[0]
 
 
+def test_closed_loop_prediction_matches_the_state_at_arrival() -> None:
+    # run_episode compensates the latency with the robot as nominal model: the planner is
+    # asked about step s + L, from the state the robot is predicted to reach by following
+    # its plan. Where the filter verified every step in between, the robot did follow it,
+    # and the prediction is off only by the process noise (half-width 1e-4 per step).
+    sc = SCENARIOS["cubic"]()
+    robot = make_robot(sc)
+    model = make_model(robot, samples=300)
+    seen: list[Observation] = []
+
+    class Goal:
+        def plan(self, obs: Observation) -> np.ndarray:
+            seen.append(obs)
+            los = obs.line_of_sight
+            return np.tile([0.3, float(np.clip(2 * los, -0.5, 0.5))], (obs.horizon, 1))
+
+    L = 15
+    rec = run_episode(
+        robot,
+        sc.world,
+        Goal(),
+        make_filter("zonoreach", model, sc),
+        90,
+        0,
+        scenario=sc,
+        planner_latency=L,
+    )
+    assert [o.step for o in seen] == list(range(L, L * (len(seen) + 1), L))
+    assert all(o.horizon == sc.horizon + L - 1 for o in seen)
+    # The first request (step 0, about step L) is predicted with the robot braking: no
+    # plan exists before L, and the backup brakes.
+    assert all(s == "backup" for s in rec.statuses[:L])
+    checked = 0
+    for o in seen:
+        if o.step >= rec.n_steps:
+            continue
+        window = set(rec.statuses[o.step - L : o.step])
+        if window == {"verified"} or (o.step == L and window == {"backup"}):
+            err = np.abs(o.state - rec.trajectory[o.step]).max()
+            assert err < 2 * L * 1e-4, (o.step, err)
+            checked += 1
+    assert checked >= 2
+    assert not rec.collided
+
+
 class Slow:
     """Planner that takes ``delay`` s and counts how many calls overlap."""
 
@@ -337,6 +382,28 @@ def test_background_planner_drops_results_of_a_previous_episode() -> None:
     out = p.plan(_obs(step=0))  # new episode
     assert out is None and p.ages == [-1]
     p.close()
+
+
+def test_background_planner_with_a_nominal_model_holds_an_early_plan_until_its_step() -> None:
+    inner = Recording()
+    p = BackgroundPlanner(inner, extra_horizon=4, nominal=Unicycle(), lead_steps=3)
+    outs = []
+    for t in range(12):
+        outs.append(p.plan(_obs(step=t)))
+        time.sleep(0.03)  # the (instant) planner answers between two steps
+    p.close()
+    # Request j is about step (its step) + 3; its plan is not used before that step, and
+    # is then followed from its first row (age 0), since it was on time.
+    asked = [o.step for o in inner.seen]
+    assert asked[0] == 3
+    assert all(o is None for o in outs[:3])
+    assert outs[3] is not None and p.ages[3] == 0
+    assert all(a >= 0 for a in p.ages[3:])
+    assert set(asked) <= set(range(3, 16))
+    with pytest.raises(ValueError, match="lead_steps"):
+        BackgroundPlanner(Stamped(), lead_steps=-1)
+    with pytest.raises(TypeError, match="nominal"):
+        DelayedPlanner(Stamped(), 2, nominal=object())
 
 
 def test_wrappers_validate_their_arguments() -> None:

@@ -210,8 +210,8 @@ class _Rebasing:
         self.newest: NDArray[np.float64] | None = None
         self.newest_step: int | None = None
         self.last_step: int | None = None
-        #: An answered plan whose origin is still in the future (plan, origin).
-        self._queued: tuple[NDArray[np.float64], int] | None = None
+        #: Answered plans whose origin is still in the future, (plan, origin), by origin.
+        self._queued: list[tuple[NDArray[np.float64], int]] = []
         #: Age (steps) of the plan returned by each call (-1: no plan).
         self.ages: list[int] = []
         #: Inner-planner calls made, and how many of the answered ones gave no plan.
@@ -222,14 +222,15 @@ class _Rebasing:
     def _expected_inputs(self, step: int, count: int, m: int) -> NDArray[np.float64]:
         """Return the inputs the robot is expected to apply at ``step .. step + count - 1``.
 
-        The rows of the plan it follows at each of those steps (the queued plan from its
+        The rows of the plan it follows at each of those steps (a queued plan from its
         origin on, the newest before), zeros where there is none (the backup brakes).
         """
         out = np.zeros((count, m))
         for j in range(count):
             t = step + j
-            if self._queued is not None and t >= self._queued[1]:
-                plan, origin = self._queued
+            due = [q for q in self._queued if q[1] <= t]
+            if due:
+                plan, origin = due[-1]
             elif self.newest is not None and self.newest_step is not None:
                 plan, origin = self.newest, self.newest_step
             else:
@@ -266,12 +267,13 @@ class _Rebasing:
             self._inner_error = str(error) if error is not None else "planner returned None"
             return  # the previous plan stays the newest
         self._inner_error = None
-        self._queued = (P, origin)
+        self._queued.append((P, origin))
+        self._queued.sort(key=lambda q: q[1])
 
     def _current(self, step: int, horizon: int) -> NDArray[np.float64] | None:
         """Return the newest plan re-based to ``step``, or None with the reason."""
-        if self._queued is not None and step >= self._queued[1]:
-            (self.newest, self.newest_step), self._queued = self._queued, None
+        while self._queued and self._queued[0][1] <= step:
+            self.newest, self.newest_step = self._queued.pop(0)
         if self.newest is None or self.newest_step is None:
             self.ages.append(-1)
             self.last_error = self._inner_error or "no plan has arrived yet"
