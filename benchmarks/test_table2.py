@@ -14,41 +14,67 @@ comparison, and the zonoreach filter: whole tube plus braking), at full speed:
 * ``close``: the same navigator passing obstacles at about 2 cm;
 * ``adversarial``: full speed at the nearest obstacle.
 
-A second section reproduces the paper's setting (the ``"paper"`` preset: first step
-``v <= 0.1`` m/s, step limits at that speed) for the heuristic planner. Sizes can be
-changed with ``ZONOREACH_TABLE2_EPISODES`` (default 10 per cell),
+A second section runs the zonoreach arm with the heuristic planner at a planner
+latency of 0, 5 and 15 control steps (`zonoreach.sim.latency.DelayedPlanner`, latency
+compensated with the robot as nominal model; the paper's GPT-4o loop ran at <= 1.5 Hz,
+i.e. a plan every 7 or more steps), on the same episodes. A third reproduces the
+paper's setting (the ``"paper"`` preset: first step ``v <= 0.1`` m/s, step limits at
+that speed) for the heuristic planner. Sizes can be changed with
+``ZONOREACH_TABLE2_EPISODES`` (default 10 per cell, also the latency rows),
 ``ZONOREACH_TABLE2_PAPER_EPISODES`` (default 5) and ``ZONOREACH_TABLE2_WORKERS``
 (default 2 processes).
 
-Under pytest (``make bench``) a small version runs (2 episodes per cell, paper rows
-omitted) and is written to a temporary directory, so that the CI cost stays small and the
-committed table is only replaced by the command above. Both assert that the zonoreach
-arm never collides and that the unfiltered arm does (or the benchmark shows nothing).
+Under pytest (``make bench``) a small version runs (2 episodes per cell, latency 15 only,
+paper rows omitted) and is written to a temporary directory, so that the CI cost stays
+small and the committed table is only replaced by the command above. Both assert that
+the zonoreach arm never collides (with or without latency) and that the unfiltered arm
+does (or the benchmark shows nothing).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import platform
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from zonoreach.cli import PLANNERS
 from zonoreach.sim.campaign import CampaignResult, CellSummary, run_campaign
-from zonoreach.sim.episode import ARMS, FIRST_STEP_V_MAX
+from zonoreach.sim.episode import ARMS, FIRST_STEP_V_MAX, EpisodeRecord
 
 OUT = Path(__file__).parent / "results"
 SCENARIO_NAMES = ("cubic", "house", "jetracer")
 PLANNER_NAMES = ("heuristic", "close", "adversarial")
 SEED = 2024
 COMMAND = "PYTHONPATH=src python benchmarks/test_table2.py"
+LATENCIES = (0, 5, 15)
+"""Planner latencies (control steps of 0.1 s) of the latency rows."""
 
 _HEADER = (
     "| arm | planner | episodes | goal rate | median steps to goal | time / unfiltered "
     "| frozen [%] | intervened [%] | collisions | min clearance [m] | filter mean [ms] "
     "| filter p99 [ms] |"
 )
+_SCENARIO_HEADER = (
+    "| arm | planner | episodes | goal rate | median steps to goal | time / unfiltered "
+    "| frozen [%] | intervened [%] | backup [%] | stuck | collisions | min clearance [m] "
+    "| filter mean [ms] |"
+)
+_LATENCY_HEADER = (
+    "| scenario | latency [steps] | episodes | goal rate | mean speed [m/s] "
+    "| speed / latency 0 | median steps to goal | frozen [%] | intervened [%] | backup [%] "
+    "| collisions | min clearance [m] |"
+)
+
+
+def latency_label(planner: str, latency: int) -> str:
+    """Return the planner label of a latency row (``heuristic`` at latency 0)."""
+    return planner if latency == 0 else f"{planner}-L{latency}"
 
 
 def _pooled(result: CampaignResult, arm: str, planner: str) -> CellSummary:
@@ -78,13 +104,130 @@ def _per_arm(result: CampaignResult, planners: tuple[str, ...]) -> str:
     return "\n".join(lines)
 
 
-def build_table(episodes: int, paper_episodes: int, workers: int) -> tuple[str, CampaignResult]:
-    """Return the markdown of Table II and the full-speed campaign behind it."""
+def _per_scenario(cells: Sequence[CellSummary], scenario: str) -> str:
+    """Return one scenario's table: a row per arm and planner, 13 columns."""
+    lines = [_SCENARIO_HEADER, "|---|---|" + "---:|" * 11]
+    for c in cells:
+        if c.scenario != scenario:
+            continue
+        lines.append(
+            f"| {c.arm} | {c.planner} | {c.episodes} | {c.goal_rate:.2f} | "
+            f"{c.median_goal_steps:.0f} | {c.goal_time_ratio:.2f} | "
+            f"{100 * c.frozen_rate:.1f} | {100 * c.intervention_rate:.1f} | "
+            f"{100 * c.backup_rate:.1f} | {c.stuck} | {c.collisions} | "
+            f"{c.min_clearance:.3f} | {c.mean_filter_ms:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def scenario_sections(cells: Sequence[CellSummary], suffix: str = "") -> list[str]:
+    """Return the markdown lines of one table per scenario (``### name{suffix}``)."""
+    parts: list[str] = []
+    for name in SCENARIO_NAMES:
+        if any(c.scenario == name for c in cells):
+            parts += [f"### {name}{suffix}", "", _per_scenario(cells, name), ""]
+    return parts
+
+
+def _mean_speed(records: Sequence[EpisodeRecord]) -> float:
+    """Mean over episodes of each episode's mean commanded speed (m/s)."""
+    return float(np.mean([r.inputs[:, 0].mean() for r in records if r.n_steps]))
+
+
+def latency_table(result: CampaignResult, latencies: tuple[int, ...]) -> str:
+    """Return the latency rows: zonoreach arm, heuristic planner, per scenario."""
+    lines = [_LATENCY_HEADER, "|---|" + "---:|" * 11]
+    for name in SCENARIO_NAMES:
+        base = result.select(scenario=name, arm="zonoreach", planner="heuristic")
+        v0 = _mean_speed(base) if base else math.nan
+        for L in latencies:
+            recs = result.select(
+                scenario=name, arm="zonoreach", planner=latency_label("heuristic", L)
+            )
+            if not recs:
+                continue
+            c = CellSummary.from_records(recs)
+            v = _mean_speed(recs)
+            lines.append(
+                f"| {name} | {L} | {c.episodes} | {c.goal_rate:.2f} | {v:.3f} | "
+                f"{v / v0:.2f} | {c.median_goal_steps:.0f} | {100 * c.frozen_rate:.1f} | "
+                f"{100 * c.intervention_rate:.1f} | {100 * c.backup_rate:.1f} | "
+                f"{c.collisions} | {c.min_clearance:.3f} |"
+            )
+    return "\n".join(lines)
+
+
+def run_latency(
+    episodes: int, workers: int, latencies: tuple[int, ...] = LATENCIES
+) -> CampaignResult:
+    """Return the latency rows' campaign (zonoreach arm, heuristic planner, L > 0).
+
+    The rows of latency 0 are the full-speed campaign's; the planner label of latency L is
+    `latency_label` (``heuristic-L5``, ...), so the records and the CSV keep them apart.
+    """
+    runs = [
+        run_campaign(
+            SCENARIO_NAMES,
+            ("zonoreach",),
+            {latency_label("heuristic", L): PLANNERS["heuristic"]},
+            episodes,
+            SEED,
+            workers=workers,
+            planner_latency=L,
+        )
+        for L in latencies
+        if L > 0
+    ]
+    records = tuple(r for run in runs for r in run.records)
+    return dataclasses.replace(
+        runs[0], records=records, wall_time=sum(run.wall_time for run in runs)
+    )
+
+
+def latency_section(
+    base: CampaignResult, latency: CampaignResult, latencies: tuple[int, ...]
+) -> list[str]:
+    """Return the markdown lines of the latency section.
+
+    ``base`` holds the latency-0 records (planner label ``heuristic``, zonoreach arm),
+    ``latency`` those of the other latencies (`run_latency`).
+    """
+    both = dataclasses.replace(base, records=base.records + latency.records)
+    return [
+        "## Planner latency: zonoreach arm, heuristic planner",
+        "",
+        "The same episodes with the plan answering the observation of step s arriving at "
+        f"step s + L ({len(latency.records)} episodes with L > 0, {latency.wall_time:.0f} s "
+        "wall time; latency 0 is the full-speed run). The paper's GPT-4o loop ran at "
+        "<= 1.5 Hz, a plan every 7 or more steps of 0.1 s. Meanwhile the robot follows "
+        "the newest plan; the planner is asked about the observation predicted for step "
+        "s + L (the robot's noise-free model rolled along that plan, the scan re-expressed "
+        "from the predicted pose) and asked for L - 1 more inputs, so its plan is followed "
+        "from its first row when it arrives (`zonoreach.sim.latency`). No plan exists "
+        "for the first L steps (the backup brakes). The filter does not know about "
+        "latency. *Mean speed*: mean over episodes of the commanded speed per step; "
+        "*speed / latency 0*: over the latency-0 row's.",
+        "",
+        latency_table(both, latencies),
+        "",
+    ]
+
+
+def build_table(
+    episodes: int,
+    paper_episodes: int,
+    workers: int,
+    latencies: tuple[int, ...] = LATENCIES,
+) -> tuple[str, CampaignResult]:
+    """Return the markdown of Table II and the campaign behind it (full speed + latency)."""
     planners = {name: PLANNERS[name] for name in PLANNER_NAMES}
     result = run_campaign(SCENARIO_NAMES, ARMS, planners, episodes, SEED, workers=workers)
+    latency = run_latency(episodes, workers, latencies)
     steps = sum(r.n_steps for r in result.records)
     parts = [
-        "# Table II: safety and arrival over seeded episodes",
+        "# Table II",
+        "",
+        "Safety and arrival over seeded closed-loop episodes.",
         "",
         f"Generated by `{COMMAND}` (see the module docstring for the knobs). "
         f"{len(result.records)} full-speed episodes ({episodes} per cell, randomised "
@@ -104,8 +247,11 @@ def build_table(episodes: int, paper_episodes: int, workers: int) -> tuple[str, 
         "",
         "## Full speed, per scenario",
         "",
-        result.to_markdown(),
+        "*Backup*: share of steps that applied the backup plan; *stuck*: episodes that "
+        "ended less than 5 cm nearer the goal than 100 steps before.",
         "",
+        *scenario_sections(result.cells()),
+        *latency_section(result, latency, latencies),
     ]
     if paper_episodes > 0:
         paper = run_campaign(
@@ -125,10 +271,10 @@ def build_table(episodes: int, paper_episodes: int, workers: int) -> tuple[str, 
             "",
             _per_arm(paper, ("heuristic",)),
             "",
-            paper.to_markdown(),
-            "",
+            *scenario_sections(paper.cells(), ", paper preset"),
         ]
-    return "\n".join(parts), result
+    combined = dataclasses.replace(result, records=result.records + latency.records)
+    return "\n".join(parts), combined
 
 
 def _check(result: CampaignResult) -> None:
@@ -137,7 +283,7 @@ def _check(result: CampaignResult) -> None:
 
 
 def test_table2(benchmark, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    text, result = benchmark.pedantic(build_table, args=(2, 0, 2), rounds=1, iterations=1)
+    text, result = benchmark.pedantic(build_table, args=(2, 0, 2, (0, 15)), rounds=1, iterations=1)
     (tmp_path / "table2.md").write_text(text)
     print("\n" + text)
     benchmark.extra_info.update(

@@ -68,7 +68,7 @@ def run_closed_loop(
         prompt_style="compact",
         extra_body={"seed": 0},
     )
-    planner = DelayedPlanner(llm, latency)
+    planner = DelayedPlanner(llm, latency, nominal=robot)  # latency compensated
     t0 = time.monotonic()
     rec = run_episode(
         robot, sc.world, planner, make_filter("zonoreach", model, sc), steps, 0, scenario=sc
