@@ -164,6 +164,11 @@ def test_client_hangs_up_within_timeout(fake_llm: FakeLLMServer, timeout: float)
     sent = fake_llm.requests[0].time
     assert fake_llm.hangups[0] - sent <= timeout + 0.5
     assert planner.stats.timeouts == 1 and planner.last_hangup is not None
+    # The worker winds the hung-up request down on its own thread: soon, not necessarily
+    # before plan() returned (on a loaded machine it may take a few scheduler slices).
+    deadline = time.monotonic() + 1.0
+    while planner.in_flight and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert not planner.in_flight
 
 
@@ -376,7 +381,7 @@ def test_the_opt_in_closed_loop_passes_against_the_fake_server(
     assert report["plans"] == report["calls"] == 2
     assert len(fake_llm.requests) == 2
     body = fake_llm.requests[0].body
-    assert body["max_tokens"] == default_max_tokens(3 + 19)  # horizon + 2 L - 1
+    assert body["max_tokens"] == default_max_tokens(3 + 9)  # horizon + L - 1 (compensated)
     assert report["statuses"].get("backup", 0) == 10  # the first plan arrives at step 10
 
 
