@@ -636,6 +636,26 @@ def test_heuristic_car_turns_only_while_moving() -> None:
         assert np.all(np.sign(plan[:, 1]) == sign)
 
 
+def test_heuristic_car_pinned_at_a_wall_still_moves() -> None:
+    # A car 1 cm from a wall all round its front (closer than its footprint allows):
+    # every forward arc gets closer, so no arc is clear. Standing still it could never
+    # turn out of the spot, so the planner proposes the moving arc that stays farthest
+    # away (the safety filter decides whether it is safe); a unicycle may turn on the spot.
+    angles = np.radians(np.linspace(-90, 90, 37))
+    ranges = np.minimum(0.26 / np.maximum(np.cos(angles), 1e-6), 3.5)
+    car = dataclasses.replace(
+        make_obs(goal=(3.0, 0.0), horizon=5, ranges=ranges),
+        input_lo=np.array([0.0, -0.4]),
+        input_hi=np.array([0.5, 0.4]),
+        input_names=("v", "steering"),
+    )
+    plan = HeuristicPlanner().plan(car)
+    assert plan is not None and np.all(plan[:, 0] > 0.0)
+    assert abs(plan[0, 1]) == pytest.approx(0.4)  # full lock: the arc that stays farthest
+    uni = HeuristicPlanner().plan(make_obs(goal=(3.0, 0.0), ranges=ranges))
+    assert uni is not None and uni[0, 0] == 0.0 and abs(uni[0, 1]) > 0
+
+
 def test_heuristic_car_closed_loop_turns_round_and_arrives() -> None:
     # Closed loop with a kinematic bicycle (turn rate v tan(delta) / L), starting with
     # the goal behind it in an open walled arena: it must arrive, never standing still.

@@ -233,7 +233,9 @@ class HeuristicPlanner(_TextPlanner):
        heading and the descent direction of ``D`` there. If no clear arc lowers that
        score below standing still, the clearance asked for is relaxed in steps (half
        the margin, 2 cm, 5 mm) before it gives up, so that a passage narrower than the
-       margin allows does not trap it.
+       margin allows does not trap it. Giving up, it takes the arc that stays farthest
+       from the points (a car: the farthest moving arc, since standing still it could
+       never turn out of the spot).
 
     There is no deadlock of the old kind: the score never cancels (it is one scalar
     cost-to-go, not a sum of turn terms), turning towards the route lowers it even when
@@ -596,7 +598,9 @@ class HeuristicPlanner(_TextPlanner):
                     best = cand
                     break
         if best < 0:
-            best = int(np.argmax(clr))  # nothing is clear: the arc that stays farthest away
+            # Nothing is clear: the arc that stays farthest away; a car moving (standing,
+            # it could never turn out of the spot; the safety filter judges the arc).
+            best = int(np.argmax(np.where(moving, clr, -np.inf) if car else clr))
         return float(V[best]), float(U[best])
 
 
