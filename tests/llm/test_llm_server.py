@@ -69,7 +69,7 @@ def run_closed_loop(
         prompt_style="compact",
         extra_body={"seed": 0},
     )
-    planner = DelayedPlanner(llm, latency)
+    planner = DelayedPlanner(llm, latency, nominal=robot)  # latency compensated
     t0 = time.monotonic()
     rec = run_episode(
         sc, robot, planner, make_filter("zonoreach", model, sc), rng=0, max_steps=steps

@@ -39,6 +39,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from zonoreach._validation import as_rng
 from zonoreach.observation import Observation
 
 from .parser import (
@@ -214,8 +215,9 @@ class HeuristicPlanner(_TextPlanner):
     scan. At each call it
 
     1. adds the scan's hits (world frame) to a memory of obstacle points (one point per
-       2 cm cell; the memory is cleared when ``observation.step == 0`` or the goal
-       changes, i.e. at the start of an episode);
+       2 cm cell; the memory is cleared when ``observation.step`` is 0 or goes back, or
+       the goal changes, i.e. at the start of an episode; a latency wrapper may ask
+       about predicted observations, whose steps start at the latency, not at 0);
     2. computes the cost-to-go ``D`` to the goal on a grid (``resolution`` m) over the
        remembered points, with unknown space taken as free: cells closer than
        ``r + margin / 2`` to a point (r: footprint radius) cost 31 times as much as a
@@ -231,7 +233,9 @@ class HeuristicPlanner(_TextPlanner):
        heading and the descent direction of ``D`` there. If no clear arc lowers that
        score below standing still, the clearance asked for is relaxed in steps (half
        the margin, 2 cm, 5 mm) before it gives up, so that a passage narrower than the
-       margin allows does not trap it.
+       margin allows does not trap it. Giving up, it takes the arc that stays farthest
+       from the points (a car: the farthest moving arc, since standing still it could
+       never turn out of the spot).
 
     There is no deadlock of the old kind: the score never cancels (it is one scalar
     cost-to-go, not a sum of turn terms), turning towards the route lowers it even when
@@ -252,6 +256,11 @@ class HeuristicPlanner(_TextPlanner):
         Wheelbase L (m) of a car-like robot (turn rate ``v tan(delta) / L``).
     lookahead : float, default 1.5
         Duration (s) of each rolled-out arc.
+    replan_every : float, default 0.5
+        A plan longer than this (s) is a chain of arcs, one per ``replan_every`` seconds,
+        each chosen (over the same map) from where the previous one ends; a shorter plan
+        is one arc. Latency wrappers ask for long plans (`zonoreach.sim.latency`); the
+        synchronous loop's plans (3 or 5 steps of 0.1 s) are single arcs.
     heading_weight : float, default 0.5
         Weight (m) of the heading misalignment in the score.
     resolution : float, default 0.1
@@ -259,8 +268,9 @@ class HeuristicPlanner(_TextPlanner):
     noise_std : array_like, shape (2,) or scalar, optional
         Standard deviation of Gaussian noise added to every row before clipping; only
         used when ``rng`` is given.
-    rng : numpy.random.Generator, optional
-        Source of the noise. Without it the planner is deterministic.
+    rng : numpy.random.Generator or int, optional
+        Source of the noise (an int seeds a new Generator). Without it the planner is
+        deterministic.
     decimals : int, optional
         Decimals of the emitted text; None (default) keeps full precision.
 
@@ -284,10 +294,11 @@ class HeuristicPlanner(_TextPlanner):
         footprint_radius: float | None = None,
         wheelbase: float = 0.17,
         lookahead: float = 1.5,
+        replan_every: float = 0.5,
         heading_weight: float = 0.5,
         resolution: float = 0.1,
         noise_std: ArrayLike = 0.0,
-        rng: np.random.Generator | None = None,
+        rng: np.random.Generator | int | None = None,
         decimals: int | None = None,
     ) -> None:
         super().__init__()
@@ -299,6 +310,7 @@ class HeuristicPlanner(_TextPlanner):
         )
         self.wheelbase = _positive(wheelbase, "wheelbase")
         self.lookahead = _positive(lookahead, "lookahead")
+        self.replan_every = _positive(replan_every, "replan_every")
         self.heading_weight = _positive(heading_weight, "heading_weight", allow_zero=True)
         self.resolution = _positive(resolution, "resolution")
         try:
@@ -308,9 +320,7 @@ class HeuristicPlanner(_TextPlanner):
         if not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise ValueError("noise_std must be finite and >= 0")
         self.noise_std = noise
-        if rng is not None and not isinstance(rng, np.random.Generator):
-            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        self.rng = rng
+        self.rng = None if rng is None else as_rng(rng, "rng")
         if decimals is not None and (
             isinstance(decimals, bool) or not isinstance(decimals, Integral) or decimals < 0
         ):
@@ -318,6 +328,7 @@ class HeuristicPlanner(_TextPlanner):
         self.decimals = decimals
         self._memory = np.zeros((0, 2))
         self._memory_goal: NDArray[np.float64] | None = None
+        self._memory_step: int | None = None
 
     def __repr__(self) -> str:
         return (
@@ -333,13 +344,16 @@ class HeuristicPlanner(_TextPlanner):
     def _remember(self, obs: Observation, hits: NDArray[np.float64]) -> None:
         """Add ``hits`` to the memory, clearing it first at the start of an episode."""
         goal = np.asarray(obs.goal, dtype=float)
+        step = int(obs.step)
         if (
-            obs.step == 0
+            step == 0
+            or (self._memory_step is not None and step < self._memory_step)
             or self._memory_goal is None
             or not np.array_equal(goal, self._memory_goal)
         ):
             self._memory = np.zeros((0, 2))
             self._memory_goal = goal.copy()
+        self._memory_step = step
         if hits.shape[0] == 0:
             return
         pts = np.vstack([self._memory, hits])
@@ -466,7 +480,48 @@ class HeuristicPlanner(_TextPlanner):
 
         D, origin, h = self._cost_to_go(pos, goal, radius)
         dt = float(obs.dt)
-        steps = max(n, int(math.ceil(self.lookahead / dt)))
+        grid = (D, origin, h)
+        seg = max(1, int(round(self.replan_every / dt)))
+        if n <= seg:
+            # One arc for the whole plan (every plan of the synchronous loop).
+            steps = max(n, int(math.ceil(self.lookahead / dt)))
+            v, u = self._best_arc(pos, theta, grid, lo, hi, dt, steps, radius, car)
+            plan = np.tile([v, u], (n, 1))
+        else:
+            # A long plan (asked by a latency wrapper): one arc per ``replan_every``
+            # seconds, each chosen from where the previous one ends, over the same map.
+            steps = int(math.ceil(self.lookahead / dt))
+            rows: list[tuple[float, float]] = []
+            p, th = pos.copy(), theta
+            while len(rows) < n:
+                k = min(seg, n - len(rows))
+                if float(np.hypot(*(goal - p))) <= obs.goal_radius:
+                    rows += [(float(np.clip(0.0, lo[0], hi[0])), 0.0)] * (n - len(rows))
+                    break
+                v, u = self._best_arc(p, th, grid, lo, hi, dt, steps, radius, car)
+                rows += [(v, u)] * k
+                w = v * math.tan(u) / self.wheelbase if car else u
+                p, th = _arc_end(p, th, v, w, k * dt)
+            plan = np.array(rows)
+        if self.rng is not None and np.any(self.noise_std > 0):
+            plan = plan + self.rng.normal(0.0, self.noise_std, size=plan.shape)
+        plan = np.clip(plan, lo, hi)
+        return _text_to_plan(self, format_plan(plan, decimals=self.decimals), n)
+
+    def _best_arc(
+        self,
+        pos: NDArray[np.float64],
+        theta: float,
+        grid: tuple[NDArray[np.float64], NDArray[np.float64], float],
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+        dt: float,
+        steps: int,
+        radius: float,
+        car: bool,
+    ) -> tuple[float, float]:
+        """Return the input ``(v, turn)`` of the best clear arc from ``pos``, ``theta``."""
+        D, origin, h = grid
         v_max = float(hi[0])
         speeds = np.array([max(float(lo[0]), f * v_max) for f in _SPEED_FRACTIONS])
         turns = np.linspace(float(lo[1]), float(hi[1]), _N_TURNS)
@@ -543,12 +598,21 @@ class HeuristicPlanner(_TextPlanner):
                     best = cand
                     break
         if best < 0:
-            best = int(np.argmax(clr))  # nothing is clear: the arc that stays farthest away
-        plan = np.tile([V[best], U[best]], (n, 1))
-        if self.rng is not None and np.any(self.noise_std > 0):
-            plan = plan + self.rng.normal(0.0, self.noise_std, size=plan.shape)
-        plan = np.clip(plan, lo, hi)
-        return _text_to_plan(self, format_plan(plan, decimals=self.decimals), n)
+            # Nothing is clear: the arc that stays farthest away; a car moving (standing,
+            # it could never turn out of the spot; the safety filter judges the arc).
+            best = int(np.argmax(np.where(moving, clr, -np.inf) if car else clr))
+        return float(V[best]), float(U[best])
+
+
+def _arc_end(
+    pos: NDArray[np.float64], theta: float, v: float, omega: float, duration: float
+) -> tuple[NDArray[np.float64], float]:
+    """Return the position (2,) and heading (rad) after ``duration`` s on an exact arc."""
+    if abs(omega) < 1e-9:
+        return pos + v * duration * np.array([math.cos(theta), math.sin(theta)]), theta
+    end = theta + omega * duration
+    d = np.array([math.sin(end) - math.sin(theta), math.cos(theta) - math.cos(end)]) * v / omega
+    return pos + d, end
 
 
 # --------------------------------------------------------------------------- adversarial

@@ -684,7 +684,7 @@ def run_episode(
     setup = _resolve(cfg, scenario, robot)
     gen = as_rng(rng)
     if cfg.planner_latency:  # the one place the planner is wrapped for latency
-        planner = DelayedPlanner(planner, cfg.planner_latency)
+        planner = DelayedPlanner(planner, cfg.planner_latency, nominal=robot)
 
     map_obstacles: list[PlanObstacle] = list(world.inflated_obstacles())
     m = robot.n_inputs
