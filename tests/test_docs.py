@@ -22,7 +22,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-LAYERS = ("sets", "datadriven", "adjust", "llm", "sim")
+LAYERS = ("sets", "datadriven", "experimental", "adjust", "llm", "sim")
 MODULES = ("zonoreach",) + tuple(f"zonoreach.{layer}" for layer in LAYERS)
 # A fenced block that opens with exactly ```python is executed; ```bash, ```text and
 # others are not code of the package.
