@@ -184,8 +184,11 @@ def test_one_worker_thread_and_no_thread_per_call(fake_llm: FakeLLMServer) -> No
     assert len(_workers()) >= 1
     mine = [t for t in _workers() if t is planner._worker]
     assert len(mine) == 1
-    # Only the one worker was added (the fake server's handler threads have exited, as
-    # each connection was dropped).
+    # Only the one worker was added: the fake server's handler threads exit once each
+    # dropped connection is noticed (given up to 2 s on a loaded machine).
+    deadline = time.monotonic() + 2.0
+    while threading.active_count() > before + 1 and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert threading.active_count() <= before + 1
     assert len(fake_llm.hangups) == 6
     planner.close()
