@@ -367,8 +367,11 @@ def test_bad_arguments_raise_naming_them(integrator_model, unicycle_model):
         SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5])
     with pytest.raises(ValueError, match="x0_halfwidth"):
         SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5], x0_halfwidth=[0.1, 0.1])
-    f = SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5])  # 4 states: the paper's
-    np.testing.assert_array_equal(f.x0_halfwidth, [0.25, 0.25, 0.01, 0.01])
+    # Nor a 4-state one: the paper's half-widths come only with the paper's preset.
+    with pytest.raises(ValueError, match="x0_halfwidth is required"):
+        SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5])
+    f = SafetyFilter.paper(unicycle_model)
+    np.testing.assert_array_equal(f.x0_halfwidth, SafetyFilter.PAPER_X0_HALFWIDTH)
     np.testing.assert_array_equal(
         SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.02).x0_halfwidth, [0.02, 0.02]
     )

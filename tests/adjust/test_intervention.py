@@ -210,7 +210,7 @@ def test_clipped_plans_are_adjusted_and_report_the_amount(integrator_model):
 
 def test_full_speed_by_default_and_the_paper_preset(unicycle_model):
     robot = Unicycle()
-    f = SafetyFilter(unicycle_model, robot.input_lo, robot.input_hi)
+    f = SafetyFilter(unicycle_model, robot.input_lo, robot.input_hi, x0_halfwidth=0.01)
     np.testing.assert_array_equal(f.first_step_hi, robot.input_hi)
     np.testing.assert_array_equal(f.first_step_lo, robot.input_lo)
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)

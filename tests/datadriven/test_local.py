@@ -103,7 +103,13 @@ def test_sharp_turn_reports_coverage_honestly(fitted):
 
 def test_filter_adjusts_with_the_scheduled_model(fitted):
     robot, _, model = fitted
-    f = SafetyFilter(model, robot.input_lo, robot.input_hi, first_step_hi=[0.1, robot.input_hi[1]])
+    f = SafetyFilter(
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, robot.input_hi[1]],
+        x0_halfwidth=SafetyFilter.PAPER_X0_HALFWIDTH,
+    )
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     f.reset(x0)
     wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]

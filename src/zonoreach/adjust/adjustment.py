@@ -109,6 +109,33 @@ class PlanProblem:
         full, pos, _ = flat_jacobians(self.J, self.dims)
         object.__setattr__(self, "_flat", (full, pos))
 
+    @classmethod
+    def _trusted(
+        cls,
+        C0: FloatArray,
+        J: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        evaluator: PairEvaluator,
+        dims: tuple[int, ...],
+        obstacle_index: NDArray[np.intp] | None,
+        flat: tuple[FloatArray, FloatArray],
+    ) -> PlanProblem:
+        """Return the problem with its flattened Jacobians ``flat`` already computed."""
+        out = object.__new__(cls)
+        for name, value in (
+            ("C0", C0),
+            ("J", J),
+            ("lo", lo),
+            ("hi", hi),
+            ("evaluator", evaluator),
+            ("dims", dims),
+            ("obstacle_index", obstacle_index),
+            ("_flat", flat),
+        ):
+            object.__setattr__(out, name, value)
+        return out
+
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).
 
@@ -421,10 +448,17 @@ def _qp_box(
     if G.shape[0] == 0:
         return x
     Gw = G / w
-    L = float(np.linalg.norm(G / np.sqrt(w), 2) ** 2)
+    if not np.isfinite(Gw).all():
+        return x
+    # ||A||_2^2 of A = G diag(w)^-1/2: the largest eigenvalue of the smaller Gram matrix
+    # (a symmetric eigenproblem of size min(c, n), far cheaper than the SVD of A).
+    A = G / np.sqrt(w)
+    gram = A @ A.T if A.shape[0] <= A.shape[1] else A.T @ A
+    L = float(np.linalg.eigvalsh(gram)[-1])
     if not np.isfinite(L) or L <= 0.0:
         return x
     inv_L = 1.0 / L
+    tol = 1e-7 * inv_L
     hL, GL = h * inv_L, G * inv_L  # lam_new = max(0, y + hL - GL x)
     lam = np.zeros(G.shape[0])
     y, t = lam, 1.0
@@ -434,10 +468,11 @@ def _qp_box(
         z += p
         np.maximum(z, lo, out=z)
         np.minimum(z, hi, out=z)
-        lam_new = y + hL - GL @ z
+        lam_new = y + hL
+        lam_new -= GL @ z
         np.maximum(lam_new, 0.0, out=lam_new)
         step = lam_new - lam
-        if np.all(np.abs(step) <= 1e-7 * inv_L):
+        if np.abs(step).max() <= tol:
             lam = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))

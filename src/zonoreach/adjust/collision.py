@@ -96,10 +96,86 @@ class TubeSide:
         self.dRR = np.abs(self.NR @ self.G0).sum(axis=2)  # (K, P)
         self.dER = self.radii  # (K, 2): the axes as normals
 
+    @classmethod
+    def _from_stack(cls, G0: FloatArray) -> TubeSide:
+        """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
+
+        No merging and no ``O(K P0^2)`` products: the generators are flipped into angles
+        ``[0, pi)`` and sorted, and the denominator of the normal ``n_j`` of generator
+        ``j`` is ``sum_i |n_j . g_i| = n_j . (T - 2 S_j)`` (T the sum of all generators,
+        S_j of those before ``j``: ``n_j . g_i`` is ``|g_i| sin(theta_i - theta_j)``, whose
+        sign is that of ``theta_i - theta_j``). Cost ``O(K P0 log P0)``. A rounding error
+        in a denominator changes ``v*`` by rounding only; the proofs never rely on it
+        (`GaugeTable.certify` re-sums ``|A^T lam|`` over the generators as given). Zero
+        (padding) columns get the x-axis as normal, a duplicate of an axis candidate.
+        """
+        out = object.__new__(cls)
+        K = G0.shape[0]
+        out.G0 = G0
+        out.radii = np.abs(G0).sum(axis=2).reshape(K, 2)
+        gx, gy = G0[:, 0], G0[:, 1]
+        flip = (gy < 0) | ((gy == 0) & (gx < 0))
+        sign = np.where(flip, -1.0, 1.0)
+        fx, fy = gx * sign, gy * sign
+        order = np.argsort(np.arctan2(fy, fx), axis=1)
+        sx, sy = np.take_along_axis(fx, order, 1), np.take_along_axis(fy, order, 1)
+        norm = np.hypot(sx, sy)
+        zero = norm == 0
+        inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=~zero)
+        nx, ny = -sy * inv, sx * inv
+        nx[zero] = 1.0
+        tx = sx.sum(axis=1, keepdims=True) - 2.0 * (np.cumsum(sx, axis=1) - sx)
+        ty = sy.sum(axis=1, keepdims=True) - 2.0 * (np.cumsum(sy, axis=1) - sy)
+        dRR = np.abs(nx * tx + ny * ty)
+        if zero.any():
+            dRR = np.where(zero, out.radii[:, :1], dRR)
+        out.GR = np.stack([sx, sy], axis=1)
+        out.NR = np.stack([nx, ny], axis=2)  # (K, P0, 2)
+        out.dRR = dRR
+        out.dER = out.radii
+        return out
+
     @property
     def K(self) -> int:
         """Number of tube sets."""
         return int(self.GR.shape[0])
+
+
+class ObstacleSide:
+    """The tube-independent part of a `GaugeTable`: the zonotope obstacles' generators.
+
+    Merged parallel generators, their unit normals and the obstacles' share of the
+    denominators; a filter builds it once per obstacle list (a map's obstacles never
+    change, so once per episode) and every table of the step reuses it.
+
+    Parameters
+    ----------
+    centers : ndarray, shape (O, 2)
+    generators : sequence of ndarray, each (2, q_o)
+        Trusted (finite, two rows): built from validated obstacles.
+    """
+
+    def __init__(self, centers: FloatArray, generators: Sequence[FloatArray]) -> None:
+        mats = list(generators)
+        self.centers = np.asarray(centers, dtype=float).reshape(len(mats), 2)
+        self.GO = merge_parallel_padded(mats)
+        self.GO0 = _pad(mats)  # as given: the denominators use these (see `TubeSide`)
+        self.NO = _perp_unit(self.GO)  # (O, Q, 2)
+        self.dOO = np.abs(self.NO @ self.GO0).sum(axis=2)  # (O, Q)
+        self.dEO = np.abs(self.GO0).sum(axis=2)  # (O, 2)
+
+    @property
+    def O(self) -> int:  # noqa: E743 - the count of obstacles, as in the formulas
+        """Number of obstacles."""
+        return int(self.GO.shape[0])
+
+    def subset(self, idx: Sequence[int] | NDArray[np.intp]) -> ObstacleSide:
+        """Return the side of the obstacles ``idx`` only (views of the rows, no work)."""
+        out = object.__new__(ObstacleSide)
+        ix = np.asarray(idx, dtype=np.intp)
+        out.centers, out.GO, out.GO0 = self.centers[ix], self.GO[ix], self.GO0[ix]
+        out.NO, out.dOO, out.dEO = self.NO[ix], self.dOO[ix], self.dEO[ix]
+        return out
 
 
 def _plane_generators(mats: Any, name: str) -> list[FloatArray]:
@@ -173,7 +249,6 @@ class GaugeTable:
         side = (
             tube_generators if isinstance(tube_generators, TubeSide) else TubeSide(tube_generators)
         )
-        GR, NR = side.GR, side.NR
         mats = _plane_generators(obstacle_generators, "obstacle_generators")
         O = len(mats)
         obstacle_centers = as_matrix(obstacle_centers, "obstacle_centers")
@@ -182,16 +257,23 @@ class GaugeTable:
                 f"obstacle_centers must have shape ({O}, 2) (one row per obstacle), "
                 f"got {obstacle_centers.shape}"
             )
-        GO = merge_parallel_padded(mats)
-        GO0 = _pad(mats)  # as given: the denominators use these (see `TubeSide`)
+        self._build(side, ObstacleSide(obstacle_centers, mats))
+
+    @classmethod
+    def _from_sides(cls, side: TubeSide, obstacles: ObstacleSide) -> GaugeTable:
+        """Return the table of two prepared, trusted sides (no validation)."""
+        out = object.__new__(cls)
+        out._build(side, obstacles)
+        return out
+
+    def _build(self, side: TubeSide, ob: ObstacleSide) -> None:
+        GR, NR = side.GR, side.NR
+        GO, GO0, NO, dOO, dEO = ob.GO, ob.GO0, ob.NO, ob.dOO, ob.dEO
         self.K, self.O = GR.shape[0], GO.shape[0]
-        self.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
-        NO = _perp_unit(GO)  # (O, Q, 2)
+        self.obstacle_centers = ob.centers
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
         dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
         dOR = np.abs(NO[None] @ side.G0[:, None]).sum(axis=3)  # (K, O, Q)
-        dOO = np.abs(NO @ GO0).sum(axis=2)  # (O, Q)
-        dEO = np.abs(GO0).sum(axis=2)  # (O, 2)
         self._side = side
         self._GO0, self._rO = GO0, dEO
         den = np.concatenate(
@@ -203,13 +285,13 @@ class GaugeTable:
             axis=2,
         )  # (K, O, J)
         J = den.shape[2]
-        N = np.empty((self.K, self.O, J, 2))
         P, Q = NR.shape[1], NO.shape[1]
-        N[:, :, :P] = NR[:, None]
-        N[:, :, P : P + Q] = NO[None]
-        N[:, :, P + Q :] = np.eye(2)
-        self._N = N  # (K, O, J, 2): every candidate normal of every pair
-        self._Nx, self._Ny = np.ascontiguousarray(N[..., 0]), np.ascontiguousarray(N[..., 1])
+        # Every candidate normal of every pair, by coordinate: (K, O, J) each.
+        Nx, Ny = np.empty((self.K, self.O, J)), np.empty((self.K, self.O, J))
+        Nx[:, :, :P], Ny[:, :, :P] = NR[:, None, :, 0], NR[:, None, :, 1]
+        Nx[:, :, P : P + Q], Ny[:, :, P : P + Q] = NO[None, :, :, 0], NO[None, :, :, 1]
+        Nx[:, :, P + Q :], Ny[:, :, P + Q :] = (1.0, 0.0), (0.0, 1.0)
+        self._Nx, self._Ny = Nx, Ny
         self._den = den
         self._den0 = den <= 0
         self._any_den0 = bool(self._den0.any())
@@ -820,6 +902,39 @@ class PairEvaluator:
             else None
         )
 
+    @classmethod
+    def _trusted(
+        cls,
+        side: TubeSide,
+        obstacles: tuple[Obstacle, ...],
+        obstacle_side: ObstacleSide,
+        hulls: tuple[FloatArray, FloatArray],
+        center_lo: FloatArray,
+        center_hi: FloatArray,
+        gauge: GaugeTable | None = None,
+    ) -> PairEvaluator:
+        """Return the evaluator of zonotope ``obstacles`` from prepared parts (no validation).
+
+        The filter's route: ``obstacle_side`` and ``hulls`` (outward-rounded box hulls
+        ``lo``, ``hi`` (O, 2), as `_obstacle_hulls` makes them) describe exactly
+        ``obstacles``, all of them plain zonotopes, in order; ``center_lo``,
+        ``center_hi`` (K, 2) bound the centres, as in the constructor.
+        """
+        ev = object.__new__(cls)
+        ev.obstacles = obstacles
+        ev.K, ev.O = side.K, len(obstacles)
+        ev.fast, ev.slow = list(range(ev.O)), []
+        ev._hulls = hulls
+        lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
+        lo_O, hi_O = hulls
+        ev.skip = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
+        ev._subset = None
+        if gauge is None and ev.O:
+            gauge = GaugeTable._from_sides(side, obstacle_side)
+        ev.gauge = gauge
+        ev.lp = None
+        return ev
+
     def _obstacle_hulls(self) -> tuple[FloatArray, FloatArray]:
         """Return the obstacles' outward-rounded box hulls, ``lo`` and ``hi`` (O, 2)."""
         hulls = self.__dict__.get("_hulls")
@@ -918,52 +1033,91 @@ class PairEvaluator:
         if boxed is not None:
             proven |= boxed
         if self.gauge is not None and self.lp is None:
-            # Every obstacle is a gauge obstacle, in order: no scatter needed.
-            v, grad, lg = self.gauge.evaluate(centers)
-            if certify:
-                if not proven.all():
-                    proven |= self.gauge._certify(centers, lg, CERT_TOL)
-                lg.setflags(write=False)  # the report's duals are views of it
-            method = np.full((self.K, self.O), "gauge", dtype="<U5")
-            if self.skip.any():
-                v = np.where(self.skip, np.inf, v)
-                grad = np.where(self.skip[..., None], 0.0, grad)
-                method[self.skip] = "box"
-            return v, grad, [list(row) for row in lg], method, proven
+            return self._evaluate_gauges(centers, certify, proven)
         v = np.full((self.K, self.O), np.inf)
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
         method = np.full((self.K, self.O), "box", dtype="<U5")
         if self.gauge is not None:
-            vg, gg, lg = self.gauge.evaluate(centers)
-            f = np.array(self.fast)
-            v[:, f] = vg
-            grad[:, f] = gg
-            method[:, f] = "gauge"
-            if certify:
-                if not proven[:, f].all():
-                    proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
-                lg.setflags(write=False)
-            for k in range(self.K):
-                for j, o in enumerate(self.fast):
-                    lam[k][o] = lg[k, j]
+            self._scatter_gauges(centers, certify, v, grad, lam, method, proven)
         if self.lp is not None:
-            s = np.array(self.slow)
-            vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])
-            v[:, s] = vl
-            grad[:, s] = gl
-            method[:, s] = np.where(self.skip[:, s], "box", "lp")
-            for k in range(self.K):
-                for j, o in enumerate(self.slow):
-                    r = res[k][j]
-                    if r is not None:
-                        lam[k][o] = _lp_certificate_lam(r)
-                        proven[k, o] |= bool(r.empty)
+            self._scatter_lps(centers, v, grad, lam, method, proven)
         # Proven-disjoint pairs (box hulls) are reported as inf with no gradient.
         v = np.where(self.skip, np.inf, v)
         grad = np.where(self.skip[..., None], 0.0, grad)
         method = np.where(self.skip, "box", method)
         return v, grad, lam, method, proven
+
+    def _evaluate_gauges(
+        self, centers: FloatArray, certify: bool, proven: NDArray[np.bool_]
+    ) -> tuple[
+        FloatArray,
+        FloatArray,
+        list[list[FloatArray | None]],
+        NDArray[np.str_],
+        NDArray[np.bool_],
+    ]:
+        """`_evaluate` when every obstacle is a gauge obstacle, in order: no scatter."""
+        assert self.gauge is not None
+        v, grad, lg = self.gauge.evaluate(centers)
+        if certify:
+            if not proven.all():
+                proven |= self.gauge._certify(centers, lg, CERT_TOL)
+            lg.setflags(write=False)  # the report's duals are views of it
+        method = np.full((self.K, self.O), "gauge", dtype="<U5")
+        if self.skip.any():
+            v = np.where(self.skip, np.inf, v)
+            grad = np.where(self.skip[..., None], 0.0, grad)
+            method[self.skip] = "box"
+        return v, grad, [list(row) for row in lg], method, proven
+
+    def _scatter_gauges(
+        self,
+        centers: FloatArray,
+        certify: bool,
+        v: FloatArray,
+        grad: FloatArray,
+        lam: list[list[FloatArray | None]],
+        method: NDArray[np.str_],
+        proven: NDArray[np.bool_],
+    ) -> None:
+        """Write the gauge obstacles' results into the arrays of all obstacles."""
+        assert self.gauge is not None
+        vg, gg, lg = self.gauge.evaluate(centers)
+        f = np.array(self.fast)
+        v[:, f] = vg
+        grad[:, f] = gg
+        method[:, f] = "gauge"
+        if certify:
+            if not proven[:, f].all():
+                proven[:, f] |= self.gauge._certify(centers, lg, CERT_TOL)
+            lg.setflags(write=False)
+        for k in range(self.K):
+            for j, o in enumerate(self.fast):
+                lam[k][o] = lg[k, j]
+
+    def _scatter_lps(
+        self,
+        centers: FloatArray,
+        v: FloatArray,
+        grad: FloatArray,
+        lam: list[list[FloatArray | None]],
+        method: NDArray[np.str_],
+        proven: NDArray[np.bool_],
+    ) -> None:
+        """Solve the LP obstacles' pairs (not box-skipped) into the arrays of all obstacles."""
+        assert self.lp is not None
+        s = np.array(self.slow)
+        vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])
+        v[:, s] = vl
+        grad[:, s] = gl
+        method[:, s] = np.where(self.skip[:, s], "box", "lp")
+        for k in range(self.K):
+            for j, o in enumerate(self.slow):
+                r = res[k][j]
+                if r is not None:
+                    lam[k][o] = _lp_certificate_lam(r)
+                    proven[k, o] |= bool(r.empty)
 
 
 def _cached_gauge(

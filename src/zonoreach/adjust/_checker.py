@@ -1,0 +1,359 @@
+"""The filter's exact checks: obstacle tables, adjustment problems and collision reports.
+
+Everything here runs on trusted arrays (the filter validated its inputs, the model built
+the tubes) and in batch over all (tube set, obstacle) pairs:
+
+- `ObstacleTable`: the obstacles' outward-rounded box hulls and the obstacle half of the
+  gauge tables, built once per obstacle list (a map's obstacles: once per episode);
+- `Checker.problem`: the `PlanProblem` of a tube, with the obstacles that no admissible
+  plan brings near (box hulls apart for every centre in the boxes) dropped in batch;
+- `Checker.report` / `Checker.check`: the exact `CollisionReport` over all obstacles, the
+  dropped ones proven apart again by box hulls on the report's own sets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zonoreach._validation import FloatArray, frozen, readonly
+from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
+from zonoreach.adjust.collision import (
+    CERT_TOL,
+    CollisionReport,
+    GaugeTable,
+    ObstacleSide,
+    PairEvaluator,
+    TubeSide,
+    _outward,
+    check_tube,
+    evaluate_report,
+)
+from zonoreach.datadriven.reach import ReachTube
+from zonoreach.sets import ConZonotope, Zonotope
+
+
+class ObstacleTable:
+    """The obstacles of one filter step, prepared for every check of the step.
+
+    Attributes
+    ----------
+    obstacles : tuple of Zonotope or ConZonotope
+    lo, hi : ndarray, shape (O, 2)
+        Outward-rounded box hulls (a comparison of two such boxes is a proof).
+    side : ObstacleSide or None
+        The gauge half of every obstacle when all are plain zonotopes (None otherwise:
+        the checks then take the general `PairEvaluator` route, LPs included).
+    """
+
+    def __init__(self, obstacles: tuple[Any, ...]) -> None:
+        self.obstacles = obstacles
+        O = len(obstacles)
+        c = np.array([ob.center for ob in obstacles]).reshape(O, 2)
+        gens = [ob.generators for ob in obstacles]
+        r = np.array([np.abs(G).sum(axis=1) for G in gens]).reshape(O, 2)
+        width = max((G.shape[1] for G in gens), default=0)
+        self.lo, self.hi = _outward(c - r, c + r, width)
+        plain = all(
+            isinstance(ob, Zonotope) or (isinstance(ob, ConZonotope) and ob.n_constraints == 0)
+            for ob in obstacles
+        )
+        self.side = ObstacleSide(c, gens) if plain and O else None
+        self._subsets: dict[bytes, tuple[tuple[Any, ...], ObstacleSide | None, Any]] = {}
+
+    def same(self, obstacles: tuple[Any, ...]) -> bool:
+        """Return whether ``obstacles`` are these very objects (a map's, step after step)."""
+        mine = self.obstacles
+        return mine is obstacles or (
+            len(mine) == len(obstacles)
+            and all(a is b for a, b in zip(mine, obstacles, strict=True))
+        )
+
+    def near(
+        self, radii: FloatArray, c_lo: FloatArray, c_hi: FloatArray
+    ) -> NDArray[np.intp] | None:
+        """Return the obstacles whose box hull meets a set's for some centre in the box.
+
+        ``radii`` (K, 2) are the sets' box radii, ``[c_lo, c_hi]`` (K, 2) bounds their
+        centres. The others are proven apart from every set with a centre in the box (a
+        box-hull test, never a distance heuristic), in one batch over all pairs. None: all
+        are kept.
+        """
+        if not self.obstacles:
+            return None
+        lo_R, hi_R = (c_lo - radii)[:, None], (c_hi + radii)[:, None]  # (K, 1, 2)
+        apart = np.any((lo_R > self.hi[None]) | (self.lo[None] > hi_R), axis=2)  # (K, O)
+        near = ~apart.all(axis=0)
+        if near.all():
+            return None
+        return np.flatnonzero(near)
+
+    def subset(
+        self, keep: NDArray[np.intp] | None
+    ) -> tuple[tuple[Any, ...], ObstacleSide | None, tuple[FloatArray, FloatArray]]:
+        """Return the obstacles ``keep``, their gauge half and hulls (cached per ``keep``)."""
+        if keep is None:
+            return self.obstacles, self.side, (self.lo, self.hi)
+        key = keep.tobytes()
+        hit = self._subsets.get(key)
+        if hit is None:
+            obs = tuple(self.obstacles[i] for i in keep)
+            side = self.side.subset(keep) if self.side is not None else None
+            hit = (obs, side, (self.lo[keep], self.hi[keep]))
+            if len(self._subsets) > 64:
+                self._subsets.clear()
+            self._subsets[key] = hit
+        return hit
+
+
+@dataclass(frozen=True, eq=False)
+class Checked:
+    """A tube's adjustment problem, and the generators it was built from."""
+
+    problem: PlanProblem
+    sources: tuple[FloatArray, ...]  # the checked sets' generators (full state dimension)
+    table: ObstacleTable
+
+
+class Checker:
+    """The exact checks of one filter, with the caches that outlive a step.
+
+    Parameters
+    ----------
+    dims : pair of int
+        Position-plane coordinates.
+    backend : str or None
+        LP backend for constrained obstacles.
+    """
+
+    def __init__(self, dims: tuple[int, int], backend: str | None) -> None:
+        self.dims = dims
+        self.backend = backend
+        self._table: ObstacleTable | None = None
+        self._sides: dict[Any, tuple[Any, TubeSide]] = {}
+        self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
+
+    # ------------------------------------------------------------------ obstacles
+    def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
+        """Return the table of ``obstacles``; the last one is reused for the same objects."""
+        last = self._table
+        if last is not None and last.same(obstacles):
+            return last
+        self._table = ObstacleTable(obstacles)
+        return self._table
+
+    # ------------------------------------------------------------------ problems
+    def tube_side(self, tube: ReachTube, sel: NDArray[np.intp]) -> tuple[tuple[Any, ...], TubeSide]:
+        """Return the checked sets' generators and the tube half of their gauge tables.
+
+        Tubes with plan-invariant generators share the very arrays across plans, so their
+        side is cached by the arrays' identity (the entry keeps them alive, so an identity
+        never repeats); other tubes get a side built in one batch (`TubeSide._from_stack`).
+        """
+        src = tuple(tube.sets[int(k)].generators for k in sel)
+        invariant = tube.plan_invariant_generators
+        if invariant:
+            key = tuple(id(G) for G in src)
+            hit = self._sides.get(key)
+            if hit is not None and all(a is b for a, b in zip(hit[0], src, strict=True)):
+                return src, hit[1]
+        side = TubeSide._from_stack(self._stack(src))
+        if invariant:
+            if len(self._sides) > 64:
+                self._sides.clear()
+            self._sides[key] = (src, side)
+        return src, side
+
+    def _stack(self, src: tuple[FloatArray, ...]) -> FloatArray:
+        """Return the position rows of ``src`` stacked and zero padded, (K, 2, P0)."""
+        i, j = self.dims
+        G0 = np.zeros((len(src), 2, max((G.shape[1] for G in src), default=0)))
+        for k, G in enumerate(src):
+            p = G.shape[1]
+            G0[k, 0, :p] = G[i]
+            G0[k, 1, :p] = G[j]
+        return G0
+
+    def problem(
+        self,
+        tube: ReachTube,
+        plan: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: NDArray[np.intp],
+        table: ObstacleTable,
+    ) -> Checked:
+        """Return the adjustment problem of ``tube`` linearised at ``plan`` (its own plan).
+
+        The box of every admissible centre (of the linearisation) drops, in batch, the
+        obstacles apart from every set for all of them, and the evaluator skips the pairs
+        apart for all of them. That is a proof for the tube at ``plan`` (its centres lie
+        in the box), and for every plan in the boxes with plan-invariant generators; the
+        re-check relies on it only there.
+        """
+        dims = list(self.dims)
+        J = tube.jacobians
+        full, pos, abs_full = flat_jacobians(J, self.dims)
+        shape = tube.centers.shape
+        C0 = tube.centers - (full @ plan.ravel()).reshape(shape)
+        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
+        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
+        c_rad = (abs_full @ rad.ravel()).reshape(shape)
+        src, side = self.tube_side(tube, sel)
+        c_lo, c_hi = (c_mid - c_rad)[sel][:, dims], (c_mid + c_rad)[sel][:, dims]
+        keep = table.near(side.radii, c_lo, c_hi)
+        evaluator = self._evaluator(tube, src, side, table, keep, c_lo, c_hi)
+        if sel.shape[0] != J.shape[0] - 1:  # a lookahead: only the checked rows
+            rows = np.concatenate([[0], sel])
+            C0, J = C0[rows], J[rows]
+            full, pos, abs_full = flat_jacobians(J, self.dims)
+        problem = PlanProblem._trusted(C0, J, lo, hi, evaluator, self.dims, keep, (full, pos))
+        return Checked(problem, src, table)
+
+    def _evaluator(
+        self,
+        tube: ReachTube,
+        src: tuple[FloatArray, ...],
+        side: TubeSide,
+        table: ObstacleTable,
+        keep: NDArray[np.intp] | None,
+        c_lo: FloatArray,
+        c_hi: FloatArray,
+    ) -> PairEvaluator:
+        obs, oside, hulls = table.subset(keep)
+        if oside is None and obs:  # constrained obstacles: the general route (LPs)
+            i, j = self.dims
+            gens = [G[[i, j]] for G in src]
+            return PairEvaluator(
+                gens, obs, backend=self.backend, center_lo=c_lo, center_hi=c_hi, tube_side=side
+            )
+        if oside is None:
+            oside = ObstacleSide(np.zeros((0, 2)), [])
+        if not tube.plan_invariant_generators or not obs:
+            return PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi)
+        # Plan-invariant generators: the gauge table of this side and these obstacles is
+        # the same at every step with the same map, so it is cached (by identity; the
+        # entry keeps both alive, so an identity never repeats).
+        key = (id(side), id(table), None if keep is None else keep.tobytes())
+        hit = self._gauges.get(key)
+        if hit is not None and hit[0][0] is side and hit[0][1] is table:
+            return PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge=hit[1])
+        ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi)
+        if ev.gauge is not None:
+            if len(self._gauges) > 32:
+                self._gauges.clear()
+            self._gauges[key] = ((side, table), ev.gauge)
+        return ev
+
+    # ------------------------------------------------------------------ reports
+    def report(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> CollisionReport:
+        """Return the exact report of ``tube`` with ``checked``'s evaluator, over all obstacles.
+
+        ``tube``'s checked sets must have exactly the generators ``checked`` was built from.
+        """
+        problem = checked.problem
+        report = evaluate_report(problem.evaluator, tube, sel, self.dims)
+        return self._expand(report, problem.obstacle_index, checked.table)
+
+    def check(
+        self, tube: ReachTube, sel: NDArray[np.intp], table: ObstacleTable
+    ) -> CollisionReport:
+        """Return `check_tube` of ``tube``'s sets ``sel``; far obstacles by box hulls, in batch."""
+        i, j = self.dims
+        lo_R, hi_R = set_hulls(tube.sets, sel, self.dims)
+        c = np.array([tube.sets[int(k)].center for k in sel])[:, [i, j]]
+        keep = table.near((hi_R - lo_R) / 2.0, c, c)
+        sub = table.obstacles if keep is None else tuple(table.obstacles[o] for o in keep)
+        report = check_tube(tube, sub, self.dims, steps=sel, backend=self.backend)
+        return self._expand(report, keep, table)
+
+    def same_generators(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> bool:
+        """Return whether ``tube``'s checked sets have the generators ``checked`` was built from."""
+        return all(
+            tube.sets[int(k)].generators is g or np.array_equal(tube.sets[int(k)].generators, g)
+            for k, g in zip(sel, checked.sources, strict=True)
+        )
+
+    def _expand(
+        self, report: CollisionReport, keep: NDArray[np.intp] | None, table: ObstacleTable
+    ) -> CollisionReport:
+        """Return ``report`` (over the obstacles ``keep``) over all of ``table``'s obstacles.
+
+        The others were proven apart by box hulls (`ObstacleTable.near`): ``inf``, method
+        "box", which `CollisionReport.verify` re-checks. Their proof is re-made on the
+        report's own sets (outward-rounded box hulls), so a pair that `near` let through
+        by rounding is never called disjoint.
+        """
+        if keep is None:
+            return report
+        obs = table.obstacles
+        K, O = report.v.shape[0], len(obs)
+        v = np.full((K, O), np.inf)
+        grad = np.zeros((K, O, 2))
+        method = np.full((K, O), "box", dtype="<U5")
+        v[:, keep], grad[:, keep], method[:, keep] = report.v, report.grad, report.method
+        lo_R, hi_R = set_hulls(report._sets, report.steps, report.dims)
+        proven = np.any((lo_R[:, None] > table.hi[None]) | (table.lo[None] > hi_R[:, None]), axis=2)
+        proven[:, keep] = report.disjoint
+        lam: list[list[FloatArray | None]] = [[None] * O for _ in range(K)]
+        for k in range(K):
+            row = lam[k]
+            for j, o in enumerate(keep.tolist()):
+                row[o] = report.lam[k][j]
+        return CollisionReport(
+            v=readonly(v),
+            grad=readonly(grad),
+            steps=report.steps,
+            lam=tuple(tuple(row) for row in lam),
+            method=method,
+            dims=report.dims,
+            _sets=report._sets,
+            _obstacles=obs,
+            _proven=frozen(proven),
+        )
+
+    # ------------------------------------------------------------------ R_0
+    def r0_contact(self, x: FloatArray, G0: FloatArray, table: ObstacleTable) -> str | None:
+        """Return why ``R_0 = <x, G0>`` is not proven apart from every obstacle (None: it is).
+
+        A box-hull test clears most obstacles, in batch; the rest get the exact gauge (or LP).
+        """
+        if not table.obstacles:
+            return None
+        dims = list(self.dims)
+        c = x[dims]
+        G = G0[dims]
+        r = np.abs(G).sum(axis=1)
+        near = ~np.any((c - r > table.hi) | (table.lo > c + r), axis=1)
+        if not near.any():
+            return None
+        idx = np.flatnonzero(near)
+        ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
+        v = ev.evaluate(c[None, :])[0][0]
+        if np.all(v > 1.0 + CERT_TOL):
+            return None
+        j = int(np.argmin(v))
+        return (
+            f"R_0 meets obstacle {int(idx[j])} (v* {float(v[j]):.3f} <= 1): the robot is in "
+            "collision or closer to it than x0_halfwidth"
+        )
+
+
+def set_hulls(
+    sets: tuple[Zonotope, ...], steps: NDArray[np.intp], dims: tuple[int, ...]
+) -> tuple[FloatArray, FloatArray]:
+    """Return the outward-rounded box hulls ``lo``, ``hi`` (K, 2) of ``sets[steps]`` in ``dims``.
+
+    `zonoreach.adjust.collision._box_hull` of every projected set at once, with the pad of
+    the widest set (at least each one's pad, so a pair proven apart here is proven apart
+    by `CollisionReport.verify` too).
+    """
+    d = list(dims)
+    chosen = [sets[int(k)] for k in steps]
+    c = np.array([S.center for S in chosen])[:, d]
+    r = np.array([np.abs(S.generators[d]).sum(axis=1) for S in chosen]).reshape(len(chosen), 2)
+    width = max((S.generators.shape[1] for S in chosen), default=0)
+    return _outward(c - r, c + r, width)

@@ -1,0 +1,407 @@
+"""The filter's adjustment: from a colliding plan to the closest plan it can verify.
+
+`Search` is the strategy for every model: one QP linearised at the planner's plan, then
+projected-gradient attempts with restarts, then pull-backs towards the planner's plan
+(SPEC.md §4). Tubes whose generators depend on the plan are re-computed and the problem
+re-linearised around each candidate. `BoxSearch` (a `trust_region` and a model with
+``reach_box``) adjusts instead inside plan boxes whose tube holds for every plan in them.
+The filter picks one of the two at construction (`make_search`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zonoreach._validation import FloatArray
+from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
+from zonoreach.adjust.adjustment import (
+    AdjustResult,
+    adjust_plan,
+    closest_safe_plan,
+    linearized_plan,
+    plan_distance,
+)
+from zonoreach.adjust.collision import CERT_TOL
+from zonoreach.adjust.config import FilterConfig
+from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, model_capabilities
+from zonoreach.sets import Zonotope
+
+
+class ModelRefused(Exception):
+    """The reach model raised ValueError for a plan (e.g. `LocalReach` without data)."""
+
+
+def clear(v: FloatArray) -> bool:
+    """Return whether every pair's ``v*`` proves it disjoint (``v* > 1 + CERT_TOL``)."""
+    return bool(v.size == 0 or v.min() > 1.0 + CERT_TOL)
+
+
+@dataclass(frozen=True)
+class Step:
+    """What every adjustment attempt of one filter step shares."""
+
+    R0: Zonotope
+    lo: FloatArray  # input boxes of the whole plan (N + n_brake, m)
+    hi: FloatArray
+    sel: NDArray[np.intp]  # the checked tube sets
+    table: ObstacleTable
+    t0: float  # start of the adjustment (its time budget)
+
+
+@dataclass
+class Attempt:
+    """One adjustment attempt: its plan, the tube and problem it was judged with."""
+
+    plan: FloatArray
+    tube: ReachTube
+    checked: Checked
+    safe: bool
+    min_v: float
+    iterations: int
+    box: PlanBoxTube | None = None
+    pulled: bool = False  # already pulled back towards the planner's plan
+
+
+class Search:
+    """Find the closest plan to the planner's that the exact check passes (or the best try).
+
+    Parameters
+    ----------
+    model : ReachModel
+    config : FilterConfig
+    checker : Checker
+    """
+
+    def __init__(self, model: ReachModel, config: FilterConfig, checker: Checker) -> None:
+        self.model = model
+        self.cfg = config.adjust
+        self.inputs = config.inputs
+        self.checker = checker
+        self.scale = config.inputs.scale
+
+    # ------------------------------------------------------------------ tubes
+    def reach(self, R0: Zonotope, plan: FloatArray) -> ReachTube:
+        """Return ``model.reach(R0, plan)``; a ValueError of the model is `ModelRefused`.
+
+        A model may refuse a plan (`LocalReach` with too little data near it): that is an
+        unverified plan, not an error of the caller.
+        """
+        try:
+            return self.model.reach(R0, plan)
+        except ValueError as exc:
+            raise ModelRefused(str(exc)) from exc
+
+    def judge(self, ctx: Step, att: Attempt, plan: FloatArray, iterations: int) -> Attempt:
+        """Return ``plan`` judged exactly: with ``att``'s problem if its generators are the
+        plan's own (plan-invariant), else with the plan's own tube and a problem built from it."""
+        tube, checked = att.tube, att.checked
+        if not tube.plan_invariant_generators:
+            tube = self.reach(ctx.R0, plan)
+            checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
+        v, _ = checked.problem.evaluate(plan)
+        min_v = float(v.min()) if v.size else np.inf
+        return Attempt(plan, tube, checked, clear(v), min_v, iterations)
+
+    def spent(self, ctx: Step) -> bool:
+        """Return whether the step's adjustment time budget is spent."""
+        return time.perf_counter() - ctx.t0 >= self.cfg.time_budget
+
+    def boxes(self, tube: ReachTube) -> bool:
+        """Return whether ``tube``'s adjustment works in plan boxes (`BoxSearch` only)."""
+        return False
+
+    # ------------------------------------------------------------------ the search
+    def run(self, ctx: Step, start: Attempt, target: FloatArray) -> tuple[Attempt, int]:
+        """Return the closest safe plan to ``target`` found (else the best try), and the
+        iterations spent.
+
+        1. One QP linearised at ``target`` (`linearized_plan`, one iteration): when the
+           linearisation is consistent (a plan that grazes an obstacle) its plan is the
+           closest one to first order. 2. If it does not verify: the projected-gradient
+           attempts with restarts, as many as the budgets allow. 3. Pull-backs towards
+           ``target`` (`closest_safe_plan`) from the safe plan found and from the braking
+           plan (the "slow down" side, which the gradient may not explore). Of the plans
+           that verify, the moving ones first, the closest is kept (`ranking`). Every
+           "safe" here is the exact evaluation of the plan's own tube (or of its box tube).
+        """
+        safe: list[Attempt] = []
+        iterations = 0
+        if not self.boxes(start.tube) and self.cfg.max_iter > 0:
+            problem = start.checked.problem
+            q = linearized_plan(problem, target, level=1.0 + self.cfg.margin, scale=self.scale)
+            iterations = 1
+            if clear(problem.evaluate(q)[0]):  # the linearisation says safe: judge it
+                att = self.judge(ctx, start, q, iterations)
+                if att.safe:
+                    safe.append(att)
+        qp_step = bool(safe)
+        if safe:
+            chosen = safe[0]
+        else:
+            chosen, iterations = self._gradient(ctx, start, target, iterations)
+            if chosen.safe:
+                safe.append(chosen)
+        if not safe:
+            return chosen, iterations
+        chosen, iterations = self._refine(ctx, start, target, safe, qp_step, iterations)
+        chosen.iterations = iterations
+        return chosen, iterations
+
+    def _gradient(
+        self, ctx: Step, start: Attempt, target: FloatArray, iterations: int
+    ) -> tuple[Attempt, int]:
+        """Return the first safe gradient attempt (else the first) over the restarts."""
+        brake = np.tile(self.inputs.brake, (target.shape[0], 1))
+        starts = [target] + [
+            np.clip((1 - a) * target + a * brake, ctx.lo, ctx.hi) for a in self.cfg.restarts
+        ]
+        chosen: Attempt | None = None
+        for i, p0 in enumerate(starts):
+            # Every start gets a share of the iterations; unused ones carry over.
+            cap = iterations + (self.cfg.max_iter - iterations) // (len(starts) - i)
+            att = self.adjust(ctx, start, p0, iterations, cap, target)
+            iterations = att.iterations
+            if chosen is None or att.safe:
+                chosen = att
+            if att.safe or iterations >= self.cfg.max_iter or self.spent(ctx):
+                break
+        assert chosen is not None
+        return chosen, iterations
+
+    def _refine(
+        self,
+        ctx: Step,
+        start: Attempt,
+        target: FloatArray,
+        safe: list[Attempt],
+        qp_step: bool,
+        iterations: int,
+    ) -> tuple[Attempt, int]:
+        """Return the closest of ``safe`` and of the pull-backs from it, and the iterations.
+
+        Pull-backs after a successful QP step are made only where they are cheap
+        (plan-invariant generators: no new tube) or the QP's plan stops the robot.
+        """
+        invariant = start.tube.plan_invariant_generators
+        rank = self.ranking(start, target)
+        chosen = safe[0]
+        level = 1.0 + 0.5 * self.cfg.margin
+        if (not qp_step or invariant or rank(chosen)[0]) and not chosen.pulled:
+            iterations += self._pull_into(ctx, chosen, target, level, safe)
+        chosen = min(safe, key=rank)
+        # The braking plan's side ("slow down"), which the gradient may not explore: where
+        # it costs no tube (plan-invariant generators), or the robot would stop anyway.
+        if (invariant or rank(chosen)[0]) and not self.boxes(start.tube) and not self.spent(ctx):
+            seed = self.braking(ctx, start)
+            if seed.safe:
+                safe.append(seed)
+                iterations += self._pull_into(ctx, seed, target, level, safe)
+                chosen = min(safe, key=rank)
+        if rank(chosen)[0]:
+            # Every plan found stops the robot though the planner's moves: spend most of
+            # the margin to find one that keeps moving (acceptance needs only v* > 1).
+            iterations += self._pull_into(ctx, chosen, target, 1.0 + 0.1 * self.cfg.margin, safe)
+            chosen = min(safe, key=rank)
+        return chosen, iterations
+
+    def _pull_into(
+        self, ctx: Step, att: Attempt, target: FloatArray, level: float, safe: list[Attempt]
+    ) -> int:
+        """Append the pull-back from ``att`` to ``safe`` if it verifies; return its iterations."""
+        if self.spent(ctx):
+            return 0
+        pulled = self.pull_back(ctx, att, target, level)
+        if pulled is not None and pulled.safe:
+            safe.append(pulled)
+        return 1
+
+    def braking(self, ctx: Step, start: Attempt) -> Attempt:
+        """Return the all-braking plan (inside the boxes), judged exactly."""
+        brake = np.clip(np.tile(self.inputs.brake, (ctx.lo.shape[0], 1)), ctx.lo, ctx.hi)
+        return self.judge(ctx, start, brake, 0)
+
+    def ranking(
+        self, start: Attempt, target: FloatArray
+    ) -> Callable[[Attempt], tuple[bool, float]]:
+        """Return the sort key of safe attempts: (stops though the planner moves, distance).
+
+        A plan *stops* when its first step moves the position centre by less than 1 % of
+        what the planner's first step moves it (and the planner's moves it by more than
+        0.1 mm): a verified plan that keeps moving is always preferred to one that stops
+        (SPEC.md §4), whatever their distances to the planner's plan.
+        """
+        dims = list(self.checker.dims)
+
+        def first_move(att: Attempt) -> float:
+            c = att.checked.problem.centers(att.plan)
+            return float(np.linalg.norm(c[1, dims] - c[0, dims]))
+
+        c = start.checked.problem.centers(target)
+        ref = float(np.linalg.norm(c[1, dims] - c[0, dims]))
+
+        def key(att: Attempt) -> tuple[bool, float]:
+            stops = ref > 1e-4 and first_move(att) < 0.01 * ref
+            return stops, plan_distance(att.plan, target, self.scale)
+
+        return key
+
+    def pull_back(
+        self, ctx: Step, att: Attempt, target: FloatArray, level: float
+    ) -> Attempt | None:
+        """Return `closest_safe_plan` from the safe attempt ``att`` towards ``target``, judged.
+
+        For models whose generators depend on the plan, a pulled-back plan that fails its
+        own exact check gets one more try half-way back to ``att.plan``.
+        """
+        problem = att.checked.problem
+        q = closest_safe_plan(problem, target, att.plan, level=level, scale=self.scale)
+        if np.array_equal(q, att.plan):
+            return None
+        if att.box is not None:  # exact in the box: its tube holds for every plan in it
+            v, _ = problem.evaluate(q)
+            min_v = float(v.min()) if v.size else np.inf
+            return Attempt(
+                q, att.box.tube_at(q), att.checked, clear(v), min_v, att.iterations, att.box
+            )
+        res = self.judge(ctx, att, q, att.iterations)
+        if res.safe or att.tube.plan_invariant_generators or self.spent(ctx):
+            return res
+        return self.judge(ctx, att, 0.5 * (q + att.plan), att.iterations)
+
+    # ------------------------------------------------------------------ gradient
+    def polyak(
+        self, ctx: Step, att: Attempt, p0: FloatArray, iterations: int, cap: int
+    ) -> tuple[AdjustResult, float]:
+        """Return `adjust_plan` from ``p0`` within the step's budgets, and the time left."""
+        budget = self.cfg.time_budget - (time.perf_counter() - ctx.t0)
+        res = adjust_plan(
+            att.checked.problem,
+            p0,
+            margin=self.cfg.margin,
+            max_iter=max(cap - iterations, 0),
+            time_budget=max(budget, 0.0),
+        )
+        return res, budget
+
+    def adjust(
+        self,
+        ctx: Step,
+        start: Attempt,
+        p0: FloatArray,
+        iterations: int,
+        cap: int,
+        target: FloatArray,
+    ) -> Attempt:
+        """Run the projected-gradient adjustment from ``p0`` until ``cap`` iterations.
+
+        Affine models: one exact problem. Otherwise the tube is re-computed and the
+        problem re-linearised around the current plan (first around ``p0``) until the
+        linearisation says safe or the budgets are spent. A plan the linearisation calls
+        safe is first pulled back towards ``target`` (`closest_safe_plan`, one more
+        iteration) and judged by its own tube; the gradient's plan is judged only if that
+        fails, so the pull-back costs no extra tube when it succeeds.
+        """
+        invariant = start.tube.plan_invariant_generators
+        att = start
+        if not invariant and not np.array_equal(p0, start.tube.plan):
+            att = self.judge(ctx, start, p0, iterations)
+        candidate = p0
+        for _ in range(1 if invariant else self.cfg.max_relinearizations):
+            res, budget = self.polyak(ctx, att, candidate, iterations, cap)
+            iterations += res.iterations
+            candidate = res.plan
+            att = Attempt(candidate, att.tube, att.checked, res.success, res.min_v, iterations)
+            if res.success and not self.spent(ctx):
+                pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
+                if pulled is not None:
+                    return pulled
+            if invariant:
+                break
+            # Judge the candidate by its own tube (the linearisation is only local).
+            att = self.judge(ctx, att, candidate, iterations)
+            if att.safe or iterations >= cap or budget <= 0:
+                break
+        return att
+
+    def _pull_gradient(
+        self, ctx: Step, att: Attempt, target: FloatArray, iterations: int
+    ) -> tuple[Attempt | None, int]:
+        """Return the safe pull-back of the gradient's plan ``att`` (None if it fails)."""
+        invariant = att.tube.plan_invariant_generators
+        # One round where a new tube judges it anyway; two where it is exact.
+        q = closest_safe_plan(
+            att.checked.problem,
+            target,
+            att.plan,
+            level=1.0 + 0.5 * self.cfg.margin,
+            scale=self.scale,
+            rounds=2 if invariant else 1,
+        )
+        iterations += 1
+        if np.array_equal(q, att.plan):
+            return None, iterations
+        res = self.judge(ctx, att, q, iterations)
+        if not res.safe:
+            return None, iterations
+        res.pulled = True
+        return res, iterations
+
+
+class BoxSearch(Search):
+    """`Search` with plan boxes: exact in each trust region, a new box when it fails."""
+
+    def boxes(self, tube: ReachTube) -> bool:
+        return not tube.plan_invariant_generators
+
+    def _reach_box(self, R0: Zonotope, lo: FloatArray, hi: FloatArray) -> PlanBoxTube:
+        """Return ``model.reach_box(R0, lo, hi)``, refusals as in `reach`."""
+        try:
+            return self.model.reach_box(R0, lo, hi)  # type: ignore[attr-defined, no-any-return]
+        except ValueError as exc:
+            raise ModelRefused(str(exc)) from exc
+
+    def adjust(
+        self,
+        ctx: Step,
+        start: Attempt,
+        p0: FloatArray,
+        iterations: int,
+        cap: int,
+        target: FloatArray,
+    ) -> Attempt:
+        if not self.boxes(start.tube):
+            return super().adjust(ctx, start, p0, iterations, cap, target)
+        tr = self.cfg.trust_region
+        assert tr is not None
+        candidate = p0
+        att: Attempt | None = None
+        for _ in range(self.cfg.max_relinearizations):
+            box_lo = np.clip(candidate - tr, ctx.lo, ctx.hi)
+            box_hi = np.clip(candidate + tr, ctx.lo, ctx.hi)
+            box = self._reach_box(ctx.R0, box_lo, box_hi)
+            tube = box.tube_at(candidate)
+            checked = self.checker.problem(tube, candidate, box_lo, box_hi, ctx.sel, ctx.table)
+            here = Attempt(candidate, tube, checked, False, -np.inf, iterations, box)
+            res, budget = self.polyak(ctx, here, candidate, iterations, cap)
+            iterations += res.iterations
+            candidate = res.plan
+            # Exact: the box tube holds for the candidate, which stays in the box.
+            att = Attempt(
+                candidate, box.tube_at(candidate), checked, res.success, res.min_v, iterations, box
+            )
+            if res.success or iterations >= cap or budget <= 0:
+                break
+        assert att is not None
+        return att
+
+
+def make_search(model: ReachModel, config: FilterConfig, checker: Checker) -> Search:
+    """Return the adjustment strategy of a filter: chosen once, at construction."""
+    if config.adjust.trust_region is not None and "plan_box" in model_capabilities(model):
+        return BoxSearch(model, config, checker)
+    return Search(model, config, checker)
