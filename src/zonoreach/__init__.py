@@ -27,12 +27,12 @@ from zonoreach.observation import Observation
 from zonoreach.sets import (
     ConZonotope,
     EmptinessCertificate,
-    EmptinessLP,
     EmptinessResult,
     Interval,
     Zonotope,
     solve_emptiness,
 )
+from zonoreach.sets.emptiness import EmptinessLP
 
 __version__ = "0.1.0"
 """The package version."""

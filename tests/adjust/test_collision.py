@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zonoreach.adjust import GaugeTable, check_tube
-from zonoreach.adjust.collision import PairEvaluator
+from zonoreach.adjust import check_tube
+from zonoreach.adjust.collision import GaugeTable, PairEvaluator
 from zonoreach.datadriven import LipschitzReach
 from zonoreach.sets import ConZonotope, EmptinessCertificate, Zonotope, solve_emptiness
 from zonoreach.sim import Unicycle, collect_data
@@ -485,3 +485,50 @@ def test_batched_certificates_agree_with_the_per_pair_check(rng):
         agree += batch == single
         accepted += batch
     assert accepted > 50 and agree > 280
+
+
+def test_stacked_tube_side_gives_the_gauge_of_the_reference_table():
+    # `TubeSide._from_stack` (sorted generators, cumulative-sum denominators, the filter's
+    # route) against `GaugeTable` built from the generators as given (merged normals,
+    # direct sums): the same v* at random centres, for sets with parallel, flat and zero
+    # (padding) generators, and its certificates pass the per-pair check.
+    from zonoreach.adjust.collision import ObstacleSide, TubeSide
+
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        K = 4
+        mats = []
+        for _ in range(K):
+            p = int(rng.integers(1, 9))
+            G = rng.normal(size=(2, p)) * rng.uniform(0.01, 0.3)
+            if p > 2 and trial % 2:
+                G[:, 1] = 2.5 * G[:, 0]  # parallel
+                G[1, 2] = 0.0  # axis-aligned
+            if trial % 5 == 0:
+                G[1] = 0.0  # a flat set
+            mats.append(G)
+        width = max(G.shape[1] for G in mats) + 2
+        G0 = np.zeros((K, 2, width))
+        for k, G in enumerate(mats):
+            G0[k, :, : G.shape[1]] = G
+        obs = [
+            Zonotope(rng.normal(size=2), rng.normal(size=(2, int(rng.integers(1, 4)))) * 0.2)
+            for _ in range(3)
+        ]
+        oc = np.array([o.center for o in obs])
+        og = [o.generators for o in obs]
+        fast = GaugeTable._from_sides(TubeSide._from_stack(G0), ObstacleSide(oc, og))
+        ref = GaugeTable(mats, oc, og)
+        for _ in range(5):
+            c = rng.normal(size=(K, 2))
+            v, _, lam = fast.evaluate(c)
+            v_ref, _, _ = ref.evaluate(c)
+            np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
+            ok = fast.certify(c, lam)
+            assert np.all(ok <= (v > 1))  # a certificate only where the pair is disjoint
+            for k in range(K):
+                for o in range(3):
+                    if ok[k, o]:
+                        R = Zonotope(c[k], mats[k])
+                        cert = EmptinessCertificate(kind="dual", lam=lam[k, o], z=None)
+                        assert cert.verify(R & obs[o])

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from zonoreach.adjust import PlanProblem, SafetyFilter, check_tube
+from zonoreach.adjust import SafetyFilter, check_tube
+from zonoreach.adjust.adjustment import PlanProblem
 from zonoreach.adjust.collision import PairEvaluator
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope, solve_emptiness
@@ -424,3 +425,47 @@ def test_time_budget_bounds_the_adjustment(integrator_model):
     assert r.iterations <= 3
     g = make_filter(integrator_model, max_iter=1000)
     assert g.step(np.zeros(2), [[0.5, 0.0]] * 10, wall).iterations >= r.iterations
+
+
+def test_backup_describes_the_plan_applied_and_keeps_the_rejected_apart():
+    # The restart case above, without restarts: the planner's plan is rejected. The result
+    # must describe what is applied (the verified plan of the step before, its tube and
+    # certificates), and the rejected plan's tube and report sit under their own names.
+    from zonoreach.sim import make_model
+
+    robot = Unicycle()
+    model = make_model(robot, "lifted")
+    psi, dist, lat = -0.978, 0.25, 0.05
+    x0 = robot.state_from_pose(0.0, 0.0, psi)
+    ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
+    obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
+    f = SafetyFilter(
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
+        time_budget=60.0,
+        restarts=(),
+    )
+    slow = np.tile([0.02, 0.0], (3, 1))
+    ok = f.step(x0, slow, obstacles)
+    assert ok.status in ("verified", "adjusted") and ok.report.safe
+    r = f.step(x0, np.tile([0.5, 0.0], (10, 1)), obstacles)
+    assert r.status == "backup"
+    assert r.verified_step == ok.verified_step and r.plan is ok.plan and r.plan_index == 1
+    np.testing.assert_array_equal(r.u, ok.plan[1])
+    # tube/report/min_v/coverage: the applied plan's, proven when it was accepted.
+    assert r.tube is ok.tube and r.report is ok.report
+    np.testing.assert_array_equal(r.tube.plan, r.plan)
+    assert r.report.safe and r.report.verify() and r.min_v == ok.min_v > 1
+    assert r.coverage is ok.tube.coverage
+    # The rejected plan: its own tube (of its own plan, from this state), not proven safe.
+    assert r.rejected_tube is not None and r.rejected_tube is not r.tube
+    assert r.rejected_tube.plan.shape[0] == 11 and not r.rejected_min_v > 1
+    assert r.rejected_report is None or not r.rejected_report.safe
+    # After reset the applied plan is the braking plan, which no tube describes.
+    f.reset(x0)
+    r = f.step(x0, None, obstacles)
+    assert r.status == "backup" and r.tube is None and r.report is None
+    assert np.isnan(r.min_v) and r.rejected_tube is None

@@ -5,17 +5,10 @@ far it moved the plan and how much it clipped it."""
 import numpy as np
 import pytest
 
-from zonoreach.adjust import (
-    PAPER_FIRST_STEP_V_MAX,
-    PairEvaluator,
-    PlanProblem,
-    SafetyFilter,
-    adjust_plan,
-    check_tube,
-    closest_safe_plan,
-    linearized_plan,
-    plan_distance,
-)
+from zonoreach.adjust import SafetyFilter, adjust_plan, check_tube, plan_distance
+from zonoreach.adjust.adjustment import PlanProblem, closest_safe_plan, linearized_plan
+from zonoreach.adjust.collision import PairEvaluator
+from zonoreach.adjust.filter import PAPER_FIRST_STEP_V_MAX
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope, solve_emptiness
 from zonoreach.sim import Unicycle, make_model

@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from zonoreach.datadriven import Dataset
-from zonoreach.sets import EmptinessLP, Zonotope
+from zonoreach.sets import Zonotope
+from zonoreach.sets.emptiness import EmptinessLP
 
 StepFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 

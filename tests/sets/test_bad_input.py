@@ -9,16 +9,15 @@ import pytest
 from zonoreach.sets import (
     ConZonotope,
     EmptinessCertificate,
-    EmptinessLP,
     Interval,
-    IntervalMatrix,
     MatZonotope,
     Zonotope,
     contains_zonotope,
-    nearest_point,
     reduce_generators,
     solve_emptiness,
 )
+from zonoreach.sets.emptiness import EmptinessLP, nearest_point
+from zonoreach.sets.matzonotope import IntervalMatrix
 
 NAN, INF = float("nan"), float("inf")
 Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])

@@ -4,7 +4,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tests.sets.strategies import zonotopes
-from zonoreach.sets import REDUCTION_METHODS, ConZonotope, Zonotope
+from zonoreach.sets import ConZonotope, Zonotope
+from zonoreach.sets.reduction import REDUCTION_METHODS
 
 
 @pytest.mark.parametrize("method", REDUCTION_METHODS)

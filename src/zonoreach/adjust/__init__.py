@@ -1,45 +1,22 @@
-"""Collision checks with certificates, plan adjustment and the SafetyFilter (SPEC.md §4)."""
+"""Collision checks with certificates, plan adjustment and the SafetyFilter (SPEC.md §4).
 
-from zonoreach.adjust.adjustment import (
-    AdjustResult,
-    PlanProblem,
-    adjust_plan,
-    closest_safe_plan,
-    intervention_weights,
-    linearized_plan,
-    plan_distance,
-)
-from zonoreach.adjust.collision import (
-    CERT_TOL,
-    CollisionReport,
-    GaugeTable,
-    LPTable,
-    PairEvaluator,
-    check_tube,
-)
-from zonoreach.adjust.filter import (
-    PAPER_FIRST_STEP_V_MAX,
-    PAPER_X0_HALFWIDTH,
-    FilterResult,
-    SafetyFilter,
-)
+Internals (`zonoreach.adjust.collision.PairEvaluator`, `GaugeTable`, `LPTable`,
+`zonoreach.adjust.adjustment.PlanProblem`, `linearized_plan`, `closest_safe_plan`, the
+settings of `zonoreach.adjust.config`, the constant ``CERT_TOL``) are importable from
+their defining modules; the paper's presets are `SafetyFilter.paper` and the class
+attributes ``SafetyFilter.PAPER_X0_HALFWIDTH`` and ``SafetyFilter.PAPER_FIRST_STEP_V_MAX``.
+"""
+
+from zonoreach.adjust.adjustment import AdjustResult, adjust_plan, plan_distance
+from zonoreach.adjust.collision import CollisionReport, check_tube
+from zonoreach.adjust.filter import FilterResult, SafetyFilter
 
 __all__ = [
-    "CERT_TOL",
-    "PAPER_FIRST_STEP_V_MAX",
-    "PAPER_X0_HALFWIDTH",
     "AdjustResult",
     "CollisionReport",
     "FilterResult",
-    "GaugeTable",
-    "LPTable",
-    "PairEvaluator",
-    "PlanProblem",
     "SafetyFilter",
     "adjust_plan",
     "check_tube",
-    "closest_safe_plan",
-    "intervention_weights",
-    "linearized_plan",
     "plan_distance",
 ]

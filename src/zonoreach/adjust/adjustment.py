@@ -84,7 +84,7 @@ class PlanProblem:
     --------
     A single integrator ``x_+ = x + 0.1 u`` heading for a wall 0.4 m ahead:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -151,7 +151,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -181,7 +181,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -218,7 +218,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -313,7 +313,7 @@ def adjust_plan(
     --------
     Steer the plan of `PlanProblem`'s example around the wall:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -575,7 +575,7 @@ def linearized_plan(
     The wall of `PlanProblem`'s example, and a plan that clips its corner: the QP turns
     the plan a little more and slows it a little, and every ``v*`` then exceeds 1:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -649,7 +649,7 @@ def closest_safe_plan(
     The wall of `PlanProblem`'s example: the gradient's safe plan backs away from the
     wall; the closest safe plan still drives towards it, slower:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)

@@ -36,8 +36,9 @@ from zonoreach._validation import (
     readonly,
 )
 from zonoreach.datadriven.reach import ReachTube
-from zonoreach.sets import ConZonotope, EmptinessCertificate, EmptinessLP, Zonotope
+from zonoreach.sets import ConZonotope, EmptinessCertificate, Zonotope
 from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
+from zonoreach.sets.emptiness import EmptinessLP
 
 _EPS = float(np.finfo(np.float64).eps)
 
@@ -509,7 +510,7 @@ class LPTable:
     obstacles : sequence of ConZonotope
         The O obstacles (2-D).
     backend : str, optional
-        LP backend (see `zonoreach.sets.BACKENDS`).
+        LP backend (see `zonoreach.sets.emptiness.BACKENDS`).
 
     Examples
     --------
@@ -1173,7 +1174,7 @@ def check_tube(
         Tube sets to check; default all but the initial set ``R_0`` (the current
         uncertainty, which no plan can change).
     backend : str, optional
-        LP backend for constrained obstacles (see `zonoreach.sets.BACKENDS`).
+        LP backend for constrained obstacles (see `zonoreach.sets.emptiness.BACKENDS`).
     method : {"auto", "lp"}
         ``"auto"`` uses the exact 2-D gauge for zonotope obstacles and the LP otherwise;
         ``"lp"`` forces the LP everywhere (for cross-checks).
@@ -1247,7 +1248,7 @@ def _check_steps(steps: Any, n_sets: int) -> NDArray[np.intp]:
 
 
 def _check_backend_name(backend: Any) -> None:
-    from zonoreach.sets import BACKENDS
+    from zonoreach.sets.emptiness import BACKENDS
 
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS} (or None), got {backend!r}")

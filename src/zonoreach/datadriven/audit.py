@@ -9,7 +9,8 @@ import numpy as np
 
 from zonoreach._validation import FloatArray, as_positive_int, as_rng
 from zonoreach.datadriven.reach import ReachTube
-from zonoreach.sets import EmptinessLP, Zonotope
+from zonoreach.sets import Zonotope
+from zonoreach.sets.emptiness import EmptinessLP
 
 __all__ = ["AuditResult", "audit_tube", "rollout_states"]
 
