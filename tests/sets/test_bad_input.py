@@ -52,7 +52,7 @@ MATRICES = [
 ]
 VECTOR_ENTRIES = [
     ("Zonotope center", "center", lambda v: Zonotope(v, np.eye(2))),
-    ("Zonotope.box halfwidths", "halfwidths", lambda v: Zonotope.box([0.0, 0.0], v)),
+    ("Zonotope.box halfwidth", "halfwidth", lambda v: Zonotope.box([0.0, 0.0], v)),
     ("Interval hi", "hi", lambda v: Interval([0.0, 0.0], v)),
     ("Zonotope.support", "d", lambda v: Z.support(v)),
     ("Zonotope.support_point", "d", lambda v: Z.support_point(v)),

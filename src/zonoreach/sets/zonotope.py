@@ -144,14 +144,14 @@ class Zonotope(_AffineSet):
         return Z
 
     @classmethod
-    def box(cls, center: Any, halfwidths: Any) -> Zonotope:
-        """Return the axis-aligned box ``<center, diag(halfwidths)>`` (zero widths dropped).
+    def box(cls, center: Any, halfwidth: Any) -> Zonotope:
+        """Return the axis-aligned box ``<center, diag(halfwidth)>`` (zero widths dropped).
 
         Parameters
         ----------
         center : array_like, shape (n,)
             Centre of the box.
-        halfwidths : array_like, shape (n,)
+        halfwidth : array_like, shape (n,)
             Half-widths, ``>= 0``; a zero width adds no generator.
 
         Returns
@@ -171,9 +171,9 @@ class Zonotope(_AffineSet):
         (1, Interval(dim=2, lo=[0.5, 2.0], hi=[1.5, 2.0]))
         """
         c = as_vector(center, "center")
-        h = as_vector(halfwidths, "halfwidths", c.shape[0])
+        h = as_vector(halfwidth, "halfwidth", c.shape[0])
         if np.any(h < 0):
-            raise ValueError("halfwidths must be >= 0")
+            raise ValueError("halfwidth must be >= 0")
         return cls(c, np.diag(h)[:, h > 0])
 
     @classmethod
