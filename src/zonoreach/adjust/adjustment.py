@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray
+from zonoreach.adjust import _kernels
 from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
 from zonoreach.datadriven.reach import _flat_jacobians
 
@@ -435,6 +436,7 @@ def _qp_box(
     G: FloatArray,
     h: FloatArray,
     iters: int,
+    compiled: bool | None = None,
 ) -> FloatArray:
     """Return ``argmin 1/2 sum w (x - p)^2`` s.t. ``G x >= h``, ``lo <= x <= hi`` (approx.).
 
@@ -443,6 +445,8 @@ def _qp_box(
     ``1 / L`` with ``L = ||G diag(w)^-1/2||_2^2``. Cost O(iters c n) for c constraints and
     n variables. The result may violate ``G x >= h`` slightly (or much, if the constraints
     are infeasible in the box): callers check it, or make it feasible by a ratio test.
+    The iteration runs compiled (`zonoreach.adjust._kernels`) when it can, else in NumPy
+    (``compiled=False`` forces the NumPy reference; None chooses).
     """
     x = np.minimum(np.maximum(p, lo), hi)
     if G.shape[0] == 0:
@@ -460,7 +464,36 @@ def _qp_box(
     inv_L = 1.0 / L
     tol = 1e-7 * inv_L
     hL, GL = h * inv_L, G * inv_L  # lam_new = max(0, y + hL - GL x)
-    lam = np.zeros(G.shape[0])
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        lam = _kernels.qp_box_loop(
+            np.ascontiguousarray(p, dtype=float),
+            np.ascontiguousarray(lo, dtype=float),
+            np.ascontiguousarray(hi, dtype=float),
+            np.ascontiguousarray(Gw),
+            np.ascontiguousarray(hL, dtype=float),
+            np.ascontiguousarray(GL),
+            tol,
+            int(iters),
+        )
+    else:
+        lam = _qp_box_dual(p, lo, hi, Gw, hL, GL, tol, iters)
+    return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+
+
+def _qp_box_dual(
+    p: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    Gw: FloatArray,
+    hL: FloatArray,
+    GL: FloatArray,
+    tol: float,
+    iters: int,
+) -> FloatArray:
+    """Return the dual ``lam`` of `_qp_box` after its FISTA iterations (the NumPy reference)."""
+    lam = np.zeros(Gw.shape[0])
     y, t = lam, 1.0
     z = np.empty_like(p)
     for _ in range(iters):
@@ -478,7 +511,7 @@ def _qp_box(
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
         y = lam_new + ((t - 1.0) / t_new) * step
         lam, t = lam_new, t_new
-    return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+    return lam
 
 
 @dataclass(frozen=True, eq=False)

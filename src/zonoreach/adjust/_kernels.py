@@ -1,0 +1,134 @@
+"""Compiled (numba) kernel of the adjustment's small QP (`zonoreach.adjust.adjustment._qp_box`).
+
+The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
+dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
+arithmetic. `qp_box_loop` is the same iteration as one compiled loop, in the same order
+of operations (sums may round differently than BLAS; the tests compare both paths).
+The QP's result is a candidate that the filter checks exactly in every case, so the
+compiled path changes no guarantee.
+
+numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
+kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
+reference), with one `CompiledPathWarning`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CompiledPathWarning", "available", "qp_box_loop"]
+
+try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
+    import numba
+
+    _njit: Any = numba.njit(cache=True, nogil=True)
+    _IMPORT_ERROR: BaseException | None = None
+except Exception as exc:  # ImportError, or a numba broken against this numpy
+    numba = None  # type: ignore[assignment]
+
+    def _njit(f: Any) -> Any:
+        return f
+
+    _IMPORT_ERROR = exc
+
+
+class CompiledPathWarning(RuntimeWarning):
+    """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
+
+
+@_njit
+def qp_box_loop(
+    p: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    Gw: np.ndarray,
+    hL: np.ndarray,
+    GL: np.ndarray,
+    tol: float,
+    iters: int,
+) -> np.ndarray:
+    """Return the dual ``lam`` (c,) after the FISTA iterations of `_qp_box`.
+
+    ``Gw = G / w`` (c, n), ``hL = h / L`` (c,), ``GL = G / L`` (c, n); stops when no dual
+    entry moves by more than ``tol``.
+    """
+    c, n = Gw.shape
+    lam = np.zeros(c)
+    y = np.zeros(c)
+    z = np.empty(n)
+    lam_new = np.empty(c)
+    t = 1.0
+    for _ in range(iters):
+        for j in range(n):
+            s = 0.0
+            for i in range(c):
+                s += y[i] * Gw[i, j]
+            s += p[j]
+            if s < lo[j]:
+                s = lo[j]
+            if s > hi[j]:
+                s = hi[j]
+            z[j] = s
+        moved = 0.0
+        for i in range(c):
+            s = 0.0
+            for j in range(n):
+                s += GL[i, j] * z[j]
+            v = y[i] + hL[i] - s
+            if v < 0.0:
+                v = 0.0
+            lam_new[i] = v
+            d = abs(v - lam[i])
+            if d > moved:
+                moved = d
+        if moved <= tol:
+            for i in range(c):
+                lam[i] = lam_new[i]
+            break
+        t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
+        beta = (t - 1.0) / t_new
+        for i in range(c):
+            y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
+            lam[i] = lam_new[i]
+        t = t_new
+    return lam
+
+
+_STATUS: dict[str, Any] = {}
+
+
+def available() -> bool:
+    """Return whether the compiled kernel runs in this process (compiled once, then cached).
+
+    The first call compiles (or loads from numba's cache) and runs it on a tiny problem;
+    if that fails, or numba is missing or ``ZONOREACH_NO_NUMBA`` is set, it warns once
+    (`CompiledPathWarning`) and returns False from then on.
+    """
+    ok = _STATUS.get("ok")
+    if ok is not None:
+        return bool(ok)
+    reason = None
+    if os.environ.get("ZONOREACH_NO_NUMBA"):
+        reason = "ZONOREACH_NO_NUMBA is set"
+    elif _IMPORT_ERROR is not None or numba is None:
+        reason = f"numba could not be imported ({_IMPORT_ERROR!r})"
+    else:
+        try:
+            one = np.ones(1)
+            qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
+        except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
+            reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"
+    _STATUS["ok"] = reason is None
+    if reason is not None:
+        warnings.warn(
+            f"zonoreach.adjust: the compiled QP kernel is unavailable ({reason}); "
+            "using the NumPy path (slower, same results up to rounding)",
+            CompiledPathWarning,
+            stacklevel=3,
+        )
+    return reason is None

@@ -1,0 +1,34 @@
+"""The compiled QP iteration against its NumPy reference (`zonoreach.adjust._kernels`)."""
+
+import numpy as np
+import pytest
+
+from zonoreach.adjust import _kernels
+from zonoreach.adjust.adjustment import _qp_box
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_qp_matches_the_numpy_reference():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        c, n = int(rng.integers(1, 30)), int(rng.integers(1, 40))
+        p = rng.normal(size=n)
+        w = rng.uniform(0.5, 3.0, size=n)
+        lo, hi = p - rng.uniform(0.0, 1.0, n), p + rng.uniform(0.0, 1.0, n)
+        G, h = rng.normal(size=(c, n)), rng.normal(size=c)
+        a = _qp_box(p, w, lo, hi, G, h, 25, compiled=True)
+        b = _qp_box(p, w, lo, hi, G, h, 25, compiled=False)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        assert np.all(a >= lo) and np.all(a <= hi)
+
+
+def test_qp_reaches_the_closed_form_of_one_constraint():
+    # min 1/2 |x - p|^2 s.t. g.x >= h, no active box: x = p + max(0, h - g.p) g / |g|^2.
+    rng = np.random.default_rng(4)
+    for compiled in (False, _kernels.available()):
+        for _ in range(20):
+            n = 6
+            p, g = rng.normal(size=n), rng.normal(size=n)
+            h = float(g @ p) + 0.5
+            x = _qp_box(p, np.ones(n), p - 10, p + 10, g[None], np.array([h]), 200, compiled)
+            np.testing.assert_allclose(x, p + 0.5 * g / (g @ g), atol=1e-6)
