@@ -256,7 +256,19 @@ class Checker:
         """
         problem = checked.problem
         report = evaluate_report(problem.evaluator, tube, sel, self.dims)
-        return self._expand(report, problem.obstacle_index, checked.table)
+        if problem.obstacle_index is None:
+            return report
+        gauge = problem.evaluator.gauge
+        hulls = None
+        if gauge is not None and gauge.K == len(sel):
+            # The sets' box hulls from the side's radii (one batch; padded sums, so the
+            # pad of twice the width covers their rounding against `verify`'s, as in
+            # `evaluate_report`) at the sets' own centres.
+            i, j = self.dims
+            c = np.array([tube.sets[int(k)].center for k in sel])[:, [i, j]]
+            side = gauge._side
+            hulls = _outward(c - side.radii, c + side.radii, 2 * side.G0.shape[2] + 2)
+        return self._expand(report, problem.obstacle_index, checked.table, hulls)
 
     def check(
         self, tube: ReachTube, sel: NDArray[np.intp], table: ObstacleTable
@@ -278,14 +290,19 @@ class Checker:
         )
 
     def _expand(
-        self, report: CollisionReport, keep: NDArray[np.intp] | None, table: ObstacleTable
+        self,
+        report: CollisionReport,
+        keep: NDArray[np.intp] | None,
+        table: ObstacleTable,
+        hulls: tuple[FloatArray, FloatArray] | None = None,
     ) -> CollisionReport:
         """Return ``report`` (over the obstacles ``keep``) over all of ``table``'s obstacles.
 
         The others were proven apart by box hulls (`ObstacleTable.near`): ``inf``, method
         "box", which `CollisionReport.verify` re-checks. Their proof is re-made on the
         report's own sets (outward-rounded box hulls), so a pair that `near` let through
-        by rounding is never called disjoint.
+        by rounding is never called disjoint. ``hulls``: those box hulls, (K, 2) each,
+        when the caller has them.
         """
         if keep is None:
             return report
@@ -295,7 +312,9 @@ class Checker:
         grad = np.zeros((K, O, 2))
         method = np.full((K, O), "box", dtype="<U5")
         v[:, keep], grad[:, keep], method[:, keep] = report.v, report.grad, report.method
-        lo_R, hi_R = set_hulls(report._sets, report.steps, report.dims)
+        lo_R, hi_R = (
+            hulls if hulls is not None else set_hulls(report._sets, report.steps, report.dims)
+        )
         proven = np.any((lo_R[:, None] > table.hi[None]) | (table.lo[None] > hi_R[:, None]), axis=2)
         proven[:, keep] = report.disjoint
         lam: list[list[FloatArray | None]] = [[None] * O for _ in range(K)]

@@ -1284,7 +1284,10 @@ def evaluate_report(
     # Box hulls apart at the actual centres (rounded outwards): a proof without an LP or a
     # certificate. LP pairs so proven are not solved ("box"); gauge pairs keep their v*.
     if evaluator.gauge is not None and evaluator.gauge.K == K:
-        radii, width = evaluator.gauge._side.radii, evaluator.gauge._side.G0.shape[2]
+        # Radii summed over zero-padded stacks may round differently from the per-set sums
+        # of `CollisionReport.verify`: the pad of twice the width (plus 2) covers both
+        # rounding errors, so a pair apart here is apart there.
+        radii, width = evaluator.gauge._side.radii, 2 * evaluator.gauge._side.G0.shape[2] + 2
     else:
         gens = [tube.sets[int(k)].generators[list(dims)] for k in steps]
         radii = np.array([np.abs(G).sum(axis=1) for G in gens]).reshape(K, 2)
