@@ -32,3 +32,20 @@ def test_qp_reaches_the_closed_form_of_one_constraint():
             h = float(g @ p) + 0.5
             x = _qp_box(p, np.ones(n), p - 10, p + 10, g[None], np.array([h]), 200, compiled)
             np.testing.assert_allclose(x, p + 0.5 * g / (g @ g), atol=1e-6)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_tube_side_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import TubeSide
+
+    rng = np.random.default_rng(1)
+    for t in range(100):
+        K, P = int(rng.integers(1, 12)), int(rng.integers(1, 60))
+        G0 = rng.normal(size=(K, 2, P))
+        G0[:, :, int(rng.integers(0, P))] = 0.0  # a padding column
+        if t % 3 == 0:
+            G0[:, 1, : P // 2] = 0.0  # axis-aligned (tied angles)
+        a = TubeSide._from_stack(G0, compiled=True)
+        b = TubeSide._from_stack(G0, compiled=False)
+        for name in ("radii", "GR", "NR", "dRR"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-13)

@@ -1,11 +1,13 @@
-"""Compiled (numba) kernel of the adjustment's small QP (`zonoreach.adjust.adjustment._qp_box`).
+"""Compiled (numba) kernels of the filter's hot loops: the QP, and the tube side of the gauge.
 
 The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
 dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
 arithmetic. `qp_box_loop` is the same iteration as one compiled loop, in the same order
 of operations (sums may round differently than BLAS; the tests compare both paths).
 The QP's result is a candidate that the filter checks exactly in every case, so the
-compiled path changes no guarantee.
+compiled path changes no guarantee. `tube_side` is `TubeSide._from_stack` (sorted
+generators and their denominators); the proofs never rest on those denominators (the
+certificates are re-summed over the generators as given), so neither does it.
 
 numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
 kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
@@ -21,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CompiledPathWarning", "available", "qp_box_loop"]
+__all__ = ["CompiledPathWarning", "available", "qp_box_loop", "tube_side"]
 
 try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
     import numba
@@ -99,6 +101,59 @@ def qp_box_loop(
     return lam
 
 
+@_njit
+def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
+
+    `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
+    generators flipped into angles ``[0, pi)``, stably sorted by angle, their unit normals
+    (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
+    x-radius for zero columns).
+    """
+    K, _, P = G0.shape
+    radii = np.zeros((K, 2))
+    GR = np.zeros((K, 2, P))
+    NR = np.zeros((K, P, 2))
+    dRR = np.zeros((K, P))
+    fx = np.empty(P)
+    fy = np.empty(P)
+    ang = np.empty(P)
+    for k in range(K):
+        rx = 0.0
+        ry = 0.0
+        for j in range(P):
+            gx, gy = G0[k, 0, j], G0[k, 1, j]
+            rx += abs(gx)
+            ry += abs(gy)
+            if gy < 0.0 or (gy == 0.0 and gx < 0.0):
+                gx, gy = -gx, -gy
+            fx[j], fy[j] = gx, gy
+            ang[j] = math.atan2(gy, gx)
+        radii[k, 0], radii[k, 1] = rx, ry
+        order = np.argsort(ang, kind="mergesort")
+        tx = 0.0
+        ty = 0.0
+        for j in range(P):
+            tx += fx[order[j]]
+            ty += fy[order[j]]
+        sx = 0.0  # sum of the generators before j
+        sy = 0.0
+        for j in range(P):
+            gx, gy = fx[order[j]], fy[order[j]]
+            GR[k, 0, j], GR[k, 1, j] = gx, gy
+            norm = math.hypot(gx, gy)
+            if norm == 0.0:
+                NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
+                dRR[k, j] = rx
+            else:
+                nx, ny = -gy / norm, gx / norm
+                NR[k, j, 0], NR[k, j, 1] = nx, ny
+                dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
+            sx += gx
+            sy += gy
+    return radii, GR, NR, dRR
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -121,6 +176,7 @@ def available() -> bool:
         try:
             one = np.ones(1)
             qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
+            tube_side(np.ones((1, 2, 2)))
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"
     _STATUS["ok"] = reason is None

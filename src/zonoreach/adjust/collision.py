@@ -35,6 +35,7 @@ from zonoreach._validation import (
     frozen,
     readonly,
 )
+from zonoreach.adjust import _kernels
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, EmptinessCertificate, Zonotope
 from zonoreach.sets._geometry import merge_axis_padded, merge_parallel_padded
@@ -98,7 +99,7 @@ class TubeSide:
         self.dER = self.radii  # (K, 2): the axes as normals
 
     @classmethod
-    def _from_stack(cls, G0: FloatArray) -> TubeSide:
+    def _from_stack(cls, G0: FloatArray, compiled: bool | None = None) -> TubeSide:
         """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
 
         No merging and no ``O(K P0^2)`` products: the generators are flipped into angles
@@ -109,16 +110,24 @@ class TubeSide:
         in a denominator changes ``v*`` by rounding only; the proofs never rely on it
         (`GaugeTable.certify` re-sums ``|A^T lam|`` over the generators as given). Zero
         (padding) columns get the x-axis as normal, a duplicate of an axis candidate.
+        Runs compiled (`zonoreach.adjust._kernels.tube_side`) when it can; ``compiled=False``
+        forces this NumPy reference.
         """
         out = object.__new__(cls)
         K = G0.shape[0]
         out.G0 = G0
+        if compiled is None:
+            compiled = _kernels.available()
+        if compiled and G0.shape[2] > 0:
+            out.radii, out.GR, out.NR, out.dRR = _kernels.tube_side(np.ascontiguousarray(G0))
+            out.dER = out.radii
+            return out
         out.radii = np.abs(G0).sum(axis=2).reshape(K, 2)
         gx, gy = G0[:, 0], G0[:, 1]
         flip = (gy < 0) | ((gy == 0) & (gx < 0))
         sign = np.where(flip, -1.0, 1.0)
         fx, fy = gx * sign, gy * sign
-        order = np.argsort(np.arctan2(fy, fx), axis=1)
+        order = np.argsort(np.arctan2(fy, fx), axis=1, kind="stable")
         sx, sy = np.take_along_axis(fx, order, 1), np.take_along_axis(fy, order, 1)
         norm = np.hypot(sx, sy)
         zero = norm == 0
