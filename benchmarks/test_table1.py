@@ -94,6 +94,17 @@ def _p99(samples) -> float:
 @pytest.mark.parametrize("horizon", [3, 5, 10])
 @pytest.mark.parametrize("case", ["adjust", "safe"])
 def test_table1_cell(benchmark, model, n_obstacles, horizon, case):
+    expected = "adjusted" if case == "adjust" else "verified"
+    _bench_cell(benchmark, model, n_obstacles, horizon, case, expected, rounds=300)
+
+
+@pytest.mark.parametrize(("n_obstacles", "horizon"), [(100, 10), (5, 50)])
+def test_large_cell(benchmark, model, n_obstacles, horizon):
+    """Issue 16's scaling targets as cells: 100 obstacles x 10 steps, 5 obstacles x 50 steps."""
+    _bench_cell(benchmark, model, n_obstacles, horizon, "adjust", None, rounds=30)
+
+
+def _bench_cell(benchmark, model, n_obstacles, horizon, case, expected, rounds):
     kind, reach_model = model
     x0, plan, obstacles = make_case(reach_model, n_obstacles, horizon, case == "adjust")
     f = _filter(reach_model)
@@ -103,31 +114,41 @@ def test_table1_cell(benchmark, model, n_obstacles, horizon, case):
         return f.step(x0, plan, obstacles)
 
     result = one_step()
-    expected = "adjusted" if case == "adjust" else "verified"
-    assert result.status == expected, result.reason
-    benchmark.pedantic(one_step, rounds=300, iterations=1, warmup_rounds=10)
+    if expected is not None:
+        assert result.status == expected, result.reason
+    benchmark.pedantic(one_step, rounds=rounds, iterations=1, warmup_rounds=min(10, rounds))
     data = benchmark.stats.stats.data
-    # Paper-faithful baseline in the same process.
-    robot = Unicycle()
-    lo = np.tile(robot.input_lo, (horizon, 1))
-    hi = np.tile(robot.input_hi, (horizon, 1))
-    hi[0, 0] = 0.1
-    times = []
-    for _ in range(5):
-        t = time.perf_counter()
-        paper_step(reach_model, f.initial_set(x0), plan, obstacles, lo, hi)
-        times.append(time.perf_counter() - t)
     median = float(np.median(data))
-    RESULTS[(kind, case, n_obstacles, horizon)] = {
+    row = {
         "median_ms": 1e3 * median,
         "p99_ms": 1e3 * _p99(data),
-        "paper_ratio": PAPER_SECONDS[(n_obstacles, horizon)] / median,
-        "baseline_ms": 1e3 * float(np.median(times)),
-        "baseline_ratio": float(np.median(times)) / median,
         "iterations": float(result.iterations),
-        "covered": float(result.coverage.covered),
+        "covered": float(_checked_tube(result).coverage.covered),
     }
-    benchmark.extra_info.update(RESULTS[(kind, case, n_obstacles, horizon)])
+    if (n_obstacles, horizon) in PAPER_SECONDS:
+        # Paper-faithful baseline in the same process.
+        robot = Unicycle()
+        lo = np.tile(robot.input_lo, (horizon, 1))
+        hi = np.tile(robot.input_hi, (horizon, 1))
+        hi[0, 0] = 0.1
+        times = []
+        for _ in range(5):
+            t = time.perf_counter()
+            paper_step(reach_model, f.initial_set(x0), plan, obstacles, lo, hi)
+            times.append(time.perf_counter() - t)
+        row["paper_ratio"] = PAPER_SECONDS[(n_obstacles, horizon)] / median
+        row["baseline_ms"] = 1e3 * float(np.median(times))
+        row["baseline_ratio"] = float(np.median(times)) / median
+    RESULTS[(kind, case, n_obstacles, horizon)] = row
+    benchmark.extra_info.update(row)
+    benchmark.extra_info["status"] = result.status
+
+
+def _checked_tube(result):
+    """Return the tube this step checked: the applied one, or on backup the rejected one."""
+    if result.status == "backup" and result.rejected_tube is not None:
+        return result.rejected_tube
+    return result.tube
 
 
 def test_scaling_curve(benchmark, model):
@@ -155,7 +176,8 @@ def _time_step(model, x0, plan, obstacles, rounds: int = 30) -> tuple[float, str
         t = time.perf_counter()
         res = f.step(x0, plan, obstacles)
         times.append(time.perf_counter() - t)
-        status, covered = res.status, bool(res.coverage is not None and res.coverage.covered)
+        tube = _checked_tube(res)
+        status, covered = res.status, bool(tube is not None and tube.coverage.covered)
     return 1e3 * float(np.median(times)), status, covered
 
 
@@ -194,6 +216,8 @@ def write_table() -> None:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for (kind, case, n, h), r in cells:
+        if (n, h) not in PAPER_SECONDS:
+            continue  # the large cells: no paper figure, no baseline
         lines.append(
             f"| {kind} | {case} | {n} | {h} | {r['median_ms']:.3f} | "
             f"{PAPER_SECONDS[(n, h)]:.2f} | {r['paper_ratio']:.0f} | "
