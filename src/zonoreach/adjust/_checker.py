@@ -44,9 +44,9 @@ class ObstacleTable:
     obstacles : tuple of Zonotope or ConZonotope
     lo, hi : ndarray, shape (O, 2)
         Outward-rounded box hulls (a comparison of two such boxes is a proof).
-    side : ObstacleSide or None
-        The gauge half of every obstacle when all are plain zonotopes (None otherwise:
-        the checks then take the general `PairEvaluator` route, LPs included).
+    plain : bool
+        All obstacles are plain zonotopes (the gauge route); otherwise the checks take
+        the general `PairEvaluator` route, LPs included.
     """
 
     def __init__(self, obstacles: tuple[Any, ...]) -> None:
@@ -57,12 +57,12 @@ class ObstacleTable:
         r = np.array([np.abs(G).sum(axis=1) for G in gens]).reshape(O, 2)
         width = max((G.shape[1] for G in gens), default=0)
         self.lo, self.hi = _outward(c - r, c + r, width)
-        plain = all(
+        self.plain = all(
             isinstance(ob, Zonotope) or (isinstance(ob, ConZonotope) and ob.n_constraints == 0)
             for ob in obstacles
         )
-        self.side = ObstacleSide(c, gens) if plain and O else None
-        self._subsets: dict[bytes, tuple[tuple[Any, ...], ObstacleSide | None, Any]] = {}
+        self._centers, self._gens = c, gens
+        self._subsets: dict[bytes | None, tuple[tuple[Any, ...], ObstacleSide | None, Any]] = {}
 
     def same(self, obstacles: tuple[Any, ...]) -> bool:
         """Return whether ``obstacles`` are these very objects (a map's, step after step)."""
@@ -94,15 +94,20 @@ class ObstacleTable:
     def subset(
         self, keep: NDArray[np.intp] | None
     ) -> tuple[tuple[Any, ...], ObstacleSide | None, tuple[FloatArray, FloatArray]]:
-        """Return the obstacles ``keep``, their gauge half and hulls (cached per ``keep``)."""
-        if keep is None:
-            return self.obstacles, self.side, (self.lo, self.hi)
-        key = keep.tobytes()
+        """Return the obstacles ``keep`` (None: all), their gauge half and hulls.
+
+        The gauge half (None unless all obstacles are plain zonotopes) is built for the
+        obstacles kept only, once per ``keep``: far obstacles cost their box hull only.
+        """
+        key = None if keep is None else keep.tobytes()
         hit = self._subsets.get(key)
         if hit is None:
-            obs = tuple(self.obstacles[i] for i in keep)
-            side = self.side.subset(keep) if self.side is not None else None
-            hit = (obs, side, (self.lo[keep], self.hi[keep]))
+            idx = np.arange(len(self.obstacles)) if keep is None else keep
+            obs = self.obstacles if keep is None else tuple(self.obstacles[i] for i in idx)
+            side = None
+            if self.plain and obs:
+                side = ObstacleSide(self._centers[idx], [self._gens[i] for i in idx])
+            hit = (obs, side, (self.lo[idx], self.hi[idx]))
             if len(self._subsets) > 64:
                 self._subsets.clear()
             self._subsets[key] = hit

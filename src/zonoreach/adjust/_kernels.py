@@ -44,6 +44,42 @@ class CompiledPathWarning(RuntimeWarning):
 
 
 @_njit
+def _primal(
+    z: np.ndarray, y: np.ndarray, Gw: np.ndarray, p: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> None:
+    """``z = clip(p + y @ Gw, lo, hi)``, in place."""
+    c, n = Gw.shape
+    for j in range(n):
+        s = 0.0
+        for i in range(c):
+            s += y[i] * Gw[i, j]
+        s += p[j]
+        z[j] = min(max(s, lo[j]), hi[j])
+
+
+@_njit
+def _dual(
+    lam_new: np.ndarray,
+    lam: np.ndarray,
+    y: np.ndarray,
+    hL: np.ndarray,
+    GL: np.ndarray,
+    z: np.ndarray,
+) -> float:
+    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``."""
+    c, n = GL.shape
+    moved = 0.0
+    for i in range(c):
+        s = 0.0
+        for j in range(n):
+            s += GL[i, j] * z[j]
+        v = max(y[i] + hL[i] - s, 0.0)
+        lam_new[i] = v
+        moved = max(moved, abs(v - lam[i]))
+    return moved
+
+
+@_njit
 def qp_box_loop(
     p: np.ndarray,
     lo: np.ndarray,
@@ -66,31 +102,9 @@ def qp_box_loop(
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        for j in range(n):
-            s = 0.0
-            for i in range(c):
-                s += y[i] * Gw[i, j]
-            s += p[j]
-            if s < lo[j]:
-                s = lo[j]
-            if s > hi[j]:
-                s = hi[j]
-            z[j] = s
-        moved = 0.0
-        for i in range(c):
-            s = 0.0
-            for j in range(n):
-                s += GL[i, j] * z[j]
-            v = y[i] + hL[i] - s
-            if v < 0.0:
-                v = 0.0
-            lam_new[i] = v
-            d = abs(v - lam[i])
-            if d > moved:
-                moved = d
-        if moved <= tol:
-            for i in range(c):
-                lam[i] = lam_new[i]
+        _primal(z, y, Gw, p, lo, hi)
+        if _dual(lam_new, lam, y, hL, GL, z) <= tol:
+            lam[:] = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
         beta = (t - 1.0) / t_new
