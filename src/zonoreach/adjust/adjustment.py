@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -536,29 +537,54 @@ def _linearize(
     are redundant and left out. ``keep_values``: a pair below ``level`` at ``at`` keeps
     its own value as level (so ``at`` itself is feasible).
     """
-    K, m = at.shape
-    free = np.any(problem.lo < problem.hi, axis=1)
-    if not free.any():
+    static = _static_qp(problem, scale, at.shape)
+    if static is None:
         return None
-    cols = np.repeat(free, m)
-    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    w_rows = np.zeros(K)
-    w_rows[free] = intervention_weights(int(free.sum()))
-    w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
-    lo, hi = problem.lo.ravel()[cols], problem.hi.ravel()[cols]
+    cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
     ok = np.isfinite(v)
-    k_idx, _ = np.nonzero(ok)
-    pos = problem._flat[1][:, cols]
-    rows = pos.reshape(-1, 2, pos.shape[1])[k_idx]  # (c, 2, n_free)
-    G = np.einsum("ci,cin->cn", grad[ok], rows)
-    lv = np.minimum(level, v[ok]) if keep_values else np.full(int(ok.sum()), level)
-    h = lv - v[ok] + G @ a
+    k_idx = np.nonzero(ok)[0]
+    rows = pos_rows[k_idx]  # (c, 2, n_free)
+    g = grad[ok]
+    G = g[:, :1] * rows[:, 0] + g[:, 1:] * rows[:, 1]
+    v_ok = v[ok]
+    lv = np.minimum(level, v_ok) if keep_values else level
+    h = lv - v_ok + G @ a
     # min over the box of G q, per row: a pair that clears its level there is redundant.
     low = np.where(G > 0, G * lo, G * hi).sum(axis=1)
     need = low < h
     return _Linearized(cols, w, lo, hi, G[need], h[need], a)
+
+
+def _static_qp(
+    problem: PlanProblem, scale: FloatArray, shape: tuple[int, ...]
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """Return the plan-independent QP data of ``problem``: free entries, weights, boxes and
+    the position Jacobian rows (K, 2, n_free); cached on the problem per ``scale``."""
+    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    cache: dict[bytes, Any] = problem.__dict__.setdefault("_qp_static", {})
+    key = sc.tobytes()
+    if key in cache:
+        return cache[key]  # type: ignore[no-any-return]
+    K, m = shape
+    free = np.any(problem.lo < problem.hi, axis=1)
+    out = None
+    if free.any():
+        cols = np.repeat(free, m)
+        w_rows = np.zeros(K)
+        w_rows[free] = intervention_weights(int(free.sum()))
+        w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
+        pos = problem._flat[1][:, cols]
+        out = (
+            cols,
+            w,
+            problem.lo.ravel()[cols],
+            problem.hi.ravel()[cols],
+            pos.reshape(-1, 2, pos.shape[1]),
+        )
+    cache[key] = out
+    return out
 
 
 def linearized_plan(
