@@ -156,20 +156,23 @@ class Checker:
 
         Tubes with plan-invariant generators share the very arrays across plans, so their
         side is cached by the arrays' identity (the entry keeps them alive, so an identity
-        never repeats); other tubes get a side built in one batch (`TubeSide._from_stack`).
+        never repeats) and merged once; other tubes get a side built in one batch
+        (`TubeSide._from_stack`).
         """
         src = tuple(tube.sets[int(k)].generators for k in sel)
-        invariant = tube.plan_invariant_generators
-        if invariant:
-            key = tuple(id(G) for G in src)
-            hit = self._sides.get(key)
-            if hit is not None and all(a is b for a, b in zip(hit[0], src, strict=True)):
-                return src, hit[1]
-        side = TubeSide._from_stack(self._stack(src))
-        if invariant:
-            if len(self._sides) > 64:
-                self._sides.clear()
-            self._sides[key] = (src, side)
+        if not tube.plan_invariant_generators:
+            return src, TubeSide._from_stack(self._stack(src))
+        key = tuple(id(G) for G in src)
+        hit = self._sides.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], src, strict=True)):
+            return src, hit[1]
+        # Cached across steps: merging parallel generators (fewest candidate normals, so
+        # the cheapest evaluations) pays off here.
+        i, j = self.dims
+        side = TubeSide([G[[i, j]] for G in src])
+        if len(self._sides) > 64:
+            self._sides.clear()
+        self._sides[key] = (src, side)
         return src, side
 
     def _stack(self, src: tuple[FloatArray, ...]) -> FloatArray:

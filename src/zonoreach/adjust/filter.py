@@ -537,7 +537,8 @@ class SafetyFilter:
         -------
         FilterResult
             ``status`` ("verified", "adjusted" or "backup"), the input ``u`` (m,) to apply,
-            the verified plan it comes from, the checked tube and its report.
+            the verified plan it comes from, and the tube and report of that plan (on
+            "backup", the rejected plan's are ``rejected_tube`` and ``rejected_report``).
 
         Raises
         ------
