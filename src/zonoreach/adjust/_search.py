@@ -244,9 +244,16 @@ class Search:
         c = start.checked.problem.centers(target)
         ref = float(np.linalg.norm(c[1, dims] - c[0, dims]))
 
+        keys: dict[int, tuple[Attempt, tuple[bool, float]]] = {}
+
         def key(att: Attempt) -> tuple[bool, float]:
+            hit = keys.get(id(att))
+            if hit is not None and hit[0] is att:
+                return hit[1]
             stops = ref > 1e-4 and first_move(att) < 0.01 * ref
-            return stops, plan_distance(att.plan, target, self.scale)
+            out = (stops, plan_distance(att.plan, target, self.scale))
+            keys[id(att)] = (att, out)
+            return out
 
         return key
 
