@@ -49,3 +49,20 @@ def test_compiled_tube_side_matches_the_numpy_reference():
         b = TubeSide._from_stack(G0, compiled=False)
         for name in ("radii", "GR", "NR", "dRR"):
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_max_normal_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import _max_normal_numpy
+
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        A, J = int(rng.integers(1, 40)), int(rng.integers(1, 90))
+        d = rng.normal(size=(A, 2))
+        d[0] = 0.0  # sign 0: a zero dual
+        Nx, Ny = rng.normal(size=(A, J)), rng.normal(size=(A, J))
+        inv = rng.uniform(0.0, 3.0, size=(A, J))
+        got = _kernels.max_normal(d, Nx, Ny, inv)
+        ref = _max_normal_numpy(d, Nx, Ny, inv, None)
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)

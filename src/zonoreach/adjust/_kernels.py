@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CompiledPathWarning", "available", "qp_box_loop", "tube_side"]
+__all__ = ["CompiledPathWarning", "available", "max_normal", "qp_box_loop", "tube_side"]
 
 try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
     import numba
@@ -168,6 +168,39 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return radii, GR, NR, dRR
 
 
+@_njit
+def max_normal(
+    d: np.ndarray, Nx: np.ndarray, Ny: np.ndarray, inv_den: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`zonoreach.adjust.collision._max_normal` without zero denominators, as one loop.
+
+    ``v* = max_j |n_j . d| inv_den_j`` (the first arg-max, as `numpy.argmax`) and
+    ``lam = sign(n . d) inv_den n`` at it, for each of the A pairs.
+    """
+    A, J = Nx.shape
+    v = np.empty(A)
+    lx = np.empty(A)
+    ly = np.empty(A)
+    for a in range(A):
+        dx, dy = d[a, 0], d[a, 1]
+        best = -np.inf
+        jb = 0
+        pb = 0.0
+        for j in range(J):
+            proj = Nx[a, j] * dx + Ny[a, j] * dy
+            r = abs(proj) * inv_den[a, j]
+            if r != r:  # NaN: numpy's arg-max takes the first NaN
+                best, jb, pb = r, j, proj
+                break
+            if r > best:
+                best, jb, pb = r, j, proj
+        v[a] = best
+        sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[a, jb]
+        lx[a] = sc * Nx[a, jb]
+        ly[a] = sc * Ny[a, jb]
+    return v, lx, ly
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -191,6 +224,7 @@ def available() -> bool:
             one = np.ones(1)
             qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
             tube_side(np.ones((1, 2, 2)))
+            max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"
     _STATUS["ok"] = reason is None

@@ -485,6 +485,20 @@ def _max_normal(
     a zero-width direction), ``lam`` is 0, or with ``farkas`` the ray ``n / (n . d)``
     (``A^T lam = 0``, ``b . lam = 1``), which certifies the pair.
     """
+    if den0 is None and _kernels.available():
+        return _kernels.max_normal(np.ascontiguousarray(d), Nx, Ny, inv_den)  # type: ignore[no-any-return]
+    return _max_normal_numpy(d, Nx, Ny, inv_den, den0, farkas)
+
+
+def _max_normal_numpy(
+    d: FloatArray,
+    Nx: FloatArray,
+    Ny: FloatArray,
+    inv_den: FloatArray,
+    den0: NDArray[np.bool_] | None,
+    farkas: bool = False,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """`_max_normal` in NumPy (the reference of the compiled kernel)."""
     proj = Nx * d[:, :1]  # n_j . d for every pair and normal
     proj += Ny * d[:, 1:]
     ratio = np.abs(proj)
