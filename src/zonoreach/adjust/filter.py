@@ -26,6 +26,12 @@ theorem fails: the status is "unsafe", whatever is applied. The filter then does
 does at any step (it applies the first input of a plan whose sets ``R_1 .. R_K`` it proves
 clear, else the backup input), so that a robot can still leave an obstacle it touches;
 nothing proves the current position safe.
+
+Layout: `SafetyFilter.step` is check -> adjust -> recheck. Its settings are validated once
+into a frozen `zonoreach.adjust.config.FilterConfig`; the exact checks (obstacle tables,
+adjustment problems, certified reports, all pairs in batch) are `zonoreach.adjust._checker`;
+the adjustment strategy, chosen at construction, is `zonoreach.adjust._search`; a plan
+that fails is an internal rejection, and the result then describes the backup plan applied.
 """
 
 from __future__ import annotations
