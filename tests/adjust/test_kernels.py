@@ -66,3 +66,22 @@ def test_compiled_max_normal_matches_the_numpy_reference():
         ref = _max_normal_numpy(d, Nx, Ny, inv, None)
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_gauge_table_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import GaugeTable, ObstacleSide, TubeSide
+
+    rng = np.random.default_rng(6)
+    for _ in range(30):
+        K, P, O = int(rng.integers(1, 12)), int(rng.integers(1, 40)), int(rng.integers(1, 6))
+        side = TubeSide._from_stack(rng.normal(size=(K, 2, P)))
+        gens = [rng.normal(size=(2, int(rng.integers(1, 5)))) for _ in range(O)]
+        ob = ObstacleSide(rng.normal(size=(O, 2)), gens)
+        a, b = object.__new__(GaugeTable), object.__new__(GaugeTable)
+        a._build(side, ob, compiled=True)
+        b._build(side, ob, compiled=False)
+        for name in ("_Nx", "_Ny", "_den", "_inv_den"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-13, atol=0)
+        c = rng.normal(size=(K, 2))
+        np.testing.assert_allclose(a.evaluate(c)[0], b.evaluate(c)[0], rtol=1e-13)

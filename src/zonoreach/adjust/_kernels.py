@@ -23,7 +23,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CompiledPathWarning", "available", "max_normal", "qp_box_loop", "tube_side"]
+__all__ = [
+    "CompiledPathWarning",
+    "available",
+    "gauge_table",
+    "max_normal",
+    "qp_box_loop",
+    "tube_side",
+]
 
 try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
     import numba
@@ -201,6 +208,55 @@ def max_normal(
     return v, lx, ly
 
 
+@_njit
+def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
+    """``sum_i |n . G[k, :, i]|``."""
+    s = 0.0
+    for i in range(G.shape[2]):
+        s += abs(nx * G[k, 0, i] + ny * G[k, 1, i])
+    return s
+
+
+@_njit
+def gauge_table(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    dER: np.ndarray,
+    G0: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the candidate normals ``Nx``, ``Ny`` and denominators ``den`` (K, O, J).
+
+    `zonoreach.adjust.collision.GaugeTable._build` (the NumPy reference) as one loop: the
+    tube's normals (K, P), the obstacles' (O, Q) and the two axes, each with
+    ``sum_i |n . g_i|`` over both generator sets as given.
+    """
+    K, P = dRR.shape
+    O, Q = dOO.shape
+    J = P + Q + 2
+    Nx = np.empty((K, O, J))
+    Ny = np.empty((K, O, J))
+    den = np.empty((K, O, J))
+    for k in range(K):
+        for o in range(O):
+            for p in range(P):
+                nx, ny = NR[k, p, 0], NR[k, p, 1]
+                Nx[k, o, p], Ny[k, o, p] = nx, ny
+                den[k, o, p] = dRR[k, p] + _abs_dot_sum(nx, ny, GO0, o)
+            for q in range(Q):
+                nx, ny = NO[o, q, 0], NO[o, q, 1]
+                Nx[k, o, P + q], Ny[k, o, P + q] = nx, ny
+                den[k, o, P + q] = _abs_dot_sum(nx, ny, G0, k) + dOO[o, q]
+            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
+            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
+            den[k, o, P + Q] = dER[k, 0] + dEO[o, 0]
+            den[k, o, P + Q + 1] = dER[k, 1] + dEO[o, 1]
+    return Nx, Ny, den
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -225,6 +281,17 @@ def available() -> bool:
             qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
             tube_side(np.ones((1, 2, 2)))
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
+            u = np.ones((1, 1, 2))
+            gauge_table(
+                u,
+                one[None],
+                one[None] * u[0],
+                u.reshape(1, 2, 1),
+                u,
+                u.reshape(1, 2, 1),
+                one[None],
+                u[0],
+            )
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"
     _STATUS["ok"] = reason is None

@@ -276,16 +276,25 @@ class GaugeTable:
         out._build(side, obstacles)
         return out
 
-    def _build(self, side: TubeSide, ob: ObstacleSide) -> None:
+    def _build(self, side: TubeSide, ob: ObstacleSide, compiled: bool | None = None) -> None:
         GR, NR = side.GR, side.NR
         GO, GO0, NO, dOO, dEO = ob.GO, ob.GO0, ob.NO, ob.dOO, ob.dEO
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = ob.centers
+        self._side = side
+        self._GO0, self._rO = GO0, dEO
+        if compiled is None:
+            compiled = _kernels.available()
+        if compiled and self.K and self.O:
+            c = np.ascontiguousarray
+            self._Nx, self._Ny, den = _kernels.gauge_table(
+                c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
+            )
+            self._finish(den)
+            return
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
         dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
         dOR = np.abs(NO[None] @ side.G0[:, None]).sum(axis=3)  # (K, O, Q)
-        self._side = side
-        self._GO0, self._rO = GO0, dEO
         den = np.concatenate(
             [
                 side.dRR[:, None, :] + dRO,
@@ -302,6 +311,10 @@ class GaugeTable:
         Nx[:, :, P : P + Q], Ny[:, :, P : P + Q] = NO[None, :, :, 0], NO[None, :, :, 1]
         Nx[:, :, P + Q :], Ny[:, :, P + Q :] = (1.0, 0.0), (0.0, 1.0)
         self._Nx, self._Ny = Nx, Ny
+        self._finish(den)
+
+    def _finish(self, den: FloatArray) -> None:
+        """Store the denominators (K, O, J), their zeros and inverses."""
         self._den = den
         self._den0 = den <= 0
         self._any_den0 = bool(self._den0.any())
