@@ -5,17 +5,10 @@ far it moved the plan and how much it clipped it."""
 import numpy as np
 import pytest
 
-from zonoreach.adjust import (
-    PAPER_FIRST_STEP_V_MAX,
-    PairEvaluator,
-    PlanProblem,
-    SafetyFilter,
-    adjust_plan,
-    check_tube,
-    closest_safe_plan,
-    linearized_plan,
-    plan_distance,
-)
+from zonoreach.adjust import SafetyFilter, adjust_plan, check_tube, plan_distance
+from zonoreach.adjust.adjustment import PlanProblem, closest_safe_plan, linearized_plan
+from zonoreach.adjust.collision import PairEvaluator
+from zonoreach.adjust.filter import PAPER_FIRST_STEP_V_MAX
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope, solve_emptiness
 from zonoreach.sim import Unicycle, make_model
@@ -210,7 +203,7 @@ def test_clipped_plans_are_adjusted_and_report_the_amount(integrator_model):
 
 def test_full_speed_by_default_and_the_paper_preset(unicycle_model):
     robot = Unicycle()
-    f = SafetyFilter(unicycle_model, robot.input_lo, robot.input_hi)
+    f = SafetyFilter(unicycle_model, robot.input_lo, robot.input_hi, x0_halfwidth=0.01)
     np.testing.assert_array_equal(f.first_step_hi, robot.input_hi)
     np.testing.assert_array_equal(f.first_step_lo, robot.input_lo)
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)

@@ -9,16 +9,15 @@ import pytest
 from zonoreach.sets import (
     ConZonotope,
     EmptinessCertificate,
-    EmptinessLP,
     Interval,
-    IntervalMatrix,
     MatZonotope,
     Zonotope,
     contains_zonotope,
-    nearest_point,
     reduce_generators,
     solve_emptiness,
 )
+from zonoreach.sets.emptiness import EmptinessLP, nearest_point
+from zonoreach.sets.matzonotope import IntervalMatrix
 
 NAN, INF = float("nan"), float("inf")
 Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
@@ -53,7 +52,7 @@ MATRICES = [
 ]
 VECTOR_ENTRIES = [
     ("Zonotope center", "center", lambda v: Zonotope(v, np.eye(2))),
-    ("Zonotope.box halfwidths", "halfwidths", lambda v: Zonotope.box([0.0, 0.0], v)),
+    ("Zonotope.box halfwidth", "halfwidth", lambda v: Zonotope.box([0.0, 0.0], v)),
     ("Interval hi", "hi", lambda v: Interval([0.0, 0.0], v)),
     ("Zonotope.support", "d", lambda v: Z.support(v)),
     ("Zonotope.support_point", "d", lambda v: Z.support_point(v)),

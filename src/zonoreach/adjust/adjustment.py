@@ -15,11 +15,13 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray
+from zonoreach.adjust import _kernels
 from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
 from zonoreach.datadriven.reach import _flat_jacobians
 
@@ -84,7 +86,7 @@ class PlanProblem:
     --------
     A single integrator ``x_+ = x + 0.1 u`` heading for a wall 0.4 m ahead:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -109,6 +111,33 @@ class PlanProblem:
         full, pos, _ = flat_jacobians(self.J, self.dims)
         object.__setattr__(self, "_flat", (full, pos))
 
+    @classmethod
+    def _trusted(
+        cls,
+        C0: FloatArray,
+        J: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        evaluator: PairEvaluator,
+        dims: tuple[int, ...],
+        obstacle_index: NDArray[np.intp] | None,
+        flat: tuple[FloatArray, FloatArray],
+    ) -> PlanProblem:
+        """Return the problem with its flattened Jacobians ``flat`` already computed."""
+        out = object.__new__(cls)
+        for name, value in (
+            ("C0", C0),
+            ("J", J),
+            ("lo", lo),
+            ("hi", hi),
+            ("evaluator", evaluator),
+            ("dims", dims),
+            ("obstacle_index", obstacle_index),
+            ("_flat", flat),
+        ):
+            object.__setattr__(out, name, value)
+        return out
+
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).
 
@@ -124,7 +153,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -154,7 +183,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -191,7 +220,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust import PairEvaluator
+        >>> from zonoreach.adjust.collision import PairEvaluator
         >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
         >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
         >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -286,7 +315,7 @@ def adjust_plan(
     --------
     Steer the plan of `PlanProblem`'s example around the wall:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -408,6 +437,7 @@ def _qp_box(
     G: FloatArray,
     h: FloatArray,
     iters: int,
+    compiled: bool | None = None,
 ) -> FloatArray:
     """Return ``argmin 1/2 sum w (x - p)^2`` s.t. ``G x >= h``, ``lo <= x <= hi`` (approx.).
 
@@ -416,17 +446,55 @@ def _qp_box(
     ``1 / L`` with ``L = ||G diag(w)^-1/2||_2^2``. Cost O(iters c n) for c constraints and
     n variables. The result may violate ``G x >= h`` slightly (or much, if the constraints
     are infeasible in the box): callers check it, or make it feasible by a ratio test.
+    The iteration runs compiled (`zonoreach.adjust._kernels`) when it can, else in NumPy
+    (``compiled=False`` forces the NumPy reference; None chooses).
     """
     x = np.minimum(np.maximum(p, lo), hi)
     if G.shape[0] == 0:
         return x
     Gw = G / w
-    L = float(np.linalg.norm(G / np.sqrt(w), 2) ** 2)
+    if not np.isfinite(Gw).all():
+        return x
+    # ||A||_2^2 of A = G diag(w)^-1/2: the largest eigenvalue of the smaller Gram matrix
+    # (a symmetric eigenproblem of size min(c, n), far cheaper than the SVD of A).
+    A = G / np.sqrt(w)
+    gram = A @ A.T if A.shape[0] <= A.shape[1] else A.T @ A
+    L = float(np.linalg.eigvalsh(gram)[-1])
     if not np.isfinite(L) or L <= 0.0:
         return x
     inv_L = 1.0 / L
+    tol = 1e-7 * inv_L
     hL, GL = h * inv_L, G * inv_L  # lam_new = max(0, y + hL - GL x)
-    lam = np.zeros(G.shape[0])
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        lam = _kernels.qp_box_loop(
+            np.ascontiguousarray(p, dtype=float),
+            np.ascontiguousarray(lo, dtype=float),
+            np.ascontiguousarray(hi, dtype=float),
+            np.ascontiguousarray(Gw),
+            np.ascontiguousarray(hL, dtype=float),
+            np.ascontiguousarray(GL),
+            tol,
+            int(iters),
+        )
+    else:
+        lam = _qp_box_dual(p, lo, hi, Gw, hL, GL, tol, iters)
+    return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+
+
+def _qp_box_dual(
+    p: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    Gw: FloatArray,
+    hL: FloatArray,
+    GL: FloatArray,
+    tol: float,
+    iters: int,
+) -> FloatArray:
+    """Return the dual ``lam`` of `_qp_box` after its FISTA iterations (the NumPy reference)."""
+    lam = np.zeros(Gw.shape[0])
     y, t = lam, 1.0
     z = np.empty_like(p)
     for _ in range(iters):
@@ -434,16 +502,17 @@ def _qp_box(
         z += p
         np.maximum(z, lo, out=z)
         np.minimum(z, hi, out=z)
-        lam_new = y + hL - GL @ z
+        lam_new = y + hL
+        lam_new -= GL @ z
         np.maximum(lam_new, 0.0, out=lam_new)
         step = lam_new - lam
-        if np.all(np.abs(step) <= 1e-7 * inv_L):
+        if np.abs(step).max() <= tol:
             lam = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
         y = lam_new + ((t - 1.0) / t_new) * step
         lam, t = lam_new, t_new
-    return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+    return lam
 
 
 @dataclass(frozen=True, eq=False)
@@ -468,29 +537,54 @@ def _linearize(
     are redundant and left out. ``keep_values``: a pair below ``level`` at ``at`` keeps
     its own value as level (so ``at`` itself is feasible).
     """
-    K, m = at.shape
-    free = np.any(problem.lo < problem.hi, axis=1)
-    if not free.any():
+    static = _static_qp(problem, scale, at.shape)
+    if static is None:
         return None
-    cols = np.repeat(free, m)
-    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    w_rows = np.zeros(K)
-    w_rows[free] = intervention_weights(int(free.sum()))
-    w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
-    lo, hi = problem.lo.ravel()[cols], problem.hi.ravel()[cols]
+    cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
     ok = np.isfinite(v)
-    k_idx, _ = np.nonzero(ok)
-    pos = problem._flat[1][:, cols]
-    rows = pos.reshape(-1, 2, pos.shape[1])[k_idx]  # (c, 2, n_free)
-    G = np.einsum("ci,cin->cn", grad[ok], rows)
-    lv = np.minimum(level, v[ok]) if keep_values else np.full(int(ok.sum()), level)
-    h = lv - v[ok] + G @ a
+    k_idx = np.nonzero(ok)[0]
+    rows = pos_rows[k_idx]  # (c, 2, n_free)
+    g = grad[ok]
+    G = g[:, :1] * rows[:, 0] + g[:, 1:] * rows[:, 1]
+    v_ok = v[ok]
+    lv = np.minimum(level, v_ok) if keep_values else level
+    h = lv - v_ok + G @ a
     # min over the box of G q, per row: a pair that clears its level there is redundant.
     low = np.where(G > 0, G * lo, G * hi).sum(axis=1)
     need = low < h
     return _Linearized(cols, w, lo, hi, G[need], h[need], a)
+
+
+def _static_qp(
+    problem: PlanProblem, scale: FloatArray, shape: tuple[int, ...]
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """Return the plan-independent QP data of ``problem``: free entries, weights, boxes and
+    the position Jacobian rows (K, 2, n_free); cached on the problem per ``scale``."""
+    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    cache: dict[bytes, Any] = problem.__dict__.setdefault("_qp_static", {})
+    key = sc.tobytes()
+    if key in cache:
+        return cache[key]  # type: ignore[no-any-return]
+    K, m = shape
+    free = np.any(problem.lo < problem.hi, axis=1)
+    out = None
+    if free.any():
+        cols = np.repeat(free, m)
+        w_rows = np.zeros(K)
+        w_rows[free] = intervention_weights(int(free.sum()))
+        w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
+        pos = problem._flat[1][:, cols]
+        out = (
+            cols,
+            w,
+            problem.lo.ravel()[cols],
+            problem.hi.ravel()[cols],
+            pos.reshape(-1, 2, pos.shape[1]),
+        )
+    cache[key] = out
+    return out
 
 
 def linearized_plan(
@@ -540,7 +634,7 @@ def linearized_plan(
     The wall of `PlanProblem`'s example, and a plan that clips its corner: the QP turns
     the plan a little more and slows it a little, and every ``v*`` then exceeds 1:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
@@ -614,7 +708,7 @@ def closest_safe_plan(
     The wall of `PlanProblem`'s example: the gradient's safe plan backs away from the
     wall; the closest safe plan still drives towards it, slower:
 
-    >>> from zonoreach.adjust import PairEvaluator
+    >>> from zonoreach.adjust.collision import PairEvaluator
     >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
     >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
     >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)

@@ -1,0 +1,305 @@
+"""Compiled (numba) kernels of the filter's hot loops: the QP, and the tube side of the gauge.
+
+The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
+dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
+arithmetic. `qp_box_loop` is the same iteration as one compiled loop, in the same order
+of operations (sums may round differently than BLAS; the tests compare both paths).
+The QP's result is a candidate that the filter checks exactly in every case, so the
+compiled path changes no guarantee. `tube_side` is `TubeSide._from_stack` (sorted
+generators and their denominators); the proofs never rest on those denominators (the
+certificates are re-summed over the generators as given), so neither does it.
+
+numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
+kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
+reference), with one `CompiledPathWarning`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "CompiledPathWarning",
+    "available",
+    "gauge_table",
+    "max_normal",
+    "qp_box_loop",
+    "tube_side",
+]
+
+try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
+    import numba
+
+    _njit: Any = numba.njit(cache=True, nogil=True)
+    _IMPORT_ERROR: BaseException | None = None
+except Exception as exc:  # ImportError, or a numba broken against this numpy
+    numba = None  # type: ignore[assignment]
+
+    def _njit(f: Any) -> Any:
+        return f
+
+    _IMPORT_ERROR = exc
+
+
+class CompiledPathWarning(RuntimeWarning):
+    """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
+
+
+@_njit
+def _primal(
+    z: np.ndarray, y: np.ndarray, Gw: np.ndarray, p: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> None:
+    """``z = clip(p + y @ Gw, lo, hi)``, in place."""
+    c, n = Gw.shape
+    for j in range(n):
+        s = 0.0
+        for i in range(c):
+            s += y[i] * Gw[i, j]
+        s += p[j]
+        z[j] = min(max(s, lo[j]), hi[j])
+
+
+@_njit
+def _dual(
+    lam_new: np.ndarray,
+    lam: np.ndarray,
+    y: np.ndarray,
+    hL: np.ndarray,
+    GL: np.ndarray,
+    z: np.ndarray,
+) -> float:
+    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``."""
+    c, n = GL.shape
+    moved = 0.0
+    for i in range(c):
+        s = 0.0
+        for j in range(n):
+            s += GL[i, j] * z[j]
+        v = max(y[i] + hL[i] - s, 0.0)
+        lam_new[i] = v
+        moved = max(moved, abs(v - lam[i]))
+    return moved
+
+
+@_njit
+def qp_box_loop(
+    p: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    Gw: np.ndarray,
+    hL: np.ndarray,
+    GL: np.ndarray,
+    tol: float,
+    iters: int,
+) -> np.ndarray:
+    """Return the dual ``lam`` (c,) after the FISTA iterations of `_qp_box`.
+
+    ``Gw = G / w`` (c, n), ``hL = h / L`` (c,), ``GL = G / L`` (c, n); stops when no dual
+    entry moves by more than ``tol``.
+    """
+    c, n = Gw.shape
+    lam = np.zeros(c)
+    y = np.zeros(c)
+    z = np.empty(n)
+    lam_new = np.empty(c)
+    t = 1.0
+    for _ in range(iters):
+        _primal(z, y, Gw, p, lo, hi)
+        if _dual(lam_new, lam, y, hL, GL, z) <= tol:
+            lam[:] = lam_new
+            break
+        t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
+        beta = (t - 1.0) / t_new
+        for i in range(c):
+            y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
+            lam[i] = lam_new[i]
+        t = t_new
+    return lam
+
+
+@_njit
+def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
+
+    `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
+    generators flipped into angles ``[0, pi)``, stably sorted by angle, their unit normals
+    (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
+    x-radius for zero columns).
+    """
+    K, _, P = G0.shape
+    radii = np.zeros((K, 2))
+    GR = np.zeros((K, 2, P))
+    NR = np.zeros((K, P, 2))
+    dRR = np.zeros((K, P))
+    fx = np.empty(P)
+    fy = np.empty(P)
+    ang = np.empty(P)
+    for k in range(K):
+        rx = 0.0
+        ry = 0.0
+        for j in range(P):
+            gx, gy = G0[k, 0, j], G0[k, 1, j]
+            rx += abs(gx)
+            ry += abs(gy)
+            if gy < 0.0 or (gy == 0.0 and gx < 0.0):
+                gx, gy = -gx, -gy
+            fx[j], fy[j] = gx, gy
+            ang[j] = math.atan2(gy, gx)
+        radii[k, 0], radii[k, 1] = rx, ry
+        order = np.argsort(ang, kind="mergesort")
+        tx = 0.0
+        ty = 0.0
+        for j in range(P):
+            tx += fx[order[j]]
+            ty += fy[order[j]]
+        sx = 0.0  # sum of the generators before j
+        sy = 0.0
+        for j in range(P):
+            gx, gy = fx[order[j]], fy[order[j]]
+            GR[k, 0, j], GR[k, 1, j] = gx, gy
+            norm = math.hypot(gx, gy)
+            if norm == 0.0:
+                NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
+                dRR[k, j] = rx
+            else:
+                nx, ny = -gy / norm, gx / norm
+                NR[k, j, 0], NR[k, j, 1] = nx, ny
+                dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
+            sx += gx
+            sy += gy
+    return radii, GR, NR, dRR
+
+
+@_njit
+def max_normal(
+    d: np.ndarray, Nx: np.ndarray, Ny: np.ndarray, inv_den: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`zonoreach.adjust.collision._max_normal` without zero denominators, as one loop.
+
+    ``v* = max_j |n_j . d| inv_den_j`` (the first arg-max, as `numpy.argmax`) and
+    ``lam = sign(n . d) inv_den n`` at it, for each of the A pairs.
+    """
+    A, J = Nx.shape
+    v = np.empty(A)
+    lx = np.empty(A)
+    ly = np.empty(A)
+    for a in range(A):
+        dx, dy = d[a, 0], d[a, 1]
+        best = -np.inf
+        jb = 0
+        pb = 0.0
+        for j in range(J):
+            proj = Nx[a, j] * dx + Ny[a, j] * dy
+            r = abs(proj) * inv_den[a, j]
+            if r != r:  # NaN: numpy's arg-max takes the first NaN
+                best, jb, pb = r, j, proj
+                break
+            if r > best:
+                best, jb, pb = r, j, proj
+        v[a] = best
+        sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[a, jb]
+        lx[a] = sc * Nx[a, jb]
+        ly[a] = sc * Ny[a, jb]
+    return v, lx, ly
+
+
+@_njit
+def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
+    """``sum_i |n . G[k, :, i]|``."""
+    s = 0.0
+    for i in range(G.shape[2]):
+        s += abs(nx * G[k, 0, i] + ny * G[k, 1, i])
+    return s
+
+
+@_njit
+def gauge_table(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    dER: np.ndarray,
+    G0: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the candidate normals ``Nx``, ``Ny`` and denominators ``den`` (K, O, J).
+
+    `zonoreach.adjust.collision.GaugeTable._build` (the NumPy reference) as one loop: the
+    tube's normals (K, P), the obstacles' (O, Q) and the two axes, each with
+    ``sum_i |n . g_i|`` over both generator sets as given.
+    """
+    K, P = dRR.shape
+    O, Q = dOO.shape
+    J = P + Q + 2
+    Nx = np.empty((K, O, J))
+    Ny = np.empty((K, O, J))
+    den = np.empty((K, O, J))
+    for k in range(K):
+        for o in range(O):
+            for p in range(P):
+                nx, ny = NR[k, p, 0], NR[k, p, 1]
+                Nx[k, o, p], Ny[k, o, p] = nx, ny
+                den[k, o, p] = dRR[k, p] + _abs_dot_sum(nx, ny, GO0, o)
+            for q in range(Q):
+                nx, ny = NO[o, q, 0], NO[o, q, 1]
+                Nx[k, o, P + q], Ny[k, o, P + q] = nx, ny
+                den[k, o, P + q] = _abs_dot_sum(nx, ny, G0, k) + dOO[o, q]
+            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
+            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
+            den[k, o, P + Q] = dER[k, 0] + dEO[o, 0]
+            den[k, o, P + Q + 1] = dER[k, 1] + dEO[o, 1]
+    return Nx, Ny, den
+
+
+_STATUS: dict[str, Any] = {}
+
+
+def available() -> bool:
+    """Return whether the compiled kernel runs in this process (compiled once, then cached).
+
+    The first call compiles (or loads from numba's cache) and runs it on a tiny problem;
+    if that fails, or numba is missing or ``ZONOREACH_NO_NUMBA`` is set, it warns once
+    (`CompiledPathWarning`) and returns False from then on.
+    """
+    ok = _STATUS.get("ok")
+    if ok is not None:
+        return bool(ok)
+    reason = None
+    if os.environ.get("ZONOREACH_NO_NUMBA"):
+        reason = "ZONOREACH_NO_NUMBA is set"
+    elif _IMPORT_ERROR is not None or numba is None:
+        reason = f"numba could not be imported ({_IMPORT_ERROR!r})"
+    else:
+        try:
+            one = np.ones(1)
+            qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
+            tube_side(np.ones((1, 2, 2)))
+            max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
+            u = np.ones((1, 1, 2))
+            gauge_table(
+                u,
+                one[None],
+                one[None] * u[0],
+                u.reshape(1, 2, 1),
+                u,
+                u.reshape(1, 2, 1),
+                one[None],
+                u[0],
+            )
+        except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
+            reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"
+    _STATUS["ok"] = reason is None
+    if reason is not None:
+        warnings.warn(
+            f"zonoreach.adjust: the compiled QP kernel is unavailable ({reason}); "
+            "using the NumPy path (slower, same results up to rounding)",
+            CompiledPathWarning,
+            stacklevel=3,
+        )
+    return reason is None

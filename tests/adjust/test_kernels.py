@@ -1,0 +1,87 @@
+"""The compiled QP iteration against its NumPy reference (`zonoreach.adjust._kernels`)."""
+
+import numpy as np
+import pytest
+
+from zonoreach.adjust import _kernels
+from zonoreach.adjust.adjustment import _qp_box
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_qp_matches_the_numpy_reference():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        c, n = int(rng.integers(1, 30)), int(rng.integers(1, 40))
+        p = rng.normal(size=n)
+        w = rng.uniform(0.5, 3.0, size=n)
+        lo, hi = p - rng.uniform(0.0, 1.0, n), p + rng.uniform(0.0, 1.0, n)
+        G, h = rng.normal(size=(c, n)), rng.normal(size=c)
+        a = _qp_box(p, w, lo, hi, G, h, 25, compiled=True)
+        b = _qp_box(p, w, lo, hi, G, h, 25, compiled=False)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        assert np.all(a >= lo) and np.all(a <= hi)
+
+
+def test_qp_reaches_the_closed_form_of_one_constraint():
+    # min 1/2 |x - p|^2 s.t. g.x >= h, no active box: x = p + max(0, h - g.p) g / |g|^2.
+    rng = np.random.default_rng(4)
+    for compiled in (False, _kernels.available()):
+        for _ in range(20):
+            n = 6
+            p, g = rng.normal(size=n), rng.normal(size=n)
+            h = float(g @ p) + 0.5
+            x = _qp_box(p, np.ones(n), p - 10, p + 10, g[None], np.array([h]), 200, compiled)
+            np.testing.assert_allclose(x, p + 0.5 * g / (g @ g), atol=1e-6)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_tube_side_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import TubeSide
+
+    rng = np.random.default_rng(1)
+    for t in range(100):
+        K, P = int(rng.integers(1, 12)), int(rng.integers(1, 60))
+        G0 = rng.normal(size=(K, 2, P))
+        G0[:, :, int(rng.integers(0, P))] = 0.0  # a padding column
+        if t % 3 == 0:
+            G0[:, 1, : P // 2] = 0.0  # axis-aligned (tied angles)
+        a = TubeSide._from_stack(G0, compiled=True)
+        b = TubeSide._from_stack(G0, compiled=False)
+        for name in ("radii", "GR", "NR", "dRR"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-13)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_max_normal_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import _max_normal_numpy
+
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        A, J = int(rng.integers(1, 40)), int(rng.integers(1, 90))
+        d = rng.normal(size=(A, 2))
+        d[0] = 0.0  # sign 0: a zero dual
+        Nx, Ny = rng.normal(size=(A, J)), rng.normal(size=(A, J))
+        inv = rng.uniform(0.0, 3.0, size=(A, J))
+        got = _kernels.max_normal(d, Nx, Ny, inv)
+        ref = _max_normal_numpy(d, Nx, Ny, inv, None)
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_gauge_table_matches_the_numpy_reference():
+    from zonoreach.adjust.collision import GaugeTable, ObstacleSide, TubeSide
+
+    rng = np.random.default_rng(6)
+    for _ in range(30):
+        K, P, O = int(rng.integers(1, 12)), int(rng.integers(1, 40)), int(rng.integers(1, 6))
+        side = TubeSide._from_stack(rng.normal(size=(K, 2, P)))
+        gens = [rng.normal(size=(2, int(rng.integers(1, 5)))) for _ in range(O)]
+        ob = ObstacleSide(rng.normal(size=(O, 2)), gens)
+        a, b = object.__new__(GaugeTable), object.__new__(GaugeTable)
+        a._build(side, ob, compiled=True)
+        b._build(side, ob, compiled=False)
+        for name in ("_Nx", "_Ny", "_den", "_inv_den"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-13, atol=0)
+        c = rng.normal(size=(K, 2))
+        np.testing.assert_allclose(a.evaluate(c)[0], b.evaluate(c)[0], rtol=1e-13)
