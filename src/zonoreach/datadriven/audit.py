@@ -41,9 +41,7 @@ class AuditResult:
     >>> class Linear:  # the true black box, noise-free
     ...     def step_many(self, X, U, rng=None):
     ...         return X @ A.T + U @ B.T
-    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> model = linear_model  # LipschitzReach of noisy Linear steps (src/conftest.py)
     >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
     >>> res = audit_tube(Linear(), R0, plan, model.reach(R0, plan), n=100, rng=1)
     >>> res.sound, res.n_misses, res.states.shape
@@ -181,9 +179,7 @@ def audit_tube(
     >>> class Linear:  # the true black box, noise-free
     ...     def step_many(self, X, U, rng=None):
     ...         return X @ A.T + U @ B.T
-    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> model = linear_model  # LipschitzReach of noisy Linear steps (src/conftest.py)
     >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
     >>> tube = model.reach(R0, plan)
     >>> res = audit_tube(Linear(), R0, plan, tube, n=200, rng=1)

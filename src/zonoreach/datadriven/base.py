@@ -338,11 +338,7 @@ class ReachModelBase:
         >>> import numpy as np
         >>> from zonoreach.datadriven.reach import LipschitzReach
         >>> from zonoreach.sets import Zonotope
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> plan = np.full((3, 1), 0.5)
         >>> model.coverage([Zonotope.point([5.0, 0.0])] * 4, plan).covered
         False

@@ -1570,11 +1570,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> near = model.covering_bound([0.4, 0.4], [0.6, 0.6])   # inside the data
         >>> far = model.covering_bound([2.0, 2.0], [3.0, 3.0])    # beyond it
         >>> bool(near < model.delta < far)
@@ -1620,11 +1616,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> z0, Gz = model.regressor_form(Zonotope.box([0.5], [0.05]), [0.2])
         >>> z0, Gz              # z = [x; u]: the state generator, then the input's
         (array([0.5, 0.2]), array([[0.05, 0.  ],
@@ -1710,11 +1702,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> plan = np.full((4, 1), 0.5)
         >>> tube = model.reach(Zonotope.box([0.5], [0.05]), plan)
         >>> x, inside = 0.5, []
@@ -1829,11 +1817,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> box = model.reach_box(Zonotope.box([0.5], [0.05]), np.full((4, 1), 0.3),
         ...                       np.full((4, 1), 0.6))
         >>> tube = box.tube_at(np.full((4, 1), 0.45))
@@ -1957,11 +1941,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> C, plan = np.array([[0.5], [0.525]]), np.array([[0.5]])
         >>> J = model.center_jacobians(C, plan)   # dc_1/du_0 = 0.1 c_0
         >>> J.shape, round(float(J[1, 0, 0, 0]), 3)
@@ -2010,11 +1990,7 @@ class LiftedReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
-        >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
-        ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
+        >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> plan = np.full((4, 1), 0.5)
         >>> model.coverage(model.reach(Zonotope.box([0.5], [0.05]), plan).sets, plan).covered
         True

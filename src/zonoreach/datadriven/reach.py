@@ -71,11 +71,7 @@ class AffineModel:
 
     Examples
     --------
-    >>> rng = np.random.default_rng(0)
-    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
     >>> np.round(model.model.M_x, 2), np.round(model.model.M_u, 2) + 0.0
     (array([[1. , 0.1],
            [0. , 0.9]]), array([[0. ],
@@ -199,11 +195,7 @@ class ReachTube:
 
     Examples
     --------
-    >>> rng = np.random.default_rng(0)
-    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-    >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+    >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
     >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5))
     >>> tube.horizon, len(tube), tube.centers.shape, tube.jacobians.shape
     (5, 6, (6, 2), (6, 5, 2, 1))
@@ -249,11 +241,7 @@ class ReachTube:
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((3, 1), 0.5))
         >>> P = tube.project([1])
         >>> len(P), P[0].dim, bool(np.allclose(P[2].interval().hi, tube.sets[2].interval().hi[1]))
@@ -705,11 +693,8 @@ class LipschitzReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
         >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of x+ = A x + B u (src/conftest.py)
         >>> model.n_states, model.n_inputs, model.regressor_dims
         (2, 1, (0, 1))
         >>> bool(np.allclose(model.model.M_x, A, atol=0.02)), bool(np.all(model.eps > 0))
@@ -834,11 +819,7 @@ class LipschitzReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> [G.shape for G in model.tube_generators(0.05 * np.eye(2), 3)]
         [(2, 2), (2, 5), (2, 8), (2, 11)]
         """
@@ -884,11 +865,7 @@ class LipschitzReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> C = model.centers([0.0, 0.0], np.full((4, 1), 0.5))
         >>> C.shape, bool(np.allclose(C[1], model.model.step_centers(C[:1], [[0.5]])[0]))
         ((5, 2), True)
@@ -942,11 +919,7 @@ class LipschitzReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> J = model.center_jacobians(None, np.zeros((3, 1)))
         >>> Mx, Mu = model.model.M_x, model.model.M_u
         >>> J.shape, bool(np.allclose(J[2, 0], Mx @ Mu)), bool(np.all(J[1, 1:] == 0))
@@ -986,11 +959,8 @@ class LipschitzReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
         >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-        >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-        >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
-        >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> model = linear_model  # LipschitzReach of x+ = A x + B u (src/conftest.py)
         >>> plan = np.full((5, 1), 0.5)
         >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), plan)
         >>> tube

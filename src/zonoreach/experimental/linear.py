@@ -312,11 +312,8 @@ class LinearDataDrivenReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
         >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
-        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
-        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> m = matrix_model  # LinearDataDrivenReach of x+ = A x + B u (src/conftest.py)
         >>> R, U1 = Zonotope.box([1.0, 0.0], [0.05, 0.05]), Zonotope.box([0.5], [0.01])
         >>> R1 = m.step(R, U1)
         >>> bool(R1.contains(A @ [1.0, 0.0] + B @ [0.5])), R1.dim
@@ -367,11 +364,8 @@ class LinearDataDrivenReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
         >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
-        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
-        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> m = matrix_model  # LinearDataDrivenReach of x+ = A x + B u (src/conftest.py)
         >>> tube = m.reach(Zonotope.box([1.0, 0.0], [0.05, 0.05]), np.zeros((3, 1)))
         >>> x = np.linalg.matrix_power(A, 3) @ [1.0, 0.0]           # zero input, no noise
         >>> len(tube), bool(tube.sets[3].contains(x)), tube.coverage.covered
@@ -429,11 +423,7 @@ class LinearDataDrivenReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
-        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
-        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> m = matrix_model  # LinearDataDrivenReach of a 2-D system (src/conftest.py)
         >>> plan = np.full((3, 1), 0.5)
         >>> C = m.centers([1.0, 0.0], plan)
         >>> R0 = Zonotope.box([1.0, 0.0], [0.05, 0.05])
@@ -465,11 +455,7 @@ class LinearDataDrivenReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
-        >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (1, 40))
-        >>> Xp = A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 40))
-        >>> m = LinearDataDrivenReach.fit(Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+        >>> m = matrix_model  # LinearDataDrivenReach of a 2-D system (src/conftest.py)
         >>> J = m.center_jacobians(None, np.zeros((3, 1)))
         >>> bump = m.centers([0.0, 0.0], [[0.0], [1e-3], [0.0]])   # nudge u_1 only
         >>> d = bump - m.centers([0.0, 0.0], np.zeros((3, 1)))

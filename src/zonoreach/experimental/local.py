@@ -219,13 +219,8 @@ class ScheduledReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
-        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
-        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
-        >>> turn = psi + 0.1 * U[:, 1]
-        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> data = unicycle_data  # 600 noisy unicycle steps (src/conftest.py)
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
-        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
         >>> model = ScheduledReach.fit(data, W, n_windows=8, invariant_dims=(0, 1))
         >>> len(model.windows), bool(np.all(model.counts > 20))
         (8, True)
@@ -358,13 +353,8 @@ class ScheduledReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
-        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
-        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
-        >>> turn = psi + 0.1 * U[:, 1]
-        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> data = unicycle_data  # 600 noisy unicycle steps (src/conftest.py)
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
-        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
         >>> model = ScheduledReach.fit(data, W, n_windows=4, invariant_dims=(0, 1))
         >>> heading_1_4 = [0.0, 0.0, np.cos(1.4), np.sin(1.4)]
         >>> model.angles.tolist(), model.window_index(heading_1_4)
@@ -409,13 +399,8 @@ class ScheduledReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)       # a unicycle, dt = 0.1 s, headings all around
-        >>> psi, U = rng.uniform(-np.pi, np.pi, 600), rng.uniform([0, -0.5], [0.5, 0.5], (600, 2))
-        >>> X = np.stack([np.zeros(600), np.zeros(600), np.cos(psi), np.sin(psi)])
-        >>> turn = psi + 0.1 * U[:, 1]
-        >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
+        >>> data = unicycle_data  # 600 noisy unicycle steps (src/conftest.py)
         >>> W = Zonotope.box(np.zeros(4), np.full(4, 1e-4))
-        >>> data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U.T)
         >>> model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
         >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
         >>> plan = np.array([[0.1, 0.2]] + [[0.5, 0.2]] * 4)
@@ -1154,11 +1139,7 @@ class LocalReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
-        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
-        ...                        unit_dims=())
+        >>> model = local_model  # LocalReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> tube = model.reach(Zonotope.box([0.5], [0.02]), np.full((3, 1), 0.8))
         >>> tube.plan_invariant_generators, tube.model is None, tube.coverage.covered
         (False, True, True)
@@ -1192,11 +1173,7 @@ class LocalReach(ReachModelBase):
 
         Examples
         --------
-        >>> rng = np.random.default_rng(0)
-        >>> X, U = rng.uniform(-1, 1, (1, 300)), rng.uniform(-1, 1, (1, 300))
-        >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 300)), U)
-        >>> model = LocalReach.fit(data, Zonotope.box([0.0], [1e-3]), invariant_dims=(),
-        ...                        unit_dims=())
+        >>> model = local_model  # LocalReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> fits = model.local_fits(Zonotope.box([0.5], [0.02]), np.full((3, 1), 0.8))
         >>> [s.step for s in fits], bool(np.all(fits[0].query_lo <= [0.48, 0.79]))
         ([0, 1, 2], True)

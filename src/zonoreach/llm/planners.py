@@ -125,11 +125,7 @@ class Planner(Protocol):
         Examples
         --------
         >>> import numpy as np
-        >>> obs = Observation(
-        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
-        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
-        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=4,
-        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> obs = open_field(horizon=4)  # nothing in sight (src/conftest.py)
         >>> planner: Planner = HeuristicPlanner()
         >>> planner.plan(obs).shape, planner.last_error
         ((4, 2), None)
@@ -277,11 +273,8 @@ class HeuristicPlanner(_TextPlanner):
     Examples
     --------
     >>> import numpy as np
-    >>> obs = Observation(
-    ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([2.0, 2.0]), goal_radius=0.1,
-    ...     lidar_ranges=np.full(5, 3.5), lidar_angles=np.linspace(-np.pi / 4, np.pi / 4, 5),
-    ...     lidar_max_range=3.5, horizon=3,
-    ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+    >>> obs = open_field(  # nothing in sight (src/conftest.py)
+    ...     horizon=3, goal=[2.0, 2.0], angles=np.linspace(-np.pi / 4, np.pi / 4, 5))
     >>> p = HeuristicPlanner().plan(obs)
     >>> p.shape, bool(p[0, 1] > 0)  # goal to the left: turn left
     ((3, 2), True)
@@ -716,11 +709,7 @@ class ReplayPlanner(_TextPlanner):
     Examples
     --------
     >>> import numpy as np
-    >>> obs = Observation(
-    ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]), goal_radius=0.1,
-    ...     lidar_ranges=np.full(3, 3.5), lidar_angles=np.array([-0.5, 0.0, 0.5]),
-    ...     lidar_max_range=3.5, horizon=1,
-    ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+    >>> obs = open_field(horizon=1)  # nothing in sight (src/conftest.py)
     >>> p = ReplayPlanner(["LVel:[0.2] AVel:[0.1]", "sorry"])
     >>> p.plan(obs)
     array([[0.2, 0.1]])
@@ -772,11 +761,7 @@ class ReplayPlanner(_TextPlanner):
         Examples
         --------
         >>> import numpy as np
-        >>> obs = Observation(
-        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
-        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
-        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=2,
-        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> obs = open_field(horizon=2)  # nothing in sight (src/conftest.py)
         >>> p = ReplayPlanner(["LVel:[0.2, 0.3] AVel:[0.0, -0.1]"])
         >>> p.plan(obs)
         array([[ 0.2,  0. ],
@@ -1423,11 +1408,7 @@ temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
         Examples
         --------
         >>> import numpy as np
-        >>> obs = Observation(
-        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
-        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
-        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=4,
-        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> obs = open_field(horizon=4)  # nothing in sight (src/conftest.py)
         >>> p = OpenAIPlanner(base_url="http://127.0.0.1:9/v1", reply_format="json",
         ...                   extra_body={"seed": 7})
         >>> body = p.request_body("hi", obs)
@@ -1564,11 +1545,7 @@ temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
         returns None quickly and says why, instead of raising.
 
         >>> import numpy as np
-        >>> obs = Observation(
-        ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 0.0]),
-        ...     goal_radius=0.1, lidar_ranges=np.full(3, 3.5),
-        ...     lidar_angles=np.array([-0.5, 0.0, 0.5]), lidar_max_range=3.5, horizon=2,
-        ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+        >>> obs = open_field(horizon=2)  # nothing in sight (src/conftest.py)
         >>> planner = OpenAIPlanner(base_url="http://127.0.0.1:9/v1", timeout=0.5,
         ...                         max_retries=0)
         >>> planner.plan(obs) is None, planner.last_error.startswith("connection error")

@@ -267,11 +267,8 @@ def plan_json_schema(
     Examples
     --------
     >>> import numpy as np
-    >>> obs = Observation(
-    ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 1.0]), goal_radius=0.1,
-    ...     lidar_ranges=np.full(3, 3.5), lidar_angles=np.radians([-45.0, 0.0, 45.0]),
-    ...     lidar_max_range=3.5, horizon=3,
-    ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+    >>> obs = open_field(  # nothing in sight (src/conftest.py)
+    ...     horizon=3, goal=[1.0, 1.0], angles=np.radians([-45.0, 0.0, 45.0]))
     >>> schema = plan_json_schema(obs)
     >>> schema["required"], schema["properties"]["LVel"]["minItems"]
     (['LVel', 'AVel'], 3)
@@ -362,11 +359,8 @@ def build_prompt(
     Examples
     --------
     >>> import numpy as np
-    >>> obs = Observation(
-    ...     state=np.array([0.0, 0.0, 1.0, 0.0]), goal=np.array([1.0, 1.0]), goal_radius=0.1,
-    ...     lidar_ranges=np.full(3, 3.5), lidar_angles=np.radians([-45.0, 0.0, 45.0]),
-    ...     lidar_max_range=3.5, horizon=3,
-    ...     input_lo=np.array([0.0, -0.5]), input_hi=np.array([0.5, 0.5]))
+    >>> obs = open_field(  # nothing in sight (src/conftest.py)
+    ...     horizon=3, goal=[1.0, 1.0], angles=np.radians([-45.0, 0.0, 45.0]))
     >>> text = build_prompt(obs)
     >>> "LVel:[v1,v2,v3] AVel:[w1,w2,w3]" in text
     True
