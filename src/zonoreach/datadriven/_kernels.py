@@ -63,6 +63,34 @@ DONE = -1
 
 # ---------------------------------------------------------------------- one step
 @_njit
+def _nearest_sq(
+    points: np.ndarray,
+    near: np.ndarray,
+    centre: np.ndarray,
+    start: int,
+    stop: int,
+    step: int,
+    low: float,
+) -> float:
+    """Smallest squared distance from ``centre`` to ``points[:, near[start:stop:step]]``
+    if below ``low`` (else ``low``), scanning the samples (sorted by their first
+    coordinate) outwards and stopping once the first term alone reaches it."""
+    d = centre.shape[0]
+    for t in range(start, stop, step):
+        i = near[t]
+        diff = points[0, i] - centre[0]
+        s = diff * diff
+        if not s < low:
+            break
+        for k in range(1, d):
+            diff = points[k, i] - centre[k]
+            s += diff * diff
+        if s < low:
+            low = s
+    return low
+
+
+@_njit
 def _covering(
     z0: np.ndarray,
     lo: np.ndarray,
@@ -147,29 +175,8 @@ def _covering(
                 a = h + 1
             else:
                 b = h
-        low = np.inf
-        for t in range(a, nn):
-            i = near[t]
-            diff = points[0, i] - c0
-            s = diff * diff
-            if not s < low:
-                break
-            for k in range(1, d):
-                diff = points[k, i] - centre[k]
-                s += diff * diff
-            if s < low:
-                low = s
-        for t in range(a - 1, -1, -1):
-            i = near[t]
-            diff = points[0, i] - c0
-            s = diff * diff
-            if not s < low:
-                break
-            for k in range(1, d):
-                diff = points[k, i] - centre[k]
-                s += diff * diff
-            if s < low:
-                low = s
+        low = _nearest_sq(points, near, centre, a, nn, 1, np.inf)  # outwards, up
+        low = _nearest_sq(points, near, centre, a - 1, -1, -1, low)  # and down
         if low > best:
             best = low
         k = d - 1
