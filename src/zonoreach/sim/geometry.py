@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -151,6 +151,27 @@ def _fields_hash(a: Any) -> int:
     return hash(tuple(parts))
 
 
+_C = TypeVar("_C", bound=type)
+
+
+def _field_equality(*, hashable: bool) -> Any:
+    """Class decorator: ``==`` by fields (`_fields_equal`) against instances of the class,
+    and a matching hash (`_fields_hash`) if ``hashable``, else none (unhashable)."""
+
+    def decorate(cls: _C) -> _C:
+        def __eq__(self: Any, other: object) -> bool:
+            if not isinstance(other, cls):
+                return NotImplemented
+            return _fields_equal(self, other)
+
+        cls.__eq__ = __eq__  # type: ignore[assignment]
+        cls.__hash__ = _fields_hash if hashable else None  # type: ignore[assignment]
+        return cls
+
+    return decorate
+
+
+@_field_equality(hashable=True)
 @dataclass(frozen=True, eq=False)
 class Obstacle:
     """A static convex polygon obstacle in the plane.
@@ -513,14 +534,6 @@ class Obstacle:
         """
         v = as_vector(offset, "offset", 2)
         return Obstacle(self.vertices + v, self.kind, self.name)
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, Obstacle):
-            return NotImplemented
-        return _fields_equal(self, other)
-
-    def __hash__(self) -> int:
-        return _fields_hash(self)
 
     def __repr__(self) -> str:
         label = f", name={self.name!r}" if self.name else ""

@@ -28,7 +28,7 @@ from zonoreach._validation import (
 )
 from zonoreach.observation import Observation
 from zonoreach.sets import Zonotope
-from zonoreach.sim.geometry import _fields_equal, footprint_zonotope
+from zonoreach.sim.geometry import _field_equality, footprint_zonotope
 
 if TYPE_CHECKING:
     from zonoreach.sim.world import World
@@ -48,6 +48,7 @@ def _as_state(state: Any) -> FloatArray:
     return x
 
 
+@_field_equality(hashable=False)
 @dataclass(frozen=True, eq=False)
 class LidarScan:
     """One lidar scan: ranges and beam angles, and the state it was taken from.
@@ -112,13 +113,6 @@ class LidarScan:
                    [ 1.5,  1.5]])
         """
         return lidar_points(self.ranges, self.angles, self.state, self.max_range)
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, LidarScan):
-            return NotImplemented
-        return _fields_equal(self, other)
-
-    __hash__ = None  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from scipy import ndimage
 
 from zonoreach._validation import as_nonnegative_float, as_positive_int, as_vector, readonly
 from zonoreach.observation import Observation
-from zonoreach.sim.geometry import Obstacle, _fields_equal
+from zonoreach.sim.geometry import Obstacle, _field_equality
 from zonoreach.sim.lidar import Lidar, observe
 from zonoreach.sim.world import World
 
@@ -65,6 +65,7 @@ _UNICYCLE_INPUTS = (("v", "omega"), (0.0, -0.5), (0.5, 0.5))
 _BICYCLE_INPUTS = (("v", "steering"), (0.0, -0.4), (0.5, 0.4))
 
 
+@_field_equality(hashable=False)
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """A ready-to-run evaluation case: world, start, sensor and the filter's settings.
@@ -237,13 +238,6 @@ class Scenario:
             rng=rng,
             input_names=self.input_names,
         )
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, Scenario):
-            return NotImplemented
-        return _fields_equal(self, other)
-
-    __hash__ = None  # type: ignore[assignment]
 
 
 # ---------------------------------------------------------------------- helpers

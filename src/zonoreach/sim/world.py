@@ -41,8 +41,7 @@ from zonoreach.sim.geometry import (
     Obstacle,
     _cross,
     _edge_arrays,
-    _fields_equal,
-    _fields_hash,
+    _field_equality,
     _signed_distances,
 )
 
@@ -62,6 +61,7 @@ def _as_bounds(bounds: Any) -> tuple[float, float, float, float] | None:
     return (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
 
 
+@_field_equality(hashable=True)
 @dataclass(frozen=True, eq=False)
 class World:
     """A planar world: convex obstacles, a goal disk, the robot's footprint, optional walls.
@@ -591,14 +591,6 @@ class World:
         d = as_nonnegative_float(detection_distance, "detection_distance")
         dist = self.distances(position)
         return [o for o, di in zip(self.all_obstacles, dist, strict=True) if di <= d]
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, World):
-            return NotImplemented
-        return _fields_equal(self, other)
-
-    def __hash__(self) -> int:
-        return _fields_hash(self)
 
     def __repr__(self) -> str:
         label = f"{self.name!r}, " if self.name else ""
