@@ -9,7 +9,8 @@ the docstring named below, and the examples that use a fixture say so in a comme
   0.4 m ahead of the origin (recipe: `SafetyFilter`'s class docstring).
 - ``linear_model``: a `LipschitzReach` fitted to 80 noisy transitions of the 2-state,
   1-input ``x+ = A x + B u`` with ``A = [[1, 0.1], [0, 0.9]]``, ``B = [[0], [0.1]]``
-  (recipe: `LipschitzReach`'s class docstring).
+  (recipe: `LipschitzReach`'s class docstring); ``linear_system`` is that system, noise-free,
+  as a black box (``A``, ``B`` and ``step_many(X, U, rng=None)``, states as rows).
 - ``bilinear_model``: a `LiftedReach` fitted to 60 noisy transitions of the scalar
   ``x+ = x + 0.1 x u`` with the features ``1, x, u, x u`` (recipe: `LiftedReach`'s class
   docstring).
@@ -61,6 +62,16 @@ def _linear_model() -> Any:
     X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
     data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
     return LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
+
+
+class _LinearSystem:
+    """The noise-free ``x+ = A x + B u`` of ``linear_model``, as a black box."""
+
+    A = np.array([[1.0, 0.1], [0.0, 0.9]])
+    B = np.array([[0.0], [0.1]])
+
+    def step_many(self, X, U, rng=None):  # type: ignore[no-untyped-def]
+        return X @ self.A.T + U @ self.B.T
 
 
 def _bilinear_model() -> Any:
@@ -134,6 +145,7 @@ def _open_field(horizon: int, goal: Any = (1.0, 0.0), angles: Any = (-0.5, 0.0, 
 @pytest.fixture(scope="session", autouse=True)
 def _shared_examples(doctest_namespace: dict) -> None:
     doctest_namespace["linear_model"] = _linear_model()
+    doctest_namespace["linear_system"] = _LinearSystem()
     doctest_namespace["bilinear_model"] = _bilinear_model()
     doctest_namespace["local_model"] = _local_model()
     doctest_namespace["unicycle_data"] = _unicycle_data()

@@ -35,15 +35,10 @@ class AuditResult:
 
     Examples
     --------
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> rng = np.random.default_rng(0)
-    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    >>> class Linear:  # the true black box, noise-free
-    ...     def step_many(self, X, U, rng=None):
-    ...         return X @ A.T + U @ B.T
-    >>> model = linear_model  # LipschitzReach of noisy Linear steps (src/conftest.py)
+    >>> system = linear_system  # black box: the noise-free x+ = A x + B u (src/conftest.py)
+    >>> model = linear_model  # LipschitzReach fitted to 80 noisy steps of it (same file)
     >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
-    >>> res = audit_tube(Linear(), R0, plan, model.reach(R0, plan), n=100, rng=1)
+    >>> res = audit_tube(system, R0, plan, model.reach(R0, plan), n=100, rng=1)
     >>> res.sound, res.n_misses, res.states.shape
     (True, 0, (100, 6, 2))
     """
@@ -173,21 +168,16 @@ def audit_tube(
 
     Examples
     --------
-    >>> from zonoreach.datadriven import Dataset, LipschitzReach
-    >>> rng = np.random.default_rng(0)
-    >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    >>> class Linear:  # the true black box, noise-free
-    ...     def step_many(self, X, U, rng=None):
-    ...         return X @ A.T + U @ B.T
-    >>> model = linear_model  # LipschitzReach of noisy Linear steps (src/conftest.py)
+    >>> system = linear_system  # black box: the noise-free x+ = A x + B u (src/conftest.py)
+    >>> model = linear_model  # LipschitzReach fitted to 80 noisy steps of it (same file)
     >>> R0, plan = Zonotope.box([0.0, 0.0], [0.05, 0.05]), np.full((5, 1), 0.5)
     >>> tube = model.reach(R0, plan)
-    >>> res = audit_tube(Linear(), R0, plan, tube, n=200, rng=1)
+    >>> res = audit_tube(system, R0, plan, tube, n=200, rng=1)
     >>> res.sound, float(res.worst_violation.max())
     (True, 0.0)
     >>> from dataclasses import replace
     >>> halved = tuple(Zonotope(Z.center, 0.5 * Z.generators) for Z in tube.sets)
-    >>> audit_tube(Linear(), R0, plan, replace(tube, sets=halved), n=200, rng=1).sound
+    >>> audit_tube(system, R0, plan, replace(tube, sets=halved), n=200, rng=1).sound
     False
     """
     n = as_positive_int(n, "n")
