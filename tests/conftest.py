@@ -28,3 +28,21 @@ settings.load_profile(
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+#: The environment variables that configure an LLM endpoint (`zonoreach.llm`).
+LLM_ENV = (
+    "ZONOREACH_LLM_BASE_URL",
+    "OPENAI_BASE_URL",
+    "ZONOREACH_LLM_MODEL",
+    "ZONOREACH_LLM_API_KEY",
+    "OPENAI_API_KEY",
+    "OPENAI_CUSTOM_HEADERS",
+)
+
+
+@pytest.fixture
+def no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Clear the LLM environment variables so the host configuration cannot leak in."""
+    for name in LLM_ENV:
+        monkeypatch.delenv(name, raising=False)

@@ -27,15 +27,8 @@ def _table(text: str) -> dict[str, str]:
 
 
 @pytest.fixture(autouse=True)
-def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
-    for name in (
-        "ZONOREACH_LLM_BASE_URL",
-        "OPENAI_BASE_URL",
-        "ZONOREACH_LLM_MODEL",
-        "ZONOREACH_LLM_API_KEY",
-        "OPENAI_API_KEY",
-    ):
-        monkeypatch.delenv(name, raising=False)
+def _no_llm_env(no_llm_env: None) -> None:
+    """The CLI runs without the host's LLM configuration (tests/conftest.py)."""
 
 
 @pytest.fixture

@@ -31,17 +31,8 @@ def closed_port_url() -> str:
 
 
 @pytest.fixture(autouse=True)
-def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Clear LLM environment variables so the host configuration cannot leak into tests."""
-    for name in (
-        "ZONOREACH_LLM_BASE_URL",
-        "OPENAI_BASE_URL",
-        "ZONOREACH_LLM_MODEL",
-        "ZONOREACH_LLM_API_KEY",
-        "OPENAI_API_KEY",
-        "OPENAI_CUSTOM_HEADERS",
-    ):
-        monkeypatch.delenv(name, raising=False)
+def _no_llm_env(no_llm_env: None) -> None:
+    """Every llm test runs without the host's LLM configuration (tests/conftest.py)."""
 
 
 @pytest.fixture
