@@ -221,19 +221,32 @@ def test_delayed_planner_with_a_nominal_model_asks_about_the_state_at_arrival(
             assert applied[o.step + i][1] == pytest.approx(rows[i])
 
 
-def test_latency_zero_is_the_synchronous_loop_exactly() -> None:
+class _Goal:
+    """Drive at 0.3 m/s, turning ``gain`` times the line of sight (clipped to 0.5 rad/s);
+    every observation it is asked about is appended to ``seen``."""
+
+    def __init__(self, gain: float = 1.0) -> None:
+        self.gain = gain
+        self.seen: list[Observation] = []
+
+    def plan(self, obs: Observation) -> np.ndarray:
+        self.seen.append(obs)
+        turn = float(np.clip(self.gain * obs.line_of_sight, -0.5, 0.5))
+        return np.tile([0.3, turn], (obs.horizon, 1))
+
+
+def _cubic() -> tuple[Any, Any, Any]:
+    """The nominal cubic scenario, its robot, and the 300-sample model of the robot."""
     sc = SCENARIOS["cubic"]()
     robot = make_robot(sc)
-    model = make_model(robot, samples=300)
+    return sc, robot, make_model(robot, samples=300)
 
-    class Goal:
-        def plan(self, obs: Observation) -> np.ndarray:
-            los = obs.line_of_sight
-            return np.tile([0.3, float(np.clip(los, -0.5, 0.5))], (obs.horizon, 1))
 
+def test_latency_zero_is_the_synchronous_loop_exactly() -> None:
+    sc, robot, model = _cubic()
     recs = [
         run_episode(sc, robot, planner, make_filter("zonoreach", model, sc), rng=0, max_steps=30)
-        for planner in (Goal(), DelayedPlanner(Goal(), 0))
+        for planner in (_Goal(), DelayedPlanner(_Goal(), 0))
     ]
     np.testing.assert_array_equal(recs[0].trajectory, recs[1].trajectory)
     assert recs[0].statuses == recs[1].statuses
@@ -242,21 +255,13 @@ def test_latency_zero_is_the_synchronous_loop_exactly() -> None:
 def test_robot_keeps_moving_with_a_latency_of_15_steps() -> None:
     # Issue 14 target: with a latency of 15 steps the mean speed is >= 50 % of the
     # zero-latency run's, with no collision (zonoreach filter, map obstacles).
-    sc = SCENARIOS["cubic"]()
-    robot = make_robot(sc)
-    model = make_model(robot, samples=300)
-
-    class Goal:
-        def plan(self, obs: Observation) -> np.ndarray:
-            los = obs.line_of_sight
-            return np.tile([0.3, float(np.clip(2 * los, -0.5, 0.5))], (obs.horizon, 1))
-
+    sc, robot, model = _cubic()
     speeds = {}
     for latency in (0, 15):
         rec = run_episode(
             sc,
             robot,
-            Goal(),
+            _Goal(gain=2.0),
             make_filter("zonoreach", model, sc),
             rng=0,
             max_steps=90,
@@ -277,22 +282,15 @@ def test_closed_loop_prediction_matches_the_state_at_arrival() -> None:
     # asked about step s + L, from the state the robot is predicted to reach by following
     # its plan. Where the filter verified every step in between, the robot did follow it,
     # and the prediction is off only by the process noise (half-width 1e-4 per step).
-    sc = SCENARIOS["cubic"]()
-    robot = make_robot(sc)
-    model = make_model(robot, samples=300)
-    seen: list[Observation] = []
-
-    class Goal:
-        def plan(self, obs: Observation) -> np.ndarray:
-            seen.append(obs)
-            los = obs.line_of_sight
-            return np.tile([0.3, float(np.clip(2 * los, -0.5, 0.5))], (obs.horizon, 1))
+    sc, robot, model = _cubic()
+    goal = _Goal(gain=2.0)
+    seen = goal.seen
 
     L = 15
     rec = run_episode(
         sc,
         robot,
-        Goal(),
+        goal,
         make_filter("zonoreach", model, sc),
         rng=0,
         max_steps=90,
