@@ -1,9 +1,12 @@
 import os
+from collections.abc import Iterator
 
 import matplotlib
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
+
+from tests.llm.fake_server import FakeLLMServer
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -28,6 +31,17 @@ settings.load_profile(
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture
+def fake_llm() -> Iterator[FakeLLMServer]:
+    """Yield a running fake chat-completions server (tests/llm/fake_server.py); shut it
+    down afterwards."""
+    server = FakeLLMServer()
+    try:
+        yield server
+    finally:
+        server.close()
 
 
 #: The environment variables that configure an LLM endpoint (`zonoreach.llm`).

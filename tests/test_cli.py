@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import sys
-from collections.abc import Iterator
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -29,15 +28,6 @@ def _table(text: str) -> dict[str, str]:
 @pytest.fixture(autouse=True)
 def _no_llm_env(no_llm_env: None) -> None:
     """The CLI runs without the host's LLM configuration (tests/conftest.py)."""
-
-
-@pytest.fixture
-def fake_llm() -> Iterator[FakeLLMServer]:
-    server = FakeLLMServer()
-    try:
-        yield server
-    finally:
-        server.close()
 
 
 def test_demo_writes_a_png_and_prints_the_summary(

@@ -1,24 +1,13 @@
-"""Fixtures for the LLM layer tests (see fake_server.py)."""
+"""Fixtures for the LLM layer tests (see fake_server.py; ``fake_llm`` is in tests/conftest.py)."""
 
 from __future__ import annotations
 
 import socket
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from .fake_server import FakeLLMServer, make_obs
-
-
-@pytest.fixture
-def fake_llm() -> Iterator[FakeLLMServer]:
-    """Yield a running fake chat-completions server; shut it down afterwards."""
-    server = FakeLLMServer()
-    try:
-        yield server
-    finally:
-        server.close()
+from .fake_server import make_obs
 
 
 @pytest.fixture
