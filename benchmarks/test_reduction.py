@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog
+from tests.sets.lp import lp_point, support_lp
 
 from zonoreach.datadriven import LipschitzReach
 from zonoreach.sets import ConZonotope, Zonotope
@@ -107,42 +107,6 @@ def test_order_reduction_tubes(benchmark, area_table, r0, method, order):
             print(f"  {m:10s} {row}")
 
 
-def _support(C: ConZonotope, D: np.ndarray) -> np.ndarray:
-    """Support function by LP with tight HiGHS tolerances.
-
-    The default dual feasibility tolerance (1e-7) lets HiGHS stop early when many
-    generators are tiny, underestimating the support by up to ~p 1e-7.
-    """
-    opts = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-    out = []
-    for d in D:
-        res = linprog(
-            -(C.generators.T @ d),
-            A_eq=C.A if C.n_constraints else None,
-            b_eq=C.b if C.n_constraints else None,
-            bounds=[(-1.0, 1.0)] * C.n_generators,
-            method="highs",
-            options=opts,
-        )
-        assert res.status == 0
-        out.append(-res.fun + d @ C.center)
-    return np.array(out)
-
-
-def _lp_point(C: ConZonotope, d: np.ndarray) -> np.ndarray:
-    opts = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-    res = linprog(
-        -(C.generators.T @ d),
-        A_eq=C.A if C.n_constraints else None,
-        b_eq=C.b if C.n_constraints else None,
-        bounds=[(-1.0, 1.0)] * C.n_generators,
-        method="highs",
-        options=opts,
-    )
-    assert res.status == 0
-    return np.asarray(C.center + C.generators @ res.x)
-
-
 def _area(C: ConZonotope) -> float:
     """Area of a 2-D ConZonotope: exact for zonotopes, else vertices by tight support LPs.
 
@@ -153,7 +117,7 @@ def _area(C: ConZonotope) -> float:
     scale = float(np.abs(C.generators).sum())
     tol = 1e-9 * max(scale, 1e-12)
     dirs = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
-    V = [_lp_point(C, d) for d in dirs]
+    V = [lp_point(C, d) for d in dirs]
     i = 0
     # Each pass certifies edge i as a facet or inserts the support point beyond it.
     while i < len(V) and len(V) < 2000:
@@ -164,7 +128,7 @@ def _area(C: ConZonotope) -> float:
             V.pop((i + 1) % len(V)) if len(V) > 1 else None
             continue
         nrm = nrm / np.linalg.norm(nrm)
-        x = _lp_point(C, nrm)
+        x = lp_point(C, nrm)
         if nrm @ x > nrm @ a + tol:
             V.insert(i + 1, x)
         else:
@@ -206,7 +170,7 @@ def test_constraint_reduction(benchmark, bounds, keep):
     D = np.random.default_rng(0).normal(size=(20, 2))
     for R, C in zip(reduced, sets, strict=True):
         assert R.n_constraints <= keep
-        assert np.all(_support(R, D) >= _support(C, D) - 1e-9)
+        assert np.all(support_lp(R, D) >= support_lp(C, D) - 1e-9)
     hull = [C.drop_constraints().area() / _area(C) for C in sets]
     benchmark.extra_info.update(
         area_ratios=[round(r, 4) for r in ratios],

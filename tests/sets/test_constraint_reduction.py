@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
 
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sets.constraint_reduction import (
@@ -11,26 +10,7 @@ from zonoreach.sets.constraint_reduction import (
     reduce_constraints_full,
 )
 
-# Tight tolerances: with the default dual feasibility tolerance (1e-7) HiGHS may stop
-# early when many generators are tiny and underestimate the support by ~p 1e-7.
-_TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-
-
-def _support_lp(C, D):
-    """Independent support function: max d.(c + G xi) over A xi = b, |xi| <= 1 (scipy)."""
-    out = []
-    for d in D:
-        res = linprog(
-            -(C.generators.T @ d),
-            A_eq=C.A if C.n_constraints else None,
-            b_eq=C.b if C.n_constraints else None,
-            bounds=[(-1, 1)] * C.n_generators,
-            method="highs",
-            options=_TIGHT,
-        )
-        assert res.status == 0
-        out.append(-res.fun + d @ C.center)
-    return np.array(out)
+from .lp import support_lp
 
 
 def _cut_zonotope(rng, n, p, n_cuts, depth=0.3):
@@ -70,7 +50,7 @@ def test_reduced_set_contains_original(n, n_cuts, keep, bounds, seed):
     assert R.n_constraints <= keep or R.n_constraints <= C.n_constraints <= keep
     assert R.n_generators == C.n_generators - res.n_eliminated
     D = rng.normal(size=(25, n))
-    assert np.all(_support_lp(R, D) >= _support_lp(C, D) - 1e-9)
+    assert np.all(support_lp(R, D) >= support_lp(C, D) - 1e-9)
     pts = C.sample(30, rng)
     assert np.all(R.contains(pts, tol=1e-7))
 
@@ -83,11 +63,11 @@ def test_intersections_reduce_soundly(rng, bounds):
             if C.is_empty():
                 continue
             D = rng.normal(size=(20, n))
-            h = _support_lp(C, D)
+            h = support_lp(C, D)
             for keep in range(C.n_constraints):
                 R = reduce_constraints(C, keep, bounds=bounds)
                 assert R.n_constraints <= keep
-                assert np.all(_support_lp(R, D) >= h - 1e-9)
+                assert np.all(support_lp(R, D) >= h - 1e-9)
 
 
 def test_2d_area_never_shrinks(rng):
@@ -112,7 +92,7 @@ def test_elimination_beats_dropping_the_constraints(rng):
 
 def _assert_same_set(R, C, rng, n_dir=40):
     D = rng.normal(size=(n_dir, C.dim))
-    np.testing.assert_allclose(_support_lp(R, D), _support_lp(C, D), atol=1e-7)
+    np.testing.assert_allclose(support_lp(R, D), support_lp(C, D), atol=1e-7)
 
 
 @pytest.mark.parametrize("bounds", ["propagation", "lp"])

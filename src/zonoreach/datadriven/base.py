@@ -235,7 +235,8 @@ class ReachModelBase:
     and ``center_jacobians(centers, plan)``. Models whose attributes follow the common
     names (``invariant_dims``, ``unit_dims``, ``input_halfwidth``, ``regressor_lo``,
     ``regressor_hi``, ``samples``, ``coverage_radius``, ``input_gap``; optionally
-    ``max_cells``) get `coverage` for free; others override `_coverage_spec`.
+    ``max_cells``) get `regressor_dims` and `coverage` for free; others override
+    `_coverage_spec`.
 
     Attributes
     ----------
@@ -257,6 +258,12 @@ class ReachModelBase:
     def n_inputs(self) -> int:
         """Input dimension m."""
         raise NotImplementedError(f"{type(self).__name__} must define n_inputs")
+
+    @property
+    def regressor_dims(self) -> tuple[int, ...]:
+        """State coordinates used as regressors (those not in ``invariant_dims``)."""
+        me: Any = self
+        return tuple(i for i in range(self.n_states) if i not in me.invariant_dims)
 
     def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h`` at the tube centres, shape (N + 1, N, n, m).
@@ -300,9 +307,8 @@ class ReachModelBase:
     def _coverage_spec(self) -> CoverageSpec:
         """Return the model's `CoverageSpec` from the common attribute names."""
         me: Any = self
-        inv = tuple(me.invariant_dims)
         return CoverageSpec(
-            regressor_dims=tuple(i for i in range(self.n_states) if i not in inv),
+            regressor_dims=self.regressor_dims,
             input_halfwidth=me.input_halfwidth,
             regressor_lo=me.regressor_lo,
             regressor_hi=me.regressor_hi,

@@ -1333,11 +1333,6 @@ class LiftedReach(ReachModelBase):
         return int(self.input_halfwidth.shape[0])
 
     @property
-    def regressor_dims(self) -> tuple[int, ...]:
-        """State coordinates used as regressors (those not translation invariant)."""
-        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
-
-    @property
     def eps_factor(self) -> FloatArray:
         """``L`` (sound form) or ``L / 2`` (paper form): ``eps = eps_factor * radius``."""
         return np.asarray(self.L if self.lipschitz == "sound" else self.L / 2.0)

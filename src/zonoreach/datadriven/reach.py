@@ -625,11 +625,6 @@ class LipschitzReach(ReachModelBase):
         """Input dimension m."""
         return int(self.model.M_u.shape[1])
 
-    @property
-    def regressor_dims(self) -> tuple[int, ...]:
-        """State coordinates used as regressors (those not translation invariant)."""
-        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
-
     # ------------------------------------------------------------------ fitting
     @classmethod
     def fit(

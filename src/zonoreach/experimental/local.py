@@ -708,11 +708,6 @@ class LocalReach(ReachModelBase):
         return int(self.samples.shape[1])
 
     @property
-    def regressor_dims(self) -> tuple[int, ...]:
-        """State coordinates used as regressors (those not translation invariant)."""
-        return tuple(i for i in range(self.n_states) if i not in self.invariant_dims)
-
-    @property
     def _names(self) -> tuple[str, ...]:
         rest = self.regressor_dims
         return tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.n_inputs))
