@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from tests.datadriven.blackboxes import FAMILY, area, audit, exact_model_tube, hull_area
 
+from benchmarks._tables import write_markdown_table
 from zonoreach.datadriven import LiftedReach, LipschitzReach
 from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
@@ -92,15 +93,12 @@ def _median(values: list[float]) -> str:
 @pytest.fixture(scope="module", autouse=True)
 def _write():
     yield
-    if ROWS:
-        head = [
-            f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
-            f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
-            "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
-            "",
-            "| robot | model | covered tubes | rollouts audited | misses | "
-            "tube/exact-model area | tube/MC-hull area |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        OUT.parent.mkdir(exist_ok=True)
-        OUT.write_text("\n".join(head + ROWS) + "\n")
+    write_markdown_table(
+        OUT,
+        f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
+        f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
+        "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
+        "| robot | model | covered tubes | rollouts audited | misses | "
+        "tube/exact-model area | tube/MC-hull area |",
+        ROWS,
+    )

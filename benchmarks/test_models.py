@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from benchmarks._tables import write_markdown_table
 from zonoreach.cli import heuristic_planner
 from zonoreach.datadriven import audit_tube
 from zonoreach.sim import SCENARIOS, make_filter, make_model, run_episode
@@ -69,14 +70,11 @@ def test_model_comparison(benchmark, scenario, kind):
 @pytest.fixture(scope="module", autouse=True)
 def _write():
     yield
-    if ROWS:
-        head = [
-            f"{EPISODES} randomised episodes per row, at most {MAX_STEPS} steps, heuristic planner,"
-            " zonoreach filter; 1,000 Monte-Carlo rollouts for the area ratio.",
-            "",
-            "| scenario | model | horizon | tube/hull area | misses | goal rate | path (m) | "
-            "left to goal (m) | backup share | filter (ms) |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        OUT.parent.mkdir(exist_ok=True)
-        OUT.write_text("\n".join(head + sorted(ROWS)) + "\n")
+    write_markdown_table(
+        OUT,
+        f"{EPISODES} randomised episodes per row, at most {MAX_STEPS} steps, heuristic planner,"
+        " zonoreach filter; 1,000 Monte-Carlo rollouts for the area ratio.",
+        "| scenario | model | horizon | tube/hull area | misses | goal rate | path (m) | "
+        "left to goal (m) | backup share | filter (ms) |",
+        sorted(ROWS),
+    )
