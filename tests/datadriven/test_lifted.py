@@ -43,7 +43,7 @@ from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 
-R0_HALFWIDTH = [0.05, 0.05, 0.01, 0.01]
+from .robot_cases import audited_tube, initial_set
 
 
 def _fit(data: Any, W: Any, **options: Any) -> LiftedReach:
@@ -80,10 +80,6 @@ def bicycle() -> tuple[Robot, Dataset, LiftedReach]:
     return robot, data, model
 
 
-def _initial_set(robot: Robot, psi: float) -> Zonotope:
-    return Zonotope.box(robot.state_from_pose(0.3, -0.2, psi), R0_HALFWIDTH)
-
-
 def _plan(robot: Robot, kind: str, horizon: int) -> np.ndarray:
     hi = robot.input_hi - 0.01  # keep the input zonotopes inside the input box
     lo = robot.input_lo + np.array([0.0, 0.01])
@@ -115,12 +111,7 @@ AUDIT_CASES = [
 @pytest.mark.parametrize(("name", "horizon", "kind", "psi"), AUDIT_CASES)
 def test_audit_finds_no_miss(request: Any, name: str, horizon: int, kind: str, psi: float) -> None:
     robot, _, model = _robot_case(request, name)
-    R0 = _initial_set(robot, psi)
-    plan = _plan(robot, kind, horizon)
-    tube = model.reach(R0, plan)
-    res = audit_tube(robot, R0, plan, tube, n=2000, rng=7, input_halfwidth=model.input_halfwidth)
-    assert res.n_misses == 0, res.worst_violation
-    assert tube.coverage.covered
+    audited_tube(robot, model, initial_set(robot, psi), _plan(robot, kind, horizon), n=2000)
 
 
 @pytest.mark.parametrize("name", ["unicycle", "bicycle"])
@@ -130,7 +121,7 @@ def test_negative_control_without_error_terms_misses(request: Any, name: str) ->
     n = model.n_states
     zero = np.zeros(n)
     bare = dataclasses.replace(model, Z_L=Zonotope.point(zero), L=zero, heading_hedge=zero)
-    R0 = _initial_set(robot, 2.2)
+    R0 = initial_set(robot, 2.2)
     plan = _plan(robot, "fast", 5)
     tube = bare.reach(R0, plan)
     res = audit_tube(robot, R0, plan, tube, n=600, rng=7, input_halfwidth=model.input_halfwidth)
@@ -174,7 +165,7 @@ def _hull_area(points: np.ndarray) -> float:
 @pytest.mark.parametrize(("name", "psi"), [("unicycle", 0.4), ("unicycle", -2.4), ("bicycle", 1.7)])
 def test_tube_area_within_five_hulls_after_ten_steps(request: Any, name: str, psi: float) -> None:
     robot, data, model = _robot_case(request, name)
-    R0 = _initial_set(robot, psi)
+    R0 = initial_set(robot, psi)
     plan = _plan(robot, "turning", 10)
     X = rollout_states(robot, R0, plan, model.input_halfwidth, 2000, np.random.default_rng(3))
     hull = _hull_area(X[:, 10, :2])
@@ -245,7 +236,7 @@ def test_regressor_form_encloses_normalised_heading(unicycle: Any) -> None:
     _, _, model = unicycle
     rng = np.random.default_rng(5)
     cases = [
-        _initial_set(Unicycle(), 0.7),  # a box: heading vectors off the circle
+        initial_set(Unicycle(), 0.7),  # a box: heading vectors off the circle
         Zonotope([0.0, 0.0, 0.6, -0.8], rng.normal(size=(4, 6)) * 0.02),
         Zonotope.box([0.0, 0.0, -0.9, 0.3], [0.1, 0.1, 0.35, 0.3]),  # wide
         Zonotope.box([0.0, 0.0, 0.0, 1.0], [0.1, 0.1, 0.2, 0.55]),  # wider: arc box
@@ -316,7 +307,7 @@ def test_model_covering_bound_local_and_global(unicycle: Any) -> None:
 @pytest.mark.parametrize("name", ["unicycle", "bicycle"])
 def test_jacobians_match_finite_differences(request: Any, name: str) -> None:
     robot, _, model = _robot_case(request, name)
-    R0 = _initial_set(robot, 0.7)
+    R0 = initial_set(robot, 0.7)
     plan = _plan(robot, "varying", 5)
     tube = model.reach(R0, plan)
     h = 1e-6
@@ -338,7 +329,7 @@ def test_jacobians_match_finite_differences(request: Any, name: str) -> None:
 def test_speed_steers_position(unicycle: Any) -> None:
     """Unlike the affine fit, the lifted model's centres move with the speed."""
     robot, _, model = unicycle
-    tube = model.reach(_initial_set(robot, 0.0), np.tile([0.3, 0.0], (3, 1)))
+    tube = model.reach(initial_set(robot, 0.0), np.tile([0.3, 0.0], (3, 1)))
     # Heading 0: dp_x/dv_h is about dt = 0.1 per step.
     np.testing.assert_allclose(tube.jacobians[3, :, 0, 0], robot.dt, rtol=0.05)
 
@@ -361,7 +352,7 @@ def test_fit_recovers_a_feature_model_exactly() -> None:
 
 def test_tube_structure_and_coverage(unicycle: Any) -> None:
     robot, _, model = unicycle
-    R0 = _initial_set(robot, 1.0)
+    R0 = initial_set(robot, 1.0)
     tube = model.reach(R0, np.tile([0.3, 0.1], (4, 1)))
     as_protocol: object = model
     assert isinstance(as_protocol, ReachModel)  # what the safety filter accepts
@@ -522,7 +513,7 @@ def test_reach_equals_the_step_by_step_recursion(request: Any, variants: Any, na
 def test_reach_tube_is_read_only_and_leaves_the_plan_alone(unicycle: Any) -> None:
     robot, _, model = unicycle
     plan = np.tile([0.3, 0.1], (4, 1))
-    tube = model.reach(_initial_set(robot, 0.5), plan)
+    tube = model.reach(initial_set(robot, 0.5), plan)
     assert plan.flags.writeable
     for Z in tube.sets[1:]:
         with pytest.raises(ValueError, match="read-only"):
@@ -534,7 +525,7 @@ def test_reach_tube_is_read_only_and_leaves_the_plan_alone(unicycle: Any) -> Non
 def test_replaced_model_builds_its_own_step_data(unicycle: Any) -> None:
     """`dataclasses.replace` must not carry over the cached data of the old model."""
     robot, _, model = unicycle
-    R0, plan = _initial_set(robot, 1.1), _plan(robot, "varying", 6)
+    R0, plan = initial_set(robot, 1.1), _plan(robot, "varying", 6)
     full = model.reach(R0, plan)
     assert model._engine is not None
     bare = dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4))
@@ -682,7 +673,7 @@ def test_bad_input_raises(unicycle: Any) -> None:
         _fit(Dataset(data.X_minus[:, :8], data.X_plus[:, :8], data.U_minus[:, :8]), W)
     with pytest.raises(TypeError, match="local_delta"):
         _fit(data, W, local_delta="yes")  # type: ignore[arg-type]
-    R0 = _initial_set(robot, 0.0)
+    R0 = initial_set(robot, 0.0)
     with pytest.raises(TypeError, match="R0"):
         model.reach(R0.center, np.zeros((3, 2)))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="R0"):

@@ -5,16 +5,16 @@ from zonoreach.adjust import SafetyFilter
 from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube
 from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
-from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
+from zonoreach.sim import Unicycle, collect_data
+
+from .robot_cases import robot_data
 
 X0_HW = np.array([0.02, 0.02, 0.004, 0.004])
 
 
 @pytest.fixture(scope="module", params=["unicycle", "bicycle"])
 def fitted(request):
-    robot = Unicycle() if request.param == "unicycle" else KinematicBicycle()
-    data = collect_data(robot, 1200, rng=1)
-    W = Zonotope.box(*robot.noise_box)
+    robot, data, W = robot_data(request.param, 1200, rng=1)
     return robot, data, ScheduledReach.fit(data, W, invariant_dims=(0, 1))
 
 

@@ -26,7 +26,7 @@ from zonoreach.sets import Zonotope
 from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
 from zonoreach.sim.robots import Robot
 
-R0_HALFWIDTH = [0.05, 0.05, 0.01, 0.01]
+from .robot_cases import audited_tube, initial_set
 
 
 def _fit(*args: Any, **options: Any) -> LocalReach:
@@ -60,10 +60,6 @@ def bicycle() -> tuple[Robot, Dataset, LocalReach]:
 
 def _case(request: Any, name: str) -> tuple[Robot, Dataset, LocalReach]:
     return request.getfixturevalue(name)  # type: ignore[no-any-return]
-
-
-def _initial_set(robot: Robot, psi: float) -> Zonotope:
-    return Zonotope.box(robot.state_from_pose(0.3, -0.2, psi), R0_HALFWIDTH)
 
 
 def _plan(robot: Robot, kind: str, horizon: int) -> np.ndarray:
@@ -115,12 +111,8 @@ AUDIT_CASES = [
 @pytest.mark.parametrize(("name", "horizon", "kind", "psi"), AUDIT_CASES)
 def test_audit_finds_no_miss(request: Any, name: str, horizon: int, kind: str, psi: float) -> None:
     robot, _, model = _case(request, name)
-    R0 = _initial_set(robot, psi)
-    plan = _plan(robot, kind, horizon)
-    tube = model.reach(R0, plan)
-    res = audit_tube(robot, R0, plan, tube, n=1000, rng=7, input_halfwidth=model.input_halfwidth)
-    assert res.n_misses == 0, res.worst_violation
-    assert tube.coverage.covered
+    R0 = initial_set(robot, psi)
+    tube = audited_tube(robot, model, R0, _plan(robot, kind, horizon), n=1000)
     assert len(tube) == horizon + 1 and tube.sets[0] is R0
 
 
@@ -140,7 +132,7 @@ def test_negative_control_without_error_terms_misses(
 ) -> None:
     """The same audit must catch states outside the tube once the error terms are gone."""
     robot, data, model = _case(request, name)
-    R0 = _initial_set(robot, psi)
+    R0 = initial_set(robot, psi)
     plan = _plan(robot, kind, 5)
     hw = model.input_halfwidth
     full = audit_tube(robot, R0, plan, model.reach(R0, plan), n=600, rng=7, input_halfwidth=hw)
@@ -230,7 +222,7 @@ def test_affine_tubes_contain_true_trajectories(seed: int) -> None:
 # ---------------------------------------------------------------------- one step
 def test_selection_fit_and_covering_match_brute_force(unicycle: Any) -> None:
     robot, data, model = unicycle
-    R0 = _initial_set(robot, 2.09)
+    R0 = initial_set(robot, 2.09)
     steps = model.local_fits(R0, _plan(robot, "turning", 5))
     Zall = model.samples
     # Regressors of the data, computed independently: heading normalised, then inputs.
@@ -272,7 +264,7 @@ def test_near_residual_box_lies_in_the_selected_one(unicycle: Any) -> None:
     robot, _, model = unicycle
     wide = dataclasses.replace(model, residual="selected")
     for psi in (-3.14, -1.31, 0.79, 2.09):  # the first step: the same query box for both
-        R0, plan = _initial_set(robot, psi), _plan(robot, "straight", 1)
+        R0, plan = initial_set(robot, psi), _plan(robot, "straight", 1)
         s, w = model.local_fits(R0, plan)[0], wide.local_fits(R0, plan)[0]
         assert np.array_equal(s.indices, w.indices) and np.array_equal(w.near, w.indices)
         assert np.all(w.residual_lo <= s.residual_lo) and np.all(s.residual_hi <= w.residual_hi)
@@ -283,7 +275,7 @@ def test_near_residual_box_lies_in_the_selected_one(unicycle: Any) -> None:
 
 def test_jacobians_match_finite_differences(unicycle: Any) -> None:
     robot, _, model = unicycle
-    R0 = _initial_set(robot, 2.09)
+    R0 = initial_set(robot, 2.09)
     plan = np.tile([0.3, 0.15], (6, 1))
     tube = model.reach(R0, plan)
     base = [s.indices for s in model.local_fits(R0, plan)]
@@ -316,7 +308,7 @@ def test_tube_area_against_hulls_after_ten_steps(unicycle: Any) -> None:
     affine = LipschitzReach.fit(data, model.W, invariant_dims=(0, 1))
     ratios = []
     for psi in np.linspace(-np.pi, np.pi, 25)[:-1]:
-        R0 = _initial_set(robot, float(psi))
+        R0 = initial_set(robot, float(psi))
         try:
             tube = model.reach(R0, plan)
         except ValueError as exc:
@@ -399,7 +391,7 @@ def test_interface_and_tube_flags(unicycle: tuple[Robot, Dataset, LocalReach]) -
     np.testing.assert_array_equal(model.input_halfwidth, [0.01, 0.01])
     assert model.min_samples == 3 * (4 + 2) and np.all(model.grow == model.delta)
     assert "LocalReach(n=4, m=2" in repr(model)
-    R0 = _initial_set(robot, 2.09)
+    R0 = initial_set(robot, 2.09)
     plan = _plan(robot, "turning", 4)
     tube = model.reach(R0, plan)
     assert not tube.plan_invariant_generators and tube.model is None
@@ -418,7 +410,7 @@ def test_paper_form_halves_the_lipschitz_box(unicycle: Any) -> None:
     robot, data, model = unicycle
     paper = _fit(data, model.W, lipschitz="paper", L=np.full(4, 0.02))
     sound = _fit(data, model.W, L=np.full(4, 0.02))
-    R0, plan = _initial_set(robot, 2.09), _plan(robot, "turning", 1)
+    R0, plan = initial_set(robot, 2.09), _plan(robot, "turning", 1)
     p, s = paper.local_fits(R0, plan)[0], sound.local_fits(R0, plan)[0]
     np.testing.assert_allclose(p.eps, 0.5 * s.eps)
     np.testing.assert_allclose(s.eps, 0.02 * s.rho)
@@ -469,7 +461,7 @@ def test_bad_data_and_reach_arguments_name_the_argument(unicycle: Any) -> None:
     off_circle = Dataset(2.0 * data.X_minus, data.X_plus, data.U_minus)
     with pytest.raises(ValueError, match="unit_dims"):
         _fit(off_circle, model.W)
-    R0 = _initial_set(robot, 2.09)
+    R0 = initial_set(robot, 2.09)
     with pytest.raises(TypeError, match="R0"):
         model.reach(R0.center, [[0.3, 0.0]])
     with pytest.raises(ValueError, match="R0"):

@@ -5,16 +5,16 @@ import pytest
 
 from zonoreach.datadriven import Dataset, LipschitzReach, audit_tube
 from zonoreach.sets import Zonotope
-from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
+from zonoreach.sim import Unicycle, collect_data
+
+from .robot_cases import robot_data
 
 X0_HW = np.array([0.05, 0.05, 0.01, 0.01])
 
 
 @pytest.fixture(scope="module", params=["unicycle", "bicycle"])
 def fitted(request):
-    robot = Unicycle() if request.param == "unicycle" else KinematicBicycle()
-    ds = collect_data(robot, 600, rng=0)
-    W = Zonotope.box(*robot.noise_box)
+    robot, ds, W = robot_data(request.param, 600, rng=0)
     return robot, LipschitzReach.fit(ds, W, invariant_dims=(0, 1))
 
 
