@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from tests.datadriven.blackboxes import FAMILY, area, audit, exact_model_tube, hull_area
 
-from benchmarks._tables import write_markdown_table
+from benchmarks._tables import table_writer
 from zonoreach.datadriven import LiftedReach, LipschitzReach
 from zonoreach.experimental.local import ScheduledReach
 from zonoreach.sets import Zonotope
@@ -90,15 +90,12 @@ def _median(values: list[float]) -> str:
     return f"{np.median(values):.2f}" if values else "-"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _write():
-    yield
-    write_markdown_table(
-        OUT,
-        f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
-        f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
-        "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
-        "| robot | model | covered tubes | rollouts audited | misses | "
-        "tube/exact-model area | tube/MC-hull area |",
-        ROWS,
-    )
+_write = table_writer(
+    OUT,
+    f"{TUBES} random {HORIZON}-step tubes per robot and model, {ROLLOUTS // TUBES} "
+    f"rollouts per covered tube ({ROLLOUTS} per robot and model if every tube is "
+    "covered), exact containment decisions. Misses must be 0 (covered tubes only).",
+    "| robot | model | covered tubes | rollouts audited | misses | "
+    "tube/exact-model area | tube/MC-hull area |",
+    ROWS,
+)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from benchmarks._tables import write_markdown_table
+from benchmarks._tables import table_writer
 from zonoreach.cli import heuristic_planner
 from zonoreach.datadriven import audit_tube
 from zonoreach.sim import SCENARIOS, make_filter, make_model, run_episode
@@ -67,14 +67,12 @@ def test_model_comparison(benchmark, scenario, kind):
     )
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _write():
-    yield
-    write_markdown_table(
-        OUT,
-        f"{EPISODES} randomised episodes per row, at most {MAX_STEPS} steps, heuristic planner,"
-        " zonoreach filter; 1,000 Monte-Carlo rollouts for the area ratio.",
-        "| scenario | model | horizon | tube/hull area | misses | goal rate | path (m) | "
-        "left to goal (m) | backup share | filter (ms) |",
-        sorted(ROWS),
-    )
+_write = table_writer(
+    OUT,
+    f"{EPISODES} randomised episodes per row, at most {MAX_STEPS} steps, heuristic planner,"
+    " zonoreach filter; 1,000 Monte-Carlo rollouts for the area ratio.",
+    "| scenario | model | horizon | tube/hull area | misses | goal rate | path (m) | "
+    "left to goal (m) | backup share | filter (ms) |",
+    ROWS,
+    sort=True,
+)
