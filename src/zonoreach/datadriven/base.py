@@ -342,7 +342,6 @@ class ReachModelBase:
         Examples
         --------
         >>> import numpy as np
-        >>> from zonoreach.datadriven.reach import LipschitzReach
         >>> from zonoreach.sets import Zonotope
         >>> model = linear_model  # LipschitzReach of a 2-D linear system (src/conftest.py)
         >>> plan = np.full((3, 1), 0.5)
