@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import sys
-from collections.abc import Iterator
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -27,24 +26,8 @@ def _table(text: str) -> dict[str, str]:
 
 
 @pytest.fixture(autouse=True)
-def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
-    for name in (
-        "ZONOREACH_LLM_BASE_URL",
-        "OPENAI_BASE_URL",
-        "ZONOREACH_LLM_MODEL",
-        "ZONOREACH_LLM_API_KEY",
-        "OPENAI_API_KEY",
-    ):
-        monkeypatch.delenv(name, raising=False)
-
-
-@pytest.fixture
-def fake_llm() -> Iterator[FakeLLMServer]:
-    server = FakeLLMServer()
-    try:
-        yield server
-    finally:
-        server.close()
+def _no_llm_env(no_llm_env: None) -> None:
+    """The CLI runs without the host's LLM configuration (tests/conftest.py)."""
 
 
 def test_demo_writes_a_png_and_prints_the_summary(

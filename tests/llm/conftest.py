@@ -1,24 +1,13 @@
-"""Fixtures for the LLM layer tests (see fake_server.py)."""
+"""Fixtures for the LLM layer tests (see fake_server.py; ``fake_llm`` is in tests/conftest.py)."""
 
 from __future__ import annotations
 
 import socket
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from .fake_server import FakeLLMServer, make_obs
-
-
-@pytest.fixture
-def fake_llm() -> Iterator[FakeLLMServer]:
-    """Yield a running fake chat-completions server; shut it down afterwards."""
-    server = FakeLLMServer()
-    try:
-        yield server
-    finally:
-        server.close()
+from .fake_server import make_obs
 
 
 @pytest.fixture
@@ -31,17 +20,8 @@ def closed_port_url() -> str:
 
 
 @pytest.fixture(autouse=True)
-def _no_llm_env(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Clear LLM environment variables so the host configuration cannot leak into tests."""
-    for name in (
-        "ZONOREACH_LLM_BASE_URL",
-        "OPENAI_BASE_URL",
-        "ZONOREACH_LLM_MODEL",
-        "ZONOREACH_LLM_API_KEY",
-        "OPENAI_API_KEY",
-        "OPENAI_CUSTOM_HEADERS",
-    ):
-        monkeypatch.delenv(name, raising=False)
+def _no_llm_env(no_llm_env: None) -> None:
+    """Every llm test runs without the host's LLM configuration (tests/conftest.py)."""
 
 
 @pytest.fixture
