@@ -162,6 +162,19 @@ def _make_openai_planner(err: TextIO) -> Any:
     return planner
 
 
+def _filter_times(times: Any) -> str:
+    """Median and p99 of the filter's step times, and the first step apart (it loads the
+    compiled kernels from numba's cache, or compiles them on a fresh machine)."""
+    t = 1e3 * np.asarray(times, dtype=float)
+    if t.size == 0:
+        return "no steps"
+    rest = t[1:] if t.size > 1 else t
+    return (
+        f"median {np.median(rest):.2f} ms, p99 {np.percentile(rest, 99):.2f} ms "
+        f"(first step {t[0]:.0f} ms)"
+    )
+
+
 def _summary_rows(rec: EpisodeRecord) -> list[tuple[str, str]]:
     counts = rec.status_counts
     statuses = (
@@ -179,10 +192,7 @@ def _summary_rows(rec: EpisodeRecord) -> list[tuple[str, str]]:
         ("statuses", statuses),
         ("mean speed", f"{float(rec.inputs[:, 0].mean()) if rec.n_steps else 0.0:.2f} m/s"),
         ("planner failures", str(rec.planner_failures)),
-        (
-            "filter time",
-            f"mean {1e3 * rec.mean_filter_time:.2f} ms, p99 {1e3 * rec.p99_filter_time:.2f} ms",
-        ),
+        ("filter time", _filter_times(rec.filter_times)),
         ("stuck", "yes" if rec.stuck else "no"),
         ("wall time", f"{rec.wall_time:.1f} s"),
     ]
