@@ -85,3 +85,51 @@ def test_compiled_gauge_table_matches_the_numpy_reference():
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-13, atol=0)
         c = rng.normal(size=(K, 2))
         np.testing.assert_allclose(a.evaluate(c)[0], b.evaluate(c)[0], rtol=1e-13)
+
+
+def _random_problem(rng, K, O, N, m=2, n=3):
+    """A `PlanProblem` built as the filter builds it (`PairEvaluator._trusted`)."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.adjustment import PlanProblem
+    from zonoreach.adjust.collision import PairEvaluator, TubeSide
+    from zonoreach.sets import Zonotope
+
+    side = TubeSide._from_stack(rng.normal(scale=0.1, size=(K, 2, int(rng.integers(1, 8)))))
+    obstacles = tuple(
+        Zonotope(rng.uniform(-2, 2, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 4)))))
+        for _ in range(O)
+    )
+    table = ObstacleTable(obstacles)
+    obs, oside, hulls = table.subset(None)
+    c = rng.uniform(-1, 1, size=(K, 2))
+    # Tight centre bounds: the box pre-filter then skips some pairs.
+    ev = PairEvaluator._trusted(side, obs, oside, hulls, c - 0.3, c + 0.3)
+    C0 = rng.normal(size=(K + 1, n))
+    J = rng.normal(scale=0.1, size=(K + 1, N, n, m))
+    lo, hi = -np.ones((N, m)), np.ones((N, m))
+    return PlanProblem(C0=C0, J=J, lo=lo, hi=hi, evaluator=ev, dims=(0, 2))
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_plan_evaluation_matches_the_numpy_reference():
+    rng = np.random.default_rng(7)
+    skipped = zeros = 0
+    for _ in range(60):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        skipped += int(problem.evaluator.skip.sum())
+        zeros += bool(problem.evaluator.gauge._any_den0)
+        assert problem._fast() is not None
+        for _ in range(3):
+            plan = rng.uniform(-1, 1, size=(N, 2))
+            v, g = problem._values(plan, compiled=True)
+            v_ref, g_ref = problem._values(plan, compiled=False)
+            assert np.array_equal(np.isinf(v), np.isinf(v_ref))
+            np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(g, g_ref, rtol=1e-12, atol=1e-12)
+            # The memo of `evaluate` hands back the same values, read-only.
+            a, b = problem.evaluate(plan), problem.evaluate(plan.copy())
+            np.testing.assert_allclose(a[0], v_ref, rtol=1e-12, atol=1e-12)
+            assert a[0] is b[0] and not a[0].flags.writeable
+    assert skipped > 0  # the pre-filter's subset route was exercised
+    assert zeros > 0  # and zero denominators (obstacles of unequal generator counts)

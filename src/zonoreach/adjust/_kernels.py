@@ -28,6 +28,7 @@ __all__ = [
     "available",
     "gauge_table",
     "max_normal",
+    "plan_values",
     "qp_box_loop",
     "tube_side",
 ]
@@ -209,6 +210,70 @@ def max_normal(
 
 
 @_njit
+def plan_values(
+    C0: np.ndarray,
+    pos: np.ndarray,
+    plan: np.ndarray,
+    pairs: np.ndarray,
+    oc: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`zonoreach.adjust.PlanProblem.evaluate` of a gauge evaluator as one loop.
+
+    The position centres ``C = C0 + pos @ plan`` (``C0`` (2 K,), ``pos`` (2 K, N m), rows
+    ``2 k, 2 k + 1`` the two coordinates of set k), then `max_normal` of the A pairs
+    ``pairs`` (flat indices ``k O + o`` into (K, O); ``rows`` their k, ``oc`` (A, 2) their
+    obstacle centres, ``Nx``, ``Ny``, ``inv_den`` (A, J) their normals) scattered into
+    ``v`` (K, O), ``inf`` off the pairs, and ``grad = -lam`` (K, O, 2), zero off them.
+    ``den0`` (K O, J) marks zero denominators (``any0``: there are some), as in
+    `zonoreach.adjust.collision._max_normal_numpy`: such a normal gives ``inf`` unless
+    ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
+    """
+    R2, n = pos.shape
+    K = R2 // 2
+    C = np.empty(R2)
+    for r in range(R2):
+        s = 0.0
+        for j in range(n):
+            s += pos[r, j] * plan[j]
+        C[r] = C0[r] + s
+    J = Nx.shape[1]
+    O = oc.shape[0]
+    v = np.full((K, O), np.inf)
+    grad = np.zeros((K, O, 2))
+    for a in range(pairs.shape[0]):
+        p = pairs[a]
+        k, o = p // O, p % O
+        dx = oc[o, 0] - C[2 * k]
+        dy = oc[o, 1] - C[2 * k + 1]
+        best = -np.inf
+        jb = 0
+        pb = 0.0
+        for j in range(J):
+            proj = Nx[p, j] * dx + Ny[p, j] * dy
+            if any0 and den0[p, j]:
+                r = np.inf if proj != 0.0 else 0.0
+            else:
+                r = abs(proj) * inv_den[p, j]
+            if r != r:  # NaN: numpy's arg-max takes the first NaN
+                best, jb, pb = r, j, proj
+                break
+            if r > best:
+                best, jb, pb = r, j, proj
+        sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
+        if any0 and not abs(best) < np.inf:
+            sc = 0.0
+        v[k, o] = best
+        grad[k, o, 0] = -sc * Nx[p, jb]
+        grad[k, o, 1] = -sc * Ny[p, jb]
+    return v, grad
+
+
+@_njit
 def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     """``sum_i |n . G[k, :, i]|``."""
     s = 0.0
@@ -281,6 +346,18 @@ def available() -> bool:
             qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
             tube_side(np.ones((1, 2, 2)))
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
+            plan_values(
+                np.ones(2),
+                np.ones((2, 1)),
+                one,
+                np.zeros(1, dtype=np.intp),
+                np.ones((1, 2)),
+                np.ones((1, 1)),
+                np.ones((1, 1)),
+                np.ones((1, 1)),
+                np.zeros((1, 1), dtype=np.bool_),
+                False,
+            )
             u = np.ones((1, 1, 2))
             gauge_table(
                 u,

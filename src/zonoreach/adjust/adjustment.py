@@ -194,8 +194,62 @@ class PlanProblem:
         >>> v.shape, grad.shape, bool(v[-1, 0] < 1)
         ((5, 1), (5, 1, 2), True)
         """
+        memo = self.__dict__.get("_memo")
+        if memo is not None and memo[0].shape == plan.shape and np.array_equal(memo[0], plan):
+            return memo[1], memo[2]
+        v, grad = self._values(plan)
+        # The last evaluation is kept (the search evaluates the same plan more than once),
+        # read-only so that no caller can change it.
+        v.setflags(write=False)
+        grad.setflags(write=False)
+        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad))
+        return v, grad
+
+    def _values(
+        self, plan: FloatArray, compiled: bool | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """`evaluate` without the memo: compiled (`_kernels.plan_values`) when it can be."""
+        fast = self._fast() if compiled is None or compiled else None
+        if fast is not None:
+            flat = np.ascontiguousarray(plan, dtype=float).reshape(-1)
+            return _kernels.plan_values(fast[0], fast[1], flat, *fast[2:])  # type: ignore[no-any-return]
         C = self.centers(plan)[1:, list(self.dims)]
         return self.evaluator.values(C)
+
+    def _fast(self) -> tuple[Any, ...] | None:
+        """Return the arrays of the compiled evaluation (None: the NumPy route).
+
+        Gauge evaluators only; the pairs are those the box
+        pre-filter (``evaluator.skip``) leaves, so the entry is rebuilt if it changes.
+        """
+        ev = self.evaluator
+        hit = self.__dict__.get("_fast_arrays")
+        if hit is not None and hit[0] is ev.skip:
+            return hit[1]  # type: ignore[no-any-return]
+        out = None
+        gauge = ev.gauge
+        if (
+            ev.lp is None
+            and gauge is not None
+            and gauge.K == self.C0.shape[0] - 1
+            and len(self.dims) == 2
+            and _kernels.available()
+        ):
+            J = gauge._Nx.shape[2]
+            c = np.ascontiguousarray
+            out = (
+                c(self.C0[1:, list(self.dims)].reshape(-1)),
+                c(self._flat[1]),
+                np.flatnonzero(~ev.skip.ravel()),
+                c(gauge.obstacle_centers, dtype=float),
+                c(gauge._Nx).reshape(-1, J),
+                c(gauge._Ny).reshape(-1, J),
+                c(gauge._inv_den).reshape(-1, J),
+                c(gauge._den0).reshape(-1, J),
+                bool(gauge._any_den0),
+            )
+        object.__setattr__(self, "_fast_arrays", (ev.skip, out))
+        return out
 
     def loss_and_grad(
         self, plan: FloatArray, margin: float
