@@ -236,11 +236,11 @@ def plan_values(
     R2, n = pos.shape
     K = R2 // 2
     C = np.empty(R2)
-    for r in range(R2):
+    for i in range(R2):
         s = 0.0
         for j in range(n):
-            s += pos[r, j] * plan[j]
-        C[r] = C0[r] + s
+            s += pos[i, j] * plan[j]
+        C[i] = C0[i] + s
     J = Nx.shape[1]
     O = oc.shape[0]
     v = np.full((K, O), np.inf)
