@@ -133,3 +133,18 @@ def test_compiled_plan_evaluation_matches_the_numpy_reference():
             assert a[0] is b[0] and not a[0].flags.writeable
     assert skipped > 0  # the pre-filter's subset route was exercised
     assert zeros > 0  # and zero denominators (obstacles of unequal generator counts)
+
+
+def test_power_iteration_finds_the_qp_step_length():
+    from zonoreach.adjust.adjustment import _top_eigenvalue
+
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        c, n = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        A = rng.normal(size=(c, n)) * rng.uniform(0.1, 10.0, size=n)
+        exact = float(np.linalg.eigvalsh(A.T @ A)[-1])
+        est = _top_eigenvalue(A)
+        assert est <= exact * (1 + 1e-12)  # the power iteration never over-estimates
+        assert est >= exact * (1 - 1e-3)
+        if _kernels.available():
+            np.testing.assert_allclose(_kernels.top_eigenvalue(A, 1e-9, 100), est, rtol=1e-12)

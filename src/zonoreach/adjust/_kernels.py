@@ -1,13 +1,17 @@
-"""Compiled (numba) kernels of the filter's hot loops: the QP, and the tube side of the gauge.
+"""Compiled (numba) kernels of the filter's hot loops: the QP, the gauge tables, ``v*``.
 
 The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
 dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
-arithmetic. `qp_box_loop` is the same iteration as one compiled loop, in the same order
-of operations (sums may round differently than BLAS; the tests compare both paths).
+arithmetic. `qp_box` is the whole QP (its step length by `top_eigenvalue`, the power
+iteration, then the iteration) as one compiled call, in the same order of operations as
+the NumPy reference (sums may round differently than BLAS; the tests compare both paths).
 The QP's result is a candidate that the filter checks exactly in every case, so the
-compiled path changes no guarantee. `tube_side` is `TubeSide._from_stack` (sorted
-generators and their denominators); the proofs never rest on those denominators (the
-certificates are re-summed over the generators as given), so neither does it.
+compiled path changes no guarantee. `plan_values` is `PlanProblem.evaluate` (centres and
+the gauge's ``v*`` and gradients of the pairs left by the box pre-filter): the search's
+values, never a proof (a report re-evaluates and certifies in NumPy). `tube_side` is
+`TubeSide._from_stack` (sorted generators and their denominators); the proofs never rest
+on those denominators (the certificates are re-summed over the generators as given), so
+neither does it.
 
 numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
 kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
@@ -29,7 +33,8 @@ __all__ = [
     "gauge_table",
     "max_normal",
     "plan_values",
-    "qp_box_loop",
+    "qp_box",
+    "top_eigenvalue",
     "tube_side",
 ]
 
@@ -49,20 +54,6 @@ except Exception as exc:  # ImportError, or a numba broken against this numpy
 
 class CompiledPathWarning(RuntimeWarning):
     """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
-
-
-@_njit
-def _primal(
-    z: np.ndarray, y: np.ndarray, Gw: np.ndarray, p: np.ndarray, lo: np.ndarray, hi: np.ndarray
-) -> None:
-    """``z = clip(p + y @ Gw, lo, hi)``, in place."""
-    c, n = Gw.shape
-    for j in range(n):
-        s = 0.0
-        for i in range(c):
-            s += y[i] * Gw[i, j]
-        s += p[j]
-        z[j] = min(max(s, lo[j]), hi[j])
 
 
 @_njit
@@ -88,29 +79,96 @@ def _dual(
 
 
 @_njit
-def qp_box_loop(
+def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
+    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+
+    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
+    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
+    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    """
+    c, n = A.shape
+    x = np.ones(n) / math.sqrt(n)
+    u = np.empty(c)
+    y = np.empty(n)
+    prev = 0.0
+    est = 0.0
+    for _ in range(max_iter):
+        for i in range(c):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * x[j]
+            u[i] = s
+        y[:] = 0.0
+        for i in range(c):
+            ui = u[i]
+            if ui != 0.0:
+                for j in range(n):
+                    y[j] += ui * A[i, j]
+        nrm = 0.0
+        for j in range(n):
+            nrm += y[j] * y[j]
+        est = math.sqrt(nrm)
+        if not est > 0.0 or not est < np.inf:
+            return est
+        for j in range(n):
+            x[j] = y[j] / est
+        if abs(est - prev) <= tol * est:
+            break
+        prev = est
+    return est
+
+
+@_njit
+def qp_box(
     p: np.ndarray,
+    w: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    Gw: np.ndarray,
-    hL: np.ndarray,
-    GL: np.ndarray,
-    tol: float,
+    G: np.ndarray,
+    h: np.ndarray,
     iters: int,
 ) -> np.ndarray:
-    """Return the dual ``lam`` (c,) after the FISTA iterations of `_qp_box`.
+    """Return `zonoreach.adjust.adjustment._qp_box` (compiled=False is the reference) as loops.
 
-    ``Gw = G / w`` (c, n), ``hL = h / L`` (c,), ``GL = G / L`` (c, n); stops when no dual
-    entry moves by more than ``tol``.
+    The scaled matrices, the step ``1 / L`` (`top_eigenvalue`), the dual FISTA iteration
+    (duals at zero skipped in the primal products) and the primal point.
     """
-    c, n = Gw.shape
+    c, n = G.shape
+    x = np.empty(n)
+    for j in range(n):
+        x[j] = min(max(p[j], lo[j]), hi[j])
+    if c == 0:
+        return x
+    Gw = np.empty((c, n))
+    A = np.empty((c, n))
+    for i in range(c):
+        for j in range(n):
+            g = G[i, j]
+            Gw[i, j] = g / w[j]
+            A[i, j] = g / math.sqrt(w[j])
+            if not abs(Gw[i, j]) < np.inf:
+                return x
+    L = top_eigenvalue(A, 1e-9, 100)
+    if not L > 0.0 or not L < np.inf:
+        return x
+    inv_L = 1.0 / L
+    tol = 1e-7 * inv_L
+    hL = h * inv_L
+    GL = G * inv_L
     lam = np.zeros(c)
     y = np.zeros(c)
     z = np.empty(n)
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        _primal(z, y, Gw, p, lo, hi)
+        z[:] = p
+        for i in range(c):
+            yi = y[i]
+            if yi != 0.0:
+                for j in range(n):
+                    z[j] += yi * Gw[i, j]
+        for j in range(n):
+            z[j] = min(max(z[j], lo[j]), hi[j])
         if _dual(lam_new, lam, y, hL, GL, z) <= tol:
             lam[:] = lam_new
             break
@@ -120,7 +178,15 @@ def qp_box_loop(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    return lam
+    x[:] = p
+    for i in range(c):
+        li = lam[i]
+        if li != 0.0:
+            for j in range(n):
+                x[j] += li * Gw[i, j]
+    for j in range(n):
+        x[j] = min(max(x[j], lo[j]), hi[j])
+    return x
 
 
 @_njit
@@ -343,7 +409,7 @@ def available() -> bool:
     else:
         try:
             one = np.ones(1)
-            qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
+            qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
             plan_values(
