@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, frozen, readonly
+from zonoreach.adjust import _kernels
 from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
@@ -175,9 +176,16 @@ class Checker:
         self._sides[key] = (src, side)
         return src, side
 
-    def _stack(self, src: tuple[FloatArray, ...]) -> FloatArray:
-        """Return the position rows of ``src`` stacked and zero padded, (K, 2, P0)."""
+    def _stack(self, src: tuple[FloatArray, ...], compiled: bool | None = None) -> FloatArray:
+        """Return the position rows of ``src`` stacked and zero padded, (K, 2, P0).
+
+        Compiled (`zonoreach.adjust._kernels.stack_planes`) when it can be; ``compiled``
+        False forces the NumPy reference.
+        """
         i, j = self.dims
+        if (compiled is None or compiled) and src and _kernels.available():
+            offsets = np.cumsum([0] + [G.shape[1] for G in src])
+            return _kernels.stack_planes(np.concatenate(src, axis=1), offsets, i, j)  # type: ignore[no-any-return]
         G0 = np.zeros((len(src), 2, max((G.shape[1] for G in src), default=0)))
         for k, G in enumerate(src):
             p = G.shape[1]

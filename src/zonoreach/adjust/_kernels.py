@@ -34,6 +34,7 @@ __all__ = [
     "max_normal",
     "plan_values",
     "qp_box",
+    "stack_planes",
     "top_eigenvalue",
     "tube_side",
 ]
@@ -42,12 +43,17 @@ try:  # pragma: no cover - exercised by the environment, not by a branch of the 
     import numba
 
     _njit: Any = numba.njit(cache=True, nogil=True)
+    # Sums may be reassociated (vectorised): the QP's loops, whose result is a candidate
+    # that the filter checks exactly. No other fast-math flag (NaN and inf stay IEEE).
+    _njit_sums: Any = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
     _IMPORT_ERROR: BaseException | None = None
 except Exception as exc:  # ImportError, or a numba broken against this numpy
     numba = None  # type: ignore[assignment]
 
     def _njit(f: Any) -> Any:
         return f
+
+    _njit_sums = _njit
 
     _IMPORT_ERROR = exc
 
@@ -56,7 +62,7 @@ class CompiledPathWarning(RuntimeWarning):
     """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
 
 
-@_njit
+@_njit_sums
 def _dual(
     lam_new: np.ndarray,
     lam: np.ndarray,
@@ -78,7 +84,7 @@ def _dual(
     return moved
 
 
-@_njit
+@_njit_sums
 def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
     """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
 
@@ -118,7 +124,7 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
     return est
 
 
-@_njit
+@_njit_sums
 def qp_box(
     p: np.ndarray,
     w: np.ndarray,
@@ -187,6 +193,24 @@ def qp_box(
     for j in range(n):
         x[j] = min(max(x[j], lo[j]), hi[j])
     return x
+
+
+@_njit
+def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarray:
+    """Return rows ``i``, ``j`` of the matrices ``G[:, offsets[k]:offsets[k + 1]]``, zero
+    padded and stacked, (K, 2, P0): `zonoreach.adjust._checker.Checker._stack` of the
+    concatenated generators ``G`` (n, total)."""
+    K = offsets.shape[0] - 1
+    P0 = 0
+    for k in range(K):
+        P0 = max(P0, offsets[k + 1] - offsets[k])
+    out = np.zeros((K, 2, P0))
+    for k in range(K):
+        a = offsets[k]
+        for c in range(offsets[k + 1] - a):
+            out[k, 0, c] = G[i, a + c]
+            out[k, 1, c] = G[j, a + c]
+    return out
 
 
 @_njit
@@ -411,6 +435,7 @@ def available() -> bool:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
             plan_values(
                 np.ones(2),
