@@ -148,3 +148,25 @@ def test_power_iteration_finds_the_qp_step_length():
         assert est >= exact * (1 - 1e-3)
         if _kernels.available():
             np.testing.assert_allclose(_kernels.top_eigenvalue(A, 1e-9, 100), est, rtol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_linearisation_matches_the_numpy_reference():
+    from zonoreach.adjust.adjustment import _linearize
+
+    rng = np.random.default_rng(9)
+    rows = 0
+    for _ in range(40):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        scale = np.array([2.0, 2.0])
+        for keep in (False, True):
+            at = rng.uniform(-1, 1, size=(N, 2))
+            a = _linearize(problem, at, 1.02, scale, keep, compiled=True)
+            b = _linearize(problem, at, 1.02, scale, keep, compiled=False)
+            assert a is not None and b is not None
+            assert a.G.shape == b.G.shape
+            rows += a.G.shape[0]
+            np.testing.assert_allclose(a.G, b.G, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(a.h, b.h, rtol=1e-12, atol=1e-12)
+    assert rows > 0

@@ -31,6 +31,7 @@ __all__ = [
     "CompiledPathWarning",
     "available",
     "gauge_table",
+    "linear_rows",
     "max_normal",
     "plan_values",
     "qp_box",
@@ -211,6 +212,50 @@ def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarr
             out[k, 0, c] = G[i, a + c]
             out[k, 1, c] = G[j, a + c]
     return out
+
+
+@_njit
+def linear_rows(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    keep_values: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
+
+    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
+    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
+    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
+    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
+    """
+    K, O = v.shape
+    n = pos_rows.shape[2]
+    G = np.empty((K * O, n))
+    h = np.empty(K * O)
+    c = 0
+    for k in range(K):
+        for o in range(O):
+            vk = v[k, o]
+            if not abs(vk) < np.inf:
+                continue
+            g0, g1 = grad[k, o, 0], grad[k, o, 1]
+            dot = 0.0
+            low = 0.0
+            for j in range(n):
+                gj = g0 * pos_rows[k, 0, j] + g1 * pos_rows[k, 1, j]
+                G[c, j] = gj
+                dot += gj * a[j]
+                low += gj * lo[j] if gj > 0 else gj * hi[j]
+            lv = min(level, vk) if keep_values else level
+            hc = lv - vk + dot
+            if low < hc:
+                h[c] = hc
+                c += 1
+    return G[:c].copy(), h[:c].copy()
 
 
 @_njit
@@ -436,6 +481,9 @@ def available() -> bool:
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
             stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
+            linear_rows(
+                np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((1, 2, 1)), one, -one, one, 1.0, True
+            )
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
             plan_values(
                 np.ones(2),

@@ -603,13 +603,20 @@ class _Linearized:
 
 
 def _linearize(
-    problem: PlanProblem, at: FloatArray, level: float, scale: FloatArray, keep_values: bool
+    problem: PlanProblem,
+    at: FloatArray,
+    level: float,
+    scale: FloatArray,
+    keep_values: bool,
+    compiled: bool | None = None,
 ) -> _Linearized | None:
     """Return the QP of a `PlanProblem` linearised at ``at`` (None: no adjustable row).
 
     Pairs whose linear lower bound stays above the level for every plan in the boxes
     are redundant and left out. ``keep_values``: a pair below ``level`` at ``at`` keeps
-    its own value as level (so ``at`` itself is feasible).
+    its own value as level (so ``at`` itself is feasible). The rows are built compiled
+    (`zonoreach.adjust._kernels.linear_rows`) when they can be; ``compiled=False``
+    forces this NumPy reference.
     """
     static = _static_qp(problem, scale, at.shape)
     if static is None:
@@ -617,6 +624,20 @@ def _linearize(
     cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        G, h = _kernels.linear_rows(
+            np.ascontiguousarray(v, dtype=float),
+            np.ascontiguousarray(grad, dtype=float),
+            pos_rows,
+            np.ascontiguousarray(a),
+            lo,
+            hi,
+            float(level),
+            bool(keep_values),
+        )
+        return _Linearized(cols, w, lo, hi, G, h, a)
     ok = np.isfinite(v)
     k_idx = np.nonzero(ok)[0]
     rows = pos_rows[k_idx]  # (c, 2, n_free)
@@ -653,9 +674,9 @@ def _static_qp(
         out = (
             cols,
             w,
-            problem.lo.ravel()[cols],
-            problem.hi.ravel()[cols],
-            pos.reshape(-1, 2, pos.shape[1]),
+            np.ascontiguousarray(problem.lo.ravel()[cols], dtype=float),
+            np.ascontiguousarray(problem.hi.ravel()[cols], dtype=float),
+            np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float),
         )
     cache[key] = out
     return out
