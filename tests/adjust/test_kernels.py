@@ -170,3 +170,20 @@ def test_compiled_linearisation_matches_the_numpy_reference():
             np.testing.assert_allclose(a.G, b.G, rtol=1e-12, atol=1e-12)
             np.testing.assert_allclose(a.h, b.h, rtol=1e-12, atol=1e-12)
     assert rows > 0
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_loss_matches_the_numpy_reference():
+    rng = np.random.default_rng(10)
+    for _ in range(40):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        plan = rng.uniform(-1, 1, size=(N, 2))
+        v, grad = problem.evaluate(plan)
+        margin = float(rng.uniform(0.0, 3.0))
+        loss, g = _kernels.loss_grad(v, grad, problem._flat[1], margin)
+        viol = 1.0 + margin - v
+        active = viol > 0
+        g_c = -(grad * active[..., None]).sum(axis=1)
+        np.testing.assert_allclose(loss, viol[active].sum(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(g, g_c.ravel() @ problem._flat[1], rtol=1e-12, atol=1e-12)

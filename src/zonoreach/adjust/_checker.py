@@ -141,6 +141,7 @@ class Checker:
         self._table: ObstacleTable | None = None
         self._sides: dict[Any, tuple[Any, TubeSide]] = {}
         self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
+        self._r0: tuple[ObstacleTable, FloatArray, bytes, PairEvaluator] | None = None
 
     # ------------------------------------------------------------------ obstacles
     def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
@@ -362,11 +363,19 @@ class Checker:
         c = x[dims]
         G = G0[dims]
         r = np.abs(G).sum(axis=1)
-        near = ~np.any((c - r > table.hi) | (table.lo > c + r), axis=1)
+        near = ~((c - r > table.hi) | (table.lo > c + r)).any(axis=1)
         if not near.any():
             return None
         idx = np.flatnonzero(near)
-        ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
+        # The evaluator depends on G0 and the obstacles only: the last one is reused (a
+        # map's obstacles and the filter's G0 are the same objects step after step).
+        key = idx.tobytes()
+        hit = self._r0
+        if hit is not None and hit[0] is table and hit[1] is G0 and hit[2] == key:
+            ev = hit[3]
+        else:
+            ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
+            self._r0 = (table, G0, key, ev)
         v = ev.evaluate(c[None, :])[0][0]
         if np.all(v > 1.0 + CERT_TOL):
             return None

@@ -32,6 +32,7 @@ __all__ = [
     "available",
     "gauge_table",
     "linear_rows",
+    "loss_grad",
     "max_normal",
     "plan_values",
     "qp_box",
@@ -259,6 +260,34 @@ def linear_rows(
 
 
 @_njit
+def loss_grad(v: np.ndarray, grad: np.ndarray, pos: np.ndarray, margin: float) -> tuple[float, np.ndarray]:
+    """Return the loss and ``dJ/dplan`` (flat) of `zonoreach.adjust.PlanProblem.loss_and_grad`.
+
+    ``J = sum max(0, 1 + margin - v)`` over the pairs of ``v`` (K, O); the gradient
+    ``-sum_o grad_ko`` (``grad`` (K, O, 2)) over the active pairs of each set, through the
+    position Jacobian ``pos`` (2 K, N m).
+    """
+    K, O = v.shape
+    gc = np.zeros(2 * K)
+    loss = 0.0
+    for k in range(K):
+        for o in range(O):
+            viol = 1.0 + margin - v[k, o]
+            if viol > 0:
+                loss += viol
+                gc[2 * k] -= grad[k, o, 0]
+                gc[2 * k + 1] -= grad[k, o, 1]
+    n = pos.shape[1]
+    g = np.zeros(n)
+    for r in range(2 * K):
+        x = gc[r]
+        if x != 0.0:
+            for j in range(n):
+                g[j] += x * pos[r, j]
+    return loss, g
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -481,6 +510,7 @@ def available() -> bool:
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
             stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
+            loss_grad(np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((2, 1)), 0.1)
             linear_rows(
                 np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((1, 2, 1)), one, -one, one, 1.0, True
             )

@@ -286,6 +286,10 @@ class PlanProblem:
         (True, (5, 2), 0.0)
         """
         v, grad = self.evaluate(plan)
+        pos = self._flat[1]
+        if _kernels.available() and pos.flags.c_contiguous:
+            loss_c, g_flat = _kernels.loss_grad(v, grad, pos, float(margin))
+            return float(loss_c), g_flat.reshape(plan.shape), v
         viol = 1.0 + margin - v
         active = viol > 0
         loss = float(viol[active].sum())
