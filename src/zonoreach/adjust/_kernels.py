@@ -260,7 +260,9 @@ def linear_rows(
 
 
 @_njit
-def loss_grad(v: np.ndarray, grad: np.ndarray, pos: np.ndarray, margin: float) -> tuple[float, np.ndarray]:
+def loss_grad(
+    v: np.ndarray, grad: np.ndarray, pos: np.ndarray, margin: float
+) -> tuple[float, np.ndarray]:
     """Return the loss and ``dJ/dplan`` (flat) of `zonoreach.adjust.PlanProblem.loss_and_grad`.
 
     ``J = sum max(0, 1 + margin - v)`` over the pairs of ``v`` (K, O); the gradient
@@ -292,7 +294,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
     `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
-    generators flipped into angles ``[0, pi)``, stably sorted by angle, their unit normals
+    generators flipped into angles ``[0, pi)``, stably sorted by pseudo-angle, their unit normals
     (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
     x-radius for zero columns).
     """
@@ -314,7 +316,9 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             if gy < 0.0 or (gy == 0.0 and gx < 0.0):
                 gx, gy = -gx, -gy
             fx[j], fy[j] = gx, gy
-            ang[j] = math.atan2(gy, gx)
+            s = abs(gx) + gy  # the pseudo-angle of the NumPy reference
+            q = gy / s if s > 0.0 else 0.0
+            ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
         order = np.argsort(ang, kind="mergesort")
         tx = 0.0

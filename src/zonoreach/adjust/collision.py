@@ -103,10 +103,11 @@ class TubeSide:
         """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
 
         No merging and no ``O(K P0^2)`` products: the generators are flipped into angles
-        ``[0, pi)`` and sorted, and the denominator of the normal ``n_j`` of generator
-        ``j`` is ``sum_i |n_j . g_i| = n_j . (T - 2 S_j)`` (T the sum of all generators,
-        S_j of those before ``j``: ``n_j . g_i`` is ``|g_i| sin(theta_i - theta_j)``, whose
-        sign is that of ``theta_i - theta_j``). Cost ``O(K P0 log P0)``. A rounding error
+        ``[0, pi)`` and stably sorted by a pseudo-angle (monotone in the angle), and the
+        denominator of the normal ``n_j`` of generator ``j`` is ``sum_i |n_j . g_i| =
+        n_j . (T - 2 S_j)`` (T the sum of all generators, S_j of those before ``j``:
+        ``n_j . g_i`` is ``|g_i| sin(theta_i - theta_j)``, whose sign is that of
+        ``theta_i - theta_j``). Cost ``O(K P0 log P0)``. A rounding error
         in a denominator changes ``v*`` by rounding only; the proofs never rely on it
         (`GaugeTable.certify` re-sums ``|A^T lam|`` over the generators as given). Zero
         (padding) columns get the x-axis as normal, a duplicate of an axis candidate.
@@ -127,7 +128,11 @@ class TubeSide:
         flip = (gy < 0) | ((gy == 0) & (gx < 0))
         sign = np.where(flip, -1.0, 1.0)
         fx, fy = gx * sign, gy * sign
-        order = np.argsort(np.arctan2(fy, fx), axis=1, kind="stable")
+        # A pseudo-angle, monotone in the angle on [0, pi] (one division, no arctan):
+        # fy / (|fx| + fy) on the right half-plane, 2 - that on the left; zero columns 0.
+        s = np.abs(fx) + fy
+        q = np.divide(fy, s, out=np.zeros_like(s), where=s > 0)
+        order = np.argsort(np.where(fx >= 0, q, 2.0 - q), axis=1, kind="stable")
         sx, sy = np.take_along_axis(fx, order, 1), np.take_along_axis(fy, order, 1)
         norm = np.hypot(sx, sy)
         zero = norm == 0
