@@ -83,6 +83,7 @@ def test_compiled_gauge_table_matches_the_numpy_reference():
         b._build(side, ob, compiled=False)
         for name in ("_Nx", "_Ny", "_den", "_inv_den"):
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-13, atol=0)
+        assert np.array_equal(a._den0, b._den0) and a._any_den0 == b._any_den0
         c = rng.normal(size=(K, 2))
         np.testing.assert_allclose(a.evaluate(c)[0], b.evaluate(c)[0], rtol=1e-13)
 

@@ -30,6 +30,7 @@ import numpy as np
 __all__ = [
     "CompiledPathWarning",
     "available",
+    "gauge_inverse",
     "gauge_table",
     "linear_rows",
     "loss_grad",
@@ -441,7 +442,7 @@ def plan_values(
     return v, grad
 
 
-@_njit
+@_njit_sums
 def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     """``sum_i |n . G[k, :, i]|``."""
     s = 0.0
@@ -450,7 +451,7 @@ def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     return s
 
 
-@_njit
+@_njit_sums
 def gauge_table(
     NR: np.ndarray,
     dRR: np.ndarray,
@@ -490,6 +491,24 @@ def gauge_table(
     return Nx, Ny, den
 
 
+@_njit
+def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Return ``1 / den`` (0 where ``den <= 0``), the mask ``den <= 0`` and whether it is set
+    anywhere: `zonoreach.adjust.collision.GaugeTable._finish` as one loop."""
+    flat = den.reshape(-1)
+    inv = np.zeros(flat.shape[0])
+    zero = np.zeros(flat.shape[0], dtype=np.bool_)
+    anyz = False
+    for i in range(flat.shape[0]):
+        d = flat[i]
+        if d > 0.0:
+            inv[i] = 1.0 / d
+        elif d <= 0.0:
+            zero[i] = True
+            anyz = True
+    return inv.reshape(den.shape), zero.reshape(den.shape), anyz
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -513,6 +532,7 @@ def available() -> bool:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            gauge_inverse(np.ones((1, 1, 1)))
             stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
             loss_grad(np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((2, 1)), 0.1)
             linear_rows(

@@ -295,7 +295,9 @@ class GaugeTable:
             self._Nx, self._Ny, den = _kernels.gauge_table(
                 c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
             )
-            self._finish(den)
+            self._den = den
+            self._inv_den, self._den0, any0 = _kernels.gauge_inverse(den)
+            self._any_den0 = bool(any0)
             return
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
         dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
