@@ -29,9 +29,9 @@ from zonoreach.adjust.collision import (
     ObstacleSide,
     PairEvaluator,
     TubeSide,
+    _evaluate_report,
     _outward,
     check_tube,
-    evaluate_report,
 )
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
@@ -272,19 +272,11 @@ class Checker:
         ``tube``'s checked sets must have exactly the generators ``checked`` was built from.
         """
         problem = checked.problem
-        report = evaluate_report(problem.evaluator, tube, sel, self.dims)
+        # With the report's own proof hulls: the sets' outward-rounded box hulls at their
+        # own centres (padded so that a pair apart there is apart in `verify`).
+        report, hulls = _evaluate_report(problem.evaluator, tube, sel, self.dims)
         if problem.obstacle_index is None:
             return report
-        gauge = problem.evaluator.gauge
-        hulls = None
-        if gauge is not None and gauge.K == len(sel):
-            # The sets' box hulls from the side's radii (one batch; padded sums, so the
-            # pad of twice the width covers their rounding against `verify`'s, as in
-            # `evaluate_report`) at the sets' own centres.
-            i, j = self.dims
-            c = np.array([tube.sets[int(k)].center for k in sel])[:, [i, j]]
-            side = gauge._side
-            hulls = _outward(c - side.radii, c + side.radii, 2 * side.G0.shape[2] + 2)
         return self._expand(report, problem.obstacle_index, checked.table, hulls)
 
     def check(

@@ -1309,11 +1309,22 @@ def evaluate_report(
     (a filter reuses one across plans, whose tubes share their generators). Pairs whose box
     hulls are disjoint at the actual centres are proven disjoint without an LP.
     """
+    return _evaluate_report(evaluator, tube, steps, dims)[0]
+
+
+def _evaluate_report(
+    evaluator: PairEvaluator,
+    tube: ReachTube,
+    steps: NDArray[np.intp],
+    dims: tuple[int, ...],
+) -> tuple[CollisionReport, tuple[FloatArray, FloatArray] | None]:
+    """`evaluate_report`, and the sets' outward-rounded box hulls (K, 2) it proved with
+    (None without obstacles)."""
     K, O = len(steps), evaluator.O
     # The sets' own centres: the report, and `CollisionReport.verify`, are about the sets.
     centers = np.array([tube.sets[int(k)].center for k in steps])[:, list(dims)].reshape(K, 2)
     if O == 0:
-        return CollisionReport(
+        empty = CollisionReport(
             v=np.zeros((K, 0)),
             grad=np.zeros((K, 0, 2)),
             steps=steps,
@@ -1323,6 +1334,7 @@ def evaluate_report(
             _sets=tube.sets,
             _obstacles=evaluator.obstacles,
         )
+        return empty, None
     saved = evaluator.skip
     # Box hulls apart at the actual centres (rounded outwards): a proof without an LP or a
     # certificate. LP pairs so proven are not solved ("box"); gauge pairs keep their v*.
@@ -1346,7 +1358,7 @@ def evaluate_report(
         v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True, boxed=boxed)
     finally:
         evaluator.skip = saved
-    return CollisionReport(
+    report = CollisionReport(
         v=readonly(v),
         grad=readonly(grad),
         steps=frozen(np.asarray(steps, dtype=np.intp)),
@@ -1357,3 +1369,4 @@ def evaluate_report(
         _obstacles=evaluator.obstacles,
         _proven=frozen(proven),
     )
+    return report, (lo_R, hi_R)
