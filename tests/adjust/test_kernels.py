@@ -188,3 +188,14 @@ def test_compiled_loss_matches_the_numpy_reference():
         g_c = -(grad * active[..., None]).sum(axis=1)
         np.testing.assert_allclose(loss, viol[active].sum(), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(g, g_c.ravel() @ problem._flat[1], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_box_test_matches_the_numpy_reference():
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        K, O = int(rng.integers(1, 20)), int(rng.integers(1, 20))
+        lo_R, lo_O = rng.normal(size=(K, 2)), rng.normal(size=(O, 2))
+        hi_R, hi_O = lo_R + rng.uniform(0, 1, (K, 2)), lo_O + rng.uniform(0, 1, (O, 2))
+        ref = ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
+        assert np.array_equal(_kernels.boxes_apart(lo_R, hi_R, lo_O, hi_O), ref)

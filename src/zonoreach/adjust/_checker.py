@@ -85,8 +85,7 @@ class ObstacleTable:
         """
         if not self.obstacles:
             return None
-        lo_R, hi_R = (c_lo - radii)[:, None], (c_hi + radii)[:, None]  # (K, 1, 2)
-        apart = np.any((lo_R > self.hi[None]) | (self.lo[None] > hi_R), axis=2)  # (K, O)
+        apart = _apart(c_lo - radii, c_hi + radii, self.lo, self.hi)  # (K, O)
         near = ~apart.all(axis=0)
         if near.all():
             return None
@@ -113,6 +112,17 @@ class ObstacleTable:
                 self._subsets.clear()
             self._subsets[key] = hit
         return hit
+
+
+def _apart(
+    lo_R: FloatArray, hi_R: FloatArray, lo_O: FloatArray, hi_O: FloatArray
+) -> NDArray[np.bool_]:
+    """Return which boxes (K, 2) and (O, 2) are apart, (K, O): a pre-filter (compiled when
+    it can be; the reports' box proofs are NumPy's)."""
+    if _kernels.available():
+        c = np.ascontiguousarray
+        return _kernels.boxes_apart(c(lo_R), c(hi_R), c(lo_O), c(hi_O))  # type: ignore[no-any-return]
+    return np.asarray(((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2))
 
 
 @dataclass(frozen=True, eq=False)

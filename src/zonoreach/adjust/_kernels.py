@@ -30,6 +30,7 @@ import numpy as np
 __all__ = [
     "CompiledPathWarning",
     "available",
+    "boxes_apart",
     "gauge_inverse",
     "gauge_table",
     "linear_rows",
@@ -291,6 +292,28 @@ def loss_grad(
 
 
 @_njit
+def boxes_apart(
+    lo_R: np.ndarray, hi_R: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray
+) -> np.ndarray:
+    """Return which boxes ``[lo_R[k], hi_R[k]]`` and ``[lo_O[o], hi_O[o]]`` are apart, (K, O).
+
+    ``lo_R[k, i] > hi_O[o, i]`` or ``lo_O[o, i] > hi_R[k, i]`` on some axis ``i`` (2-D
+    boxes): a pre-filter only (the reports' box proofs are NumPy's).
+    """
+    K, O = lo_R.shape[0], lo_O.shape[0]
+    out = np.zeros((K, O), dtype=np.bool_)
+    for k in range(K):
+        for o in range(O):
+            out[k, o] = (
+                lo_R[k, 0] > hi_O[o, 0]
+                or lo_O[o, 0] > hi_R[k, 0]
+                or lo_R[k, 1] > hi_O[o, 1]
+                or lo_O[o, 1] > hi_R[k, 1]
+            )
+    return out
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -532,6 +555,7 @@ def available() -> bool:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            boxes_apart(np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)))
             gauge_inverse(np.ones((1, 1, 1)))
             stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
             loss_grad(np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((2, 1)), 0.1)

@@ -971,7 +971,13 @@ class PairEvaluator:
         ev._hulls = hulls
         lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
         lo_O, hi_O = hulls
-        ev.skip = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
+        if _kernels.available():  # a pre-filter of the search (never a report's proof)
+            c = np.ascontiguousarray
+            ev.skip = _kernels.boxes_apart(c(lo_R), c(hi_R), c(lo_O), c(hi_O))
+        else:
+            ev.skip = np.asarray(
+                ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
+            )
         ev._subset = None
         if gauge is None and ev.O:
             gauge = GaugeTable._from_sides(side, obstacle_side)
