@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray
+from zonoreach._validation import FloatArray, readonly
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
@@ -82,7 +82,7 @@ class Search:
         self.cfg = config.adjust
         self.inputs = config.inputs
         self.checker = checker
-        self.scale = config.inputs.scale
+        self.scale = readonly(config.inputs.scale)
 
     # ------------------------------------------------------------------ tubes
     def reach(self, R0: Zonotope, plan: FloatArray) -> ReachTube:

@@ -481,10 +481,15 @@ def plan_distance(plan: FloatArray, reference: FloatArray, scale: FloatArray) ->
     a, b = np.asarray(plan, dtype=float), np.asarray(reference, dtype=float)
     if a.shape != b.shape or a.ndim != 2:
         raise ValueError(f"plan and reference must have one shape (N, m), got {a.shape}, {b.shape}")
+    if not a.size:
+        return 0.0
     s = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    w = intervention_weights(a.shape[0])
-    d2 = float(w @ (((a - b) / s) ** 2).sum(axis=1))
-    return float(np.sqrt(d2 / (a.shape[1] * w.sum()))) if a.size else 0.0
+    N = a.shape[0]
+    diff = (a - b) / s
+    diff *= diff
+    # w = intervention_weights(N): N for row 0, 1 for the others (sum 2 N - 1).
+    d2 = float(N * diff[0].sum() + diff[1:].sum())
+    return math.sqrt(d2 / (a.shape[1] * (2 * N - 1)))
 
 
 def _qp_box(
@@ -661,10 +666,19 @@ def _static_qp(
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
     """Return the plan-independent QP data of ``problem``: free entries, weights, boxes and
     the position Jacobian rows (K, 2, n_free); cached on the problem per ``scale``."""
+    cache: dict[Any, Any] = problem.__dict__.setdefault("_qp_static", {})
+    last = cache.get("last")
+    if (
+        last is not None
+        and last[0] is scale
+        and isinstance(scale, np.ndarray)
+        and not scale.flags.writeable
+    ):
+        return last[1]  # type: ignore[no-any-return]  # the same read-only scale
     sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    cache: dict[bytes, Any] = problem.__dict__.setdefault("_qp_static", {})
     key = sc.tobytes()
     if key in cache:
+        cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
     K, m = shape
     free = np.any(problem.lo < problem.hi, axis=1)
@@ -683,6 +697,7 @@ def _static_qp(
             np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float),
         )
     cache[key] = out
+    cache["last"] = (scale, out)
     return out
 
 
