@@ -199,3 +199,24 @@ def test_compiled_box_test_matches_the_numpy_reference():
         hi_R, hi_O = lo_R + rng.uniform(0, 1, (K, 2)), lo_O + rng.uniform(0, 1, (O, 2))
         ref = ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
         assert np.array_equal(_kernels.boxes_apart(lo_R, hi_R, lo_O, hi_O), ref)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_polyak_step_matches_the_numpy_reference():
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        K, m = int(rng.integers(1, 12)), int(rng.integers(1, 4))
+        lo, hi = -np.ones((K, m)), np.ones((K, m))
+        p = np.clip(rng.uniform(-1.5, 1.5, (K, m)), lo, hi)  # some entries on a bound
+        g = rng.normal(size=(K, m))
+        mask = rng.uniform(size=K) > 0.3
+        loss = float(rng.uniform(0.1, 2.0))
+        got, gn = _kernels.polyak_step(p, g, lo, hi, mask, loss, 2.0)
+        # The NumPy loop of `adjust_plan`.
+        gr = g * mask[:, None]
+        gr = np.where(((p <= lo) & (gr > 0)) | ((p >= hi) & (gr < 0)), 0.0, gr)
+        gn_ref = float(np.sum(gr * gr))
+        np.testing.assert_allclose(gn, gn_ref, rtol=1e-12, atol=0)
+        if gn_ref > 0:
+            ref = np.clip(p - 2.0 * (loss / gn_ref) * gr, lo, hi)
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)

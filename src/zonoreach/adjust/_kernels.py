@@ -37,6 +37,7 @@ __all__ = [
     "loss_grad",
     "max_normal",
     "plan_values",
+    "polyak_step",
     "qp_box",
     "stack_planes",
     "top_eigenvalue",
@@ -314,6 +315,44 @@ def boxes_apart(
 
 
 @_njit
+def polyak_step(
+    p: np.ndarray,
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mask: np.ndarray,
+    loss: float,
+    overshoot: float,
+) -> tuple[np.ndarray, float]:
+    """Return one projected Polyak step of `zonoreach.adjust.adjust_plan` and ``||g||^2``.
+
+    ``p``, ``g``, ``lo``, ``hi`` (K, m); rows with ``mask`` False and components pushing
+    against an active bound do not move (nor count in ``||g||^2``); with ``||g||^2 = 0``
+    the plan is returned unchanged.
+    """
+    K, m = p.shape
+    gm = np.zeros((K, m))
+    gn = 0.0
+    for k in range(K):
+        if not mask[k]:
+            continue
+        for i in range(m):
+            gi = g[k, i]
+            if (p[k, i] <= lo[k, i] and gi > 0) or (p[k, i] >= hi[k, i] and gi < 0):
+                continue
+            gm[k, i] = gi
+            gn += gi * gi
+    out = p.copy()
+    if gn == 0.0:
+        return out, gn
+    coef = overshoot * (loss / gn)
+    for k in range(K):
+        for i in range(m):
+            out[k, i] = min(max(p[k, i] - coef * gm[k, i], lo[k, i]), hi[k, i])
+    return out, gn
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -555,6 +594,8 @@ def available() -> bool:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            r = np.ones((1, 2))
+            polyak_step(r, r, r - 1, r + 1, np.ones(1, dtype=np.bool_), 1.0, 2.0)
             boxes_apart(np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)))
             gauge_inverse(np.ones((1, 1, 1)))
             stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)

@@ -394,6 +394,11 @@ def adjust_plan(
         else np.asarray(adjustable, dtype=bool)
     )
     best_p, best_loss, best_v = p, np.inf, -np.inf
+    c = np.ascontiguousarray
+    lo, hi = c(problem.lo, dtype=float), c(problem.hi, dtype=float)
+    compiled = _kernels.available() and p.shape == lo.shape and mask.shape == lo.shape[:1]
+    if compiled:
+        p, mask = c(p), c(mask, dtype=np.bool_)
     it = 0
     for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
         loss, g, v = problem.loss_and_grad(p, margin)
@@ -404,6 +409,12 @@ def adjust_plan(
             best_p, best_loss, best_v = p, loss, vmin
         if loss == 0.0 or it == max_iter:
             break
+        if compiled:
+            p_new, gn = _kernels.polyak_step(p, g, lo, hi, mask, loss, overshoot)
+            if gn == 0.0 or time.perf_counter() - t0 > time_budget:
+                break
+            p = p_new
+            continue
         g = g * mask[:, None]
         # Components pushing against an active bound cannot move: leave them out of the
         # step length so the free components take the whole Polyak step.
