@@ -220,3 +220,23 @@ def test_compiled_polyak_step_matches_the_numpy_reference():
         if gn_ref > 0:
             ref = np.clip(p - 2.0 * (loss / gn_ref) * gr, lo, hi)
             np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_centre_boxes_match_the_numpy_reference():
+    from zonoreach.adjust._checker import Checker
+
+    rng = np.random.default_rng(13)
+    checker = Checker((0, 2), None)
+    for _ in range(40):
+        R, n, N, m = int(rng.integers(2, 12)), 3, int(rng.integers(1, 8)), 2
+        centers = rng.normal(size=(R, n))
+        full = rng.normal(size=(R * n, N * m))
+        plan = rng.uniform(-1, 1, (N, m))
+        lo, hi = plan - rng.uniform(0, 1, (N, m)), plan + rng.uniform(0, 1, (N, m))
+        sel = np.sort(rng.choice(np.arange(1, R), size=int(rng.integers(1, R)), replace=False))
+        args = (centers, full, np.abs(full), plan, lo, hi, sel)
+        got = checker._center_boxes(*args, compiled=True)
+        ref = checker._center_boxes(*args, compiled=False)
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

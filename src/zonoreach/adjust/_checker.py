@@ -221,16 +221,10 @@ class Checker:
         in the box), and for every plan in the boxes with plan-invariant generators; the
         re-check relies on it only there.
         """
-        dims = list(self.dims)
         J = tube.jacobians
         full, pos, abs_full = flat_jacobians(J, self.dims)
-        shape = tube.centers.shape
-        C0 = tube.centers - (full @ plan.ravel()).reshape(shape)
-        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
-        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
-        c_rad = (abs_full @ rad.ravel()).reshape(shape)
+        C0, c_lo, c_hi = self._center_boxes(tube.centers, full, abs_full, plan, lo, hi, sel)
         src, side = self.tube_side(tube, sel)
-        c_lo, c_hi = (c_mid - c_rad)[sel][:, dims], (c_mid + c_rad)[sel][:, dims]
         keep = table.near(side.radii, c_lo, c_hi)
         evaluator = self._evaluator(tube, src, side, table, keep, c_lo, c_hi)
         if sel.shape[0] != J.shape[0] - 1:  # a lookahead: only the checked rows
@@ -239,6 +233,47 @@ class Checker:
             full, pos, abs_full = flat_jacobians(J, self.dims)
         problem = PlanProblem._trusted(C0, J, lo, hi, evaluator, self.dims, keep, (full, pos))
         return Checked(problem, src, table)
+
+    def _center_boxes(
+        self,
+        centers: FloatArray,
+        full: FloatArray,
+        abs_full: FloatArray,
+        plan: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: NDArray[np.intp],
+        compiled: bool | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return the zero-plan centres ``C0`` (R, n) and the boxes ``c_lo``, ``c_hi`` (K, 2)
+        of the checked sets' position centres over every plan in ``[lo, hi]``.
+
+        Compiled (`zonoreach.adjust._kernels.center_boxes`) when it can be; ``compiled``
+        False forces this NumPy reference.
+        """
+        if compiled is None:
+            compiled = _kernels.available()
+        if compiled:
+            c = np.ascontiguousarray
+            return _kernels.center_boxes(  # type: ignore[no-any-return]
+                c(centers, dtype=float),
+                c(full),
+                c(abs_full),
+                c(plan, dtype=float).reshape(-1),
+                c(lo, dtype=float).reshape(-1),
+                c(hi, dtype=float).reshape(-1),
+                c(sel, dtype=np.intp),
+                self.dims[0],
+                self.dims[1],
+            )
+        dims = list(self.dims)
+        shape = centers.shape
+        C0 = centers - (full @ plan.ravel()).reshape(shape)
+        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
+        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
+        c_rad = (abs_full @ rad.ravel()).reshape(shape)
+        c_lo, c_hi = (c_mid - c_rad)[sel][:, dims], (c_mid + c_rad)[sel][:, dims]
+        return C0, c_lo, c_hi
 
     def _evaluator(
         self,

@@ -31,6 +31,7 @@ __all__ = [
     "CompiledPathWarning",
     "available",
     "boxes_apart",
+    "center_boxes",
     "gauge_inverse",
     "gauge_table",
     "linear_rows",
@@ -353,6 +354,56 @@ def polyak_step(
 
 
 @_njit
+def center_boxes(
+    centers: np.ndarray,
+    full: np.ndarray,
+    abs_full: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sel: np.ndarray,
+    i: int,
+    j: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``C0`` (R, n) and the centre boxes ``c_lo``, ``c_hi`` (K, 2) of
+    `zonoreach.adjust._checker.Checker.problem` (the NumPy reference) as loops.
+
+    ``C0 = centers - full @ plan``; the centres of every plan in ``[lo, hi]`` (flat) lie
+    in ``C0 + full @ mid -/+ abs_full @ rad``; rows ``sel``, coordinates ``i``, ``j``.
+    A pre-filter's box (the reports re-prove in NumPy).
+    """
+    R, n = centers.shape
+    N = plan.shape[0]
+    C0 = np.empty((R, n))
+    c_mid = np.empty((R, n))
+    c_rad = np.empty((R, n))
+    for r in range(R):
+        for a in range(n):
+            row = r * n + a
+            s = 0.0
+            sm = 0.0
+            sr = 0.0
+            for h in range(N):
+                f = full[row, h]
+                s += f * plan[h]
+                sm += f * ((lo[h] + hi[h]) / 2.0)
+                sr += abs_full[row, h] * ((hi[h] - lo[h]) / 2.0)
+            C0[r, a] = centers[r, a] - s
+            c_mid[r, a] = C0[r, a] + sm
+            c_rad[r, a] = sr
+    K = sel.shape[0]
+    c_lo = np.empty((K, 2))
+    c_hi = np.empty((K, 2))
+    for k in range(K):
+        r = sel[k]
+        c_lo[k, 0] = c_mid[r, i] - c_rad[r, i]
+        c_lo[k, 1] = c_mid[r, j] - c_rad[r, j]
+        c_hi[k, 0] = c_mid[r, i] + c_rad[r, i]
+        c_hi[k, 1] = c_mid[r, j] + c_rad[r, j]
+    return C0, c_lo, c_hi
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -594,6 +645,8 @@ def available() -> bool:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            z = np.zeros(1, dtype=np.intp)
+            center_boxes(np.ones((1, 2)), np.ones((2, 1)), np.ones((2, 1)), one, -one, one, z, 0, 1)
             r = np.ones((1, 2))
             polyak_step(r, r, r - 1, r + 1, np.ones(1, dtype=np.bool_), 1.0, 2.0)
             boxes_apart(np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)))
