@@ -691,24 +691,53 @@ def _static_qp(
     if key in cache:
         cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
+    boxes = _box_qp(problem.lo, problem.hi, sc, shape)
+    out = None
+    if boxes is not None:
+        cols = boxes[0]
+        pos = problem._flat[1][:, cols]
+        out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
+    cache[key] = out
+    cache["last"] = (scale, out)
+    return out
+
+
+_BOXES: dict[Any, Any] = {}
+
+
+def _box_qp(
+    lo: FloatArray, hi: FloatArray, sc: FloatArray, shape: tuple[int, ...]
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray] | None:
+    """Return the free entries, their weights and boxes of the QP (None: nothing is free).
+
+    They depend on the boxes and the scale only: read-only boxes (a filter's, the same
+    arrays step after step) are cached by identity (the entry keeps them alive).
+    """
+    key = (id(lo), id(hi), sc.tobytes(), shape)
+    hit = _BOXES.get(key)
+    if hit is not None and hit[0] is lo and hit[1] is hi:
+        return hit[2]  # type: ignore[no-any-return]
     K, m = shape
-    free = np.any(problem.lo < problem.hi, axis=1)
+    free = np.any(lo < hi, axis=1)
     out = None
     if free.any():
         cols = np.repeat(free, m)
         w_rows = np.zeros(K)
         w_rows[free] = intervention_weights(int(free.sum()))
         w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
-        pos = problem._flat[1][:, cols]
         out = (
             cols,
             w,
-            np.ascontiguousarray(problem.lo.ravel()[cols], dtype=float),
-            np.ascontiguousarray(problem.hi.ravel()[cols], dtype=float),
-            np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float),
+            np.ascontiguousarray(lo.ravel()[cols], dtype=float),
+            np.ascontiguousarray(hi.ravel()[cols], dtype=float),
         )
-    cache[key] = out
-    cache["last"] = (scale, out)
+    if out is not None:
+        for arr in out:
+            arr.setflags(write=False)  # shared by every problem of these boxes
+    if not lo.flags.writeable and not hi.flags.writeable:
+        if len(_BOXES) > 32:
+            _BOXES.clear()
+        _BOXES[key] = (lo, hi, out)
     return out
 
 
