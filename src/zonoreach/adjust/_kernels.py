@@ -49,8 +49,10 @@ try:  # pragma: no cover - exercised by the environment, not by a branch of the 
     import numba
 
     _njit: Any = numba.njit(cache=True, nogil=True)
-    # Sums may be reassociated (vectorised): the QP's loops, whose result is a candidate
-    # that the filter checks exactly. No other fast-math flag (NaN and inf stay IEEE).
+    # Sums may be reassociated (vectorised): the search's loops (the QP, its rows, the
+    # plan's values and loss), whose results are candidates that the filter checks
+    # exactly, and the gauge's denominators (never a proof). No other fast-math flag
+    # (NaN and inf stay IEEE).
     _njit_sums: Any = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
     _IMPORT_ERROR: BaseException | None = None
 except Exception as exc:  # ImportError, or a numba broken against this numpy
@@ -219,7 +221,7 @@ def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarr
     return out
 
 
-@_njit
+@_njit_sums
 def linear_rows(
     v: np.ndarray,
     grad: np.ndarray,
@@ -263,7 +265,7 @@ def linear_rows(
     return G[:c].copy(), h[:c].copy()
 
 
-@_njit
+@_njit_sums
 def loss_grad(
     v: np.ndarray, grad: np.ndarray, pos: np.ndarray, margin: float
 ) -> tuple[float, np.ndarray]:
@@ -353,7 +355,7 @@ def polyak_step(
     return out, gn
 
 
-@_njit
+@_njit_sums
 def center_boxes(
     centers: np.ndarray,
     full: np.ndarray,
@@ -491,7 +493,7 @@ def max_normal(
     return v, lx, ly
 
 
-@_njit
+@_njit_sums
 def plan_values(
     C0: np.ndarray,
     pos: np.ndarray,
