@@ -240,3 +240,17 @@ def test_compiled_centre_boxes_match_the_numpy_reference():
         ref = checker._center_boxes(*args, compiled=False)
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_tube_side_handles_tiny_and_huge_generators():
+    from zonoreach.adjust.collision import TubeSide
+
+    G0 = np.zeros((3, 2, 3))
+    G0[0, :, 0], G0[0, :, 1] = [1e-200, 2e-200], [-3e-200, 1e-200]  # squares underflow
+    G0[1, :, 0], G0[1, :, 1] = [3e160, -1e160], [1e160, 2e160]  # squares overflow
+    G0[2, :, 0] = [0.5, 0.25]
+    a = TubeSide._from_stack(G0, compiled=True)
+    b = TubeSide._from_stack(G0, compiled=False)
+    for name in ("radii", "GR", "NR", "dRR"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=0)

@@ -447,7 +447,9 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         for j in range(P):
             gx, gy = fx[order[j]], fy[order[j]]
             GR[k, 0, j], GR[k, 1, j] = gx, gy
-            norm = math.hypot(gx, gy)
+            norm = math.sqrt(gx * gx + gy * gy)  # np.hypot of the reference, to an ulp
+            if not (0.0 < norm < np.inf):  # zero, or the squares under/overflowed
+                norm = math.hypot(gx, gy)
             if norm == 0.0:
                 NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
                 dRR[k, j] = rx
