@@ -10,6 +10,7 @@ The filter picks one of the two at construction (`make_search`).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -237,12 +238,15 @@ class Search:
         """
         dims = list(self.checker.dims)
 
-        def first_move(att: Attempt) -> float:
-            c = att.checked.problem.centers(att.plan)
-            return float(np.linalg.norm(c[1, dims] - c[0, dims]))
+        def move(c: FloatArray) -> float:
+            """Distance (m) the position centre moves in the first step."""
+            dx, dy = c[1, dims] - c[0, dims]
+            return math.hypot(float(dx), float(dy))
 
-        c = start.checked.problem.centers(target)
-        ref = float(np.linalg.norm(c[1, dims] - c[0, dims]))
+        def first_move(att: Attempt) -> float:
+            return move(att.checked.problem.centers(att.plan))
+
+        ref = move(start.checked.problem.centers(target))
 
         keys: dict[int, tuple[Attempt, tuple[bool, float]]] = {}
 
