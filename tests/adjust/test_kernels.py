@@ -254,3 +254,16 @@ def test_compiled_tube_side_handles_tiny_and_huge_generators():
     b = TubeSide._from_stack(G0, compiled=False)
     for name in ("radii", "GR", "NR", "dRR"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=0)
+
+
+def test_missing_kernels_fall_back_to_numpy_loudly(monkeypatch):
+    from zonoreach.adjust.adjustment import _qp_box
+
+    monkeypatch.setattr(_kernels, "_STATUS", {})
+    monkeypatch.setenv("ZONOREACH_NO_NUMBA", "1")
+    with pytest.warns(_kernels.CompiledPathWarning, match="ZONOREACH_NO_NUMBA"):
+        assert not _kernels.available()
+    assert issubclass(_kernels.CompiledPathWarning, RuntimeWarning)
+    # The NumPy routes then serve every caller (here the QP of one constraint).
+    x = _qp_box(np.zeros(2), np.ones(2), -np.ones(2), np.ones(2), np.ones((1, 2)), np.ones(1), 200)
+    np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-6)

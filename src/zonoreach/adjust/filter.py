@@ -43,6 +43,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from zonoreach._validation import FloatArray, as_vector, readonly
+from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, clear, make_search
 from zonoreach.adjust.adjustment import plan_distance
@@ -354,6 +355,8 @@ class SafetyFilter:
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
+        # Load (or compile) the adjustment's kernels now, not in the first step.
+        _kernels.available()
         self.reset()
 
     # ------------------------------------------------------------------ settings
