@@ -83,5 +83,187 @@ def test_compiled_gauge_table_matches_the_numpy_reference():
         b._build(side, ob, compiled=False)
         for name in ("_Nx", "_Ny", "_den", "_inv_den"):
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-13, atol=0)
+        assert np.array_equal(a._den0, b._den0) and a._any_den0 == b._any_den0
         c = rng.normal(size=(K, 2))
         np.testing.assert_allclose(a.evaluate(c)[0], b.evaluate(c)[0], rtol=1e-13)
+
+
+def _random_problem(rng, K, O, N, m=2, n=3):
+    """A `PlanProblem` built as the filter builds it (`PairEvaluator._trusted`)."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.adjustment import PlanProblem
+    from zonoreach.adjust.collision import PairEvaluator, TubeSide
+    from zonoreach.sets import Zonotope
+
+    side = TubeSide._from_stack(rng.normal(scale=0.1, size=(K, 2, int(rng.integers(1, 8)))))
+    obstacles = tuple(
+        Zonotope(rng.uniform(-2, 2, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 4)))))
+        for _ in range(O)
+    )
+    table = ObstacleTable(obstacles)
+    obs, oside, hulls = table.subset(None)
+    c = rng.uniform(-1, 1, size=(K, 2))
+    # Tight centre bounds: the box pre-filter then skips some pairs.
+    ev = PairEvaluator._trusted(side, obs, oside, hulls, c - 0.3, c + 0.3)
+    C0 = rng.normal(size=(K + 1, n))
+    J = rng.normal(scale=0.1, size=(K + 1, N, n, m))
+    lo, hi = -np.ones((N, m)), np.ones((N, m))
+    return PlanProblem(C0=C0, J=J, lo=lo, hi=hi, evaluator=ev, dims=(0, 2))
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_plan_evaluation_matches_the_numpy_reference():
+    rng = np.random.default_rng(7)
+    skipped = zeros = 0
+    for _ in range(60):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        skipped += int(problem.evaluator.skip.sum())
+        zeros += bool(problem.evaluator.gauge._any_den0)
+        assert problem._fast() is not None
+        for _ in range(3):
+            plan = rng.uniform(-1, 1, size=(N, 2))
+            v, g = problem._values(plan, compiled=True)
+            v_ref, g_ref = problem._values(plan, compiled=False)
+            assert np.array_equal(np.isinf(v), np.isinf(v_ref))
+            np.testing.assert_allclose(v, v_ref, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(g, g_ref, rtol=1e-12, atol=1e-12)
+            # The memo of `evaluate` hands back the same values, read-only.
+            a, b = problem.evaluate(plan), problem.evaluate(plan.copy())
+            np.testing.assert_allclose(a[0], v_ref, rtol=1e-12, atol=1e-12)
+            assert a[0] is b[0] and not a[0].flags.writeable
+    assert skipped > 0  # the pre-filter's subset route was exercised
+    assert zeros > 0  # and zero denominators (obstacles of unequal generator counts)
+
+
+def test_power_iteration_finds_the_qp_step_length():
+    from zonoreach.adjust.adjustment import _top_eigenvalue
+
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        c, n = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+        A = rng.normal(size=(c, n)) * rng.uniform(0.1, 10.0, size=n)
+        exact = float(np.linalg.eigvalsh(A.T @ A)[-1])
+        est = _top_eigenvalue(A)
+        assert est <= exact * (1 + 1e-12)  # the power iteration never over-estimates
+        assert est >= exact * (1 - 1e-3)
+        if _kernels.available():
+            np.testing.assert_allclose(_kernels.top_eigenvalue(A, 1e-9, 100), est, rtol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_linearisation_matches_the_numpy_reference():
+    from zonoreach.adjust.adjustment import _linearize
+
+    rng = np.random.default_rng(9)
+    rows = 0
+    for _ in range(40):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        scale = np.array([2.0, 2.0])
+        for keep in (False, True):
+            at = rng.uniform(-1, 1, size=(N, 2))
+            a = _linearize(problem, at, 1.02, scale, keep, compiled=True)
+            b = _linearize(problem, at, 1.02, scale, keep, compiled=False)
+            assert a is not None and b is not None
+            assert a.G.shape == b.G.shape
+            rows += a.G.shape[0]
+            np.testing.assert_allclose(a.G, b.G, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(a.h, b.h, rtol=1e-12, atol=1e-12)
+    assert rows > 0
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_loss_matches_the_numpy_reference():
+    rng = np.random.default_rng(10)
+    for _ in range(40):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        plan = rng.uniform(-1, 1, size=(N, 2))
+        v, grad = problem.evaluate(plan)
+        margin = float(rng.uniform(0.0, 3.0))
+        loss, g = _kernels.loss_grad(v, grad, problem._flat[1], margin)
+        viol = 1.0 + margin - v
+        active = viol > 0
+        g_c = -(grad * active[..., None]).sum(axis=1)
+        np.testing.assert_allclose(loss, viol[active].sum(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(g, g_c.ravel() @ problem._flat[1], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_box_test_matches_the_numpy_reference():
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        K, O = int(rng.integers(1, 20)), int(rng.integers(1, 20))
+        lo_R, lo_O = rng.normal(size=(K, 2)), rng.normal(size=(O, 2))
+        hi_R, hi_O = lo_R + rng.uniform(0, 1, (K, 2)), lo_O + rng.uniform(0, 1, (O, 2))
+        ref = ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
+        assert np.array_equal(_kernels.boxes_apart(lo_R, hi_R, lo_O, hi_O), ref)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_polyak_step_matches_the_numpy_reference():
+    rng = np.random.default_rng(12)
+    for _ in range(100):
+        K, m = int(rng.integers(1, 12)), int(rng.integers(1, 4))
+        lo, hi = -np.ones((K, m)), np.ones((K, m))
+        p = np.clip(rng.uniform(-1.5, 1.5, (K, m)), lo, hi)  # some entries on a bound
+        g = rng.normal(size=(K, m))
+        mask = rng.uniform(size=K) > 0.3
+        loss = float(rng.uniform(0.1, 2.0))
+        got, gn = _kernels.polyak_step(p, g, lo, hi, mask, loss, 2.0)
+        # The NumPy loop of `adjust_plan`.
+        gr = g * mask[:, None]
+        gr = np.where(((p <= lo) & (gr > 0)) | ((p >= hi) & (gr < 0)), 0.0, gr)
+        gn_ref = float(np.sum(gr * gr))
+        np.testing.assert_allclose(gn, gn_ref, rtol=1e-12, atol=0)
+        if gn_ref > 0:
+            ref = np.clip(p - 2.0 * (loss / gn_ref) * gr, lo, hi)
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_centre_boxes_match_the_numpy_reference():
+    from zonoreach.adjust._checker import Checker
+
+    rng = np.random.default_rng(13)
+    checker = Checker((0, 2), None)
+    for _ in range(40):
+        R, n, N, m = int(rng.integers(2, 12)), 3, int(rng.integers(1, 8)), 2
+        centers = rng.normal(size=(R, n))
+        full = rng.normal(size=(R * n, N * m))
+        plan = rng.uniform(-1, 1, (N, m))
+        lo, hi = plan - rng.uniform(0, 1, (N, m)), plan + rng.uniform(0, 1, (N, m))
+        sel = np.sort(rng.choice(np.arange(1, R), size=int(rng.integers(1, R)), replace=False))
+        args = (centers, full, np.abs(full), plan, lo, hi, sel)
+        got = checker._center_boxes(*args, compiled=True)
+        ref = checker._center_boxes(*args, compiled=False)
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_tube_side_handles_tiny_and_huge_generators():
+    from zonoreach.adjust.collision import TubeSide
+
+    G0 = np.zeros((3, 2, 3))
+    G0[0, :, 0], G0[0, :, 1] = [1e-200, 2e-200], [-3e-200, 1e-200]  # squares underflow
+    G0[1, :, 0], G0[1, :, 1] = [3e160, -1e160], [1e160, 2e160]  # squares overflow
+    G0[2, :, 0] = [0.5, 0.25]
+    a = TubeSide._from_stack(G0, compiled=True)
+    b = TubeSide._from_stack(G0, compiled=False)
+    for name in ("radii", "GR", "NR", "dRR"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=0)
+
+
+def test_missing_kernels_fall_back_to_numpy_loudly(monkeypatch):
+    from zonoreach.adjust.adjustment import _qp_box
+
+    monkeypatch.setattr(_kernels, "_STATUS", {})
+    monkeypatch.setenv("ZONOREACH_NO_NUMBA", "1")
+    with pytest.warns(_kernels.CompiledPathWarning, match="ZONOREACH_NO_NUMBA"):
+        assert not _kernels.available()
+    assert issubclass(_kernels.CompiledPathWarning, RuntimeWarning)
+    # The NumPy routes then serve every caller (here the QP of one constraint).
+    x = _qp_box(np.zeros(2), np.ones(2), -np.ones(2), np.ones(2), np.ones((1, 2)), np.ones(1), 200)
+    np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-6)

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, frozen, readonly
+from zonoreach.adjust import _kernels
 from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
@@ -28,9 +29,9 @@ from zonoreach.adjust.collision import (
     ObstacleSide,
     PairEvaluator,
     TubeSide,
+    _evaluate_report,
     _outward,
     check_tube,
-    evaluate_report,
 )
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
@@ -84,8 +85,7 @@ class ObstacleTable:
         """
         if not self.obstacles:
             return None
-        lo_R, hi_R = (c_lo - radii)[:, None], (c_hi + radii)[:, None]  # (K, 1, 2)
-        apart = np.any((lo_R > self.hi[None]) | (self.lo[None] > hi_R), axis=2)  # (K, O)
+        apart = _apart(c_lo - radii, c_hi + radii, self.lo, self.hi)  # (K, O)
         near = ~apart.all(axis=0)
         if near.all():
             return None
@@ -114,6 +114,17 @@ class ObstacleTable:
         return hit
 
 
+def _apart(
+    lo_R: FloatArray, hi_R: FloatArray, lo_O: FloatArray, hi_O: FloatArray
+) -> NDArray[np.bool_]:
+    """Return which boxes (K, 2) and (O, 2) are apart, (K, O): a pre-filter (compiled when
+    it can be; the reports' box proofs are NumPy's)."""
+    if _kernels.available():
+        c = np.ascontiguousarray
+        return _kernels.boxes_apart(c(lo_R), c(hi_R), c(lo_O), c(hi_O))  # type: ignore[no-any-return]
+    return np.asarray(((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2))
+
+
 @dataclass(frozen=True, eq=False)
 class Checked:
     """A tube's adjustment problem, and the generators it was built from."""
@@ -140,6 +151,7 @@ class Checker:
         self._table: ObstacleTable | None = None
         self._sides: dict[Any, tuple[Any, TubeSide]] = {}
         self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
+        self._r0: tuple[ObstacleTable, FloatArray, bytes, PairEvaluator] | None = None
 
     # ------------------------------------------------------------------ obstacles
     def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
@@ -175,9 +187,16 @@ class Checker:
         self._sides[key] = (src, side)
         return src, side
 
-    def _stack(self, src: tuple[FloatArray, ...]) -> FloatArray:
-        """Return the position rows of ``src`` stacked and zero padded, (K, 2, P0)."""
+    def _stack(self, src: tuple[FloatArray, ...], compiled: bool | None = None) -> FloatArray:
+        """Return the position rows of ``src`` stacked and zero padded, (K, 2, P0).
+
+        Compiled (`zonoreach.adjust._kernels.stack_planes`) when it can be; ``compiled``
+        False forces the NumPy reference.
+        """
         i, j = self.dims
+        if (compiled is None or compiled) and src and _kernels.available():
+            offsets = np.cumsum([0] + [G.shape[1] for G in src])
+            return _kernels.stack_planes(np.concatenate(src, axis=1), offsets, i, j)  # type: ignore[no-any-return]
         G0 = np.zeros((len(src), 2, max((G.shape[1] for G in src), default=0)))
         for k, G in enumerate(src):
             p = G.shape[1]
@@ -202,16 +221,10 @@ class Checker:
         in the box), and for every plan in the boxes with plan-invariant generators; the
         re-check relies on it only there.
         """
-        dims = list(self.dims)
         J = tube.jacobians
         full, pos, abs_full = flat_jacobians(J, self.dims)
-        shape = tube.centers.shape
-        C0 = tube.centers - (full @ plan.ravel()).reshape(shape)
-        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
-        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
-        c_rad = (abs_full @ rad.ravel()).reshape(shape)
+        C0, c_lo, c_hi = self._center_boxes(tube.centers, full, abs_full, plan, lo, hi, sel)
         src, side = self.tube_side(tube, sel)
-        c_lo, c_hi = (c_mid - c_rad)[sel][:, dims], (c_mid + c_rad)[sel][:, dims]
         keep = table.near(side.radii, c_lo, c_hi)
         evaluator = self._evaluator(tube, src, side, table, keep, c_lo, c_hi)
         if sel.shape[0] != J.shape[0] - 1:  # a lookahead: only the checked rows
@@ -220,6 +233,47 @@ class Checker:
             full, pos, abs_full = flat_jacobians(J, self.dims)
         problem = PlanProblem._trusted(C0, J, lo, hi, evaluator, self.dims, keep, (full, pos))
         return Checked(problem, src, table)
+
+    def _center_boxes(
+        self,
+        centers: FloatArray,
+        full: FloatArray,
+        abs_full: FloatArray,
+        plan: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: NDArray[np.intp],
+        compiled: bool | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return the zero-plan centres ``C0`` (R, n) and the boxes ``c_lo``, ``c_hi`` (K, 2)
+        of the checked sets' position centres over every plan in ``[lo, hi]``.
+
+        Compiled (`zonoreach.adjust._kernels.center_boxes`) when it can be; ``compiled``
+        False forces this NumPy reference.
+        """
+        if compiled is None:
+            compiled = _kernels.available()
+        if compiled:
+            c = np.ascontiguousarray
+            return _kernels.center_boxes(  # type: ignore[no-any-return]
+                c(centers, dtype=float),
+                c(full),
+                c(abs_full),
+                c(plan, dtype=float).reshape(-1),
+                c(lo, dtype=float).reshape(-1),
+                c(hi, dtype=float).reshape(-1),
+                c(sel, dtype=np.intp),
+                self.dims[0],
+                self.dims[1],
+            )
+        dims = list(self.dims)
+        shape = centers.shape
+        C0 = centers - (full @ plan.ravel()).reshape(shape)
+        mid, rad = (lo + hi) / 2.0, (hi - lo) / 2.0
+        c_mid = C0 + (full @ mid.ravel()).reshape(shape)
+        c_rad = (abs_full @ rad.ravel()).reshape(shape)
+        c_lo, c_hi = (c_mid - c_rad)[sel][:, dims], (c_mid + c_rad)[sel][:, dims]
+        return C0, c_lo, c_hi
 
     def _evaluator(
         self,
@@ -263,19 +317,11 @@ class Checker:
         ``tube``'s checked sets must have exactly the generators ``checked`` was built from.
         """
         problem = checked.problem
-        report = evaluate_report(problem.evaluator, tube, sel, self.dims)
+        # With the report's own proof hulls: the sets' outward-rounded box hulls at their
+        # own centres (padded so that a pair apart there is apart in `verify`).
+        report, hulls = _evaluate_report(problem.evaluator, tube, sel, self.dims)
         if problem.obstacle_index is None:
             return report
-        gauge = problem.evaluator.gauge
-        hulls = None
-        if gauge is not None and gauge.K == len(sel):
-            # The sets' box hulls from the side's radii (one batch; padded sums, so the
-            # pad of twice the width covers their rounding against `verify`'s, as in
-            # `evaluate_report`) at the sets' own centres.
-            i, j = self.dims
-            c = np.array([tube.sets[int(k)].center for k in sel])[:, [i, j]]
-            side = gauge._side
-            hulls = _outward(c - side.radii, c + side.radii, 2 * side.G0.shape[2] + 2)
         return self._expand(report, problem.obstacle_index, checked.table, hulls)
 
     def check(
@@ -354,11 +400,19 @@ class Checker:
         c = x[dims]
         G = G0[dims]
         r = np.abs(G).sum(axis=1)
-        near = ~np.any((c - r > table.hi) | (table.lo > c + r), axis=1)
+        near = ~((c - r > table.hi) | (table.lo > c + r)).any(axis=1)
         if not near.any():
             return None
         idx = np.flatnonzero(near)
-        ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
+        # The evaluator depends on G0 and the obstacles only: the last one is reused (a
+        # map's obstacles and the filter's G0 are the same objects step after step).
+        key = idx.tobytes()
+        hit = self._r0
+        if hit is not None and hit[0] is table and hit[1] is G0 and hit[2] == key:
+            ev = hit[3]
+        else:
+            ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
+            self._r0 = (table, G0, key, ev)
         v = ev.evaluate(c[None, :])[0][0]
         if np.all(v > 1.0 + CERT_TOL):
             return None

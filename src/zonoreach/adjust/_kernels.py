@@ -1,13 +1,17 @@
-"""Compiled (numba) kernels of the filter's hot loops: the QP, and the tube side of the gauge.
+"""Compiled (numba) kernels of the filter's hot loops: the QP, the gauge tables, ``v*``.
 
 The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
 dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
-arithmetic. `qp_box_loop` is the same iteration as one compiled loop, in the same order
-of operations (sums may round differently than BLAS; the tests compare both paths).
+arithmetic. `qp_box` is the whole QP (its step length by `top_eigenvalue`, the power
+iteration, then the iteration) as one compiled call, in the same order of operations as
+the NumPy reference (sums may round differently than BLAS; the tests compare both paths).
 The QP's result is a candidate that the filter checks exactly in every case, so the
-compiled path changes no guarantee. `tube_side` is `TubeSide._from_stack` (sorted
-generators and their denominators); the proofs never rest on those denominators (the
-certificates are re-summed over the generators as given), so neither does it.
+compiled path changes no guarantee. `plan_values` is `PlanProblem.evaluate` (centres and
+the gauge's ``v*`` and gradients of the pairs left by the box pre-filter): the search's
+values, never a proof (a report re-evaluates and certifies in NumPy). `tube_side` is
+`TubeSide._from_stack` (sorted generators and their denominators); the proofs never rest
+on those denominators (the certificates are re-summed over the generators as given), so
+neither does it.
 
 numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
 kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
@@ -26,9 +30,18 @@ import numpy as np
 __all__ = [
     "CompiledPathWarning",
     "available",
+    "boxes_apart",
+    "center_boxes",
+    "gauge_inverse",
     "gauge_table",
+    "linear_rows",
+    "loss_grad",
     "max_normal",
-    "qp_box_loop",
+    "plan_values",
+    "polyak_step",
+    "qp_box",
+    "stack_planes",
+    "top_eigenvalue",
     "tube_side",
 ]
 
@@ -36,12 +49,19 @@ try:  # pragma: no cover - exercised by the environment, not by a branch of the 
     import numba
 
     _njit: Any = numba.njit(cache=True, nogil=True)
+    # Sums may be reassociated (vectorised): the search's loops (the QP, its rows, the
+    # plan's values and loss), whose results are candidates that the filter checks
+    # exactly, and the gauge's denominators (never a proof). No other fast-math flag
+    # (NaN and inf stay IEEE).
+    _njit_sums: Any = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
     _IMPORT_ERROR: BaseException | None = None
 except Exception as exc:  # ImportError, or a numba broken against this numpy
     numba = None  # type: ignore[assignment]
 
     def _njit(f: Any) -> Any:
         return f
+
+    _njit_sums = _njit
 
     _IMPORT_ERROR = exc
 
@@ -50,21 +70,7 @@ class CompiledPathWarning(RuntimeWarning):
     """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
 
 
-@_njit
-def _primal(
-    z: np.ndarray, y: np.ndarray, Gw: np.ndarray, p: np.ndarray, lo: np.ndarray, hi: np.ndarray
-) -> None:
-    """``z = clip(p + y @ Gw, lo, hi)``, in place."""
-    c, n = Gw.shape
-    for j in range(n):
-        s = 0.0
-        for i in range(c):
-            s += y[i] * Gw[i, j]
-        s += p[j]
-        z[j] = min(max(s, lo[j]), hi[j])
-
-
-@_njit
+@_njit_sums
 def _dual(
     lam_new: np.ndarray,
     lam: np.ndarray,
@@ -86,30 +92,97 @@ def _dual(
     return moved
 
 
-@_njit
-def qp_box_loop(
+@_njit_sums
+def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
+    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+
+    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
+    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
+    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    """
+    c, n = A.shape
+    x = np.ones(n) / math.sqrt(n)
+    u = np.empty(c)
+    y = np.empty(n)
+    prev = 0.0
+    est = 0.0
+    for _ in range(max_iter):
+        for i in range(c):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * x[j]
+            u[i] = s
+        y[:] = 0.0
+        for i in range(c):
+            ui = u[i]
+            if ui != 0.0:
+                for j in range(n):
+                    y[j] += ui * A[i, j]
+        nrm = 0.0
+        for j in range(n):
+            nrm += y[j] * y[j]
+        est = math.sqrt(nrm)
+        if not est > 0.0 or not est < np.inf:
+            return est
+        for j in range(n):
+            x[j] = y[j] / est
+        if abs(est - prev) <= tol * est:
+            break
+        prev = est
+    return est
+
+
+@_njit_sums
+def qp_box(
     p: np.ndarray,
+    w: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    Gw: np.ndarray,
-    hL: np.ndarray,
-    GL: np.ndarray,
-    tol: float,
+    G: np.ndarray,
+    h: np.ndarray,
     iters: int,
 ) -> np.ndarray:
-    """Return the dual ``lam`` (c,) after the FISTA iterations of `_qp_box`.
+    """Return `zonoreach.adjust.adjustment._qp_box` (compiled=False is the reference) as loops.
 
-    ``Gw = G / w`` (c, n), ``hL = h / L`` (c,), ``GL = G / L`` (c, n); stops when no dual
-    entry moves by more than ``tol``.
+    The scaled matrices, the step ``1 / L`` (`top_eigenvalue`), the dual FISTA iteration
+    (duals at zero skipped in the primal products) and the primal point.
     """
-    c, n = Gw.shape
+    c, n = G.shape
+    x = np.empty(n)
+    for j in range(n):
+        x[j] = min(max(p[j], lo[j]), hi[j])
+    if c == 0:
+        return x
+    Gw = np.empty((c, n))
+    A = np.empty((c, n))
+    for i in range(c):
+        for j in range(n):
+            g = G[i, j]
+            Gw[i, j] = g / w[j]
+            A[i, j] = g / math.sqrt(w[j])
+            if not abs(Gw[i, j]) < np.inf:
+                return x
+    L = top_eigenvalue(A, 1e-9, 100)
+    if not L > 0.0 or not L < np.inf:
+        return x
+    inv_L = 1.0 / L
+    tol = 1e-7 * inv_L
+    hL = h * inv_L
+    GL = G * inv_L
     lam = np.zeros(c)
     y = np.zeros(c)
     z = np.empty(n)
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        _primal(z, y, Gw, p, lo, hi)
+        z[:] = p
+        for i in range(c):
+            yi = y[i]
+            if yi != 0.0:
+                for j in range(n):
+                    z[j] += yi * Gw[i, j]
+        for j in range(n):
+            z[j] = min(max(z[j], lo[j]), hi[j])
         if _dual(lam_new, lam, y, hL, GL, z) <= tol:
             lam[:] = lam_new
             break
@@ -119,7 +192,217 @@ def qp_box_loop(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    return lam
+    x[:] = p
+    for i in range(c):
+        li = lam[i]
+        if li != 0.0:
+            for j in range(n):
+                x[j] += li * Gw[i, j]
+    for j in range(n):
+        x[j] = min(max(x[j], lo[j]), hi[j])
+    return x
+
+
+@_njit
+def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarray:
+    """Return rows ``i``, ``j`` of the matrices ``G[:, offsets[k]:offsets[k + 1]]``, zero
+    padded and stacked, (K, 2, P0): `zonoreach.adjust._checker.Checker._stack` of the
+    concatenated generators ``G`` (n, total)."""
+    K = offsets.shape[0] - 1
+    P0 = 0
+    for k in range(K):
+        P0 = max(P0, offsets[k + 1] - offsets[k])
+    out = np.zeros((K, 2, P0))
+    for k in range(K):
+        a = offsets[k]
+        for c in range(offsets[k + 1] - a):
+            out[k, 0, c] = G[i, a + c]
+            out[k, 1, c] = G[j, a + c]
+    return out
+
+
+@_njit_sums
+def linear_rows(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    keep_values: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
+
+    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
+    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
+    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
+    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
+    """
+    K, O = v.shape
+    n = pos_rows.shape[2]
+    G = np.empty((K * O, n))
+    h = np.empty(K * O)
+    c = 0
+    for k in range(K):
+        for o in range(O):
+            vk = v[k, o]
+            if not abs(vk) < np.inf:
+                continue
+            g0, g1 = grad[k, o, 0], grad[k, o, 1]
+            dot = 0.0
+            low = 0.0
+            for j in range(n):
+                gj = g0 * pos_rows[k, 0, j] + g1 * pos_rows[k, 1, j]
+                G[c, j] = gj
+                dot += gj * a[j]
+                low += gj * lo[j] if gj > 0 else gj * hi[j]
+            lv = min(level, vk) if keep_values else level
+            hc = lv - vk + dot
+            if low < hc:
+                h[c] = hc
+                c += 1
+    return G[:c].copy(), h[:c].copy()
+
+
+@_njit_sums
+def loss_grad(
+    v: np.ndarray, grad: np.ndarray, pos: np.ndarray, margin: float
+) -> tuple[float, np.ndarray]:
+    """Return the loss and ``dJ/dplan`` (flat) of `zonoreach.adjust.PlanProblem.loss_and_grad`.
+
+    ``J = sum max(0, 1 + margin - v)`` over the pairs of ``v`` (K, O); the gradient
+    ``-sum_o grad_ko`` (``grad`` (K, O, 2)) over the active pairs of each set, through the
+    position Jacobian ``pos`` (2 K, N m).
+    """
+    K, O = v.shape
+    gc = np.zeros(2 * K)
+    loss = 0.0
+    for k in range(K):
+        for o in range(O):
+            viol = 1.0 + margin - v[k, o]
+            if viol > 0:
+                loss += viol
+                gc[2 * k] -= grad[k, o, 0]
+                gc[2 * k + 1] -= grad[k, o, 1]
+    n = pos.shape[1]
+    g = np.zeros(n)
+    for r in range(2 * K):
+        x = gc[r]
+        if x != 0.0:
+            for j in range(n):
+                g[j] += x * pos[r, j]
+    return loss, g
+
+
+@_njit
+def boxes_apart(
+    lo_R: np.ndarray, hi_R: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray
+) -> np.ndarray:
+    """Return which boxes ``[lo_R[k], hi_R[k]]`` and ``[lo_O[o], hi_O[o]]`` are apart, (K, O).
+
+    ``lo_R[k, i] > hi_O[o, i]`` or ``lo_O[o, i] > hi_R[k, i]`` on some axis ``i`` (2-D
+    boxes): a pre-filter only (the reports' box proofs are NumPy's).
+    """
+    K, O = lo_R.shape[0], lo_O.shape[0]
+    out = np.zeros((K, O), dtype=np.bool_)
+    for k in range(K):
+        for o in range(O):
+            out[k, o] = (
+                lo_R[k, 0] > hi_O[o, 0]
+                or lo_O[o, 0] > hi_R[k, 0]
+                or lo_R[k, 1] > hi_O[o, 1]
+                or lo_O[o, 1] > hi_R[k, 1]
+            )
+    return out
+
+
+@_njit
+def polyak_step(
+    p: np.ndarray,
+    g: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mask: np.ndarray,
+    loss: float,
+    overshoot: float,
+) -> tuple[np.ndarray, float]:
+    """Return one projected Polyak step of `zonoreach.adjust.adjust_plan` and ``||g||^2``.
+
+    ``p``, ``g``, ``lo``, ``hi`` (K, m); rows with ``mask`` False and components pushing
+    against an active bound do not move (nor count in ``||g||^2``); with ``||g||^2 = 0``
+    the plan is returned unchanged.
+    """
+    K, m = p.shape
+    gm = np.zeros((K, m))
+    gn = 0.0
+    for k in range(K):
+        if not mask[k]:
+            continue
+        for i in range(m):
+            gi = g[k, i]
+            if (p[k, i] <= lo[k, i] and gi > 0) or (p[k, i] >= hi[k, i] and gi < 0):
+                continue
+            gm[k, i] = gi
+            gn += gi * gi
+    out = p.copy()
+    if gn == 0.0:
+        return out, gn
+    coef = overshoot * (loss / gn)
+    for k in range(K):
+        for i in range(m):
+            out[k, i] = min(max(p[k, i] - coef * gm[k, i], lo[k, i]), hi[k, i])
+    return out, gn
+
+
+@_njit_sums
+def center_boxes(
+    centers: np.ndarray,
+    full: np.ndarray,
+    abs_full: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sel: np.ndarray,
+    i: int,
+    j: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``C0`` (R, n) and the centre boxes ``c_lo``, ``c_hi`` (K, 2) of
+    `zonoreach.adjust._checker.Checker.problem` (the NumPy reference) as loops.
+
+    ``C0 = centers - full @ plan``; the centres of every plan in ``[lo, hi]`` (flat) lie
+    in ``C0 + full @ mid -/+ abs_full @ rad``; rows ``sel``, coordinates ``i``, ``j``.
+    A pre-filter's box (the reports re-prove in NumPy).
+    """
+    R, n = centers.shape
+    N = plan.shape[0]
+    C0 = np.empty((R, n))
+    c_mid = np.empty((R, n))
+    c_rad = np.empty((R, n))
+    for r in range(R):
+        for a in range(n):
+            row = r * n + a
+            s = 0.0
+            sm = 0.0
+            sr = 0.0
+            for h in range(N):
+                f = full[row, h]
+                s += f * plan[h]
+                sm += f * ((lo[h] + hi[h]) / 2.0)
+                sr += abs_full[row, h] * ((hi[h] - lo[h]) / 2.0)
+            C0[r, a] = centers[r, a] - s
+            c_mid[r, a] = C0[r, a] + sm
+            c_rad[r, a] = sr
+    K = sel.shape[0]
+    c_lo = np.empty((K, 2))
+    c_hi = np.empty((K, 2))
+    for k in range(K):
+        r = sel[k]
+        c_lo[k, 0] = c_mid[r, i] - c_rad[r, i]
+        c_lo[k, 1] = c_mid[r, j] - c_rad[r, j]
+        c_hi[k, 0] = c_mid[r, i] + c_rad[r, i]
+        c_hi[k, 1] = c_mid[r, j] + c_rad[r, j]
+    return C0, c_lo, c_hi
 
 
 @_njit
@@ -127,7 +410,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
     `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
-    generators flipped into angles ``[0, pi)``, stably sorted by angle, their unit normals
+    generators flipped into angles ``[0, pi)``, stably sorted by pseudo-angle, their unit normals
     (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
     x-radius for zero columns).
     """
@@ -149,7 +432,9 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             if gy < 0.0 or (gy == 0.0 and gx < 0.0):
                 gx, gy = -gx, -gy
             fx[j], fy[j] = gx, gy
-            ang[j] = math.atan2(gy, gx)
+            s = abs(gx) + gy  # the pseudo-angle of the NumPy reference
+            q = gy / s if s > 0.0 else 0.0
+            ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
         order = np.argsort(ang, kind="mergesort")
         tx = 0.0
@@ -162,7 +447,9 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
         for j in range(P):
             gx, gy = fx[order[j]], fy[order[j]]
             GR[k, 0, j], GR[k, 1, j] = gx, gy
-            norm = math.hypot(gx, gy)
+            norm = math.sqrt(gx * gx + gy * gy)  # np.hypot of the reference, to an ulp
+            if not (0.0 < norm < np.inf):  # zero, or the squares under/overflowed
+                norm = math.hypot(gx, gy)
             if norm == 0.0:
                 NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
                 dRR[k, j] = rx
@@ -208,7 +495,71 @@ def max_normal(
     return v, lx, ly
 
 
-@_njit
+@_njit_sums
+def plan_values(
+    C0: np.ndarray,
+    pos: np.ndarray,
+    plan: np.ndarray,
+    pairs: np.ndarray,
+    oc: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`zonoreach.adjust.PlanProblem.evaluate` of a gauge evaluator as one loop.
+
+    The position centres ``C = C0 + pos @ plan`` (``C0`` (2 K,), ``pos`` (2 K, N m), rows
+    ``2 k, 2 k + 1`` the two coordinates of set k), then `max_normal` of the A pairs
+    ``pairs`` (flat indices ``k O + o`` into (K, O); ``rows`` their k, ``oc`` (A, 2) their
+    obstacle centres, ``Nx``, ``Ny``, ``inv_den`` (A, J) their normals) scattered into
+    ``v`` (K, O), ``inf`` off the pairs, and ``grad = -lam`` (K, O, 2), zero off them.
+    ``den0`` (K O, J) marks zero denominators (``any0``: there are some), as in
+    `zonoreach.adjust.collision._max_normal_numpy`: such a normal gives ``inf`` unless
+    ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
+    """
+    R2, n = pos.shape
+    K = R2 // 2
+    C = np.empty(R2)
+    for i in range(R2):
+        s = 0.0
+        for j in range(n):
+            s += pos[i, j] * plan[j]
+        C[i] = C0[i] + s
+    J = Nx.shape[1]
+    O = oc.shape[0]
+    v = np.full((K, O), np.inf)
+    grad = np.zeros((K, O, 2))
+    for a in range(pairs.shape[0]):
+        p = pairs[a]
+        k, o = p // O, p % O
+        dx = oc[o, 0] - C[2 * k]
+        dy = oc[o, 1] - C[2 * k + 1]
+        best = -np.inf
+        jb = 0
+        pb = 0.0
+        for j in range(J):
+            proj = Nx[p, j] * dx + Ny[p, j] * dy
+            if any0 and den0[p, j]:
+                r = np.inf if proj != 0.0 else 0.0
+            else:
+                r = abs(proj) * inv_den[p, j]
+            if r != r:  # NaN: numpy's arg-max takes the first NaN
+                best, jb, pb = r, j, proj
+                break
+            if r > best:
+                best, jb, pb = r, j, proj
+        sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
+        if any0 and not abs(best) < np.inf:
+            sc = 0.0
+        v[k, o] = best
+        grad[k, o, 0] = -sc * Nx[p, jb]
+        grad[k, o, 1] = -sc * Ny[p, jb]
+    return v, grad
+
+
+@_njit_sums
 def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     """``sum_i |n . G[k, :, i]|``."""
     s = 0.0
@@ -217,7 +568,7 @@ def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     return s
 
 
-@_njit
+@_njit_sums
 def gauge_table(
     NR: np.ndarray,
     dRR: np.ndarray,
@@ -257,6 +608,24 @@ def gauge_table(
     return Nx, Ny, den
 
 
+@_njit
+def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Return ``1 / den`` (0 where ``den <= 0``), the mask ``den <= 0`` and whether it is set
+    anywhere: `zonoreach.adjust.collision.GaugeTable._finish` as one loop."""
+    flat = den.reshape(-1)
+    inv = np.zeros(flat.shape[0])
+    zero = np.zeros(flat.shape[0], dtype=np.bool_)
+    anyz = False
+    for i in range(flat.shape[0]):
+        d = flat[i]
+        if d > 0.0:
+            inv[i] = 1.0 / d
+        elif d <= 0.0:
+            zero[i] = True
+            anyz = True
+    return inv.reshape(den.shape), zero.reshape(den.shape), anyz
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -278,9 +647,32 @@ def available() -> bool:
     else:
         try:
             one = np.ones(1)
-            qp_box_loop(one, -one, one, np.ones((1, 1)), one, np.ones((1, 1)), 1e-9, 2)
+            qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
+            z = np.zeros(1, dtype=np.intp)
+            center_boxes(np.ones((1, 2)), np.ones((2, 1)), np.ones((2, 1)), one, -one, one, z, 0, 1)
+            r = np.ones((1, 2))
+            polyak_step(r, r, r - 1, r + 1, np.ones(1, dtype=np.bool_), 1.0, 2.0)
+            boxes_apart(np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)))
+            gauge_inverse(np.ones((1, 1, 1)))
+            stack_planes(np.ones((2, 2)), np.array([0, 2]), 0, 1)
+            loss_grad(np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((2, 1)), 0.1)
+            linear_rows(
+                np.ones((1, 1)), np.ones((1, 1, 2)), np.ones((1, 2, 1)), one, -one, one, 1.0, True
+            )
             max_normal(np.ones((1, 2)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)))
+            plan_values(
+                np.ones(2),
+                np.ones((2, 1)),
+                one,
+                np.zeros(1, dtype=np.intp),
+                np.ones((1, 2)),
+                np.ones((1, 1)),
+                np.ones((1, 1)),
+                np.ones((1, 1)),
+                np.zeros((1, 1), dtype=np.bool_),
+                False,
+            )
             u = np.ones((1, 1, 2))
             gauge_table(
                 u,

@@ -194,8 +194,62 @@ class PlanProblem:
         >>> v.shape, grad.shape, bool(v[-1, 0] < 1)
         ((5, 1), (5, 1, 2), True)
         """
+        memo = self.__dict__.get("_memo")
+        if memo is not None and memo[0].shape == plan.shape and np.array_equal(memo[0], plan):
+            return memo[1], memo[2]
+        v, grad = self._values(plan)
+        # The last evaluation is kept (the search evaluates the same plan more than once),
+        # read-only so that no caller can change it.
+        v.setflags(write=False)
+        grad.setflags(write=False)
+        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad))
+        return v, grad
+
+    def _values(
+        self, plan: FloatArray, compiled: bool | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """`evaluate` without the memo: compiled (`_kernels.plan_values`) when it can be."""
+        fast = self._fast() if compiled is None or compiled else None
+        if fast is not None:
+            flat = np.ascontiguousarray(plan, dtype=float).reshape(-1)
+            return _kernels.plan_values(fast[0], fast[1], flat, *fast[2:])  # type: ignore[no-any-return]
         C = self.centers(plan)[1:, list(self.dims)]
         return self.evaluator.values(C)
+
+    def _fast(self) -> tuple[Any, ...] | None:
+        """Return the arrays of the compiled evaluation (None: the NumPy route).
+
+        Gauge evaluators only; the pairs are those the box
+        pre-filter (``evaluator.skip``) leaves, so the entry is rebuilt if it changes.
+        """
+        ev = self.evaluator
+        hit = self.__dict__.get("_fast_arrays")
+        if hit is not None and hit[0] is ev.skip:
+            return hit[1]  # type: ignore[no-any-return]
+        out = None
+        gauge = ev.gauge
+        if (
+            ev.lp is None
+            and gauge is not None
+            and gauge.K == self.C0.shape[0] - 1
+            and len(self.dims) == 2
+            and _kernels.available()
+        ):
+            J = gauge._Nx.shape[2]
+            c = np.ascontiguousarray
+            out = (
+                c(self.C0[1:, list(self.dims)].reshape(-1)),
+                c(self._flat[1]),
+                np.flatnonzero(~ev.skip.ravel()),
+                c(gauge.obstacle_centers, dtype=float),
+                c(gauge._Nx).reshape(-1, J),
+                c(gauge._Ny).reshape(-1, J),
+                c(gauge._inv_den).reshape(-1, J),
+                c(gauge._den0).reshape(-1, J),
+                bool(gauge._any_den0),
+            )
+        object.__setattr__(self, "_fast_arrays", (ev.skip, out))
+        return out
 
     def loss_and_grad(
         self, plan: FloatArray, margin: float
@@ -232,6 +286,10 @@ class PlanProblem:
         (True, (5, 2), 0.0)
         """
         v, grad = self.evaluate(plan)
+        pos = self._flat[1]
+        if _kernels.available() and pos.flags.c_contiguous:
+            loss_c, g_flat = _kernels.loss_grad(v, grad, pos, float(margin))
+            return float(loss_c), g_flat.reshape(plan.shape), v
         viol = 1.0 + margin - v
         active = viol > 0
         loss = float(viol[active].sum())
@@ -336,6 +394,11 @@ def adjust_plan(
         else np.asarray(adjustable, dtype=bool)
     )
     best_p, best_loss, best_v = p, np.inf, -np.inf
+    c = np.ascontiguousarray
+    lo, hi = c(problem.lo, dtype=float), c(problem.hi, dtype=float)
+    compiled = _kernels.available() and p.shape == lo.shape and mask.shape == lo.shape[:1]
+    if compiled:
+        p, mask = c(p), c(mask, dtype=np.bool_)
     it = 0
     for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
         loss, g, v = problem.loss_and_grad(p, margin)
@@ -346,6 +409,12 @@ def adjust_plan(
             best_p, best_loss, best_v = p, loss, vmin
         if loss == 0.0 or it == max_iter:
             break
+        if compiled:
+            p_new, gn = _kernels.polyak_step(p, g, lo, hi, mask, loss, overshoot)
+            if gn == 0.0 or time.perf_counter() - t0 > time_budget:
+                break
+            p = p_new
+            continue
         g = g * mask[:, None]
         # Components pushing against an active bound cannot move: leave them out of the
         # step length so the free components take the whole Polyak step.
@@ -423,10 +492,15 @@ def plan_distance(plan: FloatArray, reference: FloatArray, scale: FloatArray) ->
     a, b = np.asarray(plan, dtype=float), np.asarray(reference, dtype=float)
     if a.shape != b.shape or a.ndim != 2:
         raise ValueError(f"plan and reference must have one shape (N, m), got {a.shape}, {b.shape}")
+    if not a.size:
+        return 0.0
     s = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    w = intervention_weights(a.shape[0])
-    d2 = float(w @ (((a - b) / s) ** 2).sum(axis=1))
-    return float(np.sqrt(d2 / (a.shape[1] * w.sum()))) if a.size else 0.0
+    N = a.shape[0]
+    diff = (a - b) / s
+    diff *= diff
+    # w = intervention_weights(N): N for row 0, 1 for the others (sum 2 N - 1).
+    d2 = float(N * diff[0].sum() + diff[1:].sum())
+    return math.sqrt(d2 / (a.shape[1] * (2 * N - 1)))
 
 
 def _qp_box(
@@ -443,44 +517,64 @@ def _qp_box(
 
     Accelerated projected gradient ascent (FISTA) on the dual of ``G x >= h``; the box
     stays in the primal, ``x(lam) = clip(p + G^T lam / w, lo, hi)``, and the step is
-    ``1 / L`` with ``L = ||G diag(w)^-1/2||_2^2``. Cost O(iters c n) for c constraints and
-    n variables. The result may violate ``G x >= h`` slightly (or much, if the constraints
-    are infeasible in the box): callers check it, or make it feasible by a ratio test.
-    The iteration runs compiled (`zonoreach.adjust._kernels`) when it can, else in NumPy
-    (``compiled=False`` forces the NumPy reference; None chooses).
+    ``1 / L`` with ``L = ||G diag(w)^-1/2||_2^2`` (`_top_eigenvalue`). Cost O(iters c n)
+    for c constraints and n variables. The result may violate ``G x >= h`` slightly (or
+    much, if the constraints are infeasible in the box): callers check it, or make it
+    feasible by a ratio test.
+    It runs compiled (`zonoreach.adjust._kernels.qp_box`, one call) when it can, else in
+    NumPy (``compiled=False`` forces the NumPy reference; None chooses).
     """
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        c = np.ascontiguousarray
+        return _kernels.qp_box(  # type: ignore[no-any-return]
+            c(p, dtype=float),
+            c(w, dtype=float),
+            c(lo, dtype=float),
+            c(hi, dtype=float),
+            c(G, dtype=float),
+            c(h, dtype=float),
+            int(iters),
+        )
     x = np.minimum(np.maximum(p, lo), hi)
     if G.shape[0] == 0:
         return x
     Gw = G / w
     if not np.isfinite(Gw).all():
         return x
-    # ||A||_2^2 of A = G diag(w)^-1/2: the largest eigenvalue of the smaller Gram matrix
-    # (a symmetric eigenproblem of size min(c, n), far cheaper than the SVD of A).
-    A = G / np.sqrt(w)
-    gram = A @ A.T if A.shape[0] <= A.shape[1] else A.T @ A
-    L = float(np.linalg.eigvalsh(gram)[-1])
+    L = _top_eigenvalue(G / np.sqrt(w))
     if not np.isfinite(L) or L <= 0.0:
         return x
     inv_L = 1.0 / L
     tol = 1e-7 * inv_L
     hL, GL = h * inv_L, G * inv_L  # lam_new = max(0, y + hL - GL x)
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
-        lam = _kernels.qp_box_loop(
-            np.ascontiguousarray(p, dtype=float),
-            np.ascontiguousarray(lo, dtype=float),
-            np.ascontiguousarray(hi, dtype=float),
-            np.ascontiguousarray(Gw),
-            np.ascontiguousarray(hL, dtype=float),
-            np.ascontiguousarray(GL),
-            tol,
-            int(iters),
-        )
-    else:
-        lam = _qp_box_dual(p, lo, hi, Gw, hL, GL, tol, iters)
+    lam = _qp_box_dual(p, lo, hi, Gw, hL, GL, tol, iters)
     return np.asarray(np.minimum(np.maximum(p + lam @ Gw, lo), hi))
+
+
+def _top_eigenvalue(A: FloatArray, tol: float = 1e-9, max_iter: int = 100) -> float:
+    """Return ``||A||_2^2``, the top eigenvalue of ``A^T A``, by the power iteration.
+
+    From the all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate
+    ``||A^T A x||`` changes by at most ``tol`` of itself (or ``max_iter`` rounds). The
+    estimate never exceeds the true value; on the filter's QPs it is exact to ~1e-10
+    after 3-11 rounds (an eigensolver of the Gram matrix costs 0.3 ms at 100 variables).
+    A low estimate only lengthens the dual step: the QP's answer is a candidate that its
+    callers check in every case.
+    """
+    x = np.full(A.shape[1], 1.0 / math.sqrt(A.shape[1]))
+    prev = est = 0.0
+    for _ in range(max_iter):
+        y = (A @ x) @ A
+        est = float(np.sqrt(y @ y))
+        if not 0.0 < est < np.inf:
+            return est
+        x = y / est
+        if abs(est - prev) <= tol * est:
+            break
+        prev = est
+    return est
 
 
 def _qp_box_dual(
@@ -529,13 +623,20 @@ class _Linearized:
 
 
 def _linearize(
-    problem: PlanProblem, at: FloatArray, level: float, scale: FloatArray, keep_values: bool
+    problem: PlanProblem,
+    at: FloatArray,
+    level: float,
+    scale: FloatArray,
+    keep_values: bool,
+    compiled: bool | None = None,
 ) -> _Linearized | None:
     """Return the QP of a `PlanProblem` linearised at ``at`` (None: no adjustable row).
 
     Pairs whose linear lower bound stays above the level for every plan in the boxes
     are redundant and left out. ``keep_values``: a pair below ``level`` at ``at`` keeps
-    its own value as level (so ``at`` itself is feasible).
+    its own value as level (so ``at`` itself is feasible). The rows are built compiled
+    (`zonoreach.adjust._kernels.linear_rows`) when they can be; ``compiled=False``
+    forces this NumPy reference.
     """
     static = _static_qp(problem, scale, at.shape)
     if static is None:
@@ -543,6 +644,20 @@ def _linearize(
     cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        G, h = _kernels.linear_rows(
+            np.ascontiguousarray(v, dtype=float),
+            np.ascontiguousarray(grad, dtype=float),
+            pos_rows,
+            np.ascontiguousarray(a),
+            lo,
+            hi,
+            float(level),
+            bool(keep_values),
+        )
+        return _Linearized(cols, w, lo, hi, G, h, a)
     ok = np.isfinite(v)
     k_idx = np.nonzero(ok)[0]
     rows = pos_rows[k_idx]  # (c, 2, n_free)
@@ -562,28 +677,67 @@ def _static_qp(
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
     """Return the plan-independent QP data of ``problem``: free entries, weights, boxes and
     the position Jacobian rows (K, 2, n_free); cached on the problem per ``scale``."""
+    cache: dict[Any, Any] = problem.__dict__.setdefault("_qp_static", {})
+    last = cache.get("last")
+    if (
+        last is not None
+        and last[0] is scale
+        and isinstance(scale, np.ndarray)
+        and not scale.flags.writeable
+    ):
+        return last[1]  # type: ignore[no-any-return]  # the same read-only scale
     sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    cache: dict[bytes, Any] = problem.__dict__.setdefault("_qp_static", {})
     key = sc.tobytes()
     if key in cache:
+        cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
+    boxes = _box_qp(problem.lo, problem.hi, sc, shape)
+    out = None
+    if boxes is not None:
+        cols = boxes[0]
+        pos = problem._flat[1][:, cols]
+        out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
+    cache[key] = out
+    cache["last"] = (scale, out)
+    return out
+
+
+_BOXES: dict[Any, Any] = {}
+
+
+def _box_qp(
+    lo: FloatArray, hi: FloatArray, sc: FloatArray, shape: tuple[int, ...]
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray] | None:
+    """Return the free entries, their weights and boxes of the QP (None: nothing is free).
+
+    They depend on the boxes and the scale only: read-only boxes (a filter's, the same
+    arrays step after step) are cached by identity (the entry keeps them alive).
+    """
+    key = (id(lo), id(hi), sc.tobytes(), shape)
+    hit = _BOXES.get(key)
+    if hit is not None and hit[0] is lo and hit[1] is hi:
+        return hit[2]  # type: ignore[no-any-return]
     K, m = shape
-    free = np.any(problem.lo < problem.hi, axis=1)
+    free = np.any(lo < hi, axis=1)
     out = None
     if free.any():
         cols = np.repeat(free, m)
         w_rows = np.zeros(K)
         w_rows[free] = intervention_weights(int(free.sum()))
         w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
-        pos = problem._flat[1][:, cols]
         out = (
             cols,
             w,
-            problem.lo.ravel()[cols],
-            problem.hi.ravel()[cols],
-            pos.reshape(-1, 2, pos.shape[1]),
+            np.ascontiguousarray(lo.ravel()[cols], dtype=float),
+            np.ascontiguousarray(hi.ravel()[cols], dtype=float),
         )
-    cache[key] = out
+    if out is not None:
+        for arr in out:
+            arr.setflags(write=False)  # shared by every problem of these boxes
+    if not lo.flags.writeable and not hi.flags.writeable:
+        if len(_BOXES) > 32:
+            _BOXES.clear()
+        _BOXES[key] = (lo, hi, out)
     return out
 
 

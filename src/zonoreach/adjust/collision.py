@@ -103,10 +103,11 @@ class TubeSide:
         """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
 
         No merging and no ``O(K P0^2)`` products: the generators are flipped into angles
-        ``[0, pi)`` and sorted, and the denominator of the normal ``n_j`` of generator
-        ``j`` is ``sum_i |n_j . g_i| = n_j . (T - 2 S_j)`` (T the sum of all generators,
-        S_j of those before ``j``: ``n_j . g_i`` is ``|g_i| sin(theta_i - theta_j)``, whose
-        sign is that of ``theta_i - theta_j``). Cost ``O(K P0 log P0)``. A rounding error
+        ``[0, pi)`` and stably sorted by a pseudo-angle (monotone in the angle), and the
+        denominator of the normal ``n_j`` of generator ``j`` is ``sum_i |n_j . g_i| =
+        n_j . (T - 2 S_j)`` (T the sum of all generators, S_j of those before ``j``:
+        ``n_j . g_i`` is ``|g_i| sin(theta_i - theta_j)``, whose sign is that of
+        ``theta_i - theta_j``). Cost ``O(K P0 log P0)``. A rounding error
         in a denominator changes ``v*`` by rounding only; the proofs never rely on it
         (`GaugeTable.certify` re-sums ``|A^T lam|`` over the generators as given). Zero
         (padding) columns get the x-axis as normal, a duplicate of an axis candidate.
@@ -127,7 +128,11 @@ class TubeSide:
         flip = (gy < 0) | ((gy == 0) & (gx < 0))
         sign = np.where(flip, -1.0, 1.0)
         fx, fy = gx * sign, gy * sign
-        order = np.argsort(np.arctan2(fy, fx), axis=1, kind="stable")
+        # A pseudo-angle, monotone in the angle on [0, pi] (one division, no arctan):
+        # fy / (|fx| + fy) on the right half-plane, 2 - that on the left; zero columns 0.
+        s = np.abs(fx) + fy
+        q = np.divide(fy, s, out=np.zeros_like(s), where=s > 0)
+        order = np.argsort(np.where(fx >= 0, q, 2.0 - q), axis=1, kind="stable")
         sx, sy = np.take_along_axis(fx, order, 1), np.take_along_axis(fy, order, 1)
         norm = np.hypot(sx, sy)
         zero = norm == 0
@@ -290,7 +295,9 @@ class GaugeTable:
             self._Nx, self._Ny, den = _kernels.gauge_table(
                 c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
             )
-            self._finish(den)
+            self._den = den
+            self._inv_den, self._den0, any0 = _kernels.gauge_inverse(den)
+            self._any_den0 = bool(any0)
             return
         # Denominators sum_i |n . g_i| over both generator sets, split by where n comes from.
         dRO = np.abs(NR[:, None] @ GO0[None]).sum(axis=3)  # (K, O, P)
@@ -964,7 +971,13 @@ class PairEvaluator:
         ev._hulls = hulls
         lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
         lo_O, hi_O = hulls
-        ev.skip = np.any((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None]), axis=2)
+        if _kernels.available():  # a pre-filter of the search (never a report's proof)
+            c = np.ascontiguousarray
+            ev.skip = _kernels.boxes_apart(c(lo_R), c(hi_R), c(lo_O), c(hi_O))
+        else:
+            ev.skip = np.asarray(
+                ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
+            )
         ev._subset = None
         if gauge is None and ev.O:
             gauge = GaugeTable._from_sides(side, obstacle_side)
@@ -1302,11 +1315,22 @@ def evaluate_report(
     (a filter reuses one across plans, whose tubes share their generators). Pairs whose box
     hulls are disjoint at the actual centres are proven disjoint without an LP.
     """
+    return _evaluate_report(evaluator, tube, steps, dims)[0]
+
+
+def _evaluate_report(
+    evaluator: PairEvaluator,
+    tube: ReachTube,
+    steps: NDArray[np.intp],
+    dims: tuple[int, ...],
+) -> tuple[CollisionReport, tuple[FloatArray, FloatArray] | None]:
+    """`evaluate_report`, and the sets' outward-rounded box hulls (K, 2) it proved with
+    (None without obstacles)."""
     K, O = len(steps), evaluator.O
     # The sets' own centres: the report, and `CollisionReport.verify`, are about the sets.
     centers = np.array([tube.sets[int(k)].center for k in steps])[:, list(dims)].reshape(K, 2)
     if O == 0:
-        return CollisionReport(
+        empty = CollisionReport(
             v=np.zeros((K, 0)),
             grad=np.zeros((K, 0, 2)),
             steps=steps,
@@ -1316,6 +1340,7 @@ def evaluate_report(
             _sets=tube.sets,
             _obstacles=evaluator.obstacles,
         )
+        return empty, None
     saved = evaluator.skip
     # Box hulls apart at the actual centres (rounded outwards): a proof without an LP or a
     # certificate. LP pairs so proven are not solved ("box"); gauge pairs keep their v*.
@@ -1339,7 +1364,7 @@ def evaluate_report(
         v, grad, lam, meth, proven = evaluator._evaluate(centers, certify=True, boxed=boxed)
     finally:
         evaluator.skip = saved
-    return CollisionReport(
+    report = CollisionReport(
         v=readonly(v),
         grad=readonly(grad),
         steps=frozen(np.asarray(steps, dtype=np.intp)),
@@ -1350,3 +1375,4 @@ def evaluate_report(
         _obstacles=evaluator.obstacles,
         _proven=frozen(proven),
     )
+    return report, (lo_R, hi_R)
