@@ -133,6 +133,38 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
 
 
 @_njit_sums
+def _primal(
+    x: np.ndarray, p: np.ndarray, lam: np.ndarray, Gw: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> None:
+    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero skipped)."""
+    c, n = Gw.shape
+    x[:] = p
+    for i in range(c):
+        li = lam[i]
+        if li != 0.0:
+            for j in range(n):
+                x[j] += li * Gw[i, j]
+    for j in range(n):
+        x[j] = min(max(x[j], lo[j]), hi[j])
+
+
+@_njit_sums
+def _scaled(G: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout."""
+    c, n = G.shape
+    Gw = np.empty((c, n))
+    A = np.empty((c, n))
+    for i in range(c):
+        for j in range(n):
+            g = G[i, j]
+            Gw[i, j] = g / w[j]
+            A[i, j] = g / math.sqrt(w[j])
+            if not abs(Gw[i, j]) < np.inf:
+                return Gw, A, False
+    return Gw, A, True
+
+
+@_njit_sums
 def qp_box(
     p: np.ndarray,
     w: np.ndarray,
@@ -144,8 +176,8 @@ def qp_box(
 ) -> np.ndarray:
     """Return `zonoreach.adjust.adjustment._qp_box` (compiled=False is the reference) as loops.
 
-    The scaled matrices, the step ``1 / L`` (`top_eigenvalue`), the dual FISTA iteration
-    (duals at zero skipped in the primal products) and the primal point.
+    The scaled matrices (`_scaled`), the step ``1 / L`` (`top_eigenvalue`), the dual FISTA
+    iteration and the primal point (`_primal`, duals at zero skipped in the products).
     """
     c, n = G.shape
     x = np.empty(n)
@@ -153,15 +185,9 @@ def qp_box(
         x[j] = min(max(p[j], lo[j]), hi[j])
     if c == 0:
         return x
-    Gw = np.empty((c, n))
-    A = np.empty((c, n))
-    for i in range(c):
-        for j in range(n):
-            g = G[i, j]
-            Gw[i, j] = g / w[j]
-            A[i, j] = g / math.sqrt(w[j])
-            if not abs(Gw[i, j]) < np.inf:
-                return x
+    Gw, A, finite = _scaled(G, w)
+    if not finite:
+        return x
     L = top_eigenvalue(A, 1e-9, 100)
     if not L > 0.0 or not L < np.inf:
         return x
@@ -175,14 +201,7 @@ def qp_box(
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        z[:] = p
-        for i in range(c):
-            yi = y[i]
-            if yi != 0.0:
-                for j in range(n):
-                    z[j] += yi * Gw[i, j]
-        for j in range(n):
-            z[j] = min(max(z[j], lo[j]), hi[j])
+        _primal(z, p, y, Gw, lo, hi)
         if _dual(lam_new, lam, y, hL, GL, z) <= tol:
             lam[:] = lam_new
             break
@@ -192,14 +211,7 @@ def qp_box(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    x[:] = p
-    for i in range(c):
-        li = lam[i]
-        if li != 0.0:
-            for j in range(n):
-                x[j] += li * Gw[i, j]
-    for j in range(n):
-        x[j] = min(max(x[j], lo[j]), hi[j])
+    _primal(x, p, lam, Gw, lo, hi)
     return x
 
 
