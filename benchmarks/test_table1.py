@@ -191,7 +191,8 @@ def write_table() -> None:
     lines = [
         "Times on this 2-core machine; paper: i5-1235U. `covered`: the checked tube stays",
         "within the data (SPEC.md §3c). Models: `lifted` = LiftedReach (the default),",
-        "`scheduled` = ScheduledReach (affine fits per heading window).",
+        "`scheduled` = zonoreach.experimental.ScheduledReach (affine fits per heading window;",
+        "its tubes leave the data here, so its steps end in the backup: kept for comparison).",
         "",
         "Each filter step: its time and what it did.",
         "",
