@@ -21,11 +21,12 @@ reference), with one `CompiledPathWarning`.
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from typing import Any
 
 import numpy as np
+
+from zonoreach._compiled import CompiledPathWarning, disabled_reason
 
 __all__ = [
     "CompiledPathWarning",
@@ -64,10 +65,6 @@ except Exception as exc:  # ImportError, or a numba broken against this numpy
     _njit_sums = _njit
 
     _IMPORT_ERROR = exc
-
-
-class CompiledPathWarning(RuntimeWarning):
-    """The compiled adjustment kernel is unavailable: the QP runs in NumPy (slower)."""
 
 
 @_njit_sums
@@ -651,12 +648,10 @@ def available() -> bool:
     ok = _STATUS.get("ok")
     if ok is not None:
         return bool(ok)
-    reason = None
-    if os.environ.get("ZONOREACH_NO_NUMBA"):
-        reason = "ZONOREACH_NO_NUMBA is set"
-    elif _IMPORT_ERROR is not None or numba is None:
+    reason = disabled_reason()
+    if reason is None and (_IMPORT_ERROR is not None or numba is None):
         reason = f"numba could not be imported ({_IMPORT_ERROR!r})"
-    else:
+    if reason is None:
         try:
             one = np.ones(1)
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)

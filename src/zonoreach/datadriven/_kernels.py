@@ -21,11 +21,12 @@ code).
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Any
 
 import numpy as np
+
+from zonoreach._compiled import CompiledPathWarning, disabled_reason
 
 __all__ = ["CompileError", "CompiledPathWarning", "compile_seconds", "load"]
 
@@ -40,10 +41,6 @@ def _njit(f: Any) -> Any:
 _KERNELS: list[str] = []
 #: The compiled dispatchers, by name, once `load` made them.
 _JIT: dict[str, Any] = {}
-
-
-class CompiledPathWarning(RuntimeWarning):
-    """The compiled reach kernels are unavailable: `LiftedReach.reach` uses NumPy (slower)."""
 
 
 class CompileError(RuntimeError):
@@ -954,11 +951,9 @@ def load() -> None:
         raise CompileError(_STATUS["error"])
     if _STATUS.get("ok"):
         return
-    reason = None
+    reason = disabled_reason()
     t = time.perf_counter()
-    if os.environ.get("ZONOREACH_NO_NUMBA"):
-        reason = "ZONOREACH_NO_NUMBA is set"
-    else:
+    if reason is None:
         try:
             numba = _import_numba()
         except Exception as exc:  # ImportError, or a numba broken against this numpy
