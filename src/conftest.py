@@ -6,7 +6,9 @@ the docstring named below, and the examples that use a fixture say so in a comme
 
 - ``integrator_model`` and ``wall`` (and ``Zonotope``), for `zonoreach.adjust`: a planar
   single integrator ``x+ = x + 0.1 u`` (fitted from 40 random transitions) and a wall
-  0.4 m ahead of the origin (recipe: `SafetyFilter`'s class docstring).
+  0.4 m ahead of the origin (recipe: `SafetyFilter`'s class docstring);
+  ``wall_problem()`` returns a fresh `PlanProblem` of the integrator's 5-step tube from a
+  2 cm box against that wall, plans in ``[-1, 1]`` (recipe: `PlanProblem`'s class docstring).
 - ``linear_model``: a `LipschitzReach` fitted to 80 noisy transitions of the 2-state,
   1-input ``x+ = A x + B u`` with ``A = [[1, 0.1], [0, 0.9]]``, ``B = [[0], [0.1]]``
   (recipe: `LipschitzReach`'s class docstring); ``linear_system`` is that system, noise-free,
@@ -51,6 +53,28 @@ def _integrator_world(doctest_namespace: dict) -> None:
     )
     doctest_namespace["wall"] = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
     doctest_namespace["Zonotope"] = Zonotope
+    doctest_namespace["wall_problem"] = lambda: _wall_problem(
+        doctest_namespace["integrator_model"], doctest_namespace["wall"]
+    )
+
+
+def _wall_problem(model: Any, wall: Any) -> Any:
+    """A fresh `PlanProblem` of the integrator's 5-step tube from a 2 cm box against the wall
+    (recipe: `PlanProblem`'s class docstring)."""
+    from zonoreach.adjust.adjustment import PlanProblem
+    from zonoreach.adjust.collision import PairEvaluator
+    from zonoreach.sets import Zonotope
+
+    zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
+    ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
+    return PlanProblem(
+        C0=zero.centers,
+        J=zero.jacobians,
+        lo=np.full((5, 2), -1.0),
+        hi=np.full((5, 2), 1.0),
+        evaluator=ev,
+        dims=(0, 1),
+    )
 
 
 def _linear_model() -> Any:

@@ -153,15 +153,10 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust.collision import PairEvaluator
-        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
         >>> straight = np.tile([1.0, 0.0], (5, 1))
         >>> bool(np.allclose(problem.centers(straight),
-        ...     model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), straight).centers))
+        ...     integrator_model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), straight).centers))
         True
         """
         return np.asarray(self.C0 + (self._flat[0] @ plan.ravel()).reshape(self.C0.shape))
@@ -183,12 +178,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust.collision import PairEvaluator
-        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
         >>> straight = np.tile([1.0, 0.0], (5, 1))
         >>> v, grad = problem.evaluate(straight)
         >>> v.shape, grad.shape, bool(v[-1, 0] < 1)
@@ -274,12 +264,7 @@ class PlanProblem:
 
         Examples
         --------
-        >>> from zonoreach.adjust.collision import PairEvaluator
-        >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-        >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-        >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-        >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-        ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+        >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
         >>> straight = np.tile([1.0, 0.0], (5, 1))
         >>> loss, g, v = problem.loss_and_grad(straight, 0.02)
         >>> bool(loss > 0), g.shape, problem.loss_and_grad(np.zeros((5, 2)), 0.02)[0]
@@ -373,12 +358,7 @@ def adjust_plan(
     --------
     Steer the plan of `PlanProblem`'s example around the wall:
 
-    >>> from zonoreach.adjust.collision import PairEvaluator
-    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
     >>> straight = np.tile([1.0, 0.0], (5, 1))
     >>> res = adjust_plan(problem, straight, time_budget=1.0)
     >>> res.success, bool(res.min_v > 1), res.plan.shape
@@ -788,12 +768,7 @@ def linearized_plan(
     The wall of `PlanProblem`'s example, and a plan that clips its corner: the QP turns
     the plan a little more and slows it a little, and every ``v*`` then exceeds 1:
 
-    >>> from zonoreach.adjust.collision import PairEvaluator
-    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
     >>> corner = np.tile([1.0, 0.5], (5, 1))
     >>> bool(problem.evaluate(corner)[0].min() > 1)
     False
@@ -862,12 +837,7 @@ def closest_safe_plan(
     The wall of `PlanProblem`'s example: the gradient's safe plan backs away from the
     wall; the closest safe plan still drives towards it, slower:
 
-    >>> from zonoreach.adjust.collision import PairEvaluator
-    >>> model = integrator_model  # x+ = x + 0.1 u, and a wall 0.4 m ahead (src/conftest.py)
-    >>> zero = model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), np.zeros((5, 2)))
-    >>> ev = PairEvaluator([G[:2] for G in zero.generators[1:]], wall)
-    >>> problem = PlanProblem(C0=zero.centers, J=zero.jacobians, lo=np.full((5, 2), -1.0),
-    ...     hi=np.full((5, 2), 1.0), evaluator=ev, dims=(0, 1))
+    >>> problem = wall_problem()  # PlanProblem's example: the integrator and the wall
     >>> straight = np.tile([1.0, 0.0], (5, 1))
     >>> safe = adjust_plan(problem, straight, time_budget=1.0).plan
     >>> near = closest_safe_plan(problem, straight, safe, level=1.02, scale=np.full(2, 2.0))
