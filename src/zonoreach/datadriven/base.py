@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -35,6 +35,9 @@ from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS
+
+if TYPE_CHECKING:
+    from zonoreach.datadriven.reach import ReachTube
 
 __all__ = ["CoverageSpec", "FitSettings", "ReachModelBase", "validate_fit"]
 
@@ -231,12 +234,13 @@ class CoverageSpec:
 class ReachModelBase:
     """Base class of the reach models: coverage, caching and capabilities written once.
 
-    A model derives from it and provides ``n_states``, ``n_inputs``, ``reach(R0, plan)``
-    and ``center_jacobians(centers, plan)``. Models whose attributes follow the common
-    names (``invariant_dims``, ``unit_dims``, ``input_halfwidth``, ``regressor_lo``,
+    A model derives from it and provides ``n_states``, ``reach(R0, plan)`` and
+    ``center_jacobians(centers, plan)``, whose contracts (parameters, shapes, errors) are
+    documented here once. Models whose attributes follow the common names
+    (``invariant_dims``, ``unit_dims``, ``input_halfwidth``, ``regressor_lo``,
     ``regressor_hi``, ``samples``, ``coverage_radius``, ``input_gap``; optionally
-    ``max_cells``) get `regressor_dims` and `coverage` for free; others override
-    `_coverage_spec`.
+    ``max_cells``) get `n_inputs`, `regressor_dims` and `coverage` for free; others
+    override `_coverage_spec`.
 
     Attributes
     ----------
@@ -256,8 +260,9 @@ class ReachModelBase:
 
     @property
     def n_inputs(self) -> int:
-        """Input dimension m."""
-        raise NotImplementedError(f"{type(self).__name__} must define n_inputs")
+        """Input dimension m (the length of ``input_halfwidth``)."""
+        me: Any = self
+        return int(me.input_halfwidth.shape[0])
 
     @property
     def regressor_dims(self) -> tuple[int, ...]:
@@ -265,15 +270,64 @@ class ReachModelBase:
         me: Any = self
         return tuple(i for i in range(self.n_states) if i not in me.invariant_dims)
 
+    def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
+        """Return the reach tube of ``plan`` from the initial set ``R0``.
+
+        The contract every model's ``reach`` keeps (`zonoreach.datadriven.ReachModel`);
+        each model says what else its tube holds (generators, ``model``, ``jacobians``).
+
+        Parameters
+        ----------
+        R0 : Zonotope
+            Initial set in R^n, e.g. ``Zonotope.box(x_k, eps_x0)``.
+        plan : array_like, shape (N, m)
+            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+
+        Returns
+        -------
+        ReachTube
+            ``N + 1`` sets ``R_0 = R0, R_1, .., R_N`` with their centres, the centre
+            Jacobians and the tube's coverage by the data.
+
+        Raises
+        ------
+        TypeError
+            ``R0`` is not a Zonotope.
+        ValueError
+            ``R0`` of the wrong dimension, or ``plan`` of the wrong shape or not finite.
+        """
+        raise NotImplementedError(f"{type(self).__name__} must define reach")
+
+    def _check_initial(self, R0: Any) -> None:
+        """Raise the errors of `reach` for an initial set that is not a Zonotope in R^n."""
+        if not isinstance(R0, Zonotope):
+            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
+        if R0.dim != self.n_states:
+            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+
     def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h`` at the tube centres, shape (N + 1, N, n, m).
+
+        The one signature of every model (an affine model's Jacobians do not depend on
+        where they are taken, so it accepts None for ``centers``).
 
         Parameters
         ----------
         centers : array_like, shape (N + 1, n), or None
             Linearisation points (the tube centres); models whose Jacobians do not
-            depend on them (affine) accept None.
+            depend on them (affine) accept None, and check the shape when given.
         plan : array_like, shape (N, m)
+            Nominal inputs.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, N, n, m)
+            Zero for ``h >= k`` (a centre does not depend on later inputs).
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes or non-finite entries.
         """
         raise NotImplementedError(f"{type(self).__name__} has no center_jacobians")
 

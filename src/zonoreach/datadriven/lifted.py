@@ -328,7 +328,8 @@ def enclose_features(
     Raises
     ------
     ValueError, TypeError
-        Bad shapes, NaN/inf, or feature indices outside ``[0, d)``.
+        ``center`` or ``generators`` of the wrong shape or not finite, or ``features``
+        that `feature_matrix` refuses for ``d`` regressors.
 
     Examples
     --------
@@ -1328,11 +1329,6 @@ class LiftedReach(ReachModelBase):
         return int(self.M.shape[0])
 
     @property
-    def n_inputs(self) -> int:
-        """Input dimension m."""
-        return int(self.input_halfwidth.shape[0])
-
-    @property
     def eps_factor(self) -> FloatArray:
         """``L`` (sound form) or ``L / 2`` (paper form): ``eps = eps_factor * radius``."""
         return np.asarray(self.L if self.lipschitz == "sound" else self.L / 2.0)
@@ -1676,12 +1672,7 @@ class LiftedReach(ReachModelBase):
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return the reach tube of ``plan`` from the initial set ``R0``.
 
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n.
-        plan : array_like, shape (N, m)
-            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+        Parameters and errors as in `ReachModelBase.reach`.
 
         Returns
         -------
@@ -1689,11 +1680,6 @@ class LiftedReach(ReachModelBase):
             ``N + 1`` sets (reduced to ``order``), ``plan_invariant_generators=False``,
             ``model=None`` (the centres are not affine in the plan), and ``jacobians`` from
             the centre-only chain rule (`center_jacobians`).
-
-        Raises
-        ------
-        TypeError, ValueError
-            ``R0`` not a Zonotope of dimension n, or a bad plan.
 
         Examples
         --------
@@ -1875,12 +1861,6 @@ class LiftedReach(ReachModelBase):
             coverage=coverage,
         )
 
-    def _check_initial(self, R0: Any) -> None:
-        if not isinstance(R0, Zonotope):
-            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
-        if R0.dim != self.n_states:
-            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
-
     def _reference_reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return `reach` computed step by step with the generic, validating functions.
 
@@ -1919,20 +1899,8 @@ class LiftedReach(ReachModelBase):
         affine-arithmetic centre shift (which depends on the generators) is left out: this
         is the centre-only chain rule of SPEC.md §3.5b.
 
-        Parameters
-        ----------
-        centers : array_like, shape (N + 1, n)
-            Linearisation points (the tube centres).
-        plan : array_like, shape (N, m)
-
-        Returns
-        -------
-        ndarray, shape (N + 1, N, n, m)
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or non-finite entries.
+        Parameters, returns and errors as in `ReachModelBase.center_jacobians`, with the
+        centres required (the Jacobians depend on them).
 
         Examples
         --------

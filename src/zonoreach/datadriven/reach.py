@@ -892,25 +892,10 @@ class LipschitzReach(ReachModelBase):
     def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = M_x^(k-1-h) M_u`` (h < k), shape (N+1, N, n, m).
 
-        The affine model's Jacobians do not depend on the linearisation points: only
-        the horizon ``N`` of ``plan`` matters (the signature is every model's).
-
-        Parameters
-        ----------
-        centers : array_like, shape (N + 1, n), or None
-            Tube centres (checked for shape when given, otherwise unused).
-        plan : array_like, shape (N, m)
-            Nominal inputs.
-
-        Returns
-        -------
-        ndarray, shape (N + 1, N, n, m)
-            Read-only; zero for ``h >= k``.
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or non-finite entries.
+        Parameters, returns and errors as in `ReachModelBase.center_jacobians`. The
+        affine model's Jacobians do not depend on the linearisation points: only the
+        horizon ``N`` of ``plan`` matters, and the array returned is read-only (cached
+        per horizon).
 
         Examples
         --------
@@ -933,24 +918,14 @@ class LipschitzReach(ReachModelBase):
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return the reach tube of ``plan`` from the initial set ``R0``.
 
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n, e.g. ``Zonotope.box(x_k, eps_x0)``.
-        plan : array_like, shape (N, m)
-            Nominal inputs; each step uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+        Parameters and errors as in `ReachModelBase.reach`.
 
         Returns
         -------
         ReachTube
-            ``N + 1`` sets, each with at most ``order * n`` generators after reduction.
-
-        Raises
-        ------
-        TypeError
-            If ``R0`` is not a Zonotope.
-        ValueError
-            If ``R0`` has the wrong dimension or ``plan`` the wrong shape.
+            ``N + 1`` sets, each with at most ``order * n`` generators after reduction;
+            their generators do not depend on the plan (`tube_generators`, cached), and
+            the centres follow the affine model ``tube.model``.
 
         Examples
         --------
@@ -966,10 +941,7 @@ class LipschitzReach(ReachModelBase):
         >>> bool(tube.sets[-1].contains(x))
         True
         """
-        if not isinstance(R0, Zonotope):
-            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
-        if R0.dim != self.n_states:
-            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        self._check_initial(R0)
         P = as_plan(plan, self.n_inputs)
         gens, radii = self._generators(R0.generators, P.shape[0])
         C = self._centers(R0.center, P)

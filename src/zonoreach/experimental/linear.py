@@ -340,12 +340,7 @@ class LinearDataDrivenReach(ReachModelBase):
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return the reach tube of ``plan`` from ``R0``: ``R_{k+1} = M_Sigma (R_k x U_k) + W``.
 
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n.
-        plan : array_like, shape (N, m)
-            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+        Parameters and errors as in `ReachModelBase.reach`.
 
         Returns
         -------
@@ -357,11 +352,6 @@ class LinearDataDrivenReach(ReachModelBase):
             far the tube leaves the data's box hull with tolerance ``inf``: under the
             linearity assumption ``M_Sigma`` holds everywhere.
 
-        Raises
-        ------
-        TypeError, ValueError
-            On a wrong R0 type/dimension or a plan of the wrong shape.
-
         Examples
         --------
         >>> A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
@@ -371,10 +361,7 @@ class LinearDataDrivenReach(ReachModelBase):
         >>> len(tube), bool(tube.sets[3].contains(x)), tube.coverage.covered
         (4, True, True)
         """
-        if not isinstance(R0, Zonotope):
-            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
-        if R0.dim != self.n_states:
-            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        self._check_initial(R0)
         P = as_plan(plan, self.n_inputs)
         N, n, m = P.shape[0], self.n_states, self.n_inputs
         hw = self.input_halfwidth
@@ -404,22 +391,8 @@ class LinearDataDrivenReach(ReachModelBase):
     def centers(self, c0: Any, plan: Any) -> FloatArray:
         """Return the tube centres ``c_0 .. c_N``, ``c_{j+1} = c_w + A_hat c_j + B_hat u_j``.
 
-        Parameters
-        ----------
-        c0 : array_like, shape (n,)
-            Centre of ``R_0``.
-        plan : array_like, shape (N, m)
-            Nominal inputs.
-
-        Returns
-        -------
-        ndarray, shape (N + 1, n)
-            The centres, equal to those of `reach`.
-
-        Raises
-        ------
-        ValueError
-            On wrong shapes or non-finite entries.
+        Parameters, returns and errors as in `LipschitzReach.centers`; the centres are
+        those of `reach`.
 
         Examples
         --------
@@ -441,17 +414,9 @@ class LinearDataDrivenReach(ReachModelBase):
     def center_jacobians(self, centers: Any, plan: Any) -> FloatArray:
         """Return ``J[k, h] = dc_k/du_h = A_hat^(k-1-h) B_hat`` (h < k), shape (N+1, N, n, m).
 
-        Parameters
-        ----------
-        centers : array_like, shape (N + 1, n), or None
-            Tube centres (checked for shape when given; the Jacobians do not depend on
-            them).
-        plan : array_like, shape (N, m)
-
-        Returns
-        -------
-        ndarray, shape (N + 1, N, n, m)
-            Read-only; zero for ``h >= k``.
+        Parameters, returns and errors as in `ReachModelBase.center_jacobians`; as for
+        the affine `LipschitzReach`, only the horizon of ``plan`` matters and the array is
+        read-only (cached per horizon).
 
         Examples
         --------

@@ -377,25 +377,14 @@ class ScheduledReach(ReachModelBase):
 
         If that tube leaves its window's data (``tube.coverage.covered`` is False), the
         window nearest the mean heading of the tube's centres is tried, and the covered
-        tube (else the first one) is returned.
-
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n.
-        plan : array_like, shape (N, m)
-            Nominal inputs.
+        tube (else the first one) is returned. Parameters and errors as in
+        `ReachModelBase.reach`.
 
         Returns
         -------
         ReachTube
             As `LipschitzReach.reach`: plan-invariant generators and the window's affine
             model in ``tube.model``.
-
-        Raises
-        ------
-        TypeError, ValueError
-            As `LipschitzReach.reach`.
 
         Examples
         --------
@@ -412,10 +401,7 @@ class ScheduledReach(ReachModelBase):
         >>> all(inside), tube.coverage.covered
         (True, True)
         """
-        if not isinstance(R0, Zonotope):
-            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
-        if R0.dim != self.n_states:
-            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        self._check_initial(R0)
         first = self._nearest(self.heading(R0.center))
         tube = self._reach_with(first, R0, plan)
         if tube.coverage.covered:
@@ -698,11 +684,6 @@ class LocalReach(ReachModelBase):
         return int(self.targets.shape[0])
 
     @property
-    def n_inputs(self) -> int:
-        """Input dimension m."""
-        return int(self.input_halfwidth.shape[0])
-
-    @property
     def n_samples(self) -> int:
         """Number of samples T."""
         return int(self.samples.shape[1])
@@ -960,10 +941,7 @@ class LocalReach(ReachModelBase):
     def _run(
         self, R0: Zonotope, plan: Any, keep_steps: bool
     ) -> tuple[ReachTube, tuple[LocalStep, ...]]:
-        if not isinstance(R0, Zonotope):
-            raise TypeError(f"R0 must be a Zonotope, got {type(R0).__name__}")
-        if R0.dim != self.n_states:
-            raise ValueError(f"R0 must have dimension {self.n_states}, got {R0.dim}")
+        self._check_initial(R0)
         P = as_plan(as_float_array(plan, "plan"), self.n_inputs)
         if self.unit_dims:
             norms = np.hypot(*R0.center[list(self.unit_dims)])
@@ -1109,12 +1087,7 @@ class LocalReach(ReachModelBase):
     def reach(self, R0: Zonotope, plan: Any) -> ReachTube:
         """Return the reach tube of ``plan`` from ``R0``, with a local fit at every step.
 
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n, e.g. ``Zonotope.box(x_k, eps_x0)``.
-        plan : array_like, shape (N, m)
-            Nominal inputs; step j uses ``U_j = <plan[j], diag(input_halfwidth)>``.
+        Parameters as in `ReachModelBase.reach`.
 
         Returns
         -------
@@ -1126,10 +1099,8 @@ class LocalReach(ReachModelBase):
 
         Raises
         ------
-        TypeError
-            ``R0`` is not a Zonotope.
-        ValueError
-            ``R0`` of the wrong dimension, a bad plan, or a step with fewer than
+        TypeError, ValueError
+            As `ReachModelBase.reach`; also a ValueError for a step with fewer than
             ``min_samples`` samples near it (the message names the step and the count).
 
         Examples
@@ -1148,12 +1119,7 @@ class LocalReach(ReachModelBase):
     def local_fits(self, R0: Zonotope, plan: Any) -> tuple[LocalStep, ...]:
         """Return the local fit of every step of ``reach(R0, plan)`` (for diagnostics).
 
-        Parameters
-        ----------
-        R0 : Zonotope
-            Initial set in R^n.
-        plan : array_like, shape (N, m)
-            Nominal inputs.
+        ``R0`` and ``plan`` as in `reach`.
 
         Returns
         -------
