@@ -117,3 +117,22 @@ def test_affine_jacobians_ignore_the_centres_but_check_their_shape() -> None:
     bump[1, 0] = 1e-3
     d = model.centers([0.0, 0.0], bump) - C
     np.testing.assert_allclose(d[4], 1e-3 * J[4, 1, :, 0], atol=1e-12)
+
+
+def test_every_reach_checks_the_initial_set_alike() -> None:
+    # The contract of `ReachModelBase.reach`, kept by every model through the base's check.
+    data, W = _linear_data()
+    models = [
+        LipschitzReach.fit(data, W),
+        LiftedReach.fit(data, W, unit_dims=()),
+        LocalReach.fit(data, W),
+        LinearDataDrivenReach.fit(data, W),
+    ]
+    plan = np.zeros((2, 1))
+    for model in models:
+        assert model.n_inputs == data.n_inputs == model.input_halfwidth.shape[0]
+        assert len(model.reach(Zonotope.box([0.1, -0.2], [0.05, 0.05]), plan).sets) == 3
+        with pytest.raises(TypeError, match="R0 must be a Zonotope, got ndarray"):
+            model.reach(np.zeros(2), plan)
+        with pytest.raises(ValueError, match="R0 must have dimension 2, got 3"):
+            model.reach(Zonotope.point(np.zeros(3)), plan)
