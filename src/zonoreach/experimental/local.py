@@ -183,10 +183,8 @@ class ScheduledReach(ReachModelBase):
 
         Parameters
         ----------
-        dataset : Dataset
-            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
-        W : Zonotope
-            Process-noise zonotope in R^n.
+        dataset, W
+            As in `LipschitzReach.fit`.
         n_windows : int, default 24
             Number of window centres ``psi_b = 2 pi b / n_windows - pi`` (every 15 degrees).
         window_halfwidth : float, default pi / 6
@@ -725,10 +723,8 @@ class LocalReach(ReachModelBase):
 
         Parameters
         ----------
-        dataset : Dataset
-            ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
-        W : Zonotope
-            Process-noise zonotope ``<c_w, G_w>`` in R^n.
+        dataset, W
+            As in `LipschitzReach.fit`.
         invariant_dims : sequence of int, default ()
             Translation-invariant state coordinates (SPEC.md §3b): left out of the
             regressors and modelled as increments.
@@ -742,11 +738,8 @@ class LocalReach(ReachModelBase):
         lipschitz : {"sound", "paper"}
             ``"sound"``: ``eps = L rho`` with ``L`` of the local residual. ``"paper"``:
             ``eps = L rho / 2`` with ``L`` of ``f`` (not an upper bound in general).
-        input_halfwidth : float or array_like, shape (m,)
-            Half-widths of the input zonotopes ``U_j = <u_j, diag(input_halfwidth)>``.
-        order : float
-            Reduction order of the tube sets (at most ``order * n`` generators).
-        reduction : {"girard", "pca", "combastel"}
+        input_halfwidth, order, reduction
+            As in `LipschitzReach.fit`.
         min_samples : int, optional
             Fewest samples a step's fit accepts, ``>= d + 2``; default ``3 (d + 2)`` with
             ``d`` the regressor dimension.
