@@ -18,7 +18,10 @@ questions of the safety filter. What they share is written once, here:
 
 Each model implements its own step (``reach``) and ``center_jacobians(centers, plan)``,
 the one signature of the centre Jacobians ``dc_k/du_h`` (an affine model ignores
-``centers``: its Jacobians do not depend on where they are taken).
+``centers``: its Jacobians do not depend on where they are taken). Their contracts
+(parameters, shapes, errors) are documented once, on `ReachModelBase.reach` and
+`ReachModelBase.center_jacobians`, and every model checks its initial set with the same
+`ReachModelBase._check_initial`.
 """
 
 from __future__ import annotations

@@ -490,7 +490,8 @@ def set_boxes(sets: Sequence[Zonotope]) -> tuple[FloatArray, FloatArray]:
 class ReachModel(Protocol):
     """What the safety filter needs of a data-driven reach model.
 
-    Optional abilities are declared, not probed: a model lists them in a class attribute
+    ``reach`` keeps the contract documented on `ReachModelBase.reach` (the base of every
+    model in this package). Optional abilities are declared, not probed: a model lists them in a class attribute
     ``capabilities`` (a frozenset of names), read by `model_capabilities`. Known names:
     ``"plan_box"``: the model has ``reach_box(R0, plan_lo, plan_hi) -> PlanBoxTube``.
     """
