@@ -491,7 +491,9 @@ class ReachModel(Protocol):
     """What the safety filter needs of a data-driven reach model.
 
     ``reach`` keeps the contract documented on `ReachModelBase.reach` (the base of every
-    model in this package). Optional abilities are declared, not probed: a model lists them in a class attribute
+    model in this package).
+
+    Optional abilities are declared, not probed: a model lists them in a class attribute
     ``capabilities`` (a frozenset of names), read by `model_capabilities`. Known names:
     ``"plan_box"``: the model has ``reach_box(R0, plan_lo, plan_hi) -> PlanBoxTube``.
     """
