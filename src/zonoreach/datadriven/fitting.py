@@ -56,6 +56,7 @@ __all__ = [
     "heading_norm_verdict",
     "fit_regression",
     "held_out_check",
+    "residual_bounds",
 ]
 
 #: Transitions needed per fitted coefficient of one state coordinate.
@@ -72,6 +73,8 @@ INVARIANCE_SHARE = 0.5
 INVARIANCE_NOISE = 4.0
 #: Informative transitions needed to decide the heading normalisation.
 HEADING_SAMPLES = 5
+#: Nearest samples (the sample itself included) whose bounds `residual_bounds` intersects.
+NEIGHBOURS = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,6 +90,10 @@ class RegressionFit:
         Lipschitz estimates (residual, or ``f`` in the paper form).
     delta : float
         Covering radius of the regressor samples (largest nearest-neighbour distance).
+    bound_lo, bound_hi : ndarray, shape (n,)
+        ``B_lo``, ``B_hi``: the hull over the samples of `residual_bounds` (noise not
+        included), so that ``r(z) in [B_lo - L rho, B_hi + L rho]`` for every ``z`` within
+        ``rho`` of a sample (sound form). Paper form: ``[I_lo - w_hi, I_hi - w_lo]``.
     margin : ndarray, shape (n,)
         Held-out inflation added to the Lipschitz box (`held_out_check`).
     radius : float
@@ -101,6 +108,8 @@ class RegressionFit:
     delta: float
     margin: FloatArray
     radius: float
+    bound_lo: FloatArray
+    bound_hi: FloatArray
 
 
 def _noise_halfwidth(W: Zonotope) -> FloatArray:
@@ -288,6 +297,67 @@ def _lipschitz(
     return np.asarray(est.L, dtype=float)
 
 
+def residual_bounds(
+    E: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    L: FloatArray | None,
+    *,
+    neighbours: int = NEIGHBOURS,
+) -> tuple[FloatArray, FloatArray]:
+    """Return ``D``, ``U`` (n, T): bounds on the residual function at the samples.
+
+    With ``e_i = r(z_i) + w_i`` (the residuals, noise included), ``w_i`` in the box
+    ``[w_lo, w_hi]`` of W and ``|r_k(z) - r_k(z')| <= L_k ||z - z'||_2``, every sample i
+    bounds ``r`` at every sample j:
+    ``r_k(z_j) in [e_ik - w_hi,k - L_k d_ij, e_ik - w_lo,k + L_k d_ij]``
+    (``d_ij = ||z_i - z_j||_2``). `residual_bounds` intersects these intervals over the
+    ``neighbours`` nearest samples of ``z_j`` and the sample itself (any subset is sound);
+    neighbours with other noise draws make the interval much narrower than the sample's
+    own ``[e_j - w_hi, e_j - w_lo]``, so the noise is not counted again in the bound of r.
+
+    ``L=None`` (no Lipschitz bound to rely on, e.g. the paper form): only the sample's
+    own interval, which needs no L. An empty intersection means the data contradict L or
+    W near that sample; there the sample's own interval is kept (the bound without L).
+
+    Parameters
+    ----------
+    E : ndarray, shape (n, T)
+        Residuals ``Y - M Phi``.
+    Z : ndarray, shape (d, T)
+        Regressor samples.
+    W : Zonotope
+        Noise set (its box per coordinate is used).
+    L : ndarray, shape (n,), or None
+        Lipschitz bounds of the residual function per unit of ``||dz||_2``.
+    neighbours : int, default `NEIGHBOURS`
+        Nearest samples intersected per sample.
+
+    Returns
+    -------
+    D, U : ndarray, shape (n, T)
+        ``r_k(z_j) in [D_kj, U_kj]`` given L and W.
+    """
+    n, T = E.shape
+    w = _noise_halfwidth(W)
+    w_lo, w_hi = W.center - w, W.center + w
+    own_lo = E - w_hi[:, None]
+    own_hi = E - w_lo[:, None]
+    k = min(int(neighbours), T)
+    if L is None or k <= 1:
+        return own_lo, own_hi
+    dist, idx = cKDTree(Z.T).query(Z.T, k=k)
+    slack = np.asarray(L, dtype=float)[:, None, None] * np.asarray(dist)[None]  # (n, T, k)
+    near = E[:, idx]  # (n, T, k)
+    lo = np.maximum((near - slack).max(axis=2) - w_hi[:, None], own_lo)
+    hi = np.minimum((near + slack).min(axis=2) - w_lo[:, None], own_hi)
+    empty = lo > hi
+    if np.any(empty):
+        lo = np.where(empty, own_lo, lo)
+        hi = np.where(empty, own_hi, hi)
+    return lo, hi
+
+
 def held_out_check(
     Phi: FloatArray,
     Y: FloatArray,
@@ -299,7 +369,13 @@ def held_out_check(
     min_dist: float | None,
     groups: Any,
 ) -> tuple[FloatArray, float]:
-    """Return the held-out shortfall (n,) and the largest held-out distance (module doc)."""
+    """Return the held-out shortfall (n,) and the largest held-out distance (module doc).
+
+    Each held-out residual ``e_j`` is tested against the one-step bound of the fit on the
+    other half, ``[B_lo + w_lo - L rho_j, B_hi + w_hi + L rho_j]`` with ``B`` the hull of
+    that half's `residual_bounds` (the bound the models use), ``[w_lo, w_hi]`` the box
+    of W and ``rho_j`` the distance to the half's nearest regressor sample.
+    """
     n, T = Y.shape
     p = Phi.shape[0]
     w = _noise_halfwidth(W)
@@ -324,8 +400,10 @@ def held_out_check(
         rho = np.asarray(rho, dtype=float)
         e = Y[:, test] - Mt @ Phi[:, test]
         slack = factor[:, None] * rho[None, :]
-        lo = (Et.min(axis=1) - 2.0 * w)[:, None] - slack
-        hi = (Et.max(axis=1) + 2.0 * w)[:, None] + slack
+        # The one-step bound the model uses: e = r + w in [B_lo - L rho, B_hi + L rho] ⊕ W.
+        b_lo, b_hi = residual_bounds(Et, Zt, W, Lt if lipschitz == "sound" else None)
+        lo = (b_lo.min(axis=1) + W.center - w)[:, None] - slack
+        hi = (b_hi.max(axis=1) + W.center + w)[:, None] + slack
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
         shortfall = np.maximum(shortfall, short)
         radius = max(radius, float(rho.max()))
@@ -406,6 +484,7 @@ def fit_regression(
     short, radius = held_out_check(
         Phi, Y, Z, W, lipschitz=lipschitz, L=L_user, min_dist=min_dist, groups=groups
     )
+    b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
     return RegressionFit(
         M=readonly(M),
         residual_lo=readonly(E.min(axis=1)),
@@ -414,4 +493,6 @@ def fit_regression(
         delta=delta_v,
         margin=readonly(HELD_OUT_FACTOR * short),
         radius=max(delta_v, radius),
+        bound_lo=readonly(b_lo.min(axis=1)),
+        bound_hi=readonly(b_hi.max(axis=1)),
     )

@@ -1507,13 +1507,15 @@ class LiftedReach(ReachModelBase):
             # |f_h| at most the largest recorded successor norm.
             hk = list(unit)
             hedge[hk] = float(np.hypot(Xp[hk[0]], Xp[hk[1]]).max())
-        box = Interval(I_lo, I_hi)
-        # The held-out margin is a constant axis-aligned box added at every step, like Z_L.
-        Z_L = (box.to_zonotope() + (-W) + Zonotope.box(np.zeros(n), reg.margin)) - box.center
+        # Z_L: the bound [B_lo, B_hi] of r at the samples (`residual_bounds`, noise not
+        # included) and the held-out margin, one axis-aligned box; its centre -c_w cancels
+        # W's, and mid(B) + c_w goes in the offset (each step adds W once).
+        box = Interval(reg.bound_lo, reg.bound_hi)
+        Z_L = Zonotope.box(-W.center, box.radius + reg.margin)
         return cls(
             features=feats,
             M=readonly(M),
-            offset=readonly(box.center),
+            offset=readonly(box.center + W.center),
             W=W,
             Z_L=Z_L,
             L=readonly(L_v),

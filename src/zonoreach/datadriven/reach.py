@@ -732,18 +732,20 @@ class LipschitzReach(ReachModelBase):
         M = reg.M
         a, Mz = M[:, 0], M[:, 1:]
         I_lo, I_hi = reg.residual_lo, reg.residual_hi
-        box = Interval(I_lo, I_hi)
-        Z_L = (box.to_zonotope() + (-W)) - box.center  # centred; midpoint goes in the offset
+        # Z_L: the bound [B_lo, B_hi] of r at the samples (`residual_bounds`, noise not
+        # included); its centre -c_w cancels W's, and mid(B) + c_w goes in the offset.
+        box = Interval(reg.bound_lo, reg.bound_hi)
+        Z_L = Zonotope.box(-W.center, box.radius)
 
         M_x = S.copy()
         M_x[:, rest] += Mz[:, : len(rest)]
         M_u = Mz[:, len(rest) :]
-        # The centre of W + Z_L is c_w + mid(I) - c_w = mid(I).
+        # The centre of W + Z_L is 0: the offset holds a + mid(B) + c_w.
         model = AffineModel(
             a=readonly(a),
             M_x=readonly(M_x),
             M_u=readonly(M_u),
-            offset=readonly(a + box.center),
+            offset=readonly(a + box.center + W.center),
         )
         # The global term L r holds only where every query point is within r of a sample;
         # coverage checks exactly that radius, so the two are the same number: the largest
