@@ -120,7 +120,9 @@ def test_negative_control_without_error_terms_misses(request: Any, name: str) ->
     robot, _, model = _robot_case(request, name)
     n = model.n_states
     zero = np.zeros(n)
-    bare = dataclasses.replace(model, Z_L=Zonotope.point(zero), L=zero, heading_hedge=zero)
+    bare = dataclasses.replace(
+        model, Z_L=Zonotope.point(zero), L=zero, heading_hedge=zero, local_residual=False
+    )
     R0 = initial_set(robot, 2.2)
     plan = _plan(robot, "fast", 5)
     tube = bare.reach(R0, plan)
@@ -406,10 +408,29 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         if k:
             hedge[k] = 0.0
         eps = np.diag(model.eps_factor * rho + hedge * dev)
-        boxes = merge_axis_aligned(
-            np.concatenate([model.W.generators, model.Z_L.generators, eps], axis=1)
-        )
-        c = S @ R.center + model.M @ enc.center + model.offset
+        G_L, offset = model.Z_L.generators, model.offset
+        if model.uses_local_residual:
+            # The samples within rho of the query box (distance to their projection on
+            # it) bound the residual there: the hull of their [D_i, U_i].
+            P = model.samples.T
+            gap = np.linalg.norm(P - np.clip(P, z0 - r, z0 + r), axis=1)
+            near = gap <= rho * (1.0 + 1e-9)
+            assert near.any()
+            m_l = model.local_margin
+            b_lo = model.sample_lo[:, near].min(axis=1) - m_l
+            b_hi = model.sample_hi[:, near].max(axis=1) + m_l
+            # ... met with the global bound that Z_L and the offset encode.
+            g_half = np.abs(model.Z_L.generators).sum(axis=1)
+            g_lo = model.offset - model.W.center - g_half
+            g_hi = model.offset - model.W.center + g_half
+            lo_r, hi_r = np.maximum(b_lo, g_lo), np.minimum(b_hi, g_hi)
+            apart = lo_r > hi_r
+            lo_r[apart] = np.minimum(b_lo, g_lo)[apart]
+            hi_r[apart] = np.maximum(b_hi, g_hi)[apart]
+            G_L = np.diag((hi_r - lo_r) / 2.0)
+            offset = model.W.center + (lo_r + hi_r) / 2.0
+        boxes = merge_axis_aligned(np.concatenate([model.W.generators, G_L, eps], axis=1))
+        c = S @ R.center + model.M @ enc.center + offset
         disc = np.zeros((n, 1))
         if k and np.any(model.heading_hedge):
             h = c[k] / np.linalg.norm(c[k])
@@ -463,6 +484,7 @@ def variants(unicycle: Any) -> dict[str, LiftedReach]:
         "tilted-noise-cells3": _fit(data, tilted, max_cells=3),
         "no-invariant": _fit(data, W, invariant_dims=(), unit_dims=(), order=3),
         "bare": dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4)),
+        "global-residual": dataclasses.replace(model, local_residual=False),
     }
 
 
@@ -528,7 +550,9 @@ def test_replaced_model_builds_its_own_step_data(unicycle: Any) -> None:
     R0, plan = initial_set(robot, 1.1), _plan(robot, "varying", 6)
     full = model.reach(R0, plan)
     assert model._engine is not None
-    bare = dataclasses.replace(model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4))
+    bare = dataclasses.replace(
+        model, Z_L=Zonotope.point(np.zeros(4)), L=np.zeros(4), local_residual=False
+    )
     assert bare._engine is None
     tube = bare.reach(R0, plan)
     _assert_same_tube(tube, *_slow_reach(bare, R0, plan))

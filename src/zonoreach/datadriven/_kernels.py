@@ -54,6 +54,9 @@ ARC_SLACK = 1.5
 #: `zonoreach.datadriven.lifted._ROUND_UP`.
 ROUND_UP = 1.0 + 1e-14
 
+#: `zonoreach.datadriven.lifted.RESIDUAL_SLACK`.
+RESIDUAL_SLACK = 1.0 + 1e-9
+
 #: `reach_steps` status: all steps done.
 DONE = -1
 
@@ -587,6 +590,68 @@ def coverage(
 
 
 @_njit
+def _residual_hull(
+    points: np.ndarray,
+    res_lo: np.ndarray,
+    res_hi: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    rho: float,
+    res_margin: np.ndarray,
+    mid: np.ndarray,
+    half: np.ndarray,
+) -> None:
+    """Write midpoint and half-widths of the step's residual box.
+
+    `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
+    ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
+    sample (squared distance to the box summed in the same order, at most ``rho^2
+    RESIDUAL_SLACK``); samples are sorted by their first coordinate, so only those whose
+    first coordinate is within ``sqrt(limit)`` (enlarged) of the box are tested (the
+    others fail the test on their first term alone).
+    """
+    n, T = res_lo.shape
+    d = lo.shape[0]
+    limit = rho * rho * RESIDUAL_SLACK
+    reach = math.sqrt(limit) * (1.0 + 1e-9)
+    start = np.searchsorted(points[0], lo[0] - reach)
+    stop = np.searchsorted(points[0], hi[0] + reach, side="right")
+    b_lo = np.full(n, np.inf)
+    b_hi = np.full(n, -np.inf)
+    found = False
+    for t in range(start, stop):
+        s = 0.0
+        for k in range(d):
+            x = points[k, t]
+            g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
+            s += g * g
+        if s <= limit:
+            found = True
+            for i in range(n):
+                if res_lo[i, t] < b_lo[i]:
+                    b_lo[i] = res_lo[i, t]
+                if res_hi[i, t] > b_hi[i]:
+                    b_hi[i] = res_hi[i, t]
+    if not found:  # no sample that near: the hull over all samples
+        for t in range(T):
+            for i in range(n):
+                if res_lo[i, t] < b_lo[i]:
+                    b_lo[i] = res_lo[i, t]
+                if res_hi[i, t] > b_hi[i]:
+                    b_hi[i] = res_hi[i, t]
+    for i in range(n):
+        a_lo = b_lo[i] - res_margin[0, i]
+        a_hi = b_hi[i] + res_margin[0, i]
+        r_lo = max(a_lo, res_margin[1, i])
+        r_hi = min(a_hi, res_margin[2, i])
+        if r_lo > r_hi:  # the bounds do not meet: their hull
+            r_lo = min(a_lo, res_margin[1, i])
+            r_hi = max(a_hi, res_margin[2, i])
+        mid[i] = 0.5 * (r_lo + r_hi)
+        half[i] = 0.5 * (r_hi - r_lo)
+
+
+@_njit
 def reach_steps(
     j0: int,
     P: np.ndarray,
@@ -631,11 +696,18 @@ def reach_steps(
     gap: np.ndarray,
     excess: np.ndarray,
     inputs: np.ndarray,
+    res_lo: np.ndarray,
+    res_hi: np.ndarray,
+    res_margin: np.ndarray,
 ) -> int:
     """Run the steps ``j0 ..`` of the recursion from ``<c_in, G_in>`` (the set of step j0).
 
-    ``ints`` = (n, nr, d, m, mu, nu, max_gens, n_keep, local_delta, max_cells, has_hedge),
-    ``floats`` = (delta, hedge_unit, slack). Step j writes ``C[j+1]``, ``radii[j+1]``,
+    ``ints`` = (n, nr, d, m, mu, nu, max_gens, n_keep, local_delta, max_cells, has_hedge,
+    local_residual), ``floats`` = (delta, hedge_unit, slack). With ``local_residual``,
+    ``res_lo``, ``res_hi`` (n, T) are the samples' residual bounds (in the order of
+    ``points``) and ``res_margin`` (3, n) the local held-out margin and the global bound
+    (lo, hi): each step adds the midpoint and the half-widths of `_residual_hull`.
+    Step j writes ``C[j+1]``, ``radii[j+1]``,
     ``gcount[j+1]`` (its generators: ``gflat[j, : n * gcount[j+1]]`` in C order, shape
     (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``; from ``j0 = 0`` also ``C[0]``
     and ``radii[0]``. Returns the index of the first step the kernel leaves to the
@@ -651,6 +723,7 @@ def reach_steps(
         ints[9],
         ints[10],
     )
+    local_res = ints[11]
     delta, hedge_unit, slack = floats[0], floats[1], floats[2]
     N = P.shape[0]
     p = deg.shape[0]
@@ -675,6 +748,8 @@ def reach_steps(
     hi = np.empty(d)
     eps = np.empty(n)
     cn = np.empty(n)
+    mid = np.zeros(n)
+    zl = np.zeros(n)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
@@ -774,12 +849,23 @@ def reach_steps(
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
-        # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]).
+        if local_res:
+            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl)
+        # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
+        # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
         for i in range(n):
-            eps[i] = eps_factor[i] * rho_l
-            if has_hedge:
-                eps[i] = eps[i] + hedge_rest[i] * dev
+            if has_hedge or local_res:
+                extra = 0.0
+                if has_hedge:
+                    extra = hedge_rest[i] * dev
+                    if local_res:
+                        extra = extra + zl[i]
+                else:
+                    extra = zl[i]
+                eps[i] = eps_factor[i] * rho_l + extra
+            else:
+                eps[i] = eps_factor[i] * rho_l
             if eps[i] != 0.0:
                 n_axis += 1
         # Columns: lin (q), M_multi rem (n_multi), boxes (<= w + n), disc (1).
@@ -822,6 +908,8 @@ def reach_steps(
             for k in range(p):
                 s += M[i, k] * phi0[k]
             cn[i] = c[i] * keep[i] + s + offset[i]
+            if local_res:
+                cn[i] = cn[i] + mid[i]
         if has_hedge:  # `_disc_generators`
             b0, b1 = cn[unit_state[0]], cn[unit_state[1]]
             rr = math.hypot(b0, b1)
@@ -871,7 +959,7 @@ def _warm_up() -> None:
     """
     f64, i64 = np.float64, np.int64
     # n = 1 state (a regressor), m = 1 input, features 1, x, u, x u.
-    ints = np.array([1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0], dtype=i64)
+    ints = np.array([1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1], dtype=i64)
     floats = np.array([0.1, 0.0, 1e-12], dtype=f64)
     deg = np.array([0, 1, 1, 2], dtype=i64)
     fac = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], dtype=i64)
@@ -921,6 +1009,9 @@ def _warm_up() -> None:
         np.zeros(1),
         np.zeros(2),
         np.zeros(1),
+        np.full((1, 5), -1e-3),
+        np.full((1, 5), 1e-3),
+        np.array([[0.0], [-2e-3], [2e-3]]),
     )
     if status != DONE:
         raise RuntimeError(f"the warm-up stopped at step {status}")

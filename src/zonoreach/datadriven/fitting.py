@@ -94,6 +94,11 @@ class RegressionFit:
         ``B_lo``, ``B_hi``: the hull over the samples of `residual_bounds` (noise not
         included), so that ``r(z) in [B_lo - L rho, B_hi + L rho]`` for every ``z`` within
         ``rho`` of a sample (sound form). Paper form: ``[I_lo - w_hi, I_hi - w_lo]``.
+    sample_lo, sample_hi : ndarray, shape (n, T)
+        `residual_bounds` ``D``, ``U`` per sample (what local residual bounds take the
+        hull of).
+    local_margin : ndarray, shape (n,)
+        Held-out inflation of the local residual bounds (`held_out_check`).
     margin : ndarray, shape (n,)
         Held-out inflation added to the Lipschitz box (`held_out_check`).
     radius : float
@@ -110,6 +115,9 @@ class RegressionFit:
     radius: float
     bound_lo: FloatArray
     bound_hi: FloatArray
+    sample_lo: FloatArray
+    sample_hi: FloatArray
+    local_margin: FloatArray
 
 
 def _noise_halfwidth(W: Zonotope) -> FloatArray:
@@ -368,18 +376,28 @@ def held_out_check(
     L: FloatArray | None,
     min_dist: float | None,
     groups: Any,
-) -> tuple[FloatArray, float]:
-    """Return the held-out shortfall (n,) and the largest held-out distance (module doc).
+) -> tuple[FloatArray, float, FloatArray]:
+    """Return the held-out shortfalls (n,) of the global and of the local bound, and the
+    largest held-out distance (module doc): ``(shortfall, radius, local_shortfall)``.
 
-    Each held-out residual ``e_j`` is tested against the one-step bound of the fit on the
-    other half, ``[B_lo + w_lo - L rho_j, B_hi + w_hi + L rho_j]`` with ``B`` the hull of
-    that half's `residual_bounds` (the bound the models use), ``[w_lo, w_hi]`` the box
-    of W and ``rho_j`` the distance to the half's nearest regressor sample.
+    Each held-out residual ``e_j`` is tested against two one-step bounds of the fit on
+    the other half, with ``rho_j`` the distance from its regressor ``z_j`` to the half's
+    nearest sample ``i``, ``[D, U]`` the half's `residual_bounds` and ``[w_lo, w_hi]`` the
+    box of W:
+
+    * global: ``[min D + w_lo - L rho_j, max U + w_hi + L rho_j]`` (the hull over all
+      samples, ``Z_L`` of `zonoreach.datadriven.LipschitzReach` and of a
+      `zonoreach.datadriven.LiftedReach` without local residual bounds);
+    * local: ``[D_i + w_lo - L rho_j, U_i + w_hi + L rho_j]``. Every local bound a step
+      uses at ``z_j`` contains it (`zonoreach.datadriven.lifted.local_residual_hull` of
+      a regressor box that holds ``z_j`` includes sample i, with a covering radius at
+      least ``rho_j``), so the check audits the tightest of them.
     """
     n, T = Y.shape
     p = Phi.shape[0]
     w = _noise_halfwidth(W)
     shortfall = np.zeros(n)
+    local_shortfall = np.zeros(n)
     radius = 0.0
     for train, test in _split(groups, T):
         if train.size < p + 2 or test.size == 0:
@@ -396,18 +414,26 @@ def held_out_check(
         else:
             Lt = L
         factor = Lt if lipschitz == "sound" else Lt / 2.0
-        rho, _ = cKDTree(Zt.T).query(Z[:, test].T, k=1)
+        rho, nn = cKDTree(Zt.T).query(Z[:, test].T, k=1)
         rho = np.asarray(rho, dtype=float)
         e = Y[:, test] - Mt @ Phi[:, test]
         slack = factor[:, None] * rho[None, :]
-        # The one-step bound the model uses: e = r + w in [B_lo - L rho, B_hi + L rho] ⊕ W.
+        # The one-step bound at the point z_j: e = r + w in [D_i - L rho, U_i + L rho] ⊕ W
+        # with i its nearest sample; every step whose regressor box holds z_j bounds r
+        # there by a hull that includes [D_i, U_i] (and by a radius >= rho).
         b_lo, b_hi = residual_bounds(Et, Zt, W, Lt if lipschitz == "sound" else None)
-        lo = (b_lo.min(axis=1) + W.center - w)[:, None] - slack
-        hi = (b_hi.max(axis=1) + W.center + w)[:, None] + slack
+        w_lo, w_hi = (W.center - w)[:, None], (W.center + w)[:, None]
+        lo = b_lo[:, nn] + w_lo - slack
+        hi = b_hi[:, nn] + w_hi + slack
+        short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
+        local_shortfall = np.maximum(local_shortfall, short)
+        # The global bound: the hull of the half's [D, U] over all its samples.
+        lo = b_lo.min(axis=1)[:, None] + w_lo - slack
+        hi = b_hi.max(axis=1)[:, None] + w_hi + slack
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
         shortfall = np.maximum(shortfall, short)
         radius = max(radius, float(rho.max()))
-    return shortfall, radius
+    return shortfall, radius, local_shortfall
 
 
 def fit_regression(
@@ -481,7 +507,7 @@ def fit_regression(
         if np.any(L_v < 0):
             raise ValueError("L must be >= 0")
         L_user = L_v
-    short, radius = held_out_check(
+    short, radius, local_short = held_out_check(
         Phi, Y, Z, W, lipschitz=lipschitz, L=L_user, min_dist=min_dist, groups=groups
     )
     b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
@@ -492,7 +518,10 @@ def fit_regression(
         L=readonly(np.asarray(L_v, dtype=float)),
         delta=delta_v,
         margin=readonly(HELD_OUT_FACTOR * short),
+        local_margin=readonly(HELD_OUT_FACTOR * local_short),
         radius=max(delta_v, radius),
         bound_lo=readonly(b_lo.min(axis=1)),
         bound_hi=readonly(b_hi.max(axis=1)),
+        sample_lo=readonly(b_lo),
+        sample_hi=readonly(b_hi),
     )

@@ -546,10 +546,73 @@ _BRUTE_SAMPLES = 4096
 #: order than those of `_covering_bound` (a few ulps apart), and it must never be below.
 _ROUND_UP = 1.0 + 1e-14
 
+#: `local_residual_hull` takes the samples within ``rho`` of the query box, with ``rho^2``
+#: enlarged by this factor (more samples: a wider hull, never a narrower one).
+RESIDUAL_SLACK = 1.0 + 1e-9
+
 # The reductions without the Python wrappers of ndarray.sum/min/max (same arithmetic).
 _add = np.add.reduce
 _min = np.minimum.reduce
 _max = np.maximum.reduce
+
+
+def local_residual_hull(
+    samples: FloatArray,
+    sample_lo: FloatArray,
+    sample_hi: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    rho: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Return the hull ``[b_lo, b_hi]`` (n,) of the samples' residual bounds near a box.
+
+    A query ``z`` in ``[lo, hi]`` whose nearest sample ``z_i`` is within ``rho`` has
+    ``z_i`` within ``rho`` of the box, and ``r(z) in [D_i - L rho, U_i + L rho]``
+    (`zonoreach.datadriven.fitting.residual_bounds`); so the hull of ``[D_i, U_i]``
+    over the samples within ``rho`` of the box (squared distance at most
+    ``RESIDUAL_SLACK rho^2``) bounds ``r`` on the box up to ``L rho``. No sample that
+    near (``rho`` is not a covering bound of the box): the hull over all samples.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (d, T)
+    sample_lo, sample_hi : ndarray, shape (n, T)
+        ``D``, ``U``.
+    lo, hi : ndarray, shape (d,)
+        The query box in regressor space.
+    rho : float
+        Covering radius of the box (`local_covering_radius`).
+    """
+    gap = np.maximum(lo[:, None] - samples, 0.0) + np.maximum(samples - hi[:, None], 0.0)
+    near = _add(gap * gap, 0) <= rho * rho * RESIDUAL_SLACK
+    if not near.any():
+        return _min(sample_lo, 1), _max(sample_hi, 1)
+    return _min(sample_lo[:, near], 1), _max(sample_hi[:, near], 1)
+
+
+def _residual_box(
+    b_lo: FloatArray,
+    b_hi: FloatArray,
+    margin: FloatArray,
+    glob_lo: FloatArray,
+    glob_hi: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Return midpoint and half-widths (n,) of a step's residual box.
+
+    The local bound ``[b_lo - margin, b_hi + margin]`` (`local_residual_hull` and its
+    held-out margin) met with the global one ``[glob_lo, glob_hi]`` (``Z_L``): both
+    bound ``r`` on the step's box (up to ``L rho``), so their intersection does. Where
+    they do not meet, the data contradict one of them: their hull.
+    """
+    lo = b_lo - margin
+    hi = b_hi + margin
+    r_lo = np.maximum(lo, glob_lo)
+    r_hi = np.minimum(hi, glob_hi)
+    empty = r_lo > r_hi
+    if empty.any():
+        r_lo = np.where(empty, np.minimum(lo, glob_lo), r_lo)
+        r_hi = np.where(empty, np.maximum(hi, glob_hi), r_hi)
+    return 0.5 * (r_lo + r_hi), 0.5 * (r_hi - r_lo)
 
 
 def _index(idx: Sequence[int]) -> slice | NDArray[np.intp]:
@@ -804,8 +867,20 @@ class _Engine:
         self.m = int(hw.shape[0])
         self.M_multi = self.M[:, self.features.multi]
         # W, Z_L and the Lipschitz box enter every step; when W and Z_L are axis-aligned,
-        # `merge_axis_aligned` of all three is the box of half-widths base + eps.
-        self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
+        # `merge_axis_aligned` of all three is the box of half-widths base + eps. With
+        # local residual bounds, Z_L is the step's (`local_residual_hull`): the offset
+        # is then c_w, and each step adds the hull's midpoint and half-widths.
+        self.local_residual = model.uses_local_residual
+        if self.local_residual:
+            self.offset = np.asarray(model.W.center, dtype=float)
+            self.WZ = np.array(model.W.generators, dtype=float)
+            self.sample_lo = np.asarray(model.sample_lo, dtype=float)
+            self.sample_hi = np.asarray(model.sample_hi, dtype=float)
+            self.local_margin = model.local_margin_or_zero
+            self.glob_lo, self.glob_hi = model.global_residual
+            self.samples = np.asarray(model.samples, dtype=float)
+        else:
+            self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
         count = (self.WZ != 0).sum(axis=0)
         axis_aligned = bool(np.all(count <= 1))
         self.box_base = np.abs(self.WZ[:, count == 1]).sum(axis=1)
@@ -997,6 +1072,13 @@ class _Engine:
         if not math.isfinite(cover):  # a degenerate set: fail as `covering_bound` does
             cover = _covering_bound(self.tree, lo, hi, self.max_cells)
         rho = cover if self.local_delta else self.delta
+        shift = None
+        if self.local_residual:
+            b_lo, b_hi = local_residual_hull(
+                self.samples, self.sample_lo, self.sample_hi, lo, hi, rho
+            )
+            shift, zl = _residual_box(b_lo, b_hi, self.local_margin, self.glob_lo, self.glob_hi)
+            extra = zl if extra is None else extra + zl
         lin = self.M @ Gphi
         if isinstance(self.inv, slice):
             view = lin[self.inv, :g]
@@ -1005,7 +1087,9 @@ class _Engine:
             lin[self.inv, :g] += G[self.inv]
         Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho, extra)], axis=1)
         cn = c * self.keep + self.M @ phi0 + self.offset
-        if extra is not None:
+        if shift is not None:
+            cn = cn + shift
+        if self.hedge is not None:
             disc = _disc_generators(cn, self.unit_state, self.hedge_unit * dev, self.n)
             Gn = np.concatenate([Gn, disc], axis=1)
         if plan is None:
@@ -1091,6 +1175,7 @@ class _Kernel:
                 int(bool(engine.local_delta)),
                 engine.max_cells,
                 int(hedge),
+                int(engine.local_residual),
             ],
             dtype=i64,
         )
@@ -1125,6 +1210,15 @@ class _Kernel:
         self.points = _contiguous(engine.covering.points[:, order])
         self.minus_2pt = _contiguous(engine.covering.minus_2pt[order])
         self.sq_norms = _contiguous(engine.covering.sq_norms[order])
+        if engine.local_residual:  # the samples' residual bounds, in the same order
+            self.res_lo = _contiguous(engine.sample_lo[:, order])
+            self.res_hi = _contiguous(engine.sample_hi[:, order])
+            self.res_margin = _contiguous(
+                np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
+            )
+        else:
+            self.res_lo = self.res_hi = np.zeros((n, 0))
+            self.res_margin = np.zeros((3, n))
         self.grad_k = _contiguous(fp.grad_k, i64)
         self.grad_l = _contiguous(fp.grad_l, i64)
         self.grad_others = _contiguous(fp.grad_others, i64)
@@ -1161,6 +1255,7 @@ class _Kernel:
                 C, radii, gflat, gcount, Z, norms, cover,
                 self.grad_k, self.grad_l, self.grad_others, J,
                 self.hw, self.reg_lo, self.reg_hi, self.gap, excess, inputs,
+                self.res_lo, self.res_hi, self.res_margin,
             )  # fmt: skip
             if j == _kernels.DONE:
                 break
@@ -1307,6 +1402,10 @@ class LiftedReach(ReachModelBase):
     input_gap: FloatArray
     margin: FloatArray
     heading_hedge: FloatArray
+    sample_lo: FloatArray | None = field(default=None, repr=False)
+    sample_hi: FloatArray | None = field(default=None, repr=False)
+    local_margin: FloatArray | None = None
+    local_residual: bool = True
     _tree: Any = field(default=None, repr=False)
     backend: str = field(default="auto", compare=False)
 
@@ -1331,6 +1430,39 @@ class LiftedReach(ReachModelBase):
     def n_inputs(self) -> int:
         """Input dimension m."""
         return int(self.input_halfwidth.shape[0])
+
+    @property
+    def uses_local_residual(self) -> bool:
+        """Whether each step bounds the residual locally (`local_residual_hull`).
+
+        True when ``local_residual`` and ``local_delta`` hold and the per-sample bounds
+        ``sample_lo``, ``sample_hi`` are there; otherwise every step adds the global
+        ``Z_L``.
+        """
+        return bool(
+            self.local_residual
+            and self.local_delta
+            and self.sample_lo is not None
+            and self.sample_hi is not None
+        )
+
+    @property
+    def local_margin_or_zero(self) -> FloatArray:
+        """``local_margin`` (zeros when None), shape (n,)."""
+        if self.local_margin is None:
+            return np.zeros(self.n_states)
+        return np.asarray(self.local_margin, dtype=float)
+
+    @property
+    def global_residual(self) -> tuple[FloatArray, FloatArray]:
+        """The global bound ``[lo, hi]`` (n,) of ``r`` that ``Z_L`` and ``offset`` encode.
+
+        ``offset - c_w`` plus and minus the box half-widths of ``Z_L`` (``B`` and the
+        held-out ``margin``).
+        """
+        mid = np.asarray(self.offset, dtype=float) - self.W.center
+        half = np.abs(self.Z_L.generators).sum(axis=1)
+        return mid - half, mid + half
 
     @property
     def eps_factor(self) -> FloatArray:
@@ -1537,6 +1669,9 @@ class LiftedReach(ReachModelBase):
             input_gap=input_gaps(Um),
             margin=reg.margin,
             heading_hedge=readonly(hedge),
+            sample_lo=reg.sample_lo,
+            sample_hi=reg.sample_hi,
+            local_margin=reg.local_margin,
         )
 
     # ------------------------------------------------------------------ reach
@@ -1663,11 +1798,18 @@ class LiftedReach(ReachModelBase):
         S = self._selection()
         lin = self.M @ Gphi
         lin[:, :g] += S @ R.generators
+        offset, G_L = self.offset, self.Z_L.generators
+        if self.uses_local_residual:  # Z_L of this step: `local_residual_hull`
+            assert self.sample_lo is not None and self.sample_hi is not None
+            b_lo, b_hi = local_residual_hull(
+                self.samples, self.sample_lo, self.sample_hi, z0 - r, z0 + r, rho
+            )
+            mid, half = _residual_box(b_lo, b_hi, self.local_margin_or_zero, *self.global_residual)
+            offset = self.W.center + mid
+            G_L = np.diag(half)
         # The noise, residual and Lipschitz boxes are axis-aligned: merged into one box.
-        boxes = merge_axis_aligned(
-            np.concatenate([self.W.generators, self.Z_L.generators, np.diag(eps)], axis=1)
-        )
-        cn = S @ R.center + self.M @ phi0 + self.offset
+        boxes = merge_axis_aligned(np.concatenate([self.W.generators, G_L, np.diag(eps)], axis=1))
+        cn = S @ R.center + self.M @ phi0 + offset
         if disc is None:
             h = float(self.heading_hedge[self.unit_dims[0]])
             disc = _disc_generators(cn, np.array(self.unit_dims), h * dev, self.n_states)
