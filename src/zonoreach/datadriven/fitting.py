@@ -3,7 +3,8 @@
 A reach model regresses next states ``Y`` (increments on translation-invariant
 coordinates) on features ``Phi`` of the regressors ``Z = [x_rest; u]`` (``Phi = [1; Z]``
 for the affine model, monomials for the lifted one), and bounds what the fit gets wrong
-by the residual box, the noise and a Lipschitz term ``L rho``. `fit_regression` does
+by residual bounds at the samples (`residual_bounds`), the noise and a Lipschitz term
+``L rho``. `fit_regression` does
 this once for every model, and first tests the assumptions that soundness rests on
 against the data (each failure is a ValueError that names the assumption):
 
@@ -17,17 +18,29 @@ against the data (each failure is a ValueError that names the assumption):
   heading vector must not be fitted to data showing that the successors' heading norm
   follows the predecessors' (a heading propagated by a rotation).
 
+Residual bounds (`residual_bounds`)
+-----------------------------------
+A residual ``e_i = Y_i - M Phi_i = r(z_i) + w_i`` holds a noise draw. Assuming (W) every
+draw lies in the box ``[w_lo, w_hi]`` of W and (L) ``|r_k(z) - r_k(z')| <= L_k
+||z - z'||_2``, every sample i gives ``r_k(z_j) in [e_ik - w_hi,k - L_k d_ij, e_ik -
+w_lo,k + L_k d_ij]``; the intersection over the nearest samples is ``[D_j, U_j]``. A query
+within ``rho`` of its nearest sample j then has ``r(z) in [D_j - L rho, U_j + L rho]``,
+and a step adds W once (before, the residual box ``box(E) ⊕ (-W)`` and then W counted
+the noise three times). The paper form (``L`` of ``f``, not of ``r``) keeps the
+sample's own interval ``[e_j - w_hi, e_j - w_lo]``, which needs no L.
+
 Finite data (`held_out_check`)
 ------------------------------
 ``L`` and the covering radius are sampled estimates: a maximum over finitely many pairs
 can only under-estimate. So the fit audits itself on data it has not seen: the
 trajectories are split in two halves (even and odd trajectory ids; one trajectory: its
 first and second half), the model is fitted on each half, and every transition of the
-other half is tested against that fit's one-step bound
-``e_j in [I_lo - 2 s_w - L rho_j, I_hi + 2 s_w + L rho_j]`` (``e_j`` its residual,
-``rho_j`` its distance to the half's nearest regressor sample, ``s_w`` the noise
-half-widths). The largest shortfall per state coordinate, times `HELD_OUT_FACTOR`, is
-added to the final model's Lipschitz box (the documented inflation rule), and the largest
+other half is tested against that fit's one-step bounds, global
+``e_j in [min D + w_lo - L rho_j, max U + w_hi + L rho_j]`` and local
+``e_j in [D_i + w_lo - L rho_j, U_i + w_hi + L rho_j]`` (``e_j`` its residual, ``i`` the
+half's nearest regressor sample, ``rho_j`` its distance). The largest shortfall per state
+coordinate, times `HELD_OUT_FACTOR`, is added to the final model's bounds (``margin``
+and ``local_margin``: the documented inflation rule), and the largest
 held-out distance ``rho_j`` at which the bound was checked is the radius up to which
 `zonoreach.datadriven.TubeCoverage` calls a query covered.
 """
@@ -482,6 +495,8 @@ def fit_regression(
     Returns
     -------
     RegressionFit
+        With the residual bounds of `residual_bounds` (``L`` of the sound form; the
+        sample's own interval in the paper form) and the held-out margins.
 
     Raises
     ------

@@ -9,9 +9,9 @@ features ``phi(z)`` of the regressors ``z = [x_rest; u]`` instead:
     ``x_+ = S x + M phi(z) + r(z) + w``
 
 (``S`` the identity on the translation-invariant coordinates, SPEC.md §3b), and bounds the
-residual ``r`` exactly as the affine model does: the residual box ``Z_L`` at the samples
-and ``Z_eps = <0, diag(L_i rho)>`` with ``L_i`` the Lipschitz constant of ``r_i`` and ``rho``
-a bound on the distance from the query set to its nearest sample. Features are monomials
+residual ``r`` by a residual box ``Z_L`` at the samples and ``Z_eps = <0, diag(L_i rho)>``
+with ``L_i`` the Lipschitz constant of ``r_i`` and ``rho`` a bound on the distance from the
+query set to its nearest sample. Features are monomials
 given as index tuples into ``z`` (``()`` = 1, ``(i,)`` = ``z_i``, ``(i, j)`` = ``z_i z_j``,
 and so on for any degree).
 
@@ -26,6 +26,19 @@ which is enclosed by one new independent generator per product feature (see
 The lifted set shares ``xi`` with ``R_j``, so
 ``R_{j+1} = S R_j + M phi(R_j x U_j) ⊕ W ⊕ Z_L ⊕ Z_eps`` keeps the correlation between the
 state and its features, and is reduced to the configured order.
+
+Residual bounds (the noise counted once)
+----------------------------------------
+A residual ``e_i = y_i - M phi(z_i) = r(z_i) + w_i`` holds a noise draw. Given that every
+draw lies in the box ``[w_lo, w_hi]`` of W and that ``|r_k(z) - r_k(z')| <= L_k |z - z'|``,
+each sample bounds ``r`` at the others, and
+`zonoreach.datadriven.fitting.residual_bounds` intersects these bounds over the nearest
+samples: ``r(z_j) in [D_j, U_j]``, narrower than ``[e_j - w_hi, e_j - w_lo]``. A query
+``z`` within ``rho`` of its nearest sample ``z_j`` has ``r(z) in [D_j - L rho, U_j + L rho]``,
+so each step adds W once. With ``local_delta`` (the default) the step's ``Z_L`` is the
+hull of ``[D_j, U_j]`` over the samples within ``rho`` of its regressor box
+(`local_residual_hull`), widened by the held-out ``local_margin`` and met with the global
+hull (``Z_L`` of the model, with ``margin``); the centre moves by the hull's midpoint.
 
 Heading normalisation
 ---------------------
@@ -1307,12 +1320,16 @@ class LiftedReach(ReachModelBase):
         Fitted feature coefficients: ``x_+ ≈ S x + M phi(z)`` with ``S`` the identity on
         ``invariant_dims`` (zero elsewhere).
     offset : ndarray, shape (n,)
-        ``mid(I)``, the midpoint of the residual box, added to every centre.
+        ``mid(B) + c_w``, the midpoint of the global residual bound plus the centre of W,
+        added to every centre (with local residual bounds the step uses ``c_w`` plus the
+        midpoint of its own hull instead).
     W : Zonotope
         Process-noise set.
     Z_L : Zonotope
-        ``<I_lo, I_hi> ⊕ (-W)`` shifted by ``-mid(I)`` (centre ``-c_w``; ``mid(I)`` is in
-        ``offset``, and ``c_w`` cancels against the centre of W).
+        The global residual bound: the box ``[B_lo, B_hi]`` (the hull of
+        `zonoreach.datadriven.fitting.residual_bounds` over the samples, noise not
+        included) widened by ``margin``, shifted to centre ``-c_w`` (its midpoint and
+        ``c_w`` are in ``offset``; ``-c_w`` cancels against the centre of W).
     L : ndarray, shape (n,)
         Lipschitz estimates of the residual ``r_i(z)`` (sound form) or of ``f_i``
         (paper form), per unit of ``||dz||_2``.
@@ -1343,7 +1360,8 @@ class LiftedReach(ReachModelBase):
     input_gap : ndarray, shape (m,)
         Tolerance of the nominal inputs against the data's input range.
     margin : ndarray, shape (n,)
-        Held-out inflation (`zonoreach.datadriven.fitting`), included in ``Z_L``.
+        Held-out inflation of the global bound (`zonoreach.datadriven.fitting`),
+        included in ``Z_L``.
     heading_hedge : ndarray, shape (n,)
         With ``unit_dims`` and data that cannot tell how the system reads the heading's
         norm (`zonoreach.datadriven.fitting.heading_norm_verdict` "unknown"): ``L_f``, the
@@ -1362,6 +1380,14 @@ class LiftedReach(ReachModelBase):
         with another, ``"auto"`` uses NumPy (and ``"numba"`` raises ValueError). Set it
         with ``dataclasses.replace(model, backend="numpy")``; `reach_box` always uses
         NumPy.
+    sample_lo, sample_hi : ndarray, shape (n, T), or None
+        ``D``, ``U``: the residual bounds at the samples
+        (`zonoreach.datadriven.fitting.residual_bounds`); None: no local bounds.
+    local_margin : ndarray, shape (n,), or None
+        Held-out inflation of the local bounds (None: zero).
+    local_residual : bool, default True
+        Bound the residual per step near the query (`uses_local_residual`); False adds
+        the global ``Z_L`` at every step.
 
     Examples
     --------
@@ -1493,7 +1519,10 @@ class LiftedReach(ReachModelBase):
 
         Fit ``M = (Y - c_w 1^T) Phi^+`` with ``Phi = phi(Z)`` the feature matrix of the
         regressors ``Z = [X_minus[rest]; U_minus]`` and ``Y`` the next states (increments
-        on ``invariant_dims``), as in `LipschitzReach.fit`.
+        on ``invariant_dims``), as in `LipschitzReach.fit`. The residual is bounded at
+        every sample by `zonoreach.datadriven.fitting.residual_bounds` (the noise counted
+        once: it assumes the noise lies in the box of W and the residual is Lipschitz
+        with ``L``), globally in ``Z_L`` and, per step, near the query (module doc).
 
         Parameters
         ----------

@@ -3,8 +3,10 @@
 From transitions ``x_+ = f(x, u) + w`` with ``w in W`` the model is one affine
 least-squares fit plus two error zonotopes that bound what the fit gets wrong:
 
-* ``Z_L = <I_lo, I_hi> ⊕ (-W)`` bounds the model mismatch ``f(z) - M [1; z]`` at the samples
-  (the residual box, minus the noise that is part of every residual);
+* ``Z_L = <B_lo, B_hi>`` bounds the model mismatch ``r(z) = f(z) - M [1; z]`` at the
+  samples: the hull of `zonoreach.datadriven.fitting.residual_bounds`, each sample's
+  interval ``[e_i - w_hi, e_i - w_lo]`` (its residual minus the box of W) intersected with
+  those its nearest samples give through ``L``, so the noise is counted once (by W);
 * ``Z_eps = <0, diag(eps)>`` bounds how far the mismatch at a query point can be from the
   mismatch at the nearest sample: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz
   constant of the residual, ``r`` the largest query distance at which the fit was checked
@@ -66,8 +68,9 @@ class AffineModel:
     M_x : ndarray, shape (n, n)
     M_u : ndarray, shape (n, m)
     offset : ndarray, shape (n,)
-        ``a + mid(I)``, the constant every tube centre step adds (the residual box's midpoint
-        is part of the centre; the generators carry only its half-widths).
+        ``a + mid(B) + c_w``, the constant every tube centre step adds (the residual
+        bound's midpoint and the centre of W are part of the centre; the generators carry
+        only their half-widths).
 
     Examples
     --------
@@ -536,8 +539,9 @@ class LipschitzReach(ReachModelBase):
     W : Zonotope
         Process-noise set.
     Z_L : Zonotope
-        Residual box minus the noise, ``<I_lo, I_hi> ⊕ (-W)``, centred at 0 (its midpoint is
-        in ``model.offset``).
+        The residual bound ``<B_lo, B_hi>`` (`zonoreach.datadriven.fitting.residual_bounds`,
+        noise not included), centred at ``-c_w`` (its midpoint and ``c_w`` are in
+        ``model.offset``).
     eps : ndarray, shape (n,)
         Half-widths of the Lipschitz box ``Z_eps``.
     L : ndarray, shape (n,)
