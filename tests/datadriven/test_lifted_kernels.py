@@ -111,6 +111,16 @@ def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
         "tilted-cells3": LiftedReach.fit(data, tilted, **sim, max_cells=3),
         "defaults": LiftedReach.fit(data, W),
     }
+    # The residual box of each step: the global one only, and a local one with a held-out
+    # margin met with a global bound it partly misses (both branches of the meeting).
+    out["global-residual"] = dataclasses.replace(out["unicycle"], local_residual=False)
+    base = out["unicycle"]
+    out["local-margin"] = dataclasses.replace(
+        base,
+        local_margin=np.full(4, 2e-3),
+        Z_L=Zonotope.point(np.zeros(4)),
+        offset=base.offset + np.array([0.05, 0.0, 0.0, 0.0]),
+    )
     robots = {"bicycle": bike}
     return {name: (robots.get(name, robot), m) for name, m in out.items()}
 
@@ -146,6 +156,8 @@ def _random_case(
         "global-paper",
         "tilted-cells3",
         "defaults",
+        "global-residual",
+        "local-margin",
     ],
 )
 def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:
