@@ -3,7 +3,8 @@
 A reach model regresses next states ``Y`` (increments on translation-invariant
 coordinates) on features ``Phi`` of the regressors ``Z = [x_rest; u]`` (``Phi = [1; Z]``
 for the affine model, monomials for the lifted one), and bounds what the fit gets wrong
-by the residual box, the noise and a Lipschitz term ``L rho``. `fit_regression` does
+by residual bounds at the samples (`residual_bounds`), the noise and a Lipschitz term
+``L rho``. `fit_regression` does
 this once for every model, and first tests the assumptions that soundness rests on
 against the data (each failure is a ValueError that names the assumption):
 
@@ -17,17 +18,29 @@ against the data (each failure is a ValueError that names the assumption):
   heading vector must not be fitted to data showing that the successors' heading norm
   follows the predecessors' (a heading propagated by a rotation).
 
+Residual bounds (`residual_bounds`)
+-----------------------------------
+A residual ``e_i = Y_i - M Phi_i = r(z_i) + w_i`` holds a noise draw. Assuming (W) every
+draw lies in the box ``[w_lo, w_hi]`` of W and (L) ``|r_k(z) - r_k(z')| <= L_k
+||z - z'||_2``, every sample i gives ``r_k(z_j) in [e_ik - w_hi,k - L_k d_ij, e_ik -
+w_lo,k + L_k d_ij]``; the intersection over the nearest samples is ``[D_j, U_j]``. A query
+within ``rho`` of its nearest sample j then has ``r(z) in [D_j - L rho, U_j + L rho]``,
+and a step adds W once (before, the residual box ``box(E) ⊕ (-W)`` and then W counted
+the noise three times). The paper form (``L`` of ``f``, not of ``r``) keeps the
+sample's own interval ``[e_j - w_hi, e_j - w_lo]``, which needs no L.
+
 Finite data (`held_out_check`)
 ------------------------------
 ``L`` and the covering radius are sampled estimates: a maximum over finitely many pairs
 can only under-estimate. So the fit audits itself on data it has not seen: the
 trajectories are split in two halves (even and odd trajectory ids; one trajectory: its
 first and second half), the model is fitted on each half, and every transition of the
-other half is tested against that fit's one-step bound
-``e_j in [I_lo - 2 s_w - L rho_j, I_hi + 2 s_w + L rho_j]`` (``e_j`` its residual,
-``rho_j`` its distance to the half's nearest regressor sample, ``s_w`` the noise
-half-widths). The largest shortfall per state coordinate, times `HELD_OUT_FACTOR`, is
-added to the final model's Lipschitz box (the documented inflation rule), and the largest
+other half is tested against that fit's one-step bounds, global
+``e_j in [min D + w_lo - L rho_j, max U + w_hi + L rho_j]`` and local
+``e_j in [D_i + w_lo - L rho_j, U_i + w_hi + L rho_j]`` (``e_j`` its residual, ``i`` the
+half's nearest regressor sample, ``rho_j`` its distance). The largest shortfall per state
+coordinate, times `HELD_OUT_FACTOR`, is added to the final model's bounds (``margin``
+and ``local_margin``: the documented inflation rule), and the largest
 held-out distance ``rho_j`` at which the bound was checked is the radius up to which
 `zonoreach.datadriven.TubeCoverage` calls a query covered.
 """
@@ -56,6 +69,7 @@ __all__ = [
     "heading_norm_verdict",
     "fit_regression",
     "held_out_check",
+    "residual_bounds",
 ]
 
 #: Transitions needed per fitted coefficient of one state coordinate.
@@ -72,6 +86,8 @@ INVARIANCE_SHARE = 0.5
 INVARIANCE_NOISE = 4.0
 #: Informative transitions needed to decide the heading normalisation.
 HEADING_SAMPLES = 5
+#: Nearest samples (the sample itself included) whose bounds `residual_bounds` intersects.
+NEIGHBOURS = 32
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,6 +103,15 @@ class RegressionFit:
         Lipschitz estimates (residual, or ``f`` in the paper form).
     delta : float
         Covering radius of the regressor samples (largest nearest-neighbour distance).
+    bound_lo, bound_hi : ndarray, shape (n,)
+        ``B_lo``, ``B_hi``: the hull over the samples of `residual_bounds` (noise not
+        included), so that ``r(z) in [B_lo - L rho, B_hi + L rho]`` for every ``z`` within
+        ``rho`` of a sample (sound form). Paper form: ``[I_lo - w_hi, I_hi - w_lo]``.
+    sample_lo, sample_hi : ndarray, shape (n, T)
+        `residual_bounds` ``D``, ``U`` per sample (what local residual bounds take the
+        hull of).
+    local_margin : ndarray, shape (n,)
+        Held-out inflation of the local residual bounds (`held_out_check`).
     margin : ndarray, shape (n,)
         Held-out inflation added to the Lipschitz box (`held_out_check`).
     radius : float
@@ -101,6 +126,11 @@ class RegressionFit:
     delta: float
     margin: FloatArray
     radius: float
+    bound_lo: FloatArray
+    bound_hi: FloatArray
+    sample_lo: FloatArray
+    sample_hi: FloatArray
+    local_margin: FloatArray
 
 
 def _noise_halfwidth(W: Zonotope) -> FloatArray:
@@ -288,6 +318,67 @@ def _lipschitz(
     return np.asarray(est.L, dtype=float)
 
 
+def residual_bounds(
+    E: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    L: FloatArray | None,
+    *,
+    neighbours: int = NEIGHBOURS,
+) -> tuple[FloatArray, FloatArray]:
+    """Return ``D``, ``U`` (n, T): bounds on the residual function at the samples.
+
+    With ``e_i = r(z_i) + w_i`` (the residuals, noise included), ``w_i`` in the box
+    ``[w_lo, w_hi]`` of W and ``|r_k(z) - r_k(z')| <= L_k ||z - z'||_2``, every sample i
+    bounds ``r`` at every sample j:
+    ``r_k(z_j) in [e_ik - w_hi,k - L_k d_ij, e_ik - w_lo,k + L_k d_ij]``
+    (``d_ij = ||z_i - z_j||_2``). `residual_bounds` intersects these intervals over the
+    ``neighbours`` nearest samples of ``z_j`` and the sample itself (any subset is sound);
+    neighbours with other noise draws make the interval much narrower than the sample's
+    own ``[e_j - w_hi, e_j - w_lo]``, so the noise is not counted again in the bound of r.
+
+    ``L=None`` (no Lipschitz bound to rely on, e.g. the paper form): only the sample's
+    own interval, which needs no L. An empty intersection means the data contradict L or
+    W near that sample; there the sample's own interval is kept (the bound without L).
+
+    Parameters
+    ----------
+    E : ndarray, shape (n, T)
+        Residuals ``Y - M Phi``.
+    Z : ndarray, shape (d, T)
+        Regressor samples.
+    W : Zonotope
+        Noise set (its box per coordinate is used).
+    L : ndarray, shape (n,), or None
+        Lipschitz bounds of the residual function per unit of ``||dz||_2``.
+    neighbours : int, default `NEIGHBOURS`
+        Nearest samples intersected per sample.
+
+    Returns
+    -------
+    D, U : ndarray, shape (n, T)
+        ``r_k(z_j) in [D_kj, U_kj]`` given L and W.
+    """
+    n, T = E.shape
+    w = _noise_halfwidth(W)
+    w_lo, w_hi = W.center - w, W.center + w
+    own_lo = E - w_hi[:, None]
+    own_hi = E - w_lo[:, None]
+    k = min(int(neighbours), T)
+    if L is None or k <= 1:
+        return own_lo, own_hi
+    dist, idx = cKDTree(Z.T).query(Z.T, k=k)
+    slack = np.asarray(L, dtype=float)[:, None, None] * np.asarray(dist)[None]  # (n, T, k)
+    near = E[:, idx]  # (n, T, k)
+    lo = np.maximum((near - slack).max(axis=2) - w_hi[:, None], own_lo)
+    hi = np.minimum((near + slack).min(axis=2) - w_lo[:, None], own_hi)
+    empty = lo > hi
+    if np.any(empty):
+        lo = np.where(empty, own_lo, lo)
+        hi = np.where(empty, own_hi, hi)
+    return lo, hi
+
+
 def held_out_check(
     Phi: FloatArray,
     Y: FloatArray,
@@ -298,12 +389,28 @@ def held_out_check(
     L: FloatArray | None,
     min_dist: float | None,
     groups: Any,
-) -> tuple[FloatArray, float]:
-    """Return the held-out shortfall (n,) and the largest held-out distance (module doc)."""
+) -> tuple[FloatArray, float, FloatArray]:
+    """Return the held-out shortfalls (n,) of the global and of the local bound, and the
+    largest held-out distance (module doc): ``(shortfall, radius, local_shortfall)``.
+
+    Each held-out residual ``e_j`` is tested against two one-step bounds of the fit on
+    the other half, with ``rho_j`` the distance from its regressor ``z_j`` to the half's
+    nearest sample ``i``, ``[D, U]`` the half's `residual_bounds` and ``[w_lo, w_hi]`` the
+    box of W:
+
+    * global: ``[min D + w_lo - L rho_j, max U + w_hi + L rho_j]`` (the hull over all
+      samples, ``Z_L`` of `zonoreach.datadriven.LipschitzReach` and of a
+      `zonoreach.datadriven.LiftedReach` without local residual bounds);
+    * local: ``[D_i + w_lo - L rho_j, U_i + w_hi + L rho_j]``. Every local bound a step
+      uses at ``z_j`` contains it (`zonoreach.datadriven.lifted.local_residual_hull` of
+      a regressor box that holds ``z_j`` includes sample i, with a covering radius at
+      least ``rho_j``), so the check audits the tightest of them.
+    """
     n, T = Y.shape
     p = Phi.shape[0]
     w = _noise_halfwidth(W)
     shortfall = np.zeros(n)
+    local_shortfall = np.zeros(n)
     radius = 0.0
     for train, test in _split(groups, T):
         if train.size < p + 2 or test.size == 0:
@@ -320,16 +427,26 @@ def held_out_check(
         else:
             Lt = L
         factor = Lt if lipschitz == "sound" else Lt / 2.0
-        rho, _ = cKDTree(Zt.T).query(Z[:, test].T, k=1)
+        rho, nn = cKDTree(Zt.T).query(Z[:, test].T, k=1)
         rho = np.asarray(rho, dtype=float)
         e = Y[:, test] - Mt @ Phi[:, test]
         slack = factor[:, None] * rho[None, :]
-        lo = (Et.min(axis=1) - 2.0 * w)[:, None] - slack
-        hi = (Et.max(axis=1) + 2.0 * w)[:, None] + slack
+        # The one-step bound at the point z_j: e = r + w in [D_i - L rho, U_i + L rho] ⊕ W
+        # with i its nearest sample; every step whose regressor box holds z_j bounds r
+        # there by a hull that includes [D_i, U_i] (and by a radius >= rho).
+        b_lo, b_hi = residual_bounds(Et, Zt, W, Lt if lipschitz == "sound" else None)
+        w_lo, w_hi = (W.center - w)[:, None], (W.center + w)[:, None]
+        lo = b_lo[:, nn] + w_lo - slack
+        hi = b_hi[:, nn] + w_hi + slack
+        short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
+        local_shortfall = np.maximum(local_shortfall, short)
+        # The global bound: the hull of the half's [D, U] over all its samples.
+        lo = b_lo.min(axis=1)[:, None] + w_lo - slack
+        hi = b_hi.max(axis=1)[:, None] + w_hi + slack
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
         shortfall = np.maximum(shortfall, short)
         radius = max(radius, float(rho.max()))
-    return shortfall, radius
+    return shortfall, radius, local_shortfall
 
 
 def fit_regression(
@@ -378,6 +495,8 @@ def fit_regression(
     Returns
     -------
     RegressionFit
+        With the residual bounds of `residual_bounds` (``L`` of the sound form; the
+        sample's own interval in the paper form) and the held-out margins.
 
     Raises
     ------
@@ -403,9 +522,10 @@ def fit_regression(
         if np.any(L_v < 0):
             raise ValueError("L must be >= 0")
         L_user = L_v
-    short, radius = held_out_check(
+    short, radius, local_short = held_out_check(
         Phi, Y, Z, W, lipschitz=lipschitz, L=L_user, min_dist=min_dist, groups=groups
     )
+    b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
     return RegressionFit(
         M=readonly(M),
         residual_lo=readonly(E.min(axis=1)),
@@ -413,5 +533,10 @@ def fit_regression(
         L=readonly(np.asarray(L_v, dtype=float)),
         delta=delta_v,
         margin=readonly(HELD_OUT_FACTOR * short),
+        local_margin=readonly(HELD_OUT_FACTOR * local_short),
         radius=max(delta_v, radius),
+        bound_lo=readonly(b_lo.min(axis=1)),
+        bound_hi=readonly(b_hi.max(axis=1)),
+        sample_lo=readonly(b_lo),
+        sample_hi=readonly(b_hi),
     )

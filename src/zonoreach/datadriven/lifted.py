@@ -9,9 +9,9 @@ features ``phi(z)`` of the regressors ``z = [x_rest; u]`` instead:
     ``x_+ = S x + M phi(z) + r(z) + w``
 
 (``S`` the identity on the translation-invariant coordinates, SPEC.md §3b), and bounds the
-residual ``r`` exactly as the affine model does: the residual box ``Z_L`` at the samples
-and ``Z_eps = <0, diag(L_i rho)>`` with ``L_i`` the Lipschitz constant of ``r_i`` and ``rho``
-a bound on the distance from the query set to its nearest sample. Features are monomials
+residual ``r`` by a residual box ``Z_L`` at the samples and ``Z_eps = <0, diag(L_i rho)>``
+with ``L_i`` the Lipschitz constant of ``r_i`` and ``rho`` a bound on the distance from the
+query set to its nearest sample. Features are monomials
 given as index tuples into ``z`` (``()`` = 1, ``(i,)`` = ``z_i``, ``(i, j)`` = ``z_i z_j``,
 and so on for any degree).
 
@@ -26,6 +26,19 @@ which is enclosed by one new independent generator per product feature (see
 The lifted set shares ``xi`` with ``R_j``, so
 ``R_{j+1} = S R_j + M phi(R_j x U_j) ⊕ W ⊕ Z_L ⊕ Z_eps`` keeps the correlation between the
 state and its features, and is reduced to the configured order.
+
+Residual bounds (the noise counted once)
+----------------------------------------
+A residual ``e_i = y_i - M phi(z_i) = r(z_i) + w_i`` holds a noise draw. Given that every
+draw lies in the box ``[w_lo, w_hi]`` of W and that ``|r_k(z) - r_k(z')| <= L_k |z - z'|``,
+each sample bounds ``r`` at the others, and
+`zonoreach.datadriven.fitting.residual_bounds` intersects these bounds over the nearest
+samples: ``r(z_j) in [D_j, U_j]``, narrower than ``[e_j - w_hi, e_j - w_lo]``. A query
+``z`` within ``rho`` of its nearest sample ``z_j`` has ``r(z) in [D_j - L rho, U_j + L rho]``,
+so each step adds W once. With ``local_delta`` (the default) the step's ``Z_L`` is the
+hull of ``[D_j, U_j]`` over the samples within ``rho`` of its regressor box
+(`local_residual_hull`), widened by the held-out ``local_margin`` and met with the global
+hull (``Z_L`` of the model, with ``margin``); the centre moves by the hull's midpoint.
 
 Heading normalisation
 ---------------------
@@ -547,10 +560,73 @@ _BRUTE_SAMPLES = 4096
 #: order than those of `_covering_bound` (a few ulps apart), and it must never be below.
 _ROUND_UP = 1.0 + 1e-14
 
+#: `local_residual_hull` takes the samples within ``rho`` of the query box, with ``rho^2``
+#: enlarged by this factor (more samples: a wider hull, never a narrower one).
+RESIDUAL_SLACK = 1.0 + 1e-9
+
 # The reductions without the Python wrappers of ndarray.sum/min/max (same arithmetic).
 _add = np.add.reduce
 _min = np.minimum.reduce
 _max = np.maximum.reduce
+
+
+def local_residual_hull(
+    samples: FloatArray,
+    sample_lo: FloatArray,
+    sample_hi: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    rho: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Return the hull ``[b_lo, b_hi]`` (n,) of the samples' residual bounds near a box.
+
+    A query ``z`` in ``[lo, hi]`` whose nearest sample ``z_i`` is within ``rho`` has
+    ``z_i`` within ``rho`` of the box, and ``r(z) in [D_i - L rho, U_i + L rho]``
+    (`zonoreach.datadriven.fitting.residual_bounds`); so the hull of ``[D_i, U_i]``
+    over the samples within ``rho`` of the box (squared distance at most
+    ``RESIDUAL_SLACK rho^2``) bounds ``r`` on the box up to ``L rho``. No sample that
+    near (``rho`` is not a covering bound of the box): the hull over all samples.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (d, T)
+    sample_lo, sample_hi : ndarray, shape (n, T)
+        ``D``, ``U``.
+    lo, hi : ndarray, shape (d,)
+        The query box in regressor space.
+    rho : float
+        Covering radius of the box (`local_covering_radius`).
+    """
+    gap = np.maximum(lo[:, None] - samples, 0.0) + np.maximum(samples - hi[:, None], 0.0)
+    near = _add(gap * gap, 0) <= rho * rho * RESIDUAL_SLACK
+    if not near.any():
+        return _min(sample_lo, 1), _max(sample_hi, 1)
+    return _min(sample_lo[:, near], 1), _max(sample_hi[:, near], 1)
+
+
+def _residual_box(
+    b_lo: FloatArray,
+    b_hi: FloatArray,
+    margin: FloatArray,
+    glob_lo: FloatArray,
+    glob_hi: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Return midpoint and half-widths (n,) of a step's residual box.
+
+    The local bound ``[b_lo - margin, b_hi + margin]`` (`local_residual_hull` and its
+    held-out margin) met with the global one ``[glob_lo, glob_hi]`` (``Z_L``): both
+    bound ``r`` on the step's box (up to ``L rho``), so their intersection does. Where
+    they do not meet, the data contradict one of them: their hull.
+    """
+    lo = b_lo - margin
+    hi = b_hi + margin
+    r_lo = np.maximum(lo, glob_lo)
+    r_hi = np.minimum(hi, glob_hi)
+    empty = r_lo > r_hi
+    if empty.any():
+        r_lo = np.where(empty, np.minimum(lo, glob_lo), r_lo)
+        r_hi = np.where(empty, np.maximum(hi, glob_hi), r_hi)
+    return 0.5 * (r_lo + r_hi), 0.5 * (r_hi - r_lo)
 
 
 def _index(idx: Sequence[int]) -> slice | NDArray[np.intp]:
@@ -805,8 +881,20 @@ class _Engine:
         self.m = int(hw.shape[0])
         self.M_multi = self.M[:, self.features.multi]
         # W, Z_L and the Lipschitz box enter every step; when W and Z_L are axis-aligned,
-        # `merge_axis_aligned` of all three is the box of half-widths base + eps.
-        self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
+        # `merge_axis_aligned` of all three is the box of half-widths base + eps. With
+        # local residual bounds, Z_L is the step's (`local_residual_hull`): the offset
+        # is then c_w, and each step adds the hull's midpoint and half-widths.
+        self.local_residual = model.uses_local_residual
+        if self.local_residual:
+            self.offset = np.asarray(model.W.center, dtype=float)
+            self.WZ = np.array(model.W.generators, dtype=float)
+            self.sample_lo = np.asarray(model.sample_lo, dtype=float)
+            self.sample_hi = np.asarray(model.sample_hi, dtype=float)
+            self.local_margin = model.local_margin_or_zero
+            self.glob_lo, self.glob_hi = model.global_residual
+            self.samples = np.asarray(model.samples, dtype=float)
+        else:
+            self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
         count = (self.WZ != 0).sum(axis=0)
         axis_aligned = bool(np.all(count <= 1))
         self.box_base = np.abs(self.WZ[:, count == 1]).sum(axis=1)
@@ -998,6 +1086,13 @@ class _Engine:
         if not math.isfinite(cover):  # a degenerate set: fail as `covering_bound` does
             cover = _covering_bound(self.tree, lo, hi, self.max_cells)
         rho = cover if self.local_delta else self.delta
+        shift = None
+        if self.local_residual:
+            b_lo, b_hi = local_residual_hull(
+                self.samples, self.sample_lo, self.sample_hi, lo, hi, rho
+            )
+            shift, zl = _residual_box(b_lo, b_hi, self.local_margin, self.glob_lo, self.glob_hi)
+            extra = zl if extra is None else extra + zl
         lin = self.M @ Gphi
         if isinstance(self.inv, slice):
             view = lin[self.inv, :g]
@@ -1006,7 +1101,9 @@ class _Engine:
             lin[self.inv, :g] += G[self.inv]
         Gn = np.concatenate([lin, self.M_multi * rem, self._boxes(rho, extra)], axis=1)
         cn = c * self.keep + self.M @ phi0 + self.offset
-        if extra is not None:
+        if shift is not None:
+            cn = cn + shift
+        if self.hedge is not None:
             disc = _disc_generators(cn, self.unit_state, self.hedge_unit * dev, self.n)
             Gn = np.concatenate([Gn, disc], axis=1)
         if plan is None:
@@ -1092,6 +1189,7 @@ class _Kernel:
                 int(bool(engine.local_delta)),
                 engine.max_cells,
                 int(hedge),
+                int(engine.local_residual),
             ],
             dtype=i64,
         )
@@ -1126,6 +1224,15 @@ class _Kernel:
         self.points = _contiguous(engine.covering.points[:, order])
         self.minus_2pt = _contiguous(engine.covering.minus_2pt[order])
         self.sq_norms = _contiguous(engine.covering.sq_norms[order])
+        if engine.local_residual:  # the samples' residual bounds, in the same order
+            self.res_lo = _contiguous(engine.sample_lo[:, order])
+            self.res_hi = _contiguous(engine.sample_hi[:, order])
+            self.res_margin = _contiguous(
+                np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
+            )
+        else:
+            self.res_lo = self.res_hi = np.zeros((n, 0))
+            self.res_margin = np.zeros((3, n))
         self.grad_k = _contiguous(fp.grad_k, i64)
         self.grad_l = _contiguous(fp.grad_l, i64)
         self.grad_others = _contiguous(fp.grad_others, i64)
@@ -1162,6 +1269,7 @@ class _Kernel:
                 C, radii, gflat, gcount, Z, norms, cover,
                 self.grad_k, self.grad_l, self.grad_others, J,
                 self.hw, self.reg_lo, self.reg_hi, self.gap, excess, inputs,
+                self.res_lo, self.res_hi, self.res_margin,
             )  # fmt: skip
             if j == _kernels.DONE:
                 break
@@ -1213,12 +1321,16 @@ class LiftedReach(ReachModelBase):
         Fitted feature coefficients: ``x_+ ≈ S x + M phi(z)`` with ``S`` the identity on
         ``invariant_dims`` (zero elsewhere).
     offset : ndarray, shape (n,)
-        ``mid(I)``, the midpoint of the residual box, added to every centre.
+        ``mid(B) + c_w``, the midpoint of the global residual bound plus the centre of W,
+        added to every centre (with local residual bounds the step uses ``c_w`` plus the
+        midpoint of its own hull instead).
     W : Zonotope
         Process-noise set.
     Z_L : Zonotope
-        ``<I_lo, I_hi> ⊕ (-W)`` shifted by ``-mid(I)`` (centre ``-c_w``; ``mid(I)`` is in
-        ``offset``, and ``c_w`` cancels against the centre of W).
+        The global residual bound: the box ``[B_lo, B_hi]`` (the hull of
+        `zonoreach.datadriven.fitting.residual_bounds` over the samples, noise not
+        included) widened by ``margin``, shifted to centre ``-c_w`` (its midpoint and
+        ``c_w`` are in ``offset``; ``-c_w`` cancels against the centre of W).
     L : ndarray, shape (n,)
         Lipschitz estimates of the residual ``r_i(z)`` (sound form) or of ``f_i``
         (paper form), per unit of ``||dz||_2``.
@@ -1249,7 +1361,8 @@ class LiftedReach(ReachModelBase):
     input_gap : ndarray, shape (m,)
         Tolerance of the nominal inputs against the data's input range.
     margin : ndarray, shape (n,)
-        Held-out inflation (`zonoreach.datadriven.fitting`), included in ``Z_L``.
+        Held-out inflation of the global bound (`zonoreach.datadriven.fitting`),
+        included in ``Z_L``.
     heading_hedge : ndarray, shape (n,)
         With ``unit_dims`` and data that cannot tell how the system reads the heading's
         norm (`zonoreach.datadriven.fitting.heading_norm_verdict` "unknown"): ``L_f``, the
@@ -1268,6 +1381,14 @@ class LiftedReach(ReachModelBase):
         with another, ``"auto"`` uses NumPy (and ``"numba"`` raises ValueError). Set it
         with ``dataclasses.replace(model, backend="numpy")``; `reach_box` always uses
         NumPy.
+    sample_lo, sample_hi : ndarray, shape (n, T), or None
+        ``D``, ``U``: the residual bounds at the samples
+        (`zonoreach.datadriven.fitting.residual_bounds`); None: no local bounds.
+    local_margin : ndarray, shape (n,), or None
+        Held-out inflation of the local bounds (None: zero).
+    local_residual : bool, default True
+        Bound the residual per step near the query (`uses_local_residual`); False adds
+        the global ``Z_L`` at every step.
 
     Examples
     --------
@@ -1308,6 +1429,10 @@ class LiftedReach(ReachModelBase):
     input_gap: FloatArray
     margin: FloatArray
     heading_hedge: FloatArray
+    sample_lo: FloatArray | None = field(default=None, repr=False)
+    sample_hi: FloatArray | None = field(default=None, repr=False)
+    local_margin: FloatArray | None = None
+    local_residual: bool = True
     _tree: Any = field(default=None, repr=False)
     backend: str = field(default="auto", compare=False)
 
@@ -1327,6 +1452,39 @@ class LiftedReach(ReachModelBase):
     def n_states(self) -> int:
         """State dimension n."""
         return int(self.M.shape[0])
+
+    @property
+    def uses_local_residual(self) -> bool:
+        """Whether each step bounds the residual locally (`local_residual_hull`).
+
+        True when ``local_residual`` and ``local_delta`` hold and the per-sample bounds
+        ``sample_lo``, ``sample_hi`` are there; otherwise every step adds the global
+        ``Z_L``.
+        """
+        return bool(
+            self.local_residual
+            and self.local_delta
+            and self.sample_lo is not None
+            and self.sample_hi is not None
+        )
+
+    @property
+    def local_margin_or_zero(self) -> FloatArray:
+        """``local_margin`` (zeros when None), shape (n,)."""
+        if self.local_margin is None:
+            return np.zeros(self.n_states)
+        return np.asarray(self.local_margin, dtype=float)
+
+    @property
+    def global_residual(self) -> tuple[FloatArray, FloatArray]:
+        """The global bound ``[lo, hi]`` (n,) of ``r`` that ``Z_L`` and ``offset`` encode.
+
+        ``offset - c_w`` plus and minus the box half-widths of ``Z_L`` (``B`` and the
+        held-out ``margin``).
+        """
+        mid = np.asarray(self.offset, dtype=float) - self.W.center
+        half = np.abs(self.Z_L.generators).sum(axis=1)
+        return mid - half, mid + half
 
     @property
     def eps_factor(self) -> FloatArray:
@@ -1357,7 +1515,10 @@ class LiftedReach(ReachModelBase):
 
         Fit ``M = (Y - c_w 1^T) Phi^+`` with ``Phi = phi(Z)`` the feature matrix of the
         regressors ``Z = [X_minus[rest]; U_minus]`` and ``Y`` the next states (increments
-        on ``invariant_dims``), as in `LipschitzReach.fit`.
+        on ``invariant_dims``), as in `LipschitzReach.fit`. The residual is bounded at
+        every sample by `zonoreach.datadriven.fitting.residual_bounds` (the noise counted
+        once: it assumes the noise lies in the box of W and the residual is Lipschitz
+        with ``L``), globally in ``Z_L`` and, per step, near the query (module doc).
 
         Parameters
         ----------
@@ -1503,13 +1664,15 @@ class LiftedReach(ReachModelBase):
             # |f_h| at most the largest recorded successor norm.
             hk = list(unit)
             hedge[hk] = float(np.hypot(Xp[hk[0]], Xp[hk[1]]).max())
-        box = Interval(I_lo, I_hi)
-        # The held-out margin is a constant axis-aligned box added at every step, like Z_L.
-        Z_L = (box.to_zonotope() + (-W) + Zonotope.box(np.zeros(n), reg.margin)) - box.center
+        # Z_L: the bound [B_lo, B_hi] of r at the samples (`residual_bounds`, noise not
+        # included) and the held-out margin, one axis-aligned box; its centre -c_w cancels
+        # W's, and mid(B) + c_w goes in the offset (each step adds W once).
+        box = Interval(reg.bound_lo, reg.bound_hi)
+        Z_L = Zonotope.box(-W.center, box.radius + reg.margin)
         return cls(
             features=feats,
             M=readonly(M),
-            offset=readonly(box.center),
+            offset=readonly(box.center + W.center),
             W=W,
             Z_L=Z_L,
             L=readonly(L_v),
@@ -1531,6 +1694,9 @@ class LiftedReach(ReachModelBase):
             input_gap=input_gaps(Um),
             margin=reg.margin,
             heading_hedge=readonly(hedge),
+            sample_lo=reg.sample_lo,
+            sample_hi=reg.sample_hi,
+            local_margin=reg.local_margin,
         )
 
     # ------------------------------------------------------------------ reach
@@ -1657,11 +1823,18 @@ class LiftedReach(ReachModelBase):
         S = self._selection()
         lin = self.M @ Gphi
         lin[:, :g] += S @ R.generators
+        offset, G_L = self.offset, self.Z_L.generators
+        if self.uses_local_residual:  # Z_L of this step: `local_residual_hull`
+            assert self.sample_lo is not None and self.sample_hi is not None
+            b_lo, b_hi = local_residual_hull(
+                self.samples, self.sample_lo, self.sample_hi, z0 - r, z0 + r, rho
+            )
+            mid, half = _residual_box(b_lo, b_hi, self.local_margin_or_zero, *self.global_residual)
+            offset = self.W.center + mid
+            G_L = np.diag(half)
         # The noise, residual and Lipschitz boxes are axis-aligned: merged into one box.
-        boxes = merge_axis_aligned(
-            np.concatenate([self.W.generators, self.Z_L.generators, np.diag(eps)], axis=1)
-        )
-        cn = S @ R.center + self.M @ phi0 + self.offset
+        boxes = merge_axis_aligned(np.concatenate([self.W.generators, G_L, np.diag(eps)], axis=1))
+        cn = S @ R.center + self.M @ phi0 + offset
         if disc is None:
             h = float(self.heading_hedge[self.unit_dims[0]])
             disc = _disc_generators(cn, np.array(self.unit_dims), h * dev, self.n_states)

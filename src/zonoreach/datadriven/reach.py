@@ -3,8 +3,10 @@
 From transitions ``x_+ = f(x, u) + w`` with ``w in W`` the model is one affine
 least-squares fit plus two error zonotopes that bound what the fit gets wrong:
 
-* ``Z_L = <I_lo, I_hi> ⊕ (-W)`` bounds the model mismatch ``f(z) - M [1; z]`` at the samples
-  (the residual box, minus the noise that is part of every residual);
+* ``Z_L = <B_lo, B_hi>`` bounds the model mismatch ``r(z) = f(z) - M [1; z]`` at the
+  samples: the hull of `zonoreach.datadriven.fitting.residual_bounds`, each sample's
+  interval ``[e_i - w_hi, e_i - w_lo]`` (its residual minus the box of W) intersected with
+  those its nearest samples give through ``L``, so the noise is counted once (by W);
 * ``Z_eps = <0, diag(eps)>`` bounds how far the mismatch at a query point can be from the
   mismatch at the nearest sample: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz
   constant of the residual, ``r`` the largest query distance at which the fit was checked
@@ -66,8 +68,9 @@ class AffineModel:
     M_x : ndarray, shape (n, n)
     M_u : ndarray, shape (n, m)
     offset : ndarray, shape (n,)
-        ``a + mid(I)``, the constant every tube centre step adds (the residual box's midpoint
-        is part of the centre; the generators carry only its half-widths).
+        ``a + mid(B) + c_w``, the constant every tube centre step adds (the residual
+        bound's midpoint and the centre of W are part of the centre; the generators carry
+        only their half-widths).
 
     Examples
     --------
@@ -539,8 +542,9 @@ class LipschitzReach(ReachModelBase):
     W : Zonotope
         Process-noise set.
     Z_L : Zonotope
-        Residual box minus the noise, ``<I_lo, I_hi> ⊕ (-W)``, centred at 0 (its midpoint is
-        in ``model.offset``).
+        The residual bound ``<B_lo, B_hi>`` (`zonoreach.datadriven.fitting.residual_bounds`,
+        noise not included), centred at ``-c_w`` (its midpoint and ``c_w`` are in
+        ``model.offset``).
     eps : ndarray, shape (n,)
         Half-widths of the Lipschitz box ``Z_eps``.
     L : ndarray, shape (n,)
@@ -735,18 +739,20 @@ class LipschitzReach(ReachModelBase):
         M = reg.M
         a, Mz = M[:, 0], M[:, 1:]
         I_lo, I_hi = reg.residual_lo, reg.residual_hi
-        box = Interval(I_lo, I_hi)
-        Z_L = (box.to_zonotope() + (-W)) - box.center  # centred; midpoint goes in the offset
+        # Z_L: the bound [B_lo, B_hi] of r at the samples (`residual_bounds`, noise not
+        # included); its centre -c_w cancels W's, and mid(B) + c_w goes in the offset.
+        box = Interval(reg.bound_lo, reg.bound_hi)
+        Z_L = Zonotope.box(-W.center, box.radius)
 
         M_x = S.copy()
         M_x[:, rest] += Mz[:, : len(rest)]
         M_u = Mz[:, len(rest) :]
-        # The centre of W + Z_L is c_w + mid(I) - c_w = mid(I).
+        # The centre of W + Z_L is 0: the offset holds a + mid(B) + c_w.
         model = AffineModel(
             a=readonly(a),
             M_x=readonly(M_x),
             M_u=readonly(M_u),
-            offset=readonly(a + box.center),
+            offset=readonly(a + box.center + W.center),
         )
         # The global term L r holds only where every query point is within r of a sample;
         # coverage checks exactly that radius, so the two are the same number: the largest
