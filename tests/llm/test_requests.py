@@ -17,7 +17,12 @@ import numpy as np
 import pytest
 
 from zonoreach.llm import OpenAIPlanner, build_prompt, plan_json_schema
-from zonoreach.llm.parser import format_plan_json, max_reply_chars, parse_plan_json
+from zonoreach.llm.parser import (
+    PlanParseError,
+    format_plan_json,
+    max_reply_chars,
+    parse_plan_json,
+)
 from zonoreach.llm.planners import default_max_tokens
 
 from .fake_server import FakeLLMServer, Scripted, make_obs
@@ -351,6 +356,17 @@ def test_parse_plan_json_round_trip() -> None:
     for n in (1, 2, 7):
         plan = rng.normal(size=(n, 2))
         np.testing.assert_array_equal(parse_plan_json(format_plan_json(plan), n), plan)
+
+
+def test_parse_plan_json_rejects_numbers_no_float_holds() -> None:
+    # A JSON integer of 400 digits fits in a horizon-1 reply (max_reply_chars(1) = 640);
+    # float() raises OverflowError on it, which must surface as a PlanParseError like the
+    # float literal 1e400 (which json reads as inf).
+    big = "1" + "0" * 400
+    for text in (f'{{"LVel": [{big}], "AVel": [0]}}', '{"LVel": [0.1], "AVel": [-1e400]}'):
+        assert len(text) <= max_reply_chars(1)
+        with pytest.raises(PlanParseError, match="element 0 overflows to -?inf"):
+            parse_plan_json(text, 1)
 
 
 def _schema_following_reply(body: Any) -> str:

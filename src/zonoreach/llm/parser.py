@@ -101,11 +101,24 @@ def _parse_numbers(body: str, label: str) -> list[float]:
             raise PlanParseError(f"{label} element {i} is not finite: {token!r}")
         if not _NUMBER.fullmatch(token):
             raise PlanParseError(f"{label} element {i} is not a number: {_snippet(token)}")
-        value = float(token)
-        if not math.isfinite(value):
-            raise PlanParseError(f"{label} element {i} overflows to {value}: {_snippet(token)}")
-        values.append(value)
+        values.append(_finite(token, label, i))
     return values
+
+
+def _finite(x: str | int | float, label: str, i: int) -> float:
+    """Return ``float(x)``, raising PlanParseError if it overflows (element ``i`` of ``label``).
+
+    Both grammars end each element here: a decimal ``1e999`` and a JSON integer of a few
+    hundred digits (``float`` raises OverflowError on it) are finite numbers of the reply
+    that no float can hold.
+    """
+    try:
+        value = float(x)
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value):
+        raise PlanParseError(f"{label} element {i} overflows to {value}: {_snippet(str(x))}")
+    return value
 
 
 def _match_array(text: str, pos: int, label: str) -> tuple[list[float], int]:
@@ -147,14 +160,28 @@ def max_reply_chars(horizon: int) -> int:
     return MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * n
 
 
-def _check_size(text: str, n: int) -> None:
-    """Raise PlanParseError if ``text`` is longer than any reply of horizon ``n`` can be."""
+def _reply_body(text: object, horizon: object, what: str) -> tuple[str, int]:
+    """Return the stripped reply and the horizon N: the checks both reply grammars share.
+
+    Rejects a non-str ``text`` or a bad ``horizon`` (TypeError/ValueError), then, as a
+    `PlanParseError`, a reply longer than `max_reply_chars`, an empty one, and one in code
+    fences (``what`` names what the reply should hold instead).
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"text must be a str, got {type(text).__name__}")
+    n = _check_horizon(horizon)
     cap = MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * n
     if len(text) > cap:
         raise PlanParseError(
             f"reply is {len(text)} characters long, more than the {cap} a plan of horizon "
             f"{n} can need"
         )
+    s = text.strip()
+    if not s:
+        raise PlanParseError("reply is empty")
+    if s.startswith("```"):
+        raise PlanParseError(f"code fences are not allowed; reply with {what} only")
+    return s, n
 
 
 def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
@@ -196,15 +223,7 @@ def parse_plan(text: str, horizon: int) -> NDArray[np.float64]:
     array([[ 0.1, -0.2],
            [ 0.3,  0. ]])
     """
-    if not isinstance(text, str):
-        raise TypeError(f"text must be a str, got {type(text).__name__}")
-    n = _check_horizon(horizon)
-    _check_size(text, n)
-    s = text.strip()
-    if not s:
-        raise PlanParseError("reply is empty")
-    if s.startswith("```"):
-        raise PlanParseError("code fences are not allowed; reply with the two arrays only")
+    s, n = _reply_body(text, horizon, "the two arrays")
     v_label, w_label = PLAN_LABELS
     if not s.startswith(v_label):
         raise PlanParseError(f"reply must start with '{v_label}:[', got {_snippet(s)}")
@@ -316,10 +335,7 @@ def _json_numbers(value: object, label: str, n: int) -> list[float]:
         # bool is an int in Python, but true/false are not numbers of a plan.
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             raise PlanParseError(f"{label} element {i} is not a number: {_snippet(repr(x))}")
-        f = float(x)
-        if not math.isfinite(f):
-            raise PlanParseError(f"{label} element {i} is not finite: {x!r}")
-        out.append(f)
+        out.append(_finite(x, label, i))
     return out
 
 
@@ -333,26 +349,9 @@ def parse_plan_json(text: str, horizon: int) -> NDArray[np.float64]:
     booleans, strings and code fences are rejected. Values are not clipped. Replies longer
     than `max_reply_chars` ``(horizon)`` are rejected before they are parsed.
 
-    Parameters
-    ----------
-    text : str
-        The reply text.
-    horizon : int
-        Required number of inputs N (>= 1).
-
-    Returns
-    -------
-    ndarray, shape (N, 2)
-        Column 0 from ``LVel``, column 1 from ``AVel``.
-
-    Raises
-    ------
-    PlanParseError
-        If the reply is not such an object (the message gives the reason).
-    TypeError
-        If ``text`` is not a str or ``horizon`` is not an int.
-    ValueError
-        If ``horizon < 1``.
+    Parameters, return value (shape (N, 2): column 0 from ``LVel``, column 1 from ``AVel``)
+    and errors as in `parse_plan`; here a `PlanParseError` means that the reply is not such
+    an object.
 
     Examples
     --------
@@ -365,15 +364,7 @@ def parse_plan_json(text: str, horizon: int) -> NDArray[np.float64]:
     ...     print(err)
     unexpected key(s) ['note']; expected exactly ['LVel', 'AVel']
     """
-    if not isinstance(text, str):
-        raise TypeError(f"text must be a str, got {type(text).__name__}")
-    n = _check_horizon(horizon)
-    _check_size(text, n)
-    s = text.strip()
-    if not s:
-        raise PlanParseError("reply is empty")
-    if s.startswith("```"):
-        raise PlanParseError("code fences are not allowed; reply with the JSON object only")
+    s, n = _reply_body(text, horizon, "the JSON object")
     if not s.startswith("{"):
         raise PlanParseError(f"reply must be a JSON object starting with '{{', got {_snippet(s)}")
     try:

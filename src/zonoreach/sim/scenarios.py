@@ -588,24 +588,11 @@ def cubic_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     A 5.6 m x 5.6 m walled arena with a 3 x 3 grid of boxes (side 0.3-0.5 m, centres
     1.1 m apart) between the start ``(-2, -0.5)`` (the Gazebo spawn pose, facing +x) and
     the goal ``(2, 0.5)``; unicycle with footprint radius 0.105 m; 37 beams over +-90
-    degrees; horizon 3; d = 1.0 m; dt = 0.1 s. Same as ``SCENARIOS["cubic"].build``.
+    degrees; horizon 3; d = 1.0 m; dt = 0.1 s.
 
-    Parameters
-    ----------
-    seed : int or None
-        Seed for ``randomize``.
-    randomize : bool, default False
-        Perturb box centres (+-0.15 m), sizes (+-25 %), start (+-0.2 m, +-0.4 rad) and
-        goal (+-0.25 m).
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    TypeError
-        If ``seed`` is not an int or None, or ``randomize`` is not a bool.
+    Same as ``SCENARIOS["cubic"].build``: parameters, return value and errors as in
+    `ScenarioSpec.build`. Here ``randomize=True`` perturbs the box centres (+-0.15 m), their
+    sizes (+-25 %), the start (+-0.2 m, +-0.4 rad) and the goal (+-0.25 m).
 
     Examples
     --------
@@ -625,24 +612,12 @@ def house_world(seed: int | None = None, randomize: bool = False) -> Scenario:
     wardrobe, kitchen island) and convex polygons (armchair, night stand, cabinet). The
     robot starts in the living room at ``(2.5, -1.5)`` facing -x; the goal is the
     paper's ``(-3, 4)`` in the bedroom. 19 beams over +-45 degrees; horizon 3;
-    d = 1.0 m; dt = 0.1 s. Same as ``SCENARIOS["house"].build``.
+    d = 1.0 m; dt = 0.1 s.
 
-    Parameters
-    ----------
-    seed : int or None
-        Seed for ``randomize``.
-    randomize : bool, default False
-        Perturb furniture (+-0.15 m, sizes +-15 %, polygons rotated +-0.3 rad), start
-        (+-0.2 m, +-0.4 rad) and goal (+-0.2 m); the walls stay fixed.
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    TypeError
-        If ``seed`` is not an int or None, or ``randomize`` is not a bool.
+    Same as ``SCENARIOS["house"].build``: parameters, return value and errors as in
+    `ScenarioSpec.build`. Here ``randomize=True`` perturbs the furniture (+-0.15 m, sizes
+    +-15 %, polygons rotated +-0.3 rad), the start (+-0.2 m, +-0.4 rad) and the goal
+    (+-0.2 m); the walls stay fixed.
 
     Examples
     --------
@@ -661,24 +636,11 @@ def jetracer_lab(seed: int | None = None, randomize: bool = False) -> Scenario:
     is its rear-axle centre, so its footprint disk (radius 0.25 m) must reach past the
     front axle. The lab has motion capture rather than a lidar in the paper; a 37-beam
     +-90 degree lidar is given so that planners see the same observation as elsewhere.
-    Horizon 5; d = 2.0 m; dt = 0.1 s. Same as ``SCENARIOS["jetracer"].build``.
+    Horizon 5; d = 2.0 m; dt = 0.1 s.
 
-    Parameters
-    ----------
-    seed : int or None
-        Seed for ``randomize``.
-    randomize : bool, default False
-        Perturb box centres (+-0.3 m), sizes (+-20 %), start (+-0.2 m, +-0.3 rad) and
-        goal (+-0.2 m).
-
-    Returns
-    -------
-    Scenario
-
-    Raises
-    ------
-    TypeError
-        If ``seed`` is not an int or None, or ``randomize`` is not a bool.
+    Same as ``SCENARIOS["jetracer"].build``: parameters, return value and errors as in
+    `ScenarioSpec.build`. Here ``randomize=True`` perturbs the box centres (+-0.3 m), their
+    sizes (+-20 %), the start (+-0.2 m, +-0.3 rad) and the goal (+-0.2 m).
 
     Examples
     --------
