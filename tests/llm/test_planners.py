@@ -160,30 +160,6 @@ def test_connection_refused_returns_none_quickly(closed_port_url: str) -> None:
     assert planner.last_reply is None
 
 
-@pytest.mark.parametrize("timeout", [0.3, 0.8])
-def test_slow_server_returns_none_within_timeout(fake_llm: FakeLLMServer, timeout: float) -> None:
-    fake_llm.default = Scripted(delay=5.0)
-    planner = _planner(fake_llm.url, timeout=timeout, max_retries=3)
-    t0 = time.monotonic()
-    assert planner.plan(make_obs()) is None
-    elapsed = time.monotonic() - t0
-    assert timeout - 0.05 <= elapsed <= timeout + SLACK
-    assert planner.last_latency is not None and planner.last_latency <= timeout + SLACK
-    assert planner.last_error is not None
-    assert "timed out" in planner.last_error or "no reply" in planner.last_error
-
-
-def test_trickling_server_cannot_stretch_the_budget(fake_llm: FakeLLMServer) -> None:
-    # Each byte arrives well within any per-read socket timeout, but the whole body would
-    # take ~20 s: only a wall-clock bound on the whole call stops this.
-    fake_llm.default = Scripted(trickle=0.1)
-    planner = _planner(fake_llm.url, timeout=0.5, max_retries=0)
-    t0 = time.monotonic()
-    assert planner.plan(make_obs()) is None
-    assert time.monotonic() - t0 <= 0.5 + SLACK
-    assert planner.last_error is not None and "no reply within" in planner.last_error
-
-
 def test_slow_first_reply_does_not_block_the_next_call(fake_llm: FakeLLMServer) -> None:
     fake_llm.push(Scripted(delay=5.0), Scripted(content="LVel:[0.2,0.2,0.2] AVel:[0,0,0]"))
     planner = _planner(fake_llm.url, timeout=0.4)

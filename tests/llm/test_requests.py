@@ -155,12 +155,19 @@ def test_text_mode_sends_no_response_format(fake_llm: FakeLLMServer) -> None:
 
 
 @pytest.mark.parametrize("timeout", [0.3, 1.0])
-def test_client_hangs_up_within_timeout(fake_llm: FakeLLMServer, timeout: float) -> None:
+def test_slow_server_gives_none_within_timeout_and_is_hung_up(
+    fake_llm: FakeLLMServer, timeout: float
+) -> None:
+    # Retries are allowed, but not past the call's time budget.
     fake_llm.default = Scripted(delay=10.0)
-    planner = _planner(fake_llm.url, timeout=timeout, max_retries=0)
+    planner = _planner(fake_llm.url, timeout=timeout, max_retries=3)
     t0 = time.monotonic()
     assert planner.plan(make_obs()) is None
-    assert time.monotonic() - t0 <= timeout + 0.5
+    elapsed = time.monotonic() - t0
+    assert timeout - 0.05 <= elapsed <= timeout + SLACK
+    assert planner.last_latency is not None and planner.last_latency <= timeout + SLACK
+    assert planner.last_error is not None
+    assert "timed out" in planner.last_error or "no reply" in planner.last_error
     # The server itself saw the connection drop, not merely the client stop waiting.
     deadline = time.monotonic() + 1.0
     while not fake_llm.hangups and time.monotonic() < deadline:
@@ -200,12 +207,18 @@ def test_one_worker_thread_and_no_thread_per_call(fake_llm: FakeLLMServer) -> No
     assert not mine[0].is_alive()
 
 
-def test_trickling_server_is_hung_up_too(fake_llm: FakeLLMServer) -> None:
-    fake_llm.default = Scripted(trickle=0.05)
+def test_trickling_server_cannot_stretch_the_budget_and_is_hung_up(
+    fake_llm: FakeLLMServer,
+) -> None:
+    # Each byte arrives well within any per-read socket timeout, but the whole body would
+    # take ~20 s: only a wall-clock bound on the whole call stops this, and the client
+    # then hangs up instead of reading on in the background.
+    fake_llm.default = Scripted(trickle=0.1)
     planner = _planner(fake_llm.url, timeout=0.5, max_retries=0)
     t0 = time.monotonic()
     assert planner.plan(make_obs()) is None
     assert time.monotonic() - t0 <= 0.5 + SLACK
+    assert planner.last_error is not None and "no reply within" in planner.last_error
     deadline = time.monotonic() + 1.0
     while not fake_llm.hangups and time.monotonic() < deadline:
         time.sleep(0.01)

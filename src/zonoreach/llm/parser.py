@@ -151,6 +151,13 @@ def max_reply_chars(horizon: int) -> int:
         ``MAX_CHARS_OVERHEAD + MAX_CHARS_PER_VALUE * 2 * N``; longer replies are rejected
         with a `PlanParseError` before any parsing work.
 
+    Raises
+    ------
+    TypeError
+        If ``horizon`` is not an int.
+    ValueError
+        If ``horizon < 1``.
+
     Examples
     --------
     >>> max_reply_chars(10)

@@ -45,6 +45,7 @@ from zonoreach.observation import Observation
 from .parser import (
     REPLY_FORMATS,
     PlanParseError,
+    _check_horizon,
     format_plan,
     max_reply_chars,
     parse_plan,
@@ -413,22 +414,10 @@ class HeuristicPlanner(_TextPlanner):
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the plan of the best clear arc for ``observation``, shape (horizon, 2).
 
-        Parameters
-        ----------
-        observation : Observation
-            Current observation; input 0 is v (m/s), input 1 is omega (rad/s) or, for a
-            car (``input_names[1] == "steering"``), the steering angle (rad).
-
-        Returns
-        -------
-        ndarray, shape (observation.horizon, 2)
-            Inputs within ``[input_lo, input_hi]``; zeros once the goal is reached.
-            Never None for a valid observation.
-
-        Raises
-        ------
-        TypeError, ValueError
-            If ``observation`` is malformed.
+        Parameters and errors as in `Planner.plan`. Input 0 is v (m/s), input 1 is omega
+        (rad/s) or, for a car (``observation.input_names[1] == "steering"``), the steering
+        angle (rad). The plan lies within ``[input_lo, input_hi]``, is zeros once the goal
+        is reached, and is never None for a valid observation.
 
         Examples
         --------
@@ -638,20 +627,8 @@ class AdversarialPlanner(_TextPlanner):
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return a full-speed plan towards the nearest lidar hit, shape (horizon, 2).
 
-        Parameters
-        ----------
-        observation : Observation
-            Current observation.
-
-        Returns
-        -------
-        ndarray, shape (observation.horizon, 2)
-            Inputs within ``[input_lo, input_hi]``.
-
-        Raises
-        ------
-        TypeError, ValueError
-            If ``observation`` is malformed.
+        Parameters and errors as in `Planner.plan`; the plan lies within
+        ``[input_lo, input_hi]`` and is never None.
 
         Examples
         --------
@@ -743,20 +720,8 @@ class ReplayPlanner(_TextPlanner):
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the next recorded reply parsed with ``observation.horizon``, or None.
 
-        Parameters
-        ----------
-        observation : Observation
-            Current observation (only its horizon is used).
-
-        Returns
-        -------
-        ndarray, shape (observation.horizon, 2) or None
-            None if the reply is unparsable or no replies are left.
-
-        Raises
-        ------
-        TypeError, ValueError
-            If ``observation`` is malformed.
+        Parameters, return value and errors as in `Planner.plan`; only the observation's
+        horizon is used. None means that the reply is unparsable or no replies are left.
 
         Examples
         --------
@@ -799,24 +764,14 @@ def default_max_tokens(horizon: int) -> int:
     of up to 7 tokens each (``-0.125,`` in a tokenizer that splits digits), so a
     well-formed plan always fits, while a model that rambles is cut off instead of
     generating until its context is full (llama.cpp's behaviour without ``max_tokens``).
-
-    Parameters
-    ----------
-    horizon : int
-        Plan length N (>= 1).
-
-    Returns
-    -------
-    int
+    ``horizon`` and the errors as in `max_reply_chars`.
 
     Examples
     --------
     >>> default_max_tokens(3), default_max_tokens(10)
     (80, 192)
     """
-    if isinstance(horizon, bool) or not isinstance(horizon, Integral) or horizon < 1:
-        raise ValueError(f"horizon must be an int >= 1, got {horizon!r}")
-    return 32 + 16 * int(horizon)
+    return 32 + 16 * _check_horizon(horizon)
 
 
 def default_max_response_bytes(horizon: int) -> int:
@@ -825,7 +780,8 @@ def default_max_response_bytes(horizon: int) -> int:
     ``65536 + 8 * max_reply_chars(horizon)``: the reply text itself may hold at most
     `max_reply_chars` characters (up to 8 bytes each once JSON-escaped), plus room for
     the response's envelope (ids, usage, finish reason). Anything larger is cut off
-    while it is read, before it is decompressed further or parsed.
+    while it is read, before it is decompressed further or parsed. ``horizon`` and the
+    errors as in `max_reply_chars`.
 
     Examples
     --------
@@ -1519,25 +1475,12 @@ temperature=0.1, timeout=5.0, max_retries=2, reply_format='text')
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the server's plan for ``observation``, or None on any failure.
 
-        Never blocks longer than ``timeout`` (plus a few milliseconds).
-
-        Parameters
-        ----------
-        observation : Observation
-            Current observation, turned into the prompt.
-
-        Returns
-        -------
-        ndarray, shape (observation.horizon, 2) or None
-            The parsed plan (not clipped), or None with the reason in ``last_error``.
-            ``last_reply`` holds the raw reply, ``last_prompt`` the prompt sent,
-            ``last_attempts`` the number of HTTP attempts, ``last_latency`` the elapsed
-            time (s) and ``last_usage`` the token usage; ``stats`` accumulates them.
-
-        Raises
-        ------
-        TypeError, ValueError
-            If ``observation`` is malformed (a programming error, not a planner failure).
+        Never blocks longer than ``timeout`` (plus a few milliseconds). Parameters, return
+        value and errors as in `Planner.plan`: the observation is turned into the prompt,
+        and the parsed plan (shape (horizon, 2)) is not clipped. Afterwards ``last_reply``
+        holds the raw reply, ``last_prompt`` the prompt sent, ``last_attempts`` the number
+        of HTTP attempts, ``last_latency`` the elapsed time (s) and ``last_usage`` the
+        token usage; ``stats`` accumulates them.
 
         Examples
         --------
