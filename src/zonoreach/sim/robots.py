@@ -576,16 +576,12 @@ class Unicycle(Robot):
 
     Parameters
     ----------
-    dt : float, default 0.1
-        Sample time (s).
     v_max : float, default 0.5
         Largest forward speed (m/s); the smallest is 0 (no reversing).
     omega_max : float, default 0.5
         Largest absolute turn rate (rad/s).
-    noise_halfwidth : float or array_like, shape (4,), default 1e-4
-        Half-widths of the uniform process-noise box W.
-    noise_center : float or array_like, shape (4,), default 0
-        Centre of W.
+    dt, noise_halfwidth, noise_center
+        As in `Robot`; the defaults are 0.1 s, 1e-4 and 0.
 
     Examples
     --------
@@ -621,17 +617,8 @@ class Unicycle(Robot):
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``(v, omega) = (U[:, 0], U[:, 1])``, each shape (k,).
 
-        Parameters
-        ----------
-        U : ndarray, shape (k, 2)
-            Validated inputs ``[v, omega]`` (m/s, rad/s), one per row.
-
-        Returns
-        -------
-        v : ndarray, shape (k,)
-            Forward speed (m/s): the first input column.
-        omega : ndarray, shape (k,)
-            Turn rate (rad/s): the second input column.
+        Parameters and returns as in `Robot.speed_and_turn_rate`, with inputs
+        ``U[i] = [v, omega]`` (m/s, rad/s): the two columns are the speed and the turn rate.
 
         Examples
         --------
@@ -652,18 +639,14 @@ class KinematicBicycle(Robot):
 
     Parameters
     ----------
-    dt : float, default 0.1
-        Sample time (s).
     wheelbase : float, default 0.17
         Distance L between the axles (m); the JetRacer's is about 0.15-0.2 m.
     v_max : float, default 0.5
         Largest forward speed (m/s); the smallest is 0.
     steer_max : float, default 0.4
         Largest absolute steering angle (rad), < pi/2.
-    noise_halfwidth : float or array_like, shape (4,), default 1e-4
-        Half-widths of the uniform process-noise box W.
-    noise_center : float or array_like, shape (4,), default 0
-        Centre of W.
+    dt, noise_halfwidth, noise_center
+        As in `Robot`; the defaults are 0.1 s, 1e-4 and 0.
 
     Examples
     --------
@@ -709,19 +692,10 @@ class KinematicBicycle(Robot):
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``(v, v tan(delta) / L)``, each shape (k,).
 
-        Parameters
-        ----------
-        U : ndarray, shape (k, 2)
-            Validated inputs ``[v, delta]``: rear-axle speed (m/s) and steering angle
-            (rad), one per row.
-
-        Returns
-        -------
-        v : ndarray, shape (k,)
-            Forward speed of the rear-axle centre (m/s).
-        omega : ndarray, shape (k,)
-            Turn rate ``v tan(delta) / L`` (rad/s); 0 when the car stands still, whatever
-            the steering.
+        Parameters and returns as in `Robot.speed_and_turn_rate`, with inputs
+        ``U[i] = [v, delta]``: rear-axle speed (m/s) and steering angle (rad). ``v`` is the
+        speed of the rear-axle centre; the turn rate ``v tan(delta) / L`` (rad/s) is 0 when
+        the car stands still, whatever the steering.
 
         Examples
         --------

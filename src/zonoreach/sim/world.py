@@ -176,13 +176,10 @@ class World:
     def signed_distances(self, points: Any) -> FloatArray:
         """Return the exact signed distance from each point to each obstacle's boundary.
 
-        Columns follow `all_obstacles` (walls last); positive outside, negative inside.
-        The footprint radius is not subtracted. O(k * E) for E edges in total.
-
-        Parameters
-        ----------
-        points : array_like, shape (2,) or (k, 2)
-            Query points (m).
+        `Obstacle.signed_distance` (whose ``points`` these are) of every obstacle, one
+        column each, in the order of `all_obstacles` (walls last); positive outside,
+        negative inside. The footprint radius is not subtracted. O(k * E) for E edges in
+        total.
 
         Returns
         -------
@@ -244,7 +241,8 @@ class World:
         Parameters
         ----------
         points : array_like, shape (2,) or (k, 2)
-            Robot centre positions (m).
+            Robot centre positions (m); a wrong shape or a non-finite entry raises
+            ValueError.
 
         Returns
         -------
@@ -267,14 +265,8 @@ class World:
     def collides(self, points: Any) -> NDArray[np.bool_]:
         """Return whether the footprint at each point collides (``clearance < 0``).
 
-        Parameters
-        ----------
-        points : array_like, shape (2,) or (k, 2)
-            Robot centre positions (m).
-
-        Returns
-        -------
-        ndarray of bool, shape (k,) or ()
+        ``points`` (and its errors) as in `clearance`; the result is a bool array of shape
+        (k,) or ().
 
         Examples
         --------
@@ -289,19 +281,7 @@ class World:
     def reached_goal(self, points: Any) -> NDArray[np.bool_]:
         """Return whether each point is within `goal_radius` of the goal, shape (k,) or ().
 
-        Parameters
-        ----------
-        points : array_like, shape (2,) or (k, 2)
-            Robot centre positions (m).
-
-        Returns
-        -------
-        ndarray of bool, shape (k,) or ()
-
-        Raises
-        ------
-        ValueError
-            If ``points`` has the wrong shape or non-finite entries.
+        ``points`` (and its errors) as in `clearance`; the result is a bool array.
 
         Examples
         --------
