@@ -409,14 +409,10 @@ class DelayedPlanner(_Rebasing):
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the newest arrived plan re-based to ``observation.step``, or None.
 
-        Parameters
-        ----------
-        observation : Observation
-            Current observation; ``observation.step`` is the control step.
-
-        Returns
-        -------
-        ndarray, shape (<= observation.horizon, m) or None
+        The call of `zonoreach.llm.Planner.plan`, with ``observation.step`` as the control
+        step. The plan returned holds the newest plan's rows from this step on, at most
+        ``observation.horizon`` of them (shape (<= horizon, m)); None comes with the reason
+        in ``last_error``.
         """
         step = self._step_of(observation)
         L = self.latency_steps
@@ -537,14 +533,7 @@ class BackgroundPlanner(_Rebasing):
     def plan(self, observation: Observation) -> NDArray[np.float64] | None:
         """Return the newest plan re-based to ``observation.step`` (never blocks on it).
 
-        Parameters
-        ----------
-        observation : Observation
-            Current observation; ``observation.step`` is the control step.
-
-        Returns
-        -------
-        ndarray, shape (<= observation.horizon, m) or None
+        Parameters and return value as in `DelayedPlanner.plan`.
         """
         step = self._step_of(observation)
         if self.realtime:

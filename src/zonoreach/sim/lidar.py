@@ -95,22 +95,22 @@ class LidarScan:
     def points(self) -> FloatArray:
         """Return the hit points in the world frame (m), shape (k, 2), k = hits.sum().
 
-            Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
+        Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
 
-            Returns
-            -------
-            ndarray, shape (k, 2)
-                World-frame hit points (m), in beam order.
+        Returns
+        -------
+        ndarray, shape (k, 2)
+            World-frame hit points (m), in beam order.
 
-            Examples
-            --------
-            >>> from zonoreach.sim.geometry import Obstacle
+        Examples
+        --------
+        >>> from zonoreach.sim.geometry import Obstacle
         >>> from zonoreach.sim.world import World
-            >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
-            >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
-            array([[ 1.5, -1.5],
-                   [ 1.5,  0. ],
-                   [ 1.5,  1.5]])
+        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+        >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
+        array([[ 1.5, -1.5],
+               [ 1.5,  0. ],
+               [ 1.5,  1.5]])
         """
         return lidar_points(self.ranges, self.angles, self.state, self.max_range)
 
@@ -138,8 +138,11 @@ class Lidar:
 
     Raises
     ------
-    TypeError, ValueError
-        On a bad argument (the message names it).
+    TypeError
+        If ``n_beams`` is not an int or another field is not a number.
+    ValueError
+        If ``n_beams < 1``, ``fov`` is outside (0, 2 pi], ``max_range <= 0`` or
+        ``noise < 0``.
 
     Examples
     --------
@@ -277,11 +280,16 @@ def observe(
     Returns
     -------
     Observation
+        The planner's input at ``step``: the scan from ``state``, the goal and the input
+        bounds.
 
     Raises
     ------
-    TypeError, ValueError
-        On a bad argument (the message names it).
+    TypeError
+        If ``lidar`` is not a `Lidar`, or ``horizon``, ``step`` or ``dt`` has the wrong type.
+    ValueError
+        If ``horizon < 1``, ``step < 0``, ``dt <= 0``, ``input_lo > input_hi`` somewhere,
+        ``input_names`` does not name the m inputs, or ``state`` is malformed.
 
     Examples
     --------
