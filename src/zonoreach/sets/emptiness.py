@@ -441,15 +441,8 @@ class EmptinessResult:
 
 
 def _as_real_array(x: ArrayLike, name: str, ndim: int) -> NDArray[np.float64]:
-    if isinstance(x, (str, bytes)):
-        raise TypeError(f"{name} must be a real array, got {type(x).__name__}")
-    try:
-        raw = np.asarray(x)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a real array: {exc}") from None
-    if raw.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be a real array, got dtype {raw.dtype}")
-    arr = np.array(raw, dtype=np.float64)
+    """Return a finite float64 copy of ``x`` with ``ndim`` dimensions, naming ``name``."""
+    arr = np.array(_real_or_raise(x, name))  # a copy, never a view of the caller's array
     if arr.ndim != ndim:
         shape = "(nc, p)" if ndim == 2 else "(nc,)"
         raise ValueError(f"{name} must be {ndim}-D of shape {shape}, got shape {arr.shape}")
@@ -508,29 +501,45 @@ class _Model(Protocol):
     def solve(self, b: NDArray[np.float64]) -> _Raw: ...
 
 
+def _dense_over_diagonals_csc(
+    top: NDArray[np.float64],
+    diagonals: tuple[tuple[int, float], ...],
+    last_rows: NDArray[np.int32],
+    last_values: NDArray[np.float64],
+) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.float64]]:
+    """Return CSC arrays (indptr, indices, data) of a matrix of p + 1 columns.
+
+    Column j < p is ``top[:, j]`` (rows 0..nc-1, kept dense) over one entry ``value`` at
+    row ``nc + offset + j`` for each ``(offset, value)`` of ``diagonals``, that is
+    ``[[top], [value_1 I], [value_2 I], ...]`` with the identities at those row offsets;
+    the last column holds ``last_values`` at rows ``last_rows``. Both LP forms of (P)
+    below have this layout.
+    """
+    # Built directly with NumPy: scipy.sparse stacking costs ~1 ms, more than the LP.
+    nc, p = top.shape
+    per_col = nc + len(diagonals)
+    idx = np.empty((p, per_col), dtype=np.int32)
+    val = np.empty((p, per_col))
+    idx[:, :nc] = np.arange(nc, dtype=np.int32)
+    val[:, :nc] = top.T
+    for i, (offset, value) in enumerate(diagonals):
+        idx[:, nc + i] = nc + offset + np.arange(p, dtype=np.int32)
+        val[:, nc + i] = value
+    indices = np.concatenate([idx.ravel(), last_rows])
+    data = np.concatenate([val.ravel(), last_values])
+    indptr = np.empty(p + 2, dtype=np.int32)
+    indptr[: p + 1] = np.arange(p + 1, dtype=np.int32) * per_col
+    indptr[p + 1] = indices.size
+    return indptr, indices, data
+
+
 def _stacked_csc(
     A: NDArray[np.float64],
 ) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.float64]]:
     """Return CSC arrays (indptr, indices, data) of [[A, 0], [I, -1], [-I, -1]] of (P)."""
-    # Built directly with NumPy: scipy.sparse stacking costs ~1 ms, more than the LP.
     nc, p = A.shape
-    rows_a = np.arange(nc, dtype=np.int32)
-    # Column j of the z block: A[:, j] (kept dense), then +1 at nc + j and -1 at nc + p + j.
-    z_idx = np.empty((p, nc + 2), dtype=np.int32)
-    z_idx[:, :nc] = rows_a
-    z_idx[:, nc] = nc + np.arange(p, dtype=np.int32)
-    z_idx[:, nc + 1] = nc + p + np.arange(p, dtype=np.int32)
-    z_val = np.empty((p, nc + 2))
-    z_val[:, :nc] = A.T
-    z_val[:, nc] = 1.0
-    z_val[:, nc + 1] = -1.0
-    v_idx = nc + np.arange(2 * p, dtype=np.int32)
-    indices = np.concatenate([z_idx.ravel(), v_idx])
-    data = np.concatenate([z_val.ravel(), np.full(2 * p, -1.0)])
-    indptr = np.empty(p + 2, dtype=np.int32)
-    indptr[: p + 1] = np.arange(p + 1, dtype=np.int32) * (nc + 2)
-    indptr[p + 1] = indices.size
-    return indptr, indices, data
+    rows_v = nc + np.arange(2 * p, dtype=np.int32)
+    return _dense_over_diagonals_csc(A, ((0, 1.0), (p, -1.0)), rows_v, np.full(2 * p, -1.0))
 
 
 def _stacked_rows(A: NDArray[np.float64]) -> sp.csc_matrix:
@@ -581,21 +590,9 @@ def _bounded_form_csc(
 ) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.float64]]:
     """Return CSC arrays of [[-2A, A 1], [I, -1]], the bounded form of (P) used with HiGHS."""
     nc, p = A.shape
-    rows_a = np.arange(nc, dtype=np.int32)
-    u_idx = np.empty((p, nc + 1), dtype=np.int32)
-    u_idx[:, :nc] = rows_a
-    u_idx[:, nc] = nc + np.arange(p, dtype=np.int32)
-    u_val = np.empty((p, nc + 1))
-    u_val[:, :nc] = -2.0 * A.T
-    u_val[:, nc] = 1.0
-    v_idx = np.arange(nc + p, dtype=np.int32)
-    v_val = np.concatenate([A.sum(axis=1), np.full(p, -1.0)])
-    indices = np.concatenate([u_idx.ravel(), v_idx])
-    data = np.concatenate([u_val.ravel(), v_val])
-    indptr = np.empty(p + 2, dtype=np.int32)
-    indptr[: p + 1] = np.arange(p + 1, dtype=np.int32) * (nc + 1)
-    indptr[p + 1] = indices.size
-    return indptr, indices, data
+    rows_v = np.arange(nc + p, dtype=np.int32)
+    values_v = np.concatenate([A.sum(axis=1), np.full(p, -1.0)])
+    return _dense_over_diagonals_csc(-2.0 * A, ((0, 1.0),), rows_v, values_v)
 
 
 class _HighsModel:
