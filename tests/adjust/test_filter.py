@@ -278,12 +278,17 @@ def test_lookahead_one_checks_only_the_next_set(integrator_model):
     assert r.plan.shape[0] == 1
 
 
-def test_restarts_recover_when_the_gradient_saturates():
-    # A box ahead and slightly to the side: from the proposed full-speed plan the
-    # adjustment finds no plan that passes the exact re-check; the restart from a slower
-    # blend does. With restarts disabled the filter must back up instead. (The sim's
-    # lifted model: ScheduledReach, used here before, covers almost no tube since its
-    # error terms are checked on held-out data, issue 12.)
+#: The filter settings of the glancing-box case (`_glancing_box`).
+_GLANCING_FILTER = dict(
+    first_step_hi=[0.1, 0.5], x0_halfwidth=[0.01, 0.01, 0.002, 0.002], time_budget=60.0
+)
+
+
+def _glancing_box():
+    """Return ``(robot, model, x0, obstacles)``: a unicycle heading at a box that lies
+    0.25 m ahead and 5 cm to the side, with the sim's lifted model. (ScheduledReach, used
+    here before, covers almost no tube since its error terms are checked on held-out
+    data, issue 12.)"""
     from zonoreach.sim import make_model
 
     robot = Unicycle()
@@ -291,14 +296,18 @@ def test_restarts_recover_when_the_gradient_saturates():
     psi, dist, lat = -0.978, 0.25, 0.05
     x0 = robot.state_from_pose(0.0, 0.0, psi)
     ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
-    obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
+    return robot, model, x0, [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
+
+
+def test_restarts_recover_when_the_gradient_saturates():
+    # The glancing box: from the proposed full-speed plan the adjustment finds no plan that
+    # passes the exact re-check; the restart from a slower blend does. With restarts
+    # disabled the filter must back up instead.
+    robot, model, x0, obstacles = _glancing_box()
     plan = np.tile([0.5, 0.0], (10, 1))
-    common = dict(
-        first_step_hi=[0.1, 0.5], x0_halfwidth=[0.01, 0.01, 0.002, 0.002], time_budget=60.0
-    )
-    bare = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **common)
+    bare = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **_GLANCING_FILTER)
     assert bare.step(x0, plan, obstacles).status == "backup"
-    f = SafetyFilter(model, robot.input_lo, robot.input_hi, **common)
+    f = SafetyFilter(model, robot.input_lo, robot.input_hi, **_GLANCING_FILTER)
     res = f.step(x0, plan, obstacles)
     assert res.status == "adjusted"
     # Independent re-check of the accepted plan's own tube by the LP.
@@ -431,23 +440,8 @@ def test_backup_describes_the_plan_applied_and_keeps_the_rejected_apart():
     # The restart case above, without restarts: the planner's plan is rejected. The result
     # must describe what is applied (the verified plan of the step before, its tube and
     # certificates), and the rejected plan's tube and report sit under their own names.
-    from zonoreach.sim import make_model
-
-    robot = Unicycle()
-    model = make_model(robot, "lifted")
-    psi, dist, lat = -0.978, 0.25, 0.05
-    x0 = robot.state_from_pose(0.0, 0.0, psi)
-    ahead, left = np.array([np.cos(psi), np.sin(psi)]), np.array([-np.sin(psi), np.cos(psi)])
-    obstacles = [Zonotope.box(dist * ahead + lat * left, [0.0975, 0.061])]
-    f = SafetyFilter(
-        model,
-        robot.input_lo,
-        robot.input_hi,
-        first_step_hi=[0.1, 0.5],
-        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
-        time_budget=60.0,
-        restarts=(),
-    )
+    robot, model, x0, obstacles = _glancing_box()
+    f = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **_GLANCING_FILTER)
     slow = np.tile([0.02, 0.0], (3, 1))
     ok = f.step(x0, slow, obstacles)
     assert ok.status in ("verified", "adjusted") and ok.report.safe
