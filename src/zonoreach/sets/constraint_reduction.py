@@ -135,6 +135,7 @@ def reduce_constraints(
     Parameters
     ----------
     C : ConZonotope or Zonotope
+        Set to reduce (a Zonotope has no constraints and is returned as a ConZonotope).
     n_constraints : int or None
         Target number of constraints (``>= 0``). ``None``: remove only the constraints whose
         elimination is proven exact (the set is kept).
@@ -182,30 +183,13 @@ def reduce_constraints_full(
 ) -> ConstraintReduction:
     """Return `reduce_constraints` together with whether it was exact and each error.
 
-    Parameters
-    ----------
-    C : ConZonotope or Zonotope
-        Set to reduce (a Zonotope has no constraints and is returned as is).
-    n_constraints : int, optional
-        Target number of constraints, ``>= 0``; None removes only constraints whose
-        elimination is exact.
-    bounds : {"propagation", "lp"}
-        How factor bounds are computed (see `reduce_constraints`).
-    tol : float
-        Excess ``r_j`` at or below which an elimination counts as exact.
+    Parameters and errors as in `reduce_constraints`.
 
     Returns
     -------
     ConstraintReduction
         The reduced set (a superset of ``C``), whether it equals ``C``, the error of each
         elimination and the number of dependent rows dropped.
-
-    Raises
-    ------
-    TypeError
-        If ``C`` is not a ConZonotope or Zonotope.
-    ValueError
-        If ``n_constraints < 0``, ``bounds`` is unknown or ``tol < 0``.
 
     Examples
     --------

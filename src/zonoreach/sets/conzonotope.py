@@ -185,20 +185,8 @@ class ConZonotope(_AffineSet):
     def linear_map(self, M: Any) -> ConZonotope:
         """Return ``M C = <M c, M G, A, b>`` (same as ``M @ C``).
 
-        Parameters
-        ----------
-        M : array_like, shape (k, n)
-            Linear map.
-
-        Returns
-        -------
-        ConZonotope
-            Dimension k; the constraints are unchanged.
-
-        Raises
-        ------
-        ValueError
-            If ``M`` is not a matrix with n columns.
+        Parameters and errors as in `Zonotope.linear_map`; the result has dimension k and
+        the constraints of C.
 
         Examples
         --------
@@ -211,20 +199,8 @@ class ConZonotope(_AffineSet):
     def cartesian(self, other: Any) -> ConZonotope:
         """Return the cartesian product ``C x W`` (block-diagonal generators and constraints).
 
-        Parameters
-        ----------
-        other : Zonotope or ConZonotope
-            Set of dimension m.
-
-        Returns
-        -------
-        ConZonotope
-            Dimension n + m; generators and constraints stacked block-diagonally.
-
-        Raises
-        ------
-        TypeError
-            If ``other`` is not a Zonotope or ConZonotope.
+        Parameters and errors as in `Zonotope.cartesian`; the result, of dimension n + m,
+        stacks the generators and the constraints block-diagonally.
 
         Examples
         --------
@@ -273,19 +249,9 @@ class ConZonotope(_AffineSet):
         ``h^T G xi + (s/2) sigma = f - h^T c - s/2`` with ``s = f - h^T c + ||G^T h||_1``,
         the largest slack over the zonotope hull (Raghuraman and Koeln 2022). If the
         half-space contains the whole hull, ``C`` is returned unchanged; if it misses the
-        hull, the result carries an inconsistent constraint (an empty set).
-
-        Parameters
-        ----------
-        h : array_like, shape (n,)
-            Normal of the halfspace.
-        f : float
-            Offset: points with ``h . x <= f`` are kept.
-
-        Returns
-        -------
-        ConZonotope
-            The exact intersection, with at most one more generator and constraint.
+        hull, the result carries an inconsistent constraint (an empty set). ``h`` and ``f``
+        as in `Zonotope.intersect_halfspace`; the result is the exact intersection, with at
+        most one more generator and constraint.
 
         Raises
         ------
@@ -418,22 +384,8 @@ class ConZonotope(_AffineSet):
     def support(self, d: Any) -> Any:
         """Return the support function ``max {d . x : x in C}`` (one LP per direction).
 
-        Parameters
-        ----------
-        d : array_like, shape (n,) or (k, n)
-            Direction(s); need not be unit length.
-
-        Returns
-        -------
-        float, or ndarray of shape (k,)
-            Support value(s); ``-inf`` for an empty set.
-
-        Raises
-        ------
-        ValueError
-            If ``d`` has the wrong shape or non-finite entries.
-        RuntimeError
-            If the LP solver fails.
+        Parameters, return value and errors as in `Zonotope.support`, plus: the support of
+        an empty set is ``-inf``, and a RuntimeError means that the LP solver failed.
 
         Examples
         --------
@@ -505,20 +457,8 @@ class ConZonotope(_AffineSet):
     def project(self, dims: Sequence[int]) -> ConZonotope:
         """Return the projection onto the coordinates ``dims``.
 
-        Parameters
-        ----------
-        dims : sequence of int
-            Coordinates to keep, each in ``[0, n)``.
-
-        Returns
-        -------
-        ConZonotope
-            Dimension ``len(dims)``; generators' rows selected, constraints unchanged.
-
-        Raises
-        ------
-        ValueError
-            If ``dims`` is empty, not integer, or out of range.
+        Parameters and errors as in `Zonotope.project`; the result selects the generators'
+        rows and keeps the constraints.
 
         Examples
         --------
@@ -562,24 +502,9 @@ class ConZonotope(_AffineSet):
         """Return an enclosing ConZonotope with at most ``order * (n + nc)`` generators.
 
         Scott et al. 2016, §4.2: reduce the lifted zonotope ``<[c; -b], [G; A]>`` (whose
-        points with zero lower block are exactly C) and split the rows again.
-
-        Parameters
-        ----------
-        method : {"girard", "pca", "combastel"}
-            Reduction method (see `zonoreach.sets.reduce_generators`).
-        order : float
-            Target order ``>= 1`` relative to ``n + nc``.
-
-        Returns
-        -------
-        ConZonotope
-            An enclosure of C with the same centre and number of constraints.
-
-        Raises
-        ------
-        ValueError
-            If ``method`` is unknown or ``order`` is below 1.
+        points with zero lower block are exactly C) and split the rows again. Parameters
+        and errors as in `Zonotope.reduce`, with the order relative to ``n + nc``; the
+        result encloses C and has its centre and number of constraints.
 
         Examples
         --------
@@ -602,21 +527,9 @@ class ConZonotope(_AffineSet):
         ``x`` is in C iff ``min {||xi||_inf : G xi = x - c, A xi = b} <= 1``; points with
         ``v* <= 1 + tol`` are accepted.
 
-        Parameters
-        ----------
-        points : array_like, shape (n,) or (k, n)
-        tol : float
-            Relative slack on the factor bound (finite, ``>= 0``); see
-            `EmptinessCertificate.verify_constraints` for the row-relative residuals.
-
-        Returns
-        -------
-        bool or ndarray of bool, shape (k,)
-
-        Raises
-        ------
-        ValueError
-            If ``points`` has the wrong shape or non-finite entries.
+        ``points``, the return value and the errors as in `Zonotope.contains`; here ``tol``
+        is a relative slack on the factor bound (finite, ``>= 0``); see
+        `EmptinessCertificate.verify_constraints` for the row-relative residuals.
 
         Examples
         --------
@@ -650,24 +563,8 @@ class ConZonotope(_AffineSet):
         ``||xi||_inf``); directions lie in the null space of A. Points are approximately
         uniform in the factor polytope, not in C.
 
-        Parameters
-        ----------
-        k : int
-            Number of points, ``>= 0``.
-        rng : numpy.random.Generator, int or None
-            Random generator or seed.
-        burn_in : int
-            Hit-and-run steps per chain.
-
-        Returns
-        -------
-        ndarray, shape (k, n)
-            Points of C.
-
-        Raises
-        ------
-        ValueError
-            If C is empty.
+        ``k`` and ``rng`` as in `Zonotope.sample`, and ``burn_in`` hit-and-run steps per
+        chain. An empty C is a ValueError.
 
         Examples
         --------
@@ -777,15 +674,12 @@ class ConZonotope(_AffineSet):
     def area(self) -> float:
         """Return the area of a 2-D ConZonotope (shoelace formula on its vertices).
 
+        Errors as in `vertices` (C empty or not 2-D).
+
         Returns
         -------
         float
             Area in squared units; 0 for a segment or a point.
-
-        Raises
-        ------
-        ValueError
-            If C is empty or not 2-D.
 
         Examples
         --------

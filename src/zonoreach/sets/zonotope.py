@@ -613,15 +613,12 @@ class Zonotope(_AffineSet):
     def area(self) -> float:
         """Return the area of a 2-D zonotope, ``4 sum_{i<j} |det(g_i, g_j)|`` (exact, O(p^2)).
 
+        Errors as in `vertices` (the zonotope is not 2-D).
+
         Returns
         -------
         float
             Area in squared units of the coordinates.
-
-        Raises
-        ------
-        ValueError
-            If the zonotope is not 2-D.
 
         Examples
         --------
