@@ -61,6 +61,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from zonoreach._validation import readonly
+
 __all__ = [
     "BACKENDS",
     "DEFAULT_BACKEND",
@@ -1095,16 +1097,11 @@ class EmptinessLP:
         cert: EmptinessCertificate,
         status: str,
     ) -> EmptinessResult:
-        if z is not None:
-            z = np.array(z, dtype=np.float64)
-            z.setflags(write=False)
-        lam = np.array(lam, dtype=np.float64)
-        lam.setflags(write=False)
         return EmptinessResult(
             v=float(v),
             empty=bool(empty),
-            z=z,
-            lam=lam,
+            z=None if z is None else readonly(z),  # read-only copies, never the solver's
+            lam=readonly(lam),
             certificate=cert,
             backend=self._backend,
             status=status,
