@@ -69,7 +69,7 @@ from zonoreach.sim.arms import (  # noqa: F401
     make_robot,
 )
 from zonoreach.sim.latency import DelayedPlanner
-from zonoreach.sim.lidar import Lidar, observe, obstacles_from_lidar
+from zonoreach.sim.lidar import Lidar, _observe_with, obstacles_from_lidar
 from zonoreach.sim.robots import Robot
 from zonoreach.sim.scenarios import Scenario
 from zonoreach.sim.world import World
@@ -694,18 +694,7 @@ def run_episode(
     log.visit(x)
     k = 0
     while log.termination == "max_steps" and k < setup.max_steps:
-        obs = observe(
-            world,
-            x,
-            setup.lidar,
-            setup.horizon,
-            robot.input_lo,
-            robot.input_hi,
-            dt=robot.dt,
-            step=k,
-            rng=gen,
-            input_names=robot.input_names,
-        )
+        obs = _observe_with(world, x, setup.lidar, setup.horizon, robot, k, gen)
         plan, error, seconds = _ask(planner, obs)
         log.planned(plan, error, seconds)
         obstacles = map_obstacles

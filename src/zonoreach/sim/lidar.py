@@ -31,6 +31,8 @@ from zonoreach.sets import Zonotope
 from zonoreach.sim.geometry import _field_equality, footprint_zonotope
 
 if TYPE_CHECKING:
+    from zonoreach.sim.robots import Robot
+    from zonoreach.sim.scenarios import Scenario
     from zonoreach.sim.world import World
 
 __all__ = ["Lidar", "LidarScan", "lidar_points", "observe", "obstacles_from_lidar"]
@@ -328,6 +330,33 @@ def observe(
         dt=dt_f,
         step=k,
         input_names=names,
+    )
+
+
+def _observe_with(
+    world: World,
+    state: Any,
+    lidar: Lidar,
+    horizon: int,
+    inputs: Robot | Scenario,
+    step: int,
+    rng: np.random.Generator | int | None,
+) -> Observation:
+    """Return `observe` with the input bounds, input names and ``dt`` of ``inputs``.
+
+    ``inputs`` is the robot driven in an episode, or a scenario for its own observation.
+    """
+    return observe(
+        world,
+        state,
+        lidar,
+        horizon,
+        inputs.input_lo,
+        inputs.input_hi,
+        dt=inputs.dt,
+        step=step,
+        rng=rng,
+        input_names=inputs.input_names,
     )
 
 

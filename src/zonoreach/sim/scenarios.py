@@ -33,7 +33,7 @@ from scipy import ndimage
 from zonoreach._validation import as_nonnegative_float, as_positive_int, as_vector, readonly
 from zonoreach.observation import Observation
 from zonoreach.sim.geometry import Obstacle, _field_equality
-from zonoreach.sim.lidar import Lidar, observe
+from zonoreach.sim.lidar import Lidar, _observe_with
 from zonoreach.sim.world import World
 
 __all__ = [
@@ -226,18 +226,7 @@ class Scenario:
         (5, ('v', 'steering'))
         """
         x = self.start if state is None else state
-        return observe(
-            self.world,
-            x,
-            self.lidar,
-            self.horizon,
-            self.input_lo,
-            self.input_hi,
-            dt=self.dt,
-            step=step,
-            rng=rng,
-            input_names=self.input_names,
-        )
+        return _observe_with(self.world, x, self.lidar, self.horizon, self, step, rng)
 
 
 # ---------------------------------------------------------------------- helpers
