@@ -27,7 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from zonoreach._validation import FloatArray, as_float_array, as_matrix, as_vector, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_matrix,
+    as_nonnegative_float,
+    as_vector,
+    readonly,
+)
 
 __all__ = ["Robot", "Unicycle", "KinematicBicycle"]
 
@@ -550,11 +557,9 @@ class Robot(ABC):
 
 def _number(value: Any, name: str, *, positive: bool = False) -> float:
     """Return ``value`` as a finite float >= 0 (> 0 if ``positive``), naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    v = float(value)
-    if not np.isfinite(v) or v < 0 or (positive and v == 0):
-        raise ValueError(f"{name} must be finite and {'>' if positive else '>='} 0, got {value}")
+    v = as_nonnegative_float(value, name)
+    if positive and v == 0:
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
     return v
 
 
