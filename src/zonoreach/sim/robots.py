@@ -288,16 +288,9 @@ class Robot(ABC):
         """Return the next states of a batch of independent steps, shape (k, n).
 
         Rows are samples here (a batch of rollouts, as in ``Zonotope.sample``), unlike the
-        column-per-sample data matrices of `zonoreach.datadriven.Dataset`.
-
-        Parameters
-        ----------
-        X : array_like, shape (k, n)
-            Current states, one per row.
-        U : array_like, shape (k, m)
-            Inputs, one per row.
-        rng : numpy.random.Generator, optional
-            Source of independent noise draws per row. None means noise-free.
+        column-per-sample data matrices of `zonoreach.datadriven.Dataset`. ``X``, shape
+        (k, n), and ``U``, shape (k, m), hold the states and inputs of `step`, one pair per
+        row; ``rng`` as in `step`, with an independent noise draw per row.
 
         Returns
         -------
