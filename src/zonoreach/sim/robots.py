@@ -578,8 +578,12 @@ class Unicycle(Robot):
         Largest forward speed (m/s); the smallest is 0 (no reversing).
     omega_max : float, default 0.5
         Largest absolute turn rate (rad/s).
-    dt, noise_halfwidth, noise_center
-        As in `Robot`; the defaults are 0.1 s, 1e-4 and 0.
+    dt : float, default 0.1
+        As in `Robot` (s).
+    noise_halfwidth : float or array_like, shape (4,), default 1e-4
+        As in `Robot`.
+    noise_center : float or array_like, shape (4,), default 0
+        As in `Robot`.
 
     Examples
     --------
@@ -643,8 +647,12 @@ class KinematicBicycle(Robot):
         Largest forward speed (m/s); the smallest is 0.
     steer_max : float, default 0.4
         Largest absolute steering angle (rad), < pi/2.
-    dt, noise_halfwidth, noise_center
-        As in `Robot`; the defaults are 0.1 s, 1e-4 and 0.
+    dt : float, default 0.1
+        As in `Robot` (s).
+    noise_halfwidth : float or array_like, shape (4,), default 1e-4
+        As in `Robot`.
+    noise_center : float or array_like, shape (4,), default 0
+        As in `Robot`.
 
     Examples
     --------
