@@ -17,7 +17,12 @@ import numpy as np
 import pytest
 
 from zonoreach.llm import OpenAIPlanner, build_prompt, plan_json_schema
-from zonoreach.llm.parser import format_plan_json, max_reply_chars, parse_plan_json
+from zonoreach.llm.parser import (
+    PlanParseError,
+    format_plan_json,
+    max_reply_chars,
+    parse_plan_json,
+)
 from zonoreach.llm.planners import default_max_tokens
 
 from .fake_server import FakeLLMServer, Scripted, make_obs
@@ -150,12 +155,19 @@ def test_text_mode_sends_no_response_format(fake_llm: FakeLLMServer) -> None:
 
 
 @pytest.mark.parametrize("timeout", [0.3, 1.0])
-def test_client_hangs_up_within_timeout(fake_llm: FakeLLMServer, timeout: float) -> None:
+def test_slow_server_gives_none_within_timeout_and_is_hung_up(
+    fake_llm: FakeLLMServer, timeout: float
+) -> None:
+    # Retries are allowed, but not past the call's time budget.
     fake_llm.default = Scripted(delay=10.0)
-    planner = _planner(fake_llm.url, timeout=timeout, max_retries=0)
+    planner = _planner(fake_llm.url, timeout=timeout, max_retries=3)
     t0 = time.monotonic()
     assert planner.plan(make_obs()) is None
-    assert time.monotonic() - t0 <= timeout + 0.5
+    elapsed = time.monotonic() - t0
+    assert timeout - 0.05 <= elapsed <= timeout + SLACK
+    assert planner.last_latency is not None and planner.last_latency <= timeout + SLACK
+    assert planner.last_error is not None
+    assert "timed out" in planner.last_error or "no reply" in planner.last_error
     # The server itself saw the connection drop, not merely the client stop waiting.
     deadline = time.monotonic() + 1.0
     while not fake_llm.hangups and time.monotonic() < deadline:
@@ -195,12 +207,18 @@ def test_one_worker_thread_and_no_thread_per_call(fake_llm: FakeLLMServer) -> No
     assert not mine[0].is_alive()
 
 
-def test_trickling_server_is_hung_up_too(fake_llm: FakeLLMServer) -> None:
-    fake_llm.default = Scripted(trickle=0.05)
+def test_trickling_server_cannot_stretch_the_budget_and_is_hung_up(
+    fake_llm: FakeLLMServer,
+) -> None:
+    # Each byte arrives well within any per-read socket timeout, but the whole body would
+    # take ~20 s: only a wall-clock bound on the whole call stops this, and the client
+    # then hangs up instead of reading on in the background.
+    fake_llm.default = Scripted(trickle=0.1)
     planner = _planner(fake_llm.url, timeout=0.5, max_retries=0)
     t0 = time.monotonic()
     assert planner.plan(make_obs()) is None
     assert time.monotonic() - t0 <= 0.5 + SLACK
+    assert planner.last_error is not None and "no reply within" in planner.last_error
     deadline = time.monotonic() + 1.0
     while not fake_llm.hangups and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -351,6 +369,17 @@ def test_parse_plan_json_round_trip() -> None:
     for n in (1, 2, 7):
         plan = rng.normal(size=(n, 2))
         np.testing.assert_array_equal(parse_plan_json(format_plan_json(plan), n), plan)
+
+
+def test_parse_plan_json_rejects_numbers_no_float_holds() -> None:
+    # A JSON integer of 400 digits fits in a horizon-1 reply (max_reply_chars(1) = 640);
+    # float() raises OverflowError on it, which must surface as a PlanParseError like the
+    # float literal 1e400 (which json reads as inf).
+    big = "1" + "0" * 400
+    for text in (f'{{"LVel": [{big}], "AVel": [0]}}', '{"LVel": [0.1], "AVel": [-1e400]}'):
+        assert len(text) <= max_reply_chars(1)
+        with pytest.raises(PlanParseError, match="element 0 overflows to -?inf"):
+            parse_plan_json(text, 1)
 
 
 def _schema_following_reply(body: Any) -> str:

@@ -31,6 +31,8 @@ from zonoreach.sets import Zonotope
 from zonoreach.sim.geometry import _field_equality, footprint_zonotope
 
 if TYPE_CHECKING:
+    from zonoreach.sim.robots import Robot
+    from zonoreach.sim.scenarios import Scenario
     from zonoreach.sim.world import World
 
 __all__ = ["Lidar", "LidarScan", "lidar_points", "observe", "obstacles_from_lidar"]
@@ -95,22 +97,22 @@ class LidarScan:
     def points(self) -> FloatArray:
         """Return the hit points in the world frame (m), shape (k, 2), k = hits.sum().
 
-            Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
+        Beams at ``max_range`` (no hit) are dropped; see `lidar_points` for the formula.
 
-            Returns
-            -------
-            ndarray, shape (k, 2)
-                World-frame hit points (m), in beam order.
+        Returns
+        -------
+        ndarray, shape (k, 2)
+            World-frame hit points (m), in beam order.
 
-            Examples
-            --------
-            >>> from zonoreach.sim.geometry import Obstacle
+        Examples
+        --------
+        >>> from zonoreach.sim.geometry import Obstacle
         >>> from zonoreach.sim.world import World
-            >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
-            >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
-            array([[ 1.5, -1.5],
-                   [ 1.5,  0. ],
-                   [ 1.5,  1.5]])
+        >>> w = World([Obstacle.box([2.0, 0.0], [0.5, 2.0])], goal=[0.0, 0.0])
+        >>> Lidar(5, np.pi).scan(w, [0.0, 0.0, 1.0, 0.0]).points()
+        array([[ 1.5, -1.5],
+               [ 1.5,  0. ],
+               [ 1.5,  1.5]])
         """
         return lidar_points(self.ranges, self.angles, self.state, self.max_range)
 
@@ -138,8 +140,11 @@ class Lidar:
 
     Raises
     ------
-    TypeError, ValueError
-        On a bad argument (the message names it).
+    TypeError
+        If ``n_beams`` is not an int or another field is not a number.
+    ValueError
+        If ``n_beams < 1``, ``fov`` is outside (0, 2 pi], ``max_range <= 0`` or
+        ``noise < 0``.
 
     Examples
     --------
@@ -277,11 +282,16 @@ def observe(
     Returns
     -------
     Observation
+        The planner's input at ``step``: the scan from ``state``, the goal and the input
+        bounds.
 
     Raises
     ------
-    TypeError, ValueError
-        On a bad argument (the message names it).
+    TypeError
+        If ``lidar`` is not a `Lidar`, or ``horizon``, ``step`` or ``dt`` has the wrong type.
+    ValueError
+        If ``horizon < 1``, ``step < 0``, ``dt <= 0``, ``input_lo > input_hi`` somewhere,
+        ``input_names`` does not name the m inputs, or ``state`` is malformed.
 
     Examples
     --------
@@ -320,6 +330,33 @@ def observe(
         dt=dt_f,
         step=k,
         input_names=names,
+    )
+
+
+def _observe_with(
+    world: World,
+    state: Any,
+    lidar: Lidar,
+    horizon: int,
+    inputs: Robot | Scenario,
+    step: int,
+    rng: np.random.Generator | int | None,
+) -> Observation:
+    """Return `observe` with the input bounds, input names and ``dt`` of ``inputs``.
+
+    ``inputs`` is the robot driven in an episode, or a scenario for its own observation.
+    """
+    return observe(
+        world,
+        state,
+        lidar,
+        horizon,
+        inputs.input_lo,
+        inputs.input_hi,
+        dt=inputs.dt,
+        step=step,
+        rng=rng,
+        input_names=inputs.input_names,
     )
 
 

@@ -27,7 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from zonoreach._validation import FloatArray, as_float_array, as_matrix, as_vector, readonly
+from zonoreach._validation import (
+    FloatArray,
+    as_float_array,
+    as_matrix,
+    as_nonnegative_float,
+    as_vector,
+    readonly,
+)
 
 __all__ = ["Robot", "Unicycle", "KinematicBicycle"]
 
@@ -281,16 +288,9 @@ class Robot(ABC):
         """Return the next states of a batch of independent steps, shape (k, n).
 
         Rows are samples here (a batch of rollouts, as in ``Zonotope.sample``), unlike the
-        column-per-sample data matrices of `zonoreach.datadriven.Dataset`.
-
-        Parameters
-        ----------
-        X : array_like, shape (k, n)
-            Current states, one per row.
-        U : array_like, shape (k, m)
-            Inputs, one per row.
-        rng : numpy.random.Generator, optional
-            Source of independent noise draws per row. None means noise-free.
+        column-per-sample data matrices of `zonoreach.datadriven.Dataset`. ``X``, shape
+        (k, n), and ``U``, shape (k, m), hold the states and inputs of `step`, one pair per
+        row; ``rng`` as in `step`, with an independent noise draw per row.
 
         Returns
         -------
@@ -550,11 +550,9 @@ class Robot(ABC):
 
 def _number(value: Any, name: str, *, positive: bool = False) -> float:
     """Return ``value`` as a finite float >= 0 (> 0 if ``positive``), naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    v = float(value)
-    if not np.isfinite(v) or v < 0 or (positive and v == 0):
-        raise ValueError(f"{name} must be finite and {'>' if positive else '>='} 0, got {value}")
+    v = as_nonnegative_float(value, name)
+    if positive and v == 0:
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
     return v
 
 
@@ -576,16 +574,16 @@ class Unicycle(Robot):
 
     Parameters
     ----------
-    dt : float, default 0.1
-        Sample time (s).
     v_max : float, default 0.5
         Largest forward speed (m/s); the smallest is 0 (no reversing).
     omega_max : float, default 0.5
         Largest absolute turn rate (rad/s).
+    dt : float, default 0.1
+        As in `Robot` (s).
     noise_halfwidth : float or array_like, shape (4,), default 1e-4
-        Half-widths of the uniform process-noise box W.
+        As in `Robot`.
     noise_center : float or array_like, shape (4,), default 0
-        Centre of W.
+        As in `Robot`.
 
     Examples
     --------
@@ -621,17 +619,8 @@ class Unicycle(Robot):
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``(v, omega) = (U[:, 0], U[:, 1])``, each shape (k,).
 
-        Parameters
-        ----------
-        U : ndarray, shape (k, 2)
-            Validated inputs ``[v, omega]`` (m/s, rad/s), one per row.
-
-        Returns
-        -------
-        v : ndarray, shape (k,)
-            Forward speed (m/s): the first input column.
-        omega : ndarray, shape (k,)
-            Turn rate (rad/s): the second input column.
+        Parameters and returns as in `Robot.speed_and_turn_rate`, with inputs
+        ``U[i] = [v, omega]`` (m/s, rad/s): the two columns are the speed and the turn rate.
 
         Examples
         --------
@@ -652,18 +641,18 @@ class KinematicBicycle(Robot):
 
     Parameters
     ----------
-    dt : float, default 0.1
-        Sample time (s).
     wheelbase : float, default 0.17
         Distance L between the axles (m); the JetRacer's is about 0.15-0.2 m.
     v_max : float, default 0.5
         Largest forward speed (m/s); the smallest is 0.
     steer_max : float, default 0.4
         Largest absolute steering angle (rad), < pi/2.
+    dt : float, default 0.1
+        As in `Robot` (s).
     noise_halfwidth : float or array_like, shape (4,), default 1e-4
-        Half-widths of the uniform process-noise box W.
+        As in `Robot`.
     noise_center : float or array_like, shape (4,), default 0
-        Centre of W.
+        As in `Robot`.
 
     Examples
     --------
@@ -709,19 +698,10 @@ class KinematicBicycle(Robot):
     def speed_and_turn_rate(self, U: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``(v, v tan(delta) / L)``, each shape (k,).
 
-        Parameters
-        ----------
-        U : ndarray, shape (k, 2)
-            Validated inputs ``[v, delta]``: rear-axle speed (m/s) and steering angle
-            (rad), one per row.
-
-        Returns
-        -------
-        v : ndarray, shape (k,)
-            Forward speed of the rear-axle centre (m/s).
-        omega : ndarray, shape (k,)
-            Turn rate ``v tan(delta) / L`` (rad/s); 0 when the car stands still, whatever
-            the steering.
+        Parameters and returns as in `Robot.speed_and_turn_rate`, with inputs
+        ``U[i] = [v, delta]``: rear-axle speed (m/s) and steering angle (rad). ``v`` is the
+        speed of the rear-axle centre; the turn rate ``v tan(delta) / L`` (rad/s) is 0 when
+        the car stands still, whatever the steering.
 
         Examples
         --------
