@@ -13,9 +13,11 @@ values, never a proof (a report re-evaluates and certifies in NumPy). `tube_side
 on those denominators (the certificates are re-summed over the generators as given), so
 neither does it.
 
-numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
-kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
-reference), with one `CompiledPathWarning`.
+numba is a dependency, imported by the first `available` only (not with the package, as
+`zonoreach.datadriven._kernels.load`): until then the kernels below are plain Python.
+When numba cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or a kernel does not
+compile, `available` returns False and every caller runs its NumPy reference, with one
+`CompiledPathWarning`.
 """
 
 from __future__ import annotations
@@ -46,25 +48,28 @@ __all__ = [
     "tube_side",
 ]
 
-try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
-    import numba
+#: The kernels, callees first, and whether each may reassociate its sums (`load`
+#: replaces each by its numba dispatcher).
+_KERNELS: list[tuple[str, bool]] = []
+#: The compiled dispatchers, by name, once `load` made them.
+_JIT: dict[str, Any] = {}
 
-    _njit: Any = numba.njit(cache=True, nogil=True)
-    # Sums may be reassociated (vectorised): the search's loops (the QP, its rows, the
-    # plan's values and loss), whose results are candidates that the filter checks
-    # exactly, and the gauge's denominators (never a proof). No other fast-math flag
-    # (NaN and inf stay IEEE).
-    _njit_sums: Any = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-    _IMPORT_ERROR: BaseException | None = None
-except Exception as exc:  # ImportError, or a numba broken against this numpy
-    numba = None  # type: ignore[assignment]
 
-    def _njit(f: Any) -> Any:
-        return f
+def _njit(f: Any) -> Any:
+    """Mark ``f`` as a kernel: `load` compiles it (numba is imported only then)."""
+    _KERNELS.append((f.__name__, False))
+    return f
 
-    _njit_sums = _njit
 
-    _IMPORT_ERROR = exc
+def _njit_sums(f: Any) -> Any:
+    """Mark ``f`` as a kernel whose sums may be reassociated (vectorised) when compiled.
+
+    For the search's loops (the QP, its rows, the plan's values and loss), whose results
+    are candidates that the filter checks exactly, and the gauge's denominators (never a
+    proof). No other fast-math flag (NaN and inf stay IEEE).
+    """
+    _KERNELS.append((f.__name__, True))
+    return f
 
 
 @_njit_sums
@@ -638,19 +643,42 @@ def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
 _STATUS: dict[str, Any] = {}
 
 
-def available() -> bool:
-    """Return whether the compiled kernel runs in this process (compiled once, then cached).
+def _import_numba() -> Any:
+    import numba
 
-    The first call compiles (or loads from numba's cache) and runs it on a tiny problem;
-    if that fails, or numba is missing or ``ZONOREACH_NO_NUMBA`` is set, it warns once
+    return numba
+
+
+def _compile() -> None:
+    """Replace every kernel by its numba dispatcher (once), callees first."""
+    if _JIT:
+        return
+    numba = _import_numba()
+    plain = numba.njit(cache=True, nogil=True)
+    sums = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+    g = globals()
+    for name, reassoc in _KERNELS:  # callees first: their callers see dispatchers
+        g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
+
+
+def available() -> bool:
+    """Return whether the compiled kernels run in this process (compiled once, then cached).
+
+    numba is imported by the first call only (not with the package: it takes a good part
+    of a second), which compiles the kernels (or loads them from numba's cache) and runs
+    each on a tiny problem; until then the kernels are plain Python. If that fails, or
+    numba is missing, or ``ZONOREACH_NO_NUMBA`` is set, it warns once
     (`CompiledPathWarning`) and returns False from then on.
     """
     ok = _STATUS.get("ok")
     if ok is not None:
         return bool(ok)
     reason = disabled_reason()
-    if reason is None and (_IMPORT_ERROR is not None or numba is None):
-        reason = f"numba could not be imported ({_IMPORT_ERROR!r})"
+    if reason is None:
+        try:
+            _compile()
+        except Exception as exc:  # ImportError, or a numba broken against this numpy
+            reason = f"numba could not be imported ({type(exc).__name__}: {exc})"
     if reason is None:
         try:
             one = np.ones(1)
