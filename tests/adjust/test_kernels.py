@@ -267,3 +267,68 @@ def test_missing_kernels_fall_back_to_numpy_loudly(monkeypatch):
     # The NumPy routes then serve every caller (here the QP of one constraint).
     x = _qp_box(np.zeros(2), np.ones(2), -np.ones(2), np.ones(2), np.ones((1, 2)), np.ones(1), 200)
     np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-6)
+
+
+def _random_tube(rng, K, n=3, N=3):
+    """A `ReachTube` of K + 1 random sets (plan-dependent generators, unequal counts)."""
+    from zonoreach.datadriven.reach import ReachTube, TubeCoverage
+    from zonoreach.sets import Zonotope
+
+    C = rng.uniform(-1.5, 1.5, size=(K + 1, n))
+    sets = tuple(
+        Zonotope(C[k], rng.normal(scale=0.1, size=(n, int(rng.integers(1, 9)))))
+        for k in range(K + 1)
+    )
+    J = rng.normal(scale=0.05, size=(K + 1, N, n, 2))
+    cov = TubeCoverage(np.zeros(1), 0.0, ("x",))
+    plan = rng.uniform(-1, 1, size=(N, 2))
+    return ReachTube(sets, plan, C, J, None, cov, plan_invariant_generators=False)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_report_matches_the_numpy_reference():
+    """`Checker.report` in one compiled pass against `_evaluate_report` + `_expand`."""
+    from zonoreach.adjust._checker import Checker, ObstacleTable
+    from zonoreach.sets import Zonotope
+
+    rng = np.random.default_rng(17)
+    checker = Checker((0, 2), None)
+    seen = {"gauge": 0, "box": 0, "disjoint": 0, "overlap": 0, "dropped": 0}
+    for t in range(80):
+        K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
+        tube = _random_tube(rng, K)
+        obstacles = tuple(
+            Zonotope(
+                rng.uniform(-2.5, 2.5, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 5))))
+            )
+            for _ in range(O)
+        )
+        if t % 4 == 0:  # a degenerate obstacle: zero denominators
+            obstacles += (Zonotope(rng.uniform(-2, 2, 2), np.array([[0.3], [0.0]])),)
+        table = ObstacleTable(obstacles)
+        width = rng.uniform(0.0, 0.5)
+        lo, hi = tube.plan - width, tube.plan + width
+        sel = np.arange(1, K + 1) if t % 3 else np.arange(1, K + 1)[::2]
+        checked = checker.problem(tube, tube.plan, lo, hi, sel, table)
+        seen["dropped"] += checked.problem.obstacle_index is not None
+        got = checker.report(checked, tube, sel)
+        ref = checker.report(checked, tube, sel, compiled=False)
+        assert got.method.tolist() == ref.method.tolist()
+        np.testing.assert_allclose(got.v, ref.v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.grad, ref.grad, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(got.disjoint, ref.disjoint)
+        assert np.array_equal(got.steps, ref.steps) and got.safe == ref.safe
+        for k in range(len(sel)):
+            assert len(got.lam[k]) == len(ref.lam[k]) == len(obstacles)
+            for o in range(len(obstacles)):
+                a, b = got.lam[k][o], ref.lam[k][o]
+                assert (a is None) == (b is None)
+                if a is not None:
+                    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+                    assert not a.flags.writeable
+        assert got.verify()
+        for name in ("gauge", "box"):
+            seen[name] += int((got.method == name).sum())
+        seen["disjoint"] += int(got.disjoint.sum())
+        seen["overlap"] += int((~got.disjoint).sum())
+    assert all(count > 0 for count in seen.values()), seen

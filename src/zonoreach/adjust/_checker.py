@@ -25,6 +25,7 @@ from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
+    DualRow,
     GaugeTable,
     ObstacleSide,
     PairEvaluator,
@@ -311,18 +312,89 @@ class Checker:
         return ev
 
     # ------------------------------------------------------------------ reports
-    def report(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> CollisionReport:
+    def report(
+        self,
+        checked: Checked,
+        tube: ReachTube,
+        sel: NDArray[np.intp],
+        compiled: bool | None = None,
+    ) -> CollisionReport:
         """Return the exact report of ``tube`` with ``checked``'s evaluator, over all obstacles.
 
         ``tube``'s checked sets must have exactly the generators ``checked`` was built from.
+        Gauge evaluators take one compiled pass (`_gauge_report`) when they can;
+        ``compiled=False`` forces the NumPy reference.
         """
         problem = checked.problem
+        fast = None if compiled is False else self._gauge_report(checked, tube, sel)
+        if fast is not None:
+            return fast
         # With the report's own proof hulls: the sets' outward-rounded box hulls at their
         # own centres (padded so that a pair apart there is apart in `verify`).
         report, hulls = _evaluate_report(problem.evaluator, tube, sel, self.dims)
         if problem.obstacle_index is None:
             return report
         return self._expand(report, problem.obstacle_index, checked.table, hulls)
+
+    def _gauge_report(
+        self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]
+    ) -> CollisionReport | None:
+        """Return `report` as one compiled pass (`zonoreach.adjust._kernels.gauge_report`),
+        or None where it does not apply (constrained obstacles, no gauge table, no numba).
+
+        The same report as the NumPy route (`_evaluate_report`, then `_expand`): ``v*``,
+        duals and box proofs of every pair over all of the table's obstacles, the dual
+        certificate checked for every evaluated pair whose box hulls are not apart.
+        """
+        ev = checked.problem.evaluator
+        gauge = ev.gauge
+        K = sel.shape[0]
+        if ev.lp is not None or gauge is None or gauge.K != K or not _kernels.available():
+            return None
+        table = checked.table
+        keep = checked.problem.obstacle_index
+        if keep is None:
+            keep = np.arange(len(table.obstacles))
+        i, j = self.dims
+        sets = tube.sets
+        centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
+        side = gauge._side
+        J = gauge._Nx.shape[2]
+        v, grad, lam, has, proven = _kernels.gauge_report(
+            centers,
+            side.radii,
+            2 * side.G0.shape[2] + 2,
+            table.lo,
+            table.hi,
+            keep,
+            gauge._Nx.reshape(-1, J),
+            gauge._Ny.reshape(-1, J),
+            gauge._inv_den.reshape(-1, J),
+            gauge._den0.reshape(-1, J),
+            gauge._any_den0,
+            gauge.obstacle_centers,
+            side.G0,
+            gauge._GO0,
+            gauge._rO,
+            CERT_TOL,
+        )
+        for a in (v, grad, lam, has, proven):
+            a.setflags(write=False)
+        steps = np.array(sel, dtype=np.intp)
+        steps.setflags(write=False)
+        method = np.where(has, "gauge", "box")
+        method.setflags(write=False)
+        return CollisionReport(
+            v=v,
+            grad=grad,
+            steps=steps,
+            lam=tuple(DualRow(lam, has, k) for k in range(K)),
+            method=method,
+            dims=self.dims,
+            _sets=sets,
+            _obstacles=table.obstacles,
+            _proven=proven,
+        )
 
     def check(
         self, tube: ReachTube, sel: NDArray[np.intp], table: ObstacleTable

@@ -36,6 +36,7 @@ __all__ = [
     "boxes_apart",
     "center_boxes",
     "gauge_inverse",
+    "gauge_report",
     "gauge_table",
     "linear_rows",
     "loss_grad",
@@ -638,6 +639,152 @@ def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
             zero[i] = True
             anyz = True
     return inv.reshape(den.shape), zero.reshape(den.shape), anyz
+
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+@_njit
+def _arg_max_normal(
+    p: int,
+    dx: float,
+    dy: float,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+) -> tuple[float, int, float]:
+    """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``.
+
+    ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
+    ``inf`` unless ``n_j . d = 0`` (then 0), as `zonoreach.adjust.collision._max_normal_numpy`;
+    a NaN is the arg-max (as `numpy.argmax`).
+    """
+    best = -np.inf
+    jb = 0
+    pb = 0.0
+    for j in range(Nx.shape[1]):
+        proj = Nx[p, j] * dx + Ny[p, j] * dy
+        if any0 and den0[p, j]:
+            r = np.inf if proj != 0.0 else 0.0
+        else:
+            r = abs(proj) * inv_den[p, j]
+        if r != r:
+            return r, j, proj
+        if r > best:
+            best, jb, pb = r, j, proj
+    return best, jb, pb
+
+
+@_njit
+def _certified(
+    lx: float,
+    ly: float,
+    dx: float,
+    dy: float,
+    G0: np.ndarray,
+    k: int,
+    GO0: np.ndarray,
+    o: int,
+    rows0: float,
+    rows1: float,
+    tol: float,
+) -> bool:
+    """`zonoreach.adjust.collision.GaugeTable._certify` of one pair, as a loop (IEEE, no
+    reassociation): ``b . lam - (1 + tol) ||A^T lam||_1 - tol sum_i |lam_i| (||A_i||_1 +
+    |b_i|)`` above twice its rounding guard, with ``A = [G_R, -G_O]``, ``b = d``."""
+    s = 0.0
+    for i in range(G0.shape[2]):
+        s += abs(lx * G0[k, 0, i] + ly * G0[k, 1, i])
+    t = 0.0
+    for i in range(GO0.shape[2]):
+        t += abs(lx * GO0[o, 0, i] + ly * GO0[o, 1, i])
+    s += t
+    weighted = abs(lx) * (rows0 + abs(dx)) + abs(ly) * (rows1 + abs(dy))
+    margin = (dx * lx + dy * ly) - (1.0 + tol) * s - tol * weighted
+    terms = 2 + G0.shape[2] + GO0.shape[2] + 1
+    guard = 2.0 * terms * _EPS * weighted
+    return abs(margin) < np.inf and margin > 2.0 * guard
+
+
+@_njit
+def gauge_report(
+    c: np.ndarray,
+    radii: np.ndarray,
+    terms: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+    keep: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+    oc: np.ndarray,
+    G0: np.ndarray,
+    GO0: np.ndarray,
+    rO: np.ndarray,
+    tol: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the arrays of a filter's exact `CollisionReport` over all O obstacles, in one pass.
+
+    `zonoreach.adjust.collision._evaluate_report` of a gauge evaluator of the obstacles
+    ``keep`` (O',) and `zonoreach.adjust._checker.Checker._expand` (the NumPy
+    reference) as one loop. ``c``, ``radii`` (K, 2): the sets' centres and box radii;
+    their box hulls ``c -/+ radii`` are rounded outwards as `_outward` (``terms``), and
+    pairs whose hulls are apart from the obstacle's (``lo_O``, ``hi_O`` (O, 2)) are
+    proven. For a kept obstacle (column ``keep[a]``, pair row ``p = k O' + a`` of the
+    gauge arrays ``Nx``, ``Ny``, ``inv_den``, ``den0`` (K O', J), centre ``oc[a]``):
+    ``v*``, the dual ``lam`` (the Farkas ray ``n / (n . d)`` where ``v* = inf`` and
+    ``any0``), ``grad = -lam`` (0 where ``v* = inf`` and ``any0``), and, unless its hulls
+    are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
+    ``lam`` (K, O, 2), ``gauge`` (K, O: the kept pairs) and ``proven`` (K, O: box hulls
+    apart, or a kept pair with ``v > 1 + CERT_TOL`` whose hulls are apart or whose
+    certificate holds), with ``v = inf`` and no dual off the kept pairs.
+    """
+    K, O, A = c.shape[0], lo_O.shape[0], keep.shape[0]
+    v = np.full((K, O), np.inf)
+    grad = np.zeros((K, O, 2))
+    lam = np.zeros((K, O, 2))
+    gauge = np.zeros((K, O), dtype=np.bool_)
+    proven = np.zeros((K, O), dtype=np.bool_)
+    lo_R = np.empty(2)
+    hi_R = np.empty(2)
+    for k in range(K):
+        for i in range(2):  # `_outward` of the set's box hull
+            lo = c[k, i] - radii[k, i]
+            hi = c[k, i] + radii[k, i]
+            pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
+            lo_R[i], hi_R[i] = lo - pad, hi + pad
+        for o in range(O):
+            proven[k, o] = (
+                lo_R[0] > hi_O[o, 0]
+                or lo_R[1] > hi_O[o, 1]
+                or lo_O[o, 0] > hi_R[0]
+                or lo_O[o, 1] > hi_R[1]
+            )
+        for a in range(A):
+            o = keep[a]
+            p = k * A + a
+            dx = oc[a, 0] - c[k, 0]
+            dy = oc[a, 1] - c[k, 1]
+            best, jb, pb = _arg_max_normal(p, dx, dy, Nx, Ny, inv_den, den0, any0)
+            sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
+            finite = abs(best) < np.inf
+            if any0 and not finite:  # a Farkas ray (1 / (n . d), as numpy's division)
+                sc = 1.0 / pb if pb != 0.0 else math.copysign(np.inf, pb)
+            lx, ly = sc * Nx[p, jb], sc * Ny[p, jb]
+            v[k, o] = best
+            lam[k, o, 0], lam[k, o, 1] = lx, ly
+            if not (any0 and best == np.inf):
+                grad[k, o, 0], grad[k, o, 1] = -lx, -ly
+            gauge[k, o] = True
+            ok = proven[k, o] or _certified(
+                lx, ly, dx, dy, G0, k, GO0, a, radii[k, 0] + rO[a, 0], radii[k, 1] + rO[a, 1], tol
+            )
+            proven[k, o] = ok and best > 1.0 + tol
+    return v, grad, lam, gauge, proven
 
 
 _STATUS: dict[str, Any] = {}

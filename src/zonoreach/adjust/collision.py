@@ -45,6 +45,7 @@ _EPS = float(np.finfo(np.float64).eps)
 
 __all__ = [
     "CollisionReport",
+    "DualRow",
     "GaugeTable",
     "LPTable",
     "PairEvaluator",
@@ -644,6 +645,32 @@ def _pair_matrix(GR: FloatArray, ob: ConZonotope) -> FloatArray:
     return np.concatenate([top, bottom], axis=0)
 
 
+class DualRow(Sequence[Any]):
+    """One row of `CollisionReport.lam`: the dual vectors of set ``k`` against each obstacle.
+
+    A read-only view of the report's dual array (K, O, 2): ``row[o]`` is the vector of
+    pair ``(k, o)`` (a read-only (2,) view), or None where the pair has no dual (proven
+    apart by box hulls without an evaluation). Rows are views, so that a report of a
+    thousand pairs does not build a thousand arrays nobody reads.
+    """
+
+    __slots__ = ("_has", "_k", "_lam")
+
+    def __init__(self, lam: FloatArray, has: NDArray[np.bool_], k: int) -> None:
+        self._lam, self._has, self._k = lam, has, k
+
+    def __len__(self) -> int:
+        return int(self._lam.shape[1])
+
+    def __getitem__(self, o: Any) -> Any:
+        if isinstance(o, slice):
+            return tuple(self[i] for i in range(*o.indices(len(self))))
+        return self._lam[self._k, o] if self._has[self._k, o] else None
+
+    def __repr__(self) -> str:
+        return repr(tuple(self))
+
+
 @dataclass(frozen=True, eq=False)
 class CollisionReport:
     """Result of `check_tube`.
@@ -657,8 +684,10 @@ class CollisionReport:
         ``dv*/dc_R`` with respect to the position-plane centre of the tube set.
     steps : ndarray of int, shape (K,)
         Indices of the checked tube sets (``tube.sets[steps[i]]``).
-    lam : tuple of tuple of ndarray or None
-        Dual vector of each pair's emptiness LP (the certificate of a disjoint pair).
+    lam : tuple of sequences of ndarray or None
+        Dual vector ``lam[i][o]`` of each pair's emptiness LP (the certificate of a
+        disjoint pair; None without one). The rows are tuples, or `DualRow` views of one
+        array in the filter's reports.
     method : ndarray of str, shape (K, O)
         ``"gauge"`` (exact 2-D formula), ``"lp"`` or ``"box"`` (disjoint box hulls).
 
@@ -679,7 +708,7 @@ class CollisionReport:
     v: FloatArray
     grad: FloatArray
     steps: NDArray[np.intp]
-    lam: tuple[tuple[FloatArray | None, ...], ...]
+    lam: tuple[Sequence[FloatArray | None], ...]
     method: NDArray[np.str_]
     dims: tuple[int, ...] = (0, 1)
     _sets: tuple[Zonotope, ...] = field(default=(), repr=False)
