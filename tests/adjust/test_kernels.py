@@ -332,3 +332,52 @@ def test_compiled_report_matches_the_numpy_reference():
         seen["disjoint"] += int(got.disjoint.sum())
         seen["overlap"] += int((~got.disjoint).sum())
     assert all(count > 0 for count in seen.values()), seen
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_problem_matches_the_numpy_reference():
+    """`Checker.problem` from two compiled calls against its NumPy route, array by array."""
+    from zonoreach.adjust._checker import Checker, ObstacleTable
+    from zonoreach.sets import Zonotope
+
+    rng = np.random.default_rng(19)
+    checker = Checker((0, 2), None)
+    dropped = skipped = 0
+    for _ in range(60):
+        K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
+        tube = _random_tube(rng, K)
+        obstacles = tuple(
+            Zonotope(
+                rng.uniform(-3, 3, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 5))))
+            )
+            for _ in range(O)
+        )
+        table = ObstacleTable(obstacles)
+        width = rng.uniform(0.0, 0.5)
+        lo, hi = tube.plan - width, tube.plan + width
+        sel = np.arange(1, K + 1)
+        got = checker.problem(tube, tube.plan, lo, hi, sel, table)
+        ref = checker.problem(tube, tube.plan, lo, hi, sel, table, compiled=False)
+        a, b = got.problem, ref.problem
+        if b.evaluator.gauge is None:
+            continue  # no obstacle near: the NumPy route (the compiled one declines)
+        ka, kb = a.obstacle_index, b.obstacle_index
+        assert (ka is None) == (kb is None) and (ka is None or np.array_equal(ka, kb))
+        dropped += kb is not None
+        skipped += int(b.evaluator.skip.sum())
+        for x, y in zip((a.C0, *a._flat), (b.C0, *b._flat), strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(a.evaluator.skip, b.evaluator.skip)
+        ga, gb = a.evaluator.gauge, b.evaluator.gauge
+        for name in ("_Nx", "_Ny", "_den", "_inv_den", "obstacle_centers", "_GO0", "_rO"):
+            np.testing.assert_allclose(getattr(ga, name), getattr(gb, name), rtol=1e-12, atol=1e-12)
+        assert np.array_equal(ga._den0, gb._den0) and ga._any_den0 == gb._any_den0
+        for name in ("G0", "radii", "GR", "NR", "dRR", "dER"):
+            np.testing.assert_allclose(
+                getattr(ga._side, name), getattr(gb._side, name), rtol=1e-12, atol=1e-13
+            )
+        plan = rng.uniform(lo, hi)
+        for x, y in zip(a.evaluate(plan), b.evaluate(plan), strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert all(x is y for x, y in zip(got.sources, ref.sources, strict=True))
+    assert dropped > 0 and skipped > 0

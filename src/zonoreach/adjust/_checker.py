@@ -14,6 +14,7 @@ the tubes) and in batch over all (tube set, obstacle) pairs:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Any
 
 import numpy as np
@@ -213,6 +214,7 @@ class Checker:
         hi: FloatArray,
         sel: NDArray[np.intp],
         table: ObstacleTable,
+        compiled: bool | None = None,
     ) -> Checked:
         """Return the adjustment problem of ``tube`` linearised at ``plan`` (its own plan).
 
@@ -220,8 +222,12 @@ class Checker:
         obstacles apart from every set for all of them, and the evaluator skips the pairs
         apart for all of them. That is a proof for the tube at ``plan`` (its centres lie
         in the box), and for every plan in the boxes with plan-invariant generators; the
-        re-check relies on it only there.
+        re-check relies on it only there. Built by two compiled calls when it can be
+        (`_problem_compiled`); ``compiled=False`` forces the NumPy reference.
         """
+        fast = None if compiled is False else self._problem_compiled(tube, plan, lo, hi, sel, table)
+        if fast is not None:
+            return fast
         J = tube.jacobians
         full, pos, abs_full = flat_jacobians(J, self.dims)
         C0, c_lo, c_hi = self._center_boxes(tube.centers, full, abs_full, plan, lo, hi, sel)
@@ -233,6 +239,68 @@ class Checker:
             C0, J = C0[rows], J[rows]
             full, pos, abs_full = flat_jacobians(J, self.dims)
         problem = PlanProblem._trusted(C0, J, lo, hi, evaluator, self.dims, keep, (full, pos))
+        return Checked(problem, src, table)
+
+    def _problem_compiled(
+        self,
+        tube: ReachTube,
+        plan: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        sel: NDArray[np.intp],
+        table: ObstacleTable,
+    ) -> Checked | None:
+        """Return `problem` from two compiled calls, or None where they do not apply.
+
+        `zonoreach.adjust._kernels.problem_geometry` (flattened Jacobians, centre boxes,
+        the stacked tube side, the obstacles near the boxes) and `_kernels.gauge_build`
+        (the gauge table of the obstacles kept, its pre-filter): the arrays of the NumPy
+        route, for tubes whose generators depend on the plan, every set but ``R_0``
+        checked, and plain zonotope obstacles, some of them near.
+        """
+        K = sel.shape[0]
+        if (
+            tube.plan_invariant_generators
+            or K != len(tube.sets) - 1
+            or not table.plain
+            or not table.obstacles
+            or not _kernels.available()
+        ):
+            return None
+        sets = tube.sets
+        src = tuple(sets[int(k)].generators for k in sel)
+        offsets = np.fromiter(accumulate((G.shape[1] for G in src), initial=0), np.intp, K + 1)
+        if offsets[-1] == 0:
+            return None
+        i, j = self.dims
+        c = np.ascontiguousarray
+        full, pos, C0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = _kernels.problem_geometry(
+            c(tube.centers, dtype=float),
+            c(tube.jacobians, dtype=float),
+            np.concatenate(src, axis=1),
+            offsets,
+            c(plan, dtype=float).reshape(-1),
+            c(lo, dtype=float).reshape(-1),
+            c(hi, dtype=float).reshape(-1),
+            c(sel, dtype=np.intp),
+            i,
+            j,
+            table.lo,
+            table.hi,
+        )
+        if not near.any():
+            return None  # no obstacle near: the NumPy route's empty evaluator
+        keep = None if near.all() else np.flatnonzero(near)
+        side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
+        obs, oside, hulls = table.subset(keep)
+        assert oside is not None  # a plain table with obstacles kept
+        *arrays, skip = _kernels.gauge_build(
+            NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
+        )
+        gauge = GaugeTable._from_arrays(side, oside, tuple(arrays))
+        ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
+        problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
+        problem._set_fast(C0[1:, [i, j]].reshape(-1))
         return Checked(problem, src, table)
 
     def _center_boxes(

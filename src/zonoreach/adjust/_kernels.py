@@ -35,6 +35,7 @@ __all__ = [
     "available",
     "boxes_apart",
     "center_boxes",
+    "gauge_build",
     "gauge_inverse",
     "gauge_report",
     "gauge_table",
@@ -43,6 +44,7 @@ __all__ = [
     "max_normal",
     "plan_values",
     "polyak_step",
+    "problem_geometry",
     "qp_box",
     "stack_planes",
     "top_eigenvalue",
@@ -642,6 +644,114 @@ def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
 
 
 _EPS = float(np.finfo(np.float64).eps)
+
+
+@_njit
+def problem_geometry(
+    centers: np.ndarray,
+    J: np.ndarray,
+    G: np.ndarray,
+    offsets: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sel: np.ndarray,
+    i: int,
+    j: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+]:  # fmt: skip
+    """Return the plan-independent geometry of `zonoreach.adjust._checker.Checker.problem`.
+
+    In one call, for a tube of ``R`` sets whose checked sets ``sel`` (K,) are all but
+    ``R_0``: the flattened Jacobians ``full`` (R n, N m) and ``pos`` (2 (R - 1), N m) of
+    ``J`` (R, N, n, m) (`zonoreach.adjust.adjustment.flat_jacobians`), `center_boxes`,
+    the stacked position generators (`stack_planes` of ``G`` (n, total) cut at
+    ``offsets``) and their `tube_side`, and which obstacles' box hulls (``lo_O``,
+    ``hi_O`` (O, 2)) meet a set's for some centre in the boxes
+    (`zonoreach.adjust._checker.ObstacleTable.near`). Returns ``full``, ``pos``, ``C0``,
+    ``c_lo``, ``c_hi``, ``G0``, ``radii``, ``GR``, ``NR``, ``dRR`` and ``near`` (O,).
+    """
+    R, N, n, m = J.shape
+    full = np.empty((R * n, N * m))
+    abs_full = np.empty((R * n, N * m))
+    pos = np.empty((2 * (R - 1), N * m))
+    for r in range(R):
+        for h in range(N):
+            for b in range(m):
+                for a in range(n):
+                    x = J[r, h, a, b]
+                    full[r * n + a, h * m + b] = x
+                    abs_full[r * n + a, h * m + b] = abs(x)
+                if r > 0:
+                    pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
+                    pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
+    C0, c_lo, c_hi = center_boxes(centers, full, abs_full, plan, lo, hi, sel, i, j)
+    G0 = stack_planes(G, offsets, i, j)
+    radii, GR, NR, dRR = tube_side(G0)
+    K, O = sel.shape[0], lo_O.shape[0]
+    near = np.zeros(O, dtype=np.bool_)
+    for o in range(O):
+        for k in range(K):
+            if not (
+                c_lo[k, 0] - radii[k, 0] > hi_O[o, 0]
+                or lo_O[o, 0] > c_hi[k, 0] + radii[k, 0]
+                or c_lo[k, 1] - radii[k, 1] > hi_O[o, 1]
+                or lo_O[o, 1] > c_hi[k, 1] + radii[k, 1]
+            ):
+                near[o] = True
+                break
+    return full, pos, C0, c_lo, c_hi, G0, radii, GR, NR, dRR, near
+
+
+@_njit
+def gauge_build(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    G0: np.ndarray,
+    radii: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray]:
+    """Return a filter's gauge table and its box pre-filter in one call.
+
+    `gauge_table` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
+    and the obstacle side (``NO``, ``GO0``, ``dOO``, ``dEO``), then the pairs whose box
+    hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
+    `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
+    `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den``, ``inv_den``,
+    ``den0``, ``any0``, ``skip``.
+    """
+    Nx, Ny, den = gauge_table(NR, dRR, radii, G0, NO, GO0, dOO, dEO)
+    inv_den, den0, any0 = gauge_inverse(den)
+    K, O = c_lo.shape[0], lo_O.shape[0]
+    terms = G0.shape[2] + 2
+    skip = np.zeros((K, O), dtype=np.bool_)
+    lo_R = np.empty(2)
+    hi_R = np.empty(2)
+    for k in range(K):
+        for a in range(2):
+            lo = c_lo[k, a] - radii[k, a]
+            hi = c_hi[k, a] + radii[k, a]
+            pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
+            lo_R[a], hi_R[a] = lo - pad, hi + pad
+        for o in range(O):
+            skip[k, o] = (
+                lo_R[0] > hi_O[o, 0]
+                or lo_R[1] > hi_O[o, 1]
+                or lo_O[o, 0] > hi_R[0]
+                or lo_O[o, 1] > hi_R[1]
+            )
+    return Nx, Ny, den, inv_den, den0, any0, skip
 
 
 @_njit

@@ -216,7 +216,6 @@ class PlanProblem:
         hit = self.__dict__.get("_fast_arrays")
         if hit is not None and hit[0] is ev.skip:
             return hit[1]  # type: ignore[no-any-return]
-        out = None
         gauge = ev.gauge
         if (
             ev.lp is None
@@ -225,19 +224,29 @@ class PlanProblem:
             and len(self.dims) == 2
             and _kernels.available()
         ):
-            J = gauge._Nx.shape[2]
-            c = np.ascontiguousarray
-            out = (
-                c(self.C0[1:, list(self.dims)].reshape(-1)),
-                c(self._flat[1]),
-                np.flatnonzero(~ev.skip.ravel()),
-                c(gauge.obstacle_centers, dtype=float),
-                c(gauge._Nx).reshape(-1, J),
-                c(gauge._Ny).reshape(-1, J),
-                c(gauge._inv_den).reshape(-1, J),
-                c(gauge._den0).reshape(-1, J),
-                bool(gauge._any_den0),
-            )
+            return self._set_fast(self.C0[1:, list(self.dims)].reshape(-1))
+        object.__setattr__(self, "_fast_arrays", (ev.skip, None))
+        return None
+
+    def _set_fast(self, c0: FloatArray) -> tuple[Any, ...]:
+        """Store and return the arrays of `_fast` for a gauge evaluator (``c0``: the
+        zero-plan position centres of the checked sets, flat (2 K,))."""
+        ev = self.evaluator
+        gauge = ev.gauge
+        assert gauge is not None
+        J = gauge._Nx.shape[2]
+        c = np.ascontiguousarray
+        out = (
+            c(c0),
+            c(self._flat[1]),
+            np.flatnonzero(~ev.skip.ravel()),
+            c(gauge.obstacle_centers, dtype=float),
+            c(gauge._Nx).reshape(-1, J),
+            c(gauge._Ny).reshape(-1, J),
+            c(gauge._inv_den).reshape(-1, J),
+            c(gauge._den0).reshape(-1, J),
+            bool(gauge._any_den0),
+        )
         object.__setattr__(self, "_fast_arrays", (ev.skip, out))
         return out
 

@@ -100,6 +100,17 @@ class TubeSide:
         self.dER = self.radii  # (K, 2): the axes as normals
 
     @classmethod
+    def _from_arrays(
+        cls, G0: FloatArray, radii: FloatArray, GR: FloatArray, NR: FloatArray, dRR: FloatArray
+    ) -> TubeSide:
+        """Return the side of the stacked generators ``G0`` whose arrays are computed
+        (`zonoreach.adjust._kernels.tube_side`: ``radii``, ``GR``, ``NR``, ``dRR``)."""
+        out = object.__new__(cls)
+        out.G0, out.radii, out.GR, out.NR, out.dRR = G0, radii, GR, NR, dRR
+        out.dER = radii
+        return out
+
+    @classmethod
     def _from_stack(cls, G0: FloatArray, compiled: bool | None = None) -> TubeSide:
         """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
 
@@ -115,15 +126,13 @@ class TubeSide:
         Runs compiled (`zonoreach.adjust._kernels.tube_side`) when it can; ``compiled=False``
         forces this NumPy reference.
         """
-        out = object.__new__(cls)
-        K = G0.shape[0]
-        out.G0 = G0
         if compiled is None:
             compiled = _kernels.available()
         if compiled and G0.shape[2] > 0:
-            out.radii, out.GR, out.NR, out.dRR = _kernels.tube_side(np.ascontiguousarray(G0))
-            out.dER = out.radii
-            return out
+            return cls._from_arrays(G0, *_kernels.tube_side(np.ascontiguousarray(G0)))
+        out = object.__new__(cls)
+        K = G0.shape[0]
+        out.G0 = G0
         out.radii = np.abs(G0).sum(axis=2).reshape(K, 2)
         gx, gy = G0[:, 0], G0[:, 1]
         flip = (gy < 0) | ((gy == 0) & (gx < 0))
@@ -280,6 +289,22 @@ class GaugeTable:
         """Return the table of two prepared, trusted sides (no validation)."""
         out = object.__new__(cls)
         out._build(side, obstacles)
+        return out
+
+    @classmethod
+    def _from_arrays(cls, side: TubeSide, ob: ObstacleSide, arrays: tuple[Any, ...]) -> GaugeTable:
+        """Return the table of two trusted sides whose normals and denominators are built.
+
+        ``arrays`` are ``Nx``, ``Ny``, ``den``, ``inv_den``, ``den0`` (K, O, J) and
+        ``any0``, as `_build` makes them (`zonoreach.adjust._kernels.gauge_build`).
+        """
+        out = object.__new__(cls)
+        out.K, out.O = side.K, ob.O
+        out.obstacle_centers = ob.centers
+        out._side = side
+        out._GO0, out._rO = ob.GO0, ob.dEO
+        out._Nx, out._Ny, out._den, out._inv_den, out._den0, any0 = arrays
+        out._any_den0 = bool(any0)
         return out
 
     def _build(self, side: TubeSide, ob: ObstacleSide, compiled: bool | None = None) -> None:
@@ -985,19 +1010,26 @@ class PairEvaluator:
         center_lo: FloatArray,
         center_hi: FloatArray,
         gauge: GaugeTable | None = None,
+        skip: NDArray[np.bool_] | None = None,
     ) -> PairEvaluator:
         """Return the evaluator of zonotope ``obstacles`` from prepared parts (no validation).
 
         The filter's route: ``obstacle_side`` and ``hulls`` (outward-rounded box hulls
         ``lo``, ``hi`` (O, 2), as `_obstacle_hulls` makes them) describe exactly
         ``obstacles``, all of them plain zonotopes, in order; ``center_lo``,
-        ``center_hi`` (K, 2) bound the centres, as in the constructor.
+        ``center_hi`` (K, 2) bound the centres, as in the constructor. ``skip``: the
+        pre-filter's pairs when the caller computed them (`_kernels.gauge_build`).
         """
         ev = object.__new__(cls)
         ev.obstacles = obstacles
         ev.K, ev.O = side.K, len(obstacles)
         ev.fast, ev.slow = list(range(ev.O)), []
         ev._hulls = hulls
+        ev._subset = None
+        ev.lp = None
+        if skip is not None and gauge is not None:
+            ev.skip, ev.gauge = skip, gauge
+            return ev
         lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
         lo_O, hi_O = hulls
         if _kernels.available():  # a pre-filter of the search (never a report's proof)
@@ -1007,11 +1039,9 @@ class PairEvaluator:
             ev.skip = np.asarray(
                 ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
             )
-        ev._subset = None
         if gauge is None and ev.O:
             gauge = GaugeTable._from_sides(side, obstacle_side)
         ev.gauge = gauge
-        ev.lp = None
         return ev
 
     def _obstacle_hulls(self) -> tuple[FloatArray, FloatArray]:
