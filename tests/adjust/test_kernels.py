@@ -381,3 +381,28 @@ def test_compiled_problem_matches_the_numpy_reference():
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
         assert all(x is y for x, y in zip(got.sources, ref.sources, strict=True))
     assert dropped > 0 and skipped > 0
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_adjustment_loop_matches_the_python_loop():
+    """`adjust_plan`'s compiled loop (`polyak_run`) against its Python loop, plan by plan."""
+    from zonoreach.adjust.adjustment import adjust_plan
+
+    rng = np.random.default_rng(23)
+    moved = 0
+    for _ in range(60):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        plan = rng.uniform(-1, 1, size=(N, 2))
+        max_iter = int(rng.integers(0, 12))
+        kw = {"margin": 0.05, "max_iter": max_iter, "time_budget": 10.0}
+        a = adjust_plan(problem, plan, **kw)
+        b = adjust_plan(problem, plan, compiled_loop=False, **kw)
+        assert a.iterations == b.iterations and a.success == b.success
+        np.testing.assert_allclose(a.plan, b.plan, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose([a.loss, a.min_v], [b.loss, b.min_v], rtol=1e-12, atol=1e-12)
+        moved += a.iterations > 0
+        # The memo the compiled loop leaves is the best plan's own evaluation.
+        v, _ = problem.evaluate(a.plan)
+        np.testing.assert_allclose(v, problem._values(a.plan, compiled=False)[0], rtol=1e-12)
+    assert moved > 10

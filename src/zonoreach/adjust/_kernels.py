@@ -43,6 +43,7 @@ __all__ = [
     "loss_grad",
     "max_normal",
     "plan_values",
+    "polyak_run",
     "polyak_step",
     "problem_geometry",
     "qp_box",
@@ -895,6 +896,73 @@ def gauge_report(
             )
             proven[k, o] = ok and best > 1.0 + tol
     return v, grad, lam, gauge, proven
+
+
+@_njit
+def polyak_run(
+    C0: np.ndarray,
+    pos: np.ndarray,
+    pairs: np.ndarray,
+    oc: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+    p: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mask: np.ndarray,
+    margin: float,
+    overshoot: float,
+    it: int,
+    max_iter: int,
+    chunk: int,
+    best: np.ndarray,
+    best_loss: float,
+    best_v: float,
+    tol: float,
+) -> tuple[bool, int, np.ndarray, float, float, np.ndarray, np.ndarray]:
+    """Run iterations ``it, it + 1, ...`` of `zonoreach.adjust.adjust_plan` (compiled).
+
+    Each iteration as the NumPy loop: ``v`` and its gradient at ``p`` (`plan_values` of
+    the first nine arrays, the problem's `_fast` ones), the loss (`loss_grad`), the best
+    plan so far (``best`` (K, m), updated in place, with ``best_loss``, ``best_v``: a
+    plan with every ``v* > 1 + tol`` beats one without, then the smaller loss), the stop
+    at loss 0 or ``max_iter``, and one `polyak_step` (stop where ``||g||^2 = 0``). After
+    ``chunk`` steps it returns so that the caller can check its time budget. Returns
+    ``done``, the iteration index, the next plan (not yet evaluated unless ``done``),
+    ``best_loss``, ``best_v`` and ``v``, ``grad`` of the best plan (None-like empty
+    arrays if it did not change).
+    """
+    K, m = p.shape
+    v_best = np.empty((0, 0))
+    g_best = np.empty((0, 0, 2))
+    steps = 0
+    while True:
+        v, grad = plan_values(C0, pos, p.reshape(-1), pairs, oc, Nx, Ny, inv_den, den0, any0)
+        loss, g = loss_grad(v, grad, pos, margin)
+        vmin = np.inf  # v.min(), NaN first (as numpy's)
+        for x in v.ravel():
+            if x != x:
+                vmin = x
+                break
+            vmin = min(vmin, x)
+        ok, best_ok = vmin > 1.0 + tol, best_v > 1.0 + tol
+        if (ok and not best_ok) or (ok == best_ok and loss < best_loss):
+            best[:, :] = p
+            best_loss, best_v = loss, vmin
+            v_best, g_best = v, grad
+        if loss == 0.0 or it == max_iter:
+            return True, it, p, best_loss, best_v, v_best, g_best
+        p_new, gn = polyak_step(p, g.reshape(K, m), lo, hi, mask, loss, overshoot)
+        if gn == 0.0:
+            return True, it, p, best_loss, best_v, v_best, g_best
+        steps += 1
+        if steps >= chunk:
+            return False, it, p_new, best_loss, best_v, v_best, g_best
+        p = p_new
+        it += 1
 
 
 _STATUS: dict[str, Any] = {}

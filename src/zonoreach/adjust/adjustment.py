@@ -188,12 +188,15 @@ class PlanProblem:
         if memo is not None and memo[0].shape == plan.shape and np.array_equal(memo[0], plan):
             return memo[1], memo[2]
         v, grad = self._values(plan)
-        # The last evaluation is kept (the search evaluates the same plan more than once),
-        # read-only so that no caller can change it.
+        self._remember(plan, v, grad)
+        return v, grad
+
+    def _remember(self, plan: FloatArray, v: FloatArray, grad: FloatArray) -> None:
+        """Keep ``v``, ``grad`` of ``plan`` as the memo of `evaluate` (the search evaluates
+        the same plan more than once), read-only so that no caller can change them."""
         v.setflags(write=False)
         grad.setflags(write=False)
         object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad))
-        return v, grad
 
     def _values(
         self, plan: FloatArray, compiled: bool | None = None
@@ -336,6 +339,7 @@ def adjust_plan(
     time_budget: float = 0.05,
     overshoot: float = 2.0,
     adjustable: Sequence[bool] | None = None,
+    compiled_loop: bool = True,
 ) -> AdjustResult:
     """Return a plan moved by projected Polyak steps until its tube clears every obstacle.
 
@@ -356,6 +360,11 @@ def adjust_plan(
         Table I cell (1.5 took two on four of them) with the same adjustment recall.
     adjustable : sequence of bool, shape (K,), optional
         Steps that may change (the braking tail may not); default: all with ``lo < hi``.
+    compiled_loop : bool, default True
+        Run the whole iteration compiled (`zonoreach.adjust._kernels.polyak_run`, the
+        time budget checked every few iterations) where the problem has a compiled
+        evaluation; False runs the loop in Python (the reference; its steps are compiled
+        when they can be).
 
     Returns
     -------
@@ -388,6 +397,10 @@ def adjust_plan(
     compiled = _kernels.available() and p.shape == lo.shape and mask.shape == lo.shape[:1]
     if compiled:
         p, mask = c(p), c(mask, dtype=np.bool_)
+        fast = problem._fast()
+        if fast is not None and compiled_loop:
+            return _adjust_compiled(problem, fast, p, lo, hi, mask, margin, max_iter, t0,
+                                    time_budget, overshoot)  # fmt: skip
     it = 0
     for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
         loss, g, v = problem.loss_and_grad(p, margin)
@@ -415,6 +428,57 @@ def adjust_plan(
     return AdjustResult(
         plan=best_p,
         # The margin is only the target: any plan with every v* > 1 is safe.
+        success=bool(best_v > 1.0 + CERT_TOL),
+        iterations=it,
+        loss=float(best_loss),
+        min_v=float(best_v),
+        elapsed=time.perf_counter() - t0,
+    )
+
+
+#: Most iterations of `_adjust_compiled` between two checks of the time budget (the
+#: first check comes after one, then the chunks double up to this).
+_CHUNK = 8
+
+
+def _adjust_compiled(
+    problem: PlanProblem,
+    fast: tuple[Any, ...],
+    p: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    mask: NDArray[np.bool_],
+    margin: float,
+    max_iter: int,
+    t0: float,
+    time_budget: float,
+    overshoot: float,
+) -> AdjustResult:
+    """`adjust_plan`'s loop in compiled chunks (`zonoreach.adjust._kernels.polyak_run`).
+
+    The same iterations, best plan and stops; the time budget is checked after 1, 3, 7,
+    15, ... steps (chunks doubling up to `_CHUNK`) instead of after every step. The best
+    plan's values become the problem's memo (`PlanProblem.evaluate`), as the last
+    evaluation of the Python loop usually is.
+    """
+    best = p.copy()
+    best_loss, best_v = np.inf, -np.inf
+    v_best: Any = None
+    it, chunk = 0, 1
+    while True:
+        done, it, p, best_loss, best_v, v, g = _kernels.polyak_run(
+            *fast, p, lo, hi, mask, float(margin), float(overshoot), it, max_iter, chunk,
+            best, best_loss, best_v, CERT_TOL,
+        )  # fmt: skip
+        if v.shape[0]:  # the best plan changed in this chunk
+            v_best = (v, g)
+        if done or time.perf_counter() - t0 > time_budget:
+            break
+        it, chunk = it + 1, min(2 * chunk, _CHUNK)
+    if v_best is not None:
+        problem._remember(best, *v_best)
+    return AdjustResult(
+        plan=best,
         success=bool(best_v > 1.0 + CERT_TOL),
         iterations=it,
         loss=float(best_loss),
