@@ -406,3 +406,41 @@ def test_compiled_adjustment_loop_matches_the_python_loop():
         v, _ = problem.evaluate(a.plan)
         np.testing.assert_allclose(v, problem._values(a.plan, compiled=False)[0], rtol=1e-12)
     assert moved > 10
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_qp_round_matches_the_numpy_reference():
+    """One QP round of `linearized_plan` / `closest_safe_plan`, compiled and in NumPy.
+
+    The ratio test of a pull-back divides by ``G (x - a)``, which is 0 up to rounding when
+    the QP's solution lies on a constraint that ``a`` meets exactly: its sign (and so
+    whether the step is taken) then depends on the rounding of the rows. Such rounds are
+    told apart; both answers must then satisfy the linear constraints.
+    """
+    from zonoreach.adjust.adjustment import _linearize, _qp_round
+
+    rng = np.random.default_rng(29)
+    shrunk = ties = compared = 0
+    for _ in range(80):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        problem = _random_problem(rng, K, O, N)
+        at, target = rng.uniform(-1, 1, size=(2, N, 2))
+        scale = np.full(2, 2.0)
+        for pull in (False, True):
+            got = _qp_round(problem, at, target, 1.05, scale, 25, pull, compiled=True)
+            ref = _qp_round(problem, at, target, 1.05, scale, 25, pull, compiled=False)
+            assert (got is None) == (ref is None)
+            if got is None:
+                continue
+            assert np.array_equal(got[0], ref[0])
+            if abs(got[2] - ref[2]) > 1e-9:
+                ties += 1
+                lin = _linearize(problem, at, 1.05, scale, keep_values=True, compiled=False)
+                for x in (got[1], ref[1]):
+                    assert np.all(lin.G @ x - lin.h >= -1e-12 * (1 + np.abs(lin.h)))
+                continue
+            compared += 1
+            np.testing.assert_allclose(got[1], ref[1], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(got[2], ref[2], rtol=1e-12, atol=1e-12)
+            shrunk += pull and got[2] < 0.99
+    assert shrunk > 0 and ties <= 0.1 * compared  # the ratio test cut some steps

@@ -47,6 +47,7 @@ __all__ = [
     "polyak_step",
     "problem_geometry",
     "qp_box",
+    "qp_round",
     "stack_planes",
     "top_eigenvalue",
     "tube_side",
@@ -963,6 +964,26 @@ def polyak_run(
             return False, it, p_new, best_loss, best_v, v_best, g_best
         p = p_new
         it += 1
+
+
+@_njit_sums
+def qp_round(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    target: np.ndarray,
+    w: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    keep_values: bool,
+    iters: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return one QP of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
+    ``G``, ``h`` (`linear_rows` at ``a``) and the solution towards ``target`` (`qp_box`)."""
+    G, h = linear_rows(v, grad, pos_rows, a, lo, hi, level, keep_values)
+    return qp_box(target, w, lo, hi, G, h, iters), G, h
 
 
 _STATUS: dict[str, Any] = {}

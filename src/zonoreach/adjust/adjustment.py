@@ -725,6 +725,58 @@ def _linearize(
     return _Linearized(cols, w, lo, hi, G[need], h[need], a)
 
 
+def _qp_round(
+    problem: PlanProblem,
+    at: FloatArray,
+    target: FloatArray,
+    level: float,
+    scale: FloatArray,
+    qp_iter: int,
+    pull: bool,
+    compiled: bool | None = None,
+) -> tuple[NDArray[np.bool_], FloatArray, float] | None:
+    """Return one QP round of `linearized_plan` (``pull`` False) or `closest_safe_plan`.
+
+    The QP linearised at ``at`` (`_linearize`; with ``pull`` every pair keeps its own
+    value as level) towards ``target``, solved by `_qp_box`; with ``pull``, the step from
+    ``at`` towards its solution shrunk by the ratio test so that every linear constraint
+    holds (factor ``t``, times ``1 - 1e-9``). Returns the free entries, their new values
+    and ``t`` (1 without ``pull``), or None when nothing is free. The rows and the QP are
+    one compiled call (`zonoreach.adjust._kernels.qp_round`) when they can be;
+    ``compiled=False`` forces the NumPy reference. The ratio test is NumPy's in both.
+    """
+    if compiled is None:
+        compiled = _kernels.available()
+    if compiled:
+        static = _static_qp(problem, scale, at.shape)
+        if static is None:
+            return None
+        cols, w, lo, hi, pos_rows = static
+        v, grad = problem.evaluate(at)
+        c = np.ascontiguousarray
+        a = c(at.ravel()[cols])
+        x, G, h = _kernels.qp_round(
+            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.ravel()[cols]),
+            w, lo, hi, float(level), bool(pull), int(qp_iter),
+        )  # fmt: skip
+        lin = _Linearized(cols, w, lo, hi, G, h, a)
+    else:
+        found = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
+        if found is None:
+            return None
+        lin = found
+        x = target.reshape(-1)[lin.cols]
+        x = _qp_box(x, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter, compiled=False)
+    if not pull:
+        return lin.cols, x, 1.0
+    d = x - lin.at
+    Gd, slack = lin.G @ d, np.maximum(lin.G @ lin.at - lin.h, 0.0)
+    shrink = Gd < 0.0
+    t = float(np.min(slack[shrink] / -Gd[shrink], initial=1.0)) if shrink.any() else 1.0
+    t = min(t, 1.0) * (1.0 - 1e-9)
+    return lin.cols, np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi), t
+
+
 def _static_qp(
     problem: PlanProblem, scale: FloatArray, shape: tuple[int, ...]
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
@@ -850,12 +902,12 @@ def linearized_plan(
     (True, True)
     """
     p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
-    lin = _linearize(problem, p, level, scale, keep_values=False)
-    if lin is None:
+    step = _qp_round(problem, p, p, level, scale, qp_iter, pull=False)
+    if step is None:
         return p
-    x = _qp_box(lin.at, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
+    cols, x, _ = step
     q = p.copy()
-    q.reshape(-1)[lin.cols] = x
+    q.reshape(-1)[cols] = x
     return q
 
 
@@ -922,20 +974,14 @@ def closest_safe_plan(
     for _ in range(rounds):
         if np.array_equal(s, p):
             break
-        lin = _linearize(problem, s, level, scale, keep_values=True)
-        if lin is None:
+        step = _qp_round(problem, s, p, level, scale, qp_iter, pull=True)
+        if step is None:
             break
-        p_free = p.reshape(-1)[lin.cols]
-        x = _qp_box(p_free, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
-        d = x - lin.at
-        Gd, slack = lin.G @ d, np.maximum(lin.G @ lin.at - lin.h, 0.0)
-        shrink = Gd < 0.0
-        t = float(np.min(slack[shrink] / -Gd[shrink], initial=1.0)) if shrink.any() else 1.0
-        t = min(t, 1.0) * (1.0 - 1e-9)
+        cols, x, t = step
         if t <= 1e-9:
             break
         q = s.copy()
-        q.reshape(-1)[lin.cols] = np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi)
+        q.reshape(-1)[cols] = x
         if np.array_equal(q, s):
             break
         s = q
