@@ -111,13 +111,19 @@ def _random_problem(rng, K, O, N, m=2, n=3):
     return PlanProblem(C0=C0, J=J, lo=lo, hi=hi, evaluator=ev, dims=(0, 2))
 
 
+def _random_problems(seed, count):
+    """Yield ``count`` random problems of `_random_problem` (K, O, N drawn), with the
+    generator and the plan length N."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        yield rng, _random_problem(rng, K, O, N), N
+
+
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_plan_evaluation_matches_the_numpy_reference():
-    rng = np.random.default_rng(7)
     skipped = zeros = 0
-    for _ in range(60):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(7, 60):
         skipped += int(problem.evaluator.skip.sum())
         zeros += bool(problem.evaluator.gauge._any_den0)
         assert problem._fast() is not None
@@ -155,11 +161,8 @@ def test_power_iteration_finds_the_qp_step_length():
 def test_compiled_linearisation_matches_the_numpy_reference():
     from zonoreach.adjust.adjustment import _linearize
 
-    rng = np.random.default_rng(9)
     rows = 0
-    for _ in range(40):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(9, 40):
         scale = np.array([2.0, 2.0])
         for keep in (False, True):
             at = rng.uniform(-1, 1, size=(N, 2))
@@ -175,10 +178,7 @@ def test_compiled_linearisation_matches_the_numpy_reference():
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_loss_matches_the_numpy_reference():
-    rng = np.random.default_rng(10)
-    for _ in range(40):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(10, 40):
         plan = rng.uniform(-1, 1, size=(N, 2))
         v, grad = problem.evaluate(plan)
         margin = float(rng.uniform(0.0, 3.0))
@@ -388,11 +388,8 @@ def test_compiled_adjustment_loop_matches_the_python_loop():
     """`adjust_plan`'s compiled loop (`polyak_run`) against its Python loop, plan by plan."""
     from zonoreach.adjust.adjustment import adjust_plan
 
-    rng = np.random.default_rng(23)
     moved = 0
-    for _ in range(60):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(23, 60):
         plan = rng.uniform(-1, 1, size=(N, 2))
         max_iter = int(rng.integers(0, 12))
         kw = {"margin": 0.05, "max_iter": max_iter, "time_budget": 10.0}
@@ -419,11 +416,8 @@ def test_compiled_qp_round_matches_the_numpy_reference():
     """
     from zonoreach.adjust.adjustment import _linearize, _qp_round
 
-    rng = np.random.default_rng(29)
     shrunk = ties = compared = 0
-    for _ in range(80):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(29, 80):
         at, target = rng.uniform(-1, 1, size=(2, N, 2))
         scale = np.full(2, 2.0)
         for pull in (False, True):

@@ -225,7 +225,9 @@ class Checker:
         re-check relies on it only there. Built by two compiled calls when it can be
         (`_problem_compiled`); ``compiled=False`` forces the NumPy reference.
         """
-        fast = None if compiled is False else self._problem_compiled(tube, plan, lo, hi, sel, table)
+        fast = (
+            None if compiled is False else self._problem_compiled(tube, plan, (lo, hi), sel, table)
+        )
         if fast is not None:
             return fast
         J = tube.jacobians
@@ -245,12 +247,12 @@ class Checker:
         self,
         tube: ReachTube,
         plan: FloatArray,
-        lo: FloatArray,
-        hi: FloatArray,
+        box: tuple[FloatArray, FloatArray],
         sel: NDArray[np.intp],
         table: ObstacleTable,
     ) -> Checked | None:
-        """Return `problem` from two compiled calls, or None where they do not apply.
+        """Return `problem` (``box``: its ``lo``, ``hi``) from two compiled calls, or None
+        where they do not apply.
 
         `zonoreach.adjust._kernels.problem_geometry` (flattened Jacobians, centre boxes,
         the stacked tube side, the obstacles near the boxes) and `_kernels.gauge_build`
@@ -259,6 +261,7 @@ class Checker:
         checked, and plain zonotope obstacles, some of them near.
         """
         K = sel.shape[0]
+        lo, hi = box
         if (
             tube.plan_invariant_generators
             or K != len(tube.sets) - 1
@@ -320,9 +323,7 @@ class Checker:
         Compiled (`zonoreach.adjust._kernels.center_boxes`) when it can be; ``compiled``
         False forces this NumPy reference.
         """
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled:
+        if _kernels.wanted(compiled):
             c = np.ascontiguousarray
             return _kernels.center_boxes(  # type: ignore[no-any-return]
                 c(centers, dtype=float),
@@ -553,7 +554,7 @@ class Checker:
         else:
             ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
             self._r0 = (table, G0, key, ev)
-        v = ev.evaluate(c[None, :])[0][0]
+        v = ev.values(c[None, :])[0][0]
         if np.all(v > 1.0 + CERT_TOL):
             return None
         j = int(np.argmin(v))

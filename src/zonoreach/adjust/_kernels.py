@@ -51,6 +51,7 @@ __all__ = [
     "stack_planes",
     "top_eigenvalue",
     "tube_side",
+    "wanted",
 ]
 
 #: The kernels, callees first, and whether each may reassociate its sums (`load`
@@ -649,6 +650,35 @@ _EPS = float(np.finfo(np.float64).eps)
 
 
 @_njit
+def _hulls_apart(
+    out: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+    r: np.ndarray,
+    terms: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> None:
+    """Set ``out[o]`` (O,) to whether the box ``[c_lo - r, c_hi + r]`` (2-D), rounded
+    outwards as `zonoreach.adjust.collision._outward` of ``terms`` terms, is apart from
+    the box ``[lo_O[o], hi_O[o]]``."""
+    lo_R = np.empty(2)
+    hi_R = np.empty(2)
+    for i in range(2):
+        lo = c_lo[i] - r[i]
+        hi = c_hi[i] + r[i]
+        pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
+        lo_R[i], hi_R[i] = lo - pad, hi + pad
+    for o in range(lo_O.shape[0]):
+        out[o] = (
+            lo_R[0] > hi_O[o, 0]
+            or lo_R[1] > hi_O[o, 1]
+            or lo_O[o, 0] > hi_R[0]
+            or lo_O[o, 1] > hi_R[1]
+        )
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -738,21 +768,8 @@ def gauge_build(
     K, O = c_lo.shape[0], lo_O.shape[0]
     terms = G0.shape[2] + 2
     skip = np.zeros((K, O), dtype=np.bool_)
-    lo_R = np.empty(2)
-    hi_R = np.empty(2)
     for k in range(K):
-        for a in range(2):
-            lo = c_lo[k, a] - radii[k, a]
-            hi = c_hi[k, a] + radii[k, a]
-            pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
-            lo_R[a], hi_R[a] = lo - pad, hi + pad
-        for o in range(O):
-            skip[k, o] = (
-                lo_R[0] > hi_O[o, 0]
-                or lo_R[1] > hi_O[o, 1]
-                or lo_O[o, 0] > hi_R[0]
-                or lo_O[o, 1] > hi_R[1]
-            )
+        _hulls_apart(skip[k], c_lo[k], c_hi[k], radii[k], terms, lo_O, hi_O)
     return Nx, Ny, den, inv_den, den0, any0, skip
 
 
@@ -861,21 +878,8 @@ def gauge_report(
     lam = np.zeros((K, O, 2))
     gauge = np.zeros((K, O), dtype=np.bool_)
     proven = np.zeros((K, O), dtype=np.bool_)
-    lo_R = np.empty(2)
-    hi_R = np.empty(2)
     for k in range(K):
-        for i in range(2):  # `_outward` of the set's box hull
-            lo = c[k, i] - radii[k, i]
-            hi = c[k, i] + radii[k, i]
-            pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
-            lo_R[i], hi_R[i] = lo - pad, hi + pad
-        for o in range(O):
-            proven[k, o] = (
-                lo_R[0] > hi_O[o, 0]
-                or lo_R[1] > hi_O[o, 1]
-                or lo_O[o, 0] > hi_R[0]
-                or lo_O[o, 1] > hi_R[1]
-            )
+        _hulls_apart(proven[k], c[k], c[k], radii[k], terms, lo_O, hi_O)
         for a in range(A):
             o = keep[a]
             p = k * A + a
@@ -1005,6 +1009,12 @@ def _compile() -> None:
     g = globals()
     for name, reassoc in _KERNELS:  # callees first: their callers see dispatchers
         g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
+
+
+def wanted(compiled: bool | None) -> bool:
+    """Return whether a caller's ``compiled`` flag asks for the kernel: True forces it
+    (the tests' comparisons), False the NumPy reference, None chooses (`available`)."""
+    return available() if compiled is None else bool(compiled)
 
 
 def available() -> bool:

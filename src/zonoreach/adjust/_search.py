@@ -315,8 +315,11 @@ class Search:
         linearisation says safe or the budgets are spent. A plan the linearisation calls
         safe is first pulled back towards ``target`` (`closest_safe_plan`, one more
         iteration) and judged by its own tube; the gradient's plan is judged only if that
-        fails, so the pull-back costs no extra tube when it succeeds.
+        fails, so the pull-back costs no extra tube when it succeeds. Tubes that
+        `boxes` claims are adjusted in plan boxes instead (`adjust_in_boxes`).
         """
+        if self.boxes(start.tube):
+            return self.adjust_in_boxes(ctx, p0, iterations, cap)
         invariant = start.tube.plan_invariant_generators
         att = start
         if not invariant and not np.array_equal(p0, start.tube.plan):
@@ -338,6 +341,10 @@ class Search:
             if att.safe or iterations >= cap or budget <= 0:
                 break
         return att
+
+    def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
+        """`BoxSearch` only (`boxes` is never True here)."""
+        raise NotImplementedError
 
     def _pull_gradient(
         self, ctx: Step, att: Attempt, target: FloatArray, iterations: int
@@ -376,17 +383,13 @@ class BoxSearch(Search):
         except ValueError as exc:
             raise ModelRefused(str(exc)) from exc
 
-    def adjust(
-        self,
-        ctx: Step,
-        start: Attempt,
-        p0: FloatArray,
-        iterations: int,
-        cap: int,
-        target: FloatArray,
-    ) -> Attempt:
-        if not self.boxes(start.tube):
-            return super().adjust(ctx, start, p0, iterations, cap, target)
+    def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
+        """Run the projected-gradient adjustment from ``p0`` in plan boxes around it.
+
+        Each box (``candidate +- trust_region``, in the input boxes) has one tube for every
+        plan in it, so the gradient's plan is judged exactly there; a plan that fails gets
+        a new box around it, up to ``max_relinearizations`` boxes.
+        """
         tr = self.cfg.trust_region
         assert tr is not None
         candidate = p0

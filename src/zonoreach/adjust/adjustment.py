@@ -425,15 +425,14 @@ def adjust_plan(
         if gn == 0.0 or time.perf_counter() - t0 > time_budget:
             break
         p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
-    return AdjustResult(
-        plan=best_p,
-        # The margin is only the target: any plan with every v* > 1 is safe.
-        success=bool(best_v > 1.0 + CERT_TOL),
-        iterations=it,
-        loss=float(best_loss),
-        min_v=float(best_v),
-        elapsed=time.perf_counter() - t0,
-    )
+    return _result(best_p, best_loss, best_v, it, t0)
+
+
+def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> AdjustResult:
+    """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``)."""
+    # The margin is only the target: any plan with every v* > 1 is safe.
+    success = bool(min_v > 1.0 + CERT_TOL)
+    return AdjustResult(plan, success, it, float(loss), float(min_v), time.perf_counter() - t0)
 
 
 #: Most iterations of `_adjust_compiled` between two checks of the time budget (the
@@ -477,14 +476,7 @@ def _adjust_compiled(
         it, chunk = it + 1, min(2 * chunk, _CHUNK)
     if v_best is not None:
         problem._remember(best, *v_best)
-    return AdjustResult(
-        plan=best,
-        success=bool(best_v > 1.0 + CERT_TOL),
-        iterations=it,
-        loss=float(best_loss),
-        min_v=float(best_v),
-        elapsed=time.perf_counter() - t0,
-    )
+    return _result(best, best_loss, best_v, it, t0)
 
 
 def intervention_weights(n_rows: int) -> FloatArray:
@@ -577,9 +569,7 @@ def _qp_box(
     It runs compiled (`zonoreach.adjust._kernels.qp_box`, one call) when it can, else in
     NumPy (``compiled=False`` forces the NumPy reference; None chooses).
     """
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
+    if _kernels.wanted(compiled):
         c = np.ascontiguousarray
         return _kernels.qp_box(  # type: ignore[no-any-return]
             c(p, dtype=float),
@@ -697,9 +687,7 @@ def _linearize(
     cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
+    if _kernels.wanted(compiled):
         G, h = _kernels.linear_rows(
             np.ascontiguousarray(v, dtype=float),
             np.ascontiguousarray(grad, dtype=float),
@@ -745,9 +733,7 @@ def _qp_round(
     one compiled call (`zonoreach.adjust._kernels.qp_round`) when they can be;
     ``compiled=False`` forces the NumPy reference. The ratio test is NumPy's in both.
     """
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
+    if _kernels.wanted(compiled):
         static = _static_qp(problem, scale, at.shape)
         if static is None:
             return None

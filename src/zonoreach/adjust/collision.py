@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,9 +126,7 @@ class TubeSide:
         Runs compiled (`zonoreach.adjust._kernels.tube_side`) when it can; ``compiled=False``
         forces this NumPy reference.
         """
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled and G0.shape[2] > 0:
+        if _kernels.wanted(compiled) and G0.shape[2] > 0:
             return cls._from_arrays(G0, *_kernels.tube_side(np.ascontiguousarray(G0)))
         out = object.__new__(cls)
         K = G0.shape[0]
@@ -314,9 +312,7 @@ class GaugeTable:
         self.obstacle_centers = ob.centers
         self._side = side
         self._GO0, self._rO = GO0, dEO
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled and self.K and self.O:
+        if _kernels.wanted(compiled) and self.K and self.O:
             c = np.ascontiguousarray
             self._Nx, self._Ny, den = _kernels.gauge_table(
                 c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
@@ -1147,10 +1143,11 @@ class PairEvaluator:
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
         method = np.full((self.K, self.O), "box", dtype="<U5")
+        out = _PairArrays(v, grad, lam, method, proven)
         if self.gauge is not None:
-            self._scatter_gauges(centers, certify, v, grad, lam, method, proven)
+            self._scatter_gauges(centers, certify, out)
         if self.lp is not None:
-            self._scatter_lps(centers, v, grad, lam, method, proven)
+            self._scatter_lps(centers, out)
         # Proven-disjoint pairs (box hulls) are reported as inf with no gradient.
         v = np.where(self.skip, np.inf, v)
         grad = np.where(self.skip[..., None], 0.0, grad)
@@ -1180,18 +1177,10 @@ class PairEvaluator:
             method[self.skip] = "box"
         return v, grad, [list(row) for row in lg], method, proven
 
-    def _scatter_gauges(
-        self,
-        centers: FloatArray,
-        certify: bool,
-        v: FloatArray,
-        grad: FloatArray,
-        lam: list[list[FloatArray | None]],
-        method: NDArray[np.str_],
-        proven: NDArray[np.bool_],
-    ) -> None:
+    def _scatter_gauges(self, centers: FloatArray, certify: bool, out: _PairArrays) -> None:
         """Write the gauge obstacles' results into the arrays of all obstacles."""
         assert self.gauge is not None
+        v, grad, lam, method, proven = out
         vg, gg, lg = self.gauge.evaluate(centers)
         f = np.array(self.fast)
         v[:, f] = vg
@@ -1205,17 +1194,10 @@ class PairEvaluator:
             for j, o in enumerate(self.fast):
                 lam[k][o] = lg[k, j]
 
-    def _scatter_lps(
-        self,
-        centers: FloatArray,
-        v: FloatArray,
-        grad: FloatArray,
-        lam: list[list[FloatArray | None]],
-        method: NDArray[np.str_],
-        proven: NDArray[np.bool_],
-    ) -> None:
+    def _scatter_lps(self, centers: FloatArray, out: _PairArrays) -> None:
         """Solve the LP obstacles' pairs (not box-skipped) into the arrays of all obstacles."""
         assert self.lp is not None
+        v, grad, lam, method, proven = out
         s = np.array(self.slow)
         vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])
         v[:, s] = vl
@@ -1227,6 +1209,16 @@ class PairEvaluator:
                 if r is not None:
                     lam[k][o] = _lp_certificate_lam(r)
                     proven[k, o] |= bool(r.empty)
+
+
+class _PairArrays(NamedTuple):
+    """The per-pair arrays of `PairEvaluator._evaluate`, written in place by obstacle kind."""
+
+    v: FloatArray  # (K, O)
+    grad: FloatArray  # (K, O, 2)
+    lam: list[list[FloatArray | None]]
+    method: NDArray[np.str_]  # (K, O)
+    proven: NDArray[np.bool_]  # (K, O)
 
 
 def _cached_gauge(
