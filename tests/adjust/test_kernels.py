@@ -285,6 +285,18 @@ def _random_tube(rng, K, n=3, N=3):
     return ReachTube(sets, plan, C, J, None, cov, plan_invariant_generators=False)
 
 
+def _random_obstacles(rng, O, spread):
+    """O random zonotope obstacles (1 to 4 generators) with centres in ``+-spread``."""
+    from zonoreach.sets import Zonotope
+
+    return tuple(
+        Zonotope(
+            rng.uniform(-spread, spread, 2), rng.normal(scale=0.2, size=(2, rng.integers(1, 5)))
+        )
+        for _ in range(O)
+    )
+
+
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_report_matches_the_numpy_reference():
     """`Checker.report` in one compiled pass against `_evaluate_report` + `_expand`."""
@@ -297,12 +309,7 @@ def test_compiled_report_matches_the_numpy_reference():
     for t in range(80):
         K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
         tube = _random_tube(rng, K)
-        obstacles = tuple(
-            Zonotope(
-                rng.uniform(-2.5, 2.5, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 5))))
-            )
-            for _ in range(O)
-        )
+        obstacles = _random_obstacles(rng, O, 2.5)
         if t % 4 == 0:  # a degenerate obstacle: zero denominators
             obstacles += (Zonotope(rng.uniform(-2, 2, 2), np.array([[0.3], [0.0]])),)
         table = ObstacleTable(obstacles)
@@ -338,7 +345,6 @@ def test_compiled_report_matches_the_numpy_reference():
 def test_compiled_problem_matches_the_numpy_reference():
     """`Checker.problem` from two compiled calls against its NumPy route, array by array."""
     from zonoreach.adjust._checker import Checker, ObstacleTable
-    from zonoreach.sets import Zonotope
 
     rng = np.random.default_rng(19)
     checker = Checker((0, 2), None)
@@ -346,12 +352,7 @@ def test_compiled_problem_matches_the_numpy_reference():
     for _ in range(60):
         K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
         tube = _random_tube(rng, K)
-        obstacles = tuple(
-            Zonotope(
-                rng.uniform(-3, 3, 2), rng.normal(scale=0.2, size=(2, int(rng.integers(1, 5))))
-            )
-            for _ in range(O)
-        )
+        obstacles = _random_obstacles(rng, O, 3)
         table = ObstacleTable(obstacles)
         width = rng.uniform(0.0, 0.5)
         lo, hi = tube.plan - width, tube.plan + width

@@ -905,15 +905,7 @@ def gauge_report(
 
 @_njit
 def polyak_run(
-    C0: np.ndarray,
-    pos: np.ndarray,
-    pairs: np.ndarray,
-    oc: np.ndarray,
-    Nx: np.ndarray,
-    Ny: np.ndarray,
-    inv_den: np.ndarray,
-    den0: np.ndarray,
-    any0: bool,
+    fast: tuple[Any, ...],
     p: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
@@ -931,9 +923,10 @@ def polyak_run(
     """Run iterations ``it, it + 1, ...`` of `zonoreach.adjust.adjust_plan` (compiled).
 
     Each iteration as the NumPy loop: ``v`` and its gradient at ``p`` (`plan_values` of
-    the first nine arrays, the problem's `_fast` ones), the loss (`loss_grad`), the best
-    plan so far (``best`` (K, m), updated in place, with ``best_loss``, ``best_v``: a
-    plan with every ``v* > 1 + tol`` beats one without, then the smaller loss), the stop
+    the problem's `_fast` arrays ``fast``: ``C0``, ``pos`` and the seven after the
+    plan), the loss (`loss_grad`), the best plan so far (``best`` (K, m), updated in
+    place, with ``best_loss``, ``best_v``: a plan with every ``v* > 1 + tol`` beats one
+    without, then the smaller loss), the stop
     at loss 0 or ``max_iter``, and one `polyak_step` (stop where ``||g||^2 = 0``). After
     ``chunk`` steps it returns so that the caller can check its time budget. Returns
     ``done``, the iteration index, the next plan (not yet evaluated unless ``done``),
@@ -945,8 +938,11 @@ def polyak_run(
     g_best = np.empty((0, 0, 2))
     steps = 0
     while True:
-        v, grad = plan_values(C0, pos, p.reshape(-1), pairs, oc, Nx, Ny, inv_den, den0, any0)
-        loss, g = loss_grad(v, grad, pos, margin)
+        v, grad = plan_values(
+            fast[0], fast[1], p.reshape(-1), fast[2], fast[3], fast[4], fast[5], fast[6],
+            fast[7], fast[8],
+        )  # fmt: skip
+        loss, g = loss_grad(v, grad, fast[1], margin)
         vmin = np.inf  # v.min(), NaN first (as numpy's)
         for x in v.ravel():
             if x != x:

@@ -164,17 +164,9 @@ class PlanProblem:
     def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``.
 
-        Parameters
-        ----------
-        plan : ndarray, shape (K, m)
-            Inputs.
-
-        Returns
-        -------
-        v : ndarray, shape (K, O)
-            ``v*`` of sets ``R_1 .. R_K`` against each obstacle (disjoint iff ``> 1``).
-        grad : ndarray, shape (K, O, 2)
-            ``dv*/dc`` with respect to the position-plane centres.
+        ``plan`` (K, m) as in `centers`. ``v`` is ``v*`` of sets ``R_1 .. R_K`` against
+        each obstacle (disjoint iff ``> 1``), ``grad`` its gradient ``dv*/dc`` with
+        respect to the position-plane centres.
 
         Examples
         --------
@@ -466,7 +458,7 @@ def _adjust_compiled(
     it, chunk = 0, 1
     while True:
         done, it, p, best_loss, best_v, v, g = _kernels.polyak_run(
-            *fast, p, lo, hi, mask, float(margin), float(overshoot), it, max_iter, chunk,
+            fast, p, lo, hi, mask, float(margin), float(overshoot), it, max_iter, chunk,
             best, best_loss, best_v, CERT_TOL,
         )  # fmt: skip
         if v.shape[0]:  # the best plan changed in this chunk

@@ -1056,16 +1056,7 @@ class PairEvaluator:
         """Return ``v`` (K, O) and ``grad`` (K, O, 2) as `evaluate`, without certificates.
 
         The adjustment loop needs no duals; this skips assembling them per pair.
-
-        Parameters
-        ----------
-        centers : ndarray, shape (K, 2)
-            Position-plane centres of the K tube sets.
-
-        Returns
-        -------
-        v : ndarray, shape (K, O)
-        grad : ndarray, shape (K, O, 2)
+        ``centers`` (K, 2) and the two results as in `evaluate`.
 
         Examples
         --------
