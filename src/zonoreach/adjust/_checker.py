@@ -271,7 +271,7 @@ class Checker:
         ):
             return None
         sets = tube.sets
-        src = tuple(sets[int(k)].generators for k in sel)
+        src = tuple([sets[k].generators for k in sel.tolist()])
         offsets = np.fromiter(accumulate((G.shape[1] for G in src), initial=0), np.intp, K + 1)
         if offsets[-1] == 0:
             return None

@@ -426,6 +426,51 @@ def center_boxes(
 
 
 @_njit
+def _insert(order: np.ndarray, start: int, n: int, j: int, key: np.ndarray) -> None:
+    """Insert ``j`` into ``order[start:n]`` (sorted by ``key``) after its equals."""
+    a = key[j]
+    i = n - 1
+    while i >= start and key[order[i]] > a:
+        order[i + 1] = order[i]
+        i -= 1
+    order[i + 1] = j
+
+
+@_njit
+def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
+    """Write into ``order`` the stable sort order of the pseudo-angles ``key`` (in [0, 2)).
+
+    ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
+    generators) and 1s (y-axis), most of a tube's, in their order, and the few others
+    by insertion between and after them.
+    """
+    P = key.shape[0]
+    n = 0
+    for j in range(P):
+        if key[j] == 0.0:
+            order[n] = j
+            n += 1
+    start = n
+    for j in range(P):
+        if 0.0 < key[j] < 1.0:
+            _insert(order, start, n, j, key)
+            n += 1
+    for j in range(P):
+        if key[j] == 1.0:
+            order[n] = j
+            n += 1
+    start = n
+    for j in range(P):
+        if key[j] > 1.0 or key[j] < 0.0:
+            _insert(order, start, n, j, key)
+            n += 1
+    for j in range(P):
+        if key[j] != key[j]:
+            order[n] = j
+            n += 1
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -442,6 +487,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     fx = np.empty(P)
     fy = np.empty(P)
     ang = np.empty(P)
+    order = np.empty(P, dtype=np.intp)
     for k in range(K):
         rx = 0.0
         ry = 0.0
@@ -456,7 +502,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             q = gy / s if s > 0.0 else 0.0
             ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
-        order = np.argsort(ang, kind="mergesort")
+        _stable_order(ang, order)
         tx = 0.0
         ty = 0.0
         for j in range(P):

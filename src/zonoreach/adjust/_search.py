@@ -157,14 +157,12 @@ class Search:
         self, ctx: Step, start: Attempt, target: FloatArray, iterations: int
     ) -> tuple[Attempt, int]:
         """Return the first safe gradient attempt (else the first) over the restarts."""
-        brake = np.tile(self.inputs.brake, (target.shape[0], 1))
-        starts = [target] + [
-            np.clip((1 - a) * target + a * brake, ctx.lo, ctx.hi) for a in self.cfg.restarts
-        ]
+        blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
-        for i, p0 in enumerate(starts):
+        for i, a in enumerate(blends):
             # Every start gets a share of the iterations; unused ones carry over.
-            cap = iterations + (self.cfg.max_iter - iterations) // (len(starts) - i)
+            cap = iterations + (self.cfg.max_iter - iterations) // (len(blends) - i)
+            p0 = target if i == 0 else self._blend(ctx, target, a)
             att = self.adjust(ctx, start, p0, iterations, cap, target)
             iterations = att.iterations
             if chosen is None or att.safe:
@@ -173,6 +171,11 @@ class Search:
                 break
         assert chosen is not None
         return chosen, iterations
+
+    def _blend(self, ctx: Step, target: FloatArray, a: float) -> FloatArray:
+        """Return the restart ``(1 - a) target + a brake``, clipped into the boxes."""
+        brake = np.tile(self.inputs.brake, (target.shape[0], 1))
+        return np.asarray(np.clip((1 - a) * target + a * brake, ctx.lo, ctx.hi))
 
     def _refine(
         self,
