@@ -22,10 +22,10 @@ from zonoreach._validation import FloatArray, readonly
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
+    _distance,
     adjust_plan,
     closest_safe_plan,
     linearized_plan,
-    plan_distance,
 )
 from zonoreach.adjust.collision import CERT_TOL
 from zonoreach.adjust.config import FilterConfig
@@ -84,6 +84,7 @@ class Search:
         self.inputs = config.inputs
         self.checker = checker
         self.scale = readonly(config.inputs.scale)
+        self._unit = readonly(np.where(self.scale > 0, self.scale, 1.0))  # plan_distance's
 
     # ------------------------------------------------------------------ tubes
     def reach(self, R0: Zonotope, plan: FloatArray) -> ReachTube:
@@ -258,7 +259,7 @@ class Search:
             if hit is not None and hit[0] is att:
                 return hit[1]
             stops = ref > 1e-4 and first_move(att) < 0.01 * ref
-            out = (stops, plan_distance(att.plan, target, self.scale))
+            out = (stops, _distance(att.plan, target, self._unit))
             keys[id(att)] = (att, out)
             return out
 

@@ -531,7 +531,12 @@ def plan_distance(plan: FloatArray, reference: FloatArray, scale: FloatArray) ->
         raise ValueError(f"plan and reference must have one shape (N, m), got {a.shape}, {b.shape}")
     if not a.size:
         return 0.0
-    s = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    return _distance(a, b, np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0))
+
+
+def _distance(a: FloatArray, b: FloatArray, s: FloatArray) -> float:
+    """`plan_distance` of trusted float plans ``a``, ``b`` (N, m), N >= 1, and positive
+    scales ``s`` (m,)."""
     N = a.shape[0]
     diff = (a - b) / s
     diff *= diff

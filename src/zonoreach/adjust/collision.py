@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -736,7 +737,7 @@ class CollisionReport:
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
     _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 
-    @property
+    @cached_property
     def disjoint(self) -> NDArray[np.bool_]:
         """Pairs proven disjoint, shape (K, O).
 
@@ -746,7 +747,9 @@ class CollisionReport:
         float64) is not disjoint, so that ``safe`` implies ``verify()``.
         """
         proven = self._proven if self._proven is not None else np.zeros(self.v.shape, bool)
-        return np.asarray((self.v > 1.0 + CERT_TOL) & proven)
+        out = np.asarray((self.v > 1.0 + CERT_TOL) & proven)
+        out.setflags(write=False)  # computed once (the report is frozen), read-only
+        return out
 
     @property
     def safe(self) -> bool:

@@ -46,7 +46,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, clear, make_search
-from zonoreach.adjust.adjustment import plan_distance
+from zonoreach.adjust.adjustment import _distance
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -353,6 +353,8 @@ class SafetyFilter:
         )
         # R_0's generators, as `Zonotope.box` builds them (zero half-widths dropped).
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
+        scale = self.config.inputs.scale
+        self._scale = readonly(np.where(scale > 0, scale, 1.0))  # plan_distance's scales
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
         # Load (or compile) the adjustment's kernels now, not in the first step.
@@ -774,10 +776,10 @@ class SafetyFilter:
             tail = np.tile(self.config.inputs.brake, (P.shape[0] - rows.shape[0], 1))
             rows = np.concatenate([rows, tail]) if rows.size else tail
         n = rows.shape[0]
-        return plan_distance(rows, P[:n], self.config.inputs.scale) if n else float("nan")
+        return _distance(rows, P[:n], self._scale) if n else float("nan")
 
     def _clipped(self, P: FloatArray) -> float:
         """Return `plan_distance` of ``P`` to its projection into the input boxes."""
         lo, hi = self.config.inputs.bounds(P.shape[0])
         N = P.shape[0]
-        return plan_distance(np.clip(P, lo[:N], hi[:N]), P, self.config.inputs.scale)
+        return _distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P, self._scale)
