@@ -277,7 +277,7 @@ class Checker:
             return None
         i, j = self.dims
         c = np.ascontiguousarray
-        full, pos, C0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = _kernels.problem_geometry(
+        geometry = _kernels.problem_geometry(
             c(tube.centers, dtype=float),
             c(tube.jacobians, dtype=float),
             np.concatenate(src, axis=1),
@@ -291,19 +291,22 @@ class Checker:
             table.lo,
             table.hi,
         )
-        if not near.any():
+        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        if not near.shape[0]:
             return None  # no obstacle near: the NumPy route's empty evaluator
-        keep = None if near.all() else np.flatnonzero(near)
+        keep = None if near.shape[0] == len(table.obstacles) else near
         side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
         obs, oside, hulls = table.subset(keep)
         assert oside is not None  # a plain table with obstacles kept
-        *arrays, skip = _kernels.gauge_build(
+        Nx, Ny, den, inv, den0, any0, skip, pairs = _kernels.gauge_build(
             NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
         )
-        gauge = GaugeTable._from_arrays(side, oside, tuple(arrays))
+        gauge = GaugeTable._from_arrays(side, oside, (Nx, Ny, den, inv, den0, any0))
         ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
         problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        problem._set_fast(C0[1:, [i, j]].reshape(-1))
+        J = Nx.shape[2]
+        flat = (c0, pos, pairs, oside.centers, Nx.reshape(-1, J), Ny.reshape(-1, J))
+        problem._set_fast(flat + (inv.reshape(-1, J), den0.reshape(-1, J), bool(any0)))
         return Checked(problem, src, table)
 
     def _center_boxes(

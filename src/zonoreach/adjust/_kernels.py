@@ -740,7 +740,7 @@ def problem_geometry(
     hi_O: np.ndarray,
 ) -> tuple[
     np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
 ]:  # fmt: skip
     """Return the plan-independent geometry of `zonoreach.adjust._checker.Checker.problem`.
 
@@ -751,7 +751,8 @@ def problem_geometry(
     ``offsets``) and their `tube_side`, and which obstacles' box hulls (``lo_O``,
     ``hi_O`` (O, 2)) meet a set's for some centre in the boxes
     (`zonoreach.adjust._checker.ObstacleTable.near`). Returns ``full``, ``pos``, ``C0``,
-    ``c_lo``, ``c_hi``, ``G0``, ``radii``, ``GR``, ``NR``, ``dRR`` and ``near`` (O,).
+    ``c0`` (the position centres of ``C0[sel]``, flat (2 K,)), ``c_lo``, ``c_hi``,
+    ``G0``, ``radii``, ``GR``, ``NR``, ``dRR`` and the indices of the near obstacles.
     """
     R, N, n, m = J.shape
     full = np.empty((R * n, N * m))
@@ -771,7 +772,8 @@ def problem_geometry(
     G0 = stack_planes(G, offsets, i, j)
     radii, GR, NR, dRR = tube_side(G0)
     K, O = sel.shape[0], lo_O.shape[0]
-    near = np.zeros(O, dtype=np.bool_)
+    near = np.empty(O, dtype=np.intp)
+    count = 0
     for o in range(O):
         for k in range(K):
             if not (
@@ -780,9 +782,13 @@ def problem_geometry(
                 or c_lo[k, 1] - radii[k, 1] > hi_O[o, 1]
                 or lo_O[o, 1] > c_hi[k, 1] + radii[k, 1]
             ):
-                near[o] = True
+                near[count] = o
+                count += 1
                 break
-    return full, pos, C0, c_lo, c_hi, G0, radii, GR, NR, dRR, near
+    c0 = np.empty(2 * K)
+    for k in range(K):
+        c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
+    return full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near[:count].copy()
 
 
 @_njit
@@ -799,7 +805,9 @@ def gauge_build(
     c_hi: np.ndarray,
     lo_O: np.ndarray,
     hi_O: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray]:
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray
+]:
     """Return a filter's gauge table and its box pre-filter in one call.
 
     `gauge_table` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
@@ -807,7 +815,7 @@ def gauge_build(
     hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
     `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
     `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den``, ``inv_den``,
-    ``den0``, ``any0``, ``skip``.
+    ``den0``, ``any0``, ``skip`` and the flat indices of the pairs not skipped.
     """
     Nx, Ny, den = gauge_table(NR, dRR, radii, G0, NO, GO0, dOO, dEO)
     inv_den, den0, any0 = gauge_inverse(den)
@@ -816,7 +824,8 @@ def gauge_build(
     skip = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
         _hulls_apart(skip[k], c_lo[k], c_hi[k], radii[k], terms, lo_O, hi_O)
-    return Nx, Ny, den, inv_den, den0, any0, skip
+    pairs = np.flatnonzero(~skip.ravel())
+    return Nx, Ny, den, inv_den, den0, any0, skip, pairs
 
 
 @_njit

@@ -219,31 +219,28 @@ class PlanProblem:
             and len(self.dims) == 2
             and _kernels.available()
         ):
-            return self._set_fast(self.C0[1:, list(self.dims)].reshape(-1))
+            J = gauge._Nx.shape[2]
+            c = np.ascontiguousarray
+            out = (
+                c(self.C0[1:, list(self.dims)].reshape(-1)),
+                c(self._flat[1]),
+                np.flatnonzero(~ev.skip.ravel()),
+                c(gauge.obstacle_centers, dtype=float),
+                c(gauge._Nx).reshape(-1, J),
+                c(gauge._Ny).reshape(-1, J),
+                c(gauge._inv_den).reshape(-1, J),
+                c(gauge._den0).reshape(-1, J),
+                bool(gauge._any_den0),
+            )
+            return self._set_fast(out)
         object.__setattr__(self, "_fast_arrays", (ev.skip, None))
         return None
 
-    def _set_fast(self, c0: FloatArray) -> tuple[Any, ...]:
-        """Store and return the arrays of `_fast` for a gauge evaluator (``c0``: the
-        zero-plan position centres of the checked sets, flat (2 K,))."""
-        ev = self.evaluator
-        gauge = ev.gauge
-        assert gauge is not None
-        J = gauge._Nx.shape[2]
-        c = np.ascontiguousarray
-        out = (
-            c(c0),
-            c(self._flat[1]),
-            np.flatnonzero(~ev.skip.ravel()),
-            c(gauge.obstacle_centers, dtype=float),
-            c(gauge._Nx).reshape(-1, J),
-            c(gauge._Ny).reshape(-1, J),
-            c(gauge._inv_den).reshape(-1, J),
-            c(gauge._den0).reshape(-1, J),
-            bool(gauge._any_den0),
-        )
-        object.__setattr__(self, "_fast_arrays", (ev.skip, out))
-        return out
+    def _set_fast(self, arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+        """Store and return ``arrays`` as those of `_fast` for the evaluator's pre-filter
+        (the caller built them: C-contiguous, in `_fast`'s order)."""
+        object.__setattr__(self, "_fast_arrays", (self.evaluator.skip, arrays))
+        return arrays
 
     def loss_and_grad(
         self, plan: FloatArray, margin: float
