@@ -22,6 +22,7 @@ from zonoreach._validation import FloatArray, readonly
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
+    PlanProblem,
     _distance,
     adjust_plan,
     closest_safe_plan,
@@ -240,17 +241,18 @@ class Search:
         0.1 mm): a verified plan that keeps moving is always preferred to one that stops
         (SPEC.md §4), whatever their distances to the planner's plan.
         """
-        dims = list(self.checker.dims)
+        i, j = self.checker.dims
 
-        def move(c: FloatArray) -> float:
-            """Distance (m) the position centre moves in the first step."""
-            dx, dy = c[1, dims] - c[0, dims]
-            return math.hypot(float(dx), float(dy))
+        def move(problem: PlanProblem, plan: FloatArray) -> float:
+            """Distance (m) the position centre moves in the first step of ``plan``."""
+            n = problem.C0.shape[1]  # the rows of centres 0 and 1 of `PlanProblem.centers`
+            c = problem.C0[:2].reshape(-1) + problem._flat[0][: 2 * n] @ plan.reshape(-1)
+            return math.hypot(float(c[n + i] - c[i]), float(c[n + j] - c[j]))
 
         def first_move(att: Attempt) -> float:
-            return move(att.checked.problem.centers(att.plan))
+            return move(att.checked.problem, att.plan)
 
-        ref = move(start.checked.problem.centers(target))
+        ref = move(start.checked.problem, target)
 
         keys: dict[int, tuple[Attempt, tuple[bool, float]]] = {}
 

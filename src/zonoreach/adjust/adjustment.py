@@ -374,7 +374,7 @@ def adjust_plan(
     True
     """
     t0 = time.perf_counter()
-    p = np.clip(np.asarray(plan, dtype=float), problem.lo, problem.hi)
+    p = np.minimum(np.maximum(np.asarray(plan, dtype=float), problem.lo), problem.hi)
     mask = (
         np.any(problem.lo < problem.hi, axis=1)
         if adjustable is None
@@ -881,7 +881,7 @@ def linearized_plan(
     >>> bool(problem.evaluate(q)[0].min() > 1), bool(q[0, 0] > 0.9)
     (True, True)
     """
-    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
+    p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
     step = _qp_round(problem, p, p, level, scale, qp_iter, pull=False)
     if step is None:
         return p
@@ -950,7 +950,7 @@ def closest_safe_plan(
     (True, True)
     """
     s = np.asarray(safe, dtype=float)
-    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
+    p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
     for _ in range(rounds):
         if np.array_equal(s, p):
             break
