@@ -8,10 +8,20 @@ the NumPy reference (sums may round differently than BLAS; the tests compare bot
 The QP's result is a candidate that the filter checks exactly in every case, so the
 compiled path changes no guarantee. `plan_values` is `PlanProblem.evaluate` (centres and
 the gauge's ``v*`` and gradients of the pairs left by the box pre-filter): the search's
-values, never a proof (a report re-evaluates and certifies in NumPy). `tube_side` is
-`TubeSide._from_stack` (sorted generators and their denominators); the proofs never rest
-on those denominators (the certificates are re-summed over the generators as given), so
-neither does it.
+values, never a proof; `polyak_run` is `adjust_plan`'s loop and `qp_round` one QP of the
+pull-backs, candidates too. `tube_side` is `TubeSide._from_stack` (sorted generators and
+their denominators); the proofs never rest on those denominators (the certificates are
+re-summed over the generators as given), so neither does it. `problem_geometry` and
+`gauge_build` build a step's `PlanProblem` (its pre-filters drop only pairs whose box
+hulls are apart, which the report re-proves on its own sets).
+
+One kernel is a proof: `gauge_report`, the filter's exact `CollisionReport` (the NumPy
+route of `zonoreach.adjust._checker.Checker.report` is its reference). It runs without
+fast-math flags (IEEE, no reassociation or contraction): the box proofs are the NumPy
+route's operations in its order (the same bits), and the dual certificate check
+(`_certified`) sums in a loop where NumPy sums by BLAS; its rounding guard bounds the
+error of any order of summation, as `CollisionReport.verify` (plain NumPy, per pair)
+re-checks for every report the tests build.
 
 numba is a dependency, imported by the first `available` only (not with the package, as
 `zonoreach.datadriven._kernels.load`): until then the kernels below are plain Python.
