@@ -439,3 +439,21 @@ def test_compiled_qp_round_matches_the_numpy_reference():
             np.testing.assert_allclose(got[2], ref[2], rtol=1e-12, atol=1e-12)
             shrunk += pull and got[2] < 0.99
     assert shrunk > 0 and ties <= 0.1 * compared  # the ratio test cut some steps
+
+
+def test_importing_the_filter_does_not_import_numba():
+    """The kernels compile on first use (`_kernels.available`), not at import: numba
+    costs a good part of a second to import, which a user of the NumPy paths never pays."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import sys, zonoreach.adjust; print('numba' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        check=True,
+    )
+    assert out.stdout.strip() == "False"
