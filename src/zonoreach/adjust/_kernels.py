@@ -436,14 +436,21 @@ def center_boxes(
 
 
 @_njit
-def _insert(order: np.ndarray, start: int, n: int, j: int, key: np.ndarray) -> None:
-    """Insert ``j`` into ``order[start:n]`` (sorted by ``key``) after its equals."""
-    a = key[j]
-    i = n - 1
-    while i >= start and key[order[i]] > a:
-        order[i + 1] = order[i]
-        i -= 1
-    order[i + 1] = j
+def _sorted_group(key: np.ndarray, order: np.ndarray, n: int, lo: float, hi: float) -> int:
+    """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
+    by key; return the new length."""
+    P = key.shape[0]
+    idx = np.empty(P, dtype=np.intp)
+    vals = np.empty(P)
+    m = 0
+    for j in range(P):
+        if lo < key[j] < hi:
+            idx[m], vals[m] = j, key[j]
+            m += 1
+    sub = np.argsort(vals[:m], kind="mergesort")
+    for t in range(m):
+        order[n + t] = idx[sub[t]]
+    return n + m
 
 
 @_njit
@@ -451,8 +458,8 @@ def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
     """Write into ``order`` the stable sort order of the pseudo-angles ``key`` (in [0, 2)).
 
     ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
-    generators) and 1s (y-axis), most of a tube's, in their order, and the few others
-    by insertion between and after them.
+    generators) and 1s (y-axis), often many, in their order, and the others (stably
+    sorted) between and after them.
     """
     P = key.shape[0]
     n = 0
@@ -460,20 +467,12 @@ def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
         if key[j] == 0.0:
             order[n] = j
             n += 1
-    start = n
-    for j in range(P):
-        if 0.0 < key[j] < 1.0:
-            _insert(order, start, n, j, key)
-            n += 1
+    n = _sorted_group(key, order, n, 0.0, 1.0)
     for j in range(P):
         if key[j] == 1.0:
             order[n] = j
             n += 1
-    start = n
-    for j in range(P):
-        if key[j] > 1.0 or key[j] < 0.0:
-            _insert(order, start, n, j, key)
-            n += 1
+    n = _sorted_group(key, order, n, 1.0, np.inf)
     for j in range(P):
         if key[j] != key[j]:
             order[n] = j
