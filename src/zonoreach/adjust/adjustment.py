@@ -920,7 +920,7 @@ def closest_safe_plan(
     problem : PlanProblem
         Linearised at (or exact for) ``safe``.
     target : ndarray, shape (K, m)
-        The plan to stay close to (the planner's plan, inside the boxes).
+        As in `linearized_plan`.
     safe : ndarray, shape (K, m)
         A plan with every ``v* > 1`` (e.g. from `adjust_plan`).
     level : float
