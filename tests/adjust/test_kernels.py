@@ -305,7 +305,7 @@ def test_compiled_report_matches_the_numpy_reference():
 
     rng = np.random.default_rng(17)
     checker = Checker((0, 2), None)
-    seen = {"gauge": 0, "box": 0, "disjoint": 0, "overlap": 0, "dropped": 0}
+    seen = {"gauge": 0, "box": 0, "disjoint": 0, "overlap": 0, "dropped": 0, "none near": 0}
     for t in range(80):
         K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
         tube = _random_tube(rng, K)
@@ -318,6 +318,7 @@ def test_compiled_report_matches_the_numpy_reference():
         sel = np.arange(1, K + 1) if t % 3 else np.arange(1, K + 1)[::2]
         checked = checker.problem(tube, tube.plan, lo, hi, sel, table)
         seen["dropped"] += checked.problem.obstacle_index is not None
+        seen["none near"] += checked.problem.evaluator.O == 0
         got = checker.report(checked, tube, sel)
         ref = checker.report(checked, tube, sel, compiled=False)
         assert got.method.tolist() == ref.method.tolist()
@@ -348,7 +349,7 @@ def test_compiled_problem_matches_the_numpy_reference():
 
     rng = np.random.default_rng(19)
     checker = Checker((0, 2), None)
-    dropped = skipped = 0
+    dropped = skipped = none_near = 0
     for _ in range(60):
         K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
         tube = _random_tube(rng, K)
@@ -360,8 +361,6 @@ def test_compiled_problem_matches_the_numpy_reference():
         got = checker.problem(tube, tube.plan, lo, hi, sel, table)
         ref = checker.problem(tube, tube.plan, lo, hi, sel, table, compiled=False)
         a, b = got.problem, ref.problem
-        if b.evaluator.gauge is None:
-            continue  # no obstacle near: the NumPy route (the compiled one declines)
         ka, kb = a.obstacle_index, b.obstacle_index
         assert (ka is None) == (kb is None) and (ka is None or np.array_equal(ka, kb))
         dropped += kb is not None
@@ -369,6 +368,10 @@ def test_compiled_problem_matches_the_numpy_reference():
         for x, y in zip((a.C0, *a._flat), (b.C0, *b._flat), strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
         assert np.array_equal(a.evaluator.skip, b.evaluator.skip)
+        if b.evaluator.gauge is None:  # no obstacle near: both evaluators are empty
+            assert a.evaluator.gauge is None and a.evaluator.O == b.evaluator.O == 0
+            none_near += 1
+            continue
         ga, gb = a.evaluator.gauge, b.evaluator.gauge
         for name in ("_Nx", "_Ny", "_den", "_inv_den", "obstacle_centers", "_GO0", "_rO"):
             np.testing.assert_allclose(getattr(ga, name), getattr(gb, name), rtol=1e-12, atol=1e-12)
@@ -381,7 +384,7 @@ def test_compiled_problem_matches_the_numpy_reference():
         for x, y in zip(a.evaluate(plan), b.evaluate(plan), strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
         assert all(x is y for x, y in zip(got.sources, ref.sources, strict=True))
-    assert dropped > 0 and skipped > 0
+    assert dropped > 0 and skipped > 0 and none_near > 0
 
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")

@@ -38,6 +38,16 @@ from zonoreach.adjust.collision import (
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
 
+#: The obstacle side of no obstacle (an evaluator with none near).
+_NO_OBSTACLES = ObstacleSide(np.zeros((0, 2)), [])
+#: `_kernels.gauge_report`'s gauge arrays for no evaluated pair (normals, denominators,
+#: obstacle centres, the tube's generators (a placeholder), obstacle generators and radii).
+_NO_PAIRS = (
+    (np.zeros((0, 2)), np.zeros((0, 2))),
+    (np.zeros((0, 2)), np.zeros((0, 2), dtype=np.bool_), False),
+    (np.zeros((0, 2)), None, np.zeros((0, 2, 0)), np.zeros((0, 2))),
+)
+
 
 class ObstacleTable:
     """The obstacles of one filter step, prepared for every check of the step.
@@ -134,6 +144,7 @@ class Checked:
     problem: PlanProblem
     sources: tuple[FloatArray, ...]  # the checked sets' generators (full state dimension)
     table: ObstacleTable
+    side: TubeSide | None = None  # their tube side, when no gauge table holds it
 
 
 class Checker:
@@ -292,12 +303,15 @@ class Checker:
             table.hi,
         )
         full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
-        if not near.shape[0]:
-            return None  # no obstacle near: the NumPy route's empty evaluator
         keep = None if near.shape[0] == len(table.obstacles) else near
         side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
         obs, oside, hulls = table.subset(keep)
-        assert oside is not None  # a plain table with obstacles kept
+        if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
+            ev = PairEvaluator._trusted(side, obs, _NO_OBSTACLES, hulls, c_lo, c_hi)
+            problem = PlanProblem._trusted(
+                C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
+            )
+            return Checked(problem, src, table, side)
         Nx, Ny, den, inv, den0, any0, skip, pairs = _kernels.gauge_build(
             NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
         )
@@ -420,8 +434,9 @@ class Checker:
         """
         ev = checked.problem.evaluator
         gauge = ev.gauge
+        side = gauge._side if gauge is not None else checked.side
         K = sel.shape[0]
-        if ev.lp is not None or gauge is None or gauge.K != K or not _kernels.available():
+        if ev.lp is not None or side is None or side.K != K or not _kernels.available():
             return None
         table = checked.table
         keep = checked.problem.obstacle_index
@@ -430,26 +445,18 @@ class Checker:
         i, j = self.dims
         sets = tube.sets
         centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
-        side = gauge._side
-        J = gauge._Nx.shape[2]
+        if gauge is not None:
+            J = gauge._Nx.shape[2]
+            normals = (gauge._Nx.reshape(-1, J), gauge._Ny.reshape(-1, J))
+            dens = (gauge._inv_den.reshape(-1, J), gauge._den0.reshape(-1, J), gauge._any_den0)
+            obstacle = (gauge.obstacle_centers, side.G0, gauge._GO0, gauge._rO)
+        else:  # no obstacle evaluated: box proofs only
+            normals, dens, obstacle = _NO_PAIRS
+            obstacle = (obstacle[0], side.G0, *obstacle[2:])
         v, grad, lam, has, proven = _kernels.gauge_report(
-            centers,
-            side.radii,
-            2 * side.G0.shape[2] + 2,
-            table.lo,
-            table.hi,
-            keep,
-            gauge._Nx.reshape(-1, J),
-            gauge._Ny.reshape(-1, J),
-            gauge._inv_den.reshape(-1, J),
-            gauge._den0.reshape(-1, J),
-            gauge._any_den0,
-            gauge.obstacle_centers,
-            side.G0,
-            gauge._GO0,
-            gauge._rO,
-            CERT_TOL,
-        )
+            centers, side.radii, 2 * side.G0.shape[2] + 2, table.lo, table.hi, keep,
+            *normals, *dens, *obstacle, CERT_TOL,
+        )  # fmt: skip
         for a in (v, grad, lam, has, proven):
             a.setflags(write=False)
         steps = np.array(sel, dtype=np.intp)
