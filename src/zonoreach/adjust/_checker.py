@@ -445,6 +445,9 @@ class Checker:
         i, j = self.dims
         sets = tube.sets
         centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
+        normals: tuple[Any, ...]
+        dens: tuple[Any, ...]
+        obstacle: tuple[Any, ...]
         if gauge is not None:
             J = gauge._Nx.shape[2]
             normals = (gauge._Nx.reshape(-1, J), gauge._Ny.reshape(-1, J))
