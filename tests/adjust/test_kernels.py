@@ -111,13 +111,19 @@ def _random_problem(rng, K, O, N, m=2, n=3):
     return PlanProblem(C0=C0, J=J, lo=lo, hi=hi, evaluator=ev, dims=(0, 2))
 
 
+def _random_problems(seed, count):
+    """Yield ``count`` random problems of `_random_problem` (K, O, N drawn), with the
+    generator and the plan length N."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
+        yield rng, _random_problem(rng, K, O, N), N
+
+
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_plan_evaluation_matches_the_numpy_reference():
-    rng = np.random.default_rng(7)
     skipped = zeros = 0
-    for _ in range(60):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(7, 60):
         skipped += int(problem.evaluator.skip.sum())
         zeros += bool(problem.evaluator.gauge._any_den0)
         assert problem._fast() is not None
@@ -155,11 +161,8 @@ def test_power_iteration_finds_the_qp_step_length():
 def test_compiled_linearisation_matches_the_numpy_reference():
     from zonoreach.adjust.adjustment import _linearize
 
-    rng = np.random.default_rng(9)
     rows = 0
-    for _ in range(40):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(9, 40):
         scale = np.array([2.0, 2.0])
         for keep in (False, True):
             at = rng.uniform(-1, 1, size=(N, 2))
@@ -175,10 +178,7 @@ def test_compiled_linearisation_matches_the_numpy_reference():
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_loss_matches_the_numpy_reference():
-    rng = np.random.default_rng(10)
-    for _ in range(40):
-        K, O, N = int(rng.integers(1, 12)), int(rng.integers(1, 6)), int(rng.integers(1, 8))
-        problem = _random_problem(rng, K, O, N)
+    for rng, problem, N in _random_problems(10, 40):
         plan = rng.uniform(-1, 1, size=(N, 2))
         v, grad = problem.evaluate(plan)
         margin = float(rng.uniform(0.0, 3.0))
@@ -267,3 +267,196 @@ def test_missing_kernels_fall_back_to_numpy_loudly(monkeypatch):
     # The NumPy routes then serve every caller (here the QP of one constraint).
     x = _qp_box(np.zeros(2), np.ones(2), -np.ones(2), np.ones(2), np.ones((1, 2)), np.ones(1), 200)
     np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-6)
+
+
+def _random_tube(rng, K, n=3, N=3):
+    """A `ReachTube` of K + 1 random sets (plan-dependent generators, unequal counts)."""
+    from zonoreach.datadriven.reach import ReachTube, TubeCoverage
+    from zonoreach.sets import Zonotope
+
+    C = rng.uniform(-1.5, 1.5, size=(K + 1, n))
+    sets = tuple(
+        Zonotope(C[k], rng.normal(scale=0.1, size=(n, int(rng.integers(1, 9)))))
+        for k in range(K + 1)
+    )
+    J = rng.normal(scale=0.05, size=(K + 1, N, n, 2))
+    cov = TubeCoverage(np.zeros(1), 0.0, ("x",))
+    plan = rng.uniform(-1, 1, size=(N, 2))
+    return ReachTube(sets, plan, C, J, None, cov, plan_invariant_generators=False)
+
+
+def _random_obstacles(rng, O, spread):
+    """O random zonotope obstacles (1 to 4 generators) with centres in ``+-spread``."""
+    from zonoreach.sets import Zonotope
+
+    return tuple(
+        Zonotope(
+            rng.uniform(-spread, spread, 2), rng.normal(scale=0.2, size=(2, rng.integers(1, 5)))
+        )
+        for _ in range(O)
+    )
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_report_matches_the_numpy_reference():
+    """`Checker.report` in one compiled pass against `_evaluate_report` + `_expand`."""
+    from zonoreach.adjust._checker import Checker, ObstacleTable
+    from zonoreach.sets import Zonotope
+
+    rng = np.random.default_rng(17)
+    checker = Checker((0, 2), None)
+    seen = {"gauge": 0, "box": 0, "disjoint": 0, "overlap": 0, "dropped": 0, "none near": 0}
+    for t in range(80):
+        K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
+        tube = _random_tube(rng, K)
+        obstacles = _random_obstacles(rng, O, 2.5)
+        if t % 4 == 0:  # a degenerate obstacle: zero denominators
+            obstacles += (Zonotope(rng.uniform(-2, 2, 2), np.array([[0.3], [0.0]])),)
+        table = ObstacleTable(obstacles)
+        width = rng.uniform(0.0, 0.5)
+        lo, hi = tube.plan - width, tube.plan + width
+        sel = np.arange(1, K + 1) if t % 3 else np.arange(1, K + 1)[::2]
+        checked = checker.problem(tube, tube.plan, lo, hi, sel, table)
+        seen["dropped"] += checked.problem.obstacle_index is not None
+        seen["none near"] += checked.problem.evaluator.O == 0
+        got = checker.report(checked, tube, sel)
+        ref = checker.report(checked, tube, sel, compiled=False)
+        assert got.method.tolist() == ref.method.tolist()
+        np.testing.assert_allclose(got.v, ref.v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.grad, ref.grad, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(got.disjoint, ref.disjoint)
+        assert np.array_equal(got.steps, ref.steps) and got.safe == ref.safe
+        for k in range(len(sel)):
+            assert len(got.lam[k]) == len(ref.lam[k]) == len(obstacles)
+            for o in range(len(obstacles)):
+                a, b = got.lam[k][o], ref.lam[k][o]
+                assert (a is None) == (b is None)
+                if a is not None:
+                    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+                    assert not a.flags.writeable
+        assert got.verify()
+        for name in ("gauge", "box"):
+            seen[name] += int((got.method == name).sum())
+        seen["disjoint"] += int(got.disjoint.sum())
+        seen["overlap"] += int((~got.disjoint).sum())
+    assert all(count > 0 for count in seen.values()), seen
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_problem_matches_the_numpy_reference():
+    """`Checker.problem` from two compiled calls against its NumPy route, array by array."""
+    from zonoreach.adjust._checker import Checker, ObstacleTable
+
+    rng = np.random.default_rng(19)
+    checker = Checker((0, 2), None)
+    dropped = skipped = none_near = 0
+    for _ in range(60):
+        K, O = int(rng.integers(1, 10)), int(rng.integers(1, 12))
+        tube = _random_tube(rng, K)
+        obstacles = _random_obstacles(rng, O, 3)
+        table = ObstacleTable(obstacles)
+        width = rng.uniform(0.0, 0.5)
+        lo, hi = tube.plan - width, tube.plan + width
+        sel = np.arange(1, K + 1)
+        got = checker.problem(tube, tube.plan, lo, hi, sel, table)
+        ref = checker.problem(tube, tube.plan, lo, hi, sel, table, compiled=False)
+        a, b = got.problem, ref.problem
+        ka, kb = a.obstacle_index, b.obstacle_index
+        assert (ka is None) == (kb is None) and (ka is None or np.array_equal(ka, kb))
+        dropped += kb is not None
+        skipped += int(b.evaluator.skip.sum())
+        for x, y in zip((a.C0, *a._flat), (b.C0, *b._flat), strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert np.array_equal(a.evaluator.skip, b.evaluator.skip)
+        if b.evaluator.gauge is None:  # no obstacle near: both evaluators are empty
+            assert a.evaluator.gauge is None and a.evaluator.O == b.evaluator.O == 0
+            none_near += 1
+            continue
+        ga, gb = a.evaluator.gauge, b.evaluator.gauge
+        for name in ("_Nx", "_Ny", "_den", "_inv_den", "obstacle_centers", "_GO0", "_rO"):
+            np.testing.assert_allclose(getattr(ga, name), getattr(gb, name), rtol=1e-12, atol=1e-12)
+        assert np.array_equal(ga._den0, gb._den0) and ga._any_den0 == gb._any_den0
+        for name in ("G0", "radii", "GR", "NR", "dRR", "dER"):
+            np.testing.assert_allclose(
+                getattr(ga._side, name), getattr(gb._side, name), rtol=1e-12, atol=1e-13
+            )
+        plan = rng.uniform(lo, hi)
+        for x, y in zip(a.evaluate(plan), b.evaluate(plan), strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+        assert all(x is y for x, y in zip(got.sources, ref.sources, strict=True))
+    assert dropped > 0 and skipped > 0 and none_near > 0
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_adjustment_loop_matches_the_python_loop():
+    """`adjust_plan`'s compiled loop (`polyak_run`) against its Python loop, plan by plan."""
+    from zonoreach.adjust.adjustment import adjust_plan
+
+    moved = 0
+    for rng, problem, N in _random_problems(23, 60):
+        plan = rng.uniform(-1, 1, size=(N, 2))
+        max_iter = int(rng.integers(0, 12))
+        kw = {"margin": 0.05, "max_iter": max_iter, "time_budget": 10.0}
+        a = adjust_plan(problem, plan, **kw)
+        b = adjust_plan(problem, plan, compiled_loop=False, **kw)
+        assert a.iterations == b.iterations and a.success == b.success
+        np.testing.assert_allclose(a.plan, b.plan, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose([a.loss, a.min_v], [b.loss, b.min_v], rtol=1e-12, atol=1e-12)
+        moved += a.iterations > 0
+        # The memo the compiled loop leaves is the best plan's own evaluation.
+        v, _ = problem.evaluate(a.plan)
+        np.testing.assert_allclose(v, problem._values(a.plan, compiled=False)[0], rtol=1e-12)
+    assert moved > 10
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_qp_round_matches_the_numpy_reference():
+    """One QP round of `linearized_plan` / `closest_safe_plan`, compiled and in NumPy.
+
+    The ratio test of a pull-back divides by ``G (x - a)``, which is 0 up to rounding when
+    the QP's solution lies on a constraint that ``a`` meets exactly: its sign (and so
+    whether the step is taken) then depends on the rounding of the rows. Such rounds are
+    told apart; both answers must then satisfy the linear constraints.
+    """
+    from zonoreach.adjust.adjustment import _linearize, _qp_round
+
+    shrunk = ties = compared = 0
+    for rng, problem, N in _random_problems(29, 80):
+        at, target = rng.uniform(-1, 1, size=(2, N, 2))
+        scale = np.full(2, 2.0)
+        for pull in (False, True):
+            got = _qp_round(problem, at, target, 1.05, scale, 25, pull, compiled=True)
+            ref = _qp_round(problem, at, target, 1.05, scale, 25, pull, compiled=False)
+            assert (got is None) == (ref is None)
+            if got is None:
+                continue
+            assert np.array_equal(got[0], ref[0])
+            if abs(got[2] - ref[2]) > 1e-9:
+                ties += 1
+                lin = _linearize(problem, at, 1.05, scale, keep_values=True, compiled=False)
+                for x in (got[1], ref[1]):
+                    assert np.all(lin.G @ x - lin.h >= -1e-12 * (1 + np.abs(lin.h)))
+                continue
+            compared += 1
+            np.testing.assert_allclose(got[1], ref[1], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(got[2], ref[2], rtol=1e-12, atol=1e-12)
+            shrunk += pull and got[2] < 0.99
+    assert shrunk > 0 and ties <= 0.1 * compared  # the ratio test cut some steps
+
+
+def test_importing_the_filter_does_not_import_numba():
+    """The kernels compile on first use (`_kernels.available`), not at import: numba
+    costs a good part of a second to import, which a user of the NumPy paths never pays."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import sys, zonoreach.adjust; print('numba' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ),
+        check=True,
+    )
+    assert out.stdout.strip() == "False"

@@ -14,6 +14,7 @@ the tubes) and in batch over all (tube set, obstacle) pairs:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
+    DualRow,
     GaugeTable,
     ObstacleSide,
     PairEvaluator,
@@ -35,6 +37,16 @@ from zonoreach.adjust.collision import (
 )
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
+
+#: The obstacle side of no obstacle (an evaluator with none near).
+_NO_OBSTACLES = ObstacleSide(np.zeros((0, 2)), [])
+#: `_kernels.gauge_report`'s gauge arrays for no evaluated pair (normals, denominators,
+#: obstacle centres, the tube's generators (a placeholder), obstacle generators and radii).
+_NO_PAIRS = (
+    (np.zeros((0, 2)), np.zeros((0, 2))),
+    (np.zeros((0, 2)), np.zeros((0, 2), dtype=np.bool_), False),
+    (np.zeros((0, 2)), None, np.zeros((0, 2, 0)), np.zeros((0, 2))),
+)
 
 
 class ObstacleTable:
@@ -132,6 +144,7 @@ class Checked:
     problem: PlanProblem
     sources: tuple[FloatArray, ...]  # the checked sets' generators (full state dimension)
     table: ObstacleTable
+    side: TubeSide | None = None  # their tube side, when no gauge table holds it
 
 
 class Checker:
@@ -212,6 +225,7 @@ class Checker:
         hi: FloatArray,
         sel: NDArray[np.intp],
         table: ObstacleTable,
+        compiled: bool | None = None,
     ) -> Checked:
         """Return the adjustment problem of ``tube`` linearised at ``plan`` (its own plan).
 
@@ -219,8 +233,14 @@ class Checker:
         obstacles apart from every set for all of them, and the evaluator skips the pairs
         apart for all of them. That is a proof for the tube at ``plan`` (its centres lie
         in the box), and for every plan in the boxes with plan-invariant generators; the
-        re-check relies on it only there.
+        re-check relies on it only there. Built by two compiled calls when it can be
+        (`_problem_compiled`); ``compiled=False`` forces the NumPy reference.
         """
+        fast = (
+            None if compiled is False else self._problem_compiled(tube, plan, (lo, hi), sel, table)
+        )
+        if fast is not None:
+            return fast
         J = tube.jacobians
         full, pos, abs_full = flat_jacobians(J, self.dims)
         C0, c_lo, c_hi = self._center_boxes(tube.centers, full, abs_full, plan, lo, hi, sel)
@@ -232,6 +252,75 @@ class Checker:
             C0, J = C0[rows], J[rows]
             full, pos, abs_full = flat_jacobians(J, self.dims)
         problem = PlanProblem._trusted(C0, J, lo, hi, evaluator, self.dims, keep, (full, pos))
+        return Checked(problem, src, table)
+
+    def _problem_compiled(
+        self,
+        tube: ReachTube,
+        plan: FloatArray,
+        box: tuple[FloatArray, FloatArray],
+        sel: NDArray[np.intp],
+        table: ObstacleTable,
+    ) -> Checked | None:
+        """Return `problem` (``box``: its ``lo``, ``hi``) from two compiled calls, or None
+        where they do not apply.
+
+        `zonoreach.adjust._kernels.problem_geometry` (flattened Jacobians, centre boxes,
+        the stacked tube side, the obstacles near the boxes) and `_kernels.gauge_build`
+        (the gauge table of the obstacles kept, its pre-filter): the arrays of the NumPy
+        route, for tubes whose generators depend on the plan, every set but ``R_0``
+        checked, and plain zonotope obstacles, some of them near.
+        """
+        K = sel.shape[0]
+        lo, hi = box
+        if (
+            tube.plan_invariant_generators
+            or K != len(tube.sets) - 1
+            or not table.plain
+            or not table.obstacles
+            or not _kernels.available()
+        ):
+            return None
+        sets = tube.sets
+        src = tuple([sets[k].generators for k in sel.tolist()])
+        offsets = np.fromiter(accumulate((G.shape[1] for G in src), initial=0), np.intp, K + 1)
+        if offsets[-1] == 0:
+            return None
+        i, j = self.dims
+        c = np.ascontiguousarray
+        geometry = _kernels.problem_geometry(
+            c(tube.centers, dtype=float),
+            c(tube.jacobians, dtype=float),
+            np.concatenate(src, axis=1),
+            offsets,
+            c(plan, dtype=float).reshape(-1),
+            c(lo, dtype=float).reshape(-1),
+            c(hi, dtype=float).reshape(-1),
+            c(sel, dtype=np.intp),
+            i,
+            j,
+            table.lo,
+            table.hi,
+        )
+        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        keep = None if near.shape[0] == len(table.obstacles) else near
+        side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
+        obs, oside, hulls = table.subset(keep)
+        if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
+            ev = PairEvaluator._trusted(side, obs, _NO_OBSTACLES, hulls, c_lo, c_hi)
+            problem = PlanProblem._trusted(
+                C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
+            )
+            return Checked(problem, src, table, side)
+        Nx, Ny, den, inv, den0, any0, skip, pairs = _kernels.gauge_build(
+            NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
+        )
+        gauge = GaugeTable._from_arrays(side, oside, (Nx, Ny, den, inv, den0, any0))
+        ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
+        problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
+        J = Nx.shape[2]
+        flat = (c0, pos, pairs, oside.centers, Nx.reshape(-1, J), Ny.reshape(-1, J))
+        problem._set_fast(flat + (inv.reshape(-1, J), den0.reshape(-1, J), bool(any0)))
         return Checked(problem, src, table)
 
     def _center_boxes(
@@ -251,9 +340,7 @@ class Checker:
         Compiled (`zonoreach.adjust._kernels.center_boxes`) when it can be; ``compiled``
         False forces this NumPy reference.
         """
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled:
+        if _kernels.wanted(compiled):
             c = np.ascontiguousarray
             return _kernels.center_boxes(  # type: ignore[no-any-return]
                 c(centers, dtype=float),
@@ -311,18 +398,85 @@ class Checker:
         return ev
 
     # ------------------------------------------------------------------ reports
-    def report(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> CollisionReport:
+    def report(
+        self,
+        checked: Checked,
+        tube: ReachTube,
+        sel: NDArray[np.intp],
+        compiled: bool | None = None,
+    ) -> CollisionReport:
         """Return the exact report of ``tube`` with ``checked``'s evaluator, over all obstacles.
 
         ``tube``'s checked sets must have exactly the generators ``checked`` was built from.
+        Gauge evaluators take one compiled pass (`_gauge_report`) when they can;
+        ``compiled=False`` forces the NumPy reference.
         """
         problem = checked.problem
+        fast = None if compiled is False else self._gauge_report(checked, tube, sel)
+        if fast is not None:
+            return fast
         # With the report's own proof hulls: the sets' outward-rounded box hulls at their
         # own centres (padded so that a pair apart there is apart in `verify`).
         report, hulls = _evaluate_report(problem.evaluator, tube, sel, self.dims)
         if problem.obstacle_index is None:
             return report
         return self._expand(report, problem.obstacle_index, checked.table, hulls)
+
+    def _gauge_report(
+        self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]
+    ) -> CollisionReport | None:
+        """Return `report` as one compiled pass (`zonoreach.adjust._kernels.gauge_report`),
+        or None where it does not apply (constrained obstacles, no gauge table, no numba).
+
+        The same report as the NumPy route (`_evaluate_report`, then `_expand`): ``v*``,
+        duals and box proofs of every pair over all of the table's obstacles, the dual
+        certificate checked for every evaluated pair whose box hulls are not apart.
+        """
+        ev = checked.problem.evaluator
+        gauge = ev.gauge
+        side = gauge._side if gauge is not None else checked.side
+        K = sel.shape[0]
+        if ev.lp is not None or side is None or side.K != K or not _kernels.available():
+            return None
+        table = checked.table
+        keep = checked.problem.obstacle_index
+        if keep is None:
+            keep = np.arange(len(table.obstacles))
+        i, j = self.dims
+        sets = tube.sets
+        centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
+        normals: tuple[Any, ...]
+        dens: tuple[Any, ...]
+        obstacle: tuple[Any, ...]
+        if gauge is not None:
+            J = gauge._Nx.shape[2]
+            normals = (gauge._Nx.reshape(-1, J), gauge._Ny.reshape(-1, J))
+            dens = (gauge._inv_den.reshape(-1, J), gauge._den0.reshape(-1, J), gauge._any_den0)
+            obstacle = (gauge.obstacle_centers, side.G0, gauge._GO0, gauge._rO)
+        else:  # no obstacle evaluated: box proofs only
+            normals, dens, obstacle = _NO_PAIRS
+            obstacle = (obstacle[0], side.G0, *obstacle[2:])
+        v, grad, lam, has, proven = _kernels.gauge_report(
+            centers, side.radii, 2 * side.G0.shape[2] + 2, table.lo, table.hi, keep,
+            *normals, *dens, *obstacle, CERT_TOL,
+        )  # fmt: skip
+        for a in (v, grad, lam, has, proven):
+            a.setflags(write=False)
+        steps = np.array(sel, dtype=np.intp)
+        steps.setflags(write=False)
+        method = np.where(has, "gauge", "box")
+        method.setflags(write=False)
+        return CollisionReport(
+            v=v,
+            grad=grad,
+            steps=steps,
+            lam=tuple(DualRow(lam, has, k) for k in range(K)),
+            method=method,
+            dims=self.dims,
+            _sets=sets,
+            _obstacles=table.obstacles,
+            _proven=proven,
+        )
 
     def check(
         self, tube: ReachTube, sel: NDArray[np.intp], table: ObstacleTable
@@ -413,7 +567,7 @@ class Checker:
         else:
             ev = PairEvaluator([G], [table.obstacles[i] for i in idx], backend=self.backend)
             self._r0 = (table, G0, key, ev)
-        v = ev.evaluate(c[None, :])[0][0]
+        v = ev.values(c[None, :])[0][0]
         if np.all(v > 1.0 + CERT_TOL):
             return None
         j = int(np.argmin(v))

@@ -8,14 +8,26 @@ the NumPy reference (sums may round differently than BLAS; the tests compare bot
 The QP's result is a candidate that the filter checks exactly in every case, so the
 compiled path changes no guarantee. `plan_values` is `PlanProblem.evaluate` (centres and
 the gauge's ``v*`` and gradients of the pairs left by the box pre-filter): the search's
-values, never a proof (a report re-evaluates and certifies in NumPy). `tube_side` is
-`TubeSide._from_stack` (sorted generators and their denominators); the proofs never rest
-on those denominators (the certificates are re-summed over the generators as given), so
-neither does it.
+values, never a proof; `polyak_run` is `adjust_plan`'s loop and `qp_round` one QP of the
+pull-backs, candidates too. `tube_side` is `TubeSide._from_stack` (sorted generators and
+their denominators); the proofs never rest on those denominators (the certificates are
+re-summed over the generators as given), so neither does it. `problem_geometry` and
+`gauge_build` build a step's `PlanProblem` (its pre-filters drop only pairs whose box
+hulls are apart, which the report re-proves on its own sets).
 
-numba is a dependency; when it cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or the
-kernel does not compile, `available` returns False and `_qp_box` runs the NumPy loop (the
-reference), with one `CompiledPathWarning`.
+One kernel is a proof: `gauge_report`, the filter's exact `CollisionReport` (the NumPy
+route of `zonoreach.adjust._checker.Checker.report` is its reference). It runs without
+fast-math flags (IEEE, no reassociation or contraction): the box proofs are the NumPy
+route's operations in its order (the same bits), and the dual certificate check
+(`_certified`) sums in a loop where NumPy sums by BLAS; its rounding guard bounds the
+error of any order of summation, as `CollisionReport.verify` (plain NumPy, per pair)
+re-checks for every report the tests build.
+
+numba is a dependency, imported by the first `available` only (not with the package, as
+`zonoreach.datadriven._kernels.load`): until then the kernels below are plain Python.
+When numba cannot be imported, ``ZONOREACH_NO_NUMBA`` is set, or a kernel does not
+compile, `available` returns False and every caller runs its NumPy reference, with one
+`CompiledPathWarning`.
 """
 
 from __future__ import annotations
@@ -33,38 +45,47 @@ __all__ = [
     "available",
     "boxes_apart",
     "center_boxes",
+    "gauge_build",
     "gauge_inverse",
+    "gauge_report",
     "gauge_table",
     "linear_rows",
     "loss_grad",
     "max_normal",
     "plan_values",
+    "polyak_run",
     "polyak_step",
+    "problem_geometry",
     "qp_box",
+    "qp_round",
     "stack_planes",
     "top_eigenvalue",
     "tube_side",
+    "wanted",
 ]
 
-try:  # pragma: no cover - exercised by the environment, not by a branch of the tests
-    import numba
+#: The kernels, callees first, and whether each may reassociate its sums (`load`
+#: replaces each by its numba dispatcher).
+_KERNELS: list[tuple[str, bool]] = []
+#: The compiled dispatchers, by name, once `load` made them.
+_JIT: dict[str, Any] = {}
 
-    _njit: Any = numba.njit(cache=True, nogil=True)
-    # Sums may be reassociated (vectorised): the search's loops (the QP, its rows, the
-    # plan's values and loss), whose results are candidates that the filter checks
-    # exactly, and the gauge's denominators (never a proof). No other fast-math flag
-    # (NaN and inf stay IEEE).
-    _njit_sums: Any = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
-    _IMPORT_ERROR: BaseException | None = None
-except Exception as exc:  # ImportError, or a numba broken against this numpy
-    numba = None  # type: ignore[assignment]
 
-    def _njit(f: Any) -> Any:
-        return f
+def _njit(f: Any) -> Any:
+    """Mark ``f`` as a kernel: `load` compiles it (numba is imported only then)."""
+    _KERNELS.append((f.__name__, False))
+    return f
 
-    _njit_sums = _njit
 
-    _IMPORT_ERROR = exc
+def _njit_sums(f: Any) -> Any:
+    """Mark ``f`` as a kernel whose sums may be reassociated (vectorised) when compiled.
+
+    For the search's loops (the QP, its rows, the plan's values and loss), whose results
+    are candidates that the filter checks exactly, and the gauge's denominators (never a
+    proof). No other fast-math flag (NaN and inf stay IEEE).
+    """
+    _KERNELS.append((f.__name__, True))
+    return f
 
 
 @_njit_sums
@@ -415,6 +436,50 @@ def center_boxes(
 
 
 @_njit
+def _sorted_group(key: np.ndarray, order: np.ndarray, n: int, lo: float, hi: float) -> int:
+    """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
+    by key; return the new length."""
+    P = key.shape[0]
+    idx = np.empty(P, dtype=np.intp)
+    vals = np.empty(P)
+    m = 0
+    for j in range(P):
+        if lo < key[j] < hi:
+            idx[m], vals[m] = j, key[j]
+            m += 1
+    sub = np.argsort(vals[:m], kind="mergesort")
+    for t in range(m):
+        order[n + t] = idx[sub[t]]
+    return n + m
+
+
+@_njit
+def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
+    """Write into ``order`` the stable sort order of the pseudo-angles ``key`` (in [0, 2)).
+
+    ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
+    generators) and 1s (y-axis), often many, in their order, and the others (stably
+    sorted) between and after them.
+    """
+    P = key.shape[0]
+    n = 0
+    for j in range(P):
+        if key[j] == 0.0:
+            order[n] = j
+            n += 1
+    n = _sorted_group(key, order, n, 0.0, 1.0)
+    for j in range(P):
+        if key[j] == 1.0:
+            order[n] = j
+            n += 1
+    n = _sorted_group(key, order, n, 1.0, np.inf)
+    for j in range(P):
+        if key[j] != key[j]:
+            order[n] = j
+            n += 1
+
+
+@_njit
 def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
 
@@ -431,6 +496,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     fx = np.empty(P)
     fy = np.empty(P)
     ang = np.empty(P)
+    order = np.empty(P, dtype=np.intp)
     for k in range(K):
         rx = 0.0
         ry = 0.0
@@ -445,7 +511,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             q = gy / s if s > 0.0 else 0.0
             ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
-        order = np.argsort(ang, kind="mergesort")
+        _stable_order(ang, order)
         tx = 0.0
         ty = 0.0
         for j in range(P):
@@ -635,22 +701,400 @@ def gauge_inverse(den: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     return inv.reshape(den.shape), zero.reshape(den.shape), anyz
 
 
+_EPS = float(np.finfo(np.float64).eps)
+
+
+@_njit
+def _hulls_apart(
+    out: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+    r: np.ndarray,
+    terms: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> None:
+    """Set ``out[o]`` (O,) to whether the box ``[c_lo - r, c_hi + r]`` (2-D), rounded
+    outwards as `zonoreach.adjust.collision._outward` of ``terms`` terms, is apart from
+    the box ``[lo_O[o], hi_O[o]]``."""
+    lo_R = np.empty(2)
+    hi_R = np.empty(2)
+    for i in range(2):
+        lo = c_lo[i] - r[i]
+        hi = c_hi[i] + r[i]
+        pad = 2.0 * (terms + 2) * _EPS * max(abs(lo), abs(hi))
+        lo_R[i], hi_R[i] = lo - pad, hi + pad
+    for o in range(lo_O.shape[0]):
+        out[o] = (
+            lo_R[0] > hi_O[o, 0]
+            or lo_R[1] > hi_O[o, 1]
+            or lo_O[o, 0] > hi_R[0]
+            or lo_O[o, 1] > hi_R[1]
+        )
+
+
+@_njit
+def problem_geometry(
+    centers: np.ndarray,
+    J: np.ndarray,
+    G: np.ndarray,
+    offsets: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sel: np.ndarray,
+    i: int,
+    j: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+]:  # fmt: skip
+    """Return the plan-independent geometry of `zonoreach.adjust._checker.Checker.problem`.
+
+    In one call, for a tube of ``R`` sets whose checked sets ``sel`` (K,) are all but
+    ``R_0``: the flattened Jacobians ``full`` (R n, N m) and ``pos`` (2 (R - 1), N m) of
+    ``J`` (R, N, n, m) (`zonoreach.adjust.adjustment.flat_jacobians`), `center_boxes`,
+    the stacked position generators (`stack_planes` of ``G`` (n, total) cut at
+    ``offsets``) and their `tube_side`, and which obstacles' box hulls (``lo_O``,
+    ``hi_O`` (O, 2)) meet a set's for some centre in the boxes
+    (`zonoreach.adjust._checker.ObstacleTable.near`). Returns ``full``, ``pos``, ``C0``,
+    ``c0`` (the position centres of ``C0[sel]``, flat (2 K,)), ``c_lo``, ``c_hi``,
+    ``G0``, ``radii``, ``GR``, ``NR``, ``dRR`` and the indices of the near obstacles.
+    """
+    R, N, n, m = J.shape
+    full = np.empty((R * n, N * m))
+    abs_full = np.empty((R * n, N * m))
+    pos = np.empty((2 * (R - 1), N * m))
+    for r in range(R):
+        for h in range(N):
+            for b in range(m):
+                for a in range(n):
+                    x = J[r, h, a, b]
+                    full[r * n + a, h * m + b] = x
+                    abs_full[r * n + a, h * m + b] = abs(x)
+                if r > 0:
+                    pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
+                    pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
+    C0, c_lo, c_hi = center_boxes(centers, full, abs_full, plan, lo, hi, sel, i, j)
+    G0 = stack_planes(G, offsets, i, j)
+    radii, GR, NR, dRR = tube_side(G0)
+    K, O = sel.shape[0], lo_O.shape[0]
+    near = np.empty(O, dtype=np.intp)
+    count = 0
+    for o in range(O):
+        for k in range(K):
+            if not (
+                c_lo[k, 0] - radii[k, 0] > hi_O[o, 0]
+                or lo_O[o, 0] > c_hi[k, 0] + radii[k, 0]
+                or c_lo[k, 1] - radii[k, 1] > hi_O[o, 1]
+                or lo_O[o, 1] > c_hi[k, 1] + radii[k, 1]
+            ):
+                near[count] = o
+                count += 1
+                break
+    c0 = np.empty(2 * K)
+    for k in range(K):
+        c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
+    return full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near[:count].copy()
+
+
+@_njit
+def gauge_build(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    G0: np.ndarray,
+    radii: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray
+]:
+    """Return a filter's gauge table and its box pre-filter in one call.
+
+    `gauge_table` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
+    and the obstacle side (``NO``, ``GO0``, ``dOO``, ``dEO``), then the pairs whose box
+    hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
+    `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
+    `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den``, ``inv_den``,
+    ``den0``, ``any0``, ``skip`` and the flat indices of the pairs not skipped.
+    """
+    Nx, Ny, den = gauge_table(NR, dRR, radii, G0, NO, GO0, dOO, dEO)
+    inv_den, den0, any0 = gauge_inverse(den)
+    K, O = c_lo.shape[0], lo_O.shape[0]
+    terms = G0.shape[2] + 2
+    skip = np.zeros((K, O), dtype=np.bool_)
+    for k in range(K):
+        _hulls_apart(skip[k], c_lo[k], c_hi[k], radii[k], terms, lo_O, hi_O)
+    pairs = np.flatnonzero(~skip.ravel())
+    return Nx, Ny, den, inv_den, den0, any0, skip, pairs
+
+
+@_njit
+def _arg_max_normal(
+    p: int,
+    dx: float,
+    dy: float,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+) -> tuple[float, int, float]:
+    """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``.
+
+    ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
+    ``inf`` unless ``n_j . d = 0`` (then 0), as `zonoreach.adjust.collision._max_normal_numpy`;
+    a NaN is the arg-max (as `numpy.argmax`).
+    """
+    best = -np.inf
+    jb = 0
+    pb = 0.0
+    for j in range(Nx.shape[1]):
+        proj = Nx[p, j] * dx + Ny[p, j] * dy
+        if any0 and den0[p, j]:
+            r = np.inf if proj != 0.0 else 0.0
+        else:
+            r = abs(proj) * inv_den[p, j]
+        if r != r:
+            return r, j, proj
+        if r > best:
+            best, jb, pb = r, j, proj
+    return best, jb, pb
+
+
+@_njit
+def _certified(
+    lx: float,
+    ly: float,
+    dx: float,
+    dy: float,
+    G0: np.ndarray,
+    k: int,
+    GO0: np.ndarray,
+    o: int,
+    rows0: float,
+    rows1: float,
+    tol: float,
+) -> bool:
+    """`zonoreach.adjust.collision.GaugeTable._certify` of one pair, as a loop (IEEE, no
+    reassociation): ``b . lam - (1 + tol) ||A^T lam||_1 - tol sum_i |lam_i| (||A_i||_1 +
+    |b_i|)`` above twice its rounding guard, with ``A = [G_R, -G_O]``, ``b = d``."""
+    s = 0.0
+    for i in range(G0.shape[2]):
+        s += abs(lx * G0[k, 0, i] + ly * G0[k, 1, i])
+    t = 0.0
+    for i in range(GO0.shape[2]):
+        t += abs(lx * GO0[o, 0, i] + ly * GO0[o, 1, i])
+    s += t
+    weighted = abs(lx) * (rows0 + abs(dx)) + abs(ly) * (rows1 + abs(dy))
+    margin = (dx * lx + dy * ly) - (1.0 + tol) * s - tol * weighted
+    terms = 2 + G0.shape[2] + GO0.shape[2] + 1
+    guard = 2.0 * terms * _EPS * weighted
+    return abs(margin) < np.inf and margin > 2.0 * guard
+
+
+@_njit
+def gauge_report(
+    c: np.ndarray,
+    radii: np.ndarray,
+    terms: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+    keep: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    inv_den: np.ndarray,
+    den0: np.ndarray,
+    any0: bool,
+    oc: np.ndarray,
+    G0: np.ndarray,
+    GO0: np.ndarray,
+    rO: np.ndarray,
+    tol: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the arrays of a filter's exact `CollisionReport` over all O obstacles, in one pass.
+
+    `zonoreach.adjust.collision._evaluate_report` of a gauge evaluator of the obstacles
+    ``keep`` (O',) and `zonoreach.adjust._checker.Checker._expand` (the NumPy
+    reference) as one loop. ``c``, ``radii`` (K, 2): the sets' centres and box radii;
+    their box hulls ``c -/+ radii`` are rounded outwards as `_outward` (``terms``), and
+    pairs whose hulls are apart from the obstacle's (``lo_O``, ``hi_O`` (O, 2)) are
+    proven. For a kept obstacle (column ``keep[a]``, pair row ``p = k O' + a`` of the
+    gauge arrays ``Nx``, ``Ny``, ``inv_den``, ``den0`` (K O', J), centre ``oc[a]``):
+    ``v*``, the dual ``lam`` (the Farkas ray ``n / (n . d)`` where ``v* = inf`` and
+    ``any0``), ``grad = -lam`` (0 where ``v* = inf`` and ``any0``), and, unless its hulls
+    are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
+    ``lam`` (K, O, 2), ``gauge`` (K, O: the kept pairs) and ``proven`` (K, O: box hulls
+    apart, or a kept pair with ``v > 1 + CERT_TOL`` whose hulls are apart or whose
+    certificate holds), with ``v = inf`` and no dual off the kept pairs.
+    """
+    K, O, A = c.shape[0], lo_O.shape[0], keep.shape[0]
+    v = np.full((K, O), np.inf)
+    grad = np.zeros((K, O, 2))
+    lam = np.zeros((K, O, 2))
+    gauge = np.zeros((K, O), dtype=np.bool_)
+    proven = np.zeros((K, O), dtype=np.bool_)
+    for k in range(K):
+        _hulls_apart(proven[k], c[k], c[k], radii[k], terms, lo_O, hi_O)
+        for a in range(A):
+            o = keep[a]
+            p = k * A + a
+            dx = oc[a, 0] - c[k, 0]
+            dy = oc[a, 1] - c[k, 1]
+            best, jb, pb = _arg_max_normal(p, dx, dy, Nx, Ny, inv_den, den0, any0)
+            sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
+            finite = abs(best) < np.inf
+            if any0 and not finite:  # a Farkas ray (1 / (n . d), as numpy's division)
+                sc = 1.0 / pb if pb != 0.0 else math.copysign(np.inf, pb)
+            lx, ly = sc * Nx[p, jb], sc * Ny[p, jb]
+            v[k, o] = best
+            lam[k, o, 0], lam[k, o, 1] = lx, ly
+            if not (any0 and best == np.inf):
+                grad[k, o, 0], grad[k, o, 1] = -lx, -ly
+            gauge[k, o] = True
+            ok = proven[k, o] or _certified(
+                lx, ly, dx, dy, G0, k, GO0, a, radii[k, 0] + rO[a, 0], radii[k, 1] + rO[a, 1], tol
+            )
+            proven[k, o] = ok and best > 1.0 + tol
+    return v, grad, lam, gauge, proven
+
+
+@_njit
+def polyak_run(
+    fast: tuple[Any, ...],
+    p: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mask: np.ndarray,
+    margin: float,
+    overshoot: float,
+    it: int,
+    max_iter: int,
+    chunk: int,
+    best: np.ndarray,
+    best_loss: float,
+    best_v: float,
+    tol: float,
+) -> tuple[bool, int, np.ndarray, float, float, np.ndarray, np.ndarray]:
+    """Run iterations ``it, it + 1, ...`` of `zonoreach.adjust.adjust_plan` (compiled).
+
+    Each iteration as the NumPy loop: ``v`` and its gradient at ``p`` (`plan_values` of
+    the problem's `_fast` arrays ``fast``: ``C0``, ``pos`` and the seven after the
+    plan), the loss (`loss_grad`), the best plan so far (``best`` (K, m), updated in
+    place, with ``best_loss``, ``best_v``: a plan with every ``v* > 1 + tol`` beats one
+    without, then the smaller loss), the stop
+    at loss 0 or ``max_iter``, and one `polyak_step` (stop where ``||g||^2 = 0``). After
+    ``chunk`` steps it returns so that the caller can check its time budget. Returns
+    ``done``, the iteration index, the next plan (not yet evaluated unless ``done``),
+    ``best_loss``, ``best_v`` and ``v``, ``grad`` of the best plan (None-like empty
+    arrays if it did not change).
+    """
+    K, m = p.shape
+    v_best = np.empty((0, 0))
+    g_best = np.empty((0, 0, 2))
+    steps = 0
+    while True:
+        v, grad = plan_values(
+            fast[0], fast[1], p.reshape(-1), fast[2], fast[3], fast[4], fast[5], fast[6],
+            fast[7], fast[8],
+        )  # fmt: skip
+        loss, g = loss_grad(v, grad, fast[1], margin)
+        vmin = np.inf  # v.min(), NaN first (as numpy's)
+        for x in v.ravel():
+            if x != x:
+                vmin = x
+                break
+            vmin = min(vmin, x)
+        ok, best_ok = vmin > 1.0 + tol, best_v > 1.0 + tol
+        if (ok and not best_ok) or (ok == best_ok and loss < best_loss):
+            best[:, :] = p
+            best_loss, best_v = loss, vmin
+            v_best, g_best = v, grad
+        if loss == 0.0 or it == max_iter:
+            return True, it, p, best_loss, best_v, v_best, g_best
+        p_new, gn = polyak_step(p, g.reshape(K, m), lo, hi, mask, loss, overshoot)
+        if gn == 0.0:
+            return True, it, p, best_loss, best_v, v_best, g_best
+        steps += 1
+        if steps >= chunk:
+            return False, it, p_new, best_loss, best_v, v_best, g_best
+        p = p_new
+        it += 1
+
+
+@_njit_sums
+def qp_round(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    target: np.ndarray,
+    w: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    keep_values: bool,
+    iters: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return one QP of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
+    ``G``, ``h`` (`linear_rows` at ``a``) and the solution towards ``target`` (`qp_box`)."""
+    G, h = linear_rows(v, grad, pos_rows, a, lo, hi, level, keep_values)
+    return qp_box(target, w, lo, hi, G, h, iters), G, h
+
+
 _STATUS: dict[str, Any] = {}
 
 
-def available() -> bool:
-    """Return whether the compiled kernel runs in this process (compiled once, then cached).
+def _import_numba() -> Any:
+    import numba
 
-    The first call compiles (or loads from numba's cache) and runs it on a tiny problem;
-    if that fails, or numba is missing or ``ZONOREACH_NO_NUMBA`` is set, it warns once
+    return numba
+
+
+def _compile() -> None:
+    """Replace every kernel by its numba dispatcher (once), callees first."""
+    if _JIT:
+        return
+    numba = _import_numba()
+    plain = numba.njit(cache=True, nogil=True)
+    sums = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+    g = globals()
+    for name, reassoc in _KERNELS:  # callees first: their callers see dispatchers
+        g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
+
+
+def wanted(compiled: bool | None) -> bool:
+    """Return whether a caller's ``compiled`` flag asks for the kernel: True forces it
+    (the tests' comparisons), False the NumPy reference, None chooses (`available`)."""
+    return available() if compiled is None else bool(compiled)
+
+
+def available() -> bool:
+    """Return whether the compiled kernels run in this process (compiled once, then cached).
+
+    numba is imported by the first call only (not with the package: it takes a good part
+    of a second), which compiles the kernels (or loads them from numba's cache) and runs
+    each on a tiny problem; until then the kernels are plain Python. If that fails, or
+    numba is missing, or ``ZONOREACH_NO_NUMBA`` is set, it warns once
     (`CompiledPathWarning`) and returns False from then on.
     """
     ok = _STATUS.get("ok")
     if ok is not None:
         return bool(ok)
     reason = disabled_reason()
-    if reason is None and (_IMPORT_ERROR is not None or numba is None):
-        reason = f"numba could not be imported ({_IMPORT_ERROR!r})"
+    if reason is None:
+        try:
+            _compile()
+        except Exception as exc:  # ImportError, or a numba broken against this numpy
+            reason = f"numba could not be imported ({type(exc).__name__}: {exc})"
     if reason is None:
         try:
             one = np.ones(1)

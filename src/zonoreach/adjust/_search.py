@@ -22,10 +22,11 @@ from zonoreach._validation import FloatArray, readonly
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
+    PlanProblem,
+    _distance,
     adjust_plan,
     closest_safe_plan,
     linearized_plan,
-    plan_distance,
 )
 from zonoreach.adjust.collision import CERT_TOL
 from zonoreach.adjust.config import FilterConfig
@@ -84,6 +85,7 @@ class Search:
         self.inputs = config.inputs
         self.checker = checker
         self.scale = readonly(config.inputs.scale)
+        self._unit = readonly(np.where(self.scale > 0, self.scale, 1.0))  # plan_distance's
 
     # ------------------------------------------------------------------ tubes
     def reach(self, R0: Zonotope, plan: FloatArray) -> ReachTube:
@@ -157,14 +159,12 @@ class Search:
         self, ctx: Step, start: Attempt, target: FloatArray, iterations: int
     ) -> tuple[Attempt, int]:
         """Return the first safe gradient attempt (else the first) over the restarts."""
-        brake = np.tile(self.inputs.brake, (target.shape[0], 1))
-        starts = [target] + [
-            np.clip((1 - a) * target + a * brake, ctx.lo, ctx.hi) for a in self.cfg.restarts
-        ]
+        blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
-        for i, p0 in enumerate(starts):
+        for i, a in enumerate(blends):
             # Every start gets a share of the iterations; unused ones carry over.
-            cap = iterations + (self.cfg.max_iter - iterations) // (len(starts) - i)
+            cap = iterations + (self.cfg.max_iter - iterations) // (len(blends) - i)
+            p0 = target if i == 0 else self._blend(ctx, target, a)
             att = self.adjust(ctx, start, p0, iterations, cap, target)
             iterations = att.iterations
             if chosen is None or att.safe:
@@ -173,6 +173,11 @@ class Search:
                 break
         assert chosen is not None
         return chosen, iterations
+
+    def _blend(self, ctx: Step, target: FloatArray, a: float) -> FloatArray:
+        """Return the restart ``(1 - a) target + a brake``, clipped into the boxes."""
+        brake = np.tile(self.inputs.brake, (target.shape[0], 1))
+        return np.asarray(np.clip((1 - a) * target + a * brake, ctx.lo, ctx.hi))
 
     def _refine(
         self,
@@ -236,17 +241,18 @@ class Search:
         0.1 mm): a verified plan that keeps moving is always preferred to one that stops
         (SPEC.md §4), whatever their distances to the planner's plan.
         """
-        dims = list(self.checker.dims)
+        i, j = self.checker.dims
 
-        def move(c: FloatArray) -> float:
-            """Distance (m) the position centre moves in the first step."""
-            dx, dy = c[1, dims] - c[0, dims]
-            return math.hypot(float(dx), float(dy))
+        def move(problem: PlanProblem, plan: FloatArray) -> float:
+            """Distance (m) the position centre moves in the first step of ``plan``."""
+            n = problem.C0.shape[1]  # the rows of centres 0 and 1 of `PlanProblem.centers`
+            c = problem.C0[:2].reshape(-1) + problem._flat[0][: 2 * n] @ plan.reshape(-1)
+            return math.hypot(float(c[n + i] - c[i]), float(c[n + j] - c[j]))
 
         def first_move(att: Attempt) -> float:
-            return move(att.checked.problem.centers(att.plan))
+            return move(att.checked.problem, att.plan)
 
-        ref = move(start.checked.problem.centers(target))
+        ref = move(start.checked.problem, target)
 
         keys: dict[int, tuple[Attempt, tuple[bool, float]]] = {}
 
@@ -255,7 +261,7 @@ class Search:
             if hit is not None and hit[0] is att:
                 return hit[1]
             stops = ref > 1e-4 and first_move(att) < 0.01 * ref
-            out = (stops, plan_distance(att.plan, target, self.scale))
+            out = (stops, _distance(att.plan, target, self._unit))
             keys[id(att)] = (att, out)
             return out
 
@@ -315,8 +321,11 @@ class Search:
         linearisation says safe or the budgets are spent. A plan the linearisation calls
         safe is first pulled back towards ``target`` (`closest_safe_plan`, one more
         iteration) and judged by its own tube; the gradient's plan is judged only if that
-        fails, so the pull-back costs no extra tube when it succeeds.
+        fails, so the pull-back costs no extra tube when it succeeds. Tubes that
+        `boxes` claims are adjusted in plan boxes instead (`adjust_in_boxes`).
         """
+        if self.boxes(start.tube):
+            return self.adjust_in_boxes(ctx, p0, iterations, cap)
         invariant = start.tube.plan_invariant_generators
         att = start
         if not invariant and not np.array_equal(p0, start.tube.plan):
@@ -338,6 +347,10 @@ class Search:
             if att.safe or iterations >= cap or budget <= 0:
                 break
         return att
+
+    def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
+        """`BoxSearch` only (`boxes` is never True here)."""
+        raise NotImplementedError
 
     def _pull_gradient(
         self, ctx: Step, att: Attempt, target: FloatArray, iterations: int
@@ -376,17 +389,13 @@ class BoxSearch(Search):
         except ValueError as exc:
             raise ModelRefused(str(exc)) from exc
 
-    def adjust(
-        self,
-        ctx: Step,
-        start: Attempt,
-        p0: FloatArray,
-        iterations: int,
-        cap: int,
-        target: FloatArray,
-    ) -> Attempt:
-        if not self.boxes(start.tube):
-            return super().adjust(ctx, start, p0, iterations, cap, target)
+    def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
+        """Run the projected-gradient adjustment from ``p0`` in plan boxes around it.
+
+        Each box (``candidate +- trust_region``, in the input boxes) has one tube for every
+        plan in it, so the gradient's plan is judged exactly there; a plan that fails gets
+        a new box around it, up to ``max_relinearizations`` boxes.
+        """
         tr = self.cfg.trust_region
         assert tr is not None
         candidate = p0

@@ -164,17 +164,9 @@ class PlanProblem:
     def evaluate(self, plan: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``v`` (K, O) and ``dv/dc`` (K, O, 2) of the checked sets for ``plan``.
 
-        Parameters
-        ----------
-        plan : ndarray, shape (K, m)
-            Inputs.
-
-        Returns
-        -------
-        v : ndarray, shape (K, O)
-            ``v*`` of sets ``R_1 .. R_K`` against each obstacle (disjoint iff ``> 1``).
-        grad : ndarray, shape (K, O, 2)
-            ``dv*/dc`` with respect to the position-plane centres.
+        ``plan`` (K, m) as in `centers`. ``v`` is ``v*`` of sets ``R_1 .. R_K`` against
+        each obstacle (disjoint iff ``> 1``), ``grad`` its gradient ``dv*/dc`` with
+        respect to the position-plane centres.
 
         Examples
         --------
@@ -188,12 +180,15 @@ class PlanProblem:
         if memo is not None and memo[0].shape == plan.shape and np.array_equal(memo[0], plan):
             return memo[1], memo[2]
         v, grad = self._values(plan)
-        # The last evaluation is kept (the search evaluates the same plan more than once),
-        # read-only so that no caller can change it.
+        self._remember(plan, v, grad)
+        return v, grad
+
+    def _remember(self, plan: FloatArray, v: FloatArray, grad: FloatArray) -> None:
+        """Keep ``v``, ``grad`` of ``plan`` as the memo of `evaluate` (the search evaluates
+        the same plan more than once), read-only so that no caller can change them."""
         v.setflags(write=False)
         grad.setflags(write=False)
         object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad))
-        return v, grad
 
     def _values(
         self, plan: FloatArray, compiled: bool | None = None
@@ -216,7 +211,6 @@ class PlanProblem:
         hit = self.__dict__.get("_fast_arrays")
         if hit is not None and hit[0] is ev.skip:
             return hit[1]  # type: ignore[no-any-return]
-        out = None
         gauge = ev.gauge
         if (
             ev.lp is None
@@ -238,8 +232,15 @@ class PlanProblem:
                 c(gauge._den0).reshape(-1, J),
                 bool(gauge._any_den0),
             )
-        object.__setattr__(self, "_fast_arrays", (ev.skip, out))
-        return out
+            return self._set_fast(out)
+        object.__setattr__(self, "_fast_arrays", (ev.skip, None))
+        return None
+
+    def _set_fast(self, arrays: tuple[Any, ...]) -> tuple[Any, ...]:
+        """Store and return ``arrays`` as those of `_fast` for the evaluator's pre-filter
+        (the caller built them: C-contiguous, in `_fast`'s order)."""
+        object.__setattr__(self, "_fast_arrays", (self.evaluator.skip, arrays))
+        return arrays
 
     def loss_and_grad(
         self, plan: FloatArray, margin: float
@@ -327,6 +328,7 @@ def adjust_plan(
     time_budget: float = 0.05,
     overshoot: float = 2.0,
     adjustable: Sequence[bool] | None = None,
+    compiled_loop: bool = True,
 ) -> AdjustResult:
     """Return a plan moved by projected Polyak steps until its tube clears every obstacle.
 
@@ -347,6 +349,11 @@ def adjust_plan(
         Table I cell (1.5 took two on four of them) with the same adjustment recall.
     adjustable : sequence of bool, shape (K,), optional
         Steps that may change (the braking tail may not); default: all with ``lo < hi``.
+    compiled_loop : bool, default True
+        Run the whole iteration compiled (`zonoreach.adjust._kernels.polyak_run`, the
+        time budget checked every few iterations) where the problem has a compiled
+        evaluation; False runs the loop in Python (the reference; its steps are compiled
+        when they can be).
 
     Returns
     -------
@@ -367,7 +374,7 @@ def adjust_plan(
     True
     """
     t0 = time.perf_counter()
-    p = np.clip(np.asarray(plan, dtype=float), problem.lo, problem.hi)
+    p = np.minimum(np.maximum(np.asarray(plan, dtype=float), problem.lo), problem.hi)
     mask = (
         np.any(problem.lo < problem.hi, axis=1)
         if adjustable is None
@@ -379,6 +386,10 @@ def adjust_plan(
     compiled = _kernels.available() and p.shape == lo.shape and mask.shape == lo.shape[:1]
     if compiled:
         p, mask = c(p), c(mask, dtype=np.bool_)
+        fast = problem._fast()
+        if fast is not None and compiled_loop:
+            return _adjust_compiled(problem, fast, p, lo, hi, mask, margin, max_iter, t0,
+                                    time_budget, overshoot)  # fmt: skip
     it = 0
     for it in range(max_iter + 1):  # noqa: B007 - the count of steps taken is reported
         loss, g, v = problem.loss_and_grad(p, margin)
@@ -403,15 +414,58 @@ def adjust_plan(
         if gn == 0.0 or time.perf_counter() - t0 > time_budget:
             break
         p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
-    return AdjustResult(
-        plan=best_p,
-        # The margin is only the target: any plan with every v* > 1 is safe.
-        success=bool(best_v > 1.0 + CERT_TOL),
-        iterations=it,
-        loss=float(best_loss),
-        min_v=float(best_v),
-        elapsed=time.perf_counter() - t0,
-    )
+    return _result(best_p, best_loss, best_v, it, t0)
+
+
+def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> AdjustResult:
+    """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``)."""
+    # The margin is only the target: any plan with every v* > 1 is safe.
+    success = bool(min_v > 1.0 + CERT_TOL)
+    return AdjustResult(plan, success, it, float(loss), float(min_v), time.perf_counter() - t0)
+
+
+#: Most iterations of `_adjust_compiled` between two checks of the time budget (the
+#: first check comes after one, then the chunks double up to this).
+_CHUNK = 8
+
+
+def _adjust_compiled(
+    problem: PlanProblem,
+    fast: tuple[Any, ...],
+    p: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    mask: NDArray[np.bool_],
+    margin: float,
+    max_iter: int,
+    t0: float,
+    time_budget: float,
+    overshoot: float,
+) -> AdjustResult:
+    """`adjust_plan`'s loop in compiled chunks (`zonoreach.adjust._kernels.polyak_run`).
+
+    The same iterations, best plan and stops; the time budget is checked after 1, 3, 7,
+    15, ... steps (chunks doubling up to `_CHUNK`) instead of after every step. The best
+    plan's values become the problem's memo (`PlanProblem.evaluate`), as the last
+    evaluation of the Python loop usually is.
+    """
+    best = p.copy()
+    best_loss, best_v = np.inf, -np.inf
+    v_best: Any = None
+    it, chunk = 0, 1
+    while True:
+        done, it, p, best_loss, best_v, v, g = _kernels.polyak_run(
+            fast, p, lo, hi, mask, float(margin), float(overshoot), it, max_iter, chunk,
+            best, best_loss, best_v, CERT_TOL,
+        )  # fmt: skip
+        if v.shape[0]:  # the best plan changed in this chunk
+            v_best = (v, g)
+        if done or time.perf_counter() - t0 > time_budget:
+            break
+        it, chunk = it + 1, min(2 * chunk, _CHUNK)
+    if v_best is not None:
+        problem._remember(best, *v_best)
+    return _result(best, best_loss, best_v, it, t0)
 
 
 def intervention_weights(n_rows: int) -> FloatArray:
@@ -474,7 +528,12 @@ def plan_distance(plan: FloatArray, reference: FloatArray, scale: FloatArray) ->
         raise ValueError(f"plan and reference must have one shape (N, m), got {a.shape}, {b.shape}")
     if not a.size:
         return 0.0
-    s = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    return _distance(a, b, np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0))
+
+
+def _distance(a: FloatArray, b: FloatArray, s: FloatArray) -> float:
+    """`plan_distance` of trusted float plans ``a``, ``b`` (N, m), N >= 1, and positive
+    scales ``s`` (m,)."""
     N = a.shape[0]
     diff = (a - b) / s
     diff *= diff
@@ -504,9 +563,7 @@ def _qp_box(
     It runs compiled (`zonoreach.adjust._kernels.qp_box`, one call) when it can, else in
     NumPy (``compiled=False`` forces the NumPy reference; None chooses).
     """
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
+    if _kernels.wanted(compiled):
         c = np.ascontiguousarray
         return _kernels.qp_box(  # type: ignore[no-any-return]
             c(p, dtype=float),
@@ -624,9 +681,7 @@ def _linearize(
     cols, w, lo, hi, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
-    if compiled is None:
-        compiled = _kernels.available()
-    if compiled:
+    if _kernels.wanted(compiled):
         G, h = _kernels.linear_rows(
             np.ascontiguousarray(v, dtype=float),
             np.ascontiguousarray(grad, dtype=float),
@@ -650,6 +705,56 @@ def _linearize(
     low = np.where(G > 0, G * lo, G * hi).sum(axis=1)
     need = low < h
     return _Linearized(cols, w, lo, hi, G[need], h[need], a)
+
+
+def _qp_round(
+    problem: PlanProblem,
+    at: FloatArray,
+    target: FloatArray,
+    level: float,
+    scale: FloatArray,
+    qp_iter: int,
+    pull: bool,
+    compiled: bool | None = None,
+) -> tuple[NDArray[np.bool_], FloatArray, float] | None:
+    """Return one QP round of `linearized_plan` (``pull`` False) or `closest_safe_plan`.
+
+    The QP linearised at ``at`` (`_linearize`; with ``pull`` every pair keeps its own
+    value as level) towards ``target``, solved by `_qp_box`; with ``pull``, the step from
+    ``at`` towards its solution shrunk by the ratio test so that every linear constraint
+    holds (factor ``t``, times ``1 - 1e-9``). Returns the free entries, their new values
+    and ``t`` (1 without ``pull``), or None when nothing is free. The rows and the QP are
+    one compiled call (`zonoreach.adjust._kernels.qp_round`) when they can be;
+    ``compiled=False`` forces the NumPy reference. The ratio test is NumPy's in both.
+    """
+    if _kernels.wanted(compiled):
+        static = _static_qp(problem, scale, at.shape)
+        if static is None:
+            return None
+        cols, w, lo, hi, pos_rows = static
+        v, grad = problem.evaluate(at)
+        c = np.ascontiguousarray
+        a = c(at.ravel()[cols])
+        x, G, h = _kernels.qp_round(
+            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.ravel()[cols]),
+            w, lo, hi, float(level), bool(pull), int(qp_iter),
+        )  # fmt: skip
+        lin = _Linearized(cols, w, lo, hi, G, h, a)
+    else:
+        found = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
+        if found is None:
+            return None
+        lin = found
+        x = target.reshape(-1)[lin.cols]
+        x = _qp_box(x, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter, compiled=False)
+    if not pull:
+        return lin.cols, x, 1.0
+    d = x - lin.at
+    Gd, slack = lin.G @ d, np.maximum(lin.G @ lin.at - lin.h, 0.0)
+    shrink = Gd < 0.0
+    t = float(np.min(slack[shrink] / -Gd[shrink], initial=1.0)) if shrink.any() else 1.0
+    t = min(t, 1.0) * (1.0 - 1e-9)
+    return lin.cols, np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi), t
 
 
 def _static_qp(
@@ -776,13 +881,13 @@ def linearized_plan(
     >>> bool(problem.evaluate(q)[0].min() > 1), bool(q[0, 0] > 0.9)
     (True, True)
     """
-    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
-    lin = _linearize(problem, p, level, scale, keep_values=False)
-    if lin is None:
+    p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
+    step = _qp_round(problem, p, p, level, scale, qp_iter, pull=False)
+    if step is None:
         return p
-    x = _qp_box(lin.at, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
+    cols, x, _ = step
     q = p.copy()
-    q.reshape(-1)[lin.cols] = x
+    q.reshape(-1)[cols] = x
     return q
 
 
@@ -815,7 +920,7 @@ def closest_safe_plan(
     problem : PlanProblem
         Linearised at (or exact for) ``safe``.
     target : ndarray, shape (K, m)
-        The plan to stay close to (the planner's plan, inside the boxes).
+        As in `linearized_plan`.
     safe : ndarray, shape (K, m)
         A plan with every ``v* > 1`` (e.g. from `adjust_plan`).
     level : float
@@ -845,24 +950,18 @@ def closest_safe_plan(
     (True, True)
     """
     s = np.asarray(safe, dtype=float)
-    p = np.clip(np.asarray(target, dtype=float), problem.lo, problem.hi)
+    p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
     for _ in range(rounds):
         if np.array_equal(s, p):
             break
-        lin = _linearize(problem, s, level, scale, keep_values=True)
-        if lin is None:
+        step = _qp_round(problem, s, p, level, scale, qp_iter, pull=True)
+        if step is None:
             break
-        p_free = p.reshape(-1)[lin.cols]
-        x = _qp_box(p_free, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter)
-        d = x - lin.at
-        Gd, slack = lin.G @ d, np.maximum(lin.G @ lin.at - lin.h, 0.0)
-        shrink = Gd < 0.0
-        t = float(np.min(slack[shrink] / -Gd[shrink], initial=1.0)) if shrink.any() else 1.0
-        t = min(t, 1.0) * (1.0 - 1e-9)
+        cols, x, t = step
         if t <= 1e-9:
             break
         q = s.copy()
-        q.reshape(-1)[lin.cols] = np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi)
+        q.reshape(-1)[cols] = x
         if np.array_equal(q, s):
             break
         s = q

@@ -22,7 +22,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from functools import cached_property
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +46,7 @@ _EPS = float(np.finfo(np.float64).eps)
 
 __all__ = [
     "CollisionReport",
+    "DualRow",
     "GaugeTable",
     "LPTable",
     "PairEvaluator",
@@ -99,6 +101,17 @@ class TubeSide:
         self.dER = self.radii  # (K, 2): the axes as normals
 
     @classmethod
+    def _from_arrays(
+        cls, G0: FloatArray, radii: FloatArray, GR: FloatArray, NR: FloatArray, dRR: FloatArray
+    ) -> TubeSide:
+        """Return the side of the stacked generators ``G0`` whose arrays are computed
+        (`zonoreach.adjust._kernels.tube_side`: ``radii``, ``GR``, ``NR``, ``dRR``)."""
+        out = object.__new__(cls)
+        out.G0, out.radii, out.GR, out.NR, out.dRR = G0, radii, GR, NR, dRR
+        out.dER = radii
+        return out
+
+    @classmethod
     def _from_stack(cls, G0: FloatArray, compiled: bool | None = None) -> TubeSide:
         """Return the side of the stacked, zero-padded generators ``G0`` (K, 2, P0), trusted.
 
@@ -114,15 +127,11 @@ class TubeSide:
         Runs compiled (`zonoreach.adjust._kernels.tube_side`) when it can; ``compiled=False``
         forces this NumPy reference.
         """
+        if _kernels.wanted(compiled) and G0.shape[2] > 0:
+            return cls._from_arrays(G0, *_kernels.tube_side(np.ascontiguousarray(G0)))
         out = object.__new__(cls)
         K = G0.shape[0]
         out.G0 = G0
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled and G0.shape[2] > 0:
-            out.radii, out.GR, out.NR, out.dRR = _kernels.tube_side(np.ascontiguousarray(G0))
-            out.dER = out.radii
-            return out
         out.radii = np.abs(G0).sum(axis=2).reshape(K, 2)
         gx, gy = G0[:, 0], G0[:, 1]
         flip = (gy < 0) | ((gy == 0) & (gx < 0))
@@ -281,6 +290,22 @@ class GaugeTable:
         out._build(side, obstacles)
         return out
 
+    @classmethod
+    def _from_arrays(cls, side: TubeSide, ob: ObstacleSide, arrays: tuple[Any, ...]) -> GaugeTable:
+        """Return the table of two trusted sides whose normals and denominators are built.
+
+        ``arrays`` are ``Nx``, ``Ny``, ``den``, ``inv_den``, ``den0`` (K, O, J) and
+        ``any0``, as `_build` makes them (`zonoreach.adjust._kernels.gauge_build`).
+        """
+        out = object.__new__(cls)
+        out.K, out.O = side.K, ob.O
+        out.obstacle_centers = ob.centers
+        out._side = side
+        out._GO0, out._rO = ob.GO0, ob.dEO
+        out._Nx, out._Ny, out._den, out._inv_den, out._den0, any0 = arrays
+        out._any_den0 = bool(any0)
+        return out
+
     def _build(self, side: TubeSide, ob: ObstacleSide, compiled: bool | None = None) -> None:
         GR, NR = side.GR, side.NR
         GO, GO0, NO, dOO, dEO = ob.GO, ob.GO0, ob.NO, ob.dOO, ob.dEO
@@ -288,9 +313,7 @@ class GaugeTable:
         self.obstacle_centers = ob.centers
         self._side = side
         self._GO0, self._rO = GO0, dEO
-        if compiled is None:
-            compiled = _kernels.available()
-        if compiled and self.K and self.O:
+        if _kernels.wanted(compiled) and self.K and self.O:
             c = np.ascontiguousarray
             self._Nx, self._Ny, den = _kernels.gauge_table(
                 c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
@@ -644,6 +667,32 @@ def _pair_matrix(GR: FloatArray, ob: ConZonotope) -> FloatArray:
     return np.concatenate([top, bottom], axis=0)
 
 
+class DualRow(Sequence[Any]):
+    """One row of `CollisionReport.lam`: the dual vectors of set ``k`` against each obstacle.
+
+    A read-only view of the report's dual array (K, O, 2): ``row[o]`` is the vector of
+    pair ``(k, o)`` (a read-only (2,) view), or None where the pair has no dual (proven
+    apart by box hulls without an evaluation). Rows are views, so that a report of a
+    thousand pairs does not build a thousand arrays nobody reads.
+    """
+
+    __slots__ = ("_has", "_k", "_lam")
+
+    def __init__(self, lam: FloatArray, has: NDArray[np.bool_], k: int) -> None:
+        self._lam, self._has, self._k = lam, has, k
+
+    def __len__(self) -> int:
+        return int(self._lam.shape[1])
+
+    def __getitem__(self, o: Any) -> Any:
+        if isinstance(o, slice):
+            return tuple(self[i] for i in range(*o.indices(len(self))))
+        return self._lam[self._k, o] if self._has[self._k, o] else None
+
+    def __repr__(self) -> str:
+        return repr(tuple(self))
+
+
 @dataclass(frozen=True, eq=False)
 class CollisionReport:
     """Result of `check_tube`.
@@ -657,8 +706,10 @@ class CollisionReport:
         ``dv*/dc_R`` with respect to the position-plane centre of the tube set.
     steps : ndarray of int, shape (K,)
         Indices of the checked tube sets (``tube.sets[steps[i]]``).
-    lam : tuple of tuple of ndarray or None
-        Dual vector of each pair's emptiness LP (the certificate of a disjoint pair).
+    lam : tuple of sequences of ndarray or None
+        Dual vector ``lam[i][o]`` of each pair's emptiness LP (the certificate of a
+        disjoint pair; None without one). The rows are tuples, or `DualRow` views of one
+        array in the filter's reports.
     method : ndarray of str, shape (K, O)
         ``"gauge"`` (exact 2-D formula), ``"lp"`` or ``"box"`` (disjoint box hulls).
 
@@ -679,14 +730,14 @@ class CollisionReport:
     v: FloatArray
     grad: FloatArray
     steps: NDArray[np.intp]
-    lam: tuple[tuple[FloatArray | None, ...], ...]
+    lam: tuple[Sequence[FloatArray | None], ...]
     method: NDArray[np.str_]
     dims: tuple[int, ...] = (0, 1)
     _sets: tuple[Zonotope, ...] = field(default=(), repr=False)
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
     _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 
-    @property
+    @cached_property
     def disjoint(self) -> NDArray[np.bool_]:
         """Pairs proven disjoint, shape (K, O).
 
@@ -696,7 +747,9 @@ class CollisionReport:
         float64) is not disjoint, so that ``safe`` implies ``verify()``.
         """
         proven = self._proven if self._proven is not None else np.zeros(self.v.shape, bool)
-        return np.asarray((self.v > 1.0 + CERT_TOL) & proven)
+        out = np.asarray((self.v > 1.0 + CERT_TOL) & proven)
+        out.setflags(write=False)  # computed once (the report is frozen), read-only
+        return out
 
     @property
     def safe(self) -> bool:
@@ -956,19 +1009,26 @@ class PairEvaluator:
         center_lo: FloatArray,
         center_hi: FloatArray,
         gauge: GaugeTable | None = None,
+        skip: NDArray[np.bool_] | None = None,
     ) -> PairEvaluator:
         """Return the evaluator of zonotope ``obstacles`` from prepared parts (no validation).
 
         The filter's route: ``obstacle_side`` and ``hulls`` (outward-rounded box hulls
         ``lo``, ``hi`` (O, 2), as `_obstacle_hulls` makes them) describe exactly
         ``obstacles``, all of them plain zonotopes, in order; ``center_lo``,
-        ``center_hi`` (K, 2) bound the centres, as in the constructor.
+        ``center_hi`` (K, 2) bound the centres, as in the constructor. ``skip``: the
+        pre-filter's pairs when the caller computed them (`_kernels.gauge_build`).
         """
         ev = object.__new__(cls)
         ev.obstacles = obstacles
         ev.K, ev.O = side.K, len(obstacles)
         ev.fast, ev.slow = list(range(ev.O)), []
         ev._hulls = hulls
+        ev._subset = None
+        ev.lp = None
+        if skip is not None and gauge is not None:
+            ev.skip, ev.gauge = skip, gauge
+            return ev
         lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
         lo_O, hi_O = hulls
         if _kernels.available():  # a pre-filter of the search (never a report's proof)
@@ -978,11 +1038,9 @@ class PairEvaluator:
             ev.skip = np.asarray(
                 ((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2)
             )
-        ev._subset = None
         if gauge is None and ev.O:
             gauge = GaugeTable._from_sides(side, obstacle_side)
         ev.gauge = gauge
-        ev.lp = None
         return ev
 
     def _obstacle_hulls(self) -> tuple[FloatArray, FloatArray]:
@@ -1001,16 +1059,7 @@ class PairEvaluator:
         """Return ``v`` (K, O) and ``grad`` (K, O, 2) as `evaluate`, without certificates.
 
         The adjustment loop needs no duals; this skips assembling them per pair.
-
-        Parameters
-        ----------
-        centers : ndarray, shape (K, 2)
-            Position-plane centres of the K tube sets.
-
-        Returns
-        -------
-        v : ndarray, shape (K, O)
-        grad : ndarray, shape (K, O, 2)
+        ``centers`` (K, 2) and the two results as in `evaluate`.
 
         Examples
         --------
@@ -1088,10 +1137,11 @@ class PairEvaluator:
         grad = np.zeros((self.K, self.O, 2))
         lam: list[list[FloatArray | None]] = [[None] * self.O for _ in range(self.K)]
         method = np.full((self.K, self.O), "box", dtype="<U5")
+        out = _PairArrays(v, grad, lam, method, proven)
         if self.gauge is not None:
-            self._scatter_gauges(centers, certify, v, grad, lam, method, proven)
+            self._scatter_gauges(centers, certify, out)
         if self.lp is not None:
-            self._scatter_lps(centers, v, grad, lam, method, proven)
+            self._scatter_lps(centers, out)
         # Proven-disjoint pairs (box hulls) are reported as inf with no gradient.
         v = np.where(self.skip, np.inf, v)
         grad = np.where(self.skip[..., None], 0.0, grad)
@@ -1121,18 +1171,10 @@ class PairEvaluator:
             method[self.skip] = "box"
         return v, grad, [list(row) for row in lg], method, proven
 
-    def _scatter_gauges(
-        self,
-        centers: FloatArray,
-        certify: bool,
-        v: FloatArray,
-        grad: FloatArray,
-        lam: list[list[FloatArray | None]],
-        method: NDArray[np.str_],
-        proven: NDArray[np.bool_],
-    ) -> None:
+    def _scatter_gauges(self, centers: FloatArray, certify: bool, out: _PairArrays) -> None:
         """Write the gauge obstacles' results into the arrays of all obstacles."""
         assert self.gauge is not None
+        v, grad, lam, method, proven = out
         vg, gg, lg = self.gauge.evaluate(centers)
         f = np.array(self.fast)
         v[:, f] = vg
@@ -1146,17 +1188,10 @@ class PairEvaluator:
             for j, o in enumerate(self.fast):
                 lam[k][o] = lg[k, j]
 
-    def _scatter_lps(
-        self,
-        centers: FloatArray,
-        v: FloatArray,
-        grad: FloatArray,
-        lam: list[list[FloatArray | None]],
-        method: NDArray[np.str_],
-        proven: NDArray[np.bool_],
-    ) -> None:
+    def _scatter_lps(self, centers: FloatArray, out: _PairArrays) -> None:
         """Solve the LP obstacles' pairs (not box-skipped) into the arrays of all obstacles."""
         assert self.lp is not None
+        v, grad, lam, method, proven = out
         s = np.array(self.slow)
         vl, gl, res = self.lp.evaluate(centers, ~self.skip[:, s])
         v[:, s] = vl
@@ -1168,6 +1203,16 @@ class PairEvaluator:
                 if r is not None:
                     lam[k][o] = _lp_certificate_lam(r)
                     proven[k, o] |= bool(r.empty)
+
+
+class _PairArrays(NamedTuple):
+    """The per-pair arrays of `PairEvaluator._evaluate`, written in place by obstacle kind."""
+
+    v: FloatArray  # (K, O)
+    grad: FloatArray  # (K, O, 2)
+    lam: list[list[FloatArray | None]]
+    method: NDArray[np.str_]  # (K, O)
+    proven: NDArray[np.bool_]  # (K, O)
 
 
 def _cached_gauge(
