@@ -48,3 +48,54 @@ def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, headi
     for _ in range(20):
         X = robot.rollout(x0, result.plan, rng)
         assert not np.any(box.contains(X[:, :2], tol=0.0))
+
+
+def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(monkeypatch):
+    """A plan-dependent tube: the QP's plan, judged by its own tube, falls just short; the
+    projected gradient then starts from that plan and its tube (not again from the
+    planner's), and what it returns is verified independently (Table I's 5 x 50 case)."""
+    from zonoreach.adjust import _search
+    from zonoreach.sim import make_model
+
+    robot = Unicycle()
+    model = make_model(robot, "lifted", samples=600, seed=0)
+    f = SafetyFilter(
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=X0_HW,
+        time_budget=60.0,
+    )
+    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (50, 1))
+    plan[0, 0] = 0.1
+    tube = model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))]))
+    east = np.array([1.0, 0.0, 0.0, 0.0])
+    near, far = tube.sets[1].support(east), max(Z.support(east) for Z in tube.sets)
+    side = max(Z.support(np.array([0.0, 1.0, 0.0, 0.0])) for Z in tube.sets) + 0.4
+    box = Zonotope.box([near + 0.6 * (far - near) + 0.1, 0.05], [0.1, 0.15])
+    aside = [Zonotope.box([0.2 + 0.3 * i, (-1) ** i * side], [0.1, 0.1]) for i in range(4)]
+    judged, starts = [], []
+    judge, adjust = _search.Search.judge, _search.Search.adjust
+
+    def spy_judge(self, ctx, att, plan, iterations):
+        res = judge(self, ctx, att, plan, iterations)
+        judged.append(res)
+        return res
+
+    def spy_adjust(self, ctx, start, p0, iterations, cap, target):
+        starts.append((start, p0))
+        return adjust(self, ctx, start, p0, iterations, cap, target)
+
+    monkeypatch.setattr(_search.Search, "judge", spy_judge)
+    monkeypatch.setattr(_search.Search, "adjust", spy_adjust)
+    result = f.step(x0, plan, [box, *aside])
+    assert result.status == "adjusted", result.reason
+    qp = judged[0]
+    assert not qp.safe and qp.iterations == 1  # the QP's plan, rejected by its own tube
+    start, p0 = starts[0]
+    assert start is qp and np.array_equal(p0, qp.plan)
+    tube = model.reach(f.initial_set(x0), result.plan)
+    report = check_tube(tube, [box, *aside], method="lp")
+    assert report.safe and report.verify()

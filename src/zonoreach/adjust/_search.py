@@ -134,6 +134,7 @@ class Search:
         """
         safe: list[Attempt] = []
         iterations = 0
+        first = start
         if not self.boxes(start.tube) and self.cfg.max_iter > 0:
             problem = start.checked.problem
             q = linearized_plan(problem, target, level=1.0 + self.cfg.margin, scale=self.scale)
@@ -142,11 +143,13 @@ class Search:
                 att = self.judge(ctx, start, q, iterations)
                 if att.safe:
                     safe.append(att)
+                elif not start.tube.plan_invariant_generators:
+                    first = att  # near-safe: the gradient starts there, with its own tube
         qp_step = bool(safe)
         if safe:
             chosen = safe[0]
         else:
-            chosen, iterations = self._gradient(ctx, start, target, iterations)
+            chosen, iterations = self._gradient(ctx, start, target, iterations, first)
             if chosen.safe:
                 safe.append(chosen)
         if not safe:
@@ -156,16 +159,28 @@ class Search:
         return chosen, iterations
 
     def _gradient(
-        self, ctx: Step, start: Attempt, target: FloatArray, iterations: int
+        self,
+        ctx: Step,
+        start: Attempt,
+        target: FloatArray,
+        iterations: int,
+        first: Attempt | None = None,
     ) -> tuple[Attempt, int]:
-        """Return the first safe gradient attempt (else the first) over the restarts."""
+        """Return the first safe gradient attempt (else the first) over the restarts.
+
+        The first attempt starts at ``first`` (default ``start``, the planner's plan):
+        the QP's plan judged by its own tube, when that tube did not verify it.
+        """
         blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
         for i, a in enumerate(blends):
             # Every start gets a share of the iterations; unused ones carry over.
             cap = iterations + (self.cfg.max_iter - iterations) // (len(blends) - i)
-            p0 = target if i == 0 else self._blend(ctx, target, a)
-            att = self.adjust(ctx, start, p0, iterations, cap, target)
+            if i == 0 and first is not None and first is not start:
+                att = self.adjust(ctx, first, first.plan, iterations, cap, target)
+            else:
+                p0 = target if i == 0 else self._blend(ctx, target, a)
+                att = self.adjust(ctx, start, p0, iterations, cap, target)
             iterations = att.iterations
             if chosen is None or att.safe:
                 chosen = att
