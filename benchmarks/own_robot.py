@@ -20,7 +20,7 @@ import time
 import numpy as np
 from tests.datadriven.blackboxes import lag_unicycle
 
-from benchmarks.paper_baseline import paper_step
+from benchmarks.paper_baseline import baseline_ms
 from zonoreach.adjust import SafetyFilter
 from zonoreach.datadriven import LiftedReach
 from zonoreach.sets import Zonotope
@@ -99,21 +99,13 @@ def main(rounds: int = 300) -> None:
         times.append(time.perf_counter() - t)
         for k, v in r.timings.items():
             phases.setdefault(k, []).append(v)
-    lo = np.tile(box.input_lo, (HORIZON, 1))
-    hi = np.tile(box.input_hi, (HORIZON, 1))
-    hi[0, 0] = 0.1
-    base = []
-    for _ in range(5):
-        t = time.perf_counter()
-        paper_step(model, f.initial_set(x0), plan, obstacles, lo, hi)
-        base.append(time.perf_counter() - t)
+    b = baseline_ms(model, f.initial_set(x0), plan, obstacles, box.input_lo, box.input_hi)
     med, p99 = 1e3 * np.median(times), 1e3 * np.percentile(times, 99)
     print(f"lag unicycle, {len(FEATURES)} monomials, {N_OBSTACLES} obstacles x {HORIZON} steps")
     print(f"status {r.status}, iterations {r.iterations}, min v* {r.min_v:.6f}, u {r.u}")
     print(f"step: median {med:.3f} ms, p99 {p99:.3f} ms ({rounds} rounds)")
     for k, v in phases.items():
         print(f"  {k}: median {1e3 * np.median(v):.3f} ms, p99 {1e3 * np.percentile(v, 99):.3f} ms")
-    b = 1e3 * np.median(base)
     print(f"paper-faithful baseline: median {b:.1f} ms, {b / med:.0f}x the step's median")
 
 

@@ -7,6 +7,8 @@ projected-gradient iterations with a fixed step, recomputing the tube every iter
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.optimize import linprog
 
@@ -45,3 +47,20 @@ def paper_step(model, R0, plan, obstacles, lo, hi, gamma=0.05, iterations=3):
             break
         p = np.clip(p - gamma * grad, lo, hi)
     return p, safe
+
+
+def baseline_ms(model, R0, plan, obstacles, input_lo, input_hi, rounds=5):
+    """Return the median time (ms) of `paper_step` over ``rounds`` runs, in this process.
+
+    The plan boxes are ``input_lo``/``input_hi`` (m,) tiled over the plan, with the first
+    step's speed capped at 0.1 m/s as in the paper's first-step preset.
+    """
+    lo = np.tile(input_lo, (len(plan), 1))
+    hi = np.tile(input_hi, (len(plan), 1))
+    hi[0, 0] = 0.1
+    times = []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        paper_step(model, R0, plan, obstacles, lo, hi)
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.paper_baseline import paper_step
+from benchmarks.paper_baseline import baseline_ms
 from zonoreach.adjust import SafetyFilter
 from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle
@@ -126,17 +126,12 @@ def _bench_cell(benchmark, model, n_obstacles, horizon, case, expected, rounds):
     if (n_obstacles, horizon) in PAPER_SECONDS:
         # Paper-faithful baseline in the same process.
         robot = Unicycle()
-        lo = np.tile(robot.input_lo, (horizon, 1))
-        hi = np.tile(robot.input_hi, (horizon, 1))
-        hi[0, 0] = 0.1
-        times = []
-        for _ in range(5):
-            t = time.perf_counter()
-            paper_step(reach_model, f.initial_set(x0), plan, obstacles, lo, hi)
-            times.append(time.perf_counter() - t)
+        R0 = f.initial_set(x0)
         row["paper_ratio"] = PAPER_SECONDS[(n_obstacles, horizon)] / median
-        row["baseline_ms"] = 1e3 * float(np.median(times))
-        row["baseline_ratio"] = float(np.median(times)) / median
+        row["baseline_ms"] = baseline_ms(
+            reach_model, R0, plan, obstacles, robot.input_lo, robot.input_hi
+        )
+        row["baseline_ratio"] = 1e-3 * row["baseline_ms"] / median
     RESULTS[(kind, case, n_obstacles, horizon)] = row
     benchmark.extra_info.update(row)
     benchmark.extra_info["status"] = result.status

@@ -18,10 +18,9 @@ def model():
     return LiftedReach.fit(data, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
 
 
-@pytest.mark.parametrize("heading", np.linspace(-np.pi, np.pi, 8, endpoint=False))
-def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, heading):
+def _filter(model):
     robot = Unicycle()
-    f = SafetyFilter(
+    return SafetyFilter(
         model,
         robot.input_lo,
         robot.input_hi,
@@ -29,6 +28,12 @@ def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, headi
         x0_halfwidth=X0_HW,
         time_budget=60.0,  # iteration budgets only: no dependence on the machine
     )
+
+
+@pytest.mark.parametrize("heading", np.linspace(-np.pi, np.pi, 8, endpoint=False))
+def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, heading):
+    robot = Unicycle()
+    f = _filter(model)
     x0 = robot.state_from_pose(0.0, 0.0, heading)
     ahead = np.array([np.cos(heading), np.sin(heading)])
     box = Zonotope.box(0.42 * ahead, [0.06, 0.06])
@@ -59,14 +64,7 @@ def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(monkeypatch):
 
     robot = Unicycle()
     model = make_model(robot, "lifted", samples=600, seed=0)
-    f = SafetyFilter(
-        model,
-        robot.input_lo,
-        robot.input_hi,
-        first_step_hi=[0.1, 0.5],
-        x0_halfwidth=X0_HW,
-        time_budget=60.0,
-    )
+    f = _filter(model)
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     plan = np.tile([0.5, 0.0], (50, 1))
     plan[0, 0] = 0.1
