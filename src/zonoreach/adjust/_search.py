@@ -164,19 +164,20 @@ class Search:
         start: Attempt,
         target: FloatArray,
         iterations: int,
-        first: Attempt | None = None,
+        first: Attempt,
     ) -> tuple[Attempt, int]:
         """Return the first safe gradient attempt (else the first) over the restarts.
 
-        The first attempt starts at ``first`` (default ``start``, the planner's plan):
-        the QP's plan judged by its own tube, when that tube did not verify it.
+        The first attempt starts at ``target`` with ``start``'s tube, or, when ``first``
+        is not ``start``, at ``first``: the QP's plan judged by its own tube, which did not
+        verify it.
         """
         blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
         for i, a in enumerate(blends):
             # Every start gets a share of the iterations; unused ones carry over.
             cap = iterations + (self.cfg.max_iter - iterations) // (len(blends) - i)
-            if i == 0 and first is not None and first is not start:
+            if i == 0 and first is not start:
                 att = self.adjust(ctx, first, first.plan, iterations, cap, target)
             else:
                 p0 = target if i == 0 else self._blend(ctx, target, a)

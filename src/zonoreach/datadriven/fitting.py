@@ -104,7 +104,7 @@ class RegressionFit:
     delta : float
         Covering radius of the regressor samples (largest nearest-neighbour distance).
     bound_lo, bound_hi : ndarray, shape (n,)
-        ``B_lo``, ``B_hi``: the hull over the samples of `residual_bounds` (noise not
+        (Properties.) ``B_lo``, ``B_hi``: the hull over the samples of `residual_bounds` (noise not
         included), so that ``r(z) in [B_lo - L rho, B_hi + L rho]`` for every ``z`` within
         ``rho`` of a sample (sound form). Paper form: ``[I_lo - w_hi, I_hi - w_lo]``.
     sample_lo, sample_hi : ndarray, shape (n, T)
@@ -126,11 +126,19 @@ class RegressionFit:
     delta: float
     margin: FloatArray
     radius: float
-    bound_lo: FloatArray
-    bound_hi: FloatArray
     sample_lo: FloatArray
     sample_hi: FloatArray
     local_margin: FloatArray
+
+    @property
+    def bound_lo(self) -> FloatArray:
+        """``B_lo``, the lower end of the hull of `residual_bounds` over the samples."""
+        return np.asarray(self.sample_lo.min(axis=1))
+
+    @property
+    def bound_hi(self) -> FloatArray:
+        """``B_hi``, the upper end of that hull."""
+        return np.asarray(self.sample_hi.max(axis=1))
 
 
 def _noise_halfwidth(W: Zonotope) -> FloatArray:
@@ -360,8 +368,8 @@ def residual_bounds(
         ``r_k(z_j) in [D_kj, U_kj]`` given L and W.
     """
     n, T = E.shape
-    w = _noise_halfwidth(W)
-    w_lo, w_hi = W.center - w, W.center + w
+    noise = W.interval()
+    w_lo, w_hi = noise.lo, noise.hi
     own_lo = E - w_hi[:, None]
     own_hi = E - w_lo[:, None]
     k = min(int(neighbours), T)
@@ -409,6 +417,7 @@ def held_out_check(
     n, T = Y.shape
     p = Phi.shape[0]
     w = _noise_halfwidth(W)
+    noise = W.interval()
     shortfall = np.zeros(n)
     local_shortfall = np.zeros(n)
     radius = 0.0
@@ -435,7 +444,7 @@ def held_out_check(
         # with i its nearest sample; every step whose regressor box holds z_j bounds r
         # there by a hull that includes [D_i, U_i] (and by a radius >= rho).
         b_lo, b_hi = residual_bounds(Et, Zt, W, Lt if lipschitz == "sound" else None)
-        w_lo, w_hi = (W.center - w)[:, None], (W.center + w)[:, None]
+        w_lo, w_hi = noise.lo[:, None], noise.hi[:, None]
         lo = b_lo[:, nn] + w_lo - slack
         hi = b_hi[:, nn] + w_hi + slack
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
@@ -535,8 +544,6 @@ def fit_regression(
         margin=readonly(HELD_OUT_FACTOR * short),
         local_margin=readonly(HELD_OUT_FACTOR * local_short),
         radius=max(delta_v, radius),
-        bound_lo=readonly(b_lo.min(axis=1)),
-        bound_hi=readonly(b_hi.max(axis=1)),
         sample_lo=readonly(b_lo),
         sample_hi=readonly(b_hi),
     )
