@@ -71,6 +71,45 @@ def test_every_fit_validates_the_shared_options_alike(
             cls.fit(**fit_args)
 
 
+def test_every_model_stores_the_validated_options_and_replace_keeps_them() -> None:
+    # The options are declared once (`_FitOptions`); each model stores what validate_fit
+    # returned, not what the caller passed: sorted distinct dims, a broadcast half-width.
+    rng = np.random.default_rng(0)
+    X, U = rng.uniform(-1, 1, (2, 200)), rng.uniform(-1, 1, (1, 200))
+    Xp = X + np.array([[0.1], [0.05]]) @ U + rng.uniform(-1e-3, 1e-3, (2, 200))
+    data, W = Dataset(X, Xp, U), Zonotope.box([0.0, 0.0], [1e-3, 1e-3])  # invariant
+    raw: dict[str, Any] = {
+        "invariant_dims": [1, 0, 1],
+        "input_halfwidth": 0.02,
+        "order": 7,
+        "reduction": "pca",
+        "lipschitz": "paper",
+    }
+    want = validate_fit(data, W, **raw)
+    for cls in (LipschitzReach, LiftedReach, LocalReach):
+        extra = {"unit_dims": ()} if cls is LiftedReach else {}
+        model = cls.fit(data, W, **raw, **extra)
+        assert model.invariant_dims == (0, 1) and model.regressor_dims == ()
+        assert isinstance(model.order, float) and model.order == 7.0
+        assert (model.reduction, model.lipschitz) == ("pca", "paper")
+        np.testing.assert_array_equal(model.input_halfwidth, [0.02])
+        assert not model.input_halfwidth.flags.writeable
+        assert model._options().keys() == want._options().keys()
+        again = dataclasses.replace(model, order=3.0)
+        assert again.order == 3.0 and again.invariant_dims == (0, 1)
+    sched = ScheduledReach.fit(
+        data,
+        W,
+        unit_dims=(0, 1),
+        n_windows=2,
+        window_halfwidth=np.pi,
+        **{**raw, "invariant_dims": ()},
+    )
+    for w in sched.windows:
+        assert w is not None and w.order == 7.0 and w.lipschitz == "paper"
+        np.testing.assert_array_equal(w.input_halfwidth, [0.02])
+
+
 def test_cache_is_bounded_and_not_shared_by_replace() -> None:
     data, W = _linear_data()
     model = LipschitzReach.fit(data, W)

@@ -7,7 +7,9 @@ questions of the safety filter. What they share is written once, here:
   dimensions, ``invariant_dims`` (default ``()``: no coordinate is assumed translation
   invariant unless the caller says so, and then `zonoreach.datadriven.fitting` tests it
   against the data), ``input_halfwidth``, ``order``, ``reduction`` and ``lipschitz``,
-  each failure a TypeError or ValueError naming the argument;
+  each failure a TypeError or ValueError naming the argument; the models that store
+  those options derive from `_FittedReach`, which declares them once as fields
+  (`_FitOptions`), and build themselves with ``**settings._options()``;
 * **coverage** (`ReachModelBase.coverage`): fail-closed, from the local covering radius
   of every step's regressor box (`zonoreach.datadriven.reach.tube_coverage`);
 * **caching** (`ReachModelBase._memo`): one bounded per-instance cache for what depends
@@ -27,7 +29,7 @@ the one signature of the centre Jacobians ``dc_k/du_h`` (an affine model ignores
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
@@ -54,36 +56,57 @@ CACHE_SIZE = 64
 T = TypeVar("T")
 
 
-@dataclass(frozen=True)
-class FitSettings:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _FitOptions:
+    """The validated fit options every reach model stores (`validate_fit`).
+
+    The models' dataclasses derive from it, so these fields are declared once and keep
+    the names of ``fit``'s keywords (keyword-only in the models' constructors).
+
+    Attributes
+    ----------
+    invariant_dims : tuple of int
+        Sorted, distinct translation-invariant state coordinates.
+    input_halfwidth : ndarray, shape (m,)
+        Half-widths of the input zonotopes ``U_j = <u_j, diag(input_halfwidth)>``, ``>= 0``.
+    order : float
+        Reduction order of the tube sets (at most ``order * n`` generators), ``>= 1``.
+    reduction : str
+        Reduction method ("girard", "pca" or "combastel").
+    lipschitz : str
+        ``"sound"`` or ``"paper"``.
+    """
+
+    invariant_dims: tuple[int, ...]
+    input_halfwidth: FloatArray
+    order: float
+    reduction: str
+    lipschitz: str
+
+    def _options(self) -> dict[str, Any]:
+        """Return the five options by name: keywords of a model's constructor or ``fit``."""
+        return {f.name: getattr(self, f.name) for f in fields(_FitOptions)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitSettings(_FitOptions):
     """The validated options every model's ``fit`` starts from (`validate_fit`).
 
     Attributes
     ----------
     n, m, T : int
         State and input dimension, number of transitions.
-    invariant_dims : tuple of int
-        Sorted, distinct translation-invariant state coordinates.
     rest : tuple of int
-        The other state coordinates (the state regressors).
-    input_halfwidth : ndarray, shape (m,)
-        Half-widths of the input zonotopes, ``>= 0``.
-    order : float
-        Reduction order, ``>= 1``.
-    reduction : str
-    lipschitz : str
-        ``"sound"`` or ``"paper"``.
+        The state coordinates not in ``invariant_dims`` (the state regressors).
+    invariant_dims, input_halfwidth, order, reduction, lipschitz
+        The options a model stores (``_options()`` returns them by name), as in
+        `_FitOptions`.
     """
 
     n: int
     m: int
     T: int
-    invariant_dims: tuple[int, ...]
     rest: tuple[int, ...]
-    input_halfwidth: FloatArray
-    order: float
-    reduction: str
-    lipschitz: str
 
 
 def validate_fit(
@@ -446,6 +469,16 @@ class ReachModelBase:
             step_radius=step_radius,
             input_gap=spec.input_gap,
         )
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _FittedReach(ReachModelBase, _FitOptions):
+    """The base of the models fitted with `validate_fit`'s options, stored as fields.
+
+    `LipschitzReach`, `LiftedReach` and `LocalReach` derive from it: their ``fit`` passes
+    ``**settings._options()`` to the constructor, so ``model.order`` and the other four
+    options are the validated values (`_FitOptions`).
+    """
 
 
 _MISSING = object()

@@ -83,7 +83,7 @@ from zonoreach._validation import (
     readonly,
 )
 from zonoreach.datadriven import _kernels
-from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, ReachModelBase, validate_fit
+from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedReach, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import (
     MAX_CELLS,
@@ -1307,7 +1307,7 @@ class _Kernel:
 
 # ---------------------------------------------------------------------- model
 @dataclass(frozen=True, eq=False)
-class LiftedReach(ReachModelBase):
+class LiftedReach(_FittedReach):
     """Data-driven reach model fitted in monomial features, with affine-arithmetic tubes.
 
     Build it with `LiftedReach.fit` (see its example); then `reach` computes tubes for any
@@ -1414,12 +1414,7 @@ class LiftedReach(ReachModelBase):
     delta: float
     local_delta: bool
     max_cells: int
-    input_halfwidth: FloatArray
-    order: float
-    reduction: str
-    invariant_dims: tuple[int, ...]
     unit_dims: tuple[int, ...]
-    lipschitz: str
     regressor_lo: FloatArray
     regressor_hi: FloatArray
     residual_lo: FloatArray
@@ -1615,7 +1610,7 @@ class LiftedReach(ReachModelBase):
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")
-        n, m, inv, eps_u = opts.n, opts.m, opts.invariant_dims, opts.input_halfwidth
+        n, m, inv = opts.n, opts.m, opts.invariant_dims
         rest = list(opts.rest)
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
         if isinstance(unit_dims, str):
@@ -1679,12 +1674,7 @@ class LiftedReach(ReachModelBase):
             delta=delta_v,
             local_delta=bool(local_delta),
             max_cells=cells,
-            input_halfwidth=eps_u,
-            order=opts.order,
-            reduction=opts.reduction,
-            invariant_dims=inv,
             unit_dims=unit,
-            lipschitz=opts.lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
             residual_lo=I_lo,
@@ -1697,6 +1687,7 @@ class LiftedReach(ReachModelBase):
             sample_lo=reg.sample_lo,
             sample_hi=reg.sample_hi,
             local_margin=reg.local_margin,
+            **opts._options(),
         )
 
     # ------------------------------------------------------------------ reach

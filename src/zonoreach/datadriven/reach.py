@@ -34,7 +34,7 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
-from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, ReachModelBase, validate_fit
+from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedReach, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
@@ -523,7 +523,7 @@ def model_capabilities(model: Any) -> frozenset[str]:
 
 
 @dataclass(frozen=True, eq=False)
-class LipschitzReach(ReachModelBase):
+class LipschitzReach(_FittedReach):
     """Data-driven reach model of paper Alg. 2: one affine fit plus sound error bounds.
 
     Build it with `LipschitzReach.fit`; then `reach` computes tubes for any plan.
@@ -603,11 +603,6 @@ class LipschitzReach(ReachModelBase):
     eps: FloatArray
     L: FloatArray
     delta: float
-    input_halfwidth: FloatArray
-    order: float
-    reduction: str
-    invariant_dims: tuple[int, ...]
-    lipschitz: str
     regressor_lo: FloatArray
     regressor_hi: FloatArray
     residual_lo: FloatArray
@@ -711,7 +706,7 @@ class LipschitzReach(ReachModelBase):
             reduction=reduction,
             lipschitz=lipschitz,
         )
-        n, m, inv, eps_u = opts.n, opts.m, opts.invariant_dims, opts.input_halfwidth
+        n, m, inv = opts.n, opts.m, opts.invariant_dims
         rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
 
@@ -769,11 +764,6 @@ class LipschitzReach(ReachModelBase):
             eps=readonly(eps),
             L=reg.L,
             delta=reg.delta,
-            input_halfwidth=eps_u,
-            order=opts.order,
-            reduction=opts.reduction,
-            invariant_dims=inv,
-            lipschitz=opts.lipschitz,
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
             residual_lo=I_lo,
@@ -783,6 +773,7 @@ class LipschitzReach(ReachModelBase):
             input_gap=input_gaps(Um),
             margin=reg.margin,
             unit_dims=unit,
+            **opts._options(),
         )
 
     # ------------------------------------------------------------------ reach

@@ -62,6 +62,7 @@ from zonoreach.datadriven.base import (
     DEFAULT_INVARIANT_DIMS,
     CoverageSpec,
     ReachModelBase,
+    _FittedReach,
     state_indices,
     validate_fit,
 )
@@ -236,7 +237,7 @@ class ScheduledReach(ReachModelBase):
         unit = tuple(int(i) for i in unit_dims)
         if len(unit) != 2 or len(set(unit)) != 2 or any(i < 0 or i >= n for i in unit):
             raise ValueError(f"unit_dims must be two distinct indices in [0, {n}), got {unit}")
-        if any(i in {int(j) for j in invariant_dims} for i in unit):
+        if any(i in opts.invariant_dims for i in unit):
             raise ValueError("unit_dims must not be translation invariant (invariant_dims)")
         B = as_positive_int(n_windows, "n_windows")
         if isinstance(window_halfwidth, bool) or not isinstance(
@@ -276,17 +277,7 @@ class ScheduledReach(ReachModelBase):
             )
             windows.append(
                 LipschitzReach.fit(
-                    part,
-                    W,
-                    invariant_dims=invariant_dims,
-                    lipschitz=lipschitz,
-                    input_halfwidth=input_halfwidth,
-                    order=order,
-                    reduction=reduction,
-                    L=L,
-                    delta=delta,
-                    min_dist=min_dist,
-                    unit_dims=unit,
+                    part, W, L=L, delta=delta, min_dist=min_dist, unit_dims=unit, **opts._options()
                 )
             )
         if all(w is None for w in windows):
@@ -516,7 +507,7 @@ class _Fit:
 
 
 @dataclass(frozen=True, eq=False)
-class LocalReach(ReachModelBase):
+class LocalReach(_FittedReach):
     """Data-driven reach model with an affine fit per step on the samples near the step.
 
     Experimental (`zonoreach.experimental`): its tubes are almost never covered behind
@@ -643,12 +634,7 @@ class LocalReach(ReachModelBase):
     L_user: FloatArray | None
     min_dist: float | None
     max_cells: int
-    input_halfwidth: FloatArray
-    order: float
-    reduction: str
-    invariant_dims: tuple[int, ...]
     unit_dims: tuple[int, ...]
-    lipschitz: str
     residual: str
     lipschitz_noise: bool
     regressor_lo: FloatArray
@@ -814,7 +800,6 @@ class LocalReach(ReachModelBase):
         rest = list(opts.rest)
         unit = _unit_dims(state_indices(unit_dims, "unit_dims", n, keep_order=True), rest, inv)
         check_heading_normalisation(dataset.X_minus, dataset.X_plus, unit, W)
-        eps_u = opts.input_halfwidth
         d = len(rest) + m
         need = 3 * (d + 2) if min_samples is None else as_positive_int(min_samples, "min_samples")
         if need < d + 2:
@@ -860,16 +845,12 @@ class LocalReach(ReachModelBase):
             L_user=L_v,
             min_dist=md,
             max_cells=cells,
-            input_halfwidth=eps_u,
-            order=opts.order,
-            reduction=opts.reduction,
-            invariant_dims=inv,
             unit_dims=unit,
-            lipschitz=opts.lipschitz,
             residual=residual,
             lipschitz_noise=bool(lipschitz_noise),
             regressor_lo=readonly(Z.min(axis=1)),
             regressor_hi=readonly(Z.max(axis=1)),
+            **opts._options(),
         )
 
     # ------------------------------------------------------------------ one step
