@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from tests.datadriven.robot_cases import robot_data
 from tests.llm.fake_server import FakeLLMServer
+from zonoreach.datadriven import Dataset, LipschitzReach
+from zonoreach.sets import Zonotope
+from zonoreach.sim.robots import Robot
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -31,6 +35,23 @@ settings.load_profile(
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def unicycle_case() -> tuple[Robot, Dataset, Zonotope]:
+    """The paper's TurtleBot case: the sim `Unicycle`, 600 random transitions of it
+    (`collect_data`, seed 0) and its noise box W (`robot_data`). Built once per session;
+    the robot, the data and W are immutable."""
+    return robot_data("unicycle", 600, rng=0)
+
+
+@pytest.fixture(scope="session")
+def unicycle_lipschitz(unicycle_case: tuple[Robot, Dataset, Zonotope]) -> LipschitzReach:
+    """The `LipschitzReach` of `unicycle_case` with the position translation invariant
+    (``invariant_dims=(0, 1)``); shared by the tests that check its tubes (its cache only
+    memoises)."""
+    _, data, W = unicycle_case
+    return LipschitzReach.fit(data, W, invariant_dims=(0, 1))
 
 
 @pytest.fixture

@@ -5,9 +5,8 @@ from hypothesis import strategies as st
 
 from zonoreach.adjust import check_tube
 from zonoreach.adjust.collision import GaugeTable, PairEvaluator
-from zonoreach.datadriven import LipschitzReach
 from zonoreach.sets import ConZonotope, EmptinessCertificate, Zonotope, solve_emptiness
-from zonoreach.sim import Unicycle, collect_data
+from zonoreach.sim import Unicycle
 
 
 def lp_value(R, O):
@@ -102,14 +101,7 @@ def test_conzonotope_obstacles_use_lp_and_agree_with_polygon_geometry(rng):
         ) < 1e-6
 
 
-@pytest.fixture(scope="module")
-def model():
-    robot = Unicycle()
-    ds = collect_data(robot, 600, rng=0)
-    return LipschitzReach.fit(ds, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
-
-
-def test_check_tube_auto_equals_lp_and_certificates_verify(model):
+def test_check_tube_auto_equals_lp_and_certificates_verify(unicycle_lipschitz):
     rng = np.random.default_rng(5)
     robot = Unicycle()
     for _ in range(10):
@@ -117,7 +109,7 @@ def test_check_tube_auto_equals_lp_and_certificates_verify(model):
             robot.state_from_pose(0, 0, rng.uniform(-3, 3)), [0.01, 0.01, 0.001, 0.001]
         )
         plan = np.column_stack([rng.uniform(0, 0.5, 5), rng.uniform(-0.5, 0.5, 5)])
-        tube = model.reach(R0, plan)
+        tube = unicycle_lipschitz.reach(R0, plan)
         obs = [Zonotope.box(rng.uniform(-1, 1, 2), rng.uniform(0.05, 0.3, 2)) for _ in range(4)]
         fast = check_tube(tube, obs)
         slow = check_tube(tube, obs, method="lp")
@@ -136,11 +128,11 @@ def test_check_tube_auto_equals_lp_and_certificates_verify(model):
                 assert not tampered.verify(R & obs[o])
 
 
-def test_last_set_is_checked(model):
+def test_last_set_is_checked(unicycle_lipschitz):
     robot = Unicycle()
     R0 = Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01, 0.01, 0.001, 0.001])
     plan = np.tile([0.0, 0.0], (4, 1))
-    tube = model.reach(R0, plan)
+    tube = unicycle_lipschitz.reach(R0, plan)
     last = tube.sets[-1].project((0, 1))
     # An obstacle that touches only the last (largest) set.
     r_prev = np.abs(tube.sets[-2].generators[:2]).sum(axis=1)[0]
@@ -153,9 +145,11 @@ def test_last_set_is_checked(model):
     assert report.disjoint[:-1].all() and not report.disjoint[-1, 0]
 
 
-def test_check_tube_errors(model):
+def test_check_tube_errors(unicycle_lipschitz):
     robot = Unicycle()
-    tube = model.reach(Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01] * 4), np.zeros((2, 2)))
+    tube = unicycle_lipschitz.reach(
+        Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01] * 4), np.zeros((2, 2))
+    )
     with pytest.raises(TypeError, match="obstacles"):
         check_tube(tube, [np.eye(2)])
     with pytest.raises(ValueError, match="obstacles"):
@@ -406,9 +400,11 @@ def test_verdicts_do_not_depend_on_the_units(scale):
         ({"backend": "glpk"}, ValueError, "backend"),
     ],
 )
-def test_check_tube_rejects_bad_dims_steps_method_backend(model, kwargs, exc, name):
+def test_check_tube_rejects_bad_dims_steps_method_backend(unicycle_lipschitz, kwargs, exc, name):
     robot = Unicycle()
-    tube = model.reach(Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01] * 4), np.zeros((2, 2)))
+    tube = unicycle_lipschitz.reach(
+        Zonotope.box(robot.state_from_pose(0, 0, 0), [0.01] * 4), np.zeros((2, 2))
+    )
     wall = [Zonotope.box([0.3, 0.0], [0.02, 0.2])]
     with pytest.raises(exc, match=name):
         check_tube(tube, wall, **kwargs)

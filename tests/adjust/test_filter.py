@@ -6,7 +6,7 @@ from zonoreach.adjust.adjustment import PlanProblem
 from zonoreach.adjust.collision import PairEvaluator
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope, solve_emptiness
-from zonoreach.sim import Unicycle, collect_data
+from zonoreach.sim import Unicycle
 
 DT = 0.1
 
@@ -32,13 +32,6 @@ def integrator_model():
     ds = Dataset(X.T, Xp.T, U.T)
     W = Zonotope.box([0.0, 0.0], [1e-4, 1e-4])
     return LipschitzReach.fit(ds, W, invariant_dims=(0, 1), input_halfwidth=0.005)
-
-
-@pytest.fixture(scope="module")
-def unicycle_model():
-    robot = Unicycle()
-    ds = collect_data(robot, 600, rng=0)
-    return LipschitzReach.fit(ds, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
 
 
 def make_filter(model, **kw):
@@ -233,7 +226,7 @@ def test_invariant_over_hundreds_of_random_and_adversarial_steps(integrator_mode
             assert not ob.contains(x, tol=0.0)
 
 
-def test_invariant_with_the_unicycle(unicycle_model):
+def test_invariant_with_the_unicycle(unicycle_lipschitz):
     robot = Unicycle()
     obstacles = [Zonotope.box([1.0, 0.0], [0.15, 0.15]), Zonotope.box([0.3, 0.8], [0.2, 0.1])]
 
@@ -246,7 +239,7 @@ def test_invariant_with_the_unicycle(unicycle_model):
 
     rng = np.random.default_rng(2)
     records, verified, _ = run_closed_loop(
-        unicycle_model,
+        unicycle_lipschitz,
         lambda x, u, r: robot.step(x, np.clip(u, robot.input_lo, robot.input_hi), r),
         robot.state_from_pose(0.0, 0.0, 0.0),
         obstacles,
@@ -320,13 +313,13 @@ def test_restarts_recover_when_the_gradient_saturates():
         SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=("a",))
 
 
-def test_a_model_refusal_is_a_backup_not_an_exception():
+def test_a_model_refusal_is_a_backup_not_an_exception(unicycle_case):
     # LocalReach refuses plans where it has too little data (ValueError); the filter must
     # fall back on the verified plan and say why, as for a failed planner.
     from zonoreach.experimental.local import LocalReach
 
-    robot = Unicycle()
-    model = LocalReach.fit(collect_data(robot, 600, rng=0), Zonotope.box(*robot.noise_box))
+    robot, data, W = unicycle_case
+    model = LocalReach.fit(data, W)
     f = SafetyFilter(model, robot.input_lo, robot.input_hi, x0_halfwidth=0.01)
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)
     braking = np.zeros((5, 2))  # v = 0 lies on the edge of the data: always refused
@@ -362,7 +355,7 @@ def test_inputs_are_copied_and_frozen(integrator_model):
     np.testing.assert_array_equal(backup.u, [0.5, 0.5])  # the plan's next row, untouched
 
 
-def test_bad_arguments_raise_naming_them(integrator_model, unicycle_model):
+def test_bad_arguments_raise_naming_them(integrator_model, unicycle_lipschitz):
     m = integrator_model
     with pytest.raises(ValueError, match="distinct"):
         SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.01, dims=(0, 0))
@@ -376,11 +369,11 @@ def test_bad_arguments_raise_naming_them(integrator_model, unicycle_model):
     with pytest.raises(ValueError, match="x0_halfwidth is required"):
         SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5])
     with pytest.raises(ValueError, match="x0_halfwidth"):
-        SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5], x0_halfwidth=[0.1, 0.1])
+        SafetyFilter(unicycle_lipschitz, [0.0, -0.5], [0.5, 0.5], x0_halfwidth=[0.1, 0.1])
     # Nor a 4-state one: the paper's half-widths come only with the paper's preset.
     with pytest.raises(ValueError, match="x0_halfwidth is required"):
-        SafetyFilter(unicycle_model, [0.0, -0.5], [0.5, 0.5])
-    f = SafetyFilter.paper(unicycle_model)
+        SafetyFilter(unicycle_lipschitz, [0.0, -0.5], [0.5, 0.5])
+    f = SafetyFilter.paper(unicycle_lipschitz)
     np.testing.assert_array_equal(f.x0_halfwidth, SafetyFilter.PAPER_X0_HALFWIDTH)
     np.testing.assert_array_equal(
         SafetyFilter(m, [-0.5, -0.5], [0.5, 0.5], x0_halfwidth=0.02).x0_halfwidth, [0.02, 0.02]

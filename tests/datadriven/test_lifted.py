@@ -40,10 +40,9 @@ from zonoreach.datadriven.lifted import (
 from zonoreach.datadriven.reach import ReachModel
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
-from zonoreach.sim.data import collect_data
-from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
+from zonoreach.sim.robots import Robot, Unicycle
 
-from .robot_cases import audited_tube, initial_set
+from .robot_cases import audited_tube, initial_set, robot_data
 
 
 def _fit(data: Any, W: Any, **options: Any) -> LiftedReach:
@@ -66,18 +65,15 @@ def test_defaults_are_those_of_a_generic_black_box(unicycle: Any) -> None:
 
 
 @pytest.fixture(scope="module")
-def unicycle() -> tuple[Robot, Dataset, LiftedReach]:
-    robot = Unicycle()
-    data = collect_data(robot, rng=0)  # the paper's 600 samples
-    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
+def unicycle(unicycle_case: tuple[Robot, Dataset, Zonotope]) -> tuple[Robot, Dataset, LiftedReach]:
+    robot, data, W = unicycle_case  # the paper's 600 samples
+    return robot, data, _fit(data, W)
 
 
 @pytest.fixture(scope="module")
 def bicycle() -> tuple[Robot, Dataset, LiftedReach]:
-    robot = KinematicBicycle()
-    data = collect_data(robot, rng=0)
-    model = _fit(data, Zonotope.box(*robot.noise_box), features=BICYCLE_FEATURES)
-    return robot, data, model
+    robot, data, W = robot_data("bicycle", 600, rng=0)
+    return robot, data, _fit(data, W, features=BICYCLE_FEATURES)
 
 
 def _plan(robot: Robot, kind: str, horizon: int) -> np.ndarray:

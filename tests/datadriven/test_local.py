@@ -121,14 +121,14 @@ def test_filter_adjusts_with_the_scheduled_model(fitted):
     assert np.all(res.u >= robot.input_lo - 1e-12) and np.all(res.u <= robot.input_hi + 1e-12)
 
 
-def test_unit_dims_clip_the_box_excess_but_coverage_measures_the_distance():
+def test_unit_dims_clip_the_box_excess_but_coverage_measures_the_distance(
+    unicycle_case, unicycle_lipschitz
+):
     # A heading box poking past cos = 1 holds no true state there: its box-hull excess is
     # clipped with unit_dims. Coverage itself is the local covering radius of the whole
     # box, which lies 0.6 from the samples: uncovered either way (fail-closed).
-    robot = Unicycle()
-    data = collect_data(robot, 600, rng=0)
-    W = Zonotope.box(*robot.noise_box)
-    plain = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
+    robot, data, W = unicycle_case
+    plain = unicycle_lipschitz
     unit = LipschitzReach.fit(data, W, invariant_dims=(0, 1), unit_dims=(2, 3))
     wide = [Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.0), [0.0, 0.0, 0.6, 0.01])] * 2
     plan = np.array([[0.2, 0.0]])

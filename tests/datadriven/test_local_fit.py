@@ -23,10 +23,10 @@ from zonoreach.datadriven.audit import rollout_states
 from zonoreach.datadriven.reach import ReachModel
 from zonoreach.experimental.local import LocalReach, LocalStep
 from zonoreach.sets import Zonotope
-from zonoreach.sim import KinematicBicycle, Unicycle, collect_data
+from zonoreach.sim import Unicycle, collect_data
 from zonoreach.sim.robots import Robot
 
-from .robot_cases import audited_tube, initial_set
+from .robot_cases import audited_tube, initial_set, robot_data
 
 
 def _fit(*args: Any, **options: Any) -> LocalReach:
@@ -45,17 +45,15 @@ def test_defaults_assume_no_structure(unicycle: Any) -> None:
 
 
 @pytest.fixture(scope="module")
-def unicycle() -> tuple[Robot, Dataset, LocalReach]:
-    robot = Unicycle()
-    data = collect_data(robot, 600, rng=0)
-    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
+def unicycle(unicycle_case: tuple[Robot, Dataset, Zonotope]) -> tuple[Robot, Dataset, LocalReach]:
+    robot, data, W = unicycle_case
+    return robot, data, _fit(data, W)
 
 
 @pytest.fixture(scope="module")
 def bicycle() -> tuple[Robot, Dataset, LocalReach]:
-    robot = KinematicBicycle()
-    data = collect_data(robot, 600, rng=0)
-    return robot, data, _fit(data, Zonotope.box(*robot.noise_box))
+    robot, data, W = robot_data("bicycle", 600, rng=0)
+    return robot, data, _fit(data, W)
 
 
 def _case(request: Any, name: str) -> tuple[Robot, Dataset, LocalReach]:

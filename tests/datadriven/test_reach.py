@@ -111,17 +111,13 @@ def test_jacobians_are_input_block_and_match_finite_differences(fitted):
     assert np.all(tube.jacobians[2, 3] == 0)
 
 
-def test_per_dimension_lipschitz_and_error_terms(fitted):
+def test_per_dimension_lipschitz_and_error_terms(fitted, unicycle_case):
     _, model = fitted
     assert model.L.shape == (4,) and model.eps.shape == (4,)
     np.testing.assert_allclose(model.eps, model.L * model.coverage_radius + model.margin)
     assert model.coverage_radius >= model.delta
-    paper = LipschitzReach.fit(
-        collect_data(Unicycle(), 600, rng=0),
-        Zonotope.box(*Unicycle().noise_box),
-        invariant_dims=(0, 1),
-        lipschitz="paper",
-    )
+    _, data, W = unicycle_case
+    paper = LipschitzReach.fit(data, W, invariant_dims=(0, 1), lipschitz="paper")
     np.testing.assert_allclose(paper.eps, paper.L * paper.coverage_radius / 2 + paper.margin)
 
 
