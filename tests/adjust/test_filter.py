@@ -4,34 +4,10 @@ import pytest
 from zonoreach.adjust import SafetyFilter, check_tube
 from zonoreach.adjust.adjustment import PlanProblem
 from zonoreach.adjust.collision import PairEvaluator
-from zonoreach.datadriven import Dataset, LipschitzReach
-from zonoreach.sets import Zonotope, solve_emptiness
+from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle
 
-DT = 0.1
-
-
-class Integrator:
-    """A planar single integrator black box x+ = x + dt u + w (strongly steerable)."""
-
-    input_lo = np.array([-0.5, -0.5])
-    input_hi = np.array([0.5, 0.5])
-    noise = 1e-4
-
-    def step_many(self, X, U, rng=None):
-        W = 0.0 if rng is None else rng.uniform(-self.noise, self.noise, size=X.shape)
-        return X + DT * U + W
-
-
-@pytest.fixture(scope="module")
-def integrator_model():
-    rng = np.random.default_rng(0)
-    X = rng.uniform(-1, 1, size=(400, 2))
-    U = rng.uniform(-0.5, 0.5, size=(400, 2))
-    Xp = Integrator().step_many(X, U, rng)
-    ds = Dataset(X.T, Xp.T, U.T)
-    W = Zonotope.box([0.0, 0.0], [1e-4, 1e-4])
-    return LipschitzReach.fit(ds, W, invariant_dims=(0, 1), input_halfwidth=0.005)
+from .cases import Integrator, lp_values, random_scene
 
 
 def make_filter(model, **kw):
@@ -44,14 +20,8 @@ OBSTACLES = [Zonotope.box([0.6, 0.0], [0.1, 0.3]), Zonotope.box([0.0, 0.7], [0.4
 
 
 def lp_loss(model, R0, plan, obstacles, margin):
-    """Independent loss: a fresh tube and one LP per (set, obstacle) pair."""
-    tube = model.reach(R0, plan)
-    total = 0.0
-    for Z in tube.sets[1:]:
-        for ob in obstacles:
-            C = Z.project((0, 1)) & ob
-            total += max(0.0, 1 + margin - solve_emptiness(C.A, C.b).v)
-    return total
+    """Independent loss: the hinge ``max(0, 1 + margin - v*)`` summed over `lp_values`."""
+    return float(np.maximum(0.0, 1 + margin - lp_values(model, R0, plan, obstacles)).sum())
 
 
 def test_chain_rule_gradient_matches_finite_differences(integrator_model):
@@ -59,9 +29,8 @@ def test_chain_rule_gradient_matches_finite_differences(integrator_model):
     rng = np.random.default_rng(1)
     checked = 0
     for _ in range(100):
-        R0 = Zonotope.box(rng.uniform(-0.2, 0.2, 2), [0.01, 0.01])
+        R0, obs = random_scene(rng)
         plan = rng.uniform(-0.5, 0.5, size=(4, 2))
-        obs = [Zonotope.box(rng.uniform(0.0, 0.4, 2), rng.uniform(0.05, 0.2, 2))]
         tube = model.reach(R0, plan)
         ev = PairEvaluator([S.generators for S in tube.sets[1:]], obs)
         prob = PlanProblem(

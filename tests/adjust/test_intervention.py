@@ -9,21 +9,10 @@ from zonoreach.adjust import SafetyFilter, adjust_plan, check_tube, plan_distanc
 from zonoreach.adjust.adjustment import PlanProblem, closest_safe_plan, linearized_plan
 from zonoreach.adjust.collision import PairEvaluator
 from zonoreach.adjust.filter import PAPER_FIRST_STEP_V_MAX
-from zonoreach.datadriven import Dataset, LipschitzReach
-from zonoreach.sets import Zonotope, solve_emptiness
+from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle, make_model
 
-DT = 0.1
-
-
-@pytest.fixture(scope="module")
-def integrator_model():
-    rng = np.random.default_rng(0)
-    X = rng.uniform(-1, 1, size=(2, 400))
-    U = rng.uniform(-0.5, 0.5, size=(2, 400))
-    Xp = X + DT * U + rng.uniform(-1e-4, 1e-4, size=X.shape)
-    W = Zonotope.box([0.0, 0.0], [1e-4, 1e-4])
-    return LipschitzReach.fit(Dataset(X, Xp, U), W, invariant_dims=(0, 1), input_halfwidth=0.005)
+from .cases import lp_values, random_scene
 
 
 @pytest.fixture(scope="module")
@@ -43,17 +32,6 @@ def _problem(model, R0, K, obstacles, lo, hi):
         evaluator=ev,
         dims=(0, 1),
     )
-
-
-def _lp_v(model, R0, plan, obstacles):
-    """Independent v*: a fresh tube and one emptiness LP per (set, obstacle) pair."""
-    tube = model.reach(R0, plan)
-    out = []
-    for Z in tube.sets[1:]:
-        for ob in obstacles:
-            C = Z.project((0, 1)) & ob
-            out.append(solve_emptiness(C.A, C.b).v)
-    return np.array(out)
 
 
 def test_plan_distance_weighs_the_first_input_most():
@@ -81,8 +59,7 @@ def test_linearisation_is_a_lower_bound_of_the_lp(integrator_model):
     rng = np.random.default_rng(3)
     checked = 0
     for _ in range(40):
-        R0 = Zonotope.box(rng.uniform(-0.2, 0.2, 2), [0.01, 0.01])
-        obs = [Zonotope.box(rng.uniform(0.0, 0.4, 2), rng.uniform(0.05, 0.2, 2))]
+        R0, obs = random_scene(rng)
         prob = _problem(model, R0, 4, obs, -0.5, 0.5)
         s = rng.uniform(-0.5, 0.5, (4, 2))
         v_s, g_s = prob.evaluate(s)
@@ -90,7 +67,7 @@ def test_linearisation_is_a_lower_bound_of_the_lp(integrator_model):
         for _ in range(5):
             q = rng.uniform(-0.5, 0.5, (4, 2))
             lin = v_s[:, 0] + np.einsum("ki,ki->k", g_s[:, 0], prob.centers(q)[1:, :2] - c_s)
-            assert np.all(_lp_v(model, R0, q, obs) >= lin - 1e-6)
+            assert np.all(lp_values(model, R0, q, obs) >= lin - 1e-6)
             checked += 1
     assert checked == 200
 
@@ -110,7 +87,7 @@ def test_closest_safe_plan_is_safe_and_never_farther(integrator_model):
             continue
         near = closest_safe_plan(prob, target, res.plan, level=1.02, scale=scale)
         v_safe = prob.evaluate(res.plan)[0].min()
-        assert np.all(_lp_v(model, R0, near, obs) >= min(1.02, v_safe) - 1e-6)
+        assert np.all(lp_values(model, R0, near, obs) >= min(1.02, v_safe) - 1e-6)
         d_near = plan_distance(near, target, scale)
         assert d_near <= plan_distance(res.plan, target, scale) + 1e-12
         improved += d_near < 0.8 * plan_distance(res.plan, target, scale)
@@ -125,7 +102,7 @@ def test_linearized_plan_is_safe_where_its_constraints_hold(integrator_model):
     corner = np.tile([0.5, 0.1], (5, 1))  # clips the wall's corner
     assert prob.evaluate(corner)[0].min() < 0.8
     q = linearized_plan(prob, corner, level=1.02, scale=np.ones(2))
-    assert np.all(_lp_v(model, R0, q, wall) > 1.0)
+    assert np.all(lp_values(model, R0, q, wall) > 1.0)
     assert q[0, 0] > 0.4 and q[0, 1] > 0.1  # it bends the plan; it does not stop it
 
 
