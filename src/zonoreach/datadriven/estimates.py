@@ -8,10 +8,15 @@ samples, following Alanwar et al. (2021, Remark 1):
 
 - `lipschitz_constants`: ``L_i = max_{a<b} |R_ia - R_ib| / ||z_a - z_b||_2`` over the sample
   pairs, computed block-wise so that memory stays O(block * T) instead of O(T^2);
+- `lipschitz_lower_bounds`: ``L_i = max_{a<b} (|R_ia - R_ib| - eta_i)_+ / ||z_a - z_b||_2``,
+  the chord slopes net of the largest noise difference ``eta_i``: with ``R = r + w`` and
+  ``|w_ia - w_ib| <= eta_i`` every such ratio is at most a chord slope of ``r``, so no
+  Lipschitz constant of ``r`` can be smaller (a lower bound given the noise bound, never
+  inflated by the noise, and it keeps the short chords);
 - `covering_radius`: the largest nearest-neighbour distance among the samples (or from query
   points to the samples), with a k-d tree.
 
-Both are estimates, not bounds: a sampled maximum can only under-estimate the supremum, and
+All are estimates, not bounds: a sampled maximum can only under-estimate the supremum, and
 the samples cover only the region where data was recorded.
 """
 
@@ -39,6 +44,7 @@ __all__ = [
     "LipschitzEstimate",
     "covering_radius",
     "lipschitz_constants",
+    "lipschitz_lower_bounds",
     "local_covering_radius",
     "nearest_sample_distance",
 ]
@@ -69,7 +75,8 @@ class LipschitzEstimate:
     n_pairs : int
         Number of pairs retained.
     noise : ndarray, shape (n,), or None
-        Noise bound per row of R used to choose ``min_dist``, if one was given.
+        Noise bound per row of R used to choose ``min_dist`` (`lipschitz_constants`), or
+        the noise difference subtracted from every pair (`lipschitz_lower_bounds`).
 
     Examples
     --------
@@ -179,6 +186,63 @@ def lipschitz_constants(
     return est
 
 
+def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> LipschitzEstimate:
+    """Return the noise-net chord maxima of each row of R: lower bounds on its Lipschitz constant.
+
+    For each row i, ``L_i = max_{a<b, z_a != z_b} (|R_ia - R_ib| - eta_i)_+ /
+    ||z_a - z_b||_2`` with ``eta_i = noise[i]``. When ``R = r(z) + w`` with ``|w_ia -
+    w_ib| <= eta_i`` (e.g. ``eta`` the width ``w_hi - w_lo`` of the noise box), every
+    ratio is at most ``|r_i(z_a) - r_i(z_b)| / ||z_a - z_b||``, so every Lipschitz constant
+    of ``r_i`` (Euclidean norm of ``dz``) is at least ``L_i``: the smallest value that
+    does not contradict the data. Unlike `lipschitz_constants`, the noise can never
+    inflate it, so no pair needs to be excluded and short chords (which see the local
+    slopes of a curved ``r``) count; it is still a sampled maximum, so the true constant
+    may be larger. Same blocks, memory and cost as `lipschitz_constants`.
+
+    Parameters
+    ----------
+    Z : array_like, shape (d, T)
+        Regressor samples, one per column.
+    R : array_like, shape (n, T)
+        Values at the samples (e.g. the model residuals, noise included).
+    noise : float or array_like, shape (n,)
+        Largest difference of two noise draws per row of R (``>= 0``).
+    block : int, default 128
+        Rows of the pair matrix processed at once.
+
+    Returns
+    -------
+    LipschitzEstimate
+        ``min_dist`` 0 (only coincident regressors are excluded), ``noise`` the
+        subtracted differences; ``L_i`` is 0 when no chord exceeds the noise.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, NaN/inf, T < 2, negative ``noise``, or no two distinct samples.
+
+    Examples
+    --------
+    >>> Z = np.array([[0.0, 1.0, 3.0, 4.0]])
+    >>> R = np.array([[0.0, 2.0, 3.0, 7.0]])
+    >>> est = lipschitz_lower_bounds(Z, R, noise=1.0)   # (|7 - 3| - 1) / 1 on the last chord
+    >>> est.L, est.pairs.tolist()
+    (array([3.]), [[2, 3]])
+    >>> float(lipschitz_lower_bounds(Z, R, noise=10.0).L[0])   # no chord above the noise
+    0.0
+    """
+    Zm = as_matrix(Z, "Z")
+    d, T = Zm.shape
+    Rm = as_matrix(R, "R", cols=T)
+    if T < 2:
+        raise ValueError(f"Z must have at least 2 columns (samples), got {T}")
+    if d == 0:
+        raise ValueError("Z must have at least one row")
+    nb = as_positive_int(block, "block")
+    eta = _noise_vector(noise, Rm.shape[0])
+    return _lipschitz_blocked(Zm, Rm, nb, 0.0, eta, subtract=eta)
+
+
 def _noise_vector(noise: Any, n: int) -> FloatArray:
     arr = as_float_array(noise, "noise")
     if arr.ndim == 0:
@@ -200,7 +264,12 @@ def _median_nn_distance(Z: FloatArray) -> float:
 
 
 def _lipschitz_blocked(
-    Z: FloatArray, R: FloatArray, block: int, min_dist: float, eta: FloatArray | None
+    Z: FloatArray,
+    R: FloatArray,
+    block: int,
+    min_dist: float,
+    eta: FloatArray | None,
+    subtract: FloatArray | None = None,
 ) -> LipschitzEstimate:
     d, T = Z.shape
     n = R.shape[0]
@@ -239,6 +308,9 @@ def _lipschitz_blocked(
         for i in range(n):
             np.subtract.outer(Rt[s:e, i], Rt[s:, i], out=buf)
             np.abs(buf, out=buf)
+            if subtract is not None:  # the chord net of the largest noise difference
+                buf -= subtract[i]
+                np.maximum(buf, 0.0, out=buf)
             buf *= inv
             buf[excluded] = -1.0  # excluded pairs must never win, even when all ratios are 0
             idx = int(np.argmax(buf))

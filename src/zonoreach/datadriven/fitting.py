@@ -55,11 +55,17 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_vector, readonly
-from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
+from zonoreach.datadriven.estimates import (
+    covering_radius,
+    lipschitz_constants,
+    lipschitz_lower_bounds,
+)
 from zonoreach.sets import Zonotope
 
 __all__ = [
     "HELD_OUT_FACTOR",
+    "JUMP_RATIO",
+    "LOWER_BOUND_FACTOR",
     "MIN_SAMPLES_PER_PARAMETER",
     "RegressionFit",
     "bilinear_features",
@@ -70,8 +76,17 @@ __all__ = [
     "fit_regression",
     "held_out_check",
     "residual_bounds",
+    "sound_lipschitz",
 ]
 
+#: The noise-net chord maxima (`lipschitz_lower_bounds`) subtract the largest possible
+#: noise difference from every chord, so they sit below the true constant; the sound fit
+#: raises ``L`` to this multiple of them where they exceed the chord estimate.
+LOWER_BOUND_FACTOR = 1.15
+#: Noise-net short-range slopes more than this many times the chord estimate are not a
+#: Lipschitz residual's (a hidden state, noise beyond W): the chord estimate is kept and
+#: the held-out margin carries the rest.
+JUMP_RATIO = 3.5
 #: Transitions needed per fitted coefficient of one state coordinate.
 MIN_SAMPLES_PER_PARAMETER = 10
 #: The held-out shortfall is multiplied by this before it inflates the Lipschitz box.
@@ -117,6 +132,9 @@ class RegressionFit:
     radius : float
         Largest query distance at which the bound was checked (``>= delta``): coverage
         tolerance of the tubes.
+    rules : tuple of str, length n
+        What set each ``L_k``: ``"lower"`` or ``"chord"`` (`sound_lipschitz`),
+        ``"chord"`` in the paper form, ``"user"`` for a user-supplied L.
     """
 
     M: FloatArray
@@ -129,6 +147,7 @@ class RegressionFit:
     sample_lo: FloatArray
     sample_hi: FloatArray
     local_margin: FloatArray
+    rules: tuple[str, ...] = ()
 
     @property
     def bound_lo(self) -> FloatArray:
@@ -387,6 +406,43 @@ def residual_bounds(
     return lo, hi
 
 
+def sound_lipschitz(
+    Z: FloatArray,
+    E: FloatArray,
+    W: Zonotope,
+    min_dist: float | None = None,
+    rules: Sequence[str] | None = None,
+) -> tuple[FloatArray, tuple[str, ...]]:
+    """Return the Lipschitz estimate (n,) of the residuals ``E`` of the sound form, and
+    the rule that set each coordinate (module doc).
+
+    Per state coordinate k, with ``chord_k`` of `lipschitz_constants` (pairs far enough
+    apart for the noise) and ``lower_k`` of `lipschitz_lower_bounds` (every chord net of
+    the largest noise difference ``w_hi - w_lo``, a lower bound on every Lipschitz
+    constant of ``r_k`` given W):
+
+    * ``"lower"``: ``LOWER_BOUND_FACTOR * lower_k`` when it exceeds ``chord_k`` (the
+      residual is steeper at short range than the chords far apart show, e.g. a curved
+      ``r``);
+    * ``"chord"``: ``chord_k`` otherwise, and also when ``lower_k > JUMP_RATIO *
+      chord_k``: short-range jumps that no Lipschitz residual of the regressors makes
+      (a hidden state); the held-out margin then carries them.
+
+    The estimate is never below `lipschitz_constants`' (the rule before the noise-net
+    bound), so every bound built on it is at least as wide. ``rules`` (n,) given: apply
+    them instead of deciding (the held-out halves repeat the full fit's decision).
+    """
+    chord = _lipschitz(Z, E, min_dist, _noise_halfwidth(W))
+    noise = W.interval()
+    lower = np.asarray(lipschitz_lower_bounds(Z, E, noise.hi - noise.lo).L, dtype=float)
+    if rules is None:
+        raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
+    else:
+        raised = np.array([r == "lower" for r in rules], dtype=bool)
+    L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
+    return L, tuple("lower" if r else "chord" for r in raised.tolist())
+
+
 def held_out_check(
     Phi: FloatArray,
     Y: FloatArray,
@@ -397,6 +453,7 @@ def held_out_check(
     L: FloatArray | None,
     min_dist: float | None,
     groups: Any,
+    rules: Sequence[str] | None = None,
 ) -> tuple[FloatArray, float, FloatArray]:
     """Return the held-out shortfalls (n,) of the global and of the local bound, and the
     largest held-out distance (module doc): ``(shortfall, radius, local_shortfall)``.
@@ -413,10 +470,13 @@ def held_out_check(
       uses at ``z_j`` contains it (`zonoreach.datadriven.lifted.local_residual_hull` of
       a regressor box that holds ``z_j`` includes sample i, with a covering radius at
       least ``rho_j``), so the check audits the tightest of them.
+
+    ``L`` None: each half estimates its own L as the final fit does on all the data
+    (`sound_lipschitz` in the sound form, with the final fit's ``rules`` if given);
+    otherwise ``L`` is used on both halves.
     """
     n, T = Y.shape
     p = Phi.shape[0]
-    w = _noise_halfwidth(W)
     noise = W.interval()
     shortfall = np.zeros(n)
     local_shortfall = np.zeros(n)
@@ -430,7 +490,10 @@ def held_out_check(
         if L is None:
             values = Et if lipschitz == "sound" else Yt
             try:
-                Lt = _lipschitz(Zt, values, min_dist, w)
+                if lipschitz == "sound":
+                    Lt = sound_lipschitz(Zt, values, W, min_dist, rules)[0]
+                else:
+                    Lt = _lipschitz(Zt, values, min_dist, _noise_halfwidth(W))
             except ValueError:
                 continue  # too few distinct samples in the half: nothing to check with
         else:
@@ -518,21 +581,31 @@ def fit_regression(
     check_excitation(Phi, names)
     if X_inv is not None:
         check_translation_invariance(Phi, Y, X_inv, W, inv)
-    w = _noise_halfwidth(W)
     M = (Y - W.center[:, None]) @ np.linalg.pinv(Phi)
     E = Y - M @ Phi
     delta_v = float(covering_radius(Z)) if delta is None else as_nonnegative_float(delta, "delta")
-    if L is None:
-        values = E if lipschitz == "sound" else Y
-        L_v = _lipschitz(Z, values, min_dist, w)
-        L_user = None
-    else:
+    if L is not None:
         L_v = as_vector(L, "L", n)
         if np.any(L_v < 0):
             raise ValueError("L must be >= 0")
-        L_user = L_v
+        L_user: FloatArray | None = L_v
+        rules = ("user",) * n
+    elif lipschitz == "sound":
+        L_v, rules = sound_lipschitz(Z, E, W, min_dist)
+        L_user = None
+    else:  # the paper form: L of f
+        L_v = _lipschitz(Z, Y, min_dist, _noise_halfwidth(W))
+        L_user, rules = None, ("chord",) * n
     short, radius, local_short = held_out_check(
-        Phi, Y, Z, W, lipschitz=lipschitz, L=L_user, min_dist=min_dist, groups=groups
+        Phi,
+        Y,
+        Z,
+        W,
+        lipschitz=lipschitz,
+        L=L_user,
+        min_dist=min_dist,
+        groups=groups,
+        rules=rules if L_user is None and lipschitz == "sound" else None,
     )
     b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
     return RegressionFit(
@@ -546,4 +619,5 @@ def fit_regression(
         radius=max(delta_v, radius),
         sample_lo=readonly(b_lo),
         sample_hi=readonly(b_hi),
+        rules=rules,
     )

@@ -1,0 +1,142 @@
+"""The Lipschitz estimate of the sound fit: noise-net chord maxima as a floor (issue 12, item 7).
+
+`lipschitz_lower_bounds` nets every chord of the noisy residuals of the largest noise
+difference, so given the noise bound no Lipschitz constant of the residual can be
+smaller; `sound_lipschitz` raises the chord estimate of `lipschitz_constants` to it where
+the residual is steeper at short range than far-apart chords show. These tests hold the
+estimator to a brute-force computation and to known functions, and the fitted one-step
+sets to the true successors of fresh transitions with the noise at every corner of W.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.distance import pdist
+
+from tests.datadriven.blackboxes import FAMILY, contains_points
+from zonoreach.datadriven import LiftedReach
+from zonoreach.datadriven.estimates import lipschitz_constants, lipschitz_lower_bounds
+from zonoreach.datadriven.fitting import JUMP_RATIO, LOWER_BOUND_FACTOR, sound_lipschitz
+from zonoreach.datadriven.lifted import feature_matrix
+from zonoreach.sets import Zonotope
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    T=st.integers(2, 60),
+    d=st.integers(1, 3),
+    n=st.integers(1, 3),
+    block=st.integers(1, 70),
+    seed=st.integers(0, 10_000),
+)
+def test_lower_bounds_equal_the_brute_force(T: int, d: int, n: int, block: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    Z = rng.normal(size=(d, T))
+    R = rng.normal(size=(n, T))
+    eta = rng.uniform(0.0, 1.0, n)
+    est = lipschitz_lower_bounds(Z, R, eta, block=block)
+    dz = pdist(Z.T)
+    for i in range(n):
+        net = np.maximum(pdist(R[i][:, None], "cityblock") - eta[i], 0.0) / dz
+        assert est.L[i] == pytest.approx(float(net.max()), rel=1e-12, abs=1e-15)
+        a, b = est.pairs[i]
+        ratio = max(abs(R[i, a] - R[i, b]) - eta[i], 0.0) / np.linalg.norm(Z[:, a] - Z[:, b])
+        assert ratio == pytest.approx(est.L[i], rel=1e-12, abs=1e-15)
+    # Without noise: the plain chord maximum over every distinct pair.
+    plain = lipschitz_lower_bounds(Z, R, 0.0, block=block)
+    np.testing.assert_allclose(plain.L, lipschitz_constants(Z, R, min_dist=0.0).L, rtol=1e-12)
+
+
+def test_lower_bounds_stay_below_the_true_constant() -> None:
+    """A curved residual ``r = a z_0^2`` on [0, 1]^3 (Lipschitz constant 2a) with uniform
+    noise: the noise-net maximum never exceeds 2a, whatever the draws, and it comes close
+    (the steep end is sampled)."""
+    a, eta = 0.05, 2e-3
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        z = rng.uniform(0.0, 1.0, (3, 600))
+        R = a * z[:1] ** 2 + rng.uniform(-eta, eta, (1, 600))
+        lower = lipschitz_lower_bounds(z, R, 2 * eta).L[0]
+        assert 0.7 * 2 * a < lower <= 2 * a
+    with pytest.raises(ValueError, match="noise"):
+        lipschitz_lower_bounds(z, R, -1.0)
+    with pytest.raises(ValueError, match="at least 2"):
+        lipschitz_lower_bounds(z[:, :1], R[:, :1], 0.0)
+
+
+@pytest.mark.parametrize("name", ["lag-unicycle", "correlated-unicycle", "lag-bicycle"])
+def test_sound_lipschitz_on_a_black_box_stays_below_its_noise_free_slopes(name: str) -> None:
+    """The residuals of a fit to a family robot, noisy (the data) and noise-free (the true
+    map at the same regressors): the noise-net maxima of the noisy ones never exceed the
+    chord maxima of the noise-free ones (pair by pair), and where `sound_lipschitz` raises
+    the chord estimate, the noise-free residual is steeper than the chord estimate."""
+    box = FAMILY[name]()
+    data = box.collect(600, rng=0)
+    S = np.zeros((box.n_observed, box.n_observed))
+    S[[0, 1], [0, 1]] = 1.0
+    Z = np.concatenate([data.X_minus[2:], data.U_minus])
+    Phi = feature_matrix(box.features, Z)
+    Y = data.X_plus - S @ data.X_minus
+    M = (Y - box.W.center[:, None]) @ np.linalg.pinv(Phi)
+    E = Y - M @ Phi
+    r = box.f(data.X_minus.T, data.U_minus.T).T - S @ data.X_minus - M @ Phi
+    noise = box.W.interval()
+    lower = lipschitz_lower_bounds(Z, E, noise.hi - noise.lo).L
+    true_slope = lipschitz_constants(Z, r, min_dist=0.0).L
+    assert np.all(lower <= true_slope * (1 + 1e-12))
+    L, rules = sound_lipschitz(Z, E, box.W)
+    chord = lipschitz_constants(Z, E, noise=np.abs(box.W.generators).sum(axis=1)).L
+    assert np.all(L >= chord)
+    raised = np.array([rule == "lower" for rule in rules])
+    assert raised.any()  # the heading coordinates: curved in the turn rate
+    np.testing.assert_allclose(L[raised], LOWER_BOUND_FACTOR * lower[raised])
+    assert np.all(true_slope[raised] > chord[raised])
+
+
+def test_sound_lipschitz_keeps_the_chord_estimate_for_a_hidden_jump() -> None:
+    """A residual that a hidden bit moves by +-0.02 (no function of the regressors), beside
+    a smooth one: its noise-net short-range slopes are far above its chord estimate, which
+    stays; and the held-out halves repeat a given decision."""
+    rng = np.random.default_rng(3)
+    T = 600
+    Z = rng.uniform(-1.0, 1.0, (2, T))
+    eta = 1e-3
+    W = Zonotope.box([0.0, 0.0], [eta, eta])
+    smooth = 0.05 * Z[0] ** 2
+    jumpy = 0.02 * rng.choice([-1.0, 1.0], T) + 0.01 * Z[1]
+    E = np.stack([smooth, jumpy]) + rng.uniform(-eta, eta, (2, T))
+    L, rules = sound_lipschitz(Z, E, W)
+    chord = lipschitz_constants(Z, E, noise=[eta, eta]).L
+    lower = lipschitz_lower_bounds(Z, E, [2 * eta, 2 * eta]).L
+    assert rules[1] == "chord"
+    assert lower[1] > JUMP_RATIO * chord[1] and L[1] == chord[1]
+    assert np.all(L >= chord)
+    L2, rules2 = sound_lipschitz(Z, E, W, rules=("chord", "lower"))
+    assert rules2 == ("chord", "lower")
+    assert L2[0] == chord[0] and L2[1] == pytest.approx(LOWER_BOUND_FACTOR * lower[1])
+
+
+@pytest.mark.parametrize("name", ["lag-unicycle", "lag-bicycle", "correlated-unicycle"])
+def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(name: str) -> None:
+    """R_1 from a point at 800 fresh transitions of the robot (the data's distribution,
+    another seed) holds ``f(x, u) + w`` for every vertex w of W: the bound on the model
+    error holds pointwise, not only on average over the noise. With the chord estimate
+    alone, lag-unicycle's R_1 missed 48 of these 25 600 successors."""
+    box = FAMILY[name]()
+    model = LiftedReach.fit(
+        box.collect(600, rng=0), box.W, features=box.features, invariant_dims=(0, 1)
+    )
+    fresh = box.collect(800, rng=7)
+    signs = np.array(list(itertools.product([-1.0, 1.0], repeat=box.W.n_generators)))
+    corners = box.W.center + signs @ box.W.generators.T
+    for j in range(fresh.n_samples):
+        x, u = fresh.X_minus[:, j], fresh.U_minus[:, j]
+        tube = model.reach(Zonotope.point(x), u[None])
+        assert tube.coverage.covered
+        successors = box.f(x[None], u[None])[0] + corners
+        assert np.all(contains_points(tube.sets[1], successors)), j
