@@ -29,6 +29,16 @@ and a step adds W once (before, the residual box ``box(E) ⊕ (-W)`` and then W 
 the noise three times). The paper form (``L`` of ``f``, not of ``r``) keeps the
 sample's own interval ``[e_j - w_hi, e_j - w_lo]``, which needs no L.
 
+The Lipschitz estimate (`sound_lipschitz`)
+------------------------------------------
+``L_k`` is the chord estimate of `lipschitz_constants` (pairs far enough apart for the
+noise), raised to `LOWER_BOUND_FACTOR` times the noise-net chord maxima of
+`lipschitz_lower_bounds` where those are larger: under (W) no Lipschitz constant of
+``r_k`` is below them, and unlike long chords they see a residual that is steeper at
+short range. Where they exceed the chord estimate more than `JUMP_RATIO` times, the
+residual jumps at short range (a hidden state) and the chord estimate stays; the
+held-out margin carries the jumps.
+
 Finite data (`held_out_check`)
 ------------------------------
 ``L`` and the covering radius are sampled estimates: a maximum over finitely many pairs
