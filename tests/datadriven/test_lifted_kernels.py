@@ -33,11 +33,13 @@ from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 TOL = 1e-12
 
 
-def _close(a: np.ndarray, b: np.ndarray, what: str) -> None:
-    """Assert |a - b| <= 1e-12 entrywise, and <= 1e-12 |b| where |b| >= 1 (same shape)."""
+def _close(a: np.ndarray, b: np.ndarray, what: str, scale: Any = None) -> None:
+    """Assert |a - b| <= 1e-12 entrywise, and <= 1e-12 |b| where |b| >= 1 (same shape);
+    ``scale`` (broadcast to b) replaces |b| where it is larger."""
     assert a.shape == b.shape, f"{what}: shapes {a.shape} != {b.shape}"
     err = np.abs(a - b)
-    assert np.all(err <= TOL * np.maximum(1.0, np.abs(b))), f"{what}: max error {err.max()}"
+    ref = np.abs(b) if scale is None else np.maximum(np.abs(b), scale)
+    assert np.all(err <= TOL * np.maximum(1.0, ref)), f"{what}: max error {err.max()}"
 
 
 def _assert_same(fast: Any, ref: Any) -> None:
@@ -46,7 +48,11 @@ def _assert_same(fast: Any, ref: Any) -> None:
         _close(A.center, B.center, f"center {k}")
         _close(A.generators, B.generators, f"generators {k}")
     _close(fast.centers, ref.centers, "centers")
-    _close(fast.jacobians, ref.jacobians, "jacobians")
+    # A Jacobian entry is a sum over the chain rule: relative to its matrix's largest entry
+    # (on sets that blow up, an entry of 0.2 beside entries of 1e52 carries their rounding).
+    J = ref.jacobians
+    scale = np.abs(J).max(axis=(1, 2), keepdims=True) if J.size else None
+    _close(fast.jacobians, J, "jacobians", scale)
     _close(fast.plan, ref.plan, "plan")
     cf, cr = fast.coverage, ref.coverage
     _close(cf.radius, cr.radius, "coverage radius")
