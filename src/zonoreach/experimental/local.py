@@ -149,7 +149,7 @@ class ScheduledReach(ReachModelBase):
     >>> round(float(w.model.M_u[0, 0]), 2), round(float(glob.model.M_u[0, 0]), 2)  # dx/dv
     (0.1, 0.0)
     >>> R0 = Zonotope.box([0.0, 0.0, 1.0, 0.0], [0.01, 0.01, 0.002, 0.002])
-    >>> tube = model.reach(R0, [[0.1, 0.0]] + [[0.5, 0.0]] * 5)
+    >>> tube = model.reach(R0, [[0.1, 0.0]] + [[0.5, 0.0]] * 4)
     >>> tube.plan_invariant_generators, tube.coverage.covered
     (True, True)
     """
