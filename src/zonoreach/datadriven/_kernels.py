@@ -63,6 +63,17 @@ DONE = -1
 
 # ---------------------------------------------------------------------- one step
 @_njit
+def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
+    """Squared distance from ``centre`` to sample ``points[:, i]``, summed in order."""
+    diff = points[0, i] - centre[0]
+    s = diff * diff
+    for k in range(1, centre.shape[0]):
+        diff = points[k, i] - centre[k]
+        s += diff * diff
+    return s
+
+
+@_njit
 def _nearest_sq(
     points: np.ndarray,
     near: np.ndarray,
@@ -71,10 +82,13 @@ def _nearest_sq(
     stop: int,
     step: int,
     low: float,
-) -> float:
+    arg: int,
+    floor: float,
+) -> tuple[float, int]:
     """Smallest squared distance from ``centre`` to ``points[:, near[start:stop:step]]``
-    if below ``low`` (else ``low``), scanning the samples (sorted by their first
-    coordinate) outwards and stopping once the first term alone reaches it."""
+    and its sample if below ``low`` (else ``low``, ``arg``), scanning the samples (sorted
+    by their first coordinate) outwards and stopping once the first term alone reaches
+    it, or once it is at most ``floor`` (the caller needs no smaller value then)."""
     d = centre.shape[0]
     for t in range(start, stop, step):
         i = near[t]
@@ -86,8 +100,10 @@ def _nearest_sq(
             diff = points[k, i] - centre[k]
             s += diff * diff
         if s < low:
-            low = s
-    return low
+            low, arg = s, i
+            if low <= floor:
+                break
+    return low, arg
 
 
 @_njit
@@ -161,24 +177,33 @@ def _covering(
     # stops once the first term alone reaches the nearest squared distance found: the
     # rounded partial sums only grow, so the skipped samples cannot be nearer and the
     # minimum is that of the full scan, bit for bit.
+    #
+    # Only the maximum over the cells is needed: a cell with a sample within the largest
+    # nearest distance found so far (``best``) cannot raise it, so its scan stops at the
+    # first such sample, and the nearest sample of the previous cell (``hint``, a
+    # neighbour on the grid) is tried first. The maximum is the same value.
     idx = np.zeros(d, dtype=np.int64)
     centre = np.empty(d)
     best = -np.inf
+    hint = -1
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
-        c0 = centre[0]
-        a, b = 0, nn
-        while a < b:  # first near sample with x0 >= c0
-            h = (a + b) // 2
-            if points[0, near[h]] < c0:
-                a = h + 1
-            else:
-                b = h
-        low = _nearest_sq(points, near, centre, a, nn, 1, np.inf)  # outwards, up
-        low = _nearest_sq(points, near, centre, a - 1, -1, -1, low)  # and down
-        if low > best:
-            best = low
+        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
+            c0 = centre[0]
+            a, b = 0, nn
+            while a < b:  # first near sample with x0 >= c0
+                h = (a + b) // 2
+                if points[0, near[h]] < c0:
+                    a = h + 1
+                else:
+                    b = h
+            low, arg = _nearest_sq(points, near, centre, a, nn, 1, np.inf, -1, best)  # up
+            if low > best:
+                low, arg = _nearest_sq(points, near, centre, a - 1, -1, -1, low, arg, best)
+            hint = arg
+            if low > best:
+                best = low
         k = d - 1
         while k >= 0:  # next multi-index
             idx[k] += 1
