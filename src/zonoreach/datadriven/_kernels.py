@@ -59,6 +59,85 @@ RESIDUAL_SLACK = 1.0 + 1e-9
 
 #: `reach_steps` status: all steps done.
 DONE = -1
+#: `reach_steps` status: the plan holds a number that is not finite (nothing computed).
+BAD_PLAN = -2
+
+#: The scalars at the head of `reach_steps`'s ``ints`` (the packed layout follows).
+HEAD = 12
+#: The float arrays packed into ``fconst`` (`pack`), in this order, and their indices.
+FLOATS = (
+    "floats",
+    "Gu",
+    "keep",
+    "M",
+    "offset",
+    "WZ",
+    "box_base",
+    "eps_factor",
+    "hedge_rest",
+    "points",
+    "minus_2pt",
+    "sq_norms",
+    "hw",
+    "reg_lo",
+    "reg_hi",
+    "gap",
+    "res_lo",
+    "res_hi",
+    "res_margin",
+)
+F_FLOATS, F_GU, F_KEEP, F_M, F_OFFSET, F_WZ, F_BOX_BASE, F_EPS_FACTOR = range(8)
+F_HEDGE_REST, F_POINTS, F_MINUS_2PT, F_SQ_NORMS, F_HW, F_REG_LO, F_REG_HI = range(8, 15)
+F_GAP, F_RES_LO, F_RES_HI, F_RES_MARGIN = range(15, 19)
+N_FLOATS = len(FLOATS)
+#: The int arrays packed into ``iconst``, in this order, and their indices.
+INTS = (
+    "rest_idx",
+    "plain_local",
+    "plain_state",
+    "unit_local",
+    "unit_state",
+    "deg",
+    "fac",
+    "multi",
+    "wz_count",
+    "grad_k",
+    "grad_l",
+    "grad_others",
+)
+I_REST_IDX, I_PLAIN_LOCAL, I_PLAIN_STATE, I_UNIT_LOCAL, I_UNIT_STATE, I_DEG = range(6)
+I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS = range(6, 12)
+
+
+def pack(
+    scalars: Any, floats: dict[str, Any], ints: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``(ints, fconst, iconst)``: the arguments of `reach_steps` for a model.
+
+    ``scalars`` are the `HEAD` integers; ``floats`` and ``ints`` map the names of
+    `FLOATS` and `INTS` to arrays (1-D or 2-D), stored one after the other in C order
+    into ``fconst`` (float64) and ``iconst`` (int64), with their (offset, rows, cols)
+    appended to ``ints`` (one argument per buffer: a compiled call costs per argument).
+    """
+    if len(scalars) != HEAD or set(floats) != set(FLOATS) or set(ints) != set(INTS):
+        raise ValueError("pack needs the HEAD scalars and every array of FLOATS and INTS")
+    layout = list(scalars)
+    parts: list[list[np.ndarray]] = [[], []]
+    for which, (names, given, dtype) in enumerate(
+        ((FLOATS, floats, np.float64), (INTS, ints, np.int64))
+    ):
+        offset = 0
+        for name in names:
+            a = np.asarray(given[name], dtype=dtype)
+            if a.ndim not in (1, 2):
+                raise ValueError(f"pack: {name} must be 1-D or 2-D, got shape {a.shape}")
+            rows, cols = (a.shape[0], 1) if a.ndim == 1 else a.shape
+            layout += [offset, rows, cols]
+            parts[which].append(a.ravel())
+            offset += a.size
+    fconst = np.ascontiguousarray(np.concatenate(parts[0]), dtype=np.float64)
+    iconst = np.ascontiguousarray(np.concatenate(parts[1]), dtype=np.int64)
+    return np.array(layout, dtype=np.int64), fconst, iconst
 
 
 # ---------------------------------------------------------------------- one step
@@ -116,14 +195,23 @@ def _covering(
     minus_2pt: np.ndarray,
     sq_norms: np.ndarray,
     slack0: float,
+    fw: np.ndarray,
+    iw: np.ndarray,
 ) -> float:
-    """`_Covering.__call__` (brute force, screened around the box centre); NaN if not finite."""
+    """`_Covering.__call__` (brute force, screened around the box centre); NaN if not finite.
+
+    ``fw`` (>= 4 d + T) and ``iw`` (>= 2 d + T) are work space.
+    """
     d = lo.shape[0]
-    width = np.empty(d)
+    T = points.shape[1]
+    width, cell, step, centre = fw[:d], fw[d : 2 * d], fw[2 * d : 3 * d], fw[3 * d : 4 * d]
+    sq_q = fw[4 * d : 4 * d + T]
+    counts, idx, near = iw[:d], iw[d : 2 * d], iw[2 * d : 2 * d + T]
     for k in range(d):
         width[k] = hi[k] - lo[k]
-    counts = np.ones(d, dtype=np.int64)
-    cell = width.copy()
+        cell[k] = width[k]
+        counts[k] = 1
+        idx[k] = 0
     total = 1
     while True:  # `_grid_counts_list`: the first widest cell is split while budget allows
         k = 0
@@ -140,7 +228,6 @@ def _covering(
         counts[k] = ck + 1
         cell[k] = width[k] / (ck + 1)
         total = grown
-    step = np.empty(d)
     sq = 0.0
     wsq = 0.0
     q_sq = 0.0
@@ -150,9 +237,7 @@ def _covering(
         wsq += width[k] * width[k]
         q_sq += z0[k] * z0[k]
     half = 0.5 * math.sqrt(sq)
-    T = points.shape[1]
     slack = slack0 + 1e-12 * q_sq
-    sq_q = np.empty(T)
     smallest = np.inf
     for i in range(T):
         s = sq_norms[i]
@@ -166,7 +251,6 @@ def _covering(
     if not math.isfinite(reach):
         return math.nan
     limit = reach * reach * (1.0 + 1e-12) - q_sq + slack
-    near = np.empty(T, dtype=np.int64)
     nn = 0
     for i in range(T):
         if sq_q[i] <= limit:
@@ -182,8 +266,6 @@ def _covering(
     # nearest distance found so far (``best``) cannot raise it, so its scan stops at the
     # first such sample, and the nearest sample of the previous cell (``hint``, a
     # neighbour on the grid) is tried first. The maximum is the same value.
-    idx = np.zeros(d, dtype=np.int64)
-    centre = np.empty(d)
     best = -np.inf
     hint = -1
     for _cell in range(total):
@@ -353,20 +435,25 @@ def _enclose(
     deg: np.ndarray,
     fac: np.ndarray,
     multi: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`_FeaturePlan.enclose`: centre (p,), generators (p, q), remainders of ``multi``."""
+    phi0: np.ndarray,
+    Gphi: np.ndarray,
+    rem: np.ndarray,
+    A: np.ndarray,
+    support: np.ndarray,
+) -> None:
+    """`_FeaturePlan.enclose`: write the centre ``phi0`` (p,), generators ``Gphi`` (p, q)
+    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q) are work space."""
     p, q = deg.shape[0], Gz.shape[1]
-    phi0 = np.ones(p)
-    Gphi = np.zeros((p, q))
+    for k in range(p):
+        phi0[k] = 1.0
+        for t in range(q):
+            Gphi[k, t] = 0.0
     for k in range(p):
         if deg[k] == 1:
             i = fac[k, 0]
             phi0[k] = z0[i]
             for t in range(q):
                 Gphi[k, t] = Gz[i, t]
-    rem = np.zeros(multi.shape[0])
-    A = np.empty(q)
-    support = np.empty(q, dtype=np.int64)
     for mm in range(multi.shape[0]):
         k = multi[mm]
         i = fac[k, 0]
@@ -421,38 +508,49 @@ def _enclose(
         for t in range(q):
             Gphi[k, t] = A[t]
         rem[mm] = ra
-    return phi0, Gphi, rem
 
 
 @_njit
-def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndarray) -> int:
+def _finish(
+    Gn: np.ndarray,
+    ncols: int,
+    max_gens: int,
+    n_keep: int,
+    out: np.ndarray,
+    fw: np.ndarray,
+    iw: np.ndarray,
+) -> int:
     """`_Engine._finish` (girard) of ``Gn[:, :ncols]``; returns g (-1 if not finite).
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= 2 ncols + n) are work space.
     """
     n = Gn.shape[0]
-    rad = np.zeros(n)
-    keep = np.zeros(ncols, dtype=np.bool_)
+    rad, r = fw[:n], fw[n : 2 * n]
+    keep, order = iw[:ncols], iw[ncols : 2 * ncols + n]
     nk = 0
+    for i in range(n):
+        rad[i] = 0.0
     for j in range(ncols):
+        kj = 0
         for i in range(n):
             a = abs(Gn[i, j])
             if a >= TINY:
-                keep[j] = True
+                kj = 1
             else:
                 rad[i] += a
-        if keep[j]:
-            nk += 1
+        keep[j] = kj
+        nk += kj
+    nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
             return -1
-    nbox = 0
-    for i in range(n):
         if rad[i] > 0.0:
             nbox += 1
     p = nk + nbox
-    G = np.empty((n, p))
+    # The swept generators, straight into ``out`` when no reduction follows.
+    G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
     c = 0
     for j in range(ncols):
         if keep[j]:
@@ -466,7 +564,7 @@ def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndar
                 G[row, c] = 0.0
             G[i, c] = max(rad[i], TINY)
             c += 1
-    radii = np.zeros(n)
+    radii = out[n * max_gens : n * max_gens + n]
     for i in range(n):
         s = 0.0
         for j in range(p):
@@ -475,12 +573,8 @@ def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndar
         if not math.isfinite(s):
             return -1
     if p <= max_gens:
-        for i in range(n):
-            for j in range(p):
-                out[i * p + j] = G[i, j]
-            out[n * max_gens + i] = radii[i]
         return p
-    score = np.empty(p)
+    score = fw[2 * n + n * p : 2 * n + n * p + p]
     for j in range(p):
         s = 0.0
         big = 0.0
@@ -490,9 +584,16 @@ def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndar
             if a > big:
                 big = a
         score[j] = s - big
-    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
+    for x in range(p):  # a stable argsort (insertion), as the reference's
+        key = score[x]
+        y = x
+        while y > 0 and score[order[y - 1]] > key:
+            order[y] = order[y - 1]
+            y -= 1
+        order[y] = x
     cut = p - n_keep
-    r = np.zeros(n)
+    for i in range(n):
+        r[i] = 0.0
     for x in range(cut):
         j = order[x]
         for i in range(n):
@@ -512,8 +613,6 @@ def _finish(Gn: np.ndarray, ncols: int, max_gens: int, n_keep: int, out: np.ndar
                 out[row * g + c] = 0.0
             out[i * g + c] = r[i]
             c += 1
-    for i in range(n):
-        out[n * max_gens + i] = radii[i]
     return g
 
 
@@ -625,8 +724,9 @@ def _residual_hull(
     res_margin: np.ndarray,
     mid: np.ndarray,
     half: np.ndarray,
+    fw: np.ndarray,
 ) -> None:
-    """Write midpoint and half-widths of the step's residual box.
+    """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work).
 
     `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
     ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
@@ -641,8 +741,10 @@ def _residual_hull(
     reach = math.sqrt(limit) * (1.0 + 1e-9)
     start = np.searchsorted(points[0], lo[0] - reach)
     stop = np.searchsorted(points[0], hi[0] + reach, side="right")
-    b_lo = np.full(n, np.inf)
-    b_hi = np.full(n, -np.inf)
+    b_lo, b_hi = fw[:n], fw[n : 2 * n]
+    for i in range(n):
+        b_lo[i] = np.inf
+        b_hi[i] = -np.inf
     found = False
     for t in range(start, stop):
         s = 0.0
@@ -677,33 +779,28 @@ def _residual_hull(
 
 
 @_njit
+def _vec(buf: np.ndarray, ints: np.ndarray, k: int) -> np.ndarray:
+    """The 1-D array ``k`` of the packed ``buf`` (see `pack`): a view."""
+    o = ints[HEAD + 3 * k]
+    return buf[o : o + ints[HEAD + 3 * k + 1]]
+
+
+@_njit
+def _mat(buf: np.ndarray, ints: np.ndarray, k: int) -> np.ndarray:
+    """The 2-D array ``k`` of the packed ``buf`` (see `pack`): a C-contiguous view."""
+    o, rows, cols = ints[HEAD + 3 * k], ints[HEAD + 3 * k + 1], ints[HEAD + 3 * k + 2]
+    return buf[o : o + rows * cols].reshape(rows, cols)
+
+
+@_njit
 def reach_steps(
     j0: int,
     P: np.ndarray,
     c_in: np.ndarray,
     G_in: np.ndarray,
     ints: np.ndarray,
-    floats: np.ndarray,
-    rest_idx: np.ndarray,
-    keep: np.ndarray,
-    plain_local: np.ndarray,
-    plain_state: np.ndarray,
-    unit_local: np.ndarray,
-    unit_state: np.ndarray,
-    Gu: np.ndarray,
-    deg: np.ndarray,
-    fac: np.ndarray,
-    multi: np.ndarray,
-    M: np.ndarray,
-    offset: np.ndarray,
-    WZ: np.ndarray,
-    wz_count: np.ndarray,
-    box_base: np.ndarray,
-    eps_factor: np.ndarray,
-    hedge_rest: np.ndarray,
-    points: np.ndarray,
-    minus_2pt: np.ndarray,
-    sq_norms: np.ndarray,
+    fconst: np.ndarray,
+    iconst: np.ndarray,
     C: np.ndarray,
     radii: np.ndarray,
     gflat: np.ndarray,
@@ -711,34 +808,28 @@ def reach_steps(
     Z: np.ndarray,
     norms: np.ndarray,
     cover: np.ndarray,
-    grad_k: np.ndarray,
-    grad_l: np.ndarray,
-    grad_others: np.ndarray,
     J: np.ndarray,
-    hw: np.ndarray,
-    reg_lo: np.ndarray,
-    reg_hi: np.ndarray,
-    gap: np.ndarray,
-    excess: np.ndarray,
-    inputs: np.ndarray,
-    res_lo: np.ndarray,
-    res_hi: np.ndarray,
-    res_margin: np.ndarray,
+    cov_out: np.ndarray,
 ) -> int:
     """Run the steps ``j0 ..`` of the recursion from ``<c_in, G_in>`` (the set of step j0).
 
-    ``ints`` = (n, nr, d, m, mu, nu, max_gens, n_keep, local_delta, max_cells, has_hedge,
-    local_residual), ``floats`` = (delta, hedge_unit, slack). With ``local_residual``,
-    ``res_lo``, ``res_hi`` (n, T) are the samples' residual bounds (in the order of
-    ``points``) and ``res_margin`` (3, n) the local held-out margin and the global bound
-    (lo, hi): each step adds the midpoint and the half-widths of `_residual_hull`.
-    Step j writes ``C[j+1]``, ``radii[j+1]``,
-    ``gcount[j+1]`` (its generators: ``gflat[j, : n * gcount[j+1]]`` in C order, shape
-    (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``; from ``j0 = 0`` also ``C[0]``
-    and ``radii[0]``. Returns the index of the first step the kernel leaves to the
-    reference (nothing of it written), or `DONE` after the last step, having then written
-    the Jacobians of all steps into J (`jacobians`) and, for N >= 1, the coverage into
-    ``excess`` and ``inputs`` (`coverage`).
+    The model's step-independent data are packed by `pack`: ``ints`` = (n, nr, d, m, mu,
+    nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual) then the
+    layout of the arrays `FLOATS` in ``fconst`` and `INTS` in ``iconst``; ``floats`` =
+    (delta, hedge_unit, slack). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
+    are the samples' residual bounds (in the order of ``points``) and ``res_margin`` (3,
+    n) the local held-out margin and the global bound (lo, hi): each step adds the
+    midpoint and the half-widths of `_residual_hull`.
+
+    From ``j0 = 0`` the plan P (N, m) is first checked to be finite (else `BAD_PLAN`,
+    nothing written), then ``C[0]``, ``radii[0]`` and ``gcount[0] = 0`` are written;
+    every call writes the padding column ``Z[:, d] = 1``. Step j writes ``C[j+1]``,
+    ``radii[j+1]``, ``gcount[j+1]`` (its generators: ``gflat[j, : n * gcount[j+1]]`` in
+    C order, shape (n, g)), ``Z[j, :d]``, ``norms[j]`` and ``cover[j]``. Returns the
+    index of the first step the kernel leaves to the reference (nothing of it written),
+    or `DONE` after the last step, having then written the Jacobians of all steps into
+    J (`jacobians`; J must hold zeros where no Jacobian is written) and, for N >= 1, the
+    coverage's ``excess`` (d,) and ``input_excess`` (m,) into ``cov_out`` (`coverage`).
     """
     n, nr, d, m, mu, nu = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
     max_gens, n_keep, local_delta, max_cells, has_hedge = (
@@ -749,17 +840,44 @@ def reach_steps(
         ints[10],
     )
     local_res = ints[11]
+    floats = _vec(fconst, ints, F_FLOATS)
     delta, hedge_unit, slack = floats[0], floats[1], floats[2]
+    Gu, keep, M = _mat(fconst, ints, F_GU), _vec(fconst, ints, F_KEEP), _mat(fconst, ints, F_M)
+    offset, WZ = _vec(fconst, ints, F_OFFSET), _mat(fconst, ints, F_WZ)
+    box_base, eps_factor = _vec(fconst, ints, F_BOX_BASE), _vec(fconst, ints, F_EPS_FACTOR)
+    hedge_rest = _vec(fconst, ints, F_HEDGE_REST)
+    points, minus_2pt = _mat(fconst, ints, F_POINTS), _mat(fconst, ints, F_MINUS_2PT)
+    sq_norms = _vec(fconst, ints, F_SQ_NORMS)
+    res_lo, res_hi = _mat(fconst, ints, F_RES_LO), _mat(fconst, ints, F_RES_HI)
+    res_margin = _mat(fconst, ints, F_RES_MARGIN)
+    io = N_FLOATS
+    rest_idx, plain_local = (
+        _vec(iconst, ints, io + I_REST_IDX),
+        _vec(iconst, ints, io + I_PLAIN_LOCAL),
+    )
+    plain_state = _vec(iconst, ints, io + I_PLAIN_STATE)
+    unit_local, unit_state = (
+        _vec(iconst, ints, io + I_UNIT_LOCAL),
+        _vec(iconst, ints, io + I_UNIT_STATE),
+    )
+    deg, fac = _vec(iconst, ints, io + I_DEG), _mat(iconst, ints, io + I_FAC)
+    multi, wz_count = _vec(iconst, ints, io + I_MULTI), _vec(iconst, ints, io + I_WZ_COUNT)
     N = P.shape[0]
     p = deg.shape[0]
     n_multi = multi.shape[0]
     w = WZ.shape[1]
+    T = points.shape[1]
+    if j0 == 0:
+        for j in range(N):
+            for i in range(m):
+                if not math.isfinite(P[j, i]):
+                    return BAD_PLAN
     n_single = 0
     for t in range(w):
         if wz_count[t] == 1:
             n_single += 1
     c = c_in.copy()
-    G = G_in.copy()
+    G = G_in
     if j0 == 0:
         for i in range(n):
             s = 0.0
@@ -767,6 +885,12 @@ def reach_steps(
                 s += abs(G[i, x])
             C[0, i] = c[i]
             radii[0, i] = s
+        gcount[0] = 0
+    for j in range(N):  # (rows the reference wrote have their [:d] only)
+        Z[j, d] = 1.0
+    # Work space of all steps (a step has at most max(g_0, max_gens) state generators).
+    q_max = max(G_in.shape[1], max_gens) + mu + nu
+    cols_max = q_max + n_multi + w + n + 1
     z0 = np.empty(d)
     s_z = np.empty(d)
     lo = np.empty(d)
@@ -775,10 +899,18 @@ def reach_steps(
     cn = np.empty(n)
     mid = np.zeros(n)
     zl = np.zeros(n)
+    Gz_buf = np.empty(d * q_max)
+    Gn_buf = np.empty(n * cols_max)
+    phi0 = np.empty(p)
+    Gphi_buf = np.empty(p * q_max)
+    rem = np.empty(n_multi)
+    f_work = np.empty(max(q_max, 4 * d + T, 2 * n + (n + 1) * (cols_max + n)))
+    i_work = np.empty(max(q_max, 2 * d + T, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
-        Gz = np.zeros((d, q))
+        Gz = Gz_buf[: d * q].reshape(d, q)
+        Gz[:] = 0.0
         for t in range(plain_local.shape[0]):
             for x in range(g):
                 Gz[plain_local[t], x] = G[plain_state[t], x]
@@ -869,13 +1001,14 @@ def reach_steps(
                 finite = False
         if not finite:
             return j
-        phi0, Gphi, rem = _enclose(z0, Gz, s_z, deg, fac, multi)
-        cov = _covering(z0, lo, hi, max_cells, points, minus_2pt, sq_norms, slack)
+        Gphi = Gphi_buf[: p * q].reshape(p, q)
+        _enclose(z0, Gz, s_z, deg, fac, multi, phi0, Gphi, rem, f_work, i_work)
+        cov = _covering(z0, lo, hi, max_cells, points, minus_2pt, sq_norms, slack, f_work, i_work)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
         if local_res:
-            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl)
+            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work)
         # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
         # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
@@ -894,7 +1027,8 @@ def reach_steps(
             if eps[i] != 0.0:
                 n_axis += 1
         # Columns: lin (q), M_multi rem (n_multi), boxes (<= w + n), disc (1).
-        Gn = np.zeros((n, q + n_multi + w + n + 1))
+        Gn = Gn_buf[: n * (q + n_multi + w + n + 1)].reshape(n, q + n_multi + w + n + 1)
+        Gn[:] = 0.0
         for i in range(n):
             for x in range(q):
                 s = 0.0
@@ -950,10 +1084,10 @@ def reach_steps(
             if not math.isfinite(cn[i]):
                 return j
         out = gflat[j]
-        gnew = _finish(Gn, col, max_gens, n_keep, out)
+        gnew = _finish(Gn, col, max_gens, n_keep, out, f_work, i_work)
         if gnew < 0:
             return j
-        G = out[: n * gnew].copy().reshape(n, gnew)
+        G = out[: n * gnew].reshape(n, gnew)  # gflat[j] is not written again
         for i in range(n):
             c[i] = cn[i]
             C[j + 1, i] = cn[i]
@@ -966,8 +1100,13 @@ def reach_steps(
             Z[j, unit_local[1]] = hn1
         norms[j] = rho_c
         cover[j] = cov
+    grad_k, grad_l = _vec(iconst, ints, io + I_GRAD_K), _vec(iconst, ints, io + I_GRAD_L)
+    grad_others = _mat(iconst, ints, io + I_GRAD_OTHERS)
     jacobians(Z, norms, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
     if N:
+        hw, gap = _vec(fconst, ints, F_HW), _vec(fconst, ints, F_GAP)
+        reg_lo, reg_hi = _vec(fconst, ints, F_REG_LO), _vec(fconst, ints, F_REG_HI)
+        excess, inputs = cov_out[:d], cov_out[d : d + m]
         coverage(C, radii, P, rest_idx, hw, reg_lo, reg_hi, gap, excess, inputs)
     return DONE
 
@@ -984,39 +1123,53 @@ def _warm_up() -> None:
     """
     f64, i64 = np.float64, np.int64
     # n = 1 state (a regressor), m = 1 input, features 1, x, u, x u.
-    ints = np.array([1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1], dtype=i64)
-    floats = np.array([0.1, 0.0, 1e-12], dtype=f64)
-    deg = np.array([0, 1, 1, 2], dtype=i64)
-    fac = np.array([[0, 0], [0, 0], [1, 0], [0, 1]], dtype=i64)
+    scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1]
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
+    floats = {
+        "floats": [0.1, 0.0, 1e-12],
+        "Gu": [[0.01]],
+        "keep": np.zeros(1),
+        "M": [[0.0, 1.0, 0.0, 0.1]],
+        "offset": np.zeros(1),
+        "WZ": [[1e-3, 1e-3]],
+        "box_base": [2e-3],
+        "eps_factor": [0.1],
+        "hedge_rest": np.zeros(1),
+        "points": points,
+        "minus_2pt": -2.0 * points.T,
+        "sq_norms": np.einsum("ij,ij->j", points, points),
+        "hw": [0.01],
+        "reg_lo": [-1.0, -1.0],
+        "reg_hi": [1.0, 1.0],
+        "gap": np.zeros(1),
+        "res_lo": np.full((1, 5), -1e-3),
+        "res_hi": np.full((1, 5), 1e-3),
+        "res_margin": [[0.0], [-2e-3], [2e-3]],
+    }
     empty_i = np.zeros(0, dtype=i64)
+    ints = {
+        "rest_idx": [0],
+        "plain_local": [0],
+        "plain_state": [0],
+        "unit_local": empty_i,
+        "unit_state": empty_i,
+        "deg": [0, 1, 1, 2],
+        "fac": [[0, 0], [0, 0], [1, 0], [0, 1]],
+        "multi": [3],
+        "wz_count": [1, 1],
+        "grad_k": [1, 2, 3, 3],
+        "grad_l": [0, 1, 0, 1],
+        "grad_others": [[2], [2], [1], [0]],
+    }
+    head, fconst, iconst = pack(scalars, floats, ints)
     status = reach_steps(
         0,
         np.full((2, 1), 0.5),
         np.array([0.5]),
         np.array([[0.05]]),
-        ints,
-        floats,
-        np.array([0], dtype=i64),
-        np.zeros(1),
-        np.array([0], dtype=i64),
-        np.array([0], dtype=i64),
-        empty_i,
-        empty_i,
-        np.array([[0.01]]),
-        deg,
-        fac,
-        np.array([3], dtype=i64),
-        np.array([[0.0, 1.0, 0.0, 0.1]]),
-        np.zeros(1),
-        np.array([[1e-3, 1e-3]]),
-        np.array([1, 1], dtype=i64),
-        np.array([2e-3]),
-        np.array([0.1]),
-        np.zeros(1),
-        points,
-        np.ascontiguousarray(-2.0 * points.T),
-        np.einsum("ij,ij->j", points, points),
+        head,
+        fconst,
+        iconst,
         np.empty((3, 1)),
         np.empty((3, 1)),
         np.empty((2, 21)),
@@ -1024,19 +1177,8 @@ def _warm_up() -> None:
         np.ones((2, 3)),
         np.ones(2),
         np.empty(2),
-        np.array([1, 2, 3, 3], dtype=i64),
-        np.array([0, 1, 0, 1], dtype=i64),
-        np.array([[2], [2], [1], [0]], dtype=i64),
         np.zeros((3, 2, 1, 1)),
-        np.array([0.01]),
-        np.array([-1.0, -1.0]),
-        np.array([1.0, 1.0]),
-        np.zeros(1),
-        np.zeros(2),
-        np.zeros(1),
-        np.full((1, 5), -1e-3),
-        np.full((1, 5), 1e-3),
-        np.array([[0.0], [-2e-3], [2e-3]]),
+        np.zeros(3, dtype=f64),
     )
     if status != DONE:
         raise RuntimeError(f"the warm-up stopped at step {status}")

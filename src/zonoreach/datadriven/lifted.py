@@ -1153,6 +1153,9 @@ class _Engine:
 BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy")
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _contiguous(a: Any, dtype: Any = float) -> NDArray[Any]:
     """Return a writable C-contiguous copy of ``a`` (the kernels' argument types)."""
     return np.array(a, dtype=dtype, order="C", copy=True)
@@ -1162,12 +1165,12 @@ class _Kernel:
     """The arguments of the compiled kernels (`zonoreach.datadriven._kernels`) for a model.
 
     Built once per model from its `_Engine` (the same step-independent data as the NumPy
-    path); `run` computes the steps of `LiftedReach.reach`, handing a step the kernel
-    does not handle (see `_kernels.reach_steps`) to `_Engine.step`.
+    path, packed into three arrays by `_kernels.pack`); `reach` computes the steps of
+    `LiftedReach.reach`, handing a step the kernel does not handle (see
+    `_kernels.reach_steps`) to `_Engine.step`.
     """
 
     def __init__(self, engine: _Engine, model: LiftedReach) -> None:
-        i64 = np.int64
         n, fp = engine.n, engine.features
         rest = list(model.regressor_dims)
         unit = [rest.index(i) for i in model.unit_dims]
@@ -1176,103 +1179,102 @@ class _Kernel:
         self.max_gens = engine.max_gens
         self.row = n * engine.max_gens + n  # generators (n, <= max_gens), then radii
         hedge = engine.hedge is not None
-        self.ints = np.array(
-            [
-                n,
-                engine.nr,
-                engine.d,
-                engine.m,
-                engine.mu,
-                engine.nu,
-                engine.max_gens,
-                engine.n_keep,
-                int(bool(engine.local_delta)),
-                engine.max_cells,
-                int(hedge),
-                int(engine.local_residual),
-            ],
-            dtype=i64,
-        )
-        self.floats = np.array(
-            [
+        scalars = [
+            n,
+            engine.nr,
+            engine.d,
+            engine.m,
+            engine.mu,
+            engine.nu,
+            engine.max_gens,
+            engine.n_keep,
+            int(bool(engine.local_delta)),
+            engine.max_cells,
+            int(hedge),
+            int(engine.local_residual),
+        ]
+        feats = model.features
+        width = max(max((len(f) for f in feats), default=1), 1)
+        # Samples sorted by their first coordinate (the kernel's nearest-sample scan).
+        order = np.argsort(engine.covering.points[0], kind="stable")
+        if engine.local_residual:  # the samples' residual bounds, in the same order
+            res_lo, res_hi = engine.sample_lo[:, order], engine.sample_hi[:, order]
+            res_margin = np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
+        else:
+            res_lo = res_hi = np.zeros((n, 0))
+            res_margin = np.zeros((3, n))
+        floats = {
+            "floats": [
                 float(engine.delta),
                 engine.hedge_unit if hedge else 0.0,
                 engine.covering.slack,
-            ]
-        )
-        self.rest_idx = _contiguous(rest, i64)
-        self.keep = _contiguous(engine.keep)
-        self.plain_local = _contiguous(plain, i64)
-        self.plain_state = _contiguous([rest[k] for k in plain], i64)
-        self.unit_local = _contiguous(unit, i64)
-        self.unit_state = _contiguous(list(model.unit_dims), i64)
-        self.Gu = _contiguous(engine.Gu)
-        feats = model.features
-        width = max(max((len(f) for f in feats), default=1), 1)
-        self.deg = _contiguous([len(f) for f in feats], i64)
-        self.fac = _contiguous([list(f) + [0] * (width - len(f)) for f in feats], i64)
-        self.multi = _contiguous(fp.multi, i64)
-        self.M = _contiguous(engine.M)
-        self.offset = _contiguous(engine.offset)
-        self.WZ = _contiguous(engine.WZ)
-        self.wz_count = _contiguous((engine.WZ != 0).sum(axis=0), i64)
-        self.box_base = _contiguous(engine.box_base)
-        self.eps_factor = _contiguous(engine.eps_factor)
-        self.hedge_rest = _contiguous(engine.hedge_rest if hedge else np.zeros(n))
-        # Samples sorted by their first coordinate (the kernel's nearest-sample scan).
-        order = np.argsort(engine.covering.points[0], kind="stable")
-        self.points = _contiguous(engine.covering.points[:, order])
-        self.minus_2pt = _contiguous(engine.covering.minus_2pt[order])
-        self.sq_norms = _contiguous(engine.covering.sq_norms[order])
-        if engine.local_residual:  # the samples' residual bounds, in the same order
-            self.res_lo = _contiguous(engine.sample_lo[:, order])
-            self.res_hi = _contiguous(engine.sample_hi[:, order])
-            self.res_margin = _contiguous(
-                np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
-            )
-        else:
-            self.res_lo = self.res_hi = np.zeros((n, 0))
-            self.res_margin = np.zeros((3, n))
-        self.grad_k = _contiguous(fp.grad_k, i64)
-        self.grad_l = _contiguous(fp.grad_l, i64)
-        self.grad_others = _contiguous(fp.grad_others, i64)
-        # Coverage (`tube_coverage` without unit_dims, as `_Engine.coverage`).
-        self.hw = _contiguous(engine.hw)
-        self.reg_lo = _contiguous(engine.regressor_lo)
-        self.reg_hi = _contiguous(engine.regressor_hi)
-        self.gap = _contiguous(engine.input_gap)
+            ],
+            "Gu": engine.Gu,
+            "keep": engine.keep,
+            "M": engine.M,
+            "offset": engine.offset,
+            "WZ": engine.WZ,
+            "box_base": engine.box_base,
+            "eps_factor": engine.eps_factor,
+            "hedge_rest": engine.hedge_rest if hedge else np.zeros(n),
+            "points": engine.covering.points[:, order],
+            "minus_2pt": engine.covering.minus_2pt[order],
+            "sq_norms": engine.covering.sq_norms[order],
+            # Coverage (`tube_coverage` without unit_dims, as `_Engine.coverage`).
+            "hw": engine.hw,
+            "reg_lo": engine.regressor_lo,
+            "reg_hi": engine.regressor_hi,
+            "gap": engine.input_gap,
+            "res_lo": res_lo,
+            "res_hi": res_hi,
+            "res_margin": res_margin,
+        }
+        ints = {
+            "rest_idx": rest,
+            "plain_local": plain,
+            "plain_state": [rest[k] for k in plain],
+            "unit_local": unit,
+            "unit_state": list(model.unit_dims),
+            "deg": [len(f) for f in feats],
+            "fac": np.array(
+                [list(f) + [0] * (width - len(f)) for f in feats], dtype=np.int64
+            ).reshape(len(feats), width),
+            "multi": fp.multi,
+            "wz_count": (engine.WZ != 0).sum(axis=0),
+            "grad_k": fp.grad_k,
+            "grad_l": fp.grad_l,
+            "grad_others": fp.grad_others,
+        }
+        self.ints, self.fconst, self.iconst = _kernels.pack(scalars, floats, ints)
         self.tolerance = engine.tolerance
         self.names = tuple(f"x{i}" for i in rest) + tuple(f"u{i}" for i in range(self.m))
 
-    def reach(self, engine: _Engine, R0: Zonotope, P: FloatArray) -> ReachTube:
-        """Return `LiftedReach.reach` of the validated ``R0`` and ``P`` (N, m)."""
-        N, n, m = P.shape[0], self.n, self.m
+    def reach(self, engine: _Engine, R0: Zonotope, plan: Any, P: FloatArray) -> ReachTube:
+        """Return `LiftedReach.reach` of the validated ``R0`` and the float64 (N, m) ``P``
+        (``plan`` as given: its finiteness is checked by the kernel, then by `as_plan`)."""
+        N, n, m, d = P.shape[0], self.n, self.m, self.d
         C = np.empty((N + 1, n))
         radii = np.empty((N + 1, n))
-        Z = np.ones((N, self.d + 1))
-        norms = np.ones(N)
+        Z = np.empty((N, d + 1))  # the kernel writes its padding column of ones
+        norms = np.empty(N)
         cover = np.empty(N)
         gflat = np.empty((N, self.row))
-        gcount = np.zeros(N + 1, dtype=np.int64)
+        gcount = np.empty(N + 1, dtype=np.int64)
         J = np.zeros((N + 1, N, n, m))
-        excess, inputs = np.zeros(self.d), np.zeros(m)
+        cov_out = np.zeros(d + m)  # excess (d,), input_excess (m,)
         c, G = _contiguous(R0.center), _contiguous(R0.generators)
         Pc = _contiguous(P)
         j = 0
         while True:  # one call unless the kernel leaves a step to the reference
             j = _kernels.reach_steps(
-                j, Pc, c, G, self.ints, self.floats, self.rest_idx, self.keep,
-                self.plain_local, self.plain_state, self.unit_local, self.unit_state,
-                self.Gu, self.deg, self.fac, self.multi, self.M, self.offset, self.WZ,
-                self.wz_count, self.box_base, self.eps_factor, self.hedge_rest,
-                self.points, self.minus_2pt, self.sq_norms,
-                C, radii, gflat, gcount, Z, norms, cover,
-                self.grad_k, self.grad_l, self.grad_others, J,
-                self.hw, self.reg_lo, self.reg_hi, self.gap, excess, inputs,
-                self.res_lo, self.res_hi, self.res_margin,
+                j, Pc, c, G, self.ints, self.fconst, self.iconst,
+                C, radii, gflat, gcount, Z, norms, cover, J, cov_out,
             )  # fmt: skip
             if j == _kernels.DONE:
                 break
+            if j == _kernels.BAD_PLAN:
+                as_plan(plan, m)  # raises, naming the non-finite plan
+                raise AssertionError("the kernel found a number in the plan that is not finite")
             # A step the kernel leaves to the reference (a heading of norm 0, or numbers
             # that are not finite: the reference then raises).
             if j > 0:  # (the kernel wrote C[0] and radii[0] before its first step)
@@ -1288,21 +1290,35 @@ class _Kernel:
             G = _contiguous(G)
             c = _contiguous(c)
             j += 1
-        for a in (gflat, C, J, Pc, excess, inputs, cover):
+        for a in (gflat, C, J, Pc, cov_out, cover):
             a.setflags(write=False)
-        sets = [R0]
-        trusted = Zonotope._trusted
-        for k, g in enumerate(gcount.tolist()[1:]):
-            sets.append(trusted(C[k + 1], gflat[k, : n * g].reshape(n, g)))
         return ReachTube(
-            sets=tuple(sets),
+            sets=(R0, *_sets(C, gflat, gcount.tolist(), n)),
             plan=Pc,
             centers=C,
             jacobians=J,
             model=None,
-            coverage=TubeCoverage(excess, self.tolerance, self.names, cover, inputs),
+            coverage=TubeCoverage(cov_out[:d], self.tolerance, self.names, cover, cov_out[d:]),
             plan_invariant_generators=False,
         )
+
+
+def _sets(C: FloatArray, gflat: FloatArray, gcount: list[int], n: int) -> list[Zonotope]:
+    """Return the zonotopes ``<C[k], gflat[k - 1, : n g_k] as (n, g_k)>``, k = 1 .. N.
+
+    ``C`` and ``gflat`` are read-only and ours (a reach's outputs), so the sets are made
+    of views of them, without the copies and checks of `Zonotope._trusted` (this is its
+    body without the copies: the slots of `Zonotope`).
+    """
+    new = object.__new__
+    sets = []
+    rows = list(C)
+    for k, g in enumerate(gcount[1:]):
+        Z = new(Zonotope)
+        Z._c = rows[k + 1]
+        Z._G = gflat[k, : n * g].reshape(n, g)
+        sets.append(Z)
+    return sets
 
 
 # ---------------------------------------------------------------------- model
@@ -1867,10 +1883,19 @@ class LiftedReach(ReachModelBase):
         ([True, True, True, True], False)
         """
         self._check_initial(R0)
-        P = as_plan(plan, self.n_inputs)
         engine = self._engine_ready()
-        if engine.kernel is not None:
-            return engine.kernel.reach(engine, R0, P)  # type: ignore[no-any-return]
+        kernel = engine.kernel
+        if kernel is not None:
+            m = self.n_inputs
+            if (  # a float64 (N, m) array: as_plan's finiteness check is the kernel's
+                type(plan) is np.ndarray
+                and plan.dtype == _F64
+                and plan.ndim == 2
+                and plan.shape[1] == m
+            ):
+                return kernel.reach(engine, R0, plan, plan)  # type: ignore[no-any-return]
+            return kernel.reach(engine, R0, plan, as_plan(plan, m))  # type: ignore[no-any-return]
+        P = as_plan(plan, self.n_inputs)
         N, n = P.shape[0], self.n_states
         sets = [R0]
         C = np.empty((N + 1, n))
