@@ -313,3 +313,87 @@ def test_backend_validation(models: Any, unicycle_data: Any) -> None:
         )
     pca.reach(Zonotope.point([0.0, 0.0, 1.0, 0.0]), [[0.2, 0.0]])  # auto: NumPy, no warning
     assert pca._engine.kernel is None
+
+
+# ---------------------------------------------------------------------- the fast call
+def test_plans_of_every_form_give_the_reference_tube(models: Any) -> None:
+    """The compiled path skips `as_plan` for float64 (N, m) arrays (the kernel checks
+    their finiteness): lists, integer, Fortran-ordered and strided plans take `as_plan`
+    and give the same tube; the tube owns a copy of the plan and read-only sets that
+    are C-contiguous views (what the collision checker reads)."""
+    robot, model = models["unicycle"]
+    fast, ref = _pair(model)
+    R0 = Zonotope.box(robot.state_from_pose(0.1, -0.2, 0.4), [0.02, 0.02, 0.01, 0.01])
+    base = np.tile([0.3, 0.2], (7, 1))
+    wide = np.zeros((7, 4))
+    wide[:, ::2] = base
+    for plan in (base, base.tolist(), np.asfortranarray(base), wide[:, ::2], base.astype(int)):
+        _assert_same(fast.reach(R0, plan), ref.reach(R0, plan))
+    plan = base.copy()
+    tube = fast.reach(R0, plan)
+    plan[0] = 9.0  # the caller's array is not the tube's
+    assert tube.plan[0, 0] == 0.3 and not tube.plan.flags.writeable
+    for Z in tube.sets[1:]:
+        for a in (Z.center, Z.generators):
+            assert a.flags.c_contiguous and not a.flags.writeable
+    with pytest.raises(ValueError):
+        tube.sets[1].generators[0, 0] = 1.0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_plans_are_refused_as_by_the_reference(models: Any, bad: float) -> None:
+    robot, model = models["unicycle"]
+    fast, ref = _pair(model)
+    R0 = Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.0), [0.01] * 4)
+    for row in (0, 5):  # found before any step is computed, wherever it is
+        plan = np.tile([0.3, 0.1], (6, 1))
+        plan[row, 1] = bad
+        for m in (fast, ref):
+            with pytest.raises(ValueError, match="plan"):
+                m.reach(R0, plan)
+    with pytest.raises(ValueError, match="plan"):
+        fast.reach(R0, np.zeros((6, 3)))  # wrong width: as_plan's error
+    empty = fast.reach(R0, np.zeros((0, 2)))
+    _assert_same(empty, ref.reach(R0, np.zeros((0, 2))))
+
+
+def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> None:
+    """`_kernels._covering` (the cell scans stop early and start at the previous cell's
+    nearest sample) against `_Covering.__call__` (all near samples for every cell) on
+    boxes from tiny to wider than the data, for several cell budgets."""
+    _kernels.load()
+    _, model = models["unicycle"]
+    engine = dataclasses.replace(model, backend="numpy")._engine_ready()
+    cov = engine.covering
+    order = np.argsort(cov.points[0], kind="stable")
+    points = np.ascontiguousarray(cov.points[:, order])
+    minus_2pt = np.ascontiguousarray(cov.minus_2pt[order])
+    sq_norms = np.ascontiguousarray(cov.sq_norms[order])
+    d, T = points.shape
+    fw, iw = np.empty(4 * d + T), np.empty(2 * d + T, dtype=np.int64)
+    rng = np.random.default_rng(11)
+    for i in range(300):
+        q = points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
+        half = rng.uniform(0.0, 1.0, d) * 10.0 ** rng.uniform(-4, 0.3)
+        half[rng.uniform(size=d) < 0.15] = 0.0
+        lo, hi = q - half, q + half
+        for cells in (1, 7, 64):
+            cov.max_cells = cells
+            expected = cov(lo, hi, q)
+            got = _kernels._covering(
+                q, lo, hi, cells, points, minus_2pt, sq_norms, cov.slack, fw, iw
+            )
+            assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells)
+    cov.max_cells = model.max_cells
+
+
+def test_pack_refuses_incomplete_or_malformed_data() -> None:
+    floats = {name: np.zeros(2) for name in _kernels.FLOATS}
+    ints = {name: np.zeros(2, dtype=np.int64) for name in _kernels.INTS}
+    head, fconst, iconst = _kernels.pack([0] * _kernels.HEAD, floats, ints)
+    assert head.shape == (_kernels.HEAD + 3 * (len(floats) + len(ints)),)
+    assert fconst.shape == (2 * len(floats),) and iconst.dtype == np.int64
+    with pytest.raises(ValueError, match="every array"):
+        _kernels.pack([0] * _kernels.HEAD, {k: floats[k] for k in list(floats)[1:]}, ints)
+    with pytest.raises(ValueError, match="1-D or 2-D"):
+        _kernels.pack([0] * _kernels.HEAD, {**floats, "M": np.zeros((1, 1, 1))}, ints)
