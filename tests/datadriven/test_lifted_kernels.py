@@ -358,19 +358,18 @@ def test_non_finite_plans_are_refused_as_by_the_reference(models: Any, bad: floa
 
 
 def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> None:
-    """`_kernels._covering` (the cell scans stop early and start at the previous cell's
-    nearest sample) against `_Covering.__call__` (all near samples for every cell) on
-    boxes from tiny to wider than the data, for several cell budgets."""
+    """`_kernels._covering` (one scan of the sorted samples per cell, stopped early, and
+    none for a cell within the largest distance so far of the previous cell's nearest
+    sample) against `_Covering.__call__` (all screened samples for every cell) on boxes
+    from tiny to wider than the data, for several cell budgets."""
     _kernels.load()
     _, model = models["unicycle"]
     engine = dataclasses.replace(model, backend="numpy")._engine_ready()
     cov = engine.covering
     order = np.argsort(cov.points[0], kind="stable")
     points = np.ascontiguousarray(cov.points[:, order])
-    minus_2pt = np.ascontiguousarray(cov.minus_2pt[order])
-    sq_norms = np.ascontiguousarray(cov.sq_norms[order])
     d, T = points.shape
-    fw, iw = np.empty(4 * d + T), np.empty(2 * d + T, dtype=np.int64)
+    fw, iw = np.empty(4 * d), np.empty(2 * d, dtype=np.int64)
     rng = np.random.default_rng(11)
     for i in range(300):
         q = points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
@@ -380,9 +379,7 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
         for cells in (1, 7, 64):
             cov.max_cells = cells
             expected = cov(lo, hi, q)
-            got = _kernels._covering(
-                q, lo, hi, cells, points, minus_2pt, sq_norms, cov.slack, fw, iw
-            )
+            got = _kernels._covering(lo, hi, cells, points, fw, iw)
             assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells)
     cov.max_cells = model.max_cells
 

@@ -76,8 +76,6 @@ FLOATS = (
     "eps_factor",
     "hedge_rest",
     "points",
-    "minus_2pt",
-    "sq_norms",
     "hw",
     "reg_lo",
     "reg_hi",
@@ -87,8 +85,8 @@ FLOATS = (
     "res_margin",
 )
 F_FLOATS, F_GU, F_KEEP, F_M, F_OFFSET, F_WZ, F_BOX_BASE, F_EPS_FACTOR = range(8)
-F_HEDGE_REST, F_POINTS, F_MINUS_2PT, F_SQ_NORMS, F_HW, F_REG_LO, F_REG_HI = range(8, 15)
-F_GAP, F_RES_LO, F_RES_HI, F_RES_MARGIN = range(15, 19)
+F_HEDGE_REST, F_POINTS, F_HW, F_REG_LO, F_REG_HI, F_GAP = range(8, 14)
+F_RES_LO, F_RES_HI, F_RES_MARGIN = range(14, 17)
 N_FLOATS = len(FLOATS)
 #: The int arrays packed into ``iconst``, in this order, and their indices.
 INTS = (
@@ -155,7 +153,6 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
 @_njit
 def _nearest_sq(
     points: np.ndarray,
-    near: np.ndarray,
     centre: np.ndarray,
     start: int,
     stop: int,
@@ -164,13 +161,12 @@ def _nearest_sq(
     arg: int,
     floor: float,
 ) -> tuple[float, int]:
-    """Smallest squared distance from ``centre`` to ``points[:, near[start:stop:step]]``
-    and its sample if below ``low`` (else ``low``, ``arg``), scanning the samples (sorted
-    by their first coordinate) outwards and stopping once the first term alone reaches
-    it, or once it is at most ``floor`` (the caller needs no smaller value then)."""
+    """Smallest squared distance from ``centre`` to ``points[:, start:stop:step]`` and
+    its sample if below ``low`` (else ``low``, ``arg``), scanning the samples (sorted by
+    their first coordinate) outwards and stopping once the first term alone reaches it,
+    or once it is at most ``floor`` (the caller needs no smaller value then)."""
     d = centre.shape[0]
-    for t in range(start, stop, step):
-        i = near[t]
+    for i in range(start, stop, step):
         diff = points[0, i] - centre[0]
         s = diff * diff
         if not s < low:
@@ -187,26 +183,22 @@ def _nearest_sq(
 
 @_njit
 def _covering(
-    z0: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     max_cells: int,
     points: np.ndarray,
-    minus_2pt: np.ndarray,
-    sq_norms: np.ndarray,
-    slack0: float,
     fw: np.ndarray,
     iw: np.ndarray,
 ) -> float:
-    """`_Covering.__call__` (brute force, screened around the box centre); NaN if not finite.
+    """`_Covering.__call__`: the same bound (the cell centres' exact nearest-sample
+    distances, by a scan of the sorted samples); NaN if not finite.
 
-    ``fw`` (>= 4 d + T) and ``iw`` (>= 2 d + T) are work space.
+    ``fw`` (>= 4 d) and ``iw`` (>= 2 d) are work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
     width, cell, step, centre = fw[:d], fw[d : 2 * d], fw[2 * d : 3 * d], fw[3 * d : 4 * d]
-    sq_q = fw[4 * d : 4 * d + T]
-    counts, idx, near = iw[:d], iw[d : 2 * d], iw[2 * d : 2 * d + T]
+    counts, idx = iw[:d], iw[d : 2 * d]
     for k in range(d):
         width[k] = hi[k] - lo[k]
         cell[k] = width[k]
@@ -229,38 +221,21 @@ def _covering(
         cell[k] = width[k] / (ck + 1)
         total = grown
     sq = 0.0
-    wsq = 0.0
-    q_sq = 0.0
+    size = 0.0
     for k in range(d):
         step[k] = width[k] / counts[k]
         sq += step[k] * step[k]
-        wsq += width[k] * width[k]
-        q_sq += z0[k] * z0[k]
-    half = 0.5 * math.sqrt(sq)
-    slack = slack0 + 1e-12 * q_sq
-    smallest = np.inf
-    for i in range(T):
-        s = sq_norms[i]
-        for k in range(d):
-            s += minus_2pt[i, k] * z0[k]
-        sq_q[i] = s
-        if s < smallest:
-            smallest = s
-    d_q = math.sqrt(max(smallest + q_sq + slack, 0.0))
-    reach = d_q + math.sqrt(wsq)
-    if not math.isfinite(reach):
+        size += abs(lo[k]) + abs(hi[k])
+    if not math.isfinite(size + sq):
         return math.nan
-    limit = reach * reach * (1.0 + 1e-12) - q_sq + slack
-    nn = 0
-    for i in range(T):
-        if sq_q[i] <= limit:
-            near[nn] = i
-            nn += 1
+    half = 0.5 * math.sqrt(sq)
     # Cell centres in the order of np.indices (last dimension fastest). The samples are
     # sorted by their first coordinate (`_Kernel`), so the scan from the centre outwards
     # stops once the first term alone reaches the nearest squared distance found: the
     # rounded partial sums only grow, so the skipped samples cannot be nearer and the
-    # minimum is that of the full scan, bit for bit.
+    # minimum is that of the full scan, bit for bit. (The reference screens the samples
+    # first, keeping all that can be nearest to a cell centre: the same minimum, up to
+    # ties within rounding.)
     #
     # Only the maximum over the cells is needed: a cell with a sample within the largest
     # nearest distance found so far (``best``) cannot raise it, so its scan stops at the
@@ -273,16 +248,16 @@ def _covering(
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
         if hint < 0 or not _sq_dist(points, hint, centre) <= best:
             c0 = centre[0]
-            a, b = 0, nn
-            while a < b:  # first near sample with x0 >= c0
+            a, b = 0, T
+            while a < b:  # first sample with x0 >= c0
                 h = (a + b) // 2
-                if points[0, near[h]] < c0:
+                if points[0, h] < c0:
                     a = h + 1
                 else:
                     b = h
-            low, arg = _nearest_sq(points, near, centre, a, nn, 1, np.inf, -1, best)  # up
+            low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best)  # up
             if low > best:
-                low, arg = _nearest_sq(points, near, centre, a - 1, -1, -1, low, arg, best)
+                low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best)
             hint = arg
             if low > best:
                 best = low
@@ -524,11 +499,11 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= 2 ncols + n) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
-    keep, order = iw[:ncols], iw[ncols : 2 * ncols + n]
+    keep = iw[:ncols]
     nk = 0
     for i in range(n):
         rad[i] = 0.0
@@ -584,13 +559,7 @@ def _finish(
             if a > big:
                 big = a
         score[j] = s - big
-    for x in range(p):  # a stable argsort (insertion), as the reference's
-        key = score[x]
-        y = x
-        while y > 0 and score[order[y - 1]] > key:
-            order[y] = order[y - 1]
-            y -= 1
-        order[y] = x
+    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
         r[i] = 0.0
@@ -816,7 +785,7 @@ def reach_steps(
     The model's step-independent data are packed by `pack`: ``ints`` = (n, nr, d, m, mu,
     nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual) then the
     layout of the arrays `FLOATS` in ``fconst`` and `INTS` in ``iconst``; ``floats`` =
-    (delta, hedge_unit, slack). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
+    (delta, hedge_unit). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
     are the samples' residual bounds (in the order of ``points``) and ``res_margin`` (3,
     n) the local held-out margin and the global bound (lo, hi): each step adds the
     midpoint and the half-widths of `_residual_hull`.
@@ -841,13 +810,12 @@ def reach_steps(
     )
     local_res = ints[11]
     floats = _vec(fconst, ints, F_FLOATS)
-    delta, hedge_unit, slack = floats[0], floats[1], floats[2]
+    delta, hedge_unit = floats[0], floats[1]
     Gu, keep, M = _mat(fconst, ints, F_GU), _vec(fconst, ints, F_KEEP), _mat(fconst, ints, F_M)
     offset, WZ = _vec(fconst, ints, F_OFFSET), _mat(fconst, ints, F_WZ)
     box_base, eps_factor = _vec(fconst, ints, F_BOX_BASE), _vec(fconst, ints, F_EPS_FACTOR)
     hedge_rest = _vec(fconst, ints, F_HEDGE_REST)
-    points, minus_2pt = _mat(fconst, ints, F_POINTS), _mat(fconst, ints, F_MINUS_2PT)
-    sq_norms = _vec(fconst, ints, F_SQ_NORMS)
+    points = _mat(fconst, ints, F_POINTS)
     res_lo, res_hi = _mat(fconst, ints, F_RES_LO), _mat(fconst, ints, F_RES_HI)
     res_margin = _mat(fconst, ints, F_RES_MARGIN)
     io = N_FLOATS
@@ -904,8 +872,8 @@ def reach_steps(
     phi0 = np.empty(p)
     Gphi_buf = np.empty(p * q_max)
     rem = np.empty(n_multi)
-    f_work = np.empty(max(q_max, 4 * d + T, 2 * n + (n + 1) * (cols_max + n)))
-    i_work = np.empty(max(q_max, 2 * d + T, 2 * cols_max + n), dtype=np.int64)
+    f_work = np.empty(max(q_max, 4 * d, 2 * n + (n + 1) * (cols_max + n)))
+    i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
@@ -1003,7 +971,7 @@ def reach_steps(
             return j
         Gphi = Gphi_buf[: p * q].reshape(p, q)
         _enclose(z0, Gz, s_z, deg, fac, multi, phi0, Gphi, rem, f_work, i_work)
-        cov = _covering(z0, lo, hi, max_cells, points, minus_2pt, sq_norms, slack, f_work, i_work)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
@@ -1030,11 +998,10 @@ def reach_steps(
         Gn = Gn_buf[: n * (q + n_multi + w + n + 1)].reshape(n, q + n_multi + w + n + 1)
         Gn[:] = 0.0
         for i in range(n):
-            for x in range(q):
-                s = 0.0
-                for k in range(p):
-                    s += M[i, k] * Gphi[k, x]
-                Gn[i, x] = s
+            for k in range(p):  # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order
+                mik = M[i, k]
+                for x in range(q):
+                    Gn[i, x] += mik * Gphi[k, x]
             if keep[i] != 0.0:
                 for x in range(g):
                     Gn[i, x] = Gn[i, x] + G[i, x]
@@ -1126,7 +1093,7 @@ def _warm_up() -> None:
     scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1]
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
     floats = {
-        "floats": [0.1, 0.0, 1e-12],
+        "floats": [0.1, 0.0],
         "Gu": [[0.01]],
         "keep": np.zeros(1),
         "M": [[0.0, 1.0, 0.0, 0.1]],
@@ -1136,8 +1103,6 @@ def _warm_up() -> None:
         "eps_factor": [0.1],
         "hedge_rest": np.zeros(1),
         "points": points,
-        "minus_2pt": -2.0 * points.T,
-        "sq_norms": np.einsum("ij,ij->j", points, points),
         "hw": [0.01],
         "reg_lo": [-1.0, -1.0],
         "reg_hi": [1.0, 1.0],

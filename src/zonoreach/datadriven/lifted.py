@@ -1204,11 +1204,7 @@ class _Kernel:
             res_lo = res_hi = np.zeros((n, 0))
             res_margin = np.zeros((3, n))
         floats = {
-            "floats": [
-                float(engine.delta),
-                engine.hedge_unit if hedge else 0.0,
-                engine.covering.slack,
-            ],
+            "floats": [float(engine.delta), engine.hedge_unit if hedge else 0.0],
             "Gu": engine.Gu,
             "keep": engine.keep,
             "M": engine.M,
@@ -1218,8 +1214,6 @@ class _Kernel:
             "eps_factor": engine.eps_factor,
             "hedge_rest": engine.hedge_rest if hedge else np.zeros(n),
             "points": engine.covering.points[:, order],
-            "minus_2pt": engine.covering.minus_2pt[order],
-            "sq_norms": engine.covering.sq_norms[order],
             # Coverage (`tube_coverage` without unit_dims, as `_Engine.coverage`).
             "hw": engine.hw,
             "reg_lo": engine.regressor_lo,
