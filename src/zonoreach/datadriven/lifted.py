@@ -1256,8 +1256,9 @@ class _Kernel:
         gcount = np.empty(N + 1, dtype=np.int64)
         J = np.zeros((N + 1, N, n, m))
         cov_out = np.zeros(d + m)  # excess (d,), input_excess (m,)
-        c, G = _contiguous(R0.center), _contiguous(R0.generators)
-        Pc = _contiguous(P)
+        # Writable C-contiguous float64 copies (the kernels' argument types): a Zonotope
+        # holds float64 arrays, and so does a plan `LiftedReach.reach` passes.
+        c, G, Pc = R0.center.copy(), R0.generators.copy(), P.copy()
         j = 0
         while True:  # one call unless the kernel leaves a step to the reference
             j = _kernels.reach_steps(
