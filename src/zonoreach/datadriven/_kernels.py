@@ -3,11 +3,14 @@
 The same recursion as `zonoreach.datadriven.lifted._Engine.step` (the NumPy reference),
 fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
-radius (brute force around the query box), the noise / residual / Lipschitz boxes, the
+radius (the exact nearest-sample distances of the cell centres, by scans of the samples
+sorted by their first coordinate), the noise / residual / Lipschitz boxes, the
 sweep of tiny entries and Girard's reduction; then the centre-only Jacobians of all
 steps. Every operation is the reference's, in the same order where a decision depends
 on it (thresholds, stable sorting), so that both paths agree to rounding (the tests
-check 1e-12) and compute the same enclosure. The rare cases the kernel does not handle
+check 1e-12) and compute the same enclosure. A model's data reach the kernel packed
+into three arrays (`pack`: a compiled call costs per argument), and a call allocates
+its work space once, before the steps. The rare cases the kernel does not handle
 (the arc's box of a wide heading set, a heading of norm 0, non-finite sets) make it stop
 at that step and hand it to the reference (`reach_steps` returns the step's index).
 
