@@ -751,6 +751,20 @@ def _residual_hull(
 
 
 @_njit
+def _copy_columns(
+    Gn: np.ndarray, col: int, WZ: np.ndarray, wz_count: np.ndarray, least: int
+) -> int:
+    """Copy the columns t of WZ with ``wz_count[t] >= least`` nonzero entries into
+    ``Gn[:, col:]``; return the next free column."""
+    for t in range(WZ.shape[1]):
+        if wz_count[t] >= least:
+            for i in range(Gn.shape[0]):
+                Gn[i, col] = WZ[i, t]
+            col += 1
+    return col
+
+
+@_njit
 def _vec(buf: np.ndarray, ints: np.ndarray, k: int) -> np.ndarray:
     """The 1-D array ``k`` of the packed ``buf`` (see `pack`): a view."""
     o = ints[HEAD + 3 * k]
@@ -1012,21 +1026,13 @@ def reach_steps(
                 Gn[i, q + mm] = M[i, multi[mm]] * rem[mm]
         col = q + n_multi
         if n_axis <= 1:
-            for t in range(w):
-                if wz_count[t] > 0:
-                    for i in range(n):
-                        Gn[i, col] = WZ[i, t]
-                    col += 1
+            col = _copy_columns(Gn, col, WZ, wz_count, 1)
             for i in range(n):
                 if eps[i] != 0.0:
                     Gn[i, col] = eps[i]
                     col += 1
         else:
-            for t in range(w):
-                if wz_count[t] > 1:
-                    for i in range(n):
-                        Gn[i, col] = WZ[i, t]
-                    col += 1
+            col = _copy_columns(Gn, col, WZ, wz_count, 2)
             for i in range(n):
                 r = box_base[i] + abs(eps[i])
                 if r > 0.0:
