@@ -1301,19 +1301,14 @@ class _Kernel:
 def _sets(C: FloatArray, gflat: FloatArray, gcount: list[int], n: int) -> list[Zonotope]:
     """Return the zonotopes ``<C[k], gflat[k - 1, : n g_k] as (n, g_k)>``, k = 1 .. N.
 
-    ``C`` and ``gflat`` are read-only and ours (a reach's outputs), so the sets are made
-    of views of them, without the copies and checks of `Zonotope._trusted` (this is its
-    body without the copies: the slots of `Zonotope`).
+    ``C`` and ``gflat`` are read-only and ours (a reach's outputs), so the sets are views
+    of them (`Zonotope._view`), without the copies and checks of `Zonotope._trusted`.
     """
-    new = object.__new__
-    sets = []
+    view = Zonotope._view
     rows = list(C)
-    for k, g in enumerate(gcount[1:]):
-        Z = new(Zonotope)
-        Z._c = rows[k + 1]
-        Z._G = gflat[k, : n * g].reshape(n, g)
-        sets.append(Z)
-    return sets
+    return [
+        view(rows[k + 1], gflat[k, : n * g].reshape(n, g)) for k, g in enumerate(gcount[1:])
+    ]
 
 
 # ---------------------------------------------------------------------- model

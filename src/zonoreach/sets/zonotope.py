@@ -144,6 +144,17 @@ class Zonotope(_AffineSet):
         return Z
 
     @classmethod
+    def _view(cls, center: FloatArray, generators: FloatArray) -> Zonotope:
+        """Return a zonotope made of the caller's arrays themselves (no checks, no copies).
+
+        For reach outputs that are finite float64 and already read-only (``center`` (n,),
+        ``generators`` (n, p), e.g. views of one tube buffer): the set shares their memory.
+        """
+        Z = object.__new__(cls)
+        Z._c, Z._G = center, generators
+        return Z
+
+    @classmethod
     def box(cls, center: Any, halfwidth: Any) -> Zonotope:
         """Return the axis-aligned box ``<center, diag(halfwidth)>`` (zero widths dropped).
 
