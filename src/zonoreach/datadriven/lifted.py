@@ -1306,9 +1306,7 @@ def _sets(C: FloatArray, gflat: FloatArray, gcount: list[int], n: int) -> list[Z
     """
     view = Zonotope._view
     rows = list(C)
-    return [
-        view(rows[k + 1], gflat[k, : n * g].reshape(n, g)) for k, g in enumerate(gcount[1:])
-    ]
+    return [view(rows[k + 1], gflat[k, : n * g].reshape(n, g)) for k, g in enumerate(gcount[1:])]
 
 
 # ---------------------------------------------------------------------- model
