@@ -444,7 +444,6 @@ class ReachModelBase:
         P: FloatArray,
         *,
         step_radius: FloatArray | None = None,
-        clip: bool = True,
     ) -> Any:
         """Return the `TubeCoverage` of box hulls ``C +- radii`` (N + 1, n) under ``P``."""
         from zonoreach.datadriven.reach import step_boxes, tube_coverage
@@ -465,7 +464,7 @@ class ReachModelBase:
             spec.regressor_lo,
             spec.regressor_hi,
             spec.tolerance,
-            spec.clip_dims if clip else (),
+            spec.clip_dims,
             step_radius=step_radius,
             input_gap=spec.input_gap,
         )

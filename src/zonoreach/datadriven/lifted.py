@@ -68,7 +68,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -83,7 +83,12 @@ from zonoreach._validation import (
     readonly,
 )
 from zonoreach.datadriven import _kernels
-from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedReach, validate_fit
+from zonoreach.datadriven.base import (
+    DEFAULT_INVARIANT_DIMS,
+    CoverageSpec,
+    _FittedReach,
+    validate_fit,
+)
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import (
     MAX_CELLS,
@@ -105,7 +110,6 @@ from zonoreach.datadriven.reach import (
     _unit_dims,
     as_plan,
     input_gaps,
-    set_boxes,
     tube_coverage,
 )
 from zonoreach.sets import Interval, Zonotope
@@ -2111,25 +2115,10 @@ class LiftedReach(_FittedReach):
             J[j + 1, j] = B
         return J
 
-    def coverage(self, sets: Sequence[Zonotope], plan: Any) -> TubeCoverage:
-        """Return where the tube ``sets`` of ``plan`` leave the data (fail-closed).
+    def _coverage_spec(self) -> CoverageSpec:
+        """The base's spec without clipping the heading boxes: `coverage` judges the sets
+        as given, as `reach` reports them (their heading coordinates not normalised).
 
-        Parameters
-        ----------
-        sets : sequence of Zonotope
-            Tube sets ``R_0 .. R_N`` in R^n.
-        plan : ndarray, shape (N, m)
-            Nominal inputs of the tube.
-
-        Returns
-        -------
-        TubeCoverage
-            Covered when every step's local covering radius is at most
-            ``coverage_radius`` and every nominal input lies in the data's input range.
-            (The sets' heading coordinates are not normalised here, unlike in `reach`.)
-
-        Examples
-        --------
         >>> model = bilinear_model  # LiftedReach of x+ = x + 0.1 x u (src/conftest.py)
         >>> plan = np.full((4, 1), 0.5)
         >>> model.coverage(model.reach(Zonotope.box([0.5], [0.05]), plan).sets, plan).covered
@@ -2137,9 +2126,7 @@ class LiftedReach(_FittedReach):
         >>> model.coverage([Zonotope.point([3.0])] * 5, plan).covered
         False
         """
-        C, radii = set_boxes(sets)
-        # The base's coverage, without clipping the heading boxes (as `reach` reports).
-        return self._coverage_of(C, radii, as_plan(plan, self.n_inputs), clip=False)
+        return replace(super()._coverage_spec(), clip_dims=())
 
     def __repr__(self) -> str:
         return (
