@@ -156,14 +156,7 @@ def lipschitz_constants(
     >>> est.L, est.pairs.tolist(), est.min_dist         # min_dist = 0.1 * median NN spacing
     (array([4.]), [[2, 3]], 0.1)
     """
-    Zm = as_matrix(Z, "Z")
-    d, T = Zm.shape
-    Rm = as_matrix(R, "R", cols=T)
-    if T < 2:
-        raise ValueError(f"Z must have at least 2 columns (samples), got {T}")
-    if d == 0:
-        raise ValueError("Z must have at least one row")
-    nb = as_positive_int(block, "block")
+    Zm, Rm, nb = _pair_inputs(Z, R, block)
     eta = None if noise is None else _noise_vector(noise, Rm.shape[0])
     if min_dist is not None:
         md = as_nonnegative_float(min_dist, "min_dist")
@@ -231,6 +224,13 @@ def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> L
     >>> float(lipschitz_lower_bounds(Z, R, noise=10.0).L[0])   # no chord above the noise
     0.0
     """
+    Zm, Rm, nb = _pair_inputs(Z, R, block)
+    eta = _noise_vector(noise, Rm.shape[0])
+    return _lipschitz_blocked(Zm, Rm, nb, 0.0, eta, subtract=eta)
+
+
+def _pair_inputs(Z: Any, R: Any, block: Any) -> tuple[FloatArray, FloatArray, int]:
+    """Validate the samples and values of a pairwise estimate: ``(Z (d, T), R (n, T), block)``."""
     Zm = as_matrix(Z, "Z")
     d, T = Zm.shape
     Rm = as_matrix(R, "R", cols=T)
@@ -238,9 +238,7 @@ def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> L
         raise ValueError(f"Z must have at least 2 columns (samples), got {T}")
     if d == 0:
         raise ValueError("Z must have at least one row")
-    nb = as_positive_int(block, "block")
-    eta = _noise_vector(noise, Rm.shape[0])
-    return _lipschitz_blocked(Zm, Rm, nb, 0.0, eta, subtract=eta)
+    return Zm, Rm, as_positive_int(block, "block")
 
 
 def _noise_vector(noise: Any, n: int) -> FloatArray:
