@@ -96,13 +96,18 @@ def _dual(
     hL: np.ndarray,
     GL: np.ndarray,
     z: np.ndarray,
+    ends: np.ndarray,
 ) -> float:
-    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``."""
-    c, n = GL.shape
+    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``.
+
+    Row ``i`` of ``GL`` is zero from column ``ends[i]`` on (`_row_ends`): those products
+    are skipped (exact zeros: the same sums).
+    """
+    c = GL.shape[0]
     moved = 0.0
     for i in range(c):
         s = 0.0
-        for j in range(n):
+        for j in range(ends[i]):
             s += GL[i, j] * z[j]
         v = max(y[i] + hL[i] - s, 0.0)
         lam_new[i] = v
@@ -110,14 +115,26 @@ def _dual(
     return moved
 
 
-@_njit_sums
-def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
-    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+@_njit
+def _row_ends(G: np.ndarray) -> np.ndarray:
+    """Return, per row of ``G`` (c, n), one past its last non-zero column (0: a zero row).
 
-    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
-    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
-    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    The filter's QP rows are linearised ``v*`` of tube set ``k``, whose centre depends on
+    the first ``k`` inputs only: about half of every row is exact zeros at the end.
     """
+    c, n = G.shape
+    ends = np.zeros(c, dtype=np.intp)
+    for i in range(c):
+        e = n
+        while e > 0 and G[i, e - 1] == 0.0:
+            e -= 1
+        ends[i] = e
+    return ends
+
+
+@_njit_sums
+def _top_eigenvalue_rows(A: np.ndarray, ends: np.ndarray, tol: float, max_iter: int) -> float:
+    """`top_eigenvalue` of ``A`` whose row ``i`` is zero from column ``ends[i]`` on."""
     c, n = A.shape
     x = np.ones(n) / math.sqrt(n)
     u = np.empty(c)
@@ -127,14 +144,14 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
     for _ in range(max_iter):
         for i in range(c):
             s = 0.0
-            for j in range(n):
+            for j in range(ends[i]):
                 s += A[i, j] * x[j]
             u[i] = s
         y[:] = 0.0
         for i in range(c):
             ui = u[i]
             if ui != 0.0:
-                for j in range(n):
+                for j in range(ends[i]):
                     y[j] += ui * A[i, j]
         nrm = 0.0
         for j in range(n):
@@ -151,16 +168,34 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
 
 
 @_njit_sums
+def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
+    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+
+    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
+    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
+    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    """
+    return _top_eigenvalue_rows(A, _row_ends(A), tol, max_iter)
+
+
+@_njit_sums
 def _primal(
-    x: np.ndarray, p: np.ndarray, lam: np.ndarray, Gw: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    x: np.ndarray,
+    p: np.ndarray,
+    lam: np.ndarray,
+    Gw: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ends: np.ndarray,
 ) -> None:
-    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero skipped)."""
+    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero, and the zero ends of
+    the rows, skipped)."""
     c, n = Gw.shape
     x[:] = p
     for i in range(c):
         li = lam[i]
         if li != 0.0:
-            for j in range(n):
+            for j in range(ends[i]):
                 x[j] += li * Gw[i, j]
     for j in range(n):
         x[j] = min(max(x[j], lo[j]), hi[j])
@@ -168,15 +203,24 @@ def _primal(
 
 @_njit_sums
 def _scaled(G: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout."""
+    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout.
+
+    The same divisions as ``G / w`` and ``G / np.sqrt(w)`` (one square root per column),
+    the finiteness test after the loop so that the loop vectorises.
+    """
     c, n = G.shape
     Gw = np.empty((c, n))
     A = np.empty((c, n))
+    sw = np.empty(n)
+    for j in range(n):
+        sw[j] = math.sqrt(w[j])
     for i in range(c):
         for j in range(n):
             g = G[i, j]
             Gw[i, j] = g / w[j]
-            A[i, j] = g / math.sqrt(w[j])
+            A[i, j] = g / sw[j]
+    for i in range(c):
+        for j in range(n):
             if not abs(Gw[i, j]) < np.inf:
                 return Gw, A, False
     return Gw, A, True
@@ -196,6 +240,8 @@ def qp_box(
 
     The scaled matrices (`_scaled`), the step ``1 / L`` (`top_eigenvalue`), the dual FISTA
     iteration and the primal point (`_primal`, duals at zero skipped in the products).
+    Every product skips the exact zeros at the end of each row (`_row_ends`): the filter's
+    rows are about half zeros, and the sums are the same.
     """
     c, n = G.shape
     x = np.empty(n)
@@ -206,7 +252,8 @@ def qp_box(
     Gw, A, finite = _scaled(G, w)
     if not finite:
         return x
-    L = top_eigenvalue(A, 1e-9, 100)
+    ends = _row_ends(G)
+    L = _top_eigenvalue_rows(A, ends, 1e-9, 100)
     if not L > 0.0 or not L < np.inf:
         return x
     inv_L = 1.0 / L
@@ -219,8 +266,8 @@ def qp_box(
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        _primal(z, p, y, Gw, lo, hi)
-        if _dual(lam_new, lam, y, hL, GL, z) <= tol:
+        _primal(z, p, y, Gw, lo, hi, ends)
+        if _dual(lam_new, lam, y, hL, GL, z, ends) <= tol:
             lam[:] = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
@@ -229,7 +276,7 @@ def qp_box(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    _primal(x, p, lam, Gw, lo, hi)
+    _primal(x, p, lam, Gw, lo, hi, ends)
     return x
 
 
