@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, frozen, readonly
 from zonoreach.adjust import _kernels
-from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
+from zonoreach.adjust.adjustment import PlanProblem, _same, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
@@ -444,7 +444,7 @@ class Checker:
             keep = np.arange(len(table.obstacles))
         i, j = self.dims
         sets = tube.sets
-        centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
+        centers = np.array([sets[k].center for k in sel.tolist()])[:, [i, j]]
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
@@ -470,7 +470,7 @@ class Checker:
             v=v,
             grad=grad,
             steps=steps,
-            lam=tuple(DualRow(lam, has, k) for k in range(K)),
+            lam=tuple([DualRow(lam, has, k) for k in range(K)]),
             method=method,
             dims=self.dims,
             _sets=sets,
@@ -492,9 +492,10 @@ class Checker:
 
     def same_generators(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> bool:
         """Return whether ``tube``'s checked sets have the generators ``checked`` was built from."""
+        sets = tube.sets
         return all(
-            tube.sets[int(k)].generators is g or np.array_equal(tube.sets[int(k)].generators, g)
-            for k, g in zip(sel, checked.sources, strict=True)
+            sets[k].generators is g or _same(sets[k].generators, g)
+            for k, g in zip(sel.tolist(), checked.sources, strict=True)
         )
 
     def _expand(

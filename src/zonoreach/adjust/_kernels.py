@@ -57,6 +57,7 @@ __all__ = [
     "polyak_step",
     "problem_geometry",
     "qp_box",
+    "qp_pull",
     "qp_round",
     "stack_planes",
     "top_eigenvalue",
@@ -299,7 +300,7 @@ def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarr
 
 
 @_njit_sums
-def linear_rows(
+def _rows_at(
     v: np.ndarray,
     grad: np.ndarray,
     pos_rows: np.ndarray,
@@ -308,18 +309,13 @@ def linear_rows(
     hi: np.ndarray,
     level: float,
     keep_values: bool,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
-
-    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
-    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
-    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
-    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
-    """
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`linear_rows`, and ``G a`` of every row kept (the sum that ``h`` holds)."""
     K, O = v.shape
     n = pos_rows.shape[2]
     G = np.empty((K * O, n))
     h = np.empty(K * O)
+    ga = np.empty(K * O)
     c = 0
     for k in range(K):
         for o in range(O):
@@ -338,8 +334,31 @@ def linear_rows(
             hc = lv - vk + dot
             if low < hc:
                 h[c] = hc
+                ga[c] = dot
                 c += 1
-    return G[:c].copy(), h[:c].copy()
+    return G[:c].copy(), h[:c].copy(), ga[:c].copy()
+
+
+@_njit_sums
+def linear_rows(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    keep_values: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
+
+    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
+    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
+    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
+    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
+    """
+    G, h, _ = _rows_at(v, grad, pos_rows, a, lo, hi, level, keep_values)
+    return G, h
 
 
 @_njit_sums
@@ -1095,6 +1114,62 @@ def qp_round(
     ``G``, ``h`` (`linear_rows` at ``a``) and the solution towards ``target`` (`qp_box`)."""
     G, h = linear_rows(v, grad, pos_rows, a, lo, hi, level, keep_values)
     return qp_box(target, w, lo, hi, G, h, iters), G, h
+
+
+@_njit
+def _ratio_step(
+    x: np.ndarray,
+    a: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    ga: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> tuple[np.ndarray, float]:
+    """Return the ratio test of a pull-back (`zonoreach.adjust.adjustment._qp_round`, whose
+    NumPy lines are the reference) and its step: ``t`` the largest step from ``a``
+    towards ``x`` that keeps every row's slack ``max(G a - h, 0)`` (``ga``: the ``G a``
+    that ``h`` holds, so that a pair at its own value has slack 0 exactly, as in NumPy)
+    from running out, times ``1 - 1e-9``, and ``clip(a + t (x - a), lo, hi)``. Sums in
+    order (no reassociation). A NaN ratio makes ``t`` NaN, as ``numpy.min``'s."""
+    c, n = G.shape
+    d = x - a
+    t = 1.0
+    for i in range(c):
+        gd = 0.0
+        for j in range(n):
+            gd += G[i, j] * d[j]
+        if gd < 0.0:
+            r = max(ga[i] - h[i], 0.0) / -gd
+            if r != r:
+                t = r
+                break
+            t = min(t, r)
+    t = (t if t != t else min(t, 1.0)) * (1.0 - 1e-9)
+    out = np.empty(n)
+    for j in range(n):
+        out[j] = min(max(a[j] + t * d[j], lo[j]), hi[j])
+    return out, t
+
+
+@_njit
+def qp_pull(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    a: np.ndarray,
+    target: np.ndarray,
+    w: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    iters: int,
+) -> tuple[np.ndarray, float]:
+    """Return one pull-back round of `zonoreach.adjust.adjustment._qp_round` in one call:
+    `qp_round` (every pair keeping its own value as level) and its ratio test
+    (`_ratio_step`): the new free entries and the step ``t``."""
+    G, h, ga = _rows_at(v, grad, pos_rows, a, lo, hi, level, True)
+    return _ratio_step(qp_box(target, w, lo, hi, G, h, iters), a, G, h, ga, lo, hi)
 
 
 _STATUS: dict[str, Any] = {}

@@ -24,6 +24,7 @@ from zonoreach.adjust.adjustment import (
     AdjustResult,
     PlanProblem,
     _distance,
+    _same,
     adjust_plan,
     closest_safe_plan,
     linearized_plan,
@@ -108,7 +109,8 @@ class Search:
             checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
         v, _ = checked.problem.evaluate(plan)
         min_v = float(v.min()) if v.size else np.inf
-        return Attempt(plan, tube, checked, clear(v), min_v, iterations)
+        # `clear(v)` from the minimum taken once (NaN is never clear).
+        return Attempt(plan, tube, checked, min_v > 1.0 + CERT_TOL, min_v, iterations)
 
     def spent(self, ctx: Step) -> bool:
         """Return whether the step's adjustment time budget is spent."""
@@ -293,7 +295,7 @@ class Search:
         """
         problem = att.checked.problem
         q = closest_safe_plan(problem, target, att.plan, level=level, scale=self.scale)
-        if np.array_equal(q, att.plan):
+        if _same(q, att.plan):
             return None
         if att.box is not None:  # exact in the box: its tube holds for every plan in it
             v, _ = problem.evaluate(q)
@@ -344,7 +346,7 @@ class Search:
             return self.adjust_in_boxes(ctx, p0, iterations, cap)
         invariant = start.tube.plan_invariant_generators
         att = start
-        if not invariant and not np.array_equal(p0, start.tube.plan):
+        if not invariant and not _same(p0, start.tube.plan):
             att = self.judge(ctx, start, p0, iterations)
         candidate = p0
         for _ in range(1 if invariant else self.cfg.max_relinearizations):
@@ -383,7 +385,7 @@ class Search:
             rounds=2 if invariant else 1,
         )
         iterations += 1
-        if np.array_equal(q, att.plan):
+        if _same(q, att.plan):
             return None, iterations
         res = self.judge(ctx, att, q, iterations)
         if not res.safe:

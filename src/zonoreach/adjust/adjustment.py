@@ -39,6 +39,12 @@ __all__ = [
 _FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
 
 
+def _same(a: FloatArray, b: FloatArray) -> bool:
+    """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
+    NaN never equal) without its wrapper's cost: the search compares small plans often."""
+    return a.shape == b.shape and bool((a == b).all())
+
+
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return ``J`` (R, N, n, m) as matrices: all rows, checked position rows, and ``|J|``.
 
@@ -177,7 +183,7 @@ class PlanProblem:
         ((5, 1), (5, 1, 2), True)
         """
         memo = self.__dict__.get("_memo")
-        if memo is not None and memo[0].shape == plan.shape and np.array_equal(memo[0], plan):
+        if memo is not None and _same(memo[0], plan):
             return memo[1], memo[2]
         v, grad = self._values(plan)
         self._remember(plan, v, grad)
@@ -724,8 +730,8 @@ def _qp_round(
     ``at`` towards its solution shrunk by the ratio test so that every linear constraint
     holds (factor ``t``, times ``1 - 1e-9``). Returns the free entries, their new values
     and ``t`` (1 without ``pull``), or None when nothing is free. The rows and the QP are
-    one compiled call (`zonoreach.adjust._kernels.qp_round`) when they can be;
-    ``compiled=False`` forces the NumPy reference. The ratio test is NumPy's in both.
+    one compiled call (`zonoreach.adjust._kernels.qp_round`, with the ratio test
+    `_kernels.qp_pull`) when they can be; ``compiled=False`` forces the NumPy reference.
     """
     if _kernels.wanted(compiled):
         static = _static_qp(problem, scale, at.shape)
@@ -734,19 +740,18 @@ def _qp_round(
         cols, w, lo, hi, pos_rows = static
         v, grad = problem.evaluate(at)
         c = np.ascontiguousarray
-        a = c(at.ravel()[cols])
-        x, G, h = _kernels.qp_round(
-            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.ravel()[cols]),
-            w, lo, hi, float(level), bool(pull), int(qp_iter),
-        )  # fmt: skip
-        lin = _Linearized(cols, w, lo, hi, G, h, a)
-    else:
-        found = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
-        if found is None:
-            return None
-        lin = found
-        x = target.reshape(-1)[lin.cols]
-        x = _qp_box(x, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter, compiled=False)
+        a = c(at.reshape(-1)[cols])
+        args = (c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.reshape(-1)[cols]))
+        if pull:  # the ratio test in the same call (`_kernels.qp_pull`)
+            x, t = _kernels.qp_pull(*args, w, lo, hi, float(level), int(qp_iter))
+            return cols, x, float(t)
+        x = _kernels.qp_round(*args, w, lo, hi, float(level), False, int(qp_iter))[0]
+        return cols, x, 1.0
+    lin = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
+    if lin is None:
+        return None
+    x = target.reshape(-1)[lin.cols]
+    x = _qp_box(x, lin.w, lin.lo, lin.hi, lin.G, lin.h, qp_iter, compiled=False)
     if not pull:
         return lin.cols, x, 1.0
     d = x - lin.at
@@ -952,7 +957,7 @@ def closest_safe_plan(
     s = np.asarray(safe, dtype=float)
     p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
     for _ in range(rounds):
-        if np.array_equal(s, p):
+        if _same(s, p):
             break
         step = _qp_round(problem, s, p, level, scale, qp_iter, pull=True)
         if step is None:
@@ -962,7 +967,7 @@ def closest_safe_plan(
             break
         q = s.copy()
         q.reshape(-1)[cols] = x
-        if np.array_equal(q, s):
+        if _same(q, s):
             break
         s = q
     return s

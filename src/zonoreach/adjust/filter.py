@@ -46,7 +46,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, clear, make_search
-from zonoreach.adjust.adjustment import _distance
+from zonoreach.adjust.adjustment import _distance, _same
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -614,7 +614,7 @@ class SafetyFilter:
             report = self._checker.report(checked, tube, prep.sel)
             timings["check"] = time.perf_counter() - t
             # "verified" only for the planner's own plan: a clipped one was changed.
-            status: Status = "verified" if np.array_equal(prep.full, prep.raw) else "adjusted"
+            status: Status = "verified" if _same(prep.full, prep.raw) else "adjusted"
             return self._final(status, prep.full, tube, report, 0)
         timings["check"] = time.perf_counter() - t
         # 2. adjust
@@ -661,7 +661,7 @@ class SafetyFilter:
         on the plan, a box tube, or a problem built at this very tube.
         """
         tube = chosen.tube
-        if not np.array_equal(tube.plan, chosen.plan):
+        if not _same(tube.plan, chosen.plan):
             tube = self._search.reach(prep.R0, chosen.plan)
         checked: Checked = chosen.checked
         proof = tube.plan_invariant_generators or chosen.box is not None or tube is chosen.tube
