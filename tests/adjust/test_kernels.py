@@ -53,7 +53,7 @@ def test_compiled_tube_side_matches_the_numpy_reference():
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_max_normal_matches_the_numpy_reference():
-    from zonoreach.adjust.collision import _max_normal_numpy
+    from zonoreach.adjust.collision import _max_normal
 
     rng = np.random.default_rng(2)
     for _ in range(50):
@@ -63,7 +63,7 @@ def test_compiled_max_normal_matches_the_numpy_reference():
         Nx, Ny = rng.normal(size=(A, J)), rng.normal(size=(A, J))
         inv = rng.uniform(0.0, 3.0, size=(A, J))
         got = _kernels.max_normal(d, Nx, Ny, inv)
-        ref = _max_normal_numpy(d, Nx, Ny, inv, None)
+        ref = _max_normal(d, Nx, Ny, inv, None, compiled=False)
         for a, b in zip(got, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-13, atol=0)
 

@@ -57,7 +57,6 @@ __all__ = [
     "polyak_step",
     "problem_geometry",
     "qp_box",
-    "qp_pull",
     "qp_round",
     "stack_planes",
     "top_eigenvalue",
@@ -300,7 +299,7 @@ def stack_planes(G: np.ndarray, offsets: np.ndarray, i: int, j: int) -> np.ndarr
 
 
 @_njit_sums
-def _rows_at(
+def linear_rows(
     v: np.ndarray,
     grad: np.ndarray,
     pos_rows: np.ndarray,
@@ -310,7 +309,14 @@ def _rows_at(
     level: float,
     keep_values: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`linear_rows`, and ``G a`` of every row kept (the sum that ``h`` holds)."""
+    """Return the QP rows ``G`` (c, n), ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`
+    and ``G a`` (c,) of each (the sum that ``h`` holds).
+
+    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
+    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
+    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
+    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
+    """
     K, O = v.shape
     n = pos_rows.shape[2]
     G = np.empty((K * O, n))
@@ -337,28 +343,6 @@ def _rows_at(
                 ga[c] = dot
                 c += 1
     return G[:c].copy(), h[:c].copy(), ga[:c].copy()
-
-
-@_njit_sums
-def linear_rows(
-    v: np.ndarray,
-    grad: np.ndarray,
-    pos_rows: np.ndarray,
-    a: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    level: float,
-    keep_values: bool,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
-
-    For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
-    ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
-    ``h = lv - v + G a`` (``lv = min(level, v)`` with ``keep_values``, else ``level``),
-    kept only when the row's minimum over the box ``[lo, hi]`` is below ``h``.
-    """
-    G, h, _ = _rows_at(v, grad, pos_rows, a, lo, hi, level, keep_values)
-    return G, h
 
 
 @_njit_sums
@@ -657,8 +641,8 @@ def plan_values(
     obstacle centres, ``Nx``, ``Ny``, ``inv_den`` (A, J) their normals) scattered into
     ``v`` (K, O), ``inf`` off the pairs, and ``grad = -lam`` (K, O, 2), zero off them.
     ``den0`` (K O, J) marks zero denominators (``any0``: there are some), as in
-    `zonoreach.adjust.collision._max_normal_numpy`: such a normal gives ``inf`` unless
-    ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
+    `zonoreach.adjust.collision._max_normal` (its NumPy lines): such a normal gives ``inf``
+    unless ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
     """
     R2, n = pos.shape
     K = R2 // 2
@@ -805,10 +789,10 @@ def problem_geometry(
     J: np.ndarray,
     G: np.ndarray,
     offsets: np.ndarray,
+    sel: np.ndarray,
     plan: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    sel: np.ndarray,
     i: int,
     j: int,
     lo_O: np.ndarray,
@@ -917,8 +901,8 @@ def _arg_max_normal(
     """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``.
 
     ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
-    ``inf`` unless ``n_j . d = 0`` (then 0), as `zonoreach.adjust.collision._max_normal_numpy`;
-    a NaN is the arg-max (as `numpy.argmax`).
+    ``inf`` unless ``n_j . d = 0`` (then 0), as the NumPy lines of
+    `zonoreach.adjust.collision._max_normal`; a NaN is the arg-max (as `numpy.argmax`).
     """
     best = -np.inf
     jb = 0
@@ -1096,26 +1080,6 @@ def polyak_run(
         it += 1
 
 
-@_njit_sums
-def qp_round(
-    v: np.ndarray,
-    grad: np.ndarray,
-    pos_rows: np.ndarray,
-    a: np.ndarray,
-    target: np.ndarray,
-    w: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    level: float,
-    keep_values: bool,
-    iters: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return one QP of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
-    ``G``, ``h`` (`linear_rows` at ``a``) and the solution towards ``target`` (`qp_box`)."""
-    G, h = linear_rows(v, grad, pos_rows, a, lo, hi, level, keep_values)
-    return qp_box(target, w, lo, hi, G, h, iters), G, h
-
-
 @_njit
 def _ratio_step(
     x: np.ndarray,
@@ -1153,7 +1117,7 @@ def _ratio_step(
 
 
 @_njit
-def qp_pull(
+def qp_round(
     v: np.ndarray,
     grad: np.ndarray,
     pos_rows: np.ndarray,
@@ -1163,13 +1127,18 @@ def qp_pull(
     lo: np.ndarray,
     hi: np.ndarray,
     level: float,
+    pull: bool,
     iters: int,
 ) -> tuple[np.ndarray, float]:
-    """Return one pull-back round of `zonoreach.adjust.adjustment._qp_round` in one call:
-    `qp_round` (every pair keeping its own value as level) and its ratio test
-    (`_ratio_step`): the new free entries and the step ``t``."""
-    G, h, ga = _rows_at(v, grad, pos_rows, a, lo, hi, level, True)
-    return _ratio_step(qp_box(target, w, lo, hi, G, h, iters), a, G, h, ga, lo, hi)
+    """Return one QP round of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
+    at ``a`` (`linear_rows`; with ``pull`` every pair keeps its own value as level), the
+    solution towards ``target`` (`qp_box`) and, with ``pull``, the ratio test
+    (`_ratio_step`). Returns the new free entries and the step ``t`` (1 without ``pull``)."""
+    G, h, ga = linear_rows(v, grad, pos_rows, a, lo, hi, level, pull)
+    x = qp_box(target, w, lo, hi, G, h, iters)
+    if not pull:
+        return x, 1.0
+    return _ratio_step(x, a, G, h, ga, lo, hi)
 
 
 _STATUS: dict[str, Any] = {}

@@ -688,7 +688,7 @@ def _linearize(
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
     if _kernels.wanted(compiled):
-        G, h = _kernels.linear_rows(
+        G, h, _ = _kernels.linear_rows(
             np.ascontiguousarray(v, dtype=float),
             np.ascontiguousarray(grad, dtype=float),
             pos_rows,
@@ -730,8 +730,8 @@ def _qp_round(
     ``at`` towards its solution shrunk by the ratio test so that every linear constraint
     holds (factor ``t``, times ``1 - 1e-9``). Returns the free entries, their new values
     and ``t`` (1 without ``pull``), or None when nothing is free. The rows and the QP are
-    one compiled call (`zonoreach.adjust._kernels.qp_round`, with the ratio test
-    `_kernels.qp_pull`) when they can be; ``compiled=False`` forces the NumPy reference.
+    one compiled call with the ratio test (`zonoreach.adjust._kernels.qp_round`) when they
+    can be; ``compiled=False`` forces the NumPy reference.
     """
     if _kernels.wanted(compiled):
         static = _static_qp(problem, scale, at.shape)
@@ -741,12 +741,11 @@ def _qp_round(
         v, grad = problem.evaluate(at)
         c = np.ascontiguousarray
         a = c(at.reshape(-1)[cols])
-        args = (c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.reshape(-1)[cols]))
-        if pull:  # the ratio test in the same call (`_kernels.qp_pull`)
-            x, t = _kernels.qp_pull(*args, w, lo, hi, float(level), int(qp_iter))
-            return cols, x, float(t)
-        x = _kernels.qp_round(*args, w, lo, hi, float(level), False, int(qp_iter))[0]
-        return cols, x, 1.0
+        x, t = _kernels.qp_round(
+            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.reshape(-1)[cols]),
+            w, lo, hi, float(level), bool(pull), int(qp_iter),
+        )  # fmt: skip
+        return cols, x, float(t)
     lin = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
     if lin is None:
         return None

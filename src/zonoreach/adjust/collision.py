@@ -518,6 +518,7 @@ def _max_normal(
     inv_den: FloatArray,
     den0: NDArray[np.bool_] | None,
     farkas: bool = False,
+    compiled: bool | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return ``v*`` and the dual vector ``(lam_x, lam_y)`` of A pairs, each shape (A,).
 
@@ -526,22 +527,12 @@ def _max_normal(
     ``den0`` (A, J) where it is 0 (None: nowhere). ``v* = max_j |n_j . d| / den_j`` and
     ``lam = sign(n . d) n / den`` at the arg-max normal. Where ``v* = inf`` (``d`` leaves
     a zero-width direction), ``lam`` is 0, or with ``farkas`` the ray ``n / (n . d)``
-    (``A^T lam = 0``, ``b . lam = 1``), which certifies the pair.
+    (``A^T lam = 0``, ``b . lam = 1``), which certifies the pair. Without zero
+    denominators it runs compiled (`zonoreach.adjust._kernels.max_normal`) when it can;
+    ``compiled=False`` forces the NumPy lines below (its reference).
     """
-    if den0 is None and _kernels.available():
+    if den0 is None and _kernels.wanted(compiled):
         return _kernels.max_normal(np.ascontiguousarray(d), Nx, Ny, inv_den)  # type: ignore[no-any-return]
-    return _max_normal_numpy(d, Nx, Ny, inv_den, den0, farkas)
-
-
-def _max_normal_numpy(
-    d: FloatArray,
-    Nx: FloatArray,
-    Ny: FloatArray,
-    inv_den: FloatArray,
-    den0: NDArray[np.bool_] | None,
-    farkas: bool = False,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """`_max_normal` in NumPy (the reference of the compiled kernel)."""
     proj = Nx * d[:, :1]  # n_j . d for every pair and normal
     proj += Ny * d[:, 1:]
     ratio = np.abs(proj)
