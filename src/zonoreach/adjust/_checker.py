@@ -165,6 +165,7 @@ class Checker:
         self._sides: dict[Any, tuple[Any, TubeSide]] = {}
         self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
         self._r0: tuple[ObstacleTable, FloatArray, bytes, PairEvaluator] | None = None
+        self._r0_plane: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     # ------------------------------------------------------------------ obstacles
     def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
@@ -462,8 +463,8 @@ class Checker:
         )  # fmt: skip
         for a in (v, grad, lam, has, proven):
             a.setflags(write=False)
-        steps = np.array(sel, dtype=np.intp)
-        steps.setflags(write=False)
+        fixed = not sel.flags.writeable and sel.dtype == np.intp  # `checked_steps`' own
+        steps = sel if fixed else frozen(sel.astype(np.intp))
         method = np.where(has, "gauge", "box")
         method.setflags(write=False)
         return CollisionReport(
@@ -553,8 +554,11 @@ class Checker:
             return None
         dims = list(self.dims)
         c = x[dims]
-        G = G0[dims]
-        r = np.abs(G).sum(axis=1)
+        plane = self._r0_plane  # G0's position rows and box radii (the filter's G0: fixed)
+        if plane is None or plane[0] is not G0:
+            G = G0[dims]
+            plane = self._r0_plane = (G0, G, np.abs(G).sum(axis=1))
+        G, r = plane[1], plane[2]
         near = ~((c - r > table.hi) | (table.lo > c + r)).any(axis=1)
         if not near.any():
             return None

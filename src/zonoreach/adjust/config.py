@@ -92,11 +92,22 @@ class CheckSettings:
     strict_coverage: bool
     lookahead: int | None
     backend: str | None
+    _steps: dict[int, NDArray[np.intp]] = field(
+        default_factory=dict, repr=False, compare=False, hash=False
+    )
 
     def checked_steps(self, K: int) -> NDArray[np.intp]:
-        """Return the indices (int) of the checked sets of a tube of ``K + 1`` sets."""
-        last = K if self.lookahead is None else min(self.lookahead, K)
-        return np.arange(1, last + 1)
+        """Return the indices (int) of the checked sets of a tube of ``K + 1`` sets
+        (read-only, the same array for every tube of that length)."""
+        hit = self._steps.get(K)
+        if hit is None:
+            last = K if self.lookahead is None else min(self.lookahead, K)
+            hit = np.arange(1, last + 1, dtype=np.intp)
+            hit.setflags(write=False)
+            if len(self._steps) > 64:
+                self._steps.clear()
+            self._steps[K] = hit
+        return hit
 
 
 @dataclass(frozen=True, eq=False)

@@ -355,6 +355,8 @@ class SafetyFilter:
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
         scale = self.config.inputs.scale
         self._scale = readonly(np.where(scale > 0, scale, 1.0))  # plan_distance's scales
+        inputs = self.config.inputs
+        self._tail = readonly(np.tile(inputs.brake, (inputs.n_brake, 1)))  # every plan's
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
         # Load (or compile) the adjustment's kernels now, not in the first step.
@@ -642,7 +644,7 @@ class SafetyFilter:
         """Return the plan with its braking tail, clipped into its boxes, and ``R_0``."""
         inputs = self.config.inputs
         lo, hi = inputs.bounds(P.shape[0])
-        raw = np.concatenate([P, np.tile(inputs.brake, (inputs.n_brake, 1))])
+        raw = np.concatenate([P, self._tail])
         full = np.minimum(np.maximum(raw, lo), hi)
         lookahead = self.config.check.lookahead
         if lookahead is not None:
