@@ -463,3 +463,19 @@ def test_backup_describes_the_plan_applied_and_keeps_the_rejected_apart():
     r = f.step(x0, None, obstacles)
     assert r.status == "backup" and r.tube is None and r.report is None
     assert np.isnan(r.min_v) and r.rejected_tube is None
+
+
+def test_checked_steps_are_shared_read_only_and_reports_keep_them(integrator_model):
+    # One read-only index array per tube length (the filter's hot path reuses it); a report
+    # must still own steps that nobody can change.
+    f = make_filter(integrator_model)
+    steps = f.config.check.checked_steps(7)
+    assert steps is f.config.check.checked_steps(7) and not steps.flags.writeable
+    assert np.array_equal(steps, np.arange(1, 8)) and steps.dtype == np.intp
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    r = f.step(np.zeros(2), np.tile([1.0, 0.0], (5, 1)), wall)
+    assert r.status == "adjusted" and r.report.safe
+    assert not r.report.steps.flags.writeable
+    assert np.array_equal(r.report.steps, np.arange(1, r.plan.shape[0] + 1))
+    with pytest.raises(ValueError):
+        r.report.steps[0] = 0

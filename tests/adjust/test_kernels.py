@@ -22,6 +22,55 @@ def test_compiled_qp_matches_the_numpy_reference():
         assert np.all(a >= lo) and np.all(a <= hi)
 
 
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_qp_skips_the_zero_ends_of_causal_rows_exactly():
+    # The filter's rows are causal: set k's row is zero past the inputs that move it. The
+    # kernel skips those zeros (`_row_ends`); it must agree with the dense NumPy reference,
+    # and `_row_ends` must find the last non-zero of every row (zero rows, inner zeros).
+    from zonoreach.adjust.adjustment import _top_eigenvalue
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        c, n = int(rng.integers(1, 30)), int(rng.integers(1, 40))
+        G = rng.normal(size=(c, n))
+        ends = rng.integers(0, n + 1, size=c)
+        G[np.arange(n)[None, :] >= ends[:, None]] = 0.0
+        G[rng.random((c, n)) < 0.1] = 0.0  # zeros inside a row are not its end
+        want = np.array([max((j + 1 for j in range(n) if G[i, j] != 0.0), default=0)
+                         for i in range(c)])  # fmt: skip
+        assert np.array_equal(_kernels._row_ends(G), want)
+        p = rng.normal(size=n)
+        w = rng.uniform(0.5, 3.0, size=n)
+        lo, hi = p - rng.uniform(0.0, 1.0, n), p + rng.uniform(0.0, 1.0, n)
+        h = rng.normal(size=c)
+        a = _qp_box(p, w, lo, hi, G, h, 25, compiled=True)
+        b = _qp_box(p, w, lo, hi, G, h, 25, compiled=False)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        A = G / np.sqrt(w)
+        if np.any(A):  # the step length: the power iteration's, never above ||A||^2
+            est = _kernels.top_eigenvalue(A, 1e-9, 100)
+            np.testing.assert_allclose(est, _top_eigenvalue(A), rtol=1e-12)
+            assert est <= np.linalg.norm(A, 2) ** 2 * (1 + 1e-12)
+
+
+def test_same_is_array_equal():
+    # The search's `_same` replaces numpy.array_equal on its hot paths: the same answers
+    # (shapes, NaN never equal, -0.0 == 0.0).
+    from zonoreach.adjust.adjustment import _same
+
+    rng = np.random.default_rng(12)
+    a = rng.normal(size=(5, 2))
+    cases = [(a, a.copy()), (a, a[:4]), (a, a.reshape(2, 5)), (a, a + 1e-300)]
+    b = a.copy()
+    b[2, 1] = np.nan
+    cases += [(b, b.copy()), (np.zeros((3, 2)), -np.zeros((3, 2))), (a[:0], a[:0])]
+    c = a.copy()
+    c[4, 0] = np.nextafter(c[4, 0], np.inf)
+    cases.append((a, c))
+    for x, y in cases:
+        assert _same(x, y) is bool(np.array_equal(x, y))
+
+
 def test_qp_reaches_the_closed_form_of_one_constraint():
     # min 1/2 |x - p|^2 s.t. g.x >= h, no active box: x = p + max(0, h - g.p) g / |g|^2.
     rng = np.random.default_rng(4)
