@@ -39,6 +39,9 @@ __all__ = [
 _FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
 
 
+_add = np.add.reduce
+
+
 def _same(a: FloatArray, b: FloatArray) -> bool:
     """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
     NaN never equal) without its wrapper's cost: the search compares small plans often."""
@@ -541,10 +544,12 @@ def _distance(a: FloatArray, b: FloatArray, s: FloatArray) -> float:
     """`plan_distance` of trusted float plans ``a``, ``b`` (N, m), N >= 1, and positive
     scales ``s`` (m,)."""
     N = a.shape[0]
-    diff = (a - b) / s
+    diff = np.subtract(a, b)
+    diff /= s
     diff *= diff
-    # w = intervention_weights(N): N for row 0, 1 for the others (sum 2 N - 1).
-    d2 = float(N * diff[0].sum() + diff[1:].sum())
+    # w = intervention_weights(N): N for row 0, 1 for the others (sum 2 N - 1). The sums
+    # of ``ndarray.sum`` without its Python wrapper (the same reduction).
+    d2 = float(N * _add(diff[0]) + _add(diff[1:], axis=None))
     return math.sqrt(d2 / (a.shape[1] * (2 * N - 1)))
 
 
