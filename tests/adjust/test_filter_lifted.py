@@ -97,3 +97,25 @@ def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(monkeypatch):
     tube = model.reach(f.initial_set(x0), result.plan)
     report = check_tube(tube, [box, *aside], method="lp")
     assert report.safe and report.verify()
+
+
+def test_the_first_step_loads_no_kernel(model):
+    """`SafetyFilter` loads the kernels of a step at construction, for the argument types
+    of the step's calls: a kernel loaded inside the first step would spend its time budget
+    (the first step of a process backed up)."""
+    from zonoreach.adjust import _kernels
+
+    if not _kernels.available():
+        pytest.skip("numba kernels unavailable (warned)")
+    robot = Unicycle()
+    f = _filter(model)
+    names = ("problem_geometry", "gauge_build", "plan_values", "gauge_report", "polyak_run")
+    names += ("qp_round",)
+    before = {n: len(_kernels._JIT[n].signatures) for n in names}
+    assert all(before.values())
+    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (10, 1))
+    plan[0, 0] = 0.1
+    result = f.step(x0, plan, [Zonotope.box([0.35, 0.02], [0.06, 0.06])])
+    assert result.status == "adjusted", result.reason
+    assert {n: len(_kernels._JIT[n].signatures) for n in names} == before

@@ -445,7 +445,7 @@ class Checker:
             keep = np.arange(len(table.obstacles))
         i, j = self.dims
         sets = tube.sets
-        centers = np.array([sets[k].center for k in sel.tolist()])[:, [i, j]]
+        centers = np.ascontiguousarray(np.array([sets[k].center for k in sel.tolist()])[:, [i, j]])
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]

@@ -62,6 +62,7 @@ __all__ = [
     "top_eigenvalue",
     "tube_side",
     "wanted",
+    "warm_filter",
 ]
 
 #: The kernels, callees first, and whether each may reassociate its sums (`load`
@@ -1160,6 +1161,58 @@ def _compile() -> None:
     g = globals()
     for name, reassoc in _KERNELS:  # callees first: their callers see dispatchers
         g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def warm_filter() -> None:
+    """Load (or compile) the kernels of a filter step for the argument types of its calls.
+
+    numba loads each kernel from its cache at its first call with a given signature
+    (read-only flags and layouts included), some milliseconds each: inside a filter
+    step those calls would spend the adjustment's time budget (the first step of a
+    process backed up). `SafetyFilter` calls this once at construction; it runs each
+    kernel on a tiny problem with the types that `zonoreach.adjust._checker`,
+    `zonoreach.adjust.adjustment` and `zonoreach.adjust._search` pass (a type it misses
+    only costs that first call its load). It never disables the kernels: a failure here
+    is left to the real call, which warns as `available` does.
+    """
+    if _STATUS.get("warm") or not available():
+        return
+    _STATUS["warm"] = True
+    ro, i64 = _readonly, np.intp
+    try:
+        geometry = problem_geometry(
+            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
+            np.array([0, 1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
+            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+        )  # fmt: skip
+        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        NO, GO0 = np.ones((1, 2, 2)), np.ones((1, 2, 2))
+        dOO, dEO, oc = np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 2))
+        hull = (np.zeros((1, 2)), np.ones((1, 2)))
+        Nx, Ny, den, inv, den0, any0, skip, pairs = gauge_build(
+            NR, dRR, G0, radii, NO, GO0, dOO, dEO, c_lo, c_hi, *hull
+        )
+        J = Nx.shape[2]
+        fast = (c0, pos, pairs, oc, Nx.reshape(-1, J), Ny.reshape(-1, J), inv.reshape(-1, J),
+                den0.reshape(-1, J), bool(any0))  # fmt: skip
+        v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
+        gauge_report(
+            np.zeros((1, 2)), radii, 4, *hull, np.zeros(1, dtype=i64), *fast[4:8], bool(any0),
+            oc, G0, GO0, dEO, 1e-9,
+        )  # fmt: skip
+        p = np.zeros((1, 1))
+        polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
+                   0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
+        one = np.ones(1)
+        qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
+                 ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip
+    except Exception:  # noqa: BLE001, S110 - a pre-load only: the real call reports
+        pass
 
 
 def wanted(compiled: bool | None) -> bool:

@@ -359,8 +359,9 @@ class SafetyFilter:
         self._tail = readonly(np.tile(inputs.brake, (inputs.n_brake, 1)))  # every plan's
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
-        # Load (or compile) the adjustment's kernels now, not in the first step.
-        _kernels.available()
+        # Load (or compile) the adjustment's kernels now, not in the first step (whose
+        # time budget they would spend).
+        _kernels.warm_filter()
         self.reset()
 
     # ------------------------------------------------------------------ settings
