@@ -1164,6 +1164,7 @@ def _compile() -> None:
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` made read-only (numba types read-only arrays apart)."""
     a.setflags(write=False)
     return a
 
