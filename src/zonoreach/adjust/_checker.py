@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, frozen, readonly
 from zonoreach.adjust import _kernels
-from zonoreach.adjust.adjustment import PlanProblem, flat_jacobians
+from zonoreach.adjust.adjustment import PlanProblem, _same, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
@@ -165,6 +165,7 @@ class Checker:
         self._sides: dict[Any, tuple[Any, TubeSide]] = {}
         self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
         self._r0: tuple[ObstacleTable, FloatArray, bytes, PairEvaluator] | None = None
+        self._r0_plane: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     # ------------------------------------------------------------------ obstacles
     def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
@@ -293,10 +294,10 @@ class Checker:
             c(tube.jacobians, dtype=float),
             np.concatenate(src, axis=1),
             offsets,
+            c(sel, dtype=np.intp),
             c(plan, dtype=float).reshape(-1),
             c(lo, dtype=float).reshape(-1),
             c(hi, dtype=float).reshape(-1),
-            c(sel, dtype=np.intp),
             i,
             j,
             table.lo,
@@ -444,7 +445,7 @@ class Checker:
             keep = np.arange(len(table.obstacles))
         i, j = self.dims
         sets = tube.sets
-        centers = np.array([sets[int(k)].center for k in sel])[:, [i, j]]
+        centers = np.ascontiguousarray(np.array([sets[k].center for k in sel.tolist()])[:, [i, j]])
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
@@ -462,15 +463,15 @@ class Checker:
         )  # fmt: skip
         for a in (v, grad, lam, has, proven):
             a.setflags(write=False)
-        steps = np.array(sel, dtype=np.intp)
-        steps.setflags(write=False)
+        fixed = not sel.flags.writeable and sel.dtype == np.intp  # `checked_steps`' own
+        steps = sel if fixed else frozen(sel.astype(np.intp))
         method = np.where(has, "gauge", "box")
         method.setflags(write=False)
         return CollisionReport(
             v=v,
             grad=grad,
             steps=steps,
-            lam=tuple(DualRow(lam, has, k) for k in range(K)),
+            lam=tuple([DualRow(lam, has, k) for k in range(K)]),
             method=method,
             dims=self.dims,
             _sets=sets,
@@ -492,9 +493,10 @@ class Checker:
 
     def same_generators(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> bool:
         """Return whether ``tube``'s checked sets have the generators ``checked`` was built from."""
+        sets = tube.sets
         return all(
-            tube.sets[int(k)].generators is g or np.array_equal(tube.sets[int(k)].generators, g)
-            for k, g in zip(sel, checked.sources, strict=True)
+            sets[k].generators is g or _same(sets[k].generators, g)
+            for k, g in zip(sel.tolist(), checked.sources, strict=True)
         )
 
     def _expand(
@@ -552,8 +554,11 @@ class Checker:
             return None
         dims = list(self.dims)
         c = x[dims]
-        G = G0[dims]
-        r = np.abs(G).sum(axis=1)
+        plane = self._r0_plane  # G0's position rows and box radii (the filter's G0: fixed)
+        if plane is None or plane[0] is not G0:
+            G = G0[dims]
+            plane = self._r0_plane = (G0, G, np.abs(G).sum(axis=1))
+        G, r = plane[1], plane[2]
         near = ~((c - r > table.hi) | (table.lo > c + r)).any(axis=1)
         if not near.any():
             return None

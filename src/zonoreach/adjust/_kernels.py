@@ -62,6 +62,7 @@ __all__ = [
     "top_eigenvalue",
     "tube_side",
     "wanted",
+    "warm_filter",
 ]
 
 #: The kernels, callees first, and whether each may reassociate its sums (`load`
@@ -96,13 +97,18 @@ def _dual(
     hL: np.ndarray,
     GL: np.ndarray,
     z: np.ndarray,
+    ends: np.ndarray,
 ) -> float:
-    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``."""
-    c, n = GL.shape
+    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``.
+
+    Row ``i`` of ``GL`` is zero from column ``ends[i]`` on (`_row_ends`): those products
+    are skipped (exact zeros: the same sums).
+    """
+    c = GL.shape[0]
     moved = 0.0
     for i in range(c):
         s = 0.0
-        for j in range(n):
+        for j in range(ends[i]):
             s += GL[i, j] * z[j]
         v = max(y[i] + hL[i] - s, 0.0)
         lam_new[i] = v
@@ -110,14 +116,26 @@ def _dual(
     return moved
 
 
-@_njit_sums
-def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
-    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+@_njit
+def _row_ends(G: np.ndarray) -> np.ndarray:
+    """Return, per row of ``G`` (c, n), one past its last non-zero column (0: a zero row).
 
-    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
-    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
-    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    The filter's QP rows are linearised ``v*`` of tube set ``k``, whose centre depends on
+    the first ``k`` inputs only: about half of every row is exact zeros at the end.
     """
+    c, n = G.shape
+    ends = np.zeros(c, dtype=np.intp)
+    for i in range(c):
+        e = n
+        while e > 0 and G[i, e - 1] == 0.0:
+            e -= 1
+        ends[i] = e
+    return ends
+
+
+@_njit_sums
+def _top_eigenvalue_rows(A: np.ndarray, ends: np.ndarray, tol: float, max_iter: int) -> float:
+    """`top_eigenvalue` of ``A`` whose row ``i`` is zero from column ``ends[i]`` on."""
     c, n = A.shape
     x = np.ones(n) / math.sqrt(n)
     u = np.empty(c)
@@ -127,14 +145,14 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
     for _ in range(max_iter):
         for i in range(c):
             s = 0.0
-            for j in range(n):
+            for j in range(ends[i]):
                 s += A[i, j] * x[j]
             u[i] = s
         y[:] = 0.0
         for i in range(c):
             ui = u[i]
             if ui != 0.0:
-                for j in range(n):
+                for j in range(ends[i]):
                     y[j] += ui * A[i, j]
         nrm = 0.0
         for j in range(n):
@@ -151,16 +169,34 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
 
 
 @_njit_sums
+def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
+    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+
+    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
+    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
+    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    """
+    return _top_eigenvalue_rows(A, _row_ends(A), tol, max_iter)
+
+
+@_njit_sums
 def _primal(
-    x: np.ndarray, p: np.ndarray, lam: np.ndarray, Gw: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    x: np.ndarray,
+    p: np.ndarray,
+    lam: np.ndarray,
+    Gw: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ends: np.ndarray,
 ) -> None:
-    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero skipped)."""
+    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero, and the zero ends of
+    the rows, skipped)."""
     c, n = Gw.shape
     x[:] = p
     for i in range(c):
         li = lam[i]
         if li != 0.0:
-            for j in range(n):
+            for j in range(ends[i]):
                 x[j] += li * Gw[i, j]
     for j in range(n):
         x[j] = min(max(x[j], lo[j]), hi[j])
@@ -168,15 +204,24 @@ def _primal(
 
 @_njit_sums
 def _scaled(G: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout."""
+    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout.
+
+    The same divisions as ``G / w`` and ``G / np.sqrt(w)`` (one square root per column),
+    the finiteness test after the loop so that the loop vectorises.
+    """
     c, n = G.shape
     Gw = np.empty((c, n))
     A = np.empty((c, n))
+    sw = np.empty(n)
+    for j in range(n):
+        sw[j] = math.sqrt(w[j])
     for i in range(c):
         for j in range(n):
             g = G[i, j]
             Gw[i, j] = g / w[j]
-            A[i, j] = g / math.sqrt(w[j])
+            A[i, j] = g / sw[j]
+    for i in range(c):
+        for j in range(n):
             if not abs(Gw[i, j]) < np.inf:
                 return Gw, A, False
     return Gw, A, True
@@ -196,6 +241,8 @@ def qp_box(
 
     The scaled matrices (`_scaled`), the step ``1 / L`` (`top_eigenvalue`), the dual FISTA
     iteration and the primal point (`_primal`, duals at zero skipped in the products).
+    Every product skips the exact zeros at the end of each row (`_row_ends`): the filter's
+    rows are about half zeros, and the sums are the same.
     """
     c, n = G.shape
     x = np.empty(n)
@@ -206,7 +253,8 @@ def qp_box(
     Gw, A, finite = _scaled(G, w)
     if not finite:
         return x
-    L = top_eigenvalue(A, 1e-9, 100)
+    ends = _row_ends(G)
+    L = _top_eigenvalue_rows(A, ends, 1e-9, 100)
     if not L > 0.0 or not L < np.inf:
         return x
     inv_L = 1.0 / L
@@ -219,8 +267,8 @@ def qp_box(
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        _primal(z, p, y, Gw, lo, hi)
-        if _dual(lam_new, lam, y, hL, GL, z) <= tol:
+        _primal(z, p, y, Gw, lo, hi, ends)
+        if _dual(lam_new, lam, y, hL, GL, z, ends) <= tol:
             lam[:] = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
@@ -229,7 +277,7 @@ def qp_box(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    _primal(x, p, lam, Gw, lo, hi)
+    _primal(x, p, lam, Gw, lo, hi, ends)
     return x
 
 
@@ -261,8 +309,9 @@ def linear_rows(
     hi: np.ndarray,
     level: float,
     keep_values: bool,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Return the QP rows ``G`` (c, n) and ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the QP rows ``G`` (c, n), ``h`` (c,) of `zonoreach.adjust.adjustment._linearize`
+    and ``G a`` (c,) of each (the sum that ``h`` holds).
 
     For every pair (k, o) with finite ``v`` (K, O), in row-major order: the row
     ``g_ko . pos_rows[k]`` (``grad`` (K, O, 2), ``pos_rows`` (K, 2, n)) and
@@ -273,6 +322,7 @@ def linear_rows(
     n = pos_rows.shape[2]
     G = np.empty((K * O, n))
     h = np.empty(K * O)
+    ga = np.empty(K * O)
     c = 0
     for k in range(K):
         for o in range(O):
@@ -291,8 +341,9 @@ def linear_rows(
             hc = lv - vk + dot
             if low < hc:
                 h[c] = hc
+                ga[c] = dot
                 c += 1
-    return G[:c].copy(), h[:c].copy()
+    return G[:c].copy(), h[:c].copy(), ga[:c].copy()
 
 
 @_njit_sums
@@ -591,8 +642,8 @@ def plan_values(
     obstacle centres, ``Nx``, ``Ny``, ``inv_den`` (A, J) their normals) scattered into
     ``v`` (K, O), ``inf`` off the pairs, and ``grad = -lam`` (K, O, 2), zero off them.
     ``den0`` (K O, J) marks zero denominators (``any0``: there are some), as in
-    `zonoreach.adjust.collision._max_normal_numpy`: such a normal gives ``inf`` unless
-    ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
+    `zonoreach.adjust.collision._max_normal` (its NumPy lines): such a normal gives ``inf``
+    unless ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
     """
     R2, n = pos.shape
     K = R2 // 2
@@ -739,10 +790,10 @@ def problem_geometry(
     J: np.ndarray,
     G: np.ndarray,
     offsets: np.ndarray,
+    sel: np.ndarray,
     plan: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
-    sel: np.ndarray,
     i: int,
     j: int,
     lo_O: np.ndarray,
@@ -851,8 +902,8 @@ def _arg_max_normal(
     """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``.
 
     ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
-    ``inf`` unless ``n_j . d = 0`` (then 0), as `zonoreach.adjust.collision._max_normal_numpy`;
-    a NaN is the arg-max (as `numpy.argmax`).
+    ``inf`` unless ``n_j . d = 0`` (then 0), as the NumPy lines of
+    `zonoreach.adjust.collision._max_normal`; a NaN is the arg-max (as `numpy.argmax`).
     """
     best = -np.inf
     jb = 0
@@ -1030,7 +1081,43 @@ def polyak_run(
         it += 1
 
 
-@_njit_sums
+@_njit
+def _ratio_step(
+    x: np.ndarray,
+    a: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+    ga: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> tuple[np.ndarray, float]:
+    """Return the ratio test of a pull-back (`zonoreach.adjust.adjustment._qp_round`, whose
+    NumPy lines are the reference) and its step: ``t`` the largest step from ``a``
+    towards ``x`` that keeps every row's slack ``max(G a - h, 0)`` (``ga``: the ``G a``
+    that ``h`` holds, so that a pair at its own value has slack 0 exactly, as in NumPy)
+    from running out, times ``1 - 1e-9``, and ``clip(a + t (x - a), lo, hi)``. Sums in
+    order (no reassociation). A NaN ratio makes ``t`` NaN, as ``numpy.min``'s."""
+    c, n = G.shape
+    d = x - a
+    t = 1.0
+    for i in range(c):
+        gd = 0.0
+        for j in range(n):
+            gd += G[i, j] * d[j]
+        if gd < 0.0:
+            r = max(ga[i] - h[i], 0.0) / -gd
+            if r != r:
+                t = r
+                break
+            t = min(t, r)
+    t = (t if t != t else min(t, 1.0)) * (1.0 - 1e-9)
+    out = np.empty(n)
+    for j in range(n):
+        out[j] = min(max(a[j] + t * d[j], lo[j]), hi[j])
+    return out, t
+
+
+@_njit
 def qp_round(
     v: np.ndarray,
     grad: np.ndarray,
@@ -1041,13 +1128,18 @@ def qp_round(
     lo: np.ndarray,
     hi: np.ndarray,
     level: float,
-    keep_values: bool,
+    pull: bool,
     iters: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return one QP of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
-    ``G``, ``h`` (`linear_rows` at ``a``) and the solution towards ``target`` (`qp_box`)."""
-    G, h = linear_rows(v, grad, pos_rows, a, lo, hi, level, keep_values)
-    return qp_box(target, w, lo, hi, G, h, iters), G, h
+) -> tuple[np.ndarray, float]:
+    """Return one QP round of `zonoreach.adjust.adjustment._qp_round` in one call: its rows
+    at ``a`` (`linear_rows`; with ``pull`` every pair keeps its own value as level), the
+    solution towards ``target`` (`qp_box`) and, with ``pull``, the ratio test
+    (`_ratio_step`). Returns the new free entries and the step ``t`` (1 without ``pull``)."""
+    G, h, ga = linear_rows(v, grad, pos_rows, a, lo, hi, level, pull)
+    x = qp_box(target, w, lo, hi, G, h, iters)
+    if not pull:
+        return x, 1.0
+    return _ratio_step(x, a, G, h, ga, lo, hi)
 
 
 _STATUS: dict[str, Any] = {}
@@ -1069,6 +1161,59 @@ def _compile() -> None:
     g = globals()
     for name, reassoc in _KERNELS:  # callees first: their callers see dispatchers
         g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` made read-only (numba types read-only arrays apart)."""
+    a.setflags(write=False)
+    return a
+
+
+def warm_filter() -> None:
+    """Load (or compile) the kernels of a filter step for the argument types of its calls.
+
+    numba loads each kernel from its cache at its first call with a given signature
+    (read-only flags and layouts included), some milliseconds each: inside a filter
+    step those calls would spend the adjustment's time budget (the first step of a
+    process backed up). `SafetyFilter` calls this once at construction; it runs each
+    kernel on a tiny problem with the types that `zonoreach.adjust._checker`,
+    `zonoreach.adjust.adjustment` and `zonoreach.adjust._search` pass (a type it misses
+    only costs that first call its load). It never disables the kernels: a failure here
+    is left to the real call, which warns as `available` does.
+    """
+    if _STATUS.get("warm") or not available():
+        return
+    _STATUS["warm"] = True
+    ro, i64 = _readonly, np.intp
+    try:
+        geometry = problem_geometry(
+            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
+            np.array([0, 1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
+            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+        )  # fmt: skip
+        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        NO, GO0 = np.ones((1, 2, 2)), np.ones((1, 2, 2))
+        dOO, dEO, oc = np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 2))
+        hull = (np.zeros((1, 2)), np.ones((1, 2)))
+        Nx, Ny, den, inv, den0, any0, skip, pairs = gauge_build(
+            NR, dRR, G0, radii, NO, GO0, dOO, dEO, c_lo, c_hi, *hull
+        )
+        J = Nx.shape[2]
+        fast = (c0, pos, pairs, oc, Nx.reshape(-1, J), Ny.reshape(-1, J), inv.reshape(-1, J),
+                den0.reshape(-1, J), bool(any0))  # fmt: skip
+        v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
+        gauge_report(
+            np.zeros((1, 2)), radii, 4, *hull, np.zeros(1, dtype=i64), *fast[4:8], bool(any0),
+            oc, G0, GO0, dEO, 1e-9,
+        )  # fmt: skip
+        p = np.zeros((1, 1))
+        polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
+                   0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
+        one = np.ones(1)
+        qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
+                 ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip
+    except Exception:  # noqa: BLE001, S110 - a pre-load only: the real call reports
+        pass
 
 
 def wanted(compiled: bool | None) -> bool:

@@ -46,7 +46,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, clear, make_search
-from zonoreach.adjust.adjustment import _distance
+from zonoreach.adjust.adjustment import _distance, _same
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -355,10 +355,13 @@ class SafetyFilter:
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
         scale = self.config.inputs.scale
         self._scale = readonly(np.where(scale > 0, scale, 1.0))  # plan_distance's scales
+        inputs = self.config.inputs
+        self._tail = readonly(np.tile(inputs.brake, (inputs.n_brake, 1)))  # every plan's
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
-        # Load (or compile) the adjustment's kernels now, not in the first step.
-        _kernels.available()
+        # Load (or compile) the adjustment's kernels now, not in the first step (whose
+        # time budget they would spend).
+        _kernels.warm_filter()
         self.reset()
 
     # ------------------------------------------------------------------ settings
@@ -614,7 +617,7 @@ class SafetyFilter:
             report = self._checker.report(checked, tube, prep.sel)
             timings["check"] = time.perf_counter() - t
             # "verified" only for the planner's own plan: a clipped one was changed.
-            status: Status = "verified" if np.array_equal(prep.full, prep.raw) else "adjusted"
+            status: Status = "verified" if _same(prep.full, prep.raw) else "adjusted"
             return self._final(status, prep.full, tube, report, 0)
         timings["check"] = time.perf_counter() - t
         # 2. adjust
@@ -642,7 +645,7 @@ class SafetyFilter:
         """Return the plan with its braking tail, clipped into its boxes, and ``R_0``."""
         inputs = self.config.inputs
         lo, hi = inputs.bounds(P.shape[0])
-        raw = np.concatenate([P, np.tile(inputs.brake, (inputs.n_brake, 1))])
+        raw = np.concatenate([P, self._tail])
         full = np.minimum(np.maximum(raw, lo), hi)
         lookahead = self.config.check.lookahead
         if lookahead is not None:
@@ -661,7 +664,7 @@ class SafetyFilter:
         on the plan, a box tube, or a problem built at this very tube.
         """
         tube = chosen.tube
-        if not np.array_equal(tube.plan, chosen.plan):
+        if not _same(tube.plan, chosen.plan):
             tube = self._search.reach(prep.R0, chosen.plan)
         checked: Checked = chosen.checked
         proof = tube.plan_invariant_generators or chosen.box is not None or tube is chosen.tube
