@@ -509,3 +509,23 @@ def test_importing_the_filter_does_not_import_numba():
         check=True,
     )
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_angle_order_is_numpys_stable_argsort():
+    """`_stable_order` (grouped insertion sorts) is `numpy.argsort(kind="stable")`, NaN last,
+    index for index, on keys with many ties (axis, repeated and padding angles)."""
+    rng = np.random.default_rng(23)
+    for t in range(300):
+        P = int(rng.integers(1, 90))
+        pool = np.concatenate([[0.0, 1.0, 0.0, 1.0], rng.uniform(0.0, 2.0, size=4)])
+        key = rng.uniform(0.0, 2.0, size=P)
+        tied = rng.random(P) < (0.2 + 0.6 * (t % 2))
+        key[tied] = rng.choice(pool, size=int(tied.sum()))
+        if t % 5 == 0:
+            key[rng.random(P) < 0.1] = np.nan
+        if t % 7 == 0:
+            key[rng.random(P) < 0.2] = -0.0
+        order = np.empty(P, dtype=np.intp)
+        _kernels._stable_order(key.copy(), order, np.empty(P))
+        np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))

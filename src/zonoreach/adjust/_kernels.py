@@ -487,30 +487,38 @@ def center_boxes(
 
 
 @_njit
-def _sorted_group(key: np.ndarray, order: np.ndarray, n: int, lo: float, hi: float) -> int:
+def _sorted_group(
+    key: np.ndarray, order: np.ndarray, n: int, lo: float, hi: float, vals: np.ndarray
+) -> int:
     """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
-    by key; return the new length."""
+    by key; return the new length.
+
+    An insertion sort of the keys (``vals``: scratch of ``key``'s length) as they come: the
+    groups are short (a set's generators off the axes), so it beats an allocating sort.
+    """
     P = key.shape[0]
-    idx = np.empty(P, dtype=np.intp)
-    vals = np.empty(P)
     m = 0
     for j in range(P):
-        if lo < key[j] < hi:
-            idx[m], vals[m] = j, key[j]
+        x = key[j]
+        if lo < x < hi:
+            t = m
+            while t > 0 and vals[t - 1] > x:  # strictly greater: equal keys keep their order
+                vals[t] = vals[t - 1]
+                order[n + t] = order[n + t - 1]
+                t -= 1
+            vals[t] = x
+            order[n + t] = j
             m += 1
-    sub = np.argsort(vals[:m], kind="mergesort")
-    for t in range(m):
-        order[n + t] = idx[sub[t]]
     return n + m
 
 
 @_njit
-def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
+def _stable_order(key: np.ndarray, order: np.ndarray, vals: np.ndarray) -> None:
     """Write into ``order`` the stable sort order of the pseudo-angles ``key`` (in [0, 2)).
 
     ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
-    generators) and 1s (y-axis), often many, in their order, and the others (stably
-    sorted) between and after them.
+    generators and zero padding) and 1s (y-axis), often many, in their order, and the
+    others (stably sorted) between and after them. ``vals``: scratch of ``key``'s length.
     """
     P = key.shape[0]
     n = 0
@@ -518,12 +526,12 @@ def _stable_order(key: np.ndarray, order: np.ndarray) -> None:
         if key[j] == 0.0:
             order[n] = j
             n += 1
-    n = _sorted_group(key, order, n, 0.0, 1.0)
+    n = _sorted_group(key, order, n, 0.0, 1.0, vals)
     for j in range(P):
         if key[j] == 1.0:
             order[n] = j
             n += 1
-    n = _sorted_group(key, order, n, 1.0, np.inf)
+    n = _sorted_group(key, order, n, 1.0, np.inf, vals)
     for j in range(P):
         if key[j] != key[j]:
             order[n] = j
@@ -548,6 +556,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     fy = np.empty(P)
     ang = np.empty(P)
     order = np.empty(P, dtype=np.intp)
+    vals = np.empty(P)
     for k in range(K):
         rx = 0.0
         ry = 0.0
@@ -562,7 +571,7 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
             q = gy / s if s > 0.0 else 0.0
             ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
-        _stable_order(ang, order)
+        _stable_order(ang, order, vals)
         tx = 0.0
         ty = 0.0
         for j in range(P):
