@@ -14,7 +14,6 @@ the tubes) and in batch over all (tube set, obstacle) pairs:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import accumulate
 from typing import Any
 
 import numpy as np
@@ -284,16 +283,17 @@ class Checker:
             return None
         sets = tube.sets
         src = tuple([sets[k].generators for k in sel.tolist()])
-        offsets = np.fromiter(accumulate((G.shape[1] for G in src), initial=0), np.intp, K + 1)
-        if offsets[-1] == 0:
+        widths = [G.shape[1] for G in src]
+        if not any(widths):
             return None
         i, j = self.dims
         c = np.ascontiguousarray
+        R, N, n, m = tube.jacobians.shape
         geometry = _kernels.problem_geometry(
             c(tube.centers, dtype=float),
             c(tube.jacobians, dtype=float),
             np.concatenate(src, axis=1),
-            offsets,
+            np.array(widths, dtype=np.intp),
             c(sel, dtype=np.intp),
             c(plan, dtype=float).reshape(-1),
             c(lo, dtype=float).reshape(-1),
@@ -303,7 +303,9 @@ class Checker:
             table.lo,
             table.hi,
         )
-        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        flat, centres, (c_lo, c_hi, radii), (G0, GR), NR, dRR, near = geometry
+        Rn = R * n
+        full, pos, C0, c0 = flat[:Rn], flat[Rn:], centres[:Rn].reshape(R, n), centres[Rn:]
         keep = None if near.shape[0] == len(table.obstacles) else near
         side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
         obs, oside, hulls = table.subset(keep)
@@ -313,15 +315,17 @@ class Checker:
                 C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
             )
             return Checked(problem, src, table, side)
-        Nx, Ny, den, inv, den0, any0, skip, pairs = _kernels.gauge_build(
+        gauge_arrays, den0, skip, pairs, any0 = _kernels.gauge_build(
             NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
         )
+        Nx, Ny, den, inv = gauge_arrays
         gauge = GaugeTable._from_arrays(side, oside, (Nx, Ny, den, inv, den0, any0))
         ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
         problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        J = Nx.shape[2]
-        flat = (c0, pos, pairs, oside.centers, Nx.reshape(-1, J), Ny.reshape(-1, J))
-        problem._set_fast(flat + (inv.reshape(-1, J), den0.reshape(-1, J), bool(any0)))
+        J = gauge_arrays.shape[3]
+        nx, ny, _, inv_flat = gauge_arrays.reshape(4, -1, J)
+        fast = (c0, pos, pairs, oside.centers, nx, ny, inv_flat, den0.reshape(-1, J), bool(any0))
+        problem._set_fast(fast)
         return Checked(problem, src, table)
 
     def _center_boxes(

@@ -437,6 +437,49 @@ def polyak_step(
 
 
 @_njit_sums
+def _center_boxes_into(
+    centers: np.ndarray,
+    full: np.ndarray,
+    abs_full: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    sel: np.ndarray,
+    i: int,
+    j: int,
+    C0: np.ndarray,
+    c_lo: np.ndarray,
+    c_hi: np.ndarray,
+) -> None:
+    """`center_boxes` into ``C0`` (R, n), ``c_lo`` and ``c_hi`` (K, 2)."""
+    R, n = centers.shape
+    N = plan.shape[0]
+    c_mid = np.empty((R, n))
+    c_rad = np.empty((R, n))
+    for r in range(R):
+        for a in range(n):
+            row = r * n + a
+            s = 0.0
+            sm = 0.0
+            sr = 0.0
+            for h in range(N):
+                f = full[row, h]
+                s += f * plan[h]
+                sm += f * ((lo[h] + hi[h]) / 2.0)
+                sr += abs_full[row, h] * ((hi[h] - lo[h]) / 2.0)
+            C0[r, a] = centers[r, a] - s
+            c_mid[r, a] = C0[r, a] + sm
+            c_rad[r, a] = sr
+    K = sel.shape[0]
+    for k in range(K):
+        r = sel[k]
+        c_lo[k, 0] = c_mid[r, i] - c_rad[r, i]
+        c_lo[k, 1] = c_mid[r, j] - c_rad[r, j]
+        c_hi[k, 0] = c_mid[r, i] + c_rad[r, i]
+        c_hi[k, 1] = c_mid[r, j] + c_rad[r, j]
+
+
+@_njit_sums
 def center_boxes(
     centers: np.ndarray,
     full: np.ndarray,
@@ -456,33 +499,10 @@ def center_boxes(
     A pre-filter's box (the reports re-prove in NumPy).
     """
     R, n = centers.shape
-    N = plan.shape[0]
     C0 = np.empty((R, n))
-    c_mid = np.empty((R, n))
-    c_rad = np.empty((R, n))
-    for r in range(R):
-        for a in range(n):
-            row = r * n + a
-            s = 0.0
-            sm = 0.0
-            sr = 0.0
-            for h in range(N):
-                f = full[row, h]
-                s += f * plan[h]
-                sm += f * ((lo[h] + hi[h]) / 2.0)
-                sr += abs_full[row, h] * ((hi[h] - lo[h]) / 2.0)
-            C0[r, a] = centers[r, a] - s
-            c_mid[r, a] = C0[r, a] + sm
-            c_rad[r, a] = sr
-    K = sel.shape[0]
-    c_lo = np.empty((K, 2))
-    c_hi = np.empty((K, 2))
-    for k in range(K):
-        r = sel[k]
-        c_lo[k, 0] = c_mid[r, i] - c_rad[r, i]
-        c_lo[k, 1] = c_mid[r, j] - c_rad[r, j]
-        c_hi[k, 0] = c_mid[r, i] + c_rad[r, i]
-        c_hi[k, 1] = c_mid[r, j] + c_rad[r, j]
+    c_lo = np.empty((sel.shape[0], 2))
+    c_hi = np.empty((sel.shape[0], 2))
+    _center_boxes_into(centers, full, abs_full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
     return C0, c_lo, c_hi
 
 
@@ -539,19 +559,12 @@ def _stable_order(key: np.ndarray, order: np.ndarray, vals: np.ndarray) -> None:
 
 
 @_njit
-def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
-
-    `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
-    generators flipped into angles ``[0, pi)``, stably sorted by pseudo-angle, their unit normals
-    (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
-    x-radius for zero columns).
-    """
+def _tube_side_into(
+    G0: np.ndarray, radii: np.ndarray, GR: np.ndarray, NR: np.ndarray, dRR: np.ndarray
+) -> None:
+    """`tube_side` into ``radii`` (K, 2), ``GR`` (K, 2, P), ``NR`` (K, P, 2), ``dRR`` (K, P)
+    (every entry written)."""
     K, _, P = G0.shape
-    radii = np.zeros((K, 2))
-    GR = np.zeros((K, 2, P))
-    NR = np.zeros((K, P, 2))
-    dRR = np.zeros((K, P))
     fx = np.empty(P)
     fy = np.empty(P)
     ang = np.empty(P)
@@ -594,6 +607,23 @@ def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
                 dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
             sx += gx
             sy += gy
+
+
+@_njit
+def tube_side(G0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return ``radii`` (K, 2), sorted generators (K, 2, P), normals (K, P, 2), ``dRR`` (K, P).
+
+    `zonoreach.adjust.collision.TubeSide._from_stack` (the NumPy reference) as one loop:
+    generators flipped into angles ``[0, pi)``, stably sorted by pseudo-angle, their unit normals
+    (the x-axis for zero columns) and the denominators ``|n_j . (T - 2 S_j)|`` (the
+    x-radius for zero columns).
+    """
+    K, _, P = G0.shape
+    radii = np.empty((K, 2))
+    GR = np.empty((K, 2, P))
+    NR = np.empty((K, P, 2))
+    dRR = np.empty((K, P))
+    _tube_side_into(G0, radii, GR, NR, dRR)
     return radii, GR, NR, dRR
 
 
@@ -704,6 +734,39 @@ def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
 
 
 @_njit_sums
+def _gauge_table_into(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    dER: np.ndarray,
+    G0: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    Nx: np.ndarray,
+    Ny: np.ndarray,
+    den: np.ndarray,
+) -> None:
+    """`gauge_table` into ``Nx``, ``Ny``, ``den`` (K, O, P + Q + 2), every entry written."""
+    K, P = dRR.shape
+    O, Q = dOO.shape
+    for k in range(K):
+        for o in range(O):
+            for p in range(P):
+                nx, ny = NR[k, p, 0], NR[k, p, 1]
+                Nx[k, o, p], Ny[k, o, p] = nx, ny
+                den[k, o, p] = dRR[k, p] + _abs_dot_sum(nx, ny, GO0, o)
+            for q in range(Q):
+                nx, ny = NO[o, q, 0], NO[o, q, 1]
+                Nx[k, o, P + q], Ny[k, o, P + q] = nx, ny
+                den[k, o, P + q] = _abs_dot_sum(nx, ny, G0, k) + dOO[o, q]
+            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
+            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
+            den[k, o, P + Q] = dER[k, 0] + dEO[o, 0]
+            den[k, o, P + Q + 1] = dER[k, 1] + dEO[o, 1]
+
+
+@_njit_sums
 def gauge_table(
     NR: np.ndarray,
     dRR: np.ndarray,
@@ -722,24 +785,10 @@ def gauge_table(
     """
     K, P = dRR.shape
     O, Q = dOO.shape
-    J = P + Q + 2
-    Nx = np.empty((K, O, J))
-    Ny = np.empty((K, O, J))
-    den = np.empty((K, O, J))
-    for k in range(K):
-        for o in range(O):
-            for p in range(P):
-                nx, ny = NR[k, p, 0], NR[k, p, 1]
-                Nx[k, o, p], Ny[k, o, p] = nx, ny
-                den[k, o, p] = dRR[k, p] + _abs_dot_sum(nx, ny, GO0, o)
-            for q in range(Q):
-                nx, ny = NO[o, q, 0], NO[o, q, 1]
-                Nx[k, o, P + q], Ny[k, o, P + q] = nx, ny
-                den[k, o, P + q] = _abs_dot_sum(nx, ny, G0, k) + dOO[o, q]
-            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
-            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
-            den[k, o, P + Q] = dER[k, 0] + dEO[o, 0]
-            den[k, o, P + Q + 1] = dER[k, 1] + dEO[o, 1]
+    Nx = np.empty((K, O, P + Q + 2))
+    Ny = np.empty((K, O, P + Q + 2))
+    den = np.empty((K, O, P + Q + 2))
+    _gauge_table_into(NR, dRR, dER, G0, NO, GO0, dOO, dEO, Nx, Ny, den)
     return Nx, Ny, den
 
 
@@ -798,7 +847,7 @@ def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
     G: np.ndarray,
-    offsets: np.ndarray,
+    counts: np.ndarray,
     sel: np.ndarray,
     plan: np.ndarray,
     lo: np.ndarray,
@@ -807,40 +856,62 @@ def problem_geometry(
     j: int,
     lo_O: np.ndarray,
     hi_O: np.ndarray,
-) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-]:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the plan-independent geometry of `zonoreach.adjust._checker.Checker.problem`.
 
     In one call, for a tube of ``R`` sets whose checked sets ``sel`` (K,) are all but
     ``R_0``: the flattened Jacobians ``full`` (R n, N m) and ``pos`` (2 (R - 1), N m) of
     ``J`` (R, N, n, m) (`zonoreach.adjust.adjustment.flat_jacobians`), `center_boxes`,
-    the stacked position generators (`stack_planes` of ``G`` (n, total) cut at
-    ``offsets``) and their `tube_side`, and which obstacles' box hulls (``lo_O``,
-    ``hi_O`` (O, 2)) meet a set's for some centre in the boxes
-    (`zonoreach.adjust._checker.ObstacleTable.near`). Returns ``full``, ``pos``, ``C0``,
-    ``c0`` (the position centres of ``C0[sel]``, flat (2 K,)), ``c_lo``, ``c_hi``,
-    ``G0``, ``radii``, ``GR``, ``NR``, ``dRR`` and the indices of the near obstacles.
+    the stacked position generators (`stack_planes` of ``G`` (n, total), the sets'
+    generators side by side, ``counts`` (K,) columns each) and their `tube_side`, and
+    which obstacles' box hulls (``lo_O``, ``hi_O`` (O, 2)) meet a set's for some centre
+    in the boxes (`zonoreach.adjust._checker.ObstacleTable.near`).
+
+    Returns few arrays (each returned array costs its boxing, a view in Python less):
+    ``flat`` (R n + 2 (R - 1), N m), ``full`` over ``pos``; ``centres`` (R n + 2 K,),
+    ``C0`` flat then ``c0`` (the position centres of ``C0[sel]``, flat (2 K,)); ``boxes``
+    (3, K, 2), ``c_lo``, ``c_hi`` and the radii; ``planes`` (2, K, 2, P0), ``G0`` and
+    ``GR``; ``NR`` (K, P0, 2); ``dRR`` (K, P0); and ``near``, the near obstacles' indices.
     """
     R, N, n, m = J.shape
-    full = np.empty((R * n, N * m))
-    abs_full = np.empty((R * n, N * m))
-    pos = np.empty((2 * (R - 1), N * m))
+    K, O = sel.shape[0], lo_O.shape[0]
+    offsets = np.empty(K + 1, dtype=np.intp)
+    offsets[0] = 0
+    P0 = 0
+    for k in range(K):
+        offsets[k + 1] = offsets[k] + counts[k]
+        P0 = max(P0, counts[k])
+    Nm = N * m
+    flat = np.empty((R * n + 2 * (R - 1), Nm))
+    full = flat[: R * n]
+    pos = flat[R * n :]
+    centres = np.empty(R * n + 2 * K)
+    C0 = centres[: R * n].reshape((R, n))
+    c0 = centres[R * n :]
+    boxes = np.empty((3, K, 2))
+    c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
+    planes = np.zeros((2, K, 2, P0))  # G0: zero padded, as `stack_planes`
+    G0, GR = planes[0], planes[1]
+    NR = np.empty((K, P0, 2))
+    dRR = np.empty((K, P0))
+    abs_full = np.empty((R * n, Nm))
     for r in range(R):
         for h in range(N):
             for b in range(m):
-                for a in range(n):
-                    x = J[r, h, a, b]
-                    full[r * n + a, h * m + b] = x
-                    abs_full[r * n + a, h * m + b] = abs(x)
+                for c in range(n):
+                    x = J[r, h, c, b]
+                    full[r * n + c, h * m + b] = x
+                    abs_full[r * n + c, h * m + b] = abs(x)
                 if r > 0:
                     pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
                     pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
-    C0, c_lo, c_hi = center_boxes(centers, full, abs_full, plan, lo, hi, sel, i, j)
-    G0 = stack_planes(G, offsets, i, j)
-    radii, GR, NR, dRR = tube_side(G0)
-    K, O = sel.shape[0], lo_O.shape[0]
+    _center_boxes_into(centers, full, abs_full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
+    for k in range(K):
+        s = offsets[k]
+        for c in range(offsets[k + 1] - s):
+            G0[k, 0, c] = G[i, s + c]
+            G0[k, 1, c] = G[j, s + c]
+    _tube_side_into(G0, radii, GR, NR, dRR)
     near = np.empty(O, dtype=np.intp)
     count = 0
     for o in range(O):
@@ -854,10 +925,9 @@ def problem_geometry(
                 near[count] = o
                 count += 1
                 break
-    c0 = np.empty(2 * K)
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
-    return full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near[:count].copy()
+    return flat, centres, boxes, planes, NR, dRR, near[:count]
 
 
 @_njit
@@ -874,27 +944,43 @@ def gauge_build(
     c_hi: np.ndarray,
     lo_O: np.ndarray,
     hi_O: np.ndarray,
-) -> tuple[
-    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray
-]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
     """Return a filter's gauge table and its box pre-filter in one call.
 
     `gauge_table` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
     and the obstacle side (``NO``, ``GO0``, ``dOO``, ``dEO``), then the pairs whose box
     hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
     `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
-    `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den``, ``inv_den``,
-    ``den0``, ``any0``, ``skip`` and the flat indices of the pairs not skipped.
+    `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den`` and ``inv_den``
+    stacked (4, K, O, J) (each returned array costs its boxing, a view in Python less),
+    ``den0``, ``skip``, the flat indices of the pairs not skipped and ``any0``.
     """
-    Nx, Ny, den = gauge_table(NR, dRR, radii, G0, NO, GO0, dOO, dEO)
-    inv_den, den0, any0 = gauge_inverse(den)
-    K, O = c_lo.shape[0], lo_O.shape[0]
+    K, P = dRR.shape
+    O, Q = dOO.shape
+    J = P + Q + 2
+    KOJ = K * O * J
+    out = np.empty((4, K, O, J))
+    _gauge_table_into(NR, dRR, radii, G0, NO, GO0, dOO, dEO, out[0], out[1], out[2])
+    den0 = np.zeros((K, O, J), dtype=np.bool_)
+    flat = out[2].reshape(KOJ)
+    inv = out[3].reshape(KOJ)
+    zero = den0.reshape(KOJ)
+    any0 = False
+    for a in range(KOJ):  # `gauge_inverse`
+        d = flat[a]
+        if d > 0.0:
+            inv[a] = 1.0 / d
+        else:
+            inv[a] = 0.0
+            if d <= 0.0:
+                zero[a] = True
+                any0 = True
     terms = G0.shape[2] + 2
     skip = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
         _hulls_apart(skip[k], c_lo[k], c_hi[k], radii[k], terms, lo_O, hi_O)
     pairs = np.flatnonzero(~skip.ravel())
-    return Nx, Ny, den, inv_den, den0, any0, skip, pairs
+    return out, den0, skip, pairs, any0
 
 
 @_njit
@@ -1197,17 +1283,19 @@ def warm_filter() -> None:
     try:
         geometry = problem_geometry(
             ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
-            np.array([0, 1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
+            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
             ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
         )  # fmt: skip
-        full, pos, C0, c0, c_lo, c_hi, G0, radii, GR, NR, dRR, near = geometry
+        flat, centres, (c_lo, c_hi, radii), planes, NR, dRR, _ = geometry
+        pos, c0, G0 = flat[4:], centres[4:], planes[0]
         NO, GO0 = np.ones((1, 2, 2)), np.ones((1, 2, 2))
         dOO, dEO, oc = np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 2))
         hull = (np.zeros((1, 2)), np.ones((1, 2)))
-        Nx, Ny, den, inv, den0, any0, skip, pairs = gauge_build(
+        gauge, den0, skip, pairs, any0 = gauge_build(
             NR, dRR, G0, radii, NO, GO0, dOO, dEO, c_lo, c_hi, *hull
         )
-        J = Nx.shape[2]
+        J = gauge.shape[3]
+        Nx, Ny, den, inv = gauge
         fast = (c0, pos, pairs, oc, Nx.reshape(-1, J), Ny.reshape(-1, J), inv.reshape(-1, J),
                 den0.reshape(-1, J), bool(any0))  # fmt: skip
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
