@@ -596,8 +596,8 @@ def _tube_side_into(
             gx, gy = fx[order[j]], fy[order[j]]
             GR[k, 0, j], GR[k, 1, j] = gx, gy
             norm = math.sqrt(gx * gx + gy * gy)  # np.hypot of the reference, to an ulp
-            if not (0.0 < norm < np.inf):  # zero, or the squares under/overflowed
-                norm = math.hypot(gx, gy)
+            if not (0.0 < norm < np.inf) and (gx != 0.0 or gy != 0.0):
+                norm = math.hypot(gx, gy)  # the squares under/overflowed (0: exact)
             if norm == 0.0:
                 NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
                 dRR[k, j] = rx
