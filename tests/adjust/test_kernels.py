@@ -529,3 +529,57 @@ def test_compiled_angle_order_is_numpys_stable_argsort():
         order = np.empty(P, dtype=np.intp)
         _kernels._stable_order(key.copy(), order, np.empty(P))
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_fused_problem_kernels_equal_their_parts_exactly():
+    """`problem_geometry` and `gauge_build` (grouped outputs, written in place) give the
+    very numbers of the separate kernels they fuse, bit for bit."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.adjustment import flat_jacobians
+    from zonoreach.adjust.collision import ObstacleSide
+
+    rng = np.random.default_rng(29)
+    for _ in range(40):
+        K, O = int(rng.integers(1, 9)), int(rng.integers(1, 8))
+        tube = _random_tube(rng, K)
+        table = ObstacleTable(_random_obstacles(rng, O, 1.5))
+        sel = np.arange(1, K + 1)
+        src = [tube.sets[k].generators for k in sel]
+        widths = np.array([G.shape[1] for G in src], dtype=np.intp)
+        lo, hi = tube.plan - 0.3, tube.plan + 0.3
+        args = (tube.centers, tube.jacobians, np.concatenate(src, axis=1), widths, sel,
+                tube.plan.ravel(), lo.ravel(), hi.ravel(), 0, 2, table.lo, table.hi)  # fmt: skip
+        flat, centres, boxes, planes, NR, dRR, near = _kernels.problem_geometry(*args)
+        full, pos, abs_full = flat_jacobians(tube.jacobians, (0, 2))
+        C0, c_lo, c_hi = _kernels.center_boxes(
+            tube.centers, full, abs_full, tube.plan.ravel(), lo.ravel(), hi.ravel(), sel, 0, 2
+        )
+        offsets = np.concatenate([[0], np.cumsum(widths)])
+        G0 = _kernels.stack_planes(args[2], offsets, 0, 2)
+        radii, GR, NR1, dRR1 = _kernels.tube_side(G0)
+        R, n = tube.centers.shape
+        for x, y in (
+            (flat, np.vstack([full, pos])),
+            (centres[: R * n].reshape(R, n), C0),
+            (centres[R * n :], C0[sel][:, [0, 2]].ravel()),
+            (boxes, np.stack([c_lo, c_hi, radii])),
+            (planes, np.stack([G0, GR])),
+            (NR, NR1),
+            (dRR, dRR1),
+        ):
+            np.testing.assert_array_equal(x, y)
+        apart = _kernels.boxes_apart(c_lo - radii, c_hi + radii, table.lo, table.hi)
+        np.testing.assert_array_equal(near, np.flatnonzero(~apart.all(axis=0)))
+        side = ObstacleSide(table._centers, table._gens)
+        gauge, den0, skip, pairs, any0 = _kernels.gauge_build(
+            NR, dRR, G0, radii, side.NO, side.GO0, side.dOO, side.dEO, c_lo, c_hi,
+            table.lo, table.hi,
+        )  # fmt: skip
+        Nx, Ny, den = _kernels.gauge_table(NR1, dRR1, radii, G0, side.NO, side.GO0, side.dOO,
+                                           side.dEO)  # fmt: skip
+        inv, zero, anyz = _kernels.gauge_inverse(den)
+        np.testing.assert_array_equal(gauge, np.stack([Nx, Ny, den, inv]))
+        np.testing.assert_array_equal(den0, zero)
+        assert any0 == anyz
+        np.testing.assert_array_equal(pairs, np.flatnonzero(~skip.ravel()))
