@@ -49,7 +49,7 @@ def as_float_array(x: Any, name: str) -> FloatArray:
 
 
 def _check_finite(arr: FloatArray, name: str) -> None:
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():  # (the method: half the cost of np.all's wrapper)
         raise ValueError(f"{name} must be finite (no NaN or inf)")
 
 
