@@ -498,12 +498,11 @@ def held_out_check(
         Mt = (Yt - W.center[:, None]) @ np.linalg.pinv(Pt)
         Et = Yt - Mt @ Pt
         if L is None:
-            values = Et if lipschitz == "sound" else Yt
             try:
                 if lipschitz == "sound":
-                    Lt = sound_lipschitz(Zt, values, W, min_dist, rules)[0]
-                else:
-                    Lt = _lipschitz(Zt, values, min_dist, _noise_halfwidth(W))
+                    Lt = sound_lipschitz(Zt, Et, W, min_dist, rules)[0]
+                else:  # the paper form: L of f
+                    Lt = _lipschitz(Zt, Yt, min_dist, _noise_halfwidth(W))
             except ValueError:
                 continue  # too few distinct samples in the half: nothing to check with
         else:
@@ -615,7 +614,7 @@ def fit_regression(
         L=L_user,
         min_dist=min_dist,
         groups=groups,
-        rules=rules if L_user is None and lipschitz == "sound" else None,
+        rules=rules,  # (used by the halves only in the sound form with L estimated)
     )
     b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
     return RegressionFit(
