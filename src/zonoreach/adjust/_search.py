@@ -23,13 +23,14 @@ from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
     PlanProblem,
+    _clears,
     _distance,
+    _lowest,
     _same,
     adjust_plan,
     closest_safe_plan,
     linearized_plan,
 )
-from zonoreach.adjust.collision import CERT_TOL
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, model_capabilities
 from zonoreach.sets import Zonotope
@@ -41,7 +42,7 @@ class ModelRefused(Exception):
 
 def clear(v: FloatArray) -> bool:
     """Return whether every pair's ``v*`` proves it disjoint (``v* > 1 + CERT_TOL``)."""
-    return bool(v.size == 0 or v.min() > 1.0 + CERT_TOL)
+    return _clears(_lowest(v))
 
 
 @dataclass(frozen=True)
@@ -108,9 +109,8 @@ class Search:
             tube = self.reach(ctx.R0, plan)
             checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
         v, _ = checked.problem.evaluate(plan)
-        min_v = float(v.min()) if v.size else np.inf
-        # `clear(v)` from the minimum taken once (NaN is never clear).
-        return Attempt(plan, tube, checked, min_v > 1.0 + CERT_TOL, min_v, iterations)
+        min_v = _lowest(v)
+        return Attempt(plan, tube, checked, _clears(min_v), min_v, iterations)
 
     def spent(self, ctx: Step) -> bool:
         """Return whether the step's adjustment time budget is spent."""
@@ -299,9 +299,9 @@ class Search:
             return None
         if att.box is not None:  # exact in the box: its tube holds for every plan in it
             v, _ = problem.evaluate(q)
-            min_v = float(v.min()) if v.size else np.inf
+            min_v = _lowest(v)
             return Attempt(
-                q, att.box.tube_at(q), att.checked, clear(v), min_v, att.iterations, att.box
+                q, att.box.tube_at(q), att.checked, _clears(min_v), min_v, att.iterations, att.box
             )
         res = self.judge(ctx, att, q, att.iterations)
         if res.safe or att.tube.plan_invariant_generators or self.spent(ctx):

@@ -426,11 +426,23 @@ def adjust_plan(
     return _result(best_p, best_loss, best_v, it, t0)
 
 
+def _lowest(v: FloatArray) -> float:
+    """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is)."""
+    return float(v.min()) if v.size else np.inf
+
+
+def _clears(min_v: float) -> bool:
+    """Return whether the smallest ``v*`` proves every pair disjoint: ``min_v > 1 +
+    CERT_TOL`` (NaN never does)."""
+    return bool(min_v > 1.0 + CERT_TOL)
+
+
 def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> AdjustResult:
     """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``)."""
     # The margin is only the target: any plan with every v* > 1 is safe.
-    success = bool(min_v > 1.0 + CERT_TOL)
-    return AdjustResult(plan, success, it, float(loss), float(min_v), time.perf_counter() - t0)
+    return AdjustResult(
+        plan, _clears(min_v), it, float(loss), float(min_v), time.perf_counter() - t0
+    )
 
 
 #: Most iterations of `_adjust_compiled` between two checks of the time budget (the
