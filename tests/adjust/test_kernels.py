@@ -1,5 +1,7 @@
 """The compiled QP iteration against its NumPy reference (`zonoreach.adjust._kernels`)."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -583,3 +585,92 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         np.testing.assert_array_equal(den0, zero)
         assert any0 == anyz
         np.testing.assert_array_equal(pairs, np.flatnonzero(~skip.ravel()))
+
+
+def _integrator_wall_problem():
+    """The 5-step tube of ``x+ = x + 0.1 u`` from a 2 cm box (exact centres, constant
+    generators) against a wall 0.4 m ahead, plans in ``[-1, 1]``."""
+    from zonoreach.adjust.adjustment import PlanProblem
+    from zonoreach.adjust.collision import PairEvaluator
+    from zonoreach.sets import Zonotope
+
+    K = 5
+    J = np.zeros((K + 1, K, 2, 2))
+    for k in range(K + 1):
+        J[k, :k] = 0.1 * np.eye(2)
+    ev = PairEvaluator([0.02 * np.eye(2)] * K, [Zonotope.box([0.45, 0.0], [0.05, 0.3])])
+    return PlanProblem(
+        C0=np.zeros((K + 1, 2)), J=J, lo=np.full((K, 2), -1.0), hi=np.full((K, 2), 1.0),
+        evaluator=ev, dims=(0, 1),
+    )  # fmt: skip
+
+
+def _adjust(problem, plan, compiled_loop):
+    from zonoreach.adjust.adjustment import adjust_plan
+
+    return adjust_plan(problem, plan, time_budget=0.05, compiled_loop=compiled_loop)
+
+
+def _compiling(kernel):
+    """Return ``kernel`` whose first call first compiles fresh numba functions for at
+    least 0.1 s (a cold cache's compile of the call's signature, in small)."""
+    import numba
+
+    calls = []
+
+    def first_compiles(*args):
+        if not calls:
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < 0.1:
+                assert numba.njit(lambda x: x + 1.0)(1.0) == 2.0
+        calls.append(1)
+        return kernel(*args)
+
+    return first_compiles
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+@pytest.mark.parametrize("compiled_loop", [False, True])
+def test_compiling_a_kernel_never_spends_the_adjustment_budget(monkeypatch, compiled_loop):
+    # On a cold numba cache the first call of a kernel with the call's argument types
+    # compiles it inside `adjust_plan` (seconds); on the wall clock that spent a 50 ms
+    # budget before the first step (success False, 0 iterations). The Python loop: a
+    # fresh dispatcher of its step kernel, without a disk cache, compiles at its first
+    # call (0.5 s), as cold. The compiled loop (whose own fresh compile takes 5 s): its
+    # kernel compiles other functions at its first call.
+    import numba
+
+    straight = np.tile([1.0, 0.0], (5, 1))
+    warm = _adjust(_integrator_wall_problem(), straight, compiled_loop)
+    assert warm.success and warm.iterations >= 1
+    if compiled_loop:
+        monkeypatch.setattr(_kernels, "polyak_run", _compiling(_kernels.polyak_run))
+    else:
+        fresh = numba.njit(nogil=True)(_kernels.polyak_step.py_func)
+        monkeypatch.setattr(_kernels, "polyak_step", fresh)
+    t0 = time.perf_counter()
+    cold = _adjust(_integrator_wall_problem(), straight, compiled_loop)
+    wall = time.perf_counter() - t0
+    if not compiled_loop:
+        assert len(fresh.signatures) == 1  # it compiled inside the call ...
+    assert wall > 0.05  # ... for longer than the budget
+    assert cold.success and cold.iterations == warm.iterations
+    np.testing.assert_allclose(cold.plan, warm.plan, rtol=0, atol=1e-12)
+    assert cold.elapsed < wall - 0.05  # the compiler's time is not the search's
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_budget_clock_stops_while_numba_compiles():
+    import numba
+
+    @numba.njit
+    def f(x):
+        return x + 1.0
+
+    t0, c0 = time.perf_counter(), _kernels.budget_clock()
+    assert f(1.0) == 2.0  # compiles here
+    wall, budget = time.perf_counter() - t0, _kernels.budget_clock() - c0
+    assert wall > 0.01 and 0.0 <= budget < 0.1 * wall
+    t0, c0 = time.perf_counter(), _kernels.budget_clock()
+    time.sleep(0.02)  # no compiling: the two clocks agree
+    assert abs((_kernels.budget_clock() - c0) - (time.perf_counter() - t0)) < 1e-3

@@ -33,6 +33,7 @@ compile, `available` returns False and every caller runs its NumPy reference, wi
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from typing import Any
 
@@ -44,6 +45,7 @@ __all__ = [
     "CompiledPathWarning",
     "available",
     "boxes_apart",
+    "budget_clock",
     "center_boxes",
     "gauge_build",
     "gauge_inverse",
@@ -1246,11 +1248,57 @@ def _import_numba() -> Any:
     return numba
 
 
+#: Seconds the numba compiler held its lock (compiling, or loading from its cache), over
+#: the process, counted from the first `_compile` (`_listen`).
+_COMPILING = [0.0]
+
+
+def budget_clock() -> float:
+    """Return a clock (s) of the filter's time budgets: ``time.perf_counter()`` stopped
+    while numba compiles (or loads a kernel from its cache).
+
+    A kernel's first call with a new signature compiles it (seconds, on a cold cache) or
+    loads it (milliseconds): that is not the search's time, and a budget measured on the
+    wall clock would be spent before the first iteration. The compiler's time is the time
+    it holds its global lock (numba's ``numba:compiler_lock`` event, outermost level),
+    which covers the kernels of every layer.
+
+    Examples
+    --------
+    >>> t0 = budget_clock()
+    >>> 0.0 <= budget_clock() - t0 < 1.0
+    True
+    """
+    return time.perf_counter() - _COMPILING[0]
+
+
+def _listen(numba: Any) -> None:
+    """Count the time numba holds its compiler lock into `_COMPILING` (`budget_clock`)."""
+    from numba.core import event
+
+    class _Timer(event.Listener):  # type: ignore[misc]
+        depth, start = 0, 0.0
+
+        def on_start(self, ev: Any) -> None:
+            if self.depth == 0:
+                self.start = time.perf_counter()
+            self.depth += 1
+
+        def on_end(self, ev: Any) -> None:
+            self.depth -= 1
+            if self.depth == 0:
+                _COMPILING[0] += time.perf_counter() - self.start
+
+    event.register("numba:compiler_lock", _Timer())
+
+
 def _compile() -> None:
-    """Replace every kernel by its numba dispatcher (once), callees first."""
+    """Replace every kernel by its numba dispatcher (once), callees first; from then on
+    `budget_clock` leaves the compiler's time out."""
     if _JIT:
         return
     numba = _import_numba()
+    _listen(numba)
     plain = numba.njit(cache=True, nogil=True)
     sums = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
     g = globals()

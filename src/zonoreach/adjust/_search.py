@@ -11,7 +11,6 @@ The filter picks one of the two at construction (`make_search`).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -19,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, readonly
+from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust.adjustment import (
     AdjustResult,
@@ -54,7 +54,7 @@ class Step:
     hi: FloatArray
     sel: NDArray[np.intp]  # the checked tube sets
     table: ObstacleTable
-    t0: float  # start of the adjustment (its time budget)
+    t0: float  # start of the adjustment (its time budget), on `_kernels.budget_clock`
 
 
 @dataclass
@@ -114,7 +114,7 @@ class Search:
 
     def spent(self, ctx: Step) -> bool:
         """Return whether the step's adjustment time budget is spent."""
-        return time.perf_counter() - ctx.t0 >= self.cfg.time_budget
+        return _kernels.budget_clock() - ctx.t0 >= self.cfg.time_budget
 
     def boxes(self, tube: ReachTube) -> bool:
         """Return whether ``tube``'s adjustment works in plan boxes (`BoxSearch` only)."""
@@ -313,7 +313,7 @@ class Search:
         self, ctx: Step, att: Attempt, p0: FloatArray, iterations: int, cap: int
     ) -> tuple[AdjustResult, float]:
         """Return `adjust_plan` from ``p0`` within the step's budgets, and the time left."""
-        budget = self.cfg.time_budget - (time.perf_counter() - ctx.t0)
+        budget = self.cfg.time_budget - (_kernels.budget_clock() - ctx.t0)
         res = adjust_plan(
             att.checked.problem,
             p0,

@@ -12,7 +12,6 @@ iteration or time budget is spent.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -311,7 +310,7 @@ class AdjustResult:
     min_v : float
         Smallest ``v*`` of ``plan``.
     elapsed : float
-        Wall time (s).
+        Time spent (s): the wall time less numba's compiling (`_kernels.budget_clock`).
 
     Examples
     --------
@@ -351,7 +350,8 @@ def adjust_plan(
     max_iter : int
         Iteration budget.
     time_budget : float
-        Wall-time budget (s).
+        Time budget (s): wall time, with numba's compiling or loading of a kernel left
+        out (`zonoreach.adjust._kernels.budget_clock`), so that a cold cache never spends it.
     overshoot : float, default 2.0
         Polyak step multiplier (>1 steps past the linearised boundary, which converges in
         fewer iterations on these piecewise-linear losses). 2.0 took one iteration on every
@@ -382,7 +382,10 @@ def adjust_plan(
     >>> bool(np.all(problem.evaluate(res.plan)[0] > 1))
     True
     """
-    t0 = time.perf_counter()
+    # The budget's clock stops while numba compiles or loads a kernel (`budget_clock`);
+    # `available` first: its first call imports numba, which that clock cannot see.
+    kernels = _kernels.available()
+    t0 = _kernels.budget_clock()
     p = np.minimum(np.maximum(np.asarray(plan, dtype=float), problem.lo), problem.hi)
     mask = (
         np.any(problem.lo < problem.hi, axis=1)
@@ -392,7 +395,7 @@ def adjust_plan(
     best_p, best_loss, best_v = p, np.inf, -np.inf
     c = np.ascontiguousarray
     lo, hi = c(problem.lo, dtype=float), c(problem.hi, dtype=float)
-    compiled = _kernels.available() and p.shape == lo.shape and mask.shape == lo.shape[:1]
+    compiled = kernels and p.shape == lo.shape and mask.shape == lo.shape[:1]
     if compiled:
         p, mask = c(p), c(mask, dtype=np.bool_)
         fast = problem._fast()
@@ -411,7 +414,7 @@ def adjust_plan(
             break
         if compiled:
             p_new, gn = _kernels.polyak_step(p, g, lo, hi, mask, loss, overshoot)
-            if gn == 0.0 or time.perf_counter() - t0 > time_budget:
+            if gn == 0.0 or _kernels.budget_clock() - t0 > time_budget:
                 break
             p = p_new
             continue
@@ -420,7 +423,7 @@ def adjust_plan(
         # step length so the free components take the whole Polyak step.
         g = np.where(((p <= problem.lo) & (g > 0)) | ((p >= problem.hi) & (g < 0)), 0.0, g)
         gn = float(np.sum(g * g))
-        if gn == 0.0 or time.perf_counter() - t0 > time_budget:
+        if gn == 0.0 or _kernels.budget_clock() - t0 > time_budget:
             break
         p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
     return _result(best_p, best_loss, best_v, it, t0)
@@ -441,7 +444,7 @@ def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> 
     """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``)."""
     # The margin is only the target: any plan with every v* > 1 is safe.
     return AdjustResult(
-        plan, _clears(min_v), it, float(loss), float(min_v), time.perf_counter() - t0
+        plan, _clears(min_v), it, float(loss), float(min_v), _kernels.budget_clock() - t0
     )
 
 
@@ -481,7 +484,7 @@ def _adjust_compiled(
         )  # fmt: skip
         if v.shape[0]:  # the best plan changed in this chunk
             v_best = (v, g)
-        if done or time.perf_counter() - t0 > time_budget:
+        if done or _kernels.budget_clock() - t0 > time_budget:
             break
         it, chunk = it + 1, min(2 * chunk, _CHUNK)
     if v_best is not None:

@@ -622,7 +622,7 @@ class SafetyFilter:
         timings["check"] = time.perf_counter() - t
         # 2. adjust
         t = time.perf_counter()
-        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, t)
+        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, _kernels.budget_clock())
         min_v0 = float(v0.min())
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
