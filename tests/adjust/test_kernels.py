@@ -424,8 +424,11 @@ def test_compiled_problem_matches_the_numpy_reference():
             none_near += 1
             continue
         ga, gb = a.evaluator.gauge, b.evaluator.gauge
-        for name in ("_Nx", "_Ny", "_den", "_inv_den", "obstacle_centers", "_GO0", "_rO"):
+        # The compiled table keeps no per-pair normals: made from its sides on first use.
+        assert "_Nx" not in ga.__dict__ and "_den" not in ga.__dict__
+        for name in ("_Nx", "_Ny", "_inv_den", "obstacle_centers", "_GO0", "_rO", "_NO"):
             np.testing.assert_allclose(getattr(ga, name), getattr(gb, name), rtol=1e-12, atol=1e-12)
+        assert ga.n_normals == gb.n_normals
         assert np.array_equal(ga._den0, gb._den0) and ga._any_den0 == gb._any_den0
         for name in ("G0", "radii", "GR", "NR", "dRR", "dER"):
             np.testing.assert_allclose(
@@ -528,8 +531,18 @@ def test_compiled_angle_order_is_numpys_stable_argsort():
             key[rng.random(P) < 0.1] = np.nan
         if t % 7 == 0:
             key[rng.random(P) < 0.2] = -0.0
+        if t % 11 == 0:  # a group of nearly equal keys (a subnormal spread), and clusters
+            for base, step in ((0.0, 5e-324), (1.25, 1e-15)):
+                near = rng.random(P) < 0.3
+                key[near] = base + step * rng.integers(1, 4, size=int(near.sum()))
         order = np.empty(P, dtype=np.intp)
-        _kernels._stable_order(key.copy(), order, np.empty(P))
+        _kernels._stable_order(
+            key.copy(),
+            order,
+            np.empty(P),
+            np.empty(P + 1, dtype=np.intp),
+            np.empty(P, dtype=np.intp),
+        )
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
 
 
@@ -574,15 +587,20 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         apart = _kernels.boxes_apart(c_lo - radii, c_hi + radii, table.lo, table.hi)
         np.testing.assert_array_equal(near, np.flatnonzero(~apart.all(axis=0)))
         side = ObstacleSide(table._centers, table._gens)
-        gauge, den0, skip, pairs, any0 = _kernels.gauge_build(
+        inv_b, den0, skip, pairs, any0 = _kernels.gauge_build(
             NR, dRR, G0, radii, side.NO, side.GO0, side.dOO, side.dEO, c_lo, c_hi,
             table.lo, table.hi,
         )  # fmt: skip
         Nx, Ny, den = _kernels.gauge_table(NR1, dRR1, radii, G0, side.NO, side.GO0, side.dOO,
                                            side.dEO)  # fmt: skip
         inv, zero, anyz = _kernels.gauge_inverse(den)
-        np.testing.assert_array_equal(gauge, np.stack([Nx, Ny, den, inv]))
+        np.testing.assert_array_equal(inv_b, inv)
         np.testing.assert_array_equal(den0, zero)
+        # The normals that gauge_build leaves to the sides: pair (k, o)'s are NR[k], NO[o]
+        # and the axes, as the table lays them out.
+        K1, O1, J = Nx.shape
+        for k, o, j in rng.integers(0, (K1, O1, J), size=(20, 3)):
+            assert _kernels._normal(NR, side.NO, k, o, j) == (Nx[k, o, j], Ny[k, o, j])
         assert any0 == anyz
         np.testing.assert_array_equal(pairs, np.flatnonzero(~skip.ravel()))
 

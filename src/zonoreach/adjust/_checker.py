@@ -42,7 +42,7 @@ _NO_OBSTACLES = ObstacleSide(np.zeros((0, 2)), [])
 #: `_kernels.gauge_report`'s gauge arrays for no evaluated pair (normals, denominators,
 #: obstacle centres, the tube's generators (a placeholder), obstacle generators and radii).
 _NO_PAIRS = (
-    (np.zeros((0, 2)), np.zeros((0, 2))),
+    (np.zeros((0, 0, 2)), np.zeros((0, 0, 2))),
     (np.zeros((0, 2)), np.zeros((0, 2), dtype=np.bool_), False),
     (np.zeros((0, 2)), None, np.zeros((0, 2, 0)), np.zeros((0, 2))),
 )
@@ -315,16 +315,15 @@ class Checker:
                 C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
             )
             return Checked(problem, src, table, side)
-        gauge_arrays, den0, skip, pairs, any0 = _kernels.gauge_build(
+        inv, den0, skip, pairs, any0 = _kernels.gauge_build(
             NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
         )
-        Nx, Ny, den, inv = gauge_arrays
-        gauge = GaugeTable._from_arrays(side, oside, (Nx, Ny, den, inv, den0, any0))
+        gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0))
         ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
         problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        J = gauge_arrays.shape[3]
-        nx, ny, _, inv_flat = gauge_arrays.reshape(4, -1, J)
-        fast = (c0, pos, pairs, oside.centers, nx, ny, inv_flat, den0.reshape(-1, J), bool(any0))
+        J = inv.shape[2]
+        fast = (c0, pos, pairs, oside.centers, NR, _kernels.plain(oside.NO), inv.reshape(-1, J),
+                den0.reshape(-1, J), bool(any0))  # fmt: skip
         problem._set_fast(fast)
         return Checked(problem, src, table)
 
@@ -454,8 +453,8 @@ class Checker:
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
         if gauge is not None:
-            J = gauge._Nx.shape[2]
-            normals = (gauge._Nx.reshape(-1, J), gauge._Ny.reshape(-1, J))
+            J = gauge._inv_den.shape[2]
+            normals = (_kernels.plain(side.NR), _kernels.plain(gauge._NO))
             dens = (gauge._inv_den.reshape(-1, J), gauge._den0.reshape(-1, J), gauge._any_den0)
             obstacle = (gauge.obstacle_centers, side.G0, gauge._GO0, gauge._rO)
         else:  # no obstacle evaluated: box proofs only

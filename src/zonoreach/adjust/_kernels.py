@@ -54,6 +54,7 @@ __all__ = [
     "linear_rows",
     "loss_grad",
     "max_normal",
+    "plain",
     "plan_values",
     "polyak_run",
     "polyak_step",
@@ -453,7 +454,10 @@ def _center_boxes_into(
     c_lo: np.ndarray,
     c_hi: np.ndarray,
 ) -> None:
-    """`center_boxes` into ``C0`` (R, n), ``c_lo`` and ``c_hi`` (K, 2)."""
+    """`center_boxes` into ``C0`` (R, n), ``c_lo`` and ``c_hi`` (K, 2).
+
+    The radii sum ``|abs_full|``: ``full`` itself may stand for ``abs_full`` (no copy).
+    """
     R, n = centers.shape
     N = plan.shape[0]
     c_mid = np.empty((R, n))
@@ -468,7 +472,7 @@ def _center_boxes_into(
                 f = full[row, h]
                 s += f * plan[h]
                 sm += f * ((lo[h] + hi[h]) / 2.0)
-                sr += abs_full[row, h] * ((hi[h] - lo[h]) / 2.0)
+                sr += abs(abs_full[row, h]) * ((hi[h] - lo[h]) / 2.0)
             C0[r, a] = centers[r, a] - s
             c_mid[r, a] = C0[r, a] + sm
             c_rad[r, a] = sr
@@ -510,37 +514,78 @@ def center_boxes(
 
 @_njit
 def _sorted_group(
-    key: np.ndarray, order: np.ndarray, n: int, lo: float, hi: float, vals: np.ndarray
+    key: np.ndarray,
+    order: np.ndarray,
+    n: int,
+    lo: float,
+    hi: float,
+    vals: np.ndarray,
+    cnt: np.ndarray,
+    idx: np.ndarray,
 ) -> int:
     """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
     by key; return the new length.
 
-    An insertion sort of the keys (``vals``: scratch of ``key``'s length) as they come: the
-    groups are short (a set's generators off the axes), so it beats an allocating sort.
+    A stable bucket pass (``m`` buckets of equal width between the group's smallest and
+    largest key: a bucket index never decreases with the key), then an insertion sort of
+    the nearly sorted result (stable: it moves an entry past strictly greater keys only).
+    The order of a stable sort is unique, so this is that order. ``vals``, ``idx`` (of
+    ``key``'s length) and ``cnt`` (one longer): scratch.
     """
     P = key.shape[0]
     m = 0
+    mn = np.inf
+    mx = -np.inf
     for j in range(P):
         x = key[j]
         if lo < x < hi:
-            t = m
-            while t > 0 and vals[t - 1] > x:  # strictly greater: equal keys keep their order
-                vals[t] = vals[t - 1]
-                order[n + t] = order[n + t - 1]
-                t -= 1
-            vals[t] = x
-            order[n + t] = j
+            idx[m] = j
             m += 1
+            mn = min(mn, x)
+            mx = max(mx, x)
+    if m == 0:
+        return n
+    span = mx - mn
+    scale = (m - 1) / span if span > 0.0 else 0.0
+    if not scale < np.inf:  # a subnormal span: one bucket
+        scale = 0.0
+    for b in range(m + 1):
+        cnt[b] = 0
+    for a in range(m):
+        cnt[int((key[idx[a]] - mn) * scale) + 1] += 1
+    for b in range(m):
+        cnt[b + 1] += cnt[b]
+    for a in range(m):
+        j = idx[a]
+        x = key[j]
+        b = int((x - mn) * scale)
+        t = cnt[b]
+        cnt[b] += 1
+        order[n + t] = j
+        vals[t] = x
+    for a in range(1, m):
+        x = vals[a]
+        ix = order[n + a]
+        t = a
+        while t > 0 and vals[t - 1] > x:  # strictly greater: equal keys keep their order
+            vals[t] = vals[t - 1]
+            order[n + t] = order[n + t - 1]
+            t -= 1
+        vals[t] = x
+        order[n + t] = ix
     return n + m
 
 
 @_njit
-def _stable_order(key: np.ndarray, order: np.ndarray, vals: np.ndarray) -> None:
+def _stable_order(
+    key: np.ndarray, order: np.ndarray, vals: np.ndarray, cnt: np.ndarray, idx: np.ndarray
+) -> None:
     """Write into ``order`` the stable sort order of the pseudo-angles ``key`` (in [0, 2)).
 
     ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
     generators and zero padding) and 1s (y-axis), often many, in their order, and the
-    others (stably sorted) between and after them. ``vals``: scratch of ``key``'s length.
+    others (stably sorted, `_sorted_group`) between and after them. ``vals``, ``idx``:
+    scratch of ``key``'s length, ``cnt``: one longer.
     """
     P = key.shape[0]
     n = 0
@@ -548,12 +593,12 @@ def _stable_order(key: np.ndarray, order: np.ndarray, vals: np.ndarray) -> None:
         if key[j] == 0.0:
             order[n] = j
             n += 1
-    n = _sorted_group(key, order, n, 0.0, 1.0, vals)
+    n = _sorted_group(key, order, n, 0.0, 1.0, vals, cnt, idx)
     for j in range(P):
         if key[j] == 1.0:
             order[n] = j
             n += 1
-    n = _sorted_group(key, order, n, 1.0, np.inf, vals)
+    n = _sorted_group(key, order, n, 1.0, np.inf, vals, cnt, idx)
     for j in range(P):
         if key[j] != key[j]:
             order[n] = j
@@ -572,6 +617,8 @@ def _tube_side_into(
     ang = np.empty(P)
     order = np.empty(P, dtype=np.intp)
     vals = np.empty(P)
+    cnt = np.empty(P + 1, dtype=np.intp)
+    idx = np.empty(P, dtype=np.intp)
     for k in range(K):
         rx = 0.0
         ry = 0.0
@@ -586,7 +633,7 @@ def _tube_side_into(
             q = gy / s if s > 0.0 else 0.0
             ang[j] = q if gx >= 0.0 else 2.0 - q
         radii[k, 0], radii[k, 1] = rx, ry
-        _stable_order(ang, order, vals)
+        _stable_order(ang, order, vals, cnt, idx)
         tx = 0.0
         ty = 0.0
         for j in range(P):
@@ -669,8 +716,8 @@ def plan_values(
     plan: np.ndarray,
     pairs: np.ndarray,
     oc: np.ndarray,
-    Nx: np.ndarray,
-    Ny: np.ndarray,
+    NR: np.ndarray,
+    NO: np.ndarray,
     inv_den: np.ndarray,
     den0: np.ndarray,
     any0: bool,
@@ -679,8 +726,9 @@ def plan_values(
 
     The position centres ``C = C0 + pos @ plan`` (``C0`` (2 K,), ``pos`` (2 K, N m), rows
     ``2 k, 2 k + 1`` the two coordinates of set k), then `max_normal` of the A pairs
-    ``pairs`` (flat indices ``k O + o`` into (K, O); ``rows`` their k, ``oc`` (A, 2) their
-    obstacle centres, ``Nx``, ``Ny``, ``inv_den`` (A, J) their normals) scattered into
+    ``pairs`` (flat indices ``k O + o`` into (K, O); ``oc`` (O, 2) the obstacle centres,
+    pair (k, o)'s normals those of `_normal`: ``NR`` (K, P, 2), ``NO`` (O, Q, 2) and the
+    axes; ``inv_den`` (K O, J) their inverse denominators) scattered into
     ``v`` (K, O), ``inf`` off the pairs, and ``grad = -lam`` (K, O, 2), zero off them.
     ``den0`` (K O, J) marks zero denominators (``any0``: there are some), as in
     `zonoreach.adjust.collision._max_normal` (its NumPy lines): such a normal gives ``inf``
@@ -694,7 +742,6 @@ def plan_values(
         for j in range(n):
             s += pos[i, j] * plan[j]
         C[i] = C0[i] + s
-    J = Nx.shape[1]
     O = oc.shape[0]
     v = np.full((K, O), np.inf)
     grad = np.zeros((K, O, 2))
@@ -703,26 +750,14 @@ def plan_values(
         k, o = p // O, p % O
         dx = oc[o, 0] - C[2 * k]
         dy = oc[o, 1] - C[2 * k + 1]
-        best = -np.inf
-        jb = 0
-        pb = 0.0
-        for j in range(J):
-            proj = Nx[p, j] * dx + Ny[p, j] * dy
-            if any0 and den0[p, j]:
-                r = np.inf if proj != 0.0 else 0.0
-            else:
-                r = abs(proj) * inv_den[p, j]
-            if r != r:  # NaN: numpy's arg-max takes the first NaN
-                best, jb, pb = r, j, proj
-                break
-            if r > best:
-                best, jb, pb = r, j, proj
+        best, jb, pb = _arg_max_normal(p, k, o, dx, dy, NR, NO, inv_den, den0, any0)
         sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
         if any0 and not abs(best) < np.inf:
             sc = 0.0
+        nx, ny = _normal(NR, NO, k, o, jb)
         v[k, o] = best
-        grad[k, o, 0] = -sc * Nx[p, jb]
-        grad[k, o, 1] = -sc * Ny[p, jb]
+        grad[k, o, 0] = -sc * nx
+        grad[k, o, 1] = -sc * ny
     return v, grad
 
 
@@ -733,6 +768,45 @@ def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
     for i in range(G.shape[2]):
         s += abs(nx * G[k, 0, i] + ny * G[k, 1, i])
     return s
+
+
+@_njit_sums
+def _gauge_row(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    dER: np.ndarray,
+    G0: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    k: int,
+    o: int,
+    den: np.ndarray,
+) -> None:
+    """Write the denominators (P + Q + 2,) of pair (k, o) of `gauge_table` into ``den``."""
+    P = dRR.shape[1]
+    Q = dOO.shape[1]
+    for p in range(P):
+        den[p] = dRR[k, p] + _abs_dot_sum(NR[k, p, 0], NR[k, p, 1], GO0, o)
+    for q in range(Q):
+        den[P + q] = _abs_dot_sum(NO[o, q, 0], NO[o, q, 1], G0, k) + dOO[o, q]
+    den[P + Q] = dER[k, 0] + dEO[o, 0]
+    den[P + Q + 1] = dER[k, 1] + dEO[o, 1]
+
+
+@_njit
+def _normal(NR: np.ndarray, NO: np.ndarray, k: int, o: int, j: int) -> tuple[float, float]:
+    """Return candidate normal ``j`` of pair (k, o): the tube's ``NR[k]`` (P), then the
+    obstacle's ``NO[o]`` (Q), then the x- and y-axes (the layout of `gauge_table`)."""
+    P, Q = NR.shape[1], NO.shape[1]
+    if j < P:
+        return NR[k, j, 0], NR[k, j, 1]
+    if j < P + Q:
+        return NO[o, j - P, 0], NO[o, j - P, 1]
+    if j == P + Q:
+        return 1.0, 0.0
+    return 0.0, 1.0
 
 
 @_njit_sums
@@ -754,18 +828,9 @@ def _gauge_table_into(
     O, Q = dOO.shape
     for k in range(K):
         for o in range(O):
-            for p in range(P):
-                nx, ny = NR[k, p, 0], NR[k, p, 1]
-                Nx[k, o, p], Ny[k, o, p] = nx, ny
-                den[k, o, p] = dRR[k, p] + _abs_dot_sum(nx, ny, GO0, o)
-            for q in range(Q):
-                nx, ny = NO[o, q, 0], NO[o, q, 1]
-                Nx[k, o, P + q], Ny[k, o, P + q] = nx, ny
-                den[k, o, P + q] = _abs_dot_sum(nx, ny, G0, k) + dOO[o, q]
-            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
-            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
-            den[k, o, P + Q] = dER[k, 0] + dEO[o, 0]
-            den[k, o, P + Q + 1] = dER[k, 1] + dEO[o, 1]
+            for j in range(P + Q + 2):
+                Nx[k, o, j], Ny[k, o, j] = _normal(NR, NO, k, o, j)
+            _gauge_row(NR, dRR, dER, G0, NO, GO0, dOO, dEO, k, o, den[k, o])
 
 
 @_njit_sums
@@ -896,18 +961,16 @@ def problem_geometry(
     G0, GR = planes[0], planes[1]
     NR = np.empty((K, P0, 2))
     dRR = np.empty((K, P0))
-    abs_full = np.empty((R * n, Nm))
     for r in range(R):
         for h in range(N):
             for b in range(m):
                 for c in range(n):
                     x = J[r, h, c, b]
                     full[r * n + c, h * m + b] = x
-                    abs_full[r * n + c, h * m + b] = abs(x)
                 if r > 0:
                     pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
                     pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
-    _center_boxes_into(centers, full, abs_full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
+    _center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
     for k in range(K):
         s = offsets[k]
         for c in range(offsets[k + 1] - s):
@@ -953,50 +1016,53 @@ def gauge_build(
     and the obstacle side (``NO``, ``GO0``, ``dOO``, ``dEO``), then the pairs whose box
     hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
     `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
-    `_outward` of ``P0 + 2`` terms). Returns ``Nx``, ``Ny``, ``den`` and ``inv_den``
-    stacked (4, K, O, J) (each returned array costs its boxing, a view in Python less),
-    ``den0``, ``skip``, the flat indices of the pairs not skipped and ``any0``.
+    `_outward` of ``P0 + 2`` terms). Returns ``inv_den`` (K, O, J), ``den0``, ``skip``,
+    the flat indices of the pairs not skipped and ``any0``. The normals are not copied
+    per pair: pair (k, o)'s are ``NR[k]``, ``NO[o]`` and the axes (`_normal`); the
+    denominators are those of `gauge_table` (`_gauge_row`), kept as their inverses.
     """
     K, P = dRR.shape
     O, Q = dOO.shape
     J = P + Q + 2
-    KOJ = K * O * J
-    out = np.empty((4, K, O, J))
-    _gauge_table_into(NR, dRR, radii, G0, NO, GO0, dOO, dEO, out[0], out[1], out[2])
+    inv = np.empty((K, O, J))
     den0 = np.zeros((K, O, J), dtype=np.bool_)
-    flat = out[2].reshape(KOJ)
-    inv = out[3].reshape(KOJ)
-    zero = den0.reshape(KOJ)
+    row = np.empty(J)
     any0 = False
-    for a in range(KOJ):  # `gauge_inverse`
-        d = flat[a]
-        if d > 0.0:
-            inv[a] = 1.0 / d
-        else:
-            inv[a] = 0.0
-            if d <= 0.0:
-                zero[a] = True
-                any0 = True
+    for k in range(K):
+        for o in range(O):
+            _gauge_row(NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row)
+            for a in range(J):  # `gauge_inverse`
+                d = row[a]
+                if d > 0.0:
+                    inv[k, o, a] = 1.0 / d
+                else:
+                    inv[k, o, a] = 0.0
+                    if d <= 0.0:
+                        den0[k, o, a] = True
+                        any0 = True
     terms = G0.shape[2] + 2
     skip = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
         _hulls_apart(skip[k], c_lo[k], c_hi[k], radii[k], terms, lo_O, hi_O)
     pairs = np.flatnonzero(~skip.ravel())
-    return out, den0, skip, pairs, any0
+    return inv, den0, skip, pairs, any0
 
 
 @_njit
 def _arg_max_normal(
     p: int,
+    k: int,
+    o: int,
     dx: float,
     dy: float,
-    Nx: np.ndarray,
-    Ny: np.ndarray,
+    NR: np.ndarray,
+    NO: np.ndarray,
     inv_den: np.ndarray,
     den0: np.ndarray,
     any0: bool,
 ) -> tuple[float, int, float]:
-    """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``.
+    """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``
+    (set ``k``, obstacle ``o``: normals `_normal`).
 
     ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
     ``inf`` unless ``n_j . d = 0`` (then 0), as the NumPy lines of
@@ -1005,8 +1071,15 @@ def _arg_max_normal(
     best = -np.inf
     jb = 0
     pb = 0.0
-    for j in range(Nx.shape[1]):
-        proj = Nx[p, j] * dx + Ny[p, j] * dy
+    P, Q = NR.shape[1], NO.shape[1]
+    for j in range(P + Q + 2):
+        if j < P:
+            nx, ny = NR[k, j, 0], NR[k, j, 1]
+        elif j < P + Q:
+            nx, ny = NO[o, j - P, 0], NO[o, j - P, 1]
+        else:
+            nx, ny = (1.0, 0.0) if j == P + Q else (0.0, 1.0)
+        proj = nx * dx + ny * dy
         if any0 and den0[p, j]:
             r = np.inf if proj != 0.0 else 0.0
         else:
@@ -1057,8 +1130,8 @@ def gauge_report(
     lo_O: np.ndarray,
     hi_O: np.ndarray,
     keep: np.ndarray,
-    Nx: np.ndarray,
-    Ny: np.ndarray,
+    NR: np.ndarray,
+    NO: np.ndarray,
     inv_den: np.ndarray,
     den0: np.ndarray,
     any0: bool,
@@ -1076,7 +1149,8 @@ def gauge_report(
     their box hulls ``c -/+ radii`` are rounded outwards as `_outward` (``terms``), and
     pairs whose hulls are apart from the obstacle's (``lo_O``, ``hi_O`` (O, 2)) are
     proven. For a kept obstacle (column ``keep[a]``, pair row ``p = k O' + a`` of the
-    gauge arrays ``Nx``, ``Ny``, ``inv_den``, ``den0`` (K O', J), centre ``oc[a]``):
+    gauge arrays ``inv_den``, ``den0`` (K O', J), normals `_normal` of ``NR`` (K, P, 2)
+    and ``NO`` (O', Q, 2), centre ``oc[a]``):
     ``v*``, the dual ``lam`` (the Farkas ray ``n / (n . d)`` where ``v* = inf`` and
     ``any0``), ``grad = -lam`` (0 where ``v* = inf`` and ``any0``), and, unless its hulls
     are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
@@ -1097,12 +1171,13 @@ def gauge_report(
             p = k * A + a
             dx = oc[a, 0] - c[k, 0]
             dy = oc[a, 1] - c[k, 1]
-            best, jb, pb = _arg_max_normal(p, dx, dy, Nx, Ny, inv_den, den0, any0)
+            best, jb, pb = _arg_max_normal(p, k, a, dx, dy, NR, NO, inv_den, den0, any0)
             sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
             finite = abs(best) < np.inf
             if any0 and not finite:  # a Farkas ray (1 / (n . d), as numpy's division)
                 sc = 1.0 / pb if pb != 0.0 else math.copysign(np.inf, pb)
-            lx, ly = sc * Nx[p, jb], sc * Ny[p, jb]
+            nx, ny = _normal(NR, NO, k, a, jb)
+            lx, ly = sc * nx, sc * ny
             v[k, o] = best
             lam[k, o, 0], lam[k, o, 1] = lx, ly
             if not (any0 and best == np.inf):
@@ -1136,9 +1211,9 @@ def polyak_run(
 
     Each iteration as the NumPy loop: ``v`` and its gradient at ``p`` (`plan_values` of
     the problem's `_fast` arrays ``fast``: ``C0``, ``pos`` and the seven after the
-    plan), the loss (`loss_grad`), the best plan so far (``best`` (K, m), updated in
-    place, with ``best_loss``, ``best_v``: a plan with every ``v* > 1 + tol`` beats one
-    without, then the smaller loss), the stop
+    plan, the normals as ``NR``, ``NO``), the loss (`loss_grad`), the best plan so far
+    (``best`` (K, m), updated in place, with ``best_loss``, ``best_v``: a plan with
+    every ``v* > 1 + tol`` beats one without, then the smaller loss), the stop
     at loss 0 or ``max_iter``, and one `polyak_step` (stop where ``||g||^2 = 0``). After
     ``chunk`` steps it returns so that the caller can check its time budget. Returns
     ``done``, the iteration index, the next plan (not yet evaluated unless ``done``),
@@ -1306,6 +1381,15 @@ def _compile() -> None:
         g[name] = _JIT[name] = (sums if reassoc else plain)(g[name])
 
 
+def plain(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` as a writable, C-contiguous float array (a copy only if it is not):
+    numba compiles a kernel once per array type, read-only flag included, so the filter's
+    calls pass the one type that `warm_filter` loads."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=float, order="C")
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     """Return ``a`` made read-only (numba types read-only arrays apart)."""
     a.setflags(write=False)
@@ -1339,13 +1423,11 @@ def warm_filter() -> None:
         NO, GO0 = np.ones((1, 2, 2)), np.ones((1, 2, 2))
         dOO, dEO, oc = np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 2))
         hull = (np.zeros((1, 2)), np.ones((1, 2)))
-        gauge, den0, skip, pairs, any0 = gauge_build(
+        inv, den0, skip, pairs, any0 = gauge_build(
             NR, dRR, G0, radii, NO, GO0, dOO, dEO, c_lo, c_hi, *hull
         )
-        J = gauge.shape[3]
-        Nx, Ny, den, inv = gauge
-        fast = (c0, pos, pairs, oc, Nx.reshape(-1, J), Ny.reshape(-1, J), inv.reshape(-1, J),
-                den0.reshape(-1, J), bool(any0))  # fmt: skip
+        J = inv.shape[2]
+        fast = (c0, pos, pairs, oc, NR, NO, inv.reshape(-1, J), den0.reshape(-1, J), bool(any0))
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
         gauge_report(
             np.zeros((1, 2)), radii, 4, *hull, np.zeros(1, dtype=i64), *fast[4:8], bool(any0),
@@ -1408,10 +1490,10 @@ def available() -> bool:
                 one,
                 np.zeros(1, dtype=np.intp),
                 np.ones((1, 2)),
-                np.ones((1, 1)),
-                np.ones((1, 1)),
-                np.ones((1, 1)),
-                np.zeros((1, 1), dtype=np.bool_),
+                np.ones((1, 1, 2)),
+                np.ones((1, 1, 2)),
+                np.ones((1, 4)),
+                np.zeros((1, 4), dtype=np.bool_),
                 False,
             )
             u = np.ones((1, 1, 2))

@@ -227,15 +227,15 @@ class PlanProblem:
             and len(self.dims) == 2
             and _kernels.available()
         ):
-            J = gauge._Nx.shape[2]
+            J = gauge._inv_den.shape[2]
             c = np.ascontiguousarray
             out = (
                 c(self.C0[1:, list(self.dims)].reshape(-1)),
                 c(self._flat[1]),
                 np.flatnonzero(~ev.skip.ravel()),
                 c(gauge.obstacle_centers, dtype=float),
-                c(gauge._Nx).reshape(-1, J),
-                c(gauge._Ny).reshape(-1, J),
+                _kernels.plain(gauge._side.NR),
+                _kernels.plain(gauge._NO),
                 c(gauge._inv_den).reshape(-1, J),
                 c(gauge._den0).reshape(-1, J),
                 bool(gauge._any_den0),

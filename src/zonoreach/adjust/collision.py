@@ -294,17 +294,34 @@ class GaugeTable:
     def _from_arrays(cls, side: TubeSide, ob: ObstacleSide, arrays: tuple[Any, ...]) -> GaugeTable:
         """Return the table of two trusted sides whose normals and denominators are built.
 
-        ``arrays`` are ``Nx``, ``Ny``, ``den``, ``inv_den``, ``den0`` (K, O, J) and
-        ``any0``, as `_build` makes them (`zonoreach.adjust._kernels.gauge_build`).
+        ``arrays`` are ``inv_den``, ``den0`` (K, O, J) and ``any0``, as `_build` makes
+        them (`zonoreach.adjust._kernels.gauge_build`); the normals ``_Nx``, ``_Ny``
+        (K, O, J) are made from the sides' on first use (`__getattr__`): the compiled
+        routes read them from the sides.
         """
         out = object.__new__(cls)
         out.K, out.O = side.K, ob.O
         out.obstacle_centers = ob.centers
         out._side = side
-        out._GO0, out._rO = ob.GO0, ob.dEO
-        out._Nx, out._Ny, out._den, out._inv_den, out._den0, any0 = arrays
+        out._GO0, out._rO, out._NO = ob.GO0, ob.dEO, ob.NO
+        out._inv_den, out._den0, any0 = arrays
         out._any_den0 = bool(any0)
         return out
+
+    def __getattr__(self, name: str) -> Any:
+        """Make the per-pair normals ``_Nx``, ``_Ny`` (K, O, J) of a table built without
+        them (`_from_arrays`) from its sides, once: the layout of `_build`."""
+        if name not in ("_Nx", "_Ny") or "_NO" not in self.__dict__:
+            raise AttributeError(name)
+        NR, NO = self._side.NR, self._NO
+        P, Q = NR.shape[1], NO.shape[1]
+        J = P + Q + 2
+        Nx, Ny = np.empty((self.K, self.O, J)), np.empty((self.K, self.O, J))
+        Nx[:, :, :P], Ny[:, :, :P] = NR[:, None, :, 0], NR[:, None, :, 1]
+        Nx[:, :, P : P + Q], Ny[:, :, P : P + Q] = NO[None, :, :, 0], NO[None, :, :, 1]
+        Nx[:, :, P + Q :], Ny[:, :, P + Q :] = (1.0, 0.0), (0.0, 1.0)
+        self._Nx, self._Ny = Nx, Ny
+        return Nx if name == "_Nx" else Ny
 
     def _build(self, side: TubeSide, ob: ObstacleSide, compiled: bool | None = None) -> None:
         GR, NR = side.GR, side.NR
@@ -312,7 +329,7 @@ class GaugeTable:
         self.K, self.O = GR.shape[0], GO.shape[0]
         self.obstacle_centers = ob.centers
         self._side = side
-        self._GO0, self._rO = GO0, dEO
+        self._GO0, self._rO, self._NO = GO0, dEO, NO
         if _kernels.wanted(compiled) and self.K and self.O:
             c = np.ascontiguousarray
             self._Nx, self._Ny, den = _kernels.gauge_table(
@@ -367,7 +384,7 @@ class GaugeTable:
     @property
     def n_normals(self) -> int:
         """Number of candidate normals J per pair."""
-        return int(self._den.shape[2])
+        return int(self._inv_den.shape[2])
 
     def evaluate(
         self, centers: FloatArray, duals: bool = True
