@@ -743,6 +743,7 @@ def plan_values(
             s += pos[i, j] * plan[j]
         C[i] = C0[i] + s
     O = oc.shape[0]
+    P, Q = NR.shape[1], NO.shape[1]
     v = np.full((K, O), np.inf)
     grad = np.zeros((K, O, 2))
     for a in range(pairs.shape[0]):
@@ -750,14 +751,48 @@ def plan_values(
         k, o = p // O, p % O
         dx = oc[o, 0] - C[2 * k]
         dy = oc[o, 1] - C[2 * k + 1]
-        best, jb, pb = _arg_max_normal(p, k, o, dx, dy, NR, NO, inv_den, den0, any0)
+        # `_arg_max_normal`, inlined (numba does not inline calls; this is the search's
+        # innermost loop): the tube's normals, the obstacle's, the axes.
+        best = -np.inf
+        jb = 0
+        pb = 0.0
+        bx = by = 0.0
+        nan = False
+        for j in range(P):
+            nx, ny = NR[k, j, 0], NR[k, j, 1]
+            proj = nx * dx + ny * dy
+            if any0 and den0[p, j]:
+                r = np.inf if proj != 0.0 else 0.0
+            else:
+                r = abs(proj) * inv_den[p, j]
+            if r != r:  # NaN: numpy's arg-max takes the first NaN
+                best, jb, pb, bx, by, nan = r, j, proj, nx, ny, True
+                break
+            if r > best:
+                best, jb, pb, bx, by = r, j, proj, nx, ny
+        for j in range(P, P + Q + 2):
+            if nan:
+                break
+            if j < P + Q:
+                nx, ny = NO[o, j - P, 0], NO[o, j - P, 1]
+            else:
+                nx, ny = (1.0, 0.0) if j == P + Q else (0.0, 1.0)
+            proj = nx * dx + ny * dy
+            if any0 and den0[p, j]:
+                r = np.inf if proj != 0.0 else 0.0
+            else:
+                r = abs(proj) * inv_den[p, j]
+            if r != r:
+                best, jb, pb, bx, by = r, j, proj, nx, ny
+                break
+            if r > best:
+                best, jb, pb, bx, by = r, j, proj, nx, ny
         sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
         if any0 and not abs(best) < np.inf:
             sc = 0.0
-        nx, ny = _normal(NR, NO, k, o, jb)
         v[k, o] = best
-        grad[k, o, 0] = -sc * nx
-        grad[k, o, 1] = -sc * ny
+        grad[k, o, 0] = -sc * bx
+        grad[k, o, 1] = -sc * by
     return v, grad
 
 
@@ -828,8 +863,12 @@ def _gauge_table_into(
     O, Q = dOO.shape
     for k in range(K):
         for o in range(O):
-            for j in range(P + Q + 2):
-                Nx[k, o, j], Ny[k, o, j] = _normal(NR, NO, k, o, j)
+            for p in range(P):
+                Nx[k, o, p], Ny[k, o, p] = NR[k, p, 0], NR[k, p, 1]
+            for q in range(Q):
+                Nx[k, o, P + q], Ny[k, o, P + q] = NO[o, q, 0], NO[o, q, 1]
+            Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
+            Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
             _gauge_row(NR, dRR, dER, G0, NO, GO0, dOO, dEO, k, o, den[k, o])
 
 
@@ -1060,9 +1099,9 @@ def _arg_max_normal(
     inv_den: np.ndarray,
     den0: np.ndarray,
     any0: bool,
-) -> tuple[float, int, float]:
+) -> tuple[float, int, float, float, float]:
     """Return ``v* = max_j r_j``, the first arg-max ``j`` and ``n_j . d`` of pair row ``p``
-    (set ``k``, obstacle ``o``: normals `_normal`).
+    (set ``k``, obstacle ``o``: normals `_normal`), and that normal.
 
     ``r_j = |n_j . d| inv_den_j``; with ``any0``, a zero denominator (``den0``) gives
     ``inf`` unless ``n_j . d = 0`` (then 0), as the NumPy lines of
@@ -1071,24 +1110,46 @@ def _arg_max_normal(
     best = -np.inf
     jb = 0
     pb = 0.0
+    bx = by = 0.0
     P, Q = NR.shape[1], NO.shape[1]
-    for j in range(P + Q + 2):
-        if j < P:
-            nx, ny = NR[k, j, 0], NR[k, j, 1]
-        elif j < P + Q:
-            nx, ny = NO[o, j - P, 0], NO[o, j - P, 1]
-        else:
-            nx, ny = (1.0, 0.0) if j == P + Q else (0.0, 1.0)
+    # The tube's normals, then the obstacle's, then the axes; each loop inlines the ratio
+    # (a call per normal would cost more than the normal: numba does not inline calls).
+    for j in range(P):
+        nx, ny = NR[k, j, 0], NR[k, j, 1]
         proj = nx * dx + ny * dy
         if any0 and den0[p, j]:
             r = np.inf if proj != 0.0 else 0.0
         else:
             r = abs(proj) * inv_den[p, j]
         if r != r:
-            return r, j, proj
+            return r, j, proj, nx, ny
         if r > best:
-            best, jb, pb = r, j, proj
-    return best, jb, pb
+            best, jb, pb, bx, by = r, j, proj, nx, ny
+    for q in range(Q):
+        j = P + q
+        nx, ny = NO[o, q, 0], NO[o, q, 1]
+        proj = nx * dx + ny * dy
+        if any0 and den0[p, j]:
+            r = np.inf if proj != 0.0 else 0.0
+        else:
+            r = abs(proj) * inv_den[p, j]
+        if r != r:
+            return r, j, proj, nx, ny
+        if r > best:
+            best, jb, pb, bx, by = r, j, proj, nx, ny
+    for a in range(2):
+        j = P + Q + a
+        nx, ny = (1.0, 0.0) if a == 0 else (0.0, 1.0)
+        proj = nx * dx + ny * dy
+        if any0 and den0[p, j]:
+            r = np.inf if proj != 0.0 else 0.0
+        else:
+            r = abs(proj) * inv_den[p, j]
+        if r != r:
+            return r, j, proj, nx, ny
+        if r > best:
+            best, jb, pb, bx, by = r, j, proj, nx, ny
+    return best, jb, pb, bx, by
 
 
 @_njit
@@ -1171,12 +1232,11 @@ def gauge_report(
             p = k * A + a
             dx = oc[a, 0] - c[k, 0]
             dy = oc[a, 1] - c[k, 1]
-            best, jb, pb = _arg_max_normal(p, k, a, dx, dy, NR, NO, inv_den, den0, any0)
+            best, jb, pb, nx, ny = _arg_max_normal(p, k, a, dx, dy, NR, NO, inv_den, den0, any0)
             sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
             finite = abs(best) < np.inf
             if any0 and not finite:  # a Farkas ray (1 / (n . d), as numpy's division)
                 sc = 1.0 / pb if pb != 0.0 else math.copysign(np.inf, pb)
-            nx, ny = _normal(NR, NO, k, a, jb)
             lx, ly = sc * nx, sc * ny
             v[k, o] = best
             lam[k, o, 0], lam[k, o, 1] = lx, ly
