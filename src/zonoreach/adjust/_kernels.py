@@ -3,8 +3,9 @@
 The dual FISTA iteration of `_qp_box` costs a dozen NumPy calls per iteration on a few
 dozen numbers (a filter step solves two QPs of 25 iterations each): call overhead, not
 arithmetic. `qp_box` is the whole QP (its step length by `top_eigenvalue`, the power
-iteration, then the iteration) as one compiled call, in the same order of operations as
-the NumPy reference (sums may round differently than BLAS; the tests compare both paths).
+iteration, then the iteration) as one compiled call, the NumPy reference's iteration with
+its scalings applied to the sums instead of to copies of the matrix (sums and scalings
+round differently than BLAS in the last bits; the tests compare both paths).
 The QP's result is a candidate that the filter checks exactly in every case, so the
 compiled path changes no guarantee. `plan_values` is `PlanProblem.evaluate` (centres and
 the gauge's ``v*`` and gradients of the pairs left by the box pre-filter): the search's
@@ -98,22 +99,23 @@ def _dual(
     lam: np.ndarray,
     y: np.ndarray,
     hL: np.ndarray,
-    GL: np.ndarray,
+    G: np.ndarray,
+    inv_L: float,
     z: np.ndarray,
     ends: np.ndarray,
 ) -> float:
-    """``lam_new = max(0, y + hL - GL @ z)``, in place; return ``max |lam_new - lam|``.
+    """``lam_new = max(0, y + hL - inv_L (G @ z))``, in place; return ``max |lam_new - lam|``.
 
-    Row ``i`` of ``GL`` is zero from column ``ends[i]`` on (`_row_ends`): those products
+    Row ``i`` of ``G`` is zero from column ``ends[i]`` on (`_row_ends`): those products
     are skipped (exact zeros: the same sums).
     """
-    c = GL.shape[0]
+    c = G.shape[0]
     moved = 0.0
     for i in range(c):
         s = 0.0
         for j in range(ends[i]):
-            s += GL[i, j] * z[j]
-        v = max(y[i] + hL[i] - s, 0.0)
+            s += G[i, j] * z[j]
+        v = max(y[i] + hL[i] - inv_L * s, 0.0)
         lam_new[i] = v
         moved = max(moved, abs(v - lam[i]))
     return moved
@@ -183,51 +185,70 @@ def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
 
 
 @_njit_sums
+def _top_eigenvalue_scaled(
+    G: np.ndarray, sw: np.ndarray, ends: np.ndarray, tol: float, max_iter: int
+) -> float:
+    """`_top_eigenvalue_rows` of ``A = G / sw`` (columns divided by ``sw``) without ``A``:
+    the divisions move onto the vectors (``A x = G (x / sw)``, ``A^T u = (G^T u) / sw``)."""
+    c, n = G.shape
+    x = np.ones(n) / math.sqrt(n)
+    xs = np.empty(n)
+    u = np.empty(c)
+    y = np.empty(n)
+    prev = 0.0
+    est = 0.0
+    for _ in range(max_iter):
+        for j in range(n):
+            xs[j] = x[j] / sw[j]
+        for i in range(c):
+            s = 0.0
+            for j in range(ends[i]):
+                s += G[i, j] * xs[j]
+            u[i] = s
+        y[:] = 0.0
+        for i in range(c):
+            ui = u[i]
+            if ui != 0.0:
+                for j in range(ends[i]):
+                    y[j] += ui * G[i, j]
+        nrm = 0.0
+        for j in range(n):
+            y[j] = y[j] / sw[j]
+            nrm += y[j] * y[j]
+        est = math.sqrt(nrm)
+        if not est > 0.0 or not est < np.inf:
+            return est
+        for j in range(n):
+            x[j] = y[j] / est
+        if abs(est - prev) <= tol * est:
+            break
+        prev = est
+    return est
+
+
+@_njit_sums
 def _primal(
     x: np.ndarray,
+    t: np.ndarray,
     p: np.ndarray,
     lam: np.ndarray,
-    Gw: np.ndarray,
+    G: np.ndarray,
+    w: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     ends: np.ndarray,
 ) -> None:
-    """Set ``x = clip(p + lam @ Gw, lo, hi)`` in place (duals at zero, and the zero ends of
-    the rows, skipped)."""
-    c, n = Gw.shape
-    x[:] = p
+    """Set ``x = clip(p + (lam @ G) / w, lo, hi)`` in place (``t``: scratch; duals at zero,
+    and the zero ends of the rows, skipped)."""
+    c, n = G.shape
+    t[:] = 0.0
     for i in range(c):
         li = lam[i]
         if li != 0.0:
             for j in range(ends[i]):
-                x[j] += li * Gw[i, j]
+                t[j] += li * G[i, j]
     for j in range(n):
-        x[j] = min(max(x[j], lo[j]), hi[j])
-
-
-@_njit_sums
-def _scaled(G: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Return ``G / w``, ``G / sqrt(w)`` and whether the first is finite throughout.
-
-    The same divisions as ``G / w`` and ``G / np.sqrt(w)`` (one square root per column),
-    the finiteness test after the loop so that the loop vectorises.
-    """
-    c, n = G.shape
-    Gw = np.empty((c, n))
-    A = np.empty((c, n))
-    sw = np.empty(n)
-    for j in range(n):
-        sw[j] = math.sqrt(w[j])
-    for i in range(c):
-        for j in range(n):
-            g = G[i, j]
-            Gw[i, j] = g / w[j]
-            A[i, j] = g / sw[j]
-    for i in range(c):
-        for j in range(n):
-            if not abs(Gw[i, j]) < np.inf:
-                return Gw, A, False
-    return Gw, A, True
+        x[j] = min(max(p[j] + t[j] / w[j], lo[j]), hi[j])
 
 
 @_njit_sums
@@ -242,10 +263,13 @@ def qp_box(
 ) -> np.ndarray:
     """Return `zonoreach.adjust.adjustment._qp_box` (compiled=False is the reference) as loops.
 
-    The scaled matrices (`_scaled`), the step ``1 / L`` (`top_eigenvalue`), the dual FISTA
-    iteration and the primal point (`_primal`, duals at zero skipped in the products).
-    Every product skips the exact zeros at the end of each row (`_row_ends`): the filter's
-    rows are about half zeros, and the sums are the same.
+    The step ``1 / L`` (`_top_eigenvalue_scaled`, the power iteration of
+    ``G / sqrt(w)``), the dual FISTA iteration (`_dual`) and the primal point (`_primal`,
+    duals at zero skipped in the products), all on ``G`` itself: the scalings ``1 / w``,
+    ``1 / sqrt(w)`` and ``1 / L`` apply to the sums rather than to copies of ``G`` (one
+    matrix read per pass instead of three held: the rounding differs from the reference's
+    in the last bits only). Every product skips the exact zeros at the end of each row
+    (`_row_ends`): the filter's rows are about half zeros, and the sums are the same.
     """
     c, n = G.shape
     x = np.empty(n)
@@ -253,25 +277,29 @@ def qp_box(
         x[j] = min(max(p[j], lo[j]), hi[j])
     if c == 0:
         return x
-    Gw, A, finite = _scaled(G, w)
-    if not finite:
-        return x
+    for i in range(c):  # the reference's test: G / w finite throughout
+        for j in range(n):
+            if not abs(G[i, j] / w[j]) < np.inf:
+                return x
+    sw = np.empty(n)
+    for j in range(n):
+        sw[j] = math.sqrt(w[j])
     ends = _row_ends(G)
-    L = _top_eigenvalue_rows(A, ends, 1e-9, 100)
+    L = _top_eigenvalue_scaled(G, sw, ends, 1e-9, 100)
     if not L > 0.0 or not L < np.inf:
         return x
     inv_L = 1.0 / L
     tol = 1e-7 * inv_L
     hL = h * inv_L
-    GL = G * inv_L
     lam = np.zeros(c)
     y = np.zeros(c)
     z = np.empty(n)
+    scratch = np.empty(n)
     lam_new = np.empty(c)
     t = 1.0
     for _ in range(iters):
-        _primal(z, p, y, Gw, lo, hi, ends)
-        if _dual(lam_new, lam, y, hL, GL, z, ends) <= tol:
+        _primal(z, scratch, p, y, G, w, lo, hi, ends)
+        if _dual(lam_new, lam, y, hL, G, inv_L, z, ends) <= tol:
             lam[:] = lam_new
             break
         t_new = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
@@ -280,7 +308,7 @@ def qp_box(
             y[i] = lam_new[i] + beta * (lam_new[i] - lam[i])
             lam[i] = lam_new[i]
         t = t_new
-    _primal(x, p, lam, Gw, lo, hi, ends)
+    _primal(x, scratch, p, lam, G, w, lo, hi, ends)
     return x
 
 
