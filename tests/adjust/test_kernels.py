@@ -518,8 +518,9 @@ def test_importing_the_filter_does_not_import_numba():
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_angle_order_is_numpys_stable_argsort():
-    """`_stable_order` (grouped insertion sorts) is `numpy.argsort(kind="stable")`, NaN last,
-    index for index, on keys with many ties (axis, repeated and padding angles)."""
+    """`_stable_order` (bucket passes, then insertion) is `numpy.argsort(kind="stable")`,
+    NaN last, index for index, on keys with many ties (axis, repeated and padding angles)
+    and clusters (a subnormal spread)."""
     rng = np.random.default_rng(23)
     for t in range(300):
         P = int(rng.integers(1, 90))
@@ -535,14 +536,11 @@ def test_compiled_angle_order_is_numpys_stable_argsort():
             for base, step in ((0.0, 5e-324), (1.25, 1e-15)):
                 near = rng.random(P) < 0.3
                 key[near] = base + step * rng.integers(1, 4, size=int(near.sum()))
+        if t % 13 == 0:  # every key within a subnormal spread, or all NaN
+            key = 5e-324 * rng.integers(0, 3, size=P) if t % 26 else np.full(P, np.nan)
         order = np.empty(P, dtype=np.intp)
-        _kernels._stable_order(
-            key.copy(),
-            order,
-            np.empty(P),
-            np.empty(P + 1, dtype=np.intp),
-            np.empty(P, dtype=np.intp),
-        )
+        scratch = (np.empty(P), np.empty(P + 1, dtype=np.intp), np.empty(P, dtype=np.intp))
+        _kernels._stable_order(key.copy(), order, *scratch)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
 
 

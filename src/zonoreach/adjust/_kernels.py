@@ -825,15 +825,6 @@ def plan_values(
 
 
 @_njit_sums
-def _abs_dot_sum(nx: float, ny: float, G: np.ndarray, k: int) -> float:
-    """``sum_i |n . G[k, :, i]|``."""
-    s = 0.0
-    for i in range(G.shape[2]):
-        s += abs(nx * G[k, 0, i] + ny * G[k, 1, i])
-    return s
-
-
-@_njit_sums
 def _gauge_row(
     NR: np.ndarray,
     dRR: np.ndarray,
@@ -850,10 +841,20 @@ def _gauge_row(
     """Write the denominators (P + Q + 2,) of pair (k, o) of `gauge_table` into ``den``."""
     P = dRR.shape[1]
     Q = dOO.shape[1]
+    # ``sum_i |n . g_i|`` written out in each loop: numba does not inline calls, and a
+    # call would cost more than the obstacle's few generators.
     for p in range(P):
-        den[p] = dRR[k, p] + _abs_dot_sum(NR[k, p, 0], NR[k, p, 1], GO0, o)
+        nx, ny = NR[k, p, 0], NR[k, p, 1]
+        s = 0.0
+        for i in range(GO0.shape[2]):
+            s += abs(nx * GO0[o, 0, i] + ny * GO0[o, 1, i])
+        den[p] = dRR[k, p] + s
     for q in range(Q):
-        den[P + q] = _abs_dot_sum(NO[o, q, 0], NO[o, q, 1], G0, k) + dOO[o, q]
+        nx, ny = NO[o, q, 0], NO[o, q, 1]
+        s = 0.0
+        for i in range(G0.shape[2]):
+            s += abs(nx * G0[k, 0, i] + ny * G0[k, 1, i])
+        den[P + q] = s + dOO[o, q]
     den[P + Q] = dER[k, 0] + dEO[o, 0]
     den[P + Q + 1] = dER[k, 1] + dEO[o, 1]
 
@@ -1098,15 +1099,17 @@ def gauge_build(
     for k in range(K):
         for o in range(O):
             _gauge_row(NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row)
-            for a in range(J):  # `gauge_inverse`
+            inv_ko = inv[k, o]
+            for a in range(J):  # `gauge_inverse`, branch-free (it vectorises)
                 d = row[a]
-                if d > 0.0:
-                    inv[k, o, a] = 1.0 / d
-                else:
-                    inv[k, o, a] = 0.0
-                    if d <= 0.0:
-                        den0[k, o, a] = True
-                        any0 = True
+                inv_ko[a] = 1.0 / d if d > 0.0 else 0.0
+            zero = False
+            for a in range(J):
+                zero |= row[a] <= 0.0  # NaN: neither inverted nor a zero
+            if zero:
+                any0 = True
+                for a in range(J):
+                    den0[k, o, a] = row[a] <= 0.0
     terms = G0.shape[2] + 2
     skip = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
