@@ -53,6 +53,18 @@ def _check_finite(arr: FloatArray, name: str) -> None:
         raise ValueError(f"{name} must be finite (no NaN or inf)")
 
 
+def _sized(arr: FloatArray, name: str, finite: bool, *sizes: tuple[int | None, str]) -> FloatArray:
+    """Return ``arr`` after checking ``arr.shape[axis]`` against ``sizes[axis]`` (skipped
+    where None; the message names the size by its template) and, if ``finite``, its values.
+    """
+    for axis, (size, unit) in enumerate(sizes):
+        if size is not None and arr.shape[axis] != size:
+            raise ValueError(f"{name} must have {unit.format(size)}, got {arr.shape[axis]}")
+    if finite:
+        _check_finite(arr, name)
+    return arr
+
+
 def as_vector(x: Any, name: str, dim: int | None = None, *, finite: bool = True) -> FloatArray:
     """Return ``x`` as a 1-D float array of length ``dim`` (if given).
 
@@ -63,11 +75,7 @@ def as_vector(x: Any, name: str, dim: int | None = None, *, finite: bool = True)
         arr = arr.reshape(1)
     if arr.ndim != 1:
         raise ValueError(f"{name} must be a vector (1-D), got shape {arr.shape}")
-    if dim is not None and arr.shape[0] != dim:
-        raise ValueError(f"{name} must have length {dim}, got {arr.shape[0]}")
-    if finite:
-        _check_finite(arr, name)
-    return arr
+    return _sized(arr, name, finite, (dim, "length {}"))
 
 
 def as_matrix(
@@ -82,13 +90,7 @@ def as_matrix(
     arr = as_float_array(x, name)
     if arr.ndim != 2:
         raise ValueError(f"{name} must be a matrix (2-D), got shape {arr.shape}")
-    if rows is not None and arr.shape[0] != rows:
-        raise ValueError(f"{name} must have {rows} rows, got {arr.shape[0]}")
-    if cols is not None and arr.shape[1] != cols:
-        raise ValueError(f"{name} must have {cols} columns, got {arr.shape[1]}")
-    if finite:
-        _check_finite(arr, name)
-    return arr
+    return _sized(arr, name, finite, (rows, "{} rows"), (cols, "{} columns"))
 
 
 def as_points(x: Any, name: str, dim: int) -> tuple[FloatArray, bool]:

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import cdist, pdist, squareform
 
+from tests.datadriven.strategies import Samples, residual_samples
 from zonoreach.datadriven.estimates import (
     NN_FRACTION,
     NOISE_SHARE,
@@ -34,20 +35,10 @@ def _ratio(Z: np.ndarray, R: np.ndarray, i: int, a: int, b: int) -> float:
 
 
 @settings(max_examples=40, deadline=None)
-@given(
-    T=st.integers(2, 70),
-    d=st.integers(1, 4),
-    n=st.integers(1, 3),
-    block=st.integers(1, 80),
-    quantile=st.sampled_from([0.0, 0.1, 0.5]),
-    seed=st.integers(0, 10_000),
-)
-def test_blocked_equals_brute_force(
-    T: int, d: int, n: int, block: int, quantile: float, seed: int
-) -> None:
-    rng = np.random.default_rng(seed)
-    Z = rng.normal(size=(d, T))
-    R = rng.normal(size=(n, T))
+@given(case=residual_samples(70, 4), quantile=st.sampled_from([0.0, 0.1, 0.5]))
+def test_blocked_equals_brute_force(case: Samples, quantile: float) -> None:
+    Z, R, block, _ = case
+    T = Z.shape[1]
     # Half-way between two pair distances, so rounding cannot decide a tie.
     dists = np.sort(pdist(Z.T))
     k = int(quantile * (len(dists) - 2)) if len(dists) > 1 else 0

@@ -15,10 +15,10 @@ import itertools
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
 from scipy.spatial.distance import pdist
 
 from tests.datadriven.blackboxes import FAMILY, contains_points
+from tests.datadriven.strategies import Samples, residual_samples
 from zonoreach.datadriven import LiftedReach
 from zonoreach.datadriven.estimates import lipschitz_constants, lipschitz_lower_bounds
 from zonoreach.datadriven.fitting import JUMP_RATIO, LOWER_BOUND_FACTOR, sound_lipschitz
@@ -27,17 +27,10 @@ from zonoreach.sets import Zonotope
 
 
 @settings(max_examples=30, deadline=None)
-@given(
-    T=st.integers(2, 60),
-    d=st.integers(1, 3),
-    n=st.integers(1, 3),
-    block=st.integers(1, 70),
-    seed=st.integers(0, 10_000),
-)
-def test_lower_bounds_equal_the_brute_force(T: int, d: int, n: int, block: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    Z = rng.normal(size=(d, T))
-    R = rng.normal(size=(n, T))
+@given(case=residual_samples(60, 3))
+def test_lower_bounds_equal_the_brute_force(case: Samples) -> None:
+    Z, R, block, rng = case
+    n = R.shape[0]
     eta = rng.uniform(0.0, 1.0, n)
     est = lipschitz_lower_bounds(Z, R, eta, block=block)
     dz = pdist(Z.T)
