@@ -1,13 +1,14 @@
 """What the adjustment tests share: the planar integrator, its random scenes, and v* by LPs.
 
 `integrator_model` (the fixture in tests/adjust/conftest.py) is the `LipschitzReach` of
-the `Integrator` black box; `random_scene` draws the initial set and obstacle the
-gradient and linearisation tests check it on; `lp_values` is the independent ``v*`` those
-tests compare the adjustment's values against.
+the `Integrator` black box; `random_scene` (`random_scenes`: many) draws the initial set
+and obstacle the gradient and linearisation tests check it on; `lp_values` is the
+independent ``v*`` those tests compare the adjustment's values against.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,16 @@ def random_scene(rng: np.random.Generator) -> tuple[Zonotope, list[Zonotope]]:
     widths 5-20 cm) centred in ``[0, 0.4]^2``: near enough that some plans touch it."""
     R0 = Zonotope.box(rng.uniform(-0.2, 0.2, 2), [0.01, 0.01])
     return R0, [Zonotope.box(rng.uniform(0.0, 0.4, 2), rng.uniform(0.05, 0.2, 2))]
+
+
+def random_scenes(
+    seed: int, count: int
+) -> Iterator[tuple[np.random.Generator, Zonotope, list[Zonotope]]]:
+    """Yield ``count`` `random_scene` draws of one generator seeded ``seed``, each with the
+    generator (the caller draws its plans from it between scenes)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield (rng, *random_scene(rng))
 
 
 def lp_values(model: Any, R0: Zonotope, plan: Any, obstacles: list[Zonotope]) -> Any:

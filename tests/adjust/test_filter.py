@@ -7,7 +7,7 @@ from zonoreach.adjust.collision import PairEvaluator
 from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle
 
-from .cases import Integrator, lp_values, random_scene
+from .cases import Integrator, lp_values, random_scenes
 
 
 def make_filter(model, **kw):
@@ -26,10 +26,8 @@ def lp_loss(model, R0, plan, obstacles, margin):
 
 def test_chain_rule_gradient_matches_finite_differences(integrator_model):
     model = integrator_model
-    rng = np.random.default_rng(1)
     checked = 0
-    for _ in range(100):
-        R0, obs = random_scene(rng)
+    for rng, R0, obs in random_scenes(1, 100):
         plan = rng.uniform(-0.5, 0.5, size=(4, 2))
         tube = model.reach(R0, plan)
         ev = PairEvaluator([S.generators for S in tube.sets[1:]], obs)

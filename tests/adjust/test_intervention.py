@@ -12,7 +12,7 @@ from zonoreach.adjust.filter import PAPER_FIRST_STEP_V_MAX
 from zonoreach.sets import Zonotope
 from zonoreach.sim import Unicycle, make_model
 
-from .cases import lp_values, random_scene
+from .cases import lp_values, random_scenes
 
 
 @pytest.fixture(scope="module")
@@ -56,10 +56,8 @@ def test_linearisation_is_a_lower_bound_of_the_lp(integrator_model):
     # The design rests on v* being convex in the centre: the linearisation at any plan is
     # a lower bound everywhere. Checked here against independent LPs.
     model = integrator_model
-    rng = np.random.default_rng(3)
     checked = 0
-    for _ in range(40):
-        R0, obs = random_scene(rng)
+    for rng, R0, obs in random_scenes(3, 40):
         prob = _problem(model, R0, 4, obs, -0.5, 0.5)
         s = rng.uniform(-0.5, 0.5, (4, 2))
         v_s, g_s = prob.evaluate(s)
