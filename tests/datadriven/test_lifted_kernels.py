@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from zonoreach.datadriven import Dataset, _kernels, audit_tube
 from zonoreach.datadriven.lifted import (
@@ -388,6 +390,34 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
             got = _kernels._covering(lo, hi, cells, points, fw, iw)
             assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells)
     cov.max_cells = model.max_cells
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    q=st.integers(1, 90),
+    kind=st.sampled_from(["normal", "sparse", "integers", "parallel"]),
+    seed=st.integers(0, 10_000),
+)
+def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> None:
+    """`_kernels._pair_abs_sum` (sorted ratios and prefix sums) against the double sum
+    ``sum_{t, u} |a_t b_u + a_u b_t|`` over the support (the reference's): never below
+    it, and above it by no more than its stated rounding allowance. The cases hold zeros
+    in one or both vectors, ties (integers) and ``b = +-a`` (every ratio the same)."""
+    _kernels.load()
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=q), rng.normal(size=q)
+    if kind == "sparse":
+        a, b = a * (rng.uniform(size=q) < 0.5), b * (rng.uniform(size=q) < 0.5)
+    elif kind == "integers":
+        a, b = rng.integers(-2, 3, q).astype(float), rng.integers(-2, 3, q).astype(float)
+    elif kind == "parallel":
+        b = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0) * a
+    support = np.flatnonzero((a != 0) | (b != 0)).astype(np.int64)
+    ns = support.size
+    double = float(np.abs(np.outer(a, b) + np.outer(b, a))[np.ix_(support, support)].sum())
+    got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)))
+    allowance = 8.0 * (ns + 3) * 2.3e-16 * np.abs(a).sum() * np.abs(b).sum()
+    assert double <= got <= double + allowance + 1e-300
 
 
 def test_pack_refuses_incomplete_or_malformed_data() -> None:

@@ -406,6 +406,60 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
 
 
 @_njit
+def _pair_abs_sum(
+    a: np.ndarray, b: np.ndarray, support: np.ndarray, ns: int, work: np.ndarray
+) -> float:
+    """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
+    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1).
+
+    Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
+    ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
+    with ``r = a / b``: after sorting ``r``, prefix sums of ``|b|`` and ``|b| r`` give each
+    ``t``'s sum over ``u`` in O(1), as the split point of ``r_u < -r_t`` moves one way.
+    Those differences of sums round by at most about ``4 (ns + 2)`` ulps of
+    ``sum |a| sum |b|``; the result adds ``4 (ns + 3)`` of them, so that it does not fall
+    below the exact double sum.
+    """
+    r, w, rs, ws, pw = work[0], work[1], work[2], work[3], work[4]
+    zero_a = 0.0  # sum |a_t| where b_t = 0
+    sa = 0.0
+    sb = 0.0
+    m = 0
+    for x in range(ns):
+        t = support[x]
+        sa += abs(a[t])
+        if b[t] == 0.0:
+            zero_a += abs(a[t])
+        else:
+            r[m] = a[t] / b[t]
+            w[m] = abs(b[t])
+            sb += w[m]
+            m += 1
+    total = 2.0 * zero_a * sb
+    if m:
+        order = np.argsort(r[:m])
+        pwr = r  # r is read through rs from here on
+        pw[0] = 0.0
+        for x in range(m):
+            rs[x] = r[order[x]]
+            ws[x] = w[order[x]]
+            pw[x + 1] = pw[x] + ws[x]
+        pwr[0] = 0.0
+        for x in range(m):
+            pwr[x + 1] = pwr[x] + ws[x] * rs[x]
+        w_all, wr_all = pw[m], pwr[m]
+        k = m  # rs[:k] < c = -rs[x]; c falls as x rises, so k only falls
+        for x in range(m):
+            c = -rs[x]
+            while k > 0 and rs[k - 1] >= c:
+                k -= 1
+            below = c * pw[k] - pwr[k]
+            above = (wr_all - pwr[k]) - c * (w_all - pw[k])
+            total += ws[x] * (max(below, 0.0) + max(above, 0.0))
+    return total + 4.0 * (ns + 3) * 2.3e-16 * sa * sb
+
+
+@_njit
 def _enclose(
     z0: np.ndarray,
     Gz: np.ndarray,
@@ -420,8 +474,13 @@ def _enclose(
     support: np.ndarray,
 ) -> None:
     """`_FeaturePlan.enclose`: write the centre ``phi0`` (p,), generators ``Gphi`` (p, q)
-    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q) are work space."""
+    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q) are work space.
+
+    The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
+    `_pair_abs_sum` does it in O(q log q), within rounding of that sum and not below it.
+    """
     p, q = deg.shape[0], Gz.shape[1]
+    work = np.empty((5, q + 1))
     for k in range(p):
         phi0[k] = 1.0
         for t in range(q):
@@ -465,12 +524,7 @@ def _enclose(
                         ns += 1
                 # sum_{t, u} |a_t b_u + a_u b_t|: zero unless both t and u are in the
                 # support of a or b.
-                sym = 0.0
-                for x in range(ns):
-                    t = support[x]
-                    for y in range(ns):
-                        u = support[y]
-                        sym += abs(A[t] * Gz[i, u] + A[u] * Gz[i, t])
+                sym = _pair_abs_sum(A, Gz[i], support, ns, work)
                 off = 0.5 * sym - s_diag
                 rad = 0.5 * s_diag + max(off, 0.0)
                 new_a0 = a0 * b0 + 0.5 * sum_diag
