@@ -33,6 +33,8 @@ from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
 
 TOL = 1e-12
+#: Features on ``z = [cos, sin, v, omega]`` with products of the two state rows.
+STATE_PRODUCTS = UNICYCLE_FEATURES + ((0, 0), (1, 1), (0, 1), (0, 1, 2), (1, 0, 3), (1, 1, 3))
 
 
 def _close(a: np.ndarray, b: np.ndarray, what: str, scale: Any = None) -> None:
@@ -118,6 +120,11 @@ def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
         "global-paper": LiftedReach.fit(data, W, **sim, local_delta=False, lipschitz="paper"),
         "tilted-cells3": LiftedReach.fit(data, tilted, **sim, max_cells=3),
         "defaults": LiftedReach.fit(data, W),
+        # Products of state rows (the heading unnormalised): squares, a pair in both
+        # orders and as the prefix of a triple, whose pair sums the kernel reuses.
+        "state-products": LiftedReach.fit(
+            data, W, **{**sim, "unit_dims": (), "features": STATE_PRODUCTS}
+        ),
     }
     # The residual box of each step: the global one only, and a local one with a held-out
     # margin met with a global bound it partly misses (both branches of the meeting).
@@ -166,6 +173,7 @@ def _random_case(
         "defaults",
         "global-residual",
         "local-margin",
+        "state-products",
     ],
 )
 def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:

@@ -477,10 +477,15 @@ def _enclose(
     and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q) are work space.
 
     The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
-    `_pair_abs_sum` does it in O(q log q), within rounding of that sum and not below it.
+    `_pair_abs_sum` does it in O(q log q), a square's is ``2 (sum |a|)^2``, and the sum
+    of the first two factors is computed once per pair of rows: each within rounding of
+    the reference's and not below it.
     """
     p, q = deg.shape[0], Gz.shape[1]
     work = np.empty((5, q + 1))
+    pair_rows = np.empty((multi.shape[0], 2), dtype=np.int64)
+    pair_sums = np.empty(multi.shape[0])
+    n_pairs = 0
     for k in range(p):
         phi0[k] = 1.0
         for t in range(q):
@@ -523,8 +528,27 @@ def _enclose(
                         support[ns] = t
                         ns += 1
                 # sum_{t, u} |a_t b_u + a_u b_t|: zero unless both t and u are in the
-                # support of a or b.
-                sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                # support of a or b. At the second factor it depends on the two rows
+                # only: a square's is 2 (sum |a|)^2, and a pair met before is reused.
+                sym = -1.0
+                if pos == 1:
+                    f0 = fac[k, 0]
+                    for x in range(n_pairs):
+                        if (pair_rows[x, 0] == f0 and pair_rows[x, 1] == i) or (
+                            pair_rows[x, 0] == i and pair_rows[x, 1] == f0
+                        ):
+                            sym = pair_sums[x]
+                            break
+                    if sym < 0.0:
+                        if f0 == i:
+                            sym = 2.0 * s_A * s_A + 4.0 * (ns + 3) * 2.3e-16 * s_A * s_A
+                        else:
+                            sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                        pair_rows[n_pairs, 0], pair_rows[n_pairs, 1] = f0, i
+                        pair_sums[n_pairs] = sym
+                        n_pairs += 1
+                else:
+                    sym = _pair_abs_sum(A, Gz[i], support, ns, work)
                 off = 0.5 * sym - s_diag
                 rad = 0.5 * s_diag + max(off, 0.0)
                 new_a0 = a0 * b0 + 0.5 * sum_diag
