@@ -61,6 +61,11 @@ tolerance (the default ``tol`` of `EmptinessCertificate.verify`, which
 `CollisionReport.verify` uses)."""
 
 Obstacle = Zonotope | ConZonotope
+#: `PairEvaluator._evaluate`'s result: ``v`` (K, O), ``grad`` (K, O, 2), the duals, the
+#: method per pair, and which pairs carry a proof of disjointness (K, O).
+_Evaluation = tuple[
+    FloatArray, FloatArray, list[list[FloatArray | None]], NDArray[np.str_], NDArray[np.bool_]
+]
 
 
 def _perp_unit(G: FloatArray) -> FloatArray:
@@ -1122,13 +1127,7 @@ class PairEvaluator:
 
     def _evaluate(
         self, centers: FloatArray, certify: bool, boxed: NDArray[np.bool_] | None = None
-    ) -> tuple[
-        FloatArray,
-        FloatArray,
-        list[list[FloatArray | None]],
-        NDArray[np.str_],
-        NDArray[np.bool_],
-    ]:
+    ) -> _Evaluation:
         """`evaluate`, plus which pairs carry a proof of disjointness (K, O) if ``certify``.
 
         A proof is a gauge dual vector that passes `GaugeTable.certify`, an LP result whose
@@ -1158,13 +1157,7 @@ class PairEvaluator:
 
     def _evaluate_gauges(
         self, centers: FloatArray, certify: bool, proven: NDArray[np.bool_]
-    ) -> tuple[
-        FloatArray,
-        FloatArray,
-        list[list[FloatArray | None]],
-        NDArray[np.str_],
-        NDArray[np.bool_],
-    ]:
+    ) -> _Evaluation:
         """`_evaluate` when every obstacle is a gauge obstacle, in order: no scatter."""
         assert self.gauge is not None
         v, grad, lg = self.gauge.evaluate(centers)
