@@ -139,57 +139,12 @@ def _row_ends(G: np.ndarray) -> np.ndarray:
 
 
 @_njit_sums
-def _top_eigenvalue_rows(A: np.ndarray, ends: np.ndarray, tol: float, max_iter: int) -> float:
-    """`top_eigenvalue` of ``A`` whose row ``i`` is zero from column ``ends[i]`` on."""
-    c, n = A.shape
-    x = np.ones(n) / math.sqrt(n)
-    u = np.empty(c)
-    y = np.empty(n)
-    prev = 0.0
-    est = 0.0
-    for _ in range(max_iter):
-        for i in range(c):
-            s = 0.0
-            for j in range(ends[i]):
-                s += A[i, j] * x[j]
-            u[i] = s
-        y[:] = 0.0
-        for i in range(c):
-            ui = u[i]
-            if ui != 0.0:
-                for j in range(ends[i]):
-                    y[j] += ui * A[i, j]
-        nrm = 0.0
-        for j in range(n):
-            nrm += y[j] * y[j]
-        est = math.sqrt(nrm)
-        if not est > 0.0 or not est < np.inf:
-            return est
-        for j in range(n):
-            x[j] = y[j] / est
-        if abs(est - prev) <= tol * est:
-            break
-        prev = est
-    return est
-
-
-@_njit_sums
-def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
-    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
-
-    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
-    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
-    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
-    """
-    return _top_eigenvalue_rows(A, _row_ends(A), tol, max_iter)
-
-
-@_njit_sums
 def _top_eigenvalue_scaled(
     G: np.ndarray, sw: np.ndarray, ends: np.ndarray, tol: float, max_iter: int
 ) -> float:
-    """`_top_eigenvalue_rows` of ``A = G / sw`` (columns divided by ``sw``) without ``A``:
-    the divisions move onto the vectors (``A x = G (x / sw)``, ``A^T u = (G^T u) / sw``)."""
+    """`top_eigenvalue` of ``A = G / sw`` (columns divided by ``sw``; row ``i`` zero from
+    column ``ends[i]`` on) without ``A``: the divisions move onto the vectors
+    (``A x = G (x / sw)``, ``A^T u = (G^T u) / sw``), exact when ``sw`` is all ones."""
     c, n = G.shape
     x = np.ones(n) / math.sqrt(n)
     xs = np.empty(n)
@@ -224,6 +179,17 @@ def _top_eigenvalue_scaled(
             break
         prev = est
     return est
+
+
+@_njit_sums
+def top_eigenvalue(A: np.ndarray, tol: float, max_iter: int) -> float:
+    """Return the power iteration's estimate of ``||A||_2^2`` (the top eigenvalue of A^T A).
+
+    `zonoreach.adjust.adjustment._top_eigenvalue` (the NumPy reference) as loops: from the
+    all-ones vector, ``x <- A^T A x / ||A^T A x||`` until the estimate ``||A^T A x||``
+    changes by at most ``tol`` of itself (or ``max_iter`` rounds). Row-wise, no Gram matrix.
+    """
+    return _top_eigenvalue_scaled(A, np.ones(A.shape[1]), _row_ends(A), tol, max_iter)
 
 
 @_njit_sums
