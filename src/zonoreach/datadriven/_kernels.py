@@ -86,10 +86,11 @@ FLOATS = (
     "res_lo",
     "res_hi",
     "res_margin",
+    "scale",
 )
 F_FLOATS, F_GU, F_KEEP, F_M, F_OFFSET, F_WZ, F_BOX_BASE, F_EPS_FACTOR = range(8)
 F_HEDGE_REST, F_POINTS, F_HW, F_REG_LO, F_REG_HI, F_GAP = range(8, 14)
-F_RES_LO, F_RES_HI, F_RES_MARGIN = range(14, 17)
+F_RES_LO, F_RES_HI, F_RES_MARGIN, F_SCALE = range(14, 18)
 N_FLOATS = len(FLOATS)
 #: The int arrays packed into ``iconst``, in this order, and their indices.
 INTS = (
@@ -835,6 +836,7 @@ def reach_steps(
     points = _mat(fconst, ints, F_POINTS)
     res_lo, res_hi = _mat(fconst, ints, F_RES_LO), _mat(fconst, ints, F_RES_HI)
     res_margin = _mat(fconst, ints, F_RES_MARGIN)
+    scale = _vec(fconst, ints, F_SCALE)
     io = N_FLOATS
     rest_idx, plain_local = (
         _vec(iconst, ints, io + I_REST_IDX),
@@ -986,6 +988,9 @@ def reach_steps(
                 finite = False
         if not finite:
             return j
+        for k in range(d):  # the box in the metric's coordinates, Lambda z
+            lo[k] *= scale[k]
+            hi[k] *= scale[k]
         Gphi = Gphi_buf[: p * q].reshape(p, q)
         _enclose(z0, Gz, s_z, deg, fac, multi, phi0, Gphi, rem, f_work, i_work)
         cov = _covering(lo, hi, max_cells, points, f_work, i_work)
@@ -1119,6 +1124,7 @@ def _warm_up() -> None:
         "res_lo": np.full((1, 5), -1e-3),
         "res_hi": np.full((1, 5), 1e-3),
         "res_margin": [[0.0], [-2e-3], [2e-3]],
+        "scale": [1.0, 2.0],
     }
     empty_i = np.zeros(0, dtype=i64)
     ints = {

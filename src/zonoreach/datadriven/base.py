@@ -240,6 +240,10 @@ class CoverageSpec:
         box-hull excess decides).
     max_cells : int
         Cell budget of the local covering bound.
+    scale : ndarray, shape (d,), or None
+        The diagonal ``Lambda`` of the regressor metric: covering radii are measured as
+        ``||Lambda (z - z')||_2`` (the samples and the step boxes are scaled by it before
+        the search). None: the identity.
     """
 
     regressor_dims: tuple[int, ...]
@@ -251,10 +255,17 @@ class CoverageSpec:
     input_gap: FloatArray
     samples: FloatArray | None
     max_cells: int = MAX_CELLS
+    scale: FloatArray | None = None
 
     def tree(self) -> Any:
-        """Return a k-d tree of the samples (None without samples)."""
-        return None if self.samples is None else cKDTree(np.asarray(self.samples).T)
+        """Return a k-d tree of the samples in the metric's coordinates ``Lambda z``
+        (None without samples)."""
+        if self.samples is None:
+            return None
+        points = np.asarray(self.samples, dtype=float)
+        if self.scale is not None:
+            points = points * np.asarray(self.scale, dtype=float)[:, None]
+        return cKDTree(points.T)
 
 
 class ReachModelBase:
@@ -452,6 +463,8 @@ class ReachModelBase:
         N = min(P.shape[0], C.shape[0] - 1)
         if step_radius is None and tree is not None:
             lo, hi = step_boxes(C, radii, P[:N], spec.regressor_dims, spec.input_halfwidth)
+            if spec.scale is not None:  # the boxes in the metric's coordinates
+                lo, hi = lo * spec.scale, hi * spec.scale
             step_radius = np.array(
                 [_covering_bound(tree, lo[j], hi[j], spec.max_cells) for j in range(N)]
             )

@@ -57,6 +57,7 @@ held-out distance ``rho_j`` at which the bound was checked is the radius up to w
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -66,6 +67,8 @@ from scipy.spatial import cKDTree
 
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_vector, readonly
 from zonoreach.datadriven.estimates import (
+    NN_FRACTION,
+    NOISE_SHARE,
     covering_radius,
     lipschitz_constants,
     lipschitz_lower_bounds,
@@ -81,10 +84,12 @@ __all__ = [
     "bilinear_features",
     "check_heading_normalisation",
     "check_translation_invariance",
+    "choose_regressor_scale",
     "find_heading",
     "heading_norm_verdict",
     "fit_regression",
     "held_out_check",
+    "held_out_score",
     "residual_bounds",
     "sound_lipschitz",
 ]
@@ -113,6 +118,22 @@ INVARIANCE_NOISE = 4.0
 HEADING_SAMPLES = 5
 #: Nearest samples (the sample itself included) whose bounds `residual_bounds` intersects.
 NEIGHBOURS = 32
+#: `choose_regressor_scale`: a move multiplies one regressor's scale by this factor ...
+SCALE_STEP = 2.0
+#: ... keeping the largest scale at most this many times the smallest ...
+SCALE_RANGE = 16.0
+#: ... and is taken when it cuts the held-out score by more than this (log units).
+SCALE_GAIN = 1e-3
+#: A candidate's held-out shortfall may exceed neither this multiple of the identity's
+#: nor one noise width (``w_hi - w_lo``), per state coordinate.
+SCALE_SHORTFALL = 2.0
+#: Training samples per held-out half the search scores with (an even subsample beyond).
+SCALE_SAMPLES = 150
+#: Scores the search computes at most (the identity's included).
+SCALE_EVALUATIONS = 16
+#: `zonoreach.datadriven.LiftedReach.fit` scores query boxes of half-width this fraction
+#: of the data's range on the state regressors (the inputs: ``input_halfwidth``).
+SCALE_BOX = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -451,6 +472,322 @@ def sound_lipschitz(
         raised = np.array([r == "lower" for r in rules], dtype=bool)
     L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
     return L, tuple("lower" if r else "chord" for r in raised.tolist())
+
+
+def _halves(
+    Phi: FloatArray, Y: FloatArray, Z: FloatArray, W: Zonotope, groups: Any, cap: int | None
+) -> list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]]:
+    """Return per held-out half ``(Z_train, E_train, Z_test, e_test)``: the regressors and
+    residuals of the half's own fit on its samples and on the other half's.
+
+    ``cap``: at most that many training samples per half (and as many test samples), an
+    even subsample (`choose_regressor_scale`); None: all.
+    """
+    p, T = Phi.shape[0], Y.shape[1]
+    out = []
+    for train, test in _split(groups, T):
+        if train.size < p + 2 or test.size == 0:
+            continue
+        Pt, Yt = Phi[:, train], Y[:, train]
+        Mt = (Yt - W.center[:, None]) @ np.linalg.pinv(Pt)
+        Et = Yt - Mt @ Pt
+        e = Y[:, test] - Mt @ Phi[:, test]
+        Zt, Zq = Z[:, train], Z[:, test]
+        if cap is not None and train.size > cap:
+            keep = np.linspace(0, train.size - 1, cap).round().astype(np.intp)
+            Zt, Et = Zt[:, keep], Et[:, keep]
+        if cap is not None and test.size > cap:
+            keep = np.linspace(0, test.size - 1, cap).round().astype(np.intp)
+            Zq, e = Zq[:, keep], e[:, keep]
+        out.append((Zt, Et, Zq, e))
+    return out
+
+
+def _score_halves(
+    halves: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]],
+    W: Zonotope,
+    scale: FloatArray,
+    min_dist: float | None,
+    box: FloatArray | None = None,
+) -> tuple[float, FloatArray]:
+    """Return `held_out_score` ``(score, shortfall)`` of the metric ``diag(scale)``
+    (the reference: `sound_lipschitz`, `residual_bounds` and a k-d tree per half)."""
+    noise = W.interval()
+    w_lo, w_hi = noise.lo[:, None], noise.hi[:, None]
+    n = W.dim
+    short = np.zeros(n)
+    widths = []
+    lam = np.asarray(scale, dtype=float)[:, None]
+    reach = 0.0 if box is None else float(np.linalg.norm(lam[:, 0] * box))
+    for Zt, Et, Zq, e in halves:
+        Zs = Zt * lam
+        try:
+            Lt = sound_lipschitz(Zs, Et, W, min_dist)[0]
+        except ValueError:
+            continue  # too few distinct samples in the half, as `held_out_check`
+        b_lo, b_hi = residual_bounds(Et, Zs, W, Lt)
+        rho, nn = cKDTree(Zs.T).query((Zq * lam).T, k=1)
+        rho = np.asarray(rho, dtype=float)
+        slack = Lt[:, None] * rho[None, :]
+        lo = b_lo[:, nn] + w_lo - slack
+        hi = b_hi[:, nn] + w_hi + slack
+        short = np.maximum(short, np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1))
+        wide = 2.0 * Lt[:, None] * (rho + reach)[None, :]  # the box's radius bound
+        widths.append((b_hi[:, nn] - b_lo[:, nn] + (w_hi - w_lo) + wide).mean(axis=1))
+    if not widths:
+        return math.inf, short
+    size = np.mean(widths, axis=0) + 2.0 * HELD_OUT_FACTOR * short
+    return float(np.sum(np.log(np.maximum(size, 1e-300)))), short
+
+
+class _PairScorer:
+    """`_score_halves` of one held-out half, its pairwise differences computed once.
+
+    The metric changes only the regressor distances: with the squared coordinate
+    differences of every pair (train-train and test-train) and the residual differences
+    stored, a candidate ``Lambda`` costs one weighted sum per pair and the maxima of
+    `sound_lipschitz`, the neighbours of `residual_bounds` and the nearest samples of
+    the held-out transitions, the same rules on the same pairs (tests compare the two).
+    """
+
+    def __init__(
+        self, Zt: FloatArray, Et: FloatArray, Zq: FloatArray, e: FloatArray, W: Zonotope
+    ) -> None:
+        Zt, Et, Zq, e = (np.ascontiguousarray(a) for a in (Zt, Et, Zq, e))
+        self.D2 = (Zt[:, :, None] - Zt[:, None, :]) ** 2  # (d, T, T)
+        self.Q2 = (Zq[:, :, None] - Zt[:, None, :]) ** 2  # (d, Tq, T)
+        noise = W.interval()
+        self.w_lo, self.w_hi = noise.lo[:, None], noise.hi[:, None]
+        self.hw = _noise_halfwidth(W)
+        self.AE = np.abs(Et[:, :, None] - Et[:, None, :])  # (n, T, T)
+        self.AE_net = np.maximum(self.AE - (noise.hi - noise.lo)[:, None, None], 0.0)
+        self.Et, self.e = Et, e
+        # `_median_nn_distance` measures the distinct samples (a metric keeps them so).
+        self.reps = np.unique(Zt.T, axis=0, return_index=True)[1]
+        self.k = min(NEIGHBOURS, Zt.shape[1])
+
+    def __call__(
+        self, lam2: FloatArray, min_dist: float | None, reach: float = 0.0
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """Return (mean bound width (n,), shortfall (n,)), None if `sound_lipschitz` raises."""
+        dist = np.sqrt(np.einsum("k,kab->ab", lam2, self.D2))
+        pos = dist > 0.0
+        inv = np.divide(1.0, dist, out=np.zeros_like(dist), where=pos)
+        n = self.AE.shape[0]
+        ratio = (self.AE * inv).reshape(n, -1)  # 0 where dist = 0
+
+        def chord(md: float) -> FloatArray | None:  # `_lipschitz_blocked` at min_dist md
+            # The ratios are >= 0, so zeroing the excluded pairs leaves the maximum over
+            # the retained ones (when there are any).
+            valid = dist >= md if md > 0.0 else pos
+            if not valid.any():
+                return None
+            return np.asarray((ratio * valid.reshape(-1)).max(axis=1))
+
+        if min_dist is not None:
+            L = chord(min_dist)
+        else:  # `lipschitz_constants`' rule: the pilot, then the noise's min_dist
+            md = 0.0
+            if self.reps.shape[0] >= 2:
+                near = np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)
+                md = NN_FRACTION * float(np.median(near))
+            L = chord(md)
+            if L is not None:
+                up = L > 0
+                if np.any(up & (self.hw > 0)):
+                    md_noise = float(np.max(2.0 * self.hw[up] / (NOISE_SHARE * L[up])))
+                    if md_noise > md:
+                        final = chord(md_noise)
+                        L = L if final is None else final
+        if L is None or not pos.any():
+            return None
+        lower = (self.AE_net * inv).reshape(n, -1).max(axis=1)
+        raised = (LOWER_BOUND_FACTOR * lower > L) & (lower <= JUMP_RATIO * L)
+        L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, L), L)
+        # `residual_bounds` over the k nearest samples (the sample itself included).
+        Et, k = self.Et, self.k
+        own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
+        if k > 1:
+            idx = np.argpartition(dist, k - 1, axis=1)[:, :k]
+            slack = L[:, None, None] * np.take_along_axis(dist, idx, axis=1)[None]
+            near_e = Et[:, idx]
+            b_lo = np.maximum((near_e - slack).max(axis=2) - self.w_hi, own_lo)
+            b_hi = np.minimum((near_e + slack).min(axis=2) - self.w_lo, own_hi)
+            empty = b_lo > b_hi
+            b_lo, b_hi = np.where(empty, own_lo, b_lo), np.where(empty, own_hi, b_hi)
+        else:
+            b_lo, b_hi = own_lo, own_hi
+        dq = np.sqrt(np.einsum("k,kab->ab", lam2, self.Q2))  # (Tq, T)
+        nn = np.argmin(dq, axis=1)
+        rho = dq[np.arange(dq.shape[0]), nn]
+        slack2 = L[:, None] * (rho + reach)[None, :]
+        wide_lo = b_lo[:, nn] + self.w_lo - slack2
+        wide_hi = b_hi[:, nn] + self.w_hi + slack2
+        slack2 = L[:, None] * rho[None, :]
+        lo = b_lo[:, nn] + self.w_lo - slack2
+        hi = b_hi[:, nn] + self.w_hi + slack2
+        e = self.e
+        short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
+        return (wide_hi - wide_lo).mean(axis=1), short
+
+
+def _fast_score(
+    scorers: list[_PairScorer],
+    scale: FloatArray,
+    min_dist: float | None,
+    n: int,
+    box: FloatArray | None = None,
+) -> tuple[float, FloatArray]:
+    """`_score_halves` by the `_PairScorer` of each half."""
+    lam = np.asarray(scale, dtype=float)
+    lam2 = lam**2
+    reach = 0.0 if box is None else float(np.linalg.norm(lam * box))
+    short = np.zeros(n)
+    widths = []
+    for scorer in scorers:
+        out = scorer(lam2, min_dist, reach)
+        if out is None:
+            continue
+        widths.append(out[0])
+        short = np.maximum(short, out[1])
+    if not widths:
+        return math.inf, short
+    size = np.mean(widths, axis=0) + 2.0 * HELD_OUT_FACTOR * short
+    return float(np.sum(np.log(np.maximum(size, 1e-300)))), short
+
+
+def held_out_score(
+    Phi: FloatArray,
+    Y: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    scale: Any,
+    *,
+    min_dist: float | None = None,
+    groups: Any = None,
+    samples: int | None = None,
+    box: Any = None,
+) -> tuple[float, FloatArray]:
+    """Return the held-out one-step score of the regressor metric ``||diag(scale) dz||_2``,
+    and the local bound's held-out shortfall (n,).
+
+    The halves of `held_out_check`, each fitted on its own and its L estimated by
+    `sound_lipschitz` in the scaled coordinates ``diag(scale) z``: every transition j of
+    the other half gets the local one-step bound of `held_out_check`,
+    ``[D_i + w_lo - L rho_j, U_i + w_hi + L rho_j]`` (``rho_j`` and ``i`` in the scaled
+    metric); its shortfall is that of `held_out_check`. A step's query is a box, not a
+    point: the width is scored for the box ``z_j +- box``, whose points are within
+    ``rho_j + ||Lambda box||`` of sample i (the one-cell covering bound), so the
+    width is ``U_i - D_i + w_hi - w_lo + 2 L (rho_j + ||Lambda box||)``; a metric
+    that stretches the coordinates in which the queries are wide pays for it. Per state
+    coordinate k, ``size_k`` is that width's mean over the
+    held-out transitions plus twice the margin the fit would add for its shortfall
+    (`HELD_OUT_FACTOR` times it, on both sides); the score is ``sum_k log size_k``, the
+    log-volume of the mean one-step error box (unit-free: no coordinate's units weigh
+    more than another's). Smaller is tighter.
+
+    Parameters
+    ----------
+    Phi, Y, Z, W, min_dist, groups
+        As in `fit_regression` (``Z`` unscaled).
+    scale : array_like, shape (d,)
+        The metric's diagonal ``Lambda`` (positive).
+    samples : int, optional
+        At most this many training (and test) samples per half, an even subsample.
+    box : array_like, shape (d,), optional
+        Half-widths of the query boxes (unscaled regressor units; default: points).
+
+    Returns
+    -------
+    score : float
+        ``inf`` when no half could be scored.
+    shortfall : ndarray, shape (n,)
+    """
+    d = Z.shape[0]
+    halves = _halves(Phi, Y, Z, W, groups, samples)
+    hbox = None if box is None else as_vector(box, "box", d)
+    return _score_halves(halves, W, as_vector(scale, "scale", d), min_dist, hbox)
+
+
+def choose_regressor_scale(
+    Phi: FloatArray,
+    Y: FloatArray,
+    Z: FloatArray,
+    W: Zonotope,
+    *,
+    min_dist: float | None = None,
+    groups: Any = None,
+    box: Any = None,
+) -> FloatArray:
+    """Return ``Lambda`` (d,), the diagonal of the regressor metric, chosen from the data.
+
+    The bound's term ``L rho`` measures distances in regressor space, whose coordinates
+    (a heading, a speed, a turn rate) the residual changes with at very different rates;
+    one isotropic norm makes ``L`` the steepest direction's slope and ``rho`` every
+    direction's spacing. A diagonal metric ``||Lambda dz||_2`` weighs them apart.
+
+    Coordinate descent from the identity: each move multiplies one regressor's scale by
+    `SCALE_STEP` or divides it (the largest scale at most `SCALE_RANGE` times the
+    smallest), scored by `held_out_score` (`SCALE_SAMPLES` training samples per half,
+    query boxes of half-widths ``box``), and is taken when it cuts the score by more
+    than `SCALE_GAIN` **and** passes the held-out soundness check: on no state
+    coordinate may fresh transitions leave the candidate's one-step bound by more than
+    `SCALE_SHORTFALL` times they leave the identity's, or by more than one noise width
+    ``w_hi - w_lo`` (a metric whose bound needs a larger held-out margin than today's
+    is never chosen). At most `SCALE_EVALUATIONS` scores, computed from the pairwise
+    differences stored once (`_PairScorer`, equal to `held_out_score`). The identity is
+    the first candidate, so the result never scores worse than it.
+
+    The metric changes no assumption of the bound, only the norm it is stated in:
+    ``|r_k(z) - r_k(z')| <= L_k ||Lambda (z - z')||_2`` with ``L_k`` estimated by the
+    same rules in the scaled coordinates, and the covering radii measured there too.
+
+    Parameters
+    ----------
+    Phi, Y, Z, W, min_dist, groups
+        As in `fit_regression` (``Z`` unscaled).
+    box : array_like, shape (d,), optional
+        Half-widths of the query boxes the score assumes (`held_out_score`).
+
+    Returns
+    -------
+    ndarray, shape (d,)
+        Positive scales (the identity when nothing scores better).
+    """
+    d = Z.shape[0]
+    logs = np.zeros(d)
+    halves = _halves(Phi, Y, Z, W, groups, SCALE_SAMPLES)
+    if not halves:
+        return np.ones(d)
+    scorers = [_PairScorer(*half, W) for half in halves]
+    hbox = None if box is None else as_vector(box, "box", d)
+    best, short0 = _fast_score(scorers, np.ones(d), min_dist, W.dim, hbox)
+    if not math.isfinite(best):
+        return np.ones(d)
+    noise = W.interval()
+    allowed = np.maximum(SCALE_SHORTFALL * short0, noise.hi - noise.lo) * (1.0 + 1e-9)
+    span = math.log(SCALE_RANGE, SCALE_STEP)
+    budget = SCALE_EVALUATIONS - 1
+    improved = True
+    while improved and budget > 0:
+        improved = False
+        for k in range(d):
+            for sign in (1.0, -1.0):
+                moved = False
+                while budget > 0:
+                    trial = logs.copy()
+                    trial[k] += sign
+                    if trial.max() - trial.min() > span + 1e-9:
+                        break
+                    budget -= 1
+                    score, short = _fast_score(scorers, SCALE_STEP**trial, min_dist, W.dim, hbox)
+                    if score < best - SCALE_GAIN and np.all(short <= allowed):
+                        logs, best, moved, improved = trial, score, True, True
+                    else:
+                        break
+                if moved:
+                    break  # no need to try the other direction
+    return np.asarray(SCALE_STEP**logs, dtype=float)
 
 
 def held_out_check(

@@ -96,9 +96,11 @@ from zonoreach.datadriven.estimates import (
     local_covering_radius,
 )
 from zonoreach.datadriven.fitting import (
+    SCALE_BOX,
     _lipschitz,
     bilinear_features,
     check_heading_normalisation,
+    choose_regressor_scale,
     find_heading,
     fit_regression,
     heading_norm_verdict,
@@ -185,6 +187,23 @@ ARC_SLACK = 1.5
 
 
 # ---------------------------------------------------------------------- features
+def _check_scale(scale: Any, d: int, name: str = "regressor_scale") -> FloatArray:
+    """Return ``scale`` as a read-only (d,) array of positive finite floats, or raise."""
+    if isinstance(scale, (str, bytes)):
+        raise TypeError(f"{name} must be 'auto' or an array of {d} positive numbers")
+    arr = as_vector(scale, name, d)
+    if not np.all(arr > 0.0):
+        raise ValueError(f"{name} must be positive (one scale per regressor), got {arr}")
+    return readonly(arr.copy())
+
+
+def _scale_repr(scale: FloatArray | None) -> str:
+    """``", regressor_scale=(...)"`` for `LiftedReach.__repr__` ("" for the identity)."""
+    if scale is None:
+        return ""
+    return ", regressor_scale=(" + ", ".join(f"{v:.3g}" for v in scale.tolist()) + ")"
+
+
 def _check_features(features: Any, d: int) -> tuple[Feature, ...]:
     if isinstance(features, (str, bytes)) or not isinstance(features, Sequence):
         raise TypeError(
@@ -896,7 +915,7 @@ class _Engine:
             self.sample_hi = np.asarray(model.sample_hi, dtype=float)
             self.local_margin = model.local_margin_or_zero
             self.glob_lo, self.glob_hi = model.global_residual
-            self.samples = np.asarray(model.samples, dtype=float)
+            self.samples = model._points
         else:
             self.WZ = np.concatenate([model.W.generators, model.Z_L.generators], axis=1)
         count = (self.WZ != 0).sum(axis=0)
@@ -921,7 +940,8 @@ class _Engine:
             self.hedge_rest = self.hedge.copy()
             self.hedge_rest[list(model.unit_dims)] = 0.0
             self.hedge_unit = float(self.hedge[model.unit_dims[0]])
-        self.covering = _Covering(model.samples, model._tree, model.max_cells)
+        self.scale = model._scale  # Lambda of the regressor metric (None: identity)
+        self.covering = _Covering(model._points, model._tree, model.max_cells)
         self.tree, self.max_cells = model._tree, model.max_cells
         self.tolerance = model.coverage_radius
         self.input_gap = model.input_gap
@@ -1085,8 +1105,10 @@ class _Engine:
         s_z = _add(np.abs(Gz), 1)
         features = self.features if plan is None else self.box_features
         phi0, Gphi, rem = features.enclose(z0, Gz, s_z)
-        lo, hi = z0 - s_z, z0 + s_z
-        cover = self.covering(lo, hi, z0)
+        lo, hi, q = z0 - s_z, z0 + s_z, z0
+        if self.scale is not None:  # the box in the metric's coordinates, Lambda z
+            lo, hi, q = lo * self.scale, hi * self.scale, z0 * self.scale
+        cover = self.covering(lo, hi, q)
         if not math.isfinite(cover):  # a degenerate set: fail as `covering_bound` does
             cover = _covering_bound(self.tree, lo, hi, self.max_cells)
         rho = cover if self.local_delta else self.delta
@@ -1226,6 +1248,9 @@ class _Kernel:
             "res_lo": res_lo,
             "res_hi": res_hi,
             "res_margin": res_margin,
+            # Lambda of the regressor metric: the step's box is scaled before the
+            # covering search and the local residual hull (``points`` are scaled).
+            "scale": np.ones(engine.d) if engine.scale is None else engine.scale,
         }
         ints = {
             "rest_idx": rest,
@@ -1436,6 +1461,7 @@ class LiftedReach(_FittedReach):
     sample_hi: FloatArray | None = field(default=None, repr=False)
     local_margin: FloatArray | None = None
     local_residual: bool = True
+    regressor_scale: FloatArray | None = None
     _tree: Any = field(default=None, repr=False)
     backend: str = field(default="auto", compare=False)
 
@@ -1446,8 +1472,14 @@ class LiftedReach(_FittedReach):
     _engine: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self._tree is None:
-            object.__setattr__(self, "_tree", cKDTree(np.asarray(self.samples).T))
+        d = int(np.asarray(self.samples).shape[0])
+        if self.regressor_scale is not None:
+            object.__setattr__(self, "regressor_scale", _check_scale(self.regressor_scale, d))
+        points = self._points
+        tree = self._tree
+        if tree is None or not np.array_equal(np.asarray(tree.data), points.T):
+            # (a tree handed over by `dataclasses.replace` of another metric is rebuilt)
+            object.__setattr__(self, "_tree", cKDTree(points.T))
         if not isinstance(self.backend, str) or self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
 
@@ -1455,6 +1487,28 @@ class LiftedReach(_FittedReach):
     def n_states(self) -> int:
         """State dimension n."""
         return int(self.M.shape[0])
+
+    @property
+    def _scale(self) -> FloatArray | None:
+        """``Lambda`` (d,) of the regressor metric, None for the identity."""
+        scale = self.regressor_scale
+        if scale is None or bool(np.all(scale == 1.0)):
+            return None
+        return scale
+
+    @property
+    def _points(self) -> FloatArray:
+        """The regressor samples in the metric's coordinates, ``Lambda z`` (d, T)."""
+        cached = self.__dict__.get("_points_store")
+        if cached is not None:
+            return cached  # type: ignore[no-any-return]
+        points = np.asarray(self.samples, dtype=float)
+        scale = self._scale
+        if scale is not None:
+            points = points * scale[:, None]
+        points = readonly(np.ascontiguousarray(points))
+        object.__setattr__(self, "_points_store", points)
+        return points
 
     @property
     def uses_local_residual(self) -> bool:
@@ -1513,6 +1567,7 @@ class LiftedReach(_FittedReach):
         local_delta: bool = True,
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
+        regressor_scale: Any = "auto",
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -1571,6 +1626,14 @@ class LiftedReach(_FittedReach):
             Cell budget of the local covering bound.
         min_dist : float, optional
             Passed to `lipschitz_constants`.
+        regressor_scale : "auto" or array_like, shape (d,), default "auto"
+            ``Lambda``, the diagonal of the regressor metric: every distance in regressor
+            space that the bound uses (``L``, the covering radii, the residual bounds'
+            neighbours, coverage) is ``||Lambda (z - z')||_2``. ``"auto"``: chosen from
+            the data (`zonoreach.datadriven.fitting.choose_regressor_scale`; the
+            identity with a user-supplied ``L`` or ``delta``, or ``lipschitz="paper"``).
+            An array: positive finite scales, one per regressor (``L``, ``delta`` and
+            ``min_dist``, if given, are then in the scaled metric).
 
         Returns
         -------
@@ -1640,10 +1703,20 @@ class LiftedReach(_FittedReach):
         Phi = _feature_values(feats, Z)
         znames = [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
         names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
+        auto = isinstance(regressor_scale, str) and regressor_scale == "auto"
+        if not auto:
+            scale = _check_scale(regressor_scale, d)
+        elif L is not None or delta is not None or lipschitz != "sound":
+            scale = np.ones(d)  # a user's L or delta is per unit of ||dz||_2
+        else:
+            box = np.concatenate([SCALE_BOX * np.ptp(Z[: len(rest)], axis=1), opts.input_halfwidth])
+            scale = choose_regressor_scale(
+                Phi, Y, Z, W, min_dist=min_dist, groups=dataset.trajectory_ids, box=box
+            )
         reg = fit_regression(
             Phi,
             Y,
-            Z,
+            Z * scale[:, None],  # every distance the bound uses is ||Lambda dz||_2
             W,
             names=names,
             lipschitz=lipschitz,
@@ -1695,6 +1768,7 @@ class LiftedReach(_FittedReach):
             sample_lo=reg.sample_lo,
             sample_hi=reg.sample_hi,
             local_margin=reg.local_margin,
+            regressor_scale=readonly(np.asarray(scale, dtype=float)),
             **opts._options(),
         )
 
@@ -1735,9 +1809,11 @@ class LiftedReach(_FittedReach):
         if not self.local_delta:
             return self.delta
         d = self.samples.shape[0]
-        return _covering_bound(
-            self._tree, as_vector(lo, "lo", d), as_vector(hi, "hi", d), self.max_cells
-        )
+        lo_v, hi_v = as_vector(lo, "lo", d), as_vector(hi, "hi", d)
+        scale = self._scale
+        if scale is not None:  # the box in the metric's coordinates
+            lo_v, hi_v = lo_v * scale, hi_v * scale
+        return _covering_bound(self._tree, lo_v, hi_v, self.max_cells)
 
     def regressor_form(self, R: Zonotope, u: Any) -> tuple[FloatArray, FloatArray]:
         """Return affine forms ``(z_0, G_z)`` enclosing the regressors of ``R x U(u)``.
@@ -1825,8 +1901,12 @@ class LiftedReach(_FittedReach):
         offset, G_L = self.offset, self.Z_L.generators
         if self.uses_local_residual:  # Z_L of this step: `local_residual_hull`
             assert self.sample_lo is not None and self.sample_hi is not None
+            lo, hi = z0 - r, z0 + r
+            scale = self._scale
+            if scale is not None:  # the box in the metric's coordinates
+                lo, hi = lo * scale, hi * scale
             b_lo, b_hi = local_residual_hull(
-                self.samples, self.sample_lo, self.sample_hi, z0 - r, z0 + r, rho
+                self._points, self.sample_lo, self.sample_hi, lo, hi, rho
             )
             mid, half = _residual_box(b_lo, b_hi, self.local_margin_or_zero, *self.global_residual)
             offset = self.W.center + mid
@@ -2126,12 +2206,13 @@ class LiftedReach(_FittedReach):
         >>> model.coverage([Zonotope.point([3.0])] * 5, plan).covered
         False
         """
-        return replace(super()._coverage_spec(), clip_dims=())
+        return replace(super()._coverage_spec(), clip_dims=(), scale=self._scale)
 
     def __repr__(self) -> str:
         return (
             f"LiftedReach(n={self.n_states}, m={self.n_inputs}, features={len(self.features)}, "
             f"lipschitz={self.lipschitz!r}, delta={self.delta:.3g}, "
             f"local_delta={self.local_delta}, order={self.order:g}, "
-            f"invariant_dims={self.invariant_dims}, unit_dims={self.unit_dims})"
+            f"invariant_dims={self.invariant_dims}, unit_dims={self.unit_dims}"
+            f"{_scale_repr(self._scale)})"
         )
