@@ -1709,9 +1709,13 @@ class LiftedReach(_FittedReach):
         elif L is not None or delta is not None or lipschitz != "sound":
             scale = np.ones(d)  # a user's L or delta is per unit of ||dz||_2
         else:
-            box = np.concatenate([SCALE_BOX * np.ptp(Z[: len(rest)], axis=1), opts.input_halfwidth])
+            # Query boxes of the score: a share of the data's range on the states, the
+            # input zonotopes' half-widths on the inputs.
+            query_box = np.concatenate(
+                [SCALE_BOX * np.ptp(Z[: len(rest)], axis=1), opts.input_halfwidth]
+            )
             scale = choose_regressor_scale(
-                Phi, Y, Z, W, min_dist=min_dist, groups=dataset.trajectory_ids, box=box
+                Phi, Y, Z, W, min_dist=min_dist, groups=dataset.trajectory_ids, box=query_box
             )
         reg = fit_regression(
             Phi,
