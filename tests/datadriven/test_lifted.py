@@ -148,7 +148,8 @@ def test_error_terms_contain_the_true_one_step_error(request: Any, name: str) ->
     Y = robot.f(X, U)  # positions start at 0, so Y holds the increments there
     Z = np.concatenate([X[:, 2:], U], axis=1)
     err = Y - feature_matrix(model.features, Z.T).T @ model.M.T - model.offset
-    dist = cdist(Z, model.samples.T).min(axis=1)[:, None]
+    lam = _metric(model)  # distances in the model's regressor metric ||Lambda dz||
+    dist = cdist(Z * lam, (model.samples * lam[:, None]).T).min(axis=1)[:, None]
     # Z_L = <I_lo, I_hi> ⊕ (-W) around mid(I) (the offset): centre -c_w, noise included.
     halfwidth = np.abs(model.Z_L.generators).sum(axis=1)
     assert np.all(np.abs(err - model.Z_L.center) <= halfwidth + model.L * dist)
@@ -296,7 +297,12 @@ def test_model_covering_bound_local_and_global(unicycle: Any) -> None:
     robot, data, model = unicycle
     lo = np.array([0.9, 0.2, 0.2, -0.1])
     hi = lo + 0.03
-    assert model.covering_bound(lo, hi) == local_covering_radius(model.samples, lo, hi)
+    lam = _metric(model)
+    assert np.any(lam != 1.0)  # the fitted metric is not the identity here
+    scaled = local_covering_radius(model.samples * lam[:, None], lo * lam, hi * lam)
+    assert model.covering_bound(lo, hi) == scaled
+    plain = dataclasses.replace(model, regressor_scale=None)
+    assert plain.covering_bound(lo, hi) == local_covering_radius(model.samples, lo, hi)
     glob = _fit(data, model.W, local_delta=False)
     assert glob.covering_bound(lo, hi) == glob.delta == model.delta
 
@@ -389,8 +395,12 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         z0, Gz = model.regressor_form(R, u)
         enc = enclose_features(model.features, z0, Gz)
         r = np.abs(Gz).sum(axis=1)
+        # Every regressor distance in the metric ||Lambda dz||: samples and box scaled.
+        lam = _metric(model)
+        points = model.samples * lam[:, None]
+        box_lo, box_hi = (z0 - r) * lam, (z0 + r) * lam
         if model.local_delta:
-            rho = local_covering_radius(model.samples, z0 - r, z0 + r, max_cells=model.max_cells)
+            rho = local_covering_radius(points, box_lo, box_hi, max_cells=model.max_cells)
         else:
             rho = model.delta
         lin = model.M @ enc.generators
@@ -408,8 +418,8 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         if model.uses_local_residual:
             # The samples within rho of the query box (distance to their projection on
             # it) bound the residual there: the hull of their [D_i, U_i].
-            P = model.samples.T
-            gap = np.linalg.norm(P - np.clip(P, z0 - r, z0 + r), axis=1)
+            P = points.T
+            gap = np.linalg.norm(P - np.clip(P, box_lo, box_hi), axis=1)
             near = gap <= rho * (1.0 + 1e-9)
             assert near.any()
             m_l = model.local_margin
@@ -436,6 +446,12 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         sets.append(Zonotope(c, reduce_generators(_sweep_tiny(Gn), model.reduction, model.order)))
     C = np.array([Z.center for Z in sets])
     return sets, C, model.center_jacobians(C, plan), model.coverage(sets, plan)
+
+
+def _metric(model: LiftedReach) -> np.ndarray:
+    """Return ``Lambda`` (d,) of the model's regressor metric (ones for the identity)."""
+    scale = model.regressor_scale
+    return np.ones(model.samples.shape[0]) if scale is None else np.asarray(scale)
 
 
 def _strip_tiny_boxes(G: np.ndarray) -> np.ndarray:

@@ -127,7 +127,13 @@ def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
         Z_L=Zonotope.point(np.zeros(4)),
         offset=base.offset + np.array([0.05, 0.0, 0.0, 0.0]),
     )
-    robots = {"bicycle": bike}
+    # A regressor metric far from the fitted one (every coordinate scaled differently):
+    # the samples' tree is rebuilt in it, and both paths scale the step's box by it.
+    out["anisotropic"] = dataclasses.replace(base, regressor_scale=np.array([0.3, 2.5, 1.7, 0.6]))
+    out["bicycle-anisotropic"] = dataclasses.replace(
+        out["bicycle"], regressor_scale=np.array([4.0, 0.5, 0.2, 3.0])
+    )
+    robots = {"bicycle": bike, "bicycle-anisotropic": bike}
     return {name: (robots.get(name, robot), m) for name, m in out.items()}
 
 
@@ -164,10 +170,16 @@ def _random_case(
         "defaults",
         "global-residual",
         "local-margin",
+        "anisotropic",
+        "bicycle-anisotropic",
     ],
 )
 def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:
     robot, model = models[name]
+    if name in ("unicycle", "anisotropic", "bicycle-anisotropic"):
+        assert model._scale is not None  # a metric other than the identity
+        tree = np.asarray(model._tree.data)
+        np.testing.assert_array_equal(tree, (model.samples * model.regressor_scale[:, None]).T)
     fast, ref = _pair(model)
     rng = np.random.default_rng(sum(map(ord, name)))
     compared = 0

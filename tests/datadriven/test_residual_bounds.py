@@ -152,9 +152,10 @@ def test_held_out_check_audits_the_local_bound() -> None:
     )
     assert model.local_margin[0] > 0.02  # the bit's spread shows up on held-out data
     Phi = np.stack([np.ones(T), X[0], U[0], X[0] * U[0]])
+    lam = np.asarray(model.regressor_scale)  # the fit's regressor metric
     _, _, local_short = held_out_check(
-        Phi, Xp, np.concatenate([X, U]), W, lipschitz="sound", L=None, min_dist=None,
-        groups=data.trajectory_ids,
+        Phi, Xp, np.concatenate([X, U]) * lam[:, None], W, lipschitz="sound", L=None,
+        min_dist=None, groups=data.trajectory_ids,
     )  # fmt: skip
     np.testing.assert_allclose(model.local_margin, 2.0 * local_short)
     # Fresh transitions from tiny boxes at fresh points: inside R_1.
