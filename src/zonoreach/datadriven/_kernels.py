@@ -3,8 +3,9 @@
 The same recursion as `zonoreach.datadriven.lifted._Engine.step` (the NumPy reference),
 fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
-radius (the exact nearest-sample distances of the cell centres, by scans of the samples
-sorted by their first coordinate), the noise / residual / Lipschitz boxes, the
+radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
+``scale`` array, against the scaled samples; the exact nearest-sample distances of the
+cell centres, by scans of the samples sorted by their first coordinate), the noise / residual / Lipschitz boxes, the
 sweep of tiny entries and Girard's reduction; then the centre-only Jacobians of all
 steps. Every operation is the reference's, in the same order where a decision depends
 on it (thresholds, stable sorting), so that both paths agree to rounding (the tests

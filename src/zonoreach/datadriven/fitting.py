@@ -53,6 +53,16 @@ coordinate, times `HELD_OUT_FACTOR`, is added to the final model's bounds (``mar
 and ``local_margin``: the documented inflation rule), and the largest
 held-out distance ``rho_j`` at which the bound was checked is the radius up to which
 `zonoreach.datadriven.TubeCoverage` calls a query covered.
+
+The regressor metric (`choose_regressor_scale`)
+-----------------------------------------------
+Every function here measures regressor distances in the coordinates of the ``Z`` it is
+given. `zonoreach.datadriven.LiftedReach` passes ``Lambda Z`` with a diagonal
+``Lambda > 0`` chosen from the data: (L) then reads ``|r_k(z) - r_k(z')| <= L_k
+||Lambda (z - z')||_2``, L, the residual bounds, the covering radius and the held-out
+check are all in that metric, and the argument above holds verbatim in the coordinates
+``Lambda z``. `choose_regressor_scale` searches ``Lambda`` by its held-out one-step score
+(`held_out_score`), starting from (and never scoring worse than) the identity.
 """
 
 from __future__ import annotations

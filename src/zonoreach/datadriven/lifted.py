@@ -58,6 +58,16 @@ the query set of one step, `local_covering_radius` gives a bound (given the samp
 ``sup_{z in Q} min_i ||z - z_i||`` over the box hull ``Q`` of ``R_j x U_j`` in regressor
 space, which is small where data is dense and honest (large) where it is not.
 
+Regressor metric
+----------------
+Every regressor distance of the bound (``L``, the covering radii, the residual bounds'
+neighbours, the local hull, coverage) is ``||Lambda (z - z')||_2`` with the diagonal
+``Lambda = diag(regressor_scale)`` chosen at fit time
+(`zonoreach.datadriven.fitting.choose_regressor_scale`): the samples are stored scaled
+in the k-d tree and the covering search, and each step's regressor box is scaled by
+``Lambda`` before the covering search and the local hull (in the NumPy engine and in
+the compiled kernel alike). The features and the tube's sets are in the unscaled ``z``.
+
 Tubes of this model depend on the plan beyond a translation: `ReachTube` has
 ``plan_invariant_generators=False``, ``model=None``, and Jacobians from the centre-only
 chain rule (SPEC.md §3.5b).
