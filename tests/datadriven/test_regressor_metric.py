@@ -162,3 +162,42 @@ def test_regressor_scale_is_validated() -> None:
     assert "regressor_scale" not in repr(user)
     with pytest.raises(ValueError, match="regressor_scale"):
         dataclasses.replace(user, regressor_scale=np.ones(3))
+
+
+@pytest.mark.parametrize("samples", [300, 600])
+def test_the_chosen_metric_keeps_the_input_corners_covered(samples: int) -> None:
+    """Plans at the corners of the input range (braking, turning in place at full rate)
+    are where the data thin out: recomputed from the fitted models' own samples and
+    tolerances, the chosen metric covers at least as many such queries as the identity.
+    (On the 300-sample sim unicycle, a metric chosen without this check left turning in
+    place uncovered.)"""
+    from zonoreach.datadriven.lifted import UNICYCLE_FEATURES
+    from zonoreach.sim import Unicycle
+    from zonoreach.sim.data import collect_data
+
+    robot = Unicycle()
+    data = collect_data(robot, samples, rng=0)
+    W = Zonotope.box(*robot.noise_box)
+    kw = {"features": UNICYCLE_FEATURES, "invariant_dims": (0, 1), "unit_dims": (2, 3)}
+    auto = LiftedReach.fit(data, W, **kw)
+    plain = LiftedReach.fit(data, W, **kw, regressor_scale=np.ones(4))
+    rng = np.random.default_rng(0)
+    psi = rng.uniform(-np.pi, np.pi, 300)
+    queries = np.array(
+        [[np.cos(a), np.sin(a), v, w] for a in psi for v in (0.0, 0.5) for w in (-0.5, 0.5)]
+    )
+    h = np.concatenate([F.SCALE_BOX * np.ptp(auto.samples[:2], axis=1), auto.input_halfwidth])
+
+    def share(model: LiftedReach) -> float:
+        lam = np.ones(4) if model.regressor_scale is None else model.regressor_scale
+        P = (model.samples * lam[:, None]).T
+        near = np.sqrt((((queries * lam)[:, None, :] - P[None]) ** 2).sum(axis=2)).min(axis=1)
+        return float(np.mean(near + np.linalg.norm(lam * h) <= model.coverage_radius))
+
+    assert share(auto) >= share(plain) - 0.02  # (the search queries other samples)
+    # The filter's own coverage of turning in place, at every recorded heading.
+    for model in (auto, plain):
+        covered = [
+            model.covering_bound(q - h, q + h) <= model.coverage_radius for q in queries[::4]
+        ]
+        assert np.mean(covered) >= 0.95

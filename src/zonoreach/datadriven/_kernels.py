@@ -5,15 +5,16 @@ fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
 radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
-cell centres, by scans of the samples sorted by their first coordinate), the noise / residual / Lipschitz boxes, the
-sweep of tiny entries and Girard's reduction; then the centre-only Jacobians of all
-steps. Every operation is the reference's, in the same order where a decision depends
-on it (thresholds, stable sorting), so that both paths agree to rounding (the tests
-check 1e-12) and compute the same enclosure. A model's data reach the kernel packed
-into three arrays (`pack`: a compiled call costs per argument), and a call allocates
-its work space once, before the steps. The rare cases the kernel does not handle
-(the arc's box of a wide heading set, a heading of norm 0, non-finite sets) make it stop
-at that step and hand it to the reference (`reach_steps` returns the step's index).
+cell centres, by scans of the samples sorted by their first coordinate), the noise /
+residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
+centre-only Jacobians of all steps. Every operation is the reference's, in the same
+order where a decision depends on it (thresholds, stable sorting), so that both paths
+agree to rounding (the tests check 1e-12) and compute the same enclosure. A model's data
+reach the kernel packed into three arrays (`pack`: a compiled call costs per argument),
+and a call allocates its work space once, before the steps. The rare cases the kernel
+does not handle (the arc's box of a wide heading set, a heading of norm 0, non-finite
+sets) make it stop at that step and hand it to the reference (`reach_steps` returns the
+step's index).
 
 numba is a dependency, imported by `load` only (not with the package: it takes about a
 second); when it cannot be imported or the kernels do not compile, `load` raises

@@ -141,6 +141,8 @@ SCALE_SHORTFALL = 2.0
 SCALE_SAMPLES = 150
 #: Scores the search computes at most (the identity's included).
 SCALE_EVALUATIONS = 16
+#: Samples whose inputs `choose_regressor_scale` moves to the input range's corners.
+SCALE_CORNERS = 150
 #: `zonoreach.datadriven.LiftedReach.fit` scores query boxes of half-width this fraction
 #: of the data's range on the state regressors (the inputs: ``input_halfwidth``).
 SCALE_BOX = 0.02
@@ -561,7 +563,12 @@ class _PairScorer:
     """
 
     def __init__(
-        self, Zt: FloatArray, Et: FloatArray, Zq: FloatArray, e: FloatArray, W: Zonotope
+        self,
+        Zt: FloatArray,
+        Et: FloatArray,
+        Zq: FloatArray,
+        e: FloatArray,
+        W: Zonotope,
     ) -> None:
         Zt, Et, Zq, e = (np.ascontiguousarray(a) for a in (Zt, Et, Zq, e))
         self.D2 = (Zt[:, :, None] - Zt[:, None, :]) ** 2  # (d, T, T)
@@ -639,6 +646,50 @@ class _PairScorer:
         e = self.e
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
         return (wide_hi - wide_lo).mean(axis=1), short
+
+
+class _CornerCoverage:
+    """The share of corner queries a metric's final model would call covered.
+
+    The queries are samples with their inputs moved to every corner of the data's input
+    range (`SCALE_CORNERS` samples, ``2^m`` corners each): where a filter's plans sit
+    (full speed, full turn, braking at a bound), and where the data thin out. A query
+    ``q`` counts as covered when ``dist(q) + ||Lambda box||`` (a bound on the covering
+    radius of the box ``q +- box``) is at most the coverage tolerance of the final fit,
+    ``max(delta, max_j rho_j)`` (the covering radius and the held-out radius of
+    `held_out_check`, all samples, in the metric).
+    """
+
+    def __init__(self, Z: FloatArray, groups: Any, inputs: int) -> None:
+        d, T = Z.shape
+        self.Z = Z
+        self.splits = _split(groups, T)
+        self.C: FloatArray | None = None
+        if 0 < inputs <= 4:
+            base = Z[:, np.linspace(0, T - 1, min(SCALE_CORNERS, T)).round().astype(np.intp)]
+            lo, hi = Z[d - inputs :].min(axis=1), Z[d - inputs :].max(axis=1)
+            queries = []
+            for corner in range(2**inputs):
+                Q = base.copy()
+                for i in range(inputs):
+                    Q[d - inputs + i] = hi[i] if (corner >> i) & 1 else lo[i]
+                queries.append(Q)
+            self.C = np.concatenate(queries, axis=1)
+
+    def __call__(self, scale: FloatArray, box: FloatArray | None) -> float:
+        if self.C is None:
+            return 1.0
+        lam = np.asarray(scale, dtype=float)[:, None]
+        Zs = self.Z * lam
+        tree = cKDTree(Zs.T)
+        tol = float(covering_radius(Zs)) if Zs.shape[1] >= 2 else 0.0
+        for train, test in self.splits:
+            if train.size and test.size:
+                rho, _ = cKDTree(Zs[:, train].T).query(Zs[:, test].T, k=1)
+                tol = max(tol, float(np.max(rho)))
+        near, _ = tree.query((self.C * lam).T, k=1)
+        reach = 0.0 if box is None else float(np.linalg.norm(lam[:, 0] * box))
+        return float(np.mean(np.asarray(near) + reach <= tol))
 
 
 def _fast_score(
@@ -728,6 +779,7 @@ def choose_regressor_scale(
     min_dist: float | None = None,
     groups: Any = None,
     box: Any = None,
+    inputs: int = 0,
 ) -> FloatArray:
     """Return ``Lambda`` (d,), the diagonal of the regressor metric, chosen from the data.
 
@@ -744,9 +796,14 @@ def choose_regressor_scale(
     coordinate may fresh transitions leave the candidate's one-step bound by more than
     `SCALE_SHORTFALL` times they leave the identity's, or by more than one noise width
     ``w_hi - w_lo`` (a metric whose bound needs a larger held-out margin than today's
-    is never chosen). At most `SCALE_EVALUATIONS` scores, computed from the pairwise
-    differences stored once (`_PairScorer`, equal to `held_out_score`). The identity is
-    the first candidate, so the result never scores worse than it.
+    is never chosen), and the coverage check: the final model's coverage tolerance
+    (covering and held-out radius, in the metric) must cover at least as many queries
+    at the corners of the input range as the identity's (`_CornerCoverage`: a metric
+    that stretches the inputs can leave the filter's braking and full-turn plans
+    uncovered where the data thin out). At most `SCALE_EVALUATIONS` scores, computed
+    from the pairwise differences stored once (`_PairScorer`, equal to
+    `held_out_score`). The identity is the first candidate, so the result never scores
+    worse than it.
 
     The metric changes no assumption of the bound, only the norm it is stated in:
     ``|r_k(z) - r_k(z')| <= L_k ||Lambda (z - z')||_2`` with ``L_k`` estimated by the
@@ -758,6 +815,8 @@ def choose_regressor_scale(
         As in `fit_regression` (``Z`` unscaled).
     box : array_like, shape (d,), optional
         Half-widths of the query boxes the score assumes (`held_out_score`).
+    inputs : int, default 0
+        The last ``inputs`` regressors are inputs (for the coverage check; 0: none).
 
     Returns
     -------
@@ -772,6 +831,8 @@ def choose_regressor_scale(
     scorers = [_PairScorer(*half, W) for half in halves]
     hbox = None if box is None else as_vector(box, "box", d)
     best, short0 = _fast_score(scorers, np.ones(d), min_dist, W.dim, hbox)
+    coverage = _CornerCoverage(Z, groups, inputs)
+    cover0 = coverage(np.ones(d), hbox)
     if not math.isfinite(best):
         return np.ones(d)
     noise = W.interval()
@@ -791,7 +852,11 @@ def choose_regressor_scale(
                         break
                     budget -= 1
                     score, short = _fast_score(scorers, SCALE_STEP**trial, min_dist, W.dim, hbox)
-                    if score < best - SCALE_GAIN and np.all(short <= allowed):
+                    if (
+                        score < best - SCALE_GAIN
+                        and np.all(short <= allowed)
+                        and coverage(SCALE_STEP**trial, hbox) >= cover0
+                    ):
                         logs, best, moved, improved = trial, score, True, True
                     else:
                         break

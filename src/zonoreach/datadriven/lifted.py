@@ -1725,7 +1725,14 @@ class LiftedReach(_FittedReach):
                 [SCALE_BOX * np.ptp(Z[: len(rest)], axis=1), opts.input_halfwidth]
             )
             scale = choose_regressor_scale(
-                Phi, Y, Z, W, min_dist=min_dist, groups=dataset.trajectory_ids, box=query_box
+                Phi,
+                Y,
+                Z,
+                W,
+                min_dist=min_dist,
+                groups=dataset.trajectory_ids,
+                box=query_box,
+                inputs=m,
             )
         reg = fit_regression(
             Phi,
