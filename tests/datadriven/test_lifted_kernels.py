@@ -191,6 +191,8 @@ def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> 
         compared += _compare(fast, ref, R0, plan)
     assert compared >= 25
     assert fast._engine.kernel is not None and ref._engine.kernel is None
+    if name == "anisotropic":  # the samples are scanned by another coordinate than the first
+        assert fast._engine.kernel.ints[_kernels.HEAD - 1] == 1
 
 
 def test_default_backend_is_the_compiled_path(models: Any) -> None:
@@ -379,26 +381,30 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
     """`_kernels._covering` (one scan of the sorted samples per cell, stopped early, and
     none for a cell within the largest distance so far of the previous cell's nearest
     sample) against `_Covering.__call__` (all screened samples for every cell) on boxes
-    from tiny to wider than the data, for several cell budgets."""
+    from tiny to wider than the data, for several cell budgets, with the samples sorted
+    by each of their coordinates (the kernel scans by the one of widest spread)."""
     _kernels.load()
     _, model = models["unicycle"]
     engine = dataclasses.replace(model, backend="numpy")._engine_ready()
     cov = engine.covering
-    order = np.argsort(cov.points[0], kind="stable")
-    points = np.ascontiguousarray(cov.points[:, order])
-    d, T = points.shape
+    d, T = cov.points.shape
+    by_key = [
+        np.ascontiguousarray(cov.points[:, np.argsort(cov.points[key], kind="stable")])
+        for key in range(d)
+    ]
     fw, iw = np.empty(4 * d), np.empty(2 * d, dtype=np.int64)
     rng = np.random.default_rng(11)
     for i in range(300):
-        q = points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
+        q = cov.points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
         half = rng.uniform(0.0, 1.0, d) * 10.0 ** rng.uniform(-4, 0.3)
         half[rng.uniform(size=d) < 0.15] = 0.0
         lo, hi = q - half, q + half
         for cells in (1, 7, 64):
             cov.max_cells = cells
             expected = cov(lo, hi, q)
-            got = _kernels._covering(lo, hi, cells, points, fw, iw)
-            assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells)
+            for key, points in enumerate(by_key):
+                got = _kernels._covering(lo, hi, cells, points, fw, iw, key)
+                assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells, key)
     cov.max_cells = model.max_cells
 
 

@@ -5,7 +5,7 @@ fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
 radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
-cell centres, by scans of the samples sorted by their first coordinate), the noise /
+cell centres, by scans of the samples sorted by one coordinate), the noise /
 residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
 centre-only Jacobians of all steps. Every operation is the reference's, in the same
 order where a decision depends on it (thresholds, stable sorting), so that both paths
@@ -68,7 +68,7 @@ DONE = -1
 BAD_PLAN = -2
 
 #: The scalars at the head of `reach_steps`'s ``ints`` (the packed layout follows).
-HEAD = 12
+HEAD = 13
 #: The float arrays packed into ``fconst`` (`pack`), in this order, and their indices.
 FLOATS = (
     "floats",
@@ -166,17 +166,21 @@ def _nearest_sq(
     low: float,
     arg: int,
     floor: float,
+    key: int,
 ) -> tuple[float, int]:
     """Smallest squared distance from ``centre`` to ``points[:, start:stop:step]`` and
     its sample if below ``low`` (else ``low``, ``arg``), scanning the samples (sorted by
-    their first coordinate) outwards and stopping once the first term alone reaches it,
-    or once it is at most ``floor`` (the caller needs no smaller value then)."""
+    their coordinate ``key``) outwards and stopping once that coordinate's term alone
+    reaches it (the rounded sum of nonnegative terms is never below one of them), or
+    once it is at most ``floor`` (the caller needs no smaller value then). The distance
+    itself is summed in coordinate order, as `_sq_dist`."""
     d = centre.shape[0]
     for i in range(start, stop, step):
+        diff = points[key, i] - centre[key]
+        if not diff * diff < low:
+            break
         diff = points[0, i] - centre[0]
         s = diff * diff
-        if not s < low:
-            break
         for k in range(1, d):
             diff = points[k, i] - centre[k]
             s += diff * diff
@@ -195,9 +199,11 @@ def _covering(
     points: np.ndarray,
     fw: np.ndarray,
     iw: np.ndarray,
+    key: int,
 ) -> float:
     """`_Covering.__call__`: the same bound (the cell centres' exact nearest-sample
-    distances, by a scan of the sorted samples); NaN if not finite.
+    distances, by a scan of the samples sorted by their coordinate ``key``); NaN if not
+    finite.
 
     ``fw`` (>= 4 d) and ``iw`` (>= 2 d) are work space.
     """
@@ -236,7 +242,7 @@ def _covering(
         return math.nan
     half = 0.5 * math.sqrt(sq)
     # Cell centres in the order of np.indices (last dimension fastest). The samples are
-    # sorted by their first coordinate (`_Kernel`), so the scan from the centre outwards
+    # sorted by their coordinate ``key`` (`_Kernel`), so the scan from the centre outwards
     # stops once the first term alone reaches the nearest squared distance found: the
     # rounded partial sums only grow, so the skipped samples cannot be nearer and the
     # minimum is that of the full scan, bit for bit. (The reference screens the samples
@@ -253,17 +259,17 @@ def _covering(
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
         if hint < 0 or not _sq_dist(points, hint, centre) <= best:
-            c0 = centre[0]
+            c0 = centre[key]
             a, b = 0, T
-            while a < b:  # first sample with x0 >= c0
+            while a < b:  # first sample with x_key >= c0
                 h = (a + b) // 2
-                if points[0, h] < c0:
+                if points[key, h] < c0:
                     a = h + 1
                 else:
                     b = h
-            low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best)  # up
+            low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best, key)  # up
             if low > best:
-                low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best)
+                low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best, key)
             hint = arg
             if low > best:
                 best = low
@@ -700,22 +706,23 @@ def _residual_hull(
     mid: np.ndarray,
     half: np.ndarray,
     fw: np.ndarray,
+    key: int,
 ) -> None:
     """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work).
 
     `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
     ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
     sample (squared distance to the box summed in the same order, at most ``rho^2
-    RESIDUAL_SLACK``); samples are sorted by their first coordinate, so only those whose
-    first coordinate is within ``sqrt(limit)`` (enlarged) of the box are tested (the
+    RESIDUAL_SLACK``); samples are sorted by their coordinate ``key``, so only those whose
+    ``key`` coordinate is within ``sqrt(limit)`` (enlarged) of the box are tested (the
     others fail the test on their first term alone).
     """
     n, T = res_lo.shape
     d = lo.shape[0]
     limit = rho * rho * RESIDUAL_SLACK
     reach = math.sqrt(limit) * (1.0 + 1e-9)
-    start = np.searchsorted(points[0], lo[0] - reach)
-    stop = np.searchsorted(points[0], hi[0] + reach, side="right")
+    start = np.searchsorted(points[key], lo[key] - reach)
+    stop = np.searchsorted(points[key], hi[key] + reach, side="right")
     b_lo, b_hi = fw[:n], fw[n : 2 * n]
     for i in range(n):
         b_lo[i] = np.inf
@@ -803,7 +810,7 @@ def reach_steps(
     """Run the steps ``j0 ..`` of the recursion from ``<c_in, G_in>`` (the set of step j0).
 
     The model's step-independent data are packed by `pack`: ``ints`` = (n, nr, d, m, mu,
-    nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual) then the
+    nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual, key) then the
     layout of the arrays `FLOATS` in ``fconst`` and `INTS` in ``iconst``; ``floats`` =
     (delta, hedge_unit). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
     are the samples' residual bounds (in the order of ``points``) and ``res_margin`` (3,
@@ -829,6 +836,7 @@ def reach_steps(
         ints[10],
     )
     local_res = ints[11]
+    key = ints[12]  # the samples are sorted by this coordinate
     floats = _vec(fconst, ints, F_FLOATS)
     delta, hedge_unit = floats[0], floats[1]
     Gu, keep, M = _mat(fconst, ints, F_GU), _vec(fconst, ints, F_KEEP), _mat(fconst, ints, F_M)
@@ -995,12 +1003,12 @@ def reach_steps(
             hi[k] *= scale[k]
         Gphi = Gphi_buf[: p * q].reshape(p, q)
         _enclose(z0, Gz, s_z, deg, fac, multi, phi0, Gphi, rem, f_work, i_work)
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
         if local_res:
-            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work)
+            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, key)
         # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
         # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
@@ -1106,7 +1114,7 @@ def _warm_up() -> None:
     """
     f64, i64 = np.float64, np.int64
     # n = 1 state (a regressor), m = 1 input, features 1, x, u, x u.
-    scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1]
+    scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1, 1]
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
     floats = {
         "floats": [0.1, 0.0],

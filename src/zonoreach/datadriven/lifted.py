@@ -1215,6 +1215,10 @@ class _Kernel:
         self.max_gens = engine.max_gens
         self.row = n * engine.max_gens + n  # generators (n, <= max_gens), then radii
         hedge = engine.hedge is not None
+        # Samples sorted by the coordinate of widest spread in the metric (the kernel's
+        # nearest-sample scans prune by it: the first, unless the metric shrinks it).
+        points = engine.covering.points
+        key = int(np.argmax(np.ptp(points, axis=1))) if points.shape[1] else 0
         scalars = [
             n,
             engine.nr,
@@ -1228,11 +1232,11 @@ class _Kernel:
             engine.max_cells,
             int(hedge),
             int(engine.local_residual),
+            key,
         ]
         feats = model.features
         width = max(max((len(f) for f in feats), default=1), 1)
-        # Samples sorted by their first coordinate (the kernel's nearest-sample scan).
-        order = np.argsort(engine.covering.points[0], kind="stable")
+        order = np.argsort(points[key], kind="stable")
         if engine.local_residual:  # the samples' residual bounds, in the same order
             res_lo, res_hi = engine.sample_lo[:, order], engine.sample_hi[:, order]
             res_margin = np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
