@@ -122,7 +122,6 @@ from zonoreach.datadriven.reach import (
     _unit_dims,
     as_plan,
     input_gaps,
-    tube_coverage,
 )
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
@@ -1167,23 +1166,6 @@ class _Engine:
         A[:, :, self.rest] += D[:, :, :nr]
         return A, D[:, :, nr:]
 
-    def coverage(
-        self, C: FloatArray, radii: FloatArray, P: FloatArray, cover: FloatArray
-    ) -> TubeCoverage:
-        """Return `tube_coverage` of the tube, with the steps' covering radii ``cover``."""
-        return tube_coverage(
-            C,
-            radii,
-            P,
-            self.rest_dims,
-            self.hw,
-            self.regressor_lo,
-            self.regressor_hi,
-            self.tolerance,
-            step_radius=cover,
-            input_gap=self.input_gap,
-        )
-
 
 #: Values of `LiftedReach.backend`.
 BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy")
@@ -2016,7 +1998,7 @@ class LiftedReach(_FittedReach):
             centers=C,
             jacobians=J,
             model=None,
-            coverage=engine.coverage(C, radii, P, cover),
+            coverage=self._coverage_of(C, radii, P, step_radius=cover),
             plan_invariant_generators=False,
         )
 
@@ -2129,8 +2111,8 @@ class LiftedReach(_FittedReach):
             Gk.setflags(write=False)
         # The regressor box of every plan in the box: states from the full sets (plan
         # symbols included), inputs over [lo, hi] (the union of the two input extremes).
-        cov_lo = engine.coverage(C, radii, lo, cover)
-        cov_hi = engine.coverage(C, radii, hi, cover)
+        cov_lo = self._coverage_of(C, radii, lo, step_radius=cover)
+        cov_hi = self._coverage_of(C, radii, hi, step_radius=cover)
         coverage = TubeCoverage(
             readonly(np.maximum(cov_lo.excess, cov_hi.excess)),
             cov_lo.tolerance,
