@@ -493,6 +493,30 @@ class _FittedReach(ReachModelBase, _FitOptions):
     """
 
 
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _FittedBound(_FittedReach):
+    """The data of the one-step bound that `LipschitzReach` and `LiftedReach` share,
+    declared once (keyword-only fields; each model's docstring lists them).
+
+    The noise set ``W`` and the model-error set ``Z_L``, the Lipschitz constants ``L``
+    and covering radius ``delta``, the regressor samples and their box hull, the residual
+    bounds, the coverage tolerance, the input gaps and the held-out margin.
+    """
+
+    W: Zonotope
+    Z_L: Zonotope
+    L: FloatArray
+    delta: float
+    regressor_lo: FloatArray
+    regressor_hi: FloatArray
+    residual_lo: FloatArray
+    residual_hi: FloatArray
+    samples: FloatArray
+    coverage_radius: float
+    input_gap: FloatArray
+    margin: FloatArray
+
+
 _MISSING = object()
 
 

@@ -96,7 +96,7 @@ from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.base import (
     DEFAULT_INVARIANT_DIMS,
     CoverageSpec,
-    _FittedReach,
+    _FittedBound,
     validate_fit,
 )
 from zonoreach.datadriven.data import Dataset
@@ -1336,7 +1336,7 @@ def _sets(C: FloatArray, gflat: FloatArray, gcount: list[int], n: int) -> list[Z
 
 # ---------------------------------------------------------------------- model
 @dataclass(frozen=True, eq=False)
-class LiftedReach(_FittedReach):
+class LiftedReach(_FittedBound):
     """Data-driven reach model fitted in monomial features, with affine-arithmetic tubes.
 
     Build it with `LiftedReach.fit` (see its example); then `reach` computes tubes for any
@@ -1437,21 +1437,9 @@ class LiftedReach(_FittedReach):
     features: tuple[Feature, ...]
     M: FloatArray
     offset: FloatArray
-    W: Zonotope
-    Z_L: Zonotope
-    L: FloatArray
-    delta: float
     local_delta: bool
     max_cells: int
     unit_dims: tuple[int, ...]
-    regressor_lo: FloatArray
-    regressor_hi: FloatArray
-    residual_lo: FloatArray
-    residual_hi: FloatArray
-    samples: FloatArray
-    coverage_radius: float
-    input_gap: FloatArray
-    margin: FloatArray
     heading_hedge: FloatArray
     sample_lo: FloatArray | None = field(default=None, repr=False)
     sample_hi: FloatArray | None = field(default=None, repr=False)

@@ -34,7 +34,7 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
-from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedReach, validate_fit
+from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedBound, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
@@ -523,7 +523,7 @@ def model_capabilities(model: Any) -> frozenset[str]:
 
 
 @dataclass(frozen=True, eq=False)
-class LipschitzReach(_FittedReach):
+class LipschitzReach(_FittedBound):
     """Data-driven reach model of paper Alg. 2: one affine fit plus sound error bounds.
 
     Build it with `LipschitzReach.fit`; then `reach` computes tubes for any plan.
@@ -598,19 +598,7 @@ class LipschitzReach(_FittedReach):
     """
 
     model: AffineModel
-    W: Zonotope
-    Z_L: Zonotope
     eps: FloatArray
-    L: FloatArray
-    delta: float
-    regressor_lo: FloatArray
-    regressor_hi: FloatArray
-    residual_lo: FloatArray
-    residual_hi: FloatArray
-    samples: FloatArray
-    coverage_radius: float
-    input_gap: FloatArray
-    margin: FloatArray
     unit_dims: tuple[int, ...] = ()
 
     #: What the safety filter may use beyond `ReachModel` (none: the affine model's
