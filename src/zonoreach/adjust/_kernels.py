@@ -704,6 +704,24 @@ def max_normal(
 
 
 @_njit_sums
+def _affine(c0: np.ndarray, A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Return ``c0 + A @ x`` ((r,) from (r, q) and (q,)), each row summed in order."""
+    out = np.empty(A.shape[0])
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += A[i, j] * x[j]
+        out[i] = c0[i] + s
+    return out
+
+
+@_njit
+def _sign(x: float) -> float:
+    """Return 1, -1 or 0 as ``x`` is positive, negative or neither (0 or NaN)."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@_njit_sums
 def plan_values(
     C0: np.ndarray,
     pos: np.ndarray,
@@ -728,14 +746,8 @@ def plan_values(
     `zonoreach.adjust.collision._max_normal` (its NumPy lines): such a normal gives ``inf``
     unless ``d`` lies on its line, and a pair with ``v* = inf`` gets no gradient.
     """
-    R2, n = pos.shape
-    K = R2 // 2
-    C = np.empty(R2)
-    for i in range(R2):
-        s = 0.0
-        for j in range(n):
-            s += pos[i, j] * plan[j]
-        C[i] = C0[i] + s
+    K = pos.shape[0] // 2
+    C = _affine(C0, pos, plan)
     O = oc.shape[0]
     P, Q = NR.shape[1], NO.shape[1]
     v = np.full((K, O), np.inf)
@@ -764,13 +776,11 @@ def plan_values(
                 break
             if r > best:
                 best, jb, pb, bx, by = r, j, proj, nx, ny
-        for j in range(P, P + Q + 2):
-            if nan:
-                break
+        for j in range(P, P if nan else P + Q + 2):  # (none after a NaN)
             if j < P + Q:
                 nx, ny = NO[o, j - P, 0], NO[o, j - P, 1]
-            else:
-                nx, ny = (1.0, 0.0) if j == P + Q else (0.0, 1.0)
+            else:  # the x-axis, then the y-axis
+                nx, ny = float(P + Q + 1 - j), float(j - P - Q)
             proj = nx * dx + ny * dy
             if any0 and den0[p, j]:
                 r = np.inf if proj != 0.0 else 0.0
@@ -781,7 +791,7 @@ def plan_values(
                 break
             if r > best:
                 best, jb, pb, bx, by = r, j, proj, nx, ny
-        sc = (1.0 if pb > 0.0 else (-1.0 if pb < 0.0 else 0.0)) * inv_den[p, jb]
+        sc = _sign(pb) * inv_den[p, jb]
         if any0 and not abs(best) < np.inf:
             sc = 0.0
         v[k, o] = best
@@ -944,6 +954,29 @@ def _hulls_apart(
 
 
 @_njit
+def _near_obstacles(
+    c_lo: np.ndarray, c_hi: np.ndarray, radii: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray
+) -> np.ndarray:
+    """Return the indices of the obstacles (box hulls ``lo_O``, ``hi_O`` (O, 2)) whose box
+    hull meets a set's (centre in ``[c_lo, c_hi]``, half-widths ``radii``, each (K, 2))."""
+    O, K = lo_O.shape[0], c_lo.shape[0]
+    near = np.empty(O, dtype=np.intp)
+    count = 0
+    for o in range(O):
+        for k in range(K):
+            if not (
+                c_lo[k, 0] - radii[k, 0] > hi_O[o, 0]
+                or lo_O[o, 0] > c_hi[k, 0] + radii[k, 0]
+                or c_lo[k, 1] - radii[k, 1] > hi_O[o, 1]
+                or lo_O[o, 1] > c_hi[k, 1] + radii[k, 1]
+            ):
+                near[count] = o
+                count += 1
+                break
+    return near[:count]
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -975,7 +1008,7 @@ def problem_geometry(
     ``GR``; ``NR`` (K, P0, 2); ``dRR`` (K, P0); and ``near``, the near obstacles' indices.
     """
     R, N, n, m = J.shape
-    K, O = sel.shape[0], lo_O.shape[0]
+    K = sel.shape[0]
     offsets = np.empty(K + 1, dtype=np.intp)
     offsets[0] = 0
     P0 = 0
@@ -1011,22 +1044,9 @@ def problem_geometry(
             G0[k, 0, c] = G[i, s + c]
             G0[k, 1, c] = G[j, s + c]
     _tube_side_into(G0, radii, GR, NR, dRR)
-    near = np.empty(O, dtype=np.intp)
-    count = 0
-    for o in range(O):
-        for k in range(K):
-            if not (
-                c_lo[k, 0] - radii[k, 0] > hi_O[o, 0]
-                or lo_O[o, 0] > c_hi[k, 0] + radii[k, 0]
-                or c_lo[k, 1] - radii[k, 1] > hi_O[o, 1]
-                or lo_O[o, 1] > c_hi[k, 1] + radii[k, 1]
-            ):
-                near[count] = o
-                count += 1
-                break
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
-    return flat, centres, boxes, planes, NR, dRR, near[:count]
+    return flat, centres, boxes, planes, NR, dRR, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
 
 
 @_njit
@@ -1108,35 +1128,8 @@ def _arg_max_normal(
     jb = 0
     pb = 0.0
     bx = by = 0.0
-    P, Q = NR.shape[1], NO.shape[1]
-    # The tube's normals, then the obstacle's, then the axes; each loop inlines the ratio
-    # (a call per normal would cost more than the normal: numba does not inline calls).
-    for j in range(P):
-        nx, ny = NR[k, j, 0], NR[k, j, 1]
-        proj = nx * dx + ny * dy
-        if any0 and den0[p, j]:
-            r = np.inf if proj != 0.0 else 0.0
-        else:
-            r = abs(proj) * inv_den[p, j]
-        if r != r:
-            return r, j, proj, nx, ny
-        if r > best:
-            best, jb, pb, bx, by = r, j, proj, nx, ny
-    for q in range(Q):
-        j = P + q
-        nx, ny = NO[o, q, 0], NO[o, q, 1]
-        proj = nx * dx + ny * dy
-        if any0 and den0[p, j]:
-            r = np.inf if proj != 0.0 else 0.0
-        else:
-            r = abs(proj) * inv_den[p, j]
-        if r != r:
-            return r, j, proj, nx, ny
-        if r > best:
-            best, jb, pb, bx, by = r, j, proj, nx, ny
-    for a in range(2):
-        j = P + Q + a
-        nx, ny = (1.0, 0.0) if a == 0 else (0.0, 1.0)
+    for j in range(NR.shape[1] + NO.shape[1] + 2):  # (the report's loop: `plan_values`
+        nx, ny = _normal(NR, NO, k, o, j)  # writes the search's out, normal by normal)
         proj = nx * dx + ny * dy
         if any0 and den0[p, j]:
             r = np.inf if proj != 0.0 else 0.0
