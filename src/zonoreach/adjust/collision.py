@@ -767,7 +767,7 @@ class CollisionReport:
     @property
     def safe(self) -> bool:
         """True when every checked pair is proven disjoint."""
-        return bool(np.all(self.disjoint))
+        return bool(self.disjoint.all())
 
     @property
     def min_v(self) -> float:

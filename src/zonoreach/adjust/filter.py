@@ -357,6 +357,8 @@ class SafetyFilter:
         self._scale = readonly(np.where(scale > 0, scale, 1.0))  # plan_distance's scales
         inputs = self.config.inputs
         self._tail = readonly(np.tile(inputs.brake, (inputs.n_brake, 1)))  # every plan's
+        # The plan of `reset` (read-only: every episode can share it).
+        self._brake_plan = readonly(np.tile(inputs.brake, (max(inputs.n_brake, 1), 1)))
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
         # Load (or compile) the adjustment's kernels now, not in the first step (whose
@@ -495,9 +497,7 @@ class SafetyFilter:
         """
         if x0 is not None:
             as_vector(x0, "x0", self.model.n_states)
-        inputs = self.config.inputs
-        brake = readonly(np.tile(inputs.brake, (max(inputs.n_brake, 1), 1)))
-        self._verified = _Verified(plan=brake, step=-1)
+        self._verified = _Verified(plan=self._brake_plan, step=-1)
         self._step = 0
 
     @property
@@ -583,15 +583,18 @@ class SafetyFilter:
         contact = self._checker.r0_contact(xv, self._G0, table)
         P, reason = self._sanitize(plan)
         outcome: _Accepted | _Rejection = _Rejection(reason or "no plan")
+        clipped = float("nan")
         if P is not None:
+            prep = self._prepare(xv, P)
+            clipped = self._clipped(P, prep.full)
             try:
-                outcome = self._try_plan(xv, P, table, timings)
+                outcome = self._try_plan(prep, table, timings)
             except ModelRefused as exc:
                 outcome = _Rejection(f"the reach model refused the plan: {exc}")
         if isinstance(outcome, _Accepted):
-            result = self._accept(outcome, P, timings, t_start)
+            result = self._accept(outcome, P, clipped, timings, t_start)
         else:
-            result = self._backup(outcome, P, timings, t_start)
+            result = self._backup(outcome, P, clipped, timings, t_start)
         if contact is not None:
             # The theorem's precondition fails: never "verified", whatever is applied.
             why = contact if result.reason is None else f"{contact}; {result.reason}"
@@ -601,10 +604,9 @@ class SafetyFilter:
 
     # ------------------------------------------------------------------ the step
     def _try_plan(
-        self, x: FloatArray, P: FloatArray, table: ObstacleTable, timings: dict[str, float]
+        self, prep: _Prepared, table: ObstacleTable, timings: dict[str, float]
     ) -> _Accepted | _Rejection:
         """Check the planner's plan; if it fails, adjust it; re-check what will be applied."""
-        prep = self._prepare(x, P)
         t = time.perf_counter()
         tube = self._search.reach(prep.R0, prep.full)
         timings["reach"] = time.perf_counter() - t
@@ -701,7 +703,7 @@ class SafetyFilter:
 
     # ------------------------------------------------------------------ results
     def _accept(
-        self, acc: _Accepted, P: Any, timings: dict[str, float], t_start: float
+        self, acc: _Accepted, P: Any, clipped: float, timings: dict[str, float], t_start: float
     ) -> FilterResult:
         self._verified = _Verified(acc.plan, self._step, acc.tube, acc.report, next_index=1)
         timings["total"] = time.perf_counter() - t_start
@@ -720,11 +722,16 @@ class SafetyFilter:
             coverage=acc.tube.coverage,
             step=self._step,
             intervention=self._intervention(acc.plan, 0, P, pad=False),
-            clipped=self._clipped(P),
+            clipped=clipped,
         )
 
     def _backup(
-        self, rej: _Rejection, P: FloatArray | None, timings: dict[str, float], t_start: float
+        self,
+        rej: _Rejection,
+        P: FloatArray | None,
+        clipped: float,
+        timings: dict[str, float],
+        t_start: float,
     ) -> FilterResult:
         """Return the next input of the last verified plan: the tube and report it has."""
         ver = self._verified
@@ -747,7 +754,7 @@ class SafetyFilter:
             coverage=ver.tube.coverage if ver.tube is not None else None,
             step=self._step,
             intervention=float("nan") if P is None else self._intervention(ver.plan, idx, P),
-            clipped=float("nan") if P is None else self._clipped(P),
+            clipped=clipped,
             rejected_tube=rej.tube,
             rejected_report=rej.report,
             rejected_min_v=rej.min_v,
@@ -781,8 +788,14 @@ class SafetyFilter:
         n = rows.shape[0]
         return _distance(rows, P[:n], self._scale) if n else float("nan")
 
-    def _clipped(self, P: FloatArray) -> float:
-        """Return `plan_distance` of ``P`` to its projection into the input boxes."""
-        lo, hi = self.config.inputs.bounds(P.shape[0])
+    def _clipped(self, P: FloatArray, full: FloatArray) -> float:
+        """Return `plan_distance` of ``P`` to its projection into the input boxes.
+
+        ``full`` is `_prepare`'s plan: its first rows are that projection, unless a
+        lookahead cut them.
+        """
         N = P.shape[0]
+        if full.shape[0] >= N:
+            return _distance(full[:N], P, self._scale)
+        lo, hi = self.config.inputs.bounds(N)
         return _distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P, self._scale)
