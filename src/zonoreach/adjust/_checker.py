@@ -37,6 +37,8 @@ from zonoreach.adjust.collision import (
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
 
+#: `CollisionReport.method` of a pair without (0) and with (1) a gauge evaluation.
+_METHODS = np.array(["box", "gauge"])
 #: The obstacle side of no obstacle (an evaluator with none near).
 _NO_OBSTACLES = ObstacleSide(np.zeros((0, 2)), [])
 #: `_kernels.gauge_report`'s gauge arrays for no evaluated pair (normals, denominators,
@@ -159,6 +161,7 @@ class Checker:
 
     def __init__(self, dims: tuple[int, int], backend: str | None) -> None:
         self.dims = dims
+        self._ij = np.array(dims, dtype=np.intp)  # `dims` as an index array
         self.backend = backend
         self._table: ObstacleTable | None = None
         self._sides: dict[Any, tuple[Any, TubeSide]] = {}
@@ -448,7 +451,7 @@ class Checker:
             keep = np.arange(len(table.obstacles))
         i, j = self.dims
         sets = tube.sets
-        centers = np.ascontiguousarray(np.array([sets[k].center for k in sel.tolist()])[:, [i, j]])
+        centers = np.array([sets[k].center for k in sel.tolist()]).take(self._ij, axis=1)
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
@@ -468,7 +471,7 @@ class Checker:
             a.setflags(write=False)
         fixed = not sel.flags.writeable and sel.dtype == np.intp  # `checked_steps`' own
         steps = sel if fixed else frozen(sel.astype(np.intp))
-        method = np.where(has, "gauge", "box")
+        method = _METHODS.take(has.view(np.uint8))  # np.where(has, "gauge", "box")
         method.setflags(write=False)
         return CollisionReport(
             v=v,
@@ -555,14 +558,13 @@ class Checker:
         """
         if not table.obstacles:
             return None
-        dims = list(self.dims)
-        c = x[dims]
+        c = x.take(self._ij)
         plane = self._r0_plane  # G0's position rows and box radii (the filter's G0: fixed)
         if plane is None or plane[0] is not G0:
-            G = G0[dims]
+            G = G0[list(self.dims)]
             plane = self._r0_plane = (G0, G, np.abs(G).sum(axis=1))
         G, r = plane[1], plane[2]
-        near = ~((c - r > table.hi) | (table.lo > c + r)).any(axis=1)
+        near = ~_apart((c - r)[None], (c + r)[None], table.lo, table.hi)[0]
         if not near.any():
             return None
         idx = np.flatnonzero(near)

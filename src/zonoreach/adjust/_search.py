@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -69,6 +70,38 @@ class Attempt:
     iterations: int
     box: PlanBoxTube | None = None
     pulled: bool = False  # already pulled back towards the planner's plan
+
+
+class _Ranking:
+    """`Search.ranking`'s key ``(stops, distance)`` of an attempt, each part computed once
+    per attempt (memos by identity, which keep the attempts alive) and only when asked for."""
+
+    def __init__(
+        self, stops: Callable[[Attempt], bool], distance: Callable[[Attempt], float]
+    ) -> None:
+        self._parts = (stops, distance)
+        self._memo: tuple[dict[int, tuple[Attempt, Any]], ...] = ({}, {})
+
+    def _part(self, which: int, att: Attempt) -> Any:
+        memo = self._memo[which]
+        hit = memo.get(id(att))
+        if hit is not None and hit[0] is att:
+            return hit[1]
+        out = self._parts[which](att)
+        memo[id(att)] = (att, out)
+        return out
+
+    def stops(self, att: Attempt) -> bool:
+        """Return whether ``att``'s plan stops though the planner's moves."""
+        return bool(self._part(0, att))
+
+    def __call__(self, att: Attempt) -> tuple[bool, float]:
+        return self.stops(att), float(self._part(1, att))
+
+
+def _closest(safe: list[Attempt], rank: _Ranking) -> Attempt:
+    """Return ``min(safe, key=rank)`` (the only one without computing its key)."""
+    return safe[0] if len(safe) == 1 else min(safe, key=rank)
 
 
 class Search:
@@ -215,22 +248,22 @@ class Search:
         rank = self.ranking(start, target)
         chosen = safe[0]
         level = 1.0 + 0.5 * self.cfg.margin
-        if (not qp_step or invariant or rank(chosen)[0]) and not chosen.pulled:
+        if (not qp_step or invariant or rank.stops(chosen)) and not chosen.pulled:
             iterations += self._pull_into(ctx, chosen, target, level, safe)
-        chosen = min(safe, key=rank)
+        chosen = _closest(safe, rank)
         # The braking plan's side ("slow down"), which the gradient may not explore: where
         # it costs no tube (plan-invariant generators), or the robot would stop anyway.
-        if (invariant or rank(chosen)[0]) and not self.boxes(start.tube) and not self.spent(ctx):
+        if (invariant or rank.stops(chosen)) and not self.boxes(start.tube) and not self.spent(ctx):
             seed = self.braking(ctx, start)
             if seed.safe:
                 safe.append(seed)
                 iterations += self._pull_into(ctx, seed, target, level, safe)
-                chosen = min(safe, key=rank)
-        if rank(chosen)[0]:
+                chosen = _closest(safe, rank)
+        if rank.stops(chosen):
             # Every plan found stops the robot though the planner's moves: spend most of
             # the margin to find one that keeps moving (acceptance needs only v* > 1).
             iterations += self._pull_into(ctx, chosen, target, 1.0 + 0.1 * self.cfg.margin, safe)
-            chosen = min(safe, key=rank)
+            chosen = _closest(safe, rank)
         return chosen, iterations
 
     def _pull_into(
@@ -249,15 +282,15 @@ class Search:
         brake = np.clip(np.tile(self.inputs.brake, (ctx.lo.shape[0], 1)), ctx.lo, ctx.hi)
         return self.judge(ctx, start, brake, 0)
 
-    def ranking(
-        self, start: Attempt, target: FloatArray
-    ) -> Callable[[Attempt], tuple[bool, float]]:
+    def ranking(self, start: Attempt, target: FloatArray) -> _Ranking:
         """Return the sort key of safe attempts: (stops though the planner moves, distance).
 
         A plan *stops* when its first step moves the position centre by less than 1 % of
         what the planner's first step moves it (and the planner's moves it by more than
         0.1 mm): a verified plan that keeps moving is always preferred to one that stops
-        (SPEC.md §4), whatever their distances to the planner's plan.
+        (SPEC.md §4), whatever their distances to the planner's plan. The key's first
+        part is also ``key.stops(att)`` (no distance computed), and both parts are
+        computed once per attempt, only when asked for.
         """
         i, j = self.checker.dims
 
@@ -267,23 +300,18 @@ class Search:
             c = problem.C0[:2].reshape(-1) + problem._flat[0][: 2 * n] @ plan.reshape(-1)
             return math.hypot(float(c[n + i] - c[i]), float(c[n + j] - c[j]))
 
-        def first_move(att: Attempt) -> float:
-            return move(att.checked.problem, att.plan)
+        refs: list[float] = []
 
-        ref = move(start.checked.problem, target)
+        def stops(att: Attempt) -> bool:
+            if not refs:
+                refs.append(move(start.checked.problem, target))
+            ref = refs[0]
+            return ref > 1e-4 and move(att.checked.problem, att.plan) < 0.01 * ref
 
-        keys: dict[int, tuple[Attempt, tuple[bool, float]]] = {}
+        def distance(att: Attempt) -> float:
+            return _distance(att.plan, target, self._unit)
 
-        def key(att: Attempt) -> tuple[bool, float]:
-            hit = keys.get(id(att))
-            if hit is not None and hit[0] is att:
-                return hit[1]
-            stops = ref > 1e-4 and first_move(att) < 0.01 * ref
-            out = (stops, _distance(att.plan, target, self._unit))
-            keys[id(att)] = (att, out)
-            return out
-
-        return key
+        return _Ranking(stops, distance)
 
     def pull_back(
         self, ctx: Step, att: Attempt, target: FloatArray, level: float

@@ -45,8 +45,8 @@ import numpy as np
 from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
-from zonoreach.adjust._search import Attempt, ModelRefused, Step, clear, make_search
-from zonoreach.adjust.adjustment import _distance, _same
+from zonoreach.adjust._search import Attempt, ModelRefused, Step, make_search
+from zonoreach.adjust.adjustment import _clears, _distance, _lowest, _same
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -614,7 +614,8 @@ class SafetyFilter:
         t = time.perf_counter()
         checked = self._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
         v0, _ = checked.problem.evaluate(prep.full)
-        if clear(v0):
+        min_v0 = _lowest(v0)
+        if _clears(min_v0):
             # The exact check with certificates: the accepted plan's report (no re-check).
             report = self._checker.report(checked, tube, prep.sel)
             timings["check"] = time.perf_counter() - t
@@ -625,7 +626,6 @@ class SafetyFilter:
         # 2. adjust
         t = time.perf_counter()
         ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, _kernels.budget_clock())
-        min_v0 = float(v0.min())
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
         timings["adjust"] = time.perf_counter() - t
