@@ -133,17 +133,17 @@ class PlanProblem:
     ) -> PlanProblem:
         """Return the problem with its flattened Jacobians ``flat`` already computed."""
         out = object.__new__(cls)
-        for name, value in (
-            ("C0", C0),
-            ("J", J),
-            ("lo", lo),
-            ("hi", hi),
-            ("evaluator", evaluator),
-            ("dims", dims),
-            ("obstacle_index", obstacle_index),
-            ("_flat", flat),
-        ):
-            object.__setattr__(out, name, value)
+        # The fields straight into the instance dict (a frozen dataclass: no __setattr__).
+        out.__dict__.update(
+            C0=C0,
+            J=J,
+            lo=lo,
+            hi=hi,
+            evaluator=evaluator,
+            dims=dims,
+            obstacle_index=obstacle_index,
+            _flat=flat,
+        )
         return out
 
     def centers(self, plan: FloatArray) -> FloatArray:

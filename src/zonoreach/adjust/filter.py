@@ -771,7 +771,7 @@ class SafetyFilter:
         m = self.model.n_inputs
         if P.ndim != 2 or P.shape[1] != m or P.shape[0] == 0:
             return None, f"plan must have shape (N, {m}) with N >= 1, got {P.shape}"
-        if not np.all(np.isfinite(P)):
+        if not np.isfinite(P).all():
             return None, "plan contains NaN or inf"
         return P, None
 
