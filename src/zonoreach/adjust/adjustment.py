@@ -39,12 +39,15 @@ _FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArra
 
 
 _add = np.add.reduce
+# The reductions of ``ndarray.min`` and ``ndarray.all`` without their Python wrappers.
+_min = np.minimum.reduce
+_all = np.logical_and.reduce
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
     """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
     NaN never equal) without its wrapper's cost: the search compares small plans often."""
-    return a.shape == b.shape and bool((a == b).all())
+    return a.shape == b.shape and bool(_all(a == b, axis=None))
 
 
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -431,7 +434,7 @@ def adjust_plan(
 
 def _lowest(v: FloatArray) -> float:
     """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is)."""
-    return float(v.min()) if v.size else np.inf
+    return float(_min(v, axis=None)) if v.size else np.inf
 
 
 def _clears(min_v: float) -> bool:
