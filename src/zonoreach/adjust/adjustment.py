@@ -798,8 +798,16 @@ def _static_qp(
         and not scale.flags.writeable
     ):
         return last[1]  # type: ignore[no-any-return]  # the same read-only scale
-    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    key = sc.tobytes()
+    hit = _SCALES.get(id(scale))
+    if hit is not None and hit[0] is scale and not scale.flags.writeable:
+        sc, key = hit[1], hit[2]  # a filter's read-only scale, the same step after step
+    else:
+        sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+        key = sc.tobytes()
+        if isinstance(scale, np.ndarray) and not scale.flags.writeable and scale.base is None:
+            if len(_SCALES) > 32:
+                _SCALES.clear()
+            _SCALES[id(scale)] = (scale, sc, key)  # the entry keeps it alive
     if key in cache:
         cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
@@ -815,6 +823,8 @@ def _static_qp(
 
 
 _BOXES: dict[Any, Any] = {}
+#: `_static_qp`'s positive scales and their key, by the identity of a read-only scale.
+_SCALES: dict[int, tuple[Any, FloatArray, bytes]] = {}
 
 
 def _box_qp(
