@@ -39,12 +39,15 @@ _FLAT: dict[tuple[int, tuple[int, ...]], tuple[FloatArray, FloatArray, FloatArra
 
 
 _add = np.add.reduce
+# The reductions of ``ndarray.min`` and ``ndarray.all`` without their Python wrappers.
+_min = np.minimum.reduce
+_all = np.logical_and.reduce
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
     """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
     NaN never equal) without its wrapper's cost: the search compares small plans often."""
-    return a.shape == b.shape and bool((a == b).all())
+    return a.shape == b.shape and bool(_all(a == b, axis=None))
 
 
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -133,17 +136,17 @@ class PlanProblem:
     ) -> PlanProblem:
         """Return the problem with its flattened Jacobians ``flat`` already computed."""
         out = object.__new__(cls)
-        for name, value in (
-            ("C0", C0),
-            ("J", J),
-            ("lo", lo),
-            ("hi", hi),
-            ("evaluator", evaluator),
-            ("dims", dims),
-            ("obstacle_index", obstacle_index),
-            ("_flat", flat),
-        ):
-            object.__setattr__(out, name, value)
+        # The fields straight into the instance dict (a frozen dataclass: no __setattr__).
+        out.__dict__.update(
+            C0=C0,
+            J=J,
+            lo=lo,
+            hi=hi,
+            evaluator=evaluator,
+            dims=dims,
+            obstacle_index=obstacle_index,
+            _flat=flat,
+        )
         return out
 
     def centers(self, plan: FloatArray) -> FloatArray:
@@ -431,7 +434,7 @@ def adjust_plan(
 
 def _lowest(v: FloatArray) -> float:
     """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is)."""
-    return float(v.min()) if v.size else np.inf
+    return float(_min(v, axis=None)) if v.size else np.inf
 
 
 def _clears(min_v: float) -> bool:
@@ -795,8 +798,16 @@ def _static_qp(
         and not scale.flags.writeable
     ):
         return last[1]  # type: ignore[no-any-return]  # the same read-only scale
-    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    key = sc.tobytes()
+    hit = _SCALES.get(id(scale))
+    if hit is not None and hit[0] is scale and not scale.flags.writeable:
+        sc, key = hit[1], hit[2]  # a filter's read-only scale, the same step after step
+    else:
+        sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+        key = sc.tobytes()
+        if isinstance(scale, np.ndarray) and not scale.flags.writeable and scale.base is None:
+            if len(_SCALES) > 32:
+                _SCALES.clear()
+            _SCALES[id(scale)] = (scale, sc, key)  # the entry keeps it alive
     if key in cache:
         cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
@@ -812,6 +823,8 @@ def _static_qp(
 
 
 _BOXES: dict[Any, Any] = {}
+#: `_static_qp`'s positive scales and their key, by the identity of a read-only scale.
+_SCALES: dict[int, tuple[Any, FloatArray, bytes]] = {}
 
 
 def _box_qp(
