@@ -156,11 +156,12 @@ class TubeCoverage:
     @property
     def covered(self) -> bool:
         """True when every step is near the data and every nominal input inside its range."""
-        if np.any(self.input_excess > 0.0):
+        # (the array methods: np.any/np.all's Python wrappers cost more than the test)
+        if (self.input_excess > 0.0).any():
             return False
         if self.radius.size:
-            return bool(np.all(self.radius <= self.tolerance))
-        return bool(np.all(self.excess <= self.tolerance))
+            return bool((self.radius <= self.tolerance).all())
+        return bool((self.excess <= self.tolerance).all())
 
     @property
     def max_excess(self) -> float:
