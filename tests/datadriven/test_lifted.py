@@ -294,17 +294,18 @@ def test_local_covering_radius_bounds_the_sup(d: int, T: int, cells: int, seed: 
 
 
 def test_model_covering_bound_local_and_global(unicycle: Any) -> None:
-    robot, data, model = unicycle
+    robot, data, base = unicycle
     lo = np.array([0.9, 0.2, 0.2, -0.1])
     hi = lo + 0.03
+    model = dataclasses.replace(base, regressor_scale=np.array([0.25, 1.0, 2.0, 1.0]))
     lam = _metric(model)
-    assert np.any(lam != 1.0)  # the fitted metric is not the identity here
+    assert np.any(lam != 1.0)
     scaled = local_covering_radius(model.samples * lam[:, None], lo * lam, hi * lam)
     assert model.covering_bound(lo, hi) == scaled
     plain = dataclasses.replace(model, regressor_scale=None)
     assert plain.covering_bound(lo, hi) == local_covering_radius(model.samples, lo, hi)
     glob = _fit(data, model.W, local_delta=False)
-    assert glob.covering_bound(lo, hi) == glob.delta == model.delta
+    assert glob.covering_bound(lo, hi) == glob.delta == base.delta
 
 
 # ---------------------------------------------------------------------- jacobians

@@ -103,6 +103,7 @@ def models(unicycle_data: Any) -> dict[str, tuple[Robot, LiftedReach]]:
     sim = {"features": UNICYCLE_FEATURES, "invariant_dims": (0, 1), "unit_dims": (2, 3)}
     out = {
         "unicycle": LiftedReach.fit(data, W, **sim),
+        "fitted-metric": LiftedReach.fit(data, W, **sim, regressor_scale="auto"),
         "bicycle": LiftedReach.fit(
             bike_data,
             Zonotope.box(*bike.noise_box),
@@ -180,13 +181,14 @@ def _random_case(
         "global-residual",
         "local-margin",
         "state-products",
+        "fitted-metric",
         "anisotropic",
         "bicycle-anisotropic",
     ],
 )
 def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> None:
     robot, model = models[name]
-    if name in ("unicycle", "anisotropic", "bicycle-anisotropic"):
+    if name in ("fitted-metric", "anisotropic", "bicycle-anisotropic"):
         assert model._scale is not None  # a metric other than the identity
         tree = np.asarray(model._tree.data)
         np.testing.assert_array_equal(tree, (model.samples * model.regressor_scale[:, None]).T)

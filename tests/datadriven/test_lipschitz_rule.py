@@ -114,21 +114,31 @@ def test_sound_lipschitz_keeps_the_chord_estimate_for_a_hidden_jump() -> None:
     assert L2[0] == chord[0] and L2[1] == pytest.approx(LOWER_BOUND_FACTOR * lower[1])
 
 
+@pytest.mark.parametrize("metric", ["identity", "auto"])
 @pytest.mark.parametrize(
     "name", ["lag-unicycle", "lag-bicycle", "correlated-unicycle", "saturated-unicycle"]
 )
-def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(name: str) -> None:
+def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(
+    name: str, metric: str
+) -> None:
     """R_1 from a point at 800 fresh transitions of the robot (the data's distribution,
     another seed) holds ``f(x, u) + w`` for every vertex w of W: the bound on the model
     error holds pointwise, not only on average over the noise. With the chord estimate
     alone, lag-unicycle's R_1 missed 48 of these 25 600 successors. The models use the
-    regressor metric the fit chose (`choose_regressor_scale`; not the identity on these
-    robots)."""
+    regressor metric `choose_regressor_scale` chose (``"auto"``; not the identity on these
+    robots) or the default identity.
+
+    Only one data set per robot: `benchmarks/corner_seeds.py` sweeps ten, and lag-bicycle
+    misses on half of them (CHANGELOG, known issue)."""
     box = FAMILY[name]()
     model = LiftedReach.fit(
-        box.collect(600, rng=0), box.W, features=box.features, invariant_dims=(0, 1)
+        box.collect(600, rng=0),
+        box.W,
+        features=box.features,
+        invariant_dims=(0, 1),
+        regressor_scale=metric,
     )
-    assert np.any(model.regressor_scale != 1.0)
+    assert np.any(model.regressor_scale != 1.0) == (metric == "auto")
     fresh = box.collect(800, rng=7)
     signs = np.array(list(itertools.product([-1.0, 1.0], repeat=box.W.n_generators)))
     corners = box.W.center + signs @ box.W.generators.T

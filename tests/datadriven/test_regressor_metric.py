@@ -65,7 +65,9 @@ def test_the_chosen_metric_never_loosens_the_held_out_score() -> None:
     not_identity = 0
     for name in sorted(FAMILY):
         box, data, a = _regression(name)
-        model = LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1))
+        model = LiftedReach.fit(
+            data, box.W, features=box.features, invariant_dims=(0, 1), regressor_scale="auto"
+        )
         lam = np.asarray(model.regressor_scale)
 
         def score(scale: np.ndarray) -> tuple[float, np.ndarray]:
@@ -127,7 +129,9 @@ def test_tubes_in_the_fitted_metric_hold_every_rollout(name: str) -> None:
     every rollout of the true system (exact containment decisions)."""
     box = FAMILY[name]()
     data = box.collect(600, rng=0)
-    model = LiftedReach.fit(data, box.W, features=box.features, invariant_dims=(0, 1))
+    model = LiftedReach.fit(
+        data, box.W, features=box.features, invariant_dims=(0, 1), regressor_scale="auto"
+    )
     assert np.any(model.regressor_scale != 1.0)
     assert "regressor_scale=(" in repr(model)
     rng = np.random.default_rng(8)
@@ -153,11 +157,11 @@ def test_regressor_scale_is_validated() -> None:
         with pytest.raises(ValueError, match="regressor_scale"):
             LiftedReach.fit(data, box.W, **kw, regressor_scale=bad)
     with pytest.raises(TypeError, match="regressor_scale"):
-        LiftedReach.fit(data, box.W, **kw, regressor_scale="identity")
+        LiftedReach.fit(data, box.W, **kw, regressor_scale="isotropic")
     given = LiftedReach.fit(data, box.W, **kw, regressor_scale=[1.0, 2.0, 3.0, 4.0])
     np.testing.assert_array_equal(given.regressor_scale, [1.0, 2.0, 3.0, 4.0])
     # A user's L (per unit of ||dz||_2) keeps the identity under "auto".
-    user = LiftedReach.fit(data, box.W, **kw, L=np.full(4, 0.01))
+    user = LiftedReach.fit(data, box.W, **kw, L=np.full(4, 0.01), regressor_scale="auto")
     np.testing.assert_array_equal(user.regressor_scale, np.ones(4))
     assert "regressor_scale" not in repr(user)
     with pytest.raises(ValueError, match="regressor_scale"):
@@ -179,8 +183,8 @@ def test_the_chosen_metric_keeps_the_input_corners_covered(samples: int) -> None
     data = collect_data(robot, samples, rng=0)
     W = Zonotope.box(*robot.noise_box)
     kw = {"features": UNICYCLE_FEATURES, "invariant_dims": (0, 1), "unit_dims": (2, 3)}
-    auto = LiftedReach.fit(data, W, **kw)
-    plain = LiftedReach.fit(data, W, **kw, regressor_scale=np.ones(4))
+    auto = LiftedReach.fit(data, W, **kw, regressor_scale="auto")
+    plain = LiftedReach.fit(data, W, **kw)  # the default: the identity
     rng = np.random.default_rng(0)
     psi = rng.uniform(-np.pi, np.pi, 300)
     queries = np.array(

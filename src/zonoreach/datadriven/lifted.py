@@ -62,8 +62,9 @@ Regressor metric
 ----------------
 Every regressor distance of the bound (``L``, the covering radii, the residual bounds'
 neighbours, the local hull, coverage) is ``||Lambda (z - z')||_2`` with the diagonal
-``Lambda = diag(regressor_scale)`` chosen at fit time
-(`zonoreach.datadriven.fitting.choose_regressor_scale`): the samples are stored scaled
+``Lambda = diag(regressor_scale)``: the identity by default, given, or chosen at fit
+time (``regressor_scale="auto"``, `zonoreach.datadriven.fitting.choose_regressor_scale`,
+opt-in: the docs' guarantee page says why): the samples are stored scaled
 in the k-d tree and the covering search, and each step's regressor box is scaled by
 ``Lambda`` before the covering search and the local hull (in the NumPy engine and in
 the compiled kernel alike). The features and the tube's sets are in the unscaled ``z``.
@@ -1551,7 +1552,7 @@ class LiftedReach(_FittedBound):
         local_delta: bool = True,
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
-        regressor_scale: Any = "auto",
+        regressor_scale: Any = "identity",
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -1610,14 +1611,18 @@ class LiftedReach(_FittedBound):
             Cell budget of the local covering bound.
         min_dist : float, optional
             Passed to `lipschitz_constants`.
-        regressor_scale : "auto" or array_like, shape (d,), default "auto"
+        regressor_scale : "identity", "auto" or array_like, shape (d,), default "identity"
             ``Lambda``, the diagonal of the regressor metric: every distance in regressor
             space that the bound uses (``L``, the covering radii, the residual bounds'
-            neighbours, coverage) is ``||Lambda (z - z')||_2``. ``"auto"``: chosen from
-            the data (`zonoreach.datadriven.fitting.choose_regressor_scale`; the
-            identity with a user-supplied ``L`` or ``delta``, or ``lipschitz="paper"``).
-            An array: positive finite scales, one per regressor (``L``, ``delta`` and
-            ``min_dist``, if given, are then in the scaled metric).
+            neighbours, coverage) is ``||Lambda (z - z')||_2``. ``"identity"``: the
+            plain 2-norm. ``"auto"`` (opt-in): chosen from the data
+            (`zonoreach.datadriven.fitting.choose_regressor_scale`; the identity with a
+            user-supplied ``L`` or ``delta``, or ``lipschitz="paper"``): tighter tubes on
+            robots whose residual slopes differ by coordinate, but a slower filter step
+            (the covering scan prunes less) and, on some robots, covering radii close to
+            the tolerance that leave the filter's adjusted plans uncovered (docs'
+            guarantee page). An array: positive finite scales, one per regressor (``L``,
+            ``delta`` and ``min_dist``, if given, are then in the scaled metric).
 
         Returns
         -------
@@ -1688,7 +1693,9 @@ class LiftedReach(_FittedBound):
         znames = [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
         names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
         auto = isinstance(regressor_scale, str) and regressor_scale == "auto"
-        if not auto:
+        if isinstance(regressor_scale, str) and regressor_scale == "identity":
+            scale = np.ones(d)
+        elif not auto:
             scale = _check_scale(regressor_scale, d)
         elif L is not None or delta is not None or lipschitz != "sound":
             scale = np.ones(d)  # a user's L or delta is per unit of ||dz||_2
