@@ -165,18 +165,26 @@ def lipschitz_constants(
     md = NN_FRACTION * _median_nn_distance(Zm)
     est = _lipschitz_blocked(Zm, Rm, nb, md, eta)
     if eta is not None:
-        positive = est.L > 0
-        if np.any(positive & (eta > 0)):
-            md_noise = float(np.max(2.0 * eta[positive] / (NOISE_SHARE * est.L[positive])))
-            if md_noise > md:
-                try:
-                    est = _lipschitz_blocked(Zm, Rm, nb, md_noise, eta)
-                except ValueError:
-                    # A near-exact fit makes the pilot L tiny and md_noise larger than the
-                    # data: no pair is left. Keep the pilot estimate, which the noise can
-                    # only have inflated (conservative).
-                    pass
+        md_noise = _noise_min_dist(est.L, eta)
+        if md_noise is not None and md_noise > md:
+            try:
+                est = _lipschitz_blocked(Zm, Rm, nb, md_noise, eta)
+            except ValueError:
+                # A near-exact fit makes the pilot L tiny and md_noise larger than the
+                # data: no pair is left. Keep the pilot estimate, which the noise can
+                # only have inflated (conservative).
+                pass
     return est
+
+
+def _noise_min_dist(L: FloatArray, eta: FloatArray) -> float | None:
+    """The noise's ``min_dist`` of `lipschitz_constants`' default rule, from the pilot
+    ``L`` (n,) and the noise bounds ``eta`` (n,): ``max_i 2 eta_i / (NOISE_SHARE L_i)``
+    over the rows with ``L_i > 0``; None when no such row has noise."""
+    positive = L > 0
+    if not np.any(positive & (eta > 0)):
+        return None
+    return float(np.max(2.0 * eta[positive] / (NOISE_SHARE * L[positive])))
 
 
 def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> LipschitzEstimate:

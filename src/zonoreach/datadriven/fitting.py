@@ -73,12 +73,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_vector, readonly
 from zonoreach.datadriven.estimates import (
     NN_FRACTION,
-    NOISE_SHARE,
+    _noise_min_dist,
     covering_radius,
     lipschitz_constants,
     lipschitz_lower_bounds,
@@ -478,12 +479,25 @@ def sound_lipschitz(
     chord = _lipschitz(Z, E, min_dist, _noise_halfwidth(W))
     noise = W.interval()
     lower = np.asarray(lipschitz_lower_bounds(Z, E, noise.hi - noise.lo).L, dtype=float)
-    if rules is None:
-        raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
-    else:
-        raised = np.array([r == "lower" for r in rules], dtype=bool)
-    L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
+    raised = None if rules is None else np.array([r == "lower" for r in rules], dtype=bool)
+    L, raised = _raise_to_lower(chord, lower, raised)
     return L, tuple("lower" if r else "chord" for r in raised.tolist())
+
+
+def _raise_to_lower(
+    chord: FloatArray, lower: FloatArray, raised: NDArray[np.bool_] | None = None
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Return `sound_lipschitz`'s L (n,) from the chord estimate and the noise-net lower
+    bound, and which coordinates the lower bound set (``raised``: given, else decided by
+    the rule: ``LOWER_BOUND_FACTOR * lower > chord`` unless ``lower > JUMP_RATIO * chord``)."""
+    if raised is None:
+        raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
+    return np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord), raised
+
+
+def _even(count: int, cap: int) -> NDArray[np.intp]:
+    """Indices of an even subsample of ``range(count)``: at most ``cap``, all if fewer."""
+    return np.linspace(0, count - 1, min(cap, count)).round().astype(np.intp)
 
 
 def _halves(
@@ -505,12 +519,9 @@ def _halves(
         Et = Yt - Mt @ Pt
         e = Y[:, test] - Mt @ Phi[:, test]
         Zt, Zq = Z[:, train], Z[:, test]
-        if cap is not None and train.size > cap:
-            keep = np.linspace(0, train.size - 1, cap).round().astype(np.intp)
-            Zt, Et = Zt[:, keep], Et[:, keep]
-        if cap is not None and test.size > cap:
-            keep = np.linspace(0, test.size - 1, cap).round().astype(np.intp)
-            Zq, e = Zq[:, keep], e[:, keep]
+        if cap is not None:
+            keep, ask = _even(train.size, cap), _even(test.size, cap)
+            Zt, Et, Zq, e = Zt[:, keep], Et[:, keep], Zq[:, ask], e[:, ask]
         out.append((Zt, Et, Zq, e))
     return out
 
@@ -546,6 +557,12 @@ def _score_halves(
         short = np.maximum(short, np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1))
         wide = 2.0 * Lt[:, None] * (rho + reach)[None, :]  # the box's radius bound
         widths.append((b_hi[:, nn] - b_lo[:, nn] + (w_hi - w_lo) + wide).mean(axis=1))
+    return _log_volume(widths, short)
+
+
+def _log_volume(widths: list[FloatArray], short: FloatArray) -> tuple[float, FloatArray]:
+    """`held_out_score` from the halves' mean bound widths (n,) and the shortfall (n,):
+    ``sum_k log(mean width_k + 2 HELD_OUT_FACTOR short_k)`` (``inf`` with no half)."""
     if not widths:
         return math.inf, short
     size = np.mean(widths, axis=0) + 2.0 * HELD_OUT_FACTOR * short
@@ -609,18 +626,13 @@ class _PairScorer:
                 near = np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)
                 md = NN_FRACTION * float(np.median(near))
             L = chord(md)
-            if L is not None:
-                up = L > 0
-                if np.any(up & (self.hw > 0)):
-                    md_noise = float(np.max(2.0 * self.hw[up] / (NOISE_SHARE * L[up])))
-                    if md_noise > md:
-                        final = chord(md_noise)
-                        L = L if final is None else final
+            md_noise = None if L is None else _noise_min_dist(L, self.hw)
+            if md_noise is not None and md_noise > md:
+                final = chord(md_noise)
+                L = L if final is None else final
         if L is None or not pos.any():
             return None
-        lower = (self.AE_net * inv).reshape(n, -1).max(axis=1)
-        raised = (LOWER_BOUND_FACTOR * lower > L) & (lower <= JUMP_RATIO * L)
-        L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, L), L)
+        L = _raise_to_lower(L, (self.AE_net * inv).reshape(n, -1).max(axis=1))[0]
         # `residual_bounds` over the k nearest samples (the sample itself included).
         Et, k = self.Et, self.k
         own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
@@ -666,7 +678,7 @@ class _CornerCoverage:
         self.splits = _split(groups, T)
         self.C: FloatArray | None = None
         if 0 < inputs <= 4:
-            base = Z[:, np.linspace(0, T - 1, min(SCALE_CORNERS, T)).round().astype(np.intp)]
+            base = Z[:, _even(T, SCALE_CORNERS)]
             lo, hi = Z[d - inputs :].min(axis=1), Z[d - inputs :].max(axis=1)
             queries = []
             for corner in range(2**inputs):
@@ -711,10 +723,7 @@ def _fast_score(
             continue
         widths.append(out[0])
         short = np.maximum(short, out[1])
-    if not widths:
-        return math.inf, short
-    size = np.mean(widths, axis=0) + 2.0 * HELD_OUT_FACTOR * short
-    return float(np.sum(np.log(np.maximum(size, 1e-300)))), short
+    return _log_volume(widths, short)
 
 
 def held_out_score(
