@@ -649,15 +649,14 @@ class _PairScorer:
         dq = np.sqrt(np.einsum("k,kab->ab", lam2, self.Q2))  # (Tq, T)
         nn = np.argmin(dq, axis=1)
         rho = dq[np.arange(dq.shape[0]), nn]
-        slack2 = L[:, None] * (rho + reach)[None, :]
-        wide_lo = b_lo[:, nn] + self.w_lo - slack2
-        wide_hi = b_hi[:, nn] + self.w_hi + slack2
         slack2 = L[:, None] * rho[None, :]
         lo = b_lo[:, nn] + self.w_lo - slack2
         hi = b_hi[:, nn] + self.w_hi + slack2
         e = self.e
         short = np.maximum(np.maximum(lo - e, e - hi), 0.0).max(axis=1)
-        return (wide_hi - wide_lo).mean(axis=1), short
+        wide = 2.0 * L[:, None] * (rho + reach)[None, :]  # as `_score_halves`
+        width = b_hi[:, nn] - b_lo[:, nn] + (self.w_hi - self.w_lo) + wide
+        return width.mean(axis=1), short
 
 
 class _CornerCoverage:
