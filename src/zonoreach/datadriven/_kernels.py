@@ -481,9 +481,13 @@ def _enclose(
     rem: np.ndarray,
     A: np.ndarray,
     support: np.ndarray,
+    work: np.ndarray,
+    pair_rows: np.ndarray,
+    pair_sums: np.ndarray,
 ) -> None:
     """`_FeaturePlan.enclose`: write the centre ``phi0`` (p,), generators ``Gphi`` (p, q)
-    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q) are work space.
+    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q), ``work`` (5,
+    >= q + 1), ``pair_rows`` (>= len(multi), 2) and ``pair_sums`` are work space.
 
     The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
     `_pair_abs_sum` does it in O(q log q), a square's is ``2 (sum |a|)^2``, and the sum
@@ -491,9 +495,6 @@ def _enclose(
     the reference's and not below it.
     """
     p, q = deg.shape[0], Gz.shape[1]
-    work = np.empty((5, q + 1))
-    pair_rows = np.empty((multi.shape[0], 2), dtype=np.int64)
-    pair_sums = np.empty(multi.shape[0])
     n_pairs = 0
     for k in range(p):
         phi0[k] = 1.0
@@ -979,6 +980,9 @@ def reach_steps(
     phi0 = np.empty(p)
     Gphi_buf = np.empty(p * q_max)
     rem = np.empty(n_multi)
+    pair_work = np.empty((5, q_max + 1))
+    pair_rows = np.empty((n_multi, 2), dtype=np.int64)
+    pair_sums = np.empty(n_multi)
     f_work = np.empty(max(q_max, 4 * d, 2 * n + (n + 1) * (cols_max + n)))
     i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
@@ -1080,7 +1084,22 @@ def reach_steps(
             lo[k] *= scale[k]
             hi[k] *= scale[k]
         Gphi = Gphi_buf[: p * q].reshape(p, q)
-        _enclose(z0, Gz, s_z, deg, fac, multi, phi0, Gphi, rem, f_work, i_work)
+        _enclose(
+            z0,
+            Gz,
+            s_z,
+            deg,
+            fac,
+            multi,
+            phi0,
+            Gphi,
+            rem,
+            f_work,
+            i_work,
+            pair_work,
+            pair_rows,
+            pair_sums,
+        )
         cov = _covering(lo, hi, max_cells, points, f_work, i_work, key)
         if not math.isfinite(cov):
             return j
