@@ -142,7 +142,8 @@ def run_closed_loop(model, robot_step, x0, obstacles, planner, steps, rng, **kw)
         np.testing.assert_array_equal(r.plan, plan_v)
         if r.plan_index < len(plan_v):
             np.testing.assert_array_equal(r.u, plan_v[r.plan_index])
-            assert r.plan_index == t - r.verified_step
+            # (the braking plan of `reset`, step -1, is applied from step 0)
+            assert r.plan_index == t - max(r.verified_step, 0)
         else:
             np.testing.assert_array_equal(r.u, f.brake_input)
         if report is not None:

@@ -72,7 +72,7 @@ def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(monkeypatch):
     east = np.array([1.0, 0.0, 0.0, 0.0])
     near, far = tube.sets[1].support(east), max(Z.support(east) for Z in tube.sets)
     side = max(Z.support(np.array([0.0, 1.0, 0.0, 0.0])) for Z in tube.sets) + 0.4
-    box = Zonotope.box([near + 0.6 * (far - near) + 0.1, 0.05], [0.1, 0.15])
+    box = Zonotope.box([near + 0.6 * (far - near) + 0.1, 0.1], [0.1, 0.15])
     aside = [Zonotope.box([0.2 + 0.3 * i, (-1) ** i * side], [0.1, 0.1]) for i in range(4)]
     judged, starts = [], []
     judge, adjust = _search.Search.judge, _search.Search.adjust

@@ -49,8 +49,12 @@ def _close(a: np.ndarray, b: np.ndarray, what: str, scale: Any = None) -> None:
 def _assert_same(fast: Any, ref: Any) -> None:
     assert len(fast.sets) == len(ref.sets)
     for k, (A, B) in enumerate(zip(fast.sets, ref.sets, strict=True)):
-        _close(A.center, B.center, f"center {k}")
-        _close(A.generators, B.generators, f"generators {k}")
+        # Centre and generators are sums of terms as large as the set (products of
+        # features at the centre, beside the radius terms): rounding relative to the
+        # set's extent per coordinate, its radius where that exceeds the entry.
+        extent = np.abs(B.generators).sum(axis=1)
+        _close(A.center, B.center, f"center {k}", extent)
+        _close(A.generators, B.generators, f"generators {k}", extent[:, None])
     _close(fast.centers, ref.centers, "centers")
     # A Jacobian entry is a sum over the chain rule: relative to its matrix's largest entry
     # (on sets that blow up, an entry of 0.2 beside entries of 1e52 carries their rounding).
@@ -196,8 +200,9 @@ def test_compiled_reach_equals_numpy_on_random_cases(models: Any, name: str) -> 
     rng = np.random.default_rng(sum(map(ord, name)))
     compared = 0
     # The generic defaults (positions among the regressors) leave the data within a few
-    # steps and their 50-step sets grow to 1e90, where rounding is all that is compared.
-    longest = 12 if name == "defaults" else 50
+    # steps and their 50-step sets grow to 1e90, where rounding is all that is compared;
+    # the unnormalised state products grow to 1e4 by step 40 (rounding then 1e-12 of it).
+    longest = 12 if name in ("defaults", "state-products") else 50
     for i in range(30):
         R0, plan = _random_case(robot, rng, longest if i % 10 == 0 else 12)
         compared += _compare(fast, ref, R0, plan)

@@ -11,6 +11,7 @@ sets to the true successors of fresh transitions with the noise at every corner 
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 import pytest
@@ -21,7 +22,12 @@ from tests.datadriven.blackboxes import FAMILY, contains_points
 from tests.datadriven.strategies import Samples, residual_samples
 from zonoreach.datadriven import LiftedReach
 from zonoreach.datadriven.estimates import lipschitz_constants, lipschitz_lower_bounds
-from zonoreach.datadriven.fitting import JUMP_RATIO, LOWER_BOUND_FACTOR, sound_lipschitz
+from zonoreach.datadriven.fitting import (
+    FINITE_SAMPLE_FACTOR,
+    JUMP_RATIO,
+    LOWER_BOUND_FACTOR,
+    sound_lipschitz,
+)
 from zonoreach.datadriven.lifted import feature_matrix
 from zonoreach.sets import Zonotope
 
@@ -112,6 +118,10 @@ def test_sound_lipschitz_keeps_the_chord_estimate_for_a_hidden_jump() -> None:
     L2, rules2 = sound_lipschitz(Z, E, W, rules=("chord", "lower"))
     assert rules2 == ("chord", "lower")
     assert L2[0] == chord[0] and L2[1] == pytest.approx(LOWER_BOUND_FACTOR * lower[1])
+    # LiftedReach's finite-sample rule multiplies the whole estimate, rules unchanged.
+    L3, rules3 = sound_lipschitz(Z, E, W, factor=FINITE_SAMPLE_FACTOR)
+    assert rules3 == rules
+    np.testing.assert_allclose(L3, FINITE_SAMPLE_FACTOR * L)
 
 
 @pytest.mark.parametrize("metric", ["identity", "auto"])
@@ -128,8 +138,8 @@ def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(
     regressor metric `choose_regressor_scale` chose (``"auto"``; not the identity on these
     robots) or the default identity.
 
-    Only one data set per robot: `benchmarks/corner_seeds.py` sweeps ten, and lag-bicycle
-    misses on half of them (CHANGELOG, known issue)."""
+    One data set per robot here; `test_one_step_sets_hold_on_the_data_sets_that_missed`
+    adds two, and `benchmarks/corner_seeds.py` sweeps ten."""
     box = FAMILY[name]()
     model = LiftedReach.fit(
         box.collect(600, rng=0),
@@ -139,7 +149,24 @@ def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(
         regressor_scale=metric,
     )
     assert np.any(model.regressor_scale != 1.0) == (metric == "auto")
-    fresh = box.collect(800, rng=7)
+    _assert_corners_inside(model, box, box.collect(800, rng=7))
+
+
+@pytest.mark.parametrize("seed", [6, 8])
+def test_one_step_sets_hold_on_the_data_sets_that_missed(seed: int) -> None:
+    """lag-bicycle's data sets 6 and 8 of `benchmarks/corner_seeds.py`: without
+    `FINITE_SAMPLE_FACTOR` their R_1 missed 76 and 44 corner successors of 9600 (x1.5: 0
+    and 8), at queries about 0.3 from the nearest sample, near the edges of the data."""
+    box = FAMILY["lag-bicycle"]()
+    model = LiftedReach.fit(
+        box.collect(600, rng=seed), box.W, features=box.features, invariant_dims=(0, 1)
+    )
+    _assert_corners_inside(model, box, box.collect(300, rng=100 + seed))
+
+
+def _assert_corners_inside(model: LiftedReach, box: Any, fresh: Any) -> None:
+    """Every covered R_1 from a point of ``fresh`` holds ``f(x, u) + w`` at every vertex
+    w of W; every step is covered."""
     signs = np.array(list(itertools.product([-1.0, 1.0], repeat=box.W.n_generators)))
     corners = box.W.center + signs @ box.W.generators.T
     for j in range(fresh.n_samples):

@@ -147,14 +147,16 @@ def test_held_out_check_audits_the_local_bound() -> None:
     W = Zonotope.box([0.0], [1e-3])
     Xp = X + 0.1 * X * U + hidden + rng.uniform(-1e-3, 1e-3, (1, T))
     data = Dataset(X, Xp, U, trajectory_ids=np.arange(T) * 4 // T)
+    # The user states L of the part the features miss (none but the bit: L = 0.01 holds
+    # it); the estimated L (times FINITE_SAMPLE_FACTOR) would already cover the bit.
     model = LiftedReach.fit(
-        data, W, features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=()
+        data, W, features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=(), L=[0.01]
     )
     assert model.local_margin[0] > 0.02  # the bit's spread shows up on held-out data
     Phi = np.stack([np.ones(T), X[0], U[0], X[0] * U[0]])
     lam = np.asarray(model.regressor_scale)  # the fit's regressor metric
     _, _, local_short = held_out_check(
-        Phi, Xp, np.concatenate([X, U]) * lam[:, None], W, lipschitz="sound", L=None,
+        Phi, Xp, np.concatenate([X, U]) * lam[:, None], W, lipschitz="sound", L=np.array([0.01]),
         min_dist=None, groups=data.trajectory_ids,
     )  # fmt: skip
     np.testing.assert_allclose(model.local_margin, 2.0 * local_short)

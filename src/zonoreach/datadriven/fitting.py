@@ -37,7 +37,12 @@ noise), raised to `LOWER_BOUND_FACTOR` times the noise-net chord maxima of
 ``r_k`` is below them, and unlike long chords they see a residual that is steeper at
 short range. Where they exceed the chord estimate more than `JUMP_RATIO` times, the
 residual jumps at short range (a hidden state) and the chord estimate stays; the
-held-out margin carries the jumps.
+held-out margin carries the jumps. `zonoreach.datadriven.LiftedReach` multiplies the
+result by `FINITE_SAMPLE_FACTOR`: both are maxima over finitely many chords, and they
+under-estimate most where the data are sparsest, which is where the residual of a fitted
+model is steepest (the edges of the data); the held-out rule below cannot see it there,
+because it sees a residual only through one noise draw, which rarely sits at a corner
+of W.
 
 Finite data (`held_out_check`)
 ------------------------------
@@ -88,6 +93,7 @@ from zonoreach.sets import Zonotope
 
 __all__ = [
     "HELD_OUT_FACTOR",
+    "FINITE_SAMPLE_FACTOR",
     "JUMP_RATIO",
     "LOWER_BOUND_FACTOR",
     "MIN_SAMPLES_PER_PARAMETER",
@@ -113,6 +119,20 @@ LOWER_BOUND_FACTOR = 1.15
 #: Lipschitz residual's (a hidden state, noise beyond W): the chord estimate is kept and
 #: the held-out margin carries the rest.
 JUMP_RATIO = 3.5
+#: Both estimates are maxima over the chords of finitely many samples, so they can only
+#: under-estimate: few chords lie along the steepest direction, and fewest where the data
+#: are sparse, at the edges of the data, where a fitted residual is steepest. Where the
+#: residual is the small remainder of a rich feature fit, its change between nearby
+#: samples is of the order of the noise, and the estimate falls far short:
+#: `zonoreach.datadriven.LiftedReach` multiplies its L by this factor (the documented
+#: finite-sample rule, module doc). Measured on the family (600 samples, LiftedReach with
+#: the robot's features): the estimate is 0.35 to 1.0 of the constant of 3000 noise-free
+#: transitions, and x1.5 still lets 1 of 10 data sets of lag-bicycle miss a corner of W in
+#: a one-step set (benchmarks/corner_seeds.py); x2 misses none. The affine residual of
+#: `zonoreach.datadriven.LipschitzReach` changes by far more than the noise between
+#: samples; its estimate is 0.98 to 1.16 of that constant on three family robots (and
+#: above it where the noise dominates), so it keeps the factor 1.
+FINITE_SAMPLE_FACTOR = 2.0
 #: Transitions needed per fitted coefficient of one state coordinate.
 MIN_SAMPLES_PER_PARAMETER = 10
 #: The held-out shortfall is multiplied by this before it inflates the Lipschitz box.
@@ -456,9 +476,11 @@ def sound_lipschitz(
     W: Zonotope,
     min_dist: float | None = None,
     rules: Sequence[str] | None = None,
+    factor: float = 1.0,
 ) -> tuple[FloatArray, tuple[str, ...]]:
     """Return the Lipschitz estimate (n,) of the residuals ``E`` of the sound form, and
-    the rule that set each coordinate (module doc).
+    the rule that set each coordinate (module doc), times ``factor`` (the finite-sample
+    rule: `FINITE_SAMPLE_FACTOR` for `zonoreach.datadriven.LiftedReach`).
 
     Per state coordinate k, with ``chord_k`` of `lipschitz_constants` (pairs far enough
     apart for the noise) and ``lower_k`` of `lipschitz_lower_bounds` (every chord net of
@@ -480,19 +502,24 @@ def sound_lipschitz(
     noise = W.interval()
     lower = np.asarray(lipschitz_lower_bounds(Z, E, noise.hi - noise.lo).L, dtype=float)
     raised = None if rules is None else np.array([r == "lower" for r in rules], dtype=bool)
-    L, raised = _raise_to_lower(chord, lower, raised)
+    L, raised = _raise_to_lower(chord, lower, raised, factor)
     return L, tuple("lower" if r else "chord" for r in raised.tolist())
 
 
 def _raise_to_lower(
-    chord: FloatArray, lower: FloatArray, raised: NDArray[np.bool_] | None = None
+    chord: FloatArray,
+    lower: FloatArray,
+    raised: NDArray[np.bool_] | None = None,
+    factor: float = 1.0,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Return `sound_lipschitz`'s L (n,) from the chord estimate and the noise-net lower
     bound, and which coordinates the lower bound set (``raised``: given, else decided by
-    the rule: ``LOWER_BOUND_FACTOR * lower > chord`` unless ``lower > JUMP_RATIO * chord``)."""
+    the rule: ``LOWER_BOUND_FACTOR * lower > chord`` unless ``lower > JUMP_RATIO * chord``),
+    times ``factor``."""
     if raised is None:
         raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
-    return np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord), raised
+    L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
+    return factor * L, raised
 
 
 def _even(count: int, cap: int) -> NDArray[np.intp]:
@@ -545,7 +572,7 @@ def _score_halves(
     for Zt, Et, Zq, e in halves:
         Zs = Zt * lam
         try:
-            Lt = sound_lipschitz(Zs, Et, W, min_dist)[0]
+            Lt = sound_lipschitz(Zs, Et, W, min_dist, factor=FINITE_SAMPLE_FACTOR)[0]
         except ValueError:
             continue  # too few distinct samples in the half, as `held_out_check`
         b_lo, b_hi = residual_bounds(Et, Zs, W, Lt)
@@ -632,7 +659,8 @@ class _PairScorer:
                 L = L if final is None else final
         if L is None or not pos.any():
             return None
-        L = _raise_to_lower(L, (self.AE_net * inv).reshape(n, -1).max(axis=1))[0]
+        lower = (self.AE_net * inv).reshape(n, -1).max(axis=1)
+        L = _raise_to_lower(L, lower, factor=FINITE_SAMPLE_FACTOR)[0]
         # `residual_bounds` over the k nearest samples (the sample itself included).
         Et, k = self.Et, self.k
         own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
@@ -884,6 +912,7 @@ def held_out_check(
     min_dist: float | None,
     groups: Any,
     rules: Sequence[str] | None = None,
+    factor: float = 1.0,
 ) -> tuple[FloatArray, float, FloatArray]:
     """Return the held-out shortfalls (n,) of the global and of the local bound, and the
     largest held-out distance (module doc): ``(shortfall, radius, local_shortfall)``.
@@ -902,8 +931,8 @@ def held_out_check(
       least ``rho_j``), so the check audits the tightest of them.
 
     ``L`` None: each half estimates its own L as the final fit does on all the data
-    (`sound_lipschitz` in the sound form, with the final fit's ``rules`` if given);
-    otherwise ``L`` is used on both halves.
+    (`sound_lipschitz` in the sound form, with the final fit's ``rules`` if given, and
+    its ``factor``); otherwise ``L`` is used on both halves.
     """
     n, T = Y.shape
     p = Phi.shape[0]
@@ -920,18 +949,18 @@ def held_out_check(
         if L is None:
             try:
                 if lipschitz == "sound":
-                    Lt = sound_lipschitz(Zt, Et, W, min_dist, rules)[0]
+                    Lt = sound_lipschitz(Zt, Et, W, min_dist, rules, factor)[0]
                 else:  # the paper form: L of f
                     Lt = _lipschitz(Zt, Yt, min_dist, _noise_halfwidth(W))
             except ValueError:
                 continue  # too few distinct samples in the half: nothing to check with
         else:
             Lt = L
-        factor = Lt if lipschitz == "sound" else Lt / 2.0
+        slope = Lt if lipschitz == "sound" else Lt / 2.0
         rho, nn = cKDTree(Zt.T).query(Z[:, test].T, k=1)
         rho = np.asarray(rho, dtype=float)
         e = Y[:, test] - Mt @ Phi[:, test]
-        slack = factor[:, None] * rho[None, :]
+        slack = slope[:, None] * rho[None, :]
         # The one-step bound at the point z_j: e = r + w in [D_i - L rho, U_i + L rho] ⊕ W
         # with i its nearest sample; every step whose regressor box holds z_j bounds r
         # there by a hull that includes [D_i, U_i] (and by a radius >= rho).
@@ -964,6 +993,7 @@ def fit_regression(
     groups: Any = None,
     X_inv: FloatArray | None = None,
     inv: Sequence[int] = (),
+    lipschitz_factor: float = 1.0,
 ) -> RegressionFit:
     """Return the regression ``Y ≈ M Phi`` with its tested assumptions and error bounds.
 
@@ -992,6 +1022,9 @@ def fit_regression(
         The invariant coordinates of the predecessors (`check_translation_invariance`).
     inv : sequence of int
         Their indices (for the message).
+    lipschitz_factor : float, default 1.0
+        Multiplies the estimated L of the sound form (`sound_lipschitz`, in the fit and in
+        its held-out halves): `FINITE_SAMPLE_FACTOR` for a residual that the noise hides.
 
     Returns
     -------
@@ -1020,7 +1053,7 @@ def fit_regression(
         L_user: FloatArray | None = L_v
         rules = ("user",) * n
     elif lipschitz == "sound":
-        L_v, rules = sound_lipschitz(Z, E, W, min_dist)
+        L_v, rules = sound_lipschitz(Z, E, W, min_dist, factor=lipschitz_factor)
         L_user = None
     else:  # the paper form: L of f
         L_v = _lipschitz(Z, Y, min_dist, _noise_halfwidth(W))
@@ -1035,6 +1068,7 @@ def fit_regression(
         min_dist=min_dist,
         groups=groups,
         rules=rules,  # (used by the halves only in the sound form with L estimated)
+        factor=lipschitz_factor,
     )
     b_lo, b_hi = residual_bounds(E, Z, W, L_v if lipschitz == "sound" else None)
     return RegressionFit(

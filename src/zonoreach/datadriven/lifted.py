@@ -107,6 +107,7 @@ from zonoreach.datadriven.estimates import (
     local_covering_radius,
 )
 from zonoreach.datadriven.fitting import (
+    FINITE_SAMPLE_FACTOR,
     SCALE_BOX,
     _lipschitz,
     bilinear_features,
@@ -1728,6 +1729,7 @@ class LiftedReach(_FittedBound):
             groups=dataset.trajectory_ids,
             X_inv=Xm[list(inv)],
             inv=inv,
+            lipschitz_factor=FINITE_SAMPLE_FACTOR,
         )
         M, I_lo, I_hi, L_v, delta_v = reg.M, reg.residual_lo, reg.residual_hi, reg.L, reg.delta
         hedge = np.zeros(n)
