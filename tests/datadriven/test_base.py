@@ -37,7 +37,16 @@ def test_every_model_derives_from_the_base_with_one_jacobian_signature(cls: Any)
 
 @pytest.mark.parametrize("cls", [LiftedReach, LipschitzReach, LocalReach, ScheduledReach])
 def test_invariant_dims_default_is_none_assumed(cls: Any) -> None:
-    assert inspect.signature(cls.fit).parameters["invariant_dims"].default == ()
+    # The default is written once, in validate_fit; every fit forwards its `**options`.
+    assert inspect.signature(validate_fit).parameters["invariant_dims"].default == ()
+    data, W = _linear_data()
+    if cls is ScheduledReach:
+        sched = ScheduledReach.fit(data, W, unit_dims=(0, 1), n_windows=2, window_halfwidth=np.pi)
+        fitted = [w for w in sched.windows if w is not None]
+    else:
+        fitted = [cls.fit(data, W, **({"unit_dims": ()} if cls is LiftedReach else {}))]
+    assert fitted and all(m.invariant_dims == () for m in fitted)
+    assert all(m.regressor_dims == (0, 1) for m in fitted)  # every state is a regressor
 
 
 @pytest.mark.parametrize(
@@ -69,6 +78,13 @@ def test_every_fit_validates_the_shared_options_alike(
             fit_args["unit_dims"] = ()
         with pytest.raises(error, match=match):
             cls.fit(**fit_args)
+
+
+@pytest.mark.parametrize("cls", [LiftedReach, LipschitzReach, LocalReach, ScheduledReach])
+def test_an_unknown_fit_keyword_is_a_type_error_naming_it(cls: Any) -> None:
+    data, W = _linear_data()
+    with pytest.raises(TypeError, match="ordr"):
+        cls.fit(data, W, ordr=3.0)
 
 
 def test_every_model_stores_the_validated_options_and_replace_keeps_them() -> None:

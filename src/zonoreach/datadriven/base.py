@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypedDict, TypeVar
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -44,16 +44,47 @@ from zonoreach.sets.reduction import REDUCTION_METHODS
 if TYPE_CHECKING:
     from zonoreach.datadriven.reach import ReachTube
 
-__all__ = ["CoverageSpec", "FitSettings", "ReachModelBase", "validate_fit"]
+__all__ = ["CoverageSpec", "FitKeywords", "FitSettings", "ReachModelBase", "validate_fit"]
 
 #: Default of ``invariant_dims`` in every model's ``fit``: no coordinate is assumed
 #: translation invariant (the sound choice for a generic black box).
 DEFAULT_INVARIANT_DIMS: tuple[int, ...] = ()
 
+#: The two forms of the Lipschitz term (``lipschitz`` of `validate_fit`).
+LipschitzForm = Literal["sound", "paper"]
+
 #: Entries a model's cache keeps before it is cleared (`ReachModelBase._memo`).
 CACHE_SIZE = 64
 
 T = TypeVar("T")
+
+
+class FitKeywords(TypedDict, total=False):
+    """The keywords every model's ``fit`` takes as ``**options`` (`validate_fit`'s).
+
+    Declared once, so that each ``fit`` forwards them unchanged and their defaults and
+    checks live in `validate_fit` alone; a type checker still checks them at every call
+    (PEP 692). Every key is optional; the defaults are `validate_fit`'s.
+
+    Attributes
+    ----------
+    invariant_dims : sequence of int
+        Translation-invariant state coordinates (default ``()``).
+    input_halfwidth : float or array_like, shape (m,)
+        Half-widths of the input zonotopes (default 0.01).
+    order : float
+        Reduction order of the tube sets (default 20).
+    reduction : {"girard", "pca", "combastel"}
+        Reduction method (default "girard").
+    lipschitz : {"sound", "paper"}
+        Form of the Lipschitz term (default "sound").
+    """
+
+    invariant_dims: Sequence[int]
+    input_halfwidth: Any
+    order: float
+    reduction: str
+    lipschitz: LipschitzForm
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -120,6 +151,9 @@ def validate_fit(
     lipschitz: Any = "sound",
 ) -> FitSettings:
     """Return the options of a model's ``fit`` validated (the prologue every fit shares).
+
+    Every model's ``fit`` takes these five keywords as ``**options`` (`FitKeywords`) and
+    passes them here unchanged: their defaults and checks are written only here.
 
     Parameters
     ----------

@@ -80,7 +80,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,8 +95,8 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.base import (
-    DEFAULT_INVARIANT_DIMS,
     CoverageSpec,
+    FitKeywords,
     _FittedBound,
     validate_fit,
 )
@@ -127,6 +127,9 @@ from zonoreach.datadriven.reach import (
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
 __all__ = [
     "BICYCLE_FEATURES",
     "UNICYCLE_CUBIC_FEATURES",
@@ -139,7 +142,6 @@ __all__ = [
 ]
 
 Feature = tuple[int, ...]
-LipschitzForm = Literal["sound", "paper"]
 
 UNICYCLE_FEATURES: tuple[Feature, ...] = (
     (),
@@ -1541,18 +1543,14 @@ class LiftedReach(_FittedBound):
         W: Zonotope,
         *,
         features: Sequence[Sequence[int]] | None = None,
-        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         unit_dims: Sequence[int] | str = "auto",
-        lipschitz: LipschitzForm = "sound",
-        input_halfwidth: Any = 0.01,
-        order: float = 20.0,
-        reduction: str = "girard",
         L: Any = None,
         delta: float | None = None,
         local_delta: bool = True,
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
         regressor_scale: Any = "identity",
+        **options: Unpack[FitKeywords],
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -1577,11 +1575,6 @@ class LiftedReach(_FittedBound):
             `zonoreach.sim.Unicycle` and `BICYCLE_FEATURES` for
             `zonoreach.sim.KinematicBicycle` (their indices assume
             ``z = [cos psi, sin psi, u0, u1]``).
-        invariant_dims : sequence of int, default ()
-            Translation-invariant state coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for
-            a mobile robot's planar position; tested against the data
-            (`zonoreach.datadriven.fitting.check_translation_invariance`). The default
-            assumes none.
         unit_dims : "auto", pair of int or (), default "auto"
             State coordinates ``(cos psi, sin psi)`` of a heading vector whose regressors
             are normalised, in the fit and in every reach step (`regressor_form`), so that
@@ -1592,14 +1585,6 @@ class LiftedReach(_FittedBound):
             the circle) get the hedge ``heading_hedge``. ``"auto"``: the first pair of
             regressor states whose recorded norms all lie within 0.1 of 1, unless the
             data show the norm following (then ``()``); ``()``: no normalisation.
-        lipschitz : {"sound", "paper"}
-            As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
-            ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
-        input_halfwidth : float or array_like, shape (m,)
-            Half-widths of the input zonotopes (default 0.01).
-        order : float
-            Reduction order of the tube sets.
-        reduction : {"girard", "pca", "combastel"}
         L : array_like, shape (n,), optional
             User-supplied Lipschitz bounds (replacing the estimate).
         delta : float, optional
@@ -1623,10 +1608,31 @@ class LiftedReach(_FittedBound):
             the tolerance that leave the filter's adjusted plans uncovered (docs'
             guarantee page). An array: positive finite scales, one per regressor (``L``,
             ``delta`` and ``min_dist``, if given, are then in the scaled metric).
+        **options
+            The options every model's ``fit`` shares (`FitKeywords`; Other Parameters),
+            checked by `validate_fit`.
 
         Returns
         -------
         LiftedReach
+
+        Other Parameters
+        ----------------
+        invariant_dims : sequence of int
+            Translation-invariant state coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for
+            a mobile robot's planar position; tested against the data
+            (`zonoreach.datadriven.fitting.check_translation_invariance`). Default
+            ``()``: none assumed.
+        lipschitz : {"sound", "paper"}
+            As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
+            ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
+            Default ``"sound"``.
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths of the input zonotopes. Default ``0.01``.
+        order : float
+            Reduction order of the tube sets. Default ``20``.
+        reduction : {"girard", "pca", "combastel"}
+            Generator reduction of the tube sets. Default ``"girard"``.
 
         Raises
         ------
@@ -1658,15 +1664,8 @@ class LiftedReach(_FittedBound):
         >>> len(tube.sets), tube.plan_invariant_generators, tube.model is None
         (4, False, True)
         """
-        opts = validate_fit(
-            dataset,
-            W,
-            invariant_dims=invariant_dims,
-            input_halfwidth=input_halfwidth,
-            order=order,
-            reduction=reduction,
-            lipschitz=lipschitz,
-        )
+        opts = validate_fit(dataset, W, **options)
+        lipschitz = opts.lipschitz
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")

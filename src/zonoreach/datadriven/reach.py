@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -34,11 +34,14 @@ from zonoreach._validation import (
     as_vector,
     readonly,
 )
-from zonoreach.datadriven.base import DEFAULT_INVARIANT_DIMS, _FittedBound, validate_fit
+from zonoreach.datadriven.base import FitKeywords, _FittedBound, validate_fit
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 __all__ = [
     "AffineModel",
@@ -54,8 +57,6 @@ __all__ = [
     "step_boxes",
     "tube_coverage",
 ]
-
-LipschitzForm = Literal["sound", "paper"]
 
 
 @dataclass(frozen=True)
@@ -623,15 +624,11 @@ class LipschitzReach(_FittedBound):
         dataset: Dataset,
         W: Zonotope,
         *,
-        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
-        lipschitz: LipschitzForm = "sound",
-        input_halfwidth: Any = 0.01,
-        order: float = 20.0,
-        reduction: str = "girard",
         L: Any = None,
         delta: float | None = None,
         min_dist: float | None = None,
         unit_dims: Sequence[int] = (),
+        **options: Unpack[FitKeywords],
     ) -> LipschitzReach:
         """Return the reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -641,20 +638,6 @@ class LipschitzReach(_FittedBound):
             ``X_minus`` (n, T), ``X_plus`` (n, T), ``U_minus`` (m, T).
         W : Zonotope
             Process-noise zonotope ``<c_w, G_w>`` in R^n.
-        invariant_dims : sequence of int
-            State coordinates in which ``f`` is translation invariant (e.g. ``(0, 1)`` for
-            the planar position of a mobile robot, SPEC.md §3b). They are left out of the
-            regressors and modelled as increments, so the bounds hold at any position.
-        lipschitz : {"sound", "paper"}
-            ``"sound"``: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz constant of the
-            residual of the fit (``r = coverage_radius``, ``m = margin``). ``"paper"``:
-            ``eps_i = L_i r / 2 + m_i`` with ``L_i`` that of
-            ``f_i`` (Alanwar et al. 2021, Remark 1); not an upper bound in general.
-        input_halfwidth : float or array_like, shape (m,)
-            Half-widths ``eps`` of the input zonotopes ``<u_j, eps I>`` (default 0.01).
-        order : float
-            Reduction order of the tube sets (at most ``order * n`` generators).
-        reduction : {"girard", "pca", "combastel"}
         L : array_like, shape (n,), optional
             User-supplied Lipschitz bounds (replacing the estimate).
         delta : float, optional
@@ -665,10 +648,34 @@ class LipschitzReach(_FittedBound):
         unit_dims : pair of int or (), default ()
             State coordinates of a heading's ``(cos psi, sin psi)``; only `coverage` uses
             them (their boxes are clipped to [-1, 1] first).
+        **options
+            The options every model's ``fit`` shares (`FitKeywords`; Other Parameters),
+            checked by `validate_fit`.
 
         Returns
         -------
         LipschitzReach
+
+        Other Parameters
+        ----------------
+        invariant_dims : sequence of int
+            State coordinates in which ``f`` is translation invariant (e.g. ``(0, 1)`` for
+            the planar position of a mobile robot, SPEC.md §3b). They are left out of the
+            regressors and modelled as increments, so the bounds hold at any position.
+            Default ``()``.
+        lipschitz : {"sound", "paper"}
+            ``"sound"``: ``eps_i = L_i r + m_i`` with ``L_i`` the Lipschitz constant of the
+            residual of the fit (``r = coverage_radius``, ``m = margin``). ``"paper"``:
+            ``eps_i = L_i r / 2 + m_i`` with ``L_i`` that of
+            ``f_i`` (Alanwar et al. 2021, Remark 1); not an upper bound in general.
+            Default ``"sound"``.
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths ``eps`` of the input zonotopes ``<u_j, eps I>``. Default ``0.01``.
+        order : float
+            Reduction order of the tube sets (at most ``order * n`` generators).
+            Default ``20``.
+        reduction : {"girard", "pca", "combastel"}
+            Generator reduction method (`reduce_generators`). Default ``"girard"``.
 
         Raises
         ------
@@ -686,16 +693,8 @@ class LipschitzReach(_FittedBound):
         >>> bool(np.allclose(model.model.M_x, A, atol=0.02)), bool(np.all(model.eps > 0))
         (True, True)
         """
-        opts = validate_fit(
-            dataset,
-            W,
-            invariant_dims=invariant_dims,
-            input_halfwidth=input_halfwidth,
-            order=order,
-            reduction=reduction,
-            lipschitz=lipschitz,
-        )
-        n, m, inv = opts.n, opts.m, opts.invariant_dims
+        opts = validate_fit(dataset, W, **options)
+        n, m, inv, lipschitz = opts.n, opts.m, opts.invariant_dims, opts.lipschitz
         rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
 

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,8 +59,8 @@ from zonoreach._validation import (
     readonly,
 )
 from zonoreach.datadriven.base import (
-    DEFAULT_INVARIANT_DIMS,
     CoverageSpec,
+    FitKeywords,
     ReachModelBase,
     _FittedReach,
     state_indices,
@@ -81,7 +81,6 @@ from zonoreach.datadriven.lifted import (
 )
 from zonoreach.datadriven.reach import (
     AffineModel,
-    LipschitzForm,
     LipschitzReach,
     ReachTube,
     TubeCoverage,
@@ -90,6 +89,9 @@ from zonoreach.datadriven.reach import (
 )
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
 
 __all__ = ["LocalReach", "LocalStep", "ScheduledReach"]
 
@@ -170,15 +172,11 @@ class ScheduledReach(ReachModelBase):
         n_windows: int = 24,
         window_halfwidth: float = np.pi / 6,
         unit_dims: Sequence[int] = (2, 3),
-        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         min_samples: int | None = None,
-        lipschitz: LipschitzForm = "sound",
-        input_halfwidth: Any = 0.01,
-        order: float = 20.0,
-        reduction: str = "girard",
         L: Any = None,
         delta: float | None = None,
         min_dist: float | None = None,
+        **options: Unpack[FitKeywords],
     ) -> ScheduledReach:
         """Return one `LipschitzReach` per heading window, fitted on that window's samples.
 
@@ -193,16 +191,19 @@ class ScheduledReach(ReachModelBase):
             smaller covering radius) but average the heading over more of the circle.
         unit_dims : pair of int, default (2, 3)
             State coordinates ``(cos psi, sin psi)`` of the heading.
-        invariant_dims : sequence of int, default ()
-            Translation-invariant coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for a
-            mobile robot's position (tested against each window's data).
         min_samples : int, optional
             Windows with fewer samples get no model; at least (and by default)
             ``MIN_SAMPLES_PER_PARAMETER * (d + 1)`` with ``d`` the regressor dimension, the
             sample rule of `zonoreach.datadriven.fitting`.
-        lipschitz, input_halfwidth, order, reduction, L, delta, min_dist
+        L, delta, min_dist
             Passed to `LipschitzReach.fit` for every window (``L`` and ``delta``, when
             given, apply to every window).
+        **options
+            The options every model's ``fit`` shares (`FitKeywords`: ``invariant_dims``,
+            ``lipschitz``, ``input_halfwidth``, ``order``, ``reduction``), checked by
+            `validate_fit` and passed to `LipschitzReach.fit` for every window; e.g.
+            ``invariant_dims=(0, 1)`` for a mobile robot's position (tested against each
+            window's data).
 
         Returns
         -------
@@ -224,15 +225,7 @@ class ScheduledReach(ReachModelBase):
         >>> len(model.windows), bool(np.all(model.counts > 20))
         (8, True)
         """
-        opts = validate_fit(
-            dataset,
-            W,
-            invariant_dims=invariant_dims,
-            input_halfwidth=input_halfwidth,
-            order=order,
-            reduction=reduction,
-            lipschitz=lipschitz,
-        )
+        opts = validate_fit(dataset, W, **options)
         n, m = opts.n, opts.m
         unit = tuple(int(i) for i in unit_dims)
         if len(unit) != 2 or len(set(unit)) != 2 or any(i < 0 or i >= n for i in unit):
@@ -684,12 +677,7 @@ class LocalReach(_FittedReach):
         dataset: Dataset,
         W: Zonotope,
         *,
-        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         unit_dims: Sequence[int] = (),
-        lipschitz: LipschitzForm = "sound",
-        input_halfwidth: Any = 0.01,
-        order: float = 20.0,
-        reduction: str = "girard",
         min_samples: int | None = None,
         grow: Any = None,
         side_tol: Any = None,
@@ -699,6 +687,7 @@ class LocalReach(_FittedReach):
         min_dist: float | None = None,
         lipschitz_noise: bool = False,
         max_cells: int = _MAX_CELLS,
+        **options: Unpack[FitKeywords],
     ) -> LocalReach:
         """Return the local reach model of ``dataset`` with noise set ``W``.
 
@@ -711,9 +700,6 @@ class LocalReach(_FittedReach):
         ----------
         dataset, W
             As in `LipschitzReach.fit`.
-        invariant_dims : sequence of int, default ()
-            Translation-invariant state coordinates (SPEC.md §3b): left out of the
-            regressors and modelled as increments.
         unit_dims : pair of int or (), default ()
             State coordinates ``(cos psi, sin psi)`` of a heading that the system reads
             only through its angle: normalised in the data and in every step (the data's
@@ -721,11 +707,6 @@ class LocalReach(_FittedReach):
             norm following the predecessors',
             `zonoreach.datadriven.fitting.check_heading_normalisation`); the coverage
             clips their boxes to [-1, 1].
-        lipschitz : {"sound", "paper"}
-            ``"sound"``: ``eps = L rho`` with ``L`` of the local residual. ``"paper"``:
-            ``eps = L rho / 2`` with ``L`` of ``f`` (not an upper bound in general).
-        input_halfwidth, order, reduction
-            As in `LipschitzReach.fit`.
         min_samples : int, optional
             Fewest samples a step's fit accepts, ``>= d + 2``; default ``3 (d + 2)`` with
             ``d`` the regressor dimension.
@@ -754,6 +735,14 @@ class LocalReach(_FittedReach):
             under-estimates by 6x and tubes that missed rollouts).
         max_cells : int, default 64
             Cell budget of `local_covering_radius`.
+        **options
+            The options every model's ``fit`` shares (`FitKeywords`), checked by
+            `validate_fit`: ``invariant_dims`` (default ``()``), the translation-invariant
+            state coordinates (SPEC.md §3b), left out of the regressors and modelled as
+            increments; ``lipschitz`` (default ``"sound"``): ``eps = L rho`` with ``L`` of
+            the local residual, or with ``"paper"`` ``eps = L rho / 2`` with ``L`` of
+            ``f`` (not an upper bound in general); ``input_halfwidth``, ``order`` and
+            ``reduction`` as in `LipschitzReach.fit`.
 
         Returns
         -------
@@ -781,15 +770,7 @@ class LocalReach(_FittedReach):
         >>> bool(np.allclose(step.model.M_x, A, atol=0.01)), step.n_samples >= 15
         (True, True)
         """
-        opts = validate_fit(
-            dataset,
-            W,
-            invariant_dims=invariant_dims,
-            input_halfwidth=input_halfwidth,
-            order=order,
-            reduction=reduction,
-            lipschitz=lipschitz,
-        )
+        opts = validate_fit(dataset, W, **options)
         n, m, T = opts.n, opts.m, opts.T
         if residual not in ("near", "selected"):
             raise ValueError(f"residual must be 'near' or 'selected', got {residual!r}")
