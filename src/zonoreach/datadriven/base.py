@@ -38,6 +38,7 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
+from zonoreach.datadriven.fitting import RegressionFit, fit_regression
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS
 
@@ -138,6 +139,60 @@ class FitSettings(_FitOptions):
     m: int
     T: int
     rest: tuple[int, ...]
+
+    def _split(self, dataset: Dataset) -> tuple[FloatArray, FloatArray]:
+        """Return the regressors ``Z`` (d, T) and the targets ``Y`` (n, T) of ``dataset``.
+
+        ``Z = [X_minus[rest]; U_minus]`` with ``d = len(rest) + m`` (a new array, which a
+        model may normalise in place); ``Y`` is ``X_plus`` less ``X_minus`` on
+        ``invariant_dims``: increments there, the next state elsewhere (SPEC.md §3b), so
+        that a bound fitted on ``Z`` holds at any position.
+        """
+        inv = list(self.invariant_dims)
+        Z = np.concatenate([dataset.X_minus[list(self.rest)], dataset.U_minus], axis=0)
+        Y = np.array(dataset.X_plus, dtype=float)
+        Y[inv] -= dataset.X_minus[inv]
+        return Z, Y
+
+    def _regressor_names(self) -> list[str]:
+        """Return the names of the rows of `_split`'s ``Z``: ``x<i>`` (i in rest), ``u<j>``."""
+        return [f"x{i}" for i in self.rest] + [f"u{j}" for j in range(self.m)]
+
+    def _regression(
+        self,
+        dataset: Dataset,
+        W: Zonotope,
+        Phi: FloatArray,
+        Z: FloatArray,
+        Y: FloatArray,
+        names: Sequence[str],
+        *,
+        L: Any,
+        delta: Any,
+        min_dist: float | None,
+    ) -> RegressionFit:
+        """Return `zonoreach.datadriven.fitting.fit_regression` of ``Y`` on ``Phi``.
+
+        With these settings' ``lipschitz`` and ``invariant_dims`` (tested on ``dataset``'s
+        ``X_minus``) and ``dataset``'s trajectories as the held-out groups. ``Phi`` (p, T)
+        are the feature values named ``names``, ``Z`` (d, T) the regressors in the metric
+        of the estimates; ``L``, ``delta`` and ``min_dist`` are the user's (or None).
+        """
+        inv = self.invariant_dims
+        return fit_regression(
+            Phi,
+            Y,
+            Z,
+            W,
+            names=names,
+            lipschitz=self.lipschitz,
+            groups=dataset.trajectory_ids,
+            X_inv=dataset.X_minus[list(inv)],
+            inv=inv,
+            L=L,
+            delta=delta,
+            min_dist=min_dist,
+        )
 
 
 def validate_fit(

@@ -113,7 +113,6 @@ from zonoreach.datadriven.fitting import (
     check_heading_normalisation,
     choose_regressor_scale,
     find_heading,
-    fit_regression,
     heading_norm_verdict,
 )
 from zonoreach.datadriven.reach import (
@@ -1683,13 +1682,10 @@ class LiftedReach(_FittedBound):
         d = len(rest) + m
         feats = _check_features(bilinear_features(d) if features is None else features, d)
         verdict = check_heading_normalisation(Xm, Xp, unit, W)
-        S = np.zeros((n, n))
-        S[inv, inv] = 1.0
-        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        Z, Y = opts._split(dataset)
         _normalize_headings(Z, rest, unit)
-        Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
         Phi = _feature_values(feats, Z)
-        znames = [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
+        znames = opts._regressor_names()
         names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
         auto = isinstance(regressor_scale, str) and regressor_scale == "auto"
         if isinstance(regressor_scale, str) and regressor_scale == "identity":
@@ -1714,20 +1710,9 @@ class LiftedReach(_FittedBound):
                 box=query_box,
                 inputs=m,
             )
-        reg = fit_regression(
-            Phi,
-            Y,
-            Z * scale[:, None],  # every distance the bound uses is ||Lambda dz||_2
-            W,
-            names=names,
-            lipschitz=lipschitz,
-            L=L,
-            delta=delta,
-            min_dist=min_dist,
-            groups=dataset.trajectory_ids,
-            X_inv=Xm[list(inv)],
-            inv=inv,
-        )
+        # Every distance the bound uses is ||Lambda dz||_2.
+        Zs = Z * scale[:, None]
+        reg = opts._regression(dataset, W, Phi, Zs, Y, names, L=L, delta=delta, min_dist=min_dist)
         M, I_lo, I_hi, L_v, delta_v = reg.M, reg.residual_lo, reg.residual_hi, reg.L, reg.delta
         hedge = np.zeros(n)
         if unit and verdict == "unknown":

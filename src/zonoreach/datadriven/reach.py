@@ -36,7 +36,6 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven.base import FitKeywords, _FittedBound, validate_fit
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.fitting import fit_regression
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
@@ -694,31 +693,13 @@ class LipschitzReach(_FittedBound):
         (True, True)
         """
         opts = validate_fit(dataset, W, **options)
-        n, m, inv, lipschitz = opts.n, opts.m, opts.invariant_dims, opts.lipschitz
+        n, inv, lipschitz = opts.n, opts.invariant_dims, opts.lipschitz
         rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
-
-        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
-        S = np.zeros((n, n))
-        S[inv, inv] = 1.0
-        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
-        Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
-        H = np.concatenate([np.ones((1, Z.shape[1])), Z], axis=0)
-        names = ["1"] + [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
-        reg = fit_regression(
-            H,
-            Y,
-            Z,
-            W,
-            names=names,
-            lipschitz=lipschitz,
-            L=L,
-            delta=delta,
-            min_dist=min_dist,
-            groups=dataset.trajectory_ids,
-            X_inv=Xm[list(inv)],
-            inv=inv,
-        )
+        Z, Y = opts._split(dataset)
+        H = np.concatenate([np.ones((1, Z.shape[1])), Z], axis=0)  # affine features
+        names = ["1", *opts._regressor_names()]
+        reg = opts._regression(dataset, W, H, Z, Y, names, L=L, delta=delta, min_dist=min_dist)
         M = reg.M
         a, Mz = M[:, 0], M[:, 1:]
         I_lo, I_hi = reg.residual_lo, reg.residual_hi
@@ -727,7 +708,8 @@ class LipschitzReach(_FittedBound):
         box = Interval(reg.bound_lo, reg.bound_hi)
         Z_L = Zonotope.box(-W.center, box.radius)
 
-        M_x = S.copy()
+        M_x = np.zeros((n, n))
+        M_x[inv, inv] = 1.0  # x+ = x + increment on the invariant coordinates
         M_x[:, rest] += Mz[:, : len(rest)]
         M_u = Mz[:, len(rest) :]
         # The centre of W + Z_L is 0: the offset holds a + mid(B) + c_w.
@@ -758,7 +740,7 @@ class LipschitzReach(_FittedBound):
             residual_hi=I_hi,
             samples=readonly(Z),
             coverage_radius=float(radius),
-            input_gap=input_gaps(Um),
+            input_gap=input_gaps(dataset.U_minus),
             margin=reg.margin,
             unit_dims=unit,
             **opts._options(),

@@ -792,11 +792,8 @@ class LocalReach(_FittedReach):
             raise ValueError(
                 f"dataset has {T} samples; every step needs at least min_samples = {need}"
             )
-        Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
-        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        Z, Y = opts._split(dataset)  # regressors (d, T), increments on invariant coordinates
         _normalize_headings(Z, rest, unit)  # the system reads the heading's angle only
-        Y = Xp.copy()
-        Y[list(inv)] -= Xm[list(inv)]  # increments on invariant coordinates
         delta_v = (
             float(covering_radius(Z)) if delta is None else as_nonnegative_float(delta, "delta")
         )
