@@ -25,7 +25,6 @@ from tests.sets.lp import lp_point, support_lp
 
 from zonoreach.datadriven import LipschitzReach
 from zonoreach.sets import ConZonotope, Zonotope
-from zonoreach.sets.constraint_reduction import reduce_constraints
 from zonoreach.sets.reduction import REDUCTION_METHODS
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import Unicycle
@@ -161,7 +160,7 @@ def test_constraint_reduction(benchmark, bounds, keep):
     sets = _cut_sets()
 
     def run() -> list[ConZonotope]:
-        return [reduce_constraints(C, keep, bounds=bounds) for C in sets]
+        return [C.reduce_constraints(keep, bounds=bounds) for C in sets]
 
     # LP bounds cost O(p) LPs per elimination (seconds here): fewer rounds.
     rounds = 5 if bounds == "propagation" else 1

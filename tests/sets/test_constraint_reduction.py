@@ -4,11 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zonoreach.sets import ConZonotope, Zonotope
-from zonoreach.sets.constraint_reduction import (
-    ConstraintReduction,
-    reduce_constraints,
-    reduce_constraints_full,
-)
+from zonoreach.sets.constraint_reduction import ConstraintReduction, reduce_constraints
 
 from .lp import support_lp
 
@@ -44,7 +40,7 @@ def _intersection(rng, n):
 def test_reduced_set_contains_original(n, n_cuts, keep, bounds, seed):
     rng = np.random.default_rng(seed)
     _, C = _cut_zonotope(rng, n, n + 2, n_cuts)
-    res = reduce_constraints_full(C, keep, bounds=bounds)
+    res = reduce_constraints(C, keep, bounds=bounds)
     R = res.set
     assert isinstance(res, ConstraintReduction)
     assert R.n_constraints <= keep or R.n_constraints <= C.n_constraints <= keep
@@ -65,7 +61,7 @@ def test_intersections_reduce_soundly(rng, bounds):
             D = rng.normal(size=(20, n))
             h = support_lp(C, D)
             for keep in range(C.n_constraints):
-                R = reduce_constraints(C, keep, bounds=bounds)
+                R = C.reduce_constraints(keep, bounds=bounds)  # the set alone
                 assert R.n_constraints <= keep
                 assert np.all(support_lp(R, D) >= h - 1e-9)
 
@@ -75,7 +71,7 @@ def test_2d_area_never_shrinks(rng):
         _, C = _cut_zonotope(rng, 2, 5, 3)
         a0 = C.area()
         for keep in (2, 1, 0):
-            assert reduce_constraints(C, keep).area() >= a0 * (1 - 1e-7)
+            assert reduce_constraints(C, keep).set.area() >= a0 * (1 - 1e-7)
 
 
 def test_elimination_beats_dropping_the_constraints(rng):
@@ -83,7 +79,7 @@ def test_elimination_beats_dropping_the_constraints(rng):
     ratios = []
     for _ in range(6):
         Z, C = _cut_zonotope(rng, 2, 5, 4)
-        ratios.append(reduce_constraints(C, 1, bounds="lp").area() / Z.area())
+        ratios.append(reduce_constraints(C, 1, bounds="lp").set.area() / Z.area())
     assert np.median(ratios) < 0.5
 
 
@@ -102,10 +98,10 @@ def test_intersection_with_enclosing_box_is_removed_exactly(rng, bounds):
         box = Z.interval()
         big = Zonotope.box(box.center + 0.1, box.radius + 0.5)
         C = Z & big
-        res = reduce_constraints_full(C, bounds=bounds)  # exact eliminations only
+        res = reduce_constraints(C, bounds=bounds)  # exact eliminations only
         assert res.set.n_constraints == 0 and res.exact
         _assert_same_set(res.set, Z.to_conzonotope(), rng)
-        res0 = reduce_constraints_full(C, 0, bounds=bounds)
+        res0 = reduce_constraints(C, 0, bounds=bounds)
         assert res0.exact and res0.errors == (0.0,) * n
 
 
@@ -117,11 +113,11 @@ def test_redundant_parallel_cut_is_removed_exactly(rng, bounds):
     C1 = Z.intersect_halfspace(h, 0.2 * top)
     C2 = C1.intersect_halfspace(h, 0.6 * top)  # implied by the first cut
     assert C2.n_constraints == 2
-    res = reduce_constraints_full(C2, bounds=bounds)
+    res = reduce_constraints(C2, bounds=bounds)
     assert res.exact and res.set.n_constraints == 1
     _assert_same_set(res.set, C1, rng)
     # the target 1 gives the same set
-    _assert_same_set(reduce_constraints(C2, 1, bounds=bounds), C1, rng)
+    _assert_same_set(reduce_constraints(C2, 1, bounds=bounds).set, C1, rng)
 
 
 def test_redundant_cut_in_3d_found_by_lp(rng):
@@ -131,7 +127,7 @@ def test_redundant_cut_in_3d_found_by_lp(rng):
     # a third cut implied by the first two (h3 = h1 + h2, f3 = 0): needs the LP bounds
     h3 = h1 + h2
     C3 = C.intersect_halfspace(h3, 0.5 * float(Z.support(h3)))
-    res = reduce_constraints_full(C3, 2, bounds="lp")
+    res = reduce_constraints(C3, 2, bounds="lp")
     assert res.exact
     _assert_same_set(res.set, C, rng)
 
@@ -139,7 +135,7 @@ def test_redundant_cut_in_3d_found_by_lp(rng):
 def test_duplicate_constraints_are_dropped_exactly(rng):
     C = _intersection(rng, 2)
     D = ConZonotope(C.center, C.generators, np.vstack([C.A, 2.0 * C.A]), np.r_[C.b, 2.0 * C.b])
-    res = reduce_constraints_full(D)
+    res = reduce_constraints(D)
     assert res.dropped_rows == C.n_constraints
     assert res.set.n_constraints <= C.n_constraints
     _assert_same_set(res.set, C, rng)
@@ -147,17 +143,17 @@ def test_duplicate_constraints_are_dropped_exactly(rng):
 
 def test_nothing_to_do_returns_input(rng):
     _, C = _cut_zonotope(rng, 2, 4, 2)
-    assert reduce_constraints(C, 2) is C
-    assert reduce_constraints(C, 5) is C
+    assert reduce_constraints(C, 2).set is C
+    assert C.reduce_constraints(5) is C
     Z = Zonotope(np.zeros(2), np.eye(2))
-    R = reduce_constraints(Z, 0)
+    R = reduce_constraints(Z, 0).set
     assert isinstance(R, ConZonotope) and R.n_constraints == 0
 
 
 def test_no_exact_elimination_keeps_the_set(rng):
     Z = Zonotope(np.zeros(2), rng.normal(size=(2, 4)))
     C = Z.intersect_halfspace([1.0, 0.0], 0.0)  # a real cut
-    res = reduce_constraints_full(C)
+    res = reduce_constraints(C)
     assert res.set.n_constraints == 1
     _assert_same_set(res.set, C, rng)
 
@@ -167,9 +163,9 @@ def test_empty_sets_stay_empty():
     far = Zonotope(np.array([5.0, 0.0]), np.eye(2))
     C = Z & far
     assert C.is_empty()
-    R = reduce_constraints(C, 1)
+    R = reduce_constraints(C, 1).set
     assert R.n_constraints <= 1 and R.is_empty()
-    assert reduce_constraints(C, 0).n_constraints == 0  # any set encloses the empty set
+    assert C.reduce_constraints(0).n_constraints == 0  # any set encloses the empty set
 
 
 def test_bad_arguments(rng):

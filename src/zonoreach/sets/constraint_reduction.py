@@ -35,7 +35,6 @@ __all__ = [
     "BOUND_METHODS",
     "ConstraintReduction",
     "reduce_constraints",
-    "reduce_constraints_full",
 ]
 
 BoundMethod = Literal["propagation", "lp"]
@@ -52,7 +51,7 @@ _RANK_TOL = 1e-12
 
 @dataclass(frozen=True)
 class ConstraintReduction:
-    """Result of `reduce_constraints_full`.
+    """Result of `reduce_constraints`: the reduced set and how it was obtained.
 
     Attributes
     ----------
@@ -73,7 +72,7 @@ class ConstraintReduction:
     only encloses the input:
 
     >>> C = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]]) & Zonotope.box([0.5, 0.0], [1.0, 1.0])
-    >>> res = reduce_constraints_full(C, 0)
+    >>> res = reduce_constraints(C, 0)
     >>> res.set.n_constraints, res.exact, res.n_eliminated
     (0, False, 2)
     >>> bool(res.set.contains(C.vertices()).all())
@@ -97,8 +96,11 @@ def reduce_constraints(
     *,
     bounds: str = "propagation",
     tol: float = 1e-9,
-) -> ConZonotope:
-    """Return a ConZonotope with at most ``n_constraints`` constraints that contains ``C``.
+) -> ConstraintReduction:
+    """Return an enclosing ConZonotope of ``C`` with at most ``n_constraints`` constraints.
+
+    The set is the result's ``set`` (`ConZonotope.reduce_constraints` returns it alone);
+    the result also says whether the reduction was exact and what each elimination cost.
 
     The method of Scott et al. (2016, §4.2 and Appendix), step by step:
 
@@ -146,9 +148,11 @@ def reduce_constraints(
 
     Returns
     -------
-    ConZonotope
-        Contains C; at most ``n_constraints`` constraints (or fewer than C when ``None``),
-        one generator fewer per elimination. C itself is returned when nothing is removed.
+    ConstraintReduction
+        ``set`` contains C, with at most ``n_constraints`` constraints (or fewer than C
+        when ``None``) and one generator fewer per elimination (C itself when nothing is
+        removed); ``exact``, whether ``set`` equals C; the error of each elimination
+        (``errors``) and the number of dependent rows dropped (``dropped_rows``).
 
     Raises
     ------
@@ -164,39 +168,13 @@ def reduce_constraints(
     >>> C = Z & Zonotope.box([0.0, 0.0], [3.0, 3.0])    # the box contains Z: redundant
     >>> C.n_constraints
     2
-    >>> R = reduce_constraints(C)                          # exact eliminations only
-    >>> R.n_constraints, round(R.area(), 9) == round(Z.area(), 9)
-    (0, True)
+    >>> res = reduce_constraints(C)                        # exact eliminations only
+    >>> R = res.set
+    >>> R.n_constraints, res.exact, res.n_eliminated, round(R.area(), 9) == round(Z.area(), 9)
+    (0, True, 2, True)
     >>> H = Z.intersect_halfspace([1.0, 1.0], 0.5)
-    >>> reduce_constraints(H, 0).n_constraints
+    >>> reduce_constraints(H, 0).set.n_constraints
     0
-    """
-    return reduce_constraints_full(C, n_constraints, bounds=bounds, tol=tol).set
-
-
-def reduce_constraints_full(
-    C: ConZonotope | Zonotope,
-    n_constraints: int | None = None,
-    *,
-    bounds: str = "propagation",
-    tol: float = 1e-9,
-) -> ConstraintReduction:
-    """Return `reduce_constraints` together with whether it was exact and each error.
-
-    Parameters and errors as in `reduce_constraints`.
-
-    Returns
-    -------
-    ConstraintReduction
-        The reduced set (a superset of ``C``), whether it equals ``C``, the error of each
-        elimination and the number of dependent rows dropped.
-
-    Examples
-    --------
-    >>> Z = Zonotope([0.0, 0.0], [[1.0, 0.5], [0.0, 1.0]])
-    >>> res = reduce_constraints_full(Z & Zonotope.box([0.0, 0.0], [3.0, 3.0]), 0)
-    >>> res.exact, res.n_eliminated
-    (True, 2)
     """
     if isinstance(C, Zonotope):
         C = C.to_conzonotope()

@@ -491,12 +491,13 @@ class ConZonotope(_AffineSet):
     ) -> ConZonotope:
         """Return an enclosing ConZonotope with at most ``n_constraints`` constraints.
 
-        See `zonoreach.sets.constraint_reduction.reduce_constraints` (Scott et al. 2016,
-        §4.2); ``None`` removes only constraints whose elimination is exact.
+        The ``set`` of `zonoreach.sets.constraint_reduction.reduce_constraints` (Scott et
+        al. 2016, §4.2), which also reports the cost of each elimination; ``None`` removes
+        only constraints whose elimination is exact.
         """
         from zonoreach.sets.constraint_reduction import reduce_constraints
 
-        return reduce_constraints(self, n_constraints, bounds=bounds)
+        return reduce_constraints(self, n_constraints, bounds=bounds).set
 
     def reduce(self, method: str = "girard", order: float = 1.0) -> ConZonotope:
         """Return an enclosing ConZonotope with at most ``order * (n + nc)`` generators.
