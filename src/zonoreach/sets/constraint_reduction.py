@@ -194,25 +194,27 @@ def reduce_constraints(
     errors: list[float] = []
     dropped = 0
     exact = True
+    rescaled = False
     while True:
+        # Step 1, on the rows as they are after an elimination and again after a rescaling
+        # (which changes them): every other pass rescales, the next one eliminates.
         A, b, A_r, b_r, n_dep, consistent = _precondition(A, b, tol)
         dropped += n_dep
         if not consistent:
             return _empty_result(c, G, target, errors, dropped)
         if A.shape[0] == 0 or (target is not None and A.shape[0] <= target):
             break
-        # Propagate over the original rows and their echelon form: both are valid
-        # descriptions of the same factor set and each can give the tighter interval.
-        E = _factor_bounds(np.vstack([A, A_r]), np.r_[b, b_r], bounds)
-        if E is None:
-            return _empty_result(c, G, target, errors, dropped)
-        c, G, A, b = _rescale(c, G, A, b, E)
-        A, b, A_r, b_r, n_dep, consistent = _precondition(A, b, tol)
-        dropped += n_dep
-        if not consistent:
-            return _empty_result(c, G, target, errors, dropped)
-        if A.shape[0] == 0 or (target is not None and A.shape[0] <= target):
-            break
+        if not rescaled:
+            # Step 2. Propagate over the original rows and their echelon form: both are
+            # valid descriptions of the same factor set and each can give the tighter
+            # interval.
+            E = _factor_bounds(np.vstack([A, A_r]), np.r_[b, b_r], bounds)
+            if E is None:
+                return _empty_result(c, G, target, errors, dropped)
+            c, G, A, b = _rescale(c, G, A, b, E)
+            rescaled = True
+            continue
+        rescaled = False
         if bounds == "lp":
             cand, r = _relaxed_excess(A, b, bounds)
         else:
