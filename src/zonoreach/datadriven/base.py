@@ -143,13 +143,13 @@ class FitSettings(_FitOptions):
     def _split(self, dataset: Dataset) -> tuple[FloatArray, FloatArray]:
         """Return the regressors ``Z`` (d, T) and the targets ``Y`` (n, T) of ``dataset``.
 
-        ``Z = [X_minus[rest]; U_minus]`` with ``d = len(rest) + m`` (a new array, which a
-        model may normalise in place); ``Y`` is ``X_plus`` less ``X_minus`` on
-        ``invariant_dims``: increments there, the next state elsewhere (SPEC.md §3b), so
-        that a bound fitted on ``Z`` holds at any position.
+        ``Z = [X_minus[rest]; U_minus]`` with ``d = len(rest) + m`` (`Dataset.regressors`:
+        a new array, which a model may normalise in place); ``Y`` is ``X_plus`` less
+        ``X_minus`` on ``invariant_dims``: increments there, the next state elsewhere
+        (SPEC.md §3b), so that a bound fitted on ``Z`` holds at any position.
         """
         inv = list(self.invariant_dims)
-        Z = np.concatenate([dataset.X_minus[list(self.rest)], dataset.U_minus], axis=0)
+        Z = dataset.regressors(exclude_states=inv)
         Y = np.array(dataset.X_plus, dtype=float)
         Y[inv] -= dataset.X_minus[inv]
         return Z, Y
