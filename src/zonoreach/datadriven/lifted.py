@@ -1636,7 +1636,8 @@ class LiftedReach(_FittedBound):
         Raises
         ------
         TypeError
-            ``dataset`` is not a Dataset, ``W`` not a Zonotope, or bad feature types.
+            ``dataset`` is not a Dataset, ``W`` not a Zonotope, bad feature types, or an
+            unknown keyword (the message names it).
         ValueError
             Dimension mismatches, too few samples, bad features or options.
 

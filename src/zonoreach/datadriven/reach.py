@@ -679,7 +679,8 @@ class LipschitzReach(_FittedBound):
         Raises
         ------
         TypeError
-            If ``dataset`` is not a `Dataset` or ``W`` not a `Zonotope`.
+            If ``dataset`` is not a `Dataset`, ``W`` not a `Zonotope`, or a keyword is
+            unknown (the message names it).
         ValueError
             On dimension mismatches, too few samples, or bad options.
 
