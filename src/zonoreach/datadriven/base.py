@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypedDict, TypeVar
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -38,22 +38,54 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
+from zonoreach.datadriven.fitting import RegressionFit, fit_regression
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS
 
 if TYPE_CHECKING:
     from zonoreach.datadriven.reach import ReachTube
 
-__all__ = ["CoverageSpec", "FitSettings", "ReachModelBase", "validate_fit"]
+__all__ = ["CoverageSpec", "FitKeywords", "FitSettings", "ReachModelBase", "validate_fit"]
 
 #: Default of ``invariant_dims`` in every model's ``fit``: no coordinate is assumed
 #: translation invariant (the sound choice for a generic black box).
 DEFAULT_INVARIANT_DIMS: tuple[int, ...] = ()
 
+#: The two forms of the Lipschitz term (``lipschitz`` of `validate_fit`).
+LipschitzForm = Literal["sound", "paper"]
+
 #: Entries a model's cache keeps before it is cleared (`ReachModelBase._memo`).
 CACHE_SIZE = 64
 
 T = TypeVar("T")
+
+
+class FitKeywords(TypedDict, total=False):
+    """The keywords every model's ``fit`` takes as ``**options`` (`validate_fit`'s).
+
+    Declared once, so that each ``fit`` forwards them unchanged and their defaults and
+    checks live in `validate_fit` alone; a type checker still checks them at every call
+    (PEP 692). Every key is optional; the defaults are `validate_fit`'s.
+
+    Attributes
+    ----------
+    invariant_dims : sequence of int
+        Translation-invariant state coordinates (default ``()``).
+    input_halfwidth : float or array_like, shape (m,)
+        Half-widths of the input zonotopes (default 0.01).
+    order : float
+        Reduction order of the tube sets (default 20).
+    reduction : {"girard", "pca", "combastel"}
+        Reduction method (default "girard").
+    lipschitz : {"sound", "paper"}
+        Form of the Lipschitz term (default "sound").
+    """
+
+    invariant_dims: Sequence[int]
+    input_halfwidth: Any
+    order: float
+    reduction: str
+    lipschitz: LipschitzForm
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -108,6 +140,63 @@ class FitSettings(_FitOptions):
     T: int
     rest: tuple[int, ...]
 
+    def _split(self, dataset: Dataset) -> tuple[FloatArray, FloatArray]:
+        """Return the regressors ``Z`` (d, T) and the targets ``Y`` (n, T) of ``dataset``.
+
+        ``Z = [X_minus[rest]; U_minus]`` with ``d = len(rest) + m`` (`Dataset.regressors`:
+        a new array, which a model may normalise in place); ``Y`` is ``X_plus`` less
+        ``X_minus`` on ``invariant_dims``: increments there, the next state elsewhere
+        (SPEC.md §3b), so that a bound fitted on ``Z`` holds at any position.
+        """
+        inv = list(self.invariant_dims)
+        Z = dataset.regressors(exclude_states=inv)
+        Y = np.array(dataset.X_plus, dtype=float)
+        Y[inv] -= dataset.X_minus[inv]
+        return Z, Y
+
+    def _regressor_names(self) -> list[str]:
+        """Return the names of the rows of `_split`'s ``Z``: ``x<i>`` (i in rest), ``u<j>``."""
+        return [f"x{i}" for i in self.rest] + [f"u{j}" for j in range(self.m)]
+
+    def _regression(
+        self,
+        dataset: Dataset,
+        W: Zonotope,
+        Phi: FloatArray,
+        Z: FloatArray,
+        Y: FloatArray,
+        names: Sequence[str],
+        *,
+        L: Any,
+        delta: Any,
+        min_dist: float | None,
+        lipschitz_factor: float = 1.0,
+    ) -> RegressionFit:
+        """Return `zonoreach.datadriven.fitting.fit_regression` of ``Y`` on ``Phi``.
+
+        With these settings' ``lipschitz`` and ``invariant_dims`` (tested on ``dataset``'s
+        ``X_minus``) and ``dataset``'s trajectories as the held-out groups. ``Phi`` (p, T)
+        are the feature values named ``names``, ``Z`` (d, T) the regressors in the metric
+        of the estimates; ``L``, ``delta`` and ``min_dist`` are the user's (or None);
+        ``lipschitz_factor`` the model's finite-sample factor of the estimated L.
+        """
+        inv = self.invariant_dims
+        return fit_regression(
+            Phi,
+            Y,
+            Z,
+            W,
+            names=names,
+            lipschitz=self.lipschitz,
+            groups=dataset.trajectory_ids,
+            X_inv=dataset.X_minus[list(inv)],
+            inv=inv,
+            L=L,
+            delta=delta,
+            min_dist=min_dist,
+            lipschitz_factor=lipschitz_factor,
+        )
+
 
 def validate_fit(
     dataset: Any,
@@ -120,6 +209,9 @@ def validate_fit(
     lipschitz: Any = "sound",
 ) -> FitSettings:
     """Return the options of a model's ``fit`` validated (the prologue every fit shares).
+
+    Every model's ``fit`` takes these five keywords as ``**options`` (`FitKeywords`) and
+    passes them here unchanged: their defaults and checks are written only here.
 
     Parameters
     ----------

@@ -80,7 +80,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,8 +95,8 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.base import (
-    DEFAULT_INVARIANT_DIMS,
     CoverageSpec,
+    FitKeywords,
     _FittedBound,
     validate_fit,
 )
@@ -114,7 +114,6 @@ from zonoreach.datadriven.fitting import (
     check_heading_normalisation,
     choose_regressor_scale,
     find_heading,
-    fit_regression,
     heading_norm_verdict,
 )
 from zonoreach.datadriven.reach import (
@@ -128,6 +127,9 @@ from zonoreach.datadriven.reach import (
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
 __all__ = [
     "BICYCLE_FEATURES",
     "UNICYCLE_CUBIC_FEATURES",
@@ -140,7 +142,6 @@ __all__ = [
 ]
 
 Feature = tuple[int, ...]
-LipschitzForm = Literal["sound", "paper"]
 
 UNICYCLE_FEATURES: tuple[Feature, ...] = (
     (),
@@ -1542,18 +1543,14 @@ class LiftedReach(_FittedBound):
         W: Zonotope,
         *,
         features: Sequence[Sequence[int]] | None = None,
-        invariant_dims: Sequence[int] = DEFAULT_INVARIANT_DIMS,
         unit_dims: Sequence[int] | str = "auto",
-        lipschitz: LipschitzForm = "sound",
-        input_halfwidth: Any = 0.01,
-        order: float = 20.0,
-        reduction: str = "girard",
         L: Any = None,
         delta: float | None = None,
         local_delta: bool = True,
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
         regressor_scale: Any = "identity",
+        **options: Unpack[FitKeywords],
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
 
@@ -1578,11 +1575,6 @@ class LiftedReach(_FittedBound):
             `zonoreach.sim.Unicycle` and `BICYCLE_FEATURES` for
             `zonoreach.sim.KinematicBicycle` (their indices assume
             ``z = [cos psi, sin psi, u0, u1]``).
-        invariant_dims : sequence of int, default ()
-            Translation-invariant state coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for
-            a mobile robot's planar position; tested against the data
-            (`zonoreach.datadriven.fitting.check_translation_invariance`). The default
-            assumes none.
         unit_dims : "auto", pair of int or (), default "auto"
             State coordinates ``(cos psi, sin psi)`` of a heading vector whose regressors
             are normalised, in the fit and in every reach step (`regressor_form`), so that
@@ -1593,14 +1585,6 @@ class LiftedReach(_FittedBound):
             the circle) get the hedge ``heading_hedge``. ``"auto"``: the first pair of
             regressor states whose recorded norms all lie within 0.1 of 1, unless the
             data show the norm following (then ``()``); ``()``: no normalisation.
-        lipschitz : {"sound", "paper"}
-            As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
-            ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
-        input_halfwidth : float or array_like, shape (m,)
-            Half-widths of the input zonotopes (default 0.01).
-        order : float
-            Reduction order of the tube sets.
-        reduction : {"girard", "pca", "combastel"}
         L : array_like, shape (n,), optional
             User-supplied Lipschitz bounds (replacing the estimate).
         delta : float, optional
@@ -1624,15 +1608,37 @@ class LiftedReach(_FittedBound):
             the tolerance that leave the filter's adjusted plans uncovered (docs'
             guarantee page). An array: positive finite scales, one per regressor (``L``,
             ``delta`` and ``min_dist``, if given, are then in the scaled metric).
+        **options
+            The options every model's ``fit`` shares (`FitKeywords`; Other Parameters),
+            checked by `validate_fit`.
 
         Returns
         -------
         LiftedReach
 
+        Other Parameters
+        ----------------
+        invariant_dims : sequence of int
+            Translation-invariant state coordinates (SPEC.md §3b), e.g. ``(0, 1)`` for
+            a mobile robot's planar position; tested against the data
+            (`zonoreach.datadriven.fitting.check_translation_invariance`). Default
+            ``()``: none assumed.
+        lipschitz : {"sound", "paper"}
+            As in `LipschitzReach.fit`: ``eps_i = L_i rho`` with ``L_i`` of the residual, or
+            ``L_i rho / 2`` with ``L_i`` of ``f_i`` (not an upper bound in general).
+            Default ``"sound"``.
+        input_halfwidth : float or array_like, shape (m,)
+            Half-widths of the input zonotopes. Default ``0.01``.
+        order : float
+            Reduction order of the tube sets. Default ``20``.
+        reduction : {"girard", "pca", "combastel"}
+            Generator reduction of the tube sets. Default ``"girard"``.
+
         Raises
         ------
         TypeError
-            ``dataset`` is not a Dataset, ``W`` not a Zonotope, or bad feature types.
+            ``dataset`` is not a Dataset, ``W`` not a Zonotope, bad feature types, or an
+            unknown keyword (the message names it).
         ValueError
             Dimension mismatches, too few samples, bad features or options.
 
@@ -1659,15 +1665,8 @@ class LiftedReach(_FittedBound):
         >>> len(tube.sets), tube.plan_invariant_generators, tube.model is None
         (4, False, True)
         """
-        opts = validate_fit(
-            dataset,
-            W,
-            invariant_dims=invariant_dims,
-            input_halfwidth=input_halfwidth,
-            order=order,
-            reduction=reduction,
-            lipschitz=lipschitz,
-        )
+        opts = validate_fit(dataset, W, **options)
+        lipschitz = opts.lipschitz
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")
@@ -1685,13 +1684,10 @@ class LiftedReach(_FittedBound):
         d = len(rest) + m
         feats = _check_features(bilinear_features(d) if features is None else features, d)
         verdict = check_heading_normalisation(Xm, Xp, unit, W)
-        S = np.zeros((n, n))
-        S[inv, inv] = 1.0
-        Z = np.concatenate([Xm[rest], Um], axis=0)  # regressors (d, T)
+        Z, Y = opts._split(dataset)
         _normalize_headings(Z, rest, unit)
-        Y = Xp - S @ Xm  # increments on invariant coordinates, next state elsewhere
         Phi = _feature_values(feats, Z)
-        znames = [f"x{i}" for i in rest] + [f"u{i}" for i in range(m)]
+        znames = opts._regressor_names()
         names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
         auto = isinstance(regressor_scale, str) and regressor_scale == "auto"
         if isinstance(regressor_scale, str) and regressor_scale == "identity":
@@ -1716,19 +1712,18 @@ class LiftedReach(_FittedBound):
                 box=query_box,
                 inputs=m,
             )
-        reg = fit_regression(
-            Phi,
-            Y,
-            Z * scale[:, None],  # every distance the bound uses is ||Lambda dz||_2
+        # Every distance the bound uses is ||Lambda dz||_2.
+        Zs = Z * scale[:, None]
+        reg = opts._regression(
+            dataset,
             W,
-            names=names,
-            lipschitz=lipschitz,
+            Phi,
+            Zs,
+            Y,
+            names,
             L=L,
             delta=delta,
             min_dist=min_dist,
-            groups=dataset.trajectory_ids,
-            X_inv=Xm[list(inv)],
-            inv=inv,
             lipschitz_factor=FINITE_SAMPLE_FACTOR,
         )
         M, I_lo, I_hi, L_v, delta_v = reg.M, reg.residual_lo, reg.residual_hi, reg.L, reg.delta
