@@ -476,7 +476,8 @@ def _assert_same_tube(tube: Any, sets: Any, C: Any, J: Any, coverage: Any) -> No
     np.testing.assert_allclose(tube.centers, C, rtol=0, atol=1e-12)
     # Relative: the Jacobians grow without bound where a heading set reaches the origin.
     np.testing.assert_allclose(tube.jacobians, J, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(tube.coverage.excess, coverage.excess, rtol=0, atol=1e-12)
+    # (relative too: a tube that left the data has excesses of tens of regressor units)
+    np.testing.assert_allclose(tube.coverage.excess, coverage.excess, rtol=1e-12, atol=1e-12)
     assert tube.coverage.names == coverage.names
     assert tube.coverage.tolerance == coverage.tolerance
 

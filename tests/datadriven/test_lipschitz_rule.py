@@ -139,7 +139,7 @@ def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(
     robots) or the default identity.
 
     One data set per robot here; `test_one_step_sets_hold_on_the_data_sets_that_missed`
-    adds two, and `benchmarks/corner_seeds.py` sweeps ten."""
+    adds three, and `benchmarks/corner_seeds.py` sweeps ten."""
     box = FAMILY[name]()
     model = LiftedReach.fit(
         box.collect(600, rng=0),
@@ -152,14 +152,15 @@ def test_one_step_sets_hold_fresh_transitions_with_the_noise_at_every_corner(
     _assert_corners_inside(model, box, box.collect(800, rng=7))
 
 
-@pytest.mark.parametrize("seed", [6, 8])
-def test_one_step_sets_hold_on_the_data_sets_that_missed(seed: int) -> None:
-    """lag-bicycle's data sets 6 and 8 of `benchmarks/corner_seeds.py`: without
-    `FINITE_SAMPLE_FACTOR` their R_1 missed 76 and 44 corner successors of 9600 (x1.5: 0
-    and 8), at queries about 0.3 from the nearest sample, near the edges of the data."""
+@pytest.mark.parametrize(("seed", "samples"), [(6, 600), (15, 600), (6, 300)])
+def test_one_step_sets_hold_on_the_data_sets_that_missed(seed: int, samples: int) -> None:
+    """lag-bicycle's data sets that missed in `benchmarks/corner_seeds.py` (data seed,
+    samples): without `FINITE_SAMPLE_FACTOR`, (6, 600) missed 76 corner successors of
+    9600; with a factor of 2 instead of 3, (15, 600) missed 16 and (6, 300) 32. The misses
+    sat at queries 0.2 to 0.3 from the nearest sample, near the edges of the data."""
     box = FAMILY["lag-bicycle"]()
     model = LiftedReach.fit(
-        box.collect(600, rng=seed), box.W, features=box.features, invariant_dims=(0, 1)
+        box.collect(samples, rng=seed), box.W, features=box.features, invariant_dims=(0, 1)
     )
     _assert_corners_inside(model, box, box.collect(300, rng=100 + seed))
 

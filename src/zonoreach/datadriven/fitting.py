@@ -125,14 +125,16 @@ JUMP_RATIO = 3.5
 #: residual is the small remainder of a rich feature fit, its change between nearby
 #: samples is of the order of the noise, and the estimate falls far short:
 #: `zonoreach.datadriven.LiftedReach` multiplies its L by this factor (the documented
-#: finite-sample rule, module doc). Measured on the family (600 samples, LiftedReach with
-#: the robot's features): the estimate is 0.35 to 1.0 of the constant of 3000 noise-free
-#: transitions, and x1.5 still lets 1 of 10 data sets of lag-bicycle miss a corner of W in
-#: a one-step set (benchmarks/corner_seeds.py); x2 misses none. The affine residual of
+#: finite-sample rule, module doc). Measured on lag-bicycle (LiftedReach with its
+#: features), against the constant of 3000 noise-free transitions: the estimate is 0.13
+#: to 1.0 of it with 600 samples and 0.24 to 1.0 with 300. In one-step sets from fresh
+#: points with the noise at every corner of W (benchmarks/corner_seeds.py), x2 still
+#: missed on 1 of 20 data sets of 600 samples and 3 of 10 of 300; x3 misses on none of
+#: them (with 200 samples, on 1 of 5). The affine residual of
 #: `zonoreach.datadriven.LipschitzReach` changes by far more than the noise between
 #: samples; its estimate is 0.98 to 1.16 of that constant on three family robots (and
 #: above it where the noise dominates), so it keeps the factor 1.
-FINITE_SAMPLE_FACTOR = 2.0
+FINITE_SAMPLE_FACTOR = 3.0
 #: Transitions needed per fitted coefficient of one state coordinate.
 MIN_SAMPLES_PER_PARAMETER = 10
 #: The held-out shortfall is multiplied by this before it inflates the Lipschitz box.
