@@ -176,3 +176,21 @@ def _assert_corners_inside(model: LiftedReach, box: Any, fresh: Any) -> None:
         assert tube.coverage.covered
         successors = box.f(x[None], u[None])[0] + corners
         assert np.all(contains_points(tube.sets[1], successors)), j
+
+
+def test_the_finite_sample_factor_is_the_users_to_state() -> None:
+    """`LiftedReach.fit(finite_sample_factor=...)` scales the estimated L (the default is
+    `FINITE_SAMPLE_FACTOR`), leaves a user's L alone, and refuses values below 1."""
+    box = FAMILY["lag-unicycle"]()
+    data = box.collect(300, rng=1)
+    kw: dict[str, Any] = {"features": box.features, "invariant_dims": (0, 1)}
+    default = LiftedReach.fit(data, box.W, **kw)
+    one = LiftedReach.fit(data, box.W, **kw, finite_sample_factor=1.0)
+    np.testing.assert_allclose(default.L, FINITE_SAMPLE_FACTOR * one.L, rtol=1e-12)
+    user = LiftedReach.fit(data, box.W, **kw, L=np.full(5, 0.01), finite_sample_factor=2.0)
+    np.testing.assert_array_equal(user.L, np.full(5, 0.01))
+    for bad in (0.5, np.inf, np.nan):
+        with pytest.raises(ValueError, match="finite_sample_factor"):
+            LiftedReach.fit(data, box.W, **kw, finite_sample_factor=bad)
+    with pytest.raises(TypeError, match="finite_sample_factor"):
+        LiftedReach.fit(data, box.W, **kw, finite_sample_factor="3")

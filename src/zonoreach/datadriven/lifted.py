@@ -90,6 +90,7 @@ from zonoreach._validation import (
     FloatArray,
     as_matrix,
     as_positive_int,
+    as_real_scalar,
     as_vector,
     readonly,
 )
@@ -1550,6 +1551,7 @@ class LiftedReach(_FittedBound):
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
         regressor_scale: Any = "identity",
+        finite_sample_factor: float = FINITE_SAMPLE_FACTOR,
         **options: Unpack[FitKeywords],
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
@@ -1608,6 +1610,12 @@ class LiftedReach(_FittedBound):
             the tolerance that leave the filter's adjusted plans uncovered (docs'
             guarantee page). An array: positive finite scales, one per regressor (``L``,
             ``delta`` and ``min_dist``, if given, are then in the scaled metric).
+        finite_sample_factor : float, default 3.0
+            Multiplies the estimated ``L`` (not a user's), in the fit and in its held-out
+            halves: the sampled maxima under-estimate the residual's slope where the data
+            are sparse (`zonoreach.datadriven.fitting.FINITE_SAMPLE_FACTOR`; the docs'
+            guarantee page). At least 1; a smaller value is a statement of yours that
+            the data resolve the slope (dense data, or a residual far above the noise).
         **options
             The options every model's ``fit`` shares (`FitKeywords`; Other Parameters),
             checked by `validate_fit`.
@@ -1670,6 +1678,9 @@ class LiftedReach(_FittedBound):
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")
+        factor = as_real_scalar(finite_sample_factor, "finite_sample_factor")
+        if not 1.0 <= factor < np.inf:
+            raise ValueError(f"finite_sample_factor must be finite and >= 1, got {factor}")
         n, m, inv = opts.n, opts.m, opts.invariant_dims
         rest = list(opts.rest)
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
@@ -1724,7 +1735,7 @@ class LiftedReach(_FittedBound):
             L=L,
             delta=delta,
             min_dist=min_dist,
-            lipschitz_factor=FINITE_SAMPLE_FACTOR,
+            lipschitz_factor=factor,
         )
         M, I_lo, I_hi, L_v, delta_v = reg.M, reg.residual_lo, reg.residual_hi, reg.L, reg.delta
         hedge = np.zeros(n)
