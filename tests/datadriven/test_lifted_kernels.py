@@ -390,9 +390,10 @@ def test_non_finite_plans_are_refused_as_by_the_reference(models: Any, bad: floa
 
 
 def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> None:
-    """`_kernels._covering` (one scan of the sorted samples per cell, stopped early, and
-    none for a cell within the largest distance so far of the previous cell's nearest
-    sample) against `_Covering.__call__` (all screened samples for every cell) on boxes
+    """`_kernels._covering` (the samples screened by their distance to the box centre
+    when few are near it, else one scan of the sorted samples per cell; a cell stopped
+    early, and none for a cell within the largest distance so far of the previous cell's
+    nearest sample) against `_Covering.__call__` (all screened samples for every cell) on boxes
     from tiny to wider than the data, for several cell budgets, with the samples sorted
     by each of their coordinates (the kernel scans by the one of widest spread)."""
     _kernels.load()
@@ -404,7 +405,8 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
         np.ascontiguousarray(cov.points[:, np.argsort(cov.points[key], kind="stable")])
         for key in range(d)
     ]
-    fw, iw = np.empty(4 * d), np.empty(2 * d, dtype=np.int64)
+    fw, iw = np.empty(5 * d), np.empty(2 * d, dtype=np.int64)
+    cand = np.empty(T, dtype=np.int64)
     rng = np.random.default_rng(11)
     for i in range(300):
         q = cov.points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
@@ -415,7 +417,7 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
             cov.max_cells = cells
             expected = cov(lo, hi, q)
             for key, points in enumerate(by_key):
-                got = _kernels._covering(lo, hi, cells, points, fw, iw, key)
+                got = _kernels._covering(lo, hi, cells, points, fw, iw, key, cand)
                 assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells, key)
     cov.max_cells = model.max_cells
 

@@ -192,6 +192,99 @@ def _nearest_sq(
 
 
 @_njit
+def _screen(
+    lo: np.ndarray, hi: np.ndarray, points: np.ndarray, q: np.ndarray, key: int, cand: np.ndarray
+) -> int:
+    """Write into ``cand`` the samples that can be nearest to a point of ``[lo, hi]``;
+    return their count, or -1 when they are more than an eighth of the samples.
+
+    With ``q`` the box centre (written into ``q``) and ``h`` its half-diagonal: the
+    samples within ``dist(q) + 2 h`` of ``q`` (exact distance to the nearest sample,
+    then a scan of the samples sorted by their coordinate ``key``), with a relative
+    slack of 1e-9 and an absolute one far above the rounding of the distances.
+    """
+    d = lo.shape[0]
+    T = points.shape[1]
+    wsq = 0.0
+    size = 0.0
+    for k in range(d):
+        q[k] = 0.5 * (lo[k] + hi[k])
+        w = hi[k] - lo[k]
+        wsq += w * w
+        size += abs(lo[k]) + abs(hi[k])
+    a, b = 0, T
+    while a < b:  # first sample with x_key >= q_key
+        h = (a + b) // 2
+        if points[key, h] < q[key]:
+            a = h + 1
+        else:
+            b = h
+    low, _ = _nearest_sq(points, q, a, T, 1, np.inf, -1, -1.0, key)
+    low, _ = _nearest_sq(points, q, a - 1, -1, -1, low, -1, -1.0, key)
+    reach = (math.sqrt(low) + math.sqrt(wsq)) * (1.0 + 1e-9) + 1e-12 * (1.0 + size)
+    limit = reach * reach
+    nc = 0
+    most = T // 8
+    for step in (1, -1):
+        i = a if step == 1 else a - 1
+        while 0 <= i < T:
+            diff = points[key, i] - q[key]
+            if diff * diff > limit:
+                break
+            if _sq_dist(points, i, q) <= limit:
+                if nc >= most:
+                    return -1
+                cand[nc] = i
+                nc += 1
+            i += step
+    return nc
+
+
+@_njit
+def _cells_max(
+    lo: np.ndarray,
+    step: np.ndarray,
+    counts: np.ndarray,
+    idx: np.ndarray,
+    centre: np.ndarray,
+    points: np.ndarray,
+    cand: np.ndarray,
+    nc: int,
+) -> float:
+    """Return the largest squared nearest distance of the cell centres to the samples
+    ``cand[:nc]`` (`_covering`'s grid; a cell stops at a sample within the largest so
+    far, the previous cell's nearest sample tried first: the maximum is the same)."""
+    d = lo.shape[0]
+    total = 1
+    for k in range(d):
+        idx[k] = 0
+        total *= counts[k]
+    best = -np.inf
+    hint = -1
+    for _cell in range(total):
+        for k in range(d):
+            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
+        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
+            low = np.inf
+            for x in range(nc):
+                s = _sq_dist(points, cand[x], centre)
+                if s < low:
+                    low, hint = s, cand[x]
+                    if low <= best:
+                        break
+            if low > best:
+                best = low
+        k = d - 1
+        while k >= 0:  # next multi-index
+            idx[k] += 1
+            if idx[k] < counts[k]:
+                break
+            idx[k] = 0
+            k -= 1
+    return best
+
+
+@_njit
 def _covering(
     lo: np.ndarray,
     hi: np.ndarray,
@@ -200,12 +293,13 @@ def _covering(
     fw: np.ndarray,
     iw: np.ndarray,
     key: int,
+    cand: np.ndarray,
 ) -> float:
     """`_Covering.__call__`: the same bound (the cell centres' exact nearest-sample
     distances, by a scan of the samples sorted by their coordinate ``key``); NaN if not
     finite.
 
-    ``fw`` (>= 4 d) and ``iw`` (>= 2 d) are work space.
+    ``fw`` (>= 5 d), ``iw`` (>= 2 d) and ``cand`` (int64, >= T) are work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
@@ -241,6 +335,14 @@ def _covering(
     if not math.isfinite(size + sq):
         return math.nan
     half = 0.5 * math.sqrt(sq)
+    # The screening of `_Covering.__call__`: every cell centre z is within the box's
+    # half-diagonal h of its centre q, so its nearest sample is within dist(q) + 2 h of
+    # q. When few samples are that near (a box small against the samples' spacing, the
+    # usual case), every cell scans those only: their minimum is the full scan's.
+    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], key, cand)
+    if nc >= 0:
+        best = _cells_max(lo, step, counts, idx, centre, points, cand, nc)
+        return (math.sqrt(best) + half) * ROUND_UP
     # Cell centres in the order of np.indices (last dimension fastest). The samples are
     # sorted by their coordinate ``key`` (`_Kernel`), so the scan from the centre outwards
     # stops once the first term alone reaches the nearest squared distance found: the
@@ -983,7 +1085,8 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
-    f_work = np.empty(max(q_max, 4 * d, 2 * n + (n + 1) * (cols_max + n)))
+    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
+    cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
@@ -1100,7 +1203,7 @@ def reach_steps(
             pair_rows,
             pair_sums,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
