@@ -405,8 +405,13 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
         np.ascontiguousarray(cov.points[:, np.argsort(cov.points[key], kind="stable")])
         for key in range(d)
     ]
+    index = []  # each coordinate sorted, and the samples in that order (as `_Kernel`)
+    for points in by_key:
+        perm = np.argsort(points, axis=1, kind="stable")
+        index.append((np.take_along_axis(points, perm, axis=1), perm))
+    hint = np.full(1, -1, dtype=np.int64)
     fw, iw = np.empty(5 * d), np.empty(2 * d, dtype=np.int64)
-    cand = np.empty(T, dtype=np.int64)
+    cand, cand_sq = np.empty(T, dtype=np.int64), np.empty(T)
     rng = np.random.default_rng(11)
     for i in range(300):
         q = cov.points[:, rng.integers(T)] + rng.normal(size=d) * 0.2
@@ -417,7 +422,9 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
             cov.max_cells = cells
             expected = cov(lo, hi, q)
             for key, points in enumerate(by_key):
-                got = _kernels._covering(lo, hi, cells, points, fw, iw, key, cand)
+                got = _kernels._covering(
+                    lo, hi, cells, points, fw, iw, key, index[key], cand, cand_sq, hint
+                )
                 assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells, key)
     cov.max_cells = model.max_cells
 

@@ -89,10 +89,11 @@ FLOATS = (
     "res_hi",
     "res_margin",
     "scale",
+    "sorted",
 )
 F_FLOATS, F_GU, F_KEEP, F_M, F_OFFSET, F_WZ, F_BOX_BASE, F_EPS_FACTOR = range(8)
 F_HEDGE_REST, F_POINTS, F_HW, F_REG_LO, F_REG_HI, F_GAP = range(8, 14)
-F_RES_LO, F_RES_HI, F_RES_MARGIN, F_SCALE = range(14, 18)
+F_RES_LO, F_RES_HI, F_RES_MARGIN, F_SCALE, F_SORTED = range(14, 19)
 N_FLOATS = len(FLOATS)
 #: The int arrays packed into ``iconst``, in this order, and their indices.
 INTS = (
@@ -108,9 +109,10 @@ INTS = (
     "grad_k",
     "grad_l",
     "grad_others",
+    "perm",
 )
 I_REST_IDX, I_PLAIN_LOCAL, I_PLAIN_STATE, I_UNIT_LOCAL, I_UNIT_STATE, I_DEG = range(6)
-I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS = range(6, 12)
+I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS, I_PERM = range(6, 13)
 
 
 def pack(
@@ -192,19 +194,55 @@ def _nearest_sq(
 
 
 @_njit
+def _slab(
+    sorted_vals: np.ndarray, lo: np.ndarray, hi: np.ndarray, pad: float
+) -> tuple[int, int, int]:
+    """Return ``(k, a, b)``: the coordinate k whose samples in ``[lo_k - pad, hi_k +
+    pad]`` are fewest, ``sorted_vals[k, a:b]`` (each row of ``sorted_vals`` (d, T) is
+    one coordinate of the samples, sorted)."""
+    d = lo.shape[0]
+    best_k, best_a, best_b = 0, 0, sorted_vals.shape[1]
+    for k in range(d):
+        row = sorted_vals[k]
+        a = np.searchsorted(row, lo[k] - pad)
+        b = np.searchsorted(row, hi[k] + pad, side="right")
+        if b - a < best_b - best_a:
+            best_k, best_a, best_b = k, a, b
+    return best_k, best_a, best_b
+
+
+@_njit
 def _screen(
-    lo: np.ndarray, hi: np.ndarray, points: np.ndarray, q: np.ndarray, key: int, cand: np.ndarray
+    lo: np.ndarray,
+    hi: np.ndarray,
+    points: np.ndarray,
+    q: np.ndarray,
+    sorted_vals: np.ndarray,
+    perm: np.ndarray,
+    cand: np.ndarray,
+    cand_sq: np.ndarray,
+    hint: np.ndarray,
+    key: int,
 ) -> int:
     """Write into ``cand`` the samples that can be nearest to a point of ``[lo, hi]``;
-    return their count, or -1 when they are more than an eighth of the samples.
+    return their count, or -1 when more than an eighth of the samples are within
+    ``U + 2 h`` (below).
 
     With ``q`` the box centre (written into ``q``) and ``h`` its half-diagonal: the
-    samples within ``dist(q) + 2 h`` of ``q`` (exact distance to the nearest sample,
-    then a scan of the samples sorted by their coordinate ``key``), with a relative
-    slack of 1e-9 and an absolute one far above the rounding of the distances.
+    samples within ``dist(q) + 2 h`` of ``q``, with a relative slack of 1e-9 and an
+    absolute one far above the rounding of the distances. ``dist(q)`` is the exact
+    minimum over the samples within ``U + 2 h`` of q, ``U`` the distance of the sample
+    ``hint[0]`` (the nearest of the last call; if none, the nearest by a scan of the
+    samples sorted by their coordinate ``key``, from q outwards): the samples of the
+    narrowest coordinate slab that holds them (`_slab`) are scanned, and
+    ``hint[0]`` becomes the nearest. ``points`` (d, T); ``sorted_vals`` and ``perm``
+    (d, T): each coordinate of the samples sorted, and the samples in that order;
+    ``cand_sq`` (T,): work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
+    if T == 0:
+        return -1
     wsq = 0.0
     size = 0.0
     for k in range(d):
@@ -212,32 +250,46 @@ def _screen(
         w = hi[k] - lo[k]
         wsq += w * w
         size += abs(lo[k]) + abs(hi[k])
-    a, b = 0, T
-    while a < b:  # first sample with x_key >= q_key
-        h = (a + b) // 2
-        if points[key, h] < q[key]:
-            a = h + 1
-        else:
-            b = h
-    low, _ = _nearest_sq(points, q, a, T, 1, np.inf, -1, -1.0, key)
-    low, _ = _nearest_sq(points, q, a - 1, -1, -1, low, -1, -1.0, key)
-    reach = (math.sqrt(low) + math.sqrt(wsq)) * (1.0 + 1e-9) + 1e-12 * (1.0 + size)
-    limit = reach * reach
+    h0 = hint[0]
+    if not 0 <= h0 < T:  # no hint: the nearest sample, by a scan sorted by ``key``
+        a, b = 0, T
+        while a < b:  # first sample with x_key >= q_key
+            h = (a + b) // 2
+            if points[key, h] < q[key]:
+                a = h + 1
+            else:
+                b = h
+        low, h0 = _nearest_sq(points, q, a, T, 1, np.inf, -1, -1.0, key)
+        low, h0 = _nearest_sq(points, q, a - 1, -1, -1, low, h0, -1.0, key)
+    two_h = math.sqrt(wsq)
+    slack = 1e-12 * (1.0 + size)
+    outer = (math.sqrt(_sq_dist(points, h0, q)) + two_h) * (1.0 + 1e-9) + slack
+    k, a, b = _slab(sorted_vals, q, q, outer * (1.0 + 1e-9))
+    limit = outer * outer
+    low = np.inf
     nc = 0
     most = T // 8
-    for step in (1, -1):
-        i = a if step == 1 else a - 1
-        while 0 <= i < T:
-            diff = points[key, i] - q[key]
-            if diff * diff > limit:
-                break
-            if _sq_dist(points, i, q) <= limit:
-                if nc >= most:
-                    return -1
-                cand[nc] = i
-                nc += 1
-            i += step
-    return nc
+    for x in range(a, b):
+        i = perm[k, x]
+        s = _sq_dist(points, i, q)
+        if s <= limit:
+            if nc == most:
+                hint[0] = h0
+                return -1
+            cand[nc] = i
+            cand_sq[nc] = s
+            nc += 1
+            if s < low:
+                low, h0 = s, i
+    hint[0] = h0
+    reach = (math.sqrt(low) + two_h) * (1.0 + 1e-9) + slack
+    limit = reach * reach
+    kept = 0
+    for x in range(nc):
+        if cand_sq[x] <= limit:
+            cand[kept] = cand[x]
+            kept += 1
+    return kept
 
 
 @_njit
@@ -293,13 +345,18 @@ def _covering(
     fw: np.ndarray,
     iw: np.ndarray,
     key: int,
+    index: tuple[np.ndarray, np.ndarray],
     cand: np.ndarray,
+    cand_sq: np.ndarray,
+    hint: np.ndarray,
 ) -> float:
     """`_Covering.__call__`: the same bound (the cell centres' exact nearest-sample
     distances, by a scan of the samples sorted by their coordinate ``key``); NaN if not
     finite.
 
-    ``fw`` (>= 5 d), ``iw`` (>= 2 d) and ``cand`` (int64, >= T) are work space.
+    ``index``: ``sorted_vals`` and ``perm`` of `_screen`; ``hint`` (1,) its hint (any
+    value: only a speed-up). ``fw`` (>= 5 d), ``iw`` (>= 2 d), ``cand`` (int64, >= T)
+    and ``cand_sq`` (>= T) are work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
@@ -337,9 +394,9 @@ def _covering(
     half = 0.5 * math.sqrt(sq)
     # The screening of `_Covering.__call__`: every cell centre z is within the box's
     # half-diagonal h of its centre q, so its nearest sample is within dist(q) + 2 h of
-    # q. When few samples are that near (a box small against the samples' spacing, the
-    # usual case), every cell scans those only: their minimum is the full scan's.
-    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], key, cand)
+    # q. When few samples can be that near (a box small against the samples' spacing,
+    # the usual case), every cell scans those only: their minimum is the full scan's.
+    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], index[0], index[1], cand, cand_sq, hint, key)
     if nc >= 0:
         best = _cells_max(lo, step, counts, idx, centre, points, cand, nc)
         return (math.sqrt(best) + half) * ROUND_UP
@@ -887,29 +944,31 @@ def _residual_hull(
     mid: np.ndarray,
     half: np.ndarray,
     fw: np.ndarray,
-    key: int,
+    index: tuple[np.ndarray, np.ndarray],
 ) -> None:
     """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work).
 
     `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
     ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
     sample (squared distance to the box summed in the same order, at most ``rho^2
-    RESIDUAL_SLACK``); samples are sorted by their coordinate ``key``, so only those whose
-    ``key`` coordinate is within ``sqrt(limit)`` (enlarged) of the box are tested (the
-    others fail the test on their first term alone).
+    RESIDUAL_SLACK``), of the samples whose coordinate is within ``sqrt(limit)``
+    (enlarged) of the box in the coordinate where they are fewest (`_slab` of
+    ``index``, `_screen`'s ``sorted_vals`` and ``perm``): the others fail the test on
+    that coordinate's term alone. The hull is a minimum and a maximum: in any order.
     """
     n, T = res_lo.shape
     d = lo.shape[0]
     limit = rho * rho * RESIDUAL_SLACK
     reach = math.sqrt(limit) * (1.0 + 1e-9)
-    start = np.searchsorted(points[key], lo[key] - reach)
-    stop = np.searchsorted(points[key], hi[key] + reach, side="right")
+    sorted_vals, perm = index
+    key, start, stop = _slab(sorted_vals, lo, hi, reach)
     b_lo, b_hi = fw[:n], fw[n : 2 * n]
     for i in range(n):
         b_lo[i] = np.inf
         b_hi[i] = -np.inf
     found = False
-    for t in range(start, stop):
+    for x in range(start, stop):
+        t = perm[key, x]
         s = 0.0
         for k in range(d):
             x = points[k, t]
@@ -1028,6 +1087,7 @@ def reach_steps(
     res_lo, res_hi = _mat(fconst, ints, F_RES_LO), _mat(fconst, ints, F_RES_HI)
     res_margin = _mat(fconst, ints, F_RES_MARGIN)
     scale = _vec(fconst, ints, F_SCALE)
+    index = (_mat(fconst, ints, F_SORTED), _mat(iconst, ints, N_FLOATS + I_PERM))
     io = N_FLOATS
     rest_idx, plain_local = (
         _vec(iconst, ints, io + I_REST_IDX),
@@ -1087,6 +1147,8 @@ def reach_steps(
     pair_sums = np.empty(n_multi)
     f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
+    cand_sq = np.empty(T)
+    hint = np.full(1, -1, dtype=np.int64)
     i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
@@ -1203,12 +1265,14 @@ def reach_steps(
             pair_rows,
             pair_sums,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, index, cand, cand_sq, hint)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
         if local_res:
-            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, key)
+            _residual_hull(
+                points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, index
+            )
         # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
         # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
@@ -1335,6 +1399,7 @@ def _warm_up() -> None:
         "res_hi": np.full((1, 5), 1e-3),
         "res_margin": [[0.0], [-2e-3], [2e-3]],
         "scale": [1.0, 2.0],
+        "sorted": np.sort(points, axis=1),
     }
     empty_i = np.zeros(0, dtype=i64)
     ints = {
@@ -1350,6 +1415,7 @@ def _warm_up() -> None:
         "grad_k": [1, 2, 3, 3],
         "grad_l": [0, 1, 0, 1],
         "grad_others": [[2], [2], [1], [0]],
+        "perm": np.argsort(points, axis=1, kind="stable"),
     }
     head, fconst, iconst = pack(scalars, floats, ints)
     status = reach_steps(
