@@ -405,11 +405,7 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
         np.ascontiguousarray(cov.points[:, np.argsort(cov.points[key], kind="stable")])
         for key in range(d)
     ]
-    index = []  # each coordinate sorted, and the samples in that order (as `_Kernel`)
-    for points in by_key:
-        perm = np.argsort(points, axis=1, kind="stable")
-        index.append((np.take_along_axis(points, perm, axis=1), perm))
-    hint = np.full(1, -1, dtype=np.int64)
+    hint = np.full(1, -1, dtype=np.int64)  # carried from box to box: any value is valid
     fw, iw = np.empty(5 * d), np.empty(2 * d, dtype=np.int64)
     cand, cand_sq = np.empty(T, dtype=np.int64), np.empty(T)
     rng = np.random.default_rng(11)
@@ -422,9 +418,7 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
             cov.max_cells = cells
             expected = cov(lo, hi, q)
             for key, points in enumerate(by_key):
-                got = _kernels._covering(
-                    lo, hi, cells, points, fw, iw, key, index[key], cand, cand_sq, hint
-                )
+                got = _kernels._covering(lo, hi, cells, points, fw, iw, key, cand, cand_sq, hint)
                 assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells, key)
     cov.max_cells = model.max_cells
 
@@ -467,3 +461,26 @@ def test_pack_refuses_incomplete_or_malformed_data() -> None:
         _kernels.pack([0] * _kernels.HEAD, {k: floats[k] for k in list(floats)[1:]}, ints)
     with pytest.raises(ValueError, match="1-D or 2-D"):
         _kernels.pack([0] * _kernels.HEAD, {**floats, "M": np.zeros((1, 1, 1))}, ints)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    p=st.integers(0, 300),
+    kind=st.sampled_from(["normal", "ties", "zeros", "descending"]),
+    seed=st.integers(0, 10_000),
+)
+def test_stable_argsort_is_numpys(p: int, kind: str, seed: int) -> None:
+    """`_kernels._stable_argsort` (insertion runs, bottom-up merges, no allocation: the
+    reduction's order) against ``numpy.argsort(kind="stable")``, with ties and runs of
+    every length around its run size of 16."""
+    _kernels.load()
+    rng = np.random.default_rng(seed)
+    key = {
+        "normal": lambda: rng.normal(size=p),
+        "ties": lambda: rng.integers(0, 3, p).astype(float),
+        "zeros": lambda: np.zeros(p),
+        "descending": lambda: np.sort(rng.normal(size=p))[::-1].copy(),
+    }[kind]()
+    order, tmp = np.empty(p, dtype=np.int64), np.empty(p, dtype=np.int64)
+    _kernels._stable_argsort(key, order, tmp)
+    assert np.array_equal(order, np.argsort(key, kind="stable"))

@@ -89,11 +89,10 @@ FLOATS = (
     "res_hi",
     "res_margin",
     "scale",
-    "sorted",
 )
 F_FLOATS, F_GU, F_KEEP, F_M, F_OFFSET, F_WZ, F_BOX_BASE, F_EPS_FACTOR = range(8)
 F_HEDGE_REST, F_POINTS, F_HW, F_REG_LO, F_REG_HI, F_GAP = range(8, 14)
-F_RES_LO, F_RES_HI, F_RES_MARGIN, F_SCALE, F_SORTED = range(14, 19)
+F_RES_LO, F_RES_HI, F_RES_MARGIN, F_SCALE = range(14, 18)
 N_FLOATS = len(FLOATS)
 #: The int arrays packed into ``iconst``, in this order, and their indices.
 INTS = (
@@ -109,10 +108,9 @@ INTS = (
     "grad_k",
     "grad_l",
     "grad_others",
-    "perm",
 )
 I_REST_IDX, I_PLAIN_LOCAL, I_PLAIN_STATE, I_UNIT_LOCAL, I_UNIT_STATE, I_DEG = range(6)
-I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS, I_PERM = range(6, 13)
+I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS = range(6, 12)
 
 
 def pack(
@@ -194,21 +192,16 @@ def _nearest_sq(
 
 
 @_njit
-def _slab(
-    sorted_vals: np.ndarray, lo: np.ndarray, hi: np.ndarray, pad: float
-) -> tuple[int, int, int]:
-    """Return ``(k, a, b)``: the coordinate k whose samples in ``[lo_k - pad, hi_k +
-    pad]`` are fewest, ``sorted_vals[k, a:b]`` (each row of ``sorted_vals`` (d, T) is
-    one coordinate of the samples, sorted)."""
-    d = lo.shape[0]
-    best_k, best_a, best_b = 0, 0, sorted_vals.shape[1]
-    for k in range(d):
-        row = sorted_vals[k]
-        a = np.searchsorted(row, lo[k] - pad)
-        b = np.searchsorted(row, hi[k] + pad, side="right")
-        if b - a < best_b - best_a:
-            best_k, best_a, best_b = k, a, b
-    return best_k, best_a, best_b
+def _first_at_least(points: np.ndarray, key: int, x: float) -> int:
+    """Return the first sample whose coordinate ``key`` is at least ``x`` (sorted by it)."""
+    a, b = 0, points.shape[1]
+    while a < b:
+        h = (a + b) // 2
+        if points[key, h] < x:
+            a = h + 1
+        else:
+            b = h
+    return a
 
 
 @_njit
@@ -217,12 +210,10 @@ def _screen(
     hi: np.ndarray,
     points: np.ndarray,
     q: np.ndarray,
-    sorted_vals: np.ndarray,
-    perm: np.ndarray,
+    key: int,
     cand: np.ndarray,
     cand_sq: np.ndarray,
     hint: np.ndarray,
-    key: int,
 ) -> int:
     """Write into ``cand`` the samples that can be nearest to a point of ``[lo, hi]``;
     return their count, or -1 when more than an eighth of the samples are within
@@ -233,11 +224,9 @@ def _screen(
     absolute one far above the rounding of the distances. ``dist(q)`` is the exact
     minimum over the samples within ``U + 2 h`` of q, ``U`` the distance of the sample
     ``hint[0]`` (the nearest of the last call; if none, the nearest by a scan of the
-    samples sorted by their coordinate ``key``, from q outwards): the samples of the
-    narrowest coordinate slab that holds them (`_slab`) are scanned, and
-    ``hint[0]`` becomes the nearest. ``points`` (d, T); ``sorted_vals`` and ``perm``
-    (d, T): each coordinate of the samples sorted, and the samples in that order;
-    ``cand_sq`` (T,): work space.
+    samples from q outwards): the samples (``points`` (d, T), sorted by their
+    coordinate ``key``) whose ``key`` coordinate is that near are scanned, and
+    ``hint[0]`` becomes the nearest. ``cand_sq`` (T,): work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
@@ -251,26 +240,23 @@ def _screen(
         wsq += w * w
         size += abs(lo[k]) + abs(hi[k])
     h0 = hint[0]
-    if not 0 <= h0 < T:  # no hint: the nearest sample, by a scan sorted by ``key``
-        a, b = 0, T
-        while a < b:  # first sample with x_key >= q_key
-            h = (a + b) // 2
-            if points[key, h] < q[key]:
-                a = h + 1
-            else:
-                b = h
+    if not 0 <= h0 < T:  # no hint: the nearest sample, scanning from q outwards
+        a = _first_at_least(points, key, q[key])
         low, h0 = _nearest_sq(points, q, a, T, 1, np.inf, -1, -1.0, key)
         low, h0 = _nearest_sq(points, q, a - 1, -1, -1, low, h0, -1.0, key)
     two_h = math.sqrt(wsq)
     slack = 1e-12 * (1.0 + size)
     outer = (math.sqrt(_sq_dist(points, h0, q)) + two_h) * (1.0 + 1e-9) + slack
-    k, a, b = _slab(sorted_vals, q, q, outer * (1.0 + 1e-9))
+    pad = outer * (1.0 + 1e-9)
+    a = _first_at_least(points, key, q[key] - pad)
     limit = outer * outer
     low = np.inf
     nc = 0
     most = T // 8
-    for x in range(a, b):
-        i = perm[k, x]
+    top = q[key] + pad
+    for i in range(a, T):
+        if points[key, i] > top:
+            break
         s = _sq_dist(points, i, q)
         if s <= limit:
             if nc == most:
@@ -345,7 +331,6 @@ def _covering(
     fw: np.ndarray,
     iw: np.ndarray,
     key: int,
-    index: tuple[np.ndarray, np.ndarray],
     cand: np.ndarray,
     cand_sq: np.ndarray,
     hint: np.ndarray,
@@ -354,9 +339,8 @@ def _covering(
     distances, by a scan of the samples sorted by their coordinate ``key``); NaN if not
     finite.
 
-    ``index``: ``sorted_vals`` and ``perm`` of `_screen`; ``hint`` (1,) its hint (any
-    value: only a speed-up). ``fw`` (>= 5 d), ``iw`` (>= 2 d), ``cand`` (int64, >= T)
-    and ``cand_sq`` (>= T) are work space.
+    ``hint`` (1,): `_screen`'s (any value: only a speed-up). ``fw`` (>= 5 d), ``iw``
+    (>= 2 d), ``cand`` (int64, >= T) and ``cand_sq`` (>= T) are work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
@@ -396,7 +380,7 @@ def _covering(
     # half-diagonal h of its centre q, so its nearest sample is within dist(q) + 2 h of
     # q. When few samples can be that near (a box small against the samples' spacing,
     # the usual case), every cell scans those only: their minimum is the full scan's.
-    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], index[0], index[1], cand, cand_sq, hint, key)
+    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], key, cand, cand_sq, hint)
     if nc >= 0:
         best = _cells_max(lo, step, counts, idx, centre, points, cand, nc)
         return (math.sqrt(best) + half) * ROUND_UP
@@ -410,14 +394,14 @@ def _covering(
     #
     # Only the maximum over the cells is needed: a cell with a sample within the largest
     # nearest distance found so far (``best``) cannot raise it, so its scan stops at the
-    # first such sample, and the nearest sample of the previous cell (``hint``, a
+    # first such sample, and the nearest sample of the previous cell (``prev``, a
     # neighbour on the grid) is tried first. The maximum is the same value.
     best = -np.inf
-    hint = -1
+    prev = -1
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
-        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
+        if prev < 0 or not _sq_dist(points, prev, centre) <= best:
             c0 = centre[key]
             a, b = 0, T
             while a < b:  # first sample with x_key >= c0
@@ -429,7 +413,7 @@ def _covering(
             low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best, key)  # up
             if low > best:
                 low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best, key)
-            hint = arg
+            prev = arg
             if low > best:
                 best = low
         k = d - 1
@@ -736,6 +720,58 @@ def _enclose(
 
 
 @_njit
+def _stable_argsort(key: np.ndarray, order: np.ndarray, tmp: np.ndarray) -> None:
+    """Write into ``order`` (p,) ``numpy.argsort(key, kind="stable")`` of the p finite
+    ``key``: runs of 16 by insertion (an entry moves past strictly greater keys only),
+    then bottom-up merges taking the left run's entry on ties; ``tmp`` (>= p) is work
+    space. (A stable order is unique: this is numpy's; no allocation.)"""
+    p = key.shape[0]
+    for x in range(p):
+        order[x] = x
+    run = 16
+    for a in range(0, p, run):
+        b = min(a + run, p)
+        for x in range(a + 1, b):
+            ix = order[x]
+            kx = key[ix]
+            t = x
+            while t > a and key[order[t - 1]] > kx:
+                order[t] = order[t - 1]
+                t -= 1
+            order[t] = ix
+    src, dst = order, tmp
+    flipped = False  # the merged order is in tmp
+    width = run
+    while width < p:
+        for a in range(0, p, 2 * width):
+            mid = min(a + width, p)
+            b = min(a + 2 * width, p)
+            x, y, t = a, mid, a
+            while x < mid and y < b:
+                if key[src[y]] < key[src[x]]:
+                    dst[t] = src[y]
+                    y += 1
+                else:
+                    dst[t] = src[x]
+                    x += 1
+                t += 1
+            while x < mid:
+                dst[t] = src[x]
+                x += 1
+                t += 1
+            while y < b:
+                dst[t] = src[y]
+                y += 1
+                t += 1
+        src, dst = dst, src
+        flipped = not flipped
+        width *= 2
+    if flipped:
+        for x in range(p):
+            order[x] = src[x]
+
+
+@_njit
 def _finish(
     Gn: np.ndarray,
     ncols: int,
@@ -749,7 +785,7 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= 3 ncols + 2 n) are work space.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
@@ -809,7 +845,8 @@ def _finish(
             if a > big:
                 big = a
         score[j] = s - big
-    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
+    order = iw[ncols : ncols + p]
+    _stable_argsort(score, order, iw[ncols + p : ncols + 2 * p])  # as the reference's
     cut = p - n_keep
     for i in range(n):
         r[i] = 0.0
@@ -944,31 +981,29 @@ def _residual_hull(
     mid: np.ndarray,
     half: np.ndarray,
     fw: np.ndarray,
-    index: tuple[np.ndarray, np.ndarray],
+    key: int,
 ) -> None:
     """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work).
 
     `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
     ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
     sample (squared distance to the box summed in the same order, at most ``rho^2
-    RESIDUAL_SLACK``), of the samples whose coordinate is within ``sqrt(limit)``
-    (enlarged) of the box in the coordinate where they are fewest (`_slab` of
-    ``index``, `_screen`'s ``sorted_vals`` and ``perm``): the others fail the test on
-    that coordinate's term alone. The hull is a minimum and a maximum: in any order.
+    RESIDUAL_SLACK``); samples are sorted by their coordinate ``key``, so only those whose
+    ``key`` coordinate is within ``sqrt(limit)`` (enlarged) of the box are tested (the
+    others fail the test on their first term alone).
     """
     n, T = res_lo.shape
     d = lo.shape[0]
     limit = rho * rho * RESIDUAL_SLACK
     reach = math.sqrt(limit) * (1.0 + 1e-9)
-    sorted_vals, perm = index
-    key, start, stop = _slab(sorted_vals, lo, hi, reach)
+    start = np.searchsorted(points[key], lo[key] - reach)
+    stop = np.searchsorted(points[key], hi[key] + reach, side="right")
     b_lo, b_hi = fw[:n], fw[n : 2 * n]
     for i in range(n):
         b_lo[i] = np.inf
         b_hi[i] = -np.inf
     found = False
-    for x in range(start, stop):
-        t = perm[key, x]
+    for t in range(start, stop):
         s = 0.0
         for k in range(d):
             x = points[k, t]
@@ -1087,7 +1122,6 @@ def reach_steps(
     res_lo, res_hi = _mat(fconst, ints, F_RES_LO), _mat(fconst, ints, F_RES_HI)
     res_margin = _mat(fconst, ints, F_RES_MARGIN)
     scale = _vec(fconst, ints, F_SCALE)
-    index = (_mat(fconst, ints, F_SORTED), _mat(iconst, ints, N_FLOATS + I_PERM))
     io = N_FLOATS
     rest_idx, plain_local = (
         _vec(iconst, ints, io + I_REST_IDX),
@@ -1149,7 +1183,7 @@ def reach_steps(
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
-    i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
+    i_work = np.empty(max(q_max, 2 * d, 3 * cols_max + 2 * n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
@@ -1265,14 +1299,12 @@ def reach_steps(
             pair_rows,
             pair_sums,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, index, cand, cand_sq, hint)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
         if local_res:
-            _residual_hull(
-                points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, index
-            )
+            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, key)
         # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
         # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
@@ -1399,7 +1431,6 @@ def _warm_up() -> None:
         "res_hi": np.full((1, 5), 1e-3),
         "res_margin": [[0.0], [-2e-3], [2e-3]],
         "scale": [1.0, 2.0],
-        "sorted": np.sort(points, axis=1),
     }
     empty_i = np.zeros(0, dtype=i64)
     ints = {
@@ -1415,7 +1446,6 @@ def _warm_up() -> None:
         "grad_k": [1, 2, 3, 3],
         "grad_l": [0, 1, 0, 1],
         "grad_others": [[2], [2], [1], [0]],
-        "perm": np.argsort(points, axis=1, kind="stable"),
     }
     head, fconst, iconst = pack(scalars, floats, ints)
     status = reach_steps(

@@ -1220,9 +1220,6 @@ class _Kernel:
         feats = model.features
         width = max(max((len(f) for f in feats), default=1), 1)
         order = np.argsort(points[key], kind="stable")
-        # Each coordinate of the samples sorted, and the samples in that order (the
-        # kernel's slabs: the samples near a box in the coordinate where they are fewest).
-        perm = np.argsort(points[:, order], axis=1, kind="stable")
         if engine.local_residual:  # the samples' residual bounds, in the same order
             res_lo, res_hi = engine.sample_lo[:, order], engine.sample_hi[:, order]
             res_margin = np.stack([engine.local_margin, engine.glob_lo, engine.glob_hi])
@@ -1251,7 +1248,6 @@ class _Kernel:
             # Lambda of the regressor metric: the step's box is scaled before the
             # covering search and the local residual hull (``points`` are scaled).
             "scale": np.ones(engine.d) if engine.scale is None else engine.scale,
-            "sorted": np.take_along_axis(points[:, order], perm, axis=1),
         }
         ints = {
             "rest_idx": rest,
@@ -1268,7 +1264,6 @@ class _Kernel:
             "grad_k": fp.grad_k,
             "grad_l": fp.grad_l,
             "grad_others": fp.grad_others,
-            "perm": perm,
         }
         self.ints, self.fconst, self.iconst = _kernels.pack(scalars, floats, ints)
         self.tolerance = engine.tolerance
