@@ -462,25 +462,3 @@ def test_pack_refuses_incomplete_or_malformed_data() -> None:
     with pytest.raises(ValueError, match="1-D or 2-D"):
         _kernels.pack([0] * _kernels.HEAD, {**floats, "M": np.zeros((1, 1, 1))}, ints)
 
-
-@settings(max_examples=200, deadline=None)
-@given(
-    p=st.integers(0, 300),
-    kind=st.sampled_from(["normal", "ties", "zeros", "descending"]),
-    seed=st.integers(0, 10_000),
-)
-def test_stable_argsort_is_numpys(p: int, kind: str, seed: int) -> None:
-    """`_kernels._stable_argsort` (insertion runs, bottom-up merges, no allocation: the
-    reduction's order) against ``numpy.argsort(kind="stable")``, with ties and runs of
-    every length around its run size of 16."""
-    _kernels.load()
-    rng = np.random.default_rng(seed)
-    key = {
-        "normal": lambda: rng.normal(size=p),
-        "ties": lambda: rng.integers(0, 3, p).astype(float),
-        "zeros": lambda: np.zeros(p),
-        "descending": lambda: np.sort(rng.normal(size=p))[::-1].copy(),
-    }[kind]()
-    order, tmp = np.empty(p, dtype=np.int64), np.empty(p, dtype=np.int64)
-    _kernels._stable_argsort(key, order, tmp)
-    assert np.array_equal(order, np.argsort(key, kind="stable"))

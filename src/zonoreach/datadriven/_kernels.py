@@ -589,7 +589,7 @@ def _pair_abs_sum(
             m += 1
     total = 2.0 * zero_a * sb
     if m:
-        order = np.argsort(r[:m])
+        order = np.argsort(r[:m], kind="mergesort")  # (numba's fastest here)
         pwr = r  # r is read through rs from here on
         pw[0] = 0.0
         for x in range(m):
@@ -720,58 +720,6 @@ def _enclose(
 
 
 @_njit
-def _stable_argsort(key: np.ndarray, order: np.ndarray, tmp: np.ndarray) -> None:
-    """Write into ``order`` (p,) ``numpy.argsort(key, kind="stable")`` of the p finite
-    ``key``: runs of 16 by insertion (an entry moves past strictly greater keys only),
-    then bottom-up merges taking the left run's entry on ties; ``tmp`` (>= p) is work
-    space. (A stable order is unique: this is numpy's; no allocation.)"""
-    p = key.shape[0]
-    for x in range(p):
-        order[x] = x
-    run = 16
-    for a in range(0, p, run):
-        b = min(a + run, p)
-        for x in range(a + 1, b):
-            ix = order[x]
-            kx = key[ix]
-            t = x
-            while t > a and key[order[t - 1]] > kx:
-                order[t] = order[t - 1]
-                t -= 1
-            order[t] = ix
-    src, dst = order, tmp
-    flipped = False  # the merged order is in tmp
-    width = run
-    while width < p:
-        for a in range(0, p, 2 * width):
-            mid = min(a + width, p)
-            b = min(a + 2 * width, p)
-            x, y, t = a, mid, a
-            while x < mid and y < b:
-                if key[src[y]] < key[src[x]]:
-                    dst[t] = src[y]
-                    y += 1
-                else:
-                    dst[t] = src[x]
-                    x += 1
-                t += 1
-            while x < mid:
-                dst[t] = src[x]
-                x += 1
-                t += 1
-            while y < b:
-                dst[t] = src[y]
-                y += 1
-                t += 1
-        src, dst = dst, src
-        flipped = not flipped
-        width *= 2
-    if flipped:
-        for x in range(p):
-            order[x] = src[x]
-
-
-@_njit
 def _finish(
     Gn: np.ndarray,
     ncols: int,
@@ -785,7 +733,7 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= 3 ncols + 2 n) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
@@ -845,8 +793,7 @@ def _finish(
             if a > big:
                 big = a
         score[j] = s - big
-    order = iw[ncols : ncols + p]
-    _stable_argsort(score, order, iw[ncols + p : ncols + 2 * p])  # as the reference's
+    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
         r[i] = 0.0
@@ -1183,7 +1130,7 @@ def reach_steps(
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
-    i_work = np.empty(max(q_max, 2 * d, 3 * cols_max + 2 * n), dtype=np.int64)
+    i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
