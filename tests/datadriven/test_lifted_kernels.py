@@ -461,4 +461,3 @@ def test_pack_refuses_incomplete_or_malformed_data() -> None:
         _kernels.pack([0] * _kernels.HEAD, {k: floats[k] for k in list(floats)[1:]}, ints)
     with pytest.raises(ValueError, match="1-D or 2-D"):
         _kernels.pack([0] * _kernels.HEAD, {**floats, "M": np.zeros((1, 1, 1))}, ints)
-
