@@ -563,7 +563,11 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         lo, hi = tube.plan - 0.3, tube.plan + 0.3
         args = (tube.centers, tube.jacobians, np.concatenate(src, axis=1), widths, sel,
                 tube.plan.ravel(), lo.ravel(), hi.ravel(), 0, 2, table.lo, table.hi)  # fmt: skip
-        flat, centres, boxes, planes, NR, dRR, near = _kernels.problem_geometry(*args)
+        buf, near = _kernels.problem_geometry(*args)
+        R, N, n, m = tube.jacobians.shape
+        views = _kernels.geometry_views(buf, R, n, N * m, K, int(widths.max()))
+        flat, centres, boxes, planes, NR, dRR = views
+        assert all(v.base is buf or v.base is buf.base for v in views)  # one buffer
         full, pos, abs_full = flat_jacobians(tube.jacobians, (0, 2))
         C0, c_lo, c_hi = _kernels.center_boxes(
             tube.centers, full, abs_full, tube.plan.ravel(), lo.ravel(), hi.ravel(), sel, 0, 2
@@ -571,7 +575,6 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         offsets = np.concatenate([[0], np.cumsum(widths)])
         G0 = _kernels.stack_planes(args[2], offsets, 0, 2)
         radii, GR, NR1, dRR1 = _kernels.tube_side(G0)
-        R, n = tube.centers.shape
         for x, y in (
             (flat, np.vstack([full, pos])),
             (centres[: R * n].reshape(R, n), C0),

@@ -306,7 +306,9 @@ class Checker:
             table.lo,
             table.hi,
         )
-        flat, centres, (c_lo, c_hi, radii), (G0, GR), NR, dRR, near = geometry
+        buf, near = geometry
+        views = _kernels.geometry_views(buf, R, n, N * m, K, max(widths))
+        flat, centres, (c_lo, c_hi, radii), (G0, GR), NR, dRR = views
         Rn = R * n
         full, pos, C0, c0 = flat[:Rn], flat[Rn:], centres[:Rn].reshape(R, n), centres[Rn:]
         keep = None if near.shape[0] == len(table.obstacles) else near

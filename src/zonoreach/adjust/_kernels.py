@@ -52,6 +52,7 @@ __all__ = [
     "gauge_inverse",
     "gauge_report",
     "gauge_table",
+    "geometry_views",
     "linear_rows",
     "loss_grad",
     "max_normal",
@@ -977,6 +978,17 @@ def _near_obstacles(
 
 
 @_njit
+def _geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, int, int, int, int]:
+    """The ends of `problem_geometry`'s arrays in its ``buf``, in their order."""
+    e0 = (R * n + 2 * (R - 1)) * Nm
+    e1 = e0 + R * n + 2 * K
+    e2 = e1 + 6 * K
+    e3 = e2 + 4 * K * P0
+    e4 = e3 + 2 * K * P0
+    return e0, e1, e2, e3, e4, e4 + K * P0
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -1001,11 +1013,13 @@ def problem_geometry(
     which obstacles' box hulls (``lo_O``, ``hi_O`` (O, 2)) meet a set's for some centre
     in the boxes (`zonoreach.adjust._checker.ObstacleTable.near`).
 
-    Returns few arrays (each returned array costs its boxing, a view in Python less):
-    ``flat`` (R n + 2 (R - 1), N m), ``full`` over ``pos``; ``centres`` (R n + 2 K,),
-    ``C0`` flat then ``c0`` (the position centres of ``C0[sel]``, flat (2 K,)); ``boxes``
-    (3, K, 2), ``c_lo``, ``c_hi`` and the radii; ``planes`` (2, K, 2, P0), ``G0`` and
-    ``GR``; ``NR`` (K, P0, 2); ``dRR`` (K, P0); and ``near``, the near obstacles' indices.
+    Returns two arrays (each returned array costs its boxing, a view in Python less):
+    ``buf``, the float arrays one after the other (`geometry_views` makes them), and
+    ``near``, the near obstacles' indices. The arrays: ``flat`` (R n + 2 (R - 1), N m),
+    ``full`` over ``pos``; ``centres`` (R n + 2 K,), ``C0`` flat then ``c0`` (the
+    position centres of ``C0[sel]``, flat (2 K,)); ``boxes`` (3, K, 2), ``c_lo``,
+    ``c_hi`` and the radii; ``planes`` (2, K, 2, P0), ``G0`` and ``GR``; ``NR`` (K, P0,
+    2); ``dRR`` (K, P0).
     """
     R, N, n, m = J.shape
     K = sel.shape[0]
@@ -1016,18 +1030,21 @@ def problem_geometry(
         offsets[k + 1] = offsets[k] + counts[k]
         P0 = max(P0, counts[k])
     Nm = N * m
-    flat = np.empty((R * n + 2 * (R - 1), Nm))
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    buf = np.empty(ends[5])
+    flat = buf[: ends[0]].reshape((R * n + 2 * (R - 1), Nm))
     full = flat[: R * n]
     pos = flat[R * n :]
-    centres = np.empty(R * n + 2 * K)
+    centres = buf[ends[0] : ends[1]]
     C0 = centres[: R * n].reshape((R, n))
     c0 = centres[R * n :]
-    boxes = np.empty((3, K, 2))
+    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
     c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
-    planes = np.zeros((2, K, 2, P0))  # G0: zero padded, as `stack_planes`
+    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    planes[:] = 0.0  # G0: zero padded, as `stack_planes`
     G0, GR = planes[0], planes[1]
-    NR = np.empty((K, P0, 2))
-    dRR = np.empty((K, P0))
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     for r in range(R):
         for h in range(N):
             for b in range(m):
@@ -1046,7 +1063,24 @@ def problem_geometry(
     _tube_side_into(G0, radii, GR, NR, dRR)
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
-    return flat, centres, boxes, planes, NR, dRR, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
+    return buf, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
+
+
+def geometry_views(
+    buf: np.ndarray, R: int, n: int, Nm: int, K: int, P0: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the arrays of `problem_geometry`'s ``buf`` as views: ``flat``, ``centres``,
+    ``boxes``, ``planes``, ``NR`` and ``dRR`` (shapes there; ``Nm = N m``, ``P0`` the most
+    generators of a checked set)."""
+    e0, e1, e2, e3, e4, e5 = _geometry_ends(R, n, Nm, K, P0)
+    return (
+        buf[:e0].reshape(R * n + 2 * (R - 1), Nm),
+        buf[e0:e1],
+        buf[e1:e2].reshape(3, K, 2),
+        buf[e2:e3].reshape(2, K, 2, P0),
+        buf[e3:e4].reshape(K, P0, 2),
+        buf[e4:e5].reshape(K, P0),
+    )
 
 
 @_njit
@@ -1468,7 +1502,9 @@ def warm_filter() -> None:
             np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
             ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
         )  # fmt: skip
-        flat, centres, (c_lo, c_hi, radii), planes, NR, dRR, _ = geometry
+        flat, centres, (c_lo, c_hi, radii), planes, NR, dRR = geometry_views(
+            geometry[0], 2, 2, 1, 1, 1
+        )
         pos, c0, G0 = flat[4:], centres[4:], planes[0]
         NO, GO0 = np.ones((1, 2, 2)), np.ones((1, 2, 2))
         dOO, dEO, oc = np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 2))
