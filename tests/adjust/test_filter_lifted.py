@@ -119,3 +119,43 @@ def test_the_first_step_loads_no_kernel(model):
     result = f.step(x0, plan, [Zonotope.box([0.35, 0.02], [0.06, 0.06])])
     assert result.status == "adjusted", result.reason
     assert {n: len(_kernels._JIT[n].signatures) for n in names} == before
+
+
+def test_problem_from_the_tube_buffer_equals_the_concatenated_one(model):
+    """`Checker.problem` of a compiled lifted tube reads its generator buffer
+    (`packed_generators`, no concatenation): the very problem of the same tube without
+    it (`dataclasses.replace` drops the buffer: the concatenating route)."""
+    import dataclasses
+
+    from zonoreach.adjust import _kernels
+    from zonoreach.datadriven.lifted import packed_generators
+
+    if not _kernels.available():
+        pytest.skip("numba kernels unavailable (warned)")
+    robot = Unicycle()
+    f = _filter(model)
+    x0 = robot.state_from_pose(0.0, 0.0, 0.3)
+    plan = np.vstack([np.tile([0.5, 0.1], (10, 1)), np.zeros((1, 2))])
+    tube = model.reach(f.initial_set(x0), plan)
+    plain = dataclasses.replace(tube)
+    gflat, gcount, g_max = packed_generators(tube)
+    assert packed_generators(plain) is None
+    for k, S in enumerate(tube.sets[1:], start=1):  # the sets are views of the buffer
+        assert np.shares_memory(S.generators, gflat) and S.generators.shape[1] == gcount[k]
+    assert g_max == max(S.generators.shape[1] for S in tube.sets[1:])
+    near = tube.centers[6, :2] + [0.05, 0.0]  # on the way; and one far aside
+    boxes = [Zonotope.box(near, [0.03, 0.03]), Zonotope.box(near + [0.0, 3.0], [0.1, 0.1])]
+    table = f._checker.obstacles(tuple(boxes))
+    lo, hi = f.config.inputs.bounds(10)
+    sel = f.config.check.checked_steps(11)
+    a = f._checker.problem(tube, plan, lo, hi, sel, table).problem
+    b = f._checker.problem(plain, plan, lo, hi, sel, table).problem
+    for x, y in ((a.C0, b.C0), (a._flat[0], b._flat[0]), (a._flat[1], b._flat[1])):
+        np.testing.assert_array_equal(x, y)
+    ga, gb = a.evaluator.gauge, b.evaluator.gauge
+    assert ga is not None and gb is not None and a.obstacle_index.tolist() == [0]
+    np.testing.assert_array_equal(ga._inv_den, gb._inv_den)
+    np.testing.assert_array_equal(a.evaluator.skip, b.evaluator.skip)
+    for q in (plan, np.clip(plan + 0.05, lo, hi)):
+        for x, y in zip(a.evaluate(q), b.evaluate(q), strict=True):
+            np.testing.assert_array_equal(x, y)

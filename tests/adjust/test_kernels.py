@@ -563,7 +563,22 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         lo, hi = tube.plan - 0.3, tube.plan + 0.3
         args = (tube.centers, tube.jacobians, np.concatenate(src, axis=1), widths, sel,
                 tube.plan.ravel(), lo.ravel(), hi.ravel(), 0, 2, table.lo, table.hi)  # fmt: skip
-        buf, near = _kernels.problem_geometry(*args)
+        buf, near = _kernels.problem_geometry(*args, False)
+        # The same numbers from a generator buffer (a reach kernel's: set r's (n, g)
+        # generators in row r - 1, C order, padded), the sets in any order.
+        n = tube.centers.shape[1]
+        gflat = np.full((K, n * int(widths.max()) + 3), np.nan)
+        for r, G in enumerate(src, start=1):
+            gflat[r - 1, : G.size] = G.ravel()
+        gcount = np.concatenate([[0], widths])
+        for order in (sel, sel[::-1].copy()):
+            got, near2 = _kernels.problem_geometry(*args[:2], gflat, gcount, order, *args[5:], True)
+            ref, near3 = _kernels.problem_geometry(
+                *args[:2], np.concatenate([src[r - 1] for r in order], axis=1),
+                widths[order - 1], order, *args[5:], False,
+            )  # fmt: skip
+            np.testing.assert_array_equal(got, ref)
+            np.testing.assert_array_equal(near2, near3)
         R, N, n, m = tube.jacobians.shape
         views = _kernels.geometry_views(buf, R, n, N * m, K, int(widths.max()))
         flat, centres, boxes, planes, NR, dRR = views

@@ -34,6 +34,7 @@ from zonoreach.adjust.collision import (
     _outward,
     check_tube,
 )
+from zonoreach.datadriven.lifted import packed_generators
 from zonoreach.datadriven.reach import ReachTube
 from zonoreach.sets import ConZonotope, Zonotope
 
@@ -286,8 +287,13 @@ class Checker:
             return None
         sets = tube.sets
         src = tuple([sets[k].generators for k in sel.tolist()])
-        widths = [G.shape[1] for G in src]
-        if not any(widths):
+        packed = packed_generators(tube)  # a reach kernel's tube: its generator buffer
+        if packed is not None:
+            G, counts, P0 = packed
+        else:
+            widths = [G.shape[1] for G in src]
+            G, counts, P0 = np.concatenate(src, axis=1), np.array(widths, np.intp), max(widths)
+        if not P0:
             return None
         i, j = self.dims
         c = np.ascontiguousarray
@@ -295,8 +301,8 @@ class Checker:
         geometry = _kernels.problem_geometry(
             c(tube.centers, dtype=float),
             c(tube.jacobians, dtype=float),
-            np.concatenate(src, axis=1),
-            np.array(widths, dtype=np.intp),
+            G,
+            counts,
             c(sel, dtype=np.intp),
             c(plan, dtype=float).reshape(-1),
             c(lo, dtype=float).reshape(-1),
@@ -305,9 +311,10 @@ class Checker:
             j,
             table.lo,
             table.hi,
+            packed is not None,
         )
         buf, near = geometry
-        views = _kernels.geometry_views(buf, R, n, N * m, K, max(widths))
+        views = _kernels.geometry_views(buf, R, n, N * m, K, P0)
         flat, centres, (c_lo, c_hi, radii), (G0, GR), NR, dRR = views
         Rn = R * n
         full, pos, C0, c0 = flat[:Rn], flat[Rn:], centres[:Rn].reshape(R, n), centres[Rn:]

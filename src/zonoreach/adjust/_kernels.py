@@ -1002,7 +1002,8 @@ def problem_geometry(
     j: int,
     lo_O: np.ndarray,
     hi_O: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    packed: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """Return the plan-independent geometry of `zonoreach.adjust._checker.Checker.problem`.
 
     In one call, for a tube of ``R`` sets whose checked sets ``sel`` (K,) are all but
@@ -1011,7 +1012,10 @@ def problem_geometry(
     the stacked position generators (`stack_planes` of ``G`` (n, total), the sets'
     generators side by side, ``counts`` (K,) columns each) and their `tube_side`, and
     which obstacles' box hulls (``lo_O``, ``hi_O`` (O, 2)) meet a set's for some centre
-    in the boxes (`zonoreach.adjust._checker.ObstacleTable.near`).
+    in the boxes (`zonoreach.adjust._checker.ObstacleTable.near`). With ``packed``, ``G``
+    and ``counts`` are a tube's generator buffer instead
+    (`zonoreach.datadriven.lifted.packed_generators`): set r's generators (n, g), g =
+    ``counts[r]``, are ``G[r - 1, : n g]`` in C order (no concatenation).
 
     Returns two arrays (each returned array costs its boxing, a view in Python less):
     ``buf``, the float arrays one after the other (`geometry_views` makes them), and
@@ -1027,8 +1031,9 @@ def problem_geometry(
     offsets[0] = 0
     P0 = 0
     for k in range(K):
-        offsets[k + 1] = offsets[k] + counts[k]
-        P0 = max(P0, counts[k])
+        g = counts[sel[k]] if packed else counts[k]
+        offsets[k + 1] = offsets[k] + g
+        P0 = max(P0, g)
     Nm = N * m
     ends = _geometry_ends(R, n, Nm, K, P0)
     buf = np.empty(ends[5])
@@ -1057,9 +1062,16 @@ def problem_geometry(
     _center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
     for k in range(K):
         s = offsets[k]
-        for c in range(offsets[k + 1] - s):
-            G0[k, 0, c] = G[i, s + c]
-            G0[k, 1, c] = G[j, s + c]
+        g = offsets[k + 1] - s
+        if packed:  # rows i and j of set sel[k]'s (n, g) block
+            row = G[sel[k] - 1]
+            for c in range(g):
+                G0[k, 0, c] = row[i * g + c]
+                G0[k, 1, c] = row[j * g + c]
+        else:
+            for c in range(g):
+                G0[k, 0, c] = G[i, s + c]
+                G0[k, 1, c] = G[j, s + c]
     _tube_side_into(G0, radii, GR, NR, dRR)
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
@@ -1500,7 +1512,12 @@ def warm_filter() -> None:
         geometry = problem_geometry(
             ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
             np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
-            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), False,
+        )  # fmt: skip
+        problem_geometry(  # a reach kernel's tube: its read-only generator buffer
+            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
+            ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), np.zeros(1),
+            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), True,
         )  # fmt: skip
         flat, centres, (c_lo, c_hi, radii), planes, NR, dRR = geometry_views(
             geometry[0], 2, 2, 1, 1, 1

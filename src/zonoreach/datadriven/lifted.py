@@ -1311,10 +1311,11 @@ class _Kernel:
             G = _contiguous(G)
             c = _contiguous(c)
             j += 1
-        for a in (gflat, C, J, Pc, cov_out, cover):
+        for a in (gflat, C, J, Pc, cov_out, cover, gcount):
             a.setflags(write=False)
-        return ReachTube(
-            sets=(R0, *_sets(C, gflat, gcount.tolist(), n)),
+        counts = gcount.tolist()
+        tube = ReachTube(
+            sets=(R0, *_sets(C, gflat, counts, n)),
             plan=Pc,
             centers=C,
             jacobians=J,
@@ -1322,6 +1323,25 @@ class _Kernel:
             coverage=TubeCoverage(cov_out[:d], self.tolerance, self.names, cover, cov_out[d:]),
             plan_invariant_generators=False,
         )
+        # The sets' generators are views of one buffer: the filter's checks read it as is
+        # (`packed_generators`). The tube is frozen, so the buffer stays its sets'.
+        object.__setattr__(tube, _PACKED, (gflat, gcount, max(counts[1:], default=0)))
+        return tube
+
+
+#: The attribute of a tube of `_Kernel.reach` that holds its generator buffer.
+_PACKED = "_packed_generators"
+
+
+def packed_generators(tube: ReachTube) -> tuple[FloatArray, NDArray[np.int64], int] | None:
+    """Return the generator buffer of a tube made by the compiled `LiftedReach.reach`.
+
+    ``(gflat, gcount, g_max)``: set ``k >= 1`` of ``tube`` has the generators
+    ``gflat[k - 1, : n g].reshape(n, g)`` with ``g = gcount[k]`` (both read-only; the
+    sets are views of them), ``g_max`` the most of a set ``k >= 1``. None for any other
+    tube (another model, the NumPy path, or a tube rebuilt with `dataclasses.replace`).
+    """
+    return tube.__dict__.get(_PACKED)
 
 
 def _sets(C: FloatArray, gflat: FloatArray, gcount: list[int], n: int) -> list[Zonotope]:
