@@ -142,6 +142,9 @@ def test_problem_from_the_tube_buffer_equals_the_concatenated_one(model):
     assert packed_generators(plain) is None
     for k, S in enumerate(tube.sets[1:], start=1):  # the sets are views of the buffer
         assert np.shares_memory(S.generators, gflat) and S.generators.shape[1] == gcount[k]
+        assert np.shares_memory(S.center, tube.centers) and np.array_equal(
+            S.center, tube.centers[k]
+        )
     assert g_max == max(S.generators.shape[1] for S in tube.sets[1:])
     near = tube.centers[6, :2] + [0.05, 0.0]  # on the way; and one far aside
     boxes = [Zonotope.box(near, [0.03, 0.03]), Zonotope.box(near + [0.0, 3.0], [0.1, 0.1])]
@@ -156,6 +159,12 @@ def test_problem_from_the_tube_buffer_equals_the_concatenated_one(model):
     assert ga is not None and gb is not None and a.obstacle_index.tolist() == [0]
     np.testing.assert_array_equal(ga._inv_den, gb._inv_den)
     np.testing.assert_array_equal(a.evaluator.skip, b.evaluator.skip)
+    check = f._checker
+    ra = check.report(check.problem(tube, plan, lo, hi, sel, table), tube, sel)
+    rb = check.report(check.problem(plain, plan, lo, hi, sel, table), plain, sel)
+    for name in ("v", "grad", "method", "disjoint"):
+        np.testing.assert_array_equal(getattr(ra, name), getattr(rb, name))
+    assert ra.verify()
     for q in (plan, np.clip(plan + 0.05, lo, hi)):
         for x, y in zip(a.evaluate(q), b.evaluate(q), strict=True):
             np.testing.assert_array_equal(x, y)

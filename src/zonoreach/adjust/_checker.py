@@ -460,7 +460,10 @@ class Checker:
             keep = np.arange(len(table.obstacles))
         i, j = self.dims
         sets = tube.sets
-        centers = np.array([sets[k].center for k in sel.tolist()]).take(self._ij, axis=1)
+        if packed_generators(tube) is not None:  # the sets' centres are rows of its centers
+            centers = tube.centers.take(sel, axis=0).take(self._ij, axis=1)
+        else:
+            centers = np.array([sets[k].center for k in sel.tolist()]).take(self._ij, axis=1)
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]

@@ -1084,7 +1084,13 @@ def geometry_views(
     """Return the arrays of `problem_geometry`'s ``buf`` as views: ``flat``, ``centres``,
     ``boxes``, ``planes``, ``NR`` and ``dRR`` (shapes there; ``Nm = N m``, ``P0`` the most
     generators of a checked set)."""
-    e0, e1, e2, e3, e4, e5 = _geometry_ends(R, n, Nm, K, P0)
+    # `_geometry_ends` in Python (a compiled call from Python costs more than this).
+    e0 = (R * n + 2 * (R - 1)) * Nm
+    e1 = e0 + R * n + 2 * K
+    e2 = e1 + 6 * K
+    e3 = e2 + 4 * K * P0
+    e4 = e3 + 2 * K * P0
+    e5 = e4 + K * P0
     return (
         buf[:e0].reshape(R * n + 2 * (R - 1), Nm),
         buf[e0:e1],

@@ -1338,7 +1338,8 @@ def packed_generators(tube: ReachTube) -> tuple[FloatArray, NDArray[np.int64], i
 
     ``(gflat, gcount, g_max)``: set ``k >= 1`` of ``tube`` has the generators
     ``gflat[k - 1, : n g].reshape(n, g)`` with ``g = gcount[k]`` (both read-only; the
-    sets are views of them), ``g_max`` the most of a set ``k >= 1``. None for any other
+    sets are views of them), ``g_max`` the most of a set ``k >= 1``; its centre is the
+    row ``tube.centers[k]`` (a view of it, too). None for any other
     tube (another model, the NumPy path, or a tube rebuilt with `dataclasses.replace`).
     """
     return tube.__dict__.get(_PACKED)
