@@ -5,7 +5,9 @@ fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
 radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
-cell centres, by scans of the samples sorted by one coordinate), the noise /
+cell centres, over the samples that can be nearest to the box (within ``dist(q) + 2 h``
+of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
+when those are many, by scans of the samples sorted by one coordinate), the noise /
 residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
 centre-only Jacobians of all steps. Every operation is the reference's, in the same
 order where a decision depends on it (thresholds, stable sorting), so that both paths
