@@ -646,7 +646,8 @@ def _tube_side_into(
                 NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
                 dRR[k, j] = rx
             else:
-                nx, ny = -gy / norm, gx / norm
+                inv = 1.0 / norm  # the reference's: one division, two products
+                nx, ny = -gy * inv, gx * inv
                 NR[k, j, 0], NR[k, j, 1] = nx, ny
                 dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
             sx += gx
