@@ -159,6 +159,19 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
 
 
 @_njit
+def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
+    """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
+    diff = points[0, i] - centre[0]
+    s = diff * diff
+    for k in range(1, centre.shape[0]):
+        if s > limit:
+            return s
+        diff = points[k, i] - centre[k]
+        s += diff * diff
+    return s
+
+
+@_njit
 def _nearest_sq(
     points: np.ndarray,
     centre: np.ndarray,
@@ -259,7 +272,7 @@ def _screen(
     for i in range(a, T):
         if points[key, i] > top:
             break
-        s = _sq_dist(points, i, q)
+        s = _sq_dist_below(points, i, q, limit)
         if s <= limit:
             if nc == most:
                 hint[0] = h0
@@ -293,7 +306,8 @@ def _cells_max(
 ) -> float:
     """Return the largest squared nearest distance of the cell centres to the samples
     ``cand[:nc]`` (`_covering`'s grid; a cell stops at a sample within the largest so
-    far, the previous cell's nearest sample tried first: the maximum is the same)."""
+    far, the previous cell's nearest sample tried first; a distance stops once it is
+    above what it is compared with: the maximum is the same)."""
     d = lo.shape[0]
     total = 1
     for k in range(d):
@@ -304,10 +318,10 @@ def _cells_max(
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
-        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
+        if hint < 0 or not _sq_dist_below(points, hint, centre, best) <= best:
             low = np.inf
             for x in range(nc):
-                s = _sq_dist(points, cand[x], centre)
+                s = _sq_dist_below(points, cand[x], centre, low)
                 if s < low:
                     low, hint = s, cand[x]
                     if low <= best:
@@ -958,6 +972,8 @@ def _residual_hull(
             x = points[k, t]
             g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
             s += g * g
+            if s > limit:  # (the rest only adds: the same test, decided early)
+                break
         if s <= limit:
             found = True
             for i in range(n):
