@@ -189,16 +189,11 @@ def _nearest_sq(
     reaches it (the rounded sum of nonnegative terms is never below one of them), or
     once it is at most ``floor`` (the caller needs no smaller value then). The distance
     itself is summed in coordinate order, as `_sq_dist`."""
-    d = centre.shape[0]
     for i in range(start, stop, step):
         diff = points[key, i] - centre[key]
         if not diff * diff < low:
             break
-        diff = points[0, i] - centre[0]
-        s = diff * diff
-        for k in range(1, d):
-            diff = points[k, i] - centre[k]
-            s += diff * diff
+        s = _sq_dist_below(points, i, centre, low)  # (stopped above low: not nearer)
         if s < low:
             low, arg = s, i
             if low <= floor:
