@@ -744,24 +744,25 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
+    ``fw`` (>= (n + 2) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
     keep = iw[:ncols]
     nk = 0
-    for i in range(n):
-        rad[i] = 0.0
     for j in range(ncols):
-        kj = 0
-        for i in range(n):
+        keep[j] = 0
+    for i in range(n):  # row by row (contiguous); each row's sum in column order
+        s = 0.0
+        for j in range(ncols):
             a = abs(Gn[i, j])
             if a >= TINY:
-                kj = 1
+                keep[j] = 1
             else:
-                rad[i] += a
-        keep[j] = kj
-        nk += kj
+                s += a
+        rad[i] = s
+    for j in range(ncols):
+        nk += keep[j]
     nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
@@ -771,13 +772,14 @@ def _finish(
     p = nk + nbox
     # The swept generators, straight into ``out`` when no reduction follows.
     G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
-    c = 0
-    for j in range(ncols):
-        if keep[j]:
-            for i in range(n):
+    for i in range(n):  # row by row: contiguous reads and writes
+        c = 0
+        for j in range(ncols):
+            if keep[j]:
                 v = Gn[i, j]
                 G[i, c] = v if abs(v) >= TINY else 0.0
-            c += 1
+                c += 1
+    c = nk
     for i in range(n):
         if rad[i] > 0.0:
             for row in range(n):
@@ -795,15 +797,19 @@ def _finish(
     if p <= max_gens:
         return p
     score = fw[2 * n + n * p : 2 * n + n * p + p]
+    big = fw[2 * n + n * p + p : 2 * n + n * p + 2 * p]
     for j in range(p):
-        s = 0.0
-        big = 0.0
-        for i in range(n):
+        a = abs(G[0, j])
+        score[j] = a
+        big[j] = a
+    for i in range(1, n):  # row by row; each column's sum in row order, as before
+        for j in range(p):
             a = abs(G[i, j])
-            s += a
-            if a > big:
-                big = a
-        score[j] = s - big
+            score[j] += a
+            if a > big[j]:
+                big[j] = a
+    for j in range(p):
+        score[j] = score[j] - big[j]
     order = np.argsort(score, kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
@@ -1139,7 +1145,7 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
-    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
+    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 2) * (cols_max + n)))
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
