@@ -600,7 +600,7 @@ def _pair_abs_sum(
             m += 1
     total = 2.0 * zero_a * sb
     if m:
-        order = np.argsort(r[:m], kind="mergesort")  # (numba's fastest here)
+        order = np.argsort(r[:m])
         pwr = r  # r is read through rs from here on
         pw[0] = 0.0
         for x in range(m):
@@ -744,25 +744,24 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 2) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
     keep = iw[:ncols]
     nk = 0
+    for i in range(n):
+        rad[i] = 0.0
     for j in range(ncols):
-        keep[j] = 0
-    for i in range(n):  # row by row (contiguous); each row's sum in column order
-        s = 0.0
-        for j in range(ncols):
+        kj = 0
+        for i in range(n):
             a = abs(Gn[i, j])
             if a >= TINY:
-                keep[j] = 1
+                kj = 1
             else:
-                s += a
-        rad[i] = s
-    for j in range(ncols):
-        nk += keep[j]
+                rad[i] += a
+        keep[j] = kj
+        nk += kj
     nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
@@ -772,14 +771,13 @@ def _finish(
     p = nk + nbox
     # The swept generators, straight into ``out`` when no reduction follows.
     G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
-    for i in range(n):  # row by row: contiguous reads and writes
-        c = 0
-        for j in range(ncols):
-            if keep[j]:
+    c = 0
+    for j in range(ncols):
+        if keep[j]:
+            for i in range(n):
                 v = Gn[i, j]
                 G[i, c] = v if abs(v) >= TINY else 0.0
-                c += 1
-    c = nk
+            c += 1
     for i in range(n):
         if rad[i] > 0.0:
             for row in range(n):
@@ -797,19 +795,15 @@ def _finish(
     if p <= max_gens:
         return p
     score = fw[2 * n + n * p : 2 * n + n * p + p]
-    big = fw[2 * n + n * p + p : 2 * n + n * p + 2 * p]
     for j in range(p):
-        a = abs(G[0, j])
-        score[j] = a
-        big[j] = a
-    for i in range(1, n):  # row by row; each column's sum in row order, as before
-        for j in range(p):
+        s = 0.0
+        big = 0.0
+        for i in range(n):
             a = abs(G[i, j])
-            score[j] += a
-            if a > big[j]:
-                big[j] = a
-    for j in range(p):
-        score[j] = score[j] - big[j]
+            s += a
+            if a > big:
+                big = a
+        score[j] = s - big
     order = np.argsort(score, kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
@@ -973,8 +967,6 @@ def _residual_hull(
             x = points[k, t]
             g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
             s += g * g
-            if s > limit:  # (the rest only adds: the same test, decided early)
-                break
         if s <= limit:
             found = True
             for i in range(n):
@@ -1145,7 +1137,7 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
-    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 2) * (cols_max + n)))
+    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
