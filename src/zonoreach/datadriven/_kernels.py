@@ -5,7 +5,9 @@ fused into one compiled loop over the steps: regressor form with the heading
 normalisation, the affine-arithmetic enclosure of the features, the local covering
 radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
-cell centres, by scans of the samples sorted by one coordinate), the noise /
+cell centres, over the samples that can be nearest to the box (within ``dist(q) + 2 h``
+of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
+when those are many, by scans of the samples sorted by one coordinate), the noise /
 residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
 centre-only Jacobians of all steps. Every operation is the reference's, in the same
 order where a decision depends on it (thresholds, stable sorting), so that both paths
@@ -157,6 +159,19 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
 
 
 @_njit
+def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
+    """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
+    diff = points[0, i] - centre[0]
+    s = diff * diff
+    for k in range(1, centre.shape[0]):
+        if s > limit:
+            return s
+        diff = points[k, i] - centre[k]
+        s += diff * diff
+    return s
+
+
+@_njit
 def _nearest_sq(
     points: np.ndarray,
     centre: np.ndarray,
@@ -174,21 +189,148 @@ def _nearest_sq(
     reaches it (the rounded sum of nonnegative terms is never below one of them), or
     once it is at most ``floor`` (the caller needs no smaller value then). The distance
     itself is summed in coordinate order, as `_sq_dist`."""
-    d = centre.shape[0]
     for i in range(start, stop, step):
         diff = points[key, i] - centre[key]
         if not diff * diff < low:
             break
-        diff = points[0, i] - centre[0]
-        s = diff * diff
-        for k in range(1, d):
-            diff = points[k, i] - centre[k]
-            s += diff * diff
+        s = _sq_dist_below(points, i, centre, low)  # (stopped above low: not nearer)
         if s < low:
             low, arg = s, i
             if low <= floor:
                 break
     return low, arg
+
+
+@_njit
+def _first_at_least(points: np.ndarray, key: int, x: float) -> int:
+    """Return the first sample whose coordinate ``key`` is at least ``x`` (sorted by it)."""
+    a, b = 0, points.shape[1]
+    while a < b:
+        h = (a + b) // 2
+        if points[key, h] < x:
+            a = h + 1
+        else:
+            b = h
+    return a
+
+
+@_njit
+def _screen(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    points: np.ndarray,
+    q: np.ndarray,
+    key: int,
+    cand: np.ndarray,
+    cand_sq: np.ndarray,
+    hint: np.ndarray,
+) -> int:
+    """Write into ``cand`` the samples that can be nearest to a point of ``[lo, hi]``;
+    return their count, or -1 when more than an eighth of the samples are within
+    ``U + 2 h`` (below).
+
+    With ``q`` the box centre (written into ``q``) and ``h`` its half-diagonal: the
+    samples within ``dist(q) + 2 h`` of ``q``, with a relative slack of 1e-9 and an
+    absolute one far above the rounding of the distances. ``dist(q)`` is the exact
+    minimum over the samples within ``U + 2 h`` of q, ``U`` the distance of the sample
+    ``hint[0]`` (the nearest of the last call; if none, the nearest by a scan of the
+    samples from q outwards): the samples (``points`` (d, T), sorted by their
+    coordinate ``key``) whose ``key`` coordinate is that near are scanned, and
+    ``hint[0]`` becomes the nearest. ``cand_sq`` (T,): work space.
+    """
+    d = lo.shape[0]
+    T = points.shape[1]
+    if T == 0:
+        return -1
+    wsq = 0.0
+    size = 0.0
+    for k in range(d):
+        q[k] = 0.5 * (lo[k] + hi[k])
+        w = hi[k] - lo[k]
+        wsq += w * w
+        size += abs(lo[k]) + abs(hi[k])
+    h0 = hint[0]
+    if not 0 <= h0 < T:  # no hint: the nearest sample, scanning from q outwards
+        a = _first_at_least(points, key, q[key])
+        low, h0 = _nearest_sq(points, q, a, T, 1, np.inf, -1, -1.0, key)
+        low, h0 = _nearest_sq(points, q, a - 1, -1, -1, low, h0, -1.0, key)
+    two_h = math.sqrt(wsq)
+    slack = 1e-12 * (1.0 + size)
+    outer = (math.sqrt(_sq_dist(points, h0, q)) + two_h) * (1.0 + 1e-9) + slack
+    pad = outer * (1.0 + 1e-9)
+    a = _first_at_least(points, key, q[key] - pad)
+    limit = outer * outer
+    low = np.inf
+    nc = 0
+    most = T // 8
+    top = q[key] + pad
+    for i in range(a, T):
+        if points[key, i] > top:
+            break
+        s = _sq_dist_below(points, i, q, limit)
+        if s <= limit:
+            if nc == most:
+                hint[0] = h0
+                return -1
+            cand[nc] = i
+            cand_sq[nc] = s
+            nc += 1
+            if s < low:
+                low, h0 = s, i
+    hint[0] = h0
+    reach = (math.sqrt(low) + two_h) * (1.0 + 1e-9) + slack
+    limit = reach * reach
+    kept = 0
+    for x in range(nc):
+        if cand_sq[x] <= limit:
+            cand[kept] = cand[x]
+            kept += 1
+    return kept
+
+
+@_njit
+def _cells_max(
+    lo: np.ndarray,
+    step: np.ndarray,
+    counts: np.ndarray,
+    idx: np.ndarray,
+    centre: np.ndarray,
+    points: np.ndarray,
+    cand: np.ndarray,
+    nc: int,
+) -> float:
+    """Return the largest squared nearest distance of the cell centres to the samples
+    ``cand[:nc]`` (`_covering`'s grid; a cell stops at a sample within the largest so
+    far, the previous cell's nearest sample tried first; a distance stops once it is
+    above what it is compared with: the maximum is the same)."""
+    d = lo.shape[0]
+    total = 1
+    for k in range(d):
+        idx[k] = 0
+        total *= counts[k]
+    best = -np.inf
+    hint = -1
+    for _cell in range(total):
+        for k in range(d):
+            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
+        if hint < 0 or not _sq_dist_below(points, hint, centre, best) <= best:
+            low = np.inf
+            for x in range(nc):
+                s = _sq_dist_below(points, cand[x], centre, low)
+                if s < low:
+                    low, hint = s, cand[x]
+                    if low <= best:
+                        break
+            if low > best:
+                best = low
+        k = d - 1
+        while k >= 0:  # next multi-index
+            idx[k] += 1
+            if idx[k] < counts[k]:
+                break
+            idx[k] = 0
+            k -= 1
+    return best
 
 
 @_njit
@@ -200,12 +342,16 @@ def _covering(
     fw: np.ndarray,
     iw: np.ndarray,
     key: int,
+    cand: np.ndarray,
+    cand_sq: np.ndarray,
+    hint: np.ndarray,
 ) -> float:
     """`_Covering.__call__`: the same bound (the cell centres' exact nearest-sample
     distances, by a scan of the samples sorted by their coordinate ``key``); NaN if not
     finite.
 
-    ``fw`` (>= 4 d) and ``iw`` (>= 2 d) are work space.
+    ``hint`` (1,): `_screen`'s (any value: only a speed-up). ``fw`` (>= 5 d), ``iw``
+    (>= 2 d), ``cand`` (int64, >= T) and ``cand_sq`` (>= T) are work space.
     """
     d = lo.shape[0]
     T = points.shape[1]
@@ -241,6 +387,14 @@ def _covering(
     if not math.isfinite(size + sq):
         return math.nan
     half = 0.5 * math.sqrt(sq)
+    # The screening of `_Covering.__call__`: every cell centre z is within the box's
+    # half-diagonal h of its centre q, so its nearest sample is within dist(q) + 2 h of
+    # q. When few samples can be that near (a box small against the samples' spacing,
+    # the usual case), every cell scans those only: their minimum is the full scan's.
+    nc = _screen(lo, hi, points, fw[4 * d : 5 * d], key, cand, cand_sq, hint)
+    if nc >= 0:
+        best = _cells_max(lo, step, counts, idx, centre, points, cand, nc)
+        return (math.sqrt(best) + half) * ROUND_UP
     # Cell centres in the order of np.indices (last dimension fastest). The samples are
     # sorted by their coordinate ``key`` (`_Kernel`), so the scan from the centre outwards
     # stops once the first term alone reaches the nearest squared distance found: the
@@ -251,14 +405,14 @@ def _covering(
     #
     # Only the maximum over the cells is needed: a cell with a sample within the largest
     # nearest distance found so far (``best``) cannot raise it, so its scan stops at the
-    # first such sample, and the nearest sample of the previous cell (``hint``, a
+    # first such sample, and the nearest sample of the previous cell (``prev``, a
     # neighbour on the grid) is tried first. The maximum is the same value.
     best = -np.inf
-    hint = -1
+    prev = -1
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
-        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
+        if prev < 0 or not _sq_dist(points, prev, centre) <= best:
             c0 = centre[key]
             a, b = 0, T
             while a < b:  # first sample with x_key >= c0
@@ -270,7 +424,7 @@ def _covering(
             low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best, key)  # up
             if low > best:
                 low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best, key)
-            hint = arg
+            prev = arg
             if low > best:
                 best = low
         k = d - 1
@@ -983,7 +1137,10 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
-    f_work = np.empty(max(q_max, 4 * d, 2 * n + (n + 1) * (cols_max + n)))
+    f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
+    cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
+    cand_sq = np.empty(T)
+    hint = np.full(1, -1, dtype=np.int64)
     i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
@@ -1100,7 +1257,7 @@ def reach_steps(
             pair_rows,
             pair_sums,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key)
+        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
