@@ -584,9 +584,11 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         flat, centres, boxes, planes, NR, dRR = views
         assert all(v.base is buf or v.base is buf.base for v in views)  # one buffer
         full, pos, abs_full = flat_jacobians(tube.jacobians, (0, 2))
-        C0, c_lo, c_hi = _kernels.center_boxes(
-            tube.centers, full, abs_full, tube.plan.ravel(), lo.ravel(), hi.ravel(), sel, 0, 2
-        )
+        C0, c_lo, c_hi = np.empty((R, n)), np.empty((sel.shape[0], 2)), np.empty((sel.shape[0], 2))
+        _kernels.center_boxes_into(
+            tube.centers, full, abs_full, tube.plan.ravel(), lo.ravel(), hi.ravel(), sel, 0, 2,
+            C0, c_lo, c_hi,
+        )  # fmt: skip
         offsets = np.concatenate([[0], np.cumsum(widths)])
         G0 = _kernels.stack_planes(args[2], offsets, 0, 2)
         radii, GR, NR1, dRR1 = _kernels.tube_side(G0)
@@ -607,8 +609,9 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
             NR, dRR, G0, radii, side.NO, side.GO0, side.dOO, side.dEO, c_lo, c_hi,
             table.lo, table.hi,
         )  # fmt: skip
-        Nx, Ny, den = _kernels.gauge_table(NR1, dRR1, radii, G0, side.NO, side.GO0, side.dOO,
-                                           side.dEO)  # fmt: skip
+        Nx, Ny, den = (np.empty(inv_b.shape) for _ in range(3))
+        _kernels.gauge_table_into(NR1, dRR1, radii, G0, side.NO, side.GO0, side.dOO, side.dEO,
+                                  Nx, Ny, den)  # fmt: skip
         inv, zero, anyz = _kernels.gauge_inverse(den)
         np.testing.assert_array_equal(inv_b, inv)
         np.testing.assert_array_equal(den0, zero)

@@ -353,12 +353,14 @@ class Checker:
         """Return the zero-plan centres ``C0`` (R, n) and the boxes ``c_lo``, ``c_hi`` (K, 2)
         of the checked sets' position centres over every plan in ``[lo, hi]``.
 
-        Compiled (`zonoreach.adjust._kernels.center_boxes`) when it can be; ``compiled``
+        Compiled (`zonoreach.adjust._kernels.center_boxes_into`) when it can be; ``compiled``
         False forces this NumPy reference.
         """
         if _kernels.wanted(compiled):
             c = np.ascontiguousarray
-            return _kernels.center_boxes(  # type: ignore[no-any-return]
+            C0 = np.empty(centers.shape)
+            c_lo, c_hi = np.empty((sel.shape[0], 2)), np.empty((sel.shape[0], 2))
+            _kernels.center_boxes_into(
                 c(centers, dtype=float),
                 c(full),
                 c(abs_full),
@@ -368,7 +370,11 @@ class Checker:
                 c(sel, dtype=np.intp),
                 self.dims[0],
                 self.dims[1],
+                C0,
+                c_lo,
+                c_hi,
             )
+            return C0, c_lo, c_hi
         dims = list(self.dims)
         shape = centers.shape
         C0 = centers - (full @ plan.ravel()).reshape(shape)

@@ -47,11 +47,11 @@ __all__ = [
     "available",
     "boxes_apart",
     "budget_clock",
-    "center_boxes",
+    "center_boxes_into",
     "gauge_build",
     "gauge_inverse",
     "gauge_report",
-    "gauge_table",
+    "gauge_table_into",
     "geometry_views",
     "linear_rows",
     "loss_grad",
@@ -435,7 +435,7 @@ def polyak_step(
 
 
 @_njit_sums
-def _center_boxes_into(
+def center_boxes_into(
     centers: np.ndarray,
     full: np.ndarray,
     abs_full: np.ndarray,
@@ -449,9 +449,13 @@ def _center_boxes_into(
     c_lo: np.ndarray,
     c_hi: np.ndarray,
 ) -> None:
-    """`center_boxes` into ``C0`` (R, n), ``c_lo`` and ``c_hi`` (K, 2).
+    """Write ``C0`` (R, n) and the centre boxes ``c_lo``, ``c_hi`` (K, 2) of
+    `zonoreach.adjust._checker.Checker.problem` (the NumPy reference) as loops.
 
-    The radii sum ``|abs_full|``: ``full`` itself may stand for ``abs_full`` (no copy).
+    ``C0 = centers - full @ plan``; the centres of every plan in ``[lo, hi]`` (flat) lie
+    in ``C0 + full @ mid -/+ abs_full @ rad``; rows ``sel``, coordinates ``i``, ``j``.
+    A pre-filter's box (the reports re-prove in NumPy). The radii sum ``|abs_full|``:
+    ``full`` itself may stand for ``abs_full`` (no copy).
     """
     R, n = centers.shape
     N = plan.shape[0]
@@ -478,33 +482,6 @@ def _center_boxes_into(
         c_lo[k, 1] = c_mid[r, j] - c_rad[r, j]
         c_hi[k, 0] = c_mid[r, i] + c_rad[r, i]
         c_hi[k, 1] = c_mid[r, j] + c_rad[r, j]
-
-
-@_njit_sums
-def center_boxes(
-    centers: np.ndarray,
-    full: np.ndarray,
-    abs_full: np.ndarray,
-    plan: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    sel: np.ndarray,
-    i: int,
-    j: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return ``C0`` (R, n) and the centre boxes ``c_lo``, ``c_hi`` (K, 2) of
-    `zonoreach.adjust._checker.Checker.problem` (the NumPy reference) as loops.
-
-    ``C0 = centers - full @ plan``; the centres of every plan in ``[lo, hi]`` (flat) lie
-    in ``C0 + full @ mid -/+ abs_full @ rad``; rows ``sel``, coordinates ``i``, ``j``.
-    A pre-filter's box (the reports re-prove in NumPy).
-    """
-    R, n = centers.shape
-    C0 = np.empty((R, n))
-    c_lo = np.empty((sel.shape[0], 2))
-    c_hi = np.empty((sel.shape[0], 2))
-    _center_boxes_into(centers, full, abs_full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
-    return C0, c_lo, c_hi
 
 
 @_njit
@@ -816,7 +793,7 @@ def _gauge_row(
     o: int,
     den: np.ndarray,
 ) -> None:
-    """Write the denominators (P + Q + 2,) of pair (k, o) of `gauge_table` into ``den``."""
+    """Write the denominators (P + Q + 2,) of pair (k, o) of `gauge_table_into` into ``den``."""
     P = dRR.shape[1]
     Q = dOO.shape[1]
     # ``sum_i |n . g_i|`` written out in each loop: numba does not inline calls, and a
@@ -840,7 +817,7 @@ def _gauge_row(
 @_njit
 def _normal(NR: np.ndarray, NO: np.ndarray, k: int, o: int, j: int) -> tuple[float, float]:
     """Return candidate normal ``j`` of pair (k, o): the tube's ``NR[k]`` (P), then the
-    obstacle's ``NO[o]`` (Q), then the x- and y-axes (the layout of `gauge_table`)."""
+    obstacle's ``NO[o]`` (Q), then the x- and y-axes (the layout of `gauge_table_into`)."""
     P, Q = NR.shape[1], NO.shape[1]
     if j < P:
         return NR[k, j, 0], NR[k, j, 1]
@@ -852,7 +829,7 @@ def _normal(NR: np.ndarray, NO: np.ndarray, k: int, o: int, j: int) -> tuple[flo
 
 
 @_njit_sums
-def _gauge_table_into(
+def gauge_table_into(
     NR: np.ndarray,
     dRR: np.ndarray,
     dER: np.ndarray,
@@ -865,7 +842,13 @@ def _gauge_table_into(
     Ny: np.ndarray,
     den: np.ndarray,
 ) -> None:
-    """`gauge_table` into ``Nx``, ``Ny``, ``den`` (K, O, P + Q + 2), every entry written."""
+    """Write the candidate normals ``Nx``, ``Ny`` and denominators ``den`` (K, O, J),
+    J = P + Q + 2, every entry.
+
+    `zonoreach.adjust.collision.GaugeTable._build` (the NumPy reference) as one loop: the
+    tube's normals (K, P), the obstacles' (O, Q) and the two axes, each with
+    ``sum_i |n . g_i|`` over both generator sets as given.
+    """
     K, P = dRR.shape
     O, Q = dOO.shape
     for k in range(K):
@@ -877,32 +860,6 @@ def _gauge_table_into(
             Nx[k, o, P + Q], Ny[k, o, P + Q] = 1.0, 0.0
             Nx[k, o, P + Q + 1], Ny[k, o, P + Q + 1] = 0.0, 1.0
             _gauge_row(NR, dRR, dER, G0, NO, GO0, dOO, dEO, k, o, den[k, o])
-
-
-@_njit_sums
-def gauge_table(
-    NR: np.ndarray,
-    dRR: np.ndarray,
-    dER: np.ndarray,
-    G0: np.ndarray,
-    NO: np.ndarray,
-    GO0: np.ndarray,
-    dOO: np.ndarray,
-    dEO: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return the candidate normals ``Nx``, ``Ny`` and denominators ``den`` (K, O, J).
-
-    `zonoreach.adjust.collision.GaugeTable._build` (the NumPy reference) as one loop: the
-    tube's normals (K, P), the obstacles' (O, Q) and the two axes, each with
-    ``sum_i |n . g_i|`` over both generator sets as given.
-    """
-    K, P = dRR.shape
-    O, Q = dOO.shape
-    Nx = np.empty((K, O, P + Q + 2))
-    Ny = np.empty((K, O, P + Q + 2))
-    den = np.empty((K, O, P + Q + 2))
-    _gauge_table_into(NR, dRR, dER, G0, NO, GO0, dOO, dEO, Nx, Ny, den)
-    return Nx, Ny, den
 
 
 @_njit
@@ -1009,7 +966,7 @@ def problem_geometry(
 
     In one call, for a tube of ``R`` sets whose checked sets ``sel`` (K,) are all but
     ``R_0``: the flattened Jacobians ``full`` (R n, N m) and ``pos`` (2 (R - 1), N m) of
-    ``J`` (R, N, n, m) (`zonoreach.adjust.adjustment.flat_jacobians`), `center_boxes`,
+    ``J`` (R, N, n, m) (`zonoreach.adjust.adjustment.flat_jacobians`), `center_boxes_into`,
     the stacked position generators (`stack_planes` of ``G`` (n, total), the sets'
     generators side by side, ``counts`` (K,) columns each) and their `tube_side`, and
     which obstacles' box hulls (``lo_O``, ``hi_O`` (O, 2)) meet a set's for some centre
@@ -1060,7 +1017,7 @@ def problem_geometry(
                 if r > 0:
                     pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
                     pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
-    _center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
+    center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
     for k in range(K):
         s = offsets[k]
         g = offsets[k + 1] - s
@@ -1119,14 +1076,14 @@ def gauge_build(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
     """Return a filter's gauge table and its box pre-filter in one call.
 
-    `gauge_table` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
+    `gauge_table_into` and `gauge_inverse` of the tube side (``NR``, ``dRR``, ``G0``, ``radii``)
     and the obstacle side (``NO``, ``GO0``, ``dOO``, ``dEO``), then the pairs whose box
     hulls are apart for every centre in ``[c_lo, c_hi]`` (K, 2): ``skip`` (K, O) of
     `zonoreach.adjust.collision.PairEvaluator._trusted` (hulls rounded outwards as
     `_outward` of ``P0 + 2`` terms). Returns ``inv_den`` (K, O, J), ``den0``, ``skip``,
     the flat indices of the pairs not skipped and ``any0``. The normals are not copied
     per pair: pair (k, o)'s are ``NR[k]``, ``NO[o]`` and the axes (`_normal`); the
-    denominators are those of `gauge_table` (`_gauge_row`), kept as their inverses.
+    denominators are those of `gauge_table_into` (`_gauge_row`), kept as their inverses.
     """
     K, P = dRR.shape
     O, Q = dOO.shape
@@ -1583,7 +1540,9 @@ def available() -> bool:
             qp_box(one, one, -one, one, np.ones((1, 1)), one, 2)
             tube_side(np.ones((1, 2, 2)))
             z = np.zeros(1, dtype=np.intp)
-            center_boxes(np.ones((1, 2)), np.ones((2, 1)), np.ones((2, 1)), one, -one, one, z, 0, 1)
+            b = np.empty((1, 2))
+            center_boxes_into(np.ones((1, 2)), np.ones((2, 1)), np.ones((2, 1)), one, -one, one,
+                              z, 0, 1, b, b.copy(), b.copy())  # fmt: skip
             r = np.ones((1, 2))
             polyak_step(r, r, r - 1, r + 1, np.ones(1, dtype=np.bool_), 1.0, 2.0)
             boxes_apart(np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)), np.ones((1, 2)))
@@ -1607,7 +1566,8 @@ def available() -> bool:
                 False,
             )
             u = np.ones((1, 1, 2))
-            gauge_table(
+            J = np.empty((1, 1, 4))
+            gauge_table_into(
                 u,
                 one[None],
                 one[None] * u[0],
@@ -1616,6 +1576,9 @@ def available() -> bool:
                 u.reshape(1, 2, 1),
                 one[None],
                 u[0],
+                J,
+                J.copy(),
+                J.copy(),
             )
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba QP kernel failed to compile: {type(exc).__name__}: {exc}"

@@ -337,9 +337,12 @@ class GaugeTable:
         self._GO0, self._rO, self._NO = GO0, dEO, NO
         if _kernels.wanted(compiled) and self.K and self.O:
             c = np.ascontiguousarray
-            self._Nx, self._Ny, den = _kernels.gauge_table(
-                c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO)
-            )
+            shape = (self.K, self.O, side.dRR.shape[1] + dOO.shape[1] + 2)
+            self._Nx, self._Ny, den = np.empty(shape), np.empty(shape), np.empty(shape)
+            _kernels.gauge_table_into(
+                c(NR), c(side.dRR), c(side.dER), c(side.G0), c(NO), c(GO0), c(dOO), c(dEO),
+                self._Nx, self._Ny, den,
+            )  # fmt: skip
             self._den = den
             self._inv_den, self._den0, any0 = _kernels.gauge_inverse(den)
             self._any_den0 = bool(any0)

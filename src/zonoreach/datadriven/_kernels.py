@@ -159,6 +159,19 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
 
 
 @_njit
+def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
+    """Advance the multi-index ``idx`` of a grid of ``counts`` cells per axis, in place
+    (the last axis fastest; past the last cell it wraps to all zeros)."""
+    k = idx.shape[0] - 1
+    while k >= 0:
+        idx[k] += 1
+        if idx[k] < counts[k]:
+            return
+        idx[k] = 0
+        k -= 1
+
+
+@_njit
 def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
     """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
     diff = points[0, i] - centre[0]
@@ -323,13 +336,7 @@ def _cells_max(
                         break
             if low > best:
                 best = low
-        k = d - 1
-        while k >= 0:  # next multi-index
-            idx[k] += 1
-            if idx[k] < counts[k]:
-                break
-            idx[k] = 0
-            k -= 1
+        _next_cell(idx, counts)
     return best
 
 
@@ -427,13 +434,7 @@ def _covering(
             prev = arg
             if low > best:
                 best = low
-        k = d - 1
-        while k >= 0:  # next multi-index
-            idx[k] += 1
-            if idx[k] < counts[k]:
-                break
-            idx[k] = 0
-            k -= 1
+        _next_cell(idx, counts)
     return (math.sqrt(best) + half) * ROUND_UP
 
 
