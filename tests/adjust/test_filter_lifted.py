@@ -168,3 +168,41 @@ def test_problem_from_the_tube_buffer_equals_the_concatenated_one(model):
     for q in (plan, np.clip(plan + 0.05, lo, hi)):
         for x, y in zip(a.evaluate(q), b.evaluate(q), strict=True):
             np.testing.assert_array_equal(x, y)
+
+
+def test_an_attempt_stops_when_a_round_does_not_raise_the_exact_value(monkeypatch):
+    """A relinearisation round whose plan, judged by its own tube, has no higher ``v*``
+    than the attempt's best ends the attempt: the iterations left go to the next start.
+    Here every judged plan is made to score ``v* = 0.1`` (unsafe): each gradient attempt
+    runs one round instead of up to ``max_relinearizations``."""
+    import dataclasses
+
+    from zonoreach.adjust import _search
+    from zonoreach.sim import make_model
+
+    robot = Unicycle()
+    model = make_model(robot, "lifted", samples=600, seed=0)
+    f = _filter(model)
+    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (10, 1))
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.5])]
+    judge, adjust = _search.Search.judge, _search.Search.adjust
+    rounds: list[list[float]] = []
+
+    def low_judge(self, ctx, att, p, iterations):
+        res = judge(self, ctx, att, p, iterations)
+        if rounds:
+            rounds[-1].append(res.min_v)
+        return dataclasses.replace(res, safe=False, min_v=0.1)  # never better
+
+    def spy_adjust(self, ctx, start, p0, iterations, cap, target):
+        rounds.append([])
+        return adjust(self, ctx, start, p0, iterations, cap, target)
+
+    monkeypatch.setattr(_search.Search, "judge", low_judge)
+    monkeypatch.setattr(_search.Search, "adjust", spy_adjust)
+    f.step(x0, plan, wall)
+    assert len(rounds) >= 2  # the restarts were reached
+    # Each attempt: its start (if judged), at most one pull-back and one round's plan.
+    assert all(len(r) <= 3 for r in rounds), rounds
+    assert f.config.adjust.max_relinearizations > 1

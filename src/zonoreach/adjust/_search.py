@@ -377,6 +377,7 @@ class Search:
         if not invariant and not _same(p0, start.tube.plan):
             att = self.judge(ctx, start, p0, iterations)
         candidate = p0
+        best = att.min_v  # the exact v* of the attempt's best plan so far
         for _ in range(1 if invariant else self.cfg.max_relinearizations):
             res, budget = self.polyak(ctx, att, candidate, iterations, cap)
             iterations += res.iterations
@@ -392,6 +393,11 @@ class Search:
             att = self.judge(ctx, att, candidate, iterations)
             if att.safe or iterations >= cap or budget <= 0:
                 break
+            if not att.min_v > best:
+                # The round did not raise the exact v*: the linearisations lead nowhere
+                # from here, and the iterations left go to the next start.
+                break
+            best = att.min_v
         return att
 
     def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
