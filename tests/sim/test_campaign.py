@@ -32,10 +32,12 @@ def campaign() -> CampaignResult:
 
 
 def _same(a: EpisodeRecord, b: EpisodeRecord) -> None:
+    """The same episode: every decision exactly, the numbers to rounding (a BLAS product
+    may split its sums differently when two threads or processes call it at once; CI saw
+    one input differ by 1 ulp)."""
     assert (a.scenario, a.arm, a.planner) == (b.scenario, b.arm, b.planner)
-    np.testing.assert_array_equal(a.trajectory, b.trajectory)
-    np.testing.assert_array_equal(a.inputs, b.inputs)
-    np.testing.assert_array_equal(a.clearance, b.clearance)
+    for x, y in ((a.trajectory, b.trajectory), (a.inputs, b.inputs), (a.clearance, b.clearance)):
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(a.plan_index, b.plan_index)
     np.testing.assert_array_equal(a.verified_step, b.verified_step)
     assert a.statuses == b.statuses and a.termination == b.termination
