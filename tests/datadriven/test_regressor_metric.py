@@ -39,23 +39,30 @@ def _regression(name: str) -> tuple[object, object, dict[str, np.ndarray]]:
     return box, data, arrays
 
 
+@pytest.mark.parametrize("factor", [F.FINITE_SAMPLE_FACTOR, 1.0])
 @pytest.mark.parametrize("name", ["lag-bicycle", "correlated-unicycle"])
-def test_the_search_scores_as_the_reference(name: str) -> None:
+def test_the_search_scores_as_the_reference(name: str, factor: float) -> None:
     """`_PairScorer` (pairwise differences stored once) equals `held_out_score`, which
-    runs `sound_lipschitz`, `residual_bounds` and a k-d tree on the scaled samples."""
+    runs `sound_lipschitz`, `residual_bounds` and a k-d tree on the scaled samples, at
+    the fit's finite-sample factor of L (the default, and a user's 1)."""
     box, data, a = _regression(name)
     halves = F._halves(a["Phi"], a["Y"], a["Z"], box.W, data.trajectory_ids, 120)
-    scorers = [F._PairScorer(*half, box.W) for half in halves]
+    scorers = [F._PairScorer(*half, box.W, factor) for half in halves]
     rng = np.random.default_rng(1)
     for _ in range(4):
         lam = 2.0 ** rng.uniform(-3.0, 3.0, a["Z"].shape[0])
         fast, fast_short = F._fast_score(scorers, lam, None, box.n_observed, a["box"])
         ref, ref_short = F.held_out_score(
             a["Phi"], a["Y"], a["Z"], box.W, lam, groups=data.trajectory_ids, samples=120,
-            box=a["box"],
+            box=a["box"], factor=factor,
         )  # fmt: skip
         assert fast == pytest.approx(ref, rel=1e-9, abs=1e-9)
         np.testing.assert_allclose(fast_short, ref_short, rtol=1e-9, atol=1e-15)
+    other = F.held_out_score(
+        a["Phi"], a["Y"], a["Z"], box.W, lam, groups=data.trajectory_ids, samples=120,
+        box=a["box"], factor=2.0 * factor,
+    )[0]  # fmt: skip
+    assert other > ref  # a larger L widens every bound: the factor reaches the score
 
 
 def test_the_chosen_metric_never_loosens_the_held_out_score() -> None:

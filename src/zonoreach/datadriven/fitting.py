@@ -561,6 +561,7 @@ def _score_halves(
     scale: FloatArray,
     min_dist: float | None,
     box: FloatArray | None = None,
+    factor: float = FINITE_SAMPLE_FACTOR,
 ) -> tuple[float, FloatArray]:
     """Return `held_out_score` ``(score, shortfall)`` of the metric ``diag(scale)``
     (the reference: `sound_lipschitz`, `residual_bounds` and a k-d tree per half)."""
@@ -574,7 +575,7 @@ def _score_halves(
     for Zt, Et, Zq, e in halves:
         Zs = Zt * lam
         try:
-            Lt = sound_lipschitz(Zs, Et, W, min_dist, factor=FINITE_SAMPLE_FACTOR)[0]
+            Lt = sound_lipschitz(Zs, Et, W, min_dist, factor=factor)[0]
         except ValueError:
             continue  # too few distinct samples in the half, as `held_out_check`
         b_lo, b_hi = residual_bounds(Et, Zs, W, Lt)
@@ -615,8 +616,10 @@ class _PairScorer:
         Zq: FloatArray,
         e: FloatArray,
         W: Zonotope,
+        factor: float = FINITE_SAMPLE_FACTOR,
     ) -> None:
         Zt, Et, Zq, e = (np.ascontiguousarray(a) for a in (Zt, Et, Zq, e))
+        self.factor = factor  # `sound_lipschitz`'s
         self.D2 = (Zt[:, :, None] - Zt[:, None, :]) ** 2  # (d, T, T)
         self.Q2 = (Zq[:, :, None] - Zt[:, None, :]) ** 2  # (d, Tq, T)
         noise = W.interval()
@@ -662,7 +665,7 @@ class _PairScorer:
         if L is None or not pos.any():
             return None
         lower = (self.AE_net * inv).reshape(n, -1).max(axis=1)
-        L = _raise_to_lower(L, lower, factor=FINITE_SAMPLE_FACTOR)[0]
+        L = _raise_to_lower(L, lower, factor=self.factor)[0]
         # `residual_bounds` over the k nearest samples (the sample itself included).
         Et, k = self.Et, self.k
         own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
@@ -766,6 +769,7 @@ def held_out_score(
     groups: Any = None,
     samples: int | None = None,
     box: Any = None,
+    factor: float = FINITE_SAMPLE_FACTOR,
 ) -> tuple[float, FloatArray]:
     """Return the held-out one-step score of the regressor metric ``||diag(scale) dz||_2``,
     and the local bound's held-out shortfall (n,).
@@ -795,6 +799,8 @@ def held_out_score(
         At most this many training (and test) samples per half, an even subsample.
     box : array_like, shape (d,), optional
         Half-widths of the query boxes (unscaled regressor units; default: points).
+    factor : float, default `FINITE_SAMPLE_FACTOR`
+        Multiplies each half's estimated L (`sound_lipschitz`), as the fit does.
 
     Returns
     -------
@@ -805,7 +811,7 @@ def held_out_score(
     d = Z.shape[0]
     halves = _halves(Phi, Y, Z, W, groups, samples)
     hbox = None if box is None else as_vector(box, "box", d)
-    return _score_halves(halves, W, as_vector(scale, "scale", d), min_dist, hbox)
+    return _score_halves(halves, W, as_vector(scale, "scale", d), min_dist, hbox, factor)
 
 
 def choose_regressor_scale(
@@ -818,6 +824,7 @@ def choose_regressor_scale(
     groups: Any = None,
     box: Any = None,
     inputs: int = 0,
+    factor: float = FINITE_SAMPLE_FACTOR,
 ) -> FloatArray:
     """Return ``Lambda`` (d,), the diagonal of the regressor metric, chosen from the data.
 
@@ -855,6 +862,8 @@ def choose_regressor_scale(
         Half-widths of the query boxes the score assumes (`held_out_score`).
     inputs : int, default 0
         The last ``inputs`` regressors are inputs (for the coverage check; 0: none).
+    factor : float, default `FINITE_SAMPLE_FACTOR`
+        The fit's finite-sample factor of L (`held_out_score`).
 
     Returns
     -------
@@ -866,7 +875,7 @@ def choose_regressor_scale(
     halves = _halves(Phi, Y, Z, W, groups, SCALE_SAMPLES)
     if not halves:
         return np.ones(d)
-    scorers = [_PairScorer(*half, W) for half in halves]
+    scorers = [_PairScorer(*half, W, factor) for half in halves]
     hbox = None if box is None else as_vector(box, "box", d)
     best, short0 = _fast_score(scorers, np.ones(d), min_dist, W.dim, hbox)
     coverage = _CornerCoverage(Z, groups, inputs)

@@ -1743,6 +1743,7 @@ class LiftedReach(_FittedBound):
                 groups=dataset.trajectory_ids,
                 box=query_box,
                 inputs=m,
+                factor=factor,
             )
         # Every distance the bound uses is ||Lambda dz||_2.
         Zs = Z * scale[:, None]
