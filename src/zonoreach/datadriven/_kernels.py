@@ -420,14 +420,7 @@ def _covering(
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
         if prev < 0 or not _sq_dist(points, prev, centre) <= best:
-            c0 = centre[key]
-            a, b = 0, T
-            while a < b:  # first sample with x_key >= c0
-                h = (a + b) // 2
-                if points[key, h] < c0:
-                    a = h + 1
-                else:
-                    b = h
+            a = _first_at_least(points, key, centre[key])
             low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best, key)  # up
             if low > best:
                 low, arg = _nearest_sq(points, centre, a - 1, -1, -1, low, arg, best, key)
