@@ -367,8 +367,11 @@ class Search:
         linearisation says safe or the budgets are spent. A plan the linearisation calls
         safe is first pulled back towards ``target`` (`closest_safe_plan`, one more
         iteration) and judged by its own tube; the gradient's plan is judged only if that
-        fails, so the pull-back costs no extra tube when it succeeds. Tubes that
-        `boxes` claims are adjusted in plan boxes instead (`adjust_in_boxes`).
+        fails with a ``v*`` above the attempt's best so far, so the pull-back costs no
+        extra tube when it succeeds, and a round the linearisation misjudged (the
+        pulled-back plan no higher than the best) costs one tube, not two: the attempt
+        ends there with the pulled-back plan (unsafe, judged). Tubes that `boxes` claims
+        are adjusted in plan boxes instead (`adjust_in_boxes`).
         """
         if self.boxes(start.tube):
             return self.adjust_in_boxes(ctx, p0, iterations, cap)
@@ -385,7 +388,12 @@ class Search:
             att = Attempt(candidate, att.tube, att.checked, res.success, res.min_v, iterations)
             if res.success and not self.spent(ctx):
                 pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
-                if pulled is not None:
+                if pulled is not None and pulled.safe:
+                    return pulled
+                if pulled is not None and not invariant and not pulled.min_v > best:
+                    # Its own tube puts the pulled-back plan no higher than the attempt's
+                    # best: the linearisation misjudged this round, and the gradient's
+                    # plan (next to it) is not judged by a tube of its own as well.
                     return pulled
             if invariant:
                 break
@@ -407,7 +415,8 @@ class Search:
     def _pull_gradient(
         self, ctx: Step, att: Attempt, target: FloatArray, iterations: int
     ) -> tuple[Attempt | None, int]:
-        """Return the safe pull-back of the gradient's plan ``att`` (None if it fails)."""
+        """Return the pull-back of the gradient's plan ``att`` judged by its own tube (its
+        ``safe`` says whether it verifies; None when the pull-back does not move)."""
         invariant = att.tube.plan_invariant_generators
         # One round where a new tube judges it anyway; two where it is exact.
         q = closest_safe_plan(
@@ -422,9 +431,7 @@ class Search:
         if _same(q, att.plan):
             return None, iterations
         res = self.judge(ctx, att, q, iterations)
-        if not res.safe:
-            return None, iterations
-        res.pulled = True
+        res.pulled = res.safe
         return res, iterations
 
 
