@@ -206,3 +206,87 @@ def test_an_attempt_stops_when_a_round_does_not_raise_the_exact_value(monkeypatc
     # Each attempt: its start (if judged), at most one pull-back and one round's plan.
     assert all(len(r) <= 3 for r in rounds), rounds
     assert f.config.adjust.max_relinearizations > 1
+
+
+@pytest.fixture(scope="module")
+def sim_model():
+    from zonoreach.sim import make_model
+
+    return make_model(Unicycle(), "lifted", samples=600, seed=0)
+
+
+def _corridor_case(model, horizon, frac, width, n_side):
+    """Table I's layout: a straight plan, a box ``frac`` of the way ahead, boxes aside."""
+    f = _filter(model)
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (horizon, 1))
+    plan[0, 0] = 0.1
+    tube = model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))]))
+    east, north = np.array([1.0, 0.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0, 0.0])
+    near, far = tube.sets[1].support(east), max(Z.support(east) for Z in tube.sets)
+    side = max(Z.support(north) for Z in tube.sets) + 0.4
+    boxes = [Zonotope.box([near + frac * (far - near) + 0.1, 0.0], [width, width])]
+    boxes += [Zonotope.box([0.2 + 0.3 * i, (-1) ** i * side], [0.1, 0.1]) for i in range(n_side)]
+    return f, x0, plan, boxes
+
+
+def _spy_judges(monkeypatch):
+    """Record every plan `Search.judge` judges, and which ones `_pull_gradient` judged."""
+    from zonoreach.adjust import _search
+
+    judged, pulls = [], []
+    judge, pull = _search.Search.judge, _search.Search._pull_gradient
+
+    def spy_judge(self, ctx, att, plan, iterations):
+        res = judge(self, ctx, att, plan, iterations)
+        judged.append(res)
+        return res
+
+    def spy_pull(self, ctx, att, target, iterations):
+        res, its = pull(self, ctx, att, target, iterations)
+        pulls.append((att, res))
+        return res, its
+
+    monkeypatch.setattr(_search.Search, "judge", spy_judge)
+    monkeypatch.setattr(_search.Search, "_pull_gradient", spy_pull)
+    return judged, pulls
+
+
+def test_a_round_whose_pull_back_falls_below_the_best_judges_no_second_tube(sim_model, monkeypatch):
+    """Table I's 5 x 50 case: the gradient from the QP's plan (rejected by its own tube)
+    is pulled back to a plan its own tube rates below the QP's plan. That ends the
+    attempt with one tube (the gradient's plan, next to it, is not judged as well), and
+    the restart finds the plan that verifies; the result is re-checked independently."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
+    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.05], [0.1, 0.15])
+    judged, pulls = _spy_judges(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    qp = judged[0]
+    assert not qp.safe and qp.iterations == 1
+    gradient, pulled = pulls[0]
+    assert not pulled.safe and pulled.min_v <= qp.min_v  # below the attempt's best
+    # The next plan judged is the restart's start, not the gradient's plan.
+    after = judged[next(i for i, a in enumerate(judged) if a is pulled) + 1]
+    assert not np.array_equal(after.plan, gradient.plan)
+    assert all(not np.array_equal(a.plan, gradient.plan) for a in judged)
+    tube = sim_model.reach(f.initial_set(x0), result.plan)
+    report = check_tube(tube, boxes, method="lp")
+    assert report.safe and report.verify()
+
+
+def test_no_plan_is_judged_twice_in_a_step(sim_model, monkeypatch):
+    """A gradient round that does not move its plan (here: from the braking restart,
+    already safe) leaves a plan whose own tube judged it: it is not judged again. Every
+    judged plan of the step is a different one, and what is applied verifies
+    independently."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.15, 4)
+    judged, _ = _spy_judges(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    assert len(judged) >= 6  # the restarts were reached
+    plans = [a.plan.tobytes() for a in judged]
+    assert len(set(plans)) == len(plans)
+    tube = sim_model.reach(f.initial_set(x0), result.plan)
+    report = check_tube(tube, boxes, method="lp")
+    assert report.safe and report.verify()

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -382,15 +382,19 @@ class Search:
         candidate = p0
         best = att.min_v  # the exact v* of the attempt's best plan so far
         for _ in range(1 if invariant else self.cfg.max_relinearizations):
+            exact = att  # (not invariant) ``candidate`` judged by its own tube
             res, budget = self.polyak(ctx, att, candidate, iterations, cap)
             iterations += res.iterations
+            # A gradient that did not move (e.g. from a plan already safe) leaves a plan
+            # whose exact judgement is known: it is not judged again.
+            known = not invariant and _same(res.plan, exact.plan)
             candidate = res.plan
             att = Attempt(candidate, att.tube, att.checked, res.success, res.min_v, iterations)
             if res.success and not self.spent(ctx):
                 pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
                 if pulled is not None and pulled.safe:
                     return pulled
-                if pulled is not None and not invariant and not pulled.min_v > best:
+                if pulled is not None and not known and not invariant and not pulled.min_v > best:
                     # Its own tube puts the pulled-back plan no higher than the attempt's
                     # best: the linearisation misjudged this round, and the gradient's
                     # plan (next to it) is not judged by a tube of its own as well.
@@ -398,7 +402,10 @@ class Search:
             if invariant:
                 break
             # Judge the candidate by its own tube (the linearisation is only local).
-            att = self.judge(ctx, att, candidate, iterations)
+            if known:
+                att = replace(exact, iterations=iterations, pulled=False)
+            else:
+                att = self.judge(ctx, att, candidate, iterations)
             if att.safe or iterations >= cap or budget <= 0:
                 break
             if not att.min_v > best:
