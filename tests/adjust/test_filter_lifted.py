@@ -290,3 +290,58 @@ def test_no_plan_is_judged_twice_in_a_step(sim_model, monkeypatch):
     tube = sim_model.reach(f.initial_set(x0), result.plan)
     report = check_tube(tube, boxes, method="lp")
     assert report.safe and report.verify()
+
+
+def test_a_kernel_tube_makes_its_sets_when_first_read(model):
+    """A compiled lifted tube holds its sets as buffers until they are read: the filter's
+    problem of it reads the buffers only; read, they are the NumPy reference's sets (to
+    1e-12), views of the buffers, made once; pickling and `dataclasses.replace` keep
+    them; `Checker.same_generators` knows its own tube without reading them."""
+    import dataclasses
+    import pickle
+
+    from zonoreach.adjust import _kernels
+    from zonoreach.datadriven.lifted import packed_generators
+
+    if not _kernels.available():
+        pytest.skip("numba kernels unavailable (warned)")
+    robot = Unicycle()
+    f = _filter(model)
+    x0 = robot.state_from_pose(0.1, -0.2, 0.4)
+    plan = np.vstack([np.tile([0.4, 0.3], (10, 1)), np.zeros((1, 2))])
+    R0 = f.initial_set(x0)
+    tube = model.reach(R0, plan)
+    assert packed_generators(tube) is not None and "sets" not in vars(tube)
+    table = f._checker.obstacles((Zonotope.box(tube.centers[5, :2], [0.05, 0.05]),))
+    lo, hi = f.config.inputs.bounds(10)
+    sel = f.config.check.checked_steps(11)
+    checked = f._checker.problem(tube, plan, lo, hi, sel, table)
+    assert "sets" not in vars(tube)  # the problem read the buffers only
+    assert f._checker.same_generators(checked, tube, sel)
+    assert "sets" not in vars(tube)
+    ref = dataclasses.replace(model, backend="numpy").reach(R0, plan)
+    sets = tube.sets
+    assert tube.sets is sets and len(tube) == 12 and sets[0] is R0
+    gflat = packed_generators(tube)[0]
+    for S, T in zip(sets, ref.sets, strict=True):
+        assert S.generators.shape == T.generators.shape
+        np.testing.assert_allclose(S.center, T.center, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(S.generators, T.generators, rtol=1e-12, atol=1e-12)
+    assert all(np.shares_memory(S.generators, gflat) for S in sets[1:])
+    assert all(not S.generators.flags.writeable for S in sets[1:])
+    # A fresh tube of the same plan: its read sets have the same generators; another
+    # plan's do not.
+    again = model.reach(R0, plan)
+    assert f._checker.same_generators(checked, again, sel)
+    other = model.reach(R0, np.clip(plan + 0.1, lo, hi))
+    assert not f._checker.same_generators(checked, other, sel)
+    # Unread sets survive pickling (made there from the buffers) and replace.
+    fresh = model.reach(R0, plan)
+    for copy in (pickle.loads(pickle.dumps(fresh)), dataclasses.replace(fresh)):
+        assert isinstance(copy, type(tube)) and len(copy.sets) == 12
+        for S, T in zip(copy.sets, sets, strict=True):
+            np.testing.assert_array_equal(S.center, T.center)
+            np.testing.assert_array_equal(S.generators, T.generators)
+    assert packed_generators(dataclasses.replace(fresh)) is None
+    with pytest.raises(AttributeError, match="no_such"):
+        _ = tube.no_such  # type: ignore[attr-defined]

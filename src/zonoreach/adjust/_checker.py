@@ -144,9 +144,22 @@ class Checked:
     """A tube's adjustment problem, and the generators it was built from."""
 
     problem: PlanProblem
-    sources: tuple[FloatArray, ...]  # the checked sets' generators (full state dimension)
+    _sources: tuple[FloatArray, ...] | None  # None: those of ``origin``'s sets
     table: ObstacleTable
     side: TubeSide | None = None  # their tube side, when no gauge table holds it
+    #: The tube and checked steps it was built from, when its sets were not read (a
+    #: compiled lifted tube's buffer: `packed_generators`).
+    origin: tuple[ReachTube, NDArray[np.intp]] | None = None
+
+    @property
+    def sources(self) -> tuple[FloatArray, ...]:
+        """The checked sets' generators (full state dimension)."""
+        if self._sources is not None:
+            return self._sources
+        assert self.origin is not None
+        tube, sel = self.origin
+        sets = tube.sets
+        return tuple([sets[k].generators for k in sel.tolist()])
 
 
 class Checker:
@@ -279,18 +292,20 @@ class Checker:
         lo, hi = box
         if (
             tube.plan_invariant_generators
-            or K != len(tube.sets) - 1
+            or K != tube.centers.shape[0] - 1  # (N + 1 sets; their sets are not read)
             or not table.plain
             or not table.obstacles
             or not _kernels.available()
         ):
             return None
-        sets = tube.sets
-        src = tuple([sets[k].generators for k in sel.tolist()])
         packed = packed_generators(tube)  # a reach kernel's tube: its generator buffer
+        src: tuple[FloatArray, ...] | None = None  # (its sets are not read)
+        origin = (tube, sel) if packed is not None else None
         if packed is not None:
             G, counts, P0 = packed
         else:
+            sets = tube.sets
+            src = tuple([sets[k].generators for k in sel.tolist()])
             widths = [G.shape[1] for G in src]
             G, counts, P0 = np.concatenate(src, axis=1), np.array(widths, np.intp), max(widths)
         if not P0:
@@ -326,7 +341,7 @@ class Checker:
             problem = PlanProblem._trusted(
                 C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
             )
-            return Checked(problem, src, table, side)
+            return Checked(problem, src, table, side, origin)
         inv, den0, skip, pairs, any0 = _kernels.gauge_build(
             NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
         )
@@ -337,7 +352,7 @@ class Checker:
         fast = (c0, pos, pairs, oside.centers, NR, _kernels.plain(oside.NO), inv.reshape(-1, J),
                 den0.reshape(-1, J), bool(any0))  # fmt: skip
         problem._set_fast(fast)
-        return Checked(problem, src, table)
+        return Checked(problem, src, table, None, origin)
 
     def _center_boxes(
         self,
@@ -517,6 +532,9 @@ class Checker:
 
     def same_generators(self, checked: Checked, tube: ReachTube, sel: NDArray[np.intp]) -> bool:
         """Return whether ``tube``'s checked sets have the generators ``checked`` was built from."""
+        origin = checked.origin
+        if origin is not None and origin[0] is tube and origin[1] is sel:
+            return True  # its very tube and steps (a frozen tube: the same generators)
         sets = tube.sets
         return all(
             sets[k].generators is g or _same(sets[k].generators, g)

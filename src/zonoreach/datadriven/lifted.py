@@ -1317,8 +1317,10 @@ class _Kernel:
         for a in (gflat, C, J, Pc, cov_out, cover, gcount):
             a.setflags(write=False)
         counts = gcount.tolist()
-        tube = ReachTube(
-            sets=(R0, *_sets(C, gflat, counts, n)),
+        # A `ReachTube` whose sets are made when first read (`_KernelTube`): the fields
+        # straight into the instance dict (a frozen dataclass: no __setattr__).
+        tube = object.__new__(_KernelTube)
+        tube.__dict__.update(
             plan=Pc,
             centers=C,
             jacobians=J,
@@ -1328,12 +1330,36 @@ class _Kernel:
         )
         # The sets' generators are views of one buffer: the filter's checks read it as is
         # (`packed_generators`). The tube is frozen, so the buffer stays its sets'.
-        object.__setattr__(tube, _PACKED, (gflat, gcount, max(counts[1:], default=0)))
+        tube.__dict__[_PACKED] = (gflat, gcount, max(counts[1:], default=0))
+        tube.__dict__[_LAZY] = (R0, C, gflat, counts, n)
         return tube
 
 
 #: The attribute of a tube of `_Kernel.reach` that holds its generator buffer.
 _PACKED = "_packed_generators"
+#: The attribute of a `_KernelTube` that holds what its sets are made of.
+_LAZY = "_lazy_sets"
+
+
+class _KernelTube(ReachTube):
+    """A `ReachTube` of `_Kernel.reach` whose sets ``R_1 .. R_N`` are made when first read.
+
+    The same tube as one built with its sets (the same fields, frozen, compared by
+    identity); ``sets`` is made on first access, from the kernel's buffers (`_sets`: views
+    of them), and kept. A filter step reads most of its tubes by their buffers only
+    (`packed_generators`), so those never make their sets. `dataclasses.replace` gives a
+    tube with its sets given (and no buffer).
+    """
+
+    def __getattr__(self, name: str) -> Any:
+        # Only for names not found otherwise: ``sets`` before its first access.
+        lazy = self.__dict__.get(_LAZY) if name == "sets" else None
+        if lazy is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        R0, C, gflat, counts, n = lazy
+        sets = (R0, *_sets(C, gflat, counts, n))
+        self.__dict__["sets"] = sets
+        return sets
 
 
 def packed_generators(tube: ReachTube) -> tuple[FloatArray, NDArray[np.int64], int] | None:
