@@ -352,6 +352,84 @@ FAMILY: dict[str, Callable[[], BlackBox]] = {
 }
 
 
+
+def delayed_unicycle() -> BlackBox:
+    """A unicycle (dt 0.1 s) that applies each command one step late.
+
+    State [px, py, c, s, v_prev, omega_prev] (the commands in flight, observed), input
+    [v, omega]; re-normalised heading. Six regressors: its 600-sample data are sparser
+    than any `FAMILY` robot's, and it is the robot `SPACING_REFERENCE`'s rule was found
+    on (`zonoreach.datadriven.fitting.spacing_factor`).
+    """
+    dt = 0.1
+
+    def f(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        psi = np.arctan2(X[:, 3], X[:, 2])
+        turn = X[:, 5] * dt
+        dx, dy = _arc(psi, X[:, 4], turn, dt)
+        return np.column_stack(
+            [X[:, 0] + dx, X[:, 1] + dy, np.cos(psi + turn), np.sin(psi + turn),
+             U[:, 0], U[:, 1]]
+        )  # fmt: skip
+
+    W = Zonotope.box(np.zeros(6), [2e-4, 2e-4, 1e-4, 1e-4, 1e-4, 1e-4])
+    return BlackBox(
+        "delayed-unicycle", dt, f, 6, np.array([0.0, -0.5]), np.array([0.5, 0.5]), W,
+        extra_lo=np.array([0.0, -0.5]), extra_hi=np.array([0.5, 0.5]),
+    )  # fmt: skip
+
+
+def drag_unicycle() -> BlackBox:
+    """A unicycle (dt 0.15 s) whose speed follows the command against quadratic drag.
+
+    State [px, py, c, s, v], input [v_cmd, omega], ``v_+ = v + dt (2.5 (v_cmd - v) -
+    0.8 v |v|)``; rotated heading (norm kept); the speed's noise is biased.
+    """
+    dt = 0.15
+
+    def f(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        c, s, v = X[:, 2], X[:, 3], X[:, 4]
+        c2, s2 = _rotate(c, s, U[:, 1] * dt)
+        v2 = v + dt * (2.5 * (U[:, 0] - v) - 0.8 * v * np.abs(v))
+        return np.column_stack([X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, c2, s2, v2])
+
+    W = Zonotope.box([0.0, 0.0, 0.0, 0.0, 5e-4], [1e-3, 1e-3, 5e-4, 5e-4, 1.5e-3])
+    return BlackBox(
+        "drag-unicycle", dt, f, 5, np.array([0.0, -0.6]), np.array([0.6, 0.6]), W,
+        extra_lo=np.zeros(1), extra_hi=np.full(1, 0.6),
+    )  # fmt: skip
+
+
+def lag7_unicycle() -> BlackBox:
+    """A unicycle (dt 0.1 s) with seven regressors: speed and turn-rate lags, and the speed
+    command applied one step late. State [px, py, c, s, v, omega, v_cmd_prev]."""
+    dt, a, b = 0.1, 1.0 - np.exp(-0.1 / 0.3), 1.0 - np.exp(-0.1 / 0.2)
+
+    def f(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        c, s, v, om = X[:, 2], X[:, 3], X[:, 4], X[:, 5]
+        c2, s2 = _rotate(c, s, om * dt)
+        return np.column_stack(
+            [X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, c2, s2,
+             v + a * (X[:, 6] - v), om + b * (U[:, 1] - om), U[:, 0]]
+        )  # fmt: skip
+
+    W = Zonotope.box(np.zeros(7), [5e-4, 5e-4, 2e-4, 2e-4, 1e-3, 1e-3, 1e-4])
+    return BlackBox(
+        "lag7-unicycle", dt, f, 7, np.array([0.0, -0.5]), np.array([0.5, 0.5]), W,
+        extra_lo=np.array([0.0, -0.5, 0.0]), extra_hi=np.array([0.5, 0.5, 0.5]),
+    )  # fmt: skip
+
+
+#: Robots the finite-sample factor was not calibrated on, with no ``features``: they are
+#: fitted with `LiftedReach`'s default features, as a user's new robot would be
+#: (benchmarks/corner_seeds.py checks them with `FAMILY`). `delayed-unicycle` is the one
+#: whose misses the spacing rule answers; the other two check it beyond that robot.
+HOLDOUT: dict[str, Callable[[], BlackBox]] = {
+    "delayed-unicycle": delayed_unicycle,
+    "drag-unicycle": drag_unicycle,
+    "lag7-unicycle": lag7_unicycle,
+}
+
 # ---------------------------------------------------------------------- audit
 def contains_points(Z: Zonotope, P: np.ndarray, tol: float = 1e-9) -> np.ndarray:
     """Return exact containment of the rows of ``P`` in ``Z`` (tolerance ``tol``).

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from scipy.spatial.distance import pdist
 
-from tests.datadriven.blackboxes import FAMILY, contains_points
+from tests.datadriven.blackboxes import FAMILY, HOLDOUT, contains_points
 from tests.datadriven.strategies import Samples, residual_samples
 from zonoreach.datadriven import LiftedReach
 from zonoreach.datadriven.estimates import lipschitz_constants, lipschitz_lower_bounds
@@ -26,7 +26,10 @@ from zonoreach.datadriven.fitting import (
     FINITE_SAMPLE_FACTOR,
     JUMP_RATIO,
     LOWER_BOUND_FACTOR,
+    SPACING_REFERENCE,
+    sample_spacing,
     sound_lipschitz,
+    spacing_factor,
 )
 from zonoreach.datadriven.lifted import feature_matrix
 from zonoreach.sets import Zonotope
@@ -180,13 +183,20 @@ def _assert_corners_inside(model: LiftedReach, box: Any, fresh: Any) -> None:
 
 def test_the_finite_sample_factor_is_the_users_to_state() -> None:
     """`LiftedReach.fit(finite_sample_factor=...)` scales the estimated L (the default is
-    `FINITE_SAMPLE_FACTOR`), leaves a user's L alone, and refuses values below 1."""
+    `spacing_factor` of the regressors), leaves a user's L alone, and refuses values
+    below 1."""
     box = FAMILY["lag-unicycle"]()
     data = box.collect(300, rng=1)
     kw: dict[str, Any] = {"features": box.features, "invariant_dims": (0, 1)}
     default = LiftedReach.fit(data, box.W, **kw)
     one = LiftedReach.fit(data, box.W, **kw, finite_sample_factor=1.0)
-    np.testing.assert_allclose(default.L, FINITE_SAMPLE_FACTOR * one.L, rtol=1e-12)
+    # lag-unicycle keeps its heading's norm, so its regressors are the data as recorded.
+    assert default.unit_dims == ()
+    factor = spacing_factor(np.vstack([data.X_minus[2:], data.U_minus]))
+    assert factor >= FINITE_SAMPLE_FACTOR
+    np.testing.assert_allclose(default.L, factor * one.L, rtol=1e-12)
+    five = LiftedReach.fit(data, box.W, **kw, finite_sample_factor=5.0)
+    np.testing.assert_allclose(five.L, 5.0 * one.L, rtol=1e-12)
     user = LiftedReach.fit(data, box.W, **kw, L=np.full(5, 0.01), finite_sample_factor=2.0)
     np.testing.assert_array_equal(user.L, np.full(5, 0.01))
     for bad in (0.5, np.inf, np.nan):
@@ -194,3 +204,39 @@ def test_the_finite_sample_factor_is_the_users_to_state() -> None:
             LiftedReach.fit(data, box.W, **kw, finite_sample_factor=bad)
     with pytest.raises(TypeError, match="finite_sample_factor"):
         LiftedReach.fit(data, box.W, **kw, finite_sample_factor="3")
+
+
+@settings(max_examples=30, deadline=None)
+@given(case=residual_samples(40, 3))
+def test_sample_spacing_is_the_median_nearest_distance_in_range_units(case: Samples) -> None:
+    """`sample_spacing` against the full distance matrix of the range-scaled samples
+    (duplicates counted once, a constant coordinate left out)."""
+    Z, _, _, rng = case
+    Z = np.vstack([Z * rng.uniform(0.1, 10.0, (Z.shape[0], 1)), np.full((1, Z.shape[1]), 2.0)])
+    Z = np.hstack([Z, Z[:, :5]])  # five duplicates
+    span = Z.max(axis=1) - Z.min(axis=1)
+    U = np.unique((Z[span > 0] / span[span > 0, None]).T, axis=0)
+    D = np.sqrt(((U[:, None, :] - U[None, :, :]) ** 2).sum(axis=2))
+    np.fill_diagonal(D, np.inf)
+    assert sample_spacing(Z) == pytest.approx(float(np.median(D.min(axis=1))), rel=1e-12)
+    assert spacing_factor(Z) == pytest.approx(
+        FINITE_SAMPLE_FACTOR * max(1.0, sample_spacing(Z) / SPACING_REFERENCE), rel=1e-12
+    )
+
+
+def test_sparse_data_get_a_larger_factor_and_their_one_step_sets_hold() -> None:
+    """`delayed-unicycle` (six regressors, default features) on the data set where the
+    flat factor 3 missed 64 of 9600 corner successors (the heading's sine, near the edges
+    of the delayed turn rate): its samples are 0.245 apart in range units, so the fit's
+    factor is about 4.1, and every corner successor is inside R_1."""
+    box = HOLDOUT["delayed-unicycle"]()
+    data = box.collect(600, rng=10)
+    model = LiftedReach.fit(data, box.W, invariant_dims=(0, 1))
+    one = LiftedReach.fit(data, box.W, invariant_dims=(0, 1), finite_sample_factor=1.0)
+    Z = np.vstack([data.X_minus[2:], data.U_minus])
+    Z[:2] /= np.hypot(Z[0], Z[1])  # the fit normalises the re-normalised heading
+    assert model.unit_dims == (2, 3)
+    factor = spacing_factor(Z)
+    assert factor > 4.0
+    np.testing.assert_allclose(model.L, factor * one.L, rtol=1e-12)
+    _assert_corners_inside(model, box, box.collect(300, rng=110))

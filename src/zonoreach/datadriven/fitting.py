@@ -98,6 +98,7 @@ __all__ = [
     "LOWER_BOUND_FACTOR",
     "MIN_SAMPLES_PER_PARAMETER",
     "RegressionFit",
+    "SPACING_REFERENCE",
     "bilinear_features",
     "check_heading_normalisation",
     "check_translation_invariance",
@@ -108,7 +109,9 @@ __all__ = [
     "held_out_check",
     "held_out_score",
     "residual_bounds",
+    "sample_spacing",
     "sound_lipschitz",
+    "spacing_factor",
 ]
 
 #: The noise-net chord maxima (`lipschitz_lower_bounds`) subtract the largest possible
@@ -135,6 +138,13 @@ JUMP_RATIO = 3.5
 #: samples; its estimate is 0.98 to 1.16 of that constant on three family robots (and
 #: above it where the noise dominates), so it keeps the factor 1.
 FINITE_SAMPLE_FACTOR = 3.0
+#: `FINITE_SAMPLE_FACTOR` was calibrated on data whose `sample_spacing` is at most this
+#: (the family's sparsest: lag-bicycle and lag-unicycle with 300 samples, 0.18); sparser
+#: data get the factor raised in proportion (`spacing_factor`). A robot with six
+#: regressors (an input delay), 600 samples, spacing 0.245, missed with the factor 3 on
+#: 1 of 14 data sets (and on 2 of 8 with 400 samples, 2 of 4 with 300); with the
+#: proportional factor (about 4.1 to 4.8 there) on none (docs' guarantee page).
+SPACING_REFERENCE = 0.18
 #: Transitions needed per fitted coefficient of one state coordinate.
 MIN_SAMPLES_PER_PARAMETER = 10
 #: The held-out shortfall is multiplied by this before it inflates the Lipschitz box.
@@ -245,6 +255,62 @@ def bilinear_features(d: int) -> tuple[tuple[int, ...], ...]:
     """
     pairs = tuple((i, j) for i in range(d) for j in range(i + 1, d))
     return ((),) + tuple((i,) for i in range(d)) + pairs
+
+
+def sample_spacing(Z: Any) -> float:
+    """Return the median nearest-neighbour distance of the samples, each coordinate in
+    units of its range.
+
+    Parameters
+    ----------
+    Z : array_like, shape (d, T)
+        Regressor samples (one per column). Each coordinate is divided by its range
+        (``max - min``; a constant coordinate is left out), so the spacing does not depend
+        on the regressors' units or on a diagonal regressor metric.
+
+    Returns
+    -------
+    float
+        The median, over the distinct samples, of the distance to the nearest other one
+        (0 with fewer than two distinct samples). About ``T ** (-1 / d)`` for ``T``
+        samples spread evenly over ``d`` regressors.
+
+    Examples
+    --------
+    Eleven samples one tenth of the range apart:
+
+    >>> round(sample_spacing(np.linspace(0.0, 5.0, 11)[None]), 12)
+    0.1
+    """
+    pts = np.asarray(Z, dtype=float)
+    if pts.ndim != 2:
+        raise ValueError(f"Z must have shape (d, T), got {pts.shape}")
+    span = np.ptp(pts, axis=1) if pts.shape[1] else np.zeros(pts.shape[0])
+    keep = span > 0.0
+    unit = np.unique((pts[keep] / span[keep, None]).T, axis=0)
+    if unit.shape[0] < 2 or unit.shape[1] == 0:
+        return 0.0
+    dist, _ = cKDTree(unit).query(unit, k=2)
+    return float(np.median(dist[:, 1]))
+
+
+def spacing_factor(Z: Any) -> float:
+    """Return the finite-sample factor for regressor samples ``Z`` (d, T):
+    ``FINITE_SAMPLE_FACTOR * max(1, sample_spacing(Z) / SPACING_REFERENCE)``.
+
+    The chord estimates of ``L`` miss the steepest slope of a fitted residual most where
+    the samples are farthest from the data's edges, and that gap grows with the spacing
+    of the samples; the factor 3 was calibrated for spacings up to `SPACING_REFERENCE`
+    and grows in proportion beyond it (`zonoreach.datadriven.LiftedReach.fit`'s default).
+
+    Examples
+    --------
+    >>> spacing_factor(np.linspace(0.0, 1.0, 11)[None])      # spacing 0.1: dense enough
+    3.0
+    >>> round(spacing_factor(np.linspace(0.0, 1.0, 4)[None]), 6)   # spacing 1/3
+    5.555556
+    """
+    return FINITE_SAMPLE_FACTOR * max(1.0, sample_spacing(Z) / SPACING_REFERENCE)
 
 
 def check_samples(T: int, p: int, what: str) -> None:

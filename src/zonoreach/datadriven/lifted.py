@@ -108,7 +108,6 @@ from zonoreach.datadriven.estimates import (
     local_covering_radius,
 )
 from zonoreach.datadriven.fitting import (
-    FINITE_SAMPLE_FACTOR,
     SCALE_BOX,
     _lipschitz,
     bilinear_features,
@@ -116,6 +115,7 @@ from zonoreach.datadriven.fitting import (
     choose_regressor_scale,
     find_heading,
     heading_norm_verdict,
+    spacing_factor,
 )
 from zonoreach.datadriven.reach import (
     PlanBoxTube,
@@ -1572,7 +1572,7 @@ class LiftedReach(_FittedBound):
         max_cells: int = MAX_CELLS,
         min_dist: float | None = None,
         regressor_scale: Any = "identity",
-        finite_sample_factor: float = FINITE_SAMPLE_FACTOR,
+        finite_sample_factor: float | None = None,
         **options: Unpack[FitKeywords],
     ) -> LiftedReach:
         """Return the lifted reach model fitted to ``dataset`` with noise set ``W``.
@@ -1631,12 +1631,15 @@ class LiftedReach(_FittedBound):
             the tolerance that leave the filter's adjusted plans uncovered (docs'
             guarantee page). An array: positive finite scales, one per regressor (``L``,
             ``delta`` and ``min_dist``, if given, are then in the scaled metric).
-        finite_sample_factor : float, default 3.0
+        finite_sample_factor : float, optional
             Multiplies the estimated ``L`` (not a user's), in the fit and in its held-out
             halves: the sampled maxima under-estimate the residual's slope where the data
-            are sparse (`zonoreach.datadriven.fitting.FINITE_SAMPLE_FACTOR`; the docs'
-            guarantee page). At least 1; a smaller value is a statement of yours that
-            the data resolve the slope (dense data, or a residual far above the noise).
+            are sparse. Default: the documented rule
+            `zonoreach.datadriven.fitting.spacing_factor` of the regressor samples
+            (`FINITE_SAMPLE_FACTOR` = 3, raised in proportion to the samples' spacing
+            beyond `SPACING_REFERENCE`; the docs' guarantee page). At least 1; a smaller
+            value than the rule's is a statement of yours that the data resolve the slope
+            (dense data, or a residual far above the noise).
         **options
             The options every model's ``fit`` shares (`FitKeywords`; Other Parameters),
             checked by `validate_fit`.
@@ -1699,9 +1702,10 @@ class LiftedReach(_FittedBound):
         if not isinstance(local_delta, (bool, np.bool_)):
             raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
         cells = as_positive_int(max_cells, "max_cells")
-        factor = as_real_scalar(finite_sample_factor, "finite_sample_factor")
-        if not 1.0 <= factor < np.inf:
-            raise ValueError(f"finite_sample_factor must be finite and >= 1, got {factor}")
+        if finite_sample_factor is not None:
+            factor = as_real_scalar(finite_sample_factor, "finite_sample_factor")
+            if not 1.0 <= factor < np.inf:
+                raise ValueError(f"finite_sample_factor must be finite and >= 1, got {factor}")
         n, m, inv = opts.n, opts.m, opts.invariant_dims
         rest = list(opts.rest)
         Xm, Xp, Um = dataset.X_minus, dataset.X_plus, dataset.U_minus
@@ -1718,6 +1722,8 @@ class LiftedReach(_FittedBound):
         verdict = check_heading_normalisation(Xm, Xp, unit, W)
         Z, Y = opts._split(dataset)
         _normalize_headings(Z, rest, unit)
+        if finite_sample_factor is None:
+            factor = spacing_factor(Z)
         Phi = _feature_values(feats, Z)
         znames = opts._regressor_names()
         names = ["*".join(znames[i] for i in f) if f else "1" for f in feats]
