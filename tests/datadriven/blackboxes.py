@@ -352,7 +352,6 @@ FAMILY: dict[str, Callable[[], BlackBox]] = {
 }
 
 
-
 def delayed_unicycle() -> BlackBox:
     """A unicycle (dt 0.1 s) that applies each command one step late.
 
@@ -429,6 +428,7 @@ HOLDOUT: dict[str, Callable[[], BlackBox]] = {
     "drag-unicycle": drag_unicycle,
     "lag7-unicycle": lag7_unicycle,
 }
+
 
 # ---------------------------------------------------------------------- audit
 def contains_points(Z: Zonotope, P: np.ndarray, tol: float = 1e-9) -> np.ndarray:
