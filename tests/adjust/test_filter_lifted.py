@@ -345,3 +345,37 @@ def test_a_kernel_tube_makes_its_sets_when_first_read(model):
     assert packed_generators(dataclasses.replace(fresh)) is None
     with pytest.raises(AttributeError, match="no_such"):
         _ = tube.no_such  # type: ignore[attr-defined]
+
+
+def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data():
+    """Under strict coverage a plan whose tube leaves the data is not safe to the search
+    either: on a 50-step plan into a box, the first plan the search finds safe has a tube
+    beyond the data (the filter used to reject it and brake); the search goes on to a
+    plan whose tube stays covered, which an independent check verifies."""
+    from zonoreach.sim import make_model
+
+    robot = Unicycle()
+    model = make_model(robot, "lifted", samples=600, seed=0)
+    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (50, 1))
+    plan[0, 0] = 0.1
+    f = _filter(model)
+    straight = np.vstack([plan, np.zeros((1, 2))])
+    tube = model.reach(f.initial_set(x0), straight)
+    ex = np.eye(4)[0]
+    reach_x = max(Z.support(ex) for Z in tube.sets)
+    start_x = tube.sets[1].support(ex)
+    box = Zonotope.box([start_x + 0.7 * (reach_x - start_x) + 0.1, 0.0], [0.15, 0.15])
+    assert not check_tube(tube, [box]).safe
+
+    blind = _filter(model)
+    blind._search.strict = False  # a search that stops at the first safe plan
+    assert blind.step(x0, plan, [box]).status == "backup"
+
+    result = f.step(x0, plan, [box])
+    assert result.status == "adjusted", result.reason
+    assert result.tube.coverage.covered
+    fresh = model.reach(f.initial_set(x0), result.plan)
+    assert fresh.coverage.covered
+    report = check_tube(fresh, [box], method="lp")
+    assert report.safe and report.verify()

@@ -119,6 +119,9 @@ class Search:
         self.cfg = config.adjust
         self.inputs = config.inputs
         self.checker = checker
+        # Under strict coverage the filter applies no plan whose tube leaves the data, so
+        # the search does not stop at one either (`judge`).
+        self.strict = config.check.strict_coverage
         self.scale = readonly(config.inputs.scale)
         self._unit = readonly(np.where(self.scale > 0, self.scale, 1.0))  # plan_distance's
 
@@ -136,14 +139,27 @@ class Search:
 
     def judge(self, ctx: Step, att: Attempt, plan: FloatArray, iterations: int) -> Attempt:
         """Return ``plan`` judged exactly: with ``att``'s problem if its generators are the
-        plan's own (plan-invariant), else with the plan's own tube and a problem built from it."""
+        plan's own (plan-invariant), else with the plan's own tube and a problem built from it.
+
+        Under strict coverage a plan whose own tube leaves the data is not safe, whatever
+        its ``v*``: the filter would reject it, so the search goes on (to a slower or
+        nearer plan whose tube stays covered). Plan-invariant tubes are the starting
+        plan's, whose coverage says nothing of ``plan``; the filter's re-check decides.
+        """
         tube, checked = att.tube, att.checked
-        if not tube.plan_invariant_generators:
+        own = not tube.plan_invariant_generators
+        if own:
             tube = self.reach(ctx.R0, plan)
             checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
         v, _ = checked.problem.evaluate(plan)
         min_v = _lowest(v)
-        return Attempt(plan, tube, checked, _clears(min_v), min_v, iterations)
+        safe = _clears(min_v) and (not own or self.usable(tube))
+        return Attempt(plan, tube, checked, safe, min_v, iterations)
+
+    def usable(self, tube: ReachTube) -> bool:
+        """Return whether the filter may apply a plan of ``tube`` (covered, or coverage not
+        strict)."""
+        return not self.strict or tube.coverage.covered
 
     def spent(self, ctx: Step) -> bool:
         """Return whether the step's adjustment time budget is spent."""
@@ -328,9 +344,9 @@ class Search:
         if att.box is not None:  # exact in the box: its tube holds for every plan in it
             v, _ = problem.evaluate(q)
             min_v = _lowest(v)
-            return Attempt(
-                q, att.box.tube_at(q), att.checked, _clears(min_v), min_v, att.iterations, att.box
-            )
+            tube = att.box.tube_at(q)
+            safe = _clears(min_v) and self.usable(tube)
+            return Attempt(q, tube, att.checked, safe, min_v, att.iterations, att.box)
         res = self.judge(ctx, att, q, att.iterations)
         if res.safe or att.tube.plan_invariant_generators or self.spent(ctx):
             return res
@@ -477,10 +493,10 @@ class BoxSearch(Search):
             iterations += res.iterations
             candidate = res.plan
             # Exact: the box tube holds for the candidate, which stays in the box.
-            att = Attempt(
-                candidate, box.tube_at(candidate), checked, res.success, res.min_v, iterations, box
-            )
-            if res.success or iterations >= cap or budget <= 0:
+            tube = box.tube_at(candidate)
+            ok = res.success and self.usable(tube)
+            att = Attempt(candidate, tube, checked, ok, res.min_v, iterations, box)
+            if ok or iterations >= cap or budget <= 0:
                 break
         assert att is not None
         return att
