@@ -55,47 +55,31 @@ def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, headi
         assert not np.any(box.contains(X[:, :2], tol=0.0))
 
 
-def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(monkeypatch):
+def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, monkeypatch):
     """A plan-dependent tube: the QP's plan, judged by its own tube, falls just short; the
     projected gradient then starts from that plan and its tube (not again from the
     planner's), and what it returns is verified independently (Table I's 5 x 50 case)."""
     from zonoreach.adjust import _search
-    from zonoreach.sim import make_model
 
-    robot = Unicycle()
-    model = make_model(robot, "lifted", samples=600, seed=0)
-    f = _filter(model)
-    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
-    plan = np.tile([0.5, 0.0], (50, 1))
-    plan[0, 0] = 0.1
-    tube = model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))]))
-    east = np.array([1.0, 0.0, 0.0, 0.0])
-    near, far = tube.sets[1].support(east), max(Z.support(east) for Z in tube.sets)
-    side = max(Z.support(np.array([0.0, 1.0, 0.0, 0.0])) for Z in tube.sets) + 0.4
-    box = Zonotope.box([near + 0.6 * (far - near) + 0.1, 0.1], [0.1, 0.15])
-    aside = [Zonotope.box([0.2 + 0.3 * i, (-1) ** i * side], [0.1, 0.1]) for i in range(4)]
-    judged, starts = [], []
-    judge, adjust = _search.Search.judge, _search.Search.adjust
-
-    def spy_judge(self, ctx, att, plan, iterations):
-        res = judge(self, ctx, att, plan, iterations)
-        judged.append(res)
-        return res
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
+    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.1], [0.1, 0.15])
+    judged, _ = _spy_judges(monkeypatch)
+    starts = []
+    adjust = _search.Search.adjust
 
     def spy_adjust(self, ctx, start, p0, iterations, cap, target):
         starts.append((start, p0))
         return adjust(self, ctx, start, p0, iterations, cap, target)
 
-    monkeypatch.setattr(_search.Search, "judge", spy_judge)
     monkeypatch.setattr(_search.Search, "adjust", spy_adjust)
-    result = f.step(x0, plan, [box, *aside])
+    result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
     qp = judged[0]
     assert not qp.safe and qp.iterations == 1  # the QP's plan, rejected by its own tube
     start, p0 = starts[0]
     assert start is qp and np.array_equal(p0, qp.plan)
-    tube = model.reach(f.initial_set(x0), result.plan)
-    report = check_tube(tube, [box, *aside], method="lp")
+    tube = sim_model.reach(f.initial_set(x0), result.plan)
+    report = check_tube(tube, boxes, method="lp")
     assert report.safe and report.verify()
 
 
@@ -347,35 +331,21 @@ def test_a_kernel_tube_makes_its_sets_when_first_read(model):
         _ = tube.no_such  # type: ignore[attr-defined]
 
 
-def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data():
+def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data(sim_model):
     """Under strict coverage a plan whose tube leaves the data is not safe to the search
     either: on a 50-step plan into a box, the first plan the search finds safe has a tube
     beyond the data (the filter used to reject it and brake); the search goes on to a
     plan whose tube stays covered, which an independent check verifies."""
-    from zonoreach.sim import make_model
-
-    robot = Unicycle()
-    model = make_model(robot, "lifted", samples=600, seed=0)
-    x0 = robot.state_from_pose(0.0, 0.0, 0.0)
-    plan = np.tile([0.5, 0.0], (50, 1))
-    plan[0, 0] = 0.1
-    f = _filter(model)
-    straight = np.vstack([plan, np.zeros((1, 2))])
-    tube = model.reach(f.initial_set(x0), straight)
-    ex = np.eye(4)[0]
-    reach_x = max(Z.support(ex) for Z in tube.sets)
-    start_x = tube.sets[1].support(ex)
-    box = Zonotope.box([start_x + 0.7 * (reach_x - start_x) + 0.1, 0.0], [0.15, 0.15])
-    assert not check_tube(tube, [box]).safe
-
-    blind = _filter(model)
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.7, 0.15, 0)
+    assert not check_tube(sim_model.reach(f.initial_set(x0), f._prepare(x0, plan).full), boxes).safe
+    blind, _, _, _ = _corridor_case(sim_model, 50, 0.7, 0.15, 0)
     blind._search.strict = False  # a search that stops at the first safe plan
-    assert blind.step(x0, plan, [box]).status == "backup"
+    assert blind.step(x0, plan, boxes).status == "backup"
 
-    result = f.step(x0, plan, [box])
+    result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
     assert result.tube.coverage.covered
-    fresh = model.reach(f.initial_set(x0), result.plan)
+    fresh = sim_model.reach(f.initial_set(x0), result.plan)
     assert fresh.coverage.covered
-    report = check_tube(fresh, [box], method="lp")
+    report = check_tube(fresh, boxes, method="lp")
     assert report.safe and report.verify()
