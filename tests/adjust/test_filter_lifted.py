@@ -349,3 +349,45 @@ def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data(sim_model
     assert fresh.coverage.covered
     report = check_tube(fresh, boxes, method="lp")
     assert report.safe and report.verify()
+
+
+def _rest_case(model, n_steps):
+    """A robot at rest facing a box that the tube of ``n_steps`` waiting steps reaches but
+    the tube of two steps does not (every tube grows with the model error while it waits)."""
+    f = _filter(model)
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    tube = model.reach(f.initial_set(x0), np.zeros((n_steps + 1, 2)))
+    east = np.array([1.0, 0.0, 0.0, 0.0])
+    near, far = tube.sets[2].support(east), tube.sets[-1].support(east)
+    edge = 0.5 * (near + far)
+    return f, x0, [Zonotope.box([edge + 0.05, 0.0], [0.05, 0.2])]
+
+
+def test_a_robot_at_rest_that_no_full_plan_frees_gets_a_verified_prefix(sim_model):
+    """Waiting eight steps next to the box is not provably safe (the tube grows into it),
+    so neither the plan nor any adjustment of it verifies, and the backup would brake for
+    ever; the filter then verifies a prefix of the plan (with its braking tail) instead:
+    "adjusted", a shorter plan, checked over its whole tube and re-checked here by LPs."""
+    f, x0, boxes = _rest_case(sim_model, 8)
+    plan = np.zeros((8, 2))
+    assert not check_tube(sim_model.reach(f.initial_set(x0), np.zeros((9, 2))), boxes).safe
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    assert result.plan.shape[0] < 8 + f.n_brake  # a prefix
+    fresh = sim_model.reach(f.initial_set(x0), result.plan)
+    assert fresh.coverage.covered
+    report = check_tube(fresh, boxes, method="lp")
+    assert report.safe and report.verify()
+    assert np.isfinite(result.intervention)
+
+
+def test_no_prefix_is_tried_while_the_backup_still_moves(sim_model):
+    """With a verified plan that still moves, a failing plan falls back to it (backup), as
+    before: the prefixes are only for a robot the backup would stop."""
+    f, x0, boxes = _rest_case(sim_model, 8)
+    moving = np.tile([0.05, 0.5], (6, 1))  # turns on the spot, creeping
+    first = f.step(x0, moving, [])
+    assert first.status == "verified"
+    result = f.step(x0, np.zeros((8, 2)), boxes)
+    assert result.status == "backup"
+    assert result.plan is first.plan

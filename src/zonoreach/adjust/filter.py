@@ -8,7 +8,12 @@ passes (or the planner gave no plan), the next unused input of the last verified
 applied ("backup"); its tube was verified when it was accepted, and it ends in braking, so
 the robot stays inside sets that were proven collision-free (the induction of the paper's
 theorem). At `SafetyFilter.reset` the verified plan is all braking. Once a backup plan is
-used up, the braking input is held: the robot has stopped.
+used up, the braking input is held: the robot has stopped. A robot the backup would stop
+gets one more chance before that: the longest prefix of the planner's plan (half, a
+quarter, ... of its steps) that passes with its own braking tail, as "adjusted". Every
+tube grows with the model error while the robot waits, so a robot at rest close to an
+obstacle may prove no plan of the planner's length safe, only a shorter one; without
+prefixes it would brake for ever.
 
 Minimal intervention (SPEC.md §4): an adjusted plan is the closest verified plan to the
 planner's that the adjustment finds, in the norm of `plan_distance` (the first input weighs
@@ -177,6 +182,7 @@ class _Accepted:
     tube: ReachTube
     report: CollisionReport
     iterations: int
+    shortened: bool = False  # a prefix of the planner's plan (`SafetyFilter._try_prefixes`)
 
 
 @dataclass
@@ -589,6 +595,8 @@ class SafetyFilter:
             clipped = self._clipped(P, prep.full)
             try:
                 outcome = self._try_plan(prep, table, timings)
+                if isinstance(outcome, _Rejection) and self._backup_stops():
+                    outcome = self._try_prefixes(xv, P, table, timings, outcome)
             except ModelRefused as exc:
                 outcome = _Rejection(f"the reach model refused the plan: {exc}")
         if isinstance(outcome, _Accepted):
@@ -642,6 +650,40 @@ class SafetyFilter:
         tube, report = self._recheck(prep, chosen)
         timings["recheck"] = time.perf_counter() - t
         return self._final("adjusted", chosen.plan, tube, report, iterations)
+
+    def _backup_stops(self) -> bool:
+        """Return whether the backup plan has nothing left but braking (the robot stops)."""
+        ver = self._verified
+        rest = ver.plan[ver.next_index :]
+        return bool(np.all(rest == self.config.inputs.brake))
+
+    def _try_prefixes(
+        self,
+        x: FloatArray,
+        P: FloatArray,
+        table: ObstacleTable,
+        timings: dict[str, float],
+        rejection: _Rejection,
+    ) -> _Accepted | _Rejection:
+        """Return the longest verified prefix of ``P`` (halving its length), else ``rejection``.
+
+        Only when the backup would stop the robot: a robot at rest next to an obstacle
+        can hold no plan of the planner's length, because every tube grows with the model
+        error while the robot waits, and the filter would brake for ever. A prefix
+        ``P[:k]`` gets the same braking tail and the same whole-tube check (adjusted as
+        any plan): it is a shorter verified plan, after which the robot brakes, as after
+        any verified plan (the induction of the module doc). Its status is "adjusted".
+        """
+        k = P.shape[0] // 2
+        while k >= 1:
+            part: dict[str, float] = dict.fromkeys(timings, 0.0)
+            outcome = self._try_plan(self._prepare(x, P[:k]), table, part)
+            for name, value in part.items():
+                timings[name] += value
+            if isinstance(outcome, _Accepted):
+                return replace(outcome, status="adjusted", shortened=True)
+            k //= 2
+        return rejection
 
     def _prepare(self, x: FloatArray, P: FloatArray) -> _Prepared:
         """Return the plan with its braking tail, clipped into its boxes, and ``R_0``."""
@@ -721,7 +763,7 @@ class SafetyFilter:
             reason=None,
             coverage=acc.tube.coverage,
             step=self._step,
-            intervention=self._intervention(acc.plan, 0, P, pad=False),
+            intervention=self._intervention(acc.plan, 0, P, pad=acc.shortened),
             clipped=clipped,
         )
 
