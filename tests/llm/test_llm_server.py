@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,31 +31,43 @@ from zonoreach.sim.episode import run_episode
 from zonoreach.sim.latency import DelayedPlanner
 
 URL = os.environ.get("ZONOREACH_LLM_TEST_URL", "")
-MODEL = os.environ.get("ZONOREACH_LLM_TEST_MODEL", "local")
-FORMAT = os.environ.get("ZONOREACH_LLM_TEST_FORMAT", "json")
-RESPONSE_FORMAT = os.environ.get("ZONOREACH_LLM_TEST_RESPONSE_FORMAT", "json_schema")
-TIMEOUT = float(os.environ.get("ZONOREACH_LLM_TEST_TIMEOUT", "30"))
-MIN_PARSE = float(os.environ.get("ZONOREACH_LLM_TEST_MIN_PARSE", "0"))
 REPORT = os.environ.get("ZONOREACH_LLM_TEST_REPORT", "")
 
 pytestmark = pytest.mark.llm
 
 
+_SETTINGS = ("MODEL", "FORMAT", "RESPONSE_FORMAT", "TIMEOUT", "MIN_PARSE")
+_ENV = {name: os.environ.get(f"ZONOREACH_LLM_TEST_{name}") for name in _SETTINGS}
+
+
+def _env(name: str, default: str) -> str:
+    """``ZONOREACH_LLM_TEST_<name>`` as read at import, else ``default``."""
+    value = _ENV[name]
+    return default if value is None else value
+
+
+@dataclass(frozen=True)
+class Server:
+    """How the closed loop talks to the server; the defaults come from the environment
+    (``ZONOREACH_LLM_TEST_MODEL``, ``_FORMAT``, ``_RESPONSE_FORMAT``, ``_TIMEOUT`` and
+    ``_MIN_PARSE``: the least share of calls that must give a plan)."""
+
+    model_name: str = field(default_factory=lambda: _env("MODEL", "local"))
+    reply_format: str = field(default_factory=lambda: _env("FORMAT", "json"))
+    response_format: str = field(default_factory=lambda: _env("RESPONSE_FORMAT", "json_schema"))
+    timeout: float = field(default_factory=lambda: float(_env("TIMEOUT", "30")))
+    min_parse: float = field(default_factory=lambda: float(_env("MIN_PARSE", "0")))
+
+
 def run_closed_loop(
-    url: str,
-    scenario: str,
-    *,
-    model_name: str = MODEL,
-    reply_format: str = FORMAT,
-    response_format: str = RESPONSE_FORMAT,
-    timeout: float = TIMEOUT,
-    min_parse: float = MIN_PARSE,
-    latency: int = 10,
-    steps: int = 40,
+    url: str, scenario: str, server: Server | None = None, latency: int = 10, steps: int = 40
 ) -> dict[str, Any]:
     """Drive ``steps`` control steps of ``scenario`` with an LLM at ``url`` behind the
     zonoreach filter (one request every ``latency`` steps), assert the safety invariants
     and the request accounting, and return a report."""
+    server = Server() if server is None else server
+    model_name, reply_format = server.model_name, server.reply_format
+    timeout, min_parse = server.timeout, server.min_parse
     sc = SCENARIOS[scenario]()
     robot = make_robot(sc)
     model = make_model(robot, samples=300)
@@ -65,7 +78,7 @@ def run_closed_loop(
         max_retries=0,
         temperature=0.1,
         reply_format=reply_format,
-        response_format_type=response_format,
+        response_format_type=server.response_format,
         prompt_style="compact",
         extra_body={"seed": 0},
     )

@@ -397,19 +397,11 @@ def test_the_opt_in_closed_loop_passes_against_the_fake_server(
 ) -> None:
     # The body of `pytest -m llm`, against a server that follows the schema: so the opt-in
     # test is known to work before anyone points it at a real model.
-    from .test_llm_server import run_closed_loop
+    from .test_llm_server import Server, run_closed_loop
 
     fake_llm.default = Scripted(respond=_schema_following_reply)
-    report = run_closed_loop(
-        fake_llm.url,
-        "cubic",
-        model_name="fake",
-        reply_format="json",
-        response_format=response_format,
-        timeout=5.0,
-        min_parse=1.0,
-        steps=20,
-    )
+    server = Server("fake", "json", response_format, timeout=5.0, min_parse=1.0)
+    report = run_closed_loop(fake_llm.url, "cubic", server, steps=20)
     assert report["plans"] == report["calls"] == 2
     assert len(fake_llm.requests) == 2
     body = fake_llm.requests[0].body
