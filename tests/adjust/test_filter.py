@@ -263,10 +263,12 @@ def _glancing_box():
 def test_restarts_recover_when_the_gradient_saturates():
     # The glancing box: from the proposed full-speed plan the adjustment finds no plan that
     # passes the exact re-check; the restart from a slower blend does. With restarts
-    # disabled the filter must back up instead.
+    # (and the plan's prefixes, another way out) disabled the filter must back up instead.
     robot, model, x0, obstacles = _glancing_box()
     plan = np.tile([0.5, 0.0], (10, 1))
-    bare = SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(), **_GLANCING_FILTER)
+    bare = SafetyFilter(
+        model, robot.input_lo, robot.input_hi, restarts=(), prefixes=False, **_GLANCING_FILTER
+    )
     assert bare.step(x0, plan, obstacles).status == "backup"
     f = SafetyFilter(model, robot.input_lo, robot.input_hi, **_GLANCING_FILTER)
     res = f.step(x0, plan, obstacles)
@@ -279,6 +281,8 @@ def test_restarts_recover_when_the_gradient_saturates():
         SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=(0.0,))
     with pytest.raises(TypeError, match="restarts"):
         SafetyFilter(model, robot.input_lo, robot.input_hi, restarts=("a",))
+    with pytest.raises(TypeError, match="prefixes"):
+        SafetyFilter(model, robot.input_lo, robot.input_hi, prefixes="yes")
 
 
 def test_a_model_refusal_is_a_backup_not_an_exception(unicycle_case):

@@ -18,7 +18,7 @@ def model():
     return LiftedReach.fit(data, Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
 
 
-def _filter(model):
+def _filter(model, **kw):
     robot = Unicycle()
     return SafetyFilter(
         model,
@@ -27,6 +27,7 @@ def _filter(model):
         first_step_hi=[0.1, 0.5],
         x0_halfwidth=X0_HW,
         time_budget=60.0,  # iteration budgets only: no dependence on the machine
+        **kw,
     )
 
 
@@ -338,7 +339,7 @@ def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data(sim_model
     plan whose tube stays covered, which an independent check verifies."""
     f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.7, 0.15, 0)
     assert not check_tube(sim_model.reach(f.initial_set(x0), f._prepare(x0, plan).full), boxes).safe
-    blind, _, _, _ = _corridor_case(sim_model, 50, 0.7, 0.15, 0)
+    blind = _filter(sim_model, prefixes=False)
     blind._search.strict = False  # a search that stops at the first safe plan
     assert blind.step(x0, plan, boxes).status == "backup"
 
@@ -371,6 +372,7 @@ def test_a_robot_at_rest_that_no_full_plan_frees_gets_a_verified_prefix(sim_mode
     f, x0, boxes = _rest_case(sim_model, 8)
     plan = np.zeros((8, 2))
     assert not check_tube(sim_model.reach(f.initial_set(x0), np.zeros((9, 2))), boxes).safe
+    assert _filter(sim_model, prefixes=False).step(x0, plan, boxes).status == "backup"
     result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
     assert result.plan.shape[0] < 8 + f.n_brake  # a prefix

@@ -128,6 +128,8 @@ class AdjustSettings:
         Blends towards the braking plan that the gradient restarts from.
     trust_region : ndarray of shape (m,) or None
         Half-widths of the plan boxes (`zonoreach.datadriven.PlanBoxTube`); None: none.
+    prefixes : bool
+        Try prefixes of the plan when the backup would stop the robot.
     """
 
     margin: float
@@ -136,6 +138,7 @@ class AdjustSettings:
     max_relinearizations: int
     restarts: tuple[float, ...]
     trust_region: FloatArray | None
+    prefixes: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,7 +246,14 @@ def _adjust(m: int, inputs: InputBoxes, kw: dict[str, Any]) -> AdjustSettings:
         ),
         restarts=blends,
         trust_region=_trust_region(kw.get("trust_region"), m, inputs),
+        prefixes=_flag(kw.get("prefixes", True), "prefixes"),
     )
+
+
+def _flag(value: Any, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
+    return bool(value)
 
 
 def _trust_region(value: Any, m: int, inputs: InputBoxes) -> FloatArray | None:

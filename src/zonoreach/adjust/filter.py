@@ -269,6 +269,10 @@ class SafetyFilter:
         convex: it may point at a bound, e.g. "faster" at full speed), the adjustment starts
         again from ``(1 - a) plan + a brake`` for each ``a`` in turn (1.0: the braking
         plan), within the same iteration and time budgets. ``()`` disables restarts.
+    prefixes : bool, default True
+        When no plan verifies and the backup has only braking left (the robot would
+        stop), try the longest prefix of the plan (half its steps, a quarter, ..., one)
+        with its braking tail (module doc). False brakes instead.
     backend : str, optional
         LP backend for constrained obstacles.
 
@@ -330,6 +334,7 @@ class SafetyFilter:
         max_relinearizations: int = 5,
         restarts: Any = (0.5, 1.0),
         trust_region: Any = None,
+        prefixes: bool = True,
     ) -> None:
         if not isinstance(model, ReachModel):
             raise TypeError(
@@ -356,6 +361,7 @@ class SafetyFilter:
             max_relinearizations=max_relinearizations,
             restarts=restarts,
             trust_region=trust_region,
+            prefixes=prefixes,
         )
         # R_0's generators, as `Zonotope.box` builds them (zero half-widths dropped).
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
@@ -595,7 +601,11 @@ class SafetyFilter:
             clipped = self._clipped(P, prep.full)
             try:
                 outcome = self._try_plan(prep, table, timings)
-                if isinstance(outcome, _Rejection) and self._backup_stops():
+                if (
+                    isinstance(outcome, _Rejection)
+                    and self.config.adjust.prefixes
+                    and self._backup_stops()
+                ):
                     outcome = self._try_prefixes(xv, P, table, timings, outcome)
             except ModelRefused as exc:
                 outcome = _Rejection(f"the reach model refused the plan: {exc}")
