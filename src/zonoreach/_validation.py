@@ -7,7 +7,7 @@ that a user never sees a NumPy traceback from deep inside the library.
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -150,6 +150,21 @@ def readonly(arr: FloatArray) -> FloatArray:
         out = out.copy()
     out.setflags(write=False)
     return out
+
+
+_T = TypeVar("_T")
+
+
+def trusted_instance(cls: type[_T], **fields: Any) -> _T:
+    """Return an instance of the (frozen) dataclass ``cls`` with ``fields`` as given.
+
+    No ``__init__``, ``__post_init__`` or checks run: the fields go straight into the
+    instance dict (a frozen dataclass has no ``__setattr__``), for hot paths whose values
+    are already validated and derived (e.g. `zonoreach.adjust.adjustment.PlanProblem`).
+    """
+    out = object.__new__(cls)
+    out.__dict__.update(fields)
+    return out  # type: ignore[no-any-return]
 
 
 def frozen(arr: NDArray[Any]) -> NDArray[Any]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from zonoreach._validation import FloatArray
+from zonoreach._validation import FloatArray, trusted_instance
 from zonoreach.adjust import _kernels
 from zonoreach.adjust.collision import CERT_TOL, PairEvaluator
 from zonoreach.datadriven.reach import _flat_jacobians
@@ -135,9 +135,8 @@ class PlanProblem:
         flat: tuple[FloatArray, FloatArray],
     ) -> PlanProblem:
         """Return the problem with its flattened Jacobians ``flat`` already computed."""
-        out = object.__new__(cls)
-        # The fields straight into the instance dict (a frozen dataclass: no __setattr__).
-        out.__dict__.update(
+        return trusted_instance(
+            cls,
             C0=C0,
             J=J,
             lo=lo,
@@ -147,7 +146,6 @@ class PlanProblem:
             obstacle_index=obstacle_index,
             _flat=flat,
         )
-        return out
 
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).

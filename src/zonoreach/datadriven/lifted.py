@@ -93,6 +93,7 @@ from zonoreach._validation import (
     as_real_scalar,
     as_vector,
     readonly,
+    trusted_instance,
 )
 from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.base import (
@@ -1317,10 +1318,9 @@ class _Kernel:
         for a in (gflat, C, J, Pc, cov_out, cover, gcount):
             a.setflags(write=False)
         counts = gcount.tolist()
-        # A `ReachTube` whose sets are made when first read (`_KernelTube`): the fields
-        # straight into the instance dict (a frozen dataclass: no __setattr__).
-        tube = object.__new__(_KernelTube)
-        tube.__dict__.update(
+        # A `ReachTube` whose sets are made when first read (`_KernelTube`).
+        tube = trusted_instance(
+            _KernelTube,
             plan=Pc,
             centers=C,
             jacobians=J,
