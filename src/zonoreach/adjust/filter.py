@@ -622,9 +622,17 @@ class SafetyFilter:
 
     # ------------------------------------------------------------------ the step
     def _try_plan(
-        self, prep: _Prepared, table: ObstacleTable, timings: dict[str, float]
+        self,
+        prep: _Prepared,
+        table: ObstacleTable,
+        timings: dict[str, float],
+        t0: float | None = None,
     ) -> _Accepted | _Rejection:
-        """Check the planner's plan; if it fails, adjust it; re-check what will be applied."""
+        """Check the planner's plan; if it fails, adjust it; re-check what will be applied.
+
+        ``t0``: the start of the adjustment's time budget on `_kernels.budget_clock` (the
+        step's prefixes share the budget of its plan); None starts it at the adjustment.
+        """
         t = time.perf_counter()
         tube = self._search.reach(prep.R0, prep.full)
         timings["reach"] = time.perf_counter() - t
@@ -643,7 +651,8 @@ class SafetyFilter:
         timings["check"] = time.perf_counter() - t
         # 2. adjust
         t = time.perf_counter()
-        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, _kernels.budget_clock())
+        clock = _kernels.budget_clock() if t0 is None else t0
+        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, clock)
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
         timings["adjust"] = time.perf_counter() - t
@@ -683,11 +692,14 @@ class SafetyFilter:
         ``P[:k]`` gets the same braking tail and the same whole-tube check (adjusted as
         any plan): it is a shorter verified plan, after which the robot brakes, as after
         any verified plan (the induction of the module doc). Its status is "adjusted".
+        The prefixes share one adjustment time budget (``time_budget``), so a step spends
+        at most twice the budget adjusting.
         """
         k = P.shape[0] // 2
+        t0 = _kernels.budget_clock()  # one adjustment budget for all the prefixes
         while k >= 1:
             part: dict[str, float] = dict.fromkeys(timings, 0.0)
-            outcome = self._try_plan(self._prepare(x, P[:k]), table, part)
+            outcome = self._try_plan(self._prepare(x, P[:k]), table, part, t0)
             for name, value in part.items():
                 timings[name] += value
             if isinstance(outcome, _Accepted):
