@@ -393,3 +393,25 @@ def test_no_prefix_is_tried_while_the_backup_still_moves(sim_model):
     result = f.step(x0, np.zeros((8, 2)), boxes)
     assert result.status == "backup"
     assert result.plan is first.plan
+
+
+def test_the_prefixes_spend_the_budget_the_plans_adjustment_started(sim_model, monkeypatch):
+    """One adjustment time budget per step: the prefixes of the rest case are tried with
+    the budget start of the plan's own adjustment, not a fresh one."""
+    from zonoreach.adjust.filter import SafetyFilter
+
+    f, x0, boxes = _rest_case(sim_model, 8)
+    calls = []
+    try_plan = SafetyFilter._try_plan
+
+    def spy(self, prep, table, timings, t0=None):
+        out = try_plan(self, prep, table, timings, t0)
+        calls.append((prep.full.shape[0], t0, self._adjust_t0))
+        return out
+
+    monkeypatch.setattr(SafetyFilter, "_try_plan", spy)
+    result = f.step(x0, np.zeros((8, 2)), boxes)
+    assert result.status == "adjusted", result.reason
+    (n_plan, t_plan, started), *prefixes = calls
+    assert n_plan == 8 + f.n_brake and t_plan is None and started is not None
+    assert prefixes and all(n < n_plan and t0 == started for n, t0, _ in prefixes)

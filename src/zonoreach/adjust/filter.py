@@ -373,6 +373,8 @@ class SafetyFilter:
         self._brake_plan = readonly(np.tile(inputs.brake, (max(inputs.n_brake, 1), 1)))
         self._checker = Checker(self.config.check.dims, self.config.check.backend)
         self._search = make_search(model, self.config, self._checker)
+        # Start of the current step's adjustment budget (`_try_plan`, `_try_prefixes`).
+        self._adjust_t0: float | None = None
         # Load (or compile) the adjustment's kernels now, not in the first step (whose
         # time budget they would spend).
         _kernels.warm_filter()
@@ -595,6 +597,7 @@ class SafetyFilter:
         contact = self._checker.r0_contact(xv, self._G0, table)
         P, reason = self._sanitize(plan)
         outcome: _Accepted | _Rejection = _Rejection(reason or "no plan")
+        self._adjust_t0 = None  # set by the step's first adjustment
         clipped = float("nan")
         if P is not None:
             prep = self._prepare(xv, P)
@@ -652,6 +655,8 @@ class SafetyFilter:
         # 2. adjust
         t = time.perf_counter()
         clock = _kernels.budget_clock() if t0 is None else t0
+        if self._adjust_t0 is None:
+            self._adjust_t0 = clock
         ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, clock)
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
@@ -692,11 +697,13 @@ class SafetyFilter:
         ``P[:k]`` gets the same braking tail and the same whole-tube check (adjusted as
         any plan): it is a shorter verified plan, after which the robot brakes, as after
         any verified plan (the induction of the module doc). Its status is "adjusted".
-        The prefixes share one adjustment time budget (``time_budget``), so a step spends
-        at most twice the budget adjusting.
+        The prefixes spend what is left of the adjustment time budget (``time_budget``)
+        that the plan's own adjustment started: a step's adjustments share one budget
+        (a prefix whose budget is spent still gets its check and one QP step).
         """
         k = P.shape[0] // 2
-        t0 = _kernels.budget_clock()  # one adjustment budget for all the prefixes
+        # The prefixes spend what is left of the budget the plan's adjustment started.
+        t0 = _kernels.budget_clock() if self._adjust_t0 is None else self._adjust_t0
         while k >= 1:
             part: dict[str, float] = dict.fromkeys(timings, 0.0)
             outcome = self._try_plan(self._prepare(x, P[:k]), table, part, t0)
