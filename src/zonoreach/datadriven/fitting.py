@@ -84,6 +84,7 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import FloatArray, as_nonnegative_float, as_vector, readonly
 from zonoreach.datadriven.estimates import (
     NN_FRACTION,
+    _median_nn_distance,
     _noise_min_dist,
     covering_radius,
     lipschitz_constants,
@@ -287,11 +288,9 @@ def sample_spacing(Z: Any) -> float:
         raise ValueError(f"Z must have shape (d, T), got {pts.shape}")
     span = np.ptp(pts, axis=1) if pts.shape[1] else np.zeros(pts.shape[0])
     keep = span > 0.0
-    unit = np.unique((pts[keep] / span[keep, None]).T, axis=0)
-    if unit.shape[0] < 2 or unit.shape[1] == 0:
+    if not keep.any():
         return 0.0
-    dist, _ = cKDTree(unit).query(unit, k=2)
-    return float(np.median(dist[:, 1]))
+    return _median_nn_distance(pts[keep] / span[keep, None])
 
 
 def spacing_factor(Z: Any) -> float:
