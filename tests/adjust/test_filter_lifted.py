@@ -404,9 +404,10 @@ def test_the_prefixes_spend_the_budget_the_plans_adjustment_started(sim_model, m
     calls = []
     try_plan = SafetyFilter._try_plan
 
-    def spy(self, prep, table, timings, t0=None):
-        out = try_plan(self, prep, table, timings, t0)
-        calls.append((prep.full.shape[0], t0, self._adjust_t0))
+    def spy(self, prep, table, timings):
+        before = self._adjust_t0
+        out = try_plan(self, prep, table, timings)
+        calls.append((prep.full.shape[0], before, self._adjust_t0))
         return out
 
     monkeypatch.setattr(SafetyFilter, "_try_plan", spy)
@@ -415,3 +416,4 @@ def test_the_prefixes_spend_the_budget_the_plans_adjustment_started(sim_model, m
     (n_plan, t_plan, started), *prefixes = calls
     assert n_plan == 8 + f.n_brake and t_plan is None and started is not None
     assert prefixes and all(n < n_plan and t0 == started for n, t0, _ in prefixes)
+    assert all(after == started for _, _, after in prefixes)

@@ -625,16 +625,12 @@ class SafetyFilter:
 
     # ------------------------------------------------------------------ the step
     def _try_plan(
-        self,
-        prep: _Prepared,
-        table: ObstacleTable,
-        timings: dict[str, float],
-        t0: float | None = None,
+        self, prep: _Prepared, table: ObstacleTable, timings: dict[str, float]
     ) -> _Accepted | _Rejection:
         """Check the planner's plan; if it fails, adjust it; re-check what will be applied.
 
-        ``t0``: the start of the adjustment's time budget on `_kernels.budget_clock` (the
-        step's prefixes share the budget of its plan); None starts it at the adjustment.
+        The adjustment's time budget starts at the step's first adjustment
+        (``_adjust_t0``, on `_kernels.budget_clock`): a step's prefixes share it.
         """
         t = time.perf_counter()
         tube = self._search.reach(prep.R0, prep.full)
@@ -654,10 +650,9 @@ class SafetyFilter:
         timings["check"] = time.perf_counter() - t
         # 2. adjust
         t = time.perf_counter()
-        clock = _kernels.budget_clock() if t0 is None else t0
         if self._adjust_t0 is None:
-            self._adjust_t0 = clock
-        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, clock)
+            self._adjust_t0 = _kernels.budget_clock()
+        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, self._adjust_t0)
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
         timings["adjust"] = time.perf_counter() - t
@@ -703,10 +698,11 @@ class SafetyFilter:
         """
         k = P.shape[0] // 2
         # The prefixes spend what is left of the budget the plan's adjustment started.
-        t0 = _kernels.budget_clock() if self._adjust_t0 is None else self._adjust_t0
+        if self._adjust_t0 is None:
+            self._adjust_t0 = _kernels.budget_clock()
         while k >= 1:
             part: dict[str, float] = dict.fromkeys(timings, 0.0)
-            outcome = self._try_plan(self._prepare(x, P[:k]), table, part, t0)
+            outcome = self._try_plan(self._prepare(x, P[:k]), table, part)
             for name, value in part.items():
                 timings[name] += value
             if isinstance(outcome, _Accepted):
