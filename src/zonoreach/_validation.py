@@ -138,6 +138,13 @@ def as_nonnegative_float(x: Any, name: str) -> float:
     return v
 
 
+def as_bool(x: Any, name: str) -> bool:
+    """Return ``x`` as a bool; TypeError naming ``name`` unless it is a bool or ``np.bool_``."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool, got {type(x).__name__}")
+    return bool(x)
+
+
 def as_tolerance(x: Any, name: str = "tol") -> float:
     """Return a tolerance: a finite float >= 0 (NaN would make every comparison False)."""
     return as_nonnegative_float(x, name)

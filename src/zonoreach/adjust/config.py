@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from zonoreach._validation import (
     FloatArray,
+    as_bool,
     as_nonnegative_float,
     as_positive_int,
     as_vector,
@@ -246,14 +247,8 @@ def _adjust(m: int, inputs: InputBoxes, kw: dict[str, Any]) -> AdjustSettings:
         ),
         restarts=blends,
         trust_region=_trust_region(kw.get("trust_region"), m, inputs),
-        prefixes=_flag(kw.get("prefixes", True), "prefixes"),
+        prefixes=as_bool(kw.get("prefixes", True), "prefixes"),
     )
-
-
-def _flag(value: Any, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be a bool, got {type(value).__name__}")
-    return bool(value)
 
 
 def _trust_region(value: Any, m: int, inputs: InputBoxes) -> FloatArray | None:

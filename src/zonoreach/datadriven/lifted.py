@@ -88,6 +88,7 @@ from scipy.spatial import cKDTree
 
 from zonoreach._validation import (
     FloatArray,
+    as_bool,
     as_matrix,
     as_positive_int,
     as_real_scalar,
@@ -1725,8 +1726,7 @@ class LiftedReach(_FittedBound):
         """
         opts = validate_fit(dataset, W, **options)
         lipschitz = opts.lipschitz
-        if not isinstance(local_delta, (bool, np.bool_)):
-            raise TypeError(f"local_delta must be a bool, got {type(local_delta).__name__}")
+        as_bool(local_delta, "local_delta")
         cells = as_positive_int(max_cells, "max_cells")
         if finite_sample_factor is not None:
             factor = as_real_scalar(finite_sample_factor, "finite_sample_factor")

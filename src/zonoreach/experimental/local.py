@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 
 from zonoreach._validation import (
     FloatArray,
+    as_bool,
     as_float_array,
     as_nonnegative_float,
     as_positive_int,
@@ -774,8 +775,7 @@ class LocalReach(_FittedReach):
         n, m, T = opts.n, opts.m, opts.T
         if residual not in ("near", "selected"):
             raise ValueError(f"residual must be 'near' or 'selected', got {residual!r}")
-        if not isinstance(lipschitz_noise, (bool, np.bool_)):
-            raise TypeError(f"lipschitz_noise must be a bool, got {type(lipschitz_noise).__name__}")
+        as_bool(lipschitz_noise, "lipschitz_noise")
         cells = as_positive_int(max_cells, "max_cells")
         inv = opts.invariant_dims
         rest = list(opts.rest)

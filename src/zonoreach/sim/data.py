@@ -15,7 +15,14 @@ from typing import Any
 
 import numpy as np
 
-from zonoreach._validation import as_float_array, as_matrix, as_positive_int, as_rng, as_vector
+from zonoreach._validation import (
+    as_bool,
+    as_float_array,
+    as_matrix,
+    as_positive_int,
+    as_rng,
+    as_vector,
+)
 from zonoreach.datadriven.data import Dataset
 from zonoreach.sim.robots import Robot
 
@@ -89,8 +96,7 @@ def collect_data(
     q = as_positive_int(n_trajectories, "n_trajectories")
     if q > T:
         raise ValueError(f"n_trajectories ({q}) must be <= samples ({T})")
-    if not isinstance(noisy, (bool, np.bool_)):
-        raise TypeError(f"noisy must be a bool, got {type(noisy).__name__}")
+    as_bool(noisy, "noisy")
     gen = as_rng(rng)
     n = robot.n_states
 
