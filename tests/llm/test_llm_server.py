@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -36,27 +36,22 @@ REPORT = os.environ.get("ZONOREACH_LLM_TEST_REPORT", "")
 pytestmark = pytest.mark.llm
 
 
-_SETTINGS = ("MODEL", "FORMAT", "RESPONSE_FORMAT", "TIMEOUT", "MIN_PARSE")
-_ENV = {name: os.environ.get(f"ZONOREACH_LLM_TEST_{name}") for name in _SETTINGS}
-
-
 def _env(name: str, default: str) -> str:
-    """``ZONOREACH_LLM_TEST_<name>`` as read at import, else ``default``."""
-    value = _ENV[name]
-    return default if value is None else value
+    return os.environ.get(f"ZONOREACH_LLM_TEST_{name}", default)
 
 
 @dataclass(frozen=True)
 class Server:
-    """How the closed loop talks to the server; the defaults come from the environment
+    """How the closed loop talks to the server; the defaults are the environment's
     (``ZONOREACH_LLM_TEST_MODEL``, ``_FORMAT``, ``_RESPONSE_FORMAT``, ``_TIMEOUT`` and
-    ``_MIN_PARSE``: the least share of calls that must give a plan)."""
+    ``_MIN_PARSE``: the least share of calls that must give a plan), read when the
+    module is imported (the class body runs then)."""
 
-    model_name: str = field(default_factory=lambda: _env("MODEL", "local"))
-    reply_format: str = field(default_factory=lambda: _env("FORMAT", "json"))
-    response_format: str = field(default_factory=lambda: _env("RESPONSE_FORMAT", "json_schema"))
-    timeout: float = field(default_factory=lambda: float(_env("TIMEOUT", "30")))
-    min_parse: float = field(default_factory=lambda: float(_env("MIN_PARSE", "0")))
+    model_name: str = _env("MODEL", "local")
+    reply_format: str = _env("FORMAT", "json")
+    response_format: str = _env("RESPONSE_FORMAT", "json_schema")
+    timeout: float = float(_env("TIMEOUT", "30"))
+    min_parse: float = float(_env("MIN_PARSE", "0"))
 
 
 def run_closed_loop(
