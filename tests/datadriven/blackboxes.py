@@ -419,14 +419,65 @@ def lag7_unicycle() -> BlackBox:
     )  # fmt: skip
 
 
+def slip_bicycle() -> BlackBox:
+    """A bicycle (wheelbase 0.25 m, rear axle 0.12 m from the centre, dt 0.1 s) whose
+    steering angle is an input and whose centre slips sideways.
+
+    State [px, py, c, s], input [v, delta]; slip angle ``beta = atan(l_r tan(delta) / L)``,
+    the heading turns by ``v cos(beta) tan(delta) dt / L`` and the centre moves along
+    ``psi + beta``; re-normalised heading; asymmetric noise. Its heading's successor needs
+    ``sin psi v delta`` (three regressors), which no bilinear feature set holds.
+    """
+    dt, L, lr = 0.1, 0.25, 0.12
+
+    def f(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        psi = np.arctan2(X[:, 3], X[:, 2])
+        v, delta = U[:, 0], U[:, 1]
+        beta = np.arctan(lr / L * np.tan(delta))
+        turn = v * np.cos(beta) * np.tan(delta) / L * dt
+        dx, dy = _arc(psi + beta, v, turn, dt)
+        return np.column_stack(
+            [X[:, 0] + dx, X[:, 1] + dy, np.cos(psi + turn), np.sin(psi + turn)]
+        )  # fmt: skip
+
+    W = Zonotope.box([5e-5, 0.0, 0.0, 2e-5], [2e-4, 3e-4, 1e-4, 1.5e-4])
+    return BlackBox(
+        "slip-bicycle", dt, f, 4, np.array([0.0, -0.35]), np.array([0.6, 0.35]), W
+    )  # fmt: skip
+
+
+def coupled_unicycle() -> BlackBox:
+    """A unicycle (dt 0.2 s) whose turn rate falls with its speed and drifts with it.
+
+    State [px, py, c, s], input [v, omega]; speed ``0.9 v``, turn rate ``omega (1 - 0.4 v)
+    + 0.05 v``; rotated heading (norm kept).
+    """
+    dt = 0.2
+
+    def f(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        c, s = X[:, 2], X[:, 3]
+        v = 0.9 * U[:, 0]
+        c2, s2 = _rotate(c, s, (U[:, 1] * (1.0 - 0.4 * U[:, 0]) + 0.05 * U[:, 0]) * dt)
+        return np.column_stack([X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, c2, s2])
+
+    W = Zonotope.box(np.zeros(4), [5e-4, 5e-4, 3e-4, 3e-4])
+    return BlackBox(
+        "coupled-unicycle", dt, f, 4, np.array([0.0, -0.6]), np.array([0.5, 0.6]), W
+    )  # fmt: skip
+
+
 #: Robots the finite-sample factor was not calibrated on, with no ``features``: they are
 #: fitted with `LiftedReach`'s default features, as a user's new robot would be
 #: (benchmarks/corner_seeds.py checks them with `FAMILY`). `delayed-unicycle` is the one
 #: whose misses the spacing rule answers; the other two check it beyond that robot.
+#: `slip-bicycle` and `coupled-unicycle` need products of three regressors: they are
+#: the robots `zonoreach.datadriven.fitting.default_features` was measured on.
 HOLDOUT: dict[str, Callable[[], BlackBox]] = {
     "delayed-unicycle": delayed_unicycle,
     "drag-unicycle": drag_unicycle,
     "lag7-unicycle": lag7_unicycle,
+    "slip-bicycle": slip_bicycle,
+    "coupled-unicycle": coupled_unicycle,
 }
 
 

@@ -100,8 +100,10 @@ __all__ = [
     "MIN_SAMPLES_PER_PARAMETER",
     "RegressionFit",
     "SPACING_REFERENCE",
+    "trilinear_features",
     "bilinear_features",
     "check_heading_normalisation",
+    "default_features",
     "check_translation_invariance",
     "choose_regressor_scale",
     "find_heading",
@@ -256,6 +258,64 @@ def bilinear_features(d: int) -> tuple[tuple[int, ...], ...]:
     """
     pairs = tuple((i, j) for i in range(d) for j in range(i + 1, d))
     return ((),) + tuple((i,) for i in range(d)) + pairs
+
+
+def trilinear_features(d: int) -> tuple[tuple[int, ...], ...]:
+    """Return `bilinear_features` of ``d`` regressors and every ``z_i z_j z_k`` (``i < j < k``).
+
+    The products of three distinct regressors are the couplings a heading vector, a speed
+    and a steering or turn input make together: a bicycle turns by about ``v delta`` per
+    step, so its heading's successor ``cos(psi + v delta dt / L)`` needs ``sin psi v
+    delta``, which no bilinear set holds. No repeated index, for the reason of
+    `bilinear_features`.
+
+    Examples
+    --------
+    >>> trilinear_features(3)
+    ((), (0,), (1,), (2,), (0, 1), (0, 2), (1, 2), (0, 1, 2))
+    >>> len(trilinear_features(4)), len(bilinear_features(4))
+    (15, 11)
+    """
+    triples = tuple((i, j, k) for i in range(d) for j in range(i + 1, d) for k in range(j + 1, d))
+    return bilinear_features(d) + triples
+
+
+def default_features(d: int, n_samples: int) -> tuple[tuple[int, ...], ...]:
+    """Return the default feature set of `zonoreach.datadriven.LiftedReach`.
+
+    `trilinear_features` when the data can fit it in each held-out half
+    (``n_samples >= 2 * MIN_SAMPLES_PER_PARAMETER * len(trilinear_features(d))``: the
+    self-check fits each half on its own), else `bilinear_features`.
+
+    Parameters
+    ----------
+    d : int
+        Number of regressors ``z = [x_rest; u]``.
+    n_samples : int
+        Recorded transitions.
+
+    Returns
+    -------
+    tuple of tuple of int
+
+    Notes
+    -----
+    Measured on robots of the test suite fitted with 600 transitions and the default
+    features (10-step tubes, `tests.datadriven.blackboxes`): a bicycle whose steering is
+    an input and a unicycle whose turn rate falls with its speed had no covered 10-step
+    tube of random plans with the bilinear set (0 of 10 and 2 of 6) and every one with
+    the trilinear set; on the unicycles without that coupling the two sets gave tube
+    areas within 4 % of each other (docs' guarantee page).
+
+    Examples
+    --------
+    >>> len(default_features(4, 300)), len(default_features(4, 299))
+    (15, 11)
+    """
+    tri = trilinear_features(d)
+    if n_samples >= 2 * MIN_SAMPLES_PER_PARAMETER * len(tri):
+        return tri
+    return bilinear_features(d)
 
 
 def sample_spacing(Z: Any) -> float:

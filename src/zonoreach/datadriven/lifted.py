@@ -112,9 +112,9 @@ from zonoreach.datadriven.estimates import (
 from zonoreach.datadriven.fitting import (
     SCALE_BOX,
     _lipschitz,
-    bilinear_features,
     check_heading_normalisation,
     choose_regressor_scale,
+    default_features,
     find_heading,
     heading_norm_verdict,
     spacing_factor,
@@ -1619,8 +1619,10 @@ class LiftedReach(_FittedBound):
             Process-noise zonotope in R^n.
         features : sequence of tuple of int, optional
             Monomials of ``z = [x_rest; u]`` (indices into z; see `feature_matrix`).
-            Default: `zonoreach.datadriven.fitting.bilinear_features` of z (``1``, every
-            ``z_i`` and every ``z_i z_j``, ``i < j``), for a generic black box. With
+            Default: `zonoreach.datadriven.fitting.default_features`, for a generic black
+            box: ``1``, every ``z_i``, every ``z_i z_j`` (``i < j``) and, when the data
+            are enough to fit them in each held-out half (20 transitions per feature),
+            every ``z_i z_j z_k`` (``i < j < k``: a bicycle's ``sin psi v delta``). With
             ``invariant_dims=(0, 1)`` use `UNICYCLE_FEATURES` for
             `zonoreach.sim.Unicycle` and `BICYCLE_FEATURES` for
             `zonoreach.sim.KinematicBicycle` (their indices assume
@@ -1744,7 +1746,9 @@ class LiftedReach(_FittedBound):
         else:
             unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
-        feats = _check_features(bilinear_features(d) if features is None else features, d)
+        feats = _check_features(
+            default_features(d, dataset.n_samples) if features is None else features, d
+        )
         verdict = check_heading_normalisation(Xm, Xp, unit, W)
         Z, Y = opts._split(dataset)
         _normalize_headings(Z, rest, unit)
