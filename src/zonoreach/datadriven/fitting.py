@@ -305,7 +305,7 @@ def default_features(d: int, n_samples: int) -> tuple[tuple[int, ...], ...]:
     an input and a unicycle whose turn rate falls with its speed had no covered 10-step
     tube of random plans with the bilinear set (0 of 10 and 2 of 6) and every one with
     the trilinear set; on the unicycles without that coupling the two sets gave tube
-    areas within 4 % of each other (docs' guarantee page).
+    areas within 5 % of each other (docs' guarantee page).
 
     Examples
     --------
