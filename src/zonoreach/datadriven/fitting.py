@@ -302,9 +302,9 @@ def default_features(d: int, n_samples: int) -> tuple[tuple[int, ...], ...]:
     -----
     Measured on robots of the test suite fitted with 600 transitions and the default
     features (10-step tubes, `tests.datadriven.blackboxes`): a bicycle whose steering is
-    an input and a unicycle whose turn rate falls with its speed had no covered 10-step
-    tube of random plans with the bilinear set (0 of 10 and 2 of 6) and every one with
-    the trilinear set; on the unicycles without that coupling the two sets gave tube
+    an input and a unicycle whose turn rate falls with its speed kept 0 of 10 and 2 of 6
+    random 10-step tubes within the data with the bilinear set, and every one with the
+    trilinear set; on the unicycles without that coupling the two sets gave tube
     areas within 5 % of each other (docs' guarantee page).
 
     Examples
