@@ -27,6 +27,7 @@ from zonoreach.datadriven.lifted import (
     UNICYCLE_CUBIC_FEATURES,
     UNICYCLE_FEATURES,
     LiftedReach,
+    _corner_bound,
     _Covering,
     _Engine,
     _FeaturePlan,
@@ -391,6 +392,10 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
     S = np.zeros((n, n))
     S[inv, inv] = 1.0
     sets = [R0]
+    # Past a step whose covering radius exceeds the tolerance, or with a nominal input
+    # outside the data's range, the tube is not covered whatever follows: the covering
+    # radius is then the bound min_i max_{z in box} |z - z_i| (the farthest corner).
+    gone = bool(model.coverage([R0] * (len(plan) + 1), plan).input_excess.any())
     for u in plan:
         R = sets[-1]
         z0, Gz = model.regressor_form(R, u)
@@ -400,8 +405,12 @@ def _slow_reach(model: LiftedReach, R0: Zonotope, plan: np.ndarray) -> tuple[Any
         lam = _metric(model)
         points = model.samples * lam[:, None]
         box_lo, box_hi = (z0 - r) * lam, (z0 + r) * lam
-        if model.local_delta:
+        if model.local_delta and gone:
+            corner = np.maximum(np.abs(points - box_lo[:, None]), np.abs(points - box_hi[:, None]))
+            rho = float(np.sqrt((corner**2).sum(axis=0)).min()) * (1.0 + 1e-14)
+        elif model.local_delta:
             rho = local_covering_radius(points, box_lo, box_hi, max_cells=model.max_cells)
+            gone = rho > model.coverage_radius
         else:
             rho = model.delta
         lin = model.M @ enc.generators
@@ -602,6 +611,40 @@ def test_fast_covering_bound_is_the_generic_bound(
     axes = np.meshgrid(*[np.linspace(lo[i], hi[i], k) for i in range(d)], indexing="ij")
     pts = np.concatenate([np.stack(axes, -1).reshape(-1, d), rng.uniform(lo, hi, (500, d))])
     assert bound >= cdist(pts, Z.T).min(axis=1).max() - 1e-12 * scale
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    d=st.integers(1, 4),
+    T=st.integers(1, 60),
+    scale=st.sampled_from([1.0, 1e4]),
+    where=st.sampled_from([0.0, 0.05, 1.0, 5.0]),
+    seed=st.integers(0, 10**6),
+)
+def test_corner_bound_is_an_upper_bound_of_the_covering_radius(
+    d: int, T: int, scale: float, where: float, seed: int
+) -> None:
+    """`_corner_bound` (the radius past a tube's first uncovered step) against a dense
+    sample of the box with exact nearest-sample distances (never below it), against
+    `local_covering_radius` on a box around a single sample (equal: its farthest
+    corner), and its own definition over every sample (duplicates: ties)."""
+    rng = np.random.default_rng(seed)
+    Z = rng.uniform(-1.0, 1.0, size=(d, T)) * scale
+    Z[:, T - T // 2 :] = Z[:, : T // 2]
+    z0 = Z[:, 0] + rng.normal(size=d) * where * scale
+    r = rng.uniform(0.0, 0.5, size=d) * (rng.uniform(size=d) > 0.2) * scale
+    lo, hi = z0 - r, z0 + r
+    bound = _corner_bound(Z, lo, hi)
+    k = {1: 200, 2: 40, 3: 12, 4: 6}[d]
+    axes = np.meshgrid(*[np.linspace(lo[i], hi[i], k) for i in range(d)], indexing="ij")
+    pts = np.concatenate([np.stack(axes, -1).reshape(-1, d), rng.uniform(lo, hi, (500, d))])
+    assert bound >= cdist(pts, Z.T).min(axis=1).max()
+    corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(d, -1)
+    far = cdist(corners.T, Z.T).max(axis=0).min()  # per sample its farthest corner
+    assert far <= bound <= far * (1.0 + 1e-13) + 1e-300
+    one = Z[:, :1]
+    exact = local_covering_radius(one, lo, hi, max_cells=1)  # centre + half-diagonal
+    assert cdist(corners.T, one.T).max() <= _corner_bound(one, lo, hi) <= exact * (1 + 1e-13)
 
 
 @settings(max_examples=60, deadline=None)

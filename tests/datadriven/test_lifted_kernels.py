@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.distance import cdist
 
 from zonoreach.datadriven import Dataset, _kernels, audit_tube
 from zonoreach.datadriven.lifted import (
@@ -300,6 +301,106 @@ def test_compiled_tubes_contain_the_true_trajectories(models: Any) -> None:
             assert res.n_misses == 0, (name, psi, res.worst_violation)
 
 
+# ---------------------------------------------------------------------- uncovered tubes
+def _leaving_cases(
+    robot: Robot, rng: np.random.Generator, count: int
+) -> list[tuple[Zonotope, np.ndarray]]:
+    """Initial sets with wide headings and plans over the whole input box (most leave the
+    data within a few steps, some stay), a short set and plan that stay in it, and a
+    plan with a speed beyond the data's."""
+    cases = []
+    for _ in range(count):
+        half = [0.02, 0.02, *rng.uniform(0.0, 0.3, 2)]
+        R0 = Zonotope.box(robot.state_from_pose(0.0, 0.0, rng.uniform(-3.0, 3.0)), half)
+        plan = rng.uniform(robot.input_lo, robot.input_hi, (int(rng.integers(6, 16)), 2))
+        cases.append((R0, plan))
+    small = Zonotope.box(robot.state_from_pose(0.0, 0.0, 0.3), [0.01] * 4)
+    cases.append((small, np.tile([0.3, 0.1], (3, 1))))  # stays in the data
+    fast = np.tile([0.3, 0.1], (6, 1))
+    fast[2, 0] = robot.input_hi[0] + 0.3  # beyond the data's speeds: uncovered from step 0
+    cases.append((small, fast))
+    return cases
+
+
+def _step_box(model: LiftedReach, R: Zonotope, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The regressor box of ``R x U`` in the metric's coordinates (`regressor_form`)."""
+    z0, Gz = model.regressor_form(R, u)
+    r = np.abs(Gz).sum(axis=1)
+    lam = np.ones(r.shape[0]) if model.regressor_scale is None else model.regressor_scale
+    return (z0 - r) * lam, (z0 + r) * lam
+
+
+def _brute_covering(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, rng: Any) -> float:
+    """A lower bound of ``sup_{z in [lo, hi]} min_i |z - z_i|``: its corners, a grid and
+    random points of the box, each against every sample."""
+    d = lo.shape[0]
+    corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(d, -1).T
+    axes = np.meshgrid(*[np.linspace(lo[i], hi[i], 5) for i in range(d)], indexing="ij")
+    grid = np.stack(axes, -1).reshape(-1, d)
+    pts = np.concatenate([corners, grid, rng.uniform(lo, hi, (1000, d))])
+    return float(cdist(pts, points.T).min(axis=1).max())
+
+
+@pytest.mark.parametrize(
+    "name", ["unicycle", "bicycle", "no-unit", "global-paper", "local-margin", "anisotropic"]
+)
+def test_uncovered_tubes_bound_the_covering_radius_past_the_first_uncovered_step(
+    models: Any, name: str
+) -> None:
+    """Once a step's covering radius exceeds the tolerance (or a nominal input leaves the
+    data's range), coverage says "not covered" whatever follows, and the later steps take
+    the cheap upper bound ``min_i max_{z in box} |z - z_i|`` of their covering radius:
+
+    * the compiled path equals the NumPy reference on such tubes (1e-12);
+    * a covered tube, and an uncovered one up to its first uncovered step, are bit for bit
+      those of a model that never switches (tolerance inf: the exact scan every step);
+    * past it, the reported radius is that bound of the step's regressor box, and at
+      least the covering radius of the box by brute force (so the Lipschitz term and the
+      local residual hull stay sound), and the tube stays uncovered."""
+    robot, model = models[name]
+    fast, ref = _pair(model)
+    exact = dataclasses.replace(model, coverage_radius=np.inf, backend="numba")
+    points = model.samples * _metric(model)[:, None]
+    rng = np.random.default_rng(sum(map(ord, name)) + 1)
+    switched = covered = 0
+    for R0, plan in _leaving_cases(robot, rng, 7):
+        tube = fast.reach(R0, plan)
+        _assert_same(tube, ref.reach(R0, plan))
+        whole = exact.reach(R0, plan)
+        cov = tube.coverage
+        over = np.flatnonzero(~(cov.radius <= cov.tolerance))
+        if cov.input_excess.any():
+            first = -1  # uncovered before any step
+        elif over.size:
+            first = int(over[0])
+        else:  # covered: the exact tube, bit for bit
+            assert cov.covered
+            covered += 1
+            first = plan.shape[0]
+        for k in range(first + 2 if first < plan.shape[0] else first + 1):
+            A, B = tube.sets[k], whole.sets[k]
+            assert np.array_equal(A.center, B.center) and np.array_equal(A.generators, B.generators)
+        np.testing.assert_array_equal(cov.radius[: first + 1], whole.coverage.radius[: first + 1])
+        if first == plan.shape[0]:
+            np.testing.assert_array_equal(tube.jacobians, whole.jacobians)
+            continue
+        assert not cov.covered
+        for j in range(first + 1, plan.shape[0]):
+            lo, hi = _step_box(model, tube.sets[j], plan[j])
+            corner = np.maximum(np.abs(points - lo[:, None]), np.abs(points - hi[:, None]))
+            bound = float(np.sqrt((corner**2).sum(axis=0)).min())
+            assert cov.radius[j] == pytest.approx(bound, rel=1e-9, abs=1e-12)
+            assert cov.radius[j] >= _brute_covering(points, lo, hi, rng)
+            switched += 1
+    assert switched >= 5 and covered >= 1
+
+
+def _metric(model: LiftedReach) -> np.ndarray:
+    """``Lambda`` (d,) of the model's regressor metric (ones for the identity)."""
+    scale = model.regressor_scale
+    return np.ones(model.samples.shape[0]) if scale is None else np.asarray(scale)
+
+
 # ---------------------------------------------------------------------- the switch
 def test_fallback_to_numpy_is_loud(models: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     _, model = models["unicycle"]
@@ -400,7 +501,8 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
     early, and none for a cell within the largest distance so far of the previous cell's
     nearest sample) against `_Covering.__call__` (all screened samples for every cell) on boxes
     from tiny to wider than the data, for several cell budgets, with the samples sorted
-    by each of their coordinates (the kernel scans by the one of widest spread)."""
+    by each of their coordinates (the kernel scans by the one of widest spread); and
+    `_kernels._covering_upper` against `_Covering.upper`."""
     _kernels.load()
     _, model = models["unicycle"]
     engine = dataclasses.replace(model, backend="numpy")._engine_ready()
@@ -425,7 +527,15 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
             for key, points in enumerate(by_key):
                 got = _kernels._covering(lo, hi, cells, points, fw, iw, key, cand, cand_sq, hint)
                 assert abs(got - expected) <= 1e-12 * max(1.0, expected), (i, cells, key)
+        # The bound past a tube's first uncovered step: the same minimum, whichever
+        # coordinate the samples are sorted by (the scan stops early on it).
+        upper = cov.upper(lo, hi)
+        for key, points in enumerate(by_key):
+            got = _kernels._covering_upper(lo, hi, points, key)
+            assert abs(got - upper) <= 1e-15 * upper, (i, key)
     cov.max_cells = model.max_cells
+    nan = np.array([np.nan, 0.0, 0.0, 0.0])
+    assert np.isnan(_kernels._covering_upper(nan, nan, by_key[0], 0))
 
 
 @settings(max_examples=300, deadline=None)

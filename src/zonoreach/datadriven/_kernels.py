@@ -7,7 +7,8 @@ radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
 cell centres, over the samples that can be nearest to the box (within ``dist(q) + 2 h``
 of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
-when those are many, by scans of the samples sorted by one coordinate), the noise /
+when those are many, by scans of the samples sorted by one coordinate; once the tube is
+known to be uncovered, only an upper bound of it, `_covering_upper`), the noise /
 residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
 centre-only Jacobians of all steps. Every operation is the reference's, in the same
 order where a decision depends on it (thresholds, stable sorting), so that both paths
@@ -429,6 +430,61 @@ def _covering(
                 best = low
         _next_cell(idx, counts)
     return (math.sqrt(best) + half) * ROUND_UP
+
+
+@_njit
+def _far_sq_below(
+    points: np.ndarray, i: int, lo: np.ndarray, hi: np.ndarray, limit: float
+) -> float:
+    """Squared distance from sample ``points[:, i]`` to the farthest corner of
+    ``[lo, hi]``, summed in coordinate order, or a partial sum above ``limit`` once one
+    is (the rest only adds)."""
+    s = 0.0
+    for k in range(lo.shape[0]):
+        if s > limit:
+            return s
+        x = points[k, i]
+        t = max(x - lo[k], hi[k] - x)
+        s += t * t
+    return s
+
+
+@_njit
+def _covering_upper(lo: np.ndarray, hi: np.ndarray, points: np.ndarray, key: int) -> float:
+    """`_Covering.upper`: ``min_i max_{z in [lo, hi]} |z - z_i|`` (the distance from the
+    best sample to its farthest corner of the box), rounded up by `ROUND_UP`; NaN if not
+    finite. An upper bound on the covering radius of the box (every ``z`` of the box is
+    within that distance of that sample), in O(T d) instead of `_covering`'s scan.
+
+    The samples (sorted by their coordinate ``key``) are scanned from the box's centre
+    outwards; a side stops once the sample's ``key`` term alone (``x - lo`` upwards,
+    ``hi - x`` downwards: monotone along the scan, and at most the corner term) reaches
+    the smallest sum found, as the rounded sum of nonnegative terms is never below one
+    of them: the minimum is that of the full scan, bit for bit.
+    """
+    T = points.shape[1]
+    size = 0.0
+    for k in range(lo.shape[0]):
+        size += abs(lo[k]) + abs(hi[k])
+    if T == 0 or not math.isfinite(size):
+        return math.nan
+    a = _first_at_least(points, key, 0.5 * (lo[key] + hi[key]))
+    best = np.inf
+    for i in range(a, T):
+        t = points[key, i] - lo[key]
+        if not t * t < best:
+            break
+        s = _far_sq_below(points, i, lo, hi, best)
+        if s < best:
+            best = s
+    for i in range(a - 1, -1, -1):
+        t = hi[key] - points[key, i]
+        if not t * t < best:
+            break
+        s = _far_sq_below(points, i, lo, hi, best)
+        if s < best:
+            best = s
+    return math.sqrt(best) * ROUND_UP
 
 
 @_njit
@@ -1039,10 +1095,16 @@ def reach_steps(
     The model's step-independent data are packed by `pack`: ``ints`` = (n, nr, d, m, mu,
     nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual, key) then the
     layout of the arrays `FLOATS` in ``fconst`` and `INTS` in ``iconst``; ``floats`` =
-    (delta, hedge_unit). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
+    (delta, hedge_unit, tolerance). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
     are the samples' residual bounds (in the order of ``points``) and ``res_margin`` (3,
     n) the local held-out margin and the global bound (lo, hi): each step adds the
     midpoint and the half-widths of `_residual_hull`.
+
+    Once the tube is known to be uncovered (a nominal input outside the data's range, or
+    an earlier step, ``cover[:j]`` included, whose covering radius exceeds
+    ``tolerance``: `zonoreach.datadriven.lifted._Engine.uncovered_before`), a step takes the
+    upper bound `_covering_upper` instead of `_covering`'s scan, for its Lipschitz term
+    and its ``cover[j]``: a covered tube is computed exactly as before.
 
     From ``j0 = 0`` the plan P (N, m) is first checked to be finite (else `BAD_PLAN`,
     nothing written), then ``C[0]``, ``radii[0]`` and ``gcount[0] = 0`` are written;
@@ -1065,7 +1127,7 @@ def reach_steps(
     local_res = ints[11]
     key = ints[12]  # the samples are sorted by this coordinate
     floats = _vec(fconst, ints, F_FLOATS)
-    delta, hedge_unit = floats[0], floats[1]
+    delta, hedge_unit, tolerance = floats[0], floats[1], floats[2]
     Gu, keep, M = _mat(fconst, ints, F_GU), _vec(fconst, ints, F_KEEP), _mat(fconst, ints, F_M)
     offset, WZ = _vec(fconst, ints, F_OFFSET), _mat(fconst, ints, F_WZ)
     box_base, eps_factor = _vec(fconst, ints, F_BOX_BASE), _vec(fconst, ints, F_EPS_FACTOR)
@@ -1096,6 +1158,24 @@ def reach_steps(
             for i in range(m):
                 if not math.isfinite(P[j, i]):
                     return BAD_PLAN
+    hw, gap = _vec(fconst, ints, F_HW), _vec(fconst, ints, F_GAP)
+    reg_lo, reg_hi = _vec(fconst, ints, F_REG_LO), _vec(fconst, ints, F_REG_HI)
+    # Whether the tube is known to be uncovered (`uncovered_before`): then the steps take
+    # the cheap upper bound of the covering radius (`_covering_upper`).
+    gone = False
+    if N:
+        for b in range(m):  # a nominal input outside the data's range (`coverage`)
+            pmin = P[0, b]
+            pmax = P[0, b]
+            for j in range(1, N):
+                pmin = min(pmin, P[j, b])
+                pmax = max(pmax, P[j, b])
+            u_lo, u_hi = reg_lo[nr + b] - gap[b], reg_hi[nr + b] + gap[b]
+            if max(max(u_lo - pmin, pmax - u_hi), 0.0) > 0.0:
+                gone = True
+    for j in range(j0):  # a step before j0 beyond the tolerance
+        if not cover[j] <= tolerance:
+            gone = True
     n_single = 0
     for t in range(w):
         if wz_count[t] == 1:
@@ -1251,7 +1331,10 @@ def reach_steps(
             pair_rows,
             pair_sums,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
+        if gone:
+            cov = _covering_upper(lo, hi, points, key)
+        else:
+            cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
@@ -1339,12 +1422,12 @@ def reach_steps(
             Z[j, unit_local[1]] = hn1
         norms[j] = rho_c
         cover[j] = cov
+        if not cov <= tolerance:  # coverage says not covered, whatever follows
+            gone = True
     grad_k, grad_l = _vec(iconst, ints, io + I_GRAD_K), _vec(iconst, ints, io + I_GRAD_L)
     grad_others = _mat(iconst, ints, io + I_GRAD_OTHERS)
     jacobians(Z, norms, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
     if N:
-        hw, gap = _vec(fconst, ints, F_HW), _vec(fconst, ints, F_GAP)
-        reg_lo, reg_hi = _vec(fconst, ints, F_REG_LO), _vec(fconst, ints, F_REG_HI)
         excess, inputs = cov_out[:d], cov_out[d : d + m]
         coverage(C, radii, P, rest_idx, hw, reg_lo, reg_hi, gap, excess, inputs)
     return DONE
@@ -1365,7 +1448,7 @@ def _warm_up() -> None:
     scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1, 1]
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
     floats = {
-        "floats": [0.1, 0.0],
+        "floats": [0.1, 0.0, 0.5],
         "Gu": [[0.01]],
         "keep": np.zeros(1),
         "M": [[0.0, 1.0, 0.0, 0.1]],

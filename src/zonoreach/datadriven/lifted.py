@@ -58,6 +58,14 @@ the query set of one step, `local_covering_radius` gives a bound (given the samp
 ``sup_{z in Q} min_i ||z - z_i||`` over the box hull ``Q`` of ``R_j x U_j`` in regressor
 space, which is small where data is dense and honest (large) where it is not.
 
+Once a tube is known to be uncovered (a step's radius above the coverage tolerance, or a
+nominal input outside the data's range: `TubeCoverage.covered` is False whatever
+follows), `LiftedReach.reach` bounds the later steps' radii by the cheaper
+``min_i max_{z in Q} ||z - z_i||`` (the distance from the best sample to its farthest
+corner of ``Q``, `_corner_bound`): an upper bound of the local covering radius, so
+their Lipschitz terms and local residual hulls stay sound, but looser. A covered tube
+never takes it and is computed exactly as before.
+
 Regressor metric
 ----------------
 Every regressor distance of the bound (``L``, the covering radii, the residual bounds'
@@ -697,6 +705,20 @@ def _grid_counts_list(width: list[float], max_cells: int) -> list[int]:
         total = grown
 
 
+def _corner_bound(points: FloatArray, lo: FloatArray, hi: FloatArray) -> float:
+    """Return ``min_i max_{z in [lo, hi]} ||z - z_i||``, rounded up by `_ROUND_UP`.
+
+    Every ``z`` of the box is within the distance from the minimising sample ``z_i`` to
+    its farthest corner of the box (per coordinate ``max(z_ik - lo_k, hi_k - z_ik)``),
+    so this bounds the box's covering radius ``sup_z min_i ||z - z_i||`` from above; it
+    costs one pass over the samples (``points`` (d, T)) instead of a grid of nearest
+    neighbours, and is as loose as the box is wide against the samples' spacing.
+    `LiftedReach.reach` uses it past a tube's first uncovered step (`_Engine.step`).
+    """
+    far = np.maximum(points - lo[:, None], hi[:, None] - points)
+    return math.sqrt(float(_min(_add(far * far, 0)))) * _ROUND_UP
+
+
 class _Covering:
     """`_covering_bound` against fixed samples, with its step-independent parts cached.
 
@@ -758,6 +780,12 @@ class _Covering:
             return math.nan  # the caller validates the box with `covering_bound`
         dist, _ = self.tree.query(centres.T, k=1)
         return (float(np.max(dist)) + half) * _ROUND_UP
+
+    def upper(self, lo: FloatArray, hi: FloatArray) -> float:
+        """Return `_corner_bound` of the box ``[lo, hi]``: an upper bound of `__call__`'s
+        radius for the steps of a tube known to be uncovered (NaN or inf when the box is
+        not finite)."""
+        return _corner_bound(self.points, lo, hi)
 
 
 class _FeaturePlan:
@@ -1072,11 +1100,15 @@ class _Engine:
         u: FloatArray,
         zj: FloatArray,
         plan: tuple[int, int, FloatArray] | None = None,
+        upper: bool = False,
     ) -> tuple[FloatArray, FloatArray, FloatArray, float, float]:
         """Return ``(c_+, G_+, r_+, cover, ||heading||)`` of the step from ``<c, G>``, input u.
 
         ``cover`` is the local covering radius of the step's regressor box (what
         coverage needs; it is also the radius of the Lipschitz term when ``local_delta``).
+        With ``upper`` (the tube is known to be uncovered: `uncovered_before`) it is
+        only an upper bound of it, `_Covering.upper`: the tube stays an enclosure, the
+        coverage stays "not covered", and the step skips the covering scan.
 
         ``G_+`` is reduced and ``r_+`` its box radii (row sums of ``|G_+|``). ``zj[:d]``
         receives the linearisation point of the centre-only chain rule (the regressors of
@@ -1123,7 +1155,7 @@ class _Engine:
         lo, hi, q = z0 - s_z, z0 + s_z, z0
         if self.scale is not None:  # the box in the metric's coordinates, Lambda z
             lo, hi, q = lo * self.scale, hi * self.scale, z0 * self.scale
-        cover = self.covering(lo, hi, q)
+        cover = self.covering.upper(lo, hi) if upper else self.covering(lo, hi, q)
         if not math.isfinite(cover):  # a degenerate set: fail as `covering_bound` does
             cover = _covering_bound(self.tree, lo, hi, self.max_cells)
         rho = cover if self.local_delta else self.delta
@@ -1154,6 +1186,24 @@ class _Engine:
             Go, radii = self._finish(Gn[:, plan[0] :])
             Gr, radii = np.concatenate([Gp, Go], axis=1), radii + _add(np.abs(Gp), 1)
         return cn, Gr, radii, cover, rho_c
+
+    def uncovered_before(self, P: FloatArray, cover: FloatArray, j: int) -> bool:
+        """Return whether a tube of plan ``P`` is uncovered whatever its step j gives.
+
+        True when a nominal input leaves the data's input range (`tube_coverage`'s
+        ``input_excess``, the same arithmetic) or a step before j has a covering radius
+        ``cover[:j]`` above the tolerance: `TubeCoverage.covered` is then False, and the
+        steps from j on need only an upper bound of their covering radius (``upper`` of
+        `step`).
+        """
+        if P.shape[0] and self.m:
+            r = self.nr
+            u_lo = self.regressor_lo[r:] - self.input_gap
+            u_hi = self.regressor_hi[r:] + self.input_gap
+            out = np.maximum(np.maximum(u_lo - _min(P, 0), _max(P, 0) - u_hi), 0.0)
+            if (out > 0.0).any():
+                return True
+        return not bool((cover[:j] <= self.tolerance).all())
 
     def jacobians(self, Z: FloatArray, norms: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Return ``A_j`` (N, n, n) and ``B_j`` (N, n, m) of `center_jacobians`.
@@ -1232,7 +1282,11 @@ class _Kernel:
             res_lo = res_hi = np.zeros((n, 0))
             res_margin = np.zeros((3, n))
         floats = {
-            "floats": [float(engine.delta), engine.hedge_unit if hedge else 0.0],
+            "floats": [
+                float(engine.delta),
+                engine.hedge_unit if hedge else 0.0,
+                float(engine.tolerance),
+            ],
             "Gu": engine.Gu,
             "keep": engine.keep,
             "M": engine.M,
@@ -1306,7 +1360,8 @@ class _Kernel:
             if j > 0:  # (the kernel wrote C[0] and radii[0] before its first step)
                 g = int(gcount[j])
                 c, G = C[j].copy(), gflat[j - 1, : n * g].reshape(n, g).copy()
-            c, G, r, cover[j], norms[j] = engine.step(c, G, Pc[j], Z[j])
+            gone = engine.uncovered_before(Pc, cover, j)
+            c, G, r, cover[j], norms[j] = engine.step(c, G, Pc[j], Z[j], upper=gone)
             if not math.isfinite(_add(c) + _add(r)):
                 Zonotope(c, G)  # raises, naming the non-finite argument
             g = G.shape[1]
@@ -1942,14 +1997,21 @@ class LiftedReach(_FittedBound):
             Gz[np.ix_(k, g + Gu.shape[1] + np.arange(nu))] = E
         return z0, Gz
 
-    def _step(self, R: Zonotope, u: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    def _step(
+        self, R: Zonotope, u: FloatArray, upper: bool = False
+    ) -> tuple[FloatArray, FloatArray, float]:
         """Return centre and (unreduced) generators of ``R_{j+1}``, and the covering radius
-        ``rho`` of its Lipschitz term ``L rho``."""
+        ``rho`` of its Lipschitz term ``L rho`` (with ``upper`` and ``local_delta``, the
+        upper bound `_corner_bound` of it, as `_Engine.step`)."""
         g = R.n_generators
         z0, Gz = self.regressor_form(R, u)
         phi0, Gphi, rem = _enclose(self.features, z0, Gz)
         r = np.abs(Gz).sum(axis=1)
-        rho = self.covering_bound(z0 - r, z0 + r)
+        if upper and self.local_delta:
+            lam = np.ones(r.shape[0]) if self._scale is None else self._scale
+            rho = _corner_bound(self._points, (z0 - r) * lam, (z0 + r) * lam)
+        else:
+            rho = self.covering_bound(z0 - r, z0 + r)
         eps = self.eps_factor * rho
         disc: FloatArray | None = np.zeros((self.n_states, 0))
         if self.unit_dims and np.any(self.heading_hedge):
@@ -1995,7 +2057,11 @@ class LiftedReach(_FittedBound):
         ReachTube
             ``N + 1`` sets (reduced to ``order``), ``plan_invariant_generators=False``,
             ``model=None`` (the centres are not affine in the plan), and ``jacobians`` from
-            the centre-only chain rule (`center_jacobians`).
+            the centre-only chain rule (`center_jacobians`). ``coverage.radius[j]`` is
+            the local covering radius of step j up to the first step above the tolerance;
+            past it (and from step 0 when a nominal input leaves the data's range) it is
+            an upper bound of it (`_corner_bound`), which the step's Lipschitz term uses
+            too: the tube is uncovered then, and still an enclosure under the bound.
 
         Examples
         --------
@@ -2033,8 +2099,11 @@ class LiftedReach(_FittedBound):
         c, G = R0.center, R0.generators
         C[0], radii[0] = c, np.abs(G).sum(axis=1)
         step, trusted = engine.step, Zonotope._trusted
+        gone = engine.uncovered_before(P, cover, 0)
+        tol = engine.tolerance
         for j in range(N):  # a recursion: each set needs the previous one
-            c, G, r, cover[j], norms[j] = step(c, G, P[j], Z[j])
+            c, G, r, cover[j], norms[j] = step(c, G, P[j], Z[j], upper=gone)
+            gone = gone or not cover[j] <= tol  # uncovered from here on
             if math.isfinite(_add(c) + _add(r)):
                 G.setflags(write=False)  # a fresh array: no copy needed
                 sets.append(trusted(c, G))
@@ -2198,8 +2267,16 @@ class LiftedReach(_FittedBound):
         P = as_plan(plan, self.n_inputs)
         sets = [R0]
         R = R0
+        # Past the first step whose covering radius exceeds the tolerance (or with an
+        # input outside the data's range: not covered whatever follows), the steps take
+        # the upper bound `_corner_bound` of their covering radius, as `reach` does.
+        C0 = np.tile(R0.center, (P.shape[0] + 1, 1))
+        steps = np.zeros(P.shape[0])
+        gone = bool(self._coverage_of(C0, 0.0 * C0, P, step_radius=steps).input_excess.any())
         for j in range(P.shape[0]):  # a recursion: each set needs the previous one
-            c, G, _ = self._step(R, P[j])
+            c, G, rho = self._step(R, P[j], upper=gone)
+            if self.local_delta and not rho <= self.coverage_radius:
+                gone = True
             # Sweep first: reduction keeps or boxes generators, so no tiny entry comes back.
             R = Zonotope(c, reduce_generators(_sweep_tiny(G), self.reduction, self.order))
             sets.append(R)

@@ -134,7 +134,10 @@ class TubeCoverage:
         Regressor names, e.g. ``("x2", "x3", "u0", "u1")``.
     radius : ndarray, shape (N,)
         Local covering radius of each step's regressor box (empty: not measured, then
-        ``excess <= tolerance`` decides).
+        ``excess <= tolerance`` decides). A model may report only an upper bound of it
+        for the steps after the tube is known to be uncovered (`LiftedReach.reach`
+        past the first step above ``tolerance``, or with an input outside the data's
+        range): ``covered`` is False either way.
     input_excess : ndarray, shape (m,)
         How far the nominal inputs leave the data's input range (0 inside).
 
