@@ -28,6 +28,7 @@ from zonoreach.datadriven.lifted import (
     UNICYCLE_FEATURES,
     LiftedReach,
     _Engine,
+    _share_plan,
 )
 from zonoreach.sets import Zonotope
 from zonoreach.sim.data import collect_data
@@ -561,9 +562,52 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
     support = np.flatnonzero((a != 0) | (b != 0)).astype(np.int64)
     ns = support.size
     double = float(np.abs(np.outer(a, b) + np.outer(b, a))[np.ix_(support, support)].sum())
-    got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)))
+    stack = np.empty(128, dtype=np.int64)
+    got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)), stack)
     allowance = 8.0 * (ns + 3) * 2.3e-16 * np.abs(a).sum() * np.abs(b).sum()
     assert double <= got <= double + allowance + 1e-300
+
+
+@pytest.mark.parametrize("kind", ["normal", "sorted", "reversed", "equal", "few", "organ"])
+@pytest.mark.parametrize("n", [0, 1, 2, 15, 17, 90, 1000])
+def test_sort_with_sorts_and_carries_the_payload(kind: str, n: int) -> None:
+    """`_kernels._sort_with` (the pair sum's in-place quicksort): ascending keys, each
+    payload still beside its key, on the inputs that break naive quicksorts."""
+    _kernels.load()
+    rng = np.random.default_rng(n)
+    r = {
+        "normal": rng.normal(size=n),
+        "sorted": np.arange(n, dtype=float),
+        "reversed": -np.arange(n, dtype=float),
+        "equal": np.ones(n),
+        "few": rng.integers(0, 3, n).astype(float),
+        "organ": np.abs(np.arange(n) - n // 2).astype(float),
+    }[kind]
+    rs, ws = r.copy(), np.arange(n, dtype=float)  # payload: where each key came from
+    _kernels._sort_with(rs, ws, n, np.empty(128, dtype=np.int64))
+    np.testing.assert_array_equal(rs, np.sort(r))
+    np.testing.assert_array_equal(np.sort(ws), np.arange(n))  # a permutation
+    np.testing.assert_array_equal(r[ws.astype(int)], rs)
+
+
+def test_share_plan_marks_the_factors_that_can_share_a_symbol() -> None:
+    """`_share_plan`: state rows share the state's symbols, an input only its own (none
+    at half-width 0); a product of three factors starts from an earlier product of its
+    first two (in that order)."""
+    # z = [x0, x1, u0, u1]: two state rows, u0 with a half-width, u1 without.
+    feats = ((), (0,), (0, 1), (0, 2), (2, 2), (3, 3), (0, 1, 2), (1, 0, 2), (0, 2, 2), (0, 3, 1))
+    share, prefix = _share_plan(feats, 2, np.array([0.1, 0.0]), 3)
+    assert share.tolist() == [
+        [0, 1, 0],  # x0 x1: the state's symbols
+        [0, 0, 0],  # x0 u0
+        [0, 1, 0],  # u0 u0
+        [0, 0, 0],  # u1 u1: no symbol
+        [0, 1, 0],  # x0 x1 u0
+        [0, 1, 0],  # x1 x0 u0
+        [0, 0, 1],  # x0 u0 u0
+        [0, 0, 1],  # x0 u1 x1
+    ]
+    assert prefix.tolist() == [-1, -1, -1, -1, 0, -1, 1, -1]
 
 
 def test_pack_refuses_incomplete_or_malformed_data() -> None:

@@ -111,9 +111,12 @@ INTS = (
     "grad_k",
     "grad_l",
     "grad_others",
+    "share",
+    "prefix",
 )
 I_REST_IDX, I_PLAIN_LOCAL, I_PLAIN_STATE, I_UNIT_LOCAL, I_UNIT_STATE, I_DEG = range(6)
 I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS = range(6, 12)
+I_SHARE, I_PREFIX = range(12, 14)
 
 
 def pack(
@@ -619,11 +622,65 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
 
 
 @_njit
+def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
+    """Sort ``r[:n]`` ascending in place, moving ``w[:n]`` along (no allocation).
+
+    Quicksort (median of three, Hoare partition: runs of equal keys split evenly), the
+    smaller side first so that ``stack`` (int64, >= 128) holds at most log2(n) ranges,
+    and insertion sort below 16 keys. Not stable: ties may end in any order.
+    """
+    sp = 2
+    stack[0], stack[1] = 0, n
+    while sp:
+        sp -= 2
+        a, b = stack[sp], stack[sp + 1]
+        while b - a > 16:
+            x, y, z = r[a], r[(a + b - 1) >> 1], r[b - 1]
+            if x > y:
+                x, y = y, x
+            if y > z:
+                y = z
+            if x > y:
+                y = x
+            i, j = a, b - 1
+            while i <= j:
+                while r[i] < y:
+                    i += 1
+                while r[j] > y:
+                    j -= 1
+                if i <= j:
+                    r[i], r[j] = r[j], r[i]
+                    w[i], w[j] = w[j], w[i]
+                    i += 1
+                    j -= 1
+            if j + 1 - a < b - i:  # [a, j] and [i, b): the larger one waits
+                stack[sp], stack[sp + 1] = i, b
+                b = j + 1
+            else:
+                stack[sp], stack[sp + 1] = a, j + 1
+                a = i
+            sp += 2
+        for x in range(a + 1, b):
+            v, vw = r[x], w[x]
+            y = x - 1
+            while y >= a and r[y] > v:
+                r[y + 1], w[y + 1] = r[y], w[y]
+                y -= 1
+            r[y + 1], w[y + 1] = v, vw
+
+
+@_njit
 def _pair_abs_sum(
-    a: np.ndarray, b: np.ndarray, support: np.ndarray, ns: int, work: np.ndarray
+    a: np.ndarray,
+    b: np.ndarray,
+    support: np.ndarray,
+    ns: int,
+    work: np.ndarray,
+    stack: np.ndarray,
 ) -> float:
     """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
-    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1).
+    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1),
+    ``stack`` (int64, >= 128) that of `_sort_with`.
 
     Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
     ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
@@ -633,7 +690,7 @@ def _pair_abs_sum(
     ``sum |a| sum |b|``; the result adds ``4 (ns + 3)`` of them, so that it does not fall
     below the exact double sum.
     """
-    r, w, rs, ws, pw = work[0], work[1], work[2], work[3], work[4]
+    rs, ws, pwr, pw = work[0], work[1], work[2], work[4]
     zero_a = 0.0  # sum |a_t| where b_t = 0
     sa = 0.0
     sb = 0.0
@@ -644,21 +701,17 @@ def _pair_abs_sum(
         if b[t] == 0.0:
             zero_a += abs(a[t])
         else:
-            r[m] = a[t] / b[t]
-            w[m] = abs(b[t])
-            sb += w[m]
+            rs[m] = a[t] / b[t]
+            ws[m] = abs(b[t])
+            sb += ws[m]
             m += 1
     total = 2.0 * zero_a * sb
     if m:
-        order = np.argsort(r[:m])
-        pwr = r  # r is read through rs from here on
+        _sort_with(rs, ws, m, stack)  # the ratios ascending, their |b| along
         pw[0] = 0.0
-        for x in range(m):
-            rs[x] = r[order[x]]
-            ws[x] = w[order[x]]
-            pw[x + 1] = pw[x] + ws[x]
         pwr[0] = 0.0
         for x in range(m):
+            pw[x + 1] = pw[x] + ws[x]
             pwr[x + 1] = pwr[x] + ws[x] * rs[x]
         w_all, wr_all = pw[m], pwr[m]
         k = m  # rs[:k] < c = -rs[x]; c falls as x rises, so k only falls
@@ -680,53 +733,75 @@ def _enclose(
     deg: np.ndarray,
     fac: np.ndarray,
     multi: np.ndarray,
+    share: np.ndarray,
+    prefix: np.ndarray,
     phi0: np.ndarray,
     Gphi: np.ndarray,
     rem: np.ndarray,
-    A: np.ndarray,
     support: np.ndarray,
     work: np.ndarray,
     pair_rows: np.ndarray,
     pair_sums: np.ndarray,
+    s_pair: np.ndarray,
+    stack: np.ndarray,
 ) -> None:
     """`_FeaturePlan.enclose`: write the centre ``phi0`` (p,), generators ``Gphi`` (p, q)
-    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q), ``work`` (5,
-    >= q + 1), ``pair_rows`` (>= len(multi), 2) and ``pair_sums`` are work space.
+    and remainders ``rem`` of ``multi``; ``support`` (int64, >= q), ``work`` (5, >= q +
+    1), ``pair_rows`` (>= len(multi), 2), ``pair_sums`` and ``s_pair`` (>= len(multi))
+    and ``stack`` (int64, >= 128, `_sort_with`'s) are work space.
 
     The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
     `_pair_abs_sum` does it in O(q log q), a square's is ``2 (sum |a|)^2``, and the sum
     of the first two factors is computed once per pair of rows: each within rounding of
-    the reference's and not below it.
+    the reference's and not below it. The running product of a feature is built in its
+    row of ``Gphi``. ``share[mm, pos]`` (`_Kernel`) is 0 where the factors so far and
+    factor ``pos`` cannot share a symbol (the reference's ``check``: then
+    ``a_t b_t = 0`` for every t without looking); ``prefix[mm]`` is an earlier product
+    of two factors equal to the first two of ``multi[mm]`` (or -1): its row, centre,
+    remainder and ``sum |row|`` (``s_pair``) are the state after factor 1, the same
+    numbers the steps would compute.
     """
     p, q = deg.shape[0], Gz.shape[1]
     n_pairs = 0
-    for k in range(p):
-        phi0[k] = 1.0
-        for t in range(q):
-            Gphi[k, t] = 0.0
     for k in range(p):
         if deg[k] == 1:
             i = fac[k, 0]
             phi0[k] = z0[i]
             for t in range(q):
                 Gphi[k, t] = Gz[i, t]
+        elif deg[k] == 0:
+            phi0[k] = 1.0
+            for t in range(q):
+                Gphi[k, t] = 0.0
     for mm in range(multi.shape[0]):
         k = multi[mm]
-        i = fac[k, 0]
-        a0 = z0[i]
-        for t in range(q):
-            A[t] = Gz[i, t]
-        s_A = s_z[i]
-        ra = 0.0
-        for pos in range(1, deg[k]):
+        A = Gphi[k]
+        first = 1
+        pre = prefix[mm]
+        if pre >= 0:  # the state after the second factor: that of an earlier product
+            kp = multi[pre]
+            for t in range(q):
+                A[t] = Gphi[kp, t]
+            a0, ra, s_A = phi0[kp], rem[pre], s_pair[pre]
+            first = 2
+        else:
+            i = fac[k, 0]
+            a0 = z0[i]
+            for t in range(q):
+                A[t] = Gz[i, t]
+            s_A = s_z[i]
+            ra = 0.0
+        for pos in range(first, deg[k]):
             i = fac[k, pos]
+            B = Gz[i]
             b0 = z0[i]
             s_B = s_z[i]
             shared = False
-            for t in range(q):
-                if A[t] != 0.0 and Gz[i, t] != 0.0:
-                    shared = True
-                    break
+            if share[mm, pos]:
+                for t in range(q):
+                    if A[t] != 0.0 and B[t] != 0.0:
+                        shared = True
+                        break
             if not shared:  # a_t b_t = 0 for every symbol t
                 rad = s_A * s_B
                 new_a0 = a0 * b0
@@ -735,10 +810,10 @@ def _enclose(
                 sum_diag = 0.0
                 ns = 0
                 for t in range(q):
-                    dg = A[t] * Gz[i, t]
+                    dg = A[t] * B[t]
                     s_diag += abs(dg)
                     sum_diag += dg
-                    if A[t] != 0.0 or Gz[i, t] != 0.0:
+                    if A[t] != 0.0 or B[t] != 0.0:
                         support[ns] = t
                         ns += 1
                 # sum_{t, u} |a_t b_u + a_u b_t|: zero unless both t and u are in the
@@ -757,12 +832,12 @@ def _enclose(
                         if f0 == i:
                             sym = 2.0 * s_A * s_A + 4.0 * (ns + 3) * 2.3e-16 * s_A * s_A
                         else:
-                            sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                            sym = _pair_abs_sum(A, B, support, ns, work, stack)
                         pair_rows[n_pairs, 0], pair_rows[n_pairs, 1] = f0, i
                         pair_sums[n_pairs] = sym
                         n_pairs += 1
                 else:
-                    sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                    sym = _pair_abs_sum(A, B, support, ns, work, stack)
                 off = 0.5 * sym - s_diag
                 rad = 0.5 * s_diag + max(off, 0.0)
                 new_a0 = a0 * b0 + 0.5 * sum_diag
@@ -770,13 +845,13 @@ def _enclose(
                 rad = rad + ra * (abs(b0) + s_B)
             s_A = 0.0
             for t in range(q):
-                A[t] = a0 * Gz[i, t] + b0 * A[t]
+                A[t] = a0 * B[t] + b0 * A[t]
                 s_A += abs(A[t])
             a0 = new_a0
             ra = rad
+            if pos == 1:
+                s_pair[mm] = s_A
         phi0[k] = a0
-        for t in range(q):
-            Gphi[k, t] = A[t]
         rem[mm] = ra
 
 
@@ -884,6 +959,7 @@ def _finish(
 def jacobians(
     Z: np.ndarray,
     norms: np.ndarray,
+    N: int,
     ints: np.ndarray,
     unit_local: np.ndarray,
     keep: np.ndarray,
@@ -894,9 +970,9 @@ def jacobians(
     grad_others: np.ndarray,
     J: np.ndarray,
 ) -> None:
-    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach`, written into J."""
+    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach` of the first N
+    steps (``Z[:N]``, ``norms[:N]``: rows past them are not read), written into J."""
     n, nr, d, m, nu = ints[0], ints[1], ints[2], ints[3], ints[5]
-    N = Z.shape[0]
     nt, width = grad_others.shape[0], grad_others.shape[1]
     D = np.empty((n, d))
     A = np.empty((n, n))
@@ -1148,6 +1224,7 @@ def reach_steps(
     )
     deg, fac = _vec(iconst, ints, io + I_DEG), _mat(iconst, ints, io + I_FAC)
     multi, wz_count = _vec(iconst, ints, io + I_MULTI), _vec(iconst, ints, io + I_WZ_COUNT)
+    share, prefix = _mat(iconst, ints, io + I_SHARE), _vec(iconst, ints, io + I_PREFIX)
     N = P.shape[0]
     p = deg.shape[0]
     n_multi = multi.shape[0]
@@ -1211,6 +1288,8 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
+    s_pair = np.empty(n_multi)
+    sort_stack = np.empty(128, dtype=np.int64)
     f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
@@ -1322,14 +1401,17 @@ def reach_steps(
             deg,
             fac,
             multi,
+            share,
+            prefix,
             phi0,
             Gphi,
             rem,
-            f_work,
             i_work,
             pair_work,
             pair_rows,
             pair_sums,
+            s_pair,
+            sort_stack,
         )
         if gone:
             cov = _covering_upper(lo, hi, points, key)
@@ -1426,7 +1508,7 @@ def reach_steps(
             gone = True
     grad_k, grad_l = _vec(iconst, ints, io + I_GRAD_K), _vec(iconst, ints, io + I_GRAD_L)
     grad_others = _mat(iconst, ints, io + I_GRAD_OTHERS)
-    jacobians(Z, norms, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
+    jacobians(Z, norms, N, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
     if N:
         excess, inputs = cov_out[:d], cov_out[d : d + m]
         coverage(C, radii, P, rest_idx, hw, reg_lo, reg_hi, gap, excess, inputs)
@@ -1481,6 +1563,8 @@ def _warm_up() -> None:
         "grad_k": [1, 2, 3, 3],
         "grad_l": [0, 1, 0, 1],
         "grad_others": [[2], [2], [1], [0]],
+        "share": [[0, 0]],
+        "prefix": [-1],
     }
     head, fconst, iconst = pack(scalars, floats, ints)
     status = reach_steps(

@@ -1235,6 +1235,37 @@ def _contiguous(a: Any, dtype: Any = float) -> NDArray[Any]:
     return np.array(a, dtype=dtype, order="C", copy=True)
 
 
+def _share_plan(
+    features: tuple[Feature, ...], state_rows: int, inputs: FloatArray, width: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Return `_kernels._enclose`'s ``share`` (n_multi, width) and ``prefix`` (n_multi,).
+
+    ``share[j, pos]`` is 0 where the factors ``f[:pos]`` of the j-th product and
+    ``f[pos]`` have no symbol in common (`_FeaturePlan`'s rule: state regressors share
+    the state's symbols, an input only its own, none if its half-width is 0), so that
+    ``a_t b_t = 0`` for every symbol. ``prefix[j]`` is the first earlier product of
+    exactly the factors ``f[:2]`` (in that order), for a product of three or more
+    factors; else -1.
+    """
+
+    def symbols(i: int) -> set[int]:
+        if i < state_rows:
+            return {-1}
+        return {i} if inputs[i - state_rows] > 0 else set()
+
+    multi = [f for f in features if len(f) >= 2]
+    share = np.zeros((len(multi), width), dtype=np.int64)
+    prefix = np.full(len(multi), -1, dtype=np.int64)
+    for j, f in enumerate(multi):
+        running = symbols(f[0])
+        for pos in range(1, len(f)):
+            share[j, pos] = bool(running & symbols(f[pos]))
+            running |= symbols(f[pos])
+        if len(f) >= 3:
+            prefix[j] = next((x for x in range(j) if multi[x] == f[:2]), -1)
+    return share, prefix
+
+
 class _Kernel:
     """The arguments of the compiled kernels (`zonoreach.datadriven._kernels`) for a model.
 
@@ -1274,6 +1305,7 @@ class _Kernel:
         ]
         feats = model.features
         width = max(max((len(f) for f in feats), default=1), 1)
+        share, prefix = _share_plan(feats, engine.nr, engine.hw, width)
         order = np.argsort(points[key], kind="stable")
         if engine.local_residual:  # the samples' residual bounds, in the same order
             res_lo, res_hi = engine.sample_lo[:, order], engine.sample_hi[:, order]
@@ -1323,6 +1355,8 @@ class _Kernel:
             "grad_k": fp.grad_k,
             "grad_l": fp.grad_l,
             "grad_others": fp.grad_others,
+            "share": share,
+            "prefix": prefix,
         }
         self.ints, self.fconst, self.iconst = _kernels.pack(scalars, floats, ints)
         self.tolerance = engine.tolerance
