@@ -869,7 +869,9 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space. The
+    swept generators, their row sums and Girard's scores are made in one pass over the
+    columns (each sum in the reference's order).
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
@@ -896,40 +898,42 @@ def _finish(
     p = nk + nbox
     # The swept generators, straight into ``out`` when no reduction follows.
     G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
+    score = fw[2 * n + n * p : 2 * n + n * p + p]
+    radii = out[n * max_gens : n * max_gens + n]
+    for i in range(n):
+        radii[i] = 0.0
     c = 0
     for j in range(ncols):
         if keep[j]:
+            s = 0.0
+            big = 0.0
             for i in range(n):
                 v = Gn[i, j]
-                G[i, c] = v if abs(v) >= TINY else 0.0
+                a = abs(v)
+                if a < TINY:
+                    v, a = 0.0, 0.0
+                G[i, c] = v
+                radii[i] += a
+                s += a
+                if a > big:
+                    big = a
+            score[c] = s - big
             c += 1
     for i in range(n):
         if rad[i] > 0.0:
             for row in range(n):
                 G[row, c] = 0.0
-            G[i, c] = max(rad[i], TINY)
+            box = max(rad[i], TINY)
+            G[i, c] = box
+            radii[i] += box
+            score[c] = box - box
             c += 1
-    radii = out[n * max_gens : n * max_gens + n]
     for i in range(n):
-        s = 0.0
-        for j in range(p):
-            s += abs(G[i, j])
-        radii[i] = s
-        if not math.isfinite(s):
+        if not math.isfinite(radii[i]):
             return -1
     if p <= max_gens:
         return p
-    score = fw[2 * n + n * p : 2 * n + n * p + p]
-    for j in range(p):
-        s = 0.0
-        big = 0.0
-        for i in range(n):
-            a = abs(G[i, j])
-            s += a
-            if a > big:
-                big = a
-        score[j] = s - big
-    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
+    order = np.argsort(score[:p], kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
         r[i] = 0.0
@@ -1089,10 +1093,12 @@ def _residual_hull(
     found = False
     for t in range(start, stop):
         s = 0.0
-        for k in range(d):
+        for k in range(d):  # (a partial sum above the limit only grows: stop there)
             x = points[k, t]
             g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
             s += g * g
+            if s > limit:
+                break
         if s <= limit:
             found = True
             for i in range(n):
@@ -1445,6 +1451,8 @@ def reach_steps(
         for i in range(n):
             for k in range(p):  # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order
                 mik = M[i, k]
+                if deg[k] == 0:  # a constant's row is 0: terms of +-0 change no sum
+                    continue
                 for x in range(q):
                     Gn[i, x] += mik * Gphi[k, x]
             if keep[i] != 0.0:
