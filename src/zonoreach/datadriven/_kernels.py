@@ -163,29 +163,15 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
 
 
 @_njit
-def _first_cell(idx: np.ndarray, centre: np.ndarray, lo: np.ndarray, step: np.ndarray) -> None:
-    """Set the multi-index ``idx`` to the first cell and ``centre`` to its centre."""
-    for k in range(idx.shape[0]):
-        idx[k] = 0
-        centre[k] = lo[k] + step[k] * 0.5
-
-
-@_njit
-def _next_centre(
-    idx: np.ndarray, counts: np.ndarray, centre: np.ndarray, lo: np.ndarray, step: np.ndarray
-) -> None:
+def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
     """Advance the multi-index ``idx`` of a grid of ``counts`` cells per axis, in place
-    (the last axis fastest; past the last cell it wraps to all zeros), and the
-    coordinates of ``centre`` that change with it, each ``lo[k] + step[k] (idx[k] +
-    1/2)`` (the others keep that value)."""
+    (the last axis fastest; past the last cell it wraps to all zeros)."""
     k = idx.shape[0] - 1
     while k >= 0:
         idx[k] += 1
         if idx[k] < counts[k]:
-            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
             return
         idx[k] = 0
-        centre[k] = lo[k] + step[k] * 0.5
         k -= 1
 
 
@@ -341,8 +327,9 @@ def _cells_max(
         total *= counts[k]
     best = -np.inf
     hint = -1
-    _first_cell(idx, centre, lo, step)
     for _cell in range(total):
+        for k in range(d):
+            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
         if hint < 0 or not _sq_dist_below(points, hint, centre, best) <= best:
             low = np.inf
             for x in range(nc):
@@ -353,7 +340,7 @@ def _cells_max(
                         break
             if low > best:
                 best = low
-        _next_centre(idx, counts, centre, lo, step)
+        _next_cell(idx, counts)
     return best
 
 
@@ -433,9 +420,10 @@ def _covering(
     # neighbour on the grid) is tried first. The maximum is the same value.
     best = -np.inf
     prev = -1
-    _first_cell(idx, centre, lo, step)
     for _cell in range(total):
-        if prev < 0 or not _sq_dist_below(points, prev, centre, best) <= best:
+        for k in range(d):
+            centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
+        if prev < 0 or not _sq_dist(points, prev, centre) <= best:
             a = _first_at_least(points, key, centre[key])
             low, arg = _nearest_sq(points, centre, a, T, 1, np.inf, -1, best, key)  # up
             if low > best:
@@ -443,7 +431,7 @@ def _covering(
             prev = arg
             if low > best:
                 best = low
-        _next_centre(idx, counts, centre, lo, step)
+        _next_cell(idx, counts)
     return (math.sqrt(best) + half) * ROUND_UP
 
 
