@@ -1093,12 +1093,10 @@ def _residual_hull(
     found = False
     for t in range(start, stop):
         s = 0.0
-        for k in range(d):  # (a partial sum above the limit only grows: stop there)
+        for k in range(d):
             x = points[k, t]
             g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
             s += g * g
-            if s > limit:
-                break
         if s <= limit:
             found = True
             for i in range(n):
@@ -1451,8 +1449,6 @@ def reach_steps(
         for i in range(n):
             for k in range(p):  # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order
                 mik = M[i, k]
-                if deg[k] == 0:  # a constant's row is 0: terms of +-0 change no sum
-                    continue
                 for x in range(q):
                     Gn[i, x] += mik * Gphi[k, x]
             if keep[i] != 0.0:
