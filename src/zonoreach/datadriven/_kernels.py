@@ -45,8 +45,18 @@ def _njit(f: Any) -> Any:
     return f
 
 
+def _inline(f: Any) -> Any:
+    """`_njit`, for a small helper of the inner loops that numba inlines into its callers
+    (``inline="always"``: the same operations, without a call per sample or per cell;
+    measured about 5 % off a reach)."""
+    _INLINE.add(f.__name__)
+    return _njit(f)
+
+
 #: The kernels, callees first (`load` replaces each by its numba dispatcher).
 _KERNELS: list[str] = []
+#: The kernels that `load` compiles with ``inline="always"`` (`_inline`).
+_INLINE: set[str] = set()
 #: The compiled dispatchers, by name, once `load` made them.
 _JIT: dict[str, Any] = {}
 
@@ -151,7 +161,7 @@ def pack(
 
 
 # ---------------------------------------------------------------------- one step
-@_njit
+@_inline
 def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
     """Squared distance from ``centre`` to sample ``points[:, i]``, summed in order."""
     diff = points[0, i] - centre[0]
@@ -162,7 +172,7 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
     return s
 
 
-@_njit
+@_inline
 def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
     """Advance the multi-index ``idx`` of a grid of ``counts`` cells per axis, in place
     (the last axis fastest; past the last cell it wraps to all zeros)."""
@@ -175,7 +185,7 @@ def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
         k -= 1
 
 
-@_njit
+@_inline
 def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
     """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
     diff = points[0, i] - centre[0]
@@ -218,7 +228,7 @@ def _nearest_sq(
     return low, arg
 
 
-@_njit
+@_inline
 def _first_at_least(points: np.ndarray, key: int, x: float) -> int:
     """Return the first sample whose coordinate ``key`` is at least ``x`` (sorted by it)."""
     a, b = 0, points.shape[1]
@@ -435,7 +445,7 @@ def _covering(
     return (math.sqrt(best) + half) * ROUND_UP
 
 
-@_njit
+@_inline
 def _far_sq_below(
     points: np.ndarray, i: int, lo: np.ndarray, hi: np.ndarray, limit: float
 ) -> float:
@@ -1629,9 +1639,10 @@ def load() -> None:
         try:
             if not _JIT:
                 njit = numba.njit(cache=True, nogil=True)
+                inline = numba.njit(cache=True, nogil=True, inline="always")
                 g = globals()
                 for name in _KERNELS:  # callees first: their callers see dispatchers
-                    g[name] = _JIT[name] = njit(g[name])
+                    g[name] = _JIT[name] = (inline if name in _INLINE else njit)(g[name])
             _warm_up()
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba kernels failed to compile: {type(exc).__name__}: {exc}"
