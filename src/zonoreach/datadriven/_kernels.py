@@ -7,7 +7,8 @@ radius in the model's regressor metric (the step's box scaled by ``Lambda``, the
 ``scale`` array, against the scaled samples; the exact nearest-sample distances of the
 cell centres, over the samples that can be nearest to the box (within ``dist(q) + 2 h``
 of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
-when those are many, by scans of the samples sorted by one coordinate), the noise /
+when those are many, by scans of the samples sorted by one coordinate; once the tube is
+known to be uncovered, only an upper bound of it, `_covering_upper`), the noise /
 residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
 centre-only Jacobians of all steps. Every operation is the reference's, in the same
 order where a decision depends on it (thresholds, stable sorting), so that both paths
@@ -44,8 +45,18 @@ def _njit(f: Any) -> Any:
     return f
 
 
+def _inline(f: Any) -> Any:
+    """`_njit`, for a small helper of the inner loops that numba inlines into its callers
+    (``inline="always"``: the same operations, without a call per sample or per cell;
+    measured about 5 % off a reach)."""
+    _INLINE.add(f.__name__)
+    return _njit(f)
+
+
 #: The kernels, callees first (`load` replaces each by its numba dispatcher).
 _KERNELS: list[str] = []
+#: The kernels that `load` compiles with ``inline="always"`` (`_inline`).
+_INLINE: set[str] = set()
 #: The compiled dispatchers, by name, once `load` made them.
 _JIT: dict[str, Any] = {}
 
@@ -110,9 +121,12 @@ INTS = (
     "grad_k",
     "grad_l",
     "grad_others",
+    "share",
+    "prefix",
 )
 I_REST_IDX, I_PLAIN_LOCAL, I_PLAIN_STATE, I_UNIT_LOCAL, I_UNIT_STATE, I_DEG = range(6)
 I_FAC, I_MULTI, I_WZ_COUNT, I_GRAD_K, I_GRAD_L, I_GRAD_OTHERS = range(6, 12)
+I_SHARE, I_PREFIX = range(12, 14)
 
 
 def pack(
@@ -147,7 +161,7 @@ def pack(
 
 
 # ---------------------------------------------------------------------- one step
-@_njit
+@_inline
 def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
     """Squared distance from ``centre`` to sample ``points[:, i]``, summed in order."""
     diff = points[0, i] - centre[0]
@@ -158,7 +172,7 @@ def _sq_dist(points: np.ndarray, i: int, centre: np.ndarray) -> float:
     return s
 
 
-@_njit
+@_inline
 def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
     """Advance the multi-index ``idx`` of a grid of ``counts`` cells per axis, in place
     (the last axis fastest; past the last cell it wraps to all zeros)."""
@@ -171,7 +185,7 @@ def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
         k -= 1
 
 
-@_njit
+@_inline
 def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
     """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
     diff = points[0, i] - centre[0]
@@ -214,7 +228,7 @@ def _nearest_sq(
     return low, arg
 
 
-@_njit
+@_inline
 def _first_at_least(points: np.ndarray, key: int, x: float) -> int:
     """Return the first sample whose coordinate ``key`` is at least ``x`` (sorted by it)."""
     a, b = 0, points.shape[1]
@@ -431,6 +445,61 @@ def _covering(
     return (math.sqrt(best) + half) * ROUND_UP
 
 
+@_inline
+def _far_sq_below(
+    points: np.ndarray, i: int, lo: np.ndarray, hi: np.ndarray, limit: float
+) -> float:
+    """Squared distance from sample ``points[:, i]`` to the farthest corner of
+    ``[lo, hi]``, summed in coordinate order, or a partial sum above ``limit`` once one
+    is (the rest only adds)."""
+    s = 0.0
+    for k in range(lo.shape[0]):
+        if s > limit:
+            return s
+        x = points[k, i]
+        t = max(x - lo[k], hi[k] - x)
+        s += t * t
+    return s
+
+
+@_njit
+def _covering_upper(lo: np.ndarray, hi: np.ndarray, points: np.ndarray, key: int) -> float:
+    """`_Covering.upper`: ``min_i max_{z in [lo, hi]} |z - z_i|`` (the distance from the
+    best sample to its farthest corner of the box), rounded up by `ROUND_UP`; NaN if not
+    finite. An upper bound on the covering radius of the box (every ``z`` of the box is
+    within that distance of that sample), in O(T d) instead of `_covering`'s scan.
+
+    The samples (sorted by their coordinate ``key``) are scanned from the box's centre
+    outwards; a side stops once the sample's ``key`` term alone (``x - lo`` upwards,
+    ``hi - x`` downwards: monotone along the scan, and at most the corner term) reaches
+    the smallest sum found, as the rounded sum of nonnegative terms is never below one
+    of them: the minimum is that of the full scan, bit for bit.
+    """
+    T = points.shape[1]
+    size = 0.0
+    for k in range(lo.shape[0]):
+        size += abs(lo[k]) + abs(hi[k])
+    if T == 0 or not math.isfinite(size):
+        return math.nan
+    a = _first_at_least(points, key, 0.5 * (lo[key] + hi[key]))
+    best = np.inf
+    for i in range(a, T):
+        t = points[key, i] - lo[key]
+        if not t * t < best:
+            break
+        s = _far_sq_below(points, i, lo, hi, best)
+        if s < best:
+            best = s
+    for i in range(a - 1, -1, -1):
+        t = hi[key] - points[key, i]
+        if not t * t < best:
+            break
+        s = _far_sq_below(points, i, lo, hi, best)
+        if s < best:
+            best = s
+    return math.sqrt(best) * ROUND_UP
+
+
 @_njit
 def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarray:
     """`_arc_box` of `_normalize_form`: the box hull (lo0, lo1, hi0, hi1) of the
@@ -563,11 +632,65 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
 
 
 @_njit
+def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
+    """Sort ``r[:n]`` ascending in place, moving ``w[:n]`` along (no allocation).
+
+    Quicksort (median of three, Hoare partition: runs of equal keys split evenly), the
+    smaller side first so that ``stack`` (int64, >= 128) holds at most log2(n) ranges,
+    and insertion sort below 16 keys. Not stable: ties may end in any order.
+    """
+    sp = 2
+    stack[0], stack[1] = 0, n
+    while sp:
+        sp -= 2
+        a, b = stack[sp], stack[sp + 1]
+        while b - a > 16:
+            x, y, z = r[a], r[(a + b - 1) >> 1], r[b - 1]
+            if x > y:
+                x, y = y, x
+            if y > z:
+                y = z
+            if x > y:
+                y = x
+            i, j = a, b - 1
+            while i <= j:
+                while r[i] < y:
+                    i += 1
+                while r[j] > y:
+                    j -= 1
+                if i <= j:
+                    r[i], r[j] = r[j], r[i]
+                    w[i], w[j] = w[j], w[i]
+                    i += 1
+                    j -= 1
+            if j + 1 - a < b - i:  # [a, j] and [i, b): the larger one waits
+                stack[sp], stack[sp + 1] = i, b
+                b = j + 1
+            else:
+                stack[sp], stack[sp + 1] = a, j + 1
+                a = i
+            sp += 2
+        for x in range(a + 1, b):
+            v, vw = r[x], w[x]
+            y = x - 1
+            while y >= a and r[y] > v:
+                r[y + 1], w[y + 1] = r[y], w[y]
+                y -= 1
+            r[y + 1], w[y + 1] = v, vw
+
+
+@_njit
 def _pair_abs_sum(
-    a: np.ndarray, b: np.ndarray, support: np.ndarray, ns: int, work: np.ndarray
+    a: np.ndarray,
+    b: np.ndarray,
+    support: np.ndarray,
+    ns: int,
+    work: np.ndarray,
+    stack: np.ndarray,
 ) -> float:
     """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
-    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1).
+    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1),
+    ``stack`` (int64, >= 128) that of `_sort_with`.
 
     Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
     ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
@@ -577,7 +700,7 @@ def _pair_abs_sum(
     ``sum |a| sum |b|``; the result adds ``4 (ns + 3)`` of them, so that it does not fall
     below the exact double sum.
     """
-    r, w, rs, ws, pw = work[0], work[1], work[2], work[3], work[4]
+    rs, ws, pwr, pw = work[0], work[1], work[2], work[4]
     zero_a = 0.0  # sum |a_t| where b_t = 0
     sa = 0.0
     sb = 0.0
@@ -588,21 +711,17 @@ def _pair_abs_sum(
         if b[t] == 0.0:
             zero_a += abs(a[t])
         else:
-            r[m] = a[t] / b[t]
-            w[m] = abs(b[t])
-            sb += w[m]
+            rs[m] = a[t] / b[t]
+            ws[m] = abs(b[t])
+            sb += ws[m]
             m += 1
     total = 2.0 * zero_a * sb
     if m:
-        order = np.argsort(r[:m])
-        pwr = r  # r is read through rs from here on
+        _sort_with(rs, ws, m, stack)  # the ratios ascending, their |b| along
         pw[0] = 0.0
-        for x in range(m):
-            rs[x] = r[order[x]]
-            ws[x] = w[order[x]]
-            pw[x + 1] = pw[x] + ws[x]
         pwr[0] = 0.0
         for x in range(m):
+            pw[x + 1] = pw[x] + ws[x]
             pwr[x + 1] = pwr[x] + ws[x] * rs[x]
         w_all, wr_all = pw[m], pwr[m]
         k = m  # rs[:k] < c = -rs[x]; c falls as x rises, so k only falls
@@ -624,53 +743,75 @@ def _enclose(
     deg: np.ndarray,
     fac: np.ndarray,
     multi: np.ndarray,
+    share: np.ndarray,
+    prefix: np.ndarray,
     phi0: np.ndarray,
     Gphi: np.ndarray,
     rem: np.ndarray,
-    A: np.ndarray,
     support: np.ndarray,
     work: np.ndarray,
     pair_rows: np.ndarray,
     pair_sums: np.ndarray,
+    s_pair: np.ndarray,
+    stack: np.ndarray,
 ) -> None:
     """`_FeaturePlan.enclose`: write the centre ``phi0`` (p,), generators ``Gphi`` (p, q)
-    and remainders ``rem`` of ``multi``; ``A`` and ``support`` (>= q), ``work`` (5,
-    >= q + 1), ``pair_rows`` (>= len(multi), 2) and ``pair_sums`` are work space.
+    and remainders ``rem`` of ``multi``; ``support`` (int64, >= q), ``work`` (5, >= q +
+    1), ``pair_rows`` (>= len(multi), 2), ``pair_sums`` and ``s_pair`` (>= len(multi))
+    and ``stack`` (int64, >= 128, `_sort_with`'s) are work space.
 
     The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
     `_pair_abs_sum` does it in O(q log q), a square's is ``2 (sum |a|)^2``, and the sum
     of the first two factors is computed once per pair of rows: each within rounding of
-    the reference's and not below it.
+    the reference's and not below it. The running product of a feature is built in its
+    row of ``Gphi``. ``share[mm, pos]`` (`_Kernel`) is 0 where the factors so far and
+    factor ``pos`` cannot share a symbol (the reference's ``check``: then
+    ``a_t b_t = 0`` for every t without looking); ``prefix[mm]`` is an earlier product
+    of two factors equal to the first two of ``multi[mm]`` (or -1): its row, centre,
+    remainder and ``sum |row|`` (``s_pair``) are the state after factor 1, the same
+    numbers the steps would compute.
     """
     p, q = deg.shape[0], Gz.shape[1]
     n_pairs = 0
-    for k in range(p):
-        phi0[k] = 1.0
-        for t in range(q):
-            Gphi[k, t] = 0.0
     for k in range(p):
         if deg[k] == 1:
             i = fac[k, 0]
             phi0[k] = z0[i]
             for t in range(q):
                 Gphi[k, t] = Gz[i, t]
+        elif deg[k] == 0:
+            phi0[k] = 1.0
+            for t in range(q):
+                Gphi[k, t] = 0.0
     for mm in range(multi.shape[0]):
         k = multi[mm]
-        i = fac[k, 0]
-        a0 = z0[i]
-        for t in range(q):
-            A[t] = Gz[i, t]
-        s_A = s_z[i]
-        ra = 0.0
-        for pos in range(1, deg[k]):
+        A = Gphi[k]
+        first = 1
+        pre = prefix[mm]
+        if pre >= 0:  # the state after the second factor: that of an earlier product
+            kp = multi[pre]
+            for t in range(q):
+                A[t] = Gphi[kp, t]
+            a0, ra, s_A = phi0[kp], rem[pre], s_pair[pre]
+            first = 2
+        else:
+            i = fac[k, 0]
+            a0 = z0[i]
+            for t in range(q):
+                A[t] = Gz[i, t]
+            s_A = s_z[i]
+            ra = 0.0
+        for pos in range(first, deg[k]):
             i = fac[k, pos]
+            B = Gz[i]
             b0 = z0[i]
             s_B = s_z[i]
             shared = False
-            for t in range(q):
-                if A[t] != 0.0 and Gz[i, t] != 0.0:
-                    shared = True
-                    break
+            if share[mm, pos]:
+                for t in range(q):
+                    if A[t] != 0.0 and B[t] != 0.0:
+                        shared = True
+                        break
             if not shared:  # a_t b_t = 0 for every symbol t
                 rad = s_A * s_B
                 new_a0 = a0 * b0
@@ -679,10 +820,10 @@ def _enclose(
                 sum_diag = 0.0
                 ns = 0
                 for t in range(q):
-                    dg = A[t] * Gz[i, t]
+                    dg = A[t] * B[t]
                     s_diag += abs(dg)
                     sum_diag += dg
-                    if A[t] != 0.0 or Gz[i, t] != 0.0:
+                    if A[t] != 0.0 or B[t] != 0.0:
                         support[ns] = t
                         ns += 1
                 # sum_{t, u} |a_t b_u + a_u b_t|: zero unless both t and u are in the
@@ -701,12 +842,12 @@ def _enclose(
                         if f0 == i:
                             sym = 2.0 * s_A * s_A + 4.0 * (ns + 3) * 2.3e-16 * s_A * s_A
                         else:
-                            sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                            sym = _pair_abs_sum(A, B, support, ns, work, stack)
                         pair_rows[n_pairs, 0], pair_rows[n_pairs, 1] = f0, i
                         pair_sums[n_pairs] = sym
                         n_pairs += 1
                 else:
-                    sym = _pair_abs_sum(A, Gz[i], support, ns, work)
+                    sym = _pair_abs_sum(A, B, support, ns, work, stack)
                 off = 0.5 * sym - s_diag
                 rad = 0.5 * s_diag + max(off, 0.0)
                 new_a0 = a0 * b0 + 0.5 * sum_diag
@@ -714,13 +855,13 @@ def _enclose(
                 rad = rad + ra * (abs(b0) + s_B)
             s_A = 0.0
             for t in range(q):
-                A[t] = a0 * Gz[i, t] + b0 * A[t]
+                A[t] = a0 * B[t] + b0 * A[t]
                 s_A += abs(A[t])
             a0 = new_a0
             ra = rad
+            if pos == 1:
+                s_pair[mm] = s_A
         phi0[k] = a0
-        for t in range(q):
-            Gphi[k, t] = A[t]
         rem[mm] = ra
 
 
@@ -738,7 +879,9 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space.
+    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space. The
+    swept generators, their row sums and Girard's scores are made in one pass over the
+    columns (each sum in the reference's order).
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
@@ -765,40 +908,42 @@ def _finish(
     p = nk + nbox
     # The swept generators, straight into ``out`` when no reduction follows.
     G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
+    score = fw[2 * n + n * p : 2 * n + n * p + p]
+    radii = out[n * max_gens : n * max_gens + n]
+    for i in range(n):
+        radii[i] = 0.0
     c = 0
     for j in range(ncols):
         if keep[j]:
+            s = 0.0
+            big = 0.0
             for i in range(n):
                 v = Gn[i, j]
-                G[i, c] = v if abs(v) >= TINY else 0.0
+                a = abs(v)
+                if a < TINY:
+                    v, a = 0.0, 0.0
+                G[i, c] = v
+                radii[i] += a
+                s += a
+                if a > big:
+                    big = a
+            score[c] = s - big
             c += 1
     for i in range(n):
         if rad[i] > 0.0:
             for row in range(n):
                 G[row, c] = 0.0
-            G[i, c] = max(rad[i], TINY)
+            box = max(rad[i], TINY)
+            G[i, c] = box
+            radii[i] += box
+            score[c] = box - box
             c += 1
-    radii = out[n * max_gens : n * max_gens + n]
     for i in range(n):
-        s = 0.0
-        for j in range(p):
-            s += abs(G[i, j])
-        radii[i] = s
-        if not math.isfinite(s):
+        if not math.isfinite(radii[i]):
             return -1
     if p <= max_gens:
         return p
-    score = fw[2 * n + n * p : 2 * n + n * p + p]
-    for j in range(p):
-        s = 0.0
-        big = 0.0
-        for i in range(n):
-            a = abs(G[i, j])
-            s += a
-            if a > big:
-                big = a
-        score[j] = s - big
-    order = np.argsort(score, kind="mergesort")  # stable, as the reference's
+    order = np.argsort(score[:p], kind="mergesort")  # stable, as the reference's
     cut = p - n_keep
     for i in range(n):
         r[i] = 0.0
@@ -828,6 +973,7 @@ def _finish(
 def jacobians(
     Z: np.ndarray,
     norms: np.ndarray,
+    N: int,
     ints: np.ndarray,
     unit_local: np.ndarray,
     keep: np.ndarray,
@@ -838,9 +984,9 @@ def jacobians(
     grad_others: np.ndarray,
     J: np.ndarray,
 ) -> None:
-    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach`, written into J."""
+    """`_Engine.jacobians` and the chain rule of `LiftedReach.reach` of the first N
+    steps (``Z[:N]``, ``norms[:N]``: rows past them are not read), written into J."""
     n, nr, d, m, nu = ints[0], ints[1], ints[2], ints[3], ints[5]
-    N = Z.shape[0]
     nt, width = grad_others.shape[0], grad_others.shape[1]
     D = np.empty((n, d))
     A = np.empty((n, n))
@@ -1039,10 +1185,16 @@ def reach_steps(
     The model's step-independent data are packed by `pack`: ``ints`` = (n, nr, d, m, mu,
     nu, max_gens, n_keep, local_delta, max_cells, has_hedge, local_residual, key) then the
     layout of the arrays `FLOATS` in ``fconst`` and `INTS` in ``iconst``; ``floats`` =
-    (delta, hedge_unit). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
+    (delta, hedge_unit, tolerance). With ``local_residual``, ``res_lo``, ``res_hi`` (n, T)
     are the samples' residual bounds (in the order of ``points``) and ``res_margin`` (3,
     n) the local held-out margin and the global bound (lo, hi): each step adds the
     midpoint and the half-widths of `_residual_hull`.
+
+    Once the tube is known to be uncovered (a nominal input outside the data's range, or
+    an earlier step, ``cover[:j]`` included, whose covering radius exceeds
+    ``tolerance``: `zonoreach.datadriven.lifted._Engine.uncovered_before`), a step takes the
+    upper bound `_covering_upper` instead of `_covering`'s scan, for its Lipschitz term
+    and its ``cover[j]``: a covered tube is computed exactly as before.
 
     From ``j0 = 0`` the plan P (N, m) is first checked to be finite (else `BAD_PLAN`,
     nothing written), then ``C[0]``, ``radii[0]`` and ``gcount[0] = 0`` are written;
@@ -1065,7 +1217,7 @@ def reach_steps(
     local_res = ints[11]
     key = ints[12]  # the samples are sorted by this coordinate
     floats = _vec(fconst, ints, F_FLOATS)
-    delta, hedge_unit = floats[0], floats[1]
+    delta, hedge_unit, tolerance = floats[0], floats[1], floats[2]
     Gu, keep, M = _mat(fconst, ints, F_GU), _vec(fconst, ints, F_KEEP), _mat(fconst, ints, F_M)
     offset, WZ = _vec(fconst, ints, F_OFFSET), _mat(fconst, ints, F_WZ)
     box_base, eps_factor = _vec(fconst, ints, F_BOX_BASE), _vec(fconst, ints, F_EPS_FACTOR)
@@ -1086,6 +1238,7 @@ def reach_steps(
     )
     deg, fac = _vec(iconst, ints, io + I_DEG), _mat(iconst, ints, io + I_FAC)
     multi, wz_count = _vec(iconst, ints, io + I_MULTI), _vec(iconst, ints, io + I_WZ_COUNT)
+    share, prefix = _mat(iconst, ints, io + I_SHARE), _vec(iconst, ints, io + I_PREFIX)
     N = P.shape[0]
     p = deg.shape[0]
     n_multi = multi.shape[0]
@@ -1096,6 +1249,24 @@ def reach_steps(
             for i in range(m):
                 if not math.isfinite(P[j, i]):
                     return BAD_PLAN
+    hw, gap = _vec(fconst, ints, F_HW), _vec(fconst, ints, F_GAP)
+    reg_lo, reg_hi = _vec(fconst, ints, F_REG_LO), _vec(fconst, ints, F_REG_HI)
+    # Whether the tube is known to be uncovered (`uncovered_before`): then the steps take
+    # the cheap upper bound of the covering radius (`_covering_upper`).
+    gone = False
+    if N:
+        for b in range(m):  # a nominal input outside the data's range (`coverage`)
+            pmin = P[0, b]
+            pmax = P[0, b]
+            for j in range(1, N):
+                pmin = min(pmin, P[j, b])
+                pmax = max(pmax, P[j, b])
+            u_lo, u_hi = reg_lo[nr + b] - gap[b], reg_hi[nr + b] + gap[b]
+            if max(max(u_lo - pmin, pmax - u_hi), 0.0) > 0.0:
+                gone = True
+    for j in range(j0):  # a step before j0 beyond the tolerance
+        if not cover[j] <= tolerance:
+            gone = True
     n_single = 0
     for t in range(w):
         if wz_count[t] == 1:
@@ -1131,6 +1302,8 @@ def reach_steps(
     pair_work = np.empty((5, q_max + 1))
     pair_rows = np.empty((n_multi, 2), dtype=np.int64)
     pair_sums = np.empty(n_multi)
+    s_pair = np.empty(n_multi)
+    sort_stack = np.empty(128, dtype=np.int64)
     f_work = np.empty(max(q_max, 5 * d, 2 * n + (n + 1) * (cols_max + n)))
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
@@ -1242,16 +1415,22 @@ def reach_steps(
             deg,
             fac,
             multi,
+            share,
+            prefix,
             phi0,
             Gphi,
             rem,
-            f_work,
             i_work,
             pair_work,
             pair_rows,
             pair_sums,
+            s_pair,
+            sort_stack,
         )
-        cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
+        if gone:
+            cov = _covering_upper(lo, hi, points, key)
+        else:
+            cov = _covering(lo, hi, max_cells, points, f_work, i_work, key, cand, cand_sq, hint)
         if not math.isfinite(cov):
             return j
         rho_l = cov if local_delta else delta
@@ -1339,12 +1518,12 @@ def reach_steps(
             Z[j, unit_local[1]] = hn1
         norms[j] = rho_c
         cover[j] = cov
+        if not cov <= tolerance:  # coverage says not covered, whatever follows
+            gone = True
     grad_k, grad_l = _vec(iconst, ints, io + I_GRAD_K), _vec(iconst, ints, io + I_GRAD_L)
     grad_others = _mat(iconst, ints, io + I_GRAD_OTHERS)
-    jacobians(Z, norms, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
+    jacobians(Z, norms, N, ints, unit_local, keep, rest_idx, M, grad_k, grad_l, grad_others, J)
     if N:
-        hw, gap = _vec(fconst, ints, F_HW), _vec(fconst, ints, F_GAP)
-        reg_lo, reg_hi = _vec(fconst, ints, F_REG_LO), _vec(fconst, ints, F_REG_HI)
         excess, inputs = cov_out[:d], cov_out[d : d + m]
         coverage(C, radii, P, rest_idx, hw, reg_lo, reg_hi, gap, excess, inputs)
     return DONE
@@ -1365,7 +1544,7 @@ def _warm_up() -> None:
     scalars = [1, 1, 2, 1, 1, 0, 20, 19, 1, 8, 0, 1, 1]
     points = np.linspace(-1.0, 1.0, 10).reshape(2, 5).copy()
     floats = {
-        "floats": [0.1, 0.0],
+        "floats": [0.1, 0.0, 0.5],
         "Gu": [[0.01]],
         "keep": np.zeros(1),
         "M": [[0.0, 1.0, 0.0, 0.1]],
@@ -1398,6 +1577,8 @@ def _warm_up() -> None:
         "grad_k": [1, 2, 3, 3],
         "grad_l": [0, 1, 0, 1],
         "grad_others": [[2], [2], [1], [0]],
+        "share": [[0, 0]],
+        "prefix": [-1],
     }
     head, fconst, iconst = pack(scalars, floats, ints)
     status = reach_steps(
@@ -1458,9 +1639,10 @@ def load() -> None:
         try:
             if not _JIT:
                 njit = numba.njit(cache=True, nogil=True)
+                inline = numba.njit(cache=True, nogil=True, inline="always")
                 g = globals()
                 for name in _KERNELS:  # callees first: their callers see dispatchers
-                    g[name] = _JIT[name] = njit(g[name])
+                    g[name] = _JIT[name] = (inline if name in _INLINE else njit)(g[name])
             _warm_up()
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba kernels failed to compile: {type(exc).__name__}: {exc}"
