@@ -56,32 +56,91 @@ def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, headi
         assert not np.any(box.contains(X[:, :2], tol=0.0))
 
 
-def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, monkeypatch):
-    """A plan-dependent tube: the QP's plan, judged by its own tube, falls just short; the
-    projected gradient then starts from that plan and its tube (not again from the
-    planner's), and what it returns is verified independently (Table I's 5 x 50 case)."""
+def _spy_adjust(monkeypatch):
+    """Record ``(start, p0, near)`` of every `Search.adjust` call."""
     from zonoreach.adjust import _search
 
-    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
-    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.1], [0.1, 0.15])
-    judged, _ = _spy_judges(monkeypatch)
     starts = []
     adjust = _search.Search.adjust
 
-    def spy_adjust(self, ctx, start, p0, iterations, cap, target):
-        starts.append((start, p0))
-        return adjust(self, ctx, start, p0, iterations, cap, target)
+    def spy_adjust(self, ctx, start, p0, iterations, cap, target, **kw):
+        starts.append((start, p0, kw.get("near", False)))
+        return adjust(self, ctx, start, p0, iterations, cap, target, **kw)
 
     monkeypatch.setattr(_search.Search, "adjust", spy_adjust)
+    return starts
+
+
+def _verified(model, f, x0, result, boxes):
+    """Assert that an independent tube of ``result.plan`` is covered and LP-verified."""
+    tube = model.reach(f.initial_set(x0), result.plan)
+    assert tube.coverage.covered
+    report = check_tube(tube, boxes, method="lp")
+    assert report.safe and report.verify()
+
+
+def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, monkeypatch):
+    """A plan-dependent tube: the QP's plan, judged by its own (covered) tube, falls just
+    short; the projected gradient then starts from that plan and its tube (not again from
+    the planner's), and what it returns is verified independently (30 steps)."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 30, 0.6, 0.1, 4)
+    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.1], [0.1, 0.1])
+    judged, _ = _spy_judges(monkeypatch)
+    starts = _spy_adjust(monkeypatch)
     result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
     qp = judged[0]
     assert not qp.safe and qp.iterations == 1  # the QP's plan, rejected by its own tube
-    start, p0 = starts[0]
-    assert start is qp and np.array_equal(p0, qp.plan)
-    tube = sim_model.reach(f.initial_set(x0), result.plan)
-    report = check_tube(tube, boxes, method="lp")
-    assert report.safe and report.verify()
+    assert qp.tube.coverage.covered
+    start, p0, near = starts[0]
+    assert start is qp and np.array_equal(p0, qp.plan) and near
+    _verified(sim_model, f, x0, result, boxes)
+
+
+def test_a_qp_plan_whose_tube_leaves_the_data_starts_no_gradient(sim_model, monkeypatch):
+    """Table I's 5 x 50 layout: the QP's plan, judged by its own tube, leaves the data
+    (strict coverage: not safe whatever its ``v*``). The planner's neighbourhood is not
+    explored further: the first gradient attempt is the first restart, blended towards
+    braking, which finds the plan that verifies (3 tubes after the planner's)."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
+    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.05], [0.1, 0.1])
+    judged, _ = _spy_judges(monkeypatch)
+    starts = _spy_adjust(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    qp = judged[0]
+    assert not qp.safe and qp.iterations == 1 and not qp.tube.coverage.covered
+    a = f.config.adjust.restarts[0]
+    full = f._prepare(x0, plan).full
+    start, p0, near = starts[0]
+    assert start is not qp and not near
+    np.testing.assert_allclose(p0, np.clip((1 - a) * full, *f.config.inputs.bounds(50)))
+    assert all(s is not qp for s, _, _ in starts)
+    assert len(judged) == 3
+    _verified(sim_model, f, x0, result, boxes)
+    # Without strict coverage the QP's plan is the gradient's start, as any near-safe one.
+    loose = _filter(sim_model, strict_coverage=False)
+    judged.clear()
+    starts.clear()
+    loose.step(x0, plan, boxes)
+    assert starts[0][0] is judged[0] and judged[0].iterations == 1
+
+
+def test_the_first_attempt_ends_at_its_first_plan_outside_the_data(sim_model, monkeypatch):
+    """The first gradient attempt (from the planner's plan: ``near``) ends at its first
+    judged plan whose tube leaves the data, and the restart towards braking comes next;
+    a restart goes on past such plans. The result verifies independently."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.15, 4)
+    judged, _ = _spy_judges(monkeypatch)
+    starts = _spy_adjust(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    assert judged[0].iterations > 1  # no QP's plan judged: the attempt's pull-back
+    assert starts[0][2] and not starts[1][2]  # the first attempt, then a restart
+    assert not judged[0].tube.coverage.covered and not judged[0].safe
+    np.testing.assert_array_equal(judged[1].plan, starts[1][1])  # the restart's start
+    assert sum(not a.tube.coverage.covered for a in judged[2:]) >= 2
+    _verified(sim_model, f, x0, result, boxes)
 
 
 def test_the_first_step_loads_no_kernel(model):
@@ -180,9 +239,9 @@ def test_an_attempt_stops_when_a_round_does_not_raise_the_exact_value(monkeypatc
             rounds[-1].append(res.min_v)
         return dataclasses.replace(res, safe=False, min_v=0.1)  # never better
 
-    def spy_adjust(self, ctx, start, p0, iterations, cap, target):
+    def spy_adjust(self, ctx, start, p0, iterations, cap, target, **kw):
         rounds.append([])
-        return adjust(self, ctx, start, p0, iterations, cap, target)
+        return adjust(self, ctx, start, p0, iterations, cap, target, **kw)
 
     monkeypatch.setattr(_search.Search, "judge", low_judge)
     monkeypatch.setattr(_search.Search, "adjust", spy_adjust)
@@ -237,27 +296,89 @@ def _spy_judges(monkeypatch):
     return judged, pulls
 
 
+def _spy_events(monkeypatch):
+    """Record the search's events in order: ``("start", p0)`` of every attempt,
+    ``("judge", attempt)`` and ``("pull", gradient's attempt, pulled-back attempt)``."""
+    from zonoreach.adjust import _search
+
+    events = []
+    S = _search.Search
+    judge, pull, adjust = S.judge, S._pull_gradient, S.adjust
+
+    def spy_judge(self, ctx, att, plan, iterations):
+        res = judge(self, ctx, att, plan, iterations)
+        events.append(("judge", res))
+        return res
+
+    def spy_pull(self, ctx, att, target, iterations):
+        res, its = pull(self, ctx, att, target, iterations)
+        events.append(("pull", att, res))
+        return res, its
+
+    def spy_adjust(self, ctx, start, p0, iterations, cap, target, **kw):
+        events.append(("start", p0))
+        return adjust(self, ctx, start, p0, iterations, cap, target, **kw)
+
+    monkeypatch.setattr(S, "judge", spy_judge)
+    monkeypatch.setattr(S, "_pull_gradient", spy_pull)
+    monkeypatch.setattr(S, "adjust", spy_adjust)
+    return events
+
+
 def test_a_round_whose_pull_back_falls_below_the_best_judges_no_second_tube(sim_model, monkeypatch):
-    """Table I's 5 x 50 case: the gradient from the QP's plan (rejected by its own tube)
-    is pulled back to a plan its own tube rates below the QP's plan. That ends the
-    attempt with one tube (the gradient's plan, next to it, is not judged as well), and
-    the restart finds the plan that verifies; the result is re-checked independently."""
-    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
-    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.05], [0.1, 0.15])
-    judged, pulls = _spy_judges(monkeypatch)
+    """A restart's round whose pulled-back plan its own tube rates no higher than the
+    attempt's best plan ends the attempt with that one tube: the gradient's plan, next to
+    it, is not judged as well, and the next restart (braking) comes next; the result is
+    re-checked independently."""
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.15, 4)
+    events = _spy_events(monkeypatch)
     result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
-    qp = judged[0]
-    assert not qp.safe and qp.iterations == 1
-    gradient, pulled = pulls[0]
-    assert not pulled.safe and pulled.min_v <= qp.min_v  # below the attempt's best
-    # The next plan judged is the restart's start, not the gradient's plan.
-    after = judged[next(i for i, a in enumerate(judged) if a is pulled) + 1]
-    assert not np.array_equal(after.plan, gradient.plan)
+    found = []
+    best = -np.inf
+    for i, e in enumerate(events):
+        if e[0] == "start":
+            best = -np.inf
+        elif e[0] == "judge" and (i + 1 == len(events) or events[i + 1][0] != "pull"):
+            best = max(best, e[1].min_v)  # an attempt's start or a round's plan
+        elif e[0] == "pull" and e[2] is not None and not e[2].safe and e[2].min_v <= best:
+            found.append((i, e[1], e[2]))
+    assert found
+    i, gradient, pulled = found[0]
+    assert events[i + 1][0] == "start"  # the attempt ended there: the next restart
+    judged = [e[1] for e in events if e[0] == "judge"]
     assert all(not np.array_equal(a.plan, gradient.plan) for a in judged)
-    tube = sim_model.reach(f.initial_set(x0), result.plan)
-    report = check_tube(tube, boxes, method="lp")
-    assert report.safe and report.verify()
+    _verified(sim_model, f, x0, result, boxes)
+
+
+def test_a_pulled_back_plan_above_the_best_starts_the_next_round(sim_model, monkeypatch):
+    """A round's pulled-back plan that fails but rates above the attempt's best, with a
+    covered tube, is where the next round starts (re-linearised at its own tube, already
+    known): the round's gradient plan is not judged, and the next pull-back verifies
+    (two tubes after the planner's)."""
+    from zonoreach.adjust import _search
+
+    f, x0, plan, boxes = _corridor_case(sim_model, 30, 0.6, 0.15, 4)
+    events = _spy_events(monkeypatch)
+    rounds = []
+    polyak = _search.Search.polyak
+
+    def spy_polyak(self, ctx, att, p0, iterations, cap):
+        rounds.append((att, p0))
+        return polyak(self, ctx, att, p0, iterations, cap)
+
+    monkeypatch.setattr(_search.Search, "polyak", spy_polyak)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    pulls = [e for e in events if e[0] == "pull"]
+    judged = [e[1] for e in events if e[0] == "judge"]
+    (_, gradient, pulled), (_, _, second) = pulls[:2]
+    assert not pulled.safe and pulled.tube.coverage.covered
+    assert rounds[1][0] is pulled and np.array_equal(rounds[1][1], pulled.plan)
+    assert all(not np.array_equal(a.plan, gradient.plan) for a in judged)
+    assert second.safe and judged == [pulled, second]
+    assert np.array_equal(result.plan, second.plan)
+    _verified(sim_model, f, x0, result, boxes)
 
 
 def test_no_plan_is_judged_twice_in_a_step(sim_model, monkeypatch):
@@ -275,6 +396,38 @@ def test_no_plan_is_judged_twice_in_a_step(sim_model, monkeypatch):
     tube = sim_model.reach(f.initial_set(x0), result.plan)
     report = check_tube(tube, boxes, method="lp")
     assert report.safe and report.verify()
+
+
+def test_a_plan_met_again_is_not_reached_again(sim_model, monkeypatch):
+    """A turning 50-step plan whose search meets a plan again (here: the braking plan's
+    pull-back, which no obstacle near its small tube holds back, is the planner's own
+    plan): its judgement is the first one, with no second tube. Every tube of the step
+    (the filter's included) is of a different plan; the result verifies independently."""
+    from zonoreach.adjust import _search
+
+    f = _filter(sim_model)
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.3], (50, 1))
+    plan[0, 0] = 0.1
+    c = sim_model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))])).centers[:, :2]
+    k = 1 + round(0.7 * 49)
+    ahead = (c[k + 1] - c[k - 1]) / np.linalg.norm(c[k + 1] - c[k - 1])
+    boxes = [Zonotope.box(c[k] + 0.1 * ahead, [0.15, 0.15])]
+    judged, _ = _spy_judges(monkeypatch)
+    reached = []
+    reach = _search.Search.reach
+
+    def spy_reach(self, R0, p):
+        reached.append(p.tobytes())
+        return reach(self, R0, p)
+
+    monkeypatch.setattr(_search.Search, "reach", spy_reach)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    plans = [a.plan.tobytes() for a in judged]
+    assert len(set(plans + reached[:1])) < len(plans) + 1  # a plan met again
+    assert len(set(reached)) == len(reached) == len(set(plans) | set(reached[:1]))
+    _verified(sim_model, f, x0, result, boxes)
 
 
 def test_a_kernel_tube_makes_its_sets_when_first_read(model):
@@ -337,7 +490,7 @@ def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data(sim_model
     either: on a 50-step plan into a box, the first plan the search finds safe has a tube
     beyond the data (the filter used to reject it and brake); the search goes on to a
     plan whose tube stays covered, which an independent check verifies."""
-    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.7, 0.15, 0)
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.1, 0)
     assert not check_tube(sim_model.reach(f.initial_set(x0), f._prepare(x0, plan).full), boxes).safe
     blind = _filter(sim_model, prefixes=False)
     blind._search.strict = False  # a search that stops at the first safe plan

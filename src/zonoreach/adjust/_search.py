@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -48,7 +48,12 @@ def clear(v: FloatArray) -> bool:
 
 @dataclass(frozen=True)
 class Step:
-    """What every adjustment attempt of one filter step shares."""
+    """What every adjustment attempt of one filter step shares.
+
+    ``judged`` holds the plans whose own tubes the step has judged (keyed by the plan's
+    bytes): a plan met again (e.g. a pull-back that the refinement repeats) is not
+    reached and checked a second time.
+    """
 
     R0: Zonotope
     lo: FloatArray  # input boxes of the whole plan (N + n_brake, m)
@@ -56,6 +61,7 @@ class Step:
     sel: NDArray[np.intp]  # the checked tube sets
     table: ObstacleTable
     t0: float  # start of the adjustment (its time budget), on `_kernels.budget_clock`
+    judged: dict[bytes, Attempt] = field(default_factory=dict, compare=False, repr=False)
 
 
 @dataclass
@@ -149,12 +155,19 @@ class Search:
         tube, checked = att.tube, att.checked
         own = not tube.plan_invariant_generators
         if own:
+            key = plan.tobytes()
+            seen = ctx.judged.get(key)
+            if seen is not None:
+                return replace(seen, iterations=iterations, pulled=False)
             tube = self.reach(ctx.R0, plan)
             checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
         v, _ = checked.problem.evaluate(plan)
         min_v = _lowest(v)
         safe = _clears(min_v) and (not own or self.usable(tube))
-        return Attempt(plan, tube, checked, safe, min_v, iterations)
+        res = Attempt(plan, tube, checked, safe, min_v, iterations)
+        if own:
+            ctx.judged[key] = res
+        return res
 
     def usable(self, tube: ReachTube) -> bool:
         """Return whether the filter may apply a plan of ``tube`` (covered, or coverage not
@@ -185,7 +198,9 @@ class Search:
         """
         safe: list[Attempt] = []
         iterations = 0
-        first = start
+        first, leaves = start, False
+        if not start.tube.plan_invariant_generators:
+            ctx.judged.setdefault(start.plan.tobytes(), start)  # judged by the filter
         if not self.boxes(start.tube) and self.cfg.max_iter > 0:
             problem = start.checked.problem
             q = linearized_plan(problem, target, level=1.0 + self.cfg.margin, scale=self.scale)
@@ -195,12 +210,15 @@ class Search:
                 if att.safe:
                     safe.append(att)
                 elif not start.tube.plan_invariant_generators:
-                    first = att  # near-safe: the gradient starts there, with its own tube
+                    # Near-safe: the gradient starts there, with its own tube; unless that
+                    # tube leaves the data (strict coverage), which ends the planner's
+                    # neighbourhood as in `adjust` (``near``): the restarts come first.
+                    first, leaves = att, not self.usable(att.tube)
         qp_step = bool(safe)
         if safe:
             chosen = safe[0]
         else:
-            chosen, iterations = self._gradient(ctx, start, target, iterations, first)
+            chosen, iterations = self._gradient(ctx, start, target, iterations, first, leaves)
             if chosen.safe:
                 safe.append(chosen)
         if not safe:
@@ -216,23 +234,28 @@ class Search:
         target: FloatArray,
         iterations: int,
         first: Attempt,
+        leaves: bool = False,
     ) -> tuple[Attempt, int]:
         """Return the first safe gradient attempt (else the first) over the restarts.
 
-        The first attempt starts at ``target`` with ``start``'s tube, or, when ``first``
-        is not ``start``, at ``first``: the QP's plan judged by its own tube, which did not
-        verify it.
+        The first attempt (``near``, see `adjust`) starts at ``target`` with ``start``'s
+        tube, or, when ``first`` is not ``start``, at ``first``: the QP's plan judged by
+        its own tube, which did not verify it. ``leaves``: that tube leaves the data, and
+        the first attempt is skipped (its iterations go to the restarts, if any).
         """
         blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
         for i, a in enumerate(blends):
+            if i == 0 and leaves and len(blends) > 1:
+                chosen = first
+                continue
             # Every start gets a share of the iterations; unused ones carry over.
             cap = iterations + (self.cfg.max_iter - iterations) // (len(blends) - i)
             if i == 0 and first is not start:
-                att = self.adjust(ctx, first, first.plan, iterations, cap, target)
+                att = self.adjust(ctx, first, first.plan, iterations, cap, target, near=True)
             else:
                 p0 = target if i == 0 else self._blend(ctx, target, a)
-                att = self.adjust(ctx, start, p0, iterations, cap, target)
+                att = self.adjust(ctx, start, p0, iterations, cap, target, near=i == 0)
             iterations = att.iterations
             if chosen is None or att.safe:
                 chosen = att
@@ -375,6 +398,8 @@ class Search:
         iterations: int,
         cap: int,
         target: FloatArray,
+        *,
+        near: bool = False,
     ) -> Attempt:
         """Run the projected-gradient adjustment from ``p0`` until ``cap`` iterations.
 
@@ -382,12 +407,24 @@ class Search:
         problem re-linearised around the current plan (first around ``p0``) until the
         linearisation says safe or the budgets are spent. A plan the linearisation calls
         safe is first pulled back towards ``target`` (`closest_safe_plan`, one more
-        iteration) and judged by its own tube; the gradient's plan is judged only if that
-        fails with a ``v*`` above the attempt's best so far, so the pull-back costs no
-        extra tube when it succeeds, and a round the linearisation misjudged (the
-        pulled-back plan no higher than the best) costs one tube, not two: the attempt
-        ends there with the pulled-back plan (unsafe, judged). Tubes that `boxes` claims
-        are adjusted in plan boxes instead (`adjust_in_boxes`).
+        iteration) and judged by its own tube, so the pull-back costs no extra tube when
+        it succeeds. When it fails:
+
+        - no higher than the attempt's best ``v*``: the linearisation misjudged this
+          round, and the attempt ends there with the pulled-back plan (one tube, not two);
+        - higher, and its tube covered (or coverage not strict): the next round starts
+          from the pulled-back plan, re-linearised at its own tube. It is the nearer of
+          the two plans of the round, and the one whose tube is already known; the
+          gradient's plan is not judged;
+        - else the gradient's plan is judged by its own tube and the next round starts
+          there, while the rounds raise the exact ``v*``.
+
+        ``near``: the attempt explores the planner's neighbourhood (the first attempt);
+        under strict coverage it ends at its first judged plan whose tube leaves the data,
+        because the gradient sees only ``v*``, not coverage: it rarely leads back into the
+        data from there, and the restarts towards braking (slower plans, smaller tubes)
+        get the iterations and the time. Tubes that `boxes` claims are adjusted in plan
+        boxes instead (`adjust_in_boxes`).
         """
         if self.boxes(start.tube):
             return self.adjust_in_boxes(ctx, p0, iterations, cap)
@@ -408,13 +445,16 @@ class Search:
             att = Attempt(candidate, att.tube, att.checked, res.success, res.min_v, iterations)
             if res.success and not self.spent(ctx):
                 pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
-                if pulled is not None and pulled.safe:
-                    return pulled
-                if pulled is not None and not known and not invariant and not pulled.min_v > best:
-                    # Its own tube puts the pulled-back plan no higher than the attempt's
-                    # best: the linearisation misjudged this round, and the gradient's
-                    # plan (next to it) is not judged by a tube of its own as well.
-                    return pulled
+                if pulled is not None:
+                    more = iterations < cap and budget > 0
+                    after = self._after_pull(pulled, best, known, near, more)
+                    if after == "end":
+                        return pulled
+                    if after == "from":
+                        # Higher than the best: the next round starts from it, at its own
+                        # tube (known), instead of judging the gradient's plan.
+                        att, candidate, best = pulled, pulled.plan, pulled.min_v
+                        continue
             if invariant:
                 break
             # Judge the candidate by its own tube (the linearisation is only local).
@@ -422,7 +462,8 @@ class Search:
                 att = replace(exact, iterations=iterations, pulled=False)
             else:
                 att = self.judge(ctx, att, candidate, iterations)
-            if att.safe or iterations >= cap or budget <= 0:
+            # (``near``: the planner's neighbourhood leaves the data there)
+            if att.safe or iterations >= cap or budget <= 0 or (near and not self.usable(att.tube)):
                 break
             if not att.min_v > best:
                 # The round did not raise the exact v*: the linearisations lead nowhere
@@ -430,6 +471,26 @@ class Search:
                 break
             best = att.min_v
         return att
+
+    def _after_pull(self, pulled: Attempt, best: float, known: bool, near: bool, more: bool) -> str:
+        """Return what a round does after its pulled-back plan was judged (`adjust`).
+
+        "end" the attempt with ``pulled`` (safe; outside the data in a ``near`` attempt;
+        or, the round's plan not ``known`` exactly, no higher than the ``best`` ``v*``:
+        the linearisation misjudged the round), "from" (start the next round there: higher
+        than the best, its tube covered and ``more`` budget left) or "judge" (the round's
+        gradient plan next). Plan-invariant tubes (``known``) only end on a safe plan.
+        """
+        if pulled.safe:
+            return "end"
+        if pulled.tube.plan_invariant_generators:
+            return "judge"
+        usable = self.usable(pulled.tube)
+        if (near and not usable) or (not known and not pulled.min_v > best):
+            return "end"
+        if pulled.min_v > best and usable and more:
+            return "from"
+        return "judge"
 
     def adjust_in_boxes(self, ctx: Step, p0: FloatArray, iterations: int, cap: int) -> Attempt:
         """`BoxSearch` only (`boxes` is never True here)."""
