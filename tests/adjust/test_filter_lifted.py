@@ -398,6 +398,36 @@ def test_no_plan_is_judged_twice_in_a_step(sim_model, monkeypatch):
     assert report.safe and report.verify()
 
 
+def _restart_judges(events):
+    """Return the judged attempts of the first restart (the second attempt) in ``events``."""
+    starts = [i for i, e in enumerate(events) if e[0] == "start"]
+    end = starts[2] if len(starts) > 2 else len(events)
+    return [e[1] for e in events[starts[1] : end] if e[0] == "judge"]
+
+
+def test_a_restart_ends_after_plans_in_a_row_outside_the_data(sim_model, monkeypatch):
+    """A restart whose judged plans leave the data `OUTSIDE_IN_A_ROW` times in a row ends
+    there, though its exact ``v*`` still rises (its rounds would go on): the braking
+    restart comes next and finds the plan that verifies independently."""
+    from zonoreach.adjust import _search
+
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.15, 0)
+    events = _spy_events(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    restart = _restart_judges(events)
+    n = _search.OUTSIDE_IN_A_ROW
+    assert len(restart) > n and restart[0].tube.coverage.covered
+    assert not any(a.tube.coverage.covered for a in restart[-n:])
+    assert restart[-1].min_v > restart[-3].min_v  # the rounds still raised v*
+    _verified(sim_model, f, x0, result, boxes)
+    # Without the limit the same restart judges more plans.
+    monkeypatch.setattr(_search, "OUTSIDE_IN_A_ROW", 99)
+    events.clear()
+    _filter(sim_model).step(x0, plan, boxes)
+    assert len(_restart_judges(events)) > len(restart)
+
+
 def test_a_plan_met_again_is_not_reached_again(sim_model, monkeypatch):
     """A turning 50-step plan whose search meets a plan again (here: the braking plan's
     pull-back, which no obstacle near its small tube holds back, is the planner's own

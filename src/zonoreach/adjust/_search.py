@@ -36,6 +36,11 @@ from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, model_capabilities
 from zonoreach.sets import Zonotope
 
+#: An attempt ends after this many judged plans in a row (two rounds' worth) whose tubes
+#: leave the data (strict coverage): the gradient sees only ``v*``, and rounds that stay
+#: outside the data rarely lead back in (`Search.adjust`).
+OUTSIDE_IN_A_ROW = 4
+
 
 class ModelRefused(Exception):
     """The reach model raised ValueError for a plan (e.g. `LocalReach` without data)."""
@@ -419,12 +424,13 @@ class Search:
         - else the gradient's plan is judged by its own tube and the next round starts
           there, while the rounds raise the exact ``v*``.
 
-        ``near``: the attempt explores the planner's neighbourhood (the first attempt);
-        under strict coverage it ends at its first judged plan whose tube leaves the data,
-        because the gradient sees only ``v*``, not coverage: it rarely leads back into the
-        data from there, and the restarts towards braking (slower plans, smaller tubes)
-        get the iterations and the time. Tubes that `boxes` claims are adjusted in plan
-        boxes instead (`adjust_in_boxes`).
+        Under strict coverage the gradient sees only ``v*``, not coverage: rounds outside
+        the data rarely lead back in. An attempt ends after `OUTSIDE_IN_A_ROW` judged
+        plans in a row whose tubes leave the data; a ``near`` one (the first attempt,
+        which explores the planner's neighbourhood) at its first such plan, and the
+        restarts towards braking (slower plans, smaller tubes) get the iterations and the
+        time. Tubes that `boxes` claims are adjusted in plan boxes instead
+        (`adjust_in_boxes`).
         """
         if self.boxes(start.tube):
             return self.adjust_in_boxes(ctx, p0, iterations, cap)
@@ -434,6 +440,7 @@ class Search:
             att = self.judge(ctx, start, p0, iterations)
         candidate = p0
         best = att.min_v  # the exact v* of the attempt's best plan so far
+        outside = self._outside(att, 0)  # judged plans in a row outside the data
         for _ in range(1 if invariant else self.cfg.max_relinearizations):
             exact = att  # (not invariant) ``candidate`` judged by its own tube
             res, budget = self.polyak(ctx, att, candidate, iterations, cap)
@@ -446,8 +453,10 @@ class Search:
             if res.success and not self.spent(ctx):
                 pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
                 if pulled is not None:
+                    outside = self._outside(pulled, outside)
                     more = iterations < cap and budget > 0
-                    after = self._after_pull(pulled, best, known, near, more)
+                    leave = near or outside >= OUTSIDE_IN_A_ROW
+                    after = self._after_pull(pulled, best, known, leave, more)
                     if after == "end":
                         return pulled
                     if after == "from":
@@ -462,8 +471,10 @@ class Search:
                 att = replace(exact, iterations=iterations, pulled=False)
             else:
                 att = self.judge(ctx, att, candidate, iterations)
-            # (``near``: the planner's neighbourhood leaves the data there)
-            if att.safe or iterations >= cap or budget <= 0 or (near and not self.usable(att.tube)):
+            outside = self._outside(att, outside)
+            # (``near``: the planner's neighbourhood leaves the data at its first such plan)
+            ends = outside >= OUTSIDE_IN_A_ROW or (near and outside > 0)
+            if att.safe or iterations >= cap or budget <= 0 or ends:
                 break
             if not att.min_v > best:
                 # The round did not raise the exact v*: the linearisations lead nowhere
@@ -471,6 +482,12 @@ class Search:
                 break
             best = att.min_v
         return att
+
+    def _outside(self, att: Attempt, n: int) -> int:
+        """Return ``n + 1`` if ``att``'s own tube leaves the data (strict coverage), else 0:
+        the count of judged plans in a row outside the data (`OUTSIDE_IN_A_ROW`)."""
+        own = not att.tube.plan_invariant_generators
+        return n + 1 if own and not self.usable(att.tube) else 0
 
     def _after_pull(self, pulled: Attempt, best: float, known: bool, near: bool, more: bool) -> str:
         """Return what a round does after its pulled-back plan was judged (`adjust`).
