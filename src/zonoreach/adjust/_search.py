@@ -489,21 +489,24 @@ class Search:
         own = not att.tube.plan_invariant_generators
         return n + 1 if own and not self.usable(att.tube) else 0
 
-    def _after_pull(self, pulled: Attempt, best: float, known: bool, near: bool, more: bool) -> str:
+    def _after_pull(
+        self, pulled: Attempt, best: float, known: bool, leave: bool, more: bool
+    ) -> str:
         """Return what a round does after its pulled-back plan was judged (`adjust`).
 
-        "end" the attempt with ``pulled`` (safe; outside the data in a ``near`` attempt;
-        or, the round's plan not ``known`` exactly, no higher than the ``best`` ``v*``:
-        the linearisation misjudged the round), "from" (start the next round there: higher
-        than the best, its tube covered and ``more`` budget left) or "judge" (the round's
-        gradient plan next). Plan-invariant tubes (``known``) only end on a safe plan.
+        "end" the attempt with ``pulled`` (safe; outside the data where ``leave`` says
+        that ends the attempt; or, the round's plan not ``known`` exactly, no higher than
+        the ``best`` ``v*``: the linearisation misjudged the round), "from" (start the
+        next round there: higher than the best, its tube covered and ``more`` budget
+        left) or "judge" (the round's gradient plan next). Plan-invariant tubes only end
+        on a safe plan.
         """
         if pulled.safe:
             return "end"
         if pulled.tube.plan_invariant_generators:
             return "judge"
         usable = self.usable(pulled.tube)
-        if (near and not usable) or (not known and not pulled.min_v > best):
+        if (leave and not usable) or (not known and not pulled.min_v > best):
             return "end"
         if pulled.min_v > best and usable and more:
             return "from"
