@@ -56,6 +56,20 @@ def test_box_ahead_is_avoided_by_an_adjusted_plan_that_keeps_moving(model, headi
         assert not np.any(box.contains(X[:, :2], tol=0.0))
 
 
+def _turning_case(model, horizon, frac, dy, width):
+    """A plan turning at 0.3 rad/s and a box ``frac`` along its planned centres, ``dy``
+    to the left of them (`benchmarks.search_grid`'s layout)."""
+    f = _filter(model)
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.3], (horizon, 1))
+    plan[0, 0] = 0.1
+    c = model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))])).centers[:, :2]
+    k = 1 + round(frac * horizon)
+    ahead = (c[k + 1] - c[k - 1]) / np.linalg.norm(c[k + 1] - c[k - 1])
+    left = np.array([-ahead[1], ahead[0]])
+    return f, x0, plan, [Zonotope.box(c[k] + 0.1 * ahead + dy * left, [width, width])]
+
+
 def _spy_adjust(monkeypatch):
     """Record ``(start, p0, near)`` of every `Search.adjust` call."""
     from zonoreach.adjust import _search
@@ -97,11 +111,12 @@ def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, mo
     _verified(sim_model, f, x0, result, boxes)
 
 
-def test_a_qp_plan_whose_tube_leaves_the_data_starts_no_gradient(sim_model, monkeypatch):
-    """Table I's 5 x 50 layout: the QP's plan, judged by its own tube, leaves the data
-    (strict coverage: not safe whatever its ``v*``). The planner's neighbourhood is not
-    explored further: the first gradient attempt is the first restart, blended towards
-    braking, which finds the plan that verifies (3 tubes after the planner's)."""
+def test_a_qp_plan_rejected_outside_the_data_starts_no_gradient(sim_model, monkeypatch):
+    """Table I's 5 x 50 layout: the QP's plan, judged by its own tube, is both rejected
+    (``v* < 1``: the linearisation misjudged it) and outside the data. The planner's
+    neighbourhood is not explored further: the first gradient attempt is the first
+    restart, blended towards braking, which finds the plan that verifies (3 tubes after
+    the planner's)."""
     f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
     boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.05], [0.1, 0.1])
     judged, _ = _spy_judges(monkeypatch)
@@ -109,7 +124,7 @@ def test_a_qp_plan_whose_tube_leaves_the_data_starts_no_gradient(sim_model, monk
     result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
     qp = judged[0]
-    assert not qp.safe and qp.iterations == 1 and not qp.tube.coverage.covered
+    assert qp.iterations == 1 and qp.min_v < 1 and not qp.tube.coverage.covered
     a = f.config.adjust.restarts[0]
     full = f._prepare(x0, plan).full
     start, p0, near = starts[0]
@@ -124,6 +139,22 @@ def test_a_qp_plan_whose_tube_leaves_the_data_starts_no_gradient(sim_model, monk
     starts.clear()
     loose.step(x0, plan, boxes)
     assert starts[0][0] is judged[0] and judged[0].iterations == 1
+
+
+def test_a_qp_plan_that_only_leaves_the_data_starts_the_gradient(sim_model, monkeypatch):
+    """A turning 50-step plan: the QP's plan clears every pair (``v* > 1``, the
+    linearisation was right) but its tube leaves the data. The first attempt starts
+    there (``near``), and the step ends with a plan that verifies independently."""
+    f, x0, plan, boxes = _turning_case(sim_model, 50, 0.5, 0.06, 0.08)
+    judged, _ = _spy_judges(monkeypatch)
+    starts = _spy_adjust(monkeypatch)
+    result = f.step(x0, plan, boxes)
+    assert result.status == "adjusted", result.reason
+    qp = judged[0]
+    assert qp.iterations == 1 and qp.min_v > 1 and not qp.tube.coverage.covered
+    start, p0, near = starts[0]
+    assert start is qp and np.array_equal(p0, qp.plan) and near
+    _verified(sim_model, f, x0, result, boxes)
 
 
 def test_the_first_attempt_ends_at_its_first_plan_outside_the_data(sim_model, monkeypatch):
@@ -435,14 +466,7 @@ def test_a_plan_met_again_is_not_reached_again(sim_model, monkeypatch):
     (the filter's included) is of a different plan; the result verifies independently."""
     from zonoreach.adjust import _search
 
-    f = _filter(sim_model)
-    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
-    plan = np.tile([0.5, 0.3], (50, 1))
-    plan[0, 0] = 0.1
-    c = sim_model.reach(f.initial_set(x0), np.vstack([plan, np.zeros((1, 2))])).centers[:, :2]
-    k = 1 + round(0.7 * 49)
-    ahead = (c[k + 1] - c[k - 1]) / np.linalg.norm(c[k + 1] - c[k - 1])
-    boxes = [Zonotope.box(c[k] + 0.1 * ahead, [0.15, 0.15])]
+    f, x0, plan, boxes = _turning_case(sim_model, 50, 0.7, 0.0, 0.15)
     judged, _ = _spy_judges(monkeypatch)
     reached = []
     reach = _search.Search.reach

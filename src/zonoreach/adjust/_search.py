@@ -215,10 +215,12 @@ class Search:
                 if att.safe:
                     safe.append(att)
                 elif not start.tube.plan_invariant_generators:
-                    # Near-safe: the gradient starts there, with its own tube; unless that
-                    # tube leaves the data (strict coverage), which ends the planner's
-                    # neighbourhood as in `adjust` (``near``): the restarts come first.
-                    first, leaves = att, not self.usable(att.tube)
+                    # Near-safe: the gradient starts there, with its own tube. Unless its
+                    # own tube both rejects it (the linearisation misjudged v*) and leaves
+                    # the data (strict coverage): the linearisation at the planner's plan
+                    # is wrong there on both counts, and the restarts come first.
+                    first = att
+                    leaves = not _clears(att.min_v) and not self.usable(att.tube)
         qp_step = bool(safe)
         if safe:
             chosen = safe[0]
@@ -245,8 +247,9 @@ class Search:
 
         The first attempt (``near``, see `adjust`) starts at ``target`` with ``start``'s
         tube, or, when ``first`` is not ``start``, at ``first``: the QP's plan judged by
-        its own tube, which did not verify it. ``leaves``: that tube leaves the data, and
-        the first attempt is skipped (its iterations go to the restarts, if any).
+        its own tube, which did not verify it. ``leaves``: that tube rejects it and leaves
+        the data, and the first attempt is skipped (its iterations go to the restarts, if
+        any).
         """
         blends = (0.0, *self.cfg.restarts)
         chosen: Attempt | None = None
