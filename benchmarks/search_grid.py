@@ -9,7 +9,8 @@ The filter has iteration budgets only (``time_budget=60``), so both searches tak
 same path on any machine. Printed per horizon: tubes computed a step (the filter's own
 included), the step's mean time (ms), the summed distance of the applied plans to the
 planner's (`plan_distance`, a shortened plan padded with braking), how many cases came
-closer or farther, and the status transitions (old, new).
+closer or farther, and the status transitions (old, new; "prefix": an adjusted plan
+shortened by the filter's prefixes).
 
 Run from the repository root::
 
@@ -137,13 +138,14 @@ def run(cases: Cases, old: types.ModuleType | None, args: tuple) -> tuple[str, f
     r = f.step(x0, plan, boxes)
     dt = time.perf_counter() - t
     full = np.clip(np.vstack([plan, np.zeros((1, 2))]), *f.config.inputs.bounds(plan.shape[0]))
-    applied = r.plan
+    applied, status = r.plan, r.status
     if applied.shape[0] < full.shape[0]:  # a shortened plan brakes after its prefix
         brake = np.tile(f.config.inputs.brake, (full.shape[0] - applied.shape[0], 1))
         applied = np.vstack([applied, brake])
+        status = "prefix"
     scale = f.config.inputs.scale
     d = plan_distance(applied, full, scale) if r.status != "backup" else np.inf
-    return r.status, d, dt, COUNT["reach"]
+    return status, d, dt, COUNT["reach"]
 
 
 def main() -> None:
