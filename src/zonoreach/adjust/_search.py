@@ -3,9 +3,11 @@
 `Search` is the strategy for every model: one QP linearised at the planner's plan, then
 projected-gradient attempts with restarts, then pull-backs towards the planner's plan
 (SPEC.md §4). Tubes whose generators depend on the plan are re-computed and the problem
-re-linearised around each candidate. `BoxSearch` (a `trust_region` and a model with
-``reach_box``) adjusts instead inside plan boxes whose tube holds for every plan in them.
-The filter picks one of the two at construction (`make_search`).
+re-linearised around each candidate: once per plan and step (`Step.judged`), and, under
+strict coverage, attempts whose plans leave the data end early (`OUTSIDE_IN_A_ROW`).
+`BoxSearch` (a `trust_region` and a model with ``reach_box``) adjusts instead inside plan
+boxes whose tube holds for every plan in them. The filter picks one of the two at
+construction (`make_search`).
 """
 
 from __future__ import annotations
