@@ -15,9 +15,13 @@ shortened by the filter's prefixes).
 Run from the repository root::
 
     PYTHONPATH=src python -m benchmarks.search_grid [--rev REV] [--own] [--loose]
+    PYTHONPATH=src python -m benchmarks.search_grid --rev REV --table1 [ROUNDS]
 
 ``--rev`` (default ``HEAD``) is the revision whose `zonoreach/adjust/_search.py` is the
 "old" search (the rest of the package is today's); ``--loose``: ``strict_coverage=False``.
+``--table1``: Table I's adjusting cells 5 x 10 and 5 x 50 (`benchmarks.test_table1`, its
+filter and time budget), the old and the new search interleaved step by step in one
+process: median and p99 (ms), status, iterations, tubes and the plan's ``min v*``.
 """
 
 from __future__ import annotations
@@ -148,15 +152,47 @@ def run(cases: Cases, old: types.ModuleType | None, args: tuple) -> tuple[str, f
     return status, d, dt, COUNT["reach"]
 
 
+def table1(old: types.ModuleType, rounds: int) -> None:
+    """Print Table I's 5 x 10 and 5 x 50 adjusting cells, old and new search interleaved."""
+    from benchmarks.test_table1 import _filter, make_case
+
+    model = make_model(Unicycle(), "lifted", samples=600, seed=0)
+    for H in (10, 50):
+        x0, plan, boxes = make_case(model, 5, H, True)
+        filters = {"old": _filter(model), "new": _filter(model)}
+        filters["old"]._search.__class__ = old.Search
+        times: dict[str, list[float]] = {k: [] for k in filters}
+        info = {}
+        for i in range(rounds + 10):  # 10 warm-up rounds
+            for k, f in filters.items():
+                f.reset(x0)
+                COUNT["reach"] = 0
+                t = time.perf_counter()
+                r = f.step(x0, plan, boxes)
+                if i >= 10:
+                    times[k].append(time.perf_counter() - t)
+                info[k] = (r.status, r.iterations, COUNT["reach"], round(r.min_v, 4))
+        for k, ts in times.items():
+            print(
+                f"5 x {H} {k}: median {1e3 * np.median(ts):.2f} ms, p99 "
+                f"{1e3 * np.percentile(ts, 99):.2f} ms (status, iterations, tubes, min v*) "
+                f"{info[k]}"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rev", default="HEAD")
     ap.add_argument("--own", action="store_true")
     ap.add_argument("--loose", action="store_true")
+    ap.add_argument("--table1", nargs="?", type=int, const=200, default=None)
     opts = ap.parse_args()
     old = old_search(opts.rev)
     count_reaches(old)
     count_reaches(_search)
+    if opts.table1 is not None:
+        table1(old, opts.table1)
+        return
     cases = Cases(opts.own, opts.loose)
     grid = list(
         itertools.product(
