@@ -13,6 +13,7 @@ the tubes) and in batch over all (tube set, obstacle) pairs:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +30,7 @@ from zonoreach.adjust.collision import (
     GaugeTable,
     ObstacleSide,
     PairEvaluator,
+    TubeSets,
     TubeSide,
     _evaluate_report,
     _outward,
@@ -79,7 +81,7 @@ class ObstacleTable:
         self._centers, self._gens = c, gens
         self._subsets: dict[bytes | None, tuple[tuple[Any, ...], ObstacleSide | None, Any]] = {}
 
-    def same(self, obstacles: tuple[Any, ...]) -> bool:
+    def same(self, obstacles: Sequence[Any]) -> bool:
         """Return whether ``obstacles`` are these very objects (a map's, step after step)."""
         mine = self.obstacles
         return mine is obstacles or (
@@ -184,6 +186,18 @@ class Checker:
         self._r0_plane: tuple[FloatArray, FloatArray, FloatArray] | None = None
 
     # ------------------------------------------------------------------ obstacles
+    def last_table(self, obstacles: Any) -> ObstacleTable | None:
+        """Return the last table if ``obstacles`` (a list or tuple, unvalidated) holds its
+        very objects, in order (a map's, step after step), else None.
+
+        Those objects were validated when the table was made, and zonotopes are
+        immutable, so they need no second validation.
+        """
+        last = self._table
+        if last is not None and isinstance(obstacles, (list, tuple)) and last.same(obstacles):
+            return last
+        return None
+
     def obstacles(self, obstacles: tuple[Any, ...]) -> ObstacleTable:
         """Return the table of ``obstacles``; the last one is reused for the same objects."""
         last = self._table
@@ -479,11 +493,12 @@ class Checker:
         keep = checked.problem.obstacle_index
         if keep is None:
             keep = np.arange(len(table.obstacles))
-        i, j = self.dims
-        sets = tube.sets
+        sets: Sequence[Zonotope]
         if packed_generators(tube) is not None:  # the sets' centres are rows of its centers
             centers = tube.centers.take(sel, axis=0).take(self._ij, axis=1)
+            sets = TubeSets(tube)  # (made only if the report is re-verified)
         else:
+            sets = tube.sets
             centers = np.array([sets[k].center for k in sel.tolist()]).take(self._ij, axis=1)
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
@@ -600,10 +615,12 @@ class Checker:
             G = G0[list(self.dims)]
             plane = self._r0_plane = (G0, G, np.abs(G).sum(axis=1))
         G, r = plane[1], plane[2]
-        near = ~_apart((c - r)[None], (c + r)[None], table.lo, table.hi)[0]
-        if not near.any():
+        if _kernels.available():  # the NumPy lines below as one compiled call
+            idx = _kernels.near_box(c, r, table.lo, table.hi)
+        else:
+            idx = np.flatnonzero(~_apart((c - r)[None], (c + r)[None], table.lo, table.hi)[0])
+        if not idx.shape[0]:
             return None
-        idx = np.flatnonzero(near)
         # The evaluator depends on G0 and the obstacles only: the last one is reused (a
         # map's obstacles and the filter's G0 are the same objects step after step).
         key = idx.tobytes()
@@ -624,7 +641,7 @@ class Checker:
 
 
 def set_hulls(
-    sets: tuple[Zonotope, ...], steps: NDArray[np.intp], dims: tuple[int, ...]
+    sets: Sequence[Zonotope], steps: NDArray[np.intp], dims: tuple[int, ...]
 ) -> tuple[FloatArray, FloatArray]:
     """Return the outward-rounded box hulls ``lo``, ``hi`` (K, 2) of ``sets[steps]`` in ``dims``.
 

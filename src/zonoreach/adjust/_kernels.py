@@ -56,7 +56,9 @@ __all__ = [
     "linear_rows",
     "loss_grad",
     "max_normal",
+    "near_box",
     "plain",
+    "plan_distance",
     "plan_values",
     "polyak_run",
     "polyak_step",
@@ -397,6 +399,43 @@ def boxes_apart(
 
 
 @_njit
+def near_box(c: np.ndarray, r: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray) -> np.ndarray:
+    """Return the indices of the boxes ``[lo_O[o], hi_O[o]]`` (O, 2) that meet the box
+    ``[c - r, c + r]`` (2-D): ``numpy.flatnonzero(~apart)`` of `boxes_apart` of one box,
+    the same comparisons (the filter's ``R_0`` pre-filter,
+    `zonoreach.adjust._checker.Checker.r0_contact`)."""
+    lx, hx = c[0] - r[0], c[0] + r[0]
+    ly, hy = c[1] - r[1], c[1] + r[1]
+    out = np.empty(lo_O.shape[0], dtype=np.intp)
+    n = 0
+    for o in range(lo_O.shape[0]):
+        if not (lx > hi_O[o, 0] or ly > hi_O[o, 1] or lo_O[o, 0] > hx or lo_O[o, 1] > hy):
+            out[n] = o
+            n += 1
+    return out[:n]
+
+
+@_njit
+def plan_distance(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> float:
+    """Return `zonoreach.adjust.plan_distance` of plans ``a``, ``b`` (N, m), N >= 1, with
+    positive scales ``s`` (m,): ``sqrt((N d_0 + sum_{r >= 1} d_r) / (m (2 N - 1)))``,
+    ``d_r = sum_c ((a - b) / s)^2`` of row r, as `zonoreach.adjust.adjustment._distance`
+    (each term rounded as there; the sums in order, where NumPy sums pairwise: the same
+    to a few ulps)."""
+    N, m = a.shape
+    d0 = 0.0
+    for c in range(m):
+        t = (a[0, c] - b[0, c]) / s[c]
+        d0 += t * t
+    rest = 0.0
+    for r in range(1, N):
+        for c in range(m):
+            t = (a[r, c] - b[r, c]) / s[c]
+            rest += t * t
+    return math.sqrt((N * d0 + rest) / (m * (2 * N - 1)))
+
+
+@_njit
 def polyak_step(
     p: np.ndarray,
     g: np.ndarray,
@@ -489,32 +528,24 @@ def _sorted_group(
     key: np.ndarray,
     order: np.ndarray,
     n: int,
-    lo: float,
-    hi: float,
+    idx: np.ndarray,
+    start: int,
+    m: int,
+    mn: float,
+    mx: float,
     vals: np.ndarray,
     cnt: np.ndarray,
-    idx: np.ndarray,
 ) -> int:
-    """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
-    by key; return the new length.
+    """Append to ``order[:n]`` the ``m`` indices ``idx[start : start + m]`` (ascending),
+    stably sorted by ``key``; return the new length. ``mn``, ``mx``: their smallest and
+    largest key.
 
     A stable bucket pass (``m`` buckets of equal width between the group's smallest and
     largest key: a bucket index never decreases with the key), then an insertion sort of
     the nearly sorted result (stable: it moves an entry past strictly greater keys only).
-    The order of a stable sort is unique, so this is that order. ``vals``, ``idx`` (of
-    ``key``'s length) and ``cnt`` (one longer): scratch.
+    The order of a stable sort is unique, so this is that order. ``vals`` (of ``key``'s
+    length) and ``cnt`` (one longer): scratch.
     """
-    P = key.shape[0]
-    m = 0
-    mn = np.inf
-    mx = -np.inf
-    for j in range(P):
-        x = key[j]
-        if lo < x < hi:
-            idx[m] = j
-            m += 1
-            mn = min(mn, x)
-            mx = max(mx, x)
     if m == 0:
         return n
     span = mx - mn
@@ -524,11 +555,11 @@ def _sorted_group(
     for b in range(m + 1):
         cnt[b] = 0
     for a in range(m):
-        cnt[int((key[idx[a]] - mn) * scale) + 1] += 1
+        cnt[int((key[idx[start + a]] - mn) * scale) + 1] += 1
     for b in range(m):
         cnt[b + 1] += cnt[b]
     for a in range(m):
-        j = idx[a]
+        j = idx[start + a]
         x = key[j]
         b = int((x - mn) * scale)
         t = cnt[b]
@@ -549,6 +580,40 @@ def _sorted_group(
 
 
 @_njit
+def _angle_groups(
+    key: np.ndarray, order: np.ndarray, idx: np.ndarray
+) -> tuple[int, int, int, int, int, float, float, float, float]:
+    """One pass of `_stable_order`: the indices of the 0 keys into ``order`` (ascending),
+    those of the keys in ``(0, 1)`` to the front of ``idx`` (ascending) and in ``(1, inf)``
+    to its back (descending from the end). Returns the counts of the 0s, both groups, the
+    1s and the NaNs, and the smallest and largest key of each group."""
+    P = key.shape[0]
+    n = na = nb = n1 = nn = 0
+    mna = mnb = np.inf
+    mxa = mxb = -np.inf
+    for j in range(P):
+        x = key[j]
+        if x == 0.0:
+            order[n] = j
+            n += 1
+        elif 0.0 < x < 1.0:
+            idx[na] = j
+            na += 1
+            mna = min(mna, x)
+            mxa = max(mxa, x)
+        elif x == 1.0:
+            n1 += 1
+        elif 1.0 < x < np.inf:
+            nb += 1
+            idx[P - nb] = j
+            mnb = min(mnb, x)
+            mxb = max(mxb, x)
+        elif x != x:
+            nn += 1
+    return n, na, nb, n1, nn, mna, mxa, mnb, mxb
+
+
+@_njit
 def _stable_order(
     key: np.ndarray, order: np.ndarray, vals: np.ndarray, cnt: np.ndarray, idx: np.ndarray
 ) -> None:
@@ -556,25 +621,29 @@ def _stable_order(
 
     ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
     generators and zero padding) and 1s (y-axis), often many, in their order, and the
-    others (stably sorted, `_sorted_group`) between and after them. ``vals``, ``idx``:
-    scratch of ``key``'s length, ``cnt``: one longer.
+    others (stably sorted, `_sorted_group`) between and after them. One pass sorts the
+    indices into their groups (the 0s straight into ``order``, the keys in ``(0, 1)`` to
+    the front of ``idx``, those in ``(1, inf)`` to its back); only the 1s and NaNs, if
+    any, take a second pass. ``vals``, ``idx``: scratch of ``key``'s length, ``cnt``: one
+    longer.
     """
     P = key.shape[0]
-    n = 0
-    for j in range(P):
-        if key[j] == 0.0:
-            order[n] = j
-            n += 1
-    n = _sorted_group(key, order, n, 0.0, 1.0, vals, cnt, idx)
-    for j in range(P):
-        if key[j] == 1.0:
-            order[n] = j
-            n += 1
-    n = _sorted_group(key, order, n, 1.0, np.inf, vals, cnt, idx)
-    for j in range(P):
-        if key[j] != key[j]:
-            order[n] = j
-            n += 1
+    n, na, nb, n1, nn, mna, mxa, mnb, mxb = _angle_groups(key, order, idx)
+    n = _sorted_group(key, order, n, idx, 0, na, mna, mxa, vals, cnt)
+    if n1:
+        for j in range(P):
+            if key[j] == 1.0:
+                order[n] = j
+                n += 1
+    s = P - nb
+    for a in range(nb // 2):  # the back group, ascending
+        idx[s + a], idx[P - 1 - a] = idx[P - 1 - a], idx[s + a]
+    n = _sorted_group(key, order, n, idx, s, nb, mnb, mxb, vals, cnt)
+    if nn:
+        for j in range(P):
+            if key[j] != key[j]:
+                order[n] = j
+                n += 1
 
 
 @_njit
@@ -1503,6 +1572,9 @@ def warm_filter() -> None:
         p = np.zeros((1, 1))
         polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
                    0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
+        near_box(np.zeros(2), np.ones(2), *hull)
+        for a in (p.copy(), ro(p.copy())):  # a plan of the filter's, and a read-only one
+            plan_distance(a, ro(p.copy()), ro(np.ones(1)))
         one = np.ones(1)
         qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
                  ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip

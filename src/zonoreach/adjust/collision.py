@@ -709,6 +709,26 @@ class DualRow(Sequence[Any]):
         return repr(tuple(self))
 
 
+class TubeSets(Sequence[Zonotope]):
+    """The sets of a tube, read from it when first indexed (`CollisionReport`'s ``_sets``).
+
+    A compiled lifted tube makes its sets on first access
+    (`zonoreach.datadriven.lifted.packed_generators`); a report keeps this view instead,
+    so that a filter step whose report nobody re-verifies never makes them.
+    """
+
+    __slots__ = ("_tube",)
+
+    def __init__(self, tube: ReachTube) -> None:
+        self._tube = tube
+
+    def __len__(self) -> int:
+        return int(self._tube.centers.shape[0])  # (without making the sets)
+
+    def __getitem__(self, k: Any) -> Any:
+        return self._tube.sets[k]
+
+
 @dataclass(frozen=True, eq=False)
 class CollisionReport:
     """Result of `check_tube`.
@@ -749,7 +769,7 @@ class CollisionReport:
     lam: tuple[Sequence[FloatArray | None], ...]
     method: NDArray[np.str_]
     dims: tuple[int, ...] = (0, 1)
-    _sets: tuple[Zonotope, ...] = field(default=(), repr=False)
+    _sets: Sequence[Zonotope] = field(default=(), repr=False)  # a tuple, or `TubeSets`
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
     _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 

@@ -51,7 +51,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, make_search
-from zonoreach.adjust.adjustment import _clears, _distance, _lowest, _same
+from zonoreach.adjust.adjustment import _all, _clears, _distance, _lowest, _same
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -206,6 +206,7 @@ class _Prepared:
     lo: FloatArray
     hi: FloatArray
     sel: Any  # the checked tube sets
+    unclipped: bool  # ``full`` is ``raw``: the planner's plan lay inside the boxes
 
 
 class SafetyFilter:
@@ -365,6 +366,7 @@ class SafetyFilter:
         )
         # R_0's generators, as `Zonotope.box` builds them (zero half-widths dropped).
         self._G0 = Zonotope.box(np.zeros(model.n_states), self.config.x0_halfwidth).generators
+        self._x_shape = (model.n_states,)
         scale = self.config.inputs.scale
         self._scale = readonly(np.where(scale > 0, scale, 1.0))  # plan_distance's scales
         inputs = self.config.inputs
@@ -591,8 +593,10 @@ class SafetyFilter:
         'backup'
         """
         t_start = time.perf_counter()
-        xv = as_vector(x, "x", self.model.n_states)
-        table = self._checker.obstacles(validate_obstacles(obstacles))
+        xv = self._state(x)
+        table = self._checker.last_table(obstacles)
+        if table is None:  # (not the very obstacles of the last step: validated)
+            table = self._checker.obstacles(validate_obstacles(obstacles))
         timings = {"reach": 0.0, "check": 0.0, "adjust": 0.0, "recheck": 0.0}
         contact = self._checker.r0_contact(xv, self._G0, table)
         P, reason = self._sanitize(plan)
@@ -601,7 +605,7 @@ class SafetyFilter:
         clipped = float("nan")
         if P is not None:
             prep = self._prepare(xv, P)
-            clipped = self._clipped(P, prep.full)
+            clipped = self._clipped(P, prep)
             try:
                 outcome = self._try_plan(prep, table, timings)
                 if (
@@ -645,7 +649,7 @@ class SafetyFilter:
             report = self._checker.report(checked, tube, prep.sel)
             timings["check"] = time.perf_counter() - t
             # "verified" only for the planner's own plan: a clipped one was changed.
-            status: Status = "verified" if _same(prep.full, prep.raw) else "adjusted"
+            status: Status = "verified" if prep.unclipped else "adjusted"
             return self._final(status, prep.full, tube, report, 0)
         timings["check"] = time.perf_counter() - t
         # 2. adjust
@@ -715,13 +719,15 @@ class SafetyFilter:
         inputs = self.config.inputs
         lo, hi = inputs.bounds(P.shape[0])
         raw = np.concatenate([P, self._tail])
-        full = np.minimum(np.maximum(raw, lo), hi)
+        full = np.maximum(raw, lo)
+        np.minimum(full, hi, out=full)
         lookahead = self.config.check.lookahead
         if lookahead is not None:
             full, raw = full[: max(lookahead, 1)], raw[: max(lookahead, 1)]
             lo, hi = lo[: full.shape[0]], hi[: full.shape[0]]
         sel = self.config.check.checked_steps(full.shape[0])
-        return _Prepared(Zonotope._trusted(x, self._G0), full, raw, lo, hi, sel)
+        R0 = Zonotope._trusted(x, self._G0)
+        return _Prepared(R0, full, raw, lo, hi, sel, _same(full, raw))
 
     def _recheck(self, prep: _Prepared, chosen: Attempt) -> tuple[ReachTube, CollisionReport]:
         """Return the tube and exact report of the plan to apply, braking tail included.
@@ -773,23 +779,29 @@ class SafetyFilter:
         self, acc: _Accepted, P: Any, clipped: float, timings: dict[str, float], t_start: float
     ) -> FilterResult:
         self._verified = _Verified(acc.plan, self._step, acc.tube, acc.report, next_index=1)
+        intervention = self._intervention(acc.plan, 0, P, pad=acc.shortened)
         timings["total"] = time.perf_counter() - t_start
-        return FilterResult(
-            status=acc.status,
-            u=acc.plan[0].copy(),
-            plan=acc.plan,
-            plan_index=0,
-            verified_step=self._step,
-            tube=acc.tube,
-            report=acc.report,
-            min_v=acc.report.min_v,
-            iterations=acc.iterations,
-            timings=timings,
-            reason=None,
-            coverage=acc.tube.coverage,
-            step=self._step,
-            intervention=self._intervention(acc.plan, 0, P, pad=acc.shortened),
-            clipped=clipped,
+        return _filter_result(
+            {
+                "status": acc.status,
+                "u": acc.plan[0].copy(),
+                "plan": acc.plan,
+                "plan_index": 0,
+                "verified_step": self._step,
+                "tube": acc.tube,
+                "report": acc.report,
+                "min_v": acc.report.min_v,
+                "iterations": acc.iterations,
+                "timings": timings,
+                "reason": None,
+                "coverage": acc.tube.coverage,
+                "step": self._step,
+                "intervention": intervention,
+                "clipped": clipped,
+                "rejected_tube": None,
+                "rejected_report": None,
+                "rejected_min_v": float("nan"),
+            }
         )
 
     def _backup(
@@ -805,42 +817,74 @@ class SafetyFilter:
         idx = ver.next_index
         u = ver.plan[idx].copy() if idx < ver.plan.shape[0] else self.config.inputs.brake.copy()
         ver.next_index = idx + 1
+        intervention = float("nan") if P is None else self._intervention(ver.plan, idx, P)
         timings["total"] = time.perf_counter() - t_start
-        return FilterResult(
-            status="backup",
-            u=u,
-            plan=ver.plan,
-            plan_index=idx,
-            verified_step=ver.step,
-            tube=ver.tube,
-            report=ver.report,
-            min_v=ver.report.min_v if ver.report is not None else float("nan"),
-            iterations=rej.iterations,
-            timings=timings,
-            reason=rej.reason,
-            coverage=ver.tube.coverage if ver.tube is not None else None,
-            step=self._step,
-            intervention=float("nan") if P is None else self._intervention(ver.plan, idx, P),
-            clipped=clipped,
-            rejected_tube=rej.tube,
-            rejected_report=rej.report,
-            rejected_min_v=rej.min_v,
+        return _filter_result(
+            {
+                "status": "backup",
+                "u": u,
+                "plan": ver.plan,
+                "plan_index": idx,
+                "verified_step": ver.step,
+                "tube": ver.tube,
+                "report": ver.report,
+                "min_v": ver.report.min_v if ver.report is not None else float("nan"),
+                "iterations": rej.iterations,
+                "timings": timings,
+                "reason": rej.reason,
+                "coverage": ver.tube.coverage if ver.tube is not None else None,
+                "step": self._step,
+                "intervention": intervention,
+                "clipped": clipped,
+                "rejected_tube": rej.tube,
+                "rejected_report": rej.report,
+                "rejected_min_v": rej.min_v,
+            }
         )
 
     # ------------------------------------------------------------------ helpers
+    def _state(self, x: Any) -> FloatArray:
+        """Return the measured state ``x`` as a float vector (n,), validated.
+
+        A float64 vector of the right length only needs its finiteness checked (the
+        filter's own arrays and most callers'); anything else goes through `as_vector`.
+        """
+        if (
+            type(x) is np.ndarray
+            and x.dtype == np.float64
+            and x.shape == self._x_shape
+            and _all(np.isfinite(x))
+        ):
+            return x
+        return as_vector(x, "x", self.model.n_states)
+
     def _sanitize(self, plan: Any) -> tuple[FloatArray | None, str | None]:
+        """Return the plan as a read-only float copy (N, m), or None and why it is not one.
+
+        A copy of its own: C-contiguous and read-only whatever the caller passed, so that
+        the filter's compiled calls always see the one array type they were loaded for.
+        """
         if plan is None:
             return None, "planner returned no plan"
         try:
-            P = np.asarray(plan, dtype=float)
+            P = np.array(plan, dtype=float)
         except (TypeError, ValueError) as exc:
             return None, f"plan is not numeric: {exc}"
         m = self.model.n_inputs
         if P.ndim != 2 or P.shape[1] != m or P.shape[0] == 0:
             return None, f"plan must have shape (N, {m}) with N >= 1, got {P.shape}"
-        if not np.isfinite(P).all():
+        if not _all(np.isfinite(P), axis=None):
             return None, "plan contains NaN or inf"
+        P.setflags(write=False)
         return P, None
+
+    def _distance(self, a: FloatArray, b: FloatArray) -> float:
+        """Return `plan_distance` of the trusted plans ``a``, ``b`` (N, m), N >= 1: one
+        compiled call (`_kernels.plan_distance`, to a few ulps of the NumPy reference
+        `zonoreach.adjust.adjustment._distance`) when it can be."""
+        if _kernels.available():
+            return float(_kernels.plan_distance(a, b, self._scale))
+        return _distance(a, b, self._scale)
 
     def _intervention(self, plan: FloatArray, index: int, P: FloatArray, pad: bool = True) -> float:
         """Return `plan_distance` of the rows applied from ``plan[index]`` on to ``P``.
@@ -853,16 +897,24 @@ class SafetyFilter:
             tail = np.tile(self.config.inputs.brake, (P.shape[0] - rows.shape[0], 1))
             rows = np.concatenate([rows, tail]) if rows.size else tail
         n = rows.shape[0]
-        return _distance(rows, P[:n], self._scale) if n else float("nan")
+        return self._distance(rows, P[:n]) if n else float("nan")
 
-    def _clipped(self, P: FloatArray, full: FloatArray) -> float:
+    def _clipped(self, P: FloatArray, prep: _Prepared) -> float:
         """Return `plan_distance` of ``P`` to its projection into the input boxes.
 
-        ``full`` is `_prepare`'s plan: its first rows are that projection, unless a
-        lookahead cut them.
+        ``prep.full`` is `_prepare`'s plan: its first rows are that projection, unless a
+        lookahead cut them (0 if it is ``P`` itself: ``P`` lay inside the boxes).
         """
-        N = P.shape[0]
+        N, full = P.shape[0], prep.full
         if full.shape[0] >= N:
-            return _distance(full[:N], P, self._scale)
+            return 0.0 if prep.unclipped else self._distance(full[:N], P)
         lo, hi = self.config.inputs.bounds(N)
-        return _distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P, self._scale)
+        return self._distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P)
+
+
+def _filter_result(fields: dict[str, Any]) -> FilterResult:
+    """Return the `FilterResult` of ``fields`` (every field, by name): the dataclass's
+    ``__init__`` without its 18 frozen assignments (the filter's own, trusted values)."""
+    out = object.__new__(FilterResult)
+    out.__dict__.update(fields)
+    return out

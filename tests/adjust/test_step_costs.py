@@ -1,0 +1,203 @@
+"""The filter step's fixed costs removed (issue 16) change none of its answers.
+
+The step skips work whose result it already has: the sets of a compiled tube are made
+only when a report is re-verified, obstacles that are the very objects of the last step
+are not validated again, a plan inside its boxes is not clipped twice, and the distances
+and the ``R_0`` pre-filter are compiled calls. Each shortcut is checked against the work
+it skips.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from zonoreach.adjust import FilterResult, SafetyFilter, _kernels, check_tube
+from zonoreach.adjust.adjustment import _distance
+from zonoreach.adjust.collision import CollisionReport, TubeSets
+from zonoreach.sets import ConZonotope, Zonotope
+from zonoreach.sim import Unicycle
+
+needs_numba = pytest.mark.skipif(not _kernels.available(), reason="numba unavailable (warned)")
+
+
+@pytest.fixture(scope="module")
+def lifted():
+    from zonoreach.sim import make_model
+
+    return make_model(Unicycle(), "lifted", samples=600, seed=0)
+
+
+def _unicycle_filter(model, **kw):
+    robot = Unicycle()
+    return SafetyFilter(
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
+        time_budget=60.0,  # iteration budgets only: no dependence on the machine
+        **kw,
+    )
+
+
+def _box_ahead():
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (10, 1))
+    return x0, plan, [Zonotope.box([0.42, 0.0], [0.06, 0.06])]
+
+
+def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    r = f.step(x0, plan, obstacles)
+    assert r.status == "adjusted", r.reason
+    tube, report = r.tube, r.report
+    if isinstance(report._sets, TubeSets):  # a compiled tube's report: sets not made yet
+        assert "sets" not in tube.__dict__
+        assert len(report._sets) == len(tube.centers)
+        assert "sets" not in tube.__dict__
+    assert report.verify()  # reads the sets (made now), and proves every pair again
+    assert all(report._sets[k] is tube.sets[k] for k in range(len(tube.centers)))
+    # The same report as an independent check of the same tube, pair for pair.
+    again = check_tube(tube, obstacles, steps=report.steps)
+    np.testing.assert_allclose(report.v, again.v, rtol=1e-12)
+    assert np.array_equal(report.disjoint, again.disjoint)
+
+
+def test_every_result_has_every_field_of_the_dataclass(lifted):
+    names = {f.name for f in dataclasses.fields(FilterResult)}
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    results = [
+        f.step(x0, plan, obstacles),  # adjusted
+        f.step(x0, None, obstacles),  # backup
+        f.step(x0, [[0.1, 0.0], [0.2, 0.0]], []),  # verified, no obstacles
+        f.step(x0, plan, [Zonotope.box(x0[:2], [0.05, 0.05])]),  # unsafe
+    ]
+    assert [r.status for r in results] == ["adjusted", "backup", "verified", "unsafe"]
+    for r in results:
+        assert set(vars(r)) == names
+        assert dataclasses.replace(r, reason="x").reason == "x"  # a real dataclass
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            r.status = "verified"  # type: ignore[misc]
+
+
+def test_the_same_obstacles_are_not_validated_again_but_new_ones_are(integrator_model):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    f.step([0.0, 0.0], [[0.2, 0.0]] * 3, wall)
+    table = f._checker._table
+    assert f._checker.last_table(wall) is table  # the very list
+    assert f._checker.last_table(tuple(wall)) is table  # the very objects, another tuple
+    assert f._checker.last_table([Zonotope.box([0.45, 0.0], [0.05, 0.3])]) is None  # equal
+    assert f._checker.last_table(wall[0]) is None  # not a sequence: validated
+    assert f._checker.last_table(wall + wall) is None
+    # New objects are validated as before, even next to the old ones.
+    with pytest.raises(ValueError, match=r"obstacles\[1\] must have dimension 2"):
+        f.step([0.0, 0.0], [[0.2, 0.0]] * 3, [wall[0], Zonotope.box([0.0, 0.0, 0.0], [1, 1, 1])])
+    with pytest.raises(TypeError):
+        f.step([0.0, 0.0], [[0.2, 0.0]] * 3, [wall[0], "wall"])
+    r = f.step([0.0, 0.0], [[0.2, 0.0]] * 3, wall)
+    assert r.report.safe and f._checker._table is table
+
+
+def test_the_state_and_plan_are_validated_as_before(integrator_model):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    for bad in (np.array([np.nan, 0.0]), np.array([0.0, np.inf]), np.zeros(3), [0.0]):
+        with pytest.raises(ValueError, match="x"):
+            f.step(bad, [[0.2, 0.0]] * 3, wall)
+    with pytest.raises(TypeError, match="x"):
+        f.step(np.array([1, 0j]), [[0.2, 0.0]] * 3, wall)
+    # A plan in any layout (a list, read-only, Fortran order, a strided view, ints) gives
+    # the answer of its C-ordered float copy, and a later change to it changes nothing.
+    base = np.array([[0.9, 0.3], [0.9, -0.2], [0.8, 0.0], [2.0, 0.0]])
+    ro = base.copy()
+    ro.setflags(write=False)
+    strided = np.repeat(base, 2, axis=1)[:, ::2]
+    forms = [base.tolist(), ro, np.asfortranarray(base), strided]
+    want = SafetyFilter(
+        integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2
+    ).step(np.zeros(2), base.copy(), wall)
+    for plan in forms:
+        f.reset()
+        r = f.step(np.zeros(2), plan, wall)
+        assert (r.status, r.clipped, r.intervention) == (
+            want.status,
+            want.clipped,
+            want.intervention,
+        )
+        assert np.array_equal(r.plan, want.plan)
+    mine = base.copy()
+    f.reset()
+    r = f.step(np.zeros(2), mine, wall)
+    mine[:] = 0.0
+    assert np.array_equal(r.plan, want.plan) and r.clipped == want.clipped
+    f.reset()
+    ints = f.step(np.zeros(2), [[0, 0], [0, 0]], wall)
+    assert ints.status == "verified" and ints.clipped == 0.0
+
+
+@needs_numba
+def test_compiled_distance_is_the_numpy_distance():
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        N, m = int(rng.integers(1, 60)), int(rng.integers(1, 4))
+        a = rng.normal(size=(N, m)) * rng.choice([1e-6, 1.0, 1e6])
+        b = a + rng.normal(size=(N, m)) * rng.choice([0.0, 1e-9, 1.0])
+        s = rng.uniform(0.1, 3.0, size=m)
+        want = _distance(a, b, s)
+        got = _kernels.plan_distance(a, b, s)
+        assert got == pytest.approx(want, rel=1e-13, abs=0.0)
+        assert _kernels.plan_distance(a, a, s) == 0.0
+    # The closed form of one moved row: row 0 weighs N, the others 1 (sum 2 N - 1).
+    a, b = np.zeros((4, 2)), np.zeros((4, 2))
+    a[0, 0] = 1.0
+    assert _kernels.plan_distance(a, b, np.ones(2)) == pytest.approx(np.sqrt(4 / (2 * 7)))
+    a[0, 0], a[3, 1] = 0.0, 1.0
+    assert _kernels.plan_distance(a, b, np.ones(2)) == pytest.approx(np.sqrt(1 / (2 * 7)))
+
+
+@needs_numba
+def test_compiled_r0_prefilter_is_the_box_test():
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        O = int(rng.integers(0, 12))
+        c, r = rng.normal(size=2), rng.uniform(0.0, 0.5, size=2)
+        lo = rng.normal(size=(O, 2)) * 1.5
+        hi = lo + rng.uniform(0.0, 1.0, size=(O, 2))
+        if O and rng.random() < 0.5:  # touching boxes: an edge exactly on the other's
+            lo[0, 0] = c[0] + r[0]
+        apart = ((c - r)[None] > hi) | (lo > (c + r)[None])
+        want = np.flatnonzero(~apart.any(axis=1))
+        assert np.array_equal(_kernels.near_box(c, r, lo, hi), want)
+
+
+def test_r0_contact_is_found_with_and_without_the_kernels(integrator_model, monkeypatch):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    touching = [Zonotope.box([3.0, 3.0], [0.1, 0.1]), Zonotope.box([0.1, 0.0], [0.1, 0.1])]
+    plans = [[0.0, 0.5]] * 2
+    reasons = []
+    for available in (True, False):
+        if not available:
+            monkeypatch.setattr(_kernels, "available", lambda: False)
+        f.reset()
+        r = f.step([0.0, 0.0], plans, touching)
+        reasons.append(r.reason)
+        assert r.status == "unsafe" and "R_0 meets obstacle 1" in r.reason
+        f.reset()
+        far = [touching[0], ConZonotope.from_polygon([[2, 2], [2.5, 2], [2.5, 2.5]])]
+        assert f.step([0.0, 0.0], plans, far).status == "verified"
+    assert reasons[0] == reasons[1]
+
+
+def test_report_rows_are_the_sets_of_a_lazy_sequence(integrator_model):
+    tube = integrator_model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
+    lazy = TubeSets(tube)
+    assert len(lazy) == 6 and lazy[2] is tube.sets[2] and lazy[-1] is tube.sets[-1]
+    assert list(lazy) == list(tube.sets)
+    report = check_tube(tube, [Zonotope.box([0.45, 0.0], [0.05, 0.3])])
+    again = CollisionReport(**{**{f.name: getattr(report, f.name)
+                                  for f in dataclasses.fields(report)}, "_sets": lazy})  # fmt: skip
+    assert again.verify() == report.verify()
