@@ -94,8 +94,8 @@ def test_the_first_step_loads_no_kernel(model):
         pytest.skip("numba kernels unavailable (warned)")
     robot = Unicycle()
     f = _filter(model)
-    names = ("problem_geometry", "gauge_build", "plan_values", "gauge_report", "polyak_run")
-    names += ("qp_round",)
+    names = ("problem_geometry", "problem_gauge", "plan_values", "gauge_report", "polyak_run")
+    names += ("qp_round", "near_box", "plan_distance")
     before = {n: len(_kernels._JIT[n].signatures) for n in names}
     assert all(before.values())
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)

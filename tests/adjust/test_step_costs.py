@@ -14,7 +14,7 @@ import pytest
 
 from zonoreach.adjust import FilterResult, SafetyFilter, _kernels, check_tube
 from zonoreach.adjust.adjustment import _distance
-from zonoreach.adjust.collision import CollisionReport, TubeSets
+from zonoreach.adjust.collision import CERT_TOL, CollisionReport, TubeSets, TubeSide
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim import Unicycle
 
@@ -57,6 +57,11 @@ def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
         assert "sets" not in tube.__dict__
         assert len(report._sets) == len(tube.centers)
         assert "sets" not in tube.__dict__
+    # Built without the dataclass's ``__init__``: every field, and ``disjoint`` as its
+    # property computes it.
+    assert {f.name for f in dataclasses.fields(CollisionReport)} <= set(vars(report))
+    want = (report.v > 1.0 + CERT_TOL) & report._proven
+    assert np.array_equal(report.disjoint, want) and not report.disjoint.flags.writeable
     assert report.verify()  # reads the sets (made now), and proves every pair again
     assert all(report._sets[k] is tube.sets[k] for k in range(len(tube.centers)))
     # The same report as an independent check of the same tube, pair for pair.
@@ -201,3 +206,54 @@ def test_report_rows_are_the_sets_of_a_lazy_sequence(integrator_model):
     again = CollisionReport(**{**{f.name: getattr(report, f.name)
                                   for f in dataclasses.fields(report)}, "_sets": lazy})  # fmt: skip
     assert again.verify() == report.verify()
+
+
+@needs_numba
+def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
+    """`TubeSide._from_buffer` makes each view on first use from its own offsets: the
+    arrays `geometry_views` makes, and `problem_gauge` (reading them in place) gives the
+    very table of `gauge_build` given them."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.collision import ObstacleSide
+
+    rng = np.random.default_rng(31)
+    for _ in range(30):
+        R, n, m = int(rng.integers(2, 7)), 3, 2
+        N = K = R - 1  # every set but R_0 checked
+        counts = rng.integers(0, 7, size=K)
+        counts[0] = max(counts[0], 1)
+        G = rng.normal(size=(n, int(counts.sum())))
+        G[:, rng.random(G.shape[1]) < 0.2] = 0.0  # zero columns, as a lifted tube's
+        sel = np.arange(1, K + 1)
+        centers, J = rng.normal(size=(R, n)), rng.normal(size=(R, N, n, m))
+        plan = rng.normal(size=(N, m))
+        lo, hi = plan - 0.2, plan + 0.2
+        table = ObstacleTable(
+            tuple(Zonotope(rng.normal(size=2), rng.normal(size=(2, int(rng.integers(1, 4)))))
+                  for _ in range(3))
+        )  # fmt: skip
+        buf, near = _kernels.problem_geometry(
+            centers, J, G, counts, sel, plan.ravel(), lo.ravel(), hi.ravel(), 0, 2,
+            table.lo, table.hi, False,
+        )  # fmt: skip
+        P0 = int(counts.max())
+        dims = (R, n, N * m, K, P0)
+        flat, centres, boxes, planes, NR, dRR = _kernels.geometry_views(buf, *dims)
+        side = TubeSide._from_buffer(buf, dims, NR)
+        for name, want in (("dRR", dRR), ("GR", planes[1]), ("G0", planes[0]),
+                           ("radii", boxes[2]), ("dER", boxes[2])):  # fmt: skip
+            got = getattr(side, name)
+            assert got.base is buf or got.base is buf.base
+            np.testing.assert_array_equal(got, want)
+        assert side.K == K
+        ob = ObstacleSide(table._centers, table._gens)
+        fused = _kernels.problem_gauge(
+            buf, *dims, ob.NO, ob.GO0, ob.dOO, ob.dEO, table.lo, table.hi
+        )
+        parts = _kernels.gauge_build(NR, dRR, planes[0], boxes[2], ob.NO, ob.GO0, ob.dOO,
+                                     ob.dEO, boxes[0], boxes[1], table.lo, table.hi)  # fmt: skip
+        J = parts[0].shape[2]
+        np.testing.assert_array_equal(fused[0], parts[0].reshape(-1, J))
+        np.testing.assert_array_equal(fused[1], parts[1].reshape(-1, J))
+        for a, b in zip(fused[2:], parts[2:], strict=True):
+            np.testing.assert_array_equal(a, b)

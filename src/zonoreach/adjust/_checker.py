@@ -80,6 +80,7 @@ class ObstacleTable:
         )
         self._centers, self._gens = c, gens
         self._subsets: dict[bytes | None, tuple[tuple[Any, ...], ObstacleSide | None, Any]] = {}
+        self._methods: dict[tuple[int, bytes], tuple[NDArray[np.bool_], NDArray[np.str_]]] = {}
 
     def same(self, obstacles: Sequence[Any]) -> bool:
         """Return whether ``obstacles`` are these very objects (a map's, step after step)."""
@@ -88,6 +89,21 @@ class ObstacleTable:
             len(mine) == len(obstacles)
             and all(a is b for a, b in zip(mine, obstacles, strict=True))
         )
+
+    def methods(self, K: int, keep: NDArray[np.intp]) -> tuple[NDArray[np.bool_], NDArray[np.str_]]:
+        """Return which pairs (K, O) of a compiled report have a gauge evaluation (the
+        obstacles ``keep``, for every set) and its ``method`` array ("gauge" there, "box"
+        elsewhere); read-only, one pair of arrays per ``K`` and ``keep``."""
+        key = (K, keep.tobytes())
+        hit = self._methods.get(key)
+        if hit is None:
+            has = np.zeros((K, len(self.obstacles)), dtype=np.bool_)
+            has[:, keep] = True
+            hit = (frozen(has), frozen(_METHODS.take(has.view(np.uint8))))
+            if len(self._methods) > 64:
+                self._methods.clear()
+            self._methods[key] = hit
+        return hit
 
     def near(
         self, radii: FloatArray, c_lo: FloatArray, c_hi: FloatArray
@@ -123,6 +139,7 @@ class ObstacleTable:
             side = None
             if self.plain and obs:
                 side = ObstacleSide(self._centers[idx], [self._gens[i] for i in idx])
+                side.NO = _kernels.plain(side.NO)  # (the compiled calls' array type)
             hit = (obs, side, (self.lo[idx], self.hi[idx]))
             if len(self._subsets) > 64:
                 self._subsets.clear()
@@ -184,6 +201,7 @@ class Checker:
         self._gauges: dict[Any, tuple[Any, GaugeTable]] = {}
         self._r0: tuple[ObstacleTable, FloatArray, bytes, PairEvaluator] | None = None
         self._r0_plane: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._aranges: dict[int, NDArray[np.intp]] = {}
 
     # ------------------------------------------------------------------ obstacles
     def last_table(self, obstacles: Any) -> ObstacleTable | None:
@@ -343,28 +361,34 @@ class Checker:
             packed is not None,
         )
         buf, near = geometry
-        views = _kernels.geometry_views(buf, R, n, N * m, K, P0)
-        flat, centres, (c_lo, c_hi, radii), (G0, GR), NR, dRR = views
-        Rn = R * n
-        full, pos, C0, c0 = flat[:Rn], flat[Rn:], centres[:Rn].reshape(R, n), centres[Rn:]
+        # The views the step reads in Python (the tube side's others on first use,
+        # `TubeSide._from_buffer`; `_kernels.problem_gauge` reads them in place): the
+        # offsets of `_kernels.geometry_views`.
+        Nm, Rn = N * m, R * n
+        e0 = (Rn + 2 * (R - 1)) * Nm
+        e1 = e0 + Rn + 2 * K
+        e3 = e1 + 6 * K + 4 * K * P0
+        flat = buf[:e0].reshape(Rn + 2 * (R - 1), Nm)
+        full, pos, C0, c0 = flat[:Rn], flat[Rn:], buf[e0 : e0 + Rn].reshape(R, n), buf[e0 + Rn : e1]
+        NR = buf[e3 : e3 + 2 * K * P0].reshape(K, P0, 2)
+        dims = (R, n, Nm, K, P0)
         keep = None if near.shape[0] == len(table.obstacles) else near
-        side = TubeSide._from_arrays(G0, radii, GR, NR, dRR)
+        side = TubeSide._from_buffer(buf, dims, NR)
         obs, oside, hulls = table.subset(keep)
         if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
+            c_lo, c_hi = buf[e1 : e1 + 4 * K].reshape(2, K, 2)
             ev = PairEvaluator._trusted(side, obs, _NO_OBSTACLES, hulls, c_lo, c_hi)
             problem = PlanProblem._trusted(
                 C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
             )
             return Checked(problem, src, table, side, origin)
-        inv, den0, skip, pairs, any0 = _kernels.gauge_build(
-            NR, dRR, G0, radii, oside.NO, oside.GO0, oside.dOO, oside.dEO, c_lo, c_hi, *hulls
+        inv, den0, skip, pairs, any0 = _kernels.problem_gauge(
+            buf, *dims, oside.NO, oside.GO0, oside.dOO, oside.dEO, *hulls
         )
         gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0))
-        ev = PairEvaluator._trusted(side, obs, oside, hulls, c_lo, c_hi, gauge, skip)
+        ev = PairEvaluator._trusted(side, obs, oside, hulls, None, None, gauge, skip)
         problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        J = inv.shape[2]
-        fast = (c0, pos, pairs, oside.centers, NR, _kernels.plain(oside.NO), inv.reshape(-1, J),
-                den0.reshape(-1, J), bool(any0))  # fmt: skip
+        fast = (c0, pos, pairs, oside.centers, NR, oside.NO, inv, den0, bool(any0))
         problem._set_fast(fast)
         return Checked(problem, src, table, None, origin)
 
@@ -494,44 +518,51 @@ class Checker:
         if keep is None:
             keep = np.arange(len(table.obstacles))
         sets: Sequence[Zonotope]
+        i, j = self.dims
         if packed_generators(tube) is not None:  # the sets' centres are rows of its centers
-            centers = tube.centers.take(sel, axis=0).take(self._ij, axis=1)
+            C, rows = tube.centers, sel
             sets = TubeSets(tube)  # (made only if the report is re-verified)
         else:
             sets = tube.sets
-            centers = np.array([sets[k].center for k in sel.tolist()]).take(self._ij, axis=1)
+            C, rows = np.array([sets[k].center for k in sel.tolist()]), self._rows(K)
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
         if gauge is not None:
-            J = gauge._inv_den.shape[2]
             normals = (_kernels.plain(side.NR), _kernels.plain(gauge._NO))
-            dens = (gauge._inv_den.reshape(-1, J), gauge._den0.reshape(-1, J), gauge._any_den0)
+            dens = (gauge._inv_flat, gauge._den0_flat, gauge._any_den0)
             obstacle = (gauge.obstacle_centers, side.G0, gauge._GO0, gauge._rO)
         else:  # no obstacle evaluated: box proofs only
             normals, dens, obstacle = _NO_PAIRS
             obstacle = (obstacle[0], side.G0, *obstacle[2:])
-        v, grad, lam, has, proven = _kernels.gauge_report(
-            centers, side.radii, 2 * side.G0.shape[2] + 2, table.lo, table.hi, keep,
+        G0 = side.G0
+        v, grad, lam, proven = _kernels.gauge_report(
+            C, rows, i, j, side.radii, 2 * G0.shape[2] + 2, table.lo, table.hi, keep,
             *normals, *dens, *obstacle, CERT_TOL,
         )  # fmt: skip
-        for a in (v, grad, lam, has, proven):
+        for a in (v, grad, lam, proven):
             a.setflags(write=False)
         fixed = not sel.flags.writeable and sel.dtype == np.intp  # `checked_steps`' own
         steps = sel if fixed else frozen(sel.astype(np.intp))
-        method = _METHODS.take(has.view(np.uint8))  # np.where(has, "gauge", "box")
-        method.setflags(write=False)
-        return CollisionReport(
-            v=v,
-            grad=grad,
-            steps=steps,
-            lam=tuple([DualRow(lam, has, k) for k in range(K)]),
-            method=method,
-            dims=self.dims,
-            _sets=sets,
-            _obstacles=table.obstacles,
-            _proven=proven,
-        )
+        has, method = table.methods(K, keep)  # the gauge's pairs: the columns ``keep``
+        # The dataclass's fields as given (its frozen ``__init__`` assigns nine), and its
+        # ``disjoint``, which is ``proven``: the kernel proves a kept pair only with
+        # ``v > 1 + CERT_TOL``, and the others have ``v = inf`` (the property's formula).
+        report = object.__new__(CollisionReport)
+        report.__dict__.update(
+            {"v": v, "grad": grad, "steps": steps,
+             "lam": tuple([DualRow(lam, has, k) for k in range(K)]), "method": method,
+             "dims": self.dims, "_sets": sets, "_obstacles": table.obstacles,
+             "_proven": proven, "disjoint": proven}
+        )  # fmt: skip
+        return report
+
+    def _rows(self, K: int) -> NDArray[np.intp]:
+        """Return ``0 .. K - 1`` (read-only), one array per ``K``."""
+        hit = self._aranges.get(K)
+        if hit is None:
+            hit = self._aranges[K] = frozen(np.arange(K, dtype=np.intp))
+        return hit
 
     def check(
         self, tube: ReachTube, sel: NDArray[np.intp], table: ObstacleTable

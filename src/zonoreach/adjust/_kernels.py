@@ -62,6 +62,7 @@ __all__ = [
     "plan_values",
     "polyak_run",
     "polyak_step",
+    "problem_gauge",
     "problem_geometry",
     "qp_box",
     "qp_round",
@@ -1016,6 +1017,37 @@ def _geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, 
 
 
 @_njit
+def _position_planes(
+    G: np.ndarray,
+    offsets: np.ndarray,
+    sel: np.ndarray,
+    packed: bool,
+    i: int,
+    j: int,
+    G0: np.ndarray,
+) -> None:
+    """Write rows ``i``, ``j`` of the checked sets' generators into ``G0`` (K, 2, P0), zero
+    padded (`stack_planes`): set k's ``offsets[k + 1] - offsets[k]`` columns are those of
+    ``G`` from ``offsets[k]`` on, or, ``packed``, set ``sel[k]``'s block of a generator
+    buffer (`problem_geometry`)."""
+    for k in range(G0.shape[0]):
+        s = offsets[k]
+        g = offsets[k + 1] - s
+        if packed:  # rows i and j of set sel[k]'s (n, g) block
+            row = G[sel[k] - 1]
+            for c in range(g):
+                G0[k, 0, c] = row[i * g + c]
+                G0[k, 1, c] = row[j * g + c]
+        else:
+            for c in range(g):
+                G0[k, 0, c] = G[i, s + c]
+                G0[k, 1, c] = G[j, s + c]
+        for c in range(g, G0.shape[2]):
+            G0[k, 0, c] = 0.0
+            G0[k, 1, c] = 0.0
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -1073,8 +1105,7 @@ def problem_geometry(
     boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
     c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
     planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
-    planes[:] = 0.0  # G0: zero padded, as `stack_planes`
-    G0, GR = planes[0], planes[1]
+    G0, GR = planes[0], planes[1]  # (GR: every entry written by `_tube_side_into`)
     NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
     dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     for r in range(R):
@@ -1087,18 +1118,7 @@ def problem_geometry(
                     pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
                     pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
     center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
-    for k in range(K):
-        s = offsets[k]
-        g = offsets[k + 1] - s
-        if packed:  # rows i and j of set sel[k]'s (n, g) block
-            row = G[sel[k] - 1]
-            for c in range(g):
-                G0[k, 0, c] = row[i * g + c]
-                G0[k, 1, c] = row[j * g + c]
-        else:
-            for c in range(g):
-                G0[k, 0, c] = G[i, s + c]
-                G0[k, 1, c] = G[j, s + c]
+    _position_planes(G, offsets, sel, packed, i, j, G0)
     _tube_side_into(G0, radii, GR, NR, dRR)
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
@@ -1184,6 +1204,36 @@ def gauge_build(
 
 
 @_njit
+def problem_gauge(
+    buf: np.ndarray,
+    R: int,
+    n: int,
+    Nm: int,
+    K: int,
+    P0: int,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """`gauge_build` of the tube side in a `problem_geometry` buffer ``buf`` (its arrays
+    read in place, `geometry_views`), with ``inv_den`` and ``den0`` by pair rows (K O, J),
+    as the compiled evaluations read them."""
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
+    G0 = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))[0]
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    inv, den0, skip, pairs, any0 = gauge_build(
+        NR, dRR, G0, boxes[2], NO, GO0, dOO, dEO, boxes[0], boxes[1], lo_O, hi_O
+    )
+    O, J = inv.shape[1], inv.shape[2]
+    return inv.reshape((K * O, J)), den0.reshape((K * O, J)), skip, pairs, any0
+
+
+@_njit
 def _arg_max_normal(
     p: int,
     k: int,
@@ -1254,7 +1304,10 @@ def _certified(
 
 @_njit
 def gauge_report(
-    c: np.ndarray,
+    C: np.ndarray,
+    rows: np.ndarray,
+    i: int,
+    j: int,
     radii: np.ndarray,
     terms: int,
     lo_O: np.ndarray,
@@ -1270,12 +1323,13 @@ def gauge_report(
     GO0: np.ndarray,
     rO: np.ndarray,
     tol: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the arrays of a filter's exact `CollisionReport` over all O obstacles, in one pass.
 
     `zonoreach.adjust.collision._evaluate_report` of a gauge evaluator of the obstacles
     ``keep`` (O',) and `zonoreach.adjust._checker.Checker._expand` (the NumPy
-    reference) as one loop. ``c``, ``radii`` (K, 2): the sets' centres and box radii;
+    reference) as one loop. ``c`` (K, 2), the sets' position centres, are the entries
+    ``i``, ``j`` of the rows ``rows`` (K,) of ``C``; ``radii`` (K, 2) their box radii;
     their box hulls ``c -/+ radii`` are rounded outwards as `_outward` (``terms``), and
     pairs whose hulls are apart from the obstacle's (``lo_O``, ``hi_O`` (O, 2)) are
     proven. For a kept obstacle (column ``keep[a]``, pair row ``p = k O' + a`` of the
@@ -1284,15 +1338,17 @@ def gauge_report(
     ``v*``, the dual ``lam`` (the Farkas ray ``n / (n . d)`` where ``v* = inf`` and
     ``any0``), ``grad = -lam`` (0 where ``v* = inf`` and ``any0``), and, unless its hulls
     are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
-    ``lam`` (K, O, 2), ``gauge`` (K, O: the kept pairs) and ``proven`` (K, O: box hulls
-    apart, or a kept pair with ``v > 1 + CERT_TOL`` whose hulls are apart or whose
-    certificate holds), with ``v = inf`` and no dual off the kept pairs.
+    ``lam`` (K, O, 2) and ``proven`` (K, O: box hulls apart, or a kept pair with
+    ``v > 1 + CERT_TOL`` whose hulls are apart or whose certificate holds), with
+    ``v = inf`` and no dual off the kept pairs (the columns ``keep``, for every set).
     """
-    K, O, A = c.shape[0], lo_O.shape[0], keep.shape[0]
+    K, O, A = rows.shape[0], lo_O.shape[0], keep.shape[0]
+    c = np.empty((K, 2))
+    for k in range(K):
+        c[k, 0], c[k, 1] = C[rows[k], i], C[rows[k], j]
     v = np.full((K, O), np.inf)
     grad = np.zeros((K, O, 2))
     lam = np.zeros((K, O, 2))
-    gauge = np.zeros((K, O), dtype=np.bool_)
     proven = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
         _hulls_apart(proven[k], c[k], c[k], radii[k], terms, lo_O, hi_O)
@@ -1311,12 +1367,11 @@ def gauge_report(
             lam[k, o, 0], lam[k, o, 1] = lx, ly
             if not (any0 and best == np.inf):
                 grad[k, o, 0], grad[k, o, 1] = -lx, -ly
-            gauge[k, o] = True
             ok = proven[k, o] or _certified(
                 lx, ly, dx, dy, G0, k, GO0, a, radii[k, 0] + rO[a, 0], radii[k, 1] + rO[a, 1], tol
             )
             proven[k, o] = ok and best > 1.0 + tol
-    return v, grad, lam, gauge, proven
+    return v, grad, lam, proven
 
 
 @_njit
@@ -1564,11 +1619,13 @@ def warm_filter() -> None:
         )
         J = inv.shape[2]
         fast = (c0, pos, pairs, oc, NR, NO, inv.reshape(-1, J), den0.reshape(-1, J), bool(any0))
+        problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull)
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
-        gauge_report(
-            np.zeros((1, 2)), radii, 4, *hull, np.zeros(1, dtype=i64), *fast[4:8], bool(any0),
-            oc, G0, GO0, dEO, 1e-9,
-        )  # fmt: skip
+        for C in (np.zeros((2, 2)), ro(np.zeros((2, 2)))):  # set centres, a tube's centres
+            gauge_report(
+                C, ro(np.array([1], dtype=i64)), 0, 1, radii, 4, *hull, np.zeros(1, dtype=i64),
+                *fast[4:8], bool(any0), oc, G0, GO0, dEO, 1e-9,
+            )  # fmt: skip
         p = np.zeros((1, 1))
         polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
                    0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip

@@ -89,6 +89,9 @@ class TubeSide:
     on ``v*``, and the facet normals (among the candidates) give ``v*`` itself.
     """
 
+    #: A `_from_buffer` side's buffer and its dimensions (absent otherwise).
+    _buf: tuple[FloatArray, tuple[int, ...]]
+
     def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
         if merge not in ("parallel", "axis"):
             raise ValueError(f"merge must be 'parallel' or 'axis', got {merge!r}")
@@ -115,6 +118,39 @@ class TubeSide:
         out.G0, out.radii, out.GR, out.NR, out.dRR = G0, radii, GR, NR, dRR
         out.dER = radii
         return out
+
+    @classmethod
+    def _from_buffer(cls, buf: FloatArray, dims: tuple[int, ...], NR: FloatArray) -> TubeSide:
+        """Return the side whose arrays are views of a `_kernels.problem_geometry` buffer
+        (``dims``: ``R, n, N m, K, P0`` of `_kernels.geometry_views`), ``NR`` among them.
+
+        The other arrays (``G0``, ``radii``, ``GR``, ``dRR``) are made on first use
+        (`__getattr__`): a step's compiled kernels read them from the buffer, and a
+        rejected plan's side never needs them in Python.
+        """
+        out = object.__new__(cls)
+        out.NR, out._buf = NR, (buf, dims)
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        """Make a `_from_buffer` side's views (``G0``, ``radii``, ``GR``, ``dRR``,
+        ``dER``) on first use."""
+        lazy = self.__dict__.get("_buf")
+        if lazy is None or name not in ("G0", "radii", "GR", "dRR", "dER"):
+            raise AttributeError(name)
+        buf, (R, n, Nm, K, P0) = lazy
+        # The offsets of `_kernels.geometry_views`; each view made on its own (a report
+        # reads two of them).
+        e2 = (R * n + 2 * (R - 1)) * Nm + R * n + 8 * K  # the boxes end, the planes start
+        if name in ("radii", "dER"):
+            self.radii = self.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
+        elif name == "G0":
+            self.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
+        elif name == "GR":
+            self.GR = buf[e2 + 2 * K * P0 : e2 + 4 * K * P0].reshape(K, 2, P0)
+        else:
+            self.dRR = buf[e2 + 6 * K * P0 : e2 + 7 * K * P0].reshape(K, P0)
+        return self.__dict__[name]
 
     @classmethod
     def _from_stack(cls, G0: FloatArray, compiled: bool | None = None) -> TubeSide:
@@ -167,7 +203,7 @@ class TubeSide:
     @property
     def K(self) -> int:
         """Number of tube sets."""
-        return int(self.GR.shape[0])
+        return int(self.NR.shape[0])
 
 
 class ObstacleSide:
@@ -309,14 +345,31 @@ class GaugeTable:
         out.obstacle_centers = ob.centers
         out._side = side
         out._GO0, out._rO, out._NO = ob.GO0, ob.dEO, ob.NO
-        out._inv_den, out._den0, any0 = arrays
+        inv, den0, any0 = arrays
+        if inv.ndim == 2:  # by pair rows (K O, J): the (K, O, J) views on first use
+            out._inv_flat, out._den0_flat = inv, den0
+        else:
+            out._inv_den, out._den0 = inv, den0
         out._any_den0 = bool(any0)
         return out
 
     def __getattr__(self, name: str) -> Any:
-        """Make the per-pair normals ``_Nx``, ``_Ny`` (K, O, J) of a table built without
-        them (`_from_arrays`) from its sides, once: the layout of `_build`."""
-        if name not in ("_Nx", "_Ny") or "_NO" not in self.__dict__:
+        """Make, once, what a table built from arrays (`_from_arrays`) has not made yet:
+        the per-pair normals ``_Nx``, ``_Ny`` (K, O, J) from its sides (the layout of
+        `_build`), and the denominator arrays ``_inv_den``, ``_den0`` (K, O, J) and
+        ``_inv_flat``, ``_den0_flat`` (K O, J) as views of each other."""
+        d = self.__dict__
+        if name in ("_inv_den", "_den0") and "_inv_flat" in d:
+            inv, den0 = d["_inv_flat"], d["_den0_flat"]
+            shape = (self.K, self.O, inv.shape[1])
+            self._inv_den, self._den0 = inv.reshape(shape), den0.reshape(shape)
+            return d[name]
+        if name in ("_inv_flat", "_den0_flat") and "_inv_den" in d:
+            inv, den0 = d["_inv_den"], d["_den0"]
+            J = inv.shape[2]
+            self._inv_flat, self._den0_flat = inv.reshape(-1, J), den0.reshape(-1, J)
+            return d[name]
+        if name not in ("_Nx", "_Ny") or "_NO" not in d:
             raise AttributeError(name)
         NR, NO = self._side.NR, self._NO
         P, Q = NR.shape[1], NO.shape[1]
@@ -1042,8 +1095,8 @@ class PairEvaluator:
         obstacles: tuple[Obstacle, ...],
         obstacle_side: ObstacleSide,
         hulls: tuple[FloatArray, FloatArray],
-        center_lo: FloatArray,
-        center_hi: FloatArray,
+        center_lo: FloatArray | None,
+        center_hi: FloatArray | None,
         gauge: GaugeTable | None = None,
         skip: NDArray[np.bool_] | None = None,
     ) -> PairEvaluator:
@@ -1065,6 +1118,7 @@ class PairEvaluator:
         if skip is not None and gauge is not None:
             ev.skip, ev.gauge = skip, gauge
             return ev
+        assert center_lo is not None and center_hi is not None  # (without ``skip``)
         lo_R, hi_R = _outward(center_lo - side.radii, center_hi + side.radii, side.G0.shape[2] + 2)
         lo_O, hi_O = hulls
         if _kernels.available():  # a pre-filter of the search (never a report's proof)
