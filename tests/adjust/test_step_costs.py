@@ -257,3 +257,36 @@ def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
         np.testing.assert_array_equal(fused[1], parts[1].reshape(-1, J))
         for a, b in zip(fused[2:], parts[2:], strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+@needs_numba
+def test_compiled_clip_is_numpys_clip_and_equality():
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        N, T, m = int(rng.integers(1, 15)), int(rng.integers(0, 4)), int(rng.integers(1, 4))
+        lo = rng.uniform(-1.0, 0.0, size=(N + T, m))
+        hi = lo + rng.uniform(0.0, 2.0, size=(N + T, m))
+        P = rng.uniform(-1.5, 1.5, size=(N, m)) * rng.choice([0.0, 0.5, 1.0])
+        on = rng.random((N, m)) < 0.2  # entries on a bound: kept, not clipped
+        P[on] = np.where(rng.random(int(on.sum())) < 0.5, lo[:N][on], hi[:N][on])
+        tail = np.clip(rng.normal(size=(T, m)), lo[N:], hi[N:])
+        rows = int(rng.integers(1, N + T + 1))
+        raw = np.concatenate([P, tail])
+        want = np.minimum(np.maximum(raw, lo), hi)
+        full, same = _kernels.clip_plan(P, tail, lo, hi, rows)
+        np.testing.assert_array_equal(full, want)
+        assert same == np.array_equal(want[:rows], raw[:rows])
+
+
+def test_a_lookahead_plan_is_clipped_and_compared_on_its_checked_rows(integrator_model):
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    for lookahead in (1, 2, 9):
+        f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02,
+                         n_brake=2, lookahead=lookahead)  # fmt: skip
+        inside = f.step([0.0, 0.0], [[0.2, 0.0], [0.3, 0.0], [0.1, 0.0]], wall)
+        assert (inside.status, inside.clipped) == ("verified", 0.0)
+        assert inside.plan.shape[0] == min(lookahead, 5)
+        f.reset()
+        late = f.step([0.0, 0.0], [[0.2, 0.0], [0.3, 0.0], [3.0, 0.0]], wall)  # row 2 clipped
+        assert late.clipped > 0.0
+        assert late.status == ("verified" if lookahead < 3 else "adjusted")

@@ -48,6 +48,7 @@ __all__ = [
     "boxes_apart",
     "budget_clock",
     "center_boxes_into",
+    "clip_plan",
     "gauge_build",
     "gauge_inverse",
     "gauge_report",
@@ -414,6 +415,31 @@ def near_box(c: np.ndarray, r: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray) -
             out[n] = o
             n += 1
     return out[:n]
+
+
+@_njit
+def clip_plan(
+    P: np.ndarray, tail: np.ndarray, lo: np.ndarray, hi: np.ndarray, rows: int
+) -> tuple[np.ndarray, bool]:
+    """Return the plan ``P`` (N, m) with its braking ``tail`` (T, m) appended, clipped into
+    ``[lo, hi]`` (N + T, m), and whether its first ``rows`` rows are unchanged.
+
+    ``numpy.minimum(numpy.maximum(raw, lo), hi)`` of the concatenation ``raw`` entry by
+    entry (the same comparisons: an entry equal to a bound is kept), and the equality
+    test of `zonoreach.adjust.adjustment._same` (``-0.0 == 0.0``), without the copies.
+    """
+    N, m = P.shape
+    full = np.empty((N + tail.shape[0], m))
+    same = True
+    for r in range(full.shape[0]):
+        for c in range(m):
+            x = P[r, c] if r < N else tail[r - N, c]
+            y = x if x >= lo[r, c] else lo[r, c]
+            z = y if y <= hi[r, c] else hi[r, c]
+            full[r, c] = z
+            if r < rows and z != x:
+                same = False
+    return full, same
 
 
 @_njit
@@ -1630,6 +1656,8 @@ def warm_filter() -> None:
         polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
                    0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
         near_box(np.zeros(2), np.ones(2), *hull)
+        clip_plan(ro(np.zeros((1, 2))), ro(np.zeros((1, 2))), ro(-np.ones((2, 2))),
+                  ro(np.ones((2, 2))), 2)  # fmt: skip
         for a in (p.copy(), ro(p.copy())):  # a plan of the filter's, and a read-only one
             plan_distance(a, ro(p.copy()), ro(np.ones(1)))
         one = np.ones(1)

@@ -159,7 +159,7 @@ class FilterResult:
     rejected_min_v: float = float("nan")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)
 class _Rejection:
     """Why no plan of this step was accepted (internal: the filter then applies the backup).
 
@@ -173,7 +173,7 @@ class _Rejection:
     iterations: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)
 class _Accepted:
     """A plan that passed the exact check (its tube, braking tail included)."""
 
@@ -196,13 +196,12 @@ class _Verified:
     next_index: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)
 class _Prepared:
     """The plan of one step, clipped into its boxes, and what its checks share."""
 
     R0: Zonotope
     full: FloatArray  # the plan clipped into the boxes, braking tail included
-    raw: FloatArray  # the planner's plan with the braking tail, unclipped
     lo: FloatArray
     hi: FloatArray
     sel: Any  # the checked tube sets
@@ -623,7 +622,7 @@ class SafetyFilter:
         if contact is not None:
             # The theorem's precondition fails: never "verified", whatever is applied.
             why = contact if result.reason is None else f"{contact}; {result.reason}"
-            result = replace(result, status="unsafe", reason=why)
+            result = _filter_result({**vars(result), "status": "unsafe", "reason": why})
         self._step += 1
         return result
 
@@ -678,7 +677,7 @@ class SafetyFilter:
         """Return whether the backup plan has nothing left but braking (the robot stops)."""
         ver = self._verified
         rest = ver.plan[ver.next_index :]
-        return bool(np.all(rest == self.config.inputs.brake))
+        return bool(_all(rest == self.config.inputs.brake, axis=None))
 
     def _try_prefixes(
         self,
@@ -718,16 +717,18 @@ class SafetyFilter:
         """Return the plan with its braking tail, clipped into its boxes, and ``R_0``."""
         inputs = self.config.inputs
         lo, hi = inputs.bounds(P.shape[0])
-        raw = np.concatenate([P, self._tail])
-        full = np.maximum(raw, lo)
-        np.minimum(full, hi, out=full)
         lookahead = self.config.check.lookahead
+        rows = lo.shape[0] if lookahead is None else min(max(lookahead, 1), lo.shape[0])
+        if _kernels.available():  # the NumPy lines below as one compiled call
+            full, unclipped = _kernels.clip_plan(P, self._tail, lo, hi, rows)
+        else:
+            raw = np.concatenate([P, self._tail])
+            full = np.minimum(np.maximum(raw, lo), hi)
+            unclipped = _same(full[:rows], raw[:rows])
         if lookahead is not None:
-            full, raw = full[: max(lookahead, 1)], raw[: max(lookahead, 1)]
-            lo, hi = lo[: full.shape[0]], hi[: full.shape[0]]
+            full, lo, hi = full[:rows], lo[:rows], hi[:rows]
         sel = self.config.check.checked_steps(full.shape[0])
-        R0 = Zonotope._trusted(x, self._G0)
-        return _Prepared(R0, full, raw, lo, hi, sel, _same(full, raw))
+        return _Prepared(Zonotope._trusted(x, self._G0), full, lo, hi, sel, bool(unclipped))
 
     def _recheck(self, prep: _Prepared, chosen: Attempt) -> tuple[ReachTube, CollisionReport]:
         """Return the tube and exact report of the plan to apply, braking tail included.
