@@ -377,6 +377,8 @@ def test_compiled_report_matches_the_numpy_reference():
         np.testing.assert_allclose(got.grad, ref.grad, rtol=1e-12, atol=1e-12)
         assert np.array_equal(got.disjoint, ref.disjoint)
         assert np.array_equal(got.steps, ref.steps) and got.safe == ref.safe
+        # (the kernel's own min and all, kept by the report: numpy's)
+        assert got.min_v == float(got.v.min()) and got.safe == bool(got.disjoint.all())
         for k in range(len(sel)):
             assert len(got.lam[k]) == len(ref.lam[k]) == len(obstacles)
             for o in range(len(obstacles)):

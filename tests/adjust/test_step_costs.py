@@ -62,6 +62,7 @@ def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
     assert {f.name for f in dataclasses.fields(CollisionReport)} <= set(vars(report))
     want = (report.v > 1.0 + CERT_TOL) & report._proven
     assert np.array_equal(report.disjoint, want) and not report.disjoint.flags.writeable
+    assert report.safe is bool(want.all()) and report.min_v == float(report.v.min())
     assert report.verify()  # reads the sets (made now), and proves every pair again
     assert all(report._sets[k] is tube.sets[k] for k in range(len(tube.centers)))
     # The same report as an independent check of the same tube, pair for pair.

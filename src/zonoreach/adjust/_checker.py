@@ -536,7 +536,7 @@ class Checker:
             normals, dens, obstacle = _NO_PAIRS
             obstacle = (obstacle[0], side.G0, *obstacle[2:])
         G0 = side.G0
-        v, grad, lam, proven = _kernels.gauge_report(
+        v, grad, lam, proven, min_v, safe = _kernels.gauge_report(
             C, rows, i, j, side.radii, 2 * G0.shape[2] + 2, table.lo, table.hi, keep,
             *normals, *dens, *obstacle, CERT_TOL,
         )  # fmt: skip
@@ -546,14 +546,16 @@ class Checker:
         steps = sel if fixed else frozen(sel.astype(np.intp))
         has, method = table.methods(K, keep)  # the gauge's pairs: the columns ``keep``
         # The dataclass's fields as given (its frozen ``__init__`` assigns nine), and its
-        # ``disjoint``, which is ``proven``: the kernel proves a kept pair only with
-        # ``v > 1 + CERT_TOL``, and the others have ``v = inf`` (the property's formula).
+        # cached properties: ``disjoint`` is ``proven`` (the kernel proves a kept pair
+        # only with ``v > 1 + CERT_TOL``, and the others have ``v = inf``: the property's
+        # formula), ``safe`` and ``min_v`` the kernel's ``proven.all()`` and ``v.min()``.
         report = object.__new__(CollisionReport)
         report.__dict__.update(
             {"v": v, "grad": grad, "steps": steps,
              "lam": tuple([DualRow(lam, has, k) for k in range(K)]), "method": method,
              "dims": self.dims, "_sets": sets, "_obstacles": table.obstacles,
-             "_proven": proven, "disjoint": proven}
+             "_proven": proven, "disjoint": proven, "safe": bool(safe),
+             "min_v": float(min_v)}
         )  # fmt: skip
         return report
 

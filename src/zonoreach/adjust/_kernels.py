@@ -1349,7 +1349,7 @@ def gauge_report(
     GO0: np.ndarray,
     rO: np.ndarray,
     tol: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool]:
     """Return the arrays of a filter's exact `CollisionReport` over all O obstacles, in one pass.
 
     `zonoreach.adjust.collision._evaluate_report` of a gauge evaluator of the obstacles
@@ -1366,7 +1366,8 @@ def gauge_report(
     are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
     ``lam`` (K, O, 2) and ``proven`` (K, O: box hulls apart, or a kept pair with
     ``v > 1 + CERT_TOL`` whose hulls are apart or whose certificate holds), with
-    ``v = inf`` and no dual off the kept pairs (the columns ``keep``, for every set).
+    ``v = inf`` and no dual off the kept pairs (the columns ``keep``, for every set),
+    then ``v.min()`` (NaN if a ``v`` is; ``inf`` without pairs) and ``proven.all()``.
     """
     K, O, A = rows.shape[0], lo_O.shape[0], keep.shape[0]
     c = np.empty((K, 2))
@@ -1397,7 +1398,16 @@ def gauge_report(
                 lx, ly, dx, dy, G0, k, GO0, a, radii[k, 0] + rO[a, 0], radii[k, 1] + rO[a, 1], tol
             )
             proven[k, o] = ok and best > 1.0 + tol
-    return v, grad, lam, proven
+    low = np.inf
+    nan = False
+    every = True
+    for k in range(K):
+        for o in range(O):
+            x = v[k, o]
+            nan |= x != x
+            low = min(low, x)
+            every &= proven[k, o]
+    return v, grad, lam, proven, np.nan if nan else low, every
 
 
 @_njit

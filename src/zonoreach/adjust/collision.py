@@ -840,14 +840,14 @@ class CollisionReport:
         out.setflags(write=False)  # computed once (the report is frozen), read-only
         return out
 
-    @property
+    @cached_property
     def safe(self) -> bool:
         """True when every checked pair is proven disjoint."""
         return bool(self.disjoint.all())
 
-    @property
+    @cached_property
     def min_v(self) -> float:
-        """Smallest ``v*`` over all pairs (``inf`` without obstacles)."""
+        """Smallest ``v*`` over all pairs (``inf`` without obstacles; NaN if one is)."""
         return float(self.v.min()) if self.v.size else float("inf")
 
     def certificate(self, i: int, o: int) -> EmptinessCertificate | None:
