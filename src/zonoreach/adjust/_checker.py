@@ -158,7 +158,7 @@ def _apart(
     return np.asarray(((lo_R[:, None] > hi_O[None]) | (lo_O[None] > hi_R[:, None])).any(axis=2))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(slots=True, eq=False)
 class Checked:
     """A tube's adjustment problem, and the generators it was built from."""
 
@@ -344,16 +344,19 @@ class Checker:
             return None
         i, j = self.dims
         c = np.ascontiguousarray
-        R, N, n, m = tube.jacobians.shape
+        centers, J = tube.centers, tube.jacobians
+        if packed is None:  # (a reach kernel's arrays are C-contiguous float64)
+            centers, J = c(centers, dtype=float), c(J, dtype=float)
+        R, N, n, m = J.shape
         geometry = _kernels.problem_geometry(
-            c(tube.centers, dtype=float),
-            c(tube.jacobians, dtype=float),
+            centers,
+            J,
             G,
             counts,
             c(sel, dtype=np.intp),
-            c(plan, dtype=float).reshape(-1),
-            c(lo, dtype=float).reshape(-1),
-            c(hi, dtype=float).reshape(-1),
+            c(plan, dtype=float),
+            c(lo, dtype=float),
+            c(hi, dtype=float),
             i,
             j,
             table.lo,

@@ -1108,8 +1108,10 @@ def problem_geometry(
     ``full`` over ``pos``; ``centres`` (R n + 2 K,), ``C0`` flat then ``c0`` (the
     position centres of ``C0[sel]``, flat (2 K,)); ``boxes`` (3, K, 2), ``c_lo``,
     ``c_hi`` and the radii; ``planes`` (2, K, 2, P0), ``G0`` and ``GR``; ``NR`` (K, P0,
-    2); ``dRR`` (K, P0).
+    2); ``dRR`` (K, P0). ``plan``, ``lo`` and ``hi`` (C-contiguous) are read flat: (N, m)
+    or (N m,).
     """
+    plan, lo, hi = plan.reshape(plan.size), lo.reshape(lo.size), hi.reshape(hi.size)
     R, N, n, m = J.shape
     K = sel.shape[0]
     offsets = np.empty(K + 1, dtype=np.intp)
@@ -1635,14 +1637,17 @@ def warm_filter() -> None:
     try:
         geometry = problem_geometry(
             ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
-            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
-            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), False,
+            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros((1, 1)),
+            ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+            False,
         )  # fmt: skip
-        problem_geometry(  # a reach kernel's tube: its read-only generator buffer
-            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
-            ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), np.zeros(1),
-            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), True,
-        )  # fmt: skip
+        for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1)))):  # a reach kernel's tube
+            problem_geometry(
+                ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
+                ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), plan,
+                ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)),
+                np.ones((1, 2)), True,
+            )  # fmt: skip
         flat, centres, (c_lo, c_hi, radii), planes, NR, dRR = geometry_views(
             geometry[0], 2, 2, 1, 1, 1
         )
