@@ -13,6 +13,7 @@ the tubes) and in batch over all (tube set, obstacle) pairs:
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -86,8 +87,7 @@ class ObstacleTable:
         """Return whether ``obstacles`` are these very objects (a map's, step after step)."""
         mine = self.obstacles
         return mine is obstacles or (
-            len(mine) == len(obstacles)
-            and all(a is b for a, b in zip(mine, obstacles, strict=True))
+            len(mine) == len(obstacles) and all(map(operator.is_, mine, obstacles))
         )
 
     def methods(self, K: int, keep: NDArray[np.intp]) -> tuple[NDArray[np.bool_], NDArray[np.str_]]:
