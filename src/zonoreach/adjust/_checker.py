@@ -315,10 +315,12 @@ class Checker:
         where they do not apply.
 
         `zonoreach.adjust._kernels.problem_geometry` (flattened Jacobians, centre boxes,
-        the stacked tube side, the obstacles near the boxes) and `_kernels.gauge_build`
-        (the gauge table of the obstacles kept, its pre-filter): the arrays of the NumPy
-        route, for tubes whose generators depend on the plan, every set but ``R_0``
-        checked, and plain zonotope obstacles, some of them near.
+        the stacked tube side, the obstacles near the boxes, in one buffer) and
+        `_kernels.problem_gauge` (the gauge table of the obstacles kept and its
+        pre-filter, `_kernels.gauge_build` of the buffer read in place): the arrays of the
+        NumPy route, for tubes whose generators depend on the plan, every set but ``R_0``
+        checked, and plain zonotope obstacles, some of them near. Python makes only the
+        views it reads (the tube side's others on first use, `TubeSide._from_buffer`).
         """
         K = sel.shape[0]
         lo, hi = box

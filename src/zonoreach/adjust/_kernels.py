@@ -13,8 +13,11 @@ values, never a proof; `polyak_run` is `adjust_plan`'s loop and `qp_round` one Q
 pull-backs, candidates too. `tube_side` is `TubeSide._from_stack` (sorted generators and
 their denominators); the proofs never rest on those denominators (the certificates are
 re-summed over the generators as given), so neither does it. `problem_geometry` and
-`gauge_build` build a step's `PlanProblem` (its pre-filters drop only pairs whose box
-hulls are apart, which the report re-proves on its own sets).
+`problem_gauge` (`gauge_build` of its buffer) build a step's `PlanProblem` (its
+pre-filters drop only pairs whose box hulls are apart, which the report re-proves on its
+own sets). `near_box` (the ``R_0`` pre-filter), `clip_plan` (a plan into its boxes) and
+`plan_distance` are a step's small NumPy lines as one call each: the same comparisons,
+and a distance to a few ulps.
 
 One kernel is a proof: `gauge_report`, the filter's exact `CollisionReport` (the NumPy
 route of `zonoreach.adjust._checker.Checker.report` is its reference). It runs without

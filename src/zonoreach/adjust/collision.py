@@ -336,9 +336,10 @@ class GaugeTable:
         """Return the table of two trusted sides whose normals and denominators are built.
 
         ``arrays`` are ``inv_den``, ``den0`` (K, O, J) and ``any0``, as `_build` makes
-        them (`zonoreach.adjust._kernels.gauge_build`); the normals ``_Nx``, ``_Ny``
-        (K, O, J) are made from the sides' on first use (`__getattr__`): the compiled
-        routes read them from the sides.
+        them (`zonoreach.adjust._kernels.gauge_build`), or ``inv_den`` and ``den0`` by pair
+        rows (K O, J) (`zonoreach.adjust._kernels.problem_gauge`); the normals ``_Nx``,
+        ``_Ny`` (K, O, J), and the other shape of the denominators, are made on first use
+        (`__getattr__`): the compiled routes read the normals from the sides.
         """
         out = object.__new__(cls)
         out.K, out.O = side.K, ob.O
