@@ -291,3 +291,32 @@ def test_a_lookahead_plan_is_clipped_and_compared_on_its_checked_rows(integrator
         late = f.step([0.0, 0.0], [[0.2, 0.0], [0.3, 0.0], [3.0, 0.0]], wall)  # row 2 clipped
         assert late.clipped > 0.0
         assert late.status == ("verified" if lookahead < 3 else "adjusted")
+
+
+def test_the_models_reach_engine_is_ready_before_the_first_step():
+    """The filter computes one braking tube at construction, so that a lifted model's
+    compiled reach loads then (tens of ms), not in the first step; a model that refuses
+    that tube still makes a filter, and raises nothing until a real step."""
+    from zonoreach.sim import make_model
+
+    model = make_model(Unicycle(), "lifted", samples=300, seed=3)
+    assert model._engine is None
+    f = _unicycle_filter(model)
+    assert model._engine is not None
+    x0, plan, obstacles = _box_ahead()
+    assert f.step(x0, plan, obstacles).status == "adjusted"
+
+
+def test_a_model_that_refuses_the_warm_up_tube_still_makes_a_filter(lifted, monkeypatch):
+    calls = []
+
+    def refuse(self, R0, plan):
+        calls.append(plan.shape)
+        raise ValueError("not this tube")
+
+    monkeypatch.setattr(type(lifted), "reach", refuse)
+    f = _unicycle_filter(lifted)
+    assert calls == [(1, 2)]  # the braking plan (n_brake = 1)
+    x0, plan, obstacles = _box_ahead()
+    r = f.step(x0, plan, obstacles)  # the real call: the step reports, the robot brakes
+    assert r.status == "backup" and "not this tube" in r.reason

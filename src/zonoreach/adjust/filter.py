@@ -42,6 +42,7 @@ that fails is an internal rejection, and the result then describes the backup pl
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Literal
 
@@ -377,8 +378,10 @@ class SafetyFilter:
         # Start of the current step's adjustment budget (`_try_plan`, `_try_prefixes`).
         self._adjust_t0: float | None = None
         # Load (or compile) the adjustment's kernels now, not in the first step (whose
-        # time budget they would spend).
+        # time budget they would spend), and the model's reach engine (a lifted model's
+        # compiled tube loads at its first reach: tens of ms, on a fresh machine seconds).
         _kernels.warm_filter()
+        self._warm_model()
         self.reset()
 
     # ------------------------------------------------------------------ settings
@@ -844,6 +847,19 @@ class SafetyFilter:
         )
 
     # ------------------------------------------------------------------ helpers
+    def _warm_model(self) -> None:
+        """Compute one tube of the braking plan from the zero state, and drop it: a model
+        whose reach loads or compiles on first use (`LiftedReach`'s kernel) does so at
+        construction, not in the first step. A pre-load only: a model that refuses this
+        tube raises at its first real call instead."""
+        R0 = Zonotope._trusted(np.zeros(self.model.n_states), self._G0)
+        try:
+            with warnings.catch_warnings():  # (about this tube only, which is dropped)
+                warnings.simplefilter("ignore")
+                self.model.reach(R0, self._brake_plan)
+        except Exception:  # noqa: BLE001, S110 - the first real call reports
+            pass
+
     def _state(self, x: Any) -> FloatArray:
         """Return the measured state ``x`` as a float vector (n,), validated.
 
