@@ -13,8 +13,11 @@ values, never a proof; `polyak_run` is `adjust_plan`'s loop and `qp_round` one Q
 pull-backs, candidates too. `tube_side` is `TubeSide._from_stack` (sorted generators and
 their denominators); the proofs never rest on those denominators (the certificates are
 re-summed over the generators as given), so neither does it. `problem_geometry` and
-`gauge_build` build a step's `PlanProblem` (its pre-filters drop only pairs whose box
-hulls are apart, which the report re-proves on its own sets).
+`problem_gauge` (`gauge_build` of its buffer) build a step's `PlanProblem` (its
+pre-filters drop only pairs whose box hulls are apart, which the report re-proves on its
+own sets). `near_box` (the ``R_0`` pre-filter), `clip_plan` (a plan into its boxes) and
+`plan_distance` are a step's small NumPy lines as one call each: the same comparisons,
+and a distance to a few ulps.
 
 One kernel is a proof: `gauge_report`, the filter's exact `CollisionReport` (the NumPy
 route of `zonoreach.adjust._checker.Checker.report` is its reference). It runs without
@@ -48,6 +51,7 @@ __all__ = [
     "boxes_apart",
     "budget_clock",
     "center_boxes_into",
+    "clip_plan",
     "gauge_build",
     "gauge_inverse",
     "gauge_report",
@@ -56,10 +60,13 @@ __all__ = [
     "linear_rows",
     "loss_grad",
     "max_normal",
+    "near_box",
     "plain",
+    "plan_distance",
     "plan_values",
     "polyak_run",
     "polyak_step",
+    "problem_gauge",
     "problem_geometry",
     "qp_box",
     "qp_round",
@@ -397,6 +404,68 @@ def boxes_apart(
 
 
 @_njit
+def near_box(c: np.ndarray, r: np.ndarray, lo_O: np.ndarray, hi_O: np.ndarray) -> np.ndarray:
+    """Return the indices of the boxes ``[lo_O[o], hi_O[o]]`` (O, 2) that meet the box
+    ``[c - r, c + r]`` (2-D): ``numpy.flatnonzero(~apart)`` of `boxes_apart` of one box,
+    the same comparisons (the filter's ``R_0`` pre-filter,
+    `zonoreach.adjust._checker.Checker.r0_contact`)."""
+    lx, hx = c[0] - r[0], c[0] + r[0]
+    ly, hy = c[1] - r[1], c[1] + r[1]
+    out = np.empty(lo_O.shape[0], dtype=np.intp)
+    n = 0
+    for o in range(lo_O.shape[0]):
+        if not (lx > hi_O[o, 0] or ly > hi_O[o, 1] or lo_O[o, 0] > hx or lo_O[o, 1] > hy):
+            out[n] = o
+            n += 1
+    return out[:n]
+
+
+@_njit
+def clip_plan(
+    P: np.ndarray, tail: np.ndarray, lo: np.ndarray, hi: np.ndarray, rows: int
+) -> tuple[np.ndarray, bool]:
+    """Return the plan ``P`` (N, m) with its braking ``tail`` (T, m) appended, clipped into
+    ``[lo, hi]`` (N + T, m), and whether its first ``rows`` rows are unchanged.
+
+    ``numpy.minimum(numpy.maximum(raw, lo), hi)`` of the concatenation ``raw`` entry by
+    entry (the same comparisons: an entry equal to a bound is kept), and the equality
+    test of `zonoreach.adjust.adjustment._same` (``-0.0 == 0.0``), without the copies.
+    """
+    N, m = P.shape
+    full = np.empty((N + tail.shape[0], m))
+    same = True
+    for r in range(full.shape[0]):
+        for c in range(m):
+            x = P[r, c] if r < N else tail[r - N, c]
+            y = x if x >= lo[r, c] else lo[r, c]
+            z = y if y <= hi[r, c] else hi[r, c]
+            full[r, c] = z
+            if r < rows and z != x:
+                same = False
+    return full, same
+
+
+@_njit
+def plan_distance(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> float:
+    """Return `zonoreach.adjust.plan_distance` of plans ``a``, ``b`` (N, m), N >= 1, with
+    positive scales ``s`` (m,): ``sqrt((N d_0 + sum_{r >= 1} d_r) / (m (2 N - 1)))``,
+    ``d_r = sum_c ((a - b) / s)^2`` of row r, as `zonoreach.adjust.adjustment._distance`
+    (each term rounded as there; the sums in order, where NumPy sums pairwise: the same
+    to a few ulps)."""
+    N, m = a.shape
+    d0 = 0.0
+    for c in range(m):
+        t = (a[0, c] - b[0, c]) / s[c]
+        d0 += t * t
+    rest = 0.0
+    for r in range(1, N):
+        for c in range(m):
+            t = (a[r, c] - b[r, c]) / s[c]
+            rest += t * t
+    return math.sqrt((N * d0 + rest) / (m * (2 * N - 1)))
+
+
+@_njit
 def polyak_step(
     p: np.ndarray,
     g: np.ndarray,
@@ -489,32 +558,24 @@ def _sorted_group(
     key: np.ndarray,
     order: np.ndarray,
     n: int,
-    lo: float,
-    hi: float,
+    idx: np.ndarray,
+    start: int,
+    m: int,
+    mn: float,
+    mx: float,
     vals: np.ndarray,
     cnt: np.ndarray,
-    idx: np.ndarray,
 ) -> int:
-    """Append to ``order[:n]`` the indices whose ``key`` lies in ``(lo, hi)``, stably sorted
-    by key; return the new length.
+    """Append to ``order[:n]`` the ``m`` indices ``idx[start : start + m]`` (ascending),
+    stably sorted by ``key``; return the new length. ``mn``, ``mx``: their smallest and
+    largest key.
 
     A stable bucket pass (``m`` buckets of equal width between the group's smallest and
     largest key: a bucket index never decreases with the key), then an insertion sort of
     the nearly sorted result (stable: it moves an entry past strictly greater keys only).
-    The order of a stable sort is unique, so this is that order. ``vals``, ``idx`` (of
-    ``key``'s length) and ``cnt`` (one longer): scratch.
+    The order of a stable sort is unique, so this is that order. ``vals`` (of ``key``'s
+    length) and ``cnt`` (one longer): scratch.
     """
-    P = key.shape[0]
-    m = 0
-    mn = np.inf
-    mx = -np.inf
-    for j in range(P):
-        x = key[j]
-        if lo < x < hi:
-            idx[m] = j
-            m += 1
-            mn = min(mn, x)
-            mx = max(mx, x)
     if m == 0:
         return n
     span = mx - mn
@@ -524,11 +585,11 @@ def _sorted_group(
     for b in range(m + 1):
         cnt[b] = 0
     for a in range(m):
-        cnt[int((key[idx[a]] - mn) * scale) + 1] += 1
+        cnt[int((key[idx[start + a]] - mn) * scale) + 1] += 1
     for b in range(m):
         cnt[b + 1] += cnt[b]
     for a in range(m):
-        j = idx[a]
+        j = idx[start + a]
         x = key[j]
         b = int((x - mn) * scale)
         t = cnt[b]
@@ -549,6 +610,40 @@ def _sorted_group(
 
 
 @_njit
+def _angle_groups(
+    key: np.ndarray, order: np.ndarray, idx: np.ndarray
+) -> tuple[int, int, int, int, int, float, float, float, float]:
+    """One pass of `_stable_order`: the indices of the 0 keys into ``order`` (ascending),
+    those of the keys in ``(0, 1)`` to the front of ``idx`` (ascending) and in ``(1, inf)``
+    to its back (descending from the end). Returns the counts of the 0s, both groups, the
+    1s and the NaNs, and the smallest and largest key of each group."""
+    P = key.shape[0]
+    n = na = nb = n1 = nn = 0
+    mna = mnb = np.inf
+    mxa = mxb = -np.inf
+    for j in range(P):
+        x = key[j]
+        if x == 0.0:
+            order[n] = j
+            n += 1
+        elif 0.0 < x < 1.0:
+            idx[na] = j
+            na += 1
+            mna = min(mna, x)
+            mxa = max(mxa, x)
+        elif x == 1.0:
+            n1 += 1
+        elif 1.0 < x < np.inf:
+            nb += 1
+            idx[P - nb] = j
+            mnb = min(mnb, x)
+            mxb = max(mxb, x)
+        elif x != x:
+            nn += 1
+    return n, na, nb, n1, nn, mna, mxa, mnb, mxb
+
+
+@_njit
 def _stable_order(
     key: np.ndarray, order: np.ndarray, vals: np.ndarray, cnt: np.ndarray, idx: np.ndarray
 ) -> None:
@@ -556,25 +651,29 @@ def _stable_order(
 
     ``numpy.argsort(key, kind="stable")``, NaN last, by groups: the exact 0s (x-axis
     generators and zero padding) and 1s (y-axis), often many, in their order, and the
-    others (stably sorted, `_sorted_group`) between and after them. ``vals``, ``idx``:
-    scratch of ``key``'s length, ``cnt``: one longer.
+    others (stably sorted, `_sorted_group`) between and after them. One pass sorts the
+    indices into their groups (the 0s straight into ``order``, the keys in ``(0, 1)`` to
+    the front of ``idx``, those in ``(1, inf)`` to its back); only the 1s and NaNs, if
+    any, take a second pass. ``vals``, ``idx``: scratch of ``key``'s length, ``cnt``: one
+    longer.
     """
     P = key.shape[0]
-    n = 0
-    for j in range(P):
-        if key[j] == 0.0:
-            order[n] = j
-            n += 1
-    n = _sorted_group(key, order, n, 0.0, 1.0, vals, cnt, idx)
-    for j in range(P):
-        if key[j] == 1.0:
-            order[n] = j
-            n += 1
-    n = _sorted_group(key, order, n, 1.0, np.inf, vals, cnt, idx)
-    for j in range(P):
-        if key[j] != key[j]:
-            order[n] = j
-            n += 1
+    n, na, nb, n1, nn, mna, mxa, mnb, mxb = _angle_groups(key, order, idx)
+    n = _sorted_group(key, order, n, idx, 0, na, mna, mxa, vals, cnt)
+    if n1:
+        for j in range(P):
+            if key[j] == 1.0:
+                order[n] = j
+                n += 1
+    s = P - nb
+    for a in range(nb // 2):  # the back group, ascending
+        idx[s + a], idx[P - 1 - a] = idx[P - 1 - a], idx[s + a]
+    n = _sorted_group(key, order, n, idx, s, nb, mnb, mxb, vals, cnt)
+    if nn:
+        for j in range(P):
+            if key[j] != key[j]:
+                order[n] = j
+                n += 1
 
 
 @_njit
@@ -947,6 +1046,37 @@ def _geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, 
 
 
 @_njit
+def _position_planes(
+    G: np.ndarray,
+    offsets: np.ndarray,
+    sel: np.ndarray,
+    packed: bool,
+    i: int,
+    j: int,
+    G0: np.ndarray,
+) -> None:
+    """Write rows ``i``, ``j`` of the checked sets' generators into ``G0`` (K, 2, P0), zero
+    padded (`stack_planes`): set k's ``offsets[k + 1] - offsets[k]`` columns are those of
+    ``G`` from ``offsets[k]`` on, or, ``packed``, set ``sel[k]``'s block of a generator
+    buffer (`problem_geometry`)."""
+    for k in range(G0.shape[0]):
+        s = offsets[k]
+        g = offsets[k + 1] - s
+        if packed:  # rows i and j of set sel[k]'s (n, g) block
+            row = G[sel[k] - 1]
+            for c in range(g):
+                G0[k, 0, c] = row[i * g + c]
+                G0[k, 1, c] = row[j * g + c]
+        else:
+            for c in range(g):
+                G0[k, 0, c] = G[i, s + c]
+                G0[k, 1, c] = G[j, s + c]
+        for c in range(g, G0.shape[2]):
+            G0[k, 0, c] = 0.0
+            G0[k, 1, c] = 0.0
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -981,8 +1111,10 @@ def problem_geometry(
     ``full`` over ``pos``; ``centres`` (R n + 2 K,), ``C0`` flat then ``c0`` (the
     position centres of ``C0[sel]``, flat (2 K,)); ``boxes`` (3, K, 2), ``c_lo``,
     ``c_hi`` and the radii; ``planes`` (2, K, 2, P0), ``G0`` and ``GR``; ``NR`` (K, P0,
-    2); ``dRR`` (K, P0).
+    2); ``dRR`` (K, P0). ``plan``, ``lo`` and ``hi`` (C-contiguous) are read flat: (N, m)
+    or (N m,).
     """
+    plan, lo, hi = plan.reshape(plan.size), lo.reshape(lo.size), hi.reshape(hi.size)
     R, N, n, m = J.shape
     K = sel.shape[0]
     offsets = np.empty(K + 1, dtype=np.intp)
@@ -1004,8 +1136,7 @@ def problem_geometry(
     boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
     c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
     planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
-    planes[:] = 0.0  # G0: zero padded, as `stack_planes`
-    G0, GR = planes[0], planes[1]
+    G0, GR = planes[0], planes[1]  # (GR: every entry written by `_tube_side_into`)
     NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
     dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     for r in range(R):
@@ -1018,18 +1149,7 @@ def problem_geometry(
                     pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
                     pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
     center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
-    for k in range(K):
-        s = offsets[k]
-        g = offsets[k + 1] - s
-        if packed:  # rows i and j of set sel[k]'s (n, g) block
-            row = G[sel[k] - 1]
-            for c in range(g):
-                G0[k, 0, c] = row[i * g + c]
-                G0[k, 1, c] = row[j * g + c]
-        else:
-            for c in range(g):
-                G0[k, 0, c] = G[i, s + c]
-                G0[k, 1, c] = G[j, s + c]
+    _position_planes(G, offsets, sel, packed, i, j, G0)
     _tube_side_into(G0, radii, GR, NR, dRR)
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
@@ -1115,6 +1235,36 @@ def gauge_build(
 
 
 @_njit
+def problem_gauge(
+    buf: np.ndarray,
+    R: int,
+    n: int,
+    Nm: int,
+    K: int,
+    P0: int,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """`gauge_build` of the tube side in a `problem_geometry` buffer ``buf`` (its arrays
+    read in place, `geometry_views`), with ``inv_den`` and ``den0`` by pair rows (K O, J),
+    as the compiled evaluations read them."""
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
+    G0 = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))[0]
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    inv, den0, skip, pairs, any0 = gauge_build(
+        NR, dRR, G0, boxes[2], NO, GO0, dOO, dEO, boxes[0], boxes[1], lo_O, hi_O
+    )
+    O, J = inv.shape[1], inv.shape[2]
+    return inv.reshape((K * O, J)), den0.reshape((K * O, J)), skip, pairs, any0
+
+
+@_njit
 def _arg_max_normal(
     p: int,
     k: int,
@@ -1185,7 +1335,10 @@ def _certified(
 
 @_njit
 def gauge_report(
-    c: np.ndarray,
+    C: np.ndarray,
+    rows: np.ndarray,
+    i: int,
+    j: int,
     radii: np.ndarray,
     terms: int,
     lo_O: np.ndarray,
@@ -1201,12 +1354,13 @@ def gauge_report(
     GO0: np.ndarray,
     rO: np.ndarray,
     tol: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool]:
     """Return the arrays of a filter's exact `CollisionReport` over all O obstacles, in one pass.
 
     `zonoreach.adjust.collision._evaluate_report` of a gauge evaluator of the obstacles
     ``keep`` (O',) and `zonoreach.adjust._checker.Checker._expand` (the NumPy
-    reference) as one loop. ``c``, ``radii`` (K, 2): the sets' centres and box radii;
+    reference) as one loop. ``c`` (K, 2), the sets' position centres, are the entries
+    ``i``, ``j`` of the rows ``rows`` (K,) of ``C``; ``radii`` (K, 2) their box radii;
     their box hulls ``c -/+ radii`` are rounded outwards as `_outward` (``terms``), and
     pairs whose hulls are apart from the obstacle's (``lo_O``, ``hi_O`` (O, 2)) are
     proven. For a kept obstacle (column ``keep[a]``, pair row ``p = k O' + a`` of the
@@ -1215,15 +1369,18 @@ def gauge_report(
     ``v*``, the dual ``lam`` (the Farkas ray ``n / (n . d)`` where ``v* = inf`` and
     ``any0``), ``grad = -lam`` (0 where ``v* = inf`` and ``any0``), and, unless its hulls
     are apart, the dual certificate check (`_certified`). Returns ``v``, ``grad``,
-    ``lam`` (K, O, 2), ``gauge`` (K, O: the kept pairs) and ``proven`` (K, O: box hulls
-    apart, or a kept pair with ``v > 1 + CERT_TOL`` whose hulls are apart or whose
-    certificate holds), with ``v = inf`` and no dual off the kept pairs.
+    ``lam`` (K, O, 2) and ``proven`` (K, O: box hulls apart, or a kept pair with
+    ``v > 1 + CERT_TOL`` whose hulls are apart or whose certificate holds), with
+    ``v = inf`` and no dual off the kept pairs (the columns ``keep``, for every set),
+    then ``v.min()`` (NaN if a ``v`` is; ``inf`` without pairs) and ``proven.all()``.
     """
-    K, O, A = c.shape[0], lo_O.shape[0], keep.shape[0]
+    K, O, A = rows.shape[0], lo_O.shape[0], keep.shape[0]
+    c = np.empty((K, 2))
+    for k in range(K):
+        c[k, 0], c[k, 1] = C[rows[k], i], C[rows[k], j]
     v = np.full((K, O), np.inf)
     grad = np.zeros((K, O, 2))
     lam = np.zeros((K, O, 2))
-    gauge = np.zeros((K, O), dtype=np.bool_)
     proven = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
         _hulls_apart(proven[k], c[k], c[k], radii[k], terms, lo_O, hi_O)
@@ -1242,12 +1399,20 @@ def gauge_report(
             lam[k, o, 0], lam[k, o, 1] = lx, ly
             if not (any0 and best == np.inf):
                 grad[k, o, 0], grad[k, o, 1] = -lx, -ly
-            gauge[k, o] = True
             ok = proven[k, o] or _certified(
                 lx, ly, dx, dy, G0, k, GO0, a, radii[k, 0] + rO[a, 0], radii[k, 1] + rO[a, 1], tol
             )
             proven[k, o] = ok and best > 1.0 + tol
-    return v, grad, lam, gauge, proven
+    low = np.inf
+    nan = False
+    every = True
+    for k in range(K):
+        for o in range(O):
+            x = v[k, o]
+            nan |= x != x
+            low = min(low, x)
+            every &= proven[k, o]
+    return v, grad, lam, proven, np.nan if nan else low, every
 
 
 @_njit
@@ -1475,14 +1640,17 @@ def warm_filter() -> None:
     try:
         geometry = problem_geometry(
             ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
-            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros(1),
-            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), False,
+            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros((1, 1)),
+            ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+            False,
         )  # fmt: skip
-        problem_geometry(  # a reach kernel's tube: its read-only generator buffer
-            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
-            ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), np.zeros(1),
-            ro(np.zeros(1)), ro(np.ones(1)), 0, 1, np.zeros((1, 2)), np.ones((1, 2)), True,
-        )  # fmt: skip
+        for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1)))):  # a reach kernel's tube
+            problem_geometry(
+                ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
+                ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), plan,
+                ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)),
+                np.ones((1, 2)), True,
+            )  # fmt: skip
         flat, centres, (c_lo, c_hi, radii), planes, NR, dRR = geometry_views(
             geometry[0], 2, 2, 1, 1, 1
         )
@@ -1495,14 +1663,21 @@ def warm_filter() -> None:
         )
         J = inv.shape[2]
         fast = (c0, pos, pairs, oc, NR, NO, inv.reshape(-1, J), den0.reshape(-1, J), bool(any0))
+        problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull)
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
-        gauge_report(
-            np.zeros((1, 2)), radii, 4, *hull, np.zeros(1, dtype=i64), *fast[4:8], bool(any0),
-            oc, G0, GO0, dEO, 1e-9,
-        )  # fmt: skip
+        for C in (np.zeros((2, 2)), ro(np.zeros((2, 2)))):  # set centres, a tube's centres
+            gauge_report(
+                C, ro(np.array([1], dtype=i64)), 0, 1, radii, 4, *hull, np.zeros(1, dtype=i64),
+                *fast[4:8], bool(any0), oc, G0, GO0, dEO, 1e-9,
+            )  # fmt: skip
         p = np.zeros((1, 1))
         polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
                    0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
+        near_box(np.zeros(2), np.ones(2), *hull)
+        clip_plan(ro(np.zeros((1, 2))), ro(np.zeros((1, 2))), ro(-np.ones((2, 2))),
+                  ro(np.ones((2, 2))), 2)  # fmt: skip
+        for a in (p.copy(), ro(p.copy())):  # a plan of the filter's, and a read-only one
+            plan_distance(a, ro(p.copy()), ro(np.ones(1)))
         one = np.ones(1)
         qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
                  ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip

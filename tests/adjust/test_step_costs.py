@@ -1,0 +1,322 @@
+"""The filter step's fixed costs removed (issue 16) change none of its answers.
+
+The step skips work whose result it already has: the sets of a compiled tube are made
+only when a report is re-verified, obstacles that are the very objects of the last step
+are not validated again, a plan inside its boxes is not clipped twice, and the distances
+and the ``R_0`` pre-filter are compiled calls. Each shortcut is checked against the work
+it skips.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from zonoreach.adjust import FilterResult, SafetyFilter, _kernels, check_tube
+from zonoreach.adjust.adjustment import _distance
+from zonoreach.adjust.collision import CERT_TOL, CollisionReport, TubeSets, TubeSide
+from zonoreach.sets import ConZonotope, Zonotope
+from zonoreach.sim import Unicycle
+
+needs_numba = pytest.mark.skipif(not _kernels.available(), reason="numba unavailable (warned)")
+
+
+@pytest.fixture(scope="module")
+def lifted():
+    from zonoreach.sim import make_model
+
+    return make_model(Unicycle(), "lifted", samples=600, seed=0)
+
+
+def _unicycle_filter(model, **kw):
+    robot = Unicycle()
+    return SafetyFilter(
+        model,
+        robot.input_lo,
+        robot.input_hi,
+        first_step_hi=[0.1, 0.5],
+        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
+        time_budget=60.0,  # iteration budgets only: no dependence on the machine
+        **kw,
+    )
+
+
+def _box_ahead():
+    x0 = Unicycle().state_from_pose(0.0, 0.0, 0.0)
+    plan = np.tile([0.5, 0.0], (10, 1))
+    return x0, plan, [Zonotope.box([0.42, 0.0], [0.06, 0.06])]
+
+
+def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    r = f.step(x0, plan, obstacles)
+    assert r.status == "adjusted", r.reason
+    tube, report = r.tube, r.report
+    if isinstance(report._sets, TubeSets):  # a compiled tube's report: sets not made yet
+        assert "sets" not in tube.__dict__
+        assert len(report._sets) == len(tube.centers)
+        assert "sets" not in tube.__dict__
+    # Built without the dataclass's ``__init__``: every field, and ``disjoint`` as its
+    # property computes it.
+    assert {f.name for f in dataclasses.fields(CollisionReport)} <= set(vars(report))
+    want = (report.v > 1.0 + CERT_TOL) & report._proven
+    assert np.array_equal(report.disjoint, want) and not report.disjoint.flags.writeable
+    assert report.safe is bool(want.all()) and report.min_v == float(report.v.min())
+    assert report.verify()  # reads the sets (made now), and proves every pair again
+    assert all(report._sets[k] is tube.sets[k] for k in range(len(tube.centers)))
+    # The same report as an independent check of the same tube, pair for pair.
+    again = check_tube(tube, obstacles, steps=report.steps)
+    np.testing.assert_allclose(report.v, again.v, rtol=1e-12)
+    assert np.array_equal(report.disjoint, again.disjoint)
+
+
+def test_every_result_has_every_field_of_the_dataclass(lifted):
+    names = {f.name for f in dataclasses.fields(FilterResult)}
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    results = [
+        f.step(x0, plan, obstacles),  # adjusted
+        f.step(x0, None, obstacles),  # backup
+        f.step(x0, [[0.1, 0.0], [0.2, 0.0]], []),  # verified, no obstacles
+        f.step(x0, plan, [Zonotope.box(x0[:2], [0.05, 0.05])]),  # unsafe
+    ]
+    assert [r.status for r in results] == ["adjusted", "backup", "verified", "unsafe"]
+    for r in results:
+        assert set(vars(r)) == names
+        assert dataclasses.replace(r, reason="x").reason == "x"  # a real dataclass
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            r.status = "verified"  # type: ignore[misc]
+
+
+def test_the_same_obstacles_are_not_validated_again_but_new_ones_are(integrator_model):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    f.step([0.0, 0.0], [[0.2, 0.0]] * 3, wall)
+    table = f._checker._table
+    assert f._checker.last_table(wall) is table  # the very list
+    assert f._checker.last_table(tuple(wall)) is table  # the very objects, another tuple
+    assert f._checker.last_table([Zonotope.box([0.45, 0.0], [0.05, 0.3])]) is None  # equal
+    assert f._checker.last_table(wall[0]) is None  # not a sequence: validated
+    assert f._checker.last_table(wall + wall) is None
+    # New objects are validated as before, even next to the old ones.
+    with pytest.raises(ValueError, match=r"obstacles\[1\] must have dimension 2"):
+        f.step([0.0, 0.0], [[0.2, 0.0]] * 3, [wall[0], Zonotope.box([0.0, 0.0, 0.0], [1, 1, 1])])
+    with pytest.raises(TypeError):
+        f.step([0.0, 0.0], [[0.2, 0.0]] * 3, [wall[0], "wall"])
+    r = f.step([0.0, 0.0], [[0.2, 0.0]] * 3, wall)
+    assert r.report.safe and f._checker._table is table
+
+
+def test_the_state_and_plan_are_validated_as_before(integrator_model):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    for bad in (np.array([np.nan, 0.0]), np.array([0.0, np.inf]), np.zeros(3), [0.0]):
+        with pytest.raises(ValueError, match="x"):
+            f.step(bad, [[0.2, 0.0]] * 3, wall)
+    with pytest.raises(TypeError, match="x"):
+        f.step(np.array([1, 0j]), [[0.2, 0.0]] * 3, wall)
+    # A plan in any layout (a list, read-only, Fortran order, a strided view, ints) gives
+    # the answer of its C-ordered float copy, and a later change to it changes nothing.
+    base = np.array([[0.9, 0.3], [0.9, -0.2], [0.8, 0.0], [2.0, 0.0]])
+    ro = base.copy()
+    ro.setflags(write=False)
+    strided = np.repeat(base, 2, axis=1)[:, ::2]
+    forms = [base.tolist(), ro, np.asfortranarray(base), strided]
+    want = SafetyFilter(
+        integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2
+    ).step(np.zeros(2), base.copy(), wall)
+    for plan in forms:
+        f.reset()
+        r = f.step(np.zeros(2), plan, wall)
+        assert (r.status, r.clipped, r.intervention) == (
+            want.status,
+            want.clipped,
+            want.intervention,
+        )
+        assert np.array_equal(r.plan, want.plan)
+    mine = base.copy()
+    f.reset()
+    r = f.step(np.zeros(2), mine, wall)
+    mine[:] = 0.0
+    assert np.array_equal(r.plan, want.plan) and r.clipped == want.clipped
+    f.reset()
+    ints = f.step(np.zeros(2), [[0, 0], [0, 0]], wall)
+    assert ints.status == "verified" and ints.clipped == 0.0
+
+
+@needs_numba
+def test_compiled_distance_is_the_numpy_distance():
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        N, m = int(rng.integers(1, 60)), int(rng.integers(1, 4))
+        a = rng.normal(size=(N, m)) * rng.choice([1e-6, 1.0, 1e6])
+        b = a + rng.normal(size=(N, m)) * rng.choice([0.0, 1e-9, 1.0])
+        s = rng.uniform(0.1, 3.0, size=m)
+        want = _distance(a, b, s)
+        got = _kernels.plan_distance(a, b, s)
+        assert got == pytest.approx(want, rel=1e-13, abs=0.0)
+        assert _kernels.plan_distance(a, a, s) == 0.0
+    # The closed form of one moved row: row 0 weighs N, the others 1 (sum 2 N - 1).
+    a, b = np.zeros((4, 2)), np.zeros((4, 2))
+    a[0, 0] = 1.0
+    assert _kernels.plan_distance(a, b, np.ones(2)) == pytest.approx(np.sqrt(4 / (2 * 7)))
+    a[0, 0], a[3, 1] = 0.0, 1.0
+    assert _kernels.plan_distance(a, b, np.ones(2)) == pytest.approx(np.sqrt(1 / (2 * 7)))
+
+
+@needs_numba
+def test_compiled_r0_prefilter_is_the_box_test():
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        O = int(rng.integers(0, 12))
+        c, r = rng.normal(size=2), rng.uniform(0.0, 0.5, size=2)
+        lo = rng.normal(size=(O, 2)) * 1.5
+        hi = lo + rng.uniform(0.0, 1.0, size=(O, 2))
+        if O and rng.random() < 0.5:  # touching boxes: an edge exactly on the other's
+            lo[0, 0] = c[0] + r[0]
+        apart = ((c - r)[None] > hi) | (lo > (c + r)[None])
+        want = np.flatnonzero(~apart.any(axis=1))
+        assert np.array_equal(_kernels.near_box(c, r, lo, hi), want)
+
+
+def test_r0_contact_is_found_with_and_without_the_kernels(integrator_model, monkeypatch):
+    f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02, n_brake=2)
+    touching = [Zonotope.box([3.0, 3.0], [0.1, 0.1]), Zonotope.box([0.1, 0.0], [0.1, 0.1])]
+    plans = [[0.0, 0.5]] * 2
+    reasons = []
+    for available in (True, False):
+        if not available:
+            monkeypatch.setattr(_kernels, "available", lambda: False)
+        f.reset()
+        r = f.step([0.0, 0.0], plans, touching)
+        reasons.append(r.reason)
+        assert r.status == "unsafe" and "R_0 meets obstacle 1" in r.reason
+        f.reset()
+        far = [touching[0], ConZonotope.from_polygon([[2, 2], [2.5, 2], [2.5, 2.5]])]
+        assert f.step([0.0, 0.0], plans, far).status == "verified"
+    assert reasons[0] == reasons[1]
+
+
+def test_report_rows_are_the_sets_of_a_lazy_sequence(integrator_model):
+    tube = integrator_model.reach(Zonotope.box([0.0, 0.0], [0.02, 0.02]), [[1.0, 0.0]] * 5)
+    lazy = TubeSets(tube)
+    assert len(lazy) == 6 and lazy[2] is tube.sets[2] and lazy[-1] is tube.sets[-1]
+    assert list(lazy) == list(tube.sets)
+    report = check_tube(tube, [Zonotope.box([0.45, 0.0], [0.05, 0.3])])
+    again = CollisionReport(**{**{f.name: getattr(report, f.name)
+                                  for f in dataclasses.fields(report)}, "_sets": lazy})  # fmt: skip
+    assert again.verify() == report.verify()
+
+
+@needs_numba
+def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
+    """`TubeSide._from_buffer` makes each view on first use from its own offsets: the
+    arrays `geometry_views` makes, and `problem_gauge` (reading them in place) gives the
+    very table of `gauge_build` given them."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.collision import ObstacleSide
+
+    rng = np.random.default_rng(31)
+    for _ in range(30):
+        R, n, m = int(rng.integers(2, 7)), 3, 2
+        N = K = R - 1  # every set but R_0 checked
+        counts = rng.integers(0, 7, size=K)
+        counts[0] = max(counts[0], 1)
+        G = rng.normal(size=(n, int(counts.sum())))
+        G[:, rng.random(G.shape[1]) < 0.2] = 0.0  # zero columns, as a lifted tube's
+        sel = np.arange(1, K + 1)
+        centers, J = rng.normal(size=(R, n)), rng.normal(size=(R, N, n, m))
+        plan = rng.normal(size=(N, m))
+        lo, hi = plan - 0.2, plan + 0.2
+        table = ObstacleTable(
+            tuple(Zonotope(rng.normal(size=2), rng.normal(size=(2, int(rng.integers(1, 4)))))
+                  for _ in range(3))
+        )  # fmt: skip
+        buf, near = _kernels.problem_geometry(
+            centers, J, G, counts, sel, plan.ravel(), lo.ravel(), hi.ravel(), 0, 2,
+            table.lo, table.hi, False,
+        )  # fmt: skip
+        P0 = int(counts.max())
+        dims = (R, n, N * m, K, P0)
+        flat, centres, boxes, planes, NR, dRR = _kernels.geometry_views(buf, *dims)
+        side = TubeSide._from_buffer(buf, dims, NR)
+        for name, want in (("dRR", dRR), ("GR", planes[1]), ("G0", planes[0]),
+                           ("radii", boxes[2]), ("dER", boxes[2])):  # fmt: skip
+            got = getattr(side, name)
+            assert got.base is buf or got.base is buf.base
+            np.testing.assert_array_equal(got, want)
+        assert side.K == K
+        ob = ObstacleSide(table._centers, table._gens)
+        fused = _kernels.problem_gauge(
+            buf, *dims, ob.NO, ob.GO0, ob.dOO, ob.dEO, table.lo, table.hi
+        )
+        parts = _kernels.gauge_build(NR, dRR, planes[0], boxes[2], ob.NO, ob.GO0, ob.dOO,
+                                     ob.dEO, boxes[0], boxes[1], table.lo, table.hi)  # fmt: skip
+        J = parts[0].shape[2]
+        np.testing.assert_array_equal(fused[0], parts[0].reshape(-1, J))
+        np.testing.assert_array_equal(fused[1], parts[1].reshape(-1, J))
+        for a, b in zip(fused[2:], parts[2:], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@needs_numba
+def test_compiled_clip_is_numpys_clip_and_equality():
+    rng = np.random.default_rng(13)
+    for _ in range(300):
+        N, T, m = int(rng.integers(1, 15)), int(rng.integers(0, 4)), int(rng.integers(1, 4))
+        lo = rng.uniform(-1.0, 0.0, size=(N + T, m))
+        hi = lo + rng.uniform(0.0, 2.0, size=(N + T, m))
+        P = rng.uniform(-1.5, 1.5, size=(N, m)) * rng.choice([0.0, 0.5, 1.0])
+        on = rng.random((N, m)) < 0.2  # entries on a bound: kept, not clipped
+        P[on] = np.where(rng.random(int(on.sum())) < 0.5, lo[:N][on], hi[:N][on])
+        tail = np.clip(rng.normal(size=(T, m)), lo[N:], hi[N:])
+        rows = int(rng.integers(1, N + T + 1))
+        raw = np.concatenate([P, tail])
+        want = np.minimum(np.maximum(raw, lo), hi)
+        full, same = _kernels.clip_plan(P, tail, lo, hi, rows)
+        np.testing.assert_array_equal(full, want)
+        assert same == np.array_equal(want[:rows], raw[:rows])
+
+
+def test_a_lookahead_plan_is_clipped_and_compared_on_its_checked_rows(integrator_model):
+    wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
+    for lookahead in (1, 2, 9):
+        f = SafetyFilter(integrator_model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.02,
+                         n_brake=2, lookahead=lookahead)  # fmt: skip
+        inside = f.step([0.0, 0.0], [[0.2, 0.0], [0.3, 0.0], [0.1, 0.0]], wall)
+        assert (inside.status, inside.clipped) == ("verified", 0.0)
+        assert inside.plan.shape[0] == min(lookahead, 5)
+        f.reset()
+        late = f.step([0.0, 0.0], [[0.2, 0.0], [0.3, 0.0], [3.0, 0.0]], wall)  # row 2 clipped
+        assert late.clipped > 0.0
+        assert late.status == ("verified" if lookahead < 3 else "adjusted")
+
+
+def test_the_models_reach_engine_is_ready_before_the_first_step():
+    """The filter computes one braking tube at construction, so that a lifted model's
+    compiled reach loads then (tens of ms), not in the first step; a model that refuses
+    that tube still makes a filter, and raises nothing until a real step."""
+    from zonoreach.sim import make_model
+
+    model = make_model(Unicycle(), "lifted", samples=300, seed=3)
+    assert model._engine is None
+    f = _unicycle_filter(model)
+    assert model._engine is not None
+    x0, plan, obstacles = _box_ahead()
+    assert f.step(x0, plan, obstacles).status == "adjusted"
+
+
+def test_a_model_that_refuses_the_warm_up_tube_still_makes_a_filter(lifted, monkeypatch):
+    calls = []
+
+    def refuse(self, R0, plan):
+        calls.append(plan.shape)
+        raise ValueError("not this tube")
+
+    monkeypatch.setattr(type(lifted), "reach", refuse)
+    f = _unicycle_filter(lifted)
+    assert calls == [(1, 2)]  # the braking plan (n_brake = 1)
+    x0, plan, obstacles = _box_ahead()
+    r = f.step(x0, plan, obstacles)  # the real call: the step reports, the robot brakes
+    assert r.status == "backup" and "not this tube" in r.reason
