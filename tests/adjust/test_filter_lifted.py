@@ -544,7 +544,7 @@ def test_the_search_goes_on_past_safe_plans_whose_tube_leaves_the_data(sim_model
     either: on a 50-step plan into a box, the first plan the search finds safe has a tube
     beyond the data (the filter used to reject it and brake); the search goes on to a
     plan whose tube stays covered, which an independent check verifies."""
-    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.1, 0)
+    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.3, 0.15, 0)
     assert not check_tube(sim_model.reach(f.initial_set(x0), f._prepare(x0, plan).full), boxes).safe
     blind = _filter(sim_model, prefixes=False)
     blind._search.strict = False  # a search that stops at the first safe plan

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -156,9 +157,13 @@ class TubeCoverage:
     radius: FloatArray = field(default_factory=lambda: np.zeros(0))
     input_excess: FloatArray = field(default_factory=lambda: np.zeros(0))
 
-    @property
+    @cached_property
     def covered(self) -> bool:
-        """True when every step is near the data and every nominal input inside its range."""
+        """True when every step is near the data and every nominal input inside its range.
+
+        Computed once, at the first access (the filter's search asks it of every tube it
+        judges): the attributes are not to be changed after construction.
+        """
         # (the array methods: np.any/np.all's Python wrappers cost more than the test)
         if (self.input_excess > 0.0).any():
             return False
