@@ -18,6 +18,8 @@ from zonoreach.adjust.collision import CERT_TOL, CollisionReport, TubeSets, Tube
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim import Unicycle
 
+from .test_filter_lifted import _filter as _unicycle_filter  # the Table I filter
+
 needs_numba = pytest.mark.skipif(not _kernels.available(), reason="numba unavailable (warned)")
 
 
@@ -26,19 +28,6 @@ def lifted():
     from zonoreach.sim import make_model
 
     return make_model(Unicycle(), "lifted", samples=600, seed=0)
-
-
-def _unicycle_filter(model, **kw):
-    robot = Unicycle()
-    return SafetyFilter(
-        model,
-        robot.input_lo,
-        robot.input_hi,
-        first_step_hi=[0.1, 0.5],
-        x0_halfwidth=[0.01, 0.01, 0.002, 0.002],
-        time_budget=60.0,  # iteration budgets only: no dependence on the machine
-        **kw,
-    )
 
 
 def _box_ahead():
