@@ -309,3 +309,26 @@ def test_a_model_that_refuses_the_warm_up_tube_still_makes_a_filter(lifted, monk
     x0, plan, obstacles = _box_ahead()
     r = f.step(x0, plan, obstacles)  # the real call: the step reports, the robot brakes
     assert r.status == "backup" and "not this tube" in r.reason
+
+
+def test_a_filter_built_first_still_warns_that_the_model_falls_back(lifted, monkeypatch):
+    """The filter's construction loads the model's reach (its warm-up tube): a model
+    whose compiled path fails says so there, once, and not never (the warm-up's own
+    warnings are dropped, this one is not)."""
+    import warnings
+
+    from zonoreach.datadriven import _kernels as dd_kernels
+
+    def broken() -> None:
+        raise RuntimeError("LLVM ran out of luck")
+
+    monkeypatch.setattr(dd_kernels, "_STATUS", {})
+    monkeypatch.setattr(dd_kernels, "_warm_up", broken)
+    fresh = dataclasses.replace(lifted)  # no engine yet: its first reach loads it
+    with pytest.warns(dd_kernels.CompiledPathWarning, match="LLVM ran out of luck"):
+        f = _unicycle_filter(fresh)
+    assert fresh._engine is not None and fresh._engine.kernel is None
+    x0, plan, boxes = _box_ahead()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", dd_kernels.CompiledPathWarning)  # said once only
+        assert f.step(x0, plan, boxes).status in ("verified", "adjusted")

@@ -851,14 +851,19 @@ class SafetyFilter:
         """Compute one tube of the braking plan from the zero state, and drop it: a model
         whose reach loads or compiles on first use (`LiftedReach`'s kernel) does so at
         construction, not in the first step. A pre-load only: a model that refuses this
-        tube raises at its first real call instead."""
+        tube raises at its first real call instead. Its warnings are about this tube only
+        and are dropped with it, except `CompiledPathWarning`: a model that falls back to
+        NumPy says so once, when it first loads (here), and that must stay loud."""
         R0 = Zonotope._trusted(np.zeros(self.model.n_states), self._G0)
-        try:
-            with warnings.catch_warnings():  # (about this tube only, which is dropped)
-                warnings.simplefilter("ignore")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
                 self.model.reach(R0, self._brake_plan)
-        except Exception:  # noqa: BLE001, S110 - the first real call reports
-            pass
+            except Exception:  # noqa: BLE001, S110 - the first real call reports
+                pass
+        for w in caught:
+            if issubclass(w.category, _kernels.CompiledPathWarning):
+                warnings.warn(w.message, stacklevel=3)
 
     def _state(self, x: Any) -> FloatArray:
         """Return the measured state ``x`` as a float vector (n,), validated.
