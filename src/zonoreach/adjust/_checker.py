@@ -368,14 +368,12 @@ class Checker:
         buf, near = geometry
         # The views the step reads in Python (the tube side's others on first use,
         # `TubeSide._from_buffer`; `_kernels.problem_gauge` reads them in place): the
-        # offsets of `_kernels.geometry_views`.
+        # offsets of `_kernels.geometry_ends`.
         Nm, Rn = N * m, R * n
-        e0 = (Rn + 2 * (R - 1)) * Nm
-        e1 = e0 + Rn + 2 * K
-        e3 = e1 + 6 * K + 4 * K * P0
+        e0, e1, _, e3, e4, _ = _kernels.geometry_ends(R, n, Nm, K, P0)
         flat = buf[:e0].reshape(Rn + 2 * (R - 1), Nm)
         full, pos, C0, c0 = flat[:Rn], flat[Rn:], buf[e0 : e0 + Rn].reshape(R, n), buf[e0 + Rn : e1]
-        NR = buf[e3 : e3 + 2 * K * P0].reshape(K, P0, 2)
+        NR = buf[e3:e4].reshape(K, P0, 2)
         dims = (R, n, Nm, K, P0)
         keep = None if near.shape[0] == len(table.obstacles) else near
         side = TubeSide._from_buffer(buf, dims, NR)

@@ -56,6 +56,7 @@ __all__ = [
     "gauge_inverse",
     "gauge_report",
     "gauge_table_into",
+    "geometry_ends",
     "geometry_views",
     "linear_rows",
     "loss_grad",
@@ -1156,19 +1157,26 @@ def problem_geometry(
     return buf, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
 
 
+def geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, int, int, int, int]:
+    """`_geometry_ends` for Python callers (a compiled call from Python costs more than
+    this): the ends of ``flat``, ``centres``, ``boxes``, ``planes``, ``NR`` and ``dRR`` in
+    `problem_geometry`'s ``buf`` (``Nm = N m``, ``P0`` the most generators of a checked
+    set). Every Python view of the buffer takes its offsets from here."""
+    e0 = (R * n + 2 * (R - 1)) * Nm
+    e1 = e0 + R * n + 2 * K
+    e2 = e1 + 6 * K
+    e3 = e2 + 4 * K * P0
+    e4 = e3 + 2 * K * P0
+    return e0, e1, e2, e3, e4, e4 + K * P0
+
+
 def geometry_views(
     buf: np.ndarray, R: int, n: int, Nm: int, K: int, P0: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return the arrays of `problem_geometry`'s ``buf`` as views: ``flat``, ``centres``,
     ``boxes``, ``planes``, ``NR`` and ``dRR`` (shapes there; ``Nm = N m``, ``P0`` the most
     generators of a checked set)."""
-    # `_geometry_ends` in Python (a compiled call from Python costs more than this).
-    e0 = (R * n + 2 * (R - 1)) * Nm
-    e1 = e0 + R * n + 2 * K
-    e2 = e1 + 6 * K
-    e3 = e2 + 4 * K * P0
-    e4 = e3 + 2 * K * P0
-    e5 = e4 + K * P0
+    e0, e1, e2, e3, e4, e5 = geometry_ends(R, n, Nm, K, P0)
     return (
         buf[:e0].reshape(R * n + 2 * (R - 1), Nm),
         buf[e0:e1],

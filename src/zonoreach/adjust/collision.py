@@ -122,7 +122,7 @@ class TubeSide:
     @classmethod
     def _from_buffer(cls, buf: FloatArray, dims: tuple[int, ...], NR: FloatArray) -> TubeSide:
         """Return the side whose arrays are views of a `_kernels.problem_geometry` buffer
-        (``dims``: ``R, n, N m, K, P0`` of `_kernels.geometry_views`), ``NR`` among them.
+        (``dims``: ``R, n, N m, K, P0`` of `_kernels.geometry_ends`), ``NR`` among them.
 
         The other arrays (``G0``, ``radii``, ``GR``, ``dRR``) are made on first use
         (`__getattr__`): a step's compiled kernels read them from the buffer, and a
@@ -139,17 +139,17 @@ class TubeSide:
         if lazy is None or name not in ("G0", "radii", "GR", "dRR", "dER"):
             raise AttributeError(name)
         buf, (R, n, Nm, K, P0) = lazy
-        # The offsets of `_kernels.geometry_views`; each view made on its own (a report
+        # The offsets of `_kernels.geometry_ends`; each view made on its own (a report
         # reads two of them).
-        e2 = (R * n + 2 * (R - 1)) * Nm + R * n + 8 * K  # the boxes end, the planes start
+        _, _, e2, e3, e4, e5 = _kernels.geometry_ends(R, n, Nm, K, P0)
         if name in ("radii", "dER"):
             self.radii = self.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
         elif name == "G0":
             self.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
         elif name == "GR":
-            self.GR = buf[e2 + 2 * K * P0 : e2 + 4 * K * P0].reshape(K, 2, P0)
+            self.GR = buf[e2 + 2 * K * P0 : e3].reshape(K, 2, P0)
         else:
-            self.dRR = buf[e2 + 6 * K * P0 : e2 + 7 * K * P0].reshape(K, P0)
+            self.dRR = buf[e4:e5].reshape(K, P0)
         return self.__dict__[name]
 
     @classmethod

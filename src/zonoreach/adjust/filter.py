@@ -743,7 +743,7 @@ class SafetyFilter:
         on the plan, a box tube, or a problem built at this very tube.
         """
         tube = chosen.tube
-        if not _same_plan(tube.plan, chosen.plan):
+        if not _same(tube.plan, chosen.plan):
             tube = self._search.reach(prep.R0, chosen.plan)
         checked: Checked = chosen.checked
         proof = tube.plan_invariant_generators or chosen.box is not None or tube is chosen.tube
@@ -932,12 +932,6 @@ class SafetyFilter:
             return 0.0 if prep.unclipped else self._distance(full[:N], P)
         lo, hi = self.config.inputs.bounds(N)
         return self._distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P)
-
-
-def _same_plan(a: FloatArray, b: FloatArray) -> bool:
-    """Return `zonoreach.adjust.adjustment._same` of two finite plans: first by their
-    bytes (a tube keeps a copy of its plan, bit for bit), then by value."""
-    return a.shape == b.shape and (a.tobytes() == b.tobytes() or _same(a, b))
 
 
 def _filter_result(fields: dict[str, Any]) -> FilterResult:
