@@ -656,9 +656,7 @@ class SafetyFilter:
         timings["check"] = time.perf_counter() - t
         # 2. adjust
         t = time.perf_counter()
-        if self._adjust_t0 is None:
-            self._adjust_t0 = _kernels.budget_clock()
-        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, self._adjust_t0)
+        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, self._budget_start())
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
         timings["adjust"] = time.perf_counter() - t
@@ -675,6 +673,13 @@ class SafetyFilter:
         tube, report = self._recheck(prep, chosen)
         timings["recheck"] = time.perf_counter() - t
         return self._final("adjusted", chosen.plan, tube, report, iterations)
+
+    def _budget_start(self) -> float:
+        """Return the start of the step's adjustment budget (`_kernels.budget_clock`),
+        set by its first caller: the plan's adjustment and its prefixes share it."""
+        if self._adjust_t0 is None:
+            self._adjust_t0 = _kernels.budget_clock()
+        return self._adjust_t0
 
     def _backup_stops(self) -> bool:
         """Return whether the backup plan has nothing left but braking (the robot stops)."""
@@ -703,9 +708,7 @@ class SafetyFilter:
         (a prefix whose budget is spent still gets its check and one QP step).
         """
         k = P.shape[0] // 2
-        # The prefixes spend what is left of the budget the plan's adjustment started.
-        if self._adjust_t0 is None:
-            self._adjust_t0 = _kernels.budget_clock()
+        self._budget_start()  # (the prefixes spend what is left of it)
         while k >= 1:
             part: dict[str, float] = dict.fromkeys(timings, 0.0)
             outcome = self._try_plan(self._prepare(x, P[:k]), table, part)
