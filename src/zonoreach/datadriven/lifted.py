@@ -131,6 +131,7 @@ from zonoreach.datadriven.reach import (
     PlanBoxTube,
     ReachTube,
     TubeCoverage,
+    _input_excess,
     _unit_dims,
     as_plan,
     input_gaps,
@@ -1200,8 +1201,7 @@ class _Engine:
             r = self.nr
             u_lo = self.regressor_lo[r:] - self.input_gap
             u_hi = self.regressor_hi[r:] + self.input_gap
-            out = np.maximum(np.maximum(u_lo - _min(P, 0), _max(P, 0) - u_hi), 0.0)
-            if (out > 0.0).any():
+            if (_input_excess(P, u_lo, u_hi) > 0.0).any():
                 return True
         return not bool((cover[:j] <= self.tolerance).all())
 

@@ -422,9 +422,17 @@ def tube_coverage(
         lo[cols] = np.maximum(lo[cols], -1.0)
         hi[cols] = np.minimum(hi[cols], 1.0)
     excess = np.maximum(np.maximum(regressor_lo - lo, hi - regressor_hi), 0.0)
-    u_lo, u_hi = regressor_lo[r:] - gap, regressor_hi[r:] + gap
-    inputs = np.maximum(np.maximum(u_lo - Pk.min(axis=0), Pk.max(axis=0) - u_hi), 0.0)
+    inputs = _input_excess(Pk, regressor_lo[r:] - gap, regressor_hi[r:] + gap)
     return TubeCoverage(readonly(excess), tolerance, names, step_r, readonly(inputs))
+
+
+def _input_excess(plan: FloatArray, u_lo: FloatArray, u_hi: FloatArray) -> FloatArray:
+    """Return how far the nominal inputs ``plan`` (N >= 1, m) leave ``[u_lo, u_hi]`` (m,),
+    per input (0 inside): `TubeCoverage.input_excess` of the data's input range widened
+    by its gaps."""
+    below = u_lo - np.minimum.reduce(plan, 0)
+    above = np.maximum.reduce(plan, 0) - u_hi
+    return np.asarray(np.maximum(np.maximum(below, above), 0.0))
 
 
 def input_gaps(U: FloatArray) -> FloatArray:
