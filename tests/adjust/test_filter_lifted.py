@@ -93,16 +93,23 @@ def _verified(model, f, x0, result, boxes):
     assert report.safe and report.verify()
 
 
-def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, monkeypatch):
-    """A plan-dependent tube: the QP's plan, judged by its own (covered) tube, falls just
-    short; the projected gradient then starts from that plan and its tube (not again from
-    the planner's), and what it returns is verified independently (30 steps)."""
-    f, x0, plan, boxes = _corridor_case(sim_model, 30, 0.6, 0.1, 4)
-    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.1], [0.1, 0.1])
+def _offset_box_step(sim_model, monkeypatch, horizon, dy):
+    """Return ``(f, x0, plan, boxes, result, judged, starts)`` of an adjusted step on a
+    corridor case whose box ahead is moved ``dy`` sideways, judges and attempts spied."""
+    f, x0, plan, boxes = _corridor_case(sim_model, horizon, 0.6, 0.1, 4)
+    boxes[0] = Zonotope.box(boxes[0].center + [0.0, dy], [0.1, 0.1])
     judged, _ = _spy_judges(monkeypatch)
     starts = _spy_adjust(monkeypatch)
     result = f.step(x0, plan, boxes)
     assert result.status == "adjusted", result.reason
+    return f, x0, plan, boxes, result, judged, starts
+
+
+def test_gradient_starts_at_the_qp_plan_that_its_own_tube_rejected(sim_model, monkeypatch):
+    """A plan-dependent tube: the QP's plan, judged by its own (covered) tube, falls just
+    short; the projected gradient then starts from that plan and its tube (not again from
+    the planner's), and what it returns is verified independently (30 steps)."""
+    f, x0, plan, boxes, result, judged, starts = _offset_box_step(sim_model, monkeypatch, 30, 0.1)
     qp = judged[0]
     assert not qp.safe and qp.iterations == 1  # the QP's plan, rejected by its own tube
     assert qp.tube.coverage.covered
@@ -117,12 +124,7 @@ def test_a_qp_plan_rejected_outside_the_data_starts_no_gradient(sim_model, monke
     neighbourhood is not explored further: the first gradient attempt is the first
     restart, blended towards braking, which finds the plan that verifies (3 tubes after
     the planner's)."""
-    f, x0, plan, boxes = _corridor_case(sim_model, 50, 0.6, 0.1, 4)
-    boxes[0] = Zonotope.box(boxes[0].center + [0.0, 0.05], [0.1, 0.1])
-    judged, _ = _spy_judges(monkeypatch)
-    starts = _spy_adjust(monkeypatch)
-    result = f.step(x0, plan, boxes)
-    assert result.status == "adjusted", result.reason
+    f, x0, plan, boxes, result, judged, starts = _offset_box_step(sim_model, monkeypatch, 50, 0.05)
     qp = judged[0]
     assert qp.iterations == 1 and qp.min_v < 1 and not qp.tube.coverage.covered
     a = f.config.adjust.restarts[0]
