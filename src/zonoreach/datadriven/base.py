@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
-from zonoreach.datadriven.fitting import RegressionFit, fit_regression
+from zonoreach.datadriven.fitting import RegressionFit, check_wrapped_angles, fit_regression
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS
 
@@ -275,6 +275,7 @@ def validate_fit(
         )
     if np.any(eps_u < 0):
         raise ValueError("input_halfwidth must be >= 0")
+    check_wrapped_angles(dataset.X_minus, dataset.X_plus)
     return FitSettings(
         n=n,
         m=m,

@@ -16,7 +16,10 @@ against the data (each failure is a ValueError that names the assumption):
   invariant must not explain the increments;
 * **heading normalisation** (`check_heading_normalisation`): a model that normalises the
   heading vector must not be fitted to data showing that the successors' heading norm
-  follows the predecessors' (a heading propagated by a rotation).
+  follows the predecessors' (a heading propagated by a rotation);
+* **continuous states** (`check_wrapped_angles`, every model's fit prologue): no state
+  coordinate may jump by a whole turn (an angle wrapped to one period), which no
+  Lipschitz model of the map can follow.
 
 Residual bounds (`residual_bounds`)
 -----------------------------------
@@ -103,6 +106,7 @@ __all__ = [
     "trilinear_features",
     "bilinear_features",
     "check_heading_normalisation",
+    "check_wrapped_angles",
     "default_features",
     "check_translation_invariance",
     "choose_regressor_scale",
@@ -381,6 +385,75 @@ def check_samples(T: int, p: int, what: str) -> None:
             f"state ({what}); the fit needs at least {MIN_SAMPLES_PER_PARAMETER} per "
             f"coefficient (T >= {need})"
         )
+
+
+#: Periods of a wrapped angle that `check_wrapped_angles` looks for: radians and degrees.
+ANGLE_PERIODS = (2.0 * math.pi, 360.0)
+#: A transition wraps when its change is at least half a period and within this fraction
+#: of a period of a whole number of turns.
+WRAP_TOLERANCE = 0.1
+#: ... and the coordinate's ordinary steps (the 95th percentile of ``|change|`` over the
+#: other transitions) are below this fraction of a period.
+WRAP_STEP_FRACTION = 0.05
+
+
+def check_wrapped_angles(X_minus: FloatArray, X_plus: FloatArray) -> None:
+    """Raise ValueError when a state coordinate looks like an angle wrapped to one period.
+
+    A heading recorded as ``atan2(...)`` (or in ``[0, 2 pi)``, or in degrees) jumps by a
+    whole turn when the robot turns across the cut, while its ordinary steps are small.
+    The true map is then discontinuous in that coordinate: assumption (L) fails, and the
+    fitted model's residual bounds grow to the size of the jump (the tubes, sound but a
+    turn wide, are never covered). Flagged: a coordinate whose recorded values fit in one
+    period (plus 2 %), with at least one transition that changes it by at least half a
+    period and lies within `WRAP_TOLERANCE` of a period of a whole number of turns, and
+    whose other transitions change it by less than `WRAP_STEP_FRACTION` of a period (95th
+    percentile), for a period in `ANGLE_PERIODS`.
+
+    Parameters
+    ----------
+    X_minus, X_plus : ndarray, shape (n, T)
+        States before and after each transition.
+
+    Raises
+    ------
+    ValueError
+        Naming the coordinate, the period and the number of wrapping transitions.
+
+    Examples
+    --------
+    >>> theta = np.linspace(3.0, 3.4, 5)                  # turning across +pi
+    >>> wrapped = np.angle(np.exp(1j * theta))
+    >>> check_wrapped_angles(wrapped[None, :-1], wrapped[None, 1:])
+    Traceback (most recent call last):
+    ...
+    ValueError: continuous states: state coordinate 0 jumps by about 2 pi in 1 of 4 ...
+    >>> check_wrapped_angles(theta[None, :-1], theta[None, 1:])   # unwrapped: fine
+    """
+    D = X_plus - X_minus
+    both = np.concatenate([X_minus, X_plus], axis=1)
+    span = np.ptp(both, axis=1)
+    for k in range(D.shape[0]):
+        for period, name in zip(ANGLE_PERIODS, ("2 pi", "360"), strict=True):
+            if span[k] > 1.02 * period:
+                continue
+            turns = np.round(D[k] / period)
+            wraps = (np.abs(D[k]) >= 0.5 * period) & (
+                np.abs(D[k] - turns * period) <= WRAP_TOLERANCE * period
+            )
+            n_wraps = int(wraps.sum())
+            if not n_wraps or n_wraps == D.shape[1]:
+                continue
+            step = float(np.percentile(np.abs(D[k, ~wraps]), 95))
+            if step < WRAP_STEP_FRACTION * period:
+                raise ValueError(
+                    f"continuous states: state coordinate {k} jumps by about {name} in "
+                    f"{n_wraps} of {D.shape[1]} transitions while 95 % of its other steps "
+                    f"are below {step:.3g}: an angle wrapped to one period. The reach "
+                    "models need states that change continuously: record the heading as "
+                    "its (cos, sin) pair, or unwrap it along each trajectory "
+                    "(numpy.unwrap)"
+                )
 
 
 def check_excitation(Phi: FloatArray, names: Sequence[str]) -> None:
