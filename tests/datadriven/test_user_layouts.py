@@ -1,0 +1,198 @@
+"""Robots laid out as users write them, not as the family is: the default fit stays sound.
+
+The family (`tests.datadriven.blackboxes`) keeps ``[px, py, cos, sin, ...]``. These keep
+other layouts, with `LiftedReach`'s defaults and the invariant coordinates a user would
+name:
+
+- ``double-integrator``: ``[px, py, vx, vy]``, acceleration inputs, no heading;
+- ``heading-first``: ``[cos, sin, px, py]``, a re-normalised heading, position last;
+- ``angle-lag``: ``[px, py, theta, omega_act]``, an unwrapped angle and a lagged turn rate;
+- ``accel-unicycle``: ``[px, py, v, cos, sin]``, an acceleration input and a speed that
+  saturates at [-0.2, 1.0] m/s.
+
+Each is checked the two ways the family is: one step from fresh points with the noise at
+every vertex of W (`contains_points`, exact), and 10-step tubes against rollouts. The
+swept figures (4 data sets of 600 transitions each, 300 fresh points, 10 tubes of 400
+rollouts: 0 misses everywhere; the saturating robot's tubes are never covered, its speed
+kink makes L large) are in the issue-12 note; this is the CI-sized check.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from tests.datadriven.blackboxes import contains_points
+from zonoreach.datadriven import Dataset, LiftedReach
+from zonoreach.sets import Zonotope
+
+
+def _rotate(c, s, a):
+    return c * np.cos(a) - s * np.sin(a), s * np.cos(a) + c * np.sin(a)
+
+
+@dataclass(frozen=True)
+class Robot:
+    f: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (k, n), (k, m) -> (k, n)
+    start: Callable[[np.random.Generator], np.ndarray]  # a trajectory's first state
+    lo: np.ndarray
+    hi: np.ndarray
+    W: Zonotope
+    invariant: tuple[int, ...]
+
+    def noise(self, k: int, rng: np.random.Generator) -> np.ndarray:
+        return self.W.center + rng.uniform(-1, 1, (k, self.W.n_generators)) @ self.W.generators.T
+
+    def collect(self, T: int, seed: int, length: int = 20) -> Dataset:
+        rng = np.random.default_rng(seed)
+        Xm, Xp, Us, ids = [], [], [], []
+        for t in range(T // length):
+            x = self.start(rng)
+            for _ in range(length):
+                u = rng.uniform(self.lo, self.hi)
+                xn = self.f(x[None], u[None])[0] + self.noise(1, rng)[0]
+                Xm.append(x)
+                Xp.append(xn)
+                Us.append(u)
+                ids.append(t)
+                x = xn
+        return Dataset(np.array(Xm).T, np.array(Xp).T, np.array(Us).T, trajectory_ids=ids)
+
+
+def _double_integrator(X, U, dt=0.1):
+    return np.column_stack(
+        [
+            X[:, 0] + dt * X[:, 2] + 0.5 * dt * dt * U[:, 0],
+            X[:, 1] + dt * X[:, 3] + 0.5 * dt * dt * U[:, 1],
+            X[:, 2] + dt * U[:, 0],
+            X[:, 3] + dt * U[:, 1],
+        ]
+    )
+
+
+def _heading_first(X, U, dt=0.2):
+    c, s = _rotate(X[:, 0], X[:, 1], U[:, 1] * dt)
+    norm = np.hypot(c, s)
+    return np.column_stack(
+        [c / norm, s / norm, X[:, 2] + dt * U[:, 0] * X[:, 0], X[:, 3] + dt * U[:, 0] * X[:, 1]]
+    )
+
+
+def _angle_lag(X, U, dt=0.1):
+    th, w = X[:, 2], X[:, 3]
+    return np.column_stack(
+        [
+            X[:, 0] + dt * U[:, 0] * np.cos(th),
+            X[:, 1] + dt * U[:, 0] * np.sin(th),
+            th + dt * w,
+            w + 0.4 * (U[:, 1] - w),
+        ]
+    )
+
+
+def _accel_unicycle(X, U, dt=0.1):
+    v, c, s = X[:, 2], X[:, 3], X[:, 4]
+    c2, s2 = _rotate(c, s, U[:, 1] * dt)
+    v2 = np.clip(v + dt * U[:, 0], -0.2, 1.0)
+    return np.column_stack([X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, v2, c2, s2])
+
+
+def _on_circle(rng, radii=(1.0,)):
+    a, r = rng.uniform(-np.pi, np.pi), rng.choice(radii)
+    return r * np.cos(a), r * np.sin(a)
+
+
+ROBOTS = {
+    "double-integrator": Robot(
+        _double_integrator,
+        lambda rng: np.array([0.0, 0.0, *rng.uniform(-0.5, 0.5, 2)]),
+        np.array([-1.0, -1.0]),
+        np.array([1.0, 1.0]),
+        Zonotope.box(np.zeros(4), [1e-3, 1e-3, 2e-3, 2e-3]),
+        (0, 1),
+    ),
+    "heading-first": Robot(
+        _heading_first,
+        lambda rng: np.array([*_on_circle(rng, (0.97, 1.03)), 0.0, 0.0]),
+        np.array([0.0, -0.8]),
+        np.array([0.4, 0.8]),
+        Zonotope.box(np.zeros(4), [2e-4, 2e-4, 1e-3, 1e-3]),
+        (2, 3),
+    ),
+    "angle-lag": Robot(
+        _angle_lag,
+        lambda rng: np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi), rng.uniform(-0.5, 0.5)]),
+        np.array([0.0, -1.0]),
+        np.array([0.5, 1.0]),
+        Zonotope.box(np.zeros(4), [2e-4, 2e-4, 5e-4, 1e-3]),
+        (0, 1),
+    ),
+    "accel-unicycle": Robot(
+        _accel_unicycle,
+        lambda rng: np.array([0.0, 0.0, rng.uniform(0.0, 0.6), *_on_circle(rng)]),
+        np.array([-1.0, -1.0]),
+        np.array([1.0, 1.0]),
+        Zonotope.box(np.zeros(5), [5e-4, 5e-4, 2e-3, 2e-4, 2e-4]),
+        (0, 1),
+    ),
+}
+
+
+_FITS: dict[str, tuple[Dataset, LiftedReach]] = {}
+
+
+def _fitted(name: str) -> tuple[Robot, Dataset, LiftedReach]:
+    robot = ROBOTS[name]
+    if name not in _FITS:
+        data = robot.collect(600, seed=0)
+        _FITS[name] = data, LiftedReach.fit(data, robot.W, invariant_dims=robot.invariant)
+    return robot, *_FITS[name]
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_one_step_sets_hold_every_noise_vertex_at_fresh_points(name):
+    robot, _, model = _fitted(name)
+    fresh = robot.collect(60, seed=100)
+    W = robot.W
+    corners = (
+        W.center
+        + np.array(list(itertools.product([-1.0, 1.0], repeat=W.n_generators))) @ W.generators.T
+    )
+    covered = 0
+    for j in range(fresh.n_samples):
+        x, u = fresh.X_minus[:, j], fresh.U_minus[:, j]
+        tube = model.reach(Zonotope.point(x), u[None])
+        if not tube.coverage.covered:
+            continue
+        covered += 1
+        successors = robot.f(x[None], u[None])[0] + corners
+        assert contains_points(tube.sets[1], successors).all(), name
+    assert covered >= 50, name  # fresh points from the data's own distribution
+
+
+# accel-unicycle is left out: its speed's kink at the limits makes L_v large (0.21, against
+# 0.011 for the same robot unclipped), so its 10-step tubes are sound but never covered.
+@pytest.mark.parametrize("name", sorted(set(ROBOTS) - {"accel-unicycle"}))
+def test_ten_step_tubes_hold_the_rollouts(name):
+    robot, data, model = _fitted(name)
+    rng = np.random.default_rng(2)
+    n = robot.W.dim
+    covered = 0
+    for _ in range(3):
+        c = data.X_minus[:, rng.integers(data.n_samples)].copy()
+        hw = np.full(n, 0.005)
+        hw[list(robot.invariant)] = 0.02
+        plan = rng.uniform(robot.lo, robot.hi, (10, robot.lo.shape[0]))
+        tube = model.reach(Zonotope.box(c, hw), plan)
+        if not tube.coverage.covered:
+            continue
+        covered += 1
+        X = c + rng.uniform(-1, 1, (200, n)) * hw
+        for k in range(10):
+            X = robot.f(X, np.tile(plan[k], (len(X), 1))) + robot.noise(len(X), rng)
+            assert contains_points(tube.sets[k + 1], X).all(), (name, k)
+    assert covered >= 2, name
