@@ -23,6 +23,7 @@ from tests.datadriven.strategies import Samples, residual_samples
 from zonoreach.datadriven import LiftedReach
 from zonoreach.datadriven.estimates import lipschitz_constants, lipschitz_lower_bounds
 from zonoreach.datadriven.fitting import (
+    FAR_FRACTION,
     FINITE_SAMPLE_FACTOR,
     JUMP_RATIO,
     LOWER_BOUND_FACTOR,
@@ -52,6 +53,12 @@ def test_lower_bounds_equal_the_brute_force(case: Samples) -> None:
     # Without noise: the plain chord maximum over every distinct pair.
     plain = lipschitz_lower_bounds(Z, R, 0.0, block=block)
     np.testing.assert_allclose(plain.L, lipschitz_constants(Z, R, min_dist=0.0).L, rtol=1e-12)
+    # With min_dist: only the chords at least that long.
+    md = float(np.median(dz))
+    far = lipschitz_lower_bounds(Z, R, eta, block=block, min_dist=md)
+    for i in range(n):
+        net = np.maximum(pdist(R[i][:, None], "cityblock") - eta[i], 0.0) / dz
+        assert far.L[i] == pytest.approx(float(net[dz >= md].max()), rel=1e-12, abs=1e-15)
 
 
 def test_lower_bounds_stay_below_the_true_constant() -> None:
@@ -100,10 +107,25 @@ def test_sound_lipschitz_on_a_black_box_stays_below_its_noise_free_slopes(name: 
     assert np.all(true_slope[raised] > chord[raised])
 
 
+def _far_slopes(Z: np.ndarray, E: np.ndarray, eta: float) -> np.ndarray:
+    """Brute force: per row of E, the largest ``(|dE| - eta)_+ / |dz|`` over the chords at
+    least `FAR_FRACTION` of the median nearest-neighbour distance long."""
+    D = np.sqrt(((Z[:, :, None] - Z[:, None, :]) ** 2).sum(axis=0))
+    nn = np.median(np.where(np.eye(Z.shape[1], dtype=bool), np.inf, D).min(axis=1))
+    long = np.triu(D >= FAR_FRACTION * nn, k=1)
+    out = []
+    for row in E:
+        net = np.maximum(np.abs(row[:, None] - row[None, :]) - eta, 0.0)
+        out.append((net[long] / D[long]).max())
+    return np.array(out)
+
+
 def test_sound_lipschitz_keeps_the_chord_estimate_for_a_hidden_jump() -> None:
     """A residual that a hidden bit moves by +-0.02 (no function of the regressors), beside
-    a smooth one: its noise-net short-range slopes are far above its chord estimate, which
-    stays; and the held-out halves repeat a given decision."""
+    a smooth one: its noise-net short-range slopes are far above its chord estimate, and
+    the jump rule ignores them, but not the chords of half the median spacing or more:
+    ``L`` is at least 1.15 times their noise-net slopes (`FAR_FRACTION`); the held-out
+    halves repeat a given decision."""
     rng = np.random.default_rng(3)
     T = 600
     Z = rng.uniform(-1.0, 1.0, (2, T))
@@ -115,16 +137,25 @@ def test_sound_lipschitz_keeps_the_chord_estimate_for_a_hidden_jump() -> None:
     L, rules = sound_lipschitz(Z, E, W)
     chord = lipschitz_constants(Z, E, noise=[eta, eta]).L
     lower = lipschitz_lower_bounds(Z, E, [2 * eta, 2 * eta]).L
+    far = _far_slopes(Z, E, 2 * eta)
     assert rules[1] == "chord"
-    assert lower[1] > JUMP_RATIO * chord[1] and L[1] == chord[1]
-    assert np.all(L >= chord)
+    assert lower[1] > JUMP_RATIO * chord[1]
+    # The jump's far chords ((0.04 - noise) over half a spacing) outweigh the chord estimate.
+    assert LOWER_BOUND_FACTOR * far[1] > chord[1]
+    assert L[1] == pytest.approx(LOWER_BOUND_FACTOR * far[1], rel=1e-12)
+    assert L[1] < LOWER_BOUND_FACTOR * lower[1]  # the shortest chords are left out
+    assert np.all(L >= chord) and np.all(L >= LOWER_BOUND_FACTOR * far * (1 - 1e-12))
     L2, rules2 = sound_lipschitz(Z, E, W, rules=("chord", "lower"))
     assert rules2 == ("chord", "lower")
-    assert L2[0] == chord[0] and L2[1] == pytest.approx(LOWER_BOUND_FACTOR * lower[1])
-    # LiftedReach's finite-sample rule multiplies the whole estimate, rules unchanged.
+    assert L2[0] == pytest.approx(max(chord[0], LOWER_BOUND_FACTOR * far[0]), rel=1e-12)
+    assert L2[1] == pytest.approx(LOWER_BOUND_FACTOR * lower[1])
+    # LiftedReach's finite-sample rule multiplies the chord or lower estimate, rules
+    # unchanged; the floor of the far chords is not multiplied.
     L3, rules3 = sound_lipschitz(Z, E, W, factor=FINITE_SAMPLE_FACTOR)
     assert rules3 == rules
-    np.testing.assert_allclose(L3, FINITE_SAMPLE_FACTOR * L)
+    np.testing.assert_allclose(L3[0], FINITE_SAMPLE_FACTOR * L[0], rtol=1e-12)
+    expected = max(FINITE_SAMPLE_FACTOR * chord[1], LOWER_BOUND_FACTOR * far[1])
+    assert L3[1] == pytest.approx(expected, rel=1e-12)
 
 
 @pytest.mark.parametrize("metric", ["identity", "auto"])
@@ -238,5 +269,12 @@ def test_sparse_data_get_a_larger_factor_and_their_one_step_sets_hold() -> None:
     assert model.unit_dims == (2, 3)
     factor = spacing_factor(Z)
     assert factor > 4.0
-    np.testing.assert_allclose(model.L, factor * one.L, rtol=1e-12)
+    # The default is the spacing factor: the fit given it explicitly is the same. It
+    # multiplies the chord or lower estimate; the floor of the far chords (`FAR_FRACTION`),
+    # which sets the heading's sine and cosine here, is not multiplied.
+    explicit = LiftedReach.fit(data, box.W, invariant_dims=(0, 1), finite_sample_factor=factor)
+    np.testing.assert_array_equal(model.L, explicit.L)
+    assert np.all(model.L >= one.L)
+    scaled = np.isclose(model.L, factor * one.L, rtol=1e-12)
+    assert scaled.sum() >= 4 and np.all(model.L[~scaled] < factor * one.L[~scaled])
     _assert_corners_inside(model, box, box.collect(300, rng=110))

@@ -106,6 +106,11 @@ def _on_circle(rng, radii=(1.0,)):
     return r * np.cos(a), r * np.sin(a)
 
 
+def _speed_after_heading(rng):
+    a = rng.uniform(-np.pi, np.pi)  # (drawn first: the order of the swept data sets)
+    return rng.uniform(0.0, 0.6), np.cos(a), np.sin(a)
+
+
 ROBOTS = {
     "double-integrator": Robot(
         _double_integrator,
@@ -133,7 +138,7 @@ ROBOTS = {
     ),
     "accel-unicycle": Robot(
         _accel_unicycle,
-        lambda rng: np.array([0.0, 0.0, rng.uniform(0.0, 0.6), *_on_circle(rng)]),
+        lambda rng: np.array([0.0, 0.0, *_speed_after_heading(rng)]),
         np.array([-1.0, -1.0]),
         np.array([1.0, 1.0]),
         Zonotope.box(np.zeros(5), [5e-4, 5e-4, 2e-3, 2e-4, 2e-4]),
@@ -196,3 +201,29 @@ def test_ten_step_tubes_hold_the_rollouts(name):
             X = robot.f(X, np.tile(plan[k], (len(X), 1))) + robot.noise(len(X), rng)
             assert contains_points(tube.sets[k + 1], X).all(), (name, k)
     assert covered >= 2, name
+
+
+def test_a_saturating_speed_seen_in_few_samples_keeps_an_l_the_data_allow():
+    """300 transitions of accel-unicycle, 9 of them at the speed limit: the kink's short
+    chords set off the jump rule (noise-net slope 5 times the chord estimate), which kept
+    L_v = 0.21 (3 times the chord estimate) although the chords of half the median
+    spacing or more show 0.35; 32 of the 8960 noise-vertex successors at fresh points fell
+    outside their covered R_1 (the worst by 19 % of its half-width). L_v is now 1.15 times
+    the far chords' slope, 0.40, and none falls outside. (Data sets that never reach the
+    limit cannot show the kink: 2 of 10 still miss, see the guarantee page.)"""
+    robot = ROBOTS["accel-unicycle"]
+    data = robot.collect(300, seed=0)
+    model = LiftedReach.fit(data, robot.W, invariant_dims=robot.invariant)
+    fresh = robot.collect(300, seed=100)
+    W = robot.W
+    corners = W.center + np.array(list(itertools.product([-1.0, 1.0], repeat=5))) @ W.generators.T
+    covered = outside = 0
+    for j in range(fresh.n_samples):
+        x, u = fresh.X_minus[:, j], fresh.U_minus[:, j]
+        tube = model.reach(Zonotope.point(x), u[None])
+        if tube.coverage.covered:
+            covered += 1
+            successors = robot.f(x[None], u[None])[0] + corners
+            outside += int((~contains_points(tube.sets[1], successors)).sum())
+    assert covered >= 250 and outside == 0
+    assert model.L[2] > 0.3  # the chord estimate times 3 was 0.21

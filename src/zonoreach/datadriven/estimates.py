@@ -187,7 +187,9 @@ def _noise_min_dist(L: FloatArray, eta: FloatArray) -> float | None:
     return float(np.max(2.0 * eta[positive] / (NOISE_SHARE * L[positive])))
 
 
-def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> LipschitzEstimate:
+def lipschitz_lower_bounds(
+    Z: Any, R: Any, noise: Any, *, block: int = 128, min_dist: float = 0.0
+) -> LipschitzEstimate:
     """Return the noise-net chord maxima of each row of R: lower bounds on its Lipschitz constant.
 
     For each row i, ``L_i = max_{a<b, z_a != z_b} (|R_ia - R_ib| - eta_i)_+ /
@@ -210,12 +212,15 @@ def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> L
         Largest difference of two noise draws per row of R (``>= 0``).
     block : int, default 128
         Rows of the pair matrix processed at once.
+    min_dist : float, default 0.0
+        Only pairs at least this far apart count (``>= 0``; coincident regressors never):
+        the slopes the data show at that length and beyond.
 
     Returns
     -------
     LipschitzEstimate
-        ``min_dist`` 0 (only coincident regressors are excluded), ``noise`` the
-        subtracted differences; ``L_i`` is 0 when no chord exceeds the noise.
+        ``min_dist`` as given, ``noise`` the subtracted differences; ``L_i`` is 0 when
+        no chord exceeds the noise.
 
     Raises
     ------
@@ -234,7 +239,8 @@ def lipschitz_lower_bounds(Z: Any, R: Any, noise: Any, *, block: int = 128) -> L
     """
     Zm, Rm, nb = _pair_inputs(Z, R, block)
     eta = _noise_vector(noise, Rm.shape[0])
-    return _lipschitz_blocked(Zm, Rm, nb, 0.0, eta, subtract=eta)
+    md = as_nonnegative_float(min_dist, "min_dist")
+    return _lipschitz_blocked(Zm, Rm, nb, md, eta, subtract=eta)
 
 
 def _pair_inputs(Z: Any, R: Any, block: Any) -> tuple[FloatArray, FloatArray, int]:

@@ -40,12 +40,15 @@ noise), raised to `LOWER_BOUND_FACTOR` times the noise-net chord maxima of
 ``r_k`` is below them, and unlike long chords they see a residual that is steeper at
 short range. Where they exceed the chord estimate more than `JUMP_RATIO` times, the
 residual jumps at short range (a hidden state) and the chord estimate stays; the
-held-out margin carries the jumps. `zonoreach.datadriven.LiftedReach` multiplies the
-result by `FINITE_SAMPLE_FACTOR`: both are maxima over finitely many chords, and they
+held-out margin carries the jumps. Either way ``L_k`` is at least `LOWER_BOUND_FACTOR`
+times the noise-net maxima of the chords `FAR_FRACTION` of the median spacing long or
+longer: only the short chords may be left to the margin.
+`zonoreach.datadriven.LiftedReach` multiplies the chord or lower estimate (not that
+floor) by `FINITE_SAMPLE_FACTOR`: both are maxima over finitely many chords, and they
 under-estimate most where the data are sparsest, which is where the residual of a fitted
 model is steepest (the edges of the data); the held-out rule below cannot see it there,
-because it sees a residual only through one noise draw, which rarely sits at a corner
-of W.
+because it sees a residual only through one noise draw, which rarely sits at a corner of
+W.
 
 Finite data (`held_out_check`)
 ------------------------------
@@ -97,6 +100,7 @@ from zonoreach.sets import Zonotope
 
 __all__ = [
     "HELD_OUT_FACTOR",
+    "FAR_FRACTION",
     "FINITE_SAMPLE_FACTOR",
     "JUMP_RATIO",
     "LOWER_BOUND_FACTOR",
@@ -129,6 +133,12 @@ LOWER_BOUND_FACTOR = 1.15
 #: Lipschitz residual's (a hidden state, noise beyond W): the chord estimate is kept and
 #: the held-out margin carries the rest.
 JUMP_RATIO = 3.5
+#: Whatever the jump rule decides, ``L`` is never below `LOWER_BOUND_FACTOR` times the
+#: noise-net slopes of the chords at least this fraction of the median nearest-neighbour
+#: distance long: at those lengths (the scale at which ``L rho`` is used) the data
+#: contradict any smaller constant; only shorter chords, where a hidden state's jumps make
+#: the slopes unbounded, are left to the held-out margin.
+FAR_FRACTION = 0.5
 #: Both estimates are maxima over the chords of finitely many samples, so they can only
 #: under-estimate: few chords lie along the steepest direction, and fewest where the data
 #: are sparse, at the edges of the data, where a fitted residual is steepest. Where the
@@ -694,32 +704,43 @@ def sound_lipschitz(
       chord_k``: short-range jumps that no Lipschitz residual of the regressors makes
       (a hidden state); the held-out margin then carries them.
 
+    Either way (after ``factor``) the estimate is raised to `LOWER_BOUND_FACTOR` times
+    ``far_k``, the noise-net slopes of the chords at least `FAR_FRACTION` of the median
+    nearest-neighbour distance long, where it is below it: the jump rule may ignore only
+    the short chords. (A robot whose speed saturates, at 300 samples, set the jump rule
+    off with a kink, not a jump, and kept an L the data refuted at the length it is used.)
+
     The estimate is never below `lipschitz_constants`' (the rule before the noise-net
     bound), so every bound built on it is at least as wide. ``rules`` (n,) given: apply
     them instead of deciding (the held-out halves repeat the full fit's decision).
     """
     chord = _lipschitz(Z, E, min_dist, _noise_halfwidth(W))
     noise = W.interval()
-    lower = np.asarray(lipschitz_lower_bounds(Z, E, noise.hi - noise.lo).L, dtype=float)
+    eta = noise.hi - noise.lo
+    lower = np.asarray(lipschitz_lower_bounds(Z, E, eta).L, dtype=float)
+    far_dist = FAR_FRACTION * _median_nn_distance(Z)
+    far = lower if far_dist <= 0.0 else lipschitz_lower_bounds(Z, E, eta, min_dist=far_dist).L
     raised = None if rules is None else np.array([r == "lower" for r in rules], dtype=bool)
-    L, raised = _raise_to_lower(chord, lower, raised, factor)
+    L, raised = _raise_to_lower(chord, lower, raised, factor, np.asarray(far, dtype=float))
     return L, tuple("lower" if r else "chord" for r in raised.tolist())
 
 
 def _raise_to_lower(
     chord: FloatArray,
     lower: FloatArray,
-    raised: NDArray[np.bool_] | None = None,
-    factor: float = 1.0,
+    raised: NDArray[np.bool_] | None,
+    factor: float,
+    far: FloatArray,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Return `sound_lipschitz`'s L (n,) from the chord estimate and the noise-net lower
     bound, and which coordinates the lower bound set (``raised``: given, else decided by
     the rule: ``LOWER_BOUND_FACTOR * lower > chord`` unless ``lower > JUMP_RATIO * chord``),
-    times ``factor``."""
+    times ``factor``, and at least ``LOWER_BOUND_FACTOR * far`` (the noise-net slopes of
+    the chords at least `FAR_FRACTION` of the median spacing long)."""
     if raised is None:
         raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
     L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
-    return factor * L, raised
+    return np.maximum(factor * L, LOWER_BOUND_FACTOR * far), raised
 
 
 def _even(count: int, cap: int) -> NDArray[np.intp]:
@@ -862,8 +883,15 @@ class _PairScorer:
                 L = L if final is None else final
         if L is None or not pos.any():
             return None
-        lower = (self.AE_net * inv).reshape(n, -1).max(axis=1)
-        L = _raise_to_lower(L, lower, factor=self.factor)[0]
+        net = (self.AE_net * inv).reshape(n, -1)
+        lower = net.max(axis=1)
+        far = lower
+        if self.reps.shape[0] >= 2:  # `sound_lipschitz`'s chords of FAR_FRACTION nn or more
+            near = np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)
+            far_dist = FAR_FRACTION * float(np.median(near))
+            if far_dist > 0.0:
+                far = (net * (dist >= far_dist).reshape(-1)).max(axis=1)
+        L = _raise_to_lower(L, lower, None, self.factor, far)[0]
         # `residual_bounds` over the k nearest samples (the sample itself included).
         Et, k = self.Et, self.k
         own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
