@@ -8,7 +8,9 @@ name:
 - ``heading-first``: ``[cos, sin, px, py]``, a re-normalised heading, position last;
 - ``angle-lag``: ``[px, py, theta, omega_act]``, an unwrapped angle and a lagged turn rate;
 - ``accel-unicycle``: ``[px, py, v, cos, sin]``, an acceleration input and a speed that
-  saturates at [-0.2, 1.0] m/s.
+  saturates at [-0.2, 1.0] m/s;
+- ``pendulum``: ``[theta, omega]``, a torque input, gravity (nothing invariant);
+- ``two-joint``: ``[q1, q2, w1, w2]``, two coupled joints with gravity and friction.
 
 Each is checked the two ways the family is: one step from fresh points with the noise at
 every vertex of W (`contains_points`, exact), and 10-step tubes against rollouts. The
@@ -101,6 +103,18 @@ def _accel_unicycle(X, U, dt=0.1):
     return np.column_stack([X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, v2, c2, s2])
 
 
+def _pendulum(X, U, dt=0.05):
+    th, w = X[:, 0], X[:, 1]
+    return np.column_stack([th + dt * w, w + dt * (-9.81 * np.sin(th) - 0.3 * w + U[:, 0])])
+
+
+def _two_joint(X, U, dt=0.05):
+    q1, q2, w1, w2 = X.T
+    a1 = -4.0 * np.sin(q1) - 0.5 * w1 + U[:, 0] - 0.3 * np.cos(q2) * U[:, 1]
+    a2 = -0.8 * w2 + U[:, 1] - 0.2 * np.sin(q2) * w1 * w1
+    return np.column_stack([q1 + dt * w1, q2 + dt * w2, w1 + dt * a1, w2 + dt * a2])
+
+
 def _on_circle(rng, radii=(1.0,)):
     a, r = rng.uniform(-np.pi, np.pi), rng.choice(radii)
     return r * np.cos(a), r * np.sin(a)
@@ -135,6 +149,22 @@ ROBOTS = {
         np.array([0.5, 1.0]),
         Zonotope.box(np.zeros(4), [2e-4, 2e-4, 5e-4, 1e-3]),
         (0, 1),
+    ),
+    "pendulum": Robot(
+        _pendulum,
+        lambda rng: rng.uniform(-1.0, 1.0, 2),
+        np.array([-3.0]),
+        np.array([3.0]),
+        Zonotope.box(np.zeros(2), [2e-4, 1e-3]),
+        (),
+    ),
+    "two-joint": Robot(
+        _two_joint,
+        lambda rng: np.concatenate([rng.uniform(-1.0, 1.0, 2), rng.uniform(-0.5, 0.5, 2)]),
+        np.array([-2.0, -2.0]),
+        np.array([2.0, 2.0]),
+        Zonotope.box(np.zeros(4), [2e-4, 2e-4, 1e-3, 1e-3]),
+        (),
     ),
     "accel-unicycle": Robot(
         _accel_unicycle,
@@ -190,7 +220,8 @@ def test_ten_step_tubes_hold_the_rollouts(name):
     for _ in range(3):
         c = data.X_minus[:, rng.integers(data.n_samples)].copy()
         hw = np.full(n, 0.005)
-        hw[list(robot.invariant)] = 0.02
+        if robot.invariant:
+            hw[list(robot.invariant)] = 0.02
         plan = rng.uniform(robot.lo, robot.hi, (10, robot.lo.shape[0]))
         tube = model.reach(Zonotope.box(c, hw), plan)
         if not tube.coverage.covered:
