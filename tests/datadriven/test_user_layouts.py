@@ -14,9 +14,8 @@ name:
 
 Each is checked the two ways the family is: one step from fresh points with the noise at
 every vertex of W (`contains_points`, exact), and 10-step tubes against rollouts. The
-swept figures (4 data sets of 600 transitions each, 300 fresh points, 10 tubes of 400
-rollouts: 0 misses everywhere; the saturating robot's tubes are never covered, its speed
-kink makes L large) are in the issue-12 note; this is the CI-sized check.
+sweeps behind it (3 to 9 data sets per robot at 600 and at 300 transitions) are on the
+guarantee page's "Robots laid out as users write them"; this is the CI-sized check.
 """
 
 from __future__ import annotations
