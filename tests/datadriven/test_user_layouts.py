@@ -21,6 +21,7 @@ guarantee page's "Robots laid out as users write them"; this is the CI-sized che
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -28,7 +29,7 @@ import numpy as np
 import pytest
 
 from tests.datadriven.blackboxes import contains_points
-from zonoreach.datadriven import Dataset, LiftedReach
+from zonoreach.datadriven import Dataset, LiftedReach, SparseDataWarning
 from zonoreach.sets import Zonotope
 
 
@@ -257,3 +258,16 @@ def test_a_saturating_speed_seen_in_few_samples_keeps_an_l_the_data_allow():
             outside += int((~contains_points(tube.sets[1], successors)).sum())
     assert covered >= 250 and outside == 0
     assert model.L[2] > 0.3  # the chord estimate times 3 was 0.21
+
+
+def test_a_fit_on_data_as_sparse_as_those_that_missed_warns():
+    # 300 transitions for accel-unicycle's 5 regressors (60 each): data sets this sparse
+    # are where covered one-step sets missed; 600 (120 each) or a stated L: no warning.
+    robot = ROBOTS["accel-unicycle"]
+    sparse, dense = robot.collect(300, seed=0), robot.collect(600, seed=0)
+    with pytest.warns(SparseDataWarning, match="300 transitions for 5 regressors"):
+        LiftedReach.fit(sparse, robot.W, invariant_dims=robot.invariant)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SparseDataWarning)
+        LiftedReach.fit(dense, robot.W, invariant_dims=robot.invariant)
+        LiftedReach.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))

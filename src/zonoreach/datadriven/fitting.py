@@ -79,6 +79,7 @@ check are all in that metric, and the argument above holds verbatim in the coord
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -106,7 +107,10 @@ __all__ = [
     "LOWER_BOUND_FACTOR",
     "MIN_SAMPLES_PER_PARAMETER",
     "RegressionFit",
+    "SAMPLES_PER_REGRESSOR",
     "SPACING_REFERENCE",
+    "SparseDataWarning",
+    "check_density",
     "trilinear_features",
     "bilinear_features",
     "check_heading_normalisation",
@@ -384,6 +388,49 @@ def spacing_factor(Z: Any) -> float:
     5.555556
     """
     return FINITE_SAMPLE_FACTOR * max(1.0, sample_spacing(Z) / SPACING_REFERENCE)
+
+
+#: Below this many transitions per regressor, `LiftedReach.fit` with an estimated L warns
+#: (`SparseDataWarning`): every data set on which we saw a covered one-step set miss a
+#: true successor (lag-bicycle, accel-unicycle, two-joint) had at most 60 per regressor,
+#: none with 100 or more (the guarantee page's sweeps).
+SAMPLES_PER_REGRESSOR = 100
+
+
+class SparseDataWarning(UserWarning):
+    """The data are sparser than those on which the estimated error bounds were checked.
+
+    Raised as a warning by `zonoreach.datadriven.LiftedReach.fit` (with ``L`` estimated)
+    when the dataset holds fewer than `SAMPLES_PER_REGRESSOR` transitions per regressor.
+    The fit is returned as usual; its tubes rest on Lipschitz estimates that the edges of
+    such data resolve poorly. Record more transitions, or state ``L`` yourself.
+    """
+
+
+def check_density(T: int, d: int) -> None:
+    """Warn (`SparseDataWarning`) when ``T < SAMPLES_PER_REGRESSOR * d``.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     check_density(300, 5)
+    >>> caught[0].category.__name__, str(caught[0].message)[:44]
+    ('SparseDataWarning', 'sparse data: 300 transitions for 5 regressor')
+    """
+    need = SAMPLES_PER_REGRESSOR * d
+    if T < need:
+        warnings.warn(
+            f"sparse data: {T} transitions for {d} regressors, fewer than "
+            f"{SAMPLES_PER_REGRESSOR} per regressor ({need}). On robots this sparse the "
+            "estimated Lipschitz constants under-estimated the residual's slope at the "
+            "edges of the data, and covered one-step sets missed true successors on some "
+            "data sets (docs: the guarantee page, 'The finite-sample factor'). Record at "
+            f"least {need} transitions, or state L yourself",
+            SparseDataWarning,
+            stacklevel=3,
+        )
 
 
 def check_samples(T: int, p: int, what: str) -> None:
