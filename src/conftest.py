@@ -104,8 +104,8 @@ def _bilinear_model() -> Any:
     from zonoreach.sets import Zonotope
 
     rng = np.random.default_rng(0)
-    X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-    data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+    X, U = rng.uniform(-1, 1, (1, 200)), rng.uniform(-1, 1, (1, 200))
+    data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 200)), U)
     return LiftedReach.fit(
         data,
         Zonotope.box([0.0], [1e-3]),

@@ -1566,8 +1566,8 @@ class LiftedReach(_FittedBound):
     The bilinear system ``x_+ = x + 0.1 x u`` is exact in the features ``1, x, u, x u``:
 
     >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (1, 60)), rng.uniform(-1, 1, (1, 60))
-    >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 60)), U)
+    >>> X, U = rng.uniform(-1, 1, (1, 200)), rng.uniform(-1, 1, (1, 200))
+    >>> data = Dataset(X, X + 0.1 * X * U + rng.uniform(-1e-3, 1e-3, (1, 200)), U)
     >>> model = LiftedReach.fit(data, Zonotope.box([0.0], [1e-3]),
     ...     features=[(), (0,), (1,), (0, 1)], invariant_dims=(), unit_dims=())
     >>> np.round(model.M, 3) + 0.0
@@ -1800,8 +1800,8 @@ class LiftedReach(_FittedBound):
 
         >>> import numpy as np
         >>> rng = np.random.default_rng(0)
-        >>> psi, U = rng.uniform(-np.pi, np.pi, 300), rng.uniform([0, -0.5], [0.5, 0.5], (300, 2))
-        >>> X = np.stack([np.zeros(300), np.zeros(300), np.cos(psi), np.sin(psi)])
+        >>> psi, U = rng.uniform(-np.pi, np.pi, 400), rng.uniform([0, -0.5], [0.5, 0.5], (400, 2))
+        >>> X = np.stack([np.zeros(400), np.zeros(400), np.cos(psi), np.sin(psi)])
         >>> turn = psi + 0.1 * U[:, 1]
         >>> Xp = np.stack([0.1 * U[:, 0] * X[2], 0.1 * U[:, 0] * X[3], np.cos(turn), np.sin(turn)])
         >>> Xp = Xp + rng.uniform(-1e-4, 1e-4, Xp.shape)              # noise in W
