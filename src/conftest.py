@@ -45,7 +45,7 @@ def _integrator_world(doctest_namespace: dict) -> None:
     from zonoreach.sets import Zonotope
 
     rng = np.random.default_rng(0)
-    X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    X, U = rng.uniform(-1, 1, (2, 200)), rng.uniform(-1, 1, (2, 200))
     doctest_namespace["integrator_model"] = LipschitzReach.fit(
         Dataset(X, X + 0.1 * U, U),
         Zonotope.box([0.0, 0.0], [1e-3, 1e-3]),
@@ -83,8 +83,8 @@ def _linear_model() -> Any:
 
     rng = np.random.default_rng(0)
     A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    X, U = rng.uniform(-1, 1, (2, 300)), rng.uniform(-1, 1, (1, 300))
+    data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 300)), U)
     return LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
 
 

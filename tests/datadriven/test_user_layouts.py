@@ -29,7 +29,8 @@ import numpy as np
 import pytest
 
 from tests.datadriven.blackboxes import contains_points
-from zonoreach.datadriven import Dataset, LiftedReach, SparseDataWarning
+from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach
+from zonoreach.datadriven.fitting import SparseDataWarning
 from zonoreach.sets import Zonotope
 
 
@@ -265,9 +266,10 @@ def test_a_fit_on_data_as_sparse_as_those_that_missed_warns():
     # are where covered one-step sets missed; 600 (120 each) or a stated L: no warning.
     robot = ROBOTS["accel-unicycle"]
     sparse, dense = robot.collect(300, seed=0), robot.collect(600, seed=0)
-    with pytest.warns(SparseDataWarning, match="300 transitions for 5 regressors"):
-        LiftedReach.fit(sparse, robot.W, invariant_dims=robot.invariant)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", SparseDataWarning)
-        LiftedReach.fit(dense, robot.W, invariant_dims=robot.invariant)
-        LiftedReach.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))
+    for model in (LiftedReach, LipschitzReach):
+        with pytest.warns(SparseDataWarning, match="300 transitions for 5 regressors"):
+            model.fit(sparse, robot.W, invariant_dims=robot.invariant)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", SparseDataWarning)
+            model.fit(dense, robot.W, invariant_dims=robot.invariant)
+            model.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))

@@ -287,7 +287,7 @@ class SafetyFilter:
 
     >>> from zonoreach.datadriven import Dataset, LipschitzReach
     >>> rng = np.random.default_rng(0)
-    >>> X, U = rng.uniform(-1, 1, (2, 40)), rng.uniform(-1, 1, (2, 40))
+    >>> X, U = rng.uniform(-1, 1, (2, 200)), rng.uniform(-1, 1, (2, 200))
     >>> model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U),  # x+ = x + 0.1 u
     ...     Zonotope.box([0.0, 0.0], [1e-3, 1e-3]), invariant_dims=(0, 1))
     >>> wall = [Zonotope.box([0.45, 0.0], [0.05, 0.3])]
@@ -466,9 +466,9 @@ class SafetyFilter:
         --------
         >>> from zonoreach.datadriven import Dataset, LipschitzReach
         >>> rng = np.random.default_rng(0)
-        >>> psi = rng.uniform(-np.pi, np.pi, 300)  # a unicycle's transitions, dt = 0.1 s
-        >>> X = np.vstack([rng.uniform(-1, 1, (2, 300)), np.cos(psi), np.sin(psi)])
-        >>> U = rng.uniform([[0.0], [-0.5]], [[0.5], [0.5]], (2, 300))
+        >>> psi = rng.uniform(-np.pi, np.pi, 400)  # a unicycle's transitions, dt = 0.1 s
+        >>> X = np.vstack([rng.uniform(-1, 1, (2, 400)), np.cos(psi), np.sin(psi)])
+        >>> U = rng.uniform([[0.0], [-0.5]], [[0.5], [0.5]], (2, 400))
         >>> turned = psi + 0.1 * U[1]
         >>> Xp = np.vstack([X[:2] + 0.1 * U[0] * X[2:], np.cos(turned), np.sin(turned)])
         >>> model = LipschitzReach.fit(Dataset(X, Xp, U), Zonotope.box(np.zeros(4),

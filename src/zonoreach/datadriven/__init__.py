@@ -10,7 +10,6 @@ The public models derive from one base (`zonoreach.datadriven.base.ReachModelBas
 from zonoreach.datadriven.audit import AuditResult, audit_tube
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
-from zonoreach.datadriven.fitting import SparseDataWarning
 from zonoreach.datadriven.lifted import UNICYCLE_FEATURES, LiftedReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel, ReachTube, TubeCoverage
 
@@ -21,7 +20,6 @@ __all__ = [
     "LipschitzReach",
     "ReachModel",
     "ReachTube",
-    "SparseDataWarning",
     "TubeCoverage",
     "UNICYCLE_FEATURES",
     "audit_tube",

@@ -390,7 +390,7 @@ def spacing_factor(Z: Any) -> float:
     return FINITE_SAMPLE_FACTOR * max(1.0, sample_spacing(Z) / SPACING_REFERENCE)
 
 
-#: Below this many transitions per regressor, `LiftedReach.fit` with an estimated L warns
+#: Below this many transitions per regressor, a fit with an estimated L warns
 #: (`SparseDataWarning`): every data set on which we saw a covered one-step set miss a
 #: true successor (lag-bicycle, accel-unicycle, two-joint) had at most 60 per regressor,
 #: none with 100 or more (the guarantee page's sweeps).
@@ -400,8 +400,9 @@ SAMPLES_PER_REGRESSOR = 100
 class SparseDataWarning(UserWarning):
     """The data are sparser than those on which the estimated error bounds were checked.
 
-    Raised as a warning by `zonoreach.datadriven.LiftedReach.fit` (with ``L`` estimated)
-    when the dataset holds fewer than `SAMPLES_PER_REGRESSOR` transitions per regressor.
+    Raised as a warning by `zonoreach.datadriven.LiftedReach.fit` and
+    `zonoreach.datadriven.LipschitzReach.fit` (with ``L`` estimated) when the dataset
+    holds fewer than `SAMPLES_PER_REGRESSOR` transitions per regressor.
     The fit is returned as usual; its tubes rest on Lipschitz estimates that the edges of
     such data resolve poorly. Record more transitions, or state ``L`` yourself.
     """

@@ -37,6 +37,7 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven.base import FitKeywords, _FittedBound, validate_fit
 from zonoreach.datadriven.data import Dataset
+from zonoreach.datadriven.fitting import check_density
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
@@ -596,13 +597,13 @@ class LipschitzReach(_FittedBound):
 
     Examples
     --------
-    Fit a 2-state, 1-input linear system from 80 noisy samples, then check that the tube
+    Fit a 2-state, 1-input linear system from 300 noisy samples, then check that the tube
     of a plan contains the true (noise-free) trajectory:
 
     >>> rng = np.random.default_rng(0)
     >>> A, B = np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])
-    >>> X, U = rng.uniform(-1, 1, (2, 80)), rng.uniform(-1, 1, (1, 80))
-    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 80)), U)
+    >>> X, U = rng.uniform(-1, 1, (2, 300)), rng.uniform(-1, 1, (1, 300))
+    >>> data = Dataset(X, A @ X + B @ U + rng.uniform(-0.01, 0.01, (2, 300)), U)
     >>> model = LipschitzReach.fit(data, Zonotope.box([0.0, 0.0], [0.01, 0.01]))
     >>> plan = np.full((5, 1), 0.5)
     >>> tube = model.reach(Zonotope.box([0.0, 0.0], [0.05, 0.05]), plan)
@@ -714,6 +715,8 @@ class LipschitzReach(_FittedBound):
         rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
         Z, Y = opts._split(dataset)
+        if L is None:
+            check_density(dataset.n_samples, Z.shape[0])
         H = np.concatenate([np.ones((1, Z.shape[1])), Z], axis=0)  # affine features
         names = ["1", *opts._regressor_names()]
         reg = opts._regression(dataset, W, H, Z, Y, names, L=L, delta=delta, min_dist=min_dist)

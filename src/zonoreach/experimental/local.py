@@ -36,13 +36,15 @@ never usable: an affine fit per heading window (`ScheduledReach`) or per step
 (`LocalReach`) leaves a residual box and Lipschitz term whose tubes are rarely covered by
 the data (on the black-box family of the tests, 0 to 1 of 20 random tubes per robot;
 the filter then falls back to its backup plan), and `ScheduledReach`'s windows of about
-50 samples under-estimate the error terms (issue 12). Use
+50 samples under-estimate the error terms (issue 12); so their windows' fits do not
+raise `zonoreach.datadriven.fitting.SparseDataWarning` one by one. Use
 `zonoreach.datadriven.LiftedReach` or `zonoreach.datadriven.LipschitzReach`.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -71,6 +73,7 @@ from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import covering_radius, lipschitz_constants
 from zonoreach.datadriven.fitting import (
     MIN_SAMPLES_PER_PARAMETER,
+    SparseDataWarning,
     _lipschitz,
     check_heading_normalisation,
 )
@@ -269,11 +272,21 @@ class ScheduledReach(ReachModelBase):
                 dataset.U_minus[:, sel],
                 dataset.trajectory_ids[sel],
             )
-            windows.append(
-                LipschitzReach.fit(
-                    part, W, L=L, delta=delta, min_dist=min_dist, unit_dims=unit, **opts._options()
+            with warnings.catch_warnings():
+                # A window is sparse by design; the experimental model states it (module
+                # doc), so its fits do not warn one by one.
+                warnings.simplefilter("ignore", SparseDataWarning)
+                windows.append(
+                    LipschitzReach.fit(
+                        part,
+                        W,
+                        L=L,
+                        delta=delta,
+                        min_dist=min_dist,
+                        unit_dims=unit,
+                        **opts._options(),
+                    )
                 )
-            )
         if all(w is None for w in windows):
             raise ValueError(
                 f"no heading window holds {need} samples (most: {int(counts.max())}); "

@@ -655,7 +655,7 @@ def run_episode(
     >>> rec.collided, rec.termination, rec.trajectory.shape == (rec.n_steps + 1, 4)
     (True, 'collision', True)
 
-    The same planner behind a `zonoreach.adjust.SafetyFilter` (model fitted to 120
+    The same planner behind a `zonoreach.adjust.SafetyFilter` (model fitted to 400
     samples) stops short of the obstacle; ``max_steps=80`` replaces the config's limit:
 
     >>> from zonoreach.adjust import SafetyFilter
@@ -663,7 +663,7 @@ def run_episode(
     >>> from zonoreach.sets import Zonotope
     >>> from zonoreach.sim import collect_data
     >>> robot = Unicycle()
-    >>> model = LipschitzReach.fit(collect_data(robot, 120, rng=0),
+    >>> model = LipschitzReach.fit(collect_data(robot, 400, rng=0),
     ...                            Zonotope.box(*robot.noise_box), invariant_dims=(0, 1))
     >>> safe = SafetyFilter(model, robot.input_lo, robot.input_hi,
     ...                     x0_halfwidth=(0.02, 0.02, 0.01, 0.01), time_budget=1.0)
