@@ -237,16 +237,24 @@ def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
             np.testing.assert_array_equal(got, want)
         assert side.K == K
         ob = ObstacleSide(table._centers, table._gens)
+        at = plan + rng.uniform(-0.2, 0.2, size=plan.shape)  # a plan of the boxes
         fused = _kernels.problem_gauge(
-            buf, *dims, ob.NO, ob.GO0, ob.dOO, ob.dEO, table.lo, table.hi
+            buf, *dims, ob.NO, ob.GO0, ob.dOO, ob.dEO, table.lo, table.hi, at, ob.centers
         )
         parts = _kernels.gauge_build(NR, dRR, planes[0], boxes[2], ob.NO, ob.GO0, ob.dOO,
                                      ob.dEO, boxes[0], boxes[1], table.lo, table.hi)  # fmt: skip
         J = parts[0].shape[2]
-        np.testing.assert_array_equal(fused[0], parts[0].reshape(-1, J))
-        np.testing.assert_array_equal(fused[1], parts[1].reshape(-1, J))
-        for a, b in zip(fused[2:], parts[2:], strict=True):
+        inv, den0 = parts[0].reshape(-1, J), parts[1].reshape(-1, J)
+        np.testing.assert_array_equal(fused[0], inv)
+        np.testing.assert_array_equal(fused[1], den0)
+        for a, b in zip(fused[2:5], parts[2:], strict=True):
             np.testing.assert_array_equal(a, b)
+        # ... and the problem's values at ``at``: `plan_values` of the same arrays, bit
+        # for bit (the evaluation `PlanProblem.evaluate` makes).
+        pos, c0 = flat[R * n :], centres[R * n :]
+        v, grad = _kernels.plan_values(c0, pos, at.ravel(), parts[3], ob.centers, NR, ob.NO,
+                                       inv, den0, bool(parts[4]))  # fmt: skip
+        assert np.array_equal(fused[5], v) and np.array_equal(fused[6], grad)
 
 
 @needs_numba

@@ -350,13 +350,14 @@ class Checker:
         if packed is None:  # (a reach kernel's arrays are C-contiguous float64)
             centers, J = c(centers, dtype=float), c(J, dtype=float)
         R, N, n, m = J.shape
+        plan_c = c(plan, dtype=float)
         geometry = _kernels.problem_geometry(
             centers,
             J,
             G,
             counts,
             c(sel, dtype=np.intp),
-            c(plan, dtype=float),
+            plan_c,
             c(lo, dtype=float),
             c(hi, dtype=float),
             i,
@@ -385,14 +386,18 @@ class Checker:
                 C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos)
             )
             return Checked(problem, src, table, side, origin)
-        inv, den0, skip, pairs, any0 = _kernels.problem_gauge(
-            buf, *dims, oside.NO, oside.GO0, oside.dOO, oside.dEO, *hulls
+        oc = oside.centers
+        inv, den0, skip, pairs, any0, v, grad = _kernels.problem_gauge(
+            buf, *dims, oside.NO, oside.GO0, oside.dOO, oside.dEO, *hulls, plan_c, oc
         )
         gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0))
         ev = PairEvaluator._trusted(side, obs, oside, hulls, None, None, gauge, skip)
         problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        fast = (c0, pos, pairs, oside.centers, NR, oside.NO, inv, den0, bool(any0))
+        fast = (c0, pos, pairs, oc, NR, oside.NO, inv, den0, bool(any0))
         problem._set_fast(fast)
+        # The problem at its own plan (`plan_values` in the same call): every caller
+        # evaluates it there first (`PlanProblem.evaluate`'s memo).
+        problem._remember(plan, v, grad)
         return Checked(problem, src, table, None, origin)
 
     def _center_boxes(

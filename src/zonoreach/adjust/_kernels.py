@@ -1256,10 +1256,15 @@ def problem_gauge(
     dEO: np.ndarray,
     lo_O: np.ndarray,
     hi_O: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    plan: np.ndarray,
+    oc: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
     """`gauge_build` of the tube side in a `problem_geometry` buffer ``buf`` (its arrays
     read in place, `geometry_views`), with ``inv_den`` and ``den0`` by pair rows (K O, J),
-    as the compiled evaluations read them."""
+    as the compiled evaluations read them, then `plan_values` of the problem at ``plan``
+    (C-contiguous, read flat; ``oc`` (O, 2) the obstacle centres): every caller evaluates
+    a new problem at its own plan first. Returns ``inv_den``, ``den0``, ``skip``,
+    ``pairs``, ``any0``, ``v`` and ``grad``."""
     ends = _geometry_ends(R, n, Nm, K, P0)
     boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
     G0 = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))[0]
@@ -1269,7 +1274,11 @@ def problem_gauge(
         NR, dRR, G0, boxes[2], NO, GO0, dOO, dEO, boxes[0], boxes[1], lo_O, hi_O
     )
     O, J = inv.shape[1], inv.shape[2]
-    return inv.reshape((K * O, J)), den0.reshape((K * O, J)), skip, pairs, any0
+    inv2, den02 = inv.reshape((K * O, J)), den0.reshape((K * O, J))
+    pos = buf[(R * n) * Nm : ends[0]].reshape((2 * (R - 1), Nm))
+    c0 = buf[ends[0] + R * n : ends[1]]
+    v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv2, den02, any0)
+    return inv2, den02, skip, pairs, any0, v, grad
 
 
 @_njit
@@ -1671,7 +1680,8 @@ def warm_filter() -> None:
         )
         J = inv.shape[2]
         fast = (c0, pos, pairs, oc, NR, NO, inv.reshape(-1, J), den0.reshape(-1, J), bool(any0))
-        problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull)
+        for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1)))):  # the step's plans, both kinds
+            problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull, plan, oc)
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
         for C in (np.zeros((2, 2)), ro(np.zeros((2, 2)))):  # set centres, a tube's centres
             gauge_report(
