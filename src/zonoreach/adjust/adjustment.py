@@ -42,12 +42,13 @@ _add = np.add.reduce
 # The reductions of ``ndarray.min`` and ``ndarray.all`` without their Python wrappers.
 _min = np.minimum.reduce
 _all = np.logical_and.reduce
+_count = np.count_nonzero  # (``not _count(a != b)``: every entry equal, NaN never; faster)
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
     """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
     NaN never equal) without its wrapper's cost: the search compares small plans often."""
-    return a.shape == b.shape and bool(_all(a == b, axis=None))
+    return a.shape == b.shape and not _count(a != b)
 
 
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -186,8 +187,16 @@ class PlanProblem:
         ((5, 1), (5, 1, 2), True)
         """
         memo = self.__dict__.get("_memo")
-        if memo is not None and _same(memo[0], plan):
-            return memo[1], memo[2]
+        if memo is not None:
+            last = memo[0]
+            # The very bits of the last plan (its dtype and shape too) give its very
+            # values, NaN or not; else `_same` decides, as it always did.
+            if (
+                last.shape == plan.shape
+                and last.dtype == plan.dtype
+                and last.tobytes() == plan.tobytes()
+            ) or _same(last, plan):
+                return memo[1], memo[2]
         v, grad = self._values(plan)
         self._remember(plan, v, grad)
         return v, grad
@@ -388,11 +397,9 @@ def adjust_plan(
     kernels = _kernels.available()
     t0 = _kernels.budget_clock()
     p = np.minimum(np.maximum(np.asarray(plan, dtype=float), problem.lo), problem.hi)
-    mask = (
-        np.any(problem.lo < problem.hi, axis=1)
-        if adjustable is None
-        else np.asarray(adjustable, dtype=bool)
-    )
+    mask = _free_rows(problem.lo, problem.hi) if adjustable is None else None
+    if mask is None:
+        mask = np.asarray(adjustable, dtype=bool)
     best_p, best_loss, best_v = p, np.inf, -np.inf
     c = np.ascontiguousarray
     lo, hi = c(problem.lo, dtype=float), c(problem.hi, dtype=float)
@@ -428,6 +435,28 @@ def adjust_plan(
             break
         p = np.clip(p - overshoot * (loss / gn) * g, problem.lo, problem.hi)
     return _result(best_p, best_loss, best_v, it, t0)
+
+
+#: `_free_rows` of read-only boxes, by their identities (the entry keeps them alive).
+_FREE: dict[tuple[int, int], tuple[FloatArray, FloatArray, NDArray[np.bool_]]] = {}
+
+
+def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
+    """Return the rows of the boxes ``lo``, ``hi`` (K, m) with some ``lo < hi``
+    (`adjust_plan`'s default ``adjustable``), C-contiguous; one array per pair of
+    read-only boxes (a filter's, the same arrays step after step). Left writable (the
+    array type the compiled loop is loaded for) and never written: `adjust_plan` only
+    reads it."""
+    key = (id(lo), id(hi))
+    hit = _FREE.get(key)
+    if hit is not None and hit[0] is lo and hit[1] is hi:
+        return hit[2]
+    mask = np.ascontiguousarray(np.any(lo < hi, axis=1), dtype=np.bool_)
+    if not lo.flags.writeable and not hi.flags.writeable:
+        if len(_FREE) > 32:
+            _FREE.clear()
+        _FREE[key] = (lo, hi, mask)
+    return mask
 
 
 def _lowest(v: FloatArray) -> float:
