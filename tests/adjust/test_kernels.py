@@ -713,3 +713,23 @@ def test_budget_clock_stops_while_numba_compiles():
     t0, c0 = time.perf_counter(), _kernels.budget_clock()
     time.sleep(0.02)  # no compiling: the two clocks agree
     assert abs((_kernels.budget_clock() - c0) - (time.perf_counter() - t0)) < 1e-3
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_compiled_lowest_is_numpys_minimum():
+    """`_kernels.lowest` (the search's smallest ``v*``) is NumPy's reduction, number for
+    number: infinities, a NaN anywhere, one entry, no entry, any shape and layout."""
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        shape = tuple(int(d) for d in rng.integers(0, 6, size=int(rng.integers(1, 4))))
+        v = rng.uniform(0.0, 3.0, size=shape)
+        flat = v.reshape(-1)
+        if flat.size:
+            flat[rng.random(flat.size) < 0.3] = np.inf
+            if rng.random() < 0.2:
+                flat[int(rng.integers(flat.size))] = np.nan
+        if rng.random() < 0.3 and v.ndim == 2:
+            v = v.T  # a strided view
+        want = np.minimum.reduce(v, axis=None) if v.size else np.inf
+        got = _kernels.lowest(v)
+        assert (np.isnan(got) and np.isnan(want)) or got == want

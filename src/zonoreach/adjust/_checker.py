@@ -371,13 +371,17 @@ class Checker:
         # `TubeSide._from_buffer`; `_kernels.problem_gauge` reads them in place): the
         # offsets of `_kernels.geometry_ends`.
         Nm, Rn = N * m, R * n
-        e0, e1, _, e3, e4, _ = _kernels.geometry_ends(R, n, Nm, K, P0)
+        e0, e1, e2, e3, e4, _ = _kernels.geometry_ends(R, n, Nm, K, P0)
         flat = buf[:e0].reshape(Rn + 2 * (R - 1), Nm)
         full, pos, C0, c0 = flat[:Rn], flat[Rn:], buf[e0 : e0 + Rn].reshape(R, n), buf[e0 + Rn : e1]
         NR = buf[e3:e4].reshape(K, P0, 2)
         dims = (R, n, Nm, K, P0)
         keep = None if near.shape[0] == len(table.obstacles) else near
         side = TubeSide._from_buffer(buf, dims, NR)
+        # The two views every report reads (`_gauge_report`), as `TubeSide.__getattr__`
+        # would make them on first use: made here, they cost less than its look-up.
+        side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
+        side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
         obs, oside, hulls = table.subset(keep)
         if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
             c_lo, c_hi = buf[e1 : e1 + 4 * K].reshape(2, K, 2)
@@ -536,7 +540,14 @@ class Checker:
         normals: tuple[Any, ...]
         dens: tuple[Any, ...]
         obstacle: tuple[Any, ...]
-        if gauge is not None:
+        fast = checked.problem.__dict__.get("_fast_arrays")
+        if gauge is not None and fast is not None and fast[0] is ev.skip and fast[1] is not None:
+            # The problem's compiled evaluation holds these very arrays (`PlanProblem._fast`:
+            # the normals, denominators by pair rows and obstacle centres of ``gauge``).
+            f = fast[1]
+            normals, dens = (f[4], f[5]), (f[6], f[7], f[8])
+            obstacle = (f[3], side.G0, gauge._GO0, gauge._rO)
+        elif gauge is not None:
             normals = (_kernels.plain(side.NR), _kernels.plain(gauge._NO))
             dens = (gauge._inv_flat, gauge._den0_flat, gauge._any_den0)
             obstacle = (gauge.obstacle_centers, side.G0, gauge._GO0, gauge._rO)

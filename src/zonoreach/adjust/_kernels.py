@@ -60,6 +60,7 @@ __all__ = [
     "geometry_views",
     "linear_rows",
     "loss_grad",
+    "lowest",
     "max_normal",
     "near_box",
     "plain",
@@ -444,6 +445,19 @@ def clip_plan(
             if r < rows and z != x:
                 same = False
     return full, same
+
+
+@_njit
+def lowest(v: np.ndarray) -> float:
+    """Return the smallest entry of ``v`` (any shape; ``inf`` if empty), NaN if one is:
+    `zonoreach.adjust.adjustment._lowest` (``numpy.minimum.reduce``) as one loop, the
+    same number (a minimum is exact)."""
+    low = np.inf
+    for x in v.ravel():
+        if x != x:
+            return x
+        low = min(low, x)
+    return low
 
 
 @_njit
@@ -1683,6 +1697,8 @@ def warm_filter() -> None:
         for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1)))):  # the step's plans, both kinds
             problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull, plan, oc)
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
+        for w in (v, ro(v.copy())):  # the search's values: as computed, and memorised
+            lowest(w)
         for C in (np.zeros((2, 2)), ro(np.zeros((2, 2)))):  # set centres, a tube's centres
             gauge_report(
                 C, ro(np.array([1], dtype=i64)), 0, 1, radii, 4, *hull, np.zeros(1, dtype=i64),

@@ -460,7 +460,13 @@ def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
 
 
 def _lowest(v: FloatArray) -> float:
-    """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is)."""
+    """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is).
+
+    One compiled call (`_kernels.lowest`, the same number) when it can be: a NumPy
+    reduction costs several times more on the search's small arrays.
+    """
+    if _kernels.available() and v.dtype == np.float64:
+        return float(_kernels.lowest(v))
     return float(_min(v, axis=None)) if v.size else np.inf
 
 
