@@ -796,10 +796,12 @@ def _qp_round(
         cols, w, lo, hi, pos_rows = static
         v, grad = problem.evaluate(at)
         c = np.ascontiguousarray
-        a = c(at.reshape(-1)[cols])
+        take = _take(cols)  # (the same entries; copies, as the mask's gather makes)
+        a = np.array(at.reshape(-1)[take])
         x, t = _kernels.qp_round(
-            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.reshape(-1)[cols]),
-            w, lo, hi, float(level), bool(pull), int(qp_iter),
+            c(v, dtype=float), c(grad, dtype=float), pos_rows, a,
+            np.array(target.reshape(-1)[take]), w, lo, hi, float(level), bool(pull),
+            int(qp_iter),
         )  # fmt: skip
         return cols, x, float(t)
     lin = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
@@ -848,7 +850,7 @@ def _static_qp(
     out = None
     if boxes is not None:
         cols = boxes[0]
-        pos = problem._flat[1][:, cols]
+        pos = problem._flat[1][:, _take(cols)]
         out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
     cache[key] = out
     cache["last"] = (scale, out)
@@ -856,6 +858,26 @@ def _static_qp(
 
 
 _BOXES: dict[Any, Any] = {}
+#: `_take` of read-only free entries, by their identity (the entry keeps them alive).
+_TAKES: dict[int, tuple[NDArray[np.bool_], slice | NDArray[np.bool_]]] = {}
+
+
+def _take(cols: NDArray[np.bool_]) -> slice | NDArray[np.bool_]:
+    """Return an index of the free entries ``cols`` (a flat mask): ``slice(0, k)`` when
+    they are the first ``k`` (the usual case: only the braking tail is fixed), which
+    selects the same entries without gathering by the mask, else ``cols`` itself."""
+    hit = _TAKES.get(id(cols))
+    if hit is not None and hit[0] is cols:
+        return hit[1]
+    k = int(np.count_nonzero(cols))
+    take: slice | NDArray[np.bool_] = slice(0, k) if bool(cols[:k].all()) else cols
+    if not cols.flags.writeable:
+        if len(_TAKES) > 32:
+            _TAKES.clear()
+        _TAKES[id(cols)] = (cols, take)
+    return take
+
+
 #: `_static_qp`'s positive scales and their key, by the identity of a read-only scale.
 _SCALES: dict[int, tuple[Any, FloatArray, bytes]] = {}
 
@@ -957,7 +979,7 @@ def linearized_plan(
         return p
     cols, x, _ = step
     q = p.copy()
-    q.reshape(-1)[cols] = x
+    q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
     return q
 
 
@@ -1031,7 +1053,7 @@ def closest_safe_plan(
         if t <= 1e-9:
             break
         q = s.copy()
-        q.reshape(-1)[cols] = x
+        q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
         if _same(q, s):
             break
         s = q
