@@ -396,12 +396,12 @@ class Checker:
         )
         gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0))
         ev = PairEvaluator._trusted(side, obs, oside, hulls, None, None, gauge, skip)
-        problem = PlanProblem._trusted(C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
         fast = (c0, pos, pairs, oc, NR, oside.NO, inv, den0, bool(any0))
-        problem._set_fast(fast)
-        # The problem at its own plan (`plan_values` in the same call): every caller
-        # evaluates it there first (`PlanProblem.evaluate`'s memo).
-        problem._remember(plan, v, grad)
+        # With its compiled evaluation (`PlanProblem._set_fast`) and its values at its own
+        # plan (`plan_values` in the same call; `PlanProblem.evaluate`'s memo): every
+        # caller evaluates it there first.
+        parts = (C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
+        problem = PlanProblem._evaluated(parts, fast, plan, v, grad)
         return Checked(problem, src, table, None, origin)
 
     def _center_boxes(

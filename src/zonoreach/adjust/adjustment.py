@@ -148,6 +148,36 @@ class PlanProblem:
             _flat=flat,
         )
 
+    @classmethod
+    def _evaluated(
+        cls,
+        parts: tuple[Any, ...],
+        fast: tuple[Any, ...],
+        plan: FloatArray,
+        v: FloatArray,
+        grad: FloatArray,
+    ) -> PlanProblem:
+        """Return `_trusted` of ``parts`` (its arguments, in order) with `_set_fast`'s
+        ``fast`` and `_remember`'s memo of ``plan`` (``v``, ``grad``) set: the three in
+        one instance dict (`zonoreach.adjust._checker.Checker`'s compiled problems)."""
+        C0, J, lo, hi, evaluator, dims, obstacle_index, flat = parts
+        v.setflags(write=False)
+        grad.setflags(write=False)
+        out = object.__new__(cls)
+        out.__dict__.update(
+            C0=C0,
+            J=J,
+            lo=lo,
+            hi=hi,
+            evaluator=evaluator,
+            dims=dims,
+            obstacle_index=obstacle_index,
+            _flat=flat,
+            _fast_arrays=(evaluator.skip, fast),
+            _memo=(np.array(plan, dtype=float), v, grad),
+        )
+        return out
+
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).
 
