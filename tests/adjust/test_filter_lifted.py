@@ -187,7 +187,7 @@ def test_the_first_step_loads_no_kernel(model):
     robot = Unicycle()
     f = _filter(model)
     names = ("problem_geometry", "problem_gauge", "plan_values", "gauge_report", "polyak_run")
-    names += ("qp_round", "near_box", "plan_distance")
+    names += ("qp_round", "near_box", "plan_distance", "lowest")
     before = {n: len(_kernels._JIT[n].signatures) for n in names}
     assert all(before.values())
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)

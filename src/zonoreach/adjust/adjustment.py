@@ -492,10 +492,11 @@ def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
 def _lowest(v: FloatArray) -> float:
     """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is).
 
-    One compiled call (`_kernels.lowest`, the same number) when it can be: a NumPy
-    reduction costs several times more on the search's small arrays.
+    One compiled call (`_kernels.lowest`, the same number) for the search's own arrays
+    (C-contiguous float (K, O), the types `_kernels.warm_filter` loads): a NumPy
+    reduction costs several times more on these small arrays.
     """
-    if _kernels.available() and v.dtype == np.float64:
+    if v.ndim == 2 and v.dtype == np.float64 and v.flags.c_contiguous and _kernels.available():
         return float(_kernels.lowest(v))
     return float(_min(v, axis=None)) if v.size else np.inf
 
