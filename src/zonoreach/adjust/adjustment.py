@@ -42,12 +42,13 @@ _add = np.add.reduce
 # The reductions of ``ndarray.min`` and ``ndarray.all`` without their Python wrappers.
 _min = np.minimum.reduce
 _all = np.logical_and.reduce
+_count = np.count_nonzero  # (``not _count(a != b)``: every entry equal, NaN never; faster)
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
     """Return ``numpy.array_equal(a, b)`` of two arrays (same shape, every entry equal;
     NaN never equal) without its wrapper's cost: the search compares small plans often."""
-    return a.shape == b.shape and bool(_all(a == b, axis=None))
+    return a.shape == b.shape and not _count(a != b)
 
 
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -147,6 +148,36 @@ class PlanProblem:
             _flat=flat,
         )
 
+    @classmethod
+    def _evaluated(
+        cls,
+        parts: tuple[Any, ...],
+        fast: tuple[Any, ...],
+        plan: FloatArray,
+        v: FloatArray,
+        grad: FloatArray,
+    ) -> PlanProblem:
+        """Return `_trusted` of ``parts`` (its arguments, in order) with `_set_fast`'s
+        ``fast`` and `_remember`'s memo of ``plan`` (``v``, ``grad``) set: the three in
+        one instance dict (`zonoreach.adjust._checker.Checker`'s compiled problems)."""
+        C0, J, lo, hi, evaluator, dims, obstacle_index, flat = parts
+        v.setflags(write=False)
+        grad.setflags(write=False)
+        out = object.__new__(cls)
+        out.__dict__.update(
+            C0=C0,
+            J=J,
+            lo=lo,
+            hi=hi,
+            evaluator=evaluator,
+            dims=dims,
+            obstacle_index=obstacle_index,
+            _flat=flat,
+            _fast_arrays=(evaluator.skip, fast),
+            _memo=(np.array(plan, dtype=float), v, grad),
+        )
+        return out
+
     def centers(self, plan: FloatArray) -> FloatArray:
         """Return the tube centres (K + 1, n) of ``plan`` (K, m).
 
@@ -186,8 +217,16 @@ class PlanProblem:
         ((5, 1), (5, 1, 2), True)
         """
         memo = self.__dict__.get("_memo")
-        if memo is not None and _same(memo[0], plan):
-            return memo[1], memo[2]
+        if memo is not None:
+            last = memo[0]
+            # The very bits of the last plan (its dtype and shape too) give its very
+            # values, NaN or not; else `_same` decides, as it always did.
+            if (
+                last.shape == plan.shape
+                and last.dtype == plan.dtype
+                and last.tobytes() == plan.tobytes()
+            ) or _same(last, plan):
+                return memo[1], memo[2]
         v, grad = self._values(plan)
         self._remember(plan, v, grad)
         return v, grad
@@ -388,11 +427,9 @@ def adjust_plan(
     kernels = _kernels.available()
     t0 = _kernels.budget_clock()
     p = np.minimum(np.maximum(np.asarray(plan, dtype=float), problem.lo), problem.hi)
-    mask = (
-        np.any(problem.lo < problem.hi, axis=1)
-        if adjustable is None
-        else np.asarray(adjustable, dtype=bool)
-    )
+    mask = _free_rows(problem.lo, problem.hi) if adjustable is None else None
+    if mask is None:
+        mask = np.asarray(adjustable, dtype=bool)
     best_p, best_loss, best_v = p, np.inf, -np.inf
     c = np.ascontiguousarray
     lo, hi = c(problem.lo, dtype=float), c(problem.hi, dtype=float)
@@ -430,8 +467,37 @@ def adjust_plan(
     return _result(best_p, best_loss, best_v, it, t0)
 
 
+#: `_free_rows` of read-only boxes, by their identities (the entry keeps them alive).
+_FREE: dict[tuple[int, int], tuple[FloatArray, FloatArray, NDArray[np.bool_]]] = {}
+
+
+def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
+    """Return the rows of the boxes ``lo``, ``hi`` (K, m) with some ``lo < hi``
+    (`adjust_plan`'s default ``adjustable``), C-contiguous; one array per pair of
+    read-only boxes (a filter's, the same arrays step after step). Left writable (the
+    array type the compiled loop is loaded for) and never written: `adjust_plan` only
+    reads it."""
+    key = (id(lo), id(hi))
+    hit = _FREE.get(key)
+    if hit is not None and hit[0] is lo and hit[1] is hi:
+        return hit[2]
+    mask = np.ascontiguousarray(np.any(lo < hi, axis=1), dtype=np.bool_)
+    if not lo.flags.writeable and not hi.flags.writeable:
+        if len(_FREE) > 32:
+            _FREE.clear()
+        _FREE[key] = (lo, hi, mask)
+    return mask
+
+
 def _lowest(v: FloatArray) -> float:
-    """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is)."""
+    """Return the smallest ``v*`` of the pairs ``v`` (inf with no pair; NaN if one is).
+
+    One compiled call (`_kernels.lowest`, the same number) for the search's own arrays
+    (C-contiguous float (K, O), the types `_kernels.warm_filter` loads): a NumPy
+    reduction costs several times more on these small arrays.
+    """
+    if v.ndim == 2 and v.dtype == np.float64 and v.flags.c_contiguous and _kernels.available():
+        return float(_kernels.lowest(v))
     return float(_min(v, axis=None)) if v.size else np.inf
 
 
@@ -761,10 +827,12 @@ def _qp_round(
         cols, w, lo, hi, pos_rows = static
         v, grad = problem.evaluate(at)
         c = np.ascontiguousarray
-        a = c(at.reshape(-1)[cols])
+        take = _take(cols)  # (the same entries; copies, as the mask's gather makes)
+        a = np.array(at.reshape(-1)[take])
         x, t = _kernels.qp_round(
-            c(v, dtype=float), c(grad, dtype=float), pos_rows, a, c(target.reshape(-1)[cols]),
-            w, lo, hi, float(level), bool(pull), int(qp_iter),
+            c(v, dtype=float), c(grad, dtype=float), pos_rows, a,
+            np.array(target.reshape(-1)[take]), w, lo, hi, float(level), bool(pull),
+            int(qp_iter),
         )  # fmt: skip
         return cols, x, float(t)
     lin = _linearize(problem, at, level, scale, keep_values=pull, compiled=False)
@@ -813,7 +881,7 @@ def _static_qp(
     out = None
     if boxes is not None:
         cols = boxes[0]
-        pos = problem._flat[1][:, cols]
+        pos = problem._flat[1][:, _take(cols)]
         out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
     cache[key] = out
     cache["last"] = (scale, out)
@@ -821,6 +889,26 @@ def _static_qp(
 
 
 _BOXES: dict[Any, Any] = {}
+#: `_take` of read-only free entries, by their identity (the entry keeps them alive).
+_TAKES: dict[int, tuple[NDArray[np.bool_], slice | NDArray[np.bool_]]] = {}
+
+
+def _take(cols: NDArray[np.bool_]) -> slice | NDArray[np.bool_]:
+    """Return an index of the free entries ``cols`` (a flat mask): ``slice(0, k)`` when
+    they are the first ``k`` (the usual case: only the braking tail is fixed), which
+    selects the same entries without gathering by the mask, else ``cols`` itself."""
+    hit = _TAKES.get(id(cols))
+    if hit is not None and hit[0] is cols:
+        return hit[1]
+    k = int(np.count_nonzero(cols))
+    take: slice | NDArray[np.bool_] = slice(0, k) if bool(cols[:k].all()) else cols
+    if not cols.flags.writeable:
+        if len(_TAKES) > 32:
+            _TAKES.clear()
+        _TAKES[id(cols)] = (cols, take)
+    return take
+
+
 #: `_static_qp`'s positive scales and their key, by the identity of a read-only scale.
 _SCALES: dict[int, tuple[Any, FloatArray, bytes]] = {}
 
@@ -922,7 +1010,7 @@ def linearized_plan(
         return p
     cols, x, _ = step
     q = p.copy()
-    q.reshape(-1)[cols] = x
+    q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
     return q
 
 
@@ -996,7 +1084,7 @@ def closest_safe_plan(
         if t <= 1e-9:
             break
         q = s.copy()
-        q.reshape(-1)[cols] = x
+        q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
         if _same(q, s):
             break
         s = q
