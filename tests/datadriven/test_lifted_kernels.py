@@ -568,6 +568,58 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
     assert double <= got <= double + allowance + 1e-300
 
 
+@pytest.mark.parametrize("kind", ["normal", "equal", "few", "sorted", "reversed"])
+def test_select_is_the_stable_order_statistic(kind: str) -> None:
+    """`_kernels._select` (Girard's cut by quickselect): the k-th column of the stable
+    ascending argsort, for every k, ties (equal scores) ordered by column."""
+    _kernels.load()
+    rng = np.random.default_rng(len(kind))
+    for p in (1, 2, 3, 17, 60, 125):
+        score = {
+            "normal": rng.normal(size=p),
+            "equal": np.zeros(p),
+            "few": rng.integers(0, 3, p).astype(float),
+            "sorted": np.arange(p, dtype=float),
+            "reversed": -np.arange(p, dtype=float),
+        }[kind]
+        order = np.argsort(score, kind="stable")
+        ids = np.empty(p, dtype=np.int64)
+        got = [_kernels._select(score, ids, p, k) for k in range(1, p + 1)]
+        assert got == order.tolist()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    p=st.integers(0, 130),
+    order=st.sampled_from([1.0, 1.5, 5.0, 20.0]),
+    seed=st.integers(0, 10**6),
+)
+def test_finish_kernel_equals_the_engine(
+    unicycle_data: Any, p: int, order: float, seed: int
+) -> None:
+    """`_kernels._finish` (the sweep of tiny entries and Girard's reduction, its cut by
+    selection) against `_Engine._finish`, column for column, on sparse generators with
+    tiny entries and equal scores (sign-flipped copies: ties kept by column)."""
+    _kernels.load()
+    robot, data, W = unicycle_data
+    engine = _Engine(LiftedReach.fit(data, W, order=order))
+    n = engine.n
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(n, p)) * 10.0 ** rng.uniform(-12, 0, size=(n, p))
+    G[rng.uniform(size=(n, p)) < 0.3] = 0.0
+    if p >= 16:
+        G[:, 1:13] = G[:, :1] * rng.choice([-1.0, 1.0], size=(n, 12))
+    expected, radii = engine._finish(G)
+    mg = engine.max_gens
+    out = np.empty(n * mg + n)
+    fw = np.empty(2 * n + (n + 1) * (p + n))
+    iw = np.empty(2 * p + n, dtype=np.int64)
+    g = _kernels._finish(np.ascontiguousarray(G), p, mg, engine.n_keep, out, fw, iw)
+    assert g == expected.shape[1]
+    np.testing.assert_allclose(out[: n * g].reshape(n, g), expected, rtol=1e-14, atol=1e-24)
+    np.testing.assert_allclose(out[n * mg :], radii, rtol=1e-14, atol=1e-24)
+
+
 @pytest.mark.parametrize("kind", ["normal", "sorted", "reversed", "equal", "few", "organ"])
 @pytest.mark.parametrize("n", [0, 1, 2, 15, 17, 90, 1000])
 def test_sort_with_sorts_and_carries_the_payload(kind: str, n: int) -> None:

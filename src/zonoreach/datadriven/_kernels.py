@@ -865,6 +865,49 @@ def _enclose(
         rem[mm] = ra
 
 
+@_inline
+def _before(score: np.ndarray, x: int, y: int) -> bool:
+    """Whether column ``x`` comes before column ``y`` by (score, column)."""
+    return score[x] < score[y] or (score[x] == score[y] and x < y)
+
+
+@_njit
+def _select(score: np.ndarray, ids: np.ndarray, p: int, k: int) -> int:
+    """Return the column of the ``k``-th smallest (1 <= k <= p) of ``score[:p]`` by
+    (score, column): a total order, so the answer is unique. Quickselect (median of
+    three, Hoare partition) on the columns ``ids`` (int64, >= p: work space), expected
+    O(p); the scores must not be NaN."""
+    for x in range(p):
+        ids[x] = x
+    a, b = 0, p - 1
+    t = k - 1
+    while a < b:
+        x, y, z = ids[a], ids[(a + b) >> 1], ids[b]
+        if _before(score, y, x):
+            x, y = y, x
+        if _before(score, z, y):
+            y = z
+            if _before(score, y, x):
+                y = x
+        i, j = a, b
+        while i <= j:
+            while _before(score, ids[i], y):
+                i += 1
+            while _before(score, y, ids[j]):
+                j -= 1
+            if i <= j:
+                ids[i], ids[j] = ids[j], ids[i]
+                i += 1
+                j -= 1
+        if t <= j:
+            b = j
+        elif t >= i:
+            a = i
+        else:  # between the two sides: the pivot itself
+            return ids[t]
+    return ids[t]
+
+
 @_njit
 def _finish(
     Gn: np.ndarray,
@@ -943,22 +986,34 @@ def _finish(
             return -1
     if p <= max_gens:
         return p
-    order = np.argsort(score[:p], kind="mergesort")  # stable, as the reference's
+    # `girard_kept`: the n_keep largest scores kept in their column order, the other
+    # ``cut`` (the smallest by (score, column)) boxed: a selection, not a sort.
     cut = p - n_keep
+    last, s_last = -1, 0.0
+    if n_keep > 0:
+        last = _select(score, iw[ncols : ncols + p], p, cut)  # the largest boxed column
+        s_last = score[last]
     for i in range(n):
         r[i] = 0.0
-    for x in range(cut):
-        j = order[x]
-        for i in range(n):
-            r[i] += abs(G[i, j])
+    for j in range(p):
+        boxed = n_keep <= 0 or score[j] < s_last or (score[j] == s_last and j <= last)
+        if boxed:
+            for i in range(n):
+                r[i] += abs(G[i, j])
+            iw[j] = 1
+        else:
+            iw[j] = 0
     nb = 0
     for i in range(n):
         if r[i] > 0.0:
             nb += 1
     g = n_keep + nb
-    for i in range(n):
-        for x in range(n_keep):
-            out[i * g + x] = G[i, order[cut + x]]
+    x = 0
+    for j in range(p):
+        if not iw[j]:
+            for i in range(n):
+                out[i * g + x] = G[i, j]
+            x += 1
     c = n_keep
     for i in range(n):
         if r[i] > 0.0:

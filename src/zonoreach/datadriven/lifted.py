@@ -137,6 +137,7 @@ from zonoreach.datadriven.reach import (
     input_gaps,
 )
 from zonoreach.sets import Interval, Zonotope
+from zonoreach.sets.reduction import girard_kept as _girard_kept
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
 if TYPE_CHECKING:
@@ -1048,12 +1049,13 @@ class _Engine:
         radii = _add(absG, 1)  # reduction moves |entries| into the box: the same sums
         if p <= self.max_gens:
             return G, radii
-        # Girard's reduction as in `reduce_generators`, on the |G| at hand.
+        # Girard's reduction as in `reduce_generators`, on the |G| at hand: the kept
+        # generators and the boxed ones each in their column order.
         score = _add(absG, 0) - _max(absG, 0)
-        idx = score.argsort(kind="stable")
-        cut = p - self.n_keep
-        r = _add(absG.take(idx[:cut], axis=1), 1)
-        kept = idx[cut:]
+        kept = _girard_kept(score, self.n_keep)
+        boxed = np.ones(p, dtype=bool)
+        boxed[kept] = False
+        r = _add(absG[:, boxed], 1)
         if min(r.tolist()) > 0.0:
             box = self.eye * r
         else:

@@ -11,10 +11,11 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from zonoreach._validation import FloatArray, as_matrix, as_real_scalar
 
-__all__ = ["REDUCTION_METHODS", "merge_axis_aligned", "reduce_generators"]
+__all__ = ["REDUCTION_METHODS", "girard_kept", "merge_axis_aligned", "reduce_generators"]
 
 ReductionMethod = Literal["girard", "pca", "combastel"]
 REDUCTION_METHODS: tuple[str, ...] = ("girard", "pca", "combastel")
@@ -50,6 +51,28 @@ def _box(Gr: FloatArray) -> FloatArray:
     return np.diag(r)[:, r > 0]
 
 
+def girard_kept(score: FloatArray, n_keep: int) -> NDArray[np.intp]:
+    """Return the columns (ascending) of the ``n_keep`` largest ``score`` (p,).
+
+    Ties go by position: of equal scores the later column is kept (those of the stable
+    ascending sort's last ``n_keep``). The kept generators stay in their column order, so
+    that a compiled reduction needs a selection, not a sort (`reduce_generators`).
+
+    Examples
+    --------
+    >>> girard_kept(np.array([3.0, 1.0, 2.0, 1.0, 5.0]), 3)
+    array([0, 2, 4])
+    >>> girard_kept(np.array([1.0, 1.0, 1.0]), 2)
+    array([1, 2])
+    """
+    p = score.shape[0]
+    if n_keep <= 0:
+        return np.zeros(0, dtype=np.intp)
+    if n_keep >= p:
+        return np.arange(p)
+    return np.sort(np.argsort(score, kind="stable")[p - n_keep :])
+
+
 def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0) -> FloatArray:
     """Return generators ``G'`` with ``<0, G> ⊆ <0, G'>`` and at most ``order * n`` columns.
 
@@ -59,17 +82,19 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
         Generator matrix.
     method : {"girard", "pca", "combastel"}
         ``girard`` (Girard 2005): keep the ``n (order - 1)`` generators with the largest
-        ``||g||_1 - ||g||_inf`` and box the rest. ``combastel`` (Combastel 2003): keep the
-        largest by ``||g||_2`` and box the rest. ``pca`` (Kopetzki et al. 2017): choose the
-        generators to reduce as Girard does, then enclose them by a box aligned with the
-        principal axes of those generators (SVD), which is tighter for elongated sets.
+        ``||g||_1 - ||g||_inf`` (ties by position: `girard_kept`) and box the rest.
+        ``combastel`` (Combastel 2003): keep the largest by ``||g||_2`` and box the rest.
+        ``pca`` (Kopetzki et al. 2017): choose the generators to reduce as Girard does,
+        then enclose them by a box aligned with the principal axes of those generators
+        (SVD), which is tighter for elongated sets.
     order : float
         Target order ``>= 1``; ``order = 1`` returns a single box of ``n`` generators.
 
     Returns
     -------
     ndarray, shape (n, p')
-        With ``p' <= max(p, ...)``: unchanged if ``p <= order * n``.
+        With ``p' <= max(p, ...)``: unchanged if ``p <= order * n``. The kept
+        generators in their column order, then the box.
 
     Raises
     ------
@@ -116,10 +141,12 @@ def reduce_generators(G: FloatArray, method: str = "girard", order: float = 1.0)
         score = np.linalg.norm(G, axis=0)
     else:
         score = np.abs(G).sum(axis=0) - np.abs(G).max(axis=0)
-    # argsort ascending: the n_keep largest scores are kept unchanged.
-    idx = np.argsort(score, kind="stable")
-    reduce_idx, keep_idx = idx[: p - n_keep], idx[p - n_keep :]
-    Gr = G[:, reduce_idx]
+    # The n_keep largest scores are kept unchanged, in their column order (`girard_kept`);
+    # the others, in theirs, are boxed.
+    keep_idx = girard_kept(score, n_keep)
+    reduced = np.ones(p, dtype=bool)
+    reduced[keep_idx] = False
+    Gr = G[:, reduced]
     if method == "pca":
         # Principal axes of the reduced generators: eigenvectors of the n x n matrix
         # Gr Gr^T (an orthogonal U; cheaper than an SVD that also forms the p x p factor).
