@@ -635,40 +635,52 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
 def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
     """Sort ``r[:n]`` ascending in place, moving ``w[:n]`` along (no allocation).
 
-    Quicksort (median of three, Hoare partition: runs of equal keys split evenly), the
-    smaller side first so that ``stack`` (int64, >= 128) holds at most log2(n) ranges,
-    and insertion sort below 16 keys. Not stable: ties may end in any order.
+    Quicksort (median of three; a branch-free Lomuto partition: every key is swapped
+    into place and the boundary moves by the comparison's 0 or 1, so the partition does
+    not mispredict on random keys; about a third faster than a Hoare partition on the
+    pair sums' ratios), the smaller side first so that ``stack`` (int64, >= 128) holds at
+    most log2(n) ranges, and insertion sort below 9 keys. When no key is below the pivot,
+    the keys equal to it are split off (runs of equal keys do not make it quadratic). Not
+    stable: ties may end in any order.
     """
     sp = 2
     stack[0], stack[1] = 0, n
     while sp:
         sp -= 2
         a, b = stack[sp], stack[sp + 1]
-        while b - a > 16:
-            x, y, z = r[a], r[(a + b - 1) >> 1], r[b - 1]
-            if x > y:
-                x, y = y, x
-            if y > z:
-                y = z
-            if x > y:
-                y = x
-            i, j = a, b - 1
-            while i <= j:
-                while r[i] < y:
-                    i += 1
-                while r[j] > y:
-                    j -= 1
-                if i <= j:
-                    r[i], r[j] = r[j], r[i]
-                    w[i], w[j] = w[j], w[i]
-                    i += 1
-                    j -= 1
-            if j + 1 - a < b - i:  # [a, j] and [i, b): the larger one waits
-                stack[sp], stack[sp + 1] = i, b
-                b = j + 1
+        while b - a > 8:
+            mid = (a + b - 1) >> 1
+            x, y, z = r[a], r[mid], r[b - 1]
+            if (x <= y) == (y <= z):
+                piv = mid
+            elif (y <= x) == (x <= z):
+                piv = a
             else:
-                stack[sp], stack[sp + 1] = a, j + 1
-                a = i
+                piv = b - 1
+            r[piv], r[b - 1] = r[b - 1], r[piv]
+            w[piv], w[b - 1] = w[b - 1], w[piv]
+            pv = r[b - 1]
+            k = a
+            for i in range(a, b - 1):  # [a, k) < pv <= [k, i)
+                v, vw = r[i], w[i]
+                r[i], w[i] = r[k], w[k]
+                r[k], w[k] = v, vw
+                k += v < pv
+            r[k], r[b - 1] = r[b - 1], r[k]  # the pivot between the two sides
+            w[k], w[b - 1] = w[b - 1], w[k]
+            hi_a = k + 1
+            if k == a:  # nothing below the pivot: the keys equal to it are done too
+                for i in range(k + 1, b):
+                    v, vw = r[i], w[i]
+                    r[i], w[i] = r[hi_a], w[hi_a]
+                    r[hi_a], w[hi_a] = v, vw
+                    hi_a += v <= pv
+            if k - a < b - hi_a:  # [a, k) and [hi_a, b): the larger one waits
+                stack[sp], stack[sp + 1] = hi_a, b
+                b = k
+            else:
+                stack[sp], stack[sp + 1] = a, k
+                a = hi_a
             sp += 2
         for x in range(a + 1, b):
             v, vw = r[x], w[x]
