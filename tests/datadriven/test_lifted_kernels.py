@@ -612,8 +612,8 @@ def test_finish_kernel_equals_the_engine(
     expected, radii = engine._finish(G)
     mg = engine.max_gens
     out = np.empty(n * mg + n)
-    fw = np.empty(2 * n + (n + 1) * (p + n))
-    iw = np.empty(2 * p + n, dtype=np.int64)
+    fw = np.empty(p + 3 * n)
+    iw = np.empty(2 * (p + n), dtype=np.int64)
     g = _kernels._finish(np.ascontiguousarray(G), p, mg, engine.n_keep, out, fw, iw)
     assert g == expected.shape[1]
     np.testing.assert_allclose(out[: n * g].reshape(n, g), expected, rtol=1e-14, atol=1e-24)

@@ -920,6 +920,12 @@ def _select(score: np.ndarray, ids: np.ndarray, p: int, k: int) -> int:
     return ids[t]
 
 
+@_inline
+def _swept(v: float) -> float:
+    """``v``, or 0 if ``|v|`` is below `TINY` (`_sweep_tiny` moves it into a box)."""
+    return v if abs(v) >= TINY else 0.0
+
+
 @_njit
 def _finish(
     Gn: np.ndarray,
@@ -934,99 +940,101 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space. The
-    swept generators, their row sums and Girard's scores are made in one pass over the
-    columns (each sum in the reference's order).
+    ``fw`` (>= ncols + 3 n) and ``iw`` (int64, >= 2 (ncols + n)) are work space.
+
+    Two passes over ``Gn``: the first finds the columns that `_sweep_tiny` keeps (an
+    entry >= `TINY`), the swept entries' row sums, the row sums of ``|G_+|`` and
+    Girard's scores (each sum in the reference's order); the second writes ``G_+`` (its
+    columns then the swept boxes), or, past ``max_gens``, the generators Girard keeps (in
+    their column order: `girard_kept`) and the box of the others, found by `_select`.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
-    keep = iw[:ncols]
-    nk = 0
+    score = fw[2 * n : 3 * n + ncols]
+    col_of, box_row = iw[:ncols], iw[ncols : ncols + n]
+    radii = out[n * max_gens : n * max_gens + n]
     for i in range(n):
         rad[i] = 0.0
+        radii[i] = 0.0
+    nk = 0
     for j in range(ncols):
-        kj = 0
+        s = 0.0
+        big = 0.0
+        kept = False
         for i in range(n):
             a = abs(Gn[i, j])
             if a >= TINY:
-                kj = 1
+                kept = True
+                s += a
+                if a > big:
+                    big = a
             else:
                 rad[i] += a
-        keep[j] = kj
-        nk += kj
+        if kept:
+            col_of[nk] = j
+            score[nk] = s - big
+            nk += 1
+            for i in range(n):
+                a = abs(Gn[i, j])
+                if a >= TINY:
+                    radii[i] += a
     nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
             return -1
         if rad[i] > 0.0:
-            nbox += 1
-    p = nk + nbox
-    # The swept generators, straight into ``out`` when no reduction follows.
-    G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
-    score = fw[2 * n + n * p : 2 * n + n * p + p]
-    radii = out[n * max_gens : n * max_gens + n]
-    for i in range(n):
-        radii[i] = 0.0
-    c = 0
-    for j in range(ncols):
-        if keep[j]:
-            s = 0.0
-            big = 0.0
-            for i in range(n):
-                v = Gn[i, j]
-                a = abs(v)
-                if a < TINY:
-                    v, a = 0.0, 0.0
-                G[i, c] = v
-                radii[i] += a
-                s += a
-                if a > big:
-                    big = a
-            score[c] = s - big
-            c += 1
-    for i in range(n):
-        if rad[i] > 0.0:
-            for row in range(n):
-                G[row, c] = 0.0
             box = max(rad[i], TINY)
-            G[i, c] = box
+            rad[i] = box
             radii[i] += box
-            score[c] = box - box
-            c += 1
+            box_row[nbox] = i
+            score[nk + nbox] = box - box
+            nbox += 1
     for i in range(n):
         if not math.isfinite(radii[i]):
             return -1
+    p = nk + nbox
     if p <= max_gens:
+        for i in range(n):
+            for x in range(nk):
+                out[i * p + x] = _swept(Gn[i, col_of[x]])
+            for b in range(nbox):
+                out[i * p + nk + b] = rad[i] if box_row[b] == i else 0.0
         return p
     # `girard_kept`: the n_keep largest scores kept in their column order, the other
     # ``cut`` (the smallest by (score, column)) boxed: a selection, not a sort.
     cut = p - n_keep
-    last, s_last = -1, 0.0
+    last, s_last = p, np.inf  # (n_keep <= 0: every column boxed)
     if n_keep > 0:
-        last = _select(score, iw[ncols : ncols + p], p, cut)  # the largest boxed column
+        last = _select(score, iw[ncols + n : ncols + n + p], p, cut)  # the last boxed
         s_last = score[last]
     for i in range(n):
         r[i] = 0.0
-    for j in range(p):
-        boxed = n_keep <= 0 or score[j] < s_last or (score[j] == s_last and j <= last)
-        if boxed:
-            for i in range(n):
-                r[i] += abs(G[i, j])
-            iw[j] = 1
-        else:
-            iw[j] = 0
+    for x in range(p):
+        if score[x] < s_last or (score[x] == s_last and x <= last):
+            if x < nk:
+                j = col_of[x]
+                for i in range(n):
+                    r[i] += abs(_swept(Gn[i, j]))
+            else:
+                i = box_row[x - nk]
+                r[i] += rad[i]
     nb = 0
     for i in range(n):
         if r[i] > 0.0:
             nb += 1
     g = n_keep + nb
-    x = 0
-    for j in range(p):
-        if not iw[j]:
-            for i in range(n):
-                out[i * g + x] = G[i, j]
-            x += 1
-    c = n_keep
+    c = 0
+    for x in range(p):
+        if not (score[x] < s_last or (score[x] == s_last and x <= last)):
+            if x < nk:
+                j = col_of[x]
+                for i in range(n):
+                    out[i * g + c] = _swept(Gn[i, j])
+            else:
+                ib = box_row[x - nk]
+                for i in range(n):
+                    out[i * g + c] = rad[i] if i == ib else 0.0
+            c += 1
     for i in range(n):
         if r[i] > 0.0:
             for row in range(n):
@@ -1375,7 +1383,7 @@ def reach_steps(
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
-    i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
+    i_work = np.empty(max(q_max, 2 * d, 2 * (cols_max + n)), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
