@@ -631,6 +631,27 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
     return out
 
 
+@_inline
+def _abs_sum(v: np.ndarray, n: int) -> float:
+    """``sum |v[:n]|`` in four running sums (the additions of one sum wait on each
+    other: four at a time do not), ``(s0 + s1) + (s2 + s3)``."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    x = 0
+    while x + 4 <= n:
+        s0 += abs(v[x])
+        s1 += abs(v[x + 1])
+        s2 += abs(v[x + 2])
+        s3 += abs(v[x + 3])
+        x += 4
+    while x < n:
+        s0 += abs(v[x])
+        x += 1
+    return (s0 + s1) + (s2 + s3)
+
+
 @_njit
 def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
     """Sort ``r[:n]`` ascending in place, moving ``w[:n]`` along (no allocation).
@@ -800,6 +821,10 @@ def _enclose(
         A = Gphi[k]
         first = 1
         pre = prefix[mm]
+        is_prefix = False  # whether a later product starts from this one's first two
+        for x in range(mm + 1, multi.shape[0]):
+            if prefix[x] == mm:
+                is_prefix = True
         if pre >= 0:  # the state after the second factor: that of an earlier product
             kp = multi[pre]
             for t in range(q):
@@ -865,13 +890,16 @@ def _enclose(
                 new_a0 = a0 * b0 + 0.5 * sum_diag
             if pos >= 2:
                 rad = rad + ra * (abs(b0) + s_B)
-            s_A = 0.0
-            for t in range(q):
-                A[t] = a0 * B[t] + b0 * A[t]
-                s_A += abs(A[t])
+            if pos + 1 < deg[k] or (pos == 1 and is_prefix):  # sum |A| read later
+                for t in range(q):
+                    A[t] = a0 * B[t] + b0 * A[t]
+                s_A = _abs_sum(A, q)
+            else:
+                for t in range(q):
+                    A[t] = a0 * B[t] + b0 * A[t]
             a0 = new_a0
             ra = rad
-            if pos == 1:
+            if pos == 1 and is_prefix:
                 s_pair[mm] = s_A
         phi0[k] = a0
         rem[mm] = ra
@@ -957,27 +985,20 @@ def _finish(
         rad[i] = 0.0
         radii[i] = 0.0
     nk = 0
-    for j in range(ncols):
+    for j in range(ncols):  # (adding an exact 0 leaves a sum as it is: no branches)
         s = 0.0
         big = 0.0
-        kept = False
         for i in range(n):
             a = abs(Gn[i, j])
-            if a >= TINY:
-                kept = True
-                s += a
-                if a > big:
-                    big = a
-            else:
-                rad[i] += a
-        if kept:
+            swept = a if a >= TINY else 0.0
+            rad[i] += a - swept
+            radii[i] += swept  # (a column of swept entries only adds zeros)
+            s += swept
+            big = max(big, swept)
+        if big > 0.0:  # an entry >= TINY: the column is kept
             col_of[nk] = j
             score[nk] = s - big
             nk += 1
-            for i in range(n):
-                a = abs(Gn[i, j])
-                if a >= TINY:
-                    radii[i] += a
     nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
@@ -1469,9 +1490,7 @@ def reach_steps(
                 Gz[l1, g + mu], Gz[l1, g + mu + 1] = 0.0, 0.5 * (arc[3] - arc[1])
         finite = True
         for k in range(d):
-            s = 0.0
-            for x in range(q):
-                s += abs(Gz[k, x])
+            s = _abs_sum(Gz[k], q)
             s_z[k] = s
             lo[k] = z0[k] - s
             hi[k] = z0[k] + s
