@@ -1549,12 +1549,25 @@ def reach_steps(
                 n_axis += 1
         # Columns: lin (q), M_multi rem (n_multi), boxes (<= w + n), disc (1).
         Gn = Gn_buf[: n * (q + n_multi + w + n + 1)].reshape(n, q + n_multi + w + n + 1)
-        Gn[:] = 0.0
+        Gn[:, q:] = 0.0  # (the first q columns are written below)
         for i in range(n):
-            for k in range(p):  # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order
+            # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order (the zero rows of
+            # the constant features add exact zeros: left out).
+            first = True
+            for k in range(p):
+                if deg[k] == 0:
+                    continue
                 mik = M[i, k]
+                if first:
+                    for x in range(q):
+                        Gn[i, x] = mik * Gphi[k, x]
+                    first = False
+                else:
+                    for x in range(q):
+                        Gn[i, x] += mik * Gphi[k, x]
+            if first:  # constant features only
                 for x in range(q):
-                    Gn[i, x] += mik * Gphi[k, x]
+                    Gn[i, x] = 0.0
             if keep[i] != 0.0:
                 for x in range(g):
                     Gn[i, x] = Gn[i, x] + G[i, x]
