@@ -9,9 +9,11 @@ cell centres, over the samples that can be nearest to the box (within ``dist(q) 
 of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
 when those are many, by scans of the samples sorted by one coordinate; once the tube is
 known to be uncovered, only an upper bound of it, `_covering_upper`), the noise /
-residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
-centre-only Jacobians of all steps. Every operation is the reference's, in the same
-order where a decision depends on it (thresholds, stable sorting), so that both paths
+residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction (its cut
+found by a selection, `_select`: the kept generators stay in their column order,
+`zonoreach.sets.reduction.girard_kept`); then the centre-only Jacobians of all steps.
+Every operation is the reference's, in the same order where a decision depends on it
+(thresholds, ties of Girard's scores broken by column), so that both paths
 agree to rounding (the tests check 1e-12) and compute the same enclosure. A model's data
 reach the kernel packed into three arrays (`pack`: a compiled call costs per argument),
 and a call allocates its work space once, before the steps. The rare cases the kernel
