@@ -542,14 +542,16 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
 @settings(max_examples=300, deadline=None)
 @given(
     q=st.integers(1, 90),
-    kind=st.sampled_from(["normal", "sparse", "integers", "parallel"]),
+    kind=st.sampled_from(["normal", "sparse", "integers", "parallel", "one-sign"]),
     seed=st.integers(0, 10_000),
 )
 def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> None:
-    """`_kernels._pair_abs_sum` (sorted ratios and prefix sums) against the double sum
+    """`_kernels._pair_abs_sum` (the ratios split by sign, each side sorted) against the double sum
     ``sum_{t, u} |a_t b_u + a_u b_t|`` over the support (the reference's): never below
     it, and above it by no more than its stated rounding allowance. The cases hold zeros
-    in one or both vectors, ties (integers) and ``b = +-a`` (every ratio the same)."""
+    in one or both vectors, ties (integers), ``b = +-a`` (every ratio the same) and
+    ratios of one sign but a few (the sums of one sign, the walk through few of the
+    other)."""
     _kernels.load()
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=q), rng.normal(size=q)
@@ -559,6 +561,9 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
         a, b = rng.integers(-2, 3, q).astype(float), rng.integers(-2, 3, q).astype(float)
     elif kind == "parallel":
         b = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0) * a
+    elif kind == "one-sign":  # every ratio a / b of one sign but for a few (maybe none)
+        a = np.abs(a) * np.sign(b) * rng.choice([-1.0, 1.0])
+        a[rng.choice(q, min(q, int(rng.integers(0, 4))), replace=False)] *= -1.0
     support = np.flatnonzero((a != 0) | (b != 0)).astype(np.int64)
     ns = support.size
     double = float(np.abs(np.outer(a, b) + np.outer(b, a))[np.ix_(support, support)].sum())

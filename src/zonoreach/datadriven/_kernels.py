@@ -724,49 +724,69 @@ def _pair_abs_sum(
     stack: np.ndarray,
 ) -> float:
     """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
-    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1),
+    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (4, >= ns),
     ``stack`` (int64, >= 128) that of `_sort_with`.
 
     Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
     ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
-    with ``r = a / b``: after sorting ``r``, prefix sums of ``|b|`` and ``|b| r`` give each
-    ``t``'s sum over ``u`` in O(1), as the split point of ``r_u < -r_t`` moves one way.
-    Those differences of sums round by at most about ``4 (ns + 2)`` ulps of
-    ``sum |a| sum |b|``; the result adds ``4 (ns + 3)`` of them, so that it does not fall
-    below the exact double sum.
+    with ``r = a / b``. Split by sign (``p = r >= 0``, ``q = -r > 0``), pairs of one sign
+    add ``w_t w_u (p_t + p_u)``: twice the sum of ``w = |b|`` times that of ``w p`` (and
+    so for q); pairs of opposite signs add ``w_t w_u |p_t - q_u|``: after sorting p and q
+    (each half of the ratios: cheaper than sorting all), a walk through both keeps the
+    sums of ``w`` and ``w q`` over ``q < p_t``, which give each ``t``'s sum over ``u`` in
+    O(1). Those sums round by at most about ``4 (ns + 2)`` ulps of ``sum |a| sum |b|``;
+    the result adds ``4 (ns + 3)`` of them, so that it does not fall below the exact
+    double sum.
     """
-    rs, ws, pwr, pw = work[0], work[1], work[2], work[4]
+    rp, wp, rq, wq = work[0], work[1], work[2], work[3]
     zero_a = 0.0  # sum |a_t| where b_t = 0
     sa = 0.0
     sb = 0.0
-    m = 0
+    n_p = 0
+    n_q = 0
     for x in range(ns):
         t = support[x]
         sa += abs(a[t])
         if b[t] == 0.0:
             zero_a += abs(a[t])
         else:
-            rs[m] = a[t] / b[t]
-            ws[m] = abs(b[t])
-            sb += ws[m]
-            m += 1
+            r = a[t] / b[t]
+            w = abs(b[t])
+            sb += w
+            neg = r < 0.0  # written to both sides, kept on one (no branch)
+            rp[n_p], wp[n_p] = r, w
+            rq[n_q], wq[n_q] = -r, w
+            n_q += neg
+            n_p += 1 - neg
     total = 2.0 * zero_a * sb
-    if m:
-        _sort_with(rs, ws, m, stack)  # the ratios ascending, their |b| along
-        pw[0] = 0.0
-        pwr[0] = 0.0
-        for x in range(m):
-            pw[x + 1] = pw[x] + ws[x]
-            pwr[x + 1] = pwr[x] + ws[x] * rs[x]
-        w_all, wr_all = pw[m], pwr[m]
-        k = m  # rs[:k] < c = -rs[x]; c falls as x rises, so k only falls
-        for x in range(m):
-            c = -rs[x]
-            while k > 0 and rs[k - 1] >= c:
-                k -= 1
-            below = c * pw[k] - pwr[k]
-            above = (wr_all - pwr[k]) - c * (w_all - pw[k])
-            total += ws[x] * (max(below, 0.0) + max(above, 0.0))
+    if n_p + n_q:
+        _sort_with(rp, wp, n_p, stack)  # each side's ratios ascending, their |b| along
+        _sort_with(rq, wq, n_q, stack)
+        w_p = 0.0
+        s_p = 0.0
+        for x in range(n_p):
+            w_p += wp[x]
+            s_p += wp[x] * rp[x]
+        w_q = 0.0
+        s_q = 0.0
+        for x in range(n_q):
+            w_q += wq[x]
+            s_q += wq[x] * rq[x]
+        total += 2.0 * (w_p * s_p) + 2.0 * (w_q * s_q)
+        cross = 0.0
+        k = 0  # rq[:k] < rp[x]; rp rises with x, so k only rises
+        w_k = 0.0
+        s_k = 0.0
+        for x in range(n_p):
+            c = rp[x]
+            while k < n_q and rq[k] < c:
+                w_k += wq[k]
+                s_k += wq[k] * rq[k]
+                k += 1
+            below = c * w_k - s_k
+            above = (s_q - s_k) - c * (w_q - w_k)
+            cross += wp[x] * (max(below, 0.0) + max(above, 0.0))
+        total += 2.0 * cross
     return total + 4.0 * (ns + 3) * 2.3e-16 * sa * sb
 
 
