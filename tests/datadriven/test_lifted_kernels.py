@@ -542,14 +542,16 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
 @settings(max_examples=300, deadline=None)
 @given(
     q=st.integers(1, 90),
-    kind=st.sampled_from(["normal", "sparse", "integers", "parallel"]),
+    kind=st.sampled_from(["normal", "sparse", "integers", "parallel", "one-sign"]),
     seed=st.integers(0, 10_000),
 )
 def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> None:
-    """`_kernels._pair_abs_sum` (sorted ratios and prefix sums) against the double sum
+    """`_kernels._pair_abs_sum` (the ratios split by sign, each side sorted) against the double sum
     ``sum_{t, u} |a_t b_u + a_u b_t|`` over the support (the reference's): never below
     it, and above it by no more than its stated rounding allowance. The cases hold zeros
-    in one or both vectors, ties (integers) and ``b = +-a`` (every ratio the same)."""
+    in one or both vectors, ties (integers), ``b = +-a`` (every ratio the same) and
+    ratios of one sign but a few (the sums of one sign, the walk through few of the
+    other)."""
     _kernels.load()
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=q), rng.normal(size=q)
@@ -559,6 +561,9 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
         a, b = rng.integers(-2, 3, q).astype(float), rng.integers(-2, 3, q).astype(float)
     elif kind == "parallel":
         b = rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 2.0) * a
+    elif kind == "one-sign":  # every ratio a / b of one sign but for a few (maybe none)
+        a = np.abs(a) * np.sign(b) * rng.choice([-1.0, 1.0])
+        a[rng.choice(q, min(q, int(rng.integers(0, 4))), replace=False)] *= -1.0
     support = np.flatnonzero((a != 0) | (b != 0)).astype(np.int64)
     ns = support.size
     double = float(np.abs(np.outer(a, b) + np.outer(b, a))[np.ix_(support, support)].sum())
@@ -566,6 +571,58 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
     got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)), stack)
     allowance = 8.0 * (ns + 3) * 2.3e-16 * np.abs(a).sum() * np.abs(b).sum()
     assert double <= got <= double + allowance + 1e-300
+
+
+@pytest.mark.parametrize("kind", ["normal", "equal", "few", "sorted", "reversed"])
+def test_select_is_the_stable_order_statistic(kind: str) -> None:
+    """`_kernels._select` (Girard's cut by quickselect): the k-th column of the stable
+    ascending argsort, for every k, ties (equal scores) ordered by column."""
+    _kernels.load()
+    rng = np.random.default_rng(len(kind))
+    for p in (1, 2, 3, 17, 60, 125):
+        score = {
+            "normal": rng.normal(size=p),
+            "equal": np.zeros(p),
+            "few": rng.integers(0, 3, p).astype(float),
+            "sorted": np.arange(p, dtype=float),
+            "reversed": -np.arange(p, dtype=float),
+        }[kind]
+        order = np.argsort(score, kind="stable")
+        ids = np.empty(p, dtype=np.int64)
+        got = [_kernels._select(score, ids, p, k) for k in range(1, p + 1)]
+        assert got == order.tolist()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    p=st.integers(0, 130),
+    order=st.sampled_from([1.0, 1.5, 5.0, 20.0]),
+    seed=st.integers(0, 10**6),
+)
+def test_finish_kernel_equals_the_engine(
+    unicycle_data: Any, p: int, order: float, seed: int
+) -> None:
+    """`_kernels._finish` (the sweep of tiny entries and Girard's reduction, its cut by
+    selection) against `_Engine._finish`, column for column, on sparse generators with
+    tiny entries and equal scores (sign-flipped copies: ties kept by column)."""
+    _kernels.load()
+    robot, data, W = unicycle_data
+    engine = _Engine(LiftedReach.fit(data, W, order=order))
+    n = engine.n
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(n, p)) * 10.0 ** rng.uniform(-12, 0, size=(n, p))
+    G[rng.uniform(size=(n, p)) < 0.3] = 0.0
+    if p >= 16:
+        G[:, 1:13] = G[:, :1] * rng.choice([-1.0, 1.0], size=(n, 12))
+    expected, radii = engine._finish(G)
+    mg = engine.max_gens
+    out = np.empty(n * mg + n)
+    fw = np.empty(p + 3 * n)
+    iw = np.empty(2 * (p + n), dtype=np.int64)
+    g = _kernels._finish(np.ascontiguousarray(G), p, mg, engine.n_keep, out, fw, iw)
+    assert g == expected.shape[1]
+    np.testing.assert_allclose(out[: n * g].reshape(n, g), expected, rtol=1e-14, atol=1e-24)
+    np.testing.assert_allclose(out[n * mg :], radii, rtol=1e-14, atol=1e-24)
 
 
 @pytest.mark.parametrize("kind", ["normal", "sorted", "reversed", "equal", "few", "organ"])

@@ -9,9 +9,11 @@ cell centres, over the samples that can be nearest to the box (within ``dist(q) 
 of its centre q, h its half-diagonal, found from the last step's nearest sample), or,
 when those are many, by scans of the samples sorted by one coordinate; once the tube is
 known to be uncovered, only an upper bound of it, `_covering_upper`), the noise /
-residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction; then the
-centre-only Jacobians of all steps. Every operation is the reference's, in the same
-order where a decision depends on it (thresholds, stable sorting), so that both paths
+residual / Lipschitz boxes, the sweep of tiny entries and Girard's reduction (its cut
+found by a selection, `_select`: the kept generators stay in their column order,
+`zonoreach.sets.reduction.girard_kept`); then the centre-only Jacobians of all steps.
+Every operation is the reference's, in the same order where a decision depends on it
+(thresholds, ties of Girard's scores broken by column), so that both paths
 agree to rounding (the tests check 1e-12) and compute the same enclosure. A model's data
 reach the kernel packed into three arrays (`pack`: a compiled call costs per argument),
 and a call allocates its work space once, before the steps. The rare cases the kernel
@@ -631,44 +633,77 @@ def _arc_box(a0: float, a1: float, G: np.ndarray, u0: int, u1: int) -> np.ndarra
     return out
 
 
+@_inline
+def _abs_sum(v: np.ndarray, n: int) -> float:
+    """``sum |v[:n]|`` in four running sums (the additions of one sum wait on each
+    other: four at a time do not), ``(s0 + s1) + (s2 + s3)``."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    x = 0
+    while x + 4 <= n:
+        s0 += abs(v[x])
+        s1 += abs(v[x + 1])
+        s2 += abs(v[x + 2])
+        s3 += abs(v[x + 3])
+        x += 4
+    while x < n:
+        s0 += abs(v[x])
+        x += 1
+    return (s0 + s1) + (s2 + s3)
+
+
 @_njit
 def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
     """Sort ``r[:n]`` ascending in place, moving ``w[:n]`` along (no allocation).
 
-    Quicksort (median of three, Hoare partition: runs of equal keys split evenly), the
-    smaller side first so that ``stack`` (int64, >= 128) holds at most log2(n) ranges,
-    and insertion sort below 16 keys. Not stable: ties may end in any order.
+    Quicksort (median of three; a branch-free Lomuto partition: every key is swapped
+    into place and the boundary moves by the comparison's 0 or 1, so the partition does
+    not mispredict on random keys; about a third faster than a Hoare partition on the
+    pair sums' ratios), the smaller side first so that ``stack`` (int64, >= 128) holds at
+    most log2(n) ranges, and insertion sort below 9 keys. When no key is below the pivot,
+    the keys equal to it are split off (runs of equal keys do not make it quadratic). Not
+    stable: ties may end in any order.
     """
     sp = 2
     stack[0], stack[1] = 0, n
     while sp:
         sp -= 2
         a, b = stack[sp], stack[sp + 1]
-        while b - a > 16:
-            x, y, z = r[a], r[(a + b - 1) >> 1], r[b - 1]
-            if x > y:
-                x, y = y, x
-            if y > z:
-                y = z
-            if x > y:
-                y = x
-            i, j = a, b - 1
-            while i <= j:
-                while r[i] < y:
-                    i += 1
-                while r[j] > y:
-                    j -= 1
-                if i <= j:
-                    r[i], r[j] = r[j], r[i]
-                    w[i], w[j] = w[j], w[i]
-                    i += 1
-                    j -= 1
-            if j + 1 - a < b - i:  # [a, j] and [i, b): the larger one waits
-                stack[sp], stack[sp + 1] = i, b
-                b = j + 1
+        while b - a > 8:
+            mid = (a + b - 1) >> 1
+            x, y, z = r[a], r[mid], r[b - 1]
+            if (x <= y) == (y <= z):
+                piv = mid
+            elif (y <= x) == (x <= z):
+                piv = a
             else:
-                stack[sp], stack[sp + 1] = a, j + 1
-                a = i
+                piv = b - 1
+            r[piv], r[b - 1] = r[b - 1], r[piv]
+            w[piv], w[b - 1] = w[b - 1], w[piv]
+            pv = r[b - 1]
+            k = a
+            for i in range(a, b - 1):  # [a, k) < pv <= [k, i)
+                v, vw = r[i], w[i]
+                r[i], w[i] = r[k], w[k]
+                r[k], w[k] = v, vw
+                k += v < pv
+            r[k], r[b - 1] = r[b - 1], r[k]  # the pivot between the two sides
+            w[k], w[b - 1] = w[b - 1], w[k]
+            hi_a = k + 1
+            if k == a:  # nothing below the pivot: the keys equal to it are done too
+                for i in range(k + 1, b):
+                    v, vw = r[i], w[i]
+                    r[i], w[i] = r[hi_a], w[hi_a]
+                    r[hi_a], w[hi_a] = v, vw
+                    hi_a += v <= pv
+            if k - a < b - hi_a:  # [a, k) and [hi_a, b): the larger one waits
+                stack[sp], stack[sp + 1] = hi_a, b
+                b = k
+            else:
+                stack[sp], stack[sp + 1] = a, k
+                a = hi_a
             sp += 2
         for x in range(a + 1, b):
             v, vw = r[x], w[x]
@@ -689,49 +724,69 @@ def _pair_abs_sum(
     stack: np.ndarray,
 ) -> float:
     """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
-    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (5, >= ns + 1),
+    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (4, >= ns),
     ``stack`` (int64, >= 128) that of `_sort_with`.
 
     Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
     ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
-    with ``r = a / b``: after sorting ``r``, prefix sums of ``|b|`` and ``|b| r`` give each
-    ``t``'s sum over ``u`` in O(1), as the split point of ``r_u < -r_t`` moves one way.
-    Those differences of sums round by at most about ``4 (ns + 2)`` ulps of
-    ``sum |a| sum |b|``; the result adds ``4 (ns + 3)`` of them, so that it does not fall
-    below the exact double sum.
+    with ``r = a / b``. Split by sign (``p = r >= 0``, ``q = -r > 0``), pairs of one sign
+    add ``w_t w_u (p_t + p_u)``: twice the sum of ``w = |b|`` times that of ``w p`` (and
+    so for q); pairs of opposite signs add ``w_t w_u |p_t - q_u|``: after sorting p and q
+    (each half of the ratios: cheaper than sorting all), a walk through both keeps the
+    sums of ``w`` and ``w q`` over ``q < p_t``, which give each ``t``'s sum over ``u`` in
+    O(1). Those sums round by at most about ``4 (ns + 2)`` ulps of ``sum |a| sum |b|``;
+    the result adds ``4 (ns + 3)`` of them, so that it does not fall below the exact
+    double sum.
     """
-    rs, ws, pwr, pw = work[0], work[1], work[2], work[4]
+    rp, wp, rq, wq = work[0], work[1], work[2], work[3]
     zero_a = 0.0  # sum |a_t| where b_t = 0
     sa = 0.0
     sb = 0.0
-    m = 0
+    n_p = 0
+    n_q = 0
     for x in range(ns):
         t = support[x]
         sa += abs(a[t])
         if b[t] == 0.0:
             zero_a += abs(a[t])
         else:
-            rs[m] = a[t] / b[t]
-            ws[m] = abs(b[t])
-            sb += ws[m]
-            m += 1
+            r = a[t] / b[t]
+            w = abs(b[t])
+            sb += w
+            neg = r < 0.0  # written to both sides, kept on one (no branch)
+            rp[n_p], wp[n_p] = r, w
+            rq[n_q], wq[n_q] = -r, w
+            n_q += neg
+            n_p += 1 - neg
     total = 2.0 * zero_a * sb
-    if m:
-        _sort_with(rs, ws, m, stack)  # the ratios ascending, their |b| along
-        pw[0] = 0.0
-        pwr[0] = 0.0
-        for x in range(m):
-            pw[x + 1] = pw[x] + ws[x]
-            pwr[x + 1] = pwr[x] + ws[x] * rs[x]
-        w_all, wr_all = pw[m], pwr[m]
-        k = m  # rs[:k] < c = -rs[x]; c falls as x rises, so k only falls
-        for x in range(m):
-            c = -rs[x]
-            while k > 0 and rs[k - 1] >= c:
-                k -= 1
-            below = c * pw[k] - pwr[k]
-            above = (wr_all - pwr[k]) - c * (w_all - pw[k])
-            total += ws[x] * (max(below, 0.0) + max(above, 0.0))
+    if n_p + n_q:
+        _sort_with(rp, wp, n_p, stack)  # each side's ratios ascending, their |b| along
+        _sort_with(rq, wq, n_q, stack)
+        w_p = 0.0
+        s_p = 0.0
+        for x in range(n_p):
+            w_p += wp[x]
+            s_p += wp[x] * rp[x]
+        w_q = 0.0
+        s_q = 0.0
+        for x in range(n_q):
+            w_q += wq[x]
+            s_q += wq[x] * rq[x]
+        total += 2.0 * (w_p * s_p) + 2.0 * (w_q * s_q)
+        cross = 0.0
+        k = 0  # rq[:k] < rp[x]; rp rises with x, so k only rises
+        w_k = 0.0
+        s_k = 0.0
+        for x in range(n_p):
+            c = rp[x]
+            while k < n_q and rq[k] < c:
+                w_k += wq[k]
+                s_k += wq[k] * rq[k]
+                k += 1
+            below = c * w_k - s_k
+            above = (s_q - s_k) - c * (w_q - w_k)
+            cross += wp[x] * (max(below, 0.0) + max(above, 0.0))
+        total += 2.0 * cross
     return total + 4.0 * (ns + 3) * 2.3e-16 * sa * sb
 
 
@@ -788,6 +843,10 @@ def _enclose(
         A = Gphi[k]
         first = 1
         pre = prefix[mm]
+        is_prefix = False  # whether a later product starts from this one's first two
+        for x in range(mm + 1, multi.shape[0]):
+            if prefix[x] == mm:
+                is_prefix = True
         if pre >= 0:  # the state after the second factor: that of an earlier product
             kp = multi[pre]
             for t in range(q):
@@ -853,16 +912,68 @@ def _enclose(
                 new_a0 = a0 * b0 + 0.5 * sum_diag
             if pos >= 2:
                 rad = rad + ra * (abs(b0) + s_B)
-            s_A = 0.0
-            for t in range(q):
-                A[t] = a0 * B[t] + b0 * A[t]
-                s_A += abs(A[t])
+            if pos + 1 < deg[k] or (pos == 1 and is_prefix):  # sum |A| read later
+                for t in range(q):
+                    A[t] = a0 * B[t] + b0 * A[t]
+                s_A = _abs_sum(A, q)
+            else:
+                for t in range(q):
+                    A[t] = a0 * B[t] + b0 * A[t]
             a0 = new_a0
             ra = rad
-            if pos == 1:
+            if pos == 1 and is_prefix:
                 s_pair[mm] = s_A
         phi0[k] = a0
         rem[mm] = ra
+
+
+@_inline
+def _before(score: np.ndarray, x: int, y: int) -> bool:
+    """Whether column ``x`` comes before column ``y`` by (score, column)."""
+    return score[x] < score[y] or (score[x] == score[y] and x < y)
+
+
+@_njit
+def _select(score: np.ndarray, ids: np.ndarray, p: int, k: int) -> int:
+    """Return the column of the ``k``-th smallest (1 <= k <= p) of ``score[:p]`` by
+    (score, column): a total order, so the answer is unique. Quickselect (median of
+    three, Hoare partition) on the columns ``ids`` (int64, >= p: work space), expected
+    O(p); the scores must not be NaN."""
+    for x in range(p):
+        ids[x] = x
+    a, b = 0, p - 1
+    t = k - 1
+    while a < b:
+        x, y, z = ids[a], ids[(a + b) >> 1], ids[b]
+        if _before(score, y, x):
+            x, y = y, x
+        if _before(score, z, y):
+            y = z
+            if _before(score, y, x):
+                y = x
+        i, j = a, b
+        while i <= j:
+            while _before(score, ids[i], y):
+                i += 1
+            while _before(score, y, ids[j]):
+                j -= 1
+            if i <= j:
+                ids[i], ids[j] = ids[j], ids[i]
+                i += 1
+                j -= 1
+        if t <= j:
+            b = j
+        elif t >= i:
+            a = i
+        else:  # between the two sides: the pivot itself
+            return ids[t]
+    return ids[t]
+
+
+@_inline
+def _swept(v: float) -> float:
+    """``v``, or 0 if ``|v|`` is below `TINY` (`_sweep_tiny` moves it into a box)."""
+    return v if abs(v) >= TINY else 0.0
 
 
 @_njit
@@ -879,87 +990,94 @@ def _finish(
 
     Writes ``G_+`` (n, g) into ``out[: n g]`` (C order) and its box radii (the row sums
     of ``|G_+|`` before the reduction, as the reference) into ``out[n max_gens :]``.
-    ``fw`` (>= (n + 1) (ncols + n) + 2 n) and ``iw`` (>= ncols) are work space. The
-    swept generators, their row sums and Girard's scores are made in one pass over the
-    columns (each sum in the reference's order).
+    ``fw`` (>= ncols + 3 n) and ``iw`` (int64, >= 2 (ncols + n)) are work space.
+
+    Two passes over ``Gn``: the first finds the columns that `_sweep_tiny` keeps (an
+    entry >= `TINY`), the swept entries' row sums, the row sums of ``|G_+|`` and
+    Girard's scores (each sum in the reference's order); the second writes ``G_+`` (its
+    columns then the swept boxes), or, past ``max_gens``, the generators Girard keeps (in
+    their column order: `girard_kept`) and the box of the others, found by `_select`.
     """
     n = Gn.shape[0]
     rad, r = fw[:n], fw[n : 2 * n]
-    keep = iw[:ncols]
-    nk = 0
+    score = fw[2 * n : 3 * n + ncols]
+    col_of, box_row = iw[:ncols], iw[ncols : ncols + n]
+    radii = out[n * max_gens : n * max_gens + n]
     for i in range(n):
         rad[i] = 0.0
-    for j in range(ncols):
-        kj = 0
+        radii[i] = 0.0
+    nk = 0
+    for j in range(ncols):  # (adding an exact 0 leaves a sum as it is: no branches)
+        s = 0.0
+        big = 0.0
         for i in range(n):
             a = abs(Gn[i, j])
-            if a >= TINY:
-                kj = 1
-            else:
-                rad[i] += a
-        keep[j] = kj
-        nk += kj
+            swept = a if a >= TINY else 0.0
+            rad[i] += a - swept
+            radii[i] += swept  # (a column of swept entries only adds zeros)
+            s += swept
+            big = max(big, swept)
+        if big > 0.0:  # an entry >= TINY: the column is kept
+            col_of[nk] = j
+            score[nk] = s - big
+            nk += 1
     nbox = 0
     for i in range(n):
         if not math.isfinite(rad[i]):
             return -1
         if rad[i] > 0.0:
-            nbox += 1
-    p = nk + nbox
-    # The swept generators, straight into ``out`` when no reduction follows.
-    G = (out if p <= max_gens else fw[2 * n : 2 * n + n * p])[: n * p].reshape(n, p)
-    score = fw[2 * n + n * p : 2 * n + n * p + p]
-    radii = out[n * max_gens : n * max_gens + n]
-    for i in range(n):
-        radii[i] = 0.0
-    c = 0
-    for j in range(ncols):
-        if keep[j]:
-            s = 0.0
-            big = 0.0
-            for i in range(n):
-                v = Gn[i, j]
-                a = abs(v)
-                if a < TINY:
-                    v, a = 0.0, 0.0
-                G[i, c] = v
-                radii[i] += a
-                s += a
-                if a > big:
-                    big = a
-            score[c] = s - big
-            c += 1
-    for i in range(n):
-        if rad[i] > 0.0:
-            for row in range(n):
-                G[row, c] = 0.0
             box = max(rad[i], TINY)
-            G[i, c] = box
+            rad[i] = box
             radii[i] += box
-            score[c] = box - box
-            c += 1
+            box_row[nbox] = i
+            score[nk + nbox] = box - box
+            nbox += 1
     for i in range(n):
         if not math.isfinite(radii[i]):
             return -1
+    p = nk + nbox
     if p <= max_gens:
+        for i in range(n):
+            for x in range(nk):
+                out[i * p + x] = _swept(Gn[i, col_of[x]])
+            for b in range(nbox):
+                out[i * p + nk + b] = rad[i] if box_row[b] == i else 0.0
         return p
-    order = np.argsort(score[:p], kind="mergesort")  # stable, as the reference's
+    # `girard_kept`: the n_keep largest scores kept in their column order, the other
+    # ``cut`` (the smallest by (score, column)) boxed: a selection, not a sort.
     cut = p - n_keep
+    last, s_last = p, np.inf  # (n_keep <= 0: every column boxed)
+    if n_keep > 0:
+        last = _select(score, iw[ncols + n : ncols + n + p], p, cut)  # the last boxed
+        s_last = score[last]
     for i in range(n):
         r[i] = 0.0
-    for x in range(cut):
-        j = order[x]
-        for i in range(n):
-            r[i] += abs(G[i, j])
+    for x in range(p):
+        if score[x] < s_last or (score[x] == s_last and x <= last):
+            if x < nk:
+                j = col_of[x]
+                for i in range(n):
+                    r[i] += abs(_swept(Gn[i, j]))
+            else:
+                i = box_row[x - nk]
+                r[i] += rad[i]
     nb = 0
     for i in range(n):
         if r[i] > 0.0:
             nb += 1
     g = n_keep + nb
-    for i in range(n):
-        for x in range(n_keep):
-            out[i * g + x] = G[i, order[cut + x]]
-    c = n_keep
+    c = 0
+    for x in range(p):
+        if not (score[x] < s_last or (score[x] == s_last and x <= last)):
+            if x < nk:
+                j = col_of[x]
+                for i in range(n):
+                    out[i * g + c] = _swept(Gn[i, j])
+            else:
+                ib = box_row[x - nk]
+                for i in range(n):
+                    out[i * g + c] = rad[i] if i == ib else 0.0
+            c += 1
     for i in range(n):
         if r[i] > 0.0:
             for row in range(n):
@@ -1308,7 +1426,7 @@ def reach_steps(
     cand = np.empty(T, dtype=np.int64)  # the covering's screened samples
     cand_sq = np.empty(T)
     hint = np.full(1, -1, dtype=np.int64)
-    i_work = np.empty(max(q_max, 2 * d, 2 * cols_max + n), dtype=np.int64)
+    i_work = np.empty(max(q_max, 2 * d, 2 * (cols_max + n)), dtype=np.int64)
     for j in range(j0, N):
         g = G.shape[1]
         q = g + mu + nu
@@ -1394,9 +1512,7 @@ def reach_steps(
                 Gz[l1, g + mu], Gz[l1, g + mu + 1] = 0.0, 0.5 * (arc[3] - arc[1])
         finite = True
         for k in range(d):
-            s = 0.0
-            for x in range(q):
-                s += abs(Gz[k, x])
+            s = _abs_sum(Gz[k], q)
             s_z[k] = s
             lo[k] = z0[k] - s
             hi[k] = z0[k] + s
@@ -1455,12 +1571,25 @@ def reach_steps(
                 n_axis += 1
         # Columns: lin (q), M_multi rem (n_multi), boxes (<= w + n), disc (1).
         Gn = Gn_buf[: n * (q + n_multi + w + n + 1)].reshape(n, q + n_multi + w + n + 1)
-        Gn[:] = 0.0
+        Gn[:, q:] = 0.0  # (the first q columns are written below)
         for i in range(n):
-            for k in range(p):  # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order
+            # Gn[i, x] = sum_k M[i, k] Gphi[k, x], summed in k order (the zero rows of
+            # the constant features add exact zeros: left out).
+            first = True
+            for k in range(p):
+                if deg[k] == 0:
+                    continue
                 mik = M[i, k]
+                if first:
+                    for x in range(q):
+                        Gn[i, x] = mik * Gphi[k, x]
+                    first = False
+                else:
+                    for x in range(q):
+                        Gn[i, x] += mik * Gphi[k, x]
+            if first:  # constant features only
                 for x in range(q):
-                    Gn[i, x] += mik * Gphi[k, x]
+                    Gn[i, x] = 0.0
             if keep[i] != 0.0:
                 for x in range(g):
                     Gn[i, x] = Gn[i, x] + G[i, x]
