@@ -1369,11 +1369,10 @@ class _Kernel:
         """Return `LiftedReach.reach` of the validated ``R0`` and the float64 (N, m) ``P``
         (``plan`` as given: its finiteness is checked by the kernel, then by `as_plan`)."""
         N, n, m, d = P.shape[0], self.n, self.m, self.d
-        C = np.empty((N + 1, n))
-        radii = np.empty((N + 1, n))
+        # (C-contiguous rows of one buffer each: the kernel's argument types, fewer calls)
+        C, radii = np.empty((2, N + 1, n))
+        norms, cover = np.empty((2, N))
         Z = np.empty((N, d + 1))  # the kernel writes its padding column of ones
-        norms = np.empty(N)
-        cover = np.empty(N)
         gflat = np.empty((N, self.row))
         gcount = np.empty(N + 1, dtype=np.int64)
         J = np.zeros((N + 1, N, n, m))
@@ -1418,7 +1417,14 @@ class _Kernel:
             centers=C,
             jacobians=J,
             model=None,
-            coverage=TubeCoverage(cov_out[:d], self.tolerance, self.names, cover, cov_out[d:]),
+            coverage=trusted_instance(  # its fields as `TubeCoverage` takes them
+                TubeCoverage,
+                excess=cov_out[:d],
+                tolerance=self.tolerance,
+                names=self.names,
+                radius=cover,
+                input_excess=cov_out[d:],
+            ),
             plan_invariant_generators=False,
         )
         # The sets' generators are views of one buffer: the filter's checks read it as is
