@@ -1108,8 +1108,6 @@ def jacobians(
     nt, width = grad_others.shape[0], grad_others.shape[1]
     D = np.empty((n, d))
     A = np.empty((n, n))
-    nz = np.empty((n, n), dtype=np.int64)
-    cnt = np.empty(n, dtype=np.int64)
     for j in range(N):
         D[:] = 0.0
         for t in range(nt):
@@ -1135,22 +1133,11 @@ def jacobians(
         for k in range(nr):
             for a in range(n):
                 A[a, rest_idx[k]] += D[a, k]
-        # The nonzero entries of each row of A (in column order): the product below skips
-        # the zeros (columns of invariant states, terms of no feature), the same sum.
-        for a in range(n):
-            c = 0
-            for e in range(n):
-                if A[a, e] != 0.0:
-                    nz[a, c] = e
-                    c += 1
-            cnt[a] = c
         for h in range(j):
             for a in range(n):
-                ca = cnt[a]
                 for b in range(m):
                     s = 0.0
-                    for t in range(ca):
-                        e = nz[a, t]
+                    for e in range(n):
                         s += A[a, e] * J[j, h, e, b]
                     J[j + 1, h, a, b] = s
         for a in range(n):

@@ -1369,10 +1369,11 @@ class _Kernel:
         """Return `LiftedReach.reach` of the validated ``R0`` and the float64 (N, m) ``P``
         (``plan`` as given: its finiteness is checked by the kernel, then by `as_plan`)."""
         N, n, m, d = P.shape[0], self.n, self.m, self.d
-        # (C-contiguous rows of one buffer each: the kernel's argument types, fewer calls)
-        C, radii = np.empty((2, N + 1, n))
-        norms, cover = np.empty((2, N))
+        C = np.empty((N + 1, n))
+        radii = np.empty((N + 1, n))
         Z = np.empty((N, d + 1))  # the kernel writes its padding column of ones
+        norms = np.empty(N)
+        cover = np.empty(N)
         gflat = np.empty((N, self.row))
         gcount = np.empty(N + 1, dtype=np.int64)
         J = np.zeros((N + 1, N, n, m))
