@@ -677,3 +677,30 @@ def test_pack_refuses_incomplete_or_malformed_data() -> None:
         _kernels.pack([0] * _kernels.HEAD, {k: floats[k] for k in list(floats)[1:]}, ints)
     with pytest.raises(ValueError, match="1-D or 2-D"):
         _kernels.pack([0] * _kernels.HEAD, {**floats, "M": np.zeros((1, 1, 1))}, ints)
+
+
+@pytest.mark.parametrize("m", [1, 3])
+def test_compiled_reach_equals_numpy_for_other_input_counts(m: int) -> None:
+    # The Jacobian chain rule has a pass of its own for two inputs (every robot above):
+    # one and three inputs take the general loop, compared here on a bilinear system
+    # x+ = x + 0.1 (x_0 u_0, .., x_{m-1} u_{m-1}) with features 1, x, u, x_i u_i.
+    rng = np.random.default_rng(m)
+    T = 300
+    X, U = rng.uniform(-1, 1, (m, T)), rng.uniform(-1, 1, (m, T))
+    Xn = X + 0.1 * X * U + 0.05 * X[::-1] + rng.uniform(-1e-3, 1e-3, (m, T))
+    feats = [(), *((i,) for i in range(2 * m)), *((i, m + i) for i in range(m))]
+    model = LiftedReach.fit(
+        Dataset(X, Xn, U),
+        Zonotope.box(np.zeros(m), np.full(m, 1e-3)),
+        features=feats,
+        invariant_dims=(),
+        unit_dims=(),
+    )
+    fast, ref = _pair(model)
+    for N in (1, 7, 30):
+        R0 = Zonotope.box(rng.uniform(-0.3, 0.3, m), np.full(m, 0.01))
+        plan = rng.uniform(-0.5, 0.5, (N, m))
+        tube = fast.reach(R0, plan)
+        assert tube.jacobians.shape == (N + 1, N, m, m)
+        _assert_same(tube, ref.reach(R0, plan))
+    assert fast._engine.kernel is not None and ref._engine.kernel is None
