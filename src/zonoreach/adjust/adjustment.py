@@ -160,21 +160,11 @@ class PlanProblem:
         """Return `_trusted` of ``parts`` (its arguments, in order) with `_set_fast`'s
         ``fast`` and `_remember`'s memo of ``plan`` (``v``, ``grad``) set: the three in
         one instance dict (`zonoreach.adjust._checker.Checker`'s compiled problems)."""
-        C0, J, lo, hi, evaluator, dims, obstacle_index, flat = parts
         v.setflags(write=False)
         grad.setflags(write=False)
-        out = object.__new__(cls)
+        out = cls._trusted(*parts)
         out.__dict__.update(
-            C0=C0,
-            J=J,
-            lo=lo,
-            hi=hi,
-            evaluator=evaluator,
-            dims=dims,
-            obstacle_index=obstacle_index,
-            _flat=flat,
-            _fast_arrays=(evaluator.skip, fast),
-            _memo=(np.array(plan, dtype=float), v, grad),
+            _fast_arrays=(out.evaluator.skip, fast), _memo=(np.array(plan, dtype=float), v, grad)
         )
         return out
 
