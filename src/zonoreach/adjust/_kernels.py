@@ -86,9 +86,11 @@ _KERNELS: list[tuple[str, bool]] = []
 _JIT: dict[str, Any] = {}
 
 
-def _njit(f: Any) -> Any:
-    """Mark ``f`` as a kernel: `load` compiles it (numba is imported only then)."""
-    _KERNELS.append((f.__name__, False))
+def _njit(f: Any, name: str | None = None) -> Any:
+    """Mark ``f`` as a kernel: `load` compiles it (numba is imported only then) into the
+    module global ``name`` (default its own name; another name leaves ``f`` itself a
+    Python function under its own)."""
+    _KERNELS.append((f.__name__ if name is None else name, False))
     return f
 
 
@@ -1049,15 +1051,21 @@ def _near_obstacles(
     return near[:count]
 
 
-@_njit
-def _geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, int, int, int, int]:
-    """The ends of `problem_geometry`'s arrays in its ``buf``, in their order."""
+def geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, int, int, int, int]:
+    """The ends of ``flat``, ``centres``, ``boxes``, ``planes``, ``NR`` and ``dRR`` in
+    `problem_geometry`'s ``buf`` (``Nm = N m``, ``P0`` the most generators of a checked
+    set), in their order. Every view of the buffer takes its offsets from here: Python
+    callers call this function (a compiled call from Python costs more than it), the
+    kernels its compiled copy `_geometry_ends` (numba cannot call a Python function)."""
     e0 = (R * n + 2 * (R - 1)) * Nm
     e1 = e0 + R * n + 2 * K
     e2 = e1 + 6 * K
     e3 = e2 + 4 * K * P0
     e4 = e3 + 2 * K * P0
     return e0, e1, e2, e3, e4, e4 + K * P0
+
+
+_geometry_ends = _njit(geometry_ends, name="_geometry_ends")  # one source, two callers
 
 
 @_njit
@@ -1169,19 +1177,6 @@ def problem_geometry(
     for k in range(K):
         c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
     return buf, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
-
-
-def geometry_ends(R: int, n: int, Nm: int, K: int, P0: int) -> tuple[int, int, int, int, int, int]:
-    """`_geometry_ends` for Python callers (a compiled call from Python costs more than
-    this): the ends of ``flat``, ``centres``, ``boxes``, ``planes``, ``NR`` and ``dRR`` in
-    `problem_geometry`'s ``buf`` (``Nm = N m``, ``P0`` the most generators of a checked
-    set). Every Python view of the buffer takes its offsets from here."""
-    e0 = (R * n + 2 * (R - 1)) * Nm
-    e1 = e0 + R * n + 2 * K
-    e2 = e1 + 6 * K
-    e3 = e2 + 4 * K * P0
-    e4 = e3 + 2 * K * P0
-    return e0, e1, e2, e3, e4, e4 + K * P0
 
 
 def geometry_views(
