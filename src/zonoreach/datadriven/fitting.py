@@ -80,7 +80,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -766,29 +766,46 @@ def sound_lipschitz(
     noise = W.interval()
     eta = noise.hi - noise.lo
     lower = np.asarray(lipschitz_lower_bounds(Z, E, eta).L, dtype=float)
-    far_dist = FAR_FRACTION * _median_nn_distance(Z)
-    far = lower if far_dist <= 0.0 else lipschitz_lower_bounds(Z, E, eta, min_dist=far_dist).L
     raised = None if rules is None else np.array([r == "lower" for r in rules], dtype=bool)
-    L, raised = _raise_to_lower(chord, lower, raised, factor, np.asarray(far, dtype=float))
+    L, raised = _raise_to_lower(chord, lower, raised, factor)
+
+    def far() -> FloatArray:
+        far_dist = FAR_FRACTION * _median_nn_distance(Z)
+        if far_dist <= 0.0:
+            return lower
+        return np.asarray(lipschitz_lower_bounds(Z, E, eta, min_dist=far_dist).L, dtype=float)
+
+    L = _floor_at_far_chords(L, lower, far)
     return L, tuple("lower" if r else "chord" for r in raised.tolist())
 
 
 def _raise_to_lower(
     chord: FloatArray,
     lower: FloatArray,
-    raised: NDArray[np.bool_] | None,
-    factor: float,
-    far: FloatArray,
+    raised: NDArray[np.bool_] | None = None,
+    factor: float = 1.0,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Return `sound_lipschitz`'s L (n,) from the chord estimate and the noise-net lower
     bound, and which coordinates the lower bound set (``raised``: given, else decided by
     the rule: ``LOWER_BOUND_FACTOR * lower > chord`` unless ``lower > JUMP_RATIO * chord``),
-    times ``factor``, and at least ``LOWER_BOUND_FACTOR * far`` (the noise-net slopes of
-    the chords at least `FAR_FRACTION` of the median spacing long)."""
+    times ``factor``; before the floor of `_floor_at_far_chords`."""
     if raised is None:
         raised = (LOWER_BOUND_FACTOR * lower > chord) & (lower <= JUMP_RATIO * chord)
     L = np.where(raised, np.maximum(LOWER_BOUND_FACTOR * lower, chord), chord)
-    return np.maximum(factor * L, LOWER_BOUND_FACTOR * far), raised
+    return factor * L, raised
+
+
+def _floor_at_far_chords(
+    L: FloatArray, lower: FloatArray, far: Callable[[], FloatArray]
+) -> FloatArray:
+    """Return ``L`` raised to ``LOWER_BOUND_FACTOR * far()`` where it is below (``far()``:
+    the noise-net slopes of the chords at least `FAR_FRACTION` of the median spacing
+    long). Those are at most ``lower`` (fewer chords), so the floor cannot bind where
+    ``LOWER_BOUND_FACTOR * lower <= L``; then ``L`` is returned without the pass over the
+    pairs that ``far()`` costs (every coordinate outside the jump rule's case)."""
+    if np.all(LOWER_BOUND_FACTOR * lower <= L):
+        return L
+    return np.maximum(L, LOWER_BOUND_FACTOR * far())
 
 
 def _even(count: int, cap: int) -> NDArray[np.intp]:
@@ -917,13 +934,13 @@ class _PairScorer:
                 return None
             return np.asarray((ratio * valid.reshape(-1)).max(axis=1))
 
+        nn = 0.0  # `_median_nn_distance` of the distinct samples in this metric
+        if self.reps.shape[0] >= 2:
+            nn = float(np.median(np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)))
         if min_dist is not None:
             L = chord(min_dist)
         else:  # `lipschitz_constants`' rule: the pilot, then the noise's min_dist
-            md = 0.0
-            if self.reps.shape[0] >= 2:
-                near = np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)
-                md = NN_FRACTION * float(np.median(near))
+            md = NN_FRACTION * nn
             L = chord(md)
             md_noise = None if L is None else _noise_min_dist(L, self.hw)
             if md_noise is not None and md_noise > md:
@@ -933,13 +950,13 @@ class _PairScorer:
             return None
         net = (self.AE_net * inv).reshape(n, -1)
         lower = net.max(axis=1)
-        far = lower
-        if self.reps.shape[0] >= 2:  # `sound_lipschitz`'s chords of FAR_FRACTION nn or more
-            near = np.where(pos, dist, np.inf)[self.reps][:, self.reps].min(axis=1)
-            far_dist = FAR_FRACTION * float(np.median(near))
-            if far_dist > 0.0:
-                far = (net * (dist >= far_dist).reshape(-1)).max(axis=1)
-        L = _raise_to_lower(L, lower, None, self.factor, far)[0]
+
+        def far() -> FloatArray:  # `sound_lipschitz`'s chords of FAR_FRACTION nn or more
+            if FAR_FRACTION * nn <= 0.0:
+                return lower
+            return np.asarray((net * (dist >= FAR_FRACTION * nn).reshape(-1)).max(axis=1))
+
+        L = _floor_at_far_chords(_raise_to_lower(L, lower, factor=self.factor)[0], lower, far)
         # `residual_bounds` over the k nearest samples (the sample itself included).
         Et, k = self.Et, self.k
         own_lo, own_hi = Et - self.w_hi, Et - self.w_lo
