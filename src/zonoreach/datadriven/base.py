@@ -38,7 +38,12 @@ from scipy.spatial import cKDTree
 from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
-from zonoreach.datadriven.fitting import RegressionFit, check_wrapped_angles, fit_regression
+from zonoreach.datadriven.fitting import (
+    RegressionFit,
+    check_density,
+    check_wrapped_angles,
+    fit_regression,
+)
 from zonoreach.sets import Zonotope
 from zonoreach.sets.reduction import REDUCTION_METHODS
 
@@ -178,8 +183,12 @@ class FitSettings(_FitOptions):
         ``X_minus``) and ``dataset``'s trajectories as the held-out groups. ``Phi`` (p, T)
         are the feature values named ``names``, ``Z`` (d, T) the regressors in the metric
         of the estimates; ``L``, ``delta`` and ``min_dist`` are the user's (or None);
-        ``lipschitz_factor`` the model's finite-sample factor of the estimated L.
+        ``lipschitz_factor`` the model's finite-sample factor of the estimated L. An
+        estimated L on fewer than `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR`
+        transitions per regressor warns (`~zonoreach.datadriven.fitting.check_density`).
         """
+        if L is None:
+            check_density(dataset.n_samples, Z.shape[0], stacklevel=3)  # at the user's fit call
         inv = self.invariant_dims
         return fit_regression(
             Phi,

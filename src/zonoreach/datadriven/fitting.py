@@ -408,8 +408,9 @@ class SparseDataWarning(UserWarning):
     """
 
 
-def check_density(T: int, d: int) -> None:
-    """Warn (`SparseDataWarning`) when ``T < SAMPLES_PER_REGRESSOR * d``.
+def check_density(T: int, d: int, stacklevel: int = 2) -> None:
+    """Warn (`SparseDataWarning`) when ``T < SAMPLES_PER_REGRESSOR * d``; ``stacklevel``
+    as `warnings.warn`'s would be in the caller (2: the caller's caller).
 
     Examples
     --------
@@ -430,7 +431,7 @@ def check_density(T: int, d: int) -> None:
             "data sets (docs: the guarantee page, 'The finite-sample factor'). Record at "
             f"least {need} transitions, or state L yourself",
             SparseDataWarning,
-            stacklevel=3,
+            stacklevel=stacklevel + 1,
         )
 
 

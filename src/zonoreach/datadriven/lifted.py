@@ -120,7 +120,6 @@ from zonoreach.datadriven.estimates import (
 from zonoreach.datadriven.fitting import (
     SCALE_BOX,
     _lipschitz,
-    check_density,
     check_heading_normalisation,
     choose_regressor_scale,
     default_features,
@@ -1845,8 +1844,6 @@ class LiftedReach(_FittedBound):
         else:
             unit = _unit_dims(unit_dims, rest, inv)
         d = len(rest) + m
-        if L is None:
-            check_density(dataset.n_samples, d)
         feats = _check_features(
             default_features(d, dataset.n_samples) if features is None else features, d
         )

@@ -37,7 +37,6 @@ from zonoreach._validation import (
 )
 from zonoreach.datadriven.base import FitKeywords, _FittedBound, validate_fit
 from zonoreach.datadriven.data import Dataset
-from zonoreach.datadriven.fitting import check_density
 from zonoreach.sets import Interval, Zonotope
 from zonoreach.sets.reduction import merge_axis_aligned, reduce_generators
 
@@ -715,8 +714,6 @@ class LipschitzReach(_FittedBound):
         rest = list(opts.rest)
         unit = _unit_dims(unit_dims, rest, inv)
         Z, Y = opts._split(dataset)
-        if L is None:
-            check_density(dataset.n_samples, Z.shape[0])
         H = np.concatenate([np.ones((1, Z.shape[1])), Z], axis=0)  # affine features
         names = ["1", *opts._regressor_names()]
         reg = opts._regression(dataset, W, H, Z, Y, names, L=L, delta=delta, min_dist=min_dist)
