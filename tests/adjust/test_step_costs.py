@@ -330,7 +330,16 @@ def test_a_filter_built_first_still_warns_that_the_model_falls_back(lifted, monk
     def broken() -> None:
         raise RuntimeError("LLVM ran out of luck")
 
+    class _NoCompile:  # numba's njit as the identity: nothing is compiled here
+        @staticmethod
+        def njit(**_: object):
+            return lambda f: f
+
     monkeypatch.setattr(dd_kernels, "_STATUS", {})
+    monkeypatch.setattr(dd_kernels, "_JIT", {})
+    # The failure is the warm-up's, with or without ZONOREACH_NO_NUMBA in the environment.
+    monkeypatch.setattr(dd_kernels, "disabled_reason", lambda: None)
+    monkeypatch.setattr(dd_kernels, "_import_numba", lambda: _NoCompile)
     monkeypatch.setattr(dd_kernels, "_warm_up", broken)
     fresh = dataclasses.replace(lifted)  # no engine yet: its first reach loads it
     with pytest.warns(dd_kernels.CompiledPathWarning, match="LLVM ran out of luck"):
