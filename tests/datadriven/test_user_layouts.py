@@ -10,7 +10,10 @@ name:
 - ``accel-unicycle``: ``[px, py, v, cos, sin]``, an acceleration input and a speed that
   saturates at [-0.2, 1.0] m/s;
 - ``pendulum``: ``[theta, omega]``, a torque input, gravity (nothing invariant);
-- ``two-joint``: ``[q1, q2, w1, w2]``, two coupled joints with gravity and friction.
+- ``two-joint``: ``[q1, q2, w1, w2]``, two coupled joints with gravity and friction;
+- ``mecanum``: ``[px, py, cos, sin]``, three body-frame velocity inputs ``[vx, vy, omega]``;
+- ``trailer``: ``[px, py, cos, sin, cos_t, sin_t]``, a car pulling a trailer whose heading
+  follows the car's (six states, so the bilinear features at 600 transitions).
 
 Each is checked the two ways the family is: one step from fresh points with the noise at
 every vertex of W (`contains_points`, exact), and 10-step tubes against rollouts. The
@@ -30,7 +33,7 @@ import pytest
 
 from tests.datadriven.blackboxes import contains_points
 from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach
-from zonoreach.datadriven.fitting import SparseDataWarning
+from zonoreach.datadriven.fitting import SparseDataWarning, trilinear_features
 from zonoreach.sets import Zonotope
 
 
@@ -116,6 +119,29 @@ def _two_joint(X, U, dt=0.05):
     return np.column_stack([q1 + dt * w1, q2 + dt * w2, w1 + dt * a1, w2 + dt * a2])
 
 
+def _mecanum(X, U, dt=0.1):
+    c, s = X[:, 2], X[:, 3]
+    vx, vy, om = U.T
+    c2, s2 = _rotate(c, s, om * dt)
+    return np.column_stack(
+        [X[:, 0] + dt * (vx * c - vy * s), X[:, 1] + dt * (vx * s + vy * c), c2, s2]
+    )
+
+
+def _trailer(X, U, dt=0.1, hitch=0.5):
+    c, s, ct, st = X[:, 2], X[:, 3], X[:, 4], X[:, 5]
+    v, om = U.T
+    c2, s2 = _rotate(c, s, om * dt)
+    ct2, st2 = _rotate(ct, st, dt * v * (s * ct - c * st) / hitch)  # sin(psi - psi_t)
+    return np.column_stack([X[:, 0] + dt * v * c, X[:, 1] + dt * v * s, c2, s2, ct2, st2])
+
+
+def _car_and_trailer(rng):
+    a = rng.uniform(-np.pi, np.pi)
+    b = a + rng.uniform(-0.5, 0.5)
+    return np.array([0.0, 0.0, np.cos(a), np.sin(a), np.cos(b), np.sin(b)])
+
+
 def _on_circle(rng, radii=(1.0,)):
     a, r = rng.uniform(-np.pi, np.pi), rng.choice(radii)
     return r * np.cos(a), r * np.sin(a)
@@ -166,6 +192,22 @@ ROBOTS = {
         np.array([2.0, 2.0]),
         Zonotope.box(np.zeros(4), [2e-4, 2e-4, 1e-3, 1e-3]),
         (),
+    ),
+    "mecanum": Robot(
+        _mecanum,
+        lambda rng: np.array([0.0, 0.0, *_on_circle(rng)]),
+        np.array([-0.4, -0.4, -1.0]),
+        np.array([0.4, 0.4, 1.0]),
+        Zonotope.box(np.zeros(4), [5e-4, 5e-4, 2e-4, 2e-4]),
+        (0, 1),
+    ),
+    "trailer": Robot(
+        _trailer,
+        _car_and_trailer,
+        np.array([0.0, -0.8]),
+        np.array([0.5, 0.8]),
+        Zonotope.box(np.zeros(6), [5e-4, 5e-4, 2e-4, 2e-4, 2e-4, 2e-4]),
+        (0, 1),
     ),
     "accel-unicycle": Robot(
         _accel_unicycle,
@@ -273,3 +315,60 @@ def test_a_fit_on_data_as_sparse_as_those_that_missed_warns():
             warnings.simplefilter("error", SparseDataWarning)
             model.fit(dense, robot.W, invariant_dims=robot.invariant)
             model.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))
+
+
+def _long_step_unicycle(X, U, dt=0.5):
+    """A unicycle sampled at 2 Hz: exact arcs of up to 0.5 rad a step."""
+    c, s = X[:, 2], X[:, 3]
+    v, om = U.T
+    a = om * dt
+    small = np.abs(a) < 1e-9
+    safe = np.where(small, 1.0, a)
+    along = np.where(small, 1.0, np.sin(a) / safe)
+    across = np.where(small, a / 2, (1 - np.cos(a)) / safe)
+    c2, s2 = _rotate(c, s, a)
+    return np.column_stack(
+        [
+            X[:, 0] + v * dt * (along * c - across * s),
+            X[:, 1] + v * dt * (along * s + across * c),
+            c2,
+            s2,
+        ]
+    )
+
+
+def test_a_long_sample_time_needs_the_turn_inputs_square_and_then_its_tubes_hold():
+    """At dt = 0.5 s a turn of omega dt up to 0.5 rad makes the heading's successor
+    ``cos(psi + omega dt)`` need ``cos psi omega^2`` (the arc's second-order term), which
+    the default features (no repeated index) lack: L of the heading is then about 0.67 and
+    no 10-step tube stays covered (the guarantee page). With the turn input's square and
+    its products with the other regressors (z = [cos, sin, v, omega]), L falls to about
+    0.1, and the covered tubes hold the rollouts."""
+    robot = Robot(
+        _long_step_unicycle,
+        lambda rng: np.array([0.0, 0.0, *_on_circle(rng)]),
+        np.array([0.0, -1.0]),
+        np.array([1.0, 1.0]),
+        Zonotope.box(np.zeros(4), [2e-3, 2e-3, 5e-4, 5e-4]),
+        (0, 1),
+    )
+    data = robot.collect(600, seed=0)
+    features = trilinear_features(4) + ((3, 3), (0, 3, 3), (1, 3, 3), (2, 3, 3))
+    model = LiftedReach.fit(data, robot.W, invariant_dims=(0, 1), features=features)
+    default = LiftedReach.fit(data, robot.W, invariant_dims=(0, 1))
+    assert model.L[2:].max() < 0.3 * default.L[2:].min()
+    rng = np.random.default_rng(2)
+    covered = 0
+    for _ in range(8):
+        c = data.X_minus[:, rng.integers(data.n_samples)].copy()
+        hw = np.array([0.02, 0.02, 0.005, 0.005])
+        plan = rng.uniform(robot.lo, robot.hi, (10, 2))
+        tube = model.reach(Zonotope.box(c, hw), plan)
+        if not tube.coverage.covered:
+            continue
+        covered += 1
+        X = c + rng.uniform(-1, 1, (200, 4)) * hw
+        for k in range(10):
+            X = robot.f(X, np.tile(plan[k], (len(X), 1))) + robot.noise(len(X), rng)
+            assert contains_points(tube.sets[k + 1], X).all(), k
+    assert covered >= 2
