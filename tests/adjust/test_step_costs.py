@@ -258,6 +258,106 @@ def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
 
 
 @needs_numba
+def test_a_lazy_problem_completed_is_the_full_problem_bit_for_bit():
+    """`problem_geometry_lazy` and `problem_gauge_lazy` write the sets and pairs that the
+    box pre-filter keeps as `problem_geometry` and `problem_gauge` do, and their values
+    at the plan are the same; `problem_complete` then writes the rest, and the buffer and
+    the gauge rows are the full ones, bit for bit (zero denominators included: segments
+    along the x-axis)."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.collision import ObstacleSide
+
+    rng = np.random.default_rng(37)
+    zeros = 0
+    for t in range(60):
+        R, n, m = int(rng.integers(2, 8)), 3, 2
+        N = K = R - 1
+        segments = t % 3 == 0  # one-generator sets and obstacles along the x-axis
+        counts = np.ones(K, dtype=np.intp) if segments else rng.integers(0, 7, size=K)
+        counts[0] = max(counts[0], 1)
+        G = rng.normal(size=(n, int(counts.sum())))
+        if segments:
+            G[2] = 0.0
+        else:
+            G[:, rng.random(G.shape[1]) < 0.2] = 0.0
+        sel = np.arange(1, K + 1)
+        centers, J = rng.normal(size=(R, n)), rng.normal(size=(R, N, n, m))
+        plan = rng.normal(size=(N, m))
+        lo, hi = plan - 0.2, plan + 0.2
+        obstacles = []
+        for _ in range(int(rng.integers(1, 6))):
+            c = rng.normal(size=2) * 3.0
+            g = np.array([[1.0], [0.0]]) * rng.uniform(0.1, 1.0) if segments else None
+            obstacles.append(Zonotope(c, g if g is not None else rng.normal(size=(2, 2))))
+        table = ObstacleTable(tuple(obstacles))
+        args = (centers, J, G, counts, sel, plan.ravel(), lo.ravel(), hi.ravel(), 0, 2,
+                table.lo, table.hi, False)  # fmt: skip
+        full, near = _kernels.problem_geometry(*args)
+        lazy, near2 = _kernels.problem_geometry_lazy(*args)
+        np.testing.assert_array_equal(near, near2)
+        P0 = int(counts.max())
+        dims = (R, n, N * m, K, P0)
+        ob = ObstacleSide(table._centers, table._gens)
+        obs = (ob.NO, ob.GO0, ob.dOO, ob.dEO)
+        at = plan + rng.uniform(-0.2, 0.2, size=plan.shape)
+        ref = _kernels.problem_gauge(full, *dims, *obs, table.lo, table.hi, at, ob.centers)
+        got = _kernels.problem_gauge_lazy(lazy, *dims, *obs, table.lo, table.hi, at, ob.centers)
+        inv, den0, skip, pairs = got[:4]
+        for a, b in zip(got[2:4], ref[2:4], strict=True):  # skip, pairs
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(inv[pairs], ref[0][pairs])  # the kept pairs' rows
+        np.testing.assert_array_equal(den0[pairs], ref[1][pairs])
+        assert bool(got[4]) == bool(ref[1][pairs].any())  # any0 of the kept pairs
+        v_ok = np.array_equal(got[5], ref[5]) and np.array_equal(got[6], ref[6])
+        assert v_ok or (bool(ref[4]) and not bool(got[4]))  # (any0 of every pair aside)
+        rest = _kernels.problem_complete(lazy, *dims, skip, *obs, inv, den0)
+        np.testing.assert_array_equal(lazy, full)  # every set's side
+        np.testing.assert_array_equal(inv, ref[0])
+        np.testing.assert_array_equal(den0, ref[1])
+        assert (bool(got[4]) or bool(rest)) == bool(ref[4])
+        zeros += bool(ref[4])
+    assert zeros  # the zero-denominator case was met
+
+
+@needs_numba
+def test_a_lazy_problems_report_is_the_numpy_report(lifted):
+    """A compiled problem completes its tube side and gauge only for its report (or a
+    NumPy route): the report is then the NumPy route's, and a rejected plan's problem
+    never completes."""
+    from zonoreach.adjust.collision import _Completion
+
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    obstacles = [*obstacles, Zonotope.box([0.1, 0.4], [0.05, 0.05])]
+    P, _ = f._sanitize(plan)
+    prep = f._prepare(np.asarray(x0, dtype=float), P)
+    tube = f._search.reach(prep.R0, prep.full)
+    table = f._checker.obstacles(tuple(obstacles))
+    checked = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+    gauge = checked.problem.evaluator.gauge
+    pending = gauge.__dict__.get("_pending")
+    assert isinstance(pending, _Completion) and pending.args is not None
+    v, _ = checked.problem.evaluate(prep.full)
+    assert pending.args is not None  # the search's values need no completion
+    fast = f._checker.report(checked, tube, prep.sel)
+    assert pending.args is None and "_pending" not in gauge.__dict__
+    ref = f._checker.report(
+        f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table, compiled=False),
+        tube,
+        prep.sel,
+        compiled=False,
+    )
+    np.testing.assert_allclose(fast.v, ref.v, rtol=1e-12)
+    np.testing.assert_array_equal(fast.disjoint, ref.disjoint)
+    assert fast.safe == ref.safe and fast.verify() and ref.verify()
+    keep = checked.problem.obstacle_index
+    cols = fast.v if keep is None else fast.v[:, keep]
+    kept = ~checked.problem.evaluator.skip  # the pairs the search evaluates, as the report
+    assert kept.any()
+    np.testing.assert_array_equal(v[kept], cols[kept])
+
+
+@needs_numba
 def test_compiled_clip_is_numpys_clip_and_equality():
     rng = np.random.default_rng(13)
     for _ in range(300):

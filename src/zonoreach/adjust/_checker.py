@@ -33,6 +33,7 @@ from zonoreach.adjust.collision import (
     PairEvaluator,
     TubeSets,
     TubeSide,
+    _Completion,
     _evaluate_report,
     _outward,
     check_tube,
@@ -45,6 +46,17 @@ from zonoreach.sets import ConZonotope, Zonotope
 _METHODS = np.array(["box", "gauge"])
 #: The obstacle side of no obstacle (an evaluator with none near).
 _NO_OBSTACLES = ObstacleSide(np.zeros((0, 2)), [])
+#: `_kernels.problem_complete`'s obstacle arguments without obstacles (``skip``, the
+#: obstacle side, ``inv_den``, ``den0``, all empty): the tube side only.
+_NO_GAUGE = (
+    np.zeros((0, 0), dtype=np.bool_),
+    np.zeros((0, 0, 2)),
+    np.zeros((0, 2, 0)),
+    np.zeros((0, 0)),
+    np.zeros((0, 2)),
+    np.zeros((0, 0)),
+    np.zeros((0, 0), dtype=np.bool_),
+)
 #: `_kernels.gauge_report`'s gauge arrays for no evaluated pair (normals, denominators,
 #: obstacle centres, the tube's generators (a placeholder), obstacle generators and radii).
 _NO_PAIRS = (
@@ -351,7 +363,7 @@ class Checker:
             centers, J = c(centers, dtype=float), c(J, dtype=float)
         R, N, n, m = J.shape
         plan_c = c(plan, dtype=float)
-        geometry = _kernels.problem_geometry(
+        geometry = _kernels.problem_geometry_lazy(
             centers,
             J,
             G,
@@ -374,16 +386,15 @@ class Checker:
         e0, e1, e2, e3, e4, _ = _kernels.geometry_ends(R, n, Nm, K, P0)
         flat = buf[:e0].reshape(Rn + 2 * (R - 1), Nm)
         full, pos, C0, c0 = flat[:Rn], flat[Rn:], buf[e0 : e0 + Rn].reshape(R, n), buf[e0 + Rn : e1]
-        NR = buf[e3:e4].reshape(K, P0, 2)
+        NR = buf[e3:e4].reshape(K, P0, 2)  # (complete for the sets of kept pairs)
         dims = (R, n, Nm, K, P0)
         keep = None if near.shape[0] == len(table.obstacles) else near
-        side = TubeSide._from_buffer(buf, dims, NR)
-        # The two views every report reads (`_gauge_report`), as `TubeSide.__getattr__`
-        # would make them on first use: made here, they cost less than its look-up.
-        side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
-        side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
         obs, oside, hulls = table.subset(keep)
         if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
+            done = _Completion((buf, *dims, *_NO_GAUGE), False)
+            side = done.side = TubeSide._from_buffer(buf, dims, None, done)
+            side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
+            side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
             c_lo, c_hi = buf[e1 : e1 + 4 * K].reshape(2, K, 2)
             ev = PairEvaluator._trusted(side, obs, _NO_OBSTACLES, hulls, c_lo, c_hi)
             problem = PlanProblem._trusted(
@@ -391,10 +402,20 @@ class Checker:
             )
             return Checked(problem, src, table, side, origin)
         oc = oside.centers
-        inv, den0, skip, pairs, any0, v, grad = _kernels.problem_gauge(
-            buf, *dims, oside.NO, oside.GO0, oside.dOO, oside.dEO, *hulls, plan_c, oc
+        # The gauge of the pairs the box pre-filter keeps; the rest (the other sets'
+        # normals, the other pairs' denominators) when a report or a NumPy route first
+        # reads them (`_Completion`): a rejected plan's problem never needs them.
+        ob = (oside.NO, oside.GO0, oside.dOO, oside.dEO)
+        inv, den0, skip, pairs, any0, v, grad = _kernels.problem_gauge_lazy(
+            buf, *dims, *ob, *hulls, plan_c, oc
         )
-        gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0))
+        done = _Completion((buf, *dims, skip, *ob, inv, den0), bool(any0))
+        side = done.side = TubeSide._from_buffer(buf, dims, None, done)
+        # The two views every report reads (`_gauge_report`), as `TubeSide.__getattr__`
+        # would make them on first use: made here, they cost less than its look-up.
+        side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
+        side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
+        gauge = done.gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0), done)
         ev = PairEvaluator._trusted(side, obs, oside, hulls, None, None, gauge, skip)
         fast = (c0, pos, pairs, oc, NR, oside.NO, inv, den0, bool(any0))
         # With its compiled evaluation (`PlanProblem._set_fast`) and its values at its own
@@ -544,8 +565,11 @@ class Checker:
         if gauge is not None and fast is not None and fast[0] is ev.skip and fast[1] is not None:
             # The problem's compiled evaluation holds these very arrays (`PlanProblem._fast`:
             # the normals, denominators by pair rows and obstacle centres of ``gauge``).
+            # (``gauge._any_den0`` first: it completes a lazy problem's arrays in place,
+            # and is that of every pair, where ``f[8]`` is the kept pairs')
+            any0 = gauge._any_den0
             f = fast[1]
-            normals, dens = (f[4], f[5]), (f[6], f[7], f[8])
+            normals, dens = (f[4], f[5]), (f[6], f[7], any0)
             obstacle = (f[3], side.G0, gauge._GO0, gauge._rO)
         elif gauge is not None:
             normals = (_kernels.plain(side.NR), _kernels.plain(gauge._NO))

@@ -68,8 +68,11 @@ __all__ = [
     "plan_values",
     "polyak_run",
     "polyak_step",
+    "problem_complete",
     "problem_gauge",
+    "problem_gauge_lazy",
     "problem_geometry",
+    "problem_geometry_lazy",
     "qp_box",
     "qp_round",
     "stack_planes",
@@ -694,57 +697,94 @@ def _stable_order(
 
 
 @_njit
+def _side_of_set(
+    G0: np.ndarray,
+    k: int,
+    rx: float,
+    GR: np.ndarray,
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    scratch: tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+    ],
+) -> None:
+    """Write set ``k``'s sorted generators ``GR[k]``, normals ``NR[k]`` and denominators
+    ``dRR[k]`` of `_tube_side_into` (``rx``: its x-radius, ``radii[k, 0]``); ``scratch``:
+    `_side_scratch` of ``P``."""
+    P = G0.shape[2]
+    fx, fy, ang, order, vals, cnt, idx = scratch
+    for j in range(P):
+        gx, gy = G0[k, 0, j], G0[k, 1, j]
+        if gy < 0.0 or (gy == 0.0 and gx < 0.0):
+            gx, gy = -gx, -gy
+        fx[j], fy[j] = gx, gy
+        s = abs(gx) + gy  # the pseudo-angle of the NumPy reference
+        q = gy / s if s > 0.0 else 0.0
+        ang[j] = q if gx >= 0.0 else 2.0 - q
+    _stable_order(ang, order, vals, cnt, idx)
+    tx = 0.0
+    ty = 0.0
+    for j in range(P):
+        tx += fx[order[j]]
+        ty += fy[order[j]]
+    sx = 0.0  # sum of the generators before j
+    sy = 0.0
+    for j in range(P):
+        gx, gy = fx[order[j]], fy[order[j]]
+        GR[k, 0, j], GR[k, 1, j] = gx, gy
+        norm = math.sqrt(gx * gx + gy * gy)  # np.hypot of the reference, to an ulp
+        if not (0.0 < norm < np.inf) and (gx != 0.0 or gy != 0.0):
+            norm = math.hypot(gx, gy)  # the squares under/overflowed (0: exact)
+        if norm == 0.0:
+            NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
+            dRR[k, j] = rx
+        else:
+            inv = 1.0 / norm  # the reference's: one division, two products
+            nx, ny = -gy * inv, gx * inv
+            NR[k, j, 0], NR[k, j, 1] = nx, ny
+            dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
+        sx += gx
+        sy += gy
+
+
+@_njit
+def _side_scratch(
+    P: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the scratch arrays of `_side_of_set` for ``P`` generators."""
+    return (
+        np.empty(P),
+        np.empty(P),
+        np.empty(P),
+        np.empty(P, dtype=np.intp),
+        np.empty(P),
+        np.empty(P + 1, dtype=np.intp),
+        np.empty(P, dtype=np.intp),
+    )
+
+
+@_njit
+def _radii_into(G0: np.ndarray, radii: np.ndarray) -> None:
+    """Write the box radii (K, 2) of the stacked generators ``G0`` (K, 2, P) into ``radii``."""
+    for k in range(G0.shape[0]):
+        rx = 0.0
+        ry = 0.0
+        for j in range(G0.shape[2]):
+            rx += abs(G0[k, 0, j])
+            ry += abs(G0[k, 1, j])
+        radii[k, 0], radii[k, 1] = rx, ry
+
+
+@_njit
 def _tube_side_into(
     G0: np.ndarray, radii: np.ndarray, GR: np.ndarray, NR: np.ndarray, dRR: np.ndarray
 ) -> None:
     """`tube_side` into ``radii`` (K, 2), ``GR`` (K, 2, P), ``NR`` (K, P, 2), ``dRR`` (K, P)
-    (every entry written)."""
-    K, _, P = G0.shape
-    fx = np.empty(P)
-    fy = np.empty(P)
-    ang = np.empty(P)
-    order = np.empty(P, dtype=np.intp)
-    vals = np.empty(P)
-    cnt = np.empty(P + 1, dtype=np.intp)
-    idx = np.empty(P, dtype=np.intp)
-    for k in range(K):
-        rx = 0.0
-        ry = 0.0
-        for j in range(P):
-            gx, gy = G0[k, 0, j], G0[k, 1, j]
-            rx += abs(gx)
-            ry += abs(gy)
-            if gy < 0.0 or (gy == 0.0 and gx < 0.0):
-                gx, gy = -gx, -gy
-            fx[j], fy[j] = gx, gy
-            s = abs(gx) + gy  # the pseudo-angle of the NumPy reference
-            q = gy / s if s > 0.0 else 0.0
-            ang[j] = q if gx >= 0.0 else 2.0 - q
-        radii[k, 0], radii[k, 1] = rx, ry
-        _stable_order(ang, order, vals, cnt, idx)
-        tx = 0.0
-        ty = 0.0
-        for j in range(P):
-            tx += fx[order[j]]
-            ty += fy[order[j]]
-        sx = 0.0  # sum of the generators before j
-        sy = 0.0
-        for j in range(P):
-            gx, gy = fx[order[j]], fy[order[j]]
-            GR[k, 0, j], GR[k, 1, j] = gx, gy
-            norm = math.sqrt(gx * gx + gy * gy)  # np.hypot of the reference, to an ulp
-            if not (0.0 < norm < np.inf) and (gx != 0.0 or gy != 0.0):
-                norm = math.hypot(gx, gy)  # the squares under/overflowed (0: exact)
-            if norm == 0.0:
-                NR[k, j, 0], NR[k, j, 1] = 1.0, 0.0
-                dRR[k, j] = rx
-            else:
-                inv = 1.0 / norm  # the reference's: one division, two products
-                nx, ny = -gy * inv, gx * inv
-                NR[k, j, 0], NR[k, j, 1] = nx, ny
-                dRR[k, j] = abs(nx * (tx - 2.0 * sx) + ny * (ty - 2.0 * sy))
-            sx += gx
-            sy += gy
+    (every entry written): `_radii_into`, then `_side_of_set` of every set."""
+    _radii_into(G0, radii)
+    scratch = _side_scratch(G0.shape[2])
+    for k in range(G0.shape[0]):
+        _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
 
 
 @_njit
@@ -1100,6 +1140,69 @@ def _position_planes(
 
 
 @_njit
+def _geometry(
+    centers: np.ndarray,
+    J: np.ndarray,
+    G: np.ndarray,
+    counts: np.ndarray,
+    sel: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    i: int,
+    j: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+    packed: bool,
+    sides: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`problem_geometry` (``sides``) or `problem_geometry_lazy` (not ``sides``)."""
+    plan, lo, hi = plan.reshape(plan.size), lo.reshape(lo.size), hi.reshape(hi.size)
+    R, N, n, m = J.shape
+    K = sel.shape[0]
+    offsets = np.empty(K + 1, dtype=np.intp)
+    offsets[0] = 0
+    P0 = 0
+    for k in range(K):
+        g = counts[sel[k]] if packed else counts[k]
+        offsets[k + 1] = offsets[k] + g
+        P0 = max(P0, g)
+    Nm = N * m
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    buf = np.empty(ends[5])
+    flat = buf[: ends[0]].reshape((R * n + 2 * (R - 1), Nm))
+    full = flat[: R * n]
+    pos = flat[R * n :]
+    centres = buf[ends[0] : ends[1]]
+    C0 = centres[: R * n].reshape((R, n))
+    c0 = centres[R * n :]
+    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
+    c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
+    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    G0, GR = planes[0], planes[1]  # (GR: every entry written by `_tube_side_into`)
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    for r in range(R):
+        for h in range(N):
+            for b in range(m):
+                for c in range(n):
+                    x = J[r, h, c, b]
+                    full[r * n + c, h * m + b] = x
+                if r > 0:
+                    pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
+                    pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
+    center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
+    _position_planes(G, offsets, sel, packed, i, j, G0)
+    if sides:
+        _tube_side_into(G0, radii, GR, NR, dRR)
+    else:
+        _radii_into(G0, radii)
+    for k in range(K):
+        c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
+    return buf, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
+
+
+@_njit
 def problem_geometry(
     centers: np.ndarray,
     J: np.ndarray,
@@ -1137,46 +1240,30 @@ def problem_geometry(
     2); ``dRR`` (K, P0). ``plan``, ``lo`` and ``hi`` (C-contiguous) are read flat: (N, m)
     or (N m,).
     """
-    plan, lo, hi = plan.reshape(plan.size), lo.reshape(lo.size), hi.reshape(hi.size)
-    R, N, n, m = J.shape
-    K = sel.shape[0]
-    offsets = np.empty(K + 1, dtype=np.intp)
-    offsets[0] = 0
-    P0 = 0
-    for k in range(K):
-        g = counts[sel[k]] if packed else counts[k]
-        offsets[k + 1] = offsets[k] + g
-        P0 = max(P0, g)
-    Nm = N * m
-    ends = _geometry_ends(R, n, Nm, K, P0)
-    buf = np.empty(ends[5])
-    flat = buf[: ends[0]].reshape((R * n + 2 * (R - 1), Nm))
-    full = flat[: R * n]
-    pos = flat[R * n :]
-    centres = buf[ends[0] : ends[1]]
-    C0 = centres[: R * n].reshape((R, n))
-    c0 = centres[R * n :]
-    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
-    c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
-    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
-    G0, GR = planes[0], planes[1]  # (GR: every entry written by `_tube_side_into`)
-    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
-    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
-    for r in range(R):
-        for h in range(N):
-            for b in range(m):
-                for c in range(n):
-                    x = J[r, h, c, b]
-                    full[r * n + c, h * m + b] = x
-                if r > 0:
-                    pos[2 * (r - 1), h * m + b] = J[r, h, i, b]
-                    pos[2 * (r - 1) + 1, h * m + b] = J[r, h, j, b]
-    center_boxes_into(centers, full, full, plan, lo, hi, sel, i, j, C0, c_lo, c_hi)
-    _position_planes(G, offsets, sel, packed, i, j, G0)
-    _tube_side_into(G0, radii, GR, NR, dRR)
-    for k in range(K):
-        c0[2 * k], c0[2 * k + 1] = C0[sel[k], i], C0[sel[k], j]
-    return buf, _near_obstacles(c_lo, c_hi, radii, lo_O, hi_O)
+    return _geometry(centers, J, G, counts, sel, plan, lo, hi, i, j, lo_O, hi_O, packed, True)
+
+
+@_njit
+def problem_geometry_lazy(
+    centers: np.ndarray,
+    J: np.ndarray,
+    G: np.ndarray,
+    counts: np.ndarray,
+    sel: np.ndarray,
+    plan: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    i: int,
+    j: int,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+    packed: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`problem_geometry` without the tube side's sorted generators, normals and
+    denominators (``GR``, ``NR``, ``dRR`` left unwritten; the radii are written): a search's
+    problem needs them only for the sets that some pair of the box pre-filter keeps
+    (`problem_gauge_lazy` writes those), its report for all (`problem_complete`)."""
+    return _geometry(centers, J, G, counts, sel, plan, lo, hi, i, j, lo_O, hi_O, packed, False)
 
 
 def geometry_views(
@@ -1194,6 +1281,39 @@ def geometry_views(
         buf[e3:e4].reshape(K, P0, 2),
         buf[e4:e5].reshape(K, P0),
     )
+
+
+@_njit
+def _gauge_pair(
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    radii: np.ndarray,
+    G0: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    k: int,
+    o: int,
+    row: np.ndarray,
+    inv_ko: np.ndarray,
+    den0_ko: np.ndarray,
+) -> bool:
+    """Write pair (k, o)'s inverse denominators (J,) into ``inv_ko`` and its zero
+    denominators into ``den0_ko`` (all False on entry: written only if there are some);
+    return whether there are (`gauge_build`'s pair; ``row``: scratch (J,))."""
+    J = row.shape[0]
+    _gauge_row(NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row)
+    for a in range(J):  # `gauge_inverse`, branch-free (it vectorises)
+        d = row[a]
+        inv_ko[a] = 1.0 / d if d > 0.0 else 0.0
+    zero = False
+    for a in range(J):
+        zero |= row[a] <= 0.0  # NaN: neither inverted nor a zero
+    if zero:
+        for a in range(J):
+            den0_ko[a] = row[a] <= 0.0
+    return zero
 
 
 @_njit
@@ -1231,18 +1351,9 @@ def gauge_build(
     any0 = False
     for k in range(K):
         for o in range(O):
-            _gauge_row(NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row)
-            inv_ko = inv[k, o]
-            for a in range(J):  # `gauge_inverse`, branch-free (it vectorises)
-                d = row[a]
-                inv_ko[a] = 1.0 / d if d > 0.0 else 0.0
-            zero = False
-            for a in range(J):
-                zero |= row[a] <= 0.0  # NaN: neither inverted nor a zero
-            if zero:
-                any0 = True
-                for a in range(J):
-                    den0[k, o, a] = row[a] <= 0.0
+            any0 |= _gauge_pair(
+                NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[k, o], den0[k, o]
+            )
     terms = G0.shape[2] + 2
     skip = np.zeros((K, O), dtype=np.bool_)
     for k in range(K):
@@ -1288,6 +1399,118 @@ def problem_gauge(
     c0 = buf[ends[0] + R * n : ends[1]]
     v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv2, den02, any0)
     return inv2, den02, skip, pairs, any0, v, grad
+
+
+@_njit
+def problem_gauge_lazy(
+    buf: np.ndarray,
+    R: int,
+    n: int,
+    Nm: int,
+    K: int,
+    P0: int,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    lo_O: np.ndarray,
+    hi_O: np.ndarray,
+    plan: np.ndarray,
+    oc: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
+    """`problem_gauge` of a `problem_geometry_lazy` buffer, for the pairs that the box
+    pre-filter keeps only.
+
+    The pre-filter ``skip`` first; then the tube side (`_side_of_set`, into ``buf``) of
+    the sets with a kept pair, and the denominators of the kept pairs (`_gauge_pair`):
+    the very numbers of `problem_gauge` there. The other rows of ``inv_den`` are left
+    unwritten and those of ``den0`` False (`problem_complete` writes both), and ``any0``
+    says whether a kept pair has a zero denominator (the evaluations read the kept pairs
+    only, as `zonoreach.adjust.collision._PairSubset` does). Returns what `problem_gauge`
+    returns.
+    """
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
+    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    G0, GR = planes[0], planes[1]
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    radii = boxes[2]
+    O, Q = dOO.shape
+    J = P0 + Q + 2
+    skip = np.zeros((K, O), dtype=np.bool_)
+    for k in range(K):
+        _hulls_apart(skip[k], boxes[0][k], boxes[1][k], radii[k], P0 + 2, lo_O, hi_O)
+    inv = np.empty((K * O, J))
+    den0 = np.zeros((K * O, J), dtype=np.bool_)
+    row = np.empty(J)
+    scratch = _side_scratch(P0)
+    any0 = False
+    for k in range(K):
+        kept = False
+        for o in range(O):
+            kept |= not skip[k, o]
+        if not kept:
+            continue
+        _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
+        for o in range(O):
+            if not skip[k, o]:
+                p = k * O + o
+                any0 |= _gauge_pair(
+                    NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
+                )
+    pairs = np.flatnonzero(~skip.ravel())
+    pos = buf[(R * n) * Nm : ends[0]].reshape((2 * (R - 1), Nm))
+    c0 = buf[ends[0] + R * n : ends[1]]
+    v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv, den0, any0)
+    return inv, den0, skip, pairs, any0, v, grad
+
+
+@_njit
+def problem_complete(
+    buf: np.ndarray,
+    R: int,
+    n: int,
+    Nm: int,
+    K: int,
+    P0: int,
+    skip: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    inv: np.ndarray,
+    den0: np.ndarray,
+) -> bool:
+    """Write what `problem_gauge_lazy` left: the tube side of the sets without a kept
+    pair (``skip`` (K, O) all True; O may be 0) into ``buf``, then the denominators of
+    the pairs ``skip`` into ``inv`` and ``den0`` (K O, J). Returns whether those pairs
+    have a zero denominator. After it, ``buf``, ``inv`` and ``den0`` hold the very numbers
+    of `problem_geometry` and `problem_gauge` (every set and pair computed alike)."""
+    ends = _geometry_ends(R, n, Nm, K, P0)
+    radii = buf[ends[1] : ends[2]].reshape((3, K, 2))[2]
+    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    G0, GR = planes[0], planes[1]
+    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
+    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    O = skip.shape[1]
+    scratch = _side_scratch(P0)
+    for k in range(K):
+        kept = False
+        for o in range(O):
+            kept |= not skip[k, o]
+        if not kept:
+            _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
+    row = np.empty(inv.shape[1])
+    any0 = False
+    for k in range(K):
+        for o in range(O):
+            if skip[k, o]:
+                p = k * O + o
+                any0 |= _gauge_pair(
+                    NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
+                )
+    return any0
 
 
 @_njit
@@ -1677,6 +1900,21 @@ def warm_filter() -> None:
                 ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)),
                 np.ones((1, 2)), True,
             )  # fmt: skip
+        geometry_lazy = problem_geometry_lazy(
+            ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), np.ones((2, 1)),
+            np.array([1], dtype=i64), ro(np.array([1], dtype=i64)), np.zeros((1, 1)),
+            ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)), np.ones((1, 2)),
+            False,
+        )  # fmt: skip
+        packed_lazy = [
+            problem_geometry_lazy(
+                ro(np.ones((2, 2))), ro(np.ones((2, 1, 2, 1))), ro(np.ones((1, 4))),
+                ro(np.array([0, 1], dtype=i64)), ro(np.array([1], dtype=i64)), plan,
+                ro(np.zeros((1, 1))), ro(np.ones((1, 1))), 0, 1, np.zeros((1, 2)),
+                np.ones((1, 2)), True,
+            )
+            for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1))))
+        ]  # fmt: skip
         flat, centres, (c_lo, c_hi, radii), planes, NR, dRR = geometry_views(
             geometry[0], 2, 2, 1, 1, 1
         )
@@ -1691,6 +1929,14 @@ def warm_filter() -> None:
         fast = (c0, pos, pairs, oc, NR, NO, inv.reshape(-1, J), den0.reshape(-1, J), bool(any0))
         for plan in (np.zeros((1, 1)), ro(np.zeros((1, 1)))):  # the step's plans, both kinds
             problem_gauge(geometry[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull, plan, oc)
+            # The filter's lazy problems (`Checker._problem_compiled`), and their completion.
+            for lazy in (geometry_lazy, *packed_lazy):
+                got = problem_gauge_lazy(lazy[0], 2, 2, 1, 1, 1, NO, GO0, dOO, dEO, *hull, plan, oc)
+                problem_complete(lazy[0], 2, 2, 1, 1, 1, got[2], NO, GO0, dOO, dEO, *got[:2])
+        none = (np.zeros((0, 0), dtype=np.bool_), np.zeros((0, 0, 2)), np.zeros((0, 2, 0)))
+        empty = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((0, 0)))
+        problem_complete(geometry_lazy[0], 2, 2, 1, 1, 1, *none, *empty,
+                         np.zeros((0, 0), dtype=np.bool_))  # fmt: skip
         v, grad = plan_values(fast[0], fast[1], np.zeros(1), *fast[2:])
         for w in (v, ro(v.copy())):  # the search's values: as computed, and memorised
             lowest(w)

@@ -91,6 +91,8 @@ class TubeSide:
 
     #: A `_from_buffer` side's buffer and its dimensions (absent otherwise).
     _buf: tuple[FloatArray, tuple[int, ...]]
+    #: A lazy buffer's completion, until it ran (absent otherwise).
+    _pending: _Completion
 
     def __init__(self, tube_generators: Sequence[FloatArray], merge: str = "parallel") -> None:
         if merge not in ("parallel", "axis"):
@@ -120,24 +122,42 @@ class TubeSide:
         return out
 
     @classmethod
-    def _from_buffer(cls, buf: FloatArray, dims: tuple[int, ...], NR: FloatArray) -> TubeSide:
+    def _from_buffer(
+        cls,
+        buf: FloatArray,
+        dims: tuple[int, ...],
+        NR: FloatArray | None,
+        pending: _Completion | None = None,
+    ) -> TubeSide:
         """Return the side whose arrays are views of a `_kernels.problem_geometry` buffer
         (``dims``: ``R, n, N m, K, P0`` of `_kernels.geometry_ends`), ``NR`` among them.
 
         The other arrays (``G0``, ``radii``, ``GR``, ``dRR``) are made on first use
         (`__getattr__`): a step's compiled kernels read them from the buffer, and a
-        rejected plan's side never needs them in Python.
+        rejected plan's side never needs them in Python. ``pending``: the buffer of
+        `_kernels.problem_geometry_lazy`, whose ``GR``, ``NR`` and ``dRR`` are complete
+        only once ``pending`` has run (``NR`` then None): the first read of one of them
+        runs it.
         """
         out = object.__new__(cls)
-        out.NR, out._buf = NR, (buf, dims)
+        out._buf = (buf, dims)
+        if pending is None:
+            assert NR is not None
+            out.NR = NR
+        else:
+            out._pending = pending
         return out
 
     def __getattr__(self, name: str) -> Any:
-        """Make a `_from_buffer` side's views (``G0``, ``radii``, ``GR``, ``dRR``,
-        ``dER``) on first use."""
-        lazy = self.__dict__.get("_buf")
-        if lazy is None or name not in ("G0", "radii", "GR", "dRR", "dER"):
+        """Make a `_from_buffer` side's views (``G0``, ``radii``, ``GR``, ``NR``, ``dRR``,
+        ``dER``) on first use (``GR``, ``NR`` and ``dRR`` of a lazy buffer once its
+        completion ran)."""
+        d = self.__dict__
+        lazy = d.get("_buf")
+        if lazy is None or name not in ("G0", "radii", "GR", "NR", "dRR", "dER"):
             raise AttributeError(name)
+        if name in ("GR", "NR", "dRR") and "_pending" in d:
+            d["_pending"].run()
         buf, (R, n, Nm, K, P0) = lazy
         # The offsets of `_kernels.geometry_ends`; each view made on its own (a report
         # reads two of them).
@@ -148,9 +168,11 @@ class TubeSide:
             self.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
         elif name == "GR":
             self.GR = buf[e2 + 2 * K * P0 : e3].reshape(K, 2, P0)
+        elif name == "NR":
+            self.NR = buf[e3:e4].reshape(K, P0, 2)
         else:
             self.dRR = buf[e4:e5].reshape(K, P0)
-        return self.__dict__[name]
+        return d[name]
 
     @classmethod
     def _from_stack(cls, G0: FloatArray, compiled: bool | None = None) -> TubeSide:
@@ -203,7 +225,47 @@ class TubeSide:
     @property
     def K(self) -> int:
         """Number of tube sets."""
+        lazy = self.__dict__.get("_buf")
+        if lazy is not None:  # (without reading a lazy buffer's normals)
+            return int(lazy[1][3])
         return int(self.NR.shape[0])
+
+
+class _Completion:
+    """What `_kernels.problem_gauge_lazy` left of a compiled problem, run once when first
+    needed: `_kernels.problem_complete` of its arguments ``args``, into the arrays of its
+    tube ``side`` and of its ``gauge`` (None: no obstacle near; then only the side),
+    whose ``any0`` (a kept pair's zero denominator) becomes that of every pair.
+
+    The compiled search reads only the kept pairs (the evaluation's ``pairs``) and never
+    waits for it; everything else (the report, the NumPy routes, the side's or the
+    table's arrays in Python) reads through `TubeSide.__getattr__` or
+    `GaugeTable.__getattr__`, which run it first.
+    """
+
+    __slots__ = ("args", "side", "gauge", "any0")
+
+    def __init__(self, args: tuple[Any, ...], any0: bool) -> None:
+        self.args: tuple[Any, ...] | None = args
+        self.side: TubeSide | None = None
+        self.gauge: GaugeTable | None = None
+        self.any0 = any0
+
+    def run(self) -> None:
+        """Complete the side and the table (once)."""
+        args = self.args
+        if args is None:
+            return
+        self.args = None
+        rest = bool(_kernels.problem_complete(*args))
+        side, gauge = self.side, self.gauge
+        if side is not None:
+            side.__dict__.pop("_pending", None)
+        if gauge is not None:
+            d = gauge.__dict__
+            d.pop("_pending", None)
+            d["_inv_flat"], d["_den0_flat"] = args[11], args[12]
+            d["_any_den0"] = self.any0 or rest
 
 
 class ObstacleSide:
@@ -279,6 +341,12 @@ def _pad(mats: Sequence[FloatArray]) -> FloatArray:
     return out
 
 
+#: The `GaugeTable` attributes that a pending completion (`_Completion`) writes or needs.
+_PENDING_NAMES = frozenset(
+    ("_inv_flat", "_den0_flat", "_inv_den", "_den0", "_any_den0", "_Nx", "_Ny")
+)
+
+
 class GaugeTable:
     """Exact ``v*`` of every (tube set, zonotope obstacle) pair in 2-D, vectorised.
 
@@ -304,6 +372,9 @@ class GaugeTable:
     >>> v, grad
     (array([[5.]]), array([[[-3.33333333,  0.        ]]]))
     """
+
+    #: A lazy problem's completion, until it ran (absent otherwise; `_from_arrays`).
+    _pending: _Completion
 
     def __init__(
         self,
@@ -332,14 +403,22 @@ class GaugeTable:
         return out
 
     @classmethod
-    def _from_arrays(cls, side: TubeSide, ob: ObstacleSide, arrays: tuple[Any, ...]) -> GaugeTable:
+    def _from_arrays(
+        cls,
+        side: TubeSide,
+        ob: ObstacleSide,
+        arrays: tuple[Any, ...],
+        pending: _Completion | None = None,
+    ) -> GaugeTable:
         """Return the table of two trusted sides whose normals and denominators are built.
 
         ``arrays`` are ``inv_den``, ``den0`` (K, O, J) and ``any0``, as `_build` makes
         them (`zonoreach.adjust._kernels.gauge_build`), or ``inv_den`` and ``den0`` by pair
         rows (K O, J) (`zonoreach.adjust._kernels.problem_gauge`); the normals ``_Nx``,
         ``_Ny`` (K, O, J), and the other shape of the denominators, are made on first use
-        (`__getattr__`): the compiled routes read the normals from the sides.
+        (`__getattr__`): the compiled routes read the normals from the sides. With
+        ``pending`` (`_kernels.problem_gauge_lazy`'s arrays), the denominators and
+        ``_any_den0`` are read once it ran (`__getattr__` runs it).
         """
         out = object.__new__(cls)
         out.K, out.O = side.K, ob.O
@@ -347,19 +426,26 @@ class GaugeTable:
         out._side = side
         out._GO0, out._rO, out._NO = ob.GO0, ob.dEO, ob.NO
         inv, den0, any0 = arrays
-        if inv.ndim == 2:  # by pair rows (K O, J): the (K, O, J) views on first use
+        if pending is not None:  # by pair rows, complete once ``pending`` ran
+            out._pending = pending
+        elif inv.ndim == 2:  # by pair rows (K O, J): the (K, O, J) views on first use
             out._inv_flat, out._den0_flat = inv, den0
         else:
             out._inv_den, out._den0 = inv, den0
-        out._any_den0 = bool(any0)
+        if pending is None:
+            out._any_den0 = bool(any0)
         return out
 
     def __getattr__(self, name: str) -> Any:
         """Make, once, what a table built from arrays (`_from_arrays`) has not made yet:
         the per-pair normals ``_Nx``, ``_Ny`` (K, O, J) from its sides (the layout of
         `_build`), and the denominator arrays ``_inv_den``, ``_den0`` (K, O, J) and
-        ``_inv_flat``, ``_den0_flat`` (K O, J) as views of each other."""
+        ``_inv_flat``, ``_den0_flat`` (K O, J) as views of each other. A table with a
+        pending completion (`_Completion`) runs it first."""
         d = self.__dict__
+        if "_pending" in d and name in _PENDING_NAMES:
+            d["_pending"].run()
+            return getattr(self, name)
         if name in ("_inv_den", "_den0") and "_inv_flat" in d:
             inv, den0 = d["_inv_flat"], d["_den0_flat"]
             shape = (self.K, self.O, inv.shape[1])
