@@ -8,6 +8,7 @@ it skips.
 """
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -46,9 +47,22 @@ def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
         assert "sets" not in tube.__dict__
         assert len(report._sets) == len(tube.centers)
         assert "sets" not in tube.__dict__
-    # Built without the dataclass's ``__init__``: every field, and ``disjoint`` as its
-    # property computes it.
-    assert {f.name for f in dataclasses.fields(CollisionReport)} <= set(vars(report))
+    # Built without the dataclass's ``__init__``: every field (``lam``, `DualRow` views of
+    # one dual array, on first use), and ``disjoint`` as its property computes it.
+    fields = {f.name for f in dataclasses.fields(CollisionReport)}
+    assert fields - {"lam"} <= set(vars(report))
+    if "lam" not in vars(report):
+        lam, has, K = report._lam_rows
+        rows = report.lam
+        assert report.lam is rows and "lam" in vars(report)  # made once
+        assert isinstance(rows, tuple) and len(rows) == K == report.v.shape[0]
+        for k, row in enumerate(rows):
+            for o in range(report.v.shape[1]):
+                want_o = lam[k, o] if has[k, o] else None
+                assert (row[o] is None) == (want_o is None)
+                if want_o is not None:
+                    np.testing.assert_array_equal(row[o], want_o)
+    assert fields <= set(vars(report))
     want = (report.v > 1.0 + CERT_TOL) & report._proven
     assert np.array_equal(report.disjoint, want) and not report.disjoint.flags.writeable
     assert report.safe is bool(want.all()) and report.min_v == float(report.v.min())
@@ -440,3 +454,31 @@ def test_a_filter_built_first_still_warns_that_the_model_falls_back(lifted, monk
     with warnings.catch_warnings():
         warnings.simplefilter("error", dd_kernels.CompiledPathWarning)  # said once only
         assert f.step(x0, plan, boxes).status in ("verified", "adjusted")
+
+
+def test_the_first_plans_coverage_counts_only_before_a_plan_outside_the_data(lifted):
+    """`Search.adjust` counts its first plan among the judged plans in a row outside the
+    data only when the next one leaves the data too: the same count as counting it first
+    (`Search._outside`), without reading its coverage otherwise."""
+    from types import SimpleNamespace
+
+    from zonoreach.adjust._search import Attempt
+
+    search = _unicycle_filter(lifted)._search
+    read: list[str] = []
+
+    def usable(tube):
+        read.append(tube.name)
+        return tube.covered
+
+    search.usable = usable  # (an instance attribute: this filter only)
+    for first_in, att_in, invariant in itertools.product((True, False), repeat=3):
+        tubes = [
+            SimpleNamespace(name=name, covered=covered, plan_invariant_generators=invariant)
+            for name, covered in (("first", first_in), ("att", att_in))
+        ]
+        first, att = (Attempt(np.zeros((1, 2)), t, None, False, 0.0, 0) for t in tubes)
+        want = search._outside(att, search._outside(first, 0))
+        read.clear()
+        assert search._outside(att, 0, first) == want
+        assert ("first" in read) == (not invariant and not att_in)

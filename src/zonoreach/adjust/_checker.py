@@ -27,7 +27,6 @@ from zonoreach.adjust.adjustment import PlanProblem, _same, flat_jacobians
 from zonoreach.adjust.collision import (
     CERT_TOL,
     CollisionReport,
-    DualRow,
     GaugeTable,
     ObstacleSide,
     PairEvaluator,
@@ -588,14 +587,15 @@ class Checker:
         fixed = not sel.flags.writeable and sel.dtype == np.intp  # `checked_steps`' own
         steps = sel if fixed else frozen(sel.astype(np.intp))
         has, method = table.methods(K, keep)  # the gauge's pairs: the columns ``keep``
-        # The dataclass's fields as given (its frozen ``__init__`` assigns nine), and its
-        # cached properties: ``disjoint`` is ``proven`` (the kernel proves a kept pair
+        # The dataclass's fields as given (its frozen ``__init__`` assigns nine; ``lam``, its
+        # `DualRow` views, on first use: `CollisionReport.__getattr__`), and its cached
+        # properties: ``disjoint`` is ``proven`` (the kernel proves a kept pair
         # only with ``v > 1 + CERT_TOL``, and the others have ``v = inf``: the property's
         # formula), ``safe`` and ``min_v`` the kernel's ``proven.all()`` and ``v.min()``.
         report = object.__new__(CollisionReport)
         report.__dict__.update(
             {"v": v, "grad": grad, "steps": steps,
-             "lam": tuple([DualRow(lam, has, k) for k in range(K)]), "method": method,
+             "_lam_rows": (lam, has, K), "method": method,
              "dims": self.dims, "_sets": sets, "_obstacles": table.obstacles,
              "_proven": proven, "disjoint": proven, "safe": bool(safe),
              "min_v": float(min_v)}

@@ -445,7 +445,11 @@ class Search:
             att = self.judge(ctx, start, p0, iterations)
         candidate = p0
         best = att.min_v  # the exact v* of the attempt's best plan so far
-        outside = self._outside(att, 0)  # judged plans in a row outside the data
+        # Judged plans in a row outside the data (`_outside`): the attempt's first plan
+        # (``first`` until the next is judged) counts only if the next one leaves the data
+        # too; a covered next plan resets the count, and the first's coverage is not read.
+        first: Attempt | None = att
+        outside = 0
         for _ in range(1 if invariant else self.cfg.max_relinearizations):
             exact = att  # (not invariant) ``candidate`` judged by its own tube
             res, budget = self.polyak(ctx, att, candidate, iterations, cap)
@@ -458,7 +462,7 @@ class Search:
             if res.success and not self.spent(ctx):
                 pulled, iterations = self._pull_gradient(ctx, att, target, iterations)
                 if pulled is not None:
-                    outside = self._outside(pulled, outside)
+                    outside, first = self._outside(pulled, outside, first), None
                     more = iterations < cap and budget > 0
                     leave = near or outside >= OUTSIDE_IN_A_ROW
                     after = self._after_pull(pulled, best, known, leave, more)
@@ -476,7 +480,7 @@ class Search:
                 att = replace(exact, iterations=iterations, pulled=False)
             else:
                 att = self.judge(ctx, att, candidate, iterations)
-            outside = self._outside(att, outside)
+            outside, first = self._outside(att, outside, first), None
             # (``near``: the planner's neighbourhood leaves the data at its first such plan)
             ends = outside >= OUTSIDE_IN_A_ROW or (near and outside > 0)
             if att.safe or iterations >= cap or budget <= 0 or ends:
@@ -488,11 +492,15 @@ class Search:
             best = att.min_v
         return att
 
-    def _outside(self, att: Attempt, n: int) -> int:
+    def _outside(self, att: Attempt, n: int, first: Attempt | None = None) -> int:
         """Return ``n + 1`` if ``att``'s own tube leaves the data (strict coverage), else 0:
-        the count of judged plans in a row outside the data (`OUTSIDE_IN_A_ROW`)."""
+        the count of judged plans in a row outside the data (`OUTSIDE_IN_A_ROW`). With
+        ``first`` (the plan judged before ``att``, not counted yet), ``n`` is its count:
+        `_outside` of ``first`` and 0, computed only if ``att`` leaves the data."""
         own = not att.tube.plan_invariant_generators
-        return n + 1 if own and not self.usable(att.tube) else 0
+        if own and not self.usable(att.tube):
+            return (n if first is None else self._outside(first, 0)) + 1
+        return 0
 
     def _after_pull(
         self, pulled: Attempt, best: float, known: bool, leave: bool, more: bool

@@ -913,6 +913,18 @@ class CollisionReport:
     _obstacles: tuple[Obstacle, ...] = field(default=(), repr=False)
     _proven: NDArray[np.bool_] | None = field(default=None, repr=False)
 
+    def __getattr__(self, name: str) -> Any:
+        """Make ``lam`` of a compiled report (`zonoreach.adjust._checker.Checker`'s) on
+        first use: its `DualRow` views of one dual array, from ``_lam_rows`` (the array,
+        which pairs have a dual, K)."""
+        rows = self.__dict__.get("_lam_rows")
+        if name != "lam" or rows is None:
+            raise AttributeError(name)
+        lam, has, K = rows
+        out = tuple([DualRow(lam, has, k) for k in range(K)])
+        object.__setattr__(self, "lam", out)
+        return out
+
     @cached_property
     def disjoint(self) -> NDArray[np.bool_]:
         """Pairs proven disjoint, shape (K, O).
