@@ -466,6 +466,41 @@ def test_compiled_adjustment_loop_matches_the_python_loop():
 
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_the_compiled_loop_checks_its_budget_after_its_first_chunk(monkeypatch):
+    """`_adjust_compiled` runs `_FIRST_CHUNK` steps before its first look at the time
+    budget: an adjustment of one step is one compiled call, and a spent budget (0) stops
+    it after that chunk, with the Python loop's plan of the same iterations."""
+    from zonoreach.adjust import adjustment
+    from zonoreach.adjust.adjustment import _FIRST_CHUNK, adjust_plan
+
+    calls = []
+    run = _kernels.polyak_run
+
+    def counted(*args):
+        calls.append(args[9])  # the chunk
+        return run(*args)
+
+    monkeypatch.setattr(_kernels, "polyak_run", counted)
+    straight = np.tile([1.0, 0.0], (5, 1))
+    res = adjust_plan(_integrator_wall_problem(), straight, time_budget=10.0)
+    assert res.success and 1 <= res.iterations <= _FIRST_CHUNK - 1
+    assert calls == [_FIRST_CHUNK]  # one call
+    many = 0
+    for rng, problem, N in _random_problems(41, 40):
+        plan = rng.uniform(-1, 1, size=(N, 2))
+        calls.clear()
+        spent = adjust_plan(problem, plan, margin=0.05, max_iter=20, time_budget=0.0)
+        assert calls and calls[0] == _FIRST_CHUNK and len(calls) == 1  # stopped after it
+        ref = adjust_plan(problem, plan, margin=0.05, max_iter=spent.iterations,
+                          time_budget=10.0, compiled_loop=False)  # fmt: skip
+        assert spent.iterations <= _FIRST_CHUNK
+        np.testing.assert_allclose(spent.plan, ref.plan, rtol=1e-12, atol=1e-12)
+        many += spent.iterations == _FIRST_CHUNK - 1 and not spent.success
+    assert many > 0
+    assert adjustment._CHUNK >= _FIRST_CHUNK
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_qp_round_matches_the_numpy_reference():
     """One QP round of `linearized_plan` / `closest_safe_plan`, compiled and in NumPy.
 
@@ -498,6 +533,39 @@ def test_compiled_qp_round_matches_the_numpy_reference():
             np.testing.assert_allclose(got[2], ref[2], rtol=1e-12, atol=1e-12)
             shrunk += pull and got[2] < 0.99
     assert shrunk > 0 and ties <= 0.1 * compared  # the ratio test cut some steps
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_a_qp_step_is_its_compiled_round_and_copy_exactly():
+    """`_qp_step` (one `qp_plan` call) is `_qp_round` (compiled) and the copy of ``at``
+    with the free entries replaced, bit for bit, whether the free entries are the plan's
+    first ones (the kernel) or not (the NumPy copy)."""
+    from zonoreach.adjust.adjustment import PlanProblem, _qp_round, _qp_step, _take
+
+    kernel = prefix = other = 0
+    for rng, problem, N in _random_problems(43, 40):
+        if rng.random() < 0.3:  # a fixed row inside the plan: not a prefix
+            lo, hi = problem.lo.copy(), problem.hi.copy()
+            lo[0] = hi[0] = 0.0
+            problem = PlanProblem(C0=problem.C0, J=problem.J, lo=lo, hi=hi,
+                                  evaluator=problem.evaluator, dims=problem.dims)  # fmt: skip
+        at, target = np.clip(rng.uniform(-1, 1, size=(2, N, 2)), problem.lo, problem.hi)
+        scale = np.full(2, 2.0)
+        for pull in (False, True):
+            got = _qp_step(problem, at, target, 1.05, scale, 25, pull)
+            ref = _qp_round(problem, at, target, 1.05, scale, 25, pull, compiled=True)
+            assert (got is None) == (ref is None)
+            if ref is None:
+                continue
+            q = at.copy()
+            q.reshape(-1)[_take(ref[0])] = ref[1]
+            assert np.array_equal(got[0], q) and got[1] == ref[2]
+            assert got[0] is not at and got[0].shape == at.shape
+            first = isinstance(_take(ref[0]), slice)
+            prefix += first
+            other += not first
+            kernel += 1
+    assert kernel and prefix and other
 
 
 def test_importing_the_filter_does_not_import_numba():

@@ -74,6 +74,7 @@ __all__ = [
     "problem_geometry",
     "problem_geometry_lazy",
     "qp_box",
+    "qp_plan",
     "qp_round",
     "stack_planes",
     "top_eigenvalue",
@@ -1788,6 +1789,35 @@ def qp_round(
     return _ratio_step(x, a, G, h, ga, lo, hi)
 
 
+@_njit
+def qp_plan(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos_rows: np.ndarray,
+    at: np.ndarray,
+    target: np.ndarray,
+    k: int,
+    w: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    pull: bool,
+    iters: int,
+) -> tuple[np.ndarray, float]:
+    """`qp_round` of the plans ``at`` and ``target`` (C-contiguous, same shape) whose free
+    entries are their first ``k`` (flat): returns the plan it makes, a copy of ``at``
+    with those entries replaced by the round's (`zonoreach.adjust.adjustment._qp_step`),
+    and ``t``."""
+    a = at.reshape(at.size)[:k].copy()
+    x, t = qp_round(v, grad, pos_rows, a, target.reshape(target.size)[:k].copy(), w, lo, hi,
+                    level, pull, iters)  # fmt: skip
+    q = at.copy()
+    flat = q.reshape(q.size)
+    for e in range(k):
+        flat[e] = x[e]
+    return q, t
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -1956,6 +1986,10 @@ def warm_filter() -> None:
         one = np.ones(1)
         qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
                  ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip
+        for pull in (False, True):
+            qp_plan(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros((1, 1)),
+                    np.ones((1, 1)), 1, ro(one.copy()), ro(-one), ro(one.copy()), 1.0, pull,
+                    2)  # fmt: skip
     except Exception:  # noqa: BLE001, S110 - a pre-load only: the real call reports
         pass
 

@@ -506,8 +506,12 @@ def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> 
 
 
 #: Most iterations of `_adjust_compiled` between two checks of the time budget (the
-#: first check comes after one, then the chunks double up to this).
+#: first check comes after `_FIRST_CHUNK`, then the chunks double up to this).
 _CHUNK = 8
+#: Iterations of `_adjust_compiled` before its first check of the time budget: two, so
+#: that the usual adjustment (one Polyak step, then a plan that clears every pair) is one
+#: compiled call; a step costs microseconds, so a spent budget is still seen at once.
+_FIRST_CHUNK = 2
 
 
 def _adjust_compiled(
@@ -525,15 +529,16 @@ def _adjust_compiled(
 ) -> AdjustResult:
     """`adjust_plan`'s loop in compiled chunks (`zonoreach.adjust._kernels.polyak_run`).
 
-    The same iterations, best plan and stops; the time budget is checked after 1, 3, 7,
-    15, ... steps (chunks doubling up to `_CHUNK`) instead of after every step. The best
+    The same iterations, best plan and stops; the time budget is checked after 2, 6, 14,
+    22, ... steps (chunks doubling from `_FIRST_CHUNK` up to `_CHUNK`) instead of after
+    every step. The best
     plan's values become the problem's memo (`PlanProblem.evaluate`), as the last
     evaluation of the Python loop usually is.
     """
     best = p.copy()
     best_loss, best_v = np.inf, -np.inf
     v_best: Any = None
-    it, chunk = 0, 1
+    it, chunk = 0, _FIRST_CHUNK
     while True:
         done, it, p, best_loss, best_v, v, g = _kernels.polyak_run(
             fast, p, lo, hi, mask, float(margin), float(overshoot), it, max_iter, chunk,
@@ -840,6 +845,45 @@ def _qp_round(
     return lin.cols, np.minimum(np.maximum(lin.at + t * d, lin.lo), lin.hi), t
 
 
+def _qp_step(
+    problem: PlanProblem,
+    at: FloatArray,
+    target: FloatArray,
+    level: float,
+    scale: FloatArray,
+    qp_iter: int,
+    pull: bool,
+) -> tuple[FloatArray, float] | None:
+    """Return `_qp_round` as the plan it makes (``at`` with its free entries replaced by
+    the round's) and its ``t``, or None when nothing is free.
+
+    One compiled call (`zonoreach.adjust._kernels.qp_plan`: `_kernels.qp_round` and the
+    copy) where the free entries are the plan's first ones (the usual case: only the
+    braking tail is fixed); else `_qp_round` and the copy in NumPy (the same numbers).
+    """
+    if _kernels.available():
+        static = _static_qp(problem, scale, at.shape)
+        if static is None:
+            return None
+        cols, w, lo, hi, pos_rows = static
+        take = _take(cols)
+        if isinstance(take, slice):
+            v, grad = problem.evaluate(at)
+            c, plain = np.ascontiguousarray, _kernels.plain
+            q, t = _kernels.qp_plan(
+                c(v, dtype=float), c(grad, dtype=float), pos_rows, plain(at), plain(target),
+                int(take.stop), w, lo, hi, float(level), bool(pull), int(qp_iter),
+            )  # fmt: skip
+            return q, float(t)
+    step = _qp_round(problem, at, target, level, scale, qp_iter, pull)
+    if step is None:
+        return None
+    cols, x, t = step
+    q = at.copy()
+    q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
+    return q, t
+
+
 def _static_qp(
     problem: PlanProblem, scale: FloatArray, shape: tuple[int, ...]
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
@@ -995,13 +1039,8 @@ def linearized_plan(
     (True, True)
     """
     p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
-    step = _qp_round(problem, p, p, level, scale, qp_iter, pull=False)
-    if step is None:
-        return p
-    cols, x, _ = step
-    q = p.copy()
-    q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
-    return q
+    step = _qp_step(problem, p, p, level, scale, qp_iter, pull=False)
+    return p if step is None else step[0]
 
 
 def closest_safe_plan(
@@ -1067,14 +1106,12 @@ def closest_safe_plan(
     for _ in range(rounds):
         if _same(s, p):
             break
-        step = _qp_round(problem, s, p, level, scale, qp_iter, pull=True)
+        step = _qp_step(problem, s, p, level, scale, qp_iter, pull=True)
         if step is None:
             break
-        cols, x, t = step
+        q, t = step
         if t <= 1e-9:
             break
-        q = s.copy()
-        q.reshape(-1)[_take(cols)] = x  # (the entries ``cols``)
         if _same(q, s):
             break
         s = q
