@@ -364,6 +364,14 @@ def test_a_lazy_problems_report_is_the_numpy_report(lifted):
     np.testing.assert_allclose(fast.v, ref.v, rtol=1e-12)
     np.testing.assert_array_equal(fast.disjoint, ref.disjoint)
     assert fast.safe == ref.safe and fast.verify() and ref.verify()
+    # Another lazy problem's table, moved (`with_centers`), reads complete arrays.
+    other = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+    lazy = other.problem.evaluator.gauge
+    assert "_pending" in lazy.__dict__
+    moved = lazy.with_centers(lazy.obstacle_centers + 0.1)
+    assert "_pending" not in lazy.__dict__ and "_pending" not in moved.__dict__
+    np.testing.assert_array_equal(moved._inv_den, gauge._inv_den)
+    np.testing.assert_array_equal(lazy._Nx, gauge._Nx)
     keep = checked.problem.obstacle_index
     cols = fast.v if keep is None else fast.v[:, keep]
     kept = ~checked.problem.evaluator.skip  # the pairs the search evaluates, as the report

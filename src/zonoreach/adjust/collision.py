@@ -445,6 +445,8 @@ class GaugeTable:
         d = self.__dict__
         if "_pending" in d and name in _PENDING_NAMES:
             d["_pending"].run()
+            if "_pending" in d:  # (not its completion's table: never the filter's)
+                raise AttributeError(name)
             return getattr(self, name)
         if name in ("_inv_den", "_den0") and "_inv_flat" in d:
             inv, den0 = d["_inv_flat"], d["_den0_flat"]
@@ -520,6 +522,9 @@ class GaugeTable:
 
         Everything but the centres depends only on the generators, so it is shared.
         """
+        pending = self.__dict__.get("_pending")
+        if pending is not None:  # a lazy problem's table: complete before sharing it
+            pending.run()
         out = object.__new__(GaugeTable)
         out.__dict__.update(self.__dict__)
         out.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
