@@ -18,7 +18,8 @@ pre-filters drop only pairs whose box hulls are apart, which the report re-prove
 own sets); the filter calls their lazy twins, `problem_geometry_lazy` and
 `problem_gauge_lazy`, which write the tube side and the gauge rows of the sets and pairs
 that the pre-filter keeps only, and `problem_complete` writes the rest (the very numbers)
-when a report first needs them: a rejected plan's problem never does. `near_box` (the ``R_0`` pre-filter), `clip_plan` (a plan into its boxes) and
+when a report first needs them: a rejected plan's problem never does. `near_box` (the
+``R_0`` pre-filter), `clip_plan` (a plan into its boxes) and
 `plan_distance` are a step's small NumPy lines as one call each: the same comparisons,
 and a distance to a few ulps.
 
