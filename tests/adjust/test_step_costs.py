@@ -372,6 +372,20 @@ def test_a_lazy_problems_report_is_the_numpy_report(lifted):
     assert "_pending" not in lazy.__dict__ and "_pending" not in moved.__dict__
     np.testing.assert_array_equal(moved._inv_den, gauge._inv_den)
     np.testing.assert_array_equal(lazy._Nx, gauge._Nx)
+    # A problem holds no reference cycle: a rejected plan's (never completed) is freed by
+    # reference counting alone, its buffers with it.
+    import gc
+    import weakref
+
+    gc.disable()
+    try:
+        dropped = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+        assert "_pending" in dropped.problem.evaluator.gauge.__dict__
+        ref = weakref.ref(dropped.problem.evaluator.gauge._side)
+        del dropped
+        assert ref() is None
+    finally:
+        gc.enable()
     keep = checked.problem.obstacle_index
     cols = fast.v if keep is None else fast.v[:, keep]
     kept = ~checked.problem.evaluator.skip  # the pairs the search evaluates, as the report

@@ -391,7 +391,7 @@ class Checker:
         obs, oside, hulls = table.subset(keep)
         if oside is None:  # no obstacle near: an empty evaluator, as the NumPy route's
             done = _Completion((buf, *dims, *_NO_GAUGE), False)
-            side = done.side = TubeSide._from_buffer(buf, dims, None, done)
+            side = TubeSide._from_buffer(buf, dims, None, done)
             side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
             side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
             c_lo, c_hi = buf[e1 : e1 + 4 * K].reshape(2, K, 2)
@@ -409,12 +409,12 @@ class Checker:
             buf, *dims, *ob, *hulls, plan_c, oc
         )
         done = _Completion((buf, *dims, skip, *ob, inv, den0), bool(any0))
-        side = done.side = TubeSide._from_buffer(buf, dims, None, done)
+        side = TubeSide._from_buffer(buf, dims, None, done)
         # The two views every report reads (`_gauge_report`), as `TubeSide.__getattr__`
         # would make them on first use: made here, they cost less than its look-up.
         side.radii = side.dER = buf[e2 - 2 * K : e2].reshape(K, 2)
         side.G0 = buf[e2 : e2 + 2 * K * P0].reshape(K, 2, P0)
-        gauge = done.gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0), done)
+        gauge = GaugeTable._from_arrays(side, oside, (inv, den0, any0), done)
         ev = PairEvaluator._trusted(side, obs, oside, hulls, None, None, gauge, skip)
         fast = (c0, pos, pairs, oc, NR, oside.NO, inv, den0, bool(any0))
         # With its compiled evaluation (`PlanProblem._set_fast`) and its values at its own

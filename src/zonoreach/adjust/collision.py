@@ -157,7 +157,7 @@ class TubeSide:
         if lazy is None or name not in ("G0", "radii", "GR", "NR", "dRR", "dER"):
             raise AttributeError(name)
         if name in ("GR", "NR", "dRR") and "_pending" in d:
-            d["_pending"].run()
+            d.pop("_pending").run()
         buf, (R, n, Nm, K, P0) = lazy
         # The offsets of `_kernels.geometry_ends`; each view made on its own (a report
         # reads two of them).
@@ -233,39 +233,32 @@ class TubeSide:
 
 class _Completion:
     """What `_kernels.problem_gauge_lazy` left of a compiled problem, run once when first
-    needed: `_kernels.problem_complete` of its arguments ``args``, into the arrays of its
-    tube ``side`` and of its ``gauge`` (None: no obstacle near; then only the side),
-    whose ``any0`` (a kept pair's zero denominator) becomes that of every pair.
+    needed: `_kernels.problem_complete` of its arguments ``args``, in place into the
+    buffer of its tube side and its gauge rows ``inv``, ``den0`` (K O, J); ``any0`` (a
+    kept pair's zero denominator) becomes that of every pair.
 
     The compiled search reads only the kept pairs (the evaluation's ``pairs``) and never
     waits for it; everything else (the report, the NumPy routes, the side's or the
     table's arrays in Python) reads through `TubeSide.__getattr__` or
-    `GaugeTable.__getattr__`, which run it first.
+    `GaugeTable.__getattr__`, which run it first. It holds arrays only (no reference
+    back to the side or the table: no cycle, so a rejected plan's problem is freed at
+    once).
     """
 
-    __slots__ = ("args", "side", "gauge", "any0")
+    __slots__ = ("any0", "args", "den0", "inv")
 
     def __init__(self, args: tuple[Any, ...], any0: bool) -> None:
         self.args: tuple[Any, ...] | None = args
-        self.side: TubeSide | None = None
-        self.gauge: GaugeTable | None = None
         self.any0 = any0
+        self.inv, self.den0 = args[-2], args[-1]
 
-    def run(self) -> None:
-        """Complete the side and the table (once)."""
+    def run(self) -> bool:
+        """Complete the side and the rows (once); return ``any0`` of every pair."""
         args = self.args
-        if args is None:
-            return
-        self.args = None
-        rest = bool(_kernels.problem_complete(*args))
-        side, gauge = self.side, self.gauge
-        if side is not None:
-            side.__dict__.pop("_pending", None)
-        if gauge is not None:
-            d = gauge.__dict__
-            d.pop("_pending", None)
-            d["_inv_flat"], d["_den0_flat"] = args[11], args[12]
-            d["_any_den0"] = self.any0 or rest
+        if args is not None:
+            self.args = None
+            self.any0 = bool(_kernels.problem_complete(*args)) or self.any0
+        return self.any0
 
 
 class ObstacleSide:
@@ -444,9 +437,9 @@ class GaugeTable:
         pending completion (`_Completion`) runs it first."""
         d = self.__dict__
         if "_pending" in d and name in _PENDING_NAMES:
-            d["_pending"].run()
-            if "_pending" in d:  # (not its completion's table: never the filter's)
-                raise AttributeError(name)
+            pending = d.pop("_pending")
+            d["_any_den0"] = pending.run()
+            d["_inv_flat"], d["_den0_flat"] = pending.inv, pending.den0
             return getattr(self, name)
         if name in ("_inv_den", "_den0") and "_inv_flat" in d:
             inv, den0 = d["_inv_flat"], d["_den0_flat"]
@@ -522,9 +515,8 @@ class GaugeTable:
 
         Everything but the centres depends only on the generators, so it is shared.
         """
-        pending = self.__dict__.get("_pending")
-        if pending is not None:  # a lazy problem's table: complete before sharing it
-            pending.run()
+        if "_pending" in self.__dict__:  # a lazy problem's table: complete it first
+            self._any_den0  # noqa: B018 - (the read completes it)
         out = object.__new__(GaugeTable)
         out.__dict__.update(self.__dict__)
         out.obstacle_centers = np.asarray(obstacle_centers, dtype=float).reshape(self.O, 2)
