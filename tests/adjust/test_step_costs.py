@@ -513,3 +513,24 @@ def test_the_first_plans_coverage_counts_only_before_a_plan_outside_the_data(lif
         read.clear()
         assert search._outside(att, 0, first) == want
         assert ("first" in read) == (not invariant and not att_in)
+
+
+def test_plan_equality_is_numpys_array_equal():
+    """`adjustment._same` (the search's plan comparisons) is `numpy.array_equal`: shapes,
+    every entry, signed zeros equal, NaN never."""
+    from zonoreach.adjust.adjustment import _same
+
+    rng = np.random.default_rng(47)
+    a = rng.normal(size=(6, 2))
+    cases = [(a, a.copy()), (a, a[:5]), (a, a.T.copy()), (a, a + 1e-300)]
+    b = a.copy()
+    b[2, 1] = np.nextafter(b[2, 1], np.inf)
+    cases.append((a, b))
+    z, nz = np.zeros((3, 2)), -np.zeros((3, 2))
+    cases.append((z, nz))
+    n = a.copy()
+    n[0, 0] = np.nan
+    cases += [(n, n.copy()), (n, n)]
+    for x, y in cases:
+        assert _same(x, y) == np.array_equal(x, y)
+    assert _same(z, nz) and not _same(n, n)

@@ -42,7 +42,10 @@ _add = np.add.reduce
 # The reductions of ``ndarray.min`` and ``ndarray.all`` without their Python wrappers.
 _min = np.minimum.reduce
 _all = np.logical_and.reduce
-_count = np.count_nonzero  # (``not _count(a != b)``: every entry equal, NaN never; faster)
+try:  # ``numpy.count_nonzero`` without its Python wrapper (the same C function)
+    from numpy._core.multiarray import count_nonzero as _count
+except ImportError:  # pragma: no cover - another NumPy layout: the public function
+    _count = np.count_nonzero  # (``not _count(a != b)``: every entry equal, NaN never)
 
 
 def _same(a: FloatArray, b: FloatArray) -> bool:
