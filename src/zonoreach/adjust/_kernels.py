@@ -1797,7 +1797,7 @@ def qp_round(
 def qp_plan(
     v: np.ndarray,
     grad: np.ndarray,
-    pos_rows: np.ndarray,
+    pos: np.ndarray,
     at: np.ndarray,
     target: np.ndarray,
     k: int,
@@ -1811,7 +1811,14 @@ def qp_plan(
     """`qp_round` of the plans ``at`` and ``target`` (C-contiguous, same shape) whose free
     entries are their first ``k`` (flat): returns the plan it makes, a copy of ``at``
     with those entries replaced by the round's (`zonoreach.adjust.adjustment._qp_step`),
-    and ``t``."""
+    and ``t``. ``pos`` (2 K, N m): the problem's position Jacobian (``PlanProblem._flat``),
+    whose first ``k`` columns are the round's rows (K, 2, k)."""
+    K = pos.shape[0] // 2
+    pos_rows = np.empty((K, 2, k))
+    for r in range(K):
+        for c in range(2):
+            for e in range(k):
+                pos_rows[r, c, e] = pos[2 * r + c, e]
     a = at.reshape(at.size)[:k].copy()
     x, t = qp_round(v, grad, pos_rows, a, target.reshape(target.size)[:k].copy(), w, lo, hi,
                     level, pull, iters)  # fmt: skip
@@ -1991,7 +1998,7 @@ def warm_filter() -> None:
         qp_round(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros(1), one.copy(),
                  ro(one.copy()), ro(-one), ro(one.copy()), 1.0, True, 2)  # fmt: skip
         for pull in (False, True):
-            qp_plan(ro(v.copy()), ro(grad.copy()), np.ones((1, 2, 1)), np.zeros((1, 1)),
+            qp_plan(ro(v.copy()), ro(grad.copy()), np.ones((2, 1)), np.zeros((1, 1)),
                     np.ones((1, 1)), 1, ro(one.copy()), ro(-one), ro(one.copy()), 1.0, pull,
                     2)  # fmt: skip
     except Exception:  # noqa: BLE001, S110 - a pre-load only: the real call reports

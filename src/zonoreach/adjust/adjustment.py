@@ -865,17 +865,18 @@ def _qp_step(
     braking tail is fixed); else `_qp_round` and the copy in NumPy (the same numbers).
     """
     if _kernels.available():
-        static = _static_qp(problem, scale, at.shape)
-        if static is None:
+        boxes = _box_qp(problem.lo, problem.hi, _positive_scale(scale)[0], at.shape)
+        if boxes is None:
             return None
-        cols, w, lo, hi, pos_rows = static
+        cols, w, lo, hi = boxes
         take = _take(cols)
-        if isinstance(take, slice):
+        if isinstance(take, slice):  # (the kernel takes the rows from the Jacobian)
             v, grad = problem.evaluate(at)
             c, plain = np.ascontiguousarray, _kernels.plain
             q, t = _kernels.qp_plan(
-                c(v, dtype=float), c(grad, dtype=float), pos_rows, plain(at), plain(target),
-                int(take.stop), w, lo, hi, float(level), bool(pull), int(qp_iter),
+                c(v, dtype=float), c(grad, dtype=float), plain(problem._flat[1]), plain(at),
+                plain(target), int(take.stop), w, lo, hi, float(level), bool(pull),
+                int(qp_iter),
             )  # fmt: skip
             return q, float(t)
     step = _qp_round(problem, at, target, level, scale, qp_iter, pull)
@@ -901,16 +902,7 @@ def _static_qp(
         and not scale.flags.writeable
     ):
         return last[1]  # type: ignore[no-any-return]  # the same read-only scale
-    hit = _SCALES.get(id(scale))
-    if hit is not None and hit[0] is scale and not scale.flags.writeable:
-        sc, key = hit[1], hit[2]  # a filter's read-only scale, the same step after step
-    else:
-        sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-        key = sc.tobytes()
-        if isinstance(scale, np.ndarray) and not scale.flags.writeable and scale.base is None:
-            if len(_SCALES) > 32:
-                _SCALES.clear()
-            _SCALES[id(scale)] = (scale, sc, key)  # the entry keeps it alive
+    sc, key = _positive_scale(scale)
     if key in cache:
         cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
@@ -923,6 +915,21 @@ def _static_qp(
     cache[key] = out
     cache["last"] = (scale, out)
     return out
+
+
+def _positive_scale(scale: FloatArray) -> tuple[FloatArray, bytes]:
+    """Return the QP's scale (``scale``, zero ranges as 1) and its bytes: one pair per
+    read-only ``scale`` (a filter's, the same step after step; `_SCALES`)."""
+    hit = _SCALES.get(id(scale))
+    if hit is not None and hit[0] is scale and not scale.flags.writeable:
+        return hit[1], hit[2]
+    sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
+    key = sc.tobytes()
+    if isinstance(scale, np.ndarray) and not scale.flags.writeable and scale.base is None:
+        if len(_SCALES) > 32:
+            _SCALES.clear()
+        _SCALES[id(scale)] = (scale, sc, key)  # the entry keeps it alive
+    return sc, key
 
 
 _BOXES: dict[Any, Any] = {}
