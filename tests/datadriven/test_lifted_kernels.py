@@ -546,7 +546,7 @@ def test_covering_kernel_equals_the_reference_on_random_boxes(models: Any) -> No
     seed=st.integers(0, 10_000),
 )
 def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> None:
-    """`_kernels._pair_abs_sum` (the ratios split by sign, each side sorted) against the double sum
+    """`_kernels._pair_abs_sum` (the ratios split by sign) against the double sum
     ``sum_{t, u} |a_t b_u + a_u b_t|`` over the support (the reference's): never below
     it, and above it by no more than its stated rounding allowance. The cases hold zeros
     in one or both vectors, ties (integers), ``b = +-a`` (every ratio the same) and
@@ -571,6 +571,41 @@ def test_pair_abs_sum_equals_the_double_sum(q: int, kind: str, seed: int) -> Non
     got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)), stack)
     allowance = 8.0 * (ns + 3) * 2.3e-16 * np.abs(a).sum() * np.abs(b).sum()
     assert double <= got <= double + allowance + 1e-300
+
+
+@pytest.mark.parametrize("kind", ["normal", "integers", "zeros"])
+def test_pair_abs_sum_sorts_past_its_direct_bound(kind: str) -> None:
+    """Past `_kernels.CROSS_DIRECT` pairs of opposite signs `_kernels._pair_abs_sum`
+    sorts (`_cross_sorted`) instead of summing them all (`_cross_sum`): both against the
+    double sum over the support, and against each other, on a size that takes the sort."""
+    _kernels.load()
+    rng = np.random.default_rng(len(kind))
+    q = 1000
+    a, b = rng.normal(size=q), rng.normal(size=q)
+    if kind == "integers":
+        a, b = rng.integers(-2, 3, q).astype(float), rng.integers(-2, 3, q).astype(float)
+    elif kind == "zeros":
+        a[: q // 4], b[q // 4 : q // 2] = 0.0, 0.0
+    support = np.flatnonzero((a != 0) | (b != 0)).astype(np.int64)
+    ns = support.size
+    r = a[support][b[support] != 0] / b[support][b[support] != 0]
+    assert (r >= 0).sum() * (r < 0).sum() > _kernels.CROSS_DIRECT  # the sorted walk
+    double = float(np.abs(np.outer(a, b) + np.outer(b, a))[np.ix_(support, support)].sum())
+    stack = np.empty(128, dtype=np.int64)
+    got = _kernels._pair_abs_sum(a, b, support, ns, np.empty((5, q + 1)), stack)
+    allowance = 8.0 * (ns + 3) * 2.3e-16 * np.abs(a).sum() * np.abs(b).sum()
+    assert double <= got <= double + allowance
+    # The two cross sums of the same sides agree to rounding.
+    p, w_p = r[r >= 0], np.abs(b[support][b[support] != 0])[r >= 0]
+    qq, w_q = -r[r < 0], np.abs(b[support][b[support] != 0])[r < 0]
+    direct = _kernels._cross_sum(p.copy(), w_p.copy(), p.size, qq.copy(), w_q.copy(), qq.size)
+    walk = _kernels._cross_sorted(
+        p.copy(), w_p.copy(), p.size, qq.copy(), w_q.copy(), qq.size,
+        float(w_q.sum()), float((w_q * qq).sum()), stack,
+    )  # fmt: skip
+    exact = float((w_p[:, None] * w_q[None, :] * np.abs(p[:, None] - qq[None, :])).sum())
+    assert abs(direct - exact) <= 1e-13 * exact
+    assert abs(walk - exact) <= 1e-13 * exact
 
 
 @pytest.mark.parametrize("kind", ["normal", "equal", "few", "sorted", "reversed"])

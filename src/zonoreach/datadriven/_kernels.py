@@ -55,10 +55,20 @@ def _inline(f: Any) -> Any:
     return _njit(f)
 
 
+def _reassoc(f: Any) -> Any:
+    """`_njit`, for a kernel of sums whose order does not matter to its caller (each
+    term nonnegative, bounded for any order): `load` compiles it with
+    ``fastmath={"reassoc"}``, which lets LLVM vectorise them (several lanes at once)."""
+    _REASSOC.add(f.__name__)
+    return _njit(f)
+
+
 #: The kernels, callees first (`load` replaces each by its numba dispatcher).
 _KERNELS: list[str] = []
 #: The kernels that `load` compiles with ``inline="always"`` (`_inline`).
 _INLINE: set[str] = set()
+#: The kernels that `load` compiles with ``fastmath={"reassoc"}`` (`_reassoc`).
+_REASSOC: set[str] = set()
 #: The compiled dispatchers, by name, once `load` made them.
 _JIT: dict[str, Any] = {}
 
@@ -714,6 +724,88 @@ def _sort_with(r: np.ndarray, w: np.ndarray, n: int, stack: np.ndarray) -> None:
             r[y + 1], w[y + 1] = v, vw
 
 
+@_reassoc
+def _cross_sum(
+    rp: np.ndarray, wp: np.ndarray, n_p: int, rq: np.ndarray, wq: np.ndarray, n_q: int
+) -> float:
+    """Return ``sum_{t < n_p} sum_{u < n_q} wp_t wq_u |rp_t - rq_u|`` (``wp``, ``wq``
+    nonnegative) by the double sum, four ``t`` per pass over ``u``.
+
+    Every term is nonnegative, so the rounded sum is within ``(n_p + n_q + 6)`` units of
+    rounding (relative) of the exact one in any order of the additions: compiled with
+    ``fastmath={"reassoc"}`` (`_reassoc`), the passes run several ``u`` at once. At the
+    pair sums' sizes (``n_p n_q`` of a few thousand) this is about twice as fast as
+    sorting both sides for `_cross_sorted`'s walk.
+    """
+    total = 0.0
+    x = 0
+    while x + 4 <= n_p:
+        c0, c1, c2, c3 = rp[x], rp[x + 1], rp[x + 2], rp[x + 3]
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for u in range(n_q):
+            r = rq[u]
+            w = wq[u]
+            s0 += w * abs(c0 - r)
+            s1 += w * abs(c1 - r)
+            s2 += w * abs(c2 - r)
+            s3 += w * abs(c3 - r)
+        total += (wp[x] * s0 + wp[x + 1] * s1) + (wp[x + 2] * s2 + wp[x + 3] * s3)
+        x += 4
+    while x < n_p:
+        c0 = rp[x]
+        s0 = 0.0
+        for u in range(n_q):
+            s0 += wq[u] * abs(c0 - rq[u])
+        total += wp[x] * s0
+        x += 1
+    return total
+
+
+@_njit
+def _cross_sorted(
+    rp: np.ndarray,
+    wp: np.ndarray,
+    n_p: int,
+    rq: np.ndarray,
+    wq: np.ndarray,
+    n_q: int,
+    w_q: float,
+    s_q: float,
+    stack: np.ndarray,
+) -> float:
+    """`_cross_sum` in O((n_p + n_q) log(n_p + n_q)): sorts ``rp`` and ``rq`` (their
+    weights along; ``stack`` is `_sort_with`'s), then walks through both keeping the sums
+    of ``wq`` and ``wq rq`` over ``rq < rp_t``, which give each ``t``'s sum over ``u``
+    in O(1) (``w_q``, ``s_q``: the sums of ``wq`` and ``wq rq`` over all ``u``). Its
+    rounding is within about ``4 (n_p + n_q + 2)`` units of ``sum wp (rp + max rq)
+    sum wq``."""
+    _sort_with(rp, wp, n_p, stack)
+    _sort_with(rq, wq, n_q, stack)
+    cross = 0.0
+    k = 0  # rq[:k] < rp[x]; rp rises with x, so k only rises
+    w_k = 0.0
+    s_k = 0.0
+    for x in range(n_p):
+        c = rp[x]
+        while k < n_q and rq[k] < c:
+            w_k += wq[k]
+            s_k += wq[k] * rq[k]
+            k += 1
+        below = c * w_k - s_k
+        above = (s_q - s_k) - c * (w_q - w_k)
+        cross += wp[x] * (max(below, 0.0) + max(above, 0.0))
+    return cross
+
+
+#: Above this many (t, u) pairs of opposite signs, `_pair_abs_sum` sorts
+#: (`_cross_sorted`) instead of summing them all (`_cross_sum`): about where the two
+#: cost the same (ns of about 500).
+CROSS_DIRECT = 60_000
+
+
 @_njit
 def _pair_abs_sum(
     a: np.ndarray,
@@ -723,20 +815,19 @@ def _pair_abs_sum(
     work: np.ndarray,
     stack: np.ndarray,
 ) -> float:
-    """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``, in
-    O(ns log ns) rather than the O(ns^2) of the double sum; ``work`` is (4, >= ns),
-    ``stack`` (int64, >= 128) that of `_sort_with`.
+    """Return ``sum_{t, u} |a_t b_u + a_u b_t|`` over ``t, u`` in ``support[:ns]``;
+    ``work`` is (4, >= ns), ``stack`` (int64, >= 128) that of `_sort_with`.
 
     Pairs with ``b_t = b_u = 0`` add nothing, pairs with exactly one of them 0 add
     ``|a_t b_u|`` (twice, one per order), and the others add ``|b_t| |b_u| |r_t + r_u|``
     with ``r = a / b``. Split by sign (``p = r >= 0``, ``q = -r > 0``), pairs of one sign
     add ``w_t w_u (p_t + p_u)``: twice the sum of ``w = |b|`` times that of ``w p`` (and
-    so for q); pairs of opposite signs add ``w_t w_u |p_t - q_u|``: after sorting p and q
-    (each half of the ratios: cheaper than sorting all), a walk through both keeps the
-    sums of ``w`` and ``w q`` over ``q < p_t``, which give each ``t``'s sum over ``u`` in
-    O(1). Those sums round by at most about ``4 (ns + 2)`` ulps of ``sum |a| sum |b|``;
-    the result adds ``4 (ns + 3)`` of them, so that it does not fall below the exact
-    double sum.
+    so for q), in O(ns); pairs of opposite signs add ``w_t w_u |p_t - q_u|``: their
+    double sum (`_cross_sum`, vectorised: a few thousand pairs at the usual sizes), or,
+    past `CROSS_DIRECT` pairs, the O(ns log ns) walk through both sides sorted
+    (`_cross_sorted`). Those sums round by at most about ``4 (ns + 4)`` ulps of ``sum |a|
+    sum |b|``; the result adds ``4 (ns + 3)`` of them in units of 2.3e-16 (twice the unit
+    of rounding), so that it does not fall below the exact double sum.
     """
     rp, wp, rq, wq = work[0], work[1], work[2], work[3]
     zero_a = 0.0  # sum |a_t| where b_t = 0
@@ -760,8 +851,6 @@ def _pair_abs_sum(
             n_p += 1 - neg
     total = 2.0 * zero_a * sb
     if n_p + n_q:
-        _sort_with(rp, wp, n_p, stack)  # each side's ratios ascending, their |b| along
-        _sort_with(rq, wq, n_q, stack)
         w_p = 0.0
         s_p = 0.0
         for x in range(n_p):
@@ -773,19 +862,10 @@ def _pair_abs_sum(
             w_q += wq[x]
             s_q += wq[x] * rq[x]
         total += 2.0 * (w_p * s_p) + 2.0 * (w_q * s_q)
-        cross = 0.0
-        k = 0  # rq[:k] < rp[x]; rp rises with x, so k only rises
-        w_k = 0.0
-        s_k = 0.0
-        for x in range(n_p):
-            c = rp[x]
-            while k < n_q and rq[k] < c:
-                w_k += wq[k]
-                s_k += wq[k] * rq[k]
-                k += 1
-            below = c * w_k - s_k
-            above = (s_q - s_k) - c * (w_q - w_k)
-            cross += wp[x] * (max(below, 0.0) + max(above, 0.0))
+        if n_p * n_q <= CROSS_DIRECT:
+            cross = _cross_sum(rp, wp, n_p, rq, wq, n_q)
+        else:
+            cross = _cross_sorted(rp, wp, n_p, rq, wq, n_q, w_q, s_q, stack)
         total += 2.0 * cross
     return total + 4.0 * (ns + 3) * 2.3e-16 * sa * sb
 
@@ -816,15 +896,15 @@ def _enclose(
     and ``stack`` (int64, >= 128, `_sort_with`'s) are work space.
 
     The reference sums ``|a_t b_u + a_u b_t|`` over all pairs of symbols; here
-    `_pair_abs_sum` does it in O(q log q), a square's is ``2 (sum |a|)^2``, and the sum
-    of the first two factors is computed once per pair of rows: each within rounding of
-    the reference's and not below it. The running product of a feature is built in its
-    row of ``Gphi``. ``share[mm, pos]`` (`_Kernel`) is 0 where the factors so far and
-    factor ``pos`` cannot share a symbol (the reference's ``check``: then
-    ``a_t b_t = 0`` for every t without looking); ``prefix[mm]`` is an earlier product
-    of two factors equal to the first two of ``multi[mm]`` (or -1): its row, centre,
-    remainder and ``sum |row|`` (``s_pair``) are the state after factor 1, the same
-    numbers the steps would compute.
+    `_pair_abs_sum` splits it by the signs of the ratios a / b, a square's is ``2 (sum
+    |a|)^2``, and the sum of the first two factors is computed once per pair of rows: each
+    within rounding of the reference's and not below it. The running product of a feature is
+    built in its row of ``Gphi``. ``share[mm, pos]`` (`_Kernel`) is 0 where the factors so
+    far and factor ``pos`` cannot share a symbol (the reference's ``check``: then ``a_t b_t
+    = 0`` for every t without looking); ``prefix[mm]`` is an earlier product of two factors
+    equal to the first two of ``multi[mm]`` (or -1): its row, centre, remainder and ``sum
+    |row|`` (``s_pair``) are the state after factor 1, the same numbers the steps would
+    compute.
     """
     p, q = deg.shape[0], Gz.shape[1]
     n_pairs = 0
@@ -1786,9 +1866,11 @@ def load() -> None:
             if not _JIT:
                 njit = numba.njit(cache=True, nogil=True)
                 inline = numba.njit(cache=True, nogil=True, inline="always")
+                sums = numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
                 g = globals()
                 for name in _KERNELS:  # callees first: their callers see dispatchers
-                    g[name] = _JIT[name] = (inline if name in _INLINE else njit)(g[name])
+                    jit = inline if name in _INLINE else sums if name in _REASSOC else njit
+                    g[name] = _JIT[name] = jit(g[name])
             _warm_up()
         except Exception as exc:  # any failure of numba/LLVM: fall back, loudly
             reason = f"the numba kernels failed to compile: {type(exc).__name__}: {exc}"
