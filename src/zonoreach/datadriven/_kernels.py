@@ -197,19 +197,6 @@ def _next_cell(idx: np.ndarray, counts: np.ndarray) -> None:
         k -= 1
 
 
-@_inline
-def _sq_dist_below(points: np.ndarray, i: int, centre: np.ndarray, limit: float) -> float:
-    """`_sq_dist`, or a partial sum above ``limit`` once one is (the rest only adds)."""
-    diff = points[0, i] - centre[0]
-    s = diff * diff
-    for k in range(1, centre.shape[0]):
-        if s > limit:
-            return s
-        diff = points[k, i] - centre[k]
-        s += diff * diff
-    return s
-
-
 @_njit
 def _nearest_sq(
     points: np.ndarray,
@@ -232,7 +219,7 @@ def _nearest_sq(
         diff = points[key, i] - centre[key]
         if not diff * diff < low:
             break
-        s = _sq_dist_below(points, i, centre, low)  # (stopped above low: not nearer)
+        s = _sq_dist(points, i, centre)
         if s < low:
             low, arg = s, i
             if low <= floor:
@@ -306,7 +293,7 @@ def _screen(
     for i in range(a, T):
         if points[key, i] > top:
             break
-        s = _sq_dist_below(points, i, q, limit)
+        s = _sq_dist(points, i, q)
         if s <= limit:
             if nc == most:
                 hint[0] = h0
@@ -340,8 +327,9 @@ def _cells_max(
 ) -> float:
     """Return the largest squared nearest distance of the cell centres to the samples
     ``cand[:nc]`` (`_covering`'s grid; a cell stops at a sample within the largest so
-    far, the previous cell's nearest sample tried first; a distance stops once it is
-    above what it is compared with: the maximum is the same)."""
+    far, the previous cell's nearest sample tried first: the maximum is the same). The
+    distances are summed in full (for a few coordinates a test per coordinate, to stop
+    once above what they are compared with, measured slower)."""
     d = lo.shape[0]
     total = 1
     for k in range(d):
@@ -352,10 +340,10 @@ def _cells_max(
     for _cell in range(total):
         for k in range(d):
             centre[k] = lo[k] + step[k] * (idx[k] + 0.5)
-        if hint < 0 or not _sq_dist_below(points, hint, centre, best) <= best:
+        if hint < 0 or not _sq_dist(points, hint, centre) <= best:
             low = np.inf
             for x in range(nc):
-                s = _sq_dist_below(points, cand[x], centre, low)
+                s = _sq_dist(points, cand[x], centre)
                 if s < low:
                     low, hint = s, cand[x]
                     if low <= best:
