@@ -241,6 +241,29 @@ def _first_at_least(points: np.ndarray, key: int, x: float) -> int:
 
 
 @_njit
+def _window_box_sq(
+    points: np.ndarray, lo: np.ndarray, hi: np.ndarray, a: int, b: int, out: np.ndarray
+) -> None:
+    """Write the squared distances of the samples ``a .. b - 1`` to the box ``[lo, hi]``
+    into ``out[: b - a]`` (each sample's terms ``(max(lo - x, 0) + max(x - hi, 0))^2``
+    added in coordinate order), one coordinate at a time over all the samples (a pass
+    along each row of ``points``: LLVM vectorises it; about a third faster than a sample
+    at a time, the same sums)."""
+    for k in range(lo.shape[0]):
+        lk, hk = lo[k], hi[k]
+        if k == 0:
+            for i in range(a, b):
+                x = points[0, i]
+                g = max(lk - x, 0.0) + max(x - hk, 0.0)
+                out[i - a] = 0.0 + g * g
+        else:
+            for i in range(a, b):
+                x = points[k, i]
+                g = max(lk - x, 0.0) + max(x - hk, 0.0)
+                out[i - a] += g * g
+
+
+@_njit
 def _screen(
     lo: np.ndarray,
     hi: np.ndarray,
@@ -1283,8 +1306,10 @@ def _residual_hull(
     half: np.ndarray,
     fw: np.ndarray,
     key: int,
+    sq: np.ndarray,
 ) -> None:
-    """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work).
+    """Write midpoint and half-widths of the step's residual box (``fw``: 2 n of work,
+    ``sq``: T, for the window's squared distances, `_window_box_sq`).
 
     `zonoreach.datadriven.lifted.local_residual_hull` then `_residual_box` with
     ``res_margin = (local margin, global lo, global hi)`` (3, n). The same test per
@@ -1294,7 +1319,6 @@ def _residual_hull(
     others fail the test on their first term alone).
     """
     n, T = res_lo.shape
-    d = lo.shape[0]
     limit = rho * rho * RESIDUAL_SLACK
     reach = math.sqrt(limit) * (1.0 + 1e-9)
     start = np.searchsorted(points[key], lo[key] - reach)
@@ -1304,12 +1328,10 @@ def _residual_hull(
         b_lo[i] = np.inf
         b_hi[i] = -np.inf
     found = False
+    stop = max(stop, start)
+    _window_box_sq(points, lo, hi, start, stop, sq)
     for t in range(start, stop):
-        s = 0.0
-        for k in range(d):
-            x = points[k, t]
-            g = max(lo[k] - x, 0.0) + max(x - hi[k], 0.0)
-            s += g * g
+        s = sq[t - start]
         if s <= limit:
             found = True
             for i in range(n):
@@ -1636,7 +1658,9 @@ def reach_steps(
             return j
         rho_l = cov if local_delta else delta
         if local_res:
-            _residual_hull(points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, key)
+            _residual_hull(
+                points, res_lo, res_hi, lo, hi, rho_l, res_margin, mid, zl, f_work, key, cand_sq
+            )
         # eps and the merged boxes (`merge_axis_aligned` of [W, Z_L, diag(eps)]; with
         # local residual bounds Z_L is in eps, as `_Engine.step` passes it in ``extra``).
         n_axis = n_single
