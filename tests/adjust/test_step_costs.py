@@ -8,6 +8,7 @@ it skips.
 """
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -46,9 +47,22 @@ def test_a_report_makes_the_tubes_sets_only_when_it_is_reverified(lifted):
         assert "sets" not in tube.__dict__
         assert len(report._sets) == len(tube.centers)
         assert "sets" not in tube.__dict__
-    # Built without the dataclass's ``__init__``: every field, and ``disjoint`` as its
-    # property computes it.
-    assert {f.name for f in dataclasses.fields(CollisionReport)} <= set(vars(report))
+    # Built without the dataclass's ``__init__``: every field (``lam``, `DualRow` views of
+    # one dual array, on first use), and ``disjoint`` as its property computes it.
+    fields = {f.name for f in dataclasses.fields(CollisionReport)}
+    assert fields - {"lam"} <= set(vars(report))
+    if "lam" not in vars(report):
+        lam, has, K = report._lam_rows
+        rows = report.lam
+        assert report.lam is rows and "lam" in vars(report)  # made once
+        assert isinstance(rows, tuple) and len(rows) == K == report.v.shape[0]
+        for k, row in enumerate(rows):
+            for o in range(report.v.shape[1]):
+                want_o = lam[k, o] if has[k, o] else None
+                assert (row[o] is None) == (want_o is None)
+                if want_o is not None:
+                    np.testing.assert_array_equal(row[o], want_o)
+    assert fields <= set(vars(report))
     want = (report.v > 1.0 + CERT_TOL) & report._proven
     assert np.array_equal(report.disjoint, want) and not report.disjoint.flags.writeable
     assert report.safe is bool(want.all()) and report.min_v == float(report.v.min())
@@ -258,6 +272,128 @@ def test_a_side_in_the_geometry_buffer_is_the_buffers_views():
 
 
 @needs_numba
+def test_a_lazy_problem_completed_is_the_full_problem_bit_for_bit():
+    """`problem_geometry_lazy` and `problem_gauge_lazy` write the sets and pairs that the
+    box pre-filter keeps as `problem_geometry` and `problem_gauge` do, and their values
+    at the plan are the same; `problem_complete` then writes the rest, and the buffer and
+    the gauge rows are the full ones, bit for bit (zero denominators included: segments
+    along the x-axis)."""
+    from zonoreach.adjust._checker import ObstacleTable
+    from zonoreach.adjust.collision import ObstacleSide
+
+    rng = np.random.default_rng(37)
+    zeros = 0
+    for t in range(60):
+        R, n, m = int(rng.integers(2, 8)), 3, 2
+        N = K = R - 1
+        segments = t % 3 == 0  # one-generator sets and obstacles along the x-axis
+        counts = np.ones(K, dtype=np.intp) if segments else rng.integers(0, 7, size=K)
+        counts[0] = max(counts[0], 1)
+        G = rng.normal(size=(n, int(counts.sum())))
+        if segments:
+            G[2] = 0.0
+        else:
+            G[:, rng.random(G.shape[1]) < 0.2] = 0.0
+        sel = np.arange(1, K + 1)
+        centers, J = rng.normal(size=(R, n)), rng.normal(size=(R, N, n, m))
+        plan = rng.normal(size=(N, m))
+        lo, hi = plan - 0.2, plan + 0.2
+        obstacles = []
+        for _ in range(int(rng.integers(1, 6))):
+            c = rng.normal(size=2) * 3.0
+            g = np.array([[1.0], [0.0]]) * rng.uniform(0.1, 1.0) if segments else None
+            obstacles.append(Zonotope(c, g if g is not None else rng.normal(size=(2, 2))))
+        table = ObstacleTable(tuple(obstacles))
+        args = (centers, J, G, counts, sel, plan.ravel(), lo.ravel(), hi.ravel(), 0, 2,
+                table.lo, table.hi, False)  # fmt: skip
+        full, near = _kernels.problem_geometry(*args)
+        lazy, near2 = _kernels.problem_geometry_lazy(*args)
+        np.testing.assert_array_equal(near, near2)
+        P0 = int(counts.max())
+        dims = (R, n, N * m, K, P0)
+        ob = ObstacleSide(table._centers, table._gens)
+        obs = (ob.NO, ob.GO0, ob.dOO, ob.dEO)
+        at = plan + rng.uniform(-0.2, 0.2, size=plan.shape)
+        ref = _kernels.problem_gauge(full, *dims, *obs, table.lo, table.hi, at, ob.centers)
+        got = _kernels.problem_gauge_lazy(lazy, *dims, *obs, table.lo, table.hi, at, ob.centers)
+        inv, den0, skip, pairs = got[:4]
+        for a, b in zip(got[2:4], ref[2:4], strict=True):  # skip, pairs
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(inv[pairs], ref[0][pairs])  # the kept pairs' rows
+        np.testing.assert_array_equal(den0[pairs], ref[1][pairs])
+        assert bool(got[4]) == bool(ref[1][pairs].any())  # any0 of the kept pairs
+        v_ok = np.array_equal(got[5], ref[5]) and np.array_equal(got[6], ref[6])
+        assert v_ok or (bool(ref[4]) and not bool(got[4]))  # (any0 of every pair aside)
+        rest = _kernels.problem_complete(lazy, *dims, skip, *obs, inv, den0)
+        np.testing.assert_array_equal(lazy, full)  # every set's side
+        np.testing.assert_array_equal(inv, ref[0])
+        np.testing.assert_array_equal(den0, ref[1])
+        assert (bool(got[4]) or bool(rest)) == bool(ref[4])
+        zeros += bool(ref[4])
+    assert zeros  # the zero-denominator case was met
+
+
+@needs_numba
+def test_a_lazy_problems_report_is_the_numpy_report(lifted):
+    """A compiled problem completes its tube side and gauge only for its report (or a
+    NumPy route): the report is then the NumPy route's, and a rejected plan's problem
+    never completes."""
+    from zonoreach.adjust.collision import _Completion
+
+    f = _unicycle_filter(lifted)
+    x0, plan, obstacles = _box_ahead()
+    obstacles = [*obstacles, Zonotope.box([0.1, 0.4], [0.05, 0.05])]
+    P, _ = f._sanitize(plan)
+    prep = f._prepare(np.asarray(x0, dtype=float), P)
+    tube = f._search.reach(prep.R0, prep.full)
+    table = f._checker.obstacles(tuple(obstacles))
+    checked = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+    gauge = checked.problem.evaluator.gauge
+    pending = gauge.__dict__.get("_pending")
+    assert isinstance(pending, _Completion) and pending.args is not None
+    v, _ = checked.problem.evaluate(prep.full)
+    assert pending.args is not None  # the search's values need no completion
+    fast = f._checker.report(checked, tube, prep.sel)
+    assert pending.args is None and "_pending" not in gauge.__dict__
+    ref = f._checker.report(
+        f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table, compiled=False),
+        tube,
+        prep.sel,
+        compiled=False,
+    )
+    np.testing.assert_allclose(fast.v, ref.v, rtol=1e-12)
+    np.testing.assert_array_equal(fast.disjoint, ref.disjoint)
+    assert fast.safe == ref.safe and fast.verify() and ref.verify()
+    # Another lazy problem's table, moved (`with_centers`), reads complete arrays.
+    other = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+    lazy = other.problem.evaluator.gauge
+    assert "_pending" in lazy.__dict__
+    moved = lazy.with_centers(lazy.obstacle_centers + 0.1)
+    assert "_pending" not in lazy.__dict__ and "_pending" not in moved.__dict__
+    np.testing.assert_array_equal(moved._inv_den, gauge._inv_den)
+    np.testing.assert_array_equal(lazy._Nx, gauge._Nx)
+    # A problem holds no reference cycle: a rejected plan's (never completed) is freed by
+    # reference counting alone, its buffers with it.
+    import gc
+    import weakref
+
+    gc.disable()
+    try:
+        dropped = f._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
+        assert "_pending" in dropped.problem.evaluator.gauge.__dict__
+        ref = weakref.ref(dropped.problem.evaluator.gauge._side)
+        del dropped
+        assert ref() is None
+    finally:
+        gc.enable()
+    keep = checked.problem.obstacle_index
+    cols = fast.v if keep is None else fast.v[:, keep]
+    kept = ~checked.problem.evaluator.skip  # the pairs the search evaluates, as the report
+    assert kept.any()
+    np.testing.assert_array_equal(v[kept], cols[kept])
+
+
+@needs_numba
 def test_compiled_clip_is_numpys_clip_and_equality():
     rng = np.random.default_rng(13)
     for _ in range(300):
@@ -349,3 +485,52 @@ def test_a_filter_built_first_still_warns_that_the_model_falls_back(lifted, monk
     with warnings.catch_warnings():
         warnings.simplefilter("error", dd_kernels.CompiledPathWarning)  # said once only
         assert f.step(x0, plan, boxes).status in ("verified", "adjusted")
+
+
+def test_the_first_plans_coverage_counts_only_before_a_plan_outside_the_data(lifted):
+    """`Search.adjust` counts its first plan among the judged plans in a row outside the
+    data only when the next one leaves the data too: the same count as counting it first
+    (`Search._outside`), without reading its coverage otherwise."""
+    from types import SimpleNamespace
+
+    from zonoreach.adjust._search import Attempt
+
+    search = _unicycle_filter(lifted)._search
+    read: list[str] = []
+
+    def usable(tube):
+        read.append(tube.name)
+        return tube.covered
+
+    search.usable = usable  # (an instance attribute: this filter only)
+    for first_in, att_in, invariant in itertools.product((True, False), repeat=3):
+        tubes = [
+            SimpleNamespace(name=name, covered=covered, plan_invariant_generators=invariant)
+            for name, covered in (("first", first_in), ("att", att_in))
+        ]
+        first, att = (Attempt(np.zeros((1, 2)), t, None, False, 0.0, 0) for t in tubes)
+        want = search._outside(att, search._outside(first, 0))
+        read.clear()
+        assert search._outside(att, 0, first) == want
+        assert ("first" in read) == (not invariant and not att_in)
+
+
+def test_plan_equality_is_numpys_array_equal():
+    """`adjustment._same` (the search's plan comparisons) is `numpy.array_equal`: shapes,
+    every entry, signed zeros equal, NaN never."""
+    from zonoreach.adjust.adjustment import _same
+
+    rng = np.random.default_rng(47)
+    a = rng.normal(size=(6, 2))
+    cases = [(a, a.copy()), (a, a[:5]), (a, a.T.copy()), (a, a + 1e-300)]
+    b = a.copy()
+    b[2, 1] = np.nextafter(b[2, 1], np.inf)
+    cases.append((a, b))
+    z, nz = np.zeros((3, 2)), -np.zeros((3, 2))
+    cases.append((z, nz))
+    n = a.copy()
+    n[0, 0] = np.nan
+    cases += [(n, n.copy()), (n, n)]
+    for x, y in cases:
+        assert _same(x, y) == np.array_equal(x, y)
+    assert _same(z, nz) and not _same(n, n)
