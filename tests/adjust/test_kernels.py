@@ -652,7 +652,7 @@ def test_fused_problem_kernels_equal_their_parts_exactly():
         R, N, n, m = tube.jacobians.shape
         views = _kernels.geometry_views(buf, R, n, N * m, K, int(widths.max()))
         flat, centres, boxes, planes, NR, dRR = views
-        assert all(v.base is buf or v.base is buf.base for v in views)  # one buffer
+        assert all(np.shares_memory(v, buf) for v in views)  # views of the one buffer
         full, pos, abs_full = flat_jacobians(tube.jacobians, (0, 2))
         C0, c_lo, c_hi = np.empty((R, n)), np.empty((sel.shape[0], 2)), np.empty((sel.shape[0], 2))
         _kernels.center_boxes_into(

@@ -1114,6 +1114,24 @@ _geometry_ends = _njit(geometry_ends, name="_geometry_ends")  # one source, two 
 
 
 @_njit
+def geometry_views(
+    buf: np.ndarray, R: int, n: int, Nm: int, K: int, P0: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the arrays of `problem_geometry`'s ``buf`` as views: ``flat``, ``centres``,
+    ``boxes``, ``planes``, ``NR`` and ``dRR`` (shapes there; ``Nm = N m``, ``P0`` the most
+    generators of a checked set). The one place the kernels and Python take them from."""
+    e0, e1, e2, e3, e4, e5 = _geometry_ends(R, n, Nm, K, P0)
+    return (
+        buf[:e0].reshape((R * n + 2 * (R - 1), Nm)),
+        buf[e0:e1],
+        buf[e1:e2].reshape((3, K, 2)),
+        buf[e2:e3].reshape((2, K, 2, P0)),
+        buf[e3:e4].reshape((K, P0, 2)),
+        buf[e4:e5].reshape((K, P0)),
+    )
+
+
+@_njit
 def _position_planes(
     G: np.ndarray,
     offsets: np.ndarray,
@@ -1173,20 +1191,14 @@ def _geometry(
         offsets[k + 1] = offsets[k] + g
         P0 = max(P0, g)
     Nm = N * m
-    ends = _geometry_ends(R, n, Nm, K, P0)
-    buf = np.empty(ends[5])
-    flat = buf[: ends[0]].reshape((R * n + 2 * (R - 1), Nm))
+    buf = np.empty(_geometry_ends(R, n, Nm, K, P0)[5])
+    flat, centres, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
     full = flat[: R * n]
     pos = flat[R * n :]
-    centres = buf[ends[0] : ends[1]]
     C0 = centres[: R * n].reshape((R, n))
     c0 = centres[R * n :]
-    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
     c_lo, c_hi, radii = boxes[0], boxes[1], boxes[2]
-    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
     G0, GR = planes[0], planes[1]  # (GR: every entry written by `_tube_side_into`)
-    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
-    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     for r in range(R):
         for h in range(N):
             for b in range(m):
@@ -1269,23 +1281,6 @@ def problem_geometry_lazy(
     problem needs them only for the sets that some pair of the box pre-filter keeps
     (`problem_gauge_lazy` writes those), its report for all (`problem_complete`)."""
     return _geometry(centers, J, G, counts, sel, plan, lo, hi, i, j, lo_O, hi_O, packed, False)
-
-
-def geometry_views(
-    buf: np.ndarray, R: int, n: int, Nm: int, K: int, P0: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Return the arrays of `problem_geometry`'s ``buf`` as views: ``flat``, ``centres``,
-    ``boxes``, ``planes``, ``NR`` and ``dRR`` (shapes there; ``Nm = N m``, ``P0`` the most
-    generators of a checked set)."""
-    e0, e1, e2, e3, e4, e5 = geometry_ends(R, n, Nm, K, P0)
-    return (
-        buf[:e0].reshape(R * n + 2 * (R - 1), Nm),
-        buf[e0:e1],
-        buf[e1:e2].reshape(3, K, 2),
-        buf[e2:e3].reshape(2, K, 2, P0),
-        buf[e3:e4].reshape(K, P0, 2),
-        buf[e4:e5].reshape(K, P0),
-    )
 
 
 @_njit
@@ -1390,18 +1385,14 @@ def problem_gauge(
     (C-contiguous, read flat; ``oc`` (O, 2) the obstacle centres): every caller evaluates
     a new problem at its own plan first. Returns ``inv_den``, ``den0``, ``skip``,
     ``pairs``, ``any0``, ``v`` and ``grad``."""
-    ends = _geometry_ends(R, n, Nm, K, P0)
-    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
-    G0 = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))[0]
-    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
-    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
+    flat, centres, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
+    G0 = planes[0]
     inv, den0, skip, pairs, any0 = gauge_build(
         NR, dRR, G0, boxes[2], NO, GO0, dOO, dEO, boxes[0], boxes[1], lo_O, hi_O
     )
     O, J = inv.shape[1], inv.shape[2]
     inv2, den02 = inv.reshape((K * O, J)), den0.reshape((K * O, J))
-    pos = buf[(R * n) * Nm : ends[0]].reshape((2 * (R - 1), Nm))
-    c0 = buf[ends[0] + R * n : ends[1]]
+    pos, c0 = flat[R * n :], centres[R * n :]
     v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv2, den02, any0)
     return inv2, den02, skip, pairs, any0, v, grad
 
@@ -1434,12 +1425,8 @@ def problem_gauge_lazy(
     only, as `zonoreach.adjust.collision._PairSubset` does). Returns what `problem_gauge`
     returns.
     """
-    ends = _geometry_ends(R, n, Nm, K, P0)
-    boxes = buf[ends[1] : ends[2]].reshape((3, K, 2))
-    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    flat, centres, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
     G0, GR = planes[0], planes[1]
-    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
-    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     radii = boxes[2]
     O, Q = dOO.shape
     J = P0 + Q + 2
@@ -1465,8 +1452,7 @@ def problem_gauge_lazy(
                     NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
                 )
     pairs = np.flatnonzero(~skip.ravel())
-    pos = buf[(R * n) * Nm : ends[0]].reshape((2 * (R - 1), Nm))
-    c0 = buf[ends[0] + R * n : ends[1]]
+    pos, c0 = flat[R * n :], centres[R * n :]
     v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv, den0, any0)
     return inv, den0, skip, pairs, any0, v, grad
 
@@ -1492,12 +1478,9 @@ def problem_complete(
     the pairs ``skip`` into ``inv`` and ``den0`` (K O, J). Returns whether those pairs
     have a zero denominator. After it, ``buf``, ``inv`` and ``den0`` hold the very numbers
     of `problem_geometry` and `problem_gauge` (every set and pair computed alike)."""
-    ends = _geometry_ends(R, n, Nm, K, P0)
-    radii = buf[ends[1] : ends[2]].reshape((3, K, 2))[2]
-    planes = buf[ends[2] : ends[3]].reshape((2, K, 2, P0))
+    _, _, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
+    radii = boxes[2]
     G0, GR = planes[0], planes[1]
-    NR = buf[ends[3] : ends[4]].reshape((K, P0, 2))
-    dRR = buf[ends[4] : ends[5]].reshape((K, P0))
     O = skip.shape[1]
     scratch = _side_scratch(P0)
     for k in range(K):
