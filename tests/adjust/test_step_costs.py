@@ -534,3 +534,32 @@ def test_plan_equality_is_numpys_array_equal():
     for x, y in cases:
         assert _same(x, y) == np.array_equal(x, y)
     assert _same(z, nz) and not _same(n, n)
+
+
+def test_the_searchs_identity_memos_keep_only_arrays_no_one_writes():
+    """`adjustment._free_rows` (and the QP's scale, boxes and free entries, by the same
+    `_recall` / `_keep`) answer a filter's read-only boxes from memory, and recompute for
+    a writable array or a read-only view whose base can still change."""
+    from zonoreach.adjust import adjustment as A
+
+    lo, hi = np.zeros((3, 2)), np.array([[1.0, 1.0], [0.0, 0.0], [0.0, 2.0]])
+    for a in (lo, hi):
+        a.setflags(write=False)
+    first = A._free_rows(lo, hi)
+    assert first.tolist() == [True, False, True]
+    assert A._free_rows(lo, hi) is first  # recalled
+    base = hi.copy()
+    view = base[:]
+    view.setflags(write=False)
+    assert A._free_rows(lo, view).tolist() == [True, False, True]
+    base[1, 1] = 5.0  # the view changes under its read-only flag
+    assert A._free_rows(lo, view).tolist() == [True, True, True]
+    writable = hi.copy()
+    assert A._free_rows(lo, writable).tolist() == [True, False, True]
+    writable[0] = 0.0
+    assert A._free_rows(lo, writable).tolist() == [False, False, True]
+    scale = np.array([0.0, 2.0])
+    scale.setflags(write=False)
+    sc, key = A._positive_scale(scale)
+    assert sc.tolist() == [1.0, 2.0] and key == sc.tobytes()
+    assert A._positive_scale(scale)[0] is sc

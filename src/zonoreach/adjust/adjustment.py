@@ -54,6 +54,46 @@ def _same(a: FloatArray, b: FloatArray) -> bool:
     return a.shape == b.shape and not _count(a != b)
 
 
+#: An identity memo's miss (`_recall`): a memoised value may be None.
+_MISS = object()
+#: Entries an identity memo keeps before it starts afresh (`_keep`).
+_MEMO_SIZE = 32
+
+
+def _frozen(a: Any) -> bool:
+    """Whether ``a`` is an array no one writes: read-only and owning its data (a
+    read-only view of a writable array may still change)."""
+    return isinstance(a, np.ndarray) and not a.flags.writeable and a.base is None
+
+
+def _recall(cache: dict[Any, Any], key: Any, arrays: tuple[Any, ...]) -> Any:
+    """Return what `_keep` memoised under ``key`` for these very ``arrays`` while they
+    are still `_frozen`, else `_MISS`.
+
+    The search's caches of what a filter's boxes and scale give (the same read-only
+    arrays step after step) are such memos, keyed by the arrays' identities (and what
+    else the value depends on); an entry keeps its arrays alive, so their ids are
+    theirs while it stands.
+    """
+    hit = cache.get(key)
+    if hit is None:
+        return _MISS
+    for kept, a in zip(hit[0], arrays, strict=True):
+        if kept is not a or a.flags.writeable:
+            return _MISS
+    return hit[1]
+
+
+def _keep(cache: dict[Any, Any], key: Any, arrays: tuple[Any, ...], value: Any) -> Any:
+    """Memoise ``value`` under ``key`` when every array of ``arrays`` is `_frozen`
+    (`_recall`); return ``value``."""
+    if all(_frozen(a) for a in arrays):
+        if len(cache) > _MEMO_SIZE:
+            cache.clear()
+        cache[key] = (arrays, value)
+    return value
+
+
 def flat_jacobians(J: FloatArray, dims: Sequence[int]) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return ``J`` (R, N, n, m) as matrices: all rows, checked position rows, and ``|J|``.
 
@@ -460,8 +500,8 @@ def adjust_plan(
     return _result(best_p, best_loss, best_v, it, t0)
 
 
-#: `_free_rows` of read-only boxes, by their identities (the entry keeps them alive).
-_FREE: dict[tuple[int, int], tuple[FloatArray, FloatArray, NDArray[np.bool_]]] = {}
+#: `_free_rows` of a filter's boxes, by their identities (`_recall`).
+_FREE: dict[Any, Any] = {}
 
 
 def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
@@ -470,16 +510,12 @@ def _free_rows(lo: FloatArray, hi: FloatArray) -> NDArray[np.bool_]:
     read-only boxes (a filter's, the same arrays step after step). Left writable (the
     array type the compiled loop is loaded for) and never written: `adjust_plan` only
     reads it."""
-    key = (id(lo), id(hi))
-    hit = _FREE.get(key)
-    if hit is not None and hit[0] is lo and hit[1] is hi:
-        return hit[2]
-    mask = np.ascontiguousarray(np.any(lo < hi, axis=1), dtype=np.bool_)
-    if not lo.flags.writeable and not hi.flags.writeable:
-        if len(_FREE) > 32:
-            _FREE.clear()
-        _FREE[key] = (lo, hi, mask)
-    return mask
+    key, arrays = (id(lo), id(hi)), (lo, hi)
+    mask = _recall(_FREE, key, arrays)
+    if mask is _MISS:
+        mask = np.ascontiguousarray(np.any(lo < hi, axis=1), dtype=np.bool_)
+        _keep(_FREE, key, arrays, mask)
+    return mask  # type: ignore[no-any-return]
 
 
 def _lowest(v: FloatArray) -> float:
@@ -920,41 +956,32 @@ def _static_qp(
 def _positive_scale(scale: FloatArray) -> tuple[FloatArray, bytes]:
     """Return the QP's scale (``scale``, zero ranges as 1) and its bytes: one pair per
     read-only ``scale`` (a filter's, the same step after step; `_SCALES`)."""
-    hit = _SCALES.get(id(scale))
-    if hit is not None and hit[0] is scale and not scale.flags.writeable:
-        return hit[1], hit[2]
+    hit = _recall(_SCALES, id(scale), (scale,))
+    if hit is not _MISS:
+        return hit  # type: ignore[no-any-return]
     sc = np.where(np.asarray(scale, dtype=float) > 0, scale, 1.0)
-    key = sc.tobytes()
-    if isinstance(scale, np.ndarray) and not scale.flags.writeable and scale.base is None:
-        if len(_SCALES) > 32:
-            _SCALES.clear()
-        _SCALES[id(scale)] = (scale, sc, key)  # the entry keeps it alive
-    return sc, key
+    return _keep(_SCALES, id(scale), (scale,), (sc, sc.tobytes()))  # type: ignore[no-any-return]
 
 
+#: `_box_qp` of a filter's boxes, by their identities, scale and shape (`_recall`).
 _BOXES: dict[Any, Any] = {}
-#: `_take` of read-only free entries, by their identity (the entry keeps them alive).
-_TAKES: dict[int, tuple[NDArray[np.bool_], slice | NDArray[np.bool_]]] = {}
+#: `_take` of read-only free entries, by their identity (`_recall`).
+_TAKES: dict[Any, Any] = {}
 
 
 def _take(cols: NDArray[np.bool_]) -> slice | NDArray[np.bool_]:
     """Return an index of the free entries ``cols`` (a flat mask): ``slice(0, k)`` when
     they are the first ``k`` (the usual case: only the braking tail is fixed), which
     selects the same entries without gathering by the mask, else ``cols`` itself."""
-    hit = _TAKES.get(id(cols))
-    if hit is not None and hit[0] is cols:
-        return hit[1]
-    k = int(np.count_nonzero(cols))
-    take: slice | NDArray[np.bool_] = slice(0, k) if bool(cols[:k].all()) else cols
-    if not cols.flags.writeable:
-        if len(_TAKES) > 32:
-            _TAKES.clear()
-        _TAKES[id(cols)] = (cols, take)
-    return take
+    take = _recall(_TAKES, id(cols), (cols,))
+    if take is _MISS:
+        k = int(np.count_nonzero(cols))
+        take = _keep(_TAKES, id(cols), (cols,), slice(0, k) if bool(cols[:k].all()) else cols)
+    return take  # type: ignore[no-any-return]
 
 
 #: `_static_qp`'s positive scales and their key, by the identity of a read-only scale.
-_SCALES: dict[int, tuple[Any, FloatArray, bytes]] = {}
+_SCALES: dict[Any, Any] = {}
 
 
 def _box_qp(
@@ -965,10 +992,10 @@ def _box_qp(
     They depend on the boxes and the scale only: read-only boxes (a filter's, the same
     arrays step after step) are cached by identity (the entry keeps them alive).
     """
-    key = (id(lo), id(hi), sc.tobytes(), shape)
-    hit = _BOXES.get(key)
-    if hit is not None and hit[0] is lo and hit[1] is hi:
-        return hit[2]  # type: ignore[no-any-return]
+    key, arrays = (id(lo), id(hi), sc.tobytes(), shape), (lo, hi)
+    hit = _recall(_BOXES, key, arrays)
+    if hit is not _MISS:
+        return hit  # type: ignore[no-any-return]
     K, m = shape
     free = np.any(lo < hi, axis=1)
     out = None
@@ -986,11 +1013,7 @@ def _box_qp(
     if out is not None:
         for arr in out:
             arr.setflags(write=False)  # shared by every problem of these boxes
-    if not lo.flags.writeable and not hi.flags.writeable:
-        if len(_BOXES) > 32:
-            _BOXES.clear()
-        _BOXES[key] = (lo, hi, out)
-    return out
+    return _keep(_BOXES, key, arrays, out)  # type: ignore[no-any-return]
 
 
 def linearized_plan(
