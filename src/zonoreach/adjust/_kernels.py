@@ -1398,6 +1398,50 @@ def problem_gauge(
 
 
 @_njit
+def _gauge_part(
+    G0: np.ndarray,
+    GR: np.ndarray,
+    NR: np.ndarray,
+    dRR: np.ndarray,
+    radii: np.ndarray,
+    NO: np.ndarray,
+    GO0: np.ndarray,
+    dOO: np.ndarray,
+    dEO: np.ndarray,
+    skip: np.ndarray,
+    inv: np.ndarray,
+    den0: np.ndarray,
+    kept: bool,
+) -> bool:
+    """Write one part of a lazy problem's gauge; return whether its pairs have a zero
+    denominator.
+
+    ``kept`` (`problem_gauge_lazy`): the tube side (`_side_of_set`: ``GR``, ``NR``,
+    ``dRR``) of the sets with a pair the box pre-filter keeps (``skip`` (K, O) False),
+    and those pairs' rows of ``inv``, ``den0`` (K O, J; `_gauge_pair`). Not ``kept``
+    (`problem_complete`): the other sets' sides and the other pairs' rows. The two parts
+    together write every set and pair, as `problem_geometry` and `problem_gauge` do.
+    """
+    K, O = skip.shape
+    row = np.empty(inv.shape[1])
+    scratch = _side_scratch(G0.shape[2])
+    any0 = False
+    for k in range(K):
+        has_kept = False
+        for o in range(O):
+            has_kept |= not skip[k, o]
+        if has_kept == kept:
+            _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
+        for o in range(O):
+            if skip[k, o] != kept:
+                p = k * O + o
+                any0 |= _gauge_pair(
+                    NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
+                )
+    return any0
+
+
+@_njit
 def problem_gauge_lazy(
     buf: np.ndarray,
     R: int,
@@ -1435,22 +1479,7 @@ def problem_gauge_lazy(
         _hulls_apart(skip[k], boxes[0][k], boxes[1][k], radii[k], P0 + 2, lo_O, hi_O)
     inv = np.empty((K * O, J))
     den0 = np.zeros((K * O, J), dtype=np.bool_)
-    row = np.empty(J)
-    scratch = _side_scratch(P0)
-    any0 = False
-    for k in range(K):
-        kept = False
-        for o in range(O):
-            kept |= not skip[k, o]
-        if not kept:
-            continue
-        _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
-        for o in range(O):
-            if not skip[k, o]:
-                p = k * O + o
-                any0 |= _gauge_pair(
-                    NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
-                )
+    any0 = _gauge_part(G0, GR, NR, dRR, radii, NO, GO0, dOO, dEO, skip, inv, den0, True)
     pairs = np.flatnonzero(~skip.ravel())
     pos, c0 = flat[R * n :], centres[R * n :]
     v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv, den0, any0)
@@ -1479,26 +1508,8 @@ def problem_complete(
     have a zero denominator. After it, ``buf``, ``inv`` and ``den0`` hold the very numbers
     of `problem_geometry` and `problem_gauge` (every set and pair computed alike)."""
     _, _, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
-    radii = boxes[2]
     G0, GR = planes[0], planes[1]
-    O = skip.shape[1]
-    scratch = _side_scratch(P0)
-    for k in range(K):
-        kept = False
-        for o in range(O):
-            kept |= not skip[k, o]
-        if not kept:
-            _side_of_set(G0, k, radii[k, 0], GR, NR, dRR, scratch)
-    row = np.empty(inv.shape[1])
-    any0 = False
-    for k in range(K):
-        for o in range(O):
-            if skip[k, o]:
-                p = k * O + o
-                any0 |= _gauge_pair(
-                    NR, dRR, radii, G0, NO, GO0, dOO, dEO, k, o, row, inv[p], den0[p]
-                )
-    return any0
+    return _gauge_part(G0, GR, NR, dRR, boxes[2], NO, GO0, dOO, dEO, skip, inv, den0, False)
 
 
 @_njit
