@@ -609,7 +609,7 @@ def test_compiled_angle_order_is_numpys_stable_argsort():
         if t % 13 == 0:  # every key within a subnormal spread, or all NaN
             key = 5e-324 * rng.integers(0, 3, size=P) if t % 26 else np.full(P, np.nan)
         order = np.empty(P, dtype=np.intp)
-        scratch = (np.empty(P), np.empty(P + 1, dtype=np.intp), np.empty(P, dtype=np.intp))
+        scratch = (np.empty(P), np.empty(2 * P + 1, dtype=np.intp), np.empty(P, dtype=np.intp))
         _kernels._stable_order(key.copy(), order, *scratch)
         np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
 

@@ -599,7 +599,9 @@ def _sorted_group(
     largest key: a bucket index never decreases with the key), then an insertion sort of
     the nearly sorted result (stable: it moves an entry past strictly greater keys only).
     The order of a stable sort is unique, so this is that order. ``vals`` (of ``key``'s
-    length) and ``cnt`` (one longer): scratch.
+    length) and ``cnt`` (``2 P + 1`` for ``P`` keys): scratch, ``cnt`` the bucket counts
+    (``m + 1``) then each key's bucket (``m``, from the counting pass: the scatter pass
+    reads it instead of computing it again).
     """
     if m == 0:
         return n
@@ -609,18 +611,20 @@ def _sorted_group(
         scale = 0.0
     for b in range(m + 1):
         cnt[b] = 0
+    bucket = cnt[m + 1 : 2 * m + 1]
     for a in range(m):
-        cnt[int((key[idx[start + a]] - mn) * scale) + 1] += 1
+        b = int((key[idx[start + a]] - mn) * scale)
+        bucket[a] = b
+        cnt[b + 1] += 1
     for b in range(m):
         cnt[b + 1] += cnt[b]
     for a in range(m):
         j = idx[start + a]
-        x = key[j]
-        b = int((x - mn) * scale)
+        b = bucket[a]
         t = cnt[b]
-        cnt[b] += 1
+        cnt[b] = t + 1
         order[n + t] = j
-        vals[t] = x
+        vals[t] = key[j]
     for a in range(1, m):
         x = vals[a]
         ix = order[n + a]
@@ -679,8 +683,8 @@ def _stable_order(
     others (stably sorted, `_sorted_group`) between and after them. One pass sorts the
     indices into their groups (the 0s straight into ``order``, the keys in ``(0, 1)`` to
     the front of ``idx``, those in ``(1, inf)`` to its back); only the 1s and NaNs, if
-    any, take a second pass. ``vals``, ``idx``: scratch of ``key``'s length, ``cnt``: one
-    longer.
+    any, take a second pass. ``vals``, ``idx``: scratch of ``key``'s length, ``cnt``: of
+    twice its length plus one (`_sorted_group`).
     """
     P = key.shape[0]
     n, na, nb, n1, nn, mna, mxa, mnb, mxb = _angle_groups(key, order, idx)
@@ -763,7 +767,7 @@ def _side_scratch(
         np.empty(P),
         np.empty(P, dtype=np.intp),
         np.empty(P),
-        np.empty(P + 1, dtype=np.intp),
+        np.empty(2 * P + 1, dtype=np.intp),
         np.empty(P, dtype=np.intp),
     )
 
