@@ -901,11 +901,10 @@ def _qp_step(
     braking tail is fixed); else `_qp_round` and the copy in NumPy (the same numbers).
     """
     if _kernels.available():
-        boxes = _box_qp(problem.lo, problem.hi, _positive_scale(scale)[0], at.shape)
+        boxes = _box_qp(problem.lo, problem.hi, scale, at.shape)
         if boxes is None:
             return None
-        cols, w, lo, hi = boxes
-        take = _take(cols)
+        cols, w, lo, hi, take = boxes
         if isinstance(take, slice):  # (the kernel takes the rows from the Jacobian)
             v, grad = problem.evaluate(at)
             c, plain = np.ascontiguousarray, _kernels.plain
@@ -938,16 +937,16 @@ def _static_qp(
         and not scale.flags.writeable
     ):
         return last[1]  # type: ignore[no-any-return]  # the same read-only scale
-    sc, key = _positive_scale(scale)
+    key = _positive_scale(scale)[1]
     if key in cache:
         cache["last"] = (scale, cache[key])
         return cache[key]  # type: ignore[no-any-return]
-    boxes = _box_qp(problem.lo, problem.hi, sc, shape)
+    boxes = _box_qp(problem.lo, problem.hi, scale, shape)
     out = None
     if boxes is not None:
-        cols = boxes[0]
-        pos = problem._flat[1][:, _take(cols)]
-        out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
+        cols, w, lo, hi, take = boxes
+        pos = problem._flat[1][:, take]
+        out = (cols, w, lo, hi, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
     cache[key] = out
     cache["last"] = (scale, out)
     return out
@@ -963,7 +962,7 @@ def _positive_scale(scale: FloatArray) -> tuple[FloatArray, bytes]:
     return _keep(_SCALES, id(scale), (scale,), (sc, sc.tobytes()))  # type: ignore[no-any-return]
 
 
-#: `_box_qp` of a filter's boxes, by their identities, scale and shape (`_recall`).
+#: `_box_qp` of a filter's boxes and scale, by their identities and the plan's shape (`_recall`).
 _BOXES: dict[Any, Any] = {}
 #: `_take` of read-only free entries, by their identity (`_recall`).
 _TAKES: dict[Any, Any] = {}
@@ -985,17 +984,20 @@ _SCALES: dict[Any, Any] = {}
 
 
 def _box_qp(
-    lo: FloatArray, hi: FloatArray, sc: FloatArray, shape: tuple[int, ...]
-) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray] | None:
-    """Return the free entries, their weights and boxes of the QP (None: nothing is free).
+    lo: FloatArray, hi: FloatArray, scale: FloatArray, shape: tuple[int, ...]
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, slice | NDArray[np.bool_]] | None:
+    """Return the free entries, their weights, their boxes and their `_take` index of the
+    QP of plans of ``shape`` (K, m) in the boxes ``lo``, ``hi`` (K, m), in the norm of
+    ``scale`` (m,) (`_positive_scale`); None: nothing is free.
 
-    They depend on the boxes and the scale only: read-only boxes (a filter's, the same
-    arrays step after step) are cached by identity (the entry keeps them alive).
+    They depend on the boxes and the scale only: read-only boxes and scale (a filter's,
+    the same arrays step after step) are cached by identity (the entry keeps them alive).
     """
-    key, arrays = (id(lo), id(hi), sc.tobytes(), shape), (lo, hi)
+    key, arrays = (id(lo), id(hi), id(scale), shape), (lo, hi, scale)
     hit = _recall(_BOXES, key, arrays)
     if hit is not _MISS:
         return hit  # type: ignore[no-any-return]
+    sc = _positive_scale(scale)[0]
     K, m = shape
     free = np.any(lo < hi, axis=1)
     out = None
@@ -1004,15 +1006,15 @@ def _box_qp(
         w_rows = np.zeros(K)
         w_rows[free] = intervention_weights(int(free.sum()))
         w = (w_rows[:, None] / sc[None, :] ** 2).ravel()[cols]
-        out = (
+        parts = (
             cols,
             w,
             np.ascontiguousarray(lo.ravel()[cols], dtype=float),
             np.ascontiguousarray(hi.ravel()[cols], dtype=float),
         )
-    if out is not None:
-        for arr in out:
+        for arr in parts:
             arr.setflags(write=False)  # shared by every problem of these boxes
+        out = (*parts, _take(cols))
     return _keep(_BOXES, key, arrays, out)  # type: ignore[no-any-return]
 
 
