@@ -537,10 +537,18 @@ def _clears(min_v: float) -> bool:
 
 
 def _result(plan: FloatArray, loss: float, min_v: float, it: int, t0: float) -> AdjustResult:
-    """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``)."""
+    """Return the `AdjustResult` of the best plan of `adjust_plan` (started at ``t0``):
+    its fields as given (`trusted_instance`: the frozen ``__init__``'s six assignments
+    cost more than the search's other work around a compiled adjustment)."""
     # The margin is only the target: any plan with every v* > 1 is safe.
-    return AdjustResult(
-        plan, _clears(min_v), it, float(loss), float(min_v), _kernels.budget_clock() - t0
+    return trusted_instance(
+        AdjustResult,
+        plan=plan,
+        success=_clears(min_v),
+        iterations=it,
+        loss=float(loss),
+        min_v=float(min_v),
+        elapsed=_kernels.budget_clock() - t0,
     )
 
 

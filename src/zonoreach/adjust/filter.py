@@ -878,7 +878,7 @@ class SafetyFilter:
             type(x) is np.ndarray
             and x.dtype == np.float64
             and x.shape == self._x_shape
-            and _all(np.isfinite(x))
+            and _finite(x)
         ):
             return x
         return as_vector(x, "x", self.model.n_states)
@@ -898,7 +898,7 @@ class SafetyFilter:
         m = self.model.n_inputs
         if P.ndim != 2 or P.shape[1] != m or P.shape[0] == 0:
             return None, f"plan must have shape (N, {m}) with N >= 1, got {P.shape}"
-        if not _all(np.isfinite(P), axis=None):
+        if not _finite(P):
             return None, "plan contains NaN or inf"
         P.setflags(write=False)
         return P, None
@@ -935,6 +935,14 @@ class SafetyFilter:
             return 0.0 if prep.unclipped else self._distance(full[:N], P)
         lo, hi = self.config.inputs.bounds(N)
         return self._distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P)
+
+
+def _finite(a: FloatArray) -> bool:
+    """Return whether every entry of the float array ``a`` is finite: one compiled call
+    (`_kernels.all_finite`) for a C-contiguous one, else NumPy's ``isfinite``."""
+    if a.flags.c_contiguous and _kernels.available():
+        return bool(_kernels.all_finite(a))
+    return bool(_all(np.isfinite(a), axis=None))
 
 
 def _filter_result(fields: dict[str, Any]) -> FilterResult:
