@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from zonoreach.adjust import FilterResult, SafetyFilter, _kernels, check_tube
-from zonoreach.adjust.adjustment import _distance
+from zonoreach.adjust.adjustment import _distance, _lowest
 from zonoreach.adjust.collision import CERT_TOL, CollisionReport, TubeSets, TubeSide
 from zonoreach.sets import ConZonotope, Zonotope
 from zonoreach.sim import Unicycle
@@ -323,6 +323,7 @@ def test_a_lazy_problem_completed_is_the_full_problem_bit_for_bit():
         np.testing.assert_array_equal(den0[pairs], ref[1][pairs])
         assert bool(got[4]) == bool(ref[1][pairs].any())  # any0 of the kept pairs
         v_ok = np.array_equal(got[5], ref[5]) and np.array_equal(got[6], ref[6])
+        assert got[7] == _lowest(got[5]) or np.isnan(got[7])  # its smallest v*
         assert v_ok or (bool(ref[4]) and not bool(got[4]))  # (any0 of every pair aside)
         rest = _kernels.problem_complete(lazy, *dims, skip, *obs, inv, den0)
         np.testing.assert_array_equal(lazy, full)  # every set's side

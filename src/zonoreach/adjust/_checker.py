@@ -405,7 +405,7 @@ class Checker:
         # normals, the other pairs' denominators) when a report or a NumPy route first
         # reads them (`_Completion`): a rejected plan's problem never needs them.
         ob = (oside.NO, oside.GO0, oside.dOO, oside.dEO)
-        inv, den0, skip, pairs, any0, v, grad = _kernels.problem_gauge_lazy(
+        inv, den0, skip, pairs, any0, v, grad, low = _kernels.problem_gauge_lazy(
             buf, *dims, *ob, *hulls, plan_c, oc
         )
         done = _Completion((buf, *dims, skip, *ob, inv, den0), bool(any0))
@@ -421,7 +421,7 @@ class Checker:
         # plan (`plan_values` in the same call; `PlanProblem.evaluate`'s memo): every
         # caller evaluates it there first.
         parts = (C0, tube.jacobians, lo, hi, ev, self.dims, keep, (full, pos))
-        problem = PlanProblem._evaluated(parts, fast, plan, v, grad)
+        problem = PlanProblem._evaluated(parts, fast, plan, v, grad, low)
         return Checked(problem, src, table, None, origin)
 
     def _center_boxes(

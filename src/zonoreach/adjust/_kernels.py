@@ -1472,7 +1472,7 @@ def problem_gauge_lazy(
     hi_O: np.ndarray,
     plan: np.ndarray,
     oc: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray, float]:
     """`problem_gauge` of a `problem_geometry_lazy` buffer, for the pairs that the box
     pre-filter keeps only.
 
@@ -1482,7 +1482,7 @@ def problem_gauge_lazy(
     unwritten and those of ``den0`` False (`problem_complete` writes both), and ``any0``
     says whether a kept pair has a zero denominator (the evaluations read the kept pairs
     only, as `zonoreach.adjust.collision._PairSubset` does). Returns what `problem_gauge`
-    returns.
+    returns, then `lowest` of ``v`` (the search asks it of every new problem at its plan).
     """
     flat, centres, boxes, planes, NR, dRR = geometry_views(buf, R, n, Nm, K, P0)
     G0, GR = planes[0], planes[1]
@@ -1498,7 +1498,7 @@ def problem_gauge_lazy(
     pairs = np.flatnonzero(~skip.ravel())
     pos, c0 = flat[R * n :], centres[R * n :]
     v, grad = plan_values(c0, pos, plan.reshape(plan.size), pairs, oc, NR, NO, inv, den0, any0)
-    return inv, den0, skip, pairs, any0, v, grad
+    return inv, den0, skip, pairs, any0, v, grad, lowest(v)
 
 
 @_njit

@@ -168,8 +168,7 @@ class Search:
                 return replace(seen, iterations=iterations, pulled=False)
             tube = self.reach(ctx.R0, plan)
             checked = self.checker.problem(tube, plan, ctx.lo, ctx.hi, ctx.sel, ctx.table)
-        v, _ = checked.problem.evaluate(plan)
-        min_v = _lowest(v)
+        min_v = checked.problem._lowest_at(plan)
         safe = _clears(min_v) and (not own or self.usable(tube))
         res = Attempt(plan, tube, checked, safe, min_v, iterations)
         if own:

@@ -60,6 +60,14 @@ _MISS = object()
 _MEMO_SIZE = 32
 
 
+def _holds(last: FloatArray, plan: FloatArray) -> bool:
+    """Return whether a memo of the plan ``last`` answers for ``plan``: the very bits (its
+    dtype and shape too) give the very values, NaN or not; else `_same` decides."""
+    return (
+        last.shape == plan.shape and last.dtype == plan.dtype and last.tobytes() == plan.tobytes()
+    ) or _same(last, plan)
+
+
 def _frozen(a: Any) -> bool:
     """Whether ``a`` is an array no one writes: read-only and owning its data (a
     read-only view of a writable array may still change)."""
@@ -199,16 +207,17 @@ class PlanProblem:
         plan: FloatArray,
         v: FloatArray,
         grad: FloatArray,
+        low: float,
     ) -> PlanProblem:
         """Return `_trusted` of ``parts`` (its arguments, in order) with `_set_fast`'s
-        ``fast`` and `_remember`'s memo of ``plan`` (``v``, ``grad``) set: the three in
-        one instance dict (`zonoreach.adjust._checker.Checker`'s compiled problems)."""
+        ``fast`` and `_remember`'s memo of ``plan`` (``v``, ``grad`` and their smallest
+        ``v*`` ``low``, `_lowest_at`) set: the three in one instance dict
+        (`zonoreach.adjust._checker.Checker`'s compiled problems)."""
         v.setflags(write=False)
         grad.setflags(write=False)
         out = cls._trusted(*parts)
-        out.__dict__.update(
-            _fast_arrays=(out.evaluator.skip, fast), _memo=(np.array(plan, dtype=float), v, grad)
-        )
+        memo = (np.array(plan, dtype=float), v, grad, low)
+        out.__dict__.update(_fast_arrays=(out.evaluator.skip, fast), _memo=memo)
         return out
 
     def centers(self, plan: FloatArray) -> FloatArray:
@@ -250,26 +259,28 @@ class PlanProblem:
         ((5, 1), (5, 1, 2), True)
         """
         memo = self.__dict__.get("_memo")
-        if memo is not None:
-            last = memo[0]
-            # The very bits of the last plan (its dtype and shape too) give its very
-            # values, NaN or not; else `_same` decides, as it always did.
-            if (
-                last.shape == plan.shape
-                and last.dtype == plan.dtype
-                and last.tobytes() == plan.tobytes()
-            ) or _same(last, plan):
-                return memo[1], memo[2]
+        if memo is not None and _holds(memo[0], plan):
+            return memo[1], memo[2]
         v, grad = self._values(plan)
         self._remember(plan, v, grad)
         return v, grad
+
+    def _lowest_at(self, plan: FloatArray) -> float:
+        """Return the smallest ``v*`` of ``plan`` (`_lowest` of `evaluate`'s ``v``): the
+        memo's when it holds ``plan`` and that number (a compiled problem at its own plan,
+        whose kernel computed it with ``v``: `zonoreach.adjust._kernels.lowest`, as
+        `_lowest` calls it)."""
+        memo = self.__dict__.get("_memo")
+        if memo is not None and memo[3] is not None and _holds(memo[0], plan):
+            return float(memo[3])
+        return _lowest(self.evaluate(plan)[0])
 
     def _remember(self, plan: FloatArray, v: FloatArray, grad: FloatArray) -> None:
         """Keep ``v``, ``grad`` of ``plan`` as the memo of `evaluate` (the search evaluates
         the same plan more than once), read-only so that no caller can change them."""
         v.setflags(write=False)
         grad.setflags(write=False)
-        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad))
+        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad, None))
 
     def _values(
         self, plan: FloatArray, compiled: bool | None = None

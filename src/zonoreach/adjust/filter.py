@@ -52,7 +52,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, make_search
-from zonoreach.adjust.adjustment import _all, _clears, _distance, _lowest, _same
+from zonoreach.adjust.adjustment import _all, _clears, _distance, _same
 from zonoreach.adjust.collision import CollisionReport, validate_obstacles
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import ReachModel, ReachTube, TubeCoverage
@@ -644,8 +644,7 @@ class SafetyFilter:
         # 1. check
         t = time.perf_counter()
         checked = self._checker.problem(tube, prep.full, prep.lo, prep.hi, prep.sel, table)
-        v0, _ = checked.problem.evaluate(prep.full)
-        min_v0 = _lowest(v0)
+        min_v0 = checked.problem._lowest_at(prep.full)
         if _clears(min_v0):
             # The exact check with certificates: the accepted plan's report (no re-check).
             report = self._checker.report(checked, tube, prep.sel)
