@@ -568,6 +568,35 @@ def test_a_qp_step_is_its_compiled_round_and_copy_exactly():
     assert kernel and prefix and other
 
 
+@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
+def test_a_qp_step_with_its_values_is_the_step_then_the_evaluation_exactly():
+    """`_qp_step` with ``values`` (one `qp_plan_values` call: the QP, then `plan_values`
+    and `lowest` of its plan) gives the plan of `qp_plan` and, as the problem's memo, the
+    values a fresh evaluation of that plan gives and their smallest ``v*``, bit for bit."""
+    from zonoreach.adjust.adjustment import _lowest, _qp_step
+
+    fused = 0
+    for rng, problem, N in _random_problems(47, 40):
+        at, target = np.clip(rng.uniform(-1, 1, size=(2, N, 2)), problem.lo, problem.hi)
+        scale = np.full(2, 2.0)
+        for pull in (False, True):
+            ref = _qp_step(problem, at, target, 1.05, scale, 25, pull)
+            got = _qp_step(problem, at, target, 1.05, scale, 25, pull, values=True)
+            assert (got is None) == (ref is None)
+            if ref is None:
+                continue
+            assert np.array_equal(got[0], ref[0]) and got[1] == ref[1]
+            memo = problem.__dict__["_memo"]
+            if memo[3] is None:  # no compiled evaluation: the QP alone
+                continue
+            fused += 1
+            v, grad = problem._values(got[0])  # a fresh evaluation, not the memo
+            assert np.array_equal(memo[0], got[0])
+            assert v.tobytes() == memo[1].tobytes() and grad.tobytes() == memo[2].tobytes()
+            assert problem._lowest_at(got[0]) == _lowest(v) or np.isnan(_lowest(v))
+    assert fused
+
+
 def test_importing_the_filter_does_not_import_numba():
     """The kernels compile on first use (`_kernels.available`), not at import: numba
     costs a good part of a second to import, which a user of the NumPy paths never pays."""

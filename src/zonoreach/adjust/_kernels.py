@@ -80,6 +80,7 @@ __all__ = [
     "problem_geometry_lazy",
     "qp_box",
     "qp_plan",
+    "qp_plan_values",
     "qp_round",
     "stack_planes",
     "top_eigenvalue",
@@ -1838,6 +1839,34 @@ def qp_plan(
     return q, t
 
 
+@_njit
+def qp_plan_values(
+    v: np.ndarray,
+    grad: np.ndarray,
+    pos: np.ndarray,
+    at: np.ndarray,
+    target: np.ndarray,
+    k: int,
+    w: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    level: float,
+    pull: bool,
+    iters: int,
+    fast: tuple[Any, ...],
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray, float]:
+    """`qp_plan`, then `plan_values` of the plan it makes (with the problem's compiled
+    evaluation ``fast``: `zonoreach.adjust.adjustment.PlanProblem._fast`) and their
+    `lowest`, in one call: returns ``q``, ``t``, ``v`` (K, O) and ``grad`` (K, O, 2) at
+    ``q``, and its smallest ``v*`` (the search judges the QP's plan by them at once)."""
+    q, t = qp_plan(v, grad, pos, at, target, k, w, lo, hi, level, pull, iters)
+    vq, gq = plan_values(
+        fast[0], fast[1], q.reshape(q.size), fast[2], fast[3], fast[4], fast[5], fast[6],
+        fast[7], fast[8],
+    )  # fmt: skip
+    return q, t, vq, gq, lowest(vq)
+
+
 _STATUS: dict[str, Any] = {}
 
 
@@ -2012,6 +2041,9 @@ def warm_filter() -> None:
             qp_plan(ro(v.copy()), ro(grad.copy()), np.ones((2, 1)), np.zeros((1, 1)),
                     np.ones((1, 1)), 1, ro(one.copy()), ro(-one), ro(one.copy()), 1.0, pull,
                     2)  # fmt: skip
+        qp_plan_values(ro(v.copy()), ro(grad.copy()), np.ones((2, 1)), np.zeros((1, 1)),
+                       np.ones((1, 1)), 1, ro(one.copy()), ro(-one), ro(one.copy()), 1.0,
+                       False, 2, fast)  # fmt: skip
     except Exception:  # noqa: BLE001, S110 - a pre-load only: the real call reports
         pass
 

@@ -28,11 +28,11 @@ from zonoreach.adjust.adjustment import (
     PlanProblem,
     _clears,
     _distance,
+    _linearized,
     _lowest,
     _same,
     adjust_plan,
     closest_safe_plan,
-    linearized_plan,
 )
 from zonoreach.adjust.config import FilterConfig
 from zonoreach.datadriven.reach import PlanBoxTube, ReachModel, ReachTube, model_capabilities
@@ -46,11 +46,6 @@ OUTSIDE_IN_A_ROW = 4
 
 class ModelRefused(Exception):
     """The reach model raised ValueError for a plan (e.g. `LocalReach` without data)."""
-
-
-def clear(v: FloatArray) -> bool:
-    """Return whether every pair's ``v*`` proves it disjoint (``v* > 1 + CERT_TOL``)."""
-    return _clears(_lowest(v))
 
 
 @dataclass(frozen=True)
@@ -209,9 +204,10 @@ class Search:
             ctx.judged.setdefault(start.plan.tobytes(), start)  # judged by the filter
         if not self.boxes(start.tube) and self.cfg.max_iter > 0:
             problem = start.checked.problem
-            q = linearized_plan(problem, target, level=1.0 + self.cfg.margin, scale=self.scale)
+            # (`linearized_plan`, evaluated at its plan in the same compiled call)
+            q = _linearized(problem, target, 1.0 + self.cfg.margin, self.scale, values=True)
             iterations = 1
-            if clear(problem.evaluate(q)[0]):  # the linearisation says safe: judge it
+            if _clears(problem._lowest_at(q)):  # the linearisation says safe: judge it
                 att = self.judge(ctx, start, q, iterations)
                 if att.safe:
                     safe.append(att)

@@ -275,12 +275,15 @@ class PlanProblem:
             return float(memo[3])
         return _lowest(self.evaluate(plan)[0])
 
-    def _remember(self, plan: FloatArray, v: FloatArray, grad: FloatArray) -> None:
-        """Keep ``v``, ``grad`` of ``plan`` as the memo of `evaluate` (the search evaluates
-        the same plan more than once), read-only so that no caller can change them."""
+    def _remember(
+        self, plan: FloatArray, v: FloatArray, grad: FloatArray, low: float | None = None
+    ) -> None:
+        """Keep ``v``, ``grad`` of ``plan`` (and their smallest ``v*`` ``low``, when known)
+        as the memo of `evaluate` and `_lowest_at` (the search evaluates the same plan
+        more than once), read-only so that no caller can change them."""
         v.setflags(write=False)
         grad.setflags(write=False)
-        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad, None))
+        object.__setattr__(self, "_memo", (np.array(plan, dtype=float), v, grad, low))
 
     def _values(
         self, plan: FloatArray, compiled: bool | None = None
@@ -911,6 +914,7 @@ def _qp_step(
     scale: FloatArray,
     qp_iter: int,
     pull: bool,
+    values: bool = False,
 ) -> tuple[FloatArray, float] | None:
     """Return `_qp_round` as the plan it makes (``at`` with its free entries replaced by
     the round's) and its ``t``, or None when nothing is free.
@@ -918,6 +922,9 @@ def _qp_step(
     One compiled call (`zonoreach.adjust._kernels.qp_plan`: `_kernels.qp_round` and the
     copy) where the free entries are the plan's first ones (the usual case: only the
     braking tail is fixed); else `_qp_round` and the copy in NumPy (the same numbers).
+    ``values``: the caller evaluates the plan next, and a problem with a compiled
+    evaluation gets its values in the same call (`_kernels.qp_plan_values`, remembered:
+    `PlanProblem.evaluate`, `PlanProblem._lowest_at`).
     """
     if _kernels.available():
         boxes = _box_qp(problem.lo, problem.hi, scale, at.shape)
@@ -927,11 +934,17 @@ def _qp_step(
         if isinstance(take, slice):  # (the kernel takes the rows from the Jacobian)
             v, grad = problem.evaluate(at)
             c, plain = np.ascontiguousarray, _kernels.plain
-            q, t = _kernels.qp_plan(
+            args = (
                 c(v, dtype=float), c(grad, dtype=float), plain(problem._flat[1]), plain(at),
                 plain(target), int(take.stop), w, lo, hi, float(level), bool(pull),
                 int(qp_iter),
             )  # fmt: skip
+            fast = problem._fast() if values else None
+            if fast is not None:
+                q, t, vq, gq, low = _kernels.qp_plan_values(*args, fast)
+                problem._remember(q, vq, gq, float(low))
+                return q, float(t)
+            q, t = _kernels.qp_plan(*args)
             return q, float(t)
     step = _qp_round(problem, at, target, level, scale, qp_iter, pull)
     if step is None:
@@ -1092,8 +1105,21 @@ def linearized_plan(
     >>> bool(problem.evaluate(q)[0].min() > 1), bool(q[0, 0] > 0.9)
     (True, True)
     """
+    return _linearized(problem, target, level, scale, qp_iter)
+
+
+def _linearized(
+    problem: PlanProblem,
+    target: FloatArray,
+    level: float,
+    scale: FloatArray,
+    qp_iter: int = 25,
+    values: bool = False,
+) -> FloatArray:
+    """Return `linearized_plan`; ``values``: evaluated at once where that is one compiled
+    call with the QP (`_qp_step`), for a caller that judges it next (`PlanProblem._lowest_at`)."""
     p = np.minimum(np.maximum(np.asarray(target, dtype=float), problem.lo), problem.hi)
-    step = _qp_step(problem, p, p, level, scale, qp_iter, pull=False)
+    step = _qp_step(problem, p, p, level, scale, qp_iter, pull=False, values=values)
     return p if step is None else step[0]
 
 
