@@ -48,7 +48,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from zonoreach._validation import FloatArray, as_vector, readonly
+from zonoreach._validation import FloatArray, as_vector, readonly, trusted_instance
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, make_search
@@ -655,7 +655,11 @@ class SafetyFilter:
         timings["check"] = time.perf_counter() - t
         # 2. adjust
         t = time.perf_counter()
-        ctx = Step(prep.R0, prep.lo, prep.hi, prep.sel, table, self._budget_start())
+        # (its fields as given: the frozen ``__init__``'s seven assignments cost more)
+        ctx = trusted_instance(
+            Step, R0=prep.R0, lo=prep.lo, hi=prep.hi, sel=prep.sel, table=table,
+            t0=self._budget_start(), judged={},
+        )  # fmt: skip
         start = Attempt(prep.full, tube, checked, False, min_v0, 0)
         chosen, iterations = self._search.run(ctx, start, prep.full)
         timings["adjust"] = time.perf_counter() - t
