@@ -782,7 +782,7 @@ class SafetyFilter:
                 report.min_v,
                 iterations,
             )
-        return _Accepted(status, readonly(plan), tube, report, iterations)
+        return _Accepted(status, _frozen_copy(plan), tube, report, iterations)
 
     # ------------------------------------------------------------------ results
     def _accept(
@@ -938,6 +938,18 @@ class SafetyFilter:
             return 0.0 if prep.unclipped else self._distance(full[:N], P)
         lo, hi = self.config.inputs.bounds(N)
         return self._distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P)
+
+
+def _frozen_copy(plan: FloatArray) -> FloatArray:
+    """Return `readonly` of ``plan`` (N, m): a read-only copy. For the float64
+    C-contiguous plans of the search, ``plan.copy()`` made read-only, which is that copy
+    without `readonly`'s test of shared memory (a kernel's array is not its own
+    ``numpy.ascontiguousarray``, so that test would run for each accepted plan)."""
+    if plan.dtype == np.float64 and plan.flags.c_contiguous:
+        out = plan.copy()
+        out.setflags(write=False)
+        return out
+    return readonly(plan)
 
 
 def _finite(a: FloatArray) -> bool:
