@@ -4,8 +4,9 @@ Run from the repository root: ``python -m benchmarks.corner_seeds [seeds] [fresh
 [samples] [robots]`` (defaults 10, 300, 600, every robot; ``robots`` comma-separated). For
 each robot of `tests.datadriven.blackboxes.FAMILY` and ``HOLDOUT`` with its whole state
 observed, and each data seed ``0 .. seeds - 1``: fit `LiftedReach` (defaults, the robot's
-features or, for the hold-out robots, the default ones; ``invariant_dims=(0, 1)``) to
-``samples`` transitions, draw ``fresh`` new transitions (seed ``100 + seed``), and count
+features or, for the hold-out robots, the default ones; ``invariant_dims=(0, 1)``;
+``sparse_data="allow"``: sweeps below 100 transitions per regressor measure what the
+default fit refuses) to ``samples`` transitions, draw ``fresh`` new transitions (seed ``100 + seed``), and count
 the successors ``f(x, u) + w``, for every vertex ``w`` of W, that fall outside ``R_1`` of
 the point ``x`` under ``u`` (covered steps only; containment decided exactly by
 `contains_points`). The bound must hold at every vertex, so every count must be 0; the
@@ -38,6 +39,7 @@ def misses(name: str, seed: int, fresh: int, samples: int = 600) -> tuple[int, i
         box.W,
         features=box.features or None,
         invariant_dims=(0, 1),
+        sparse_data="allow",
     )
     data = box.collect(fresh, rng=100 + seed)
     signs = np.array(list(itertools.product([-1.0, 1.0], repeat=box.W.n_generators)))

@@ -432,7 +432,7 @@ def test_the_models_reach_engine_is_ready_before_the_first_step():
     that tube still makes a filter, and raises nothing until a real step."""
     from zonoreach.sim import make_model
 
-    model = make_model(Unicycle(), "lifted", samples=300, seed=3)
+    model = make_model(Unicycle(), "lifted", samples=300, seed=3, sparse_data="allow")
     assert model._engine is None
     f = _unicycle_filter(model)
     assert model._engine is not None

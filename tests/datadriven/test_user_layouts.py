@@ -32,7 +32,7 @@ import numpy as np
 import pytest
 
 from tests.datadriven.blackboxes import contains_points
-from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach
+from zonoreach.datadriven import Dataset, LiftedReach, LipschitzReach, fitting
 from zonoreach.datadriven.fitting import SparseDataWarning, trilinear_features
 from zonoreach.sets import Zonotope
 
@@ -303,18 +303,71 @@ def test_a_saturating_speed_seen_in_few_samples_keeps_an_l_the_data_allow():
     assert model.L[2] > 0.3  # the chord estimate times 3 was 0.21
 
 
-def test_a_fit_on_data_as_sparse_as_those_that_missed_warns():
-    # 300 transitions for accel-unicycle's 5 regressors (60 each): data sets this sparse
-    # are where covered one-step sets missed; 600 (120 each) or a stated L: no warning.
+def _sparse(T: int) -> tuple[Robot, Dataset]:
+    """accel-unicycle's first ``T`` transitions of seed 0 (5 regressors: v, cos, sin, u)."""
     robot = ROBOTS["accel-unicycle"]
-    sparse, dense = robot.collect(300, seed=0), robot.collect(600, seed=0)
+    data = robot.collect(600, seed=0)
+    part = Dataset(
+        data.X_minus[:, :T], data.X_plus[:, :T], data.U_minus[:, :T], data.trajectory_ids[:T]
+    )
+    return robot, part
+
+
+@pytest.mark.parametrize("model", [LiftedReach, LipschitzReach])
+def test_a_fit_on_data_as_sparse_as_those_that_missed_is_refused(model):
+    # 300 transitions for accel-unicycle's 5 regressors (60 each): data sets this sparse
+    # are where covered one-step sets missed (2 of 10 at 300); an estimated L is refused,
+    # and the message names the counts and the three ways on.
+    robot, sparse = _sparse(300)
+    with pytest.raises(ValueError, match="300 transitions for 5 regressors") as err:
+        model.fit(sparse, robot.W, invariant_dims=robot.invariant)
+    msg = str(err.value)
+    assert "enough samples per regressor" in msg and "100 per regressor" in msg
+    assert "(500 needed)" in msg and "at least 500 transitions" in msg
+    assert "state L yourself" in msg and "sparse_data='allow'" in msg
+    # A finite-sample factor of the user's states the factor, not that the data suffice.
+    if model is LiftedReach:
+        with pytest.raises(ValueError, match="300 transitions for 5 regressors"):
+            model.fit(sparse, robot.W, invariant_dims=robot.invariant, finite_sample_factor=5.0)
+    with pytest.raises(ValueError, match="sparse_data must be 'refuse' or 'allow'"):
+        model.fit(sparse, robot.W, invariant_dims=robot.invariant, sparse_data="yes")
+
+
+@pytest.mark.parametrize("model", [LiftedReach, LipschitzReach])
+def test_the_opt_in_fits_sparse_data_as_before_and_warns(model, monkeypatch):
+    # sparse_data="allow" changes nothing but the refusal: the same fit, bit for bit, as
+    # the default fit of the same data with the density threshold lowered below them
+    # (the path every dense fit takes, which the opt-in must not alter).
+    robot, sparse = _sparse(300)
+    with pytest.warns(SparseDataWarning, match="300 transitions for 5 regressors"):
+        allowed = model.fit(sparse, robot.W, invariant_dims=robot.invariant, sparse_data="allow")
+    monkeypatch.setattr(fitting, "SAMPLES_PER_REGRESSOR", 60)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SparseDataWarning)
+        before = model.fit(sparse, robot.W, invariant_dims=robot.invariant)
+    for name in ("L", "delta", "residual_lo", "residual_hi", "coverage_radius", "samples"):
+        assert np.array_equal(getattr(allowed, name), getattr(before, name)), name
+    R0 = Zonotope.box(sparse.X_minus[:, 7], [0.02, 0.02, 0.005, 0.005, 0.005])
+    plan = np.tile([0.5, 0.3], (5, 1))
+    for a, b in zip(allowed.reach(R0, plan).sets, before.reach(R0, plan).sets, strict=True):
+        assert np.array_equal(a.center, b.center) and np.array_equal(a.generators, b.generators)
+
+
+def test_a_stated_L_is_not_refused_and_100_per_regressor_are_enough():
+    robot, sparse = _sparse(300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SparseDataWarning)
+        for model in (LiftedReach, LipschitzReach):
+            fitted = model.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))
+            assert np.array_equal(fitted.L, np.full(5, 0.5))
+        # The threshold: 500 transitions for 5 regressors (exactly 100 each) pass, 499 not.
+        robot, edge = _sparse(500)
+        assert edge.n_samples == 500
+        LipschitzReach.fit(edge, robot.W, invariant_dims=robot.invariant)
+    robot, short = _sparse(499)
     for model in (LiftedReach, LipschitzReach):
-        with pytest.warns(SparseDataWarning, match="300 transitions for 5 regressors"):
-            model.fit(sparse, robot.W, invariant_dims=robot.invariant)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", SparseDataWarning)
-            model.fit(dense, robot.W, invariant_dims=robot.invariant)
-            model.fit(sparse, robot.W, invariant_dims=robot.invariant, L=np.full(5, 0.5))
+        with pytest.raises(ValueError, match=r"499 transitions for 5 regressors.*\(500 needed\)"):
+            model.fit(short, robot.W, invariant_dims=robot.invariant)
 
 
 def _long_step_unicycle(X, U, dt=0.5):

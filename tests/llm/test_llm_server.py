@@ -65,7 +65,7 @@ def run_closed_loop(
     timeout, min_parse = server.timeout, server.min_parse
     sc = SCENARIOS[scenario]()
     robot = make_robot(sc)
-    model = make_model(robot, samples=300)
+    model = make_model(robot, samples=300, sparse_data="allow")  # quick: no guarantee needed
     llm = OpenAIPlanner(
         model_name,
         base_url=url,

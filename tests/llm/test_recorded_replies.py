@@ -104,7 +104,7 @@ def test_replaying_the_real_replies_in_closed_loop_is_safe(scenario: str) -> Non
     horizon = rows[0]["horizon"]
     sc = SCENARIOS[scenario]()
     robot = make_robot(sc)
-    model = make_model(robot, samples=300)
+    model = make_model(robot, samples=300, sparse_data="allow")  # quick: no guarantee needed
     planner = ReplayPlanner(replies)
     rec = run_episode(
         sc,

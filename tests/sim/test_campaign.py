@@ -190,7 +190,7 @@ def test_planner_latency_reaches_the_episodes() -> None:
         max_steps=8,
         planner_latency=3,
         model="affine",
-        samples=200,
+        samples=400,  # the fewest the affine fit of 4 regressors accepts
     )
     (rec,) = res.records
     assert rec.planner_failures == 3

@@ -239,7 +239,7 @@ def _cubic() -> tuple[Any, Any, Any]:
     """The nominal cubic scenario, its robot, and the 300-sample model of the robot."""
     sc = SCENARIOS["cubic"]()
     robot = make_robot(sc)
-    return sc, robot, make_model(robot, samples=300)
+    return sc, robot, make_model(robot, samples=300, sparse_data="allow")
 
 
 def test_latency_zero_is_the_synchronous_loop_exactly() -> None:

@@ -6,8 +6,11 @@ questions of the safety filter. What they share is written once, here:
 * **fit-time validation** (`validate_fit`): the types of ``dataset`` and ``W``, their
   dimensions, ``invariant_dims`` (default ``()``: no coordinate is assumed translation
   invariant unless the caller says so, and then `zonoreach.datadriven.fitting` tests it
-  against the data), ``input_halfwidth``, ``order``, ``reduction`` and ``lipschitz``,
-  each failure a TypeError or ValueError naming the argument; the models that store
+  against the data), ``input_halfwidth``, ``order``, ``reduction``, ``lipschitz`` and
+  ``sparse_data`` (default ``"refuse"``: a fit that estimates L on fewer than
+  `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` transitions per regressor raises
+  ValueError, `FitSettings._regression`), each failure a TypeError or ValueError naming
+  the argument; the models that store
   those options derive from `_FittedReach`, which declares them once as fields
   (`_FitOptions`), and build themselves with ``**settings._options()``;
 * **coverage** (`ReachModelBase.coverage`): fail-closed, from the local covering radius
@@ -39,6 +42,7 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
 from zonoreach.datadriven.fitting import (
+    SPARSE_DATA_CHOICES,
     RegressionFit,
     check_density,
     check_wrapped_angles,
@@ -58,6 +62,10 @@ DEFAULT_INVARIANT_DIMS: tuple[int, ...] = ()
 
 #: The two forms of the Lipschitz term (``lipschitz`` of `validate_fit`).
 LipschitzForm = Literal["sound", "paper"]
+
+#: What a fit does with sparse data (``sparse_data`` of `validate_fit`): refuse them (a
+#: ValueError) or fit them with a `~zonoreach.datadriven.fitting.SparseDataWarning`.
+SparseData = Literal["refuse", "allow"]
 
 #: Entries a model's cache keeps before it is cleared (`ReachModelBase._memo`).
 CACHE_SIZE = 64
@@ -84,6 +92,11 @@ class FitKeywords(TypedDict, total=False):
         Reduction method (default "girard").
     lipschitz : {"sound", "paper"}
         Form of the Lipschitz term (default "sound").
+    sparse_data : {"refuse", "allow"}
+        Fewer than `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` transitions per
+        regressor with an estimated ``L``: a ValueError (default "refuse"), or the fit
+        with a `~zonoreach.datadriven.fitting.SparseDataWarning` ("allow", an explicit
+        opt-in: the tubes are then not guaranteed).
     """
 
     invariant_dims: Sequence[int]
@@ -91,6 +104,7 @@ class FitKeywords(TypedDict, total=False):
     order: float
     reduction: str
     lipschitz: LipschitzForm
+    sparse_data: SparseData
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -135,6 +149,9 @@ class FitSettings(_FitOptions):
         State and input dimension, number of transitions.
     rest : tuple of int
         The state coordinates not in ``invariant_dims`` (the state regressors).
+    sparse_data : {"refuse", "allow"}
+        What `_regression` does with sparse data (`validate_fit`); used by the fit only,
+        not stored by the model.
     invariant_dims, input_halfwidth, order, reduction, lipschitz
         The options a model stores (``_options()`` returns them by name), as in
         `_FitOptions`.
@@ -144,6 +161,7 @@ class FitSettings(_FitOptions):
     m: int
     T: int
     rest: tuple[int, ...]
+    sparse_data: str = "refuse"
 
     def _split(self, dataset: Dataset) -> tuple[FloatArray, FloatArray]:
         """Return the regressors ``Z`` (d, T) and the targets ``Y`` (n, T) of ``dataset``.
@@ -185,10 +203,20 @@ class FitSettings(_FitOptions):
         of the estimates; ``L``, ``delta`` and ``min_dist`` are the user's (or None);
         ``lipschitz_factor`` the model's finite-sample factor of the estimated L. An
         estimated L on fewer than `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR`
-        transitions per regressor warns (`~zonoreach.datadriven.fitting.check_density`).
+        transitions per regressor raises ValueError, or with ``sparse_data="allow"``
+        warns (`~zonoreach.datadriven.fitting.check_density`); a user's ``L`` is a
+        statement and is not checked (a user's ``delta`` or finite-sample factor is not:
+        neither says that the data resolve the residual's slope).
+
+        Raises
+        ------
+        ValueError
+            Sparse data with an estimated ``L`` and ``sparse_data="refuse"``, and every
+            error of `~zonoreach.datadriven.fitting.fit_regression`.
         """
         if L is None:
-            check_density(dataset.n_samples, Z.shape[0], stacklevel=3)  # at the user's fit call
+            # stacklevel 3: the warning points at the user's fit call.
+            check_density(dataset.n_samples, Z.shape[0], self.sparse_data, stacklevel=3)
         inv = self.invariant_dims
         return fit_regression(
             Phi,
@@ -216,10 +244,11 @@ def validate_fit(
     order: Any = 20.0,
     reduction: Any = "girard",
     lipschitz: Any = "sound",
+    sparse_data: Any = "refuse",
 ) -> FitSettings:
     """Return the options of a model's ``fit`` validated (the prologue every fit shares).
 
-    Every model's ``fit`` takes these five keywords as ``**options`` (`FitKeywords`) and
+    Every model's ``fit`` takes these six keywords as ``**options`` (`FitKeywords`) and
     passes them here unchanged: their defaults and checks are written only here.
 
     Parameters
@@ -235,6 +264,10 @@ def validate_fit(
         A finite number ``>= 1``.
     reduction : {"girard", "pca", "combastel"}
     lipschitz : {"sound", "paper"}
+    sparse_data : {"refuse", "allow"}
+        Whether a fit that estimates ``L`` refuses data with fewer than
+        `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` transitions per regressor
+        (a ValueError, the default) or fits them with a warning (`FitKeywords`).
 
     Returns
     -------
@@ -270,6 +303,8 @@ def validate_fit(
         raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
     if lipschitz not in ("sound", "paper"):
         raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
+    if not isinstance(sparse_data, str) or sparse_data not in SPARSE_DATA_CHOICES:
+        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
     if reduction not in REDUCTION_METHODS:
         raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
     if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):
@@ -295,6 +330,7 @@ def validate_fit(
         order=float(order),
         reduction=str(reduction),
         lipschitz=str(lipschitz),
+        sparse_data=sparse_data,
     )
 
 

@@ -109,6 +109,7 @@ __all__ = [
     "RegressionFit",
     "SAMPLES_PER_REGRESSOR",
     "SPACING_REFERENCE",
+    "SPARSE_DATA_CHOICES",
     "SparseDataWarning",
     "check_density",
     "trilinear_features",
@@ -390,49 +391,92 @@ def spacing_factor(Z: Any) -> float:
     return FINITE_SAMPLE_FACTOR * max(1.0, sample_spacing(Z) / SPACING_REFERENCE)
 
 
-#: Below this many transitions per regressor, a fit with an estimated L warns
-#: (`SparseDataWarning`): every data set on which we saw a covered one-step set miss a
-#: true successor (lag-bicycle, accel-unicycle, two-joint) had at most 60 per regressor,
-#: none with 100 or more (the guarantee page's sweeps).
+#: Below this many transitions per regressor, a fit with an estimated L is refused (a
+#: ValueError, `check_density`) unless the caller passes ``sparse_data="allow"``: every
+#: data set on which we saw a covered one-step set miss a true successor (lag-bicycle,
+#: accel-unicycle, two-joint) had at most 60 per regressor, none with 100 or more (the
+#: guarantee page's sweeps).
 SAMPLES_PER_REGRESSOR = 100
+
+#: Values of the fits' ``sparse_data`` keyword (`check_density`): ``"refuse"`` (the
+#: default) raises on sparse data, ``"allow"`` fits them and warns (`SparseDataWarning`).
+SPARSE_DATA_CHOICES = ("refuse", "allow")
 
 
 class SparseDataWarning(UserWarning):
     """The data are sparser than those on which the estimated error bounds were checked.
 
-    Raised as a warning by `zonoreach.datadriven.LiftedReach.fit` and
-    `zonoreach.datadriven.LipschitzReach.fit` (with ``L`` estimated) when the dataset
-    holds fewer than `SAMPLES_PER_REGRESSOR` transitions per regressor.
-    The fit is returned as usual; its tubes rest on Lipschitz estimates that the edges of
-    such data resolve poorly. Record more transitions, or state ``L`` yourself.
+    `zonoreach.datadriven.LiftedReach.fit` and `zonoreach.datadriven.LipschitzReach.fit`
+    (with ``L`` estimated) refuse a dataset with fewer than `SAMPLES_PER_REGRESSOR`
+    transitions per regressor (a ValueError); with ``sparse_data="allow"`` they fit it
+    and raise this warning instead. The fit is then returned as usual; its tubes rest on
+    Lipschitz estimates that the edges of such data resolve poorly. Record more
+    transitions, or state ``L`` yourself.
     """
 
 
-def check_density(T: int, d: int, stacklevel: int = 2) -> None:
-    """Warn (`SparseDataWarning`) when ``T < SAMPLES_PER_REGRESSOR * d``; ``stacklevel``
-    as `warnings.warn`'s would be in the caller (2: the caller's caller).
+def check_density(T: int, d: int, sparse_data: str = "refuse", stacklevel: int = 2) -> None:
+    """Refuse (ValueError) or, with ``sparse_data="allow"``, warn (`SparseDataWarning`)
+    when ``T < SAMPLES_PER_REGRESSOR * d``.
+
+    Parameters
+    ----------
+    T : int
+        Number of transitions.
+    d : int
+        Number of regressors.
+    sparse_data : {"refuse", "allow"}, default "refuse"
+        What sparse data get: a ValueError, or a warning and the fit as usual.
+    stacklevel : int, default 2
+        As `warnings.warn`'s would be in the caller (2: the caller's caller).
+
+    Raises
+    ------
+    ValueError
+        ``T < SAMPLES_PER_REGRESSOR * d`` and ``sparse_data="refuse"`` (the message
+        names the counts and the ways out), or ``sparse_data`` not in
+        `SPARSE_DATA_CHOICES`.
 
     Examples
     --------
+    >>> check_density(500, 5)                   # 100 per regressor: enough
+    >>> check_density(300, 5)
+    Traceback (most recent call last):
+    ...
+    ValueError: enough samples per regressor: 300 transitions for 5 regressors, fewer than 100...
     >>> import warnings
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")
-    ...     check_density(300, 5)
+    ...     check_density(300, 5, sparse_data="allow")
     >>> caught[0].category.__name__, str(caught[0].message)[:44]
     ('SparseDataWarning', 'sparse data: 300 transitions for 5 regressor')
     """
+    if sparse_data not in SPARSE_DATA_CHOICES:
+        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
     need = SAMPLES_PER_REGRESSOR * d
-    if T < need:
-        warnings.warn(
-            f"sparse data: {T} transitions for {d} regressors, fewer than "
-            f"{SAMPLES_PER_REGRESSOR} per regressor ({need}). On robots this sparse the "
-            "estimated Lipschitz constants under-estimated the residual's slope at the "
-            "edges of the data, and covered one-step sets missed true successors on some "
-            "data sets (docs: the guarantee page, 'The finite-sample factor'). Record at "
-            f"least {need} transitions, or state L yourself",
-            SparseDataWarning,
-            stacklevel=stacklevel + 1,
+    if T >= need:
+        return
+    counts = (
+        f"{T} transitions for {d} regressors, fewer than {SAMPLES_PER_REGRESSOR} per "
+        f"regressor ({need} needed)"
+    )
+    why = (
+        "On robots this sparse the estimated Lipschitz constants under-estimated the "
+        "residual's slope at the edges of the data, and covered one-step sets missed true "
+        "successors on some data sets (docs: the guarantee page, 'The finite-sample factor')."
+    )
+    if sparse_data == "refuse":
+        raise ValueError(
+            f"enough samples per regressor: {counts}. {why} Record at least {need} "
+            "transitions, state L yourself (L=, a bound you vouch for), or pass "
+            "sparse_data='allow' to fit these data anyway (it then warns, "
+            "SparseDataWarning, and the tubes are not guaranteed)"
         )
+    warnings.warn(
+        f"sparse data: {counts}. {why} Record at least {need} transitions, or state L yourself",
+        SparseDataWarning,
+        stacklevel=stacklevel + 1,
+    )
 
 
 def check_samples(T: int, p: int, what: str) -> None:

@@ -1792,6 +1792,17 @@ class LiftedReach(_FittedBound):
             Reduction order of the tube sets. Default ``20``.
         reduction : {"girard", "pca", "combastel"}
             Generator reduction of the tube sets. Default ``"girard"``.
+        sparse_data : {"refuse", "allow"}
+            With ``L`` estimated, data holding fewer than
+            `zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` (100) transitions per
+            regressor (a state not in ``invariant_dims``, or an input) are refused with a
+            ValueError (default ``"refuse"``): on data this sparse the estimated bounds
+            have missed true successors (docs' guarantee page, "Sparse data"). Record
+            more transitions, or state ``L`` yourself (a user's ``L`` is not checked), or
+            pass ``"allow"`` to fit them anyway, with a
+            `zonoreach.datadriven.fitting.SparseDataWarning` and no guarantee.
+            A ``finite_sample_factor`` of yours does not count as such a statement: it
+            states the factor, not that the data suffice.
 
         Raises
         ------
@@ -1799,7 +1810,9 @@ class LiftedReach(_FittedBound):
             ``dataset`` is not a Dataset, ``W`` not a Zonotope, bad feature types, or an
             unknown keyword (the message names it).
         ValueError
-            Dimension mismatches, too few samples, bad features or options.
+            Dimension mismatches, too few samples, bad features or options; with ``L``
+            estimated, fewer than `zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR`
+            transitions per regressor, unless ``sparse_data="allow"``.
 
         Examples
         --------

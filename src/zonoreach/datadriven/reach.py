@@ -691,6 +691,15 @@ class LipschitzReach(_FittedBound):
             Default ``20``.
         reduction : {"girard", "pca", "combastel"}
             Generator reduction method (`reduce_generators`). Default ``"girard"``.
+        sparse_data : {"refuse", "allow"}
+            With ``L`` estimated, data holding fewer than
+            `zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` (100) transitions per
+            regressor (a state not in ``invariant_dims``, or an input) are refused with a
+            ValueError (default ``"refuse"``): on data this sparse the estimated bounds
+            have missed true successors (docs' guarantee page, "Sparse data"). Record
+            more transitions, or state ``L`` yourself (a user's ``L`` is not checked), or
+            pass ``"allow"`` to fit them anyway, with a
+            `zonoreach.datadriven.fitting.SparseDataWarning` and no guarantee.
 
         Raises
         ------
@@ -698,7 +707,9 @@ class LipschitzReach(_FittedBound):
             If ``dataset`` is not a `Dataset`, ``W`` not a `Zonotope`, or a keyword is
             unknown (the message names it).
         ValueError
-            On dimension mismatches, too few samples, or bad options.
+            On dimension mismatches, too few samples, or bad options; with ``L``
+            estimated, fewer than `zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR`
+            transitions per regressor, unless ``sparse_data="allow"``.
 
         Examples
         --------

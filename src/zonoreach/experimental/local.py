@@ -36,8 +36,9 @@ never usable: an affine fit per heading window (`ScheduledReach`) or per step
 (`LocalReach`) leaves a residual box and Lipschitz term whose tubes are rarely covered by
 the data (on the black-box family of the tests, 0 to 1 of 20 random tubes per robot;
 the filter then falls back to its backup plan), and `ScheduledReach`'s windows of about
-50 samples under-estimate the error terms (issue 12); so their windows' fits do not
-raise `zonoreach.datadriven.fitting.SparseDataWarning` one by one. Use
+50 samples under-estimate the error terms (issue 12); so their windows' fits are not
+refused as sparse (they fit with ``sparse_data="allow"``) and do not raise
+`zonoreach.datadriven.fitting.SparseDataWarning` one by one. Use
 `zonoreach.datadriven.LiftedReach` or `zonoreach.datadriven.LipschitzReach`.
 """
 
@@ -207,7 +208,8 @@ class ScheduledReach(ReachModelBase):
             ``lipschitz``, ``input_halfwidth``, ``order``, ``reduction``), checked by
             `validate_fit` and passed to `LipschitzReach.fit` for every window; e.g.
             ``invariant_dims=(0, 1)`` for a mobile robot's position (tested against each
-            window's data).
+            window's data). ``sparse_data`` has no effect: every window fits with
+            ``sparse_data="allow"`` (module doc).
 
         Returns
         -------
@@ -274,7 +276,7 @@ class ScheduledReach(ReachModelBase):
             )
             with warnings.catch_warnings():
                 # A window is sparse by design; the experimental model states it (module
-                # doc), so its fits do not warn one by one.
+                # doc), so its fits are allowed sparse data and do not warn one by one.
                 warnings.simplefilter("ignore", SparseDataWarning)
                 windows.append(
                     LipschitzReach.fit(
@@ -284,6 +286,7 @@ class ScheduledReach(ReachModelBase):
                         delta=delta,
                         min_dist=min_dist,
                         unit_dims=unit,
+                        sparse_data="allow",
                         **opts._options(),
                     )
                 )
@@ -756,7 +759,8 @@ class LocalReach(_FittedReach):
             increments; ``lipschitz`` (default ``"sound"``): ``eps = L rho`` with ``L`` of
             the local residual, or with ``"paper"`` ``eps = L rho / 2`` with ``L`` of
             ``f`` (not an upper bound in general); ``input_halfwidth``, ``order`` and
-            ``reduction`` as in `LipschitzReach.fit`.
+            ``reduction`` as in `LipschitzReach.fit`; ``sparse_data`` has no effect (each
+            step's fit has its own sample rule, ``min_samples``).
 
         Returns
         -------

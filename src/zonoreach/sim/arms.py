@@ -27,7 +27,10 @@ import numpy as np
 from zonoreach._validation import FloatArray, as_positive_int, as_vector
 from zonoreach.adjust.filter import SafetyFilter
 
-# The reach models `make_model` fits: its only imports from zonoreach.datadriven.
+# The reach models `make_model` fits, and their sparse-data option: its only imports
+# from zonoreach.datadriven.
+from zonoreach.datadriven.base import SparseData
+from zonoreach.datadriven.fitting import SPARSE_DATA_CHOICES
 from zonoreach.datadriven.lifted import BICYCLE_FEATURES, UNICYCLE_FEATURES, LiftedReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
 from zonoreach.experimental.local import ScheduledReach
@@ -311,7 +314,14 @@ def _lifted_features(robot: Robot) -> Any:
     return BICYCLE_FEATURES if isinstance(robot, KinematicBicycle) else UNICYCLE_FEATURES
 
 
-def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int = 0) -> ReachModel:
+def make_model(
+    robot: Robot,
+    kind: str = "auto",
+    samples: int = 600,
+    seed: int = 0,
+    *,
+    sparse_data: SparseData = "refuse",
+) -> ReachModel:
     """Return a reach model fitted to ``samples`` offline transitions of ``robot``.
 
     The data come from `collect_data` (random admissible inputs, headings spread over the
@@ -319,8 +329,8 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     the data show the robot re-normalising it, which the lifted model's ``unit_dims``
     needs); the noise zonotope is ``W = Zonotope.box(*robot.noise_box)``; positions are
     translation invariant (``invariant_dims=(0, 1)``, SPEC.md §3b), tested at fit time.
-    Models are cached per thread for each (robot, kind, samples, seed), so repeated
-    episodes reuse one fit.
+    Models are cached per thread for each (robot, kind, samples, seed, sparse_data), so
+    repeated episodes reuse one fit.
 
     Parameters
     ----------
@@ -336,6 +346,12 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
         Offline transitions (the paper's 600).
     seed : int, default 0
         Seed of the data collection.
+    sparse_data : {"refuse", "allow"}, default "refuse"
+        Passed to the fit (`zonoreach.datadriven.LiftedReach.fit`): these robots have 4
+        regressors, so fewer than 400 ``samples`` are refused (ValueError) unless
+        ``"allow"`` (a fit with `zonoreach.datadriven.fitting.SparseDataWarning`, for
+        quick runs whose tubes need no guarantee). The scheduled model's windows are
+        always sparse and ignore it.
 
     Returns
     -------
@@ -347,7 +363,8 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     TypeError
         ``robot`` is not a `Robot` or ``seed`` not an int.
     ValueError
-        Unknown ``kind`` or too few ``samples``.
+        Unknown ``kind``, too few ``samples`` (fewer than 400 unless
+        ``sparse_data="allow"``), or a bad ``sparse_data``.
 
     Examples
     --------
@@ -369,7 +386,9 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     if cache is None:
         cache = {}
         _MODELS.cache = cache
-    key = (type(robot).__name__, repr(robot), kind, n_samples, int(seed))
+    if sparse_data not in SPARSE_DATA_CHOICES:
+        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
+    key = (type(robot).__name__, repr(robot), kind, n_samples, int(seed), sparse_data)
     model = cache.get(key)
     if model is not None:
         return model
@@ -387,12 +406,17 @@ def make_model(robot: Robot, kind: str = "auto", samples: int = 600, seed: int =
     W = Zonotope.box(*robot.noise_box)
     if kind == "lifted":
         model = LiftedReach.fit(
-            data, W, features=_lifted_features(robot), invariant_dims=(0, 1), unit_dims=(2, 3)
+            data,
+            W,
+            features=_lifted_features(robot),
+            invariant_dims=(0, 1),
+            unit_dims=(2, 3),
+            sparse_data=sparse_data,
         )
     elif kind == "scheduled":
         model = ScheduledReach.fit(data, W, invariant_dims=(0, 1))
     else:
-        model = LipschitzReach.fit(data, W, invariant_dims=(0, 1))
+        model = LipschitzReach.fit(data, W, invariant_dims=(0, 1), sparse_data=sparse_data)
     cache[key] = model
     return model
 
