@@ -1,14 +1,15 @@
 """One-step sets against the noise's corners, over many data sets per family robot.
 
 Run from the repository root: ``python -m benchmarks.corner_seeds [seeds] [fresh]
-[samples] [robots]`` (defaults 10, 300, 600, every robot; ``robots`` comma-separated). For
-each robot of `tests.datadriven.blackboxes.FAMILY` and ``HOLDOUT`` with its whole state
-observed, and each data seed ``0 .. seeds - 1``: fit `LiftedReach` (defaults, the robot's
-features or, for the hold-out robots, the default ones; ``invariant_dims=(0, 1)``;
-``sparse_data="allow"``: sweeps below 100 transitions per regressor measure what the
-default fit refuses) to ``samples`` transitions, draw ``fresh`` new transitions (seed ``100 + seed``), and count
-the successors ``f(x, u) + w``, for every vertex ``w`` of W, that fall outside ``R_1`` of
-the point ``x`` under ``u`` (covered steps only; containment decided exactly by
+[samples] [robots]`` (defaults 10, 300, 600, every robot; ``robots`` comma-separated).
+For each robot of `tests.datadriven.blackboxes.FAMILY` and ``HOLDOUT`` with its whole
+state observed, and each data seed ``0 .. seeds - 1``: fit `LiftedReach` (defaults, the
+robot's features or, for the hold-out robots, the default ones;
+``invariant_dims=(0, 1)``; ``sparse_data="allow"``, since sweeps below 100 transitions
+per regressor measure what the default fit refuses) to ``samples`` transitions, draw
+``fresh`` new transitions (seed ``100 + seed``), and count the successors
+``f(x, u) + w``, for every vertex ``w`` of W, that fall outside ``R_1`` of the point
+``x`` under ``u`` (covered steps only; containment decided exactly by
 `contains_points`). The bound must hold at every vertex, so every count must be 0; the
 unit test (tests/datadriven/test_lipschitz_rule.py) checks one data set per robot, this
 sweep many. Prints a Markdown table and writes it to benchmarks/results/corner_seeds.md

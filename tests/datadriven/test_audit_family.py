@@ -129,7 +129,8 @@ def test_translation_invariance_contradicted_by_the_data() -> None:
     data = Dataset(X, Xp + rng.uniform(-1e-4, 1e-4, Xp.shape), U)
     with pytest.raises(ValueError, match="translation invariance"):
         LipschitzReach.fit(data, W, invariant_dims=(0, 1))
-    LipschitzReach.fit(data, W, invariant_dims=(1,))  # the true invariance passes
+    # The true invariance passes (200 transitions for 3 regressors: opted in, for speed).
+    LipschitzReach.fit(data, W, invariant_dims=(1,), sparse_data="allow")
 
 
 def test_uncovered_tube_is_never_verified() -> None:
@@ -138,7 +139,11 @@ def test_uncovered_tube_is_never_verified() -> None:
     rng = np.random.default_rng(0)
     X, U = rng.uniform(-1, 1, (2, 60)), rng.uniform(-0.2, 0.2, (2, 60))
     W = Zonotope.box([0.0, 0.0], [1e-3, 1e-3])
-    model = LipschitzReach.fit(Dataset(X, X + 0.1 * U, U), W, invariant_dims=(0, 1))
+    # 60 transitions for 2 regressors: the default fit refuses them; opted in, the filter
+    # must still fail closed.
+    model = LipschitzReach.fit(
+        Dataset(X, X + 0.1 * U, U), W, invariant_dims=(0, 1), sparse_data="allow"
+    )
     far = [Zonotope.box([5.0, 5.0], [0.1, 0.1])]
     f = SafetyFilter(model, [-1.0, -1.0], [1.0, 1.0], x0_halfwidth=0.01, n_brake=1)
     res = f.step([0.0, 0.0], [[0.9, 0.0]] * 3, far)

@@ -17,6 +17,9 @@ from zonoreach.experimental import LinearDataDrivenReach, LocalReach, ScheduledR
 from zonoreach.sets import Zonotope
 
 MODELS = (LiftedReach, LipschitzReach, LinearDataDrivenReach, LocalReach, ScheduledReach)
+#: `_linear_data` is small for speed (200 transitions for 3 regressors): its fits with an
+#: estimated L opt in to sparse data.
+SPARSE: dict[str, Any] = {"sparse_data": "allow"}
 
 
 def _linear_data(T: int = 200, seed: int = 0) -> tuple[Dataset, Zonotope]:
@@ -44,7 +47,7 @@ def test_invariant_dims_default_is_none_assumed(cls: Any) -> None:
         sched = ScheduledReach.fit(data, W, unit_dims=(0, 1), n_windows=2, window_halfwidth=np.pi)
         fitted = [w for w in sched.windows if w is not None]
     else:
-        fitted = [cls.fit(data, W, **({"unit_dims": ()} if cls is LiftedReach else {}))]
+        fitted = [cls.fit(data, W, **SPARSE, **({"unit_dims": ()} if cls is LiftedReach else {}))]
     assert fitted and all(m.invariant_dims == () for m in fitted)
     assert all(m.regressor_dims == (0, 1) for m in fitted)  # every state is a regressor
 
@@ -63,6 +66,8 @@ def test_invariant_dims_default_is_none_assumed(cls: Any) -> None:
         ({"order": True}, TypeError, "order"),
         ({"reduction": "none"}, ValueError, "reduction"),
         ({"lipschitz": "exact"}, ValueError, "lipschitz"),
+        ({"sparse_data": "yes"}, ValueError, "sparse_data must be 'refuse' or 'allow'"),
+        ({"sparse_data": True}, ValueError, "sparse_data must be 'refuse' or 'allow'"),
     ],
 )
 def test_every_fit_validates_the_shared_options_alike(
@@ -128,7 +133,7 @@ def test_every_model_stores_the_validated_options_and_replace_keeps_them() -> No
 
 def test_cache_is_bounded_and_not_shared_by_replace() -> None:
     data, W = _linear_data()
-    model = LipschitzReach.fit(data, W)
+    model = LipschitzReach.fit(data, W, **SPARSE)
     built = []
     for k in range(100):
         model._memo(("k", k), lambda k=k: built.append(k) or k)
@@ -142,7 +147,7 @@ def test_coverage_is_the_local_covering_radius_of_each_step() -> None:
     # Independent check: the base's coverage radius per step equals
     # `local_covering_radius` of the step's regressor box [x_j +- r_j; u_j +- eps_u].
     data, W = _linear_data()
-    model = LipschitzReach.fit(data, W)
+    model = LipschitzReach.fit(data, W, **SPARSE)
     plan = np.array([[0.2], [0.4], [-0.3]])
     tube = model.reach(Zonotope.box([0.1, -0.2], [0.05, 0.05]), plan)
     cov = model.coverage(tube.sets, plan)
@@ -160,7 +165,7 @@ def test_coverage_is_the_local_covering_radius_of_each_step() -> None:
 
 def test_affine_jacobians_ignore_the_centres_but_check_their_shape() -> None:
     data, W = _linear_data()
-    model = LipschitzReach.fit(data, W)
+    model = LipschitzReach.fit(data, W, **SPARSE)
     plan = np.zeros((4, 1))
     J = model.center_jacobians(None, plan)
     C = model.centers([0.0, 0.0], plan)
@@ -178,8 +183,8 @@ def test_every_reach_checks_the_initial_set_alike() -> None:
     # The contract of `ReachModelBase.reach`, kept by every model through the base's check.
     data, W = _linear_data()
     models = [
-        LipschitzReach.fit(data, W),
-        LiftedReach.fit(data, W, unit_dims=()),
+        LipschitzReach.fit(data, W, **SPARSE),
+        LiftedReach.fit(data, W, unit_dims=(), **SPARSE),
         LocalReach.fit(data, W),
         LinearDataDrivenReach.fit(data, W),
     ]

@@ -43,7 +43,9 @@ def test_fit_uses_the_default_features() -> None:
     box = HOLDOUT["slip-bicycle"]()
     model = LiftedReach.fit(box.collect(600, rng=0), box.W, invariant_dims=(0, 1))
     assert model.features == trilinear_features(4)  # z = [c, s, v, delta], 300 <= 600
-    few = LiftedReach.fit(box.collect(299, rng=0), box.W, invariant_dims=(0, 1))
+    few = LiftedReach.fit(
+        box.collect(299, rng=0), box.W, invariant_dims=(0, 1), sparse_data="allow"
+    )
     assert few.features == bilinear_features(4)
 
 

@@ -730,6 +730,7 @@ def test_compiled_reach_equals_numpy_for_other_input_counts(m: int) -> None:
         features=feats,
         invariant_dims=(),
         unit_dims=(),
+        sparse_data="allow",  # m = 3: 300 transitions for 6 regressors, for speed
     )
     fast, ref = _pair(model)
     for N in (1, 7, 30):

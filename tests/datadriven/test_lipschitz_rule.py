@@ -194,7 +194,11 @@ def test_one_step_sets_hold_on_the_data_sets_that_missed(seed: int, samples: int
     sat at queries 0.2 to 0.3 from the nearest sample, near the edges of the data."""
     box = FAMILY["lag-bicycle"]()
     model = LiftedReach.fit(
-        box.collect(samples, rng=seed), box.W, features=box.features, invariant_dims=(0, 1)
+        box.collect(samples, rng=seed),
+        box.W,
+        features=box.features,
+        invariant_dims=(0, 1),
+        sparse_data="allow",  # (6, 300): 60 per regressor, what the default fit refuses
     )
     _assert_corners_inside(model, box, box.collect(300, rng=100 + seed))
 
@@ -219,6 +223,7 @@ def test_the_finite_sample_factor_is_the_users_to_state() -> None:
     box = FAMILY["lag-unicycle"]()
     data = box.collect(300, rng=1)
     kw: dict[str, Any] = {"features": box.features, "invariant_dims": (0, 1)}
+    kw["sparse_data"] = "allow"  # 300 transitions for 5 regressors, for speed
     default = LiftedReach.fit(data, box.W, **kw)
     one = LiftedReach.fit(data, box.W, **kw, finite_sample_factor=1.0)
     # lag-unicycle keeps its heading's norm, so its regressors are the data as recorded.

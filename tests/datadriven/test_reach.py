@@ -160,7 +160,7 @@ def test_bad_input():
         LipschitzReach.fit(ds, W, lipschitz="nope")
     with pytest.raises(ValueError, match="invariant_dims"):
         LipschitzReach.fit(ds, W, invariant_dims=(7,))
-    model = LipschitzReach.fit(ds, W, invariant_dims=(0, 1))
+    model = LipschitzReach.fit(ds, W, invariant_dims=(0, 1), sparse_data="allow")  # 60: speed
     R0 = Zonotope.box(robot.state_from_pose(0, 0, 0), X0_HW)
     with pytest.raises(ValueError, match="plan"):
         model.reach(R0, np.ones((3, 3)))

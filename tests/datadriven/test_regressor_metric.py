@@ -190,6 +190,7 @@ def test_the_chosen_metric_keeps_the_input_corners_covered(samples: int) -> None
     data = collect_data(robot, samples, rng=0)
     W = Zonotope.box(*robot.noise_box)
     kw = {"features": UNICYCLE_FEATURES, "invariant_dims": (0, 1), "unit_dims": (2, 3)}
+    kw["sparse_data"] = "allow"  # 300 of the samples: 75 per regressor
     auto = LiftedReach.fit(data, W, **kw, regressor_scale="auto")
     plain = LiftedReach.fit(data, W, **kw)  # the default: the identity
     rng = np.random.default_rng(0)

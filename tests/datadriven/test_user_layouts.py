@@ -287,7 +287,8 @@ def test_a_saturating_speed_seen_in_few_samples_keeps_an_l_the_data_allow():
     limit cannot show the kink: 2 of 10 still miss, see the guarantee page.)"""
     robot = ROBOTS["accel-unicycle"]
     data = robot.collect(300, seed=0)
-    model = LiftedReach.fit(data, robot.W, invariant_dims=robot.invariant)
+    # 60 per regressor: the default fit refuses these data (the test below); opted in.
+    model = LiftedReach.fit(data, robot.W, invariant_dims=robot.invariant, sparse_data="allow")
     fresh = robot.collect(300, seed=100)
     W = robot.W
     corners = W.center + np.array(list(itertools.product([-1.0, 1.0], repeat=5))) @ W.generators.T

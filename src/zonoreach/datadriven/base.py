@@ -44,7 +44,6 @@ from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
 from zonoreach.datadriven.fitting import (
     SPARSE_DATA_CHOICES,
     RegressionFit,
-    check_density,
     check_wrapped_angles,
     fit_regression,
 )
@@ -204,7 +203,10 @@ class FitSettings(_FitOptions):
         ``lipschitz_factor`` the model's finite-sample factor of the estimated L. An
         estimated L on fewer than `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR`
         transitions per regressor raises ValueError, or with ``sparse_data="allow"``
-        warns (`~zonoreach.datadriven.fitting.check_density`); a user's ``L`` is a
+        warns (`~zonoreach.datadriven.fitting.check_density`, called by
+        `~zonoreach.datadriven.fitting.fit_regression` after its structural checks, so
+        that too few samples per coefficient or unexcited inputs are named first,
+        and before any estimate is computed); a user's ``L`` is a
         statement and is not checked (a user's ``delta`` or finite-sample factor is not:
         neither says that the data resolve the residual's slope).
 
@@ -214,9 +216,6 @@ class FitSettings(_FitOptions):
             Sparse data with an estimated ``L`` and ``sparse_data="refuse"``, and every
             error of `~zonoreach.datadriven.fitting.fit_regression`.
         """
-        if L is None:
-            # stacklevel 3: the warning points at the user's fit call.
-            check_density(dataset.n_samples, Z.shape[0], self.sparse_data, stacklevel=3)
         inv = self.invariant_dims
         return fit_regression(
             Phi,
@@ -232,6 +231,7 @@ class FitSettings(_FitOptions):
             delta=delta,
             min_dist=min_dist,
             lipschitz_factor=lipschitz_factor,
+            sparse_data=self.sparse_data,
         )
 
 

@@ -1341,6 +1341,7 @@ def fit_regression(
     X_inv: FloatArray | None = None,
     inv: Sequence[int] = (),
     lipschitz_factor: float = 1.0,
+    sparse_data: str = "refuse",
 ) -> RegressionFit:
     """Return the regression ``Y ≈ M Phi`` with its tested assumptions and error bounds.
 
@@ -1372,6 +1373,11 @@ def fit_regression(
     lipschitz_factor : float, default 1.0
         Multiplies the estimated L of the sound form (`sound_lipschitz`, in the fit and in
         its held-out halves): `FINITE_SAMPLE_FACTOR` for a residual that the noise hides.
+    sparse_data : {"refuse", "allow"}, default "refuse"
+        With ``L`` estimated, fewer than `SAMPLES_PER_REGRESSOR` samples per regressor
+        (``Z``'s rows) raise ValueError, or with ``"allow"`` warn (`check_density`,
+        after the structural checks: too few samples per coefficient, excitation and
+        translation invariance are reported first).
 
     Returns
     -------
@@ -1390,6 +1396,10 @@ def fit_regression(
     check_excitation(Phi, names)
     if X_inv is not None:
         check_translation_invariance(Phi, Y, X_inv, W, inv)
+    if L is None:
+        # stacklevel 4: the warning points at the user's fit call (check_density <-
+        # fit_regression <- FitSettings._regression <- the model's fit).
+        check_density(T, Z.shape[0], sparse_data, stacklevel=4)
     M = (Y - W.center[:, None]) @ np.linalg.pinv(Phi)
     E = Y - M @ Phi
     delta_v = float(covering_radius(Z)) if delta is None else as_nonnegative_float(delta, "delta")
