@@ -222,6 +222,12 @@ def test_make_robot_and_make_model() -> None:
         make_model(uni, "quadratic")
     with pytest.raises(TypeError, match="robot"):
         make_model("unicycle", "affine")  # type: ignore[arg-type]
+    # Fewer than 100 transitions per regressor (4 here) are refused unless opted in.
+    for kind in ("affine", "lifted"):
+        with pytest.raises(ValueError, match=r"399 transitions for 4 regressors.*sparse_data"):
+            make_model(uni, kind, samples=399)
+    with pytest.raises(ValueError, match="sparse_data must be 'refuse' or 'allow'"):
+        make_model(uni, "affine", samples=300, sparse_data="yes")  # type: ignore[arg-type]
 
 
 def test_unfiltered_clips_and_brakes_on_bad_plans() -> None:

@@ -10,8 +10,8 @@ questions of the safety filter. What they share is written once, here:
   ``sparse_data`` (default ``"refuse"``: a fit that estimates L on fewer than
   `~zonoreach.datadriven.fitting.SAMPLES_PER_REGRESSOR` transitions per regressor raises
   ValueError, `FitSettings._regression`), each failure a TypeError or ValueError naming
-  the argument; the models that store
-  those options derive from `_FittedReach`, which declares them once as fields
+  the argument; the models that store those options (all but ``sparse_data``, which
+  only the fit uses) derive from `_FittedReach`, which declares them once as fields
   (`_FitOptions`), and build themselves with ``**settings._options()``;
 * **coverage** (`ReachModelBase.coverage`): fail-closed, from the local covering radius
   of every step's regressor box (`zonoreach.datadriven.reach.tube_coverage`);
@@ -53,7 +53,14 @@ from zonoreach.sets.reduction import REDUCTION_METHODS
 if TYPE_CHECKING:
     from zonoreach.datadriven.reach import ReachTube
 
-__all__ = ["CoverageSpec", "FitKeywords", "FitSettings", "ReachModelBase", "validate_fit"]
+__all__ = [
+    "CoverageSpec",
+    "FitKeywords",
+    "FitSettings",
+    "ReachModelBase",
+    "SparseData",
+    "validate_fit",
+]
 
 #: Default of ``invariant_dims`` in every model's ``fit``: no coordinate is assumed
 #: translation invariant (the sound choice for a generic black box).
@@ -160,7 +167,7 @@ class FitSettings(_FitOptions):
     m: int
     T: int
     rest: tuple[int, ...]
-    sparse_data: str = "refuse"
+    sparse_data: SparseData = "refuse"
 
     def _split(self, dataset: Dataset) -> tuple[FloatArray, FloatArray]:
         """Return the regressors ``Z`` (d, T) and the targets ``Y`` (n, T) of ``dataset``.
@@ -330,7 +337,7 @@ def validate_fit(
         order=float(order),
         reduction=str(reduction),
         lipschitz=str(lipschitz),
-        sparse_data=sparse_data,
+        sparse_data="allow" if sparse_data == "allow" else "refuse",
     )
 
 
