@@ -747,7 +747,9 @@ def run_campaign(
     model : {"auto", "affine", "lifted", "scheduled"}
         Reach-model kind (`make_model`).
     samples : int, default 600
-        Offline samples of the reach model.
+        Offline samples of the reach model: at least 400, 100 per regressor of the sim
+        robots' models (`make_model` refuses fewer; call it with ``sparse_data="allow"``
+        yourself to study sparse fits).
     model_seed : int, default 0
         Seed of the offline data.
     randomize : bool, default True
