@@ -150,11 +150,29 @@ def as_tolerance(x: Any, name: str = "tol") -> float:
     return as_nonnegative_float(x, name)
 
 
-def readonly(arr: FloatArray) -> FloatArray:
-    """Return a read-only, C-contiguous copy-free view of ``arr`` (copies if needed)."""
-    out = np.ascontiguousarray(arr, dtype=float)
-    if out is arr or out.base is not None and np.shares_memory(out, arr):
-        out = out.copy()
+_F64 = np.dtype(np.float64)
+
+
+def readonly(arr: Any) -> FloatArray:
+    """Return a read-only, C-contiguous float64 array of the values of ``arr``.
+
+    The result never shares memory with ``arr``, so no one can change it by writing into
+    ``arr`` (or into the array ``arr`` wraps): a float64 ndarray is copied once (C
+    order); anything else is converted by `numpy.ascontiguousarray`, and the conversion
+    copied in turn unless it is a new array (``np.may_share_memory``: a bounds test that
+    may report overlap where there is none, which costs only a copy). Cost: one copy of
+    ``arr``, O(size). A scalar or 0-d array becomes shape (1,), as in ``ascontiguousarray``.
+
+    The first case tests the dtype by equality, not identity: arrays made by numba's
+    kernels carry a float64 dtype object of their own, which ``ascontiguousarray(a,
+    dtype=float)`` answers with a new view rather than ``a`` itself.
+    """
+    if type(arr) is np.ndarray and arr.dtype == _F64 and arr.ndim:
+        out = arr.copy()
+    else:
+        out = np.ascontiguousarray(arr, dtype=float)
+        if out is arr or np.may_share_memory(out, arr):
+            out = out.copy()
     out.setflags(write=False)
     return out
 

@@ -168,3 +168,25 @@ def test_bad_input():
         model.reach(R0, [[np.nan, 0.0]])
     with pytest.raises(ValueError, match="R0"):
         model.reach(Zonotope.box([0.0, 0.0], [1.0, 1.0]), np.ones((3, 2)))
+
+
+def test_coverage_covered_is_the_array_rule_on_any_values() -> None:
+    # The rule in NumPy, computed independently: no input outside its range, and every
+    # step's radius (or, unmeasured, every excess) within the tolerance; NaN fails.
+    from zonoreach.datadriven import TubeCoverage
+
+    rng = np.random.default_rng(5)
+    tol = 0.25
+    values = np.array([0.0, 0.1, tol, np.nextafter(tol, 1.0), 0.9, np.nan, np.inf])
+    checked = {True: 0, False: 0}
+    for _ in range(400):
+        N, d, m = rng.integers(0, 6), rng.integers(1, 4), rng.integers(0, 3)
+        radius = rng.choice(values, N, p=[0.3, 0.3, 0.2, 0.05, 0.05, 0.05, 0.05])
+        excess = rng.choice(values, d, p=[0.3, 0.3, 0.2, 0.05, 0.05, 0.05, 0.05])
+        inputs = rng.choice([0.0, 0.0, 0.0, 1e-300, 0.5, np.nan], m)
+        cov = TubeCoverage(excess, tol, ("z",) * d, radius=radius, input_excess=inputs)
+        steps = radius if N else excess
+        expected = not np.any(inputs > 0.0) and bool(np.all(steps <= tol))
+        assert cov.covered is expected
+        checked[expected] += 1
+    assert min(checked.values()) > 50  # both answers were exercised

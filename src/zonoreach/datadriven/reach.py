@@ -164,12 +164,14 @@ class TubeCoverage:
         Computed once, at the first access (the filter's search asks it of every tube it
         judges): the attributes are not to be changed after construction.
         """
-        # (the array methods: np.any/np.all's Python wrappers cost more than the test)
-        if (self.input_excess > 0.0).any():
+        # On Python floats: the few values of these 1-D arrays cost less to compare one
+        # by one than a NumPy call each, the more so right after a reach kernel has run
+        # (NumPy's dispatch then runs from cold caches). A NaN radius compares False.
+        if any(e > 0.0 for e in self.input_excess.tolist()):
             return False
-        if self.radius.size:
-            return bool((self.radius <= self.tolerance).all())
-        return bool((self.excess <= self.tolerance).all())
+        tol = self.tolerance
+        steps = self.radius if self.radius.size else self.excess
+        return all(r <= tol for r in steps.tolist())
 
     @property
     def max_excess(self) -> float:

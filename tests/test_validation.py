@@ -1,0 +1,102 @@
+"""Tests of the boundary helpers of `zonoreach._validation` that the layers share."""
+
+from __future__ import annotations
+
+import pickle
+from typing import Any
+
+import numpy as np
+import pytest
+
+from zonoreach._validation import readonly
+
+
+class _Wrapper:
+    """An array-like that hands out the very array it keeps (as a pandas Series may)."""
+
+    def __init__(self, values: np.ndarray) -> None:
+        self.values = values
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        if dtype is None or np.dtype(dtype) == self.values.dtype:
+            return self.values
+        return self.values.astype(dtype)
+
+
+def _own_dtype_array() -> np.ndarray:
+    """A float64 array whose dtype object is not NumPy's own (as numba's cached kernels
+    return: their dtype is unpickled), so that ``ascontiguousarray(a, dtype=float)``
+    answers a new view of it."""
+    dtype = pickle.loads(pickle.dumps(np.dtype(np.float64)))
+    assert dtype is not np.dtype(np.float64)
+    return np.arange(12.0).astype(dtype)
+
+
+def _inputs() -> dict[str, Any]:
+    base = np.arange(12.0).reshape(3, 4)
+    frozen_owner = np.arange(5.0)
+    frozen_owner.setflags(write=False)
+    frozen_view = base[1]
+    frozen_view = frozen_view.view()
+    frozen_view.setflags(write=False)  # read-only, but its base is writable
+    own = _own_dtype_array()
+    return {
+        "float64": np.arange(6.0),
+        "read-only owner": frozen_owner,
+        "read-only view of a writable array": frozen_view,
+        "row view": base[1],
+        "strided": base[:, ::2],
+        "transposed": base.T,
+        "fortran": np.asfortranarray(base),
+        "int64": np.arange(6),
+        "int32": np.arange(6, dtype=np.int32),
+        "float32": np.arange(6, dtype=np.float32),
+        "big-endian": np.arange(6.0).astype(">f8"),
+        "kernel dtype": own,
+        "kernel dtype view": own[2:8],
+        "kernel dtype strided": own[::3],
+        "0-d": np.array(2.5),
+        "scalar": np.float64(2.5),
+        "list": [1.0, 2.0, 3.0],
+        "nested list": [[1, 2], [3, 4]],
+        "tuple": (1.0, 2.0),
+        "list of arrays": [base[0], base[2]],
+        "array-like keeping its array": _Wrapper(np.arange(4.0)),
+    }
+
+
+def _arrays_inside(x: Any) -> list[np.ndarray]:
+    """The ndarrays whose memory ``x`` exposes (itself, its base, what it wraps)."""
+    if isinstance(x, _Wrapper):
+        return [x.values]
+    if isinstance(x, np.ndarray):
+        return [x] if x.base is None else [x, x.base]
+    if isinstance(x, (list, tuple)):
+        return [a for e in x for a in _arrays_inside(e)]
+    return []
+
+
+@pytest.mark.parametrize("name", list(_inputs()))
+def test_readonly_never_aliases_its_input(name: str) -> None:
+    x = _inputs()[name]
+    expected = np.array(np.asarray(x, dtype=float), ndmin=1)  # an independent copy
+    inside = _arrays_inside(x)
+    writable = [a.flags.writeable for a in inside]
+    out = readonly(x)
+    assert type(out) is np.ndarray and out.dtype == np.float64
+    assert out.flags.c_contiguous and not out.flags.writeable
+    assert out.shape == expected.shape and np.array_equal(out, expected)
+    for a, was in zip(inside, writable, strict=True):
+        assert not np.shares_memory(out, a)  # the exact test, not the bounds one
+        assert a.flags.writeable == was  # the input is left as it was
+    for a in inside:  # writing into the input leaves the result as it was
+        if a.flags.writeable:
+            a[...] = -7
+    assert np.array_equal(out, expected)
+
+
+def test_readonly_copies_once() -> None:
+    # A float64 array is copied, and the copy is not copied again: it owns its data.
+    out = readonly(_own_dtype_array()[::2])
+    assert out.base is None and out.flags.owndata
+    assert readonly(np.arange(3)).flags.owndata
