@@ -102,7 +102,6 @@ from zonoreach._validation import (
     as_real_scalar,
     as_vector,
     readonly,
-    trusted_instance,
 )
 from zonoreach.datadriven import _kernels
 from zonoreach.datadriven.base import (
@@ -1410,27 +1409,32 @@ class _Kernel:
         for a in (gflat, C, J, Pc, cov_out, cover, gcount):
             a.setflags(write=False)
         counts = gcount.tolist()
-        # A `ReachTube` whose sets are made when first read (`_KernelTube`).
-        tube = trusted_instance(
-            _KernelTube,
-            plan=Pc,
-            centers=C,
-            jacobians=J,
-            model=None,
-            coverage=trusted_instance(  # its fields as `TubeCoverage` takes them
-                TubeCoverage,
-                excess=cov_out[:d],
-                tolerance=self.tolerance,
-                names=self.names,
-                radius=cover,
-                input_excess=cov_out[d:],
-            ),
-            plan_invariant_generators=False,
+        coverage = object.__new__(TubeCoverage)  # its fields as `TubeCoverage` takes them
+        coverage.__dict__.update(
+            excess=cov_out[:d],
+            tolerance=self.tolerance,
+            names=self.names,
+            radius=cover,
+            input_excess=cov_out[d:],
         )
-        # The sets' generators are views of one buffer: the filter's checks read it as is
-        # (`packed_generators`). The tube is frozen, so the buffer stays its sets'.
-        tube.__dict__[_PACKED] = (gflat, gcount, max(counts[1:], default=0))
-        tube.__dict__[_LAZY] = (R0, C, gflat, counts, n)
+        # A `ReachTube` whose sets are made when first read (`_KernelTube`), filled as
+        # `trusted_instance` does, with its two private entries in the same update. The
+        # sets' generators are views of one buffer: the filter's checks read it as is
+        # (`packed_generators`; ``counts[0]`` is R_0's, written 0 by the kernel). The
+        # tube is frozen, so the buffer stays its sets'.
+        tube = object.__new__(_KernelTube)
+        tube.__dict__.update(
+            {
+                "plan": Pc,
+                "centers": C,
+                "jacobians": J,
+                "model": None,
+                "coverage": coverage,
+                "plan_invariant_generators": False,
+                _PACKED: (gflat, gcount, max(counts)),
+                _LAZY: (R0, C, gflat, counts, n),
+            }
+        )
         return tube
 
 
