@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach._validation import readonly
+from zonoreach._validation import as_matrix, as_vector, readonly
 
 
 class _Wrapper:
@@ -100,3 +100,21 @@ def test_readonly_copies_once() -> None:
     out = readonly(_own_dtype_array()[::2])
     assert out.base is None and out.flags.owndata
     assert readonly(np.arange(3)).flags.owndata
+
+
+@pytest.mark.parametrize("size", [1, 5, 31, 32, 33, 200])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_every_non_finite_value_is_refused_at_any_size(size: int, bad: float) -> None:
+    # Both ways of the check (Python floats for few values, NumPy for many), against
+    # np.isfinite: each position of a bad value is found, as a vector and as a matrix.
+    good = np.full(size, 1e308)  # finite extremes: their sum would overflow
+    good[::2] = -1e308
+    assert np.isfinite(good).all()
+    assert as_vector(good, "x") is good and as_matrix(good[None], "M").shape == (1, size)
+    for i in range(size):
+        x = good.copy()
+        x[i] = bad
+        with pytest.raises(ValueError, match="^x must be finite"):
+            as_vector(x, "x")
+        with pytest.raises(ValueError, match="^M must be finite"):
+            as_matrix(x.reshape(1, size).T, "M")  # a transposed view of x

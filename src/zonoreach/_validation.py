@@ -6,6 +6,7 @@ that a user never sees a NumPy traceback from deep inside the library.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any, TypeVar
 
@@ -48,8 +49,18 @@ def as_float_array(x: Any, name: str) -> FloatArray:
     return arr
 
 
+#: Up to this many values, `_check_finite` tests Python floats: NumPy's reduction alone
+#: costs more than ``math.isfinite`` on each of them (a state, a plan: the hot paths).
+_FEW = 32
+
+
 def _check_finite(arr: FloatArray, name: str) -> None:
-    if not np.isfinite(arr).all():  # (the method: half the cost of np.all's wrapper)
+    """Raise ValueError naming ``name`` unless every value of the float ``arr`` is finite."""
+    if arr.size <= _FEW:
+        finite = all(map(math.isfinite, arr.ravel().tolist()))
+    else:
+        finite = bool(np.isfinite(arr).all())  # (the method: half np.all's cost)
+    if not finite:
         raise ValueError(f"{name} must be finite (no NaN or inf)")
 
 
