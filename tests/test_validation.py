@@ -83,7 +83,7 @@ def test_readonly_never_aliases_its_input(name: str) -> None:
     inside = _arrays_inside(x)
     writable = [a.flags.writeable for a in inside]
     out = readonly(x)
-    assert type(out) is np.ndarray and out.dtype == np.float64
+    assert type(out) is np.ndarray and out.dtype is np.dtype(np.float64)  # NumPy's own
     assert out.flags.c_contiguous and not out.flags.writeable
     assert out.shape == expected.shape and np.array_equal(out, expected)
     for a, was in zip(inside, writable, strict=True):

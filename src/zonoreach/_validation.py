@@ -179,7 +179,7 @@ def readonly(arr: Any) -> FloatArray:
     dtype=float)`` answers with a new view rather than ``a`` itself.
     """
     if type(arr) is np.ndarray and arr.dtype == _F64 and arr.ndim:
-        out = arr.copy()
+        out = arr.astype(_F64, order="C")  # a copy, with NumPy's own dtype object
     else:
         out = np.ascontiguousarray(arr, dtype=float)
         if out is arr or np.may_share_memory(out, arr):
