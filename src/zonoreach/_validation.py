@@ -6,6 +6,7 @@ that a user never sees a NumPy traceback from deep inside the library.
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any, TypeVar
 
@@ -48,8 +49,18 @@ def as_float_array(x: Any, name: str) -> FloatArray:
     return arr
 
 
+#: Up to this many values, `_check_finite` tests Python floats: NumPy's reduction alone
+#: costs more than ``math.isfinite`` on each of them (a state, a plan: the hot paths).
+_FEW = 32
+
+
 def _check_finite(arr: FloatArray, name: str) -> None:
-    if not np.isfinite(arr).all():  # (the method: half the cost of np.all's wrapper)
+    """Raise ValueError naming ``name`` unless every value of the float ``arr`` is finite."""
+    if arr.size <= _FEW:
+        finite = all(map(math.isfinite, arr.ravel().tolist()))
+    else:
+        finite = bool(np.isfinite(arr).all())  # (the method: half np.all's cost)
+    if not finite:
         raise ValueError(f"{name} must be finite (no NaN or inf)")
 
 
@@ -150,11 +161,29 @@ def as_tolerance(x: Any, name: str = "tol") -> float:
     return as_nonnegative_float(x, name)
 
 
-def readonly(arr: FloatArray) -> FloatArray:
-    """Return a read-only, C-contiguous copy-free view of ``arr`` (copies if needed)."""
-    out = np.ascontiguousarray(arr, dtype=float)
-    if out is arr or out.base is not None and np.shares_memory(out, arr):
-        out = out.copy()
+_F64 = np.dtype(np.float64)
+
+
+def readonly(arr: Any) -> FloatArray:
+    """Return a read-only, C-contiguous float64 array of the values of ``arr``.
+
+    The result never shares memory with ``arr``, so no one can change it by writing into
+    ``arr`` (or into the array ``arr`` wraps): a float64 ndarray is copied once (C
+    order); anything else is converted by `numpy.ascontiguousarray`, and the conversion
+    copied in turn unless it is a new array (``np.may_share_memory``: a bounds test that
+    may report overlap where there is none, which costs only a copy). Cost: one copy of
+    ``arr``, O(size). A scalar or 0-d array becomes shape (1,), as in ``ascontiguousarray``.
+
+    The first case tests the dtype by equality, not identity: arrays made by numba's
+    kernels carry a float64 dtype object of their own, which ``ascontiguousarray(a,
+    dtype=float)`` answers with a new view rather than ``a`` itself.
+    """
+    if type(arr) is np.ndarray and arr.dtype == _F64 and arr.ndim:
+        out = arr.astype(_F64, order="C")  # a copy, with NumPy's own dtype object
+    else:
+        out = np.ascontiguousarray(arr, dtype=float)
+        if out is arr or np.may_share_memory(out, arr):
+            out = out.copy()
     out.setflags(write=False)
     return out
 
