@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from zonoreach._validation import as_matrix, as_vector, readonly
+from zonoreach._validation import all_finite, as_matrix, as_vector, readonly
 
 
 class _Wrapper:
@@ -118,3 +118,19 @@ def test_every_non_finite_value_is_refused_at_any_size(size: int, bad: float) ->
             as_vector(x, "x")
         with pytest.raises(ValueError, match="^M must be finite"):
             as_matrix(x.reshape(1, size).T, "M")  # a transposed view of x
+
+
+def test_all_finite_is_numpys_isfinite():
+    """`all_finite` (the filter's check of its state and plan, and of every validated
+    array) is ``numpy.isfinite(a).all()``: NaN, either infinity, the largest and smallest
+    floats, no entry, any shape, sizes on both sides of its Python-float threshold."""
+    rng = np.random.default_rng(6)
+    special = [np.nan, np.inf, -np.inf, np.finfo(float).max, -np.finfo(float).max, 5e-324, -0.0]
+    for _ in range(400):
+        shape = tuple(int(d) for d in rng.integers(0, 9, size=int(rng.integers(1, 3))))
+        a = rng.normal(size=shape)
+        flat = a.reshape(-1)
+        if flat.size and rng.random() < 0.6:
+            flat[int(rng.integers(flat.size))] = special[int(rng.integers(len(special)))]
+        for view in (a, a.T, a[::2]):
+            assert all_finite(view) == bool(np.isfinite(view).all())

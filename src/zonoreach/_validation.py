@@ -49,18 +49,23 @@ def as_float_array(x: Any, name: str) -> FloatArray:
     return arr
 
 
-#: Up to this many values, `_check_finite` tests Python floats: NumPy's reduction alone
-#: costs more than ``math.isfinite`` on each of them (a state, a plan: the hot paths).
+#: Up to this many values, `all_finite` tests Python floats: NumPy's reduction alone
+#: costs more than ``math.isfinite`` on each of them (a state, a plan: the hot paths;
+#: a compiled loop costs more too, in its call).
 _FEW = 32
+
+
+def all_finite(arr: FloatArray) -> bool:
+    """Return whether every value of the float array ``arr`` (any shape) is finite:
+    ``numpy.isfinite(arr).all()``, as Python floats up to `_FEW` values."""
+    if arr.size <= _FEW:
+        return all(map(math.isfinite, arr.ravel().tolist()))
+    return bool(np.isfinite(arr).all())  # (the method: half np.all's cost)
 
 
 def _check_finite(arr: FloatArray, name: str) -> None:
     """Raise ValueError naming ``name`` unless every value of the float ``arr`` is finite."""
-    if arr.size <= _FEW:
-        finite = all(map(math.isfinite, arr.ravel().tolist()))
-    else:
-        finite = bool(np.isfinite(arr).all())  # (the method: half np.all's cost)
-    if not finite:
+    if not all_finite(arr):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
 
 

@@ -444,27 +444,3 @@ def test_checked_steps_are_shared_read_only_and_reports_keep_them(integrator_mod
     assert np.array_equal(r.report.steps, np.arange(1, r.plan.shape[0] + 1))
     with pytest.raises(ValueError):
         r.report.steps[0] = 0
-
-
-def test_an_accepted_plan_is_a_read_only_copy_as_readonly_makes_it():
-    """The accepted plan (`filter._frozen_copy`) is `readonly` of the search's plan: the
-    same numbers, read-only, C-contiguous, sharing no memory with the plan it copies,
-    for a kernel's array, a NumPy one, a read-only one, a strided view and an int plan."""
-    from zonoreach._validation import readonly
-    from zonoreach.adjust import _kernels
-    from zonoreach.adjust.filter import _frozen_copy
-
-    rng = np.random.default_rng(3)
-    base = rng.uniform(-1.0, 1.0, size=(6, 2))
-    plans = [base, base.copy(order="F"), base[::2], base.astype(int), base.copy()]
-    plans[-1].setflags(write=False)
-    if _kernels.available():  # a kernel's array: not its own numpy.ascontiguousarray
-        ro = [np.array(a) for a in (base, base[:1], np.full((7, 2), -2.0), np.full((7, 2), 2.0))]
-        for a in ro:
-            a.setflags(write=False)
-        plans.append(_kernels.clip_plan(*ro, 6)[0])
-    for plan in plans:
-        got, want = _frozen_copy(plan), readonly(plan)
-        assert got.dtype == want.dtype and np.array_equal(got, want)
-        assert not got.flags.writeable and got.flags.c_contiguous
-        assert not np.shares_memory(got, plan)

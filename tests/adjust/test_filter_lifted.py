@@ -188,7 +188,7 @@ def test_the_first_step_loads_no_kernel(model):
     f = _filter(model)
     names = ("problem_geometry_lazy", "problem_gauge_lazy", "problem_complete", "plan_values")
     names += ("gauge_report", "polyak_run", "qp_plan", "near_box", "plan_distance", "lowest")
-    names += ("all_finite", "qp_plan_values")
+    names += ("qp_plan_values",)
     before = {n: len(_kernels._JIT[n].signatures) for n in names}
     assert all(before.values())
     x0 = robot.state_from_pose(0.0, 0.0, 0.0)

@@ -813,22 +813,6 @@ def test_budget_clock_stops_while_numba_compiles():
 
 
 @pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
-def test_compiled_finiteness_is_numpys_isfinite():
-    """`_kernels.all_finite` (the filter's check of its state and plan) is
-    ``numpy.isfinite(a).all()``: NaN, either infinity, the largest and smallest floats,
-    no entry, any shape."""
-    rng = np.random.default_rng(6)
-    special = [np.nan, np.inf, -np.inf, np.finfo(float).max, -np.finfo(float).max, 5e-324, -0.0]
-    for _ in range(400):
-        shape = tuple(int(d) for d in rng.integers(0, 5, size=int(rng.integers(1, 3))))
-        a = rng.normal(size=shape)
-        flat = a.reshape(-1)
-        if flat.size and rng.random() < 0.6:
-            flat[int(rng.integers(flat.size))] = special[int(rng.integers(len(special)))]
-        assert _kernels.all_finite(a) == bool(np.isfinite(a).all())
-
-
-@pytest.mark.skipif(not _kernels.available(), reason="numba kernel unavailable (warned)")
 def test_compiled_lowest_is_numpys_minimum():
     """`_kernels.lowest` (the search's smallest ``v*``) is NumPy's reduction, number for
     number: infinities, a NaN anywhere, one entry, no entry, any shape and layout."""

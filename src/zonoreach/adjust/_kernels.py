@@ -51,7 +51,6 @@ from zonoreach._compiled import CompiledPathWarning, disabled_reason
 
 __all__ = [
     "CompiledPathWarning",
-    "all_finite",
     "available",
     "boxes_apart",
     "budget_clock",
@@ -457,16 +456,6 @@ def clip_plan(
             if r < rows and z != x:
                 same = False
     return full, same
-
-
-@_njit
-def all_finite(a: np.ndarray) -> bool:
-    """Return whether every entry of ``a`` (any shape, C-contiguous) is finite:
-    ``numpy.isfinite(a).all()`` as one loop (the filter's checks of its state and plan)."""
-    for x in a.ravel():
-        if not math.isfinite(x):
-            return False
-    return True
 
 
 @_njit
@@ -2028,8 +2017,6 @@ def warm_filter() -> None:
         polyak_run(fast, p, ro(p - 1.0), ro(p + 1.0), np.ones(1, dtype=np.bool_), 0.02, 2.0,
                    0, 1, 1, p.copy(), np.inf, -np.inf, 1e-9)  # fmt: skip
         near_box(np.zeros(2), np.ones(2), *hull)
-        for a in (np.zeros(2), ro(np.zeros(2)), np.zeros((1, 2))):  # a state, read-only, a plan
-            all_finite(a)
         clip_plan(ro(np.zeros((1, 2))), ro(np.zeros((1, 2))), ro(-np.ones((2, 2))),
                   ro(np.ones((2, 2))), 2)  # fmt: skip
         for a in (p.copy(), ro(p.copy())):  # a plan of the filter's, and a read-only one

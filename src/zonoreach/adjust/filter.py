@@ -48,7 +48,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from zonoreach._validation import FloatArray, as_vector, readonly, trusted_instance
+from zonoreach._validation import FloatArray, all_finite, as_vector, readonly, trusted_instance
 from zonoreach.adjust import _kernels
 from zonoreach.adjust._checker import Checked, Checker, ObstacleTable
 from zonoreach.adjust._search import Attempt, ModelRefused, Step, make_search
@@ -782,7 +782,7 @@ class SafetyFilter:
                 report.min_v,
                 iterations,
             )
-        return _Accepted(status, _frozen_copy(plan), tube, report, iterations)
+        return _Accepted(status, readonly(plan), tube, report, iterations)
 
     # ------------------------------------------------------------------ results
     def _accept(
@@ -881,7 +881,7 @@ class SafetyFilter:
             type(x) is np.ndarray
             and x.dtype == np.float64
             and x.shape == self._x_shape
-            and _finite(x)
+            and all_finite(x)
         ):
             return x
         return as_vector(x, "x", self.model.n_states)
@@ -901,7 +901,7 @@ class SafetyFilter:
         m = self.model.n_inputs
         if P.ndim != 2 or P.shape[1] != m or P.shape[0] == 0:
             return None, f"plan must have shape (N, {m}) with N >= 1, got {P.shape}"
-        if not _finite(P):
+        if not all_finite(P):
             return None, "plan contains NaN or inf"
         P.setflags(write=False)
         return P, None
@@ -938,26 +938,6 @@ class SafetyFilter:
             return 0.0 if prep.unclipped else self._distance(full[:N], P)
         lo, hi = self.config.inputs.bounds(N)
         return self._distance(np.minimum(np.maximum(P, lo[:N]), hi[:N]), P)
-
-
-def _frozen_copy(plan: FloatArray) -> FloatArray:
-    """Return `readonly` of ``plan`` (N, m): a read-only copy. For the float64
-    C-contiguous plans of the search, ``plan.copy()`` made read-only, which is that copy
-    without `readonly`'s test of shared memory (a kernel's array is not its own
-    ``numpy.ascontiguousarray``, so that test would run for each accepted plan)."""
-    if plan.dtype == np.float64 and plan.flags.c_contiguous:
-        out = plan.copy()
-        out.setflags(write=False)
-        return out
-    return readonly(plan)
-
-
-def _finite(a: FloatArray) -> bool:
-    """Return whether every entry of the float array ``a`` is finite: one compiled call
-    (`_kernels.all_finite`) for a C-contiguous one, else NumPy's ``isfinite``."""
-    if a.flags.c_contiguous and _kernels.available():
-        return bool(_kernels.all_finite(a))
-    return bool(_all(np.isfinite(a), axis=None))
 
 
 def _filter_result(fields: dict[str, Any]) -> FilterResult:
