@@ -8,6 +8,7 @@ from hypothesis import HealthCheck, settings
 
 from tests.datadriven.robot_cases import robot_data
 from tests.llm.fake_server import FakeLLMServer
+from zonoreach._compiled import disabled_reason
 from zonoreach.datadriven import Dataset, LipschitzReach
 from zonoreach.sets import Zonotope
 from zonoreach.sim.robots import Robot
@@ -30,6 +31,14 @@ settings.register_profile(
 settings.load_profile(
     os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "zonoreach")
 )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """With the compiled paths switched off (``ZONOREACH_NO_NUMBA``), their fallback
+    warning is expected: it is not an error there (pyproject turns RuntimeWarnings of
+    zonoreach into errors, so that an unexpected fallback fails the suite elsewhere)."""
+    if disabled_reason() is not None:
+        config.addinivalue_line("filterwarnings", "ignore::zonoreach._compiled.CompiledPathWarning")
 
 
 @pytest.fixture

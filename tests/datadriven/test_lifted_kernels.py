@@ -13,6 +13,7 @@ compile, and the backend switch's validation.
 from __future__ import annotations
 
 import dataclasses
+from importlib.util import find_spec
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import cdist
 
+from zonoreach._compiled import disabled_reason
 from zonoreach.datadriven import Dataset, _kernels, audit_tube
 from zonoreach.datadriven.lifted import (
     BICYCLE_FEATURES,
@@ -33,6 +35,14 @@ from zonoreach.datadriven.lifted import (
 from zonoreach.sets import Zonotope
 from zonoreach.sim.data import collect_data
 from zonoreach.sim.robots import KinematicBicycle, Robot, Unicycle
+
+#: Every test here runs the compiled path (or simulates its failure): with the kernels
+#: switched off (``ZONOREACH_NO_NUMBA``) or numba missing there is none, and `reach` is
+#: the NumPy reference, tested on its own in test_lifted.py.
+pytestmark = pytest.mark.skipif(
+    disabled_reason() is not None or find_spec("numba") is None,
+    reason="the compiled kernels are switched off or numba is missing",
+)
 
 TOL = 1e-12
 #: Features on ``z = [cos, sin, v, omega]`` with products of the two state rows.
