@@ -827,7 +827,7 @@ def _linearize(
     static = _static_qp(problem, scale, at.shape)
     if static is None:
         return None
-    cols, w, lo, hi, pos_rows = static
+    cols, w, lo, hi, _, pos_rows = static
     a = at.ravel()[cols]
     v, grad = problem.evaluate(at)
     if _kernels.wanted(compiled):
@@ -880,11 +880,10 @@ def _qp_round(
         static = _static_qp(problem, scale, at.shape)
         if static is None:
             return None
-        cols, w, lo, hi, pos_rows = static
+        cols, w, lo, hi, take, pos_rows = static
         v, grad = problem.evaluate(at)
         c = np.ascontiguousarray
-        take = _take(cols)  # (the same entries; copies, as the mask's gather makes)
-        a = np.array(at.reshape(-1)[take])
+        a = np.array(at.reshape(-1)[take])  # (``cols``' entries: copies, as its gather makes)
         x, t = _kernels.qp_round(
             c(v, dtype=float), c(grad, dtype=float), pos_rows, a,
             np.array(target.reshape(-1)[take]), w, lo, hi, float(level), bool(pull),
@@ -957,9 +956,15 @@ def _qp_step(
 
 def _static_qp(
     problem: PlanProblem, scale: FloatArray, shape: tuple[int, ...]
-) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray, FloatArray] | None:
-    """Return the plan-independent QP data of ``problem``: free entries, weights, boxes and
-    the position Jacobian rows (K, 2, n_free); cached on the problem per ``scale``."""
+) -> (
+    tuple[
+        NDArray[np.bool_], FloatArray, FloatArray, FloatArray, slice | NDArray[np.bool_], FloatArray
+    ]
+    | None
+):
+    """Return the plan-independent QP data of ``problem``: `_box_qp`'s free entries,
+    weights, boxes and `_take` index, then the position Jacobian rows (K, 2, n_free);
+    cached on the problem per ``scale``."""
     cache: dict[Any, Any] = problem.__dict__.setdefault("_qp_static", {})
     last = cache.get("last")
     if (
@@ -976,9 +981,8 @@ def _static_qp(
     boxes = _box_qp(problem.lo, problem.hi, scale, shape)
     out = None
     if boxes is not None:
-        cols, w, lo, hi, take = boxes
-        pos = problem._flat[1][:, take]
-        out = (cols, w, lo, hi, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
+        pos = problem._flat[1][:, boxes[4]]
+        out = (*boxes, np.ascontiguousarray(pos.reshape(-1, 2, pos.shape[1]), dtype=float))
     cache[key] = out
     cache["last"] = (scale, out)
     return out

@@ -42,8 +42,8 @@ from zonoreach._validation import FloatArray, as_vector, readonly
 from zonoreach.datadriven.data import Dataset
 from zonoreach.datadriven.estimates import MAX_CELLS, _covering_bound
 from zonoreach.datadriven.fitting import (
-    SPARSE_DATA_CHOICES,
     RegressionFit,
+    check_sparse_data,
     check_wrapped_angles,
     fit_regression,
 )
@@ -310,8 +310,7 @@ def validate_fit(
         raise ValueError(f"W must have dimension {n} (the state dimension), got {W.dim}")
     if lipschitz not in ("sound", "paper"):
         raise ValueError(f"lipschitz must be 'sound' or 'paper', got {lipschitz!r}")
-    if not isinstance(sparse_data, str) or sparse_data not in SPARSE_DATA_CHOICES:
-        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
+    check_sparse_data(sparse_data)
     if reduction not in REDUCTION_METHODS:
         raise ValueError(f"reduction must be one of {REDUCTION_METHODS}, got {reduction!r}")
     if isinstance(order, bool) or not isinstance(order, (int, float, np.integer, np.floating)):

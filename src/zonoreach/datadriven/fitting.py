@@ -112,6 +112,7 @@ __all__ = [
     "SPARSE_DATA_CHOICES",
     "SparseDataWarning",
     "check_density",
+    "check_sparse_data",
     "trilinear_features",
     "bilinear_features",
     "check_heading_normalisation",
@@ -403,6 +404,22 @@ SAMPLES_PER_REGRESSOR = 100
 SPARSE_DATA_CHOICES = ("refuse", "allow")
 
 
+def check_sparse_data(sparse_data: Any) -> str:
+    """Return ``sparse_data`` if it is one of `SPARSE_DATA_CHOICES`, else raise a
+    ValueError naming the argument (every fit's, `zonoreach.sim.make_model`'s).
+
+    >>> check_sparse_data("allow")
+    'allow'
+    >>> check_sparse_data(True)
+    Traceback (most recent call last):
+    ...
+    ValueError: sparse_data must be 'refuse' or 'allow', got True
+    """
+    if not isinstance(sparse_data, str) or sparse_data not in SPARSE_DATA_CHOICES:
+        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
+    return sparse_data
+
+
 class SparseDataWarning(UserWarning):
     """The data are sparser than those on which the estimated error bounds were checked.
 
@@ -451,8 +468,7 @@ def check_density(T: int, d: int, sparse_data: str = "refuse", stacklevel: int =
     >>> caught[0].category.__name__, str(caught[0].message)[:44]
     ('SparseDataWarning', 'sparse data: 300 transitions for 5 regressor')
     """
-    if sparse_data not in SPARSE_DATA_CHOICES:
-        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
+    check_sparse_data(sparse_data)
     need = SAMPLES_PER_REGRESSOR * d
     if T >= need:
         return

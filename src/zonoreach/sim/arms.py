@@ -30,7 +30,7 @@ from zonoreach.adjust.filter import SafetyFilter
 # The reach models `make_model` fits, and their sparse-data option: its only imports
 # from zonoreach.datadriven.
 from zonoreach.datadriven.base import SparseData
-from zonoreach.datadriven.fitting import SPARSE_DATA_CHOICES
+from zonoreach.datadriven.fitting import check_sparse_data
 from zonoreach.datadriven.lifted import BICYCLE_FEATURES, UNICYCLE_FEATURES, LiftedReach
 from zonoreach.datadriven.reach import LipschitzReach, ReachModel
 from zonoreach.experimental.local import ScheduledReach
@@ -386,8 +386,7 @@ def make_model(
     if cache is None:
         cache = {}
         _MODELS.cache = cache
-    if sparse_data not in SPARSE_DATA_CHOICES:
-        raise ValueError(f"sparse_data must be 'refuse' or 'allow', got {sparse_data!r}")
+    check_sparse_data(sparse_data)
     key = (type(robot).__name__, repr(robot), kind, n_samples, int(seed), sparse_data)
     model = cache.get(key)
     if model is not None:
